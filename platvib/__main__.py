@@ -1,0 +1,5 @@
+import sys
+
+from platvib.cli import main
+
+sys.exit(main())

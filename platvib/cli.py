@@ -1,0 +1,81 @@
+"""The ``platvib`` command line: a thin face over the Python API.
+
+Each command lives in ``platvib.commands.<name>`` and provides
+``register(subparsers)``; registration imports nothing heavy, so that a command
+pays only for the libraries it uses. User errors (:class:`PlatvibError`, bad
+arguments) become one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from platvib.errors import PlatvibError
+
+#: Command modules, in the order ``platvib --help`` lists them.
+COMMANDS = (
+    "analyze",
+    "modes",
+    "frf",
+    "urdf",
+    "sweep",
+    "map",
+    "isolate",
+    "verify",
+    "estimate",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr and exit status 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.exit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser with every available command."""
+    from platvib import __version__
+
+    parser = _Parser(
+        prog="platvib",
+        description="Vibration analysis of mobile manipulators (platform + isolator + serial arm).",
+    )
+    parser.add_argument("--version", action="version", version=f"platvib {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"platvib.commands.{name}")
+        except ModuleNotFoundError as exc:  # a command not built yet
+            if exc.name == f"platvib.commands.{name}":
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        status = args.func(args)
+    except PlatvibError as exc:
+        sys.stderr.write(f"platvib {args.command}: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"platvib {args.command}: interrupted\n")
+        return 130
+    except BrokenPipeError:
+        return 0
+    return int(status or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,35 @@
+"""``platvib urdf``: write the generated URDF of a model (rigid with --rigid)."""
+
+from __future__ import annotations
+
+import sys
+
+from platvib.commands._common import info, load
+
+
+def register(sub) -> None:
+    p = sub.add_parser("urdf", help="write the generated URDF", description=__doc__)
+    p.add_argument("model", nargs="?", default="paper", metavar="MODEL",
+                   help="built-in model name or path to a model file (default: paper)")
+    p.add_argument("--rigid", action="store_true", help="the rigid-wheel variant (no isolator)")
+    p.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
+    p.set_defaults(func=run, config=None, q=None, no_gravity=False, json=False)
+
+
+def run(args) -> int:
+    from platvib.urdf import generate_urdf
+
+    spec, _ = load(args)
+    text = generate_urdf(spec)
+    if args.output:
+        try:
+            with open(args.output, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        except OSError as exc:
+            from platvib.errors import ArgumentError
+
+            raise ArgumentError(f"cannot write: {exc.strerror}", file=args.output) from None
+        info(args, f"wrote {args.output}")
+    else:
+        sys.stdout.write(text)
+    return 0

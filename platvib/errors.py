@@ -1,0 +1,66 @@
+"""The exceptions of platvib.
+
+Every error platvib raises on purpose derives from :class:`PlatvibError`; each
+subclass also derives from the built-in exception it means, so that callers who
+do not know platvib can still catch ``ValueError`` or ``FileNotFoundError``.
+The command line turns a :class:`PlatvibError` into one line on stderr and exit
+status 2.
+"""
+
+from __future__ import annotations
+
+
+class PlatvibError(Exception):
+    """Base class of every error platvib raises on purpose.
+
+    Args:
+        message: What is wrong, in words a user can act on.
+        file: The file the problem is in, if any.
+        field: The field of that file (e.g. ``links[3].inertia``), if any.
+    """
+
+    def __init__(self, message: str, *, file: str | None = None, field: str | None = None):
+        self.message = message
+        self.file = file
+        self.field = field
+        super().__init__(self.__str__())
+
+    def __str__(self) -> str:
+        parts = [p for p in (self.file, self.field) if p]
+        parts.append(self.message)
+        return ": ".join(parts)
+
+
+class SpecError(PlatvibError, ValueError):
+    """A model file (or a parameter built in Python) is invalid."""
+
+
+class ModelNotFoundError(PlatvibError, FileNotFoundError):
+    """A model name is neither a built-in model nor an existing file."""
+
+
+class ConfigurationError(PlatvibError, ValueError):
+    """An arm configuration (``--config`` / ``--q``) is invalid for the model."""
+
+
+class OutputError(PlatvibError, KeyError):
+    """An output name that the model does not have."""
+
+    def __str__(self) -> str:  # KeyError would repr() the message
+        return PlatvibError.__str__(self)
+
+
+class UnstableError(PlatvibError, ArithmeticError):
+    """The linearised model is not statically stable (stiffness not positive definite)."""
+
+
+class ArgumentError(PlatvibError, ValueError):
+    """A command-line or API argument is out of its range."""
+
+
+class DataError(PlatvibError, ValueError):
+    """A data file (CSV of measurements, PSD, ...) is unusable."""
+
+
+class EstimationError(PlatvibError, RuntimeError):
+    """An estimator cannot give trustworthy numbers (no excitation, divergence)."""

@@ -1,0 +1,151 @@
+"""Frequency responses from the prescribed input displacement to any output.
+
+``H(omega) = E (K - omega^2 M + i omega C)^-1 (b_k + i omega b_c - omega^2 b_m) + e``,
+solved for all frequencies at once (a batched linear solve, no Python loop per
+frequency). Responses are displacement over input displacement (rad/m or m/m).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from platvib.errors import ArgumentError
+from platvib.linear import LinearModel
+
+TWO_PI = 2.0 * math.pi
+
+
+def frequency_grid(fmin_hz: float = 1.0, fmax_hz: float = 100.0, points: int = 100,
+                   log: bool = False) -> np.ndarray:
+    """A frequency grid [Hz], linear (the paper's 1-100 Hz, 100 points) or logarithmic.
+
+    Raises:
+        ArgumentError: non-positive or inverted bounds, fewer than 2 points.
+    """
+    if not (math.isfinite(fmin_hz) and math.isfinite(fmax_hz)) or fmin_hz <= 0 or fmax_hz <= fmin_hz:
+        raise ArgumentError(f"need 0 < fmin < fmax, got fmin={fmin_hz:g}, fmax={fmax_hz:g}",
+                            field="--fmin/--fmax")
+    if points < 2 or points > 10_000_000:
+        raise ArgumentError(f"need 2 to 10^7 points, got {points}", field="--points")
+    if log:
+        return np.geomspace(fmin_hz, fmax_hz, points)
+    return np.linspace(fmin_hz, fmax_hz, points)
+
+
+@dataclass(frozen=True, eq=False)
+class FrequencyResponse:
+    """A frequency response from the input to one or more outputs.
+
+    Attributes:
+        frequency_hz: Frequencies [Hz].
+        response: Complex responses, shape ``(outputs, frequencies)``.
+        outputs: Output names.
+        input_name: Input name.
+        units: Units per output (``rad/m`` or ``m/m``).
+    """
+
+    frequency_hz: np.ndarray
+    response: np.ndarray
+    outputs: tuple[str, ...]
+    input_name: str
+    units: tuple[str, ...]
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Angular frequencies [rad/s]."""
+        return TWO_PI * self.frequency_hz
+
+    def magnitude(self, output: str | int = 0) -> np.ndarray:
+        """|H| of one output."""
+        return np.abs(self.response[self._index(output)])
+
+    def magnitude_db(self, output: str | int = 0) -> np.ndarray:
+        """20 log10 |H| of one output [dB]."""
+        with np.errstate(divide="ignore"):
+            return 20.0 * np.log10(self.magnitude(output))
+
+    def phase_deg(self, output: str | int = 0) -> np.ndarray:
+        """Unwrapped phase of one output [deg]."""
+        return np.degrees(np.unwrap(np.angle(self.response[self._index(output)])))
+
+    def peak(self, output: str | int = 0) -> tuple[float, float]:
+        """Largest |H| on the grid and its frequency [Hz]."""
+        mag = self.magnitude(output)
+        i = int(np.argmax(mag))
+        return float(mag[i]), float(self.frequency_hz[i])
+
+    def _index(self, output: str | int) -> int:
+        if isinstance(output, int):
+            return output
+        try:
+            return self.outputs.index(output)
+        except ValueError:
+            from platvib.errors import OutputError
+
+            raise OutputError(f"no output {output!r} in this response "
+                              f"(outputs: {', '.join(self.outputs)})", field="output") from None
+
+    def to_dict(self, output: str | int = 0) -> dict:
+        """JSON-ready dict with the design's keys for ``platvib frf --json``."""
+        i = self._index(output)
+        h = self.response[i]
+        return {
+            "input": self.input_name,
+            "output": self.outputs[i],
+            "units": self.units[i],
+            "frequency_hz": self.frequency_hz.tolist(),
+            "magnitude": np.abs(h).tolist(),
+            "phase_deg": self.phase_deg(i).tolist(),
+            "real": h.real.tolist(),
+            "imag": h.imag.tolist(),
+        }
+
+    def write_csv(self, path, output: str | int = 0) -> None:
+        """Write one output as CSV: frequency_hz, magnitude, magnitude_db, phase_deg, real, imag."""
+        i = self._index(output)
+        h = self.response[i]
+        table = np.column_stack([self.frequency_hz, np.abs(h), self.magnitude_db(i),
+                                 self.phase_deg(i), h.real, h.imag])
+        header = "frequency_hz,magnitude,magnitude_db,phase_deg,real,imag"
+        np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.12g")
+
+
+def response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:
+    """Free-DOF displacement per unit input at each angular frequency, shape ``(n, len(omega))``.
+
+    Args:
+        lin: The linear model.
+        omega: Angular frequencies [rad/s].
+    """
+    w = np.asarray(omega, dtype=float)
+    jw = 1j * w[:, None, None]
+    dyn = lin.K[None] + jw * lin.C[None] + (jw * jw) * lin.M[None]
+    rhs = lin.b_k[None] + 1j * w[:, None] * lin.b_c[None] - (w * w)[:, None] * lin.b_m[None]
+    x = np.linalg.solve(dyn, rhs[..., None])[..., 0]
+    return x.T
+
+
+def frf(lin: LinearModel, outputs: str | Sequence[str] = "ee_z",
+        frequency_hz: np.ndarray | None = None) -> FrequencyResponse:
+    """Frequency response from the input displacement to outputs.
+
+    Args:
+        lin: The linear model.
+        outputs: One name or several: DOF names, ``z_g``, ``ee_x``, ``ee_y``, ``ee_z``.
+        frequency_hz: Frequencies [Hz] (default: the paper's 1-100 Hz, 100 points).
+
+    Returns:
+        The complex responses [rad/m or m/m].
+    """
+    names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
+    freq = frequency_grid() if frequency_hz is None else np.asarray(frequency_hz, dtype=float)
+    rows, direct = lin.output_map(names)
+    x = response_matrix(lin, TWO_PI * freq)
+    h = rows @ x + direct[:, None]
+    return FrequencyResponse(frequency_hz=freq, response=h, outputs=names,
+                             input_name=lin.input_name,
+                             units=tuple(lin.output_units(n) for n in names))

@@ -1,0 +1,286 @@
+"""The linear model ``M q_f'' + C q_f' + K q_f = b_k x + b_c x' + b_m x''`` at one configuration.
+
+``M(q)`` comes from Pinocchio's CRBA; ``K`` is the joint + isolator (+ tyre) stiffness
+plus, with gravity, the gravity stiffness ``dg/dq`` at the loaded equilibrium (the
+servos hold the links at ``q``); ``C`` follows the design's rule
+``c_i = 2 zeta_i sqrt(k_i M_ii(q))`` where a damping ratio is given. The DOFs are
+partitioned into the prescribed input ``x`` and the free DOFs ``q_f`` (the seed
+paper's M1 and M2): for rigid wheels and for the isolator the input is a chain DOF
+and enters as ``b_m = -M_fb`` (base acceleration); under a tyre it is the ground
+displacement ``z_g`` and enters through the tyre spring and damper.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from platvib.errors import ConfigurationError, OutputError
+from platvib.spec import ModelSpec
+
+#: Outputs of the tool point: absolute displacement in the ground frame.
+TOOL_OUTPUTS = ("ee_x", "ee_y", "ee_z")
+
+
+@dataclass(frozen=True, eq=False)
+class LinearModel:
+    """The linearised model of a spec at one arm configuration.
+
+    Attributes:
+        spec: The model spec (variant and gravity as analysed).
+        q: Arm joint values [rad or m], by joint name.
+        dof_names: All DOFs, chain order.
+        free_names: The free DOFs (rows and columns of ``M``, ``C``, ``K``).
+        input_name: The prescribed input: ``z_s``, ``z_u`` or ``z_g``.
+        M: Free-DOF mass matrix (M_ff, the paper's M1).
+        C: Free-DOF damping matrix.
+        K: Free-DOF stiffness: springs + gravity stiffness.
+        K_spring: Free-DOF spring stiffness only (joints, isolator, tyre).
+        b_m: Input vector on x'' (``-M_fb``, the paper's -M2; zero under a tyre).
+        b_c: Input vector on x'.
+        b_k: Input vector on x.
+        M_full: Mass matrix over all DOFs [kg, kg m, kg m^2].
+        gravity_load: Generalised gravity g(q) over the free DOFs [N, N m].
+        tool_jacobian: 3 x n_free translational Jacobian of the tool (ground axes).
+        tool_input: 3-vector: tool displacement per unit input with the free DOFs held.
+        tool_position: Tool point in the ground frame at the configuration [m].
+    """
+
+    spec: ModelSpec
+    q: dict[str, float]
+    dof_names: tuple[str, ...]
+    free_names: tuple[str, ...]
+    input_name: str
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    K_spring: np.ndarray
+    b_m: np.ndarray
+    b_c: np.ndarray
+    b_k: np.ndarray
+    M_full: np.ndarray
+    gravity_load: np.ndarray
+    tool_jacobian: np.ndarray
+    tool_input: np.ndarray
+    tool_position: np.ndarray
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    # ------------------------------------------------------------------ info
+    @property
+    def n(self) -> int:
+        """Number of free DOFs."""
+        return len(self.free_names)
+
+    @property
+    def variant(self) -> str:
+        """``rigid`` or ``isolated``."""
+        return self.spec.variant
+
+    @property
+    def gravity(self) -> bool:
+        """True when the gravity stiffness is included."""
+        return self.spec.gravity > 0
+
+    def output_names(self) -> tuple[str, ...]:
+        """Every output a frequency response can have."""
+        return self.dof_names + (("z_g",) if self.input_name == "z_g" else ()) + TOOL_OUTPUTS
+
+    def output_units(self, name: str) -> str:
+        """Units of a displacement response to this output (``rad/m`` or ``m/m``)."""
+        for link in self.spec.links:
+            if link.name == name:
+                return "rad/m" if link.joint == "revolute" else "m/m"
+        self.output_map([name])
+        return "m/m"
+
+    def output_map(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Rows and direct terms that map (q_f, x) to outputs.
+
+        Args:
+            names: Output names: DOF names, ``z_g`` (tyre input) or ``ee_x``/``ee_y``/``ee_z``.
+
+        Returns:
+            ``(E, e)`` with ``y = E q_f + e x``; E is ``len(names) x n``, e has ``len(names)``.
+
+        Raises:
+            OutputError: an unknown output name (the message lists the valid ones).
+        """
+        rows = np.zeros((len(names), self.n))
+        direct = np.zeros(len(names))
+        for i, name in enumerate(names):
+            if name in self.free_names:
+                rows[i, self.free_names.index(name)] = 1.0
+            elif name == self.input_name:
+                direct[i] = 1.0
+            elif name in TOOL_OUTPUTS:
+                k = TOOL_OUTPUTS.index(name)
+                rows[i] = self.tool_jacobian[k]
+                direct[i] = self.tool_input[k]
+            else:
+                raise OutputError(
+                    f"unknown output {name!r} (valid: {', '.join(self.output_names())})",
+                    field="output")
+        return rows, direct
+
+    # ------------------------------------------------------------------ state space
+    def state_space(self, outputs: Sequence[str] = ("ee_z",)) -> tuple[np.ndarray, ...]:
+        """A realisation ``(A, B, C, D)`` from the input displacement x to the outputs.
+
+        The states are ``z = q_f - D0 x`` and ``v = z' - M^-1 B1 x`` with
+        ``D0 = M^-1 b_m`` and ``B1 = b_c - C D0``, so that the base-acceleration input
+        needs no derivative of x (the response is proper, not strictly proper).
+
+        Args:
+            outputs: Output names (see :meth:`output_map`).
+
+        Returns:
+            ``A`` (2n x 2n), ``B`` (2n x 1), ``C`` (p x 2n), ``D`` (p x 1).
+        """
+        n = self.n
+        minv = np.linalg.inv(self.M)
+        d0 = minv @ self.b_m
+        b1 = self.b_c - self.C @ d0
+        b0 = self.b_k - self.K @ d0
+        a = np.zeros((2 * n, 2 * n))
+        a[:n, n:] = np.eye(n)
+        a[n:, :n] = -minv @ self.K
+        a[n:, n:] = -minv @ self.C
+        b = np.zeros((2 * n, 1))
+        mb1 = minv @ b1
+        b[:n, 0] = mb1
+        b[n:, 0] = minv @ (b0 - self.C @ mb1)
+        rows, direct = self.output_map(outputs)
+        c = np.zeros((len(outputs), 2 * n))
+        c[:, :n] = rows
+        d = (rows @ d0 + direct).reshape(-1, 1)
+        return a, b, c, d
+
+    def to_control(self, outputs: Sequence[str] = ("ee_z",)):
+        """The model as a python-control ``StateSpace`` (input: ground displacement [m]).
+
+        Args:
+            outputs: Output names (see :meth:`output_map`).
+        """
+        import control
+
+        a, b, c, d = self.state_space(outputs)
+        return control.ss(a, b, c, d, inputs=[self.input_name], outputs=list(outputs),
+                          states=[f"{s}{suffix}" for suffix in ("", "_dot") for s in self.free_names])
+
+    def first_order(self) -> np.ndarray:
+        """The 2n x 2n first-order system matrix of the free vibration [[0, I], [-M^-1 K, -M^-1 C]]."""
+        return self.state_space(())[0]
+
+
+def _q_arm(spec: ModelSpec, q: Sequence[float] | dict | None, config: str | None) -> tuple[float, ...]:
+    if isinstance(q, dict):
+        unknown = set(q) - set(spec.joint_names)
+        if unknown:
+            raise ConfigurationError(
+                f"unknown joints {sorted(unknown)} (joints: {', '.join(spec.joint_names)})",
+                file=spec.source, field="q")
+        base = dict(zip(spec.joint_names, spec.configuration(config)))
+        base.update({k: float(v) for k, v in q.items()})
+        q = [base[n] for n in spec.joint_names]
+    return spec.configuration(config, q)
+
+
+def damping_coefficient(stiffness: float, damping: float | None, ratio: float | None,
+                        modal_mass: float) -> float:
+    """The design's damping rule: ``c = damping`` or ``c = 2 zeta sqrt(k M_ii)``."""
+    if damping is not None:
+        return float(damping)
+    return 2.0 * float(ratio) * math.sqrt(stiffness * modal_mass)
+
+
+def linearize(spec: ModelSpec, q: Sequence[float] | dict | None = None, *,
+              config: str | None = None, gravity: bool = True, rigid: bool = False) -> LinearModel:
+    """Linearise a model at an arm configuration.
+
+    Args:
+        spec: The model.
+        q: Arm joint values [rad or m] (one per link, or a dict of some joints over ``config``).
+        config: A configuration name of the model (default ``"default"``).
+        gravity: Include the gravity stiffness (False: the seed paper's model).
+        rigid: Drop the isolator (Table I model).
+
+    Returns:
+        The linear model over the free DOFs.
+    """
+    from platvib.model import build
+
+    q_arm = _q_arm(spec, q, config)
+    if rigid:
+        spec = spec.rigid()
+    if not gravity and spec.gravity != 0:
+        spec = spec.without_gravity()
+    rb = build(spec)
+    qv = rb.q_full(q_arm)
+    m_full = rb.mass_matrix(qv)
+    names = rb.dof_names
+    n_all = len(names)
+    k_spring = np.zeros(n_all)
+    c_diag = np.zeros(n_all)
+    n_plat = n_all - len(spec.links)
+    for i, link in enumerate(spec.links):
+        j = n_plat + i
+        k_spring[j] = link.stiffness
+        c_diag[j] = damping_coefficient(link.stiffness, link.damping, link.damping_ratio,
+                                        m_full[j, j])
+    iso = spec.isolator
+    i_s = names.index("z_s")
+    if iso is not None:
+        k_spring[i_s] = iso.stiffness
+        c_diag[i_s] = damping_coefficient(iso.stiffness, iso.damping, iso.damping_ratio,
+                                          m_full[i_s, i_s])
+        if iso.has_tyre:
+            k_spring[0] = iso.tyre_stiffness
+            c_diag[0] = iso.tyre_damping
+    k_full = np.diag(k_spring)
+    if spec.gravity > 0:
+        k_full = k_full + rb.gravity_derivative(qv)
+        g_full = rb.gravity(qv)
+    else:
+        g_full = np.zeros(n_all)
+    c_full = np.diag(c_diag)
+    jac = rb.tool_jacobian(qv)
+
+    input_name = spec.input_dof()
+    if input_name in names:
+        b = names.index(input_name)
+        free = [i for i in range(n_all) if i != b]
+        b_m = -m_full[free, b]
+        b_c = -c_full[free, b]
+        b_k = -k_full[free, b]
+        tool_input = jac[:, b].copy()
+    else:  # tyre: the input is the ground under the tyre spring of z_u
+        free = list(range(n_all))
+        b_m = np.zeros(n_all)
+        b_c = np.zeros(n_all)
+        b_k = np.zeros(n_all)
+        b_k[0] = iso.tyre_stiffness
+        b_c[0] = iso.tyre_damping
+        tool_input = np.zeros(3)
+    ix = np.ix_(free, free)
+    return LinearModel(
+        spec=spec,
+        q=dict(zip(spec.joint_names, q_arm)),
+        dof_names=names,
+        free_names=tuple(names[i] for i in free),
+        input_name=input_name,
+        M=m_full[ix],
+        C=c_full[ix],
+        K=k_full[ix],
+        K_spring=np.diag(k_spring[free]),
+        b_m=b_m,
+        b_c=b_c,
+        b_k=b_k,
+        M_full=m_full,
+        gravity_load=g_full[free],
+        tool_jacobian=jac[:, free],
+        tool_input=tool_input,
+        tool_position=rb.tool_position(qv),
+    )

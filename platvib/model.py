@@ -1,0 +1,112 @@
+"""The Pinocchio model of a platvib spec (Pinocchio stays behind this module and linear.py).
+
+:func:`build` turns a validated :class:`~platvib.spec.ModelSpec` into its generated
+URDF and a Pinocchio model, cached per spec, and offers the few rigid-body
+quantities the linear model needs: the mass matrix (CRBA), the generalised gravity
+and its derivative, and the tool Jacobian.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from platvib.spec import ModelSpec
+from platvib.urdf import generate_urdf
+
+
+@dataclass
+class RigidBodyModel:
+    """A Pinocchio model with its names.
+
+    Attributes:
+        spec: The model spec it was built from.
+        urdf: The generated URDF text.
+        model: ``pinocchio.Model``.
+        data: ``pinocchio.Data`` (scratch; not thread-safe).
+        dof_names: DOF names in velocity order (equal to the spec's ``dof_names()``).
+        tool_frame: Frame id of ``tool``.
+    """
+
+    spec: ModelSpec
+    urdf: str
+    model: Any
+    data: Any
+    dof_names: tuple[str, ...]
+    tool_frame: int
+
+    @property
+    def nv(self) -> int:
+        """Number of DOFs."""
+        return int(self.model.nv)
+
+    def q_full(self, q_arm) -> np.ndarray:
+        """The full configuration vector (platform DOFs at 0) for arm values ``q_arm``."""
+        q = np.zeros(self.model.nq)
+        n_plat = self.nv - len(self.spec.links)
+        q[n_plat:] = np.asarray(q_arm, dtype=float)
+        return q
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) by CRBA, symmetric [kg, kg m, kg m^2]."""
+        import pinocchio as pin
+
+        m = pin.crba(self.model, self.data, q)
+        m = np.array(m)
+        iu = np.triu_indices_from(m, 1)
+        m.T[iu] = m[iu]
+        return m
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Generalised gravity g(q) (left-hand side of the equations of motion) [N, N m]."""
+        import pinocchio as pin
+
+        return np.array(pin.computeGeneralizedGravity(self.model, self.data, q))
+
+    def gravity_derivative(self, q: np.ndarray) -> np.ndarray:
+        """dg/dq, the gravity stiffness, symmetrised [N/m, N m/rad]."""
+        import pinocchio as pin
+
+        dg = np.array(pin.computeGeneralizedGravityDerivatives(self.model, self.data, q))
+        return 0.5 * (dg + dg.T)
+
+    def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """3 x nv translational Jacobian of the tool point, ground-frame axes [m/m, m/rad]."""
+        import pinocchio as pin
+
+        jac = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame,
+                                       pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return np.array(jac[:3, :])
+
+    def tool_position(self, q: np.ndarray) -> np.ndarray:
+        """Tool point in the ground frame [m]."""
+        import pinocchio as pin
+
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array(self.data.oMf[self.tool_frame].translation)
+
+
+@functools.lru_cache(maxsize=64)
+def build(spec: ModelSpec) -> RigidBodyModel:
+    """Build (and cache) the Pinocchio model of a spec through its generated URDF.
+
+    Args:
+        spec: A validated model spec.
+
+    Returns:
+        The rigid-body model with gravity ``(0, 0, -spec.gravity)``.
+    """
+    import pinocchio as pin
+
+    urdf = generate_urdf(spec)
+    model = pin.buildModelFromXML(urdf)
+    model.gravity.linear = np.array([0.0, 0.0, -spec.gravity])
+    names = tuple(model.names[i] for i in range(1, model.njoints))
+    expected = spec.dof_names()
+    if names != expected or model.nv != len(expected) or model.nq != len(expected):
+        raise RuntimeError(f"internal: Pinocchio joints {names} differ from the spec's {expected}")
+    return RigidBodyModel(spec=spec, urdf=urdf, model=model, data=model.createData(),
+                          dof_names=names, tool_frame=model.getFrameId("tool"))

@@ -1,0 +1,28 @@
+"""Figures (matplotlib stays behind this package; it is imported only when a figure is drawn).
+
+Each topic has its own module; the names below are loaded lazily:
+
+- :func:`bode` (``platvib.plot.responses``): Bode diagrams, several responses overlaid.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "bode": "platvib.plot.responses",
+    "figure": "platvib.plot._base",
+    "save": "platvib.plot._base",
+}
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'platvib.plot' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+def register(name: str, module: str) -> None:
+    """Add a lazily loaded figure function (used by the topic modules' authors)."""
+    _EXPORTS[name] = module
