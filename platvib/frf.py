@@ -19,16 +19,22 @@ from platvib.linear import LinearModel
 TWO_PI = 2.0 * math.pi
 
 
-def frequency_grid(fmin_hz: float = 1.0, fmax_hz: float = 100.0, points: int = 100,
-                   log: bool = False) -> np.ndarray:
+def frequency_grid(
+    fmin_hz: float = 1.0, fmax_hz: float = 100.0, points: int = 100, log: bool = False
+) -> np.ndarray:
     """A frequency grid [Hz], linear (the paper's 1-100 Hz, 100 points) or logarithmic.
 
     Raises:
         ArgumentError: non-positive or inverted bounds, fewer than 2 points.
     """
-    if not (math.isfinite(fmin_hz) and math.isfinite(fmax_hz)) or fmin_hz <= 0 or fmax_hz <= fmin_hz:
-        raise ArgumentError(f"need 0 < fmin < fmax, got fmin={fmin_hz:g}, fmax={fmax_hz:g}",
-                            field="--fmin/--fmax")
+    if (
+        not (math.isfinite(fmin_hz) and math.isfinite(fmax_hz))
+        or fmin_hz <= 0
+        or fmax_hz <= fmin_hz
+    ):
+        raise ArgumentError(
+            f"need 0 < fmin < fmax, got fmin={fmin_hz:g}, fmax={fmax_hz:g}", field="--fmin/--fmax"
+        )
     if points < 2 or points > 10_000_000:
         raise ArgumentError(f"need 2 to 10^7 points, got {points}", field="--points")
     if log:
@@ -86,8 +92,10 @@ class FrequencyResponse:
         except ValueError:
             from platvib.errors import OutputError
 
-            raise OutputError(f"no output {output!r} in this response "
-                              f"(outputs: {', '.join(self.outputs)})", field="output") from None
+            raise OutputError(
+                f"no output {output!r} in this response (outputs: {', '.join(self.outputs)})",
+                field="output",
+            ) from None
 
     def to_dict(self, output: str | int = 0) -> dict:
         """JSON-ready dict with the design's keys for ``platvib frf --json``."""
@@ -108,8 +116,9 @@ class FrequencyResponse:
         """Write one output as CSV: frequency_hz, magnitude, magnitude_db, phase_deg, real, imag."""
         i = self._index(output)
         h = self.response[i]
-        table = np.column_stack([self.frequency_hz, np.abs(h), self.magnitude_db(i),
-                                 self.phase_deg(i), h.real, h.imag])
+        table = np.column_stack(
+            [self.frequency_hz, np.abs(h), self.magnitude_db(i), self.phase_deg(i), h.real, h.imag]
+        )
         header = "frequency_hz,magnitude,magnitude_db,phase_deg,real,imag"
         np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.12g")
 
@@ -129,8 +138,9 @@ def response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:
     return x.T
 
 
-def frf(lin: LinearModel, outputs: str | Sequence[str] = "ee_z",
-        frequency_hz: np.ndarray | None = None) -> FrequencyResponse:
+def frf(
+    lin: LinearModel, outputs: str | Sequence[str] = "ee_z", frequency_hz: np.ndarray | None = None
+) -> FrequencyResponse:
     """Frequency response from the input displacement to outputs.
 
     Args:
@@ -146,6 +156,10 @@ def frf(lin: LinearModel, outputs: str | Sequence[str] = "ee_z",
     rows, direct = lin.output_map(names)
     x = response_matrix(lin, TWO_PI * freq)
     h = rows @ x + direct[:, None]
-    return FrequencyResponse(frequency_hz=freq, response=h, outputs=names,
-                             input_name=lin.input_name,
-                             units=tuple(lin.output_units(n) for n in names))
+    return FrequencyResponse(
+        frequency_hz=freq,
+        response=h,
+        outputs=names,
+        input_name=lin.input_name,
+        units=tuple(lin.output_units(n) for n in names),
+    )

@@ -122,7 +122,8 @@ class LinearModel:
             else:
                 raise OutputError(
                     f"unknown output {name!r} (valid: {', '.join(self.output_names())})",
-                    field="output")
+                    field="output",
+                )
         return rows, direct
 
     # ------------------------------------------------------------------ state space
@@ -167,37 +168,55 @@ class LinearModel:
         import control
 
         a, b, c, d = self.state_space(outputs)
-        return control.ss(a, b, c, d, inputs=[self.input_name], outputs=list(outputs),
-                          states=[f"{s}{suffix}" for suffix in ("", "_dot") for s in self.free_names])
+        return control.ss(
+            a,
+            b,
+            c,
+            d,
+            inputs=[self.input_name],
+            outputs=list(outputs),
+            states=[f"{s}{suffix}" for suffix in ("", "_dot") for s in self.free_names],
+        )
 
     def first_order(self) -> np.ndarray:
         """The 2n x 2n first-order system matrix of the free vibration [[0, I], [-M^-1 K, -M^-1 C]]."""
         return self.state_space(())[0]
 
 
-def _q_arm(spec: ModelSpec, q: Sequence[float] | dict | None, config: str | None) -> tuple[float, ...]:
+def _q_arm(
+    spec: ModelSpec, q: Sequence[float] | dict | None, config: str | None
+) -> tuple[float, ...]:
     if isinstance(q, dict):
         unknown = set(q) - set(spec.joint_names)
         if unknown:
             raise ConfigurationError(
                 f"unknown joints {sorted(unknown)} (joints: {', '.join(spec.joint_names)})",
-                file=spec.source, field="q")
+                file=spec.source,
+                field="q",
+            )
         base = dict(zip(spec.joint_names, spec.configuration(config)))
         base.update({k: float(v) for k, v in q.items()})
         q = [base[n] for n in spec.joint_names]
     return spec.configuration(config, q)
 
 
-def damping_coefficient(stiffness: float, damping: float | None, ratio: float | None,
-                        modal_mass: float) -> float:
+def damping_coefficient(
+    stiffness: float, damping: float | None, ratio: float | None, modal_mass: float
+) -> float:
     """The design's damping rule: ``c = damping`` or ``c = 2 zeta sqrt(k M_ii)``."""
     if damping is not None:
         return float(damping)
     return 2.0 * float(ratio) * math.sqrt(stiffness * modal_mass)
 
 
-def linearize(spec: ModelSpec, q: Sequence[float] | dict | None = None, *,
-              config: str | None = None, gravity: bool = True, rigid: bool = False) -> LinearModel:
+def linearize(
+    spec: ModelSpec,
+    q: Sequence[float] | dict | None = None,
+    *,
+    config: str | None = None,
+    gravity: bool = True,
+    rigid: bool = False,
+) -> LinearModel:
     """Linearise a model at an arm configuration.
 
     Args:
@@ -228,14 +247,16 @@ def linearize(spec: ModelSpec, q: Sequence[float] | dict | None = None, *,
     for i, link in enumerate(spec.links):
         j = n_plat + i
         k_spring[j] = link.stiffness
-        c_diag[j] = damping_coefficient(link.stiffness, link.damping, link.damping_ratio,
-                                        m_full[j, j])
+        c_diag[j] = damping_coefficient(
+            link.stiffness, link.damping, link.damping_ratio, m_full[j, j]
+        )
     iso = spec.isolator
     i_s = names.index("z_s")
     if iso is not None:
         k_spring[i_s] = iso.stiffness
-        c_diag[i_s] = damping_coefficient(iso.stiffness, iso.damping, iso.damping_ratio,
-                                          m_full[i_s, i_s])
+        c_diag[i_s] = damping_coefficient(
+            iso.stiffness, iso.damping, iso.damping_ratio, m_full[i_s, i_s]
+        )
         if iso.has_tyre:
             k_spring[0] = iso.tyre_stiffness
             c_diag[0] = iso.tyre_damping

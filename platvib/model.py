@@ -77,8 +77,9 @@ class RigidBodyModel:
         """3 x nv translational Jacobian of the tool point, ground-frame axes [m/m, m/rad]."""
         import pinocchio as pin
 
-        jac = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame,
-                                       pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        jac = pin.computeFrameJacobian(
+            self.model, self.data, q, self.tool_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
         return np.array(jac[:3, :])
 
     def tool_position(self, q: np.ndarray) -> np.ndarray:
@@ -108,5 +109,11 @@ def build(spec: ModelSpec) -> RigidBodyModel:
     expected = spec.dof_names()
     if names != expected or model.nv != len(expected) or model.nq != len(expected):
         raise RuntimeError(f"internal: Pinocchio joints {names} differ from the spec's {expected}")
-    return RigidBodyModel(spec=spec, urdf=urdf, model=model, data=model.createData(),
-                          dof_names=names, tool_frame=model.getFrameId("tool"))
+    return RigidBodyModel(
+        spec=spec,
+        urdf=urdf,
+        model=model,
+        data=model.createData(),
+        dof_names=names,
+        tool_frame=model.getFrameId("tool"),
+    )

@@ -138,8 +138,9 @@ def _reduce(lin: LinearModel) -> tuple[np.ndarray, np.ndarray]:
     return linv, 0.5 * (kt + kt.T)
 
 
-def undamped(lin: LinearModel, reduced: tuple[np.ndarray, np.ndarray] | None = None
-             ) -> tuple[np.ndarray, np.ndarray]:
+def undamped(
+    lin: LinearModel, reduced: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Natural angular frequencies [rad/s] and mass-normalised shapes of ``K phi = w^2 M phi``.
 
     Args:
@@ -155,7 +156,9 @@ def undamped(lin: LinearModel, reduced: tuple[np.ndarray, np.ndarray] | None = N
         raise UnstableError(
             f"the configuration is statically unstable: K - omega^2 M has a negative eigenvalue "
             f"{w2[0]:.6g} s^-2 (gravity stiffness exceeds the springs)",
-            file=lin.spec.source, field="q")
+            file=lin.spec.source,
+            field="q",
+        )
     phi = linv.T @ y
     # a deterministic sign: largest component positive
     idx = np.argmax(np.abs(phi), axis=0)
@@ -164,8 +167,9 @@ def undamped(lin: LinearModel, reduced: tuple[np.ndarray, np.ndarray] | None = N
     return np.sqrt(w2), phi * signs
 
 
-def damped_eigenvalues(lin: LinearModel, reduced: tuple[np.ndarray, np.ndarray] | None = None
-                       ) -> np.ndarray:
+def damped_eigenvalues(
+    lin: LinearModel, reduced: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
     """Eigenvalues of the first-order system with ``Im >= 0``, ascending in ``Im`` [1/s]."""
     linv, kt = reduced if reduced is not None else _reduce(lin)
     ct = linv @ lin.C @ linv.T
@@ -243,5 +247,11 @@ def modes(lin: LinearModel) -> Modes:
     col = lin.M_full[:, 0]
     free_idx = [lin.dof_names.index(n) for n in lin.free_names]
     participation = phi.T @ col[free_idx]
-    return Modes(linear=lin, omega=omega, shapes=phi, eigenvalues=lam,
-                 participation=participation, total_mass=float(lin.M_full[0, 0]))
+    return Modes(
+        linear=lin,
+        omega=omega,
+        shapes=phi,
+        eigenvalues=lam,
+        participation=participation,
+        total_mass=float(lin.M_full[0, 0]),
+    )

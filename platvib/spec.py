@@ -64,9 +64,7 @@ class _Checker:
         for key in tbl:
             if key not in allowed:
                 where = f"{prefix}.{key}" if prefix else key
-                raise self.fail(
-                    where, f"unknown key (valid keys: {', '.join(sorted(allowed))})"
-                )
+                raise self.fail(where, f"unknown key (valid keys: {', '.join(sorted(allowed))})")
 
     def number(
         self,
@@ -84,11 +82,19 @@ class _Checker:
             if default is dataclasses.MISSING:
                 raise self.fail(fieldname, "missing (required)")
             return default
-        return self.value(tbl[key], fieldname, positive=positive, nonnegative=nonnegative,
-                          maximum=maximum)
+        return self.value(
+            tbl[key], fieldname, positive=positive, nonnegative=nonnegative, maximum=maximum
+        )
 
-    def value(self, raw: Any, fieldname: str, *, positive: bool = False,
-              nonnegative: bool = False, maximum: float = _MAX_ABS) -> float:
+    def value(
+        self,
+        raw: Any,
+        fieldname: str,
+        *,
+        positive: bool = False,
+        nonnegative: bool = False,
+        maximum: float = _MAX_ABS,
+    ) -> float:
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
             raise self.fail(fieldname, f"must be a number, got {_typename(raw)} {raw!r}")
         x = float(raw)
@@ -102,8 +108,15 @@ class _Checker:
             raise self.fail(fieldname, f"must be at most {maximum:g} in magnitude, got {x:g}")
         return x
 
-    def vector(self, tbl: Mapping[str, Any], key: str, prefix: str, lengths: Sequence[int],
-               *, default: Any = dataclasses.MISSING) -> tuple[float, ...]:
+    def vector(
+        self,
+        tbl: Mapping[str, Any],
+        key: str,
+        prefix: str,
+        lengths: Sequence[int],
+        *,
+        default: Any = dataclasses.MISSING,
+    ) -> tuple[float, ...]:
         fieldname = f"{prefix}.{key}" if prefix else key
         if key not in tbl:
             if default is dataclasses.MISSING:
@@ -117,8 +130,15 @@ class _Checker:
             raise self.fail(fieldname, f"must have {want} elements, got {len(raw)}")
         return tuple(self.value(v, f"{fieldname}[{i}]") for i, v in enumerate(raw))
 
-    def string(self, tbl: Mapping[str, Any], key: str, prefix: str, *, default: Any = dataclasses.MISSING,
-               choices: Sequence[str] | None = None) -> str:
+    def string(
+        self,
+        tbl: Mapping[str, Any],
+        key: str,
+        prefix: str,
+        *,
+        default: Any = dataclasses.MISSING,
+        choices: Sequence[str] | None = None,
+    ) -> str:
         fieldname = f"{prefix}.{key}" if prefix else key
         if key not in tbl:
             if default is dataclasses.MISSING:
@@ -133,8 +153,14 @@ class _Checker:
 
 
 def _typename(value: Any) -> str:
-    return {dict: "table", list: "array", str: "string", bool: "boolean", int: "integer",
-            float: "number"}.get(type(value), type(value).__name__)
+    return {
+        dict: "table",
+        list: "array",
+        str: "string",
+        bool: "boolean",
+        int: "integer",
+        float: "number",
+    }.get(type(value), type(value).__name__)
 
 
 def inertia_matrix(values: Sequence[float]) -> tuple[tuple[float, float, float], ...]:
@@ -147,8 +173,9 @@ def inertia_matrix(values: Sequence[float]) -> tuple[tuple[float, float, float],
     return ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
 
 
-def check_inertia(values: Sequence[float], *, file: str | None, fieldname: str,
-                  rel_tol: float = 1e-9) -> tuple[float, ...]:
+def check_inertia(
+    values: Sequence[float], *, file: str | None, fieldname: str, rel_tol: float = 1e-9
+) -> tuple[float, ...]:
     """Check a rigid-body inertia tensor: positive definite, triangle inequality.
 
     Args:
@@ -171,13 +198,17 @@ def check_inertia(values: Sequence[float], *, file: str | None, fieldname: str,
     if eig[0] <= 1e-12 * scale or eig[0] <= 0:
         raise SpecError(
             f"inertia is not positive definite (principal moments {', '.join(f'{e:.6g}' for e in eig)})",
-            file=file, field=fieldname)
+            file=file,
+            field=fieldname,
+        )
     a, b, c = eig
     if a + b < c * (1 - rel_tol):
         raise SpecError(
             f"principal moments {a:.6g}, {b:.6g}, {c:.6g} violate the triangle inequality "
             f"({a:.6g} + {b:.6g} < {c:.6g}): no rigid body has them",
-            file=file, field=fieldname)
+            file=file,
+            field=fieldname,
+        )
     full = tuple(float(v) for v in values)
     if len(full) == 3:
         full = full + (0.0, 0.0, 0.0)
@@ -347,16 +378,18 @@ class ModelSpec:
     def with_isolator(self, **changes: Any) -> ModelSpec:
         """This model with isolator fields replaced (e.g. ``stiffness=...``)."""
         if self.isolator is None:
-            raise SpecError("the model has no [isolator] section", file=self.source,
-                            field="isolator")
+            raise SpecError(
+                "the model has no [isolator] section", file=self.source, field="isolator"
+            )
         if "damping" in changes and "damping_ratio" not in changes:
             changes["damping_ratio"] = None
         if "damping_ratio" in changes and "damping" not in changes:
             changes["damping"] = None
         return dataclasses.replace(self, isolator=dataclasses.replace(self.isolator, **changes))
 
-    def configuration(self, name: str | None = None, q: Sequence[float] | None = None
-                      ) -> tuple[float, ...]:
+    def configuration(
+        self, name: str | None = None, q: Sequence[float] | None = None
+    ) -> tuple[float, ...]:
         """Arm joint values [rad or m] from a configuration name or explicit values.
 
         Args:
@@ -374,7 +407,9 @@ class ModelSpec:
             if len(values) != n:
                 raise ConfigurationError(
                     f"needs {n} values (one per joint: {', '.join(self.joint_names)}), got {len(values)}",
-                    file=self.source, field="q")
+                    file=self.source,
+                    field="q",
+                )
             if not all(math.isfinite(v) for v in values):
                 raise ConfigurationError("values must be finite", file=self.source, field="q")
             return values
@@ -382,8 +417,11 @@ class ModelSpec:
             return self.configurations.get("default", (0.0,) * n)
         if name not in self.configurations:
             known = ", ".join(sorted(self.configurations)) or "none"
-            raise ConfigurationError(f"unknown configuration {name!r} (known: {known})",
-                                     file=self.source, field="configurations")
+            raise ConfigurationError(
+                f"unknown configuration {name!r} (known: {known})",
+                file=self.source,
+                field="configurations",
+            )
         return self.configurations[name]
 
     def joint_range(self, name: str) -> tuple[float, float]:
@@ -393,11 +431,15 @@ class ModelSpec:
                 return link.range if link.range is not None else (-math.pi, math.pi)
         from platvib.errors import ConfigurationError
 
-        raise ConfigurationError(f"no joint {name!r} (joints: {', '.join(self.joint_names)})",
-                                 file=self.source, field="joint")
+        raise ConfigurationError(
+            f"no joint {name!r} (joints: {', '.join(self.joint_names)})",
+            file=self.source,
+            field="joint",
+        )
 
 
 # --------------------------------------------------------------------------- validation
+
 
 def _validate_obj(obj: Any, kind: str) -> None:
     """Validate a dataclass built directly in Python (the loader checks files field by field)."""
@@ -418,7 +460,9 @@ def _validate_obj(obj: Any, kind: str) -> None:
         if obj.range is not None:
             lo, hi = obj.range
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise chk.fail("range", f"must be [low, high] with low < high, got {list(obj.range)}")
+                raise chk.fail(
+                    "range", f"must be [low, high] with low < high, got {list(obj.range)}"
+                )
         if not isinstance(obj.name, str) or not obj.name.isidentifier():
             raise chk.fail("name", f"must be an identifier (letters, digits, _), got {obj.name!r}")
     elif kind == "platform":
@@ -448,8 +492,10 @@ def _validate_obj(obj: Any, kind: str) -> None:
             seen.add(link.name)
         for cname, values in obj.configurations.items():
             if len(values) != len(obj.links):
-                raise chk.fail(f"configurations.{cname}",
-                               f"needs {len(obj.links)} values (one per link), got {len(values)}")
+                raise chk.fail(
+                    f"configurations.{cname}",
+                    f"needs {len(obj.links)} values (one per link), got {len(values)}",
+                )
 
 
 def _check_damping(chk: _Checker, damping: float | None, ratio: float | None, prefix: str) -> None:
@@ -469,10 +515,30 @@ def _check_damping(chk: _Checker, damping: float | None, ratio: float | None, pr
 _TOP_KEYS = ("name", "description", "gravity", "platform", "isolator", "links", "configurations")
 _PLATFORM_KEYS = ("mass", "inertia", "height", "mount")
 _MOUNT_KEYS = ("xyz", "rpy")
-_ISOLATOR_KEYS = ("unsprung_mass", "unsprung_inertia", "stiffness", "damping", "damping_ratio",
-                  "tyre_stiffness", "tyre_damping")
-_LINK_KEYS = ("name", "joint", "theta", "d", "a", "alpha", "mass", "com", "inertia", "stiffness",
-              "damping", "damping_ratio", "range")
+_ISOLATOR_KEYS = (
+    "unsprung_mass",
+    "unsprung_inertia",
+    "stiffness",
+    "damping",
+    "damping_ratio",
+    "tyre_stiffness",
+    "tyre_damping",
+)
+_LINK_KEYS = (
+    "name",
+    "joint",
+    "theta",
+    "d",
+    "a",
+    "alpha",
+    "mass",
+    "com",
+    "inertia",
+    "stiffness",
+    "damping",
+    "damping_ratio",
+    "range",
+)
 
 
 def resolve_model_path(name_or_path: str | Path) -> Path:
@@ -490,7 +556,8 @@ def resolve_model_path(name_or_path: str | Path) -> Path:
         return path
     raise ModelNotFoundError(
         f"no such model file, and not a built-in model (built-in: {', '.join(builtin_models())})",
-        file=text)
+        file=text,
+    )
 
 
 def load_model(name_or_path: str | Path = "paper") -> ModelSpec:
@@ -522,8 +589,9 @@ def load_model(name_or_path: str | Path = "paper") -> ModelSpec:
     return parse_model(data, source=shown, default_name=default_name)
 
 
-def parse_model(data: Mapping[str, Any], *, source: str | None = None,
-                default_name: str = "model") -> ModelSpec:
+def parse_model(
+    data: Mapping[str, Any], *, source: str | None = None, default_name: str = "model"
+) -> ModelSpec:
     """Build a validated :class:`ModelSpec` from a parsed TOML document.
 
     Args:
@@ -551,11 +619,16 @@ def parse_model(data: Mapping[str, Any], *, source: str | None = None,
         mount_rpy = chk.vector(mtab, "rpy", "platform.mount", (3,), default=mount_rpy)
     pinertia = chk.vector(ptab, "inertia", "platform", (3, 6))
     pinertia = check_inertia(pinertia, file=source, fieldname="platform.inertia")
-    platform = _build(chk, "platform", Platform,
-                      mass=chk.number(ptab, "mass", "platform", positive=True),
-                      inertia=pinertia,
-                      height=chk.number(ptab, "height", "platform"),
-                      mount_xyz=mount_xyz, mount_rpy=mount_rpy)
+    platform = _build(
+        chk,
+        "platform",
+        Platform,
+        mass=chk.number(ptab, "mass", "platform", positive=True),
+        inertia=pinertia,
+        height=chk.number(ptab, "height", "platform"),
+        mount_xyz=mount_xyz,
+        mount_rpy=mount_rpy,
+    )
 
     isolator = None
     if "isolator" in data:
@@ -569,14 +642,20 @@ def parse_model(data: Mapping[str, Any], *, source: str | None = None,
             tyre_k = chk.number(itab, "tyre_stiffness", "isolator", positive=True, maximum=1e15)
         elif "tyre_damping" in itab:
             raise chk.fail("isolator.tyre_damping", "given without tyre_stiffness")
-        isolator = _build(chk, "isolator", Isolator,
-                          unsprung_mass=chk.number(itab, "unsprung_mass", "isolator", positive=True),
-                          unsprung_inertia=uinertia,
-                          stiffness=chk.number(itab, "stiffness", "isolator", positive=True,
-                                               maximum=1e15),
-                          damping=damping, damping_ratio=ratio, tyre_stiffness=tyre_k,
-                          tyre_damping=chk.number(itab, "tyre_damping", "isolator", default=0.0,
-                                                  nonnegative=True, maximum=1e15))
+        isolator = _build(
+            chk,
+            "isolator",
+            Isolator,
+            unsprung_mass=chk.number(itab, "unsprung_mass", "isolator", positive=True),
+            unsprung_inertia=uinertia,
+            stiffness=chk.number(itab, "stiffness", "isolator", positive=True, maximum=1e15),
+            damping=damping,
+            damping_ratio=ratio,
+            tyre_stiffness=tyre_k,
+            tyre_damping=chk.number(
+                itab, "tyre_damping", "isolator", default=0.0, nonnegative=True, maximum=1e15
+            ),
+        )
 
     if "links" not in data:
         raise chk.fail("links", "missing: the arm needs at least one [[links]] row")
@@ -595,26 +674,40 @@ def parse_model(data: Mapping[str, Any], *, source: str | None = None,
         default_name = f"theta{i + 1}" if joint == "revolute" else f"d{i + 1}"
         lname = chk.string(ltab, "name", pre, default=default_name)
         if not lname.isidentifier():
-            raise chk.fail(f"{pre}.name", f"must be an identifier (letters, digits, _), got {lname!r}")
-        inertia = check_inertia(chk.vector(ltab, "inertia", pre, (3, 6)), file=source,
-                                fieldname=f"{pre}.inertia")
+            raise chk.fail(
+                f"{pre}.name", f"must be an identifier (letters, digits, _), got {lname!r}"
+            )
+        inertia = check_inertia(
+            chk.vector(ltab, "inertia", pre, (3, 6)), file=source, fieldname=f"{pre}.inertia"
+        )
         damping, ratio = _read_damping(chk, ltab, pre)
         rng = None
         if "range" in ltab:
             rng = chk.vector(ltab, "range", pre, (2,))
             if not rng[0] < rng[1]:
-                raise chk.fail(f"{pre}.range", f"must be [low, high] with low < high, got {list(rng)}")
-        links.append(_build(chk, pre, Link,
-                            name=lname, joint=joint,
-                            theta=chk.number(ltab, "theta", pre, default=0.0),
-                            d=chk.number(ltab, "d", pre, default=0.0),
-                            a=chk.number(ltab, "a", pre, default=0.0),
-                            alpha=chk.number(ltab, "alpha", pre, default=0.0),
-                            mass=chk.number(ltab, "mass", pre, positive=True),
-                            com=chk.vector(ltab, "com", pre, (3,)),
-                            inertia=inertia,
-                            stiffness=chk.number(ltab, "stiffness", pre, positive=True, maximum=1e15),
-                            damping=damping, damping_ratio=ratio, range=rng))
+                raise chk.fail(
+                    f"{pre}.range", f"must be [low, high] with low < high, got {list(rng)}"
+                )
+        links.append(
+            _build(
+                chk,
+                pre,
+                Link,
+                name=lname,
+                joint=joint,
+                theta=chk.number(ltab, "theta", pre, default=0.0),
+                d=chk.number(ltab, "d", pre, default=0.0),
+                a=chk.number(ltab, "a", pre, default=0.0),
+                alpha=chk.number(ltab, "alpha", pre, default=0.0),
+                mass=chk.number(ltab, "mass", pre, positive=True),
+                com=chk.vector(ltab, "com", pre, (3,)),
+                inertia=inertia,
+                stiffness=chk.number(ltab, "stiffness", pre, positive=True, maximum=1e15),
+                damping=damping,
+                damping_ratio=ratio,
+                range=rng,
+            )
+        )
 
     configurations: dict[str, tuple[float, ...]] = {}
     if "configurations" in data:
@@ -622,13 +715,24 @@ def parse_model(data: Mapping[str, Any], *, source: str | None = None,
         for cname in ctab:
             configurations[cname] = chk.vector(ctab, cname, "configurations", (len(links),))
 
-    return _build(chk, "", ModelSpec, name=name, description=description, gravity=gravity,
-                  platform=platform, isolator=isolator, links=tuple(links),
-                  configurations=configurations, source=source)
+    return _build(
+        chk,
+        "",
+        ModelSpec,
+        name=name,
+        description=description,
+        gravity=gravity,
+        platform=platform,
+        isolator=isolator,
+        links=tuple(links),
+        configurations=configurations,
+        source=source,
+    )
 
 
-def _read_damping(chk: _Checker, tbl: Mapping[str, Any], prefix: str
-                  ) -> tuple[float | None, float | None]:
+def _read_damping(
+    chk: _Checker, tbl: Mapping[str, Any], prefix: str
+) -> tuple[float | None, float | None]:
     if "damping" in tbl and "damping_ratio" in tbl:
         raise chk.fail(f"{prefix}.damping", "give either damping or damping_ratio, not both")
     if "damping" in tbl:

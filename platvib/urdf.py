@@ -89,7 +89,8 @@ def generate_urdf(spec: ModelSpec) -> str:
             f'    <parent link="{parent}"/>\n    <child link="{child}"/>\n'
             f'    <origin xyz="0 0 {_num(z)}" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>\n'
             '    <limit lower="-1" upper="1" effort="1e9" velocity="1e3"/>\n'
-            "  </joint>\n")
+            "  </joint>\n"
+        )
 
     def body(name: str, mass: float, inertia6) -> None:
         out.append(f'  <link name="{name}">\n')
@@ -112,9 +113,10 @@ def generate_urdf(spec: ModelSpec) -> str:
         out.append(
             f'  <joint name="{link.name}" type="{link.joint}">\n'
             f'    <parent link="{parent}"/>\n    <child link="{child}"/>\n'
-            f"    {_origin(origin)}\n    <axis xyz=\"0 0 1\"/>\n"
+            f'    {_origin(origin)}\n    <axis xyz="0 0 1"/>\n'
             f'    <limit lower="{_num(lo)}" upper="{_num(hi)}" effort="1e9" velocity="1e3"/>\n'
-            "  </joint>\n")
+            "  </joint>\n"
+        )
         com, inertia = link_inertial_in_joint_frame(link)
         out.append(f'  <link name="{child}">\n')
         out.append(_inertial(link.mass, com, inertia))
@@ -126,6 +128,7 @@ def generate_urdf(spec: ModelSpec) -> str:
         f'    <parent link="{parent}"/>\n    <child link="tool"/>\n'
         f"    {_origin(origin)}\n"
         "  </joint>\n"
-        '  <link name="tool"/>\n')
+        '  <link name="tool"/>\n'
+    )
     out.append("</robot>\n")
     return "".join(out)

@@ -14,23 +14,37 @@ from platvib.errors import ArgumentError, ConfigurationError
 def add_model_args(parser: argparse.ArgumentParser, *, model: bool = True) -> None:
     """The flags every model command takes: MODEL, --config/--q, --rigid, --no-gravity, --json."""
     if model:
-        parser.add_argument("model", nargs="?", default="paper", metavar="MODEL",
-                            help="built-in model name or path to a model file (default: paper)")
-    parser.add_argument("--config", metavar="NAME",
-                        help="named arm configuration of the model (default: 'default')")
-    parser.add_argument("--q", metavar="V1,V2,...",
-                        help="arm joint values [rad or m], comma separated (write --q=-1.2,0.5)")
-    parser.add_argument("--rigid", action="store_true",
-                        help="drop the isolator (Table I model: rigid wheels)")
-    parser.add_argument("--no-gravity", action="store_true",
-                        help="drop the gravity stiffness (the seed paper's model)")
+        parser.add_argument(
+            "model",
+            nargs="?",
+            default="paper",
+            metavar="MODEL",
+            help="built-in model name or path to a model file (default: paper)",
+        )
+    parser.add_argument(
+        "--config", metavar="NAME", help="named arm configuration of the model (default: 'default')"
+    )
+    parser.add_argument(
+        "--q",
+        metavar="V1,V2,...",
+        help="arm joint values [rad or m], comma separated (write --q=-1.2,0.5)",
+    )
+    parser.add_argument(
+        "--rigid", action="store_true", help="drop the isolator (Table I model: rigid wheels)"
+    )
+    parser.add_argument(
+        "--no-gravity",
+        action="store_true",
+        help="drop the gravity stiffness (the seed paper's model)",
+    )
     add_json_arg(parser)
 
 
 def add_json_arg(parser: argparse.ArgumentParser) -> None:
     """The --json flag."""
-    parser.add_argument("--json", action="store_true",
-                        help="print one JSON document on stdout and nothing else")
+    parser.add_argument(
+        "--json", action="store_true", help="print one JSON document on stdout and nothing else"
+    )
 
 
 def parse_floats(text: str, field: str) -> list[float]:
@@ -38,7 +52,9 @@ def parse_floats(text: str, field: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise ArgumentError(f"expected comma-separated numbers, got {text!r}", field=field) from None
+        raise ArgumentError(
+            f"expected comma-separated numbers, got {text!r}", field=field
+        ) from None
     if not values or not all(math.isfinite(v) for v in values):
         raise ArgumentError(f"expected finite comma-separated numbers, got {text!r}", field=field)
     return values

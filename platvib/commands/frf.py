@@ -6,11 +6,13 @@ from platvib.commands._common import add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
-    p = sub.add_parser("frf", help="frequency response from the ground input to an output",
-                       description=__doc__)
+    p = sub.add_parser(
+        "frf", help="frequency response from the ground input to an output", description=__doc__
+    )
     add_model_args(p)
-    p.add_argument("--output", default="ee_z",
-                   help="a DOF name or ee_x, ee_y, ee_z (default: ee_z)")
+    p.add_argument(
+        "--output", default="ee_z", help="a DOF name or ee_x, ee_y, ee_z (default: ee_z)"
+    )
     p.add_argument("--fmin", type=float, default=1.0, help="lowest frequency [Hz] (default 1)")
     p.add_argument("--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)")
     p.add_argument("--points", type=int, default=100, help="number of frequencies (default 100)")
@@ -34,15 +36,21 @@ def run(args) -> int:
     if args.plot:
         from platvib.plot import bode
 
-        bode([resp], labels=[f"{spec.name} {lin.variant}"], path=args.plot,
-             title=f"{spec.name}: {lin.input_name} -> {args.output}")
+        bode(
+            [resp],
+            labels=[f"{spec.name} {lin.variant}"],
+            path=args.plot,
+            title=f"{spec.name}: {lin.input_name} -> {args.output}",
+        )
         info(args, f"wrote {args.plot}")
     if args.json:
         emit_json(resp.to_dict())
     else:
         peak, at = resp.peak()
-        print(f"{lin.input_name} -> {args.output} [{resp.units[0]}], {freq.size} points "
-              f"{freq[0]:g}-{freq[-1]:g} Hz: peak {peak:.6g} at {at:.4g} Hz")
+        print(
+            f"{lin.input_name} -> {args.output} [{resp.units[0]}], {freq.size} points "
+            f"{freq[0]:g}-{freq[-1]:g} Hz: peak {peak:.6g} at {at:.4g} Hz"
+        )
         if not args.csv and not args.plot:
             print(f"{'f [Hz]':>10} {'|H|':>12} {'dB':>9} {'phase [deg]':>12}")
             mag, db, ph = resp.magnitude(), resp.magnitude_db(), resp.phase_deg()

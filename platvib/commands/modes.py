@@ -6,8 +6,11 @@ from platvib.commands._common import add_model_args, emit_json, load
 
 
 def register(sub) -> None:
-    p = sub.add_parser("modes", help="natural frequencies, damping ratios, mode shapes, static sag",
-                       description=__doc__)
+    p = sub.add_parser(
+        "modes",
+        help="natural frequencies, damping ratios, mode shapes, static sag",
+        description=__doc__,
+    )
     add_model_args(p)
     p.set_defaults(func=run)
 
@@ -15,10 +18,12 @@ def register(sub) -> None:
 def format_modes(result) -> str:
     """A readable table of the modes."""
     lin = result.linear
-    lines = [f"model {lin.spec.name} ({lin.variant}, gravity {'on' if lin.gravity else 'off'}), "
-             f"input {lin.input_name}",
-             "q = " + ", ".join(f"{k}={v:.4g}" for k, v in lin.q.items()),
-             f"{'mode':>4} {'f_n [Hz]':>11} {'f_d [Hz]':>11} {'zeta':>8} {'m_eff':>8}  dominant"]
+    lines = [
+        f"model {lin.spec.name} ({lin.variant}, gravity {'on' if lin.gravity else 'off'}), "
+        f"input {lin.input_name}",
+        "q = " + ", ".join(f"{k}={v:.4g}" for k, v in lin.q.items()),
+        f"{'mode':>4} {'f_n [Hz]':>11} {'f_d [Hz]':>11} {'zeta':>8} {'m_eff':>8}  dominant",
+    ]
     from platvib.modes import dominant_dofs
 
     dom = dominant_dofs(result)
@@ -27,11 +32,14 @@ def format_modes(result) -> str:
     for i, fn in enumerate(result.natural_frequencies_hz):
         fdi = f"{fd[i]:11.4f}" if i < fd.size else " " * 11
         zi = f"{zeta[i]:8.4f}" if i < zeta.size else " " * 8
-        lines.append(f"{i + 1:>4} {fn:11.4f} {fdi} {zi} {result.effective_mass_fraction[i]:8.5f}"
-                     f"  {lin.free_names[dom[i]]}")
+        lines.append(
+            f"{i + 1:>4} {fn:11.4f} {fdi} {zi} {result.effective_mass_fraction[i]:8.5f}"
+            f"  {lin.free_names[dom[i]]}"
+        )
     sag = result.static_sag()
-    lines.append("static tool sag [mm]: " + ", ".join(f"{a}={1e3 * v:+.3f}" for a, v in
-                                                     zip("xyz", sag)))
+    lines.append(
+        "static tool sag [mm]: " + ", ".join(f"{a}={1e3 * v:+.3f}" for a, v in zip("xyz", sag))
+    )
     return "\n".join(lines)
 
 

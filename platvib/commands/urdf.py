@@ -9,8 +9,13 @@ from platvib.commands._common import info, load
 
 def register(sub) -> None:
     p = sub.add_parser("urdf", help="write the generated URDF", description=__doc__)
-    p.add_argument("model", nargs="?", default="paper", metavar="MODEL",
-                   help="built-in model name or path to a model file (default: paper)")
+    p.add_argument(
+        "model",
+        nargs="?",
+        default="paper",
+        metavar="MODEL",
+        help="built-in model name or path to a model file (default: paper)",
+    )
     p.add_argument("--rigid", action="store_true", help="the rigid-wheel variant (no isolator)")
     p.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
     p.set_defaults(func=run, config=None, q=None, no_gravity=False, json=False)

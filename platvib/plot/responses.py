@@ -7,8 +7,14 @@ from collections.abc import Sequence
 from platvib.plot._base import figure, save
 
 
-def bode(responses: Sequence, labels: Sequence[str] | None = None, *, output: str | int = 0,
-         path=None, title: str | None = None):
+def bode(
+    responses: Sequence,
+    labels: Sequence[str] | None = None,
+    *,
+    output: str | int = 0,
+    path=None,
+    title: str | None = None,
+):
     """Draw a Bode diagram of one or more frequency responses.
 
     Args:
