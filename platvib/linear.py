@@ -90,7 +90,7 @@ class LinearModel:
 
     def output_units(self, name: str) -> str:
         """Units of a displacement response to this output (``rad/m`` or ``m/m``)."""
-        for link in self.spec.links:
+        for link in self.spec.joints:
             if link.name == name:
                 return "rad/m" if link.joint == "revolute" else "m/m"
         self.output_map([name])
@@ -243,8 +243,8 @@ def linearize(
     n_all = len(names)
     k_spring = np.zeros(n_all)
     c_diag = np.zeros(n_all)
-    n_plat = n_all - len(spec.links)
-    for i, link in enumerate(spec.links):
+    n_plat = n_all - len(spec.joints)
+    for i, link in enumerate(spec.joints):
         j = n_plat + i
         k_spring[j] = link.stiffness
         c_diag[j] = damping_coefficient(

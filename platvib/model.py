@@ -46,7 +46,7 @@ class RigidBodyModel:
     def q_full(self, q_arm) -> np.ndarray:
         """The full configuration vector (platform DOFs at 0) for arm values ``q_arm``."""
         q = np.zeros(self.model.nq)
-        n_plat = self.nv - len(self.spec.links)
+        n_plat = self.nv - len(self.spec.joints)
         q[n_plat:] = np.asarray(q_arm, dtype=float)
         return q
 

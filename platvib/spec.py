@@ -343,9 +343,17 @@ class ModelSpec:
         return "isolated" if self.isolator is not None else "rigid"
 
     @property
+    def joints(self) -> tuple[Link, ...]:
+        """The arm joints in chain order: objects with ``name``, ``joint`` (revolute/prismatic),
+        ``stiffness``, ``damping``, ``damping_ratio`` and ``range``. For a D-H arm these are the
+        links themselves; use this (not ``links``) wherever only joint data is needed, so that
+        arms described otherwise (e.g. from a URDF) work too."""
+        return self.links
+
+    @property
     def joint_names(self) -> tuple[str, ...]:
         """Names of the arm joints, in chain order."""
-        return tuple(link.name for link in self.links)
+        return tuple(j.name for j in self.joints)
 
     def platform_dof_names(self) -> tuple[str, ...]:
         """Names of the platform DOFs in chain order (``z_u``, ``z_s``)."""
@@ -401,7 +409,7 @@ class ModelSpec:
         """
         from platvib.errors import ConfigurationError
 
-        n = len(self.links)
+        n = len(self.joints)
         if q is not None:
             values = tuple(float(v) for v in q)
             if len(values) != n:
@@ -426,9 +434,9 @@ class ModelSpec:
 
     def joint_range(self, name: str) -> tuple[float, float]:
         """Range of an arm joint for sweeps [rad or m]; default [-pi, pi]."""
-        for link in self.links:
-            if link.name == name:
-                return link.range if link.range is not None else (-math.pi, math.pi)
+        for joint in self.joints:
+            if joint.name == name:
+                return joint.range if joint.range is not None else (-math.pi, math.pi)
         from platvib.errors import ConfigurationError
 
         raise ConfigurationError(
