@@ -625,13 +625,14 @@ def parse_model(
         chk.keys(mtab, "platform.mount", _MOUNT_KEYS)
         mount_xyz = chk.vector(mtab, "xyz", "platform.mount", (3,), default=mount_xyz)
         mount_rpy = chk.vector(mtab, "rpy", "platform.mount", (3,), default=mount_rpy)
+    pmass = chk.number(ptab, "mass", "platform", positive=True)
     pinertia = chk.vector(ptab, "inertia", "platform", (3, 6))
     pinertia = check_inertia(pinertia, file=source, fieldname="platform.inertia")
     platform = _build(
         chk,
         "platform",
         Platform,
-        mass=chk.number(ptab, "mass", "platform", positive=True),
+        mass=pmass,
         inertia=pinertia,
         height=chk.number(ptab, "height", "platform"),
         mount_xyz=mount_xyz,

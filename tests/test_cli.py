@@ -1,0 +1,124 @@
+"""The command line: JSON documents, files written, and user errors as one line + exit 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from platvib.cli import main
+
+
+def run_cli(capsys, *argv):
+    status = main(list(argv))
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_modes_json_has_the_design_keys(capsys):
+    status, out, err = run_cli(capsys, "modes", "--json")
+    assert status == 0
+    doc = json.loads(out)
+    for key in ("model", "variant", "gravity", "q", "input_dof", "dof_names",
+                "natural_frequencies_hz", "damped_frequencies_hz", "damping_ratios",
+                "mode_shapes", "effective_mass_fraction", "static_sag_m"):
+        assert key in doc
+    assert doc["model"] == "paper" and doc["variant"] == "isolated" and doc["gravity"] is True
+    assert doc["input_dof"] == "z_u"
+    assert doc["dof_names"] == ["z_s", "theta1", "theta2", "theta3", "theta4", "theta5", "theta6"]
+    f = doc["natural_frequencies_hz"]
+    assert len(f) == 7 and f == sorted(f)
+    assert len(doc["static_sag_m"]) == 3
+    assert np.array(doc["mode_shapes"]).shape == (7, 7)
+
+
+def test_modes_flags(capsys):
+    _, out, _ = run_cli(capsys, "modes", "--rigid", "--no-gravity", "--json",
+                        "--q=-1.2,0.5,0.3,0.2,0.1,0.4")
+    doc = json.loads(out)
+    assert doc["variant"] == "rigid" and doc["gravity"] is False and doc["input_dof"] == "z_s"
+    assert doc["q"]["theta1"] == -1.2 and len(doc["natural_frequencies_hz"]) == 6
+    assert doc["static_sag_m"] == [0.0, 0.0, 0.0]
+    status, out, _ = run_cli(capsys, "modes", "--config", "folded")
+    assert status == 0 and "mode" in out and "static tool sag" in out
+
+
+def test_frf_json_csv_and_plot(capsys, tmp_path):
+    csv = tmp_path / "h.csv"
+    png = tmp_path / "h.png"
+    status, out, err = run_cli(capsys, "frf", "--output", "theta6", "--points", "50", "--log",
+                               "--csv", str(csv), "--plot", str(png), "--json")
+    assert status == 0
+    doc = json.loads(out)
+    assert set(doc) >= {"input", "output", "units", "frequency_hz", "magnitude", "phase_deg",
+                        "real", "imag"}
+    assert doc["input"] == "z_u" and doc["output"] == "theta6" and doc["units"] == "rad/m"
+    assert len(doc["frequency_hz"]) == 50
+    assert np.allclose(np.hypot(doc["real"], doc["imag"]), doc["magnitude"])
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert table.shape == (50, 6)
+    assert png.stat().st_size > 10_000
+    assert "wrote" in err  # human text goes to stderr under --json
+
+
+def test_analyze_writes_the_main_job(capsys, tmp_path):
+    out_dir = tmp_path / "out"
+    status, out, _ = run_cli(capsys, "analyze", "--out", str(out_dir))
+    assert status == 0
+    assert "rigid" in out and "isolated" in out
+    for name in ("bode_theta6.png", "bode_ee_z.png", "summary.json",
+                 "frf_rigid_ee_z.csv", "frf_isolated_theta6.csv"):
+        assert (out_dir / name).is_file(), name
+    summary = json.loads((out_dir / "summary.json").read_text())
+    assert set(summary["variants"]) == {"rigid", "isolated"}
+
+
+def test_urdf_command(capsys, tmp_path):
+    path = tmp_path / "m.urdf"
+    status, _, _ = run_cli(capsys, "urdf", "--rigid", "-o", str(path))
+    assert status == 0 and "<robot" in path.read_text() and 'name="z_u"' not in path.read_text()
+    status, out, _ = run_cli(capsys, "urdf")
+    assert status == 0 and 'joint name="z_u"' in out
+
+
+BAD_ARGS = [
+    (["modes", "no_such_model"], "no_such_model"),
+    (["modes", "--config", "nope"], "unknown configuration"),
+    (["modes", "--q=1,2"], "needs 6 values"),
+    (["modes", "--q=1,x,3"], "comma-separated numbers"),
+    (["modes", "--q=1,2,3,4,5,nan"], "finite"),
+    (["frf", "--output", "theta9"], "unknown output"),
+    (["frf", "--fmin", "10", "--fmax", "1"], "fmin"),
+    (["frf", "--points", "1"], "points"),
+    (["modes", "--config", "home", "--q=0,0,0,0,0,0"], "not both"),
+    (["nonsense"], "invalid choice"),
+    (["modes", "--bogus"], "unrecognized"),
+]
+
+
+@pytest.mark.parametrize("argv,words", BAD_ARGS, ids=[" ".join(a) for a, _ in BAD_ARGS])
+def test_user_errors_are_one_line_and_exit_2(capsys, argv, words):
+    try:
+        status = main(argv)
+    except SystemExit as exc:  # argparse errors
+        status = exc.code
+    out, err = capsys.readouterr()
+    assert status == 2
+    assert out == ""
+    assert err.count("\n") == 1 and words in err
+    assert "Traceback" not in err
+
+
+def test_bad_model_file_from_a_real_process(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = 'x'\n[platform]\nmass = -1\n")
+    proc = subprocess.run([sys.executable, "-m", "platvib", "modes", str(bad), "--json"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert proc.stderr.count("\n") == 1
+    assert str(bad) in proc.stderr and "platform.mass" in proc.stderr
+    assert "Traceback" not in proc.stderr
