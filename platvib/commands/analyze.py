@@ -28,6 +28,13 @@ def register(sub) -> None:
     p.add_argument("--fmin", type=float, default=1.0, help="lowest frequency [Hz] (default 1)")
     p.add_argument("--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)")
     p.add_argument("--points", type=int, default=100, help="number of frequencies (default 100)")
+    p.add_argument(
+        "--arm",
+        metavar="NAMES",
+        help="compare arms from their URDF on MODEL's platform: comma-separated arm names "
+        "(built-in arm models: ur3, ur5, ur10, panda, kinova, xarm7, z1, so101), paths of "
+        "model files with an [arm] table, or 'all'; one line per arm",
+    )
     p.set_defaults(func=run)
 
 
@@ -95,9 +102,142 @@ def analyze(
     return summary
 
 
+def compare_arms(
+    spec,
+    arms,
+    *,
+    config: str | None = None,
+    fmin_hz: float = 1.0,
+    fmax_hz: float = 100.0,
+    points: int = 100,
+) -> list[dict]:
+    """First frequencies and peak tool transmissibility of arms mounted on ``spec``'s platform.
+
+    Args:
+        spec: The model whose platform, isolator and gravity carry the arms.
+        arms: Arm model names (built-in) or paths of model files with an ``[arm]`` table.
+        config: Configuration name of each arm's model (default: ``"default"``).
+        fmin_hz: Lowest frequency of the transmissibility grid [Hz].
+        fmax_hz: Highest frequency [Hz].
+        points: Number of frequencies.
+
+    Returns:
+        One dict per arm: ``arm``, ``dof``, ``arm_mass_kg``, per variant (``rigid``,
+        ``isolated``) ``f1_hz`` and ``peak_ee_z`` / ``peak_ee_z_hz`` (|ee_z / input| [m/m]),
+        and ``warnings`` (suspicious URDF data).
+    """
+    import warnings
+
+    from platvib.arm import mount
+    from platvib.errors import SpecError
+    from platvib.frf import frequency_grid, frf
+    from platvib.linear import linearize
+    from platvib.modes import modes
+    from platvib.spec import load_model
+
+    freq = frequency_grid(fmin_hz, fmax_hz, points)
+    rows = []
+    for name in arms:
+        if str(name).lower().endswith(".urdf"):
+            raise SpecError(
+                "give a model file with an [arm] table (urdf = ..., stiffness, damping), "
+                "not the URDF itself",
+                file=str(name),
+                field="--arm",
+            )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            arm_model = load_model(name)
+        if arm_model.arm is None:
+            raise SpecError("not an arm from a URDF (no [arm] table)", file=name, field="--arm")
+        mounted = mount(spec, arm_model.arm, arm_model.configurations)
+        q = mounted.configuration(config)
+        row = {
+            "arm": arm_model.name,
+            "dof": len(mounted.joints),
+            "arm_mass_kg": arm_model.arm.mass,
+            "q": dict(zip(mounted.joint_names, q)),
+            "warnings": list(arm_model.arm.warnings),
+        }
+        variants = [mounted.rigid()] + ([mounted] if mounted.isolator is not None else [])
+        for variant in variants:
+            lin = linearize(variant, q)
+            res = modes(lin)
+            peak, at = frf(lin, ("ee_z",), freq).peak("ee_z")
+            row[lin.variant] = {
+                "f1_hz": float(res.natural_frequencies_hz[0]),
+                "peak_ee_z": peak,
+                "peak_ee_z_hz": at,
+                "input": lin.input_name,
+            }
+        rows.append(row)
+    return rows
+
+
+def format_arm_table(rows: list[dict]) -> str:
+    """The comparison as a text table, one line per arm."""
+    head = (
+        f"{'arm':<10} {'dof':>3} {'mass kg':>8} {'f1 rigid Hz':>12} {'f1 isol. Hz':>12} "
+        f"{'peak|ee_z| rigid':>17} {'at Hz':>7} {'peak|ee_z| isol.':>17} {'at Hz':>7} {'warn':>4}"
+    )
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        rig, iso = r.get("rigid", {}), r.get("isolated", {})
+
+        def num(d: dict, key: str, fmt: str) -> str:
+            return format(d[key], fmt) if key in d else "-"
+
+        lines.append(
+            f"{r['arm']:<10} {r['dof']:>3d} {r['arm_mass_kg']:>8.3g} "
+            f"{num(rig, 'f1_hz', '12.4g')} {num(iso, 'f1_hz', '12.4g')} "
+            f"{num(rig, 'peak_ee_z', '17.4g')} {num(rig, 'peak_ee_z_hz', '7.3g')} "
+            f"{num(iso, 'peak_ee_z', '17.4g')} {num(iso, 'peak_ee_z_hz', '7.3g')} "
+            f"{len(r['warnings']):>4d}"
+        )
+    return "\n".join(lines)
+
+
+def _run_arms(args) -> int:
+    import sys
+
+    from platvib.arm import shipped_arms
+    from platvib.errors import ArgumentError
+    from platvib.spec import load_model
+
+    names = [a.strip() for a in args.arm.split(",") if a.strip()]
+    if names == ["all"]:
+        names = shipped_arms()
+    if not names:
+        raise ArgumentError("give arm names, or 'all'", field="--arm")
+    if args.q:
+        raise ArgumentError("--q does not apply to several arms: use --config", field="--q")
+    spec = load_model(args.model)
+    if args.rigid:
+        spec = spec.rigid()
+    if args.no_gravity:
+        spec = spec.without_gravity()
+    rows = compare_arms(
+        spec, names, config=args.config, fmin_hz=args.fmin, fmax_hz=args.fmax, points=args.points
+    )
+    for r in rows:
+        for text in r["warnings"]:
+            sys.stderr.write(f"warning: {r['arm']}: {text}\n")
+    if args.json:
+        emit_json({"model": spec.name, "gravity": spec.gravity > 0, "arms": rows})
+    else:
+        print(
+            f"arms on the platform of model {spec.name!r} "
+            f"(|ee_z| over {args.fmin:g}-{args.fmax:g} Hz)"
+        )
+        print(format_arm_table(rows))
+    return 0
+
+
 def run(args) -> int:
     from platvib.commands.modes import format_modes
 
+    if getattr(args, "arm", None):
+        return _run_arms(args)
     spec, q = load(args)
     summary = analyze(
         spec, q, out=args.out, fmin_hz=args.fmin, fmax_hz=args.fmax, points=args.points
