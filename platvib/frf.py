@@ -131,10 +131,16 @@ def response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:
         omega: Angular frequencies [rad/s].
     """
     w = np.asarray(omega, dtype=float)
-    jw = 1j * w[:, None, None]
-    dyn = lin.K[None] + jw * lin.C[None] + (jw * jw) * lin.M[None]
-    rhs = lin.b_k[None] + 1j * w[:, None] * lin.b_c[None] - (w * w)[:, None] * lin.b_m[None]
-    x = np.linalg.solve(dyn, rhs[..., None])[..., 0]
+    n = lin.n
+    w2 = (w * w)[:, None]
+    # real and imaginary parts written in place: no complex temporaries of size F x n x n
+    dyn = np.empty((w.size, n, n), dtype=complex)
+    np.subtract(lin.K, w2[:, :, None] * lin.M, out=dyn.real)
+    np.multiply(w[:, None, None], lin.C, out=dyn.imag)
+    rhs = np.empty((w.size, n, 1), dtype=complex)
+    np.subtract(lin.b_k, w2 * lin.b_m, out=rhs.real[..., 0])
+    np.multiply(w[:, None], lin.b_c, out=rhs.imag[..., 0])
+    x = np.linalg.solve(dyn, rhs)[..., 0]
     return x.T
 
 
@@ -161,5 +167,81 @@ def frf(
         response=h,
         outputs=names,
         input_name=lin.input_name,
+        units=tuple(lin.output_units(n) for n in names),
+    )
+
+
+# --------------------------------------------------------------------------- inputs per wheel
+
+
+def input_response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:
+    """Free-DOF displacement per unit height of each wheel, shape ``(n, N, len(omega))``.
+
+    Args:
+        lin: The linear model (its :meth:`~platvib.linear.LinearModel.input_matrices`).
+        omega: Angular frequencies [rad/s].
+    """
+    w = np.asarray(omega, dtype=float)
+    big_m, big_c, big_k, _ = lin.input_matrices()
+    jw = 1j * w[:, None, None]
+    dyn = lin.K[None] + jw * lin.C[None] + (jw * jw) * lin.M[None]
+    rhs = big_k[None] + jw * big_c[None] - (w * w)[:, None, None] * big_m[None]
+    return np.moveaxis(np.linalg.solve(dyn, rhs), 0, -1)
+
+
+def frf_wheels(
+    lin: LinearModel, outputs: str | Sequence[str], frequency_hz: np.ndarray
+) -> np.ndarray:
+    """Responses to each wheel alone, complex, shape ``(outputs, N, frequencies)``.
+
+    The in-phase response (the default input of :func:`frf`) is their sum over wheels.
+    """
+    names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
+    freq = np.asarray(frequency_hz, dtype=float)
+    rows, direct = lin.output_map_inputs(names)
+    x = input_response_matrix(lin, TWO_PI * freq)
+    return np.einsum("pn,nkf->pkf", rows, x) + direct[:, :, None]
+
+
+def frf_input(
+    lin: LinearModel,
+    outputs: str | Sequence[str] = "ee_z",
+    frequency_hz: np.ndarray | None = None,
+    input: str | Sequence[complex] = "in-phase",
+    *,
+    speed: float | None = None,
+) -> FrequencyResponse:
+    """Frequency response to a chosen ground input.
+
+    Args:
+        lin: The linear model.
+        outputs: Output names (as :func:`frf`).
+        frequency_hz: Frequencies [Hz] (default: 1-100 Hz, 100 points).
+        input: ``"in-phase"`` (all wheels together: exactly :func:`frf`), ``"wheel:K"``
+            (wheel K alone, 1-based), ``"travelling"`` (each wheel sees the profile after
+            its delay behind the front axle, one profile for both tracks) or complex weights.
+        speed: Travel speed [m/s] for ``"travelling"``.
+
+    Returns:
+        The response per unit ground displacement (of the wheel, or of the profile).
+    """
+    from platvib.platform import IN_PHASE, input_weights
+
+    if isinstance(input, str) and input == IN_PHASE:
+        return frf(lin, outputs, frequency_hz)
+    names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
+    freq = frequency_grid() if frequency_hz is None else np.asarray(frequency_hz, dtype=float)
+    weights = input_weights(lin.spec, input, TWO_PI * freq, speed=speed)
+    h_w = frf_wheels(lin, names, freq)
+    if weights.ndim == 1:
+        h = np.einsum("pkf,k->pf", h_w, weights)
+    else:
+        h = np.einsum("pkf,kf->pf", h_w, weights)
+    label = input if isinstance(input, str) else "weighted"
+    return FrequencyResponse(
+        frequency_hz=freq,
+        response=h,
+        outputs=names,
+        input_name=label,
         units=tuple(lin.output_units(n) for n in names),
     )

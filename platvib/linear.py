@@ -47,6 +47,12 @@ class LinearModel:
         tool_jacobian: 3 x n_free translational Jacobian of the tool (ground axes).
         tool_input: 3-vector: tool displacement per unit input with the free DOFs held.
         tool_position: Tool point in the ground frame at the configuration [m].
+        prescribed_names: With a rocking platform, the chain DOFs that follow the wheels
+            (``z_s, pitch_s, roll_s`` or ``z_u, pitch_u, roll_u``); empty otherwise.
+        P: Prescribed-DOF motion per unit wheel height (``len(prescribed_names) x N``), or None.
+        B_m, B_c, B_k: Input matrices per wheel (``n x N``), or None (heave: see
+            :meth:`input_matrices`). The default vectors are ``b = B @ ones(N)``.
+        tool_input_matrix: ``3 x N`` tool displacement per unit wheel height, free DOFs held.
     """
 
     spec: ModelSpec
@@ -67,6 +73,12 @@ class LinearModel:
     tool_input: np.ndarray
     tool_position: np.ndarray
     _cache: dict = field(default_factory=dict, repr=False)
+    prescribed_names: tuple[str, ...] = ()
+    P: np.ndarray | None = None
+    B_m: np.ndarray | None = None
+    B_c: np.ndarray | None = None
+    B_k: np.ndarray | None = None
+    tool_input_matrix: np.ndarray | None = None
 
     # ------------------------------------------------------------------ info
     @property
@@ -93,6 +105,8 @@ class LinearModel:
         for link in self.spec.joints:
             if link.name == name:
                 return "rad/m" if link.joint == "revolute" else "m/m"
+        if name in ("pitch_s", "roll_s", "pitch_u", "roll_u"):
+            return "rad/m"
         self.output_map([name])
         return "m/m"
 
@@ -115,6 +129,8 @@ class LinearModel:
                 rows[i, self.free_names.index(name)] = 1.0
             elif name == self.input_name:
                 direct[i] = 1.0
+            elif name in self.prescribed_names:  # pitch/roll that follow the wheels
+                direct[i] = self.P[self.prescribed_names.index(name)].sum()
             elif name in TOOL_OUTPUTS:
                 k = TOOL_OUTPUTS.index(name)
                 rows[i] = self.tool_jacobian[k]
@@ -124,6 +140,46 @@ class LinearModel:
                     f"unknown output {name!r} (valid: {', '.join(self.output_names())})",
                     field="output",
                 )
+        return rows, direct
+
+    # ------------------------------------------------------------------ inputs per wheel
+    def input_names(self) -> tuple[str, ...]:
+        """Names of the per-wheel inputs (``wheel:1`` ... ``wheel:N``)."""
+        from platvib.platform import wheel_names
+
+        return wheel_names(self.spec)
+
+    def input_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(B_m, B_c, B_k, tool_input_matrix)`` per wheel, ``(n, N)`` and ``(3, N)``.
+
+        For ``motion = "heave"`` every wheel carries ``1/N`` of the input (the body
+        follows the mean wheel height), so the columns add up to ``b_m, b_c, b_k``.
+        """
+        if self.B_m is not None:
+            return self.B_m, self.B_c, self.B_k, self.tool_input_matrix
+        share = np.full((1, len(self.input_names())), 1.0 / len(self.input_names()))
+        return (
+            self.b_m[:, None] * share,
+            self.b_c[:, None] * share,
+            self.b_k[:, None] * share,
+            self.tool_input[:, None] * share,
+        )
+
+    def output_map_inputs(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`output_map` per wheel: ``y = E q_f + D w`` with D ``len(names) x N``."""
+        rows, _ = self.output_map(names)
+        n_in = len(self.input_names())
+        direct = np.zeros((len(names), n_in))
+        tool_in = self.input_matrices()[3]
+        for i, name in enumerate(names):
+            if name in self.free_names:
+                continue
+            if name in TOOL_OUTPUTS:
+                direct[i] = tool_in[TOOL_OUTPUTS.index(name)]
+            elif name in self.prescribed_names:
+                direct[i] = self.P[self.prescribed_names.index(name)]
+            elif name == self.input_name:  # heave input or ground: the mean wheel height
+                direct[i] = 1.0 / n_in
         return rows, direct
 
     # ------------------------------------------------------------------ state space
@@ -236,6 +292,8 @@ def linearize(
         spec = spec.rigid()
     if not gravity and spec.gravity != 0:
         spec = spec.without_gravity()
+    if spec.platform.rocking:
+        return _linearize_rocking(spec, q_arm)
     rb = build(spec)
     qv = rb.q_full(q_arm)
     m_full = rb.mass_matrix(qv)
@@ -304,4 +362,95 @@ def linearize(
         tool_jacobian=jac[:, free],
         tool_input=tool_input,
         tool_position=rb.tool_position(qv),
+    )
+
+
+def _linearize_rocking(spec: ModelSpec, q_arm: tuple[float, ...]) -> LinearModel:
+    """The linear model of a heave-pitch-roll platform (see :mod:`platvib.platform`).
+
+    Mount and tyre blocks ``sum T_i^T k_i T_i`` replace the isolator's scalar spring; the
+    prescribed body follows the wheels by ``q_b = P w`` and each wheel is an input column.
+    """
+    from platvib import platform as plat
+    from platvib.model import build
+
+    rb = build(spec)
+    qv = rb.q_full(q_arm)
+    m_full = rb.mass_matrix(qv)
+    names = rb.dof_names
+    n_all = len(names)
+    k_full = np.zeros((n_all, n_all))
+    c_full = np.zeros((n_all, n_all))
+    n_plat = n_all - len(spec.joints)
+    for i, link in enumerate(spec.joints):
+        j = n_plat + i
+        k_full[j, j] = link.stiffness
+        c_full[j, j] = damping_coefficient(
+            link.stiffness, link.damping, link.damping_ratio, m_full[j, j]
+        )
+    iso = spec.isolator
+    sprung = [names.index(n) for n in ("z_s", "pitch_s", "roll_s")]
+    n_wheels = len(plat.wheel_points(spec))
+    g_k = g_c = None
+    if iso is not None:
+        k3, c3 = plat.mount_matrices(iso, m_full[sprung[0], sprung[0]])
+        k_full[np.ix_(sprung, sprung)] += k3
+        c_full[np.ix_(sprung, sprung)] += c3
+        if iso.has_tyre:
+            unsprung = [names.index(n) for n in ("z_u", "pitch_u", "roll_u")]
+            kt, ct, g_k, g_c = plat.tyre_matrices(spec)
+            k_full[np.ix_(unsprung, unsprung)] += kt
+            c_full[np.ix_(unsprung, unsprung)] += ct
+    k_spring = k_full.copy()
+    if spec.gravity > 0:
+        k_full = k_full + rb.gravity_derivative(qv)
+        g_full = rb.gravity(qv)
+    else:
+        g_full = np.zeros(n_all)
+    jac = rb.tool_jacobian(qv)
+
+    prescribed = spec.prescribed_dof_names()
+    b_idx = [names.index(n) for n in prescribed]
+    free = [i for i in range(n_all) if i not in b_idx]
+    if prescribed:
+        p_map = plat.wheel_kinematics(spec)
+        bb = np.ix_(free, b_idx)
+        big_m = -m_full[bb] @ p_map
+        big_c = -c_full[bb] @ p_map
+        big_k = -k_full[bb] @ p_map
+        tool_in = jac[:, b_idx] @ p_map
+    else:  # tyres: every wheel's ground displacement loads the unsprung body
+        p_map = None
+        big_m = np.zeros((n_all, n_wheels))
+        big_c = np.zeros((n_all, n_wheels))
+        big_k = np.zeros((n_all, n_wheels))
+        big_k[unsprung] = g_k
+        big_c[unsprung] = g_c
+        tool_in = np.zeros((3, n_wheels))
+    ones = np.ones(n_wheels)
+    ix = np.ix_(free, free)
+    return LinearModel(
+        spec=spec,
+        q=dict(zip(spec.joint_names, q_arm)),
+        dof_names=names,
+        free_names=tuple(names[i] for i in free),
+        input_name=spec.input_dof(),
+        M=m_full[ix],
+        C=c_full[ix],
+        K=k_full[ix],
+        K_spring=k_spring[ix],
+        b_m=big_m @ ones,
+        b_c=big_c @ ones,
+        b_k=big_k @ ones,
+        M_full=m_full,
+        gravity_load=g_full[free],
+        tool_jacobian=jac[:, free],
+        tool_input=tool_in @ ones,
+        tool_position=rb.tool_position(qv),
+        prescribed_names=prescribed,
+        P=p_map,
+        B_m=big_m,
+        B_c=big_c,
+        B_k=big_k,
+        tool_input_matrix=tool_in,
     )

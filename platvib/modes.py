@@ -75,7 +75,7 @@ class Modes:
         return static_sag(self.linear, joints_only=joints_only)
 
     def residual(self) -> float:
-        """Largest relative residual of the undamped and damped eigenproblems (and M-orthonormality).
+        """Largest relative residual of the undamped and damped problems and of M-orthonormality.
 
         Returns:
             ``max`` over modes of ``|K phi - w^2 M phi| / (|K| |phi|)``, of
@@ -226,6 +226,8 @@ def static_sag(lin: LinearModel, joints_only: bool = False) -> np.ndarray:
         mask = np.array([n in arm for n in lin.free_names])
         dq = np.zeros(lin.n)
         dq[mask] = -g[mask] / k[mask]
+    elif np.count_nonzero(lin.K_spring - np.diag(k)):  # mounts/tyres of a rocking platform
+        dq = -np.linalg.solve(lin.K_spring, g)
     else:
         dq = -g / k
     return lin.tool_jacobian @ dq
@@ -239,14 +241,16 @@ def modes(lin: LinearModel) -> Modes:
 
     Returns:
         The undamped and damped modes, participation and sag.
+
+    Raises:
+        UnstableError: K is not positive definite on the free DOFs.
     """
-    reduced = _reduce(lin)
-    omega, phi = undamped(lin, reduced)
-    lam = damped_eigenvalues(lin, reduced)
+    omega, phi, lam = _solve_modes(lin)
     # rigid vertical motion of the whole chain: the first chain DOF (z_u or z_s) moved by 1
-    col = lin.M_full[:, 0]
-    free_idx = [lin.dof_names.index(n) for n in lin.free_names]
-    participation = phi.T @ col[free_idx]
+    free_idx = lin._cache.get("free_idx")
+    if free_idx is None:
+        free_idx = lin._cache["free_idx"] = [lin.dof_names.index(n) for n in lin.free_names]
+    participation = phi.T @ lin.M_full[free_idx, 0]
     return Modes(
         linear=lin,
         omega=omega,
@@ -254,4 +258,74 @@ def modes(lin: LinearModel) -> Modes:
         eigenvalues=lam,
         participation=participation,
         total_mass=float(lin.M_full[0, 0]),
+    )
+
+
+_LAPACK: tuple | None = None
+
+
+def _lapack() -> tuple:
+    """scipy's LAPACK wrappers ``(dsygvd, dgeev)``, imported on first use (scipy.linalg
+    takes about 0.2 s to import, so the command line pays it only when it computes modes)."""
+    global _LAPACK
+    if _LAPACK is None:
+        from scipy.linalg import lapack
+
+        _LAPACK = (lapack.dsygvd, lapack.dgeev)
+    return _LAPACK
+
+
+def _solve_modes(lin: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Natural angular frequencies, mass-normalised shapes and damped eigenvalues.
+
+    One LAPACK call each (the fast path of :func:`modes`; :func:`undamped` and
+    :func:`damped_eigenvalues` are the reference path, used if LAPACK reports a failure):
+    ``dsygvd`` solves ``K phi = w^2 M phi`` with ``phi^T M phi = I`` (Cholesky and
+    reduction inside); the damped eigenvalues are those of the first-order system in
+    modal coordinates ``[[0, I], [-Omega^2, -Phi^T C Phi]]`` (similar to
+    ``[[0, I], [-M^-1 K, -M^-1 C]]``), from ``dgeev`` without eigenvectors.
+    """
+    n = lin.n
+    if n == 0:
+        reduced = _reduce(lin)
+        omega, phi = undamped(lin, reduced)
+        return omega, phi, damped_eigenvalues(lin, reduced)
+    sygvd, geev = _lapack()
+    w2, phi, info = sygvd(lin.K, lin.M)
+    if info != 0:  # M not positive definite, or no convergence: the reference path says why
+        reduced = _reduce(lin)
+        omega, phi = undamped(lin, reduced)
+        return omega, phi, damped_eigenvalues(lin, reduced)
+    if w2[0] <= 0:
+        raise _unstable(lin, w2[0])
+    # a deterministic sign: largest component positive
+    idx = np.argmax(np.abs(phi), axis=0)
+    signs = np.sign(phi[idx, np.arange(n)])
+    signs[signs == 0] = 1.0
+    phi = phi * signs
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, n:] = np.eye(n)
+    a[n:, :n].flat[:: n + 1] = -w2
+    a[n:, n:] = -(phi.T @ lin.C @ phi)
+    wr, wi, _, _, info = geev(a, compute_vl=0, compute_vr=0)
+    lam = np.linalg.eigvals(a) if info != 0 else wr + 1j * wi
+    return np.sqrt(w2), phi, _select_fast(lam)
+
+
+def _select_fast(lam: np.ndarray) -> np.ndarray:
+    """:func:`_select` with fewer temporaries (same rule and order)."""
+    tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
+    imag = lam.imag
+    real = np.abs(imag) <= tol
+    keep = (imag > tol) | real
+    out = np.where(real, lam.real + 0j, lam)[keep]
+    return out[np.lexsort((np.abs(out), out.imag))]
+
+
+def _unstable(lin: LinearModel, w2_min: float) -> UnstableError:
+    return UnstableError(
+        f"the configuration is statically unstable: K - omega^2 M has a negative eigenvalue "
+        f"{w2_min:.6g} s^-2 (gravity stiffness exceeds the springs)",
+        file=lin.spec.source,
+        field="q",
     )

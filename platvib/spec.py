@@ -35,6 +35,8 @@ MAX_LINKS = 64
 BUILTIN_DIR = Path(__file__).parent / "models"
 
 JOINT_TYPES = ("revolute", "prismatic")
+#: Platform motions: the paper's heave only, or heave + pitch + roll (rocking platform).
+MOTIONS = ("heave", "heave-pitch-roll")
 _MAX_ABS = 1e6  # geometric values beyond this many metres or kilograms are absurd
 
 
@@ -266,6 +268,8 @@ class Platform:
         height: D-H d of row I-S / U-S: platform CoM above the ground (or unsprung) frame [m].
         mount_xyz: Arm frame 0 in the platform frame, translation [m].
         mount_rpy: Arm frame 0 in the platform frame, roll-pitch-yaw [rad].
+        motion: ``"heave"`` (the paper's model) or ``"heave-pitch-roll"``.
+        wheels: Ground contact points (``[[platform.wheels]]``); may be empty for heave.
     """
 
     mass: float
@@ -273,9 +277,52 @@ class Platform:
     height: float
     mount_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
     mount_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    motion: str = "heave"
+    wheels: tuple[Wheel, ...] = ()
 
     def __post_init__(self) -> None:
         _validate_obj(self, "platform")
+
+    @property
+    def rocking(self) -> bool:
+        """True for ``motion = "heave-pitch-roll"`` (pitch and roll DOFs at the CoM)."""
+        return self.motion == "heave-pitch-roll"
+
+
+@dataclass(frozen=True)
+class Wheel:
+    """A ground contact point (rigid wheel, or wheel of the unsprung body).
+
+    Attributes:
+        xyz: Contact point in the platform CoM frame [m] (only x and y enter the
+            small-angle kinematics: vertical motion ``z + y roll - x pitch``).
+    """
+
+    xyz: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        _validate_obj(self, "wheel")
+
+
+@dataclass(frozen=True)
+class Mount:
+    """One vertical isolator spring-damper between the unsprung and the sprung body.
+
+    Attributes:
+        xyz: Mount point in the platform CoM frame [m].
+        stiffness: Vertical stiffness [N/m].
+        damping: Absolute damping [N s/m], or None.
+        damping_ratio: Damping ratio, or None; ``c_i = 2 zeta_i k_i sqrt(M[z_s, z_s] / sum k)``
+            (the mount carries the share ``k_i / sum k`` of the sprung mass).
+    """
+
+    xyz: tuple[float, float, float]
+    stiffness: float
+    damping: float | None = None
+    damping_ratio: float | None = None
+
+    def __post_init__(self) -> None:
+        _validate_obj(self, "mount")
 
 
 @dataclass(frozen=True)
@@ -289,7 +336,11 @@ class Isolator:
         damping: Isolator damping [N s/m], or None.
         damping_ratio: Isolator damping ratio (on the sprung mass M[z_s, z_s]), or None.
         tyre_stiffness: Tyre stiffness [N/m]; when given, z_u is free (quarter car).
-        tyre_damping: Tyre damping [N s/m] (default 0).
+        tyre_damping: Tyre damping [N s/m] (default 0). With several wheels the tyre
+            stiffness and damping are the totals, split equally over the wheels.
+        mounts: The isolator mounts (``[[isolator.mounts]]``); empty for the one-mount
+            shorthand. With mounts, ``stiffness`` is their sum and ``damping`` their sum
+            (or ``damping_ratio`` their stiffness-weighted mean): the heave equivalent.
     """
 
     unsprung_mass: float
@@ -299,6 +350,7 @@ class Isolator:
     damping_ratio: float | None = None
     tyre_stiffness: float | None = None
     tyre_damping: float = 0.0
+    mounts: tuple[Mount, ...] = ()
 
     def __post_init__(self) -> None:
         _validate_obj(self, "isolator")
@@ -322,6 +374,8 @@ class ModelSpec:
         links: The arm's D-H rows, in order.
         configurations: Named arm configurations (one value per link).
         source: File the spec was read from, for error messages.
+        arm: A URDF arm (:class:`platvib.arm.UrdfArm`, from an ``[arm]`` table) instead of
+            D-H ``links`` (then empty), or None.
     """
 
     name: str
@@ -332,6 +386,7 @@ class ModelSpec:
     links: tuple[Link, ...]
     configurations: Mapping[str, tuple[float, ...]] = field(default_factory=dict, hash=False)
     source: str | None = field(default=None, compare=False)
+    arm: Any = None
 
     def __post_init__(self) -> None:
         _validate_obj(self, "model")
@@ -348,7 +403,7 @@ class ModelSpec:
         ``stiffness``, ``damping``, ``damping_ratio`` and ``range``. For a D-H arm these are the
         links themselves; use this (not ``links``) wherever only joint data is needed, so that
         arms described otherwise (e.g. from a URDF) work too."""
-        return self.links
+        return self.arm.joints if self.arm is not None else self.links
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -356,8 +411,25 @@ class ModelSpec:
         return tuple(j.name for j in self.joints)
 
     def platform_dof_names(self) -> tuple[str, ...]:
-        """Names of the platform DOFs in chain order (``z_u``, ``z_s``)."""
+        """Names of the platform DOFs in chain order (``z_u``, ``z_s``; with
+        ``motion = "heave-pitch-roll"`` each body also has ``pitch_*`` and ``roll_*``)."""
+        if self.platform.rocking:
+            sprung = ("z_s", "pitch_s", "roll_s")
+            return (("z_u", "pitch_u", "roll_u") + sprung) if self.isolator is not None else sprung
         return ("z_u", "z_s") if self.isolator is not None else ("z_s",)
+
+    def prescribed_dof_names(self) -> tuple[str, ...]:
+        """Chain DOFs that follow the ground (empty under tyres, where the input is ``z_g``).
+
+        Rigid wheels: the sprung platform's ``z_s`` (and ``pitch_s``, ``roll_s``); with the
+        isolator: the unsprung body's ``z_u`` (and ``pitch_u``, ``roll_u``).
+        """
+        inp = self.input_dof()
+        if inp == "z_g":
+            return ()
+        if not self.platform.rocking:
+            return (inp,)
+        return ("z_s", "pitch_s", "roll_s") if inp == "z_s" else ("z_u", "pitch_u", "roll_u")
 
     def dof_names(self) -> tuple[str, ...]:
         """All DOF names in chain (and Pinocchio velocity) order."""
@@ -371,8 +443,8 @@ class ModelSpec:
 
     def free_dof_names(self) -> tuple[str, ...]:
         """DOFs that are free (not prescribed), in chain order."""
-        inp = self.input_dof()
-        return tuple(n for n in self.dof_names() if n != inp)
+        fixed = self.prescribed_dof_names()
+        return tuple(n for n in self.dof_names() if n not in fixed)
 
     # --- variants -----------------------------------------------------------
     def rigid(self) -> ModelSpec:
@@ -393,7 +465,44 @@ class ModelSpec:
             changes["damping_ratio"] = None
         if "damping_ratio" in changes and "damping" not in changes:
             changes["damping"] = None
+        if self.isolator.mounts and "mounts" not in changes:
+            changes["mounts"] = _scaled_mounts(self.isolator, changes)
         return dataclasses.replace(self, isolator=dataclasses.replace(self.isolator, **changes))
+
+    def with_mounts(
+        self,
+        stiffness: float | None = None,
+        damping: float | None = None,
+        damping_ratio: float | None = None,
+    ) -> ModelSpec:
+        """Symmetric mounts: every mount gets one stiffness and one damping (``platvib isolate``).
+
+        Args:
+            stiffness: Stiffness of each mount [N/m] (None: keep).
+            damping: Damping of each mount [N s/m] (exclusive with ``damping_ratio``).
+            damping_ratio: Damping ratio of each mount.
+
+        Raises:
+            SpecError: the model has no ``[[isolator.mounts]]``.
+        """
+        if self.isolator is None or not self.isolator.mounts:
+            raise SpecError(
+                "the model has no [[isolator.mounts]]", file=self.source, field="isolator.mounts"
+            )
+        if damping is not None and damping_ratio is not None:
+            raise SpecError("give damping or damping_ratio, not both", field="isolator.mounts")
+        mounts = []
+        for m in self.isolator.mounts:
+            ch: dict[str, Any] = {}
+            if stiffness is not None:
+                ch["stiffness"] = float(stiffness)
+            if damping is not None:
+                ch.update(damping=float(damping), damping_ratio=None)
+            if damping_ratio is not None:
+                ch.update(damping=None, damping_ratio=float(damping_ratio))
+            mounts.append(dataclasses.replace(m, **ch))
+        iso = isolator_from_mounts(self.isolator, tuple(mounts), file=self.source)
+        return dataclasses.replace(self, isolator=iso)
 
     def configuration(
         self, name: str | None = None, q: Sequence[float] | None = None
@@ -477,7 +586,19 @@ def _validate_obj(obj: Any, kind: str) -> None:
         chk.value(obj.mass, "mass", positive=True)
         check_inertia(obj.inertia, file=None, fieldname="inertia")
         chk.value(obj.height, "height")
+        if obj.motion not in MOTIONS:
+            raise chk.fail("motion", f"must be one of {', '.join(MOTIONS)}, got {obj.motion!r}")
+        for i, wheel in enumerate(obj.wheels):
+            if not isinstance(wheel, Wheel):
+                raise chk.fail(f"wheels[{i}]", "must be a Wheel")
+    elif kind == "wheel":
+        _check_xyz(chk, obj.xyz, "xyz")
+    elif kind == "mount":
+        _check_xyz(chk, obj.xyz, "xyz")
+        chk.value(obj.stiffness, "stiffness", positive=True, maximum=1e15)
+        _check_damping(chk, obj.damping, obj.damping_ratio, "")
     elif kind == "isolator":
+        _check_mount_summary(chk, obj)
         chk.value(obj.unsprung_mass, "unsprung_mass", positive=True)
         check_inertia(obj.unsprung_inertia, file=None, fieldname="unsprung_inertia")
         chk.value(obj.stiffness, "stiffness", positive=True, maximum=1e15)
@@ -487,8 +608,10 @@ def _validate_obj(obj: Any, kind: str) -> None:
         chk.value(obj.tyre_damping, "tyre_damping", nonnegative=True, maximum=1e15)
     elif kind == "model":
         chk.value(obj.gravity, "gravity", nonnegative=True, maximum=1e3)
-        if not obj.links:
+        if not obj.links and obj.arm is None:
             raise chk.fail("links", "the arm needs at least one [[links]] row")
+        if obj.links and obj.arm is not None:
+            raise chk.fail("arm", "give a URDF arm or D-H links, not both")
         if len(obj.links) > MAX_LINKS:
             raise chk.fail("links", f"{len(obj.links)} links exceed the cap of {MAX_LINKS}")
         seen: set[str] = set()
@@ -498,12 +621,130 @@ def _validate_obj(obj: Any, kind: str) -> None:
                 why = "is used twice" if link.name in seen else "is reserved"
                 raise chk.fail(f"links[{i}].name", f"joint name {link.name!r} {why}")
             seen.add(link.name)
+        _check_rocking(chk, obj)
         for cname, values in obj.configurations.items():
-            if len(values) != len(obj.links):
+            if len(values) != len(obj.joints):
                 raise chk.fail(
                     f"configurations.{cname}",
-                    f"needs {len(obj.links)} values (one per link), got {len(values)}",
+                    f"needs {len(obj.joints)} values (one per link), got {len(values)}",
                 )
+
+
+def _check_xyz(chk: _Checker, xyz: Any, fieldname: str) -> None:
+    if len(xyz) != 3:
+        raise chk.fail(fieldname, f"must have 3 elements, got {len(xyz)}")
+    for i, v in enumerate(xyz):
+        chk.value(v, f"{fieldname}[{i}]")
+
+
+def _plane_rank(points: Sequence[Sequence[float]]) -> int:
+    """Rank of the rows ``[1, -x, y]``: 3 when the points span a plane (not all on one line)."""
+    import numpy as np
+
+    if not points:
+        return 0
+    rows = np.array([[1.0, -p[0], p[1]] for p in points])
+    scale = max(1.0, float(np.abs(rows).max()))
+    return int(np.linalg.matrix_rank(rows, tol=1e-9 * scale * len(points)))
+
+
+def _check_rocking(chk: _Checker, spec: Any) -> None:
+    """Heave-pitch-roll needs wheels (and mounts) that carry pitch and roll."""
+    plat, iso = spec.platform, spec.isolator
+    reserved = {"pitch_s", "roll_s", "pitch_u", "roll_u"}
+    where = "links" if spec.arm is None else "arm.joints"
+    for i, joint in enumerate(spec.joints):
+        if joint.name in reserved:
+            raise chk.fail(f"{where}[{i}].name", f"joint name {joint.name!r} is reserved")
+    if not plat.rocking:
+        return
+    how = "points not all on one line, e.g. four corners"
+    if _plane_rank([w.xyz for w in plat.wheels]) < 3:
+        raise chk.fail(
+            "platform.wheels",
+            f"motion = 'heave-pitch-roll' needs at least 3 [[platform.wheels]] ({how}): "
+            f"{len(plat.wheels)} given cannot carry pitch and roll",
+        )
+    if iso is not None and _plane_rank([m.xyz for m in iso.mounts]) < 3:
+        raise chk.fail(
+            "isolator.mounts",
+            f"motion = 'heave-pitch-roll' needs at least 3 [[isolator.mounts]] ({how}): "
+            f"{len(iso.mounts)} given cannot carry pitch and roll",
+        )
+
+
+def _mount_summary(mounts: Sequence[Mount]) -> tuple[float, float | None, float | None]:
+    """Heave equivalent of mounts: total stiffness, total damping or weighted damping ratio."""
+    k_total = math.fsum(m.stiffness for m in mounts)
+    kinds = {m.damping is None for m in mounts}
+    if len(kinds) > 1:
+        raise SpecError(
+            "all mounts must give damping, or all damping_ratio (not a mix)",
+            field="mounts",
+        )
+    if mounts[0].damping is not None:
+        return k_total, math.fsum(m.damping for m in mounts), None
+    ratios = {m.damping_ratio for m in mounts}
+    if len(ratios) == 1:
+        return k_total, None, mounts[0].damping_ratio
+    return k_total, None, math.fsum(m.damping_ratio * m.stiffness for m in mounts) / k_total
+
+
+def _check_mount_summary(chk: _Checker, iso: Any) -> None:
+    if not iso.mounts:
+        return
+    for i, m in enumerate(iso.mounts):
+        if not isinstance(m, Mount):
+            raise chk.fail(f"mounts[{i}]", "must be a Mount")
+    k_total, c_total, ratio = _mount_summary(iso.mounts)
+    ok = math.isclose(iso.stiffness, k_total, rel_tol=1e-9)
+    if c_total is not None:
+        ok = ok and iso.damping is not None and math.isclose(iso.damping, c_total, rel_tol=1e-9)
+    else:
+        ok = ok and iso.damping_ratio is not None
+        ok = ok and math.isclose(iso.damping_ratio, ratio, rel_tol=1e-9, abs_tol=1e-15)
+    if not ok:
+        raise chk.fail(
+            "stiffness",
+            "with mounts, stiffness/damping must be the mounts' heave equivalent "
+            "(use spec.with_isolator(...) or spec.with_mounts(...) to change them)",
+        )
+
+
+def isolator_from_mounts(
+    iso: Isolator, mounts: tuple[Mount, ...], *, file: str | None = None
+) -> Isolator:
+    """The isolator with these mounts and its heave-equivalent stiffness and damping."""
+    try:
+        k_total, c_total, ratio = _mount_summary(mounts)
+    except SpecError as exc:
+        raise SpecError(exc.message, file=file, field="isolator.mounts") from None
+    return dataclasses.replace(
+        iso, mounts=mounts, stiffness=k_total, damping=c_total, damping_ratio=ratio
+    )
+
+
+def _scaled_mounts(iso: Isolator, changes: Mapping[str, Any]) -> tuple[Mount, ...]:
+    """Mounts changed so that their heave equivalent is the isolator ``changes`` asks for.
+
+    A new total stiffness scales every mount's stiffness; a damping ratio goes to every
+    mount; a total damping is shared in proportion to the (new) mount stiffness.
+    """
+    mounts = list(iso.mounts)
+    if changes.get("stiffness") is not None:
+        factor = float(changes["stiffness"]) / iso.stiffness
+        mounts = [dataclasses.replace(m, stiffness=m.stiffness * factor) for m in mounts]
+    if changes.get("damping_ratio") is not None:
+        z = float(changes["damping_ratio"])
+        mounts = [dataclasses.replace(m, damping=None, damping_ratio=z) for m in mounts]
+    elif changes.get("damping") is not None:
+        c = float(changes["damping"])
+        k_total = math.fsum(m.stiffness for m in mounts)
+        mounts = [
+            dataclasses.replace(m, damping=c * m.stiffness / k_total, damping_ratio=None)
+            for m in mounts
+        ]
+    return tuple(mounts)
 
 
 def _check_damping(chk: _Checker, damping: float | None, ratio: float | None, prefix: str) -> None:
@@ -520,8 +761,19 @@ def _check_damping(chk: _Checker, damping: float | None, ratio: float | None, pr
 
 # --------------------------------------------------------------------------- loading
 
-_TOP_KEYS = ("name", "description", "gravity", "platform", "isolator", "links", "configurations")
-_PLATFORM_KEYS = ("mass", "inertia", "height", "mount")
+_TOP_KEYS = (
+    "name",
+    "description",
+    "gravity",
+    "platform",
+    "isolator",
+    "links",
+    "configurations",
+    "arm",
+)
+_PLATFORM_KEYS = ("mass", "inertia", "height", "mount", "motion", "wheels")
+_WHEEL_KEYS = ("xyz",)
+_ISO_MOUNT_KEYS = ("xyz", "stiffness", "damping", "damping_ratio")
 _MOUNT_KEYS = ("xyz", "rpy")
 _ISOLATOR_KEYS = (
     "unsprung_mass",
@@ -531,6 +783,7 @@ _ISOLATOR_KEYS = (
     "damping_ratio",
     "tyre_stiffness",
     "tyre_damping",
+    "mounts",
 )
 _LINK_KEYS = (
     "name",
@@ -594,11 +847,15 @@ def load_model(name_or_path: str | Path = "paper") -> ModelSpec:
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"invalid TOML: {exc}", file=shown) from None
     default_name = path.stem
-    return parse_model(data, source=shown, default_name=default_name)
+    return parse_model(data, source=shown, default_name=default_name, base_dir=path.parent)
 
 
 def parse_model(
-    data: Mapping[str, Any], *, source: str | None = None, default_name: str = "model"
+    data: Mapping[str, Any],
+    *,
+    source: str | None = None,
+    default_name: str = "model",
+    base_dir: Path | None = None,
 ) -> ModelSpec:
     """Build a validated :class:`ModelSpec` from a parsed TOML document.
 
@@ -637,6 +894,8 @@ def parse_model(
         height=chk.number(ptab, "height", "platform"),
         mount_xyz=mount_xyz,
         mount_rpy=mount_rpy,
+        motion=chk.string(ptab, "motion", "platform", default="heave", choices=MOTIONS),
+        wheels=_read_wheels(chk, ptab),
     )
 
     isolator = None
@@ -645,7 +904,19 @@ def parse_model(
         chk.keys(itab, "isolator", _ISOLATOR_KEYS)
         uinertia = chk.vector(itab, "unsprung_inertia", "isolator", (3, 6))
         uinertia = check_inertia(uinertia, file=source, fieldname="isolator.unsprung_inertia")
-        damping, ratio = _read_damping(chk, itab, "isolator")
+        mounts = _read_mounts(chk, itab)
+        if mounts:
+            for key in ("stiffness", "damping", "damping_ratio"):
+                if key in itab:
+                    raise chk.fail(
+                        f"isolator.{key}",
+                        "give either the one-mount shorthand (stiffness, damping) "
+                        "or [[isolator.mounts]], not both",
+                    )
+            k_sum, damping, ratio = _mount_summary(mounts)
+            itab = {**itab, "stiffness": k_sum}
+        else:
+            damping, ratio = _read_damping(chk, itab, "isolator")
         tyre_k = None
         if "tyre_stiffness" in itab:
             tyre_k = chk.number(itab, "tyre_stiffness", "isolator", positive=True, maximum=1e15)
@@ -664,14 +935,22 @@ def parse_model(
             tyre_damping=chk.number(
                 itab, "tyre_damping", "isolator", default=0.0, nonnegative=True, maximum=1e15
             ),
+            mounts=mounts,
         )
 
-    if "links" not in data:
+    arm = None
+    if "arm" in data:  # a URDF arm (platvib.arm) instead of D-H rows
+        if "links" in data:
+            raise chk.fail("arm", "give [arm] (a URDF arm) or [[links]] (D-H rows), not both")
+        from platvib.arm import parse_arm_table
+
+        arm = parse_arm_table(data["arm"], source=source, base_dir=base_dir, chk=chk)
+    elif "links" not in data:
         raise chk.fail("links", "missing: the arm needs at least one [[links]] row")
-    raw_links = data["links"]
+    raw_links = data["links"] if arm is None else []
     if not isinstance(raw_links, list) or not all(isinstance(x, Mapping) for x in raw_links):
         raise chk.fail("links", "must be an array of tables ([[links]])")
-    if not raw_links:
+    if not raw_links and arm is None:
         raise chk.fail("links", "the arm needs at least one [[links]] row")
     if len(raw_links) > MAX_LINKS:
         raise chk.fail("links", f"{len(raw_links)} links exceed the cap of {MAX_LINKS}")
@@ -722,7 +1001,8 @@ def parse_model(
     if "configurations" in data:
         ctab = chk.table(data["configurations"], "configurations")
         for cname in ctab:
-            configurations[cname] = chk.vector(ctab, cname, "configurations", (len(links),))
+            n_joints = len(links) if arm is None else len(arm.joints)
+            configurations[cname] = chk.vector(ctab, cname, "configurations", (n_joints,))
 
     return _build(
         chk,
@@ -736,7 +1016,51 @@ def parse_model(
         links=tuple(links),
         configurations=configurations,
         source=source,
+        arm=arm,
     )
+
+
+def _array_of_tables(chk: _Checker, tbl: Mapping[str, Any], key: str, where: str) -> list:
+    raw = tbl.get(key, [])
+    if not isinstance(raw, list) or not all(isinstance(x, Mapping) for x in raw):
+        raise chk.fail(where, f"must be an array of tables ([[{where}]])")
+    if len(raw) > MAX_LINKS:
+        raise chk.fail(where, f"{len(raw)} entries exceed the cap of {MAX_LINKS}")
+    return raw
+
+
+def _read_wheels(chk: _Checker, ptab: Mapping[str, Any]) -> tuple[Wheel, ...]:
+    wheels = []
+    for i, wtab in enumerate(_array_of_tables(chk, ptab, "wheels", "platform.wheels")):
+        pre = f"platform.wheels[{i}]"
+        chk.keys(wtab, pre, _WHEEL_KEYS)
+        wheels.append(_build(chk, pre, Wheel, xyz=chk.vector(wtab, "xyz", pre, (3,))))
+    return tuple(wheels)
+
+
+def _read_mounts(chk: _Checker, itab: Mapping[str, Any]) -> tuple[Mount, ...]:
+    mounts = []
+    for i, mtab in enumerate(_array_of_tables(chk, itab, "mounts", "isolator.mounts")):
+        pre = f"isolator.mounts[{i}]"
+        chk.keys(mtab, pre, _ISO_MOUNT_KEYS)
+        damping, ratio = _read_damping(chk, mtab, pre)
+        mounts.append(
+            _build(
+                chk,
+                pre,
+                Mount,
+                xyz=chk.vector(mtab, "xyz", pre, (3,)),
+                stiffness=chk.number(mtab, "stiffness", pre, positive=True, maximum=1e15),
+                damping=damping,
+                damping_ratio=ratio,
+            )
+        )
+    if mounts:
+        try:
+            _mount_summary(mounts)
+        except SpecError as exc:
+            raise chk.fail("isolator.mounts", exc.message) from None
+    return tuple(mounts)
 
 
 def _read_damping(

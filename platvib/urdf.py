@@ -97,12 +97,31 @@ def generate_urdf(spec: ModelSpec) -> str:
         out.append(_inertial(mass, np.zeros(3), np.asarray(inertia_matrix(inertia6))))
         out.append("  </link>\n")
 
+    def heave(suffix: str, parent: str, child: str, z: float) -> None:
+        """Heave joint; on a rocking platform then pitch (about y) and roll (about x)."""
+        if not spec.platform.rocking:
+            prismatic(f"z_{suffix}", parent, child, z)
+            return
+        prismatic(f"z_{suffix}", parent, f"{child}_heave", z)
+        for dof, axis, frm, to in (
+            ("pitch", "0 1 0", f"{child}_heave", f"{child}_pitch"),
+            ("roll", "1 0 0", f"{child}_pitch", child),
+        ):
+            out.append(f'  <link name="{frm}"/>\n')
+            out.append(
+                f'  <joint name="{dof}_{suffix}" type="revolute">\n'
+                f'    <parent link="{frm}"/>\n    <child link="{to}"/>\n'
+                f'    <origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis xyz="{axis}"/>\n'
+                '    <limit lower="-1" upper="1" effort="1e9" velocity="1e3"/>\n'
+                "  </joint>\n"
+            )
+
     parent = "world"
     if spec.isolator is not None:
-        prismatic("z_u", "world", "unsprung", 0.0)
+        heave("u", "world", "unsprung", 0.0)
         body("unsprung", spec.isolator.unsprung_mass, spec.isolator.unsprung_inertia)
         parent = "unsprung"
-    prismatic("z_s", parent, "platform", spec.platform.height)
+    heave("s", parent, "platform", spec.platform.height)
     body("platform", spec.platform.mass, spec.platform.inertia)
 
     parent = "platform"
@@ -123,6 +142,8 @@ def generate_urdf(spec: ModelSpec) -> str:
         out.append("  </link>\n")
         parent = child
         origin = link_constant(link)
+    if spec.arm is not None:  # a URDF arm (platvib.arm): spliced behind the mount transform
+        parent, origin = _arm_chain(spec.arm, parent, origin, out)
     out.append(
         '  <joint name="tool_joint" type="fixed">\n'
         f'    <parent link="{parent}"/>\n    <child link="tool"/>\n'
@@ -132,3 +153,60 @@ def generate_urdf(spec: ModelSpec) -> str:
     )
     out.append("</robot>\n")
     return "".join(out)
+
+
+def _arm_chain(arm, parent: str, mount: np.ndarray, out: list[str]) -> tuple[str, np.ndarray]:
+    """Append a URDF arm (:class:`platvib.arm.UrdfArm`) under ``parent`` at ``mount``.
+
+    The arm's links and joints are written as the arm's URDF gives them (names prefixed
+    ``arm/``, except the moving joints, whose names are the DOF names); its base link is
+    fixed to ``parent`` by the joint ``arm_mount`` at the mount transform. Fixed joints stay
+    fixed (Pinocchio merges their inertia as for the URDF alone); joints off the chain are
+    already locked (fixed) in ``arm.urdf_joints``.
+
+    Returns:
+        The link of the tool point (``arm/<tip_link>``) and the tool's origin in it (identity).
+    """
+    moving = set(arm.joint_names)
+
+    def link_name(name: str) -> str:
+        return quoteattr("arm/" + name)
+
+    out.append(
+        '  <joint name="arm_mount" type="fixed">\n'
+        f'    <parent link="{parent}"/>\n    <child link={link_name(arm.base_link)}/>\n'
+        f"    {_origin(mount)}\n"
+        "  </joint>\n"
+    )
+    for link in arm.links:
+        if link.mass > 0:
+            i = link.inertia
+            out.append(
+                f"  <link name={link_name(link.name)}>\n"
+                "    <inertial>\n"
+                f'      <origin xyz="{_vec(link.com_xyz)}" rpy="{_vec(link.com_rpy)}"/>\n'
+                f'      <mass value="{_num(link.mass)}"/>\n'
+                f'      <inertia ixx="{_num(i[0])}" ixy="{_num(i[3])}" ixz="{_num(i[4])}" '
+                f'iyy="{_num(i[1])}" iyz="{_num(i[5])}" izz="{_num(i[2])}"/>\n'
+                "    </inertial>\n"
+                "  </link>\n"
+            )
+        else:
+            out.append(f"  <link name={link_name(link.name)}/>\n")
+    for joint in arm.urdf_joints:
+        name = joint.name if joint.name in moving else "arm/" + joint.name
+        out.append(
+            f"  <joint name={quoteattr(name)} type={quoteattr(joint.type)}>\n"
+            f"    <parent link={link_name(joint.parent)}/>\n"
+            f"    <child link={link_name(joint.child)}/>\n"
+            f'    <origin xyz="{_vec(joint.xyz)}" rpy="{_vec(joint.rpy)}"/>\n'
+        )
+        if joint.type != "fixed":
+            rng = next(j.range for j in arm.joints if j.name == joint.name)
+            lo, hi = rng if rng is not None else (-math.pi, math.pi)
+            out.append(
+                f'    <axis xyz="{_vec(joint.axis)}"/>\n'
+                f'    <limit lower="{_num(lo)}" upper="{_num(hi)}" effort="1e9" velocity="1e3"/>\n'
+            )
+        out.append("  </joint>\n")
+    return "arm/" + arm.tip_link, np.eye(4)

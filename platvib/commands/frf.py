@@ -17,6 +17,34 @@ def register(sub) -> None:
     p.add_argument("--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)")
     p.add_argument("--points", type=int, default=100, help="number of frequencies (default 100)")
     p.add_argument("--log", action="store_true", help="logarithmic frequency grid")
+    p.add_argument(
+        "--input",
+        default=None,
+        metavar="NAME",
+        help="ground input: in-phase (all wheels, default), wheel:N (wheel N alone, 1-based), "
+        "or travelling (each wheel sees the profile after its wheelbase delay; needs --speed)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        metavar="V",
+        help="travel speed [m/s] of the travelling profile (implies --input travelling)",
+    )
+    p.add_argument(
+        "--track-coherence",
+        type=float,
+        default=None,
+        metavar="G",
+        help="left-right track correlation in [0, 1] of the travelling profile; below 1 the "
+        "result is the power transmissibility sqrt(S_y/S) (magnitude only, no phase)",
+    )
+    p.add_argument(
+        "--iso-class",
+        metavar="A-H",
+        help="also give the RMS displacement and acceleration of the output on this ISO 8608 "
+        "floor driven at --speed (band fmin-fmax, 4001 log points, trapezoidal rule)",
+    )
     p.add_argument("--csv", metavar="FILE", help="write the response as CSV")
     p.add_argument("--plot", metavar="FILE.png", help="write a Bode diagram")
     p.set_defaults(func=run)
@@ -29,7 +57,16 @@ def run(args) -> int:
     spec, q = load(args)
     freq = frequency_grid(args.fmin, args.fmax, args.points, args.log)
     lin = linearize(spec, q)
-    resp = frf(lin, args.output, freq)
+    which = _input_choice(args)
+    rms = _rms(args, lin, which) if args.iso_class else None
+    if which == "travelling" and args.track_coherence not in (None, 1.0):
+        return _run_power(args, lin, freq, rms)
+    if which == "in-phase":
+        resp = frf(lin, args.output, freq)
+    else:
+        from platvib.frf import frf_input
+
+        resp = frf_input(lin, args.output, freq, which, speed=args.speed)
     if args.csv:
         resp.write_csv(args.csv)
         info(args, f"wrote {args.csv}")
@@ -40,15 +77,19 @@ def run(args) -> int:
             [resp],
             labels=[f"{spec.name} {lin.variant}"],
             path=args.plot,
-            title=f"{spec.name}: {lin.input_name} -> {args.output}",
+            title=f"{spec.name}: {resp.input_name} -> {args.output}",
         )
         info(args, f"wrote {args.plot}")
     if args.json:
-        emit_json(resp.to_dict())
+        doc = resp.to_dict()
+        if rms is not None:
+            doc["rms"] = rms
+        emit_json(doc)
     else:
+        _print_rms(rms)
         peak, at = resp.peak()
         print(
-            f"{lin.input_name} -> {args.output} [{resp.units[0]}], {freq.size} points "
+            f"{resp.input_name} -> {args.output} [{resp.units[0]}], {freq.size} points "
             f"{freq[0]:g}-{freq[-1]:g} Hz: peak {peak:.6g} at {at:.4g} Hz"
         )
         if not args.csv and not args.plot:
@@ -56,4 +97,122 @@ def run(args) -> int:
             mag, db, ph = resp.magnitude(), resp.magnitude_db(), resp.phase_deg()
             for i in range(freq.size):
                 print(f"{freq[i]:10.4f} {mag[i]:12.6g} {db[i]:9.3f} {ph[i]:12.3f}")
+    return 0
+
+
+def _input_choice(args) -> str:
+    """The ground input the flags ask for: in-phase, wheel:N or travelling."""
+    from platvib.errors import ArgumentError
+
+    which = args.input
+    if which is None:
+        which = "travelling" if args.speed is not None else "in-phase"
+    if which != "travelling" and args.speed is not None and not args.iso_class:
+        raise ArgumentError(
+            f"--speed applies to --input travelling or --iso-class, not {which}", field="--speed"
+        )
+    if args.iso_class and args.speed is None:
+        raise ArgumentError("--iso-class needs --speed V [m/s]", field="--speed")
+    if which != "travelling" and args.track_coherence is not None:
+        raise ArgumentError(
+            "--track-coherence applies to the travelling profile (give --speed)",
+            field="--track-coherence",
+        )
+    if which == "travelling" and args.speed is None:
+        raise ArgumentError("--input travelling needs --speed V [m/s]", field="--speed")
+    return which
+
+
+def _rms(args, lin, which: str) -> dict:
+    """RMS displacement and acceleration of the output on the ISO 8608 floor."""
+    import numpy as np
+
+    from platvib.excitation import iso8608
+    from platvib.platform import rms_response
+
+    psd = iso8608(args.iso_class, args.speed)
+    grid = np.geomspace(args.fmin, args.fmax, 4001)
+    coherence = 1.0 if args.track_coherence is None else args.track_coherence
+    kw = dict(speed=args.speed, coherence=coherence, input=which)
+    disp = rms_response(lin, args.output, grid, psd, **kw)[0]
+    acc = rms_response(lin, args.output, grid, psd, acceleration=True, **kw)[0]
+    return {
+        "iso_class": psd.road_class,
+        "speed_m_s": args.speed,
+        "input": which,
+        "track_coherence": coherence if which == "travelling" else None,
+        "band_hz": [args.fmin, args.fmax],
+        "points": int(grid.size),
+        "displacement": float(disp),
+        "acceleration": float(acc),
+        "units": lin.output_units(args.output).split("/")[0],
+    }
+
+
+def _print_rms(rms: dict | None) -> None:
+    if rms is None:
+        return
+    u = rms["units"]
+    print(
+        f"ISO 8608 class {rms['iso_class']} at {rms['speed_m_s']:g} m/s ({rms['input']}, "
+        f"{rms['band_hz'][0]:g}-{rms['band_hz'][1]:g} Hz): RMS {rms['displacement']:.6g} {u}, "
+        f"RMS acceleration {rms['acceleration']:.6g} {u}/s^2"
+    )
+
+
+def _run_power(args, lin, freq, rms=None) -> int:
+    """Travelling profile with partly coherent tracks: the power transmissibility."""
+    import numpy as np
+
+    from platvib.frf import TWO_PI, frf_wheels
+    from platvib.platform import power_transmissibility
+
+    h_w = frf_wheels(lin, [args.output], freq)
+    mag = power_transmissibility(lin.spec, h_w, TWO_PI * freq, args.speed, args.track_coherence)[0]
+    units = lin.output_units(args.output)
+    if args.csv:
+        with np.errstate(divide="ignore"):
+            db = 20.0 * np.log10(mag)
+        table = np.column_stack([freq, mag, db])
+        np.savetxt(
+            args.csv,
+            table,
+            delimiter=",",
+            header="frequency_hz,magnitude,magnitude_db",
+            comments="",
+            fmt="%.12g",
+        )
+        info(args, f"wrote {args.csv}")
+    if args.plot:
+        info(args, "--plot needs a complex response: not written for --track-coherence < 1")
+    if args.json:
+        none = [None] * freq.size
+        emit_json(
+            {
+                "input": "travelling",
+                "output": args.output,
+                "units": units,
+                "speed_m_s": args.speed,
+                "track_coherence": args.track_coherence,
+                "kind": "power transmissibility sqrt(S_y/S)",
+                "frequency_hz": freq.tolist(),
+                "magnitude": mag.tolist(),
+                "phase_deg": none,
+                "real": none,
+                "imag": none,
+                **({"rms": rms} if rms is not None else {}),
+            }
+        )
+    else:
+        _print_rms(rms)
+        i = int(np.argmax(mag))
+        print(
+            f"travelling (v = {args.speed:g} m/s, track coherence {args.track_coherence:g}) -> "
+            f"{args.output} [{units}], power transmissibility: "
+            f"peak {mag[i]:.6g} at {freq[i]:.4g} Hz"
+        )
+        if not args.csv:
+            print(f"{'f [Hz]':>10} {'|H|':>12}")
+            for k in range(freq.size):
+                print(f"{freq[k]:10.4f} {mag[k]:12.6g}")
     return 0

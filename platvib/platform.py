@@ -1,0 +1,400 @@
+"""The rocking platform: isolator mounts, wheels, and ground input wheel by wheel.
+
+With ``[platform] motion = "heave-pitch-roll"`` each platform body (the sprung platform
+and, with an isolator, the unsprung body) has heave ``z``, pitch (about y) and roll
+(about x) at its CoM. Small angles: a point ``(x, y, z)`` of the body moves vertically
+by ``T q = z - x pitch + y roll`` with ``T = [1, -x, y]``.
+
+- **Mounts** (``[[isolator.mounts]]``): vertical spring-dampers between the bodies,
+  acting on the relative DOFs ``(z_s, pitch_s, roll_s)``:
+  ``K = sum_i T_i^T k_i T_i``, ``C = sum_i T_i^T c_i T_i``. The damping rule of the
+  core, ``c = 2 zeta sqrt(k M_ii)``, becomes per mount
+  ``c_i = 2 zeta_i k_i sqrt(M[z_s, z_s] / sum_j k_j)`` (the mount carries the share
+  ``k_i / sum k`` of the sprung mass), so that the total heave damping is
+  ``2 zeta sqrt(sum k M[z_s, z_s])`` as in the one-mount model.
+- **Wheels** (``[[platform.wheels]]``): the ground displacement ``w_i`` under wheel ``i``
+  is the input. Rigid wheels prescribe the sprung platform's ``(z_s, pitch_s, roll_s)``,
+  an isolator without tyres the unsprung body's ``(z_u, pitch_u, roll_u)``, by the
+  kinematic rule ``q_b = P w`` with ``P = W^+`` the pseudo-inverse of the wheel rows
+  ``W = [T_1; ...; T_N]``: the least-squares plane through the wheel heights (exact for
+  three wheels; for four, the body takes the mean plane of a warped ground). All wheels
+  in phase (``w_i = 1``) give ``P w = (1, 0, 0)``: pure heave, the paper's input. With
+  ``motion = "heave"`` the rule is ``z = mean(w)``. Under tyres the bodies are free and
+  each wheel's tyre (the isolator's ``tyre_stiffness``/``tyre_damping`` split equally)
+  loads the unsprung body through ``T_i^T k_t (w_i - T_i q_u)``.
+- **Travelling profile**: the platform drives along +x at speed ``v``; a wheel sees its
+  track's profile after the delay ``tau_i = (x_front - x_i) / v`` behind the front axle.
+  Wheels with ``y > 0`` run on the left track, the others on the right. Left and right
+  profiles have the same PSD ``S`` and cross-PSD ``gamma S`` (``gamma``: the track
+  coherence as a real correlation coefficient per frequency, 0 uncorrelated, 1 identical).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from platvib.errors import ArgumentError
+from platvib.spec import Isolator, ModelSpec
+
+TWO_PI = 2.0 * math.pi
+#: Input names: all wheels in phase (the default, the paper's input) and the travelling profile.
+IN_PHASE = "in-phase"
+TRAVELLING = "travelling"
+
+
+def plane_rows(points: Sequence[Sequence[float]]) -> np.ndarray:
+    """Small-angle rows ``T_i = [1, -x_i, y_i]`` on ``(z, pitch, roll)``, shape ``(N, 3)``."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    return np.column_stack([np.ones(len(pts)), -pts[:, 0], pts[:, 1]])
+
+
+def wheel_points(spec: ModelSpec) -> np.ndarray:
+    """Wheel contact points [m], shape ``(N, 3)``; one wheel at the CoM if none are given."""
+    wheels = spec.platform.wheels
+    if not wheels:
+        return np.zeros((1, 3))
+    return np.array([w.xyz for w in wheels], dtype=float)
+
+
+def wheel_names(spec: ModelSpec) -> tuple[str, ...]:
+    """Names of the per-wheel inputs, ``wheel:1`` ... ``wheel:N`` (1-based, file order)."""
+    return tuple(f"wheel:{i + 1}" for i in range(len(wheel_points(spec))))
+
+
+def wheel_kinematics(spec: ModelSpec) -> np.ndarray:
+    """Prescribed-body motion per unit wheel height, ``P`` with ``q_b = P w``.
+
+    Returns:
+        ``(3, N)`` for heave-pitch-roll (``P = W^+``, least-squares plane), ``(1, N)``
+        with entries ``1/N`` for heave.
+    """
+    pts = wheel_points(spec)
+    if not spec.platform.rocking:
+        return np.full((1, len(pts)), 1.0 / len(pts))
+    return np.linalg.pinv(plane_rows(pts))
+
+
+def mount_matrices(iso: Isolator, sprung_mass: float) -> tuple[np.ndarray, np.ndarray]:
+    """Isolator stiffness and damping on ``(z_s, pitch_s, roll_s)``: ``sum T_i^T k_i T_i``.
+
+    Args:
+        iso: The isolator with its mounts (none: one mount at the CoM, the shorthand).
+        sprung_mass: ``M[z_s, z_s]`` at the configuration [kg] (damping-ratio rule).
+
+    Returns:
+        ``(K, C)``, 3x3 each [N/m, N/rad, N m/rad; N s/m ...].
+    """
+    from platvib.linear import damping_coefficient
+
+    if iso.mounts:
+        mounts = [(m.xyz, m.stiffness, m.damping, m.damping_ratio) for m in iso.mounts]
+    else:
+        mounts = [((0.0, 0.0, 0.0), iso.stiffness, iso.damping, iso.damping_ratio)]
+    k_total = math.fsum(m[1] for m in mounts)
+    k = np.zeros((3, 3))
+    c = np.zeros((3, 3))
+    for xyz, k_i, c_i, zeta_i in mounts:
+        t = plane_rows([xyz])[0]
+        share = sprung_mass * k_i / k_total
+        k += k_i * np.outer(t, t)
+        c += damping_coefficient(k_i, c_i, zeta_i, share) * np.outer(t, t)
+    return k, c
+
+
+def tyre_matrices(spec: ModelSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Tyre springs of the wheels on ``(z_u, pitch_u, roll_u)`` and their ground inputs.
+
+    Returns:
+        ``(K, C, G_k, G_c)``: 3x3 stiffness and damping, and 3xN force per unit ground
+        displacement and velocity of each wheel.
+    """
+    iso = spec.isolator
+    rows = plane_rows(wheel_points(spec))
+    n = len(rows)
+    k_t = iso.tyre_stiffness / n
+    c_t = iso.tyre_damping / n
+    return k_t * rows.T @ rows, c_t * rows.T @ rows, k_t * rows.T, c_t * rows.T
+
+
+# --------------------------------------------------------------------------- inputs
+
+
+def input_weights(
+    spec: ModelSpec, which: str | Sequence[complex], omega: np.ndarray | None = None, **kw
+) -> np.ndarray:
+    """Wheel weights of an input: ``w_i(omega)``, shape ``(N,)`` or ``(N, F)``.
+
+    Args:
+        spec: The model.
+        which: ``"in-phase"``, ``"wheel:K"`` (1-based), ``"travelling"`` (needs ``speed``
+            and ``omega``) or explicit complex weights, one per wheel.
+        omega: Angular frequencies [rad/s] (travelling profile).
+        **kw: ``speed`` [m/s] for the travelling profile.
+
+    Raises:
+        ArgumentError: an unknown input, a wheel that does not exist, a bad speed.
+    """
+    n = len(wheel_points(spec))
+    names = wheel_names(spec)
+    if not isinstance(which, str):
+        w = np.asarray(which, dtype=complex)
+        if w.shape[0] != n:
+            raise ArgumentError(f"needs {n} wheel weights, got {w.shape[0]}", field="--input")
+        return w
+    if which == IN_PHASE:
+        return np.ones(n)
+    if which == TRAVELLING:
+        if omega is None:
+            raise ArgumentError("the travelling profile needs frequencies", field="--input")
+        return travelling_weights(spec, omega, kw.get("speed"))
+    if which in names:
+        w = np.zeros(n)
+        w[names.index(which)] = 1.0
+        return w
+    raise ArgumentError(
+        f"unknown input {which!r} (valid: {IN_PHASE}, {TRAVELLING}, {', '.join(names)})",
+        field="--input",
+    )
+
+
+def wheel_delays(spec: ModelSpec, speed: float | None) -> np.ndarray:
+    """Delay of each wheel behind the front axle, ``(x_front - x_i) / v`` [s].
+
+    Raises:
+        ArgumentError: speed missing, not finite or not > 0.
+    """
+    if speed is None or not math.isfinite(speed) or speed <= 0:
+        raise ArgumentError(
+            f"the travelling profile needs a speed > 0 [m/s], got {speed}", field="--speed"
+        )
+    x = wheel_points(spec)[:, 0]
+    return (x.max() - x) / float(speed)
+
+
+def track_index(spec: ModelSpec) -> np.ndarray:
+    """Track of each wheel: 0 left (``y > 0``), 1 right (``y <= 0``)."""
+    return (wheel_points(spec)[:, 1] <= 0).astype(int)
+
+
+def travelling_weights(spec: ModelSpec, omega: np.ndarray, speed: float | None) -> np.ndarray:
+    """``exp(-i omega tau_i)``: each wheel's share of its track's profile, shape ``(N, F)``."""
+    tau = wheel_delays(spec, speed)
+    return np.exp(-1j * np.outer(tau, np.asarray(omega, dtype=float)))
+
+
+def track_responses(spec: ModelSpec, h_wheels: np.ndarray, omega: np.ndarray, speed: float):
+    """Responses to the left and the right track's profile, ``(outputs, 2, F)``.
+
+    Args:
+        spec: The model.
+        h_wheels: Single-wheel responses, ``(outputs, N, F)``.
+        omega: Angular frequencies [rad/s].
+        speed: Travel speed [m/s].
+    """
+    weights = travelling_weights(spec, omega, speed)
+    side = track_index(spec)
+    out = np.zeros((h_wheels.shape[0], 2, h_wheels.shape[2]), dtype=complex)
+    for s in (0, 1):
+        mask = side == s
+        out[:, s] = np.einsum("pnf,nf->pf", h_wheels[:, mask], weights[mask])
+    return out
+
+
+def response_psd(
+    spec: ModelSpec,
+    h_wheels: np.ndarray,
+    omega: np.ndarray,
+    speed: float,
+    track_psd: np.ndarray | float,
+    coherence: np.ndarray | float = 0.0,
+) -> np.ndarray:
+    """Output PSD of the travelling profile with the left-right cross-spectrum.
+
+    ``S_y = S (|H_L|^2 + |H_R|^2 + 2 gamma Re(H_L conj(H_R)))`` with ``H_L``, ``H_R`` the
+    responses to each track (wheel delays included).
+
+    Args:
+        spec: The model.
+        h_wheels: Single-wheel responses, ``(outputs, N, F)``.
+        omega: Angular frequencies [rad/s].
+        speed: Travel speed [m/s].
+        track_psd: One track's displacement PSD at each frequency [m^2/Hz].
+        coherence: Left-right correlation coefficient, scalar or per frequency, in [0, 1].
+
+    Returns:
+        Output PSD, ``(outputs, F)`` [output unit^2 / Hz].
+    """
+    gamma = check_coherence(coherence)
+    ht = track_responses(spec, h_wheels, omega, speed)
+    hl, hr = ht[:, 0], ht[:, 1]
+    power = np.abs(hl) ** 2 + np.abs(hr) ** 2 + 2.0 * gamma * np.real(hl * np.conj(hr))
+    return np.asarray(track_psd, dtype=float) * power
+
+
+def check_coherence(coherence: np.ndarray | float) -> np.ndarray:
+    """The track coherence as an array; raises ArgumentError outside [0, 1]."""
+    gamma = np.asarray(coherence, dtype=float)
+    if not np.all(np.isfinite(gamma)) or np.any(gamma < 0) or np.any(gamma > 1):
+        raise ArgumentError(
+            f"track coherence must be within [0, 1], got {coherence}", field="--track-coherence"
+        )
+    return gamma
+
+
+def power_transmissibility(
+    spec: ModelSpec, h_wheels: np.ndarray, omega: np.ndarray, speed: float, coherence=1.0
+) -> np.ndarray:
+    """``sqrt(S_y / S)``: the magnitude that multiplies one track's spectrum, ``(outputs, F)``.
+
+    With coherence 1 (identical tracks) it is ``|sum_i H_i exp(-i omega tau_i)|``.
+    """
+    return np.sqrt(response_psd(spec, h_wheels, omega, speed, 1.0, coherence))
+
+
+def rms_response(
+    lin,
+    outputs: str | Sequence[str],
+    frequency_hz: np.ndarray,
+    track_psd: Callable[[np.ndarray], np.ndarray] | np.ndarray,
+    speed: float | None = None,
+    coherence: np.ndarray | float = 1.0,
+    acceleration: bool = False,
+    input: str | Sequence[complex] = TRAVELLING,
+) -> np.ndarray:
+    """RMS response to a random ground profile (trapezoidal rule on the given grid).
+
+    Args:
+        lin: The linear model.
+        outputs: Output names.
+        frequency_hz: Frequency grid [Hz]: the band of integration. Make it fine enough to
+            resolve the resonances and the wheelbase notches (``platvib frf --iso-class``
+            uses 4001 logarithmic points over its band).
+        track_psd: One track's temporal displacement PSD [m^2/Hz], a function of the
+            frequency [Hz] (e.g. ``platvib.excitation.iso8608("C", speed)``) or values on
+            the grid.
+        speed: Travel speed [m/s] (the travelling profile's wheel delays).
+        coherence: Left-right track correlation coefficient, scalar or per frequency
+            (travelling profile only; 1: one profile under both tracks).
+        acceleration: RMS acceleration instead of displacement.
+        input: ``"travelling"`` (default), or any input of :func:`input_weights` driven by
+            the one profile (``"in-phase"``: every wheel the same ground at the same time).
+
+    Returns:
+        RMS per output [output unit, or per s^2].
+    """
+    from platvib.frf import frf_wheels
+
+    freq = np.asarray(frequency_hz, dtype=float)
+    names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
+    omega = TWO_PI * freq
+    psd = track_psd(freq) if callable(track_psd) else np.asarray(track_psd, dtype=float)
+    h_w = frf_wheels(lin, names, freq)
+    if isinstance(input, str) and input == TRAVELLING:
+        s_y = response_psd(lin.spec, h_w, omega, speed, psd, coherence)
+    else:
+        weights = input_weights(lin.spec, input, omega, speed=speed)
+        if weights.ndim == 1:
+            h = np.einsum("pkf,k->pf", h_w, weights)
+        else:
+            h = np.einsum("pkf,kf->pf", h_w, weights)
+        s_y = psd * np.abs(h) ** 2
+    if acceleration:
+        s_y = s_y * omega**4
+    return np.sqrt(np.trapezoid(s_y, freq, axis=-1))
+
+
+def mount_update(lin) -> tuple[list[int], np.ndarray]:
+    """How symmetric mounts enter a rocking model: ``K = K_rest + k G``, ``C = C_rest + c G``.
+
+    For ``platvib isolate`` over one mount stiffness ``k`` and damping ``c`` (every mount
+    the same, :meth:`~platvib.spec.ModelSpec.with_mounts`): the isolator changes only the
+    ``(z_s, pitch_s, roll_s)`` block, by the rank-3 matrix ``G = sum_i T_i^T T_i`` (a
+    Woodbury update replaces the heave model's Sherman-Morrison one).
+
+    Returns:
+        Free-DOF indices of ``z_s, pitch_s, roll_s`` and the 3x3 ``G`` [1, m, m^2].
+    """
+    iso = lin.spec.isolator
+    if iso is None or not lin.spec.platform.rocking:
+        raise ArgumentError("needs a rocking model with an isolator", field="isolator.mounts")
+    rows = plane_rows([m.xyz for m in iso.mounts])
+    idx = [lin.free_names.index(n) for n in ("z_s", "pitch_s", "roll_s")]
+    return idx, rows.T @ rows
+
+
+def with_symmetric_mounts(lin, stiffness: float, damping: float):
+    """The linear model with every mount set to one stiffness and damping, no re-linearisation.
+
+    Only the ``(z_s, pitch_s, roll_s)`` block of ``K``, ``K_spring`` and ``C`` changes
+    (``M``, the gravity stiffness and the input matrices do not depend on the mounts):
+    the fast path of a mount search (``platvib isolate`` on a rocking platform). A damping
+    ratio zeta of every mount is ``damping = 2 zeta sqrt(stiffness M[z_s, z_s] / N)``.
+
+    Args:
+        lin: A linear model of a rocking platform with mounts.
+        stiffness: Stiffness of each mount [N/m].
+        damping: Damping of each mount [N s/m].
+
+    Returns:
+        The linear model of ``lin.spec.with_mounts(stiffness=..., damping=...)``.
+    """
+    import dataclasses
+
+    idx, g = mount_update(lin)
+    iso = lin.spec.isolator
+    i_s = lin.dof_names.index("z_s")
+    k_old, c_old = mount_matrices(iso, lin.M_full[i_s, i_s])
+    block = np.ix_(idx, idx)
+    k, ks, c = lin.K.copy(), lin.K_spring.copy(), lin.C.copy()
+    k[block] += float(stiffness) * g - k_old
+    ks[block] += float(stiffness) * g - k_old
+    c[block] += float(damping) * g - c_old
+    spec = lin.spec.with_mounts(stiffness=stiffness, damping=damping)
+    return dataclasses.replace(lin, spec=spec, K=k, K_spring=ks, C=c, _cache={})
+
+
+def rocking(
+    spec: ModelSpec,
+    wheels: Sequence[Sequence[float]],
+    mounts: Sequence[Sequence[float]] | None = None,
+) -> ModelSpec:
+    """The heave-pitch-roll variant of a model, on these wheels (and isolator mounts).
+
+    Args:
+        spec: A model (heave or rocking).
+        wheels: Wheel contact points in the platform CoM frame [m].
+        mounts: Isolator mount points [m]; default: one mount above each wheel. The
+            isolator's stiffness and damping are shared equally by the mounts (the heave
+            equivalent stays that of the model).
+
+    Returns:
+        The model with ``motion = "heave-pitch-roll"``.
+    """
+    import dataclasses
+
+    from platvib.spec import Mount, Wheel, isolator_from_mounts
+
+    platform = dataclasses.replace(
+        spec.platform,
+        motion="heave-pitch-roll",
+        wheels=tuple(Wheel(xyz=tuple(float(v) for v in w)) for w in wheels),
+    )
+    iso = spec.isolator
+    if iso is not None:
+        points = wheels if mounts is None else mounts
+        n = len(points)
+        damping = None if iso.damping is None else iso.damping / n
+        new = tuple(
+            Mount(
+                xyz=tuple(float(v) for v in p),
+                stiffness=iso.stiffness / n,
+                damping=damping,
+                damping_ratio=iso.damping_ratio,
+            )
+            for p in points
+        )
+        iso = isolator_from_mounts(iso, new, file=spec.source)
+    return dataclasses.replace(spec, platform=platform, isolator=iso)
