@@ -11,8 +11,17 @@ import importlib
 
 _EXPORTS = {
     "bode": "platvib.plot.responses",
+    "convergence": "platvib.plot.estimation",
     "figure": "platvib.plot._base",
+    "isolation_bode": "platvib.plot.isolation",
+    "isolation_tradeoff": "platvib.plot.isolation",
     "save": "platvib.plot._base",
+    "sinestream_check": "platvib.plot.timeseries",
+    "time_history": "platvib.plot.timeseries",
+    "mode_shapes": "platvib.plot.modeshapes",
+    "animate_mode": "platvib.plot.modeshapes",
+    "heatmap": "platvib.plot.maps",
+    "sweep_map": "platvib.plot.maps",
 }
 
 

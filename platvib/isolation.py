@@ -1,0 +1,1108 @@
+"""Isolator design: the stiffness and damping that keep the tool quiet, within a sag limit.
+
+The search minimises the worst case, over a set of arm configurations, of
+
+- ``peak``: the largest tool transmissibility ``|ee_z / ground|`` over a frequency grid, or
+- ``rms``: the RMS tool displacement on a random floor (ISO 8608 class at a speed, or any
+  :mod:`platvib.excitation` PSD) over a band,
+
+over the isolator stiffness ``k`` and damping ratio ``zeta`` (damping
+``c = 2 zeta sqrt(k M[z_s, z_s])``, the design's rule), subject to
+``k_min <= k <= k_max``, ``zeta_min <= zeta <= zeta_max`` (default [0.05, 1.0]) and the
+static sag of the isolator under the sprung weight ``m g / k <= max_sag``. The sag limit
+is a lower bound on ``k``, so the feasible set is a box in ``(ln k, zeta)``: a coarse grid,
+then bounded Nelder-Mead from the best grid points and a Brent search along every
+edge of the box (where the answer usually lies), keeps the best point found.
+
+Speed: the isolator enters the linear model only through the ``z_s`` diagonal entries of
+``K`` and ``C`` (``M(q)``, the arm stiffness, the gravity stiffness and the input vectors do
+not depend on it). Each configuration is linearised once at a reference isolator, its
+responses to the ground and to a unit force on ``z_s`` are solved once per frequency, and
+any other ``(k, c)`` follows by the Sherman-Morrison formula
+
+``y = y0 - (E u) kappa x0_s / (1 + kappa u_s)``, ``kappa = (k - k0) + i omega (c - c0)``:
+
+a few complex operations per configuration and frequency, no new linearisation and no
+new solve. :meth:`IsolatorDesign.verification` re-linearises the answer to prove it.
+
+A rocking platform (``motion = "heave-pitch-roll"``) has its mounts on the
+``(z_s, pitch_s, roll_s)`` block: the same idea with a rank-3 Woodbury update. There the
+search scales every mount together (keeping the ratios of the model's mount stiffnesses;
+the total damping is shared in proportion to the mount stiffness), with ``k`` and ``c``
+the totals, so that ``m g / k`` is still the heave sag.
+
+Example:
+    >>> from platvib.spec import load_model
+    >>> from platvib.isolation import design_isolator
+    >>> result = design_isolator(load_model("paper"), ["default"])  # doctest: +SKIP
+    >>> result.stiffness, result.damping_ratio, result.active_constraints  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from platvib.errors import ArgumentError, ConfigurationError, UnstableError
+from platvib.excitation import DEFAULT_BAND_HZ, GroundPSD, check_band, iso8608, quadrature
+from platvib.spec import Isolator, ModelSpec
+
+#: Gravity used for the static sag when the model has gravity 0 [m/s^2].
+STANDARD_GRAVITY = 9.81
+#: The objectives.
+OBJECTIVES = ("peak", "rms")
+#: Constraint names of :attr:`IsolatorDesign.active_constraints`.
+CONSTRAINTS = ("max_sag", "k_min", "k_max", "damping_ratio_min", "damping_ratio_max")
+#: Damping ratio of the reference isolator the responses are solved for.
+_REFERENCE_ZETA = 0.5
+#: Nodes of the RMS quadrature (Simpson in ln f; the half grid checks convergence).
+RMS_POINTS = 1025
+#: Most configurations one search takes (each keeps its responses on both grids).
+MAX_CONFIGURATIONS = 5000
+
+TWO_PI = 2.0 * math.pi
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+@dataclass(frozen=True)
+class SearchBounds:
+    """The constraints of the search.
+
+    Attributes:
+        k_min: Lowest isolator stiffness [N/m].
+        k_max: Highest isolator stiffness [N/m].
+        zeta_min: Lowest isolator damping ratio.
+        zeta_max: Highest isolator damping ratio.
+        max_sag: Largest static deflection of the isolator under the sprung weight [m].
+    """
+
+    k_min: float = 1e3
+    k_max: float = 1e7
+    zeta_min: float = 0.05
+    zeta_max: float = 1.0
+    max_sag: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name, flag in (
+            ("k_min", "--k-min"),
+            ("k_max", "--k-max"),
+            ("zeta_min", "--zeta-min"),
+            ("zeta_max", "--zeta-max"),
+            ("max_sag", "--max-sag"),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ArgumentError(f"must be a number, got {value!r}", field=flag)
+            if not math.isfinite(value) or value <= 0:
+                raise ArgumentError(f"must be a finite number > 0, got {value:g}", field=flag)
+        if self.k_min > self.k_max:
+            raise ArgumentError(
+                f"infeasible bounds: k_min {self.k_min:g} N/m > k_max {self.k_max:g} N/m",
+                field="--k-min/--k-max",
+            )
+        if self.zeta_min > self.zeta_max:
+            raise ArgumentError(
+                f"infeasible bounds: zeta_min {self.zeta_min:g} > zeta_max {self.zeta_max:g}",
+                field="--zeta-min/--zeta-max",
+            )
+        if self.zeta_max > 10.0:
+            raise ArgumentError(f"must be at most 10, got {self.zeta_max:g}", field="--zeta-max")
+
+    def stiffness_range(self, weight: float) -> tuple[float, float]:
+        """The feasible stiffness interval ``[max(k_min, weight/max_sag), k_max]`` [N/m].
+
+        Args:
+            weight: Sprung weight ``m g`` [N].
+
+        Raises:
+            ArgumentError: the sag limit needs a stiffness above ``k_max``.
+        """
+        k_sag = weight / self.max_sag
+        lo = max(self.k_min, k_sag)
+        if lo > self.k_max * (1 + 1e-12):
+            raise ArgumentError(
+                f"infeasible bounds: a static sag <= {self.max_sag:g} m under the sprung weight "
+                f"{weight:.6g} N needs k >= {k_sag:.6g} N/m, above k_max {self.k_max:g} N/m",
+                field="--max-sag/--k-max",
+            )
+        return lo, max(lo, self.k_max)
+
+
+def damping_ratio(stiffness: float, damping: float, sprung_mass: float) -> float:
+    """``zeta = c / (2 sqrt(k M[z_s, z_s]))``."""
+    return float(damping) / (2.0 * math.sqrt(float(stiffness) * float(sprung_mass)))
+
+
+# --------------------------------------------------------------------------- model set-up
+
+
+def prepare_spec(
+    spec: ModelSpec,
+    *,
+    isolator_mass: float | None = None,
+    tyre_stiffness: float | None = None,
+    tyre_damping: float | None = None,
+) -> ModelSpec:
+    """The model with an isolator to design (added if ``isolator_mass`` is given).
+
+    Args:
+        spec: The model.
+        isolator_mass: Unsprung mass [kg]: adds an isolator to a model without one (its
+            inertia scaled from the platform's by the mass ratio), or replaces the mass.
+        tyre_stiffness: Tyre stiffness [N/m] under the unsprung mass (quarter car).
+        tyre_damping: Tyre damping [N s/m].
+
+    Raises:
+        ArgumentError: no isolator and no ``isolator_mass``; bad values.
+    """
+    iso = spec.isolator
+    if isolator_mass is not None:
+        m = float(isolator_mass)
+        if not math.isfinite(m) or m <= 0:
+            raise ArgumentError(
+                f"must be a mass > 0 [kg], got {isolator_mass!r}", field="--isolator-mass"
+            )
+        if iso is None:  # stiffness and damping are placeholders: the search sets them
+            ratio = m / spec.platform.mass
+            inertia = tuple(v * ratio for v in spec.platform.inertia)
+            iso = Isolator(
+                unsprung_mass=m, unsprung_inertia=inertia, stiffness=1e5, damping_ratio=0.2
+            )
+        else:
+            iso = dataclasses.replace(iso, unsprung_mass=m)
+    if iso is None:
+        raise ArgumentError(
+            "the model has no [isolator] section: give --isolator-mass KG (the unsprung mass) "
+            "to add one",
+            file=spec.source,
+            field="isolator",
+        )
+    if tyre_stiffness is not None:
+        kt = float(tyre_stiffness)
+        if not math.isfinite(kt) or kt <= 0:
+            raise ArgumentError(
+                f"must be a stiffness > 0 [N/m], got {tyre_stiffness!r}", field="--tyre"
+            )
+        iso = dataclasses.replace(iso, tyre_stiffness=kt)
+    if tyre_damping is not None:
+        ct = float(tyre_damping)
+        if not math.isfinite(ct) or ct < 0:
+            raise ArgumentError(
+                f"must be >= 0 [N s/m], got {tyre_damping!r}", field="--tyre-damping"
+            )
+        if iso.tyre_stiffness is None:
+            raise ArgumentError("needs a tyre (--tyre N/M)", field="--tyre-damping")
+        iso = dataclasses.replace(iso, tyre_damping=ct)
+    return dataclasses.replace(spec, isolator=iso)
+
+
+def sample_configurations(spec: ModelSpec, samples: int, seed: int = 0) -> list[tuple[str, tuple]]:
+    """``samples`` arm configurations drawn uniformly within the joint ranges (seeded).
+
+    Returns:
+        ``(name, q)`` pairs named ``sample0``, ``sample1``, ...
+    """
+    if samples < 1 or samples > 1_000_000:
+        raise ArgumentError(f"need 1 to 10^6 samples, got {samples}", field="--samples")
+    rng = np.random.default_rng(seed)
+    ranges = np.array([spec.joint_range(n) for n in spec.joint_names])
+    qs = rng.uniform(ranges[:, 0], ranges[:, 1], size=(samples, len(ranges)))
+    return [(f"sample{i}", tuple(float(v) for v in row)) for i, row in enumerate(qs)]
+
+
+def resolve_configurations(
+    spec: ModelSpec, configurations: Sequence | None
+) -> list[tuple[str, tuple[float, ...]]]:
+    """Normalise configurations: names of the model, ``(name, q)`` pairs or bare q vectors."""
+    if configurations is None:
+        configurations = ["default"] if "default" in spec.configurations else [None]
+    out = []
+    for i, item in enumerate(configurations):
+        if item is None:
+            out.append(("default", spec.configuration(None)))
+        elif isinstance(item, str):
+            out.append((item, spec.configuration(item)))
+        elif isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str):
+            out.append((item[0], spec.configuration(None, item[1])))
+        else:
+            out.append((f"q{i}", spec.configuration(None, item)))
+    if not out:
+        raise ConfigurationError("no configurations to design for", field="--configs")
+    return out
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class DesignReport:
+    """Figures of one isolator (or of rigid wheels) over the configurations (worst case).
+
+    Attributes:
+        label: ``rigid wheels``, ``current`` or ``recommended``.
+        stiffness: Isolator stiffness [N/m] (None for rigid wheels).
+        damping: Isolator damping [N s/m] (None for rigid wheels).
+        damping_ratio: Isolator damping ratio on ``M[z_s, z_s]`` (None for rigid wheels).
+        static_sag_m: Static isolator deflection under the sprung weight ``m g / k`` [m].
+        isolator_frequency_hz: Lowest, over the configurations, natural frequency of the mode
+            dominated by ``z_s`` [Hz] (None for rigid wheels).
+        first_arm_frequency_hz: Lowest natural frequency of a mode dominated by an arm joint [Hz].
+        peak_transmissibility: Largest ``|ee_z / ground|`` on the grid, worst configuration.
+        peak_frequency_hz: Its frequency [Hz].
+        peak_configuration: The configuration where it occurs.
+        rms_displacement_m: Largest RMS tool (ee_z) displacement on the floor [m].
+        rms_acceleration_m_s2: Largest RMS tool acceleration on the floor [m/s^2].
+        rms_configuration: The configuration of the largest RMS displacement.
+    """
+
+    label: str
+    stiffness: float | None
+    damping: float | None
+    damping_ratio: float | None
+    static_sag_m: float
+    isolator_frequency_hz: float | None
+    first_arm_frequency_hz: float | None
+    peak_transmissibility: float
+    peak_frequency_hz: float
+    peak_configuration: str
+    rms_displacement_m: float
+    rms_acceleration_m_s2: float
+    rms_configuration: str
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (the dataclass fields)."""
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True, eq=False)
+class Tradeoff:
+    """Best objective at each stiffness over the stiffness bounds (sag limit ignored).
+
+    Attributes:
+        stiffness: Stiffness values [N/m], ascending.
+        static_sag_m: Static sag ``m g / k`` at each [m].
+        damping_ratio: Best damping ratio at each (within the damping-ratio bounds).
+        value: Best objective value at each.
+        feasible: Whether each satisfies the sag limit.
+    """
+
+    stiffness: np.ndarray
+    static_sag_m: np.ndarray
+    damping_ratio: np.ndarray
+    value: np.ndarray
+    feasible: np.ndarray
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict of lists."""
+        return {f.name: getattr(self, f.name).tolist() for f in dataclasses.fields(self)}
+
+
+@dataclass(frozen=True, eq=False)
+class IsolatorDesign:
+    """The recommended isolator and how it compares.
+
+    Attributes:
+        stiffness: Recommended stiffness [N/m].
+        damping: Recommended damping [N s/m].
+        damping_ratio: Its damping ratio on ``M[z_s, z_s]``.
+        static_sag_m: Its static sag ``m g / k`` [m].
+        objective: ``peak`` or ``rms``.
+        value: Worst-case objective value (peak |ee_z/ground| [m/m] or RMS ee_z [m]).
+        active_constraints: Constraints the answer lies on (names of :data:`CONSTRAINTS`).
+        worst_configuration: The configuration that sets the value.
+        before: The current isolator (or rigid wheels if the model had none).
+        after: The recommended isolator.
+        rigid: Rigid wheels.
+        tradeoff: Objective against static sag over the stiffness bounds.
+        bounds: The constraints.
+        stiffness_range: Feasible stiffness interval [N/m].
+        evaluations: Objective evaluations of the search.
+        problem: The prepared problem (responses of any candidate).
+    """
+
+    stiffness: float
+    damping: float
+    damping_ratio: float
+    static_sag_m: float
+    objective: str
+    value: float
+    active_constraints: tuple[str, ...]
+    worst_configuration: str
+    before: DesignReport
+    after: DesignReport
+    rigid: DesignReport
+    tradeoff: Tradeoff
+    bounds: SearchBounds
+    stiffness_range: tuple[float, float]
+    evaluations: int
+    problem: IsolatorProblem
+
+    @property
+    def spec(self) -> ModelSpec:
+        """The model with the recommended isolator."""
+        return self.problem.spec.with_isolator(stiffness=self.stiffness, damping=self.damping)
+
+    def verification(self) -> float:
+        """Relative difference between the fast response of the answer at the worst
+        configuration and a fresh linearisation of the model with that isolator."""
+        from platvib.frf import frf
+        from platvib.linear import linearize
+
+        p = self.problem
+        i = p.names.index(self.worst_configuration)
+        fresh = frf(linearize(self.spec, p.qs[i]), p.output, p.frequency_hz).response[0]
+        fast = p.response(self.stiffness, self.damping)[i]
+        return float(np.max(np.abs(fast - fresh)) / np.max(np.abs(fresh)))
+
+    def responses(self):
+        """Frequency responses at the worst configuration: rigid wheels, current (or None),
+        recommended, over the objective's grid."""
+        from platvib.frf import FrequencyResponse, frf
+        from platvib.linear import linearize
+
+        p = self.problem
+        i = p.names.index(self.worst_configuration)
+        freq = p.frequency_hz
+        rigid = frf(linearize(p.spec.rigid(), p.qs[i]), p.output, freq)
+
+        def fast(k: float, c: float) -> FrequencyResponse:
+            return FrequencyResponse(
+                frequency_hz=freq,
+                response=p.response(k, c)[i : i + 1],
+                outputs=(p.output,),
+                input_name=p.input_name,
+                units=("m/m",),
+            )
+
+        current = None
+        if self.before.stiffness is not None:
+            current = fast(self.before.stiffness, self.before.damping)
+        return rigid, current, fast(self.stiffness, self.damping)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict with the keys of ``platvib isolate --json``."""
+        p = self.problem
+        return {
+            "stiffness": self.stiffness,
+            "damping": self.damping,
+            "damping_ratio": self.damping_ratio,
+            "static_sag_m": self.static_sag_m,
+            "objective": self.objective,
+            "value": self.value,
+            "before": self.before.to_dict(),
+            "after": self.after.to_dict(),
+            "active_constraints": list(self.active_constraints),
+            "rigid": self.rigid.to_dict(),
+            "worst_configuration": self.worst_configuration,
+            "model": p.spec.name,
+            "input": p.input_name,
+            "output": p.output,
+            "configurations": {n: list(q) for n, q in zip(p.names, p.qs)},
+            "frequency_hz": [float(p.frequency_hz[0]), float(p.frequency_hz[-1])],
+            "points": int(p.frequency_hz.size),
+            "floor": p.psd.label,
+            "rms_band_hz": list(p.band_hz),
+            "rms_points": int(p.rms_frequency_hz.size),
+            "rms_half_grid_change": p.rms_convergence(self.stiffness, self.damping),
+            "sprung_mass_kg": p.sprung_mass,
+            "sprung_weight_n": p.weight,
+            "bounds": dataclasses.asdict(self.bounds),
+            "stiffness_range": list(self.stiffness_range),
+            "evaluations": self.evaluations,
+            "tradeoff": self.tradeoff.to_dict(),
+        }
+
+
+# --------------------------------------------------------------------------- the problem
+
+
+class IsolatorProblem:
+    """Per-configuration responses prepared once; any isolator ``(k, c)`` evaluated fast.
+
+    Args:
+        spec: The model, with an isolator (see :func:`prepare_spec`).
+        configurations: Names of the model's configurations, ``(name, q)`` pairs or q vectors.
+        objective: ``peak`` or ``rms``.
+        frequency_hz: Grid of the peak objective [Hz] (default 200 log points over 1-100 Hz).
+        psd: Ground PSD of the RMS figures (default ISO 8608 class C at 1 m/s).
+        band_hz: Band of the RMS figures [Hz].
+        rms_points: Nodes of the RMS quadrature (odd; Simpson in ln f).
+        output: The tool output (``ee_z``).
+        reference_stiffness: Stiffness the responses are solved at [N/m] (default the model's).
+    """
+
+    def __init__(
+        self,
+        spec: ModelSpec,
+        configurations: Sequence | None = None,
+        *,
+        objective: str = "peak",
+        frequency_hz: np.ndarray | None = None,
+        psd: GroundPSD | None = None,
+        band_hz: Sequence[float] = DEFAULT_BAND_HZ,
+        rms_points: int = RMS_POINTS,
+        output: str = "ee_z",
+        reference_stiffness: float | None = None,
+    ):
+        from platvib.linear import linearize
+
+        if spec.isolator is None:
+            raise ArgumentError(
+                "the model has no [isolator] section: give --isolator-mass KG (the unsprung "
+                "mass) to add one",
+                file=spec.source,
+                field="isolator",
+            )
+        if objective not in OBJECTIVES:
+            raise ArgumentError(
+                f"unknown objective {objective!r} (valid: {', '.join(OBJECTIVES)})",
+                field="--objective",
+            )
+        self.objective_name = objective
+        self.output = output
+        self.psd = psd if psd is not None else iso8608("C", 1.0)
+        self.band_hz = check_band(band_hz)
+        self.psd.check_band(self.band_hz)
+        if frequency_hz is None:
+            frequency_hz = np.geomspace(1.0, 100.0, 200)
+        self.frequency_hz = np.asarray(frequency_hz, dtype=float)
+        if (
+            self.frequency_hz.ndim != 1
+            or self.frequency_hz.size < 1
+            or np.any(self.frequency_hz <= 0)
+        ):
+            raise ArgumentError(
+                "the frequency grid must be positive frequencies", field="--fmin/--fmax"
+            )
+        self.rms_frequency_hz, self.rms_weights = quadrature(self.band_hz, rms_points)
+        if (rms_points - 1) % 4:
+            raise ArgumentError(f"rms_points must be 4 m + 1, got {rms_points}", field="rms_points")
+        self._half_weights = _half_weights(self.rms_frequency_hz)
+        self.rms_psd = np.asarray(self.psd(self.rms_frequency_hz), dtype=float)
+
+        configs = resolve_configurations(spec, configurations)
+        if len(configs) > MAX_CONFIGURATIONS:
+            raise ArgumentError(
+                f"{len(configs)} configurations exceed the cap of {MAX_CONFIGURATIONS} of an "
+                "isolator search (memory); use a representative subset",
+                field="--samples",
+            )
+        self.names = [n for n, _ in configs]
+        self.qs = [tuple(q) for _, q in configs]
+        self.current = spec.isolator
+        self.input_name = spec.input_dof()
+        self.gravity = spec.gravity if spec.gravity > 0 else STANDARD_GRAVITY
+
+        # the reference isolator: well damped, so that no candidate cancels a large response
+        probe = linearize(spec, self.qs[0])
+        i_s = probe.dof_names.index("z_s")
+        self.sprung_mass = float(probe.M_full[i_s, i_s])
+        self.weight = self.sprung_mass * self.gravity
+        k0 = float(reference_stiffness or spec.isolator.stiffness)
+        c0 = 2.0 * _REFERENCE_ZETA * math.sqrt(k0 * self.sprung_mass)
+        self.k_ref, self.c_ref = k0, c0
+        self.spec = spec.with_isolator(stiffness=k0, damping=c0)
+        # where the isolator acts: K = K0 + (k - k0) K_b, C = C0 + (c - c0) C_b on the free
+        # DOFs `index` (z_s; with a rocking platform z_s, pitch_s, roll_s)
+        self.index, self.K_b, self.C_b = _isolator_directions(self.spec, self.qs[0], k0, c0)
+        self.rank = len(self.index)
+
+        grids = {"peak": TWO_PI * self.frequency_hz, "rms": TWO_PI * self.rms_frequency_hz}
+        self._omega = grids
+        parts: dict[str, list] = {g: [] for g in grids}
+        self.linear = []
+        for name, q in zip(self.names, self.qs):
+            lin = linearize(self.spec, q)
+            _check_stable(lin, name)
+            if abs(lin.M_full[i_s, i_s] - self.sprung_mass) > 1e-9 * self.sprung_mass:
+                raise RuntimeError("internal: M[z_s, z_s] differs between configurations")
+            self.linear.append(lin)
+            rows, direct = lin.output_map([output])
+            for g, omega in grids.items():
+                parts[g].append(_solve_reference(lin, omega, self.index, rows[0], direct[0]))
+        # per grid: y0 (cfg, f), G = E D0^-1 U (cfg, f, r), A = U^T x0 (cfg, f, r),
+        # B = U^T D0^-1 U (cfg, f, r, r)
+        self._y0, self._g, self._a, self._b = ({} for _ in range(4))
+        for g in grids:
+            self._y0[g], self._g[g], self._a[g], self._b[g] = (
+                np.array([p[j] for p in parts[g]]) for j in range(4)
+            )
+        if self.rank > 1:  # Delta B = dk K_b B + i omega dc C_b B: precompute both products,
+            # component-first (r, r, cfg, f) so that a candidate costs elementwise operations
+            self._wood = {}
+            for g in grids:
+                b, a = self._b[g], self._a[g]
+                self._wood[g] = (
+                    np.moveaxis(self.K_b @ b, (2, 3), (0, 1)).copy(),
+                    np.moveaxis(self.C_b @ b, (2, 3), (0, 1)).copy(),
+                    np.moveaxis(a @ self.K_b.T, 2, 0).copy(),
+                    np.moveaxis(a @ self.C_b.T, 2, 0).copy(),
+                    np.moveaxis(self._g[g], 2, 0).copy(),
+                )
+        self.evaluations = 0
+
+    # ---------------------------------------------------------------- basics
+    @property
+    def n_configurations(self) -> int:
+        """Number of configurations."""
+        return len(self.names)
+
+    def damping(self, stiffness: float, zeta: float) -> float:
+        """Damping ``c = 2 zeta sqrt(k M[z_s, z_s])`` [N s/m]."""
+        return 2.0 * zeta * math.sqrt(stiffness * self.sprung_mass)
+
+    def static_sag(self, stiffness: float) -> float:
+        """Static isolator deflection under the sprung weight ``m g / k`` [m]."""
+        return self.weight / stiffness
+
+    def response(self, stiffness: float, damping: float, grid: str = "peak") -> np.ndarray:
+        """Complex ``ee_z / ground`` at every configuration and frequency of a grid.
+
+        Args:
+            stiffness: Isolator stiffness [N/m].
+            damping: Isolator damping [N s/m].
+            grid: ``peak`` (the objective's frequencies) or ``rms`` (the quadrature nodes).
+
+        Returns:
+            Shape ``(configurations, frequencies)``.
+        """
+        omega = self._omega[grid]
+        dk, dc = stiffness - self.k_ref, damping - self.c_ref
+        if self.rank == 1:  # Sherman-Morrison
+            kappa = dk * self.K_b[0, 0] + 1j * omega * (dc * self.C_b[0, 0])
+            a, b, g = self._a[grid][..., 0], self._b[grid][..., 0, 0], self._g[grid][..., 0]
+            return self._y0[grid] - g * (kappa * a / (1.0 + kappa * b))
+        # Woodbury: y = y0 - G (I + Delta B)^-1 Delta A, Delta = dk K_b + i omega dc C_b
+        kb_b, cb_b, kb_a, cb_a, g = self._wood[grid]
+        jwc = 1j * omega * dc
+        lhs = dk * kb_b + jwc * cb_b
+        for i in range(self.rank):
+            lhs[i, i] += 1.0
+        z = _small_solve(lhs, dk * kb_a + jwc * cb_a)
+        return self._y0[grid] - np.sum(g * z, axis=0)
+
+    def peaks(self, stiffness: float, damping: float) -> tuple[np.ndarray, np.ndarray]:
+        """Peak ``|ee_z / ground|`` per configuration and its frequency [Hz]."""
+        mag = np.abs(self.response(stiffness, damping))
+        idx = np.argmax(mag, axis=1)
+        return mag[np.arange(mag.shape[0]), idx], self.frequency_hz[idx]
+
+    def mean_squares(
+        self, stiffness: float, damping: float, power: int = 0, half: bool = False
+    ) -> np.ndarray:
+        """Mean square of ``d^p ee_z / dt^p`` on the floor per configuration.
+
+        Args:
+            stiffness: Isolator stiffness [N/m].
+            damping: Isolator damping [N s/m].
+            power: 0 displacement [m^2], 1 velocity, 2 acceleration [m^2/s^4].
+            half: Use every other node (the convergence check).
+        """
+        h = self.response(stiffness, damping, "rms")
+        w = self._half_weights if half else self.rms_weights
+        return _mean_squares(h, self._omega["rms"], self.rms_psd, w, power)
+
+    def values(self, stiffness: float, damping: float) -> np.ndarray:
+        """Objective value at each configuration."""
+        self.evaluations += 1
+        if self.objective_name == "peak":
+            return self.peaks(stiffness, damping)[0]
+        return np.sqrt(self.mean_squares(stiffness, damping))
+
+    def objective(self, stiffness: float, zeta: float) -> float:
+        """Worst-case objective over the configurations at ``(k, zeta)``."""
+        return float(np.max(self.values(stiffness, self.damping(stiffness, zeta))))
+
+    def linear_model(self, index: int, stiffness: float, damping: float):
+        """The full linear model of configuration ``index`` with an isolator (no new
+        linearisation: the z_s entries of K and C replaced)."""
+        lin = self.linear[index]
+        ix = np.ix_(self.index, self.index)
+        k = lin.K.copy()
+        c = lin.C.copy()
+        ks = lin.K_spring.copy()
+        k[ix] += (stiffness - self.k_ref) * self.K_b
+        c[ix] += (damping - self.c_ref) * self.C_b
+        ks[ix] += (stiffness - self.k_ref) * self.K_b
+        return dataclasses.replace(lin, K=k, C=c, K_spring=ks, _cache={})
+
+    # ---------------------------------------------------------------- reports
+    def report(self, label: str, stiffness: float, damping: float) -> DesignReport:
+        """Before/after figures of one isolator over the configurations."""
+        from platvib.modes import dominant_dofs, modes
+
+        peak, at = self.peaks(stiffness, damping)
+        rms_d = np.sqrt(self.mean_squares(stiffness, damping, 0))
+        rms_a = np.sqrt(self.mean_squares(stiffness, damping, 2))
+        iso_f, arm_f = [], []
+        for i in range(self.n_configurations):
+            res = modes(self.linear_model(i, stiffness, damping))
+            fi, fa = _isolator_and_arm_frequency(res, dominant_dofs(res))
+            iso_f.append(fi)
+            arm_f.append(fa)
+        ip, ir = int(np.argmax(peak)), int(np.argmax(rms_d))
+        return DesignReport(
+            label=label,
+            stiffness=float(stiffness),
+            damping=float(damping),
+            damping_ratio=damping_ratio(stiffness, damping, self.sprung_mass),
+            static_sag_m=self.static_sag(stiffness),
+            isolator_frequency_hz=_min_or_none(iso_f),
+            first_arm_frequency_hz=_min_or_none(arm_f),
+            peak_transmissibility=float(peak[ip]),
+            peak_frequency_hz=float(at[ip]),
+            peak_configuration=self.names[ip],
+            rms_displacement_m=float(rms_d[ir]),
+            rms_acceleration_m_s2=float(np.max(rms_a)),
+            rms_configuration=self.names[ir],
+        )
+
+    def rigid_report(self) -> DesignReport:
+        """The same figures for rigid wheels (the model without its isolator)."""
+        from platvib.frf import frf
+        from platvib.linear import linearize
+        from platvib.modes import dominant_dofs, modes
+
+        rigid = self.spec.rigid()
+        peaks, at, rms_d, rms_a, arm_f = [], [], [], [], []
+        for q in self.qs:
+            lin = linearize(rigid, q)
+            h = frf(lin, self.output, self.frequency_hz).response[0]
+            i = int(np.argmax(np.abs(h)))
+            peaks.append(abs(h[i]))
+            at.append(self.frequency_hz[i])
+            hr = frf(lin, self.output, self.rms_frequency_hz).response
+            omega = self._omega["rms"]
+            rms_d.append(math.sqrt(_mean_squares(hr, omega, self.rms_psd, self.rms_weights, 0)[0]))
+            rms_a.append(math.sqrt(_mean_squares(hr, omega, self.rms_psd, self.rms_weights, 2)[0]))
+            res = modes(lin)
+            arm_f.append(_isolator_and_arm_frequency(res, dominant_dofs(res))[1])
+        ip, ir = int(np.argmax(peaks)), int(np.argmax(rms_d))
+        return DesignReport(
+            label="rigid wheels",
+            stiffness=None,
+            damping=None,
+            damping_ratio=None,
+            static_sag_m=0.0,
+            isolator_frequency_hz=None,
+            first_arm_frequency_hz=_min_or_none(arm_f),
+            peak_transmissibility=float(peaks[ip]),
+            peak_frequency_hz=float(at[ip]),
+            peak_configuration=self.names[ip],
+            rms_displacement_m=float(rms_d[ir]),
+            rms_acceleration_m_s2=float(max(rms_a)),
+            rms_configuration=self.names[ir],
+        )
+
+    def rms_convergence(self, stiffness: float, damping: float) -> float:
+        """Largest relative change of the RMS mean squares between the half and the full grid."""
+        change = 0.0
+        for power in (0, 2):
+            full = self.mean_squares(stiffness, damping, power)
+            half = self.mean_squares(stiffness, damping, power, half=True)
+            change = max(change, float(np.max(np.abs(full - half) / np.maximum(full, 1e-300))))
+        return change
+
+
+def _solve_reference(lin, omega: np.ndarray, index: list[int], row: np.ndarray, direct: float):
+    """At each omega: output y0 = E x0 + e, G = E D0^-1 U, A = U^T x0 and B = U^T D0^-1 U,
+    with x0 = D0^-1 r the response to the ground and U the unit columns of ``index``."""
+    n, r = lin.n, len(index)
+    jw = 1j * omega[:, None, None]
+    dyn = lin.K[None] + jw * lin.C[None] + (jw * jw) * lin.M[None]
+    rhs = np.zeros((omega.size, n, 1 + r), dtype=complex)
+    rhs[:, :, 0] = (
+        lin.b_k[None]
+        + 1j * omega[:, None] * lin.b_c[None]
+        - (omega * omega)[:, None] * lin.b_m[None]
+    )
+    for j, i in enumerate(index):
+        rhs[:, i, 1 + j] = 1.0
+    sol = np.linalg.solve(dyn, rhs)
+    x0, u = sol[:, :, 0], sol[:, :, 1:]
+    y0 = x0 @ row + direct
+    g = np.einsum("n,fnr->fr", row, u)
+    return y0, g, x0[:, index], u[:, index, :]
+
+
+def _small_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve stacks of small systems ``a x = b`` stored component-first: ``a`` is
+    ``(r, r, ...)``, ``b`` is ``(r, ...)``. 1x1 to 3x3 by Cramer's rule in elementwise
+    operations (numpy's batched LAPACK call costs more per tiny matrix), larger by LAPACK."""
+    r = a.shape[0]
+    if r == 1:
+        return b / a[0]
+    if r == 2:
+        det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+        return np.stack([b[0] * a[1, 1] - a[0, 1] * b[1], a[0, 0] * b[1] - b[0] * a[1, 0]]) / det
+    if r == 3:
+        c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
+        c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+        c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+        c10 = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
+        c11 = a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]
+        c12 = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
+        c20 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
+        c21 = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
+        c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+        det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
+        return (
+            np.stack(
+                [
+                    c00 * b[0] + c10 * b[1] + c20 * b[2],
+                    c01 * b[0] + c11 * b[1] + c21 * b[2],
+                    c02 * b[0] + c12 * b[1] + c22 * b[2],
+                ]
+            )
+            / det
+        )
+    am = np.moveaxis(a, (0, 1), (-2, -1))
+    bm = np.moveaxis(b, 0, -1)[..., None]
+    return np.moveaxis(np.linalg.solve(am, bm)[..., 0], -1, 0)
+
+
+def _isolator_directions(spec: ModelSpec, q, k0: float, c0: float):
+    """Free DOFs the isolator acts on and its stiffness and damping per unit k and c.
+
+    For the heave platform that is ``z_s`` with unit entries. For a rocking platform the
+    mounts act on ``z_s, pitch_s, roll_s``; the blocks per unit total stiffness and damping
+    are read off two extra linearisations (the search scales every mount together,
+    keeping the ratios of the model's mounts; a total damping is shared in proportion to
+    the mount stiffness).
+    """
+    from platvib.linear import linearize
+
+    lin0 = linearize(spec, q)
+    if not getattr(spec.platform, "rocking", False):
+        return [lin0.free_names.index("z_s")], np.ones((1, 1)), np.ones((1, 1))
+    lin_k = linearize(spec.with_isolator(stiffness=2.0 * k0, damping=c0), q)
+    lin_c = linearize(spec.with_isolator(stiffness=k0, damping=2.0 * c0), q)
+    dk = (lin_k.K - lin0.K) / k0
+    dc = (lin_c.C - lin0.C) / c0
+    scale = max(np.abs(dk).max(), np.abs(dc).max())
+    touched = (np.abs(dk) > 1e-12 * scale) | (np.abs(dc) > 1e-12 * scale)
+    index = [i for i in range(lin0.n) if touched[i].any() or touched[:, i].any()]
+    ix = np.ix_(index, index)
+    return index, dk[ix], dc[ix]
+
+
+def _mean_squares(h, omega, psd, weights, power: int) -> np.ndarray:
+    g = np.abs(np.atleast_2d(h)) ** 2 * (psd * weights)
+    if power:
+        g = g * omega ** (2 * power)
+    return g.sum(axis=1)
+
+
+def _half_weights(frequency_hz: np.ndarray) -> np.ndarray:
+    """Simpson weights on every other node of a quadrature grid (zeros between)."""
+    sub = frequency_hz[::2]
+    h2 = (math.log(sub[-1]) - math.log(sub[0])) / (sub.size - 1)
+    base = np.full(sub.size, 2.0)
+    base[1::2] = 4.0
+    base[0] = base[-1] = 1.0
+    w = np.zeros(frequency_hz.size)
+    w[::2] = base * (h2 / 3.0) * sub
+    return w
+
+
+def _check_stable(lin, name: str) -> None:
+    try:
+        np.linalg.cholesky(lin.K)
+    except np.linalg.LinAlgError:
+        raise UnstableError(
+            f"configuration {name!r} is statically unstable "
+            "(gravity stiffness exceeds the springs)",
+            file=lin.spec.source,
+            field="q",
+        ) from None
+
+
+def _isolator_and_arm_frequency(res, dominant: list[int]) -> tuple[float | None, float | None]:
+    names = res.linear.free_names
+    arm = set(res.linear.spec.joint_names)
+    freq = res.natural_frequencies_hz
+    iso = [float(freq[i]) for i, d in enumerate(dominant) if names[d] == "z_s"]
+    armf = [float(freq[i]) for i, d in enumerate(dominant) if names[d] in arm]
+    return (min(iso) if iso else None), (min(armf) if armf else None)
+
+
+def _min_or_none(values: list) -> float | None:
+    vals = [v for v in values if v is not None]
+    return min(vals) if vals else None
+
+
+# --------------------------------------------------------------------------- the search
+
+
+@dataclass(frozen=True)
+class SearchPoint:
+    """A point of the search: worst-case objective value at stiffness [N/m] and damping ratio."""
+
+    value: float
+    stiffness: float
+    zeta: float
+
+
+def search(
+    problem: IsolatorProblem,
+    bounds: SearchBounds = SearchBounds(),
+    *,
+    grid: tuple[int, int] = (17, 11),
+    starts: int = 2,
+) -> tuple[SearchPoint, tuple[float, float]]:
+    """Minimise the worst-case objective over the feasible box of ``(ln k, zeta)``.
+
+    A coarse grid (``grid`` = stiffness x damping-ratio points, bounds included), bounded
+    Nelder-Mead from the ``starts`` best grid points, and Brent searches along the four
+    edges of the box near their best grid point; the best point found wins.
+
+    Returns:
+        The best point and the feasible stiffness interval [N/m].
+    """
+    from scipy.optimize import minimize, minimize_scalar
+
+    k_lo, k_hi = bounds.stiffness_range(problem.weight)
+    z_lo, z_hi = bounds.zeta_min, bounds.zeta_max
+    span_k = math.log(k_hi) - math.log(k_lo)
+    span_z = z_hi - z_lo
+
+    def point(s: float, t: float) -> tuple[float, float]:
+        s = min(max(s, 0.0), 1.0)
+        t = min(max(t, 0.0), 1.0)
+        k = k_lo if span_k == 0 else math.exp(math.log(k_lo) + s * span_k)
+        return k, z_lo + t * span_z
+
+    cache: dict[tuple[float, float], float] = {}
+
+    def fun(s: float, t: float) -> float:
+        key = point(s, t)
+        if key not in cache:
+            cache[key] = problem.objective(*key)
+        return cache[key]
+
+    nk = 1 if span_k == 0 else max(grid[0], 2)
+    nz = 1 if span_z == 0 else max(grid[1], 2)
+    ss = np.linspace(0.0, 1.0, nk)
+    ts = np.linspace(0.0, 1.0, nz)
+    table = np.array([[fun(s, t) for t in ts] for s in ss])
+
+    candidates = []
+    order = np.argsort(table, axis=None)
+    ds = 1.0 / max(nk - 1, 1)
+    dt = 1.0 / max(nz - 1, 1)
+    if nk > 1 and nz > 1:
+        for flat in order[:starts]:
+            i, j = np.unravel_index(flat, table.shape)
+            x0 = np.array([ss[i], ts[j]])
+            simplex = np.array([x0, x0 + [ds, 0.0], x0 + [0.0, dt]])
+            simplex = np.where(simplex > 1.0, simplex - 2 * np.array([ds, dt]), simplex)
+            res = minimize(
+                lambda x: fun(x[0], x[1]),
+                x0,
+                method="Nelder-Mead",
+                bounds=[(0.0, 1.0), (0.0, 1.0)],
+                options={
+                    "initial_simplex": np.clip(simplex, 0, 1),
+                    "xatol": 1e-6,
+                    "fatol": 0.0,
+                    "maxiter": 300,
+                },
+            )
+            candidates.append((float(res.x[0]), float(res.x[1])))
+
+    def edge(values: np.ndarray, coords: np.ndarray, make) -> None:
+        if coords.size < 2:
+            return
+        j = int(np.argmin(values))
+        step = coords[1] - coords[0]
+        lo, hi = max(coords[j] - step, 0.0), min(coords[j] + step, 1.0)
+        res = minimize_scalar(
+            lambda x: fun(*make(x)), bounds=(lo, hi), method="bounded", options={"xatol": 1e-7}
+        )
+        candidates.append(make(float(res.x)))
+
+    edge(table[0, :], ts, lambda t: (0.0, t))
+    edge(table[-1, :], ts, lambda t: (1.0, t))
+    edge(table[:, 0], ss, lambda s: (s, 0.0))
+    edge(table[:, -1], ss, lambda s: (s, 1.0))
+
+    i, j = np.unravel_index(int(np.argmin(table)), table.shape)
+    best = (float(ss[i]), float(ts[j]))
+    for cand in candidates:
+        if fun(*cand) < fun(*best):
+            best = cand
+    k, z = point(*best)
+    return SearchPoint(fun(*best), k, z), (k_lo, k_hi)
+
+
+def active_constraints(
+    stiffness: float, zeta: float, bounds: SearchBounds, weight: float, rtol: float = 1e-6
+) -> tuple[str, ...]:
+    """Names of the constraints that hold with equality at ``(k, zeta)`` (to ``rtol``)."""
+    active = []
+    k_sag = weight / bounds.max_sag
+    if k_sag >= bounds.k_min and stiffness <= k_sag * (1 + rtol):
+        active.append("max_sag")
+    if bounds.k_min >= k_sag and stiffness <= bounds.k_min * (1 + rtol):
+        active.append("k_min")
+    if stiffness >= bounds.k_max * (1 - rtol):
+        active.append("k_max")
+    if zeta <= bounds.zeta_min + rtol * bounds.zeta_min:
+        active.append("damping_ratio_min")
+    if zeta >= bounds.zeta_max * (1 - rtol):
+        active.append("damping_ratio_max")
+    return tuple(active)
+
+
+def tradeoff(
+    problem: IsolatorProblem, bounds: SearchBounds = SearchBounds(), points: int = 25
+) -> Tradeoff:
+    """Best objective (over the damping-ratio bounds) at stiffnesses across ``[k_min, k_max]``.
+
+    The sag limit is not applied (it is what the curve shows): each point says how good
+    an isolator of that stiffness can be, against its static sag.
+    """
+    from scipy.optimize import minimize_scalar
+
+    ks = np.geomspace(bounds.k_min, bounds.k_max, max(points, 2))
+    zs = (
+        np.linspace(bounds.zeta_min, bounds.zeta_max, 11)
+        if bounds.zeta_max > bounds.zeta_min
+        else np.array([bounds.zeta_min])
+    )
+    best_z, best_v = [], []
+    for k in ks:
+        vals = np.array([problem.objective(k, z) for z in zs])
+        j = int(np.argmin(vals))
+        z, v = float(zs[j]), float(vals[j])
+        if zs.size > 1:
+            lo, hi = zs[max(j - 1, 0)], zs[min(j + 1, zs.size - 1)]
+            res = minimize_scalar(
+                lambda x, k=k: problem.objective(k, x),
+                bounds=(lo, hi),
+                method="bounded",
+                options={"xatol": 1e-5},
+            )
+            if res.fun < v:
+                z, v = float(res.x), float(res.fun)
+        best_z.append(z)
+        best_v.append(v)
+    sag = problem.weight / ks
+    return Tradeoff(
+        stiffness=ks,
+        static_sag_m=sag,
+        damping_ratio=np.array(best_z),
+        value=np.array(best_v),
+        feasible=sag <= bounds.max_sag * (1 + 1e-12),
+    )
+
+
+def design_isolator(
+    spec: ModelSpec,
+    configurations: Sequence | None = None,
+    *,
+    objective: str = "peak",
+    frequency_hz: np.ndarray | None = None,
+    psd: GroundPSD | None = None,
+    band_hz: Sequence[float] = DEFAULT_BAND_HZ,
+    bounds: SearchBounds = SearchBounds(),
+    isolator_mass: float | None = None,
+    tyre_stiffness: float | None = None,
+    tyre_damping: float | None = None,
+    tradeoff_points: int = 25,
+    grid: tuple[int, int] = (17, 11),
+) -> IsolatorDesign:
+    """Search the isolator stiffness and damping; the Python face of ``platvib isolate``.
+
+    Args:
+        spec: The model (with an isolator, or give ``isolator_mass``).
+        configurations: Configuration names, ``(name, q)`` pairs or q vectors (default
+            the model's ``default``); the worst case over them is minimised.
+        objective: ``peak`` (largest |ee_z/ground| on ``frequency_hz``) or ``rms`` (RMS
+            ee_z displacement on ``psd`` over ``band_hz``).
+        frequency_hz: Grid of the peak objective and of the Bode diagrams [Hz] (default
+            200 log-spaced points over 1-100 Hz).
+        psd: The floor (default ISO 8608 class C at 1 m/s).
+        band_hz: RMS integration band [Hz].
+        bounds: Stiffness, damping-ratio and sag constraints.
+        isolator_mass: Unsprung mass [kg] to add an isolator to a model without one.
+        tyre_stiffness: Tyre stiffness [N/m] (quarter car; the tyre is given, not searched).
+        tyre_damping: Tyre damping [N s/m].
+        tradeoff_points: Stiffness points of the trade-off curve (0: none).
+        grid: Coarse search grid (stiffness points, damping-ratio points).
+
+    Returns:
+        The recommended isolator with before/after figures and the trade-off.
+
+    Raises:
+        ArgumentError: no isolator and no ``isolator_mass``, infeasible bounds, bad values.
+    """
+    had_isolator = spec.isolator is not None
+    if not isinstance(bounds, SearchBounds):
+        raise ArgumentError("bounds must be a SearchBounds", field="bounds")
+    work = prepare_spec(
+        spec, isolator_mass=isolator_mass, tyre_stiffness=tyre_stiffness, tyre_damping=tyre_damping
+    )
+    from platvib.linear import linearize
+
+    current = work.isolator
+    # reject infeasible bounds before the work (M[z_s, z_s] is the sprung mass)
+    configs = resolve_configurations(work, configurations)
+    probe = linearize(work, configs[0][1])
+    i_s = probe.dof_names.index("z_s")
+    gravity = work.gravity if work.gravity > 0 else STANDARD_GRAVITY
+    k_lo, k_hi = bounds.stiffness_range(float(probe.M_full[i_s, i_s]) * gravity * (1 - 1e-9))
+    problem = IsolatorProblem(
+        work,
+        configs,
+        objective=objective,
+        frequency_hz=frequency_hz,
+        psd=psd,
+        band_hz=band_hz,
+        reference_stiffness=math.sqrt(k_lo * k_hi),
+    )
+    best, k_range = search(problem, bounds, grid=grid)
+    evaluations = problem.evaluations
+    c_best = problem.damping(best.stiffness, best.zeta)
+    after = problem.report("recommended", best.stiffness, c_best)
+    rigid = problem.rigid_report()
+    if had_isolator:
+        from platvib.linear import damping_coefficient
+
+        c_now = damping_coefficient(
+            current.stiffness, current.damping, current.damping_ratio, problem.sprung_mass
+        )
+        before = problem.report("current", current.stiffness, c_now)
+    else:
+        before = rigid
+    values = problem.values(best.stiffness, c_best)
+    worst = problem.names[int(np.argmax(values))]
+    trade = (
+        tradeoff(problem, bounds, tradeoff_points)
+        if tradeoff_points
+        else Tradeoff(*(np.zeros(0),) * 4, feasible=np.zeros(0, dtype=bool))
+    )
+    return IsolatorDesign(
+        stiffness=best.stiffness,
+        damping=c_best,
+        damping_ratio=best.zeta,
+        static_sag_m=problem.static_sag(best.stiffness),
+        objective=objective,
+        value=best.value,
+        active_constraints=active_constraints(best.stiffness, best.zeta, bounds, problem.weight),
+        worst_configuration=worst,
+        before=before,
+        after=after,
+        rigid=rigid,
+        tradeoff=trade,
+        bounds=bounds,
+        stiffness_range=k_range,
+        evaluations=evaluations,
+        problem=problem,
+    )
