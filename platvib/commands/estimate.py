@@ -1,0 +1,185 @@
+"""``platvib estimate``: the EKF stiffness observer (impedance of force and position).
+
+``platvib estimate DATA.csv`` reads a CSV with a header (columns t [s], f [N], y [m] by
+default) and prints k, b, m, the natural frequency and the damping ratio with standard
+deviations. ``platvib estimate --demo`` simulates a 1-DOF system under a chirp or random
+force with sensor noise, prints truth beside estimate and writes a convergence plot.
+``platvib estimate --joint theta2 [--model paper] [--config NAME | --q ...]`` estimates the
+effective stiffness at one joint of a model from simulated torque and deflection and
+compares it with the model's linear prediction.
+"""
+
+from __future__ import annotations
+
+from platvib.commands._common import add_model_args, emit_json, info, load
+
+_ROWS = (
+    ("stiffness", "stiffness k [N/m]"),
+    ("damping", "damping b [N s/m]"),
+    ("mass", "mass m [kg]"),
+    ("natural_frequency_hz", "natural frequency [Hz]"),
+    ("damping_ratio", "damping ratio [-]"),
+)
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "estimate",
+        help="EKF stiffness observer from measured force and position (or --demo)",
+        description=__doc__,
+    )
+    p.add_argument("data", nargs="?", metavar="DATA.csv", help="CSV with a header row")
+    p.add_argument("--demo", action="store_true", help="simulate a 1-DOF system and estimate")
+    p.add_argument("--time", default="t", metavar="NAME", help="time column [s] (default t)")
+    p.add_argument("--force", default="f", metavar="NAME", help="force column [N] (default f)")
+    p.add_argument(
+        "--position", default="y", metavar="NAME", help="position column [m] (default y)"
+    )
+    p.add_argument("--plot", metavar="FILE.png", help="write the convergence plot here")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default="platvib-out",
+        help="directory of the demo's plot (default platvib-out/)",
+    )
+    g = p.add_argument_group("observer tuning (defaults need none)")
+    g.add_argument(
+        "--position-noise", type=float, metavar="M", help="position noise std [m] (default: found)"
+    )
+    g.add_argument(
+        "--force-noise", type=float, default=0.0, metavar="N", help="force noise std [N]"
+    )
+    g.add_argument(
+        "--drift",
+        type=float,
+        default=1e-3,
+        metavar="RATE",
+        help="parameter random walk [1/sqrt(s)], relative (default 1e-3)",
+    )
+    g.add_argument("--backend", choices=("lean", "filterpy"), default="lean")
+    d = p.add_argument_group("demo")
+    d.add_argument("--stiffness", type=float, default=1.0e4, help="true k [N/m] (default 1e4)")
+    d.add_argument("--mass", type=float, default=1.0, help="true m [kg] (default 1)")
+    d.add_argument("--damping-ratio", type=float, default=0.05, help="true zeta (default 0.05)")
+    d.add_argument("--duration", type=float, default=10.0, help="[s] (default 10)")
+    d.add_argument("--rate", type=float, default=1000.0, help="sample rate [Hz] (default 1000)")
+    d.add_argument("--excitation", choices=("chirp", "random"), default="chirp")
+    d.add_argument(
+        "--noise", type=float, default=1e-3, help="position noise relative to RMS (default 1e-3)"
+    )
+    d.add_argument("--step", type=float, metavar="FRACTION", help="change k by this half-way")
+    d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    j = p.add_argument_group("arm joint")
+    j.add_argument("--joint", metavar="NAME", help="estimate at this joint (free DOF) of --model")
+    j.add_argument("--model", default="paper", help="model name or file (default paper)")
+    add_model_args(j, model=False)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from platvib.errors import ArgumentError
+    from platvib.estimation import ObserverSettings, estimate, load_csv, simulate
+
+    settings = ObserverSettings(
+        position_noise=args.position_noise,
+        force_noise=args.force_noise,
+        drift=args.drift,
+        backend=args.backend,
+    )
+    truth = None
+    if args.joint:
+        if args.data or args.demo:
+            raise ArgumentError("give DATA.csv, --demo or --joint, one of them", field="--joint")
+        return _joint(args, settings)
+    if args.demo:
+        if args.data:
+            raise ArgumentError("give DATA.csv or --demo, not both", field="--demo")
+        data = simulate(
+            args.stiffness,
+            args.mass,
+            damping_ratio=args.damping_ratio,
+            duration=args.duration,
+            rate_hz=args.rate,
+            excitation=args.excitation,
+            noise=args.noise,
+            stiffness_step=args.step,
+            seed=args.seed,
+        )
+        source = f"demo ({args.excitation} force, noise {args.noise:g} of RMS)"
+        t, f, y = data.time, data.force, data.position
+        truth = data
+        file = None
+        names = ("t", "f", "y")
+    else:
+        if not args.data:
+            raise ArgumentError("give a DATA.csv file or --demo", field="DATA.csv")
+        t, f, y = load_csv(args.data, time=args.time, force=args.force, position=args.position)
+        source = args.data
+        file = args.data
+        names = (args.time, args.force, args.position)
+    result = estimate(t, f, y, settings, file=file, names=names)
+    est = result.final
+    plot = args.plot
+    if args.demo and not plot:
+        from pathlib import Path
+
+        plot = str(Path(args.out) / "estimate-demo.png")
+    if plot:
+        from platvib.plot import convergence
+
+        convergence(result, truth, path=plot, title=f"stiffness observer: {source}")
+        info(args, f"wrote {plot}")
+    if args.json:
+        doc = result.to_dict()
+        if truth is not None:
+            doc["truth"] = truth.truth()
+        if plot:
+            doc["plot"] = plot
+        emit_json(doc)
+        return 0
+    print(
+        f"{source}: {est.samples} samples over {est.time:.6g} s (warm-up {result.warmup_samples}), "
+        f"position noise {result.position_noise:.3g} m, mean NIS {est.nis:.3g}"
+    )
+    head = f"{'':24} {'estimate':>13} {'std':>11}"
+    if truth is not None:
+        head += f" {'truth':>13} {'error':>9}"
+    print(head)
+    tv = truth.truth() if truth is not None else {}
+    for name, label in _ROWS:
+        v = getattr(est, name)
+        line = f"{label:24} {v:13.6g} {est.std[name]:11.3g}"
+        if truth is not None:
+            line += f" {tv[name]:13.6g} {100 * (v / tv[name] - 1):+8.3f}%"
+        print(line)
+    return 0
+
+
+def _joint(args, settings) -> int:
+    from platvib.estimation import joint_estimate
+
+    spec, q = load(args)
+    je = joint_estimate(spec, args.joint, q, noise=args.noise, seed=args.seed, settings=settings)
+    if args.plot:
+        from platvib.plot import convergence
+
+        model = {"stiffness": je.stiffness, "mass": je.inertia, "damping": je.damping}
+        model["natural_frequency_hz"] = je.natural_frequency_hz
+        convergence(je.result, model, path=args.plot, title=f"{spec.name}: observer at {je.joint}")
+        info(args, f"wrote {args.plot}")
+    if args.json:
+        doc = je.result.to_dict()
+        doc["joint"] = je.joint
+        doc["model"] = {
+            "stiffness": je.stiffness,
+            "spring_stiffness": je.spring_stiffness,
+            "inertia": je.inertia,
+            "damping": je.damping,
+            "natural_frequency_hz": je.natural_frequency_hz,
+            "model_frequencies_hz": je.model_frequencies_hz,
+        }
+        doc["relative_error"] = je.errors()
+        emit_json(doc)
+    else:
+        print(je.summary())
+    return 0
