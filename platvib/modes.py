@@ -313,7 +313,8 @@ def _solve_modes(lin: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _select_fast(lam: np.ndarray) -> np.ndarray:
-    """:func:`_select` with fewer temporaries (same rule and order)."""
+    """:func:`_select` with fewer temporaries: the same roots kept, ordered by ``Im`` then
+    ``|lambda|`` with near-real roots counted as ``Im = 0`` (as :mod:`platvib.batch` does)."""
     tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
     imag = lam.imag
     real = np.abs(imag) <= tol

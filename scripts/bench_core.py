@@ -1,0 +1,185 @@
+#!/usr/bin/env python
+"""Benchmark of the core (issue 2, "Speed"): figures and ratios measured side by side.
+
+1. Modes at one configuration, in-process: :func:`platvib.modes.modes` (natural
+   frequencies, shapes, damped eigenvalues, participation) against the reference path
+   of the same module (Cholesky + inverse + eigh + eigvals: what modes() did before) and
+   against the obvious scipy calls (``scipy.linalg.eigh(K, M)`` + ``scipy.linalg.eigvals``
+   of the first-order matrix); and the time of :func:`platvib.linear.linearize`.
+   Target: under 100 us for the 7-DOF (rigid) model.
+2. A 1000-point frequency response: :func:`platvib.frf.frf` against python-control's
+   ``frequency_response`` of ``LinearModel.to_control()`` on the same system.
+   Target: at least 10x faster.
+3. ``platvib modes --json`` as a whole process (subprocess, several repeats, min and
+   median). Target: under 1.5 s.
+
+The candidates of each comparison run interleaved, round after round (short rounds,
+about a millisecond for modes), and each figure is the best round (the least disturbed
+by other processes) beside the median; the load average is printed with the figures,
+since the machine may be shared. Under load the best rounds of the longer calls
+(python-control's 20 ms) are more often preempted than ours, which favours us: read the
+median ratio too.
+
+Usage: ``python scripts/bench_core.py [--rounds N] [--cli-repeats N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+import timeit
+from pathlib import Path
+
+import numpy as np
+
+
+def best_of(funcs: dict, number: int, rounds: int) -> dict[str, tuple[float, float]]:
+    """(best, median) seconds per call of each function, measured interleaved."""
+    samples: dict[str, list[float]] = {name: [] for name in funcs}
+    for _ in range(rounds):
+        for name, func in funcs.items():
+            samples[name].append(timeit.timeit(func, number=number) / number)
+    return {name: (min(s), statistics.median(s)) for name, s in samples.items()}
+
+
+def _us(seconds: float) -> str:
+    return f"{seconds * 1e6:9.1f} us"
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:9.2f} ms"
+
+
+def bench_modes(rounds: int) -> None:
+    import scipy.linalg
+
+    from platvib import modes as m
+    from platvib.linear import linearize
+    from platvib.spec import load_model
+
+    spec = load_model("paper")
+
+    def reference(lin):
+        reduced = m._reduce(lin)
+        omega, phi = m.undamped(lin, reduced)
+        lam = m.damped_eigenvalues(lin, reduced)
+        free = [lin.dof_names.index(n) for n in lin.free_names]
+        return omega, phi, lam, phi.T @ lin.M_full[free, 0]
+
+    def with_scipy(lin):
+        w2, phi = scipy.linalg.eigh(lin.K, lin.M)
+        n = lin.n
+        a = np.zeros((2 * n, 2 * n))
+        a[:n, n:] = np.eye(n)
+        a[n:, :n] = -np.linalg.solve(lin.M, lin.K)
+        a[n:, n:] = -np.linalg.solve(lin.M, lin.C)
+        return np.sqrt(w2), phi, scipy.linalg.eigvals(a)
+
+    print("1. modes at one configuration (natural + damped), in-process")
+    for label, kwargs in [("7-DOF rigid (Table I)", {"rigid": True}), ("8-DOF isolated", {})]:
+        lin = linearize(spec, **kwargs)
+        result = m.modes(lin)
+        ref = reference(lin)
+        agree = max(
+            np.abs(result.omega / ref[0] - 1).max(),
+            np.abs(result.eigenvalues / ref[2] - 1).max(),
+        )
+        times = best_of(
+            {
+                "modes()": lambda lin=lin: m.modes(lin),
+                "reference path": lambda lin=lin: reference(lin),
+                "scipy eigh + eigvals": lambda lin=lin: with_scipy(lin),
+                "linearize()": lambda kw=kwargs: linearize(spec, **kw),
+            },
+            number=20,
+            rounds=10 * rounds,
+        )
+        ours = times["modes()"][0]
+        print(f"  {label}: {lin.n} free DOFs, results agree with the reference to {agree:.1e}")
+        for name, (best, median) in times.items():
+            ratio = "" if name == "modes()" else f"   ({best / ours:5.2f}x modes())"
+            print(f"    {name:22s} best {_us(best)}  median {_us(median)}{ratio}")
+        verdict = "MET" if ours < 100e-6 else "NOT MET"
+        print(f"    target modes() < 100 us: {verdict} ({ours * 1e6:.1f} us)")
+
+
+def bench_frf(rounds: int) -> None:
+    import control
+
+    from platvib.frf import frf
+    from platvib.linear import linearize
+    from platvib.spec import load_model
+
+    spec = load_model("paper")
+    freq = np.linspace(1.0, 100.0, 1000)
+    omega = 2 * np.pi * freq
+    print("2. 1000-point frequency response against python-control")
+    for label, kwargs, outputs in [
+        ("8-DOF isolated, ee_z", {}, ["ee_z"]),
+        ("7-DOF rigid, ee_z", {"rigid": True}, ["ee_z"]),
+        ("8-DOF isolated, 3 outputs", {}, ["ee_z", "theta6", "z_s"]),
+    ]:
+        lin = linearize(spec, **kwargs)
+        sys_ = lin.to_control(outputs)
+        ours = frf(lin, outputs, freq).response
+        theirs = np.asarray(control.frequency_response(sys_, omega).complex).reshape(ours.shape)
+        agree = np.abs(ours - theirs).max() / np.abs(theirs).max()
+        times = best_of(
+            {
+                "platvib frf()": lambda lin=lin, o=outputs: frf(lin, o, freq),
+                "control.frequency_response": lambda s=sys_: control.frequency_response(s, omega),
+            },
+            number=1,
+            rounds=3 * rounds,
+        )
+        a, b = times["platvib frf()"], times["control.frequency_response"]
+        ratio = b[0] / a[0]
+        verdict = "MET" if ratio >= 10 else "NOT MET"
+        print(f"  {label} (agree to {agree:.1e} of the peak)")
+        print(f"    platvib frf()              best {_ms(a[0])}  median {_ms(a[1])}")
+        print(f"    control.frequency_response best {_ms(b[0])}  median {_ms(b[1])}")
+        print(
+            f"    speed-up {ratio:5.1f}x best, {b[1] / a[1]:5.1f}x median"
+            f" (target >= 10x: {verdict})"
+        )
+
+
+def bench_cli(repeats: int) -> None:
+    exe = shutil.which("platvib") or str(Path(sys.executable).parent / "platvib")
+    cmd = [exe, "modes", "--json"]
+    print(f"3. `platvib modes --json` as a whole process ({repeats} runs)")
+    durations = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        durations.append(time.perf_counter() - start)
+        if proc.returncode != 0:
+            print(f"    FAILED (exit {proc.returncode}): {proc.stderr.strip()}")
+            return
+    best, median = min(durations), statistics.median(durations)
+    verdict = "MET" if median < 1.5 else "NOT MET"
+    print(f"    min {best:.3f} s  median {median:.3f} s  max {max(durations):.3f} s")
+    print(f"    target < 1.5 s: {verdict}")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--rounds", type=int, default=15, help="interleaved rounds per figure")
+    parser.add_argument("--cli-repeats", type=int, default=7, help="runs of the command line")
+    args = parser.parse_args()
+    load = os.getloadavg()
+    print(f"platvib core benchmark: {os.cpu_count()} CPUs, load average {load[0]:.2f} at start")
+    bench_modes(args.rounds)
+    bench_frf(args.rounds)
+    bench_cli(args.cli_repeats)
+    print(f"load average {os.getloadavg()[0]:.2f} at end (above ~1 the figures are pessimistic)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
