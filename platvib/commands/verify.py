@@ -1,0 +1,162 @@
+"""``platvib verify``: sinestream time-domain check of the analytic frequency response.
+
+For each frequency of the analytic response's grid (default 100 points, 1-100 Hz, the
+seed paper's Fig. 3) the full nonlinear dynamics (Pinocchio) is driven by a ramped sine
+of the input DOF, left to settle for as long as the slowest mode needs to decay, and
+the first harmonic of each output is taken by a DFT over whole periods. The largest
+deviation from the analytic response where |H| exceeds 1 % of its peak is reported,
+with a plot of both. A large ``--amplitude`` shows where linearity ends (harmonics,
+shift of the peak).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from platvib.commands._common import add_model_args, emit_json, info, load
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "verify",
+        help="sinestream time-domain check of the analytic response",
+        description=__doc__,
+    )
+    add_model_args(p)
+    p.add_argument(
+        "--output",
+        action="append",
+        metavar="NAME",
+        help="output to check, repeatable (default: the last joint and ee_z)",
+    )
+    p.add_argument("--fmin", type=float, default=1.0, help="lowest frequency [Hz] (default 1)")
+    p.add_argument("--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)")
+    p.add_argument("--points", type=int, default=100, help="number of frequencies (default 100)")
+    p.add_argument("--log", action="store_true", help="logarithmic frequency grid")
+    p.add_argument(
+        "--amplitude",
+        type=float,
+        default=1e-5,
+        metavar="M",
+        help="input displacement amplitude [m] (default 1e-5; large values show the nonlinearity)",
+    )
+    p.add_argument(
+        "--linear",
+        action="store_true",
+        help="simulate the linear model (exact discretisation) instead of the nonlinear dynamics",
+    )
+    p.add_argument(
+        "--steps-per-period", type=int, default=32, help="integration steps per input period"
+    )
+    p.add_argument("--max-step", type=float, default=2e-3, help="largest step [s] (default 2e-3)")
+    p.add_argument(
+        "--settle-tol",
+        type=float,
+        default=1e-3,
+        help="decay of the slowest mode before estimating (default 1e-3)",
+    )
+    p.add_argument("--periods", type=int, default=4, help="estimation periods (default 4)")
+    p.add_argument("--ramp-periods", type=float, default=2.0, help="periods of the amplitude ramp")
+    p.add_argument(
+        "--threshold",
+        type=float,
+        default=0.01,
+        help="compare where |H| > threshold * peak (default 0.01)",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        default=None,
+        help="plot of both responses (default platvib-out/verify_<model>_<variant>.png)",
+    )
+    p.add_argument("--no-plot", action="store_true", help="write no plot")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from platvib.errors import ArgumentError
+    from platvib.frf import frequency_grid, frf
+    from platvib.linear import linearize
+    from platvib.simulate import Simulator, settling_time, sinestream
+
+    spec, q = load(args)
+    if not args.amplitude > 0:
+        raise ArgumentError(f"must be > 0, got {args.amplitude:g}", field="--amplitude")
+    if not 0 <= args.threshold < 1:
+        raise ArgumentError(f"must be in [0, 1), got {args.threshold:g}", field="--threshold")
+    freq = frequency_grid(args.fmin, args.fmax, args.points, args.log)
+    lin = linearize(spec, q)
+    outputs = tuple(args.output) if args.output else (spec.joint_names[-1], "ee_z")
+    analytic = frf(lin, outputs, freq)
+    sim = Simulator(lin)
+    est = sinestream(
+        lin,
+        freq,
+        outputs=outputs,
+        amplitude_m=args.amplitude,
+        linear=args.linear,
+        steps_per_period=args.steps_per_period,
+        max_step_s=args.max_step,
+        ramp_periods=args.ramp_periods,
+        estimation_periods=args.periods,
+        settle_tolerance=args.settle_tol,
+        simulator=sim,
+    )
+    cmp = est.compare(analytic, threshold=args.threshold)
+    plot = None
+    if not args.no_plot:
+        from platvib.plot import sinestream_check
+
+        plot = args.plot or str(Path("platvib-out") / f"verify_{spec.name}_{lin.variant}.png")
+        sinestream_check(
+            analytic,
+            est,
+            path=plot,
+            title=(
+                f"{spec.name} ({lin.variant}): sinestream "
+                f"({'linear' if args.linear else 'nonlinear'}, {args.amplitude:g} m) vs analytic"
+            ),
+        )
+        info(args, f"wrote {plot}")
+    doc = {
+        "frequencies": int(freq.size),
+        "max_rel_error": cmp["max_rel_error"],
+        "max_phase_error_deg": cmp["max_phase_error_deg"],
+        "amplitude_m": float(args.amplitude),
+        "seconds": est.seconds,
+        "model": spec.name,
+        "variant": lin.variant,
+        "input": lin.input_name,
+        "simulation": "linear" if args.linear else "nonlinear",
+        "settling_time_s": settling_time(sim, args.settle_tol),
+        "slowest_decay_per_s": sim.slowest_decay,
+        "outputs": cmp["per_output"],
+        "plot": plot,
+    }
+    if args.json:
+        emit_json(doc)
+        return 0
+    print(
+        f"{spec.name} ({lin.variant}), input {lin.input_name}, {freq.size} frequencies "
+        f"{freq[0]:g}-{freq[-1]:g} Hz, amplitude {args.amplitude:g} m, "
+        f"{'linear' if args.linear else 'nonlinear'} simulation: {est.seconds:.1f} s"
+    )
+    print(
+        f"settling from the slowest decay {sim.slowest_decay:.3g} 1/s to {args.settle_tol:g}: "
+        f"{doc['settling_time_s']:.3g} s"
+    )
+    print(
+        f"{'output':>8} {'|dH|/|H|':>10} {'phase [deg]':>12} {'points':>7} "
+        f"{'peak [Hz] an/sim':>17} {'max harm.':>10}"
+    )
+    for name, p in cmp["per_output"].items():
+        print(
+            f"{name:>8} {p['max_rel_error']:10.3g} {p['max_phase_error_deg']:12.3g} "
+            f"{p['compared']:7d} {p['peak_hz_analytic']:8.4g}/{p['peak_hz_simulated']:<8.4g} "
+            f"{p['max_harmonic_ratio']:10.3g}"
+        )
+    print(
+        f"largest deviation where |H| > {args.threshold:g} of its peak: "
+        f"{cmp['max_rel_error']:.3g} in magnitude, {cmp['max_phase_error_deg']:.3g} deg in phase"
+    )
+    return 0

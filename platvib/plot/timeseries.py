@@ -1,0 +1,98 @@
+"""Time-domain figures: a simulated time history; a sinestream estimate beside the analytic one."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from platvib.plot._base import figure, save
+
+
+def sinestream_check(analytic, estimate, *, path=None, title: str | None = None):
+    """Analytic response (lines) and sinestream estimate (markers), with the harmonic distortion.
+
+    Args:
+        analytic: :class:`platvib.frf.FrequencyResponse` on the estimate's grid.
+        estimate: :class:`platvib.simulate.SinestreamResult`.
+        path: PNG file to write (the figure is closed), or None to return it open.
+        title: Figure title.
+
+    Returns:
+        The matplotlib figure.
+    """
+    cols = len(estimate.outputs)
+    fig, axes = figure(3, cols, size=(5.5 * cols, 9.0), sharex=True)
+    freq = estimate.frequency_hz
+    for c, name in enumerate(estimate.outputs):
+        ha = analytic.response[analytic._index(name)]
+        hs = estimate.response[c]
+        unit = estimate.units[c]
+        ax_m, ax_p, ax_h = axes[0, c], axes[1, c], axes[2, c]
+        with np.errstate(divide="ignore"):
+            ax_m.semilogx(freq, 20 * np.log10(np.abs(ha)), "-", color="C0", label="analytic")
+            db_s = 20 * np.log10(np.abs(hs))
+            ax_m.semilogx(freq, db_s, "o", ms=3.5, mfc="none", color="C1", label="sinestream")
+        ph_a = np.degrees(np.unwrap(np.angle(ha)))
+        ph_s = ph_a + np.degrees(np.angle(hs / ha))
+        ax_p.semilogx(freq, ph_a, "-", color="C0", label="analytic")
+        ax_p.semilogx(freq, ph_s, "o", ms=3.5, mfc="none", color="C1", label="sinestream")
+        for k in range(estimate.harmonics.shape[2]):
+            ax_h.loglog(
+                freq,
+                np.maximum(estimate.harmonics[c, :, k], 1e-12),
+                ".-",
+                lw=0.8,
+                label=f"harmonic {k + 2} / first",
+            )
+        ax_m.set_title(f"{estimate.input_name} -> {name}")
+        ax_m.set_ylabel(f"magnitude [dB re 1 {unit}]")
+        ax_p.set_ylabel("phase [deg]")
+        ax_h.set_ylabel("harmonic ratio [-]")
+        ax_h.set_xlabel("frequency [Hz]")
+        for ax in (ax_m, ax_p, ax_h):
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(loc="best", fontsize="small")
+    if title:
+        fig.suptitle(f"{title} (input amplitude {estimate.amplitude_m:g} m)")
+    fig.tight_layout()
+    save(fig, path)
+    return fig
+
+
+def time_history(
+    simulation,
+    outputs: Sequence[str] | None = None,
+    *,
+    path=None,
+    title: str | None = None,
+    units: Sequence[str] | None = None,
+):
+    """Input and outputs of a :class:`platvib.simulate.Simulation` over time.
+
+    Args:
+        simulation: The time history.
+        outputs: Output names to draw (default all).
+        path: PNG file to write, or None to return the figure open.
+        title: Figure title.
+        units: Unit label per output (default ``m or rad``).
+    """
+    names = list(outputs) if outputs is not None else list(simulation.outputs)
+    fig, axes = figure(len(names) + 1, 1, size=(8.0, 2.2 * (len(names) + 1)), sharex=True)
+    t = simulation.time_s
+    axes[0, 0].plot(t, simulation.input[:, 0] * 1e3, color="k", lw=0.8, label="input x")
+    axes[0, 0].set_ylabel("input [mm]")
+    for i, name in enumerate(names):
+        ax = axes[i + 1, 0]
+        unit = units[i] if units is not None else "m or rad"
+        ax.plot(t, simulation.outputs[name], lw=0.8, color=f"C{i}", label=name)
+        ax.set_ylabel(f"{name} [{unit}]")
+    axes[-1, 0].set_xlabel("time [s]")
+    for ax in axes[:, 0]:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+    kind = "linear" if simulation.linear else "nonlinear"
+    axes[0, 0].set_title(title or f"simulated time history ({kind} dynamics)")
+    fig.tight_layout()
+    save(fig, path)
+    return fig

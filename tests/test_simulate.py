@@ -1,0 +1,310 @@
+"""Time-domain truth: the nonlinear simulation and the sinestream estimate.
+
+Closed-form cases first (a one-DOF oscillator on a moving base, the phi functions,
+the input derivatives), then internal consistency (equilibrium, energy, convergence
+under step halving, harmonics growing with amplitude), then the sinestream against
+the analytic response (built-in model with and without isolator, random D-H chains),
+then a cross-library check against scipy's solve_ivp, and the command line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import make_link, make_spec, random_chain
+
+from platvib.cli import main
+from platvib.frf import frf
+from platvib.linear import linearize
+from platvib.simulate import (
+    Chirp,
+    Profile,
+    Simulator,
+    Sine,
+    chain_points,
+    phi_functions,
+    sinestream,
+    solve_ivp_sinestream,
+)
+from platvib.spec import load_model
+
+#: The issue's acceptance limits.
+MAG_TOL = 0.01
+PHASE_TOL_DEG = 2.0
+
+
+def _undamped(spec):
+    links = tuple(dataclasses.replace(lk, damping=0.0, damping_ratio=None) for lk in spec.links)
+    iso = spec.isolator
+    if iso is not None:
+        iso = dataclasses.replace(iso, damping=0.0, damping_ratio=None)
+    return dataclasses.replace(spec, links=links, isolator=iso)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_model("paper")
+
+
+# --------------------------------------------------------------------------- closed form
+
+
+def test_phi_functions_scalar_closed_form():
+    z = -0.7
+    phis = phi_functions(np.array([[z]]), 1.0, 3)
+    expect = [
+        math.exp(z),
+        (math.exp(z) - 1) / z,
+        (math.exp(z) - 1 - z) / z**2,
+        (math.exp(z) - 1 - z - z * z / 2) / z**3,
+    ]
+    assert np.allclose([p[0, 0] for p in phis], expect, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize(
+    "excitation",
+    [
+        Sine(2e-3, 7.0, ramp_s=0.3),
+        Chirp(1e-3, 2.0, 20.0, 1.0, ramp_s=0.2),
+        Profile(np.linspace(0, 1, 41), 1e-2 * np.sin(np.linspace(0, 1, 41) * 9.0) ** 2),
+    ],
+    ids=["sine", "chirp", "profile"],
+)
+def test_input_derivatives_match_finite_differences(excitation):
+    t = np.linspace(0.05, 0.95, 37) + 0.0071  # off the profile's knots (x''' jumps there)
+    eps = 1e-6
+    u = excitation(t)
+    up, um = excitation(t + eps), excitation(t - eps)
+    scale = np.abs(u).max(axis=0)
+    assert np.allclose((up[:, 0] - um[:, 0]) / (2 * eps), u[:, 1], atol=1e-6 * scale[1] + 1e-12)
+    assert np.allclose((up[:, 1] - um[:, 1]) / (2 * eps), u[:, 2], atol=1e-5 * scale[2] + 1e-10)
+
+
+def test_sine_ramp_is_smooth_and_reaches_amplitude():
+    sine = Sine(1e-3, 5.0, ramp_s=0.4)
+    u = sine(np.array([0.0, 0.4 + 0.05]))
+    assert np.allclose(u[0], 0.0)  # starts at rest: no jump in x, x', x''
+    assert u[1, 0] == pytest.approx(1e-3 * math.sin(2 * math.pi * 5.0 * 0.45), rel=1e-12)
+
+
+def _oscillator(mass=2.0, stiffness=8.0e3, damping=12.0):
+    """A vertical prismatic link on rigid wheels: m d'' + c d' + k d = -m x''."""
+    link = make_link(
+        "prismatic",
+        mass=mass,
+        com=(0.0, 0.0, 0.05),
+        stiffness=stiffness,
+        damping=damping,
+    )
+    return make_spec([link], configurations={"default": [0.0]})
+
+
+def test_sinestream_of_base_excited_oscillator_matches_closed_form():
+    m, k, c = 2.0, 8.0e3, 12.0
+    lin = linearize(_oscillator(m, k, c))
+    freq = np.array([3.0, 9.0, math.sqrt(k / m) / (2 * math.pi), 30.0])
+    w = 2 * math.pi * freq
+    rel = m * w**2 / (k - m * w**2 + 1j * w * c)  # d / x
+    absolute = (k + 1j * w * c) / (k - m * w**2 + 1j * w * c)  # tool z / x
+    # the residual transient is what limits the estimate: settle to 1e-5 of it
+    est = sinestream(lin, freq, outputs=("d1", "ee_z"), amplitude_m=1e-3, settle_tolerance=1e-5)
+    assert np.allclose(est.response[0], rel, rtol=2e-5, atol=0)
+    assert np.allclose(est.response[1], absolute, rtol=2e-5, atol=0)
+    # a vertical prismatic chain is linear: no harmonics at any amplitude
+    assert est.harmonics.max() < 1e-6
+
+
+# --------------------------------------------------------------------------- consistency
+
+
+def test_configuration_is_the_loaded_equilibrium(paper):
+    for spec in (paper.rigid(), paper):
+        sim = Simulator(linearize(spec))
+        acc = sim.acceleration(np.zeros(2 * sim.n), np.zeros(3))
+        assert np.abs(acc).max() < 1e-9
+
+
+def test_nonlinear_dynamics_linearise_to_the_linear_model(paper):
+    """Finite differences of the nonlinear accelerations give -M^-1 K, -M^-1 C, M^-1 b."""
+    sim = Simulator(linearize(paper))
+    n = sim.n
+    eps = 1e-7
+    jac = np.zeros((n, 2 * n))
+    for i in range(2 * n):
+        dz = np.zeros(2 * n)
+        dz[i] = eps
+        jac[:, i] = (sim.acceleration(dz, np.zeros(3)) - sim.acceleration(-dz, np.zeros(3))) / (
+            2 * eps
+        )
+    assert np.allclose(jac, sim.A[n:], rtol=1e-5, atol=1e-6 * np.abs(sim.A[n:]).max())
+    du = np.array([0.0, 0.0, 1e-2])  # the accelerations are affine in x'': a large step is exact
+    bm = (sim.acceleration(np.zeros(2 * n), du) - sim.acceleration(np.zeros(2 * n), -du)) / (2e-2)
+    assert np.allclose(bm, sim.B[n:, 2], rtol=1e-6, atol=1e-9)
+
+
+def test_energy_is_conserved_without_damping_and_input(paper):
+    spec = _undamped(paper)
+    sim = Simulator(linearize(spec))
+    z0 = np.zeros(2 * sim.n)
+    z0[: sim.n] = 0.02  # 20 mm / 20 mrad on every DOF: well into the nonlinear range
+    e0 = sim.energy(z0)
+    drift = []
+    for step in (1e-4, 5e-5, 2.5e-5):
+        hist = sim.free_vibration(z0, 0.1, step)
+        energy = np.array([sim.energy(z) for z in hist.state[:: max(1, len(hist.state) // 400)]])
+        drift.append(float(np.abs(energy / e0 - 1).max()))
+    assert drift[-1] < 1e-6
+    assert drift[0] > drift[1] > drift[2]  # and it converges with the step
+
+
+def test_halving_the_step_changes_the_estimate_less_than_its_tolerance(paper):
+    lin = linearize(paper.rigid())
+    freq = np.array([2.0, 9.0, 30.0, 95.0])
+    tol = 1e-3
+    kw = dict(outputs=("theta6", "ee_z"), amplitude_m=1e-3)
+    coarse = sinestream(lin, freq, steps_per_period=16, max_step_s=4e-3, **kw)
+    fine = sinestream(lin, freq, steps_per_period=32, max_step_s=2e-3, **kw)
+    change = np.abs(fine.response / coarse.response - 1).max()
+    assert change < tol
+
+
+def test_harmonics_grow_with_amplitude(paper):
+    """The nonlinear model shows its nonlinearity: 2nd harmonic ~ amplitude."""
+    lin = linearize(paper.rigid())
+    sim = Simulator(lin)
+    freq = [9.0]
+    small = sinestream(lin, freq, outputs=("theta6",), amplitude_m=1e-4, simulator=sim)
+    large = sinestream(lin, freq, outputs=("theta6",), amplitude_m=1e-3, simulator=sim)
+    linear = sinestream(lin, freq, outputs=("theta6",), amplitude_m=1e-3, linear=True)
+    ratio = large.harmonics[0, 0, 0] / small.harmonics[0, 0, 0]
+    assert 5.0 < ratio < 20.0
+    assert large.harmonics[0, 0, 0] > 1e-3
+    assert linear.harmonics[0, 0, 0] < 1e-4  # leakage of the residual transient only
+
+
+# --------------------------------------------------------------------------- vs analytic
+
+
+def _check(lin, outputs, freq, **kw):
+    est = sinestream(lin, freq, outputs=outputs, **kw)
+    cmp = est.compare(frf(lin, outputs, freq))
+    assert cmp["max_rel_error"] < MAG_TOL, cmp
+    assert cmp["max_phase_error_deg"] < PHASE_TOL_DEG, cmp
+    return cmp
+
+
+@pytest.mark.parametrize("variant", ["rigid", "isolated"])
+def test_small_amplitude_sinestream_matches_analytic_paper(paper, variant):
+    spec = paper.rigid() if variant == "rigid" else paper
+    freq = np.linspace(1.0, 100.0, 12)
+    cmp = _check(linearize(spec), ("theta6", "ee_z"), freq)
+    # far inside the limits: the agreement is the integrator's, not luck
+    assert cmp["max_rel_error"] < 1e-3
+
+
+def test_small_amplitude_sinestream_matches_analytic_without_gravity(paper):
+    freq = np.linspace(2.0, 80.0, 6)
+    _check(linearize(paper.without_gravity()), ("theta6", "ee_z"), freq)
+
+
+@pytest.mark.parametrize("case", ["tyre", "rocking"])
+def test_small_amplitude_sinestream_matches_analytic_tyre_and_rocking(paper, case):
+    """Under a tyre nothing is prescribed (the ground acts through the tyre spring and
+    damper); on a rocking platform the body's heave/pitch/roll follow the wheels."""
+    if case == "tyre":
+        spec = paper.with_isolator(tyre_stiffness=1.0e6, tyre_damping=500.0)
+    else:
+        from platvib.platform import rocking
+
+        corners = [(sx * 0.4, sy * 0.3, -0.15) for sx in (1, -1) for sy in (1, -1)]
+        spec = rocking(paper, corners)
+    _check(linearize(spec), ("theta6", "ee_z", "ee_x"), np.linspace(1.0, 100.0, 6))
+
+
+@pytest.mark.parametrize("seed,isolated", [(7, False), (11, True)])
+def test_small_amplitude_sinestream_matches_analytic_random_chain(seed, isolated):
+    rng = np.random.default_rng(seed)
+    spec = random_chain(rng, 4, isolated=isolated)
+    q = tuple(float(v) for v in rng.uniform(-1.0, 1.0, size=4))
+    lin = linearize(spec, q)
+    outputs = (spec.joint_names[-1], "ee_z", "ee_x")
+    _check(lin, outputs, np.linspace(1.0, 100.0, 10), amplitude_m=1e-6)
+
+
+# --------------------------------------------------------------------------- cross-library
+
+
+def test_linear_sinestream_agrees_with_solve_ivp(paper):
+    lin = linearize(paper)
+    freq = np.array([4.0, 25.0])
+    ours = sinestream(lin, freq, outputs=("theta6", "ee_z"), linear=True)
+    theirs = solve_ivp_sinestream(
+        lin, freq, outputs=("theta6", "ee_z"), method="Radau", rtol=1e-8, atol=1e-14
+    )
+    assert np.allclose(ours.response, theirs, rtol=1e-3, atol=0)
+
+
+def test_chirp_and_profile_drive_the_simulation(paper):
+    lin = linearize(paper.rigid())
+    sim = Simulator(lin)
+    chirp = sim.run(Chirp(1e-4, 1.0, 30.0, 0.5, ramp_s=0.05), 0.5, 5e-4, outputs=("ee_z",))
+    road = Profile.from_road(np.linspace(0, 2.0, 81), 1e-3 * np.sin(np.linspace(0, 20, 81)), 4.0)
+    ground = sim.run(road, 0.5, 5e-4, outputs=("ee_z", "z_s"))
+    assert np.allclose(ground.outputs["z_s"], road(ground.time_s)[:, 0])
+    for hist in (chirp, ground):
+        assert np.all(np.isfinite(hist.outputs["ee_z"]))
+        assert np.abs(hist.outputs["ee_z"]).max() > 0
+
+
+def test_chain_points_follow_the_tool_jacobian(paper):
+    lin = linearize(paper)
+    dq = np.zeros(lin.n)
+    dq[lin.free_names.index("theta2")] = 1e-6
+    names, rest = chain_points(lin)
+    _, moved = chain_points(lin, dq)
+    assert names[-1] == "tool"
+    assert np.allclose(rest[-1], lin.tool_position)
+    assert np.allclose((moved[-1] - rest[-1]) / 1e-6, lin.tool_jacobian @ (dq / 1e-6), atol=1e-5)
+
+
+# --------------------------------------------------------------------------- CLI, plots
+
+
+def test_verify_cli_json(capsys, tmp_path):
+    plot = tmp_path / "verify.png"
+    status = main(
+        ["verify", "--rigid", "--points", "6", "--fmax", "40", "--json", "--plot", str(plot)]
+    )
+    assert status == 0
+    doc = json.loads(capsys.readouterr().out)
+    for key in ("frequencies", "max_rel_error", "max_phase_error_deg", "amplitude_m", "seconds"):
+        assert key in doc
+    assert doc["frequencies"] == 6
+    assert doc["max_rel_error"] < MAG_TOL and doc["max_phase_error_deg"] < PHASE_TOL_DEG
+    assert set(doc["outputs"]) == {"theta6", "ee_z"}
+    assert plot.stat().st_size > 10_000
+
+
+def test_verify_cli_rejects_bad_amplitude(capsys):
+    assert main(["verify", "--amplitude", "-1", "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert "--amplitude" in err and "Traceback" not in err
+
+
+def test_mode_shape_figures(paper, tmp_path):
+    from platvib.modes import modes
+    from platvib.plot import animate_mode, mode_shapes
+
+    result = modes(linearize(paper))
+    png, gif = tmp_path / "modes.png", tmp_path / "mode1.gif"
+    mode_shapes(result, path=png)
+    animate_mode(result, 0, gif, frames=6)
+    assert png.stat().st_size > 10_000
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames == 6
