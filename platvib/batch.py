@@ -1,0 +1,756 @@
+"""The vectorised batch engine: modes, peak tool response and sag of many configurations at once.
+
+For an arm given by a D-H table, every quantity of :func:`platvib.linear.linearize` is
+computed for a whole stack of ``N`` configurations in numpy, without a Python loop per
+configuration (only loops over links and joints):
+
+- forward kinematics of the chain (platform frame, mount, D-H rows) for all rows at once;
+- the mass matrix (the seed paper's ``M = sum_i m_i Jv_i^T Jv_i + Jw_i^T R_i I_i R_i^T Jw_i``)
+  from composite bodies, as in the CRBA: with the joint twists ``S_j`` about the arm base and
+  ``h_k = I^c_k S_k`` the momentum of links k..n under a unit rate of joint k,
+  ``M_jk = S_j . h_k`` (``j <= k``); the platform DOFs (vertical translations) are filled
+  in closed form (``M[z, k]`` is the vertical part of ``h_k``);
+- the generalised gravity ``g = dV/dq`` and the gravity stiffness ``dg/dq`` as the Hessian of
+  ``V = g sum_i m_i z_ci(q)``: with ``W_k`` the linear part of ``h_k`` (the mass-weighted CoM
+  Jacobian of links k..n), ``d2V/dq_j dq_k = g e_z . (a_j x W_k)`` for ``j <= k`` and
+  revolute ``j`` (zero for prismatic ``j``);
+- the tool Jacobian, the design's damping rule ``c_i = 2 zeta sqrt(k_i M_ii(q))``;
+- batch Cholesky reduction ``Kt = L^-1 K L^-T`` (numpy over the stack, one operation per
+  matrix entry) and ``numpy.linalg.eigvalsh`` on the stack
+  (natural frequencies), ``numpy.linalg.eig`` of the first-order matrices (damping ratios),
+  and the peak of ``|ee_z / input|`` over a frequency grid by complex modal superposition
+  ``(K + sC + s^2 M)^-1 = L^-T sum_r v_r v_r^T / (a_r (s - lambda_r)) L^-1`` with
+  ``a_r = v_r^T (2 lambda_r I + Ct) v_r`` (exact for a symmetric quadratic eigenproblem with
+  simple eigenvalues).
+
+Each row equals what :func:`platvib.modes.modes` (and :func:`platvib.frf.frf` for the peak)
+give on the Pinocchio path for that configuration; the tests check it to 1e-9. A model
+whose arm is not a D-H table (``spec.links`` empty, joints from another description) falls
+back to a per-configuration Pinocchio loop with the same columns.
+
+Example:
+    >>> import numpy as np
+    >>> from platvib.spec import load_model
+    >>> from platvib.batch import BatchEngine
+    >>> engine = BatchEngine(load_model("paper").rigid())
+    >>> table = engine.frame(np.zeros((3, 6)) + 0.3, fields=("f",))
+    >>> list(table.columns[:8])
+    ['theta1', 'theta2', 'theta3', 'theta4', 'theta5', 'theta6', 'f1_hz', 'f2_hz']
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from platvib.errors import ArgumentError
+from platvib.spec import ModelSpec
+
+TWO_PI = 2.0 * math.pi
+
+#: Configurations evaluated together inside the engine (larger inputs are split).
+BLOCK = 4096
+#: Field groups a sweep can compute (``--fields``), in column order.
+FIELDS = ("f", "zeta", "mass", "peak", "sag")
+_FIELD_HELP = {
+    "f": "natural frequencies f1_hz ... fN_hz [Hz]",
+    "zeta": "damping ratios zeta1 ... zetaN of the damped modes",
+    "mass": "effective-mass fractions mass_frac1 ... mass_fracN",
+    "peak": "peak_ee_z [m/m] and its frequency peak_ee_z_hz [Hz] on the frequency grid",
+    "sag": "sag_m: magnitude of the static tool sag J K_spring^-1 g [m]",
+}
+
+
+def parse_fields(fields: str | Sequence[str] | None) -> tuple[str, ...]:
+    """Field groups from ``"f,zeta"`` or a sequence, in canonical order (None: all).
+
+    Raises:
+        ArgumentError: an unknown field name (the message lists the valid ones).
+    """
+    if fields is None:
+        return FIELDS
+    items = [f.strip() for f in fields.split(",")] if isinstance(fields, str) else list(fields)
+    items = [f for f in items if f]
+    for f in items:
+        if f not in FIELDS:
+            raise ArgumentError(
+                f"unknown field {f!r} (valid: {', '.join(FIELDS)})", field="--fields"
+            )
+    if not items:
+        raise ArgumentError(f"no field given (valid: {', '.join(FIELDS)})", field="--fields")
+    return tuple(f for f in FIELDS if f in items)
+
+
+def column_names(spec: ModelSpec, fields: Sequence[str] = FIELDS) -> list[str]:
+    """The columns of a sweep table: joint values, then the chosen field groups."""
+    n = len(spec.free_dof_names())
+    cols = list(spec.joint_names)
+    if "f" in fields:
+        cols += [f"f{r + 1}_hz" for r in range(n)]
+    if "zeta" in fields:
+        cols += [f"zeta{r + 1}" for r in range(n)]
+    if "mass" in fields:
+        cols += [f"mass_frac{r + 1}" for r in range(n)]
+    if "peak" in fields:
+        cols += ["peak_ee_z", "peak_ee_z_hz"]
+    if "sag" in fields:
+        cols += ["sag_m"]
+    return cols
+
+
+def is_dh_arm(spec: ModelSpec) -> bool:
+    """True when the vectorised engine handles the model: a D-H arm on a heave-only platform.
+
+    Other models (a URDF arm, a rocking heave-pitch-roll platform) take the per-configuration
+    Pinocchio path.
+    """
+    links = getattr(spec, "links", ())
+    if not links or getattr(spec, "arm", None) is not None:
+        return False
+    if getattr(spec.platform, "rocking", False):
+        return False
+    return tuple(link.name for link in links) == tuple(spec.joint_names)
+
+
+@dataclass(frozen=True, eq=False)
+class BatchMatrices:
+    """Full-DOF quantities of N configurations (rows of the first axis).
+
+    Attributes:
+        M_full: Mass matrices, ``(N, n_all, n_all)``.
+        K_full: Spring + gravity stiffness, ``(N, n_all, n_all)``.
+        C_full: Damping (diagonal), ``(N, n_all, n_all)``.
+        K_spring: Spring stiffness diagonals, ``(N, n_all)``.
+        gravity_load: Generalised gravity g(q), ``(N, n_all)``.
+        tool_jacobian: Translational tool Jacobian, ``(N, 3, n_all)``.
+        tool_position: Tool point in the ground frame, ``(N, 3)`` [m].
+    """
+
+    M_full: np.ndarray
+    K_full: np.ndarray
+    C_full: np.ndarray
+    K_spring: np.ndarray
+    gravity_load: np.ndarray
+    tool_jacobian: np.ndarray
+    tool_position: np.ndarray
+
+
+class BatchEngine:
+    """Modes of many configurations of one model variant at once.
+
+    Args:
+        spec: The model, already rigid / gravity-free as wanted (``spec.rigid()``,
+            ``spec.without_gravity()``).
+        frequency_hz: Frequency grid of the peak tool response [Hz] (default: 1-100 Hz,
+            100 points, as :func:`platvib.frf.frf`).
+        vectorised: Force the vectorised path (True) or the per-configuration Pinocchio
+            path (False); default: vectorised when the arm is a D-H table.
+    """
+
+    def __init__(
+        self,
+        spec: ModelSpec,
+        frequency_hz: np.ndarray | None = None,
+        *,
+        vectorised: bool | None = None,
+    ):
+        from platvib.frf import frequency_grid
+
+        self.spec = spec
+        self.frequency_hz = (
+            frequency_grid() if frequency_hz is None else np.asarray(frequency_hz, dtype=float)
+        )
+        dh = is_dh_arm(spec)
+        if vectorised and not dh:
+            raise ArgumentError("the vectorised engine needs a D-H arm", field="vectorised")
+        self.vectorised = dh if vectorised is None else bool(vectorised)
+        self.joint_names = tuple(spec.joint_names)
+        self.dof_names = tuple(spec.dof_names())
+        self.free_names = tuple(spec.free_dof_names())
+        self.input_name = spec.input_dof()
+        self.n_plat = len(self.dof_names) - len(self.joint_names)
+        self.free_idx = np.array([self.dof_names.index(n) for n in self.free_names], dtype=int)
+        if self.vectorised:
+            # the input is the first chain DOF (or none, under a tyre): the free DOFs are a slice
+            self._free_slice = slice(int(self.free_idx[0]), None)
+            tail = np.arange(self.free_idx[0], len(self.dof_names))
+            if not np.array_equal(self.free_idx, tail):
+                raise RuntimeError(f"internal: free DOFs {self.free_names} are not a chain tail")
+            self._prepare_dh()
+
+    # ------------------------------------------------------------------ set-up
+    def _prepare_dh(self) -> None:
+        from platvib.dh import pose_matrix
+        from platvib.urdf import link_constant, link_inertial_in_joint_frame
+
+        spec = self.spec
+        base = pose_matrix(spec.platform.mount_xyz, spec.platform.mount_rpy)
+        base[2, 3] += spec.platform.height
+        self._r0 = base[:3, :3].copy()
+        self._p0 = base[:3, 3].copy()
+        self._links = []
+        for link in spec.links:
+            b = link_constant(link)
+            com, inertia = link_inertial_in_joint_frame(link)
+            self._links.append(
+                (
+                    link.joint == "revolute",
+                    float(link.mass),
+                    com,
+                    inertia,
+                    b[:3, :3].copy(),
+                    b[:3, 3].copy(),
+                )
+            )
+        arm_mass = sum(link.mass for link in spec.links)
+        # mass carried by each platform DOF (everything above it)
+        self._plat_mass = np.zeros((self.n_plat, self.n_plat))
+        if self.n_plat == 2:
+            m_u = spec.isolator.unsprung_mass
+            above_s = spec.platform.mass + arm_mass
+            self._plat_mass[:] = [[m_u + above_s, above_s], [above_s, above_s]]
+        else:
+            self._plat_mass[0, 0] = spec.platform.mass + arm_mass
+        self._plat_weight = np.diag(self._plat_mass).copy()  # mass above each platform DOF
+
+    # ------------------------------------------------------------------ matrices
+    def matrices(self, q: np.ndarray) -> BatchMatrices:
+        """Full-DOF mass, stiffness, damping, gravity and tool Jacobian of N configurations.
+
+        Args:
+            q: Arm joint values, ``(N, n_joints)`` [rad or m].
+        """
+        if not self.vectorised:
+            return self._matrices_pinocchio(q)
+        return self._to_matrices(self._soa(np.asarray(q, dtype=float)))
+
+    def _soa(self, q: np.ndarray, full: bool = True) -> dict:
+        """The matrices in (row, column, N) layout (``m_t``, ``k_t``, ``jac_t``) and per row.
+
+        The arm block is assembled from composite bodies: with the joint twists ``S_j``
+        (about the arm base) and ``h_k = I^c_k S_k`` the momentum of the links beyond joint k
+        under a unit rate of joint k, ``M_jk = S_j . h_k`` for ``j <= k``; the linear part of
+        ``h_k`` is ``W_k``, which also gives ``M[z, k]``, ``g`` and ``dg/dq``.
+
+        Args:
+            q: Arm joint values, ``(N, n_joints)`` [rad or m].
+            full: Also the tool Jacobian and position.
+        """
+        n_cfg, n_j = q.shape
+        nplat = self.n_plat
+        n_all = nplat + n_j
+        links = self._links
+        # structure of arrays: vectors (3, N), rotations (3, 3, N); positions from the arm base
+        r = np.repeat(self._r0[:, :, None], n_cfg, axis=2)
+        p = np.zeros((3, n_cfg))
+        omega = np.zeros((n_j, 3, n_cfg))  # joint twists about the arm base: angular part
+        vel = np.zeros((n_j, 3, n_cfg))  # and linear part (o x a, or a for prismatic)
+        first = np.empty((n_j, 3, n_cfg))  # m_i c_i
+        second = np.empty((n_j, 3, 3, n_cfg))  # I_i + m_i (|c_i|^2 1 - c_i c_i^T), about the base
+        for i, (revolute, mass, com, inertia, b_rot, b_pos) in enumerate(links):
+            z = r[:, 2]
+            if revolute:
+                omega[i] = z
+                vel[i] = _cross(p, z)
+                c = np.cos(q[:, i])
+                s = np.sin(q[:, i])
+                rj = np.empty_like(r)
+                rj[:, 0] = c * r[:, 0] + s * r[:, 1]
+                rj[:, 1] = c * r[:, 1] - s * r[:, 0]
+                rj[:, 2] = z
+                pj = p
+            else:
+                vel[i] = z
+                rj = r
+                pj = p + q[:, i] * z
+            com_w = pj + _rot_vec(rj, com)
+            first[i] = mass * com_w
+            iw = np.einsum("acn,dcn->adn", np.einsum("abn,bc->acn", rj, inertia), rj)
+            iw -= mass * (com_w[:, None] * com_w[None, :])
+            sq = mass * _dot(com_w, com_w)
+            for a in range(3):
+                iw[a, a] += sq
+            second[i] = iw
+            r = _rot_rot(rj, b_rot)
+            p = pj + _rot_vec(rj, b_pos)
+        tool = p
+        # composite bodies k..n: mass, first and second moments (suffix sums)
+        masses = np.array([link[1] for link in links])
+        mass_k = np.cumsum(masses[::-1])[::-1]
+        first_k = _suffix_sum(first)
+        second_k = _suffix_sum(second)
+        # momentum of body k..n under a unit rate of joint k: linear W_k, angular about the base
+        lin = _cross(omega, first_k) + mass_k[:, None, None] * vel
+        ang = np.einsum("kabn,kbn->kan", second_k, omega) + _cross(first_k, vel)
+        wz = lin[:, 2]  # (n_j, N): M[z, k] and g_k / g
+        # assembled in (row, column, N) layout: M_jk = S_j . h_k for j <= k, mirrored
+        upper = np.triu(np.ones((n_j, n_j), dtype=bool))[:, :, None]
+        m_arm = np.einsum("jan,kan->jkn", omega, ang)
+        m_arm += np.einsum("jan,kan->jkn", vel, lin)
+        m_t = np.empty((n_all, n_all, n_cfg))
+        m_t[:nplat, :nplat] = self._plat_mass[:, :, None]
+        np.copyto(m_t[nplat:, nplat:], np.where(upper, m_arm, m_arm.transpose(1, 0, 2)))
+        # gravity stiffness dg/dq_jk = g e_z . (a_j x W_k) for j <= k (zero for prismatic j)
+        grav = float(self.spec.gravity)
+        k_t = np.zeros((n_all, n_all, n_cfg))
+        if grav > 0:
+            h = omega[:, None, 0] * lin[None, :, 1]
+            h -= omega[:, None, 1] * lin[None, :, 0]
+            h *= grav
+            np.copyto(k_t[nplat:, nplat:], np.where(upper, h, h.transpose(1, 0, 2)))
+        m_t[:nplat, nplat:] = wz
+        m_t[nplat:, :nplat] = wz[:, None, :]
+        # generalised gravity g = dV/dq
+        g_full = np.zeros((n_cfg, n_all))
+        g_full[:, :nplat] = grav * self._plat_weight
+        g_full[:, nplat:] = grav * wz.T
+        # springs and damping
+        idx = np.arange(n_all)
+        k_spring, c_diag = self._springs(m_t[idx, idx].T)
+        k_t[idx, idx] += k_spring.T
+        parts = {"m_t": m_t, "k_t": k_t, "k_spring": k_spring, "c_diag": c_diag, "g": g_full}
+        if full:
+            # tool Jacobian: the twists' velocity at the tool point
+            jac_t = np.zeros((3, n_all, n_cfg))
+            jac_t[2, :nplat] = 1.0
+            jac_t[:, nplat:] = (vel + _cross(omega, tool[None])).transpose(1, 0, 2)
+            parts["jac_t"] = jac_t
+            parts["tool"] = tool + self._p0[:, None]
+        return parts
+
+    def _to_matrices(self, parts: dict) -> BatchMatrices:
+        n_cfg, n_all = parts["c_diag"].shape
+        idx = np.arange(n_all)
+        c_full = np.zeros((n_cfg, n_all, n_all))
+        c_full[:, idx, idx] = parts["c_diag"]
+        return BatchMatrices(
+            M_full=np.ascontiguousarray(parts["m_t"].transpose(2, 0, 1)),
+            K_full=np.ascontiguousarray(parts["k_t"].transpose(2, 0, 1)),
+            C_full=c_full,
+            K_spring=parts["k_spring"],
+            gravity_load=parts["g"],
+            tool_jacobian=np.ascontiguousarray(parts["jac_t"].transpose(2, 0, 1)),
+            tool_position=parts["tool"].T.copy(),
+        )
+
+    def _springs(self, diag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Spring stiffness and damping diagonals ``(N, n_all)`` by the design's damping rule.
+
+        Args:
+            diag: Diagonals of the mass matrices, ``(N, n_all)``.
+        """
+        n_cfg, n_all = diag.shape
+        k_spring = np.zeros((n_cfg, n_all))
+        c_diag = np.zeros((n_cfg, n_all))
+        for i, joint in enumerate(self.spec.joints):
+            j = self.n_plat + i
+            k_spring[:, j] = joint.stiffness
+            c_diag[:, j] = _damping(joint.stiffness, joint.damping, joint.damping_ratio, diag[:, j])
+        iso = self.spec.isolator
+        if iso is not None:
+            i_s = self.dof_names.index("z_s")
+            k_spring[:, i_s] = iso.stiffness
+            c_diag[:, i_s] = _damping(iso.stiffness, iso.damping, iso.damping_ratio, diag[:, i_s])
+            if iso.has_tyre:
+                k_spring[:, 0] = iso.tyre_stiffness
+                c_diag[:, 0] = iso.tyre_damping
+        return k_spring, c_diag
+
+    def _matrices_pinocchio(self, q: np.ndarray) -> BatchMatrices:
+        """The same matrices from Pinocchio, one configuration at a time (heave platforms)."""
+        from platvib.linear import linearize
+
+        if getattr(self.spec.platform, "rocking", False):
+            raise ArgumentError(
+                "matrices() covers heave platforms; use platvib.linear.linearize", field="q"
+            )
+
+        rows = [linearize(self.spec, list(qi)) for qi in np.asarray(q, dtype=float)]
+        n_all = len(self.dof_names)
+        out = {k: [] for k in ("M", "K", "C", "ks", "g", "J", "p")}
+        from platvib.model import build
+
+        for lin in rows:
+            rb = build(lin.spec)
+            qv = rb.q_full([lin.q[n] for n in self.joint_names])
+            k_spring, c_diag = self._springs(np.diag(lin.M_full)[None])
+            kf = np.diag(k_spring[0])
+            g = np.zeros(n_all)
+            if self.spec.gravity > 0:
+                kf = kf + rb.gravity_derivative(qv)
+                g = rb.gravity(qv)
+            out["M"].append(lin.M_full)
+            out["K"].append(kf)
+            out["C"].append(np.diag(c_diag[0]))
+            out["ks"].append(k_spring[0])
+            out["g"].append(g)
+            out["J"].append(rb.tool_jacobian(qv))
+            out["p"].append(lin.tool_position)
+        return BatchMatrices(*(np.array(out[k]) for k in ("M", "K", "C", "ks", "g", "J", "p")))
+
+    # ------------------------------------------------------------------ results
+    def columns(self, fields: Sequence[str] = FIELDS) -> list[str]:
+        """Column names of :meth:`evaluate` for these field groups."""
+        return column_names(self.spec, fields)
+
+    def evaluate(self, q: np.ndarray, fields: Sequence[str] = FIELDS) -> dict[str, np.ndarray]:
+        """Every chosen column for N configurations.
+
+        Args:
+            q: Arm joint values, ``(N, n_joints)`` [rad or m].
+            fields: Field groups (see :data:`FIELDS`).
+
+        Returns:
+            Columns by name (joint values first), each of length N. The modal columns of a
+            statically unstable configuration (K not positive definite) are NaN.
+        """
+        fields = parse_fields(fields)
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        if q.shape[1] != len(self.joint_names):
+            raise ArgumentError(
+                f"q needs {len(self.joint_names)} columns ({', '.join(self.joint_names)}), "
+                f"got {q.shape[1]}",
+                field="q",
+            )
+        if not self.vectorised:
+            return self._evaluate_pinocchio(q, fields)
+        if q.shape[0] <= BLOCK:
+            return self._evaluate_batch(q, fields)
+        # blocks small enough for the working arrays to stay in cache (about 1.4x faster)
+        parts = [self._evaluate_batch(q[s : s + BLOCK], fields) for s in range(0, len(q), BLOCK)]
+        return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+
+    def frame(self, q: np.ndarray, fields: Sequence[str] = FIELDS):
+        """:meth:`evaluate` as a pandas DataFrame."""
+        import pandas as pd
+
+        return pd.DataFrame(self.evaluate(q, fields))
+
+    def _evaluate_batch(self, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
+        n_cfg = q.shape[0]
+        others = any(f in fields for f in ("zeta", "mass", "peak", "sag"))
+        parts = self._soa(q, full=others)
+        mats = self._to_matrices(parts) if others else None
+        fi = self._free_slice
+        n = self.free_idx.size
+        out: dict[str, np.ndarray] = {
+            name: q[:, i].copy() for i, name in enumerate(self.joint_names)
+        }
+        need_modes = any(f in fields for f in ("f", "zeta", "mass", "peak"))
+        if need_modes:
+            chol_t, kt_t = _reduce_soa(parts["m_t"][fi, fi], parts["k_t"][fi, fi])
+            kt = np.ascontiguousarray(kt_t.transpose(2, 0, 1))
+            # eigenvalues alone (eigvalsh) whatever the fields, so that f*_hz do not depend on them
+            w2 = np.linalg.eigvalsh(kt)
+            if "mass" in fields:
+                y = np.linalg.eigh(kt)[1]
+            unstable = w2[:, 0] <= 0
+            if others:
+                m = mats.M_full[:, fi, fi]
+                k = mats.K_full[:, fi, fi]
+                linv = np.linalg.inv(np.ascontiguousarray(chol_t.transpose(2, 0, 1)))
+                linv_t = linv.transpose(0, 2, 1)
+            if "f" in fields:
+                with np.errstate(invalid="ignore"):
+                    omega = np.sqrt(w2)
+                omega[unstable] = np.nan
+                for r in range(n):
+                    out[f"f{r + 1}_hz"] = omega[:, r] / TWO_PI
+            if "zeta" in fields or "peak" in fields:
+                c = np.einsum("nii->ni", mats.C_full)[:, fi]  # C is diagonal
+                ct = (linv * c[:, None, :]) @ linv_t
+                a = np.zeros((n_cfg, 2 * n, 2 * n))
+                a[:, :n, n:] = np.eye(n)
+                a[:, n:, :n] = -kt
+                a[:, n:, n:] = -ct
+                if "peak" in fields:
+                    lam, vec = np.linalg.eig(a)
+                else:
+                    lam = np.linalg.eigvals(a)
+                if "zeta" in fields:
+                    sel = _select_damped(lam, n)
+                    zeta = -sel.real / np.abs(sel)
+                    zeta[unstable] = np.nan
+                    for r in range(n):
+                        out[f"zeta{r + 1}"] = zeta[:, r]
+            if "mass" in fields:
+                col = mats.M_full[:, fi, 0]
+                part = np.einsum("nir,ni->nr", y, np.einsum("nij,nj->ni", linv, col))
+                frac = part**2 / mats.M_full[:, 0, 0][:, None]
+                frac[unstable] = np.nan
+                for r in range(n):
+                    out[f"mass_frac{r + 1}"] = frac[:, r]
+            if "peak" in fields:
+                peak, peak_hz = self._peak(mats, m, k, c, ct, linv, lam, vec)
+                peak[unstable] = np.nan
+                peak_hz[unstable] = np.nan
+                out["peak_ee_z"] = peak
+                out["peak_ee_z_hz"] = peak_hz
+        if "sag" in fields:
+            gl = mats.gravity_load[:, fi]
+            dq = -gl / mats.K_spring[:, fi]
+            sag = np.einsum("nai,ni->na", mats.tool_jacobian[:, :, fi], dq)
+            out["sag_m"] = np.linalg.norm(sag, axis=1)
+        return out
+
+    def _input_vectors(self, mats: BatchMatrices):
+        """``b_m, b_c, b_k`` (N, n) and the tool's direct term on ee_z (N,)."""
+        fi = self.free_idx
+        n_cfg = mats.M_full.shape[0]
+        if self.input_name in self.dof_names:
+            b = self.dof_names.index(self.input_name)
+            b_m = -mats.M_full[:, fi, b]
+            b_c = -mats.C_full[:, fi, b]
+            b_k = -mats.K_full[:, fi, b]
+            direct = mats.tool_jacobian[:, 2, b]
+        else:  # tyre: ground under the tyre spring of z_u
+            iso = self.spec.isolator
+            b_m = np.zeros((n_cfg, fi.size))
+            b_c = np.zeros((n_cfg, fi.size))
+            b_k = np.zeros((n_cfg, fi.size))
+            b_k[:, 0] = iso.tyre_stiffness
+            b_c[:, 0] = iso.tyre_damping
+            direct = np.zeros(n_cfg)
+        return b_m, b_c, b_k, direct
+
+    def _peak(self, mats, m, k, c, ct, linv, lam, vec):
+        """Peak |ee_z / input| on the grid and its frequency, by complex modal superposition."""
+        fi = self._free_slice
+        n = self.free_idx.size
+        b_m, b_c, b_k, direct = self._input_vectors(mats)
+        # base-acceleration term removed exactly: q = d0 x + D^-1 (f0 + s f1) x
+        d0 = np.linalg.solve(m, b_m[..., None])[..., 0]
+        f0 = b_k - (k @ d0[..., None])[..., 0]
+        f1 = b_c - c * d0
+        erow = mats.tool_jacobian[:, 2, fi]
+        h_static = (erow * d0).sum(axis=1) + direct
+        # rows: tool row, f0, f1 in the Cholesky-reduced coordinates, projected on the modes
+        g = np.stack((erow, f0, f1), axis=1) @ linv.transpose(0, 2, 1)  # (N, 3, n)
+        v = vec[:, :n, :]  # displacement parts of the eigenvectors, (N, n, 2n)
+        proj = g.astype(complex) @ v  # (N, 3, 2n)
+        a_r = 2.0 * lam * (v * v).sum(axis=1) + (v * (ct @ v)).sum(axis=1)
+        alpha = proj[:, 0] / a_r
+        beta0 = alpha * proj[:, 1]
+        beta1 = alpha * proj[:, 2]
+        omega = TWO_PI * self.frequency_hz
+        n_cfg = lam.shape[0]
+        best = np.full(n_cfg, -1.0)
+        arg = np.zeros(n_cfg, dtype=np.intp)
+        # rows whose 2n eigenvalues are n complex pairs: each pair in real arithmetic,
+        # (b0 + b1 s)/(s - l) + conj. = (n2 s^2 + n1 s + n0) / (s^2 + p1 s + p0)
+        tol = 1e-9 * np.abs(lam)
+        paired = np.count_nonzero(lam.imag > tol, axis=1) == n
+        rows = np.flatnonzero(paired)
+        block = 2048
+        for start in range(0, rows.size, block):
+            sub = rows[start : start + block]
+            lam_s = lam[sub]
+            order = np.argsort(-lam_s.imag, axis=1)[:, :n]
+            lu = np.take_along_axis(lam_s, order, axis=1)
+            b0 = np.take_along_axis(beta0[sub], order, axis=1)
+            b1 = np.take_along_axis(beta1[sub], order, axis=1)
+            # pair quantities in (pair, row) layout: sums over pairs add contiguous rows
+            lu = np.ascontiguousarray(lu.T)
+            b0 = np.ascontiguousarray(b0.T)
+            b1 = np.ascontiguousarray(b1.T)
+            luc = lu.conj()
+            n2 = 2.0 * b1.real
+            n1 = 2.0 * (b0 - b1 * luc).real
+            n0 = -2.0 * (b0 * luc).real
+            p0 = lu.real**2 + lu.imag**2
+            p1 = -2.0 * lu.real
+            n1p1 = n1 * p1
+            p1sq = p1 * p1
+            hs = h_static[sub]
+            bst = np.full(sub.size, -1.0)
+            ag = np.zeros(sub.size, dtype=np.intp)
+            rc = np.empty_like(p0)
+            ra = np.empty_like(p0)
+            den = np.empty_like(p0)
+            tmp = np.empty_like(p0)
+            for i, w in enumerate(omega):
+                x = w * w
+                np.subtract(p0, x, out=rc)
+                np.multiply(rc, rc, out=den)
+                den += p1sq * x
+                np.reciprocal(den, out=den)
+                np.multiply(n2, -x, out=ra)
+                ra += n0
+                np.multiply(ra, rc, out=tmp)
+                tmp += n1p1 * x
+                tmp *= den
+                re = tmp.sum(axis=0)
+                re += hs
+                np.multiply(n1, rc, out=tmp)
+                tmp -= p1 * ra
+                tmp *= den
+                im = tmp.sum(axis=0)
+                im *= w
+                m2 = re * re + im * im
+                better = m2 > bst
+                bst[better] = m2[better]
+                ag[better] = i
+            best[sub] = bst
+            arg[sub] = ag
+        rows = np.flatnonzero(~paired)
+        if rows.size:  # a real (overdamped) eigenvalue: every term in complex arithmetic
+            s = 1j * omega
+            h = np.repeat(h_static[rows, None], s.size, axis=1).astype(complex)
+            for r in range(2 * n):
+                lr = lam[rows, r, None]
+                h = h + (beta0[rows, r, None] + beta1[rows, r, None] * s) / (s - lr)
+            m2 = h.real**2 + h.imag**2
+            arg[rows] = np.argmax(m2, axis=1)
+            best[rows] = m2[np.arange(rows.size), arg[rows]]
+        return np.sqrt(best), self.frequency_hz[arg]
+
+    def _evaluate_pinocchio(self, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
+        """The per-configuration path (Pinocchio): same columns, one linearisation per row."""
+        from platvib.errors import UnstableError
+        from platvib.frf import frf
+        from platvib.linear import linearize
+        from platvib.modes import modes
+
+        cols = self.columns(fields)
+        out = {name: np.full(q.shape[0], np.nan) for name in cols}
+        n = len(self.free_names)
+        for row, qi in enumerate(q):
+            for i, name in enumerate(self.joint_names):
+                out[name][row] = qi[i]
+            lin = linearize(self.spec, list(qi))
+            try:
+                res = modes(lin) if any(f in fields for f in ("f", "zeta", "mass")) else None
+                if "peak" in fields:
+                    modes(lin)  # raise on an unstable configuration, like the batch path
+            except UnstableError:
+                res = None
+                unstable = True
+            else:
+                unstable = False
+            if not unstable:
+                if "f" in fields:
+                    for r in range(n):
+                        out[f"f{r + 1}_hz"][row] = res.natural_frequencies_hz[r]
+                if "zeta" in fields:
+                    for r in range(n):
+                        out[f"zeta{r + 1}"][row] = res.damping_ratios[r]
+                if "mass" in fields:
+                    for r in range(n):
+                        out[f"mass_frac{r + 1}"][row] = res.effective_mass_fraction[r]
+                if "peak" in fields:
+                    out["peak_ee_z"][row], out["peak_ee_z_hz"][row] = frf(
+                        lin, "ee_z", self.frequency_hz
+                    ).peak()
+            if "sag" in fields:
+                from platvib.modes import static_sag
+
+                out["sag_m"][row] = float(np.linalg.norm(static_sag(lin)))
+        return out
+
+
+def _reduce_soa(m: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cholesky factor L of M and ``L^-1 K L^-T`` (symmetrised), in (row, column, N) layout.
+
+    Numpy operations over the N configurations at once, one per matrix entry (no LAPACK call
+    per configuration): the same arithmetic as ``cholesky`` + triangular solves.
+    """
+    n = m.shape[0]
+    chol = np.zeros(m.shape)
+    for j in range(n):
+        col = m[j:, j].copy()
+        for p in range(j):
+            col -= chol[j:, p] * chol[j, p]
+        d = np.sqrt(col[0])
+        chol[j, j] = d
+        chol[j + 1 :, j] = col[1:] / d
+    inv_d = 1.0 / chol[np.arange(n), np.arange(n)]
+    x = np.empty(k.shape)  # L^-1 K, row by row
+    for i in range(n):
+        r = k[i].copy()
+        for j in range(i):
+            r -= chol[i, j] * x[j]
+        x[i] = r * inv_d[i]
+    xt = x.transpose(1, 0, 2)  # K L^-T
+    y = np.empty(k.shape)
+    for i in range(n):
+        r = xt[i].copy()
+        for j in range(i):
+            r -= chol[i, j] * y[j]
+        y[i] = r * inv_d[i]
+    return chol, 0.5 * (y + y.transpose(1, 0, 2))
+
+
+def _suffix_sum(x: np.ndarray) -> np.ndarray:
+    """``out[k] = x[k] + x[k+1] + ...`` along the first axis (composite bodies k..n)."""
+    out = np.empty_like(x)
+    out[-1] = x[-1]
+    for k in range(x.shape[0] - 2, -1, -1):
+        np.add(out[k + 1], x[k], out=out[k])
+    return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of (..., 3, N) arrays (broadcasting over the leading axes)."""
+    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
+    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-2)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot product of (3, N) arrays, (N,)."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _rot_vec(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotations (3, 3, N) times a constant 3-vector, (3, N)."""
+    return rot[:, 0] * v[0] + rot[:, 1] * v[1] + rot[:, 2] * v[2]
+
+
+def _rot_rot(rot: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotations (3, 3, N) times a constant 3x3 matrix, (3, 3, N)."""
+    out = np.empty_like(rot)
+    for c in range(3):
+        out[:, c] = rot[:, 0] * b[0, c] + rot[:, 1] * b[1, c] + rot[:, 2] * b[2, c]
+    return out
+
+
+def _damping(stiffness: float, damping: float | None, ratio: float | None, mii: np.ndarray):
+    if damping is not None:
+        return np.full(mii.shape, float(damping))
+    return 2.0 * float(ratio) * np.sqrt(stiffness * mii)
+
+
+def _select_damped(lam: np.ndarray, n: int) -> np.ndarray:
+    """The first n damped eigenvalues per row, by the rule of :func:`platvib.modes._select`.
+
+    Keep ``Im >= 0`` (the upper member of each complex pair, every real root), order by
+    ``Im`` then ``|lambda|``.
+    """
+    mag = np.abs(lam)
+    tol = 1e-9 * np.maximum(mag, 1e-300)
+    real = np.abs(lam.imag) <= tol
+    keep = (lam.imag > tol) | real
+    key_im = np.where(keep, np.where(real, 0.0, lam.imag), np.inf)
+    order = np.lexsort((mag, key_im), axis=-1)[:, :n]
+    sel = np.take_along_axis(lam, order, axis=1)
+    return np.where(np.take_along_axis(real, order, axis=1), sel.real + 0j, sel)
+
+
+def evaluate(
+    spec: ModelSpec,
+    q: np.ndarray,
+    fields: str | Sequence[str] | None = None,
+    frequency_hz: np.ndarray | None = None,
+):
+    """Sweep columns of N configurations as a pandas DataFrame.
+
+    Args:
+        spec: The model (variant and gravity as analysed).
+        q: Arm joint values ``(N, n_joints)`` [rad or m].
+        fields: Field groups (default all; see :data:`FIELDS`).
+        frequency_hz: Frequency grid of the peak tool response [Hz].
+    """
+    return BatchEngine(spec, frequency_hz).frame(q, parse_fields(fields))

@@ -1,0 +1,63 @@
+"""``platvib map``: a heat map of one column of a grid sweep over two joints."""
+
+from __future__ import annotations
+
+from platvib.commands._common import add_json_arg, emit_json, info
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "map", help="heat map of a grid sweep (e.g. f1_hz over theta2, theta3)", description=__doc__
+    )
+    p.add_argument("dir", metavar="DIR", help="a sweep directory (platvib sweep --out DIR)")
+    p.add_argument("--x", required=True, metavar="JOINT", help="joint on the horizontal axis")
+    p.add_argument("--y", required=True, metavar="JOINT", help="joint on the vertical axis")
+    p.add_argument(
+        "--value", default="f1_hz", metavar="COLUMN", help="column to map (default f1_hz)"
+    )
+    p.add_argument(
+        "--agg",
+        choices=("min", "max", "mean"),
+        help="combine rows that share (x, y) when other joints vary too",
+    )
+    p.add_argument("-o", "--output", required=True, metavar="FILE.png", help="PNG to write")
+    add_json_arg(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from platvib.plot.maps import grid_table, heatmap
+    from platvib.sweep import read_manifest, read_sweep
+
+    manifest = read_manifest(args.dir)
+    table = read_sweep(args.dir)
+    units = manifest.get("joint_units", {})
+    grid = grid_table(table, args.x, args.y, args.value, agg=args.agg)
+    title = (
+        f"{args.value} of model {manifest.get('model')} ({manifest['arguments'].get('variant')})"
+    )
+    heatmap(
+        grid,
+        args.x,
+        args.y,
+        args.value,
+        x_unit=units.get(args.x, ""),
+        y_unit=units.get(args.y, ""),
+        path=args.output,
+        title=title,
+    )
+    if args.json:
+        emit_json(
+            {
+                "output": args.output,
+                "x": args.x,
+                "y": args.y,
+                "value": args.value,
+                "shape": list(grid.shape),
+                "min": float(grid.min().min()),
+                "max": float(grid.max().max()),
+            }
+        )
+    else:
+        info(args, f"wrote {args.output} ({grid.shape[1]} x {grid.shape[0]} cells)")
+    return 0

@@ -1,0 +1,96 @@
+"""``platvib sweep``: natural frequencies, damping, peak tool response over many configurations.
+
+Writes a directory of Parquet part files (``pandas.read_parquet(DIR)`` reads them as one
+table) and ``_manifest.json``. ``--resume`` continues a killed sweep; ``--workers N`` runs
+local processes, ``--scheduler ADDRESS`` a Dask distributed cluster.
+"""
+
+from __future__ import annotations
+
+from platvib.commands._common import add_model_args, emit_json, info, load
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="batch over configurations: grid or samples to Parquet (resumable, parallel)",
+        description=__doc__,
+    )
+    add_model_args(p)
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument(
+        "--grid",
+        metavar="SPEC",
+        help="grid axes JOINT=LOW:HIGH:COUNT,... (e.g. theta2=-3.14:3.14:64,theta3=-2:2:64) "
+        "or JOINT=COUNT for the joint's range; other joints stay at --config/--q",
+    )
+    what.add_argument(
+        "--samples", type=int, metavar="N", help="N configurations sampled within joint ranges"
+    )
+    p.add_argument(
+        "--sobol", action="store_true", help="scrambled Sobol sampling (scipy.stats.qmc)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the sampling (default 0)")
+    p.add_argument(
+        "--joints", metavar="J1,J2", help="joints to sample (default all; others stay at --q)"
+    )
+    p.add_argument(
+        "--fields",
+        metavar="F,..",
+        help="columns to compute among f,zeta,mass,peak,sag (default all)",
+    )
+    p.add_argument("--fmin", type=float, default=1.0, help="peak search: lowest frequency [Hz]")
+    p.add_argument("--fmax", type=float, default=100.0, help="peak search: highest frequency [Hz]")
+    p.add_argument("--points", type=int, default=100, help="peak search: frequencies (default 100)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--chunk", type=int, metavar="N", help="configurations per part file")
+    p.add_argument("--resume", action="store_true", help="continue the sweep in DIR")
+    p.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes")
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on a Dask distributed scheduler (tcp://...)"
+    )
+    p.add_argument("--force", action="store_true", help="allow more than 10^9 configurations")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from platvib.sweep import make_plan, run_sweep
+
+    spec, q = load(args)
+    plan = make_plan(
+        spec,
+        model=args.model,
+        grid=args.grid,
+        samples=args.samples,
+        sobol=args.sobol,
+        seed=args.seed,
+        joints=args.joints,
+        q=q,
+        fields=args.fields,
+        fmin_hz=args.fmin,
+        fmax_hz=args.fmax,
+        points=args.points,
+        chunk_size=args.chunk,
+        force=args.force,
+    )
+    result = run_sweep(
+        plan,
+        args.out,
+        resume=args.resume,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=False if (args.quiet or args.json) else None,
+    )
+    if args.json:
+        doc = result.to_dict()
+        doc["columns"] = plan.columns()
+        emit_json(doc)
+    elif not args.quiet:
+        info(
+            args,
+            f"{result.points} configurations in {result.chunks} parts in {result.out} "
+            f"({result.written} written now, {result.skipped} already there; "
+            f"{result.rows} computed in {result.seconds:.2f} s)",
+        )
+    return 0

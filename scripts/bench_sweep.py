@@ -1,0 +1,203 @@
+"""Benchmark of the sweep engine against a plain per-configuration loop, measured in one run.
+
+Model: the rigid paper model (z_s + 6 joints, 7 DOF; gravity on). Figures printed:
+
+1. natural frequencies only, one worker: vectorised engine vs. a plain loop
+   (``pinocchio.crba`` + gravity stiffness + ``scipy.linalg.eigh(K, M)`` per configuration)
+   -> configurations/s and the ratio;
+2. the engine with ``peak_ee_z`` (fields f,peak) and with every field;
+3. whole sweeps (Parquet parts written) with 1 and 2 local worker processes -> the ratio;
+4. ``--memory``: 10 million configurations streamed through a sweep (fields f) with the peak
+   resident set size (long: about two minutes).
+
+Usage::
+
+    python scripts/bench_sweep.py            # 1-3
+    python scripts/bench_sweep.py --memory   # 4 (add --memory-points N to change the size)
+    python scripts/bench_sweep.py --quick    # smaller sizes, for a smoke test
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shutil
+import sys
+import tempfile
+import time
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one worker = one core
+
+import numpy as np  # noqa: E402
+
+
+def _best(run, n: int, repeats: int) -> tuple[float, float]:
+    """Best wall-clock and CPU-time rates [1/s] of ``run()`` doing n items, over repeats."""
+    wall = cpu = 0.0
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        run()
+        wall = max(wall, n / (time.perf_counter() - t0))
+        cpu = max(cpu, n / max(time.process_time() - c0, 1e-9))
+    return wall, cpu
+
+
+def rate_engine(engine, n: int, fields, chunk: int = 20_000, repeats: int = 3):
+    """Best configurations/s (wall, CPU) of the engine over runs of n random configurations."""
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-np.pi, np.pi, (n, len(engine.joint_names)))
+    engine.evaluate(q[:100], fields)  # warm-up
+
+    def run():
+        for start in range(0, n, chunk):
+            engine.evaluate(q[start : start + chunk], fields)
+
+    return _best(run, n, repeats)
+
+
+def rate_plain_loop(spec, n: int, repeats: int = 3):
+    """Best configurations/s (wall, CPU) of the obvious loop: CRBA + gravity stiffness + eigh."""
+    import scipy.linalg
+
+    from platvib.model import build
+
+    rb = build(spec)
+    names = rb.dof_names
+    free = [i for i, name in enumerate(names) if name != spec.input_dof()]
+    k_spring = np.zeros(len(names))
+    for i, joint in enumerate(spec.joints):
+        k_spring[len(names) - len(spec.joints) + i] = joint.stiffness
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-np.pi, np.pi, (n, len(spec.joints)))
+    ix = np.ix_(free, free)
+
+    def run():
+        for qi in q:
+            qv = rb.q_full(qi)
+            m = rb.mass_matrix(qv)
+            k = np.diag(k_spring) + rb.gravity_derivative(qv)
+            w2 = scipy.linalg.eigh(k[ix], m[ix], eigvals_only=True)
+            np.sqrt(w2) / (2 * np.pi)
+
+    return _best(run, n, repeats)
+
+
+def check_agreement(spec, engine, n: int = 50) -> float:
+    """Largest relative difference of f*_hz between the engine and platvib.modes."""
+    from platvib.linear import linearize
+    from platvib.modes import modes
+
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-np.pi, np.pi, (n, len(spec.joints)))
+    out = engine.evaluate(q, ("f",))
+    worst = 0.0
+    for row, qi in enumerate(q):
+        ref = modes(linearize(spec, list(qi))).natural_frequencies_hz
+        got = np.array([out[f"f{r + 1}_hz"][row] for r in range(ref.size)])
+        worst = max(worst, float(np.max(np.abs(got - ref) / ref)))
+    return worst
+
+
+def rate_sweep(spec, samples: int, workers: int, fields: str, chunk: int) -> tuple[float, float]:
+    """Configurations/s of a whole sweep (Parquet written), and its wall time [s]."""
+    from platvib.sweep import make_plan, run_sweep
+
+    plan = make_plan(spec, model="paper", samples=samples, seed=2, fields=fields, chunk_size=chunk)
+    out = tempfile.mkdtemp(prefix="platvib-bench-")
+    try:
+        t0 = time.perf_counter()
+        run_sweep(plan, os.path.join(out, "s"), workers=workers, progress=False)
+        wall = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    return samples / wall, wall
+
+
+def memory_run(spec, points: int, chunk: int) -> None:
+    from platvib.sweep import make_plan, run_sweep
+
+    plan = make_plan(spec, model="paper", samples=points, seed=3, fields="f", chunk_size=chunk)
+    out = tempfile.mkdtemp(prefix="platvib-bench-mem-")
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    try:
+        t0 = time.perf_counter()
+        result = run_sweep(plan, os.path.join(out, "s"), progress=sys.stderr.isatty())
+        wall = time.perf_counter() - t0
+        size = sum(
+            os.path.getsize(os.path.join(out, "s", f)) for f in os.listdir(os.path.join(out, "s"))
+        )
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(
+        f"memory: {result.points:,} configurations (fields f, chunks of {chunk:,}) in {wall:.1f} s "
+        f"= {result.points / wall:,.0f} cfg/s incl. Parquet ({size / 1e9:.2f} GB written); "
+        f"peak RSS {peak:.0f} MB (before the sweep {rss0:.0f} MB); target < 1024 MB: "
+        f"{'PASS' if peak < 1024 else 'FAIL'}"
+    )
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
+    parser.add_argument("--memory", action="store_true", help="the 10-million streaming run only")
+    parser.add_argument("--memory-points", type=int, default=10_000_000)
+    args = parser.parse_args(argv)
+
+    from platvib.batch import BatchEngine
+    from platvib.spec import load_model
+
+    spec = load_model("paper").rigid()
+    if args.memory:
+        memory_run(spec, args.memory_points, 50_000)
+        return 0
+    scale = 0.1 if args.quick else 1.0
+    engine = BatchEngine(spec)
+    print(f"model paper (rigid, gravity {spec.gravity} m/s^2): DOFs {', '.join(spec.dof_names())}")
+    print(
+        f"engine vs platvib.modes on 50 random configurations: max rel. diff of f = "
+        f"{check_agreement(spec, engine):.1e}"
+    )
+    print(
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; rates are wall-clock "
+        "(and per CPU-second of this process, which the machine's load does not change)"
+    )
+    n_fast = int(200_000 * scale)
+    # interleaved (engine, loop, engine, loop, ...) so that both see the same machine load;
+    # the best of the rounds of each
+    fast = fast_cpu = slow = slow_cpu = 0.0
+    for _ in range(4):
+        f_wall, f_cpu = rate_engine(engine, n_fast, ("f",), repeats=1)
+        s_wall, s_cpu = rate_plain_loop(spec, int(2_000 * scale), repeats=1)
+        fast, fast_cpu = max(fast, f_wall), max(fast_cpu, f_cpu)
+        slow, slow_cpu = max(slow, s_wall), max(slow_cpu, s_cpu)
+    print(
+        f"natural frequencies, 1 worker: engine {fast:,.0f} cfg/s ({fast_cpu:,.0f} per CPU-s); "
+        f"plain loop (crba + gravity stiffness + scipy eigh) {slow:,.0f} cfg/s ({slow_cpu:,.0f} "
+        f"per CPU-s); ratio {fast / slow:.1f}x ({fast_cpu / slow_cpu:.1f}x per CPU-s) "
+        f"(targets >= 100,000 cfg/s: {'PASS' if fast >= 1e5 else 'FAIL'}, "
+        f">= 10x: {'PASS' if fast / slow >= 10 else 'FAIL'})"
+    )
+    peak, peak_cpu = rate_engine(engine, int(100_000 * scale), ("f", "peak"))
+    every, every_cpu = rate_engine(engine, int(100_000 * scale), None)
+    print(
+        f"with peak_ee_z (fields f,peak), 1 worker: {peak:,.0f} cfg/s ({peak_cpu:,.0f} per CPU-s; "
+        f"target >= 20,000: {'PASS' if peak >= 2e4 else 'FAIL'}); every field "
+        f"(f,zeta,mass,peak,sag): {every:,.0f} cfg/s ({every_cpu:,.0f} per CPU-s)"
+    )
+    samples = int(240_000 * scale)
+    one, t1 = rate_sweep(spec, samples, 1, "f,peak", 20_000)
+    two, t2 = rate_sweep(spec, samples, 2, "f,peak", 20_000)
+    print(
+        f"whole sweep, {samples:,} configurations, fields f,peak, Parquet written: 1 worker "
+        f"{one:,.0f} cfg/s ({t1:.1f} s), 2 workers {two:,.0f} cfg/s ({t2:.1f} s); ratio "
+        f"{two / one:.2f}x (target >= 1.7x: {'PASS' if two / one >= 1.7 else 'FAIL'}; "
+        f"{os.cpu_count()} cores, shared)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

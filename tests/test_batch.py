@@ -1,0 +1,287 @@
+"""The vectorised batch engine: closed-form cases, then row-for-row agreement with Pinocchio.
+
+Every row of :class:`platvib.batch.BatchEngine` must equal what the Pinocchio path
+(``platvib.modes.modes(platvib.linear.linearize(spec, q))``, ``frf(...).peak()`` and
+``static_sag``) gives for that configuration, to 1e-9.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from platvib.batch import FIELDS, BatchEngine, column_names, is_dh_arm, parse_fields
+from platvib.errors import ArgumentError, UnstableError
+from platvib.frf import frf
+from platvib.linear import linearize
+from platvib.modes import modes, static_sag
+from platvib.spec import Isolator, Link, ModelSpec, Platform, load_model
+
+RTOL = 1e-9  # relative, on frequencies, peaks and sag
+ATOL = 1e-9  # absolute, on dimensionless damping ratios and mass fractions (<= 1)
+
+
+def reference_rows(spec: ModelSpec, q: np.ndarray, frequency_hz: np.ndarray) -> dict:
+    """The columns computed one configuration at a time on the Pinocchio path."""
+    n = len(spec.free_dof_names())
+    cols = {c: np.full(len(q), np.nan) for c in column_names(spec, FIELDS)}
+    for row, qi in enumerate(q):
+        lin = linearize(spec, list(qi))
+        for i, name in enumerate(spec.joint_names):
+            cols[name][row] = qi[i]
+        cols["sag_m"][row] = np.linalg.norm(static_sag(lin))
+        try:
+            res = modes(lin)
+        except UnstableError:
+            continue
+        for r in range(n):
+            cols[f"f{r + 1}_hz"][row] = res.natural_frequencies_hz[r]
+            cols[f"zeta{r + 1}"][row] = res.damping_ratios[r]
+            cols[f"mass_frac{r + 1}"][row] = res.effective_mass_fraction[r]
+        cols["peak_ee_z"][row], cols["peak_ee_z_hz"][row] = frf(lin, "ee_z", frequency_hz).peak()
+    return cols
+
+
+def assert_rows_equal(got: dict, want: dict) -> None:
+    assert list(got) == list(want)
+    for name, expected in want.items():
+        value = got[name]
+        assert np.array_equal(np.isnan(value), np.isnan(expected)), name
+        ok = ~np.isnan(expected)
+        if name.startswith(("zeta", "mass_frac")):
+            np.testing.assert_allclose(value[ok], expected[ok], rtol=0, atol=ATOL, err_msg=name)
+        else:
+            np.testing.assert_allclose(value[ok], expected[ok], rtol=RTOL, atol=0, err_msg=name)
+
+
+# --------------------------------------------------------------------------- closed form
+
+
+def slider_model(gravity: float = 9.81) -> ModelSpec:
+    """Rigid platform carrying one vertical prismatic joint: a base-excited oscillator."""
+    link = Link(
+        name="d1",
+        joint="prismatic",
+        theta=0.0,
+        d=0.1,
+        a=0.0,
+        alpha=0.0,
+        mass=2.0,
+        com=(0.0, 0.0, 0.0),
+        inertia=(0.01, 0.01, 0.01, 0.0, 0.0, 0.0),
+        stiffness=8000.0,
+        damping_ratio=0.05,
+    )
+    platform = Platform(mass=50.0, inertia=(1.0, 1.0, 1.0, 0.0, 0.0, 0.0), height=0.2)
+    return ModelSpec(
+        name="slider",
+        description="",
+        gravity=gravity,
+        platform=platform,
+        isolator=None,
+        links=(link,),
+    )
+
+
+def test_single_oscillator_closed_form():
+    spec = slider_model()
+    m, k, zeta, m_p = 2.0, 8000.0, 0.05, 50.0
+    grid = np.linspace(1.0, 20.0, 400)
+    engine = BatchEngine(spec, grid)
+    out = engine.evaluate(np.array([[0.0], [0.03]]))
+    omega_n = math.sqrt(k / m)
+    np.testing.assert_allclose(out["f1_hz"], omega_n / (2 * math.pi), rtol=1e-13)
+    np.testing.assert_allclose(out["zeta1"], zeta, rtol=1e-12)
+    np.testing.assert_allclose(out["mass_frac1"], m / (m_p + m), rtol=1e-12)
+    np.testing.assert_allclose(out["sag_m"], m * 9.81 / k, rtol=1e-12)
+    # absolute transmissibility of a base-excited oscillator: (k + i w c) / (k - w^2 m + i w c)
+    c = 2 * zeta * math.sqrt(k * m)
+    w = 2 * math.pi * grid
+    trans = np.abs((k + 1j * w * c) / (k - w**2 * m + 1j * w * c))
+    np.testing.assert_allclose(out["peak_ee_z"], trans.max(), rtol=1e-11)
+    np.testing.assert_allclose(out["peak_ee_z_hz"], grid[np.argmax(trans)], rtol=0)
+
+
+def test_no_gravity_no_sag():
+    out = BatchEngine(slider_model(gravity=0.0)).evaluate(np.zeros((2, 1)), ("sag", "f"))
+    assert np.all(out["sag_m"] == 0.0)
+    np.testing.assert_allclose(out["f1_hz"], math.sqrt(8000.0 / 2.0) / (2 * math.pi), rtol=1e-13)
+
+
+# --------------------------------------------------------------------------- built-in model
+
+
+@pytest.mark.parametrize("rigid", [True, False])
+@pytest.mark.parametrize("gravity", [True, False])
+def test_paper_model_rows_equal_pinocchio(rigid, gravity):
+    spec = load_model("paper")
+    spec = spec.rigid() if rigid else spec
+    spec = spec if gravity else spec.without_gravity()
+    rng = np.random.default_rng(7 + 2 * rigid + gravity)
+    q = rng.uniform(-math.pi, math.pi, (10, 6))
+    engine = BatchEngine(spec)
+    assert engine.vectorised
+    assert_rows_equal(engine.evaluate(q), reference_rows(spec, q, engine.frequency_hz))
+
+
+def test_matrices_equal_pinocchio():
+    spec = load_model("paper")
+    q = np.random.default_rng(3).uniform(-math.pi, math.pi, (6, 6))
+    fast = BatchEngine(spec).matrices(q)
+    slow = BatchEngine(spec, vectorised=False).matrices(q)
+    for name in ("M_full", "K_full", "C_full", "gravity_load", "tool_jacobian", "tool_position"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max(), err_msg=name)
+
+
+def test_field_subsets_are_columns_of_the_full_table():
+    spec = load_model("paper").rigid()
+    q = np.random.default_rng(5).uniform(-2, 2, (7, 6))
+    engine = BatchEngine(spec)
+    full = engine.evaluate(q)
+    for fields in (("f",), ("peak",), ("zeta", "sag"), ("mass",)):
+        part = engine.evaluate(q, fields)
+        assert list(part) == column_names(spec, fields)
+        for name, values in part.items():
+            np.testing.assert_array_equal(values, full[name])
+
+
+# --------------------------------------------------------------------------- random D-H chains
+
+
+def random_inertia(rng) -> tuple[float, ...]:
+    """A physical inertia tensor: principal moments obeying the triangle inequality, rotated."""
+    a, b = rng.uniform(0.002, 0.05, 2)
+    c = rng.uniform(abs(a - b) + 1e-4, a + b - 1e-4)
+    rot, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    t = rot @ np.diag([a, b, c]) @ rot.T
+    return (t[0, 0], t[1, 1], t[2, 2], t[0, 1], t[0, 2], t[1, 2])
+
+
+def random_chain(rng, n_links: int, *, isolator: bool, tyre: bool = False) -> ModelSpec:
+    links = []
+    for i in range(n_links):
+        prismatic = bool(rng.random() < 0.4)
+        ratio = rng.random() < 0.7  # damping ratio (the design's rule) or absolute damping
+        links.append(
+            Link(
+                name=f"{'d' if prismatic else 'theta'}{i + 1}",
+                joint="prismatic" if prismatic else "revolute",
+                theta=float(rng.uniform(-math.pi, math.pi)),
+                d=float(rng.uniform(-0.2, 0.3)),
+                a=float(rng.uniform(-0.4, 0.4)),
+                alpha=float(rng.choice([0.0, math.pi / 2, -math.pi / 2, rng.uniform(-3, 3)])),
+                mass=float(rng.uniform(0.3, 5.0)),
+                com=tuple(float(v) for v in rng.uniform(-0.15, 0.15, 3)),
+                inertia=random_inertia(rng),
+                stiffness=float(rng.uniform(2e4, 8e4)),
+                damping_ratio=float(rng.uniform(0.02, 0.3)) if ratio else None,
+                damping=None if ratio else float(rng.uniform(1.0, 30.0)),
+            )
+        )
+    platform = Platform(
+        mass=float(rng.uniform(50, 300)),
+        inertia=(5.0, 6.0, 7.0, 0.0, 0.0, 0.0),
+        height=float(rng.uniform(0.1, 0.5)),
+        mount_xyz=tuple(float(v) for v in rng.uniform(-0.3, 0.3, 3)),
+        mount_rpy=tuple(float(v) for v in rng.uniform(-0.5, 0.5, 3)),
+    )
+    iso = None
+    if isolator:
+        iso = Isolator(
+            unsprung_mass=30.0,
+            unsprung_inertia=(1.0, 2.0, 2.5, 0.0, 0.0, 0.0),
+            stiffness=1.2e5,
+            damping_ratio=0.15,
+            tyre_stiffness=8e5 if tyre else None,
+            tyre_damping=300.0 if tyre else 0.0,
+        )
+    return ModelSpec(
+        name="random",
+        description="",
+        gravity=9.81,
+        platform=platform,
+        isolator=iso,
+        links=tuple(links),
+    )
+
+
+@pytest.mark.parametrize(
+    ("seed", "n_links", "isolator", "tyre"),
+    [(11, 3, False, False), (12, 5, True, False), (13, 4, True, True), (14, 2, False, False)],
+)
+def test_random_dh_chains_equal_pinocchio(seed, n_links, isolator, tyre):
+    rng = np.random.default_rng(seed)
+    spec = random_chain(rng, n_links, isolator=isolator, tyre=tyre)
+    q = np.column_stack(
+        [
+            rng.uniform(-0.2, 0.2, 6) if link.joint == "prismatic" else rng.uniform(-3, 3, 6)
+            for link in spec.links
+        ]
+    )
+    for s in (spec, spec.without_gravity()):
+        engine = BatchEngine(s)
+        assert engine.vectorised
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            want = reference_rows(s, q, engine.frequency_hz)
+        assert_rows_equal(engine.evaluate(q), want)
+
+
+def test_random_chains_include_prismatic_rows():
+    kinds = set()
+    for seed in (11, 12, 13, 14):
+        spec = random_chain(np.random.default_rng(seed), 5, isolator=False)
+        kinds |= {link.joint for link in spec.links}
+    assert kinds == {"revolute", "prismatic"}
+
+
+# --------------------------------------------------------------------------- fallback, errors
+
+
+def test_urdf_arm_falls_back_to_pinocchio_with_the_same_columns():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        spec = load_model("ur3").rigid()
+        assert not is_dh_arm(spec)
+        engine = BatchEngine(spec)
+        assert not engine.vectorised
+        base = np.array(spec.configuration())
+        q = base + np.random.default_rng(2).uniform(-0.5, 0.5, (3, base.size))
+        got = engine.evaluate(q)
+        want = reference_rows(spec, q, engine.frequency_hz)
+    assert list(got) == column_names(spec, FIELDS)
+    assert_rows_equal(got, want)
+
+
+def test_forced_pinocchio_path_equals_vectorised():
+    spec = load_model("paper")
+    q = np.random.default_rng(9).uniform(-3, 3, (4, 6))
+    assert_rows_equal(
+        BatchEngine(spec, vectorised=False).evaluate(q), BatchEngine(spec).evaluate(q)
+    )
+
+
+def test_unstable_configuration_gives_nan():
+    # soft joints under gravity: the gravity stiffness exceeds the springs
+    spec = load_model("paper").rigid()
+    soft = [Link(**{**link.__dict__, "stiffness": 1.0}) for link in spec.links]
+    spec = ModelSpec(**{**spec.__dict__, "links": tuple(soft)})
+    q = np.array([spec.configuration()])
+    with pytest.raises(UnstableError):
+        modes(linearize(spec, q[0]))
+    out = BatchEngine(spec).evaluate(q)
+    assert np.isnan(out["f1_hz"][0]) and np.isnan(out["peak_ee_z"][0])
+    assert np.isfinite(out["sag_m"][0])
+
+
+def test_parse_fields():
+    assert parse_fields(None) == FIELDS
+    assert parse_fields("peak,f") == ("f", "peak")
+    with pytest.raises(ArgumentError, match="valid: f, zeta, mass, peak, sag"):
+        parse_fields("f,freq")
+    with pytest.raises(ArgumentError):
+        BatchEngine(load_model("paper")).evaluate(np.zeros((2, 5)))

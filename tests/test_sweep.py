@@ -1,0 +1,397 @@
+"""Sweeps: plans, Parquet parts and manifest, resume after SIGKILL, workers, Dask, CLI, maps."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import multiprocessing
+import os
+import random
+import signal
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from platvib.batch import BatchEngine
+from platvib.cli import main
+from platvib.errors import ArgumentError, DataError
+from platvib.spec import load_model
+from platvib.sweep import (
+    MANIFEST,
+    Progress,
+    compute_chunk,
+    done_chunks,
+    make_plan,
+    parse_grid,
+    read_manifest,
+    read_sweep,
+    run_sweep,
+    sweep,
+)
+
+GRID = "theta2=-3:3:7,theta3=-2:2:5"
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_model("paper")
+
+
+def in_memory(plan) -> pd.DataFrame:
+    return pd.concat(
+        [compute_chunk(plan, i).to_pandas() for i in range(plan.n_chunks)], ignore_index=True
+    )
+
+
+# --------------------------------------------------------------------------- plans
+
+
+def test_grid_plan_configurations(paper):
+    plan = make_plan(paper, grid=GRID, chunk_size=4)
+    assert plan.total == 35 and plan.n_chunks == 9
+    table = in_memory(plan)
+    assert table["point"].tolist() == list(range(35))
+    # first axis slowest, both ends included; unswept joints at the default configuration
+    np.testing.assert_allclose(table["theta2"].to_numpy()[::5], np.linspace(-3, 3, 7))
+    np.testing.assert_allclose(table["theta3"].to_numpy()[:5], np.linspace(-2, 2, 5))
+    base = paper.configuration()
+    for name in ("theta1", "theta4", "theta5", "theta6"):
+        assert (table[name] == base[paper.joint_names.index(name)]).all()
+    # a row is what the engine gives for that configuration
+    q = table[list(paper.joint_names)].to_numpy()
+    direct = BatchEngine(paper).evaluate(q)
+    for name, values in direct.items():
+        np.testing.assert_array_equal(table[name].to_numpy(), values)
+
+
+def test_grid_of_whole_joint_range(paper):
+    (axis,) = parse_grid("theta2=9", paper)
+    assert (axis.low, axis.high, axis.count) == (-math.pi, math.pi, 9)
+
+
+@pytest.mark.parametrize("sobol", [False, True])
+def test_samples_within_ranges_and_reproducible(paper, sobol):
+    plan = make_plan(paper, samples=300, sobol=sobol, seed=4, joints="theta2,theta5", chunk_size=64)
+    a, b = in_memory(plan), in_memory(plan)
+    pd.testing.assert_frame_equal(a, b)
+    assert a["theta2"].between(-math.pi, math.pi).all() and a["theta2"].nunique() == 300
+    assert (a["theta1"] == paper.configuration()[0]).all()
+    other = in_memory(make_plan(paper, samples=300, sobol=sobol, seed=5, joints="theta2,theta5"))
+    assert not np.allclose(a["theta2"], other["theta2"])
+
+
+def test_sobol_chunks_continue_one_sequence(paper):
+    from scipy.stats import qmc
+
+    plan = make_plan(paper, samples=40, sobol=True, seed=1, joints="theta3", chunk_size=16)
+    u = qmc.Sobol(d=1, scramble=True, seed=1).random(64)[:40, 0]
+    np.testing.assert_allclose(in_memory(plan)["theta3"], -math.pi + 2 * math.pi * u, rtol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"grid": "theta9=0:1:3"}, "no joint 'theta9'"),
+        ({"grid": "theta2=1:0:3"}, "empty range"),
+        ({"grid": "theta2=0:1:0"}, "at least 1 point"),
+        ({"grid": "theta2=0:1"}, "not JOINT=LOW:HIGH:COUNT"),
+        ({"grid": "theta2=-1:1:1000000,theta3=-1:1:1000000"}, "--force"),
+        ({"samples": 0}, "positive integer"),
+        ({"samples": 10, "joints": "theta1,nope"}, "no joint 'nope'"),
+        ({"grid": GRID, "fields": "f,frequency"}, "unknown field"),
+        ({"grid": GRID, "fmin_hz": 5.0, "fmax_hz": 2.0}, "fmin < fmax"),
+    ],
+)
+def test_bad_arguments(paper, kwargs, match):
+    with pytest.raises(ArgumentError, match=match):
+        make_plan(paper, **kwargs)
+
+
+def test_force_allows_huge_grid(paper):
+    plan = make_plan(paper, grid="theta2=-1:1:1000000,theta3=-1:1:1000000", force=True)
+    assert plan.total == 10**12
+    points, q = plan.configurations(plan.n_chunks - 1)
+    assert points[-1] == 10**12 - 1 and q[-1, 1] == 1.0 and q[-1, 2] == 1.0
+
+
+# --------------------------------------------------------------------------- storage
+
+
+def test_directory_reads_as_one_table_with_manifest(paper, tmp_path):
+    out = tmp_path / "s"
+    plan = make_plan(paper.rigid(), model="paper", grid=GRID, chunk_size=8, fields="f,peak")
+    result = run_sweep(plan, out)
+    assert (result.written, result.skipped, result.rows) == (5, 0, 35)
+    table = pd.read_parquet(out)
+    pd.testing.assert_frame_equal(table, in_memory(plan))
+    assert list(table.columns) == plan.columns()
+    doc = read_manifest(out)
+    assert doc["model"] == "paper" and doc["complete"] is True
+    assert doc["arguments"]["variant"] == "rigid" and doc["arguments"]["fields"] == ["f", "peak"]
+    assert [c["file"] for c in doc["chunks"]] == sorted(os.listdir(out))[1:]
+    assert sum(c["rows"] for c in doc["chunks"]) == 35
+    assert not [p for p in os.listdir(out) if p.startswith(".")]
+
+
+def test_resume_continues_and_refuses_other_sweeps(paper, tmp_path):
+    out = tmp_path / "s"
+    plan = make_plan(paper, grid=GRID, chunk_size=6)
+    first = run_sweep(plan, out, max_chunks=2)
+    assert first.written == 2 and read_manifest(out)["complete"] is False
+    with pytest.raises(ArgumentError, match="pass --resume"):
+        run_sweep(plan, out)
+    rest = run_sweep(plan, out, resume=True)
+    assert (rest.skipped, rest.written) == (2, 4)
+    pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))
+    again = run_sweep(plan, out, resume=True)
+    assert again.written == 0 and again.rows == 0
+    other_args = make_plan(paper, grid="theta2=-3:3:8", chunk_size=6)
+    with pytest.raises(ArgumentError, match="different arguments"):
+        run_sweep(other_args, out, resume=True)
+    with pytest.raises(ArgumentError, match="different arguments.*variant"):
+        run_sweep(make_plan(paper.rigid(), grid=GRID, chunk_size=6), out, resume=True)
+    ur3 = load_model("ur3")
+    with pytest.raises(ArgumentError, match="sweep of model 'paper', not of 'ur3'"):
+        run_sweep(make_plan(ur3, grid="shoulder_lift_joint=-1:1:3"), out, resume=True)
+    stiffer = type(paper)(**{**paper.__dict__, "gravity": 9.0})
+    with pytest.raises(ArgumentError, match="different arguments.*gravity"):
+        run_sweep(make_plan(stiffer, grid=GRID, chunk_size=6), out, resume=True)
+
+
+def test_refuses_foreign_directory(paper, tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(ArgumentError, match="holds no sweep"):
+        run_sweep(make_plan(paper, grid=GRID), tmp_path)
+    with pytest.raises(DataError, match="not a sweep directory"):
+        read_sweep(tmp_path)
+
+
+def _killable_child(plan, out):  # runs in a forked process
+    run_sweep(plan, out, resume=True, progress=False)
+
+
+def test_sigkill_at_random_moments_then_resume_equals_uninterrupted(paper, tmp_path):
+    plan = make_plan(paper, grid="theta2=-3:3:40,theta3=-2:2:25", chunk_size=5)  # 200 parts
+    reference = in_memory(plan)
+    out = tmp_path / "killed"
+    ctx = multiprocessing.get_context("fork")
+    rng = random.Random(1)
+    kills, progress = 0, []
+
+    def parts() -> int:
+        return len(done_chunks(out))
+
+    while kills < 12:
+        before = parts() if out.exists() else 0
+        child = ctx.Process(target=_killable_child, args=(plan, str(out)))
+        child.start()
+        # kill at a random moment after the child has made some progress (whatever the speed
+        # of the machine): once a new part is there, within the next few chunks
+        deadline = time.monotonic() + 60
+        while child.is_alive() and time.monotonic() < deadline:
+            if out.exists() and parts() > before:
+                break
+            time.sleep(0.001)
+        time.sleep(rng.uniform(0.0, 0.01))
+        if child.is_alive():
+            os.kill(child.pid, signal.SIGKILL)
+            kills += 1
+        child.join()
+        progress.append(parts())
+        assert child.exitcode in (-signal.SIGKILL, 0)
+        if child.exitcode == 0:
+            break
+    assert kills >= 10
+    assert 0 < progress[-1] < plan.n_chunks, progress  # killed mid-sweep, not finished
+    assert len(set(progress)) > 3  # the kills fell at different moments
+    final = run_sweep(plan, out, resume=True)
+    assert final.skipped == progress[-1] and final.skipped + final.written == plan.n_chunks
+    pd.testing.assert_frame_equal(read_sweep(out), reference)
+    pd.testing.assert_frame_equal(pd.read_parquet(out), reference)  # no duplicates, in order
+    assert read_manifest(out)["complete"] is True
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_local_workers_write_the_same_table(paper, tmp_path):
+    plan = make_plan(paper, samples=500, seed=3, chunk_size=50)
+    run_sweep(plan, tmp_path / "w2", workers=2)
+    pd.testing.assert_frame_equal(read_sweep(tmp_path / "w2"), in_memory(plan))
+
+
+def test_dask_local_cluster_writes_the_same_table(paper, tmp_path):
+    from distributed import LocalCluster
+
+    plan = make_plan(paper, samples=300, seed=8, chunk_size=40, fields="f,zeta,sag")
+    with LocalCluster(
+        n_workers=1,
+        threads_per_worker=2,
+        processes=False,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        result = run_sweep(plan, tmp_path / "d", scheduler=cluster.scheduler_address)
+    assert result.written == plan.n_chunks
+    pd.testing.assert_frame_equal(read_sweep(tmp_path / "d"), in_memory(plan))
+
+
+# --------------------------------------------------------------------------- progress
+
+
+def test_progress_bar_only_on_a_terminal(paper, tmp_path, monkeypatch):
+    plan = make_plan(paper, grid=GRID, chunk_size=10, fields="f")
+    quiet = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", quiet)  # not a terminal
+    run_sweep(plan, tmp_path / "a")
+    assert quiet.getvalue() == ""
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Tty()
+    monkeypatch.setattr(sys, "stderr", tty)
+    run_sweep(plan, tmp_path / "b")
+    text = tty.getvalue()
+    assert "\r[" in text and "cfg/s" in text and "ETA" in text and "35/35" in text
+    tty2 = Tty()
+    monkeypatch.setattr(sys, "stderr", tty2)
+    run_sweep(plan, tmp_path / "c", progress=False)  # --quiet
+    assert tty2.getvalue() == ""
+
+
+def test_progress_line():
+    bar = Progress(1000, enabled=False)
+    bar.update(250)
+    line = bar.line(bar.start + 1.0)
+    assert "25.0%" in line and "250/1000" in line and "250 cfg/s" in line
+    assert "ETA 00:00:03" in line
+
+
+# --------------------------------------------------------------------------- CLI and API
+
+
+def test_cli_sweep_and_map(tmp_path, capsys):
+    out = tmp_path / "cli"
+    argv = ["sweep", "paper", "--rigid", "--grid", "theta2=-3:3:6,theta3=-2:2:4", "--out", str(out)]
+    assert main(argv + ["--json", "--chunk", "10"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["points"] == 24 and doc["chunks"] == 3 and "f1_hz" in doc["columns"]
+    assert main(argv + ["--chunk", "10", "--resume", "--quiet"]) == 0
+    assert capsys.readouterr().out == ""
+    png = tmp_path / "map.png"
+    assert (
+        main(
+            ["map", str(out), "--x", "theta2", "--y", "theta3", "--value", "f1_hz", "-o", str(png)]
+        )
+        == 0
+    )
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--grid", "theta7=0:1:3"], "no joint 'theta7'"),
+        (["--grid", "theta2=2:2:4"], "empty range"),
+        (["--grid", "theta2=-1:1:1000000,theta3=-1:1:1000000"], "--force"),
+        (["--samples", "10", "--fields", "f,bogus"], "unknown field"),
+        (["--samples", "10", "--workers", "0"], "--workers"),
+    ],
+)
+def test_cli_bad_arguments_exit_2_with_one_line(tmp_path, capsys, extra, match):
+    assert main(["sweep", "paper", "--out", str(tmp_path / "x"), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and match in err and "Traceback" not in err
+
+
+def test_cli_refuses_directory_of_another_model(tmp_path, capsys):
+    out = tmp_path / "ur3"
+    assert main(["sweep", "ur3", "--grid", "elbow_joint=-1:1:3", "--out", str(out), "--quiet"]) == 0
+    assert main(["sweep", "paper", "--grid", "theta3=-1:1:3", "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "holds a sweep of model 'ur3'" in err
+
+
+def test_cli_map_errors(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert (
+        main(["sweep", "paper", "--samples", "30", "--fields", "f", "--out", str(out), "--quiet"])
+        == 0
+    )
+    png = str(tmp_path / "m.png")
+    assert main(["map", str(out), "--x", "theta2", "--y", "nope", "-o", png]) == 2
+    assert "no column 'nope'" in capsys.readouterr().err
+    assert main(["map", str(out), "--x", "theta2", "--y", "theta3", "-o", png]) == 2
+    assert "not a grid" in capsys.readouterr().err
+    assert main(["map", str(tmp_path / "none"), "--x", "theta2", "--y", "theta3", "-o", png]) == 2
+    assert MANIFEST in capsys.readouterr().err
+
+
+def test_python_api_returns_dataframe(tmp_path):
+    table = sweep("paper", grid="theta2=-1:1:3,theta3=-1:1:4", rigid=True, fields="f,sag")
+    assert isinstance(table, pd.DataFrame) and table.shape == (12, 1 + 6 + 6 + 1)
+    on_disk = sweep(
+        "paper",
+        grid="theta2=-1:1:3,theta3=-1:1:4",
+        rigid=True,
+        fields="f,sag",
+        out=tmp_path / "api",
+        chunk_size=5,
+    )
+    pd.testing.assert_frame_equal(on_disk, table)
+
+
+def test_heatmap_grid(paper):
+    from platvib.plot.maps import grid_table, heatmap
+
+    table = sweep(paper, grid="theta2=-1:1:3,theta3=-1:1:4,theta4=0:1:2", fields="f")
+    with pytest.raises(ArgumentError, match="--agg"):
+        grid_table(table, "theta2", "theta3", "f1_hz")
+    grid = grid_table(table, "theta2", "theta3", "f1_hz", agg="min")
+    assert grid.shape == (4, 3)
+    expected = table.groupby(["theta3", "theta2"])["f1_hz"].min().unstack()
+    np.testing.assert_allclose(grid.to_numpy(), expected.to_numpy())
+    fig = heatmap(grid, "theta2", "theta3", "f1_hz")
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "theta2 [rad]" and ax.get_title()
+    assert fig.axes[1].get_ylabel() == "f1_hz [Hz]"
+
+
+def test_random_rows_of_a_sweep_equal_platvib_modes(paper, tmp_path):
+    from platvib.frf import frf
+    from platvib.linear import linearize
+    from platvib.modes import modes, static_sag
+
+    table = sweep(paper, samples=400, seed=12, out=tmp_path / "s", chunk_size=128)
+    rng = np.random.default_rng(0)
+    for row in rng.choice(len(table), 6, replace=False):
+        got = table.iloc[row]
+        lin = linearize(paper, got[list(paper.joint_names)].to_numpy())
+        res = modes(lin)
+        n = res.omega.size
+        np.testing.assert_allclose(
+            got[[f"f{r + 1}_hz" for r in range(n)]].to_numpy(float),
+            res.natural_frequencies_hz,
+            rtol=1e-9,
+        )
+        np.testing.assert_allclose(
+            got[[f"zeta{r + 1}" for r in range(n)]].to_numpy(float),
+            res.damping_ratios[:n],
+            atol=1e-9,
+            rtol=0,
+        )
+        np.testing.assert_allclose(
+            got[[f"mass_frac{r + 1}" for r in range(n)]].to_numpy(float),
+            res.effective_mass_fraction,
+            atol=1e-9,
+            rtol=0,
+        )
+        peak, peak_hz = frf(lin, "ee_z").peak()
+        np.testing.assert_allclose(got["peak_ee_z"], peak, rtol=1e-9)
+        assert got["peak_ee_z_hz"] == peak_hz
+        np.testing.assert_allclose(got["sag_m"], np.linalg.norm(static_sag(lin)), rtol=1e-9)
