@@ -29,7 +29,27 @@ A rocking platform (``motion = "heave-pitch-roll"``) has its mounts on the
 ``(z_s, pitch_s, roll_s)`` block: the same idea with a rank-3 Woodbury update. There the
 search scales every mount together (keeping the ratios of the model's mount stiffnesses;
 the total damping is shared in proportion to the mount stiffness), with ``k`` and ``c``
-the totals, so that ``m g / k`` is still the heave sag.
+the totals, so that ``m g / k`` is still the heave sag (``mounts="scaled"``, the default).
+
+Symmetric mounts (``mounts="symmetric"``, issue 5): every mount gets one stiffness and one
+damping, ``k / N`` and ``c / N`` with ``N`` mounts, so the mount block is
+``K = (k / N) G``, ``C = (c / N) G`` with ``G = sum_i T_i^T T_i``
+(:func:`platvib.platform.mount_update`). ``k`` and ``c`` stay the totals (the isolator's
+heave equivalent): the sag constraint ``m g / sum k`` of the sprung body and the damping
+ratio keep their meaning, and the bounds ``k_min``/``k_max`` are on the total.
+
+The ``rms3d`` objective (rocking platforms) is the tool's 3-D RMS displacement
+``sqrt(rms_x^2 + rms_y^2 + rms_z^2)`` on a travelling profile over the wheels: the rear
+wheels see the front wheels' profile after ``(x_front - x_i) / speed``, left and right
+tracks with coherence ``gamma`` (:mod:`platvib.platform`). The output PSD
+``S (|H_L|^2 + |H_R|^2 + 2 gamma Re H_L conj(H_R))`` equals
+``S ((1 + gamma)/2 |H_L + H_R|^2 + (1 - gamma)/2 |H_L - H_R|^2)``: two input columns
+(sum and difference of the tracks), solved once per configuration and frequency, then
+updated by the same rank-3 Woodbury formula for any candidate. The mounts' damping follows
+their stiffness in both mount searches (``C_b = K_b``), so the update is
+``Delta = kappa K_b`` with one scalar ``kappa = (k - k0) + i omega (c - c0)`` per frequency:
+with ``K_b B = V diag(lambda) V^-1`` decomposed once per node, a candidate costs three
+scalar factors ``kappa / (1 + kappa lambda_m)`` and three rank-one terms per node.
 
 Example:
     >>> from platvib.spec import load_model
@@ -54,7 +74,12 @@ from platvib.spec import Isolator, ModelSpec
 #: Gravity used for the static sag when the model has gravity 0 [m/s^2].
 STANDARD_GRAVITY = 9.81
 #: The objectives.
-OBJECTIVES = ("peak", "rms")
+OBJECTIVES = ("peak", "rms", "rms3d")
+#: How a rocking platform's mounts are searched: all scaled together (the model's
+#: stiffness ratios kept) or symmetric (one stiffness and one damping for every mount).
+MOUNT_MODES = ("scaled", "symmetric")
+#: The tool outputs of the 3-D RMS.
+TOOL_AXES = ("ee_x", "ee_y", "ee_z")
 #: Constraint names of :attr:`IsolatorDesign.active_constraints`.
 CONSTRAINTS = ("max_sag", "k_min", "k_max", "damping_ratio_min", "damping_ratio_max")
 #: Damping ratio of the reference isolator the responses are solved for.
@@ -154,7 +179,8 @@ def prepare_spec(
     Args:
         spec: The model.
         isolator_mass: Unsprung mass [kg]: adds an isolator to a model without one (its
-            inertia scaled from the platform's by the mass ratio), or replaces the mass.
+            inertia scaled from the platform's by the mass ratio; on a rocking platform one
+            mount above each wheel), or replaces the mass.
         tyre_stiffness: Tyre stiffness [N/m] under the unsprung mass (quarter car).
         tyre_damping: Tyre damping [N s/m].
 
@@ -174,6 +200,14 @@ def prepare_spec(
             iso = Isolator(
                 unsprung_mass=m, unsprung_inertia=inertia, stiffness=1e5, damping_ratio=0.2
             )
+            if spec.platform.rocking:  # a rocking platform: one mount above each wheel
+                from platvib.spec import Mount, isolator_from_mounts
+
+                wheels = spec.platform.wheels
+                mounts = tuple(
+                    Mount(xyz=w.xyz, stiffness=1e5 / len(wheels), damping_ratio=0.2) for w in wheels
+                )
+                iso = isolator_from_mounts(iso, mounts, file=spec.source)
         else:
             iso = dataclasses.replace(iso, unsprung_mass=m)
     if iso is None:
@@ -259,6 +293,12 @@ class DesignReport:
         rms_displacement_m: Largest RMS tool (ee_z) displacement on the floor [m].
         rms_acceleration_m_s2: Largest RMS tool acceleration on the floor [m/s^2].
         rms_configuration: The configuration of the largest RMS displacement.
+        rms_ee_x_m: RMS ``ee_x`` on the travelling profile [m], at ``rms_3d_configuration``
+            (None for a heave model or without a speed).
+        rms_ee_y_m: RMS ``ee_y`` there [m].
+        rms_ee_z_m: RMS ``ee_z`` there [m].
+        rms_3d_m: Largest 3-D RMS tool displacement ``sqrt(x^2 + y^2 + z^2)`` [m].
+        rms_3d_configuration: The configuration where it occurs.
     """
 
     label: str
@@ -274,6 +314,11 @@ class DesignReport:
     rms_displacement_m: float
     rms_acceleration_m_s2: float
     rms_configuration: str
+    rms_ee_x_m: float | None = None
+    rms_ee_y_m: float | None = None
+    rms_ee_z_m: float | None = None
+    rms_3d_m: float | None = None
+    rms_3d_configuration: str | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready dict (the dataclass fields)."""
@@ -312,8 +357,9 @@ class IsolatorDesign:
         damping: Recommended damping [N s/m].
         damping_ratio: Its damping ratio on ``M[z_s, z_s]``.
         static_sag_m: Its static sag ``m g / k`` [m].
-        objective: ``peak`` or ``rms``.
-        value: Worst-case objective value (peak |ee_z/ground| [m/m] or RMS ee_z [m]).
+        objective: ``peak``, ``rms`` or ``rms3d``.
+        value: Worst-case objective value (peak |ee_z/ground| [m/m], RMS ee_z [m] or 3-D
+            RMS tool displacement [m]).
         active_constraints: Constraints the answer lies on (names of :data:`CONSTRAINTS`).
         worst_configuration: The configuration that sets the value.
         before: The current isolator (or rigid wheels if the model had none).
@@ -346,19 +392,45 @@ class IsolatorDesign:
     @property
     def spec(self) -> ModelSpec:
         """The model with the recommended isolator."""
-        return self.problem.spec.with_isolator(stiffness=self.stiffness, damping=self.damping)
+        return self.problem.spec_with(self.stiffness, self.damping)
+
+    @property
+    def mounts(self) -> str:
+        """How the mounts were searched: ``scaled`` or ``symmetric``."""
+        return self.problem.mount_mode
+
+    @property
+    def mount_stiffness(self) -> tuple[float, ...]:
+        """Stiffness of each mount of the answer [N/m] (one value: the isolator, no mounts)."""
+        iso = self.spec.isolator
+        return tuple(m.stiffness for m in iso.mounts) if iso.mounts else (iso.stiffness,)
+
+    @property
+    def mount_damping(self) -> tuple[float, ...]:
+        """Damping of each mount of the answer [N s/m]."""
+        iso = self.spec.isolator
+        if not iso.mounts:
+            return (self.damping,)
+        return tuple(self.damping * k / self.stiffness for k in self.mount_stiffness)
 
     def verification(self) -> float:
         """Relative difference between the fast response of the answer at the worst
-        configuration and a fresh linearisation of the model with that isolator."""
+        configuration and a fresh linearisation of the model with that isolator (for a
+        rocking platform with a speed, the 3-D travelling-profile responses too)."""
         from platvib.frf import frf
         from platvib.linear import linearize
 
         p = self.problem
         i = p.names.index(self.worst_configuration)
-        fresh = frf(linearize(self.spec, p.qs[i]), p.output, p.frequency_hz).response[0]
+        lin = linearize(self.spec, p.qs[i])
+        fresh = frf(lin, p.output, p.frequency_hz).response[0]
         fast = p.response(self.stiffness, self.damping)[i]
-        return float(np.max(np.abs(fast - fresh)) / np.max(np.abs(fresh)))
+        error = float(np.max(np.abs(fast - fresh)) / np.max(np.abs(fresh)))
+        if p.has_tool3d:
+            fresh3 = p.direct_tool_responses(lin)
+            fast3 = p.tool_responses(self.stiffness, self.damping)[:, :, i]
+            error = max(error, float(np.max(np.abs(fast3 - fresh3)) / np.max(np.abs(fresh3))))
+        return error
 
     def responses(self):
         """Frequency responses at the worst configuration: rigid wheels, current (or None),
@@ -382,13 +454,16 @@ class IsolatorDesign:
 
         current = None
         if self.before.stiffness is not None:
-            current = fast(self.before.stiffness, self.before.damping)
+            if p.mount_mode == "symmetric":  # the model's mounts need not be symmetric
+                current = frf(linearize(p.original_spec, p.qs[i]), p.output, freq)
+            else:
+                current = fast(self.before.stiffness, self.before.damping)
         return rigid, current, fast(self.stiffness, self.damping)
 
     def to_dict(self) -> dict:
         """JSON-ready dict with the keys of ``platvib isolate --json``."""
         p = self.problem
-        return {
+        doc = {
             "stiffness": self.stiffness,
             "damping": self.damping,
             "damping_ratio": self.damping_ratio,
@@ -417,6 +492,19 @@ class IsolatorDesign:
             "evaluations": self.evaluations,
             "tradeoff": self.tradeoff.to_dict(),
         }
+        if p.rocking:
+            doc["mounts"] = p.mount_mode
+            doc["mount_count"] = p.mount_count
+            doc["mount_stiffness"] = list(self.mount_stiffness)
+            doc["mount_damping"] = list(self.mount_damping)
+        if p.has_tool3d:
+            a = self.after
+            doc["speed"] = p.speed
+            doc["track_coherence"] = p.track_coherence
+            doc["rms_ee_x_m"], doc["rms_ee_y_m"] = a.rms_ee_x_m, a.rms_ee_y_m
+            doc["rms_ee_z_m"], doc["rms_3d_m"] = a.rms_ee_z_m, a.rms_3d_m
+            doc["rms3d_half_grid_change"] = p.tool3d_convergence(self.stiffness, self.damping)
+        return doc
 
 
 # --------------------------------------------------------------------------- the problem
@@ -435,6 +523,11 @@ class IsolatorProblem:
         rms_points: Nodes of the RMS quadrature (odd; Simpson in ln f).
         output: The tool output (``ee_z``).
         reference_stiffness: Stiffness the responses are solved at [N/m] (default the model's).
+        mounts: ``scaled`` (every mount scaled together, the model's ratios kept) or
+            ``symmetric`` (one stiffness and one damping for every mount; rocking platforms).
+        speed: Travel speed of the travelling profile [m/s] (default the PSD's speed, if it
+            has one): the 3-D RMS figures of a rocking platform.
+        track_coherence: Left-right track correlation coefficient in [0, 1] (0: uncorrelated).
     """
 
     def __init__(
@@ -449,6 +542,9 @@ class IsolatorProblem:
         rms_points: int = RMS_POINTS,
         output: str = "ee_z",
         reference_stiffness: float | None = None,
+        mounts: str = "scaled",
+        speed: float | None = None,
+        track_coherence: float = 0.0,
     ):
         from platvib.linear import linearize
 
@@ -464,6 +560,29 @@ class IsolatorProblem:
                 f"unknown objective {objective!r} (valid: {', '.join(OBJECTIVES)})",
                 field="--objective",
             )
+        if mounts not in MOUNT_MODES:
+            raise ArgumentError(
+                f"unknown mount search {mounts!r} (valid: {', '.join(MOUNT_MODES)})",
+                field="--mounts",
+            )
+        self.rocking = bool(spec.platform.rocking)
+        if not self.rocking and (objective == "rms3d" or mounts == "symmetric"):
+            what = "--objective rms3d" if objective == "rms3d" else "--mounts symmetric"
+            raise ArgumentError(
+                f"{what} needs a rocking platform ([platform] motion = 'heave-pitch-roll' "
+                "with [[isolator.mounts]]); this model only heaves",
+                file=spec.source,
+                field="--objective" if objective == "rms3d" else "--mounts",
+            )
+        if mounts == "symmetric" and not spec.isolator.mounts:
+            raise ArgumentError(
+                "--mounts symmetric needs [[isolator.mounts]]",
+                file=spec.source,
+                field="isolator.mounts",
+            )
+        self.mount_mode = mounts
+        self.mount_count = len(spec.isolator.mounts) if spec.isolator.mounts else 1
+        self.original_spec = spec
         self.objective_name = objective
         self.output = output
         self.psd = psd if psd is not None else iso8608("C", 1.0)
@@ -485,6 +604,24 @@ class IsolatorProblem:
             raise ArgumentError(f"rms_points must be 4 m + 1, got {rms_points}", field="rms_points")
         self._half_weights = _half_weights(self.rms_frequency_hz)
         self.rms_psd = np.asarray(self.psd(self.rms_frequency_hz), dtype=float)
+        if speed is None:
+            speed = getattr(self.psd, "speed", None)
+        if speed is not None:
+            speed = float(speed)
+            if not math.isfinite(speed) or speed <= 0:
+                raise ArgumentError(f"must be a speed > 0 [m/s], got {speed:g}", field="--speed")
+        if objective == "rms3d" and speed is None:
+            raise ArgumentError(
+                "--objective rms3d needs the travel speed of the profile", field="--speed"
+            )
+        self.speed = speed
+        self.has_tool3d = self.rocking and speed is not None
+        from platvib.platform import check_coherence
+
+        gamma = check_coherence(track_coherence)
+        if gamma.ndim:
+            raise ArgumentError("the track coherence must be one number", field="--track-coherence")
+        self.track_coherence = float(gamma)
 
         configs = resolve_configurations(spec, configurations)
         if len(configs) > MAX_CONFIGURATIONS:
@@ -507,11 +644,23 @@ class IsolatorProblem:
         k0 = float(reference_stiffness or spec.isolator.stiffness)
         c0 = 2.0 * _REFERENCE_ZETA * math.sqrt(k0 * self.sprung_mass)
         self.k_ref, self.c_ref = k0, c0
-        self.spec = spec.with_isolator(stiffness=k0, damping=c0)
-        # where the isolator acts: K = K0 + (k - k0) K_b, C = C0 + (c - c0) C_b on the free
-        # DOFs `index` (z_s; with a rocking platform z_s, pitch_s, roll_s)
-        self.index, self.K_b, self.C_b = _isolator_directions(self.spec, self.qs[0], k0, c0)
+        if mounts == "symmetric":
+            from platvib.platform import mount_update
+
+            n_m = self.mount_count
+            self.spec = spec.with_mounts(stiffness=k0 / n_m, damping=c0 / n_m)
+            # K = K_rest + (k / N) G: per unit total stiffness and damping G / N
+            self.index, g_mat = mount_update(linearize(self.spec, self.qs[0]))
+            self.K_b = self.C_b = g_mat / n_m
+        else:
+            self.spec = spec.with_isolator(stiffness=k0, damping=c0)
+            # where the isolator acts: K = K0 + (k - k0) K_b, C = C0 + (c - c0) C_b on the
+            # free DOFs `index` (z_s; with a rocking platform z_s, pitch_s, roll_s)
+            self.index, self.K_b, self.C_b = _isolator_directions(self.spec, self.qs[0], k0, c0)
         self.rank = len(self.index)
+        if self.has_tool3d:
+            self._track_setup()
+        tool3d = []
 
         grids = {"peak": TWO_PI * self.frequency_hz, "rms": TWO_PI * self.rms_frequency_hz}
         self._omega = grids
@@ -526,6 +675,8 @@ class IsolatorProblem:
             rows, direct = lin.output_map([output])
             for g, omega in grids.items():
                 parts[g].append(_solve_reference(lin, omega, self.index, rows[0], direct[0]))
+            if self.has_tool3d:
+                tool3d.append(self._solve_tracks(lin))
         # per grid: y0 (cfg, f), G = E D0^-1 U (cfg, f, r), A = U^T x0 (cfg, f, r),
         # B = U^T D0^-1 U (cfg, f, r, r)
         self._y0, self._g, self._a, self._b = ({} for _ in range(4))
@@ -545,6 +696,8 @@ class IsolatorProblem:
                     np.moveaxis(a @ self.C_b.T, 2, 0).copy(),
                     np.moveaxis(self._g[g], 2, 0).copy(),
                 )
+        if self.has_tool3d:
+            self._tool3d_arrays(tool3d)
         self.evaluations = 0
 
     # ---------------------------------------------------------------- basics
@@ -613,6 +766,8 @@ class IsolatorProblem:
         self.evaluations += 1
         if self.objective_name == "peak":
             return self.peaks(stiffness, damping)[0]
+        if self.objective_name == "rms3d":
+            return np.sqrt(self.tool_mean_squares(stiffness, damping).sum(axis=0))
         return np.sqrt(self.mean_squares(stiffness, damping))
 
     def objective(self, stiffness: float, zeta: float) -> float:
@@ -631,6 +786,217 @@ class IsolatorProblem:
         c[ix] += (damping - self.c_ref) * self.C_b
         ks[ix] += (stiffness - self.k_ref) * self.K_b
         return dataclasses.replace(lin, K=k, C=c, K_spring=ks, _cache={})
+
+    def spec_with(self, stiffness: float, damping: float) -> ModelSpec:
+        """The model with an isolator of total stiffness [N/m] and damping [N s/m]: mounts
+        scaled together (``scaled``) or each mount ``k / N``, ``c / N`` (``symmetric``)."""
+        if self.mount_mode == "symmetric":
+            n = self.mount_count
+            return self.spec.with_mounts(stiffness=stiffness / n, damping=damping / n)
+        return self.spec.with_isolator(stiffness=stiffness, damping=damping)
+
+    # ---------------------------------------------------------------- 3-D, travelling
+    def _track_setup(self) -> None:
+        """Wheel coefficients of the two track columns (sum and difference of the left and
+        right tracks, each wheel delayed behind the front axle) and their PSD weights."""
+        from platvib.platform import track_index, travelling_weights
+
+        omega = self._omega_rms = TWO_PI * self.rms_frequency_hz
+        delayed = travelling_weights(self.spec, omega, self.speed)  # (N, F)
+        sign = np.where(track_index(self.spec) == 0, 1.0, -1.0)[:, None]
+        gamma = self.track_coherence
+        cols = [(0.5 * (1.0 + gamma), delayed), (0.5 * (1.0 - gamma), delayed * sign)]
+        cols = [(w, c) for w, c in cols if w > 0]
+        self._track_cw = np.array([w for w, _ in cols])
+        self._track_coef = np.array([c for _, c in cols])  # (J, N, F)
+
+    def _solve_tracks(self, lin):
+        """Reference solves of one configuration for the track columns: ``y0`` (F, 3, J),
+        ``G = E D0^-1 U`` (F, 3, r), ``A = U^T x0`` (F, r, J), ``B = U^T D0^-1 U`` (F, r, r)."""
+        omega = self._omega_rms
+        big_m, big_c, big_k, _ = lin.input_matrices()
+        rows, direct = lin.output_map_inputs(TOOL_AXES)
+        jw = 1j * omega[:, None, None]
+        wheel_rhs = big_k[None] + jw * big_c[None] - (omega * omega)[:, None, None] * big_m[None]
+        coef = self._track_coef
+        n_cols, r = coef.shape[0], self.rank
+        rhs = np.zeros((omega.size, lin.n, n_cols + r), dtype=complex)
+        rhs[:, :, :n_cols] = np.einsum("fni,jif->fnj", wheel_rhs, coef)
+        for j, i in enumerate(self.index):
+            rhs[:, i, n_cols + j] = 1.0
+        dyn = lin.K[None] + jw * lin.C[None] + (jw * jw) * lin.M[None]
+        sol = np.linalg.solve(dyn, rhs)
+        x0, u = sol[:, :, :n_cols], sol[:, :, n_cols:]
+        y0 = np.einsum("pn,fnj->fpj", rows, x0) + np.einsum("pi,jif->fpj", direct, coef)
+        g = np.einsum("pn,fnr->fpr", rows, u)
+        return y0, g, x0[:, self.index, :], u[:, self.index, :]
+
+    def _tool3d_arrays(self, parts: list) -> None:
+        """Stack the per-configuration track solves component-first, ``(.., cfg, F)``."""
+        y0, g, a, b = (np.array([p[j] for p in parts]) for j in range(4))
+        self._t_y0 = np.moveaxis(y0, (2, 3), (0, 1)).copy()  # (3, J, cfg, F)
+        self._t_g = np.moveaxis(g, (2, 3), (0, 1)).copy()  # (3, r, cfg, F)
+        self._t_kb_b = np.moveaxis(self.K_b @ b, (2, 3), (0, 1)).copy()  # (r, r, cfg, F)
+        self._t_cb_b = np.moveaxis(self.C_b @ b, (2, 3), (0, 1)).copy()
+        self._t_kb_a = np.moveaxis(self.K_b @ a, (2, 3), (0, 1)).copy()  # (r, J, cfg, F)
+        self._t_cb_a = np.moveaxis(self.C_b @ a, (2, 3), (0, 1)).copy()
+        # the mounts' damping follows their stiffness (symmetric, or scaled with the damping
+        # shared in proportion to the stiffness): C_b = K_b up to the finite differences
+        scale = np.abs(self.K_b).max()
+        self._t_same = bool(np.allclose(self.C_b, self.K_b, rtol=1e-10, atol=1e-12 * scale))
+        self._t_modal = None
+        if self._t_same:
+            # Delta = kappa K_b with one scalar kappa = dk + i omega dc per frequency: with
+            # K_b B = V diag(lambda) V^-1 (once per node), (I + kappa K_b B)^-1 kappa K_b A
+            # = V diag(kappa / (1 + kappa lambda)) V^-1 K_b A, so a candidate costs r scalar
+            # factors and r rank-one terms P_m = (G V)_m (V^-1 K_b A)_m per node. Used only
+            # where the eigenvectors are well conditioned (else the 3x3 solve below).
+            w_mat = self.K_b @ b
+            lam, vec = np.linalg.eig(w_mat)
+            if np.all(np.isfinite(lam)) and np.max(np.linalg.cond(vec)) < 1e6:
+                gv = g @ vec  # (cfg, F, 3, r)
+                vka = np.linalg.solve(vec, self.K_b @ a)  # (cfg, F, r, J)
+                terms = gv[..., :, :, None] * vka[..., None, :, :]  # (cfg, F, 3, r, J)
+                self._t_modal = (
+                    np.moveaxis(lam, 2, 0).copy(),  # (r, cfg, F)
+                    np.moveaxis(terms, (3, 2, 4), (0, 1, 2)).copy(),  # (r, 3, J, cfg, F)
+                )
+
+    def tool_responses(self, stiffness: float, damping: float) -> np.ndarray:
+        """Tool ``(ee_x, ee_y, ee_z)`` responses to the track columns on the RMS grid.
+
+        Column 0 is the sum of the left and right tracks' profiles, column 1 (if the
+        coherence is below 1) their difference; each wheel sees its track delayed.
+
+        Returns:
+            Shape ``(3, columns, configurations, frequencies)`` [m/m].
+        """
+        if not self.has_tool3d:
+            raise ArgumentError(
+                "3-D tool responses need a rocking platform and a speed", field="--speed"
+            )
+        omega = self._omega_rms
+        dk, dc = stiffness - self.k_ref, damping - self.c_ref
+        if self._t_modal is not None:
+            lam, terms = self._t_modal
+            kappa = dk + 1j * omega * dc
+            factor = kappa / (1.0 + kappa * lam)  # (r, cfg, F)
+            y = self._t_y0.copy()
+            for m in range(self.rank):
+                y -= factor[m] * terms[m]
+            return y
+        if self._t_same:  # C_b = K_b: Delta = (dk + i omega dc) K_b, one product each
+            kappa = dk + 1j * omega * dc
+            lhs = kappa * self._t_kb_b
+            rhs = kappa * self._t_kb_a
+        else:
+            jwc = 1j * omega * dc
+            lhs = dk * self._t_kb_b + jwc * self._t_cb_b
+            rhs = dk * self._t_kb_a + jwc * self._t_cb_a
+        for i in range(self.rank):
+            lhs[i, i] += 1.0
+        z = _small_solve(lhs, rhs)  # (r, J, cfg, F)
+        y = self._t_y0.copy()
+        for i in range(self.rank):
+            y -= self._t_g[:, i][:, None] * z[i][None]
+        return y
+
+    def _tool_ms(self, h: np.ndarray, power: int = 0, half: bool = False) -> np.ndarray:
+        """Mean squares per axis from track-column responses ``(3, J, ..., F)``."""
+        w = (self._half_weights if half else self.rms_weights) * self.rms_psd
+        if power:
+            w = w * self._omega_rms ** (2 * power)
+        power2 = h.real**2 + h.imag**2
+        return np.einsum("j,pj...f,f->p...", self._track_cw, power2, w)
+
+    def tool_mean_squares(
+        self, stiffness: float, damping: float, power: int = 0, half: bool = False
+    ) -> np.ndarray:
+        """Mean squares of the tool ``(ee_x, ee_y, ee_z)`` on the travelling profile.
+
+        Args:
+            stiffness: Total isolator stiffness [N/m].
+            damping: Total isolator damping [N s/m].
+            power: 0 displacement [m^2], 2 acceleration [m^2/s^4].
+            half: Use every other node (the convergence check).
+
+        Returns:
+            Shape ``(3, configurations)``.
+        """
+        return self._tool_ms(self.tool_responses(stiffness, damping), power, half)
+
+    def direct_tool_responses(self, lin) -> np.ndarray:
+        """The track-column tool responses of one linear model, by the package's per-wheel
+        responses (:func:`platvib.frf.frf_wheels`): shape ``(3, columns, frequencies)``."""
+        from platvib.frf import frf_wheels
+
+        h_w = frf_wheels(lin, TOOL_AXES, self.rms_frequency_hz)
+        return np.einsum("pif,jif->pjf", h_w, self._track_coef)
+
+    def tool3d_convergence(self, stiffness: float, damping: float) -> float:
+        """Largest relative change of the 3-D mean square between the half and the full grid."""
+        full = self.tool_mean_squares(stiffness, damping).sum(axis=0)
+        half = self.tool_mean_squares(stiffness, damping, half=True).sum(axis=0)
+        return float(np.max(np.abs(full - half) / np.maximum(full, 1e-300)))
+
+    def _tool3d_fields(self, ms: np.ndarray) -> dict:
+        """The 3-D fields of a :class:`DesignReport` from mean squares ``(3, cfg)``."""
+        if ms is None:
+            return {}
+        total = ms.sum(axis=0)
+        i = int(np.argmax(total))
+        return {
+            "rms_ee_x_m": float(math.sqrt(ms[0, i])),
+            "rms_ee_y_m": float(math.sqrt(ms[1, i])),
+            "rms_ee_z_m": float(math.sqrt(ms[2, i])),
+            "rms_3d_m": float(math.sqrt(total[i])),
+            "rms_3d_configuration": self.names[i],
+        }
+
+    def direct_report(self, label: str, spec: ModelSpec) -> DesignReport:
+        """Before/after figures of the isolator of ``spec`` by fresh linearisations (any
+        mounts, e.g. a model's unequal ones in a symmetric search), on the same grids."""
+        from platvib.frf import frf
+        from platvib.linear import damping_coefficient, linearize
+        from platvib.modes import dominant_dofs, modes
+
+        iso = spec.isolator
+        k = iso.stiffness
+        c = damping_coefficient(k, iso.damping, iso.damping_ratio, self.sprung_mass)
+        omega = self._omega["rms"]
+        peaks, at, rms_d, rms_a, iso_f, arm_f, ms3 = [], [], [], [], [], [], []
+        for q in self.qs:
+            lin = linearize(spec, q)
+            h = frf(lin, self.output, self.frequency_hz).response[0]
+            i = int(np.argmax(np.abs(h)))
+            peaks.append(abs(h[i]))
+            at.append(self.frequency_hz[i])
+            hr = frf(lin, self.output, self.rms_frequency_hz).response
+            rms_d.append(math.sqrt(_mean_squares(hr, omega, self.rms_psd, self.rms_weights, 0)[0]))
+            rms_a.append(math.sqrt(_mean_squares(hr, omega, self.rms_psd, self.rms_weights, 2)[0]))
+            res = modes(lin)
+            fi, fa = _isolator_and_arm_frequency(res, dominant_dofs(res))
+            iso_f.append(fi)
+            arm_f.append(fa)
+            if self.has_tool3d:
+                ms3.append(self._tool_ms(self.direct_tool_responses(lin)))
+        ip, ir = int(np.argmax(peaks)), int(np.argmax(rms_d))
+        return DesignReport(
+            label=label,
+            stiffness=float(k),
+            damping=float(c),
+            damping_ratio=damping_ratio(k, c, self.sprung_mass),
+            static_sag_m=self.static_sag(k),
+            isolator_frequency_hz=_min_or_none(iso_f),
+            first_arm_frequency_hz=_min_or_none(arm_f),
+            peak_transmissibility=float(peaks[ip]),
+            peak_frequency_hz=float(at[ip]),
+            peak_configuration=self.names[ip],
+            rms_displacement_m=float(rms_d[ir]),
+            rms_acceleration_m_s2=float(max(rms_a)),
+            rms_configuration=self.names[ir],
+            **self._tool3d_fields(np.array(ms3).T if ms3 else None),
+        )
 
     # ---------------------------------------------------------------- reports
     def report(self, label: str, stiffness: float, damping: float) -> DesignReport:
@@ -661,6 +1027,9 @@ class IsolatorProblem:
             rms_displacement_m=float(rms_d[ir]),
             rms_acceleration_m_s2=float(np.max(rms_a)),
             rms_configuration=self.names[ir],
+            **self._tool3d_fields(
+                self.tool_mean_squares(stiffness, damping) if self.has_tool3d else None
+            ),
         )
 
     def rigid_report(self) -> DesignReport:
@@ -670,9 +1039,11 @@ class IsolatorProblem:
         from platvib.modes import dominant_dofs, modes
 
         rigid = self.spec.rigid()
-        peaks, at, rms_d, rms_a, arm_f = [], [], [], [], []
+        peaks, at, rms_d, rms_a, arm_f, ms3 = [], [], [], [], [], []
         for q in self.qs:
             lin = linearize(rigid, q)
+            if self.has_tool3d:
+                ms3.append(self._tool_ms(self.direct_tool_responses(lin)))
             h = frf(lin, self.output, self.frequency_hz).response[0]
             i = int(np.argmax(np.abs(h)))
             peaks.append(abs(h[i]))
@@ -698,6 +1069,7 @@ class IsolatorProblem:
             rms_displacement_m=float(rms_d[ir]),
             rms_acceleration_m_s2=float(max(rms_a)),
             rms_configuration=self.names[ir],
+            **self._tool3d_fields(np.array(ms3).T if ms3 else None),
         )
 
     def rms_convergence(self, stiffness: float, damping: float) -> float:
@@ -1017,6 +1389,9 @@ def design_isolator(
     tyre_damping: float | None = None,
     tradeoff_points: int = 25,
     grid: tuple[int, int] = (17, 11),
+    mounts: str = "scaled",
+    speed: float | None = None,
+    track_coherence: float = 0.0,
 ) -> IsolatorDesign:
     """Search the isolator stiffness and damping; the Python face of ``platvib isolate``.
 
@@ -1024,8 +1399,11 @@ def design_isolator(
         spec: The model (with an isolator, or give ``isolator_mass``).
         configurations: Configuration names, ``(name, q)`` pairs or q vectors (default
             the model's ``default``); the worst case over them is minimised.
-        objective: ``peak`` (largest |ee_z/ground| on ``frequency_hz``) or ``rms`` (RMS
-            ee_z displacement on ``psd`` over ``band_hz``).
+        objective: ``peak`` (largest |ee_z/ground| on ``frequency_hz``), ``rms`` (RMS
+            ee_z displacement on ``psd`` over ``band_hz``; in-phase ground on a rocking
+            platform) or ``rms3d`` (rocking platforms: 3-D RMS tool displacement
+            ``sqrt(rms_x^2 + rms_y^2 + rms_z^2)`` on ``psd`` as a travelling profile over
+            the wheels at ``speed``).
         frequency_hz: Grid of the peak objective and of the Bode diagrams [Hz] (default
             200 log-spaced points over 1-100 Hz).
         psd: The floor (default ISO 8608 class C at 1 m/s).
@@ -1036,6 +1414,14 @@ def design_isolator(
         tyre_damping: Tyre damping [N s/m].
         tradeoff_points: Stiffness points of the trade-off curve (0: none).
         grid: Coarse search grid (stiffness points, damping-ratio points).
+        mounts: Rocking platforms: ``scaled`` (default: every mount scaled together,
+            the model's stiffness ratios kept) or ``symmetric`` (one stiffness ``k / N``
+            and one damping ``c / N`` for each of the N mounts). In both, ``stiffness``,
+            ``damping`` and the bounds are the totals over the mounts, and the sag is
+            ``m g / sum k``.
+        speed: Travel speed of the travelling profile [m/s] (default the PSD's speed).
+        track_coherence: Left-right track correlation coefficient in [0, 1] (default 0:
+            uncorrelated tracks).
 
     Returns:
         The recommended isolator with before/after figures and the trade-off.
@@ -1066,13 +1452,18 @@ def design_isolator(
         psd=psd,
         band_hz=band_hz,
         reference_stiffness=math.sqrt(k_lo * k_hi),
+        mounts=mounts,
+        speed=speed,
+        track_coherence=track_coherence,
     )
     best, k_range = search(problem, bounds, grid=grid)
     evaluations = problem.evaluations
     c_best = problem.damping(best.stiffness, best.zeta)
     after = problem.report("recommended", best.stiffness, c_best)
     rigid = problem.rigid_report()
-    if had_isolator:
+    if had_isolator and problem.mount_mode == "symmetric":
+        before = problem.direct_report("current", work)  # its mounts need not be symmetric
+    elif had_isolator:
         from platvib.linear import damping_coefficient
 
         c_now = damping_coefficient(

@@ -8,6 +8,14 @@ or --psd FILE), over the isolator stiffness and damping ratio, with the static s
 [--zeta-min, --zeta-max] and the stiffness within [--k-min, --k-max]. With --tyre the
 unsprung mass stands on that tyre (given, not searched). Prints a before/after table
 and writes a Bode overlay and a trade-off plot to --out.
+
+Rocking platforms (motion = "heave-pitch-roll"): --mounts scaled (default) scales every
+mount together, keeping the model's stiffness ratios; --mounts symmetric gives every
+mount one stiffness and one damping. --objective rms3d minimises the tool's 3-D RMS
+displacement sqrt(rms_x^2 + rms_y^2 + rms_z^2) on the floor as a travelling profile over
+the wheels at --speed (rear wheels delayed by wheelbase/speed; left and right tracks
+with --track-coherence, default 0: uncorrelated). Stiffness, damping and the --k-min/
+--k-max bounds are totals over the mounts; the sag is that of the sprung body, m g / sum k.
 """
 
 from __future__ import annotations
@@ -31,7 +39,19 @@ def register(sub) -> None:
     )
     g.add_argument("--seed", type=int, default=0, help="seed of --samples (default 0)")
     o = p.add_argument_group("objective")
-    o.add_argument("--objective", choices=("peak", "rms"), default="peak", help="default: peak")
+    o.add_argument(
+        "--objective",
+        choices=("peak", "rms", "rms3d"),
+        default="peak",
+        help="default: peak; rms3d: 3-D tool RMS on a travelling profile (rocking platforms)",
+    )
+    o.add_argument(
+        "--track-coherence",
+        type=float,
+        default=0.0,
+        metavar="G",
+        help="left-right track correlation in [0, 1] of the travelling profile (default 0)",
+    )
     o.add_argument("--fmin", type=float, default=1.0, help="lowest frequency [Hz] (default 1)")
     o.add_argument("--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)")
     o.add_argument(
@@ -58,6 +78,13 @@ def register(sub) -> None:
         type=float,
         metavar="KG",
         help="unsprung mass [kg]: adds an isolator to a model without one",
+    )
+    c.add_argument(
+        "--mounts",
+        choices=("scaled", "symmetric"),
+        default="scaled",
+        help="rocking platforms: scale all mounts together (scaled, default) or one k and "
+        "one c for every mount (symmetric)",
     )
     c.add_argument("--tyre", type=float, metavar="N/M", help="tyre stiffness [N/m] (quarter car)")
     c.add_argument("--tyre-damping", type=float, metavar="N*S/M", help="tyre damping [N s/m]")
@@ -87,6 +114,12 @@ def _configurations(args, spec, q_arm):
     return [(args.config or ("q" if args.q else "default"), tuple(q_arm))]
 
 
+def _each(report, key: str, n: int):
+    """A per-mount value of the 'current' column: the mean (the model's mounts may differ)."""
+    value = getattr(report, key)
+    return None if value is None else value / n
+
+
 def _fmt(value, spec: str = ".4g") -> str:
     return "-" if value is None else format(value, spec)
 
@@ -107,8 +140,29 @@ def format_table(design) -> str:
         (f"RMS {p.output} acceleration [m/s^2]", b.rms_acceleration_m_s2, a.rms_acceleration_m_s2),
         ("static sag m g/k [m]", b.static_sag_m, a.static_sag_m),
     ]
+    if p.rocking:  # the paper's figures are those of the in-phase ground
+        rows = [
+            (label.replace(f"RMS {p.output}", f"RMS {p.output} in-phase"), b_, a_)
+            for label, b_, a_ in rows
+        ]
+        rows[-1] = ("static sag m g/sum k [m]", b.static_sag_m, a.static_sag_m)
+    if p.rocking and p.mount_mode == "symmetric":
+        n = p.mount_count
+        each = [
+            ("per mount (mean) stiffness [N/m]", _each(b, "stiffness", n), a.stiffness / n),
+            ("per mount (mean) damping [N s/m]", _each(b, "damping", n), a.damping / n),
+        ]
+        rows[2:2] = each
+    if p.has_tool3d:
+        rows += [
+            ("RMS ee_x travelling [m]", b.rms_ee_x_m, a.rms_ee_x_m),
+            ("RMS ee_y travelling [m]", b.rms_ee_y_m, a.rms_ee_y_m),
+            ("RMS ee_z travelling [m]", b.rms_ee_z_m, a.rms_ee_z_m),
+            ("3-D RMS tool travelling [m]", b.rms_3d_m, a.rms_3d_m),
+        ]
     import numpy as np
 
+    width = max([32] + [len(label) for label, _, _ in rows])
     f = p.frequency_hz
     grid = (
         "log" if f.size > 2 and np.allclose(np.diff(np.log(f)), np.log(f[1] / f[0])) else "linear"
@@ -121,10 +175,24 @@ def format_table(design) -> str:
         f"half-grid change {p.rms_convergence(a.stiffness, a.damping):.1e})",
         f"sprung mass {p.sprung_mass:.6g} kg; feasible k {design.stiffness_range[0]:.6g}-"
         f"{design.stiffness_range[1]:.6g} N/m; {design.evaluations} evaluations",
-        f"{'':32} {b.label:>14} {a.label:>14}",
+        f"{'':{width}} {b.label:>14} {a.label:>14}",
     ]
+    if p.rocking:
+        spread = (
+            "one stiffness and one damping each"
+            if p.mount_mode == "symmetric"
+            else "all scaled together, the model's ratios kept"
+        )
+        lines.insert(3, f"mounts: {p.mount_count}, {spread}; totals below unless 'per mount'")
+    if p.has_tool3d:
+        lines.insert(
+            4,
+            f"travelling profile at {p.speed:g} m/s, track coherence {p.track_coherence:g}; "
+            f"3-D RMS at the worst configuration "
+            f"(half-grid change {p.tool3d_convergence(a.stiffness, a.damping):.1e})",
+        )
     for label, before, after in rows:
-        lines.append(f"{label:32} {_fmt(before):>14} {_fmt(after):>14}")
+        lines.append(f"{label:{width}} {_fmt(before):>14} {_fmt(after):>14}")
     lines.append(
         f"objective value {design.value:.6g} "
         f"(worst at configuration {design.worst_configuration!r})"
@@ -163,6 +231,9 @@ def run(args) -> int:
         isolator_mass=args.isolator_mass,
         tyre_stiffness=args.tyre,
         tyre_damping=args.tyre_damping,
+        mounts=args.mounts,
+        speed=args.speed,
+        track_coherence=args.track_coherence,
     )
     files = []
     if not args.no_plots:

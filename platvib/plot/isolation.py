@@ -111,13 +111,24 @@ def isolation_tradeoff(design, *, path=None, title: str | None = None):
     )
     b = design.before
     if b.stiffness is not None:
-        now = b.peak_transmissibility if design.objective == "peak" else b.rms_displacement_m
+        now = {
+            "peak": b.peak_transmissibility,
+            "rms": b.rms_displacement_m,
+            "rms3d": b.rms_3d_m,
+        }[design.objective]
         ax.loglog([1e3 * b.static_sag_m], [now], "s", ms=8, color="tab:blue", label="current")
-    ax.set_xlabel("static sag of the isolator m g / k [mm]")
+    ax.set_xlabel(
+        "static sag of the sprung body m g / sum k [mm]"
+        if design.problem.rocking
+        else "static sag of the isolator m g / k [mm]"
+    )
     if design.objective == "peak":
         p = design.problem
         band = f"{p.frequency_hz[0]:g}-{p.frequency_hz[-1]:g} Hz"
         ax.set_ylabel(f"worst peak |{p.output} / ground| over {band} [m/m]")
+    elif design.objective == "rms3d":
+        p = design.problem
+        ax.set_ylabel(f"worst 3-D RMS tool displacement [m] (travelling, {p.speed:g} m/s)")
     else:
         ax.set_ylabel(f"worst RMS {design.problem.output} displacement [m]")
     ax.grid(True, which="both", alpha=0.3)
