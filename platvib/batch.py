@@ -48,6 +48,7 @@ import numpy as np
 
 from platvib.errors import ArgumentError
 from platvib.spec import ModelSpec
+from platvib.modes import damped_modes
 
 TWO_PI = 2.0 * math.pi
 
@@ -60,7 +61,7 @@ _FIELD_HELP = {
     "zeta": "damping ratios zeta1 ... zetaN of the damped modes",
     "mass": "effective-mass fractions mass_frac1 ... mass_fracN",
     "peak": "peak_ee_z [m/m] and its frequency peak_ee_z_hz [Hz] on the frequency grid",
-    "sag": "sag_m: magnitude of the static tool sag J K_spring^-1 g [m]",
+    "sag": "sag_m: magnitude of the static tool sag J K_joint^-1 g (joint compliance) [m]",
 }
 
 
@@ -473,6 +474,10 @@ class BatchEngine:
                 if "zeta" in fields:
                     sel = _select_damped(lam, n)
                     zeta = -sel.real / np.abs(sel)
+                    # a row with real roots has an overdamped mode: one entry per mode, as modes()
+                    for row in np.flatnonzero(np.any(sel.imag == 0, axis=1) & ~unstable):
+                        basis = np.linalg.eigh(kt[row])[1]
+                        zeta[row] = damped_modes(a[row], basis)[1]
                     zeta[unstable] = np.nan
                     for r in range(n):
                         out[f"zeta{r + 1}"] = zeta[:, r]
@@ -489,9 +494,10 @@ class BatchEngine:
                 peak_hz[unstable] = np.nan
                 out["peak_ee_z"] = peak
                 out["peak_ee_z_hz"] = peak_hz
-        if "sag" in fields:
+        if "sag" in fields:  # the design's J K_joint^-1 g: the arm joints deflect, nothing else
             gl = mats.gravity_load[:, fi]
-            dq = -gl / mats.K_spring[:, fi]
+            arm = self.free_idx >= mats.K_spring.shape[1] - len(self.spec.joints)
+            dq = np.where(arm, -gl / mats.K_spring[:, fi], 0.0)
             sag = np.einsum("nai,ni->na", mats.tool_jacobian[:, :, fi], dq)
             out["sag_m"] = np.linalg.norm(sag, axis=1)
         return out

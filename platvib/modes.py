@@ -32,6 +32,8 @@ class Modes:
             ``Im`` (an overdamped mode gives two real ones) [1/s].
         participation: Participation factors ``phi_r^T M r`` for rigid vertical motion r [kg^0.5].
         total_mass: Mass that moves with rigid vertical motion ``r^T M r`` [kg].
+        damped_hz: One damped frequency per mode [Hz] (0 for an overdamped mode).
+        zeta: One damping ratio per mode (above 1 for an overdamped mode).
     """
 
     linear: LinearModel
@@ -40,6 +42,8 @@ class Modes:
     eigenvalues: np.ndarray
     participation: np.ndarray
     total_mass: float
+    damped_hz: np.ndarray
+    zeta: np.ndarray
 
     @property
     def natural_frequencies_hz(self) -> np.ndarray:
@@ -48,13 +52,19 @@ class Modes:
 
     @property
     def damped_frequencies_hz(self) -> np.ndarray:
-        """Damped natural frequencies ``Im(lambda)/2 pi`` [Hz]."""
-        return self.eigenvalues.imag / TWO_PI
+        """Damped natural frequencies ``Im(lambda)/2 pi`` [Hz], one per mode, ascending.
+
+        An overdamped mode (two real roots) has damped frequency 0 and comes first.
+        """
+        return self.damped_hz
 
     @property
     def damping_ratios(self) -> np.ndarray:
-        """Damping ratios ``-Re(lambda)/|lambda|`` of the damped modes."""
-        return -self.eigenvalues.real / np.abs(self.eigenvalues)
+        """Damping ratios ``-Re(lambda)/|lambda|``, one per mode, in the order of
+        :attr:`damped_frequencies_hz`. An overdamped mode with real roots ``l1, l2`` has
+        ``zeta = -(l1 + l2) / (2 sqrt(l1 l2))`` (> 1), the ratio of the equivalent
+        ``s^2 + 2 zeta omega_n s + omega_n^2``."""
+        return self.zeta
 
     @property
     def effective_mass(self) -> np.ndarray:
@@ -66,11 +76,13 @@ class Modes:
         """Effective modal mass as a fraction of the vertically moving mass."""
         return self.effective_mass / self.total_mass
 
-    def static_sag(self, joints_only: bool = False) -> np.ndarray:
-        """Static sag of the tool under gravity, ``J K^-1 g``, ground axes [m].
+    def static_sag(self, joints_only: bool = True) -> np.ndarray:
+        """Static sag of the tool under gravity, ``J dq`` with ``dq = -K_joint^-1 g``, ground
+        axes [m]: the accuracy lost to joint compliance (the design's definition).
 
         Args:
-            joints_only: Use only the arm joints' compliance (isolator and tyre rigid).
+            joints_only: True (default): only the arm joints deflect. False: every spring
+                (isolator and tyre too), i.e. where the tool ends up on the loaded platform.
         """
         return static_sag(self.linear, joints_only=joints_only)
 
@@ -116,7 +128,7 @@ class Modes:
             "effective_mass_kg": self.effective_mass.tolist(),
             "dominant_dof": [lin.free_names[i] for i in dominant_dofs(self)],
             "static_sag_m": self.static_sag().tolist(),
-            "joint_sag_m": self.static_sag(joints_only=True).tolist(),
+            "total_sag_m": self.static_sag(joints_only=False).tolist(),
             "tool_position_m": lin.tool_position.tolist(),
             "residual": self.residual(),
         }
@@ -209,15 +221,17 @@ def _select(lam: np.ndarray) -> np.ndarray:
     return out.real + 1j * np.where(np.abs(out.imag) <= 1e-9 * np.abs(out), 0.0, out.imag)
 
 
-def static_sag(lin: LinearModel, joints_only: bool = False) -> np.ndarray:
-    """Static sag of the tool under gravity ``J K_spring^-1 g`` in the ground frame [m].
+def static_sag(lin: LinearModel, joints_only: bool = True) -> np.ndarray:
+    """Static sag of the tool under gravity ``J dq``, ``dq = -K^-1 g(q)``, ground frame [m].
 
-    The springs deflect by ``dq = -K_spring^-1 g(q)`` under the gravity load at the
-    configuration, and the tool moves by ``J dq``: the accuracy lost to compliance.
+    The springs deflect by ``dq = -K^-1 g(q)`` under the gravity load at the configuration
+    (K the spring stiffness, without the gravity stiffness: a first-order estimate), and the
+    tool moves by ``J dq``: the accuracy lost to compliance.
 
     Args:
         lin: The linear model.
-        joints_only: Only the arm joints deflect (isolator and tyre held rigid).
+        joints_only: True (default, the design's ``J K_joint^-1 g``): only the arm joints
+            deflect, isolator and tyre held rigid. False: every spring deflects.
     """
     g = lin.gravity_load
     k = np.diag(lin.K_spring).copy()
@@ -251,6 +265,15 @@ def modes(lin: LinearModel) -> Modes:
     if free_idx is None:
         free_idx = lin._cache["free_idx"] = [lin.dof_names.index(n) for n in lin.free_names]
     participation = phi.T @ lin.M_full[free_idx, 0]
+    if lam.size and np.any(lam.imag == 0):  # an overdamped mode: pair its two real roots
+        n = lin.n
+        a = np.zeros((2 * n, 2 * n))
+        a[:n, n:] = np.eye(n)
+        a[n:, :n].flat[:: n + 1] = -(omega**2)
+        a[n:, n:] = -(phi.T @ lin.C @ phi)
+        damped_hz, zeta = damped_modes(a)
+    else:
+        damped_hz, zeta = lam.imag / TWO_PI, -lam.real / np.abs(lam)
     return Modes(
         linear=lin,
         omega=omega,
@@ -258,7 +281,58 @@ def modes(lin: LinearModel) -> Modes:
         eigenvalues=lam,
         participation=participation,
         total_mass=float(lin.M_full[0, 0]),
+        damped_hz=damped_hz,
+        zeta=zeta,
     )
+
+
+def damped_modes(a: np.ndarray, basis: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One damped frequency [Hz] and damping ratio per mode of a first-order system.
+
+    A complex pair ``lambda, conj(lambda)`` is one mode: ``Im(lambda)/2 pi`` and
+    ``-Re(lambda)/|lambda|``. Two real roots ``l1, l2`` are one overdamped mode: frequency 0
+    and ``zeta = -(l1 + l2)/(2 sqrt(l1 l2))``; the two roots of a mode are found by the
+    undamped mode that dominates their eigenvectors.
+
+    Args:
+        a: The 2n x 2n first-order matrix ``[[0, I], [-K~, -C~]]``.
+        basis: Maps its displacement coordinates to modal coordinates (``x_modal =
+            basis^T x``); None if they are modal already.
+
+    Returns:
+        ``(damped_hz, zeta)``, each of length n, by ascending damped frequency (overdamped
+        modes first) and then ascending ``|lambda|``.
+    """
+    n = a.shape[0] // 2
+    lam, vec = np.linalg.eig(a)
+    tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
+    real = np.abs(lam.imag) <= tol
+    upper = lam[(lam.imag > tol) & ~real]
+    fd = list(upper.imag / TWO_PI)
+    zeta = list(-upper.real / np.abs(upper))
+    wn = list(np.abs(upper))
+    roots = lam.real[real]
+    if roots.size:
+        disp = vec[:n, real]
+        if basis is not None:
+            disp = basis.T @ disp
+        owner = np.argmax(np.abs(disp), axis=0)
+        groups: dict[int, list[float]] = {}
+        for o, r in zip(owner, roots):
+            groups.setdefault(int(o), []).append(float(r))
+        if all(len(g) == 2 for g in groups.values()):
+            pairs = list(groups.values())
+        else:  # ambiguous ownership: pair the sorted roots in turn
+            srt = np.sort(roots)
+            pairs = [list(srt[i : i + 2]) for i in range(0, srt.size - 1, 2)]
+        for l1, l2 in pairs:
+            w = float(np.sqrt(l1 * l2))
+            fd.append(0.0)
+            zeta.append(-(l1 + l2) / (2.0 * w))
+            wn.append(w)
+    fd_a, zeta_a, wn_a = np.array(fd), np.array(zeta), np.array(wn)
+    order = np.lexsort((wn_a, fd_a))
+    return fd_a[order], zeta_a[order]
 
 
 _LAPACK: tuple | None = None

@@ -127,6 +127,17 @@ def test_paper_model_rows_equal_pinocchio(rigid, gravity):
     assert_rows_equal(engine.evaluate(q), reference_rows(spec, q, engine.frequency_hz))
 
 
+def test_overdamped_isolator_rows_equal_pinocchio():
+    """An overdamped isolator mode gives one entry (zeta > 1), as platvib.modes does."""
+    spec = load_model("paper").with_isolator(damping_ratio=1.5)
+    q = np.random.default_rng(11).uniform(-math.pi, math.pi, (6, 6))
+    out = BatchEngine(spec).evaluate(q, ("zeta",))
+    for i in range(q.shape[0]):
+        ref = modes(linearize(spec, q[i])).damping_ratios
+        assert ref.size == 7 and ref[0] > 1.0
+        np.testing.assert_allclose([out[f"zeta{r + 1}"][i] for r in range(7)], ref, rtol=1e-9)
+
+
 def test_matrices_equal_pinocchio():
     spec = load_model("paper")
     q = np.random.default_rng(3).uniform(-math.pi, math.pi, (6, 6))

@@ -93,14 +93,16 @@ def test_damping_ratio_rule_on_the_slider():
 
 
 def test_overdamped_slider_gives_two_real_eigenvalues():
-    """zeta = 2: lambda = omega_n (-zeta +- sqrt(zeta^2 - 1)), both real, ascending in |lambda|."""
+    """zeta = 2: lambda = omega_n (-zeta +- sqrt(zeta^2 - 1)), both real, ascending in |lambda|;
+    reported as one mode with damped frequency 0 and zeta = 2."""
     result = modes(linearize(_prismatic(damping=None, damping_ratio=2.0), [0.0]))
     omega_n = math.sqrt(K1 / M1)
     expected = omega_n * np.array([-2.0 + math.sqrt(3.0), -2.0 - math.sqrt(3.0)])
     assert_rel(result.eigenvalues, expected + 0j, what="real eigenvalues")
     assert np.all(result.eigenvalues.imag == 0)
-    assert_rel(result.damping_ratios, [1.0, 1.0], what="zeta of real roots")
-    assert np.all(result.damped_frequencies_hz == 0)
+    # the two real roots are one overdamped mode: one entry, the equivalent zeta
+    assert_rel(result.damping_ratios, [2.0], what="zeta of the overdamped mode")
+    assert result.damped_frequencies_hz.tolist() == [0.0]
 
 
 def test_prismatic_transmissibility():
@@ -232,8 +234,8 @@ def test_pendulum_static_sag_on_the_isolator():
     joint = np.array([-LP * math.sin(phi) * dq, 0.0, LP * math.cos(phi) * dq])
     sink = np.array([0.0, 0.0, -(80.0 + MP) * G / k_iso])
     scale = np.abs(joint + sink).max()
-    assert np.abs(result.static_sag() - (joint + sink)).max() <= REL * scale
-    assert np.abs(result.static_sag(joints_only=True) - joint).max() <= REL * scale
+    assert np.abs(result.static_sag(joints_only=False) - (joint + sink)).max() <= REL * scale
+    assert np.abs(result.static_sag() - joint).max() <= REL * scale
 
 
 def test_slider_static_sag():

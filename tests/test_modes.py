@@ -171,3 +171,24 @@ def test_eigenvalue_selection_rule():
         keys = list(zip(fast.imag, np.abs(fast)))
         assert keys == sorted(keys)
         assert np.all(fast.imag >= 0)
+
+
+def test_overdamped_mode_is_one_entry_paired_with_its_own_roots():
+    """An overdamped isolator (zeta = 1.5 on the sprung mass) gives exactly one damped entry
+    per mode; its two real roots combine into zeta close to 1.5 (the arm barely changes the
+    isolator mode), and the arm modes keep their own light damping."""
+    from platvib.linear import linearize
+    from platvib.modes import modes
+    from platvib.spec import load_model
+
+    spec = load_model("paper").with_isolator(damping_ratio=1.5)
+    result = modes(linearize(spec))
+    n = result.linear.n
+    assert result.damped_frequencies_hz.shape == (n,) and result.damping_ratios.shape == (n,)
+    assert result.damped_frequencies_hz[0] == 0.0
+    assert abs(result.damping_ratios[0] - 1.5) < 0.05
+    assert np.all(result.damping_ratios[1:] < 0.2)
+    roots = result.eigenvalues[result.eigenvalues.imag == 0].real
+    assert roots.size == 2
+    assert np.isclose(result.damping_ratios[0], -(roots.sum()) / (2 * np.sqrt(roots.prod())))
+    assert np.all(np.diff(result.damped_frequencies_hz) >= 0)

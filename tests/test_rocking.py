@@ -181,7 +181,7 @@ def test_static_sag_on_mounts():
     weight = M_P * 9.81
     for k in ([2e4, 2e4, 2.5e4, 2.5e4], [2e4, 3e4, 2.5e4, 4e4]):
         spec = box_model([(x, y, kk) for (x, y), kk in zip(pts, k)], pts, gravity=9.81)
-        sag = modes(linearize(spec)).static_sag()
+        sag = modes(linearize(spec)).static_sag(joints_only=False)
         k_hand = sum(kk * np.outer([1, -x, y], [1, -x, y]) for (x, y), kk in zip(pts, k))
         assert sag[2] == pytest.approx(-weight * np.linalg.inv(k_hand)[0, 0], rel=1e-9)
         if k[0] == k[1]:

@@ -16,13 +16,14 @@ def register(sub) -> None:
 
 
 def format_modes(result) -> str:
-    """A readable table of the modes."""
+    """A readable table of the modes: undamped modes beside the damped ones."""
     lin = result.linear
     lines = [
         f"model {lin.spec.name} ({lin.variant}, gravity {'on' if lin.gravity else 'off'}), "
         f"input {lin.input_name}",
         "q = " + ", ".join(f"{k}={v:.4g}" for k, v in lin.q.items()),
-        f"{'mode':>4} {'f_n [Hz]':>11} {'f_d [Hz]':>11} {'zeta':>8} {'m_eff':>8}  dominant",
+        f"{'':>4} {'undamped modes':^31} | {'damped modes':^20}",
+        f"{'mode':>4} {'f_n [Hz]':>11} {'m_eff':>8}  {'dominant':<8} | {'f_d [Hz]':>11} {'zeta':>8}",
     ]
     from platvib.modes import dominant_dofs
 
@@ -30,15 +31,17 @@ def format_modes(result) -> str:
     fd = result.damped_frequencies_hz
     zeta = result.damping_ratios
     for i, fn in enumerate(result.natural_frequencies_hz):
-        fdi = f"{fd[i]:11.4f}" if i < fd.size else " " * 11
-        zi = f"{zeta[i]:8.4f}" if i < zeta.size else " " * 8
         lines.append(
-            f"{i + 1:>4} {fn:11.4f} {fdi} {zi} {result.effective_mass_fraction[i]:8.5f}"
-            f"  {lin.free_names[dom[i]]}"
+            f"{i + 1:>4} {fn:11.4f} {result.effective_mass_fraction[i]:8.5f}  "
+            f"{lin.free_names[dom[i]]:<8} | {fd[i]:11.4f} {zeta[i]:8.4f}"
         )
     sag = result.static_sag()
     lines.append(
         "static tool sag [mm]: " + ", ".join(f"{a}={1e3 * v:+.3f}" for a, v in zip("xyz", sag))
+    )
+    lines.append(
+        "(m_eff: effective-mass fraction for vertical ground motion; damped modes ascending, "
+        "an overdamped one has f_d = 0)"
     )
     return "\n".join(lines)
 
