@@ -54,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
                 continue
             raise
         module.register(sub)
+    for choice in sub.choices.values():  # docstrings are RST; help text is plain
+        if choice.description:
+            choice.description = choice.description.replace("``", "")
     return parser
 
 
@@ -69,11 +72,18 @@ def main(argv: list[str] | None = None) -> int:
     except PlatvibError as exc:
         sys.stderr.write(f"platvib {args.command}: error: {exc}\n")
         return 2
+    except BrokenPipeError:  # stdout closed early (e.g. | head): not an error
+        return 0
+    except OSError as exc:  # a file the user named cannot be read or written
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        sys.stderr.write(f"platvib {args.command}: error: {where}{exc.strerror or exc}\n")
+        return 2
+    except MemoryError:
+        sys.stderr.write(f"platvib {args.command}: error: out of memory: ask for less\n")
+        return 2
     except KeyboardInterrupt:
         sys.stderr.write(f"platvib {args.command}: interrupted\n")
         return 130
-    except BrokenPipeError:
-        return 0
     return int(status or 0)
 
 

@@ -7,7 +7,9 @@ displacement power spectral density (PSD). Three kinds are offered:
   ``n0 = 0.1`` cycles/m and the class's geometric-mean ``G_d(n0)`` (A 16e-6 m^3, each
   class 4x the previous: B 64e-6 ... H 262144e-6 m^3). Driven over at a speed ``v``
   [m/s] the ground under the wheel has the temporal PSD ``G(f) = G_d(f/v) / v``
-  [m^2/Hz] (so ``G(f) = G_d(n0) n0^2 v / f^2``).
+  [m^2/Hz] (so ``G(f) = G_d(n0) n0^2 v / f^2``). ISO 8608 classifies 0.011-2.83
+  cycles/m; the power law is used beyond that range (short wavelengths at the
+  frequencies of the arm) as an extrapolation, without tyre enveloping.
 - white: a constant ``G(f) = S0`` [m^2/Hz];
 - a table from a CSV file (temporal ``frequency_hz,psd`` or spatial ``n,gd``).
 
@@ -37,6 +39,10 @@ import numpy as np
 
 from platvib.errors import ArgumentError, DataError
 
+#: Spatial frequencies ISO 8608 classifies [cycles/m] (wavelengths 0.35-90 m).
+ISO_CLASSIFIED_N = (0.011, 2.83)
+#: Travel speeds accepted for a ground profile [m/s].
+ISO_SPEED_RANGE = (1e-3, 100.0)
 #: Reference spatial frequency of ISO 8608 [cycles/m].
 ISO_N0 = 0.1
 #: Geometric-mean G_d(n0) of the ISO 8608 classes [m^3] (each class 4x the previous).
@@ -81,6 +87,12 @@ class ISO8608PSD:
             )
         object.__setattr__(self, "road_class", letter)
         object.__setattr__(self, "speed", _check_positive(self.speed, "--speed", "speed [m/s]"))
+        if not ISO_SPEED_RANGE[0] <= self.speed <= ISO_SPEED_RANGE[1]:
+            raise ArgumentError(
+                f"speed {self.speed:g} m/s is outside {ISO_SPEED_RANGE[0]:g}-"
+                f"{ISO_SPEED_RANGE[1]:g} m/s, where a ground profile PSD means something",
+                field="--speed",
+            )
         w = float(self.waviness)
         if not math.isfinite(w) or w <= 0:
             raise ArgumentError(f"waviness must be > 0, got {self.waviness!r}", field="waviness")
@@ -105,7 +117,19 @@ class ISO8608PSD:
         return self.spatial(f / self.speed) / self.speed
 
     def check_band(self, band_hz: tuple[float, float]) -> None:
-        """Every band 0 < f_lo < f_hi is valid (the power law has no end)."""
+        """Every band 0 < f_lo < f_hi is accepted (the power law has no end).
+
+        ISO 8608 classifies roads over 0.011-2.83 cycles/m (wavelengths 0.35-90 m); at
+        1 m/s a 1-100 Hz band is 1-100 cycles/m, far beyond it: the power law is then an
+        extrapolation to short wavelengths, and a tyre's enveloping of them is not modelled.
+        :meth:`classified_fraction` says how much of a band lies in the classified range.
+        """
+
+    def classified_fraction(self, band_hz: tuple[float, float]) -> float:
+        """Share (in log frequency) of a band whose spatial frequency ISO 8608 classifies."""
+        lo, hi = (math.log(f / self.speed) for f in band_hz)
+        a, b = (math.log(n) for n in ISO_CLASSIFIED_N)
+        return max(0.0, min(hi, b) - max(lo, a)) / (hi - lo)
 
 
 @dataclass(frozen=True)

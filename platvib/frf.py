@@ -19,6 +19,33 @@ from platvib.linear import LinearModel
 TWO_PI = 2.0 * math.pi
 
 
+#: Highest frequency a grid may reach [Hz].
+MAX_FREQUENCY_HZ = 1.0e6
+
+
+def check_stable(lin: LinearModel) -> None:
+    """Refuse a statically unstable linear model: it has no steady-state response.
+
+    Raises:
+        UnstableError: K is not positive definite on the free DOFs.
+    """
+    if lin._cache.get("stable"):
+        return
+    try:
+        np.linalg.cholesky(lin.K)
+    except np.linalg.LinAlgError:
+        from platvib.errors import UnstableError
+
+        w2 = np.linalg.eigvalsh(lin.K)[0]
+        raise UnstableError(
+            f"the configuration is statically unstable (the stiffness matrix has the eigenvalue "
+            f"{w2:.6g}: gravity stiffness exceeds the springs): no steady-state response exists",
+            file=lin.spec.source,
+            field="q",
+        ) from None
+    lin._cache["stable"] = True
+
+
 def frequency_grid(
     fmin_hz: float = 1.0, fmax_hz: float = 100.0, points: int = 100, log: bool = False
 ) -> np.ndarray:
@@ -34,6 +61,12 @@ def frequency_grid(
     ):
         raise ArgumentError(
             f"need 0 < fmin < fmax, got fmin={fmin_hz:g}, fmax={fmax_hz:g}", field="--fmin/--fmax"
+        )
+    if fmax_hz > MAX_FREQUENCY_HZ:
+        raise ArgumentError(
+            f"fmax={fmax_hz:g} Hz is beyond {MAX_FREQUENCY_HZ:g} Hz: a rigid-body model means "
+            "nothing there",
+            field="--fmax",
         )
     if points < 2 or points > 10_000_000:
         raise ArgumentError(f"need 2 to 10^7 points, got {points}", field="--points")
@@ -130,6 +163,7 @@ def response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:
         lin: The linear model.
         omega: Angular frequencies [rad/s].
     """
+    check_stable(lin)
     w = np.asarray(omega, dtype=float)
     n = lin.n
     w2 = (w * w)[:, None]
@@ -173,6 +207,44 @@ def frf(
     )
 
 
+def refine_peak(
+    lin: LinearModel, output: str, frequency_hz: np.ndarray, *, xtol_hz: float = 1e-9
+) -> tuple[float, float]:
+    """The largest |H| of an output, refined between grid points.
+
+    The grid's largest value brackets a local maximum between its two neighbours; a bounded
+    scalar search (Brent) then finds it to ``xtol_hz`` times its frequency. A coarse grid
+    (the paper's 1 Hz spacing) can miss a lightly damped peak by several per cent.
+
+    Args:
+        lin: The linear model.
+        output: Output name.
+        frequency_hz: The grid [Hz], ascending.
+        xtol_hz: Relative tolerance on the peak frequency.
+
+    Returns:
+        ``(magnitude, frequency_hz)`` of the refined peak (never below the grid's).
+    """
+    from scipy.optimize import minimize_scalar
+
+    freq = np.asarray(frequency_hz, dtype=float)
+    grid = np.abs(frf(lin, output, freq).response[0])
+    i = int(np.argmax(grid))
+    lo, hi = freq[max(i - 1, 0)], freq[min(i + 1, freq.size - 1)]
+    if hi <= lo:
+        return float(grid[i]), float(freq[i])
+
+    def neg(f: float) -> float:
+        return -float(np.abs(frf(lin, output, np.array([f])).response[0, 0]))
+
+    res = minimize_scalar(
+        neg, bounds=(lo, hi), method="bounded", options={"xatol": xtol_hz * freq[i]}
+    )
+    if -res.fun > grid[i]:
+        return float(-res.fun), float(res.x)
+    return float(grid[i]), float(freq[i])
+
+
 # --------------------------------------------------------------------------- inputs per wheel
 
 
@@ -183,6 +255,7 @@ def input_response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:
         lin: The linear model (its :meth:`~platvib.linear.LinearModel.input_matrices`).
         omega: Angular frequencies [rad/s].
     """
+    check_stable(lin)
     w = np.asarray(omega, dtype=float)
     big_m, big_c, big_k, _ = lin.input_matrices()
     jw = 1j * w[:, None, None]

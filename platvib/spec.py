@@ -815,6 +815,8 @@ def resolve_model_path(name_or_path: str | Path) -> Path:
     path = Path(text)
     if path.is_file():
         return path
+    if path.is_dir():
+        raise ModelNotFoundError("is a directory, not a model file", file=text)
     raise ModelNotFoundError(
         f"no such model file, and not a built-in model (built-in: {', '.join(builtin_models())})",
         file=text,

@@ -22,9 +22,20 @@ def test_modes_json_has_the_design_keys(capsys):
     status, out, err = run_cli(capsys, "modes", "--json")
     assert status == 0
     doc = json.loads(out)
-    for key in ("model", "variant", "gravity", "q", "input_dof", "dof_names",
-                "natural_frequencies_hz", "damped_frequencies_hz", "damping_ratios",
-                "mode_shapes", "effective_mass_fraction", "static_sag_m"):
+    for key in (
+        "model",
+        "variant",
+        "gravity",
+        "q",
+        "input_dof",
+        "dof_names",
+        "natural_frequencies_hz",
+        "damped_frequencies_hz",
+        "damping_ratios",
+        "mode_shapes",
+        "effective_mass_fraction",
+        "static_sag_m",
+    ):
         assert key in doc
     assert doc["model"] == "paper" and doc["variant"] == "isolated" and doc["gravity"] is True
     assert doc["input_dof"] == "z_u"
@@ -36,8 +47,9 @@ def test_modes_json_has_the_design_keys(capsys):
 
 
 def test_modes_flags(capsys):
-    _, out, _ = run_cli(capsys, "modes", "--rigid", "--no-gravity", "--json",
-                        "--q=-1.2,0.5,0.3,0.2,0.1,0.4")
+    _, out, _ = run_cli(
+        capsys, "modes", "--rigid", "--no-gravity", "--json", "--q=-1.2,0.5,0.3,0.2,0.1,0.4"
+    )
     doc = json.loads(out)
     assert doc["variant"] == "rigid" and doc["gravity"] is False and doc["input_dof"] == "z_s"
     assert doc["q"]["theta1"] == -1.2 and len(doc["natural_frequencies_hz"]) == 6
@@ -49,12 +61,32 @@ def test_modes_flags(capsys):
 def test_frf_json_csv_and_plot(capsys, tmp_path):
     csv = tmp_path / "h.csv"
     png = tmp_path / "h.png"
-    status, out, err = run_cli(capsys, "frf", "--output", "theta6", "--points", "50", "--log",
-                               "--csv", str(csv), "--plot", str(png), "--json")
+    status, out, err = run_cli(
+        capsys,
+        "frf",
+        "--output",
+        "theta6",
+        "--points",
+        "50",
+        "--log",
+        "--csv",
+        str(csv),
+        "--plot",
+        str(png),
+        "--json",
+    )
     assert status == 0
     doc = json.loads(out)
-    assert set(doc) >= {"input", "output", "units", "frequency_hz", "magnitude", "phase_deg",
-                        "real", "imag"}
+    assert set(doc) >= {
+        "input",
+        "output",
+        "units",
+        "frequency_hz",
+        "magnitude",
+        "phase_deg",
+        "real",
+        "imag",
+    }
     assert doc["input"] == "z_u" and doc["output"] == "theta6" and doc["units"] == "rad/m"
     assert len(doc["frequency_hz"]) == 50
     assert np.allclose(np.hypot(doc["real"], doc["imag"]), doc["magnitude"])
@@ -69,8 +101,13 @@ def test_analyze_writes_the_main_job(capsys, tmp_path):
     status, out, _ = run_cli(capsys, "analyze", "--out", str(out_dir))
     assert status == 0
     assert "rigid" in out and "isolated" in out
-    for name in ("bode_theta6.png", "bode_ee_z.png", "summary.json",
-                 "frf_rigid_ee_z.csv", "frf_isolated_theta6.csv"):
+    for name in (
+        "bode_theta6.png",
+        "bode_ee_z.png",
+        "summary.json",
+        "frf_rigid_ee_z.csv",
+        "frf_isolated_theta6.csv",
+    ):
         assert (out_dir / name).is_file(), name
     summary = json.loads((out_dir / "summary.json").read_text())
     assert set(summary["variants"]) == {"rigid", "isolated"}
@@ -95,6 +132,12 @@ BAD_ARGS = [
     (["frf", "--points", "1"], "points"),
     (["modes", "--config", "home", "--q=0,0,0,0,0,0"], "not both"),
     (["nonsense"], "invalid choice"),
+    (["frf", "--fmax", "1e300", "--log"], "beyond"),
+    (["frf", "--csv", "/proc/no/such/dir/h.csv"], "No such file"),
+    (["frf", "--plot", "h.txt"], "must end in .png"),
+    (["analyze", "--out", "/proc/no/such/dir"], "No such file"),
+    (["modes", "/"], "is a directory"),
+    (["frf", "--iso-class", "C", "--speed", "1e300"], "--speed"),
     (["modes", "--bogus"], "unrecognized"),
 ]
 
@@ -115,10 +158,29 @@ def test_user_errors_are_one_line_and_exit_2(capsys, argv, words):
 def test_bad_model_file_from_a_real_process(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("name = 'x'\n[platform]\nmass = -1\n")
-    proc = subprocess.run([sys.executable, "-m", "platvib", "modes", str(bad), "--json"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "platvib", "modes", str(bad), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.count("\n") == 1
     assert str(bad) in proc.stderr and "platform.mass" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_statically_unstable_configuration_has_no_frequency_response(capsys, tmp_path):
+    """A joint spring far below its gravity stiffness: modes and frf refuse it (exit 2)."""
+    text = open(
+        __import__("platvib.spec", fromlist=["BUILTIN_DIR"]).BUILTIN_DIR / "paper.toml"
+    ).read()
+    text = text.replace("stiffness = 10000.0", "stiffness = 1.0", 2)
+    path = tmp_path / "weak.toml"
+    path.write_text(text)
+    for command in (["modes"], ["frf", "--output", "ee_z"]):
+        status, out, err = run_cli(capsys, *command, str(path), "--json")
+        assert status == 2 and out == "" and "statically unstable" in err, command
+    status, out, _ = run_cli(capsys, "frf", str(path), "--no-gravity", "--json")
+    assert status == 0 and json.loads(out)["output"] == "ee_z"

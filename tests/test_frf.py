@@ -247,3 +247,20 @@ def test_turned_wrist_decouples_theta6(paper, rigid):
     col = list(lin.free_names).index("theta6")
     assert np.delete(np.abs(lin.M[:, col]), col).max() <= 1e-12 * lin.M[col, col]
     assert np.delete(np.abs(lin.K[:, col]), col).max() <= 1e-12 * lin.K[col, col]
+
+
+def test_refined_peak_beats_the_coarse_grid_and_matches_a_fine_one():
+    """The paper's 1 Hz grid misses the isolator peak of ee_z; refine_peak finds the value a
+    10^5-point grid finds (to its resolution), never below the coarse grid's."""
+    from platvib.frf import refine_peak
+    from platvib.spec import load_model
+
+    lin = linearize(load_model("paper"))
+    coarse = frequency_grid(1.0, 100.0, 100)
+    grid_mag, _ = frf(lin, "ee_z", coarse).peak()
+    mag, at_hz = refine_peak(lin, "ee_z", coarse)
+    fine = frequency_grid(3.0, 5.0, 100001)
+    fine_mag, fine_hz = frf(lin, "ee_z", fine).peak()
+    assert mag >= grid_mag * (1 + 1e-3)
+    assert abs(mag - fine_mag) <= 1e-9 * fine_mag
+    assert abs(at_hz - fine_hz) <= 2 * (fine[1] - fine[0])

@@ -48,7 +48,7 @@ def analyze(
     points: int = 100,
 ) -> dict:
     """The main job as a function: returns the summary and writes files to ``out``."""
-    from platvib.frf import frequency_grid, frf
+    from platvib.frf import frequency_grid, frf, refine_peak
     from platvib.linear import linearize
     from platvib.modes import modes
 
@@ -72,9 +72,16 @@ def analyze(
         results.append(res)
         responses.append(resp)
         entry = res.summary()
-        entry["peaks"] = {
-            name: dict(zip(("magnitude", "frequency_hz"), resp.peak(name))) for name in outputs
-        }
+        entry["peaks"] = {}
+        for name in outputs:
+            grid_mag, grid_hz = resp.peak(name)
+            mag, at_hz = refine_peak(lin, name, freq)
+            entry["peaks"][name] = {
+                "magnitude": mag,
+                "frequency_hz": at_hz,
+                "grid_magnitude": grid_mag,
+                "grid_frequency_hz": grid_hz,
+            }
         summary["variants"][lin.variant] = entry
     if out is not None:
         import json
@@ -252,7 +259,8 @@ def run(args) -> int:
         for name, peak in entry["peaks"].items():
             print(
                 f"peak |{res.linear.input_name} -> {name}| = {peak['magnitude']:.5g} "
-                f"at {peak['frequency_hz']:.4g} Hz"
+                f"at {peak['frequency_hz']:.4g} Hz (on the grid: {peak['grid_magnitude']:.5g} "
+                f"at {peak['grid_frequency_hz']:.4g} Hz)"
             )
         print()
     for f in summary["files"]:

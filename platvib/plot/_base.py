@@ -23,6 +23,11 @@ def save(fig, path: str | os.PathLike | None) -> None:
     if path is None:
         return
     path = Path(path)
+    if path.suffix.lower() != ".png":
+        from platvib.errors import ArgumentError
+
+        plt.close(fig)
+        raise ArgumentError("a figure file must end in .png", file=str(path))
     if path.parent and not path.parent.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120, bbox_inches="tight")
