@@ -184,3 +184,14 @@ def test_statically_unstable_configuration_has_no_frequency_response(capsys, tmp
         assert status == 2 and out == "" and "statically unstable" in err, command
     status, out, _ = run_cli(capsys, "frf", str(path), "--no-gravity", "--json")
     assert status == 0 and json.loads(out)["output"] == "ee_z"
+
+
+def test_modes_plot_and_gif(capsys, tmp_path):
+    png, gif = tmp_path / "m.png", tmp_path / "m.gif"
+    status, out, err = run_cli(
+        capsys, "modes", "--rigid", "--plot", str(png), "--gif", str(gif), "--mode", "2", "--json"
+    )
+    assert status == 0 and json.loads(out)["variant"] == "rigid"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and gif.read_bytes()[:6] == b"GIF89a"
+    status, _, err = run_cli(capsys, "modes", "--gif", str(gif), "--mode", "99")
+    assert status == 2 and "--mode" in err

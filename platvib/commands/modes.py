@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.commands._common import add_model_args, emit_json, load
+from platvib.commands._common import add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -12,6 +12,9 @@ def register(sub) -> None:
         description=__doc__,
     )
     add_model_args(p)
+    p.add_argument("--plot", metavar="FILE.png", help="draw the first mode shapes on the arm")
+    p.add_argument("--gif", metavar="FILE.gif", help="animate one mode (see --mode)")
+    p.add_argument("--mode", type=int, default=1, help="mode of --gif, 1-based (default 1)")
     p.set_defaults(func=run)
 
 
@@ -52,6 +55,23 @@ def run(args) -> int:
 
     spec, q = load(args)
     result = modes(linearize(spec, q))
+    if args.plot:
+        from platvib.plot import mode_shapes
+
+        mode_shapes(
+            result, path=args.plot, title=f"{spec.name} ({result.linear.variant}): mode shapes"
+        )
+        info(args, f"wrote {args.plot}")
+    if args.gif:
+        from platvib.errors import ArgumentError
+        from platvib.plot import animate_mode
+
+        if not 1 <= args.mode <= result.linear.n:
+            raise ArgumentError(f"needs 1 to {result.linear.n}, got {args.mode}", field="--mode")
+        if not args.gif.lower().endswith(".gif"):
+            raise ArgumentError("an animation file must end in .gif", file=args.gif)
+        animate_mode(result, args.mode - 1, path=args.gif)
+        info(args, f"wrote {args.gif}")
     if args.json:
         emit_json(result.summary())
     else:
