@@ -368,8 +368,10 @@ def linearize(
 def _linearize_rocking(spec: ModelSpec, q_arm: tuple[float, ...]) -> LinearModel:
     """The linear model of a heave-pitch-roll platform (see :mod:`platvib.platform`).
 
-    Mount and tyre blocks ``sum T_i^T k_i T_i`` replace the isolator's scalar spring; the
-    prescribed body follows the wheels by ``q_b = P w`` and each wheel is an input column.
+    Mount and tyre blocks ``sum T_i^T k_i T_i`` replace the isolator's scalar spring; with
+    gravity, ``K`` also gets the geometric stiffness of their static preload
+    (:func:`platvib.platform.preload_stiffness`; ``K_spring`` does not); the prescribed
+    body follows the wheels by ``q_b = P w`` and each wheel is an input column.
     """
     from platvib import platform as plat
     from platvib.model import build
@@ -403,8 +405,9 @@ def _linearize_rocking(spec: ModelSpec, q_arm: tuple[float, ...]) -> LinearModel
             c_full[np.ix_(unsprung, unsprung)] += ct
     k_spring = k_full.copy()
     if spec.gravity > 0:
-        k_full = k_full + rb.gravity_derivative(qv)
         g_full = rb.gravity(qv)
+        # gravity stiffness, and the geometric stiffness of the mounts' and tyres' preload
+        k_full = k_full + rb.gravity_derivative(qv) + plat.preload_stiffness(spec, names, g_full)
     else:
         g_full = np.zeros(n_all)
     jac = rb.tool_jacobian(qv)

@@ -22,6 +22,11 @@ by ``T q = z - x pitch + y roll`` with ``T = [1, -x, y]``.
   ``motion = "heave"`` the rule is ``z = mean(w)``. Under tyres the bodies are free and
   each wheel's tyre (the isolator's ``tyre_stiffness``/``tyre_damping`` split equally)
   loads the unsprung body through ``T_i^T k_t (w_i - T_i q_u)``.
+- **Preload** (with gravity): the mounts carry the sprung weight, ``F_i = k_i T_i K^-1 g_p``
+  (``g_p`` the generalised gravity of ``z_s, pitch_s, roll_s``), and the tyres the whole
+  robot. A vertical force at the height ``z`` above the body's CoM adds the geometric
+  stiffness ``F z`` to the body's absolute pitch and roll (:func:`preload_stiffness`): on
+  ``K`` but not on ``K_spring`` (it scales with the weight, not with the springs).
 - **Travelling profile**: the platform drives along +x at speed ``v``; a wheel sees its
   track's profile after the delay ``tau_i = (x_front - x_i) / v`` behind the front axle.
   Wheels with ``y > 0`` run on the left track, the others on the right. Left and right
@@ -102,6 +107,104 @@ def mount_matrices(iso: Isolator, sprung_mass: float) -> tuple[np.ndarray, np.nd
         k += k_i * np.outer(t, t)
         c += damping_coefficient(k_i, c_i, zeta_i, share) * np.outer(t, t)
     return k, c
+
+
+def mount_table(iso: Isolator) -> tuple[np.ndarray, np.ndarray]:
+    """Mount points [m] ``(N, 3)`` and stiffnesses [N/m] ``(N,)`` (shorthand: one at the CoM)."""
+    if iso.mounts:
+        return (
+            np.array([m.xyz for m in iso.mounts], dtype=float),
+            np.array([m.stiffness for m in iso.mounts], dtype=float),
+        )
+    return np.zeros((1, 3)), np.array([float(iso.stiffness)])
+
+
+def mount_loads(iso: Isolator, sprung_gravity: np.ndarray) -> np.ndarray:
+    """Static mount forces that hold the sprung body: ``F_i = k_i T_i K_m^-1 g_p`` [N].
+
+    Args:
+        iso: The isolator with its mounts.
+        sprung_gravity: Generalised gravity ``g_p`` on ``(z_s, pitch_s, roll_s)`` at the
+            configuration [N, N m] (everything the sprung body carries).
+
+    Returns:
+        One force per mount, > 0 in compression (upward on the sprung body). Independent
+        of an overall scale of the stiffnesses, and of ``k`` when all mounts are equal.
+    """
+    pts, k = mount_table(iso)
+    rows = plane_rows(pts)
+    k_m = rows.T @ (k[:, None] * rows)
+    return k * (rows @ np.linalg.solve(k_m, np.asarray(sprung_gravity, dtype=float)))
+
+
+def tyre_points(spec: ModelSpec) -> np.ndarray:
+    """Wheel contact points in the unsprung body's CoM frame [m], ``(N, 3)``.
+
+    The wheels' ``xyz`` are given in the platform (sprung) CoM frame, which sits
+    ``platform.height`` above the unsprung CoM in the analysed configuration.
+    """
+    pts = wheel_points(spec).copy()
+    pts[:, 2] += spec.platform.height
+    return pts
+
+
+def tyre_loads(spec: ModelSpec, unsprung_gravity: np.ndarray) -> np.ndarray:
+    """Static tyre forces ``F_w = k_t T_w K_t^-1 g_u`` [N] (compression > 0).
+
+    Args:
+        spec: A model with tyres.
+        unsprung_gravity: Generalised gravity ``g_u`` on ``(z_u, pitch_u, roll_u)`` [N, N m]
+            (the whole robot's weight and moments).
+    """
+    rows = plane_rows(wheel_points(spec))
+    k_t = np.full(len(rows), spec.isolator.tyre_stiffness / len(rows))
+    k_m = rows.T @ (k_t[:, None] * rows)
+    return k_t * (rows @ np.linalg.solve(k_m, np.asarray(unsprung_gravity, dtype=float)))
+
+
+def preload_stiffness(spec: ModelSpec, dof_names: Sequence[str], gravity: np.ndarray) -> np.ndarray:
+    """Geometric stiffness of the mounts' and tyres' static preload, over all DOFs.
+
+    A mount carrying the compression ``F_i`` at the height ``z_i`` (platform CoM frame)
+    has the potential ``k_i (d_i - L_i)^2 / 2`` with ``d_i`` the vertical distance of its
+    two attachment points; the second derivative of ``d_i`` at the configuration gives
+    ``F_i z_i`` on ``(pitch_s, pitch_s)``, ``(roll_s, roll_s)``, ``(pitch_s, pitch_u)`` and
+    ``(roll_s, roll_u)`` (the sprung body's absolute pitch and roll, in relative
+    coordinates; nothing on ``(pitch_u, pitch_u)``, no pitch-roll or ``x_i``, ``y_i``
+    terms for the URDF's pitch-then-roll order at zero angles). A tyre carrying ``F_w`` at
+    the height ``z_w`` above the unsprung CoM gives ``F_w z_w`` on ``(pitch_u, pitch_u)``
+    and ``(roll_u, roll_u)``. Zero without gravity, for ``motion = "heave"`` and without
+    an isolator (rigid wheels prescribe the body they touch).
+
+    Args:
+        spec: The model.
+        dof_names: All DOF names (chain order).
+        gravity: Generalised gravity ``g(q)`` over all DOFs [N, N m].
+
+    Returns:
+        Symmetric ``(n, n)`` matrix [N/m, N, N m/rad].
+    """
+    n = len(dof_names)
+    k = np.zeros((n, n))
+    iso = spec.isolator
+    if spec.gravity <= 0 or iso is None or not spec.platform.rocking:
+        return k
+    idx = {name: dof_names.index(name) for name in ("z_s", "pitch_s", "roll_s")}
+    idx.update({name: dof_names.index(name) for name in ("z_u", "pitch_u", "roll_u")})
+    g = np.asarray(gravity, dtype=float)
+    loads = mount_loads(iso, g[[idx["z_s"], idx["pitch_s"], idx["roll_s"]]])
+    fz = math.fsum(loads * mount_table(iso)[0][:, 2])
+    for a, b in (("pitch_s", "pitch_s"), ("roll_s", "roll_s")):
+        k[idx[a], idx[b]] += fz
+    for a, b in (("pitch_s", "pitch_u"), ("roll_s", "roll_u")):
+        k[idx[a], idx[b]] += fz
+        k[idx[b], idx[a]] += fz
+    if iso.has_tyre:
+        tyres = tyre_loads(spec, g[[idx["z_u"], idx["pitch_u"], idx["roll_u"]]])
+        fz_t = math.fsum(tyres * tyre_points(spec)[:, 2])
+        k[idx["pitch_u"], idx["pitch_u"]] += fz_t
+        k[idx["roll_u"], idx["roll_u"]] += fz_t
+    return k
 
 
 def tyre_matrices(spec: ModelSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -353,7 +456,20 @@ def with_symmetric_mounts(lin, stiffness: float, damping: float):
     ks[block] += float(stiffness) * g - k_old
     c[block] += float(damping) * g - c_old
     spec = lin.spec.with_mounts(stiffness=stiffness, damping=damping)
-    return dataclasses.replace(lin, spec=spec, K=k, K_spring=ks, C=c, _cache={})
+    changes = {}
+    if spec.gravity > 0 and len({m.stiffness for m in iso.mounts}) > 1:
+        # unequal mounts before: the static mount loads (and their preload stiffness) change
+        free = [lin.dof_names.index(nm) for nm in lin.free_names]
+        g_all = np.zeros(len(lin.dof_names))
+        g_all[free] = lin.gravity_load
+        delta = preload_stiffness(spec, lin.dof_names, g_all)
+        delta -= preload_stiffness(lin.spec, lin.dof_names, g_all)
+        k += delta[np.ix_(free, free)]
+        if lin.prescribed_names:
+            b_idx = [lin.dof_names.index(nm) for nm in lin.prescribed_names]
+            big_k = lin.B_k - delta[np.ix_(free, b_idx)] @ lin.P
+            changes = {"B_k": big_k, "b_k": big_k @ np.ones(big_k.shape[1])}
+    return dataclasses.replace(lin, spec=spec, K=k, K_spring=ks, C=c, _cache={}, **changes)
 
 
 def rocking(

@@ -12,7 +12,10 @@ spring) preload that makes the analysed configuration ``q0`` the loaded equilibr
 The prescribed DOF follows the input displacement, velocity and acceleration (``p = 1``;
 on a rocking platform the body's heave, pitch and roll follow all wheels together,
 ``p = P 1``); under a tyre nothing is prescribed and the ground enters through the tyre
-spring and damper.
+spring and damper. On a rocking platform with an isolator the mounts and tyres are
+nonlinear vertical springs at their points, carrying their static loads (their forces
+replace the mount and tyre blocks of ``K_s`` and their share of ``tau0``), so that the
+linearisation has their preload stiffness too (:func:`platvib.platform.preload_stiffness`).
 
 Integrator: an exponential integrator on the state ``z = (q_f - q0_f, q_f')``. The
 linearisation ``z' = A z + B u`` at ``q0`` (the model of :mod:`platvib.linear`) is
@@ -232,6 +235,100 @@ def _weights(phis: list[np.ndarray], h: float, nodes: Sequence[float]) -> list[n
 _INPUT_NODES = (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)
 
 
+class _MountSprings:
+    """The mounts and tyres of a rocking platform as nonlinear vertical springs.
+
+    A mount joins the sprung body's point ``r_i`` (platform CoM frame) to the unsprung
+    body's point that coincides with it in the analysed configuration; its length change
+    is the vertical (ground-frame) distance of the two points,
+    ``d_i = e(pitch_u, roll_u) . ((0, 0, z_s) + (R_s - I) r_i)`` with ``e`` the third row of
+    ``R_u = Ry(pitch_u) Rx(roll_u)`` and ``R_s = Ry(pitch_s) Rx(roll_s)``. A tyre's length
+    change is the height of its wheel point on the unsprung body over the ground,
+    ``z_u + e . r_w - r_w,z - x``. Each spring carries its static load in the analysed
+    configuration (:func:`platvib.platform.mount_loads`, :func:`~platvib.platform.tyre_loads`)
+    and pushes with ``F - k d`` along ``grad d``: the linearisation is the mount and tyre
+    stiffness plus their preload stiffness of :func:`platvib.platform.preload_stiffness`.
+    """
+
+    def __init__(self, spec, names: Sequence[str], gravity: np.ndarray):
+        from platvib import platform as plat
+
+        iso = spec.isolator
+        self.idx = {nm: names.index(nm) for nm in ("z_s", "pitch_s", "roll_s")}
+        self.idx.update({nm: names.index(nm) for nm in ("z_u", "pitch_u", "roll_u")})
+        g = np.asarray(gravity, dtype=float) if spec.gravity > 0 else np.zeros(len(names))
+        self.points, self.k = plat.mount_table(iso)
+        self.load = plat.mount_loads(iso, g[[self.idx[n] for n in ("z_s", "pitch_s", "roll_s")]])
+        self.tyre = bool(iso.has_tyre)
+        if self.tyre:
+            self.wheels = plat.tyre_points(spec)
+            self.k_t = np.full(len(self.wheels), iso.tyre_stiffness / len(self.wheels))
+            self.tyre_load = plat.tyre_loads(
+                spec, g[[self.idx[n] for n in ("z_u", "pitch_u", "roll_u")]]
+            )
+        self.nv = len(names)
+
+    @staticmethod
+    def _rows(pitch: float, roll: float):
+        """Third row of ``Ry(pitch) Rx(roll)`` and its derivatives in pitch and roll."""
+        cp, sp, cr, sr = math.cos(pitch), math.sin(pitch), math.cos(roll), math.sin(roll)
+        e = np.array([-sp, cp * sr, cp * cr])
+        e_p = np.array([-cp, -sp * sr, -sp * cr])
+        e_r = np.array([0.0, cp * cr, -cp * sr])
+        return e, e_p, e_r
+
+    @staticmethod
+    def _rot(pitch: float, roll: float):
+        """``Ry(pitch) Rx(roll)`` and its derivatives in pitch and roll."""
+        cp, sp, cr, sr = math.cos(pitch), math.sin(pitch), math.cos(roll), math.sin(roll)
+        ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+        ry_p = np.array([[-sp, 0.0, cp], [0.0, 0.0, 0.0], [-cp, 0.0, -sp]])
+        rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+        rx_r = np.array([[0.0, 0.0, 0.0], [0.0, -sr, -cr], [0.0, cr, -sr]])
+        return ry @ rx, ry_p @ rx, ry @ rx_r
+
+    def deflections(self, q: np.ndarray, ground: float):
+        """Length changes ``d`` of mounts and tyres and their gradients over all DOFs."""
+        ix = self.idx
+        e, e_p, e_r = self._rows(q[ix["pitch_u"]], q[ix["roll_u"]])
+        r_s, r_sp, r_sr = self._rot(q[ix["pitch_s"]], q[ix["roll_s"]])
+        pts = self.points
+        v = pts @ (r_s - np.eye(3)).T
+        v[:, 2] += q[ix["z_s"]]
+        d = v @ e
+        grad = np.zeros((len(pts), self.nv))
+        grad[:, ix["z_s"]] = e[2]
+        grad[:, ix["pitch_s"]] = pts @ r_sp.T @ e
+        grad[:, ix["roll_s"]] = pts @ r_sr.T @ e
+        grad[:, ix["pitch_u"]] = v @ e_p
+        grad[:, ix["roll_u"]] = v @ e_r
+        if not self.tyre:
+            return d, grad, None, None
+        w = self.wheels
+        d_t = q[ix["z_u"]] + w @ e - w[:, 2] - ground
+        grad_t = np.zeros((len(w), self.nv))
+        grad_t[:, ix["z_u"]] = 1.0
+        grad_t[:, ix["pitch_u"]] = w @ e_p
+        grad_t[:, ix["roll_u"]] = w @ e_r
+        return d, grad, d_t, grad_t
+
+    def force(self, q: np.ndarray, ground: float = 0.0) -> np.ndarray:
+        """Generalised spring forces ``-dV/dq`` over all DOFs [N, N m]."""
+        d, grad, d_t, grad_t = self.deflections(q, ground)
+        f = (self.load - self.k * d) @ grad
+        if self.tyre:
+            f += (self.tyre_load - self.k_t * d_t) @ grad_t
+        return f
+
+    def potential(self, q: np.ndarray, ground: float = 0.0) -> float:
+        """Spring energy ``sum k (d - F/k)^2 / 2`` [J]."""
+        d, _, d_t, _ = self.deflections(q, ground)
+        v = 0.5 * np.sum(self.k * (d - self.load / self.k) ** 2)
+        if self.tyre:
+            v += 0.5 * np.sum(self.k_t * (d_t - self.tyre_load / self.k_t) ** 2)
+        return float(v)
+
+
 @dataclass(frozen=True, eq=False)
 class Simulation:
     """A simulated time history.
@@ -311,6 +408,10 @@ class Simulator:
             self.bk_spring += dg[np.ix_(self.free, self.prescribed)] @ self.input_shape
         # servo (and spring) preload: q0 is the loaded equilibrium
         self.tau0 = np.array(lin.gravity_load, dtype=float) if lin.spec.gravity > 0 else np.zeros(n)
+        #: Rocking platform on an isolator: mounts (and tyres) as nonlinear springs, or None.
+        self.springs = None
+        if lin.spec.platform.rocking and lin.spec.isolator is not None:
+            self._rocking_springs(lin, rb)
         pin.framesForwardKinematics(self.model, self.data, self.q0)
         self.tool0 = np.array(self.data.oMf[self.tool_frame].translation)
         self.potential0 = float(pin.computePotentialEnergy(self.model, self.data, self.q0))
@@ -328,6 +429,32 @@ class Simulator:
         self._v = np.zeros(self.model.nv)
         self._q = self.q0.copy()
         self._a = np.zeros(self.model.nv)
+
+    def _rocking_springs(self, lin: LinearModel, rb) -> None:
+        """Mounts and tyres as nonlinear springs at their points (:class:`_MountSprings`).
+
+        Their linear blocks leave ``K_spring`` (joint springs stay linear, dampers stay
+        ``C``); they carry their share of the preload ``tau0`` and the ground input.
+        """
+        from platvib import platform as plat
+
+        names = lin.dof_names
+        g_full = rb.gravity(self.q0) if lin.spec.gravity > 0 else np.zeros(len(names))
+        springs = _MountSprings(lin.spec, names, g_full)
+        blocks = np.zeros((len(names), len(names)))
+        sprung = [springs.idx[nm] for nm in ("z_s", "pitch_s", "roll_s")]
+        blocks[np.ix_(sprung, sprung)] = plat.mount_matrices(lin.spec.isolator, 1.0)[0]
+        if springs.tyre:
+            unsprung = [springs.idx[nm] for nm in ("z_u", "pitch_u", "roll_u")]
+            blocks[np.ix_(unsprung, unsprung)] += plat.tyre_matrices(lin.spec)[0]
+        ff = np.ix_(self.free, self.free)
+        self.K_spring = self.K_spring - blocks[ff]
+        # the ground (tyres) and the prescribed body (mounts) act through the springs now:
+        # no joint spring spans the input, so the linear spring input vanishes
+        self.bk_spring = np.zeros(self.n)
+        self.tau0 = np.asarray(g_full[self.free] - springs.force(self.q0)[self.free])
+        self.springs = springs
+        self._potential_springs0 = springs.potential(self.q0)
 
     # ---------------------------------------------------------------- dynamics
     def _full(self, z: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -358,6 +485,8 @@ class Simulator:
         rhs = (
             self.tau0 - self._kc @ z + self.bk_spring * u[0] + self.bc_spring * u[1] - h[self._fidx]
         )
+        if self.springs is not None:
+            rhs = rhs + self.springs.force(q, u[0])[self._fidx]
         _, qdd, info = self._posv(mff, rhs, lower=0)  # Cholesky on the upper triangle
         if info != 0:
             raise UnstableError(
@@ -377,6 +506,8 @@ class Simulator:
         kinetic = float(pin.computeKineticEnergy(self.model, self.data, q, v))
         grav = float(pin.computePotentialEnergy(self.model, self.data, q)) - self.potential0
         dq = z[:n]
+        if self.springs is not None:
+            grav += self.springs.potential(q) - self._potential_springs0
         return kinetic + grav + 0.5 * dq @ self.K_spring @ dq - self.tau0 @ dq
 
     def tool_displacement(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -54,12 +54,14 @@ TINY_LINK = {
 M_P, IXX, IYY, IZZ = 200.0, 15.0, 30.0, 40.0
 
 
-def box_model(mounts, wheels, *, tyre=None, gravity=0.0, height=0.2, motion="heave-pitch-roll"):
+def box_model(
+    mounts, wheels, *, tyre=None, gravity=0.0, height=0.2, motion="heave-pitch-roll", mount_z=-0.1
+):
     """A platform with a negligible arm on the given mounts ((x, y, k) or (x, y, k, zeta))."""
     iso = {"unsprung_mass": 30.0, "unsprung_inertia": [2.0, 3.0, 4.0], "mounts": []}
     for m in mounts:
         x, y, k = m[:3]
-        entry = {"xyz": [x, y, -0.1], "stiffness": k}
+        entry = {"xyz": [x, y, mount_z], "stiffness": k}
         if len(m) > 3:
             entry["damping_ratio"] = m[3]
         else:
@@ -447,16 +449,22 @@ def _inertia3(v):
     return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
-def reference_mass_matrix(doc: dict, q: np.ndarray) -> np.ndarray:
-    """M(q) = sum m Jv^T Jv + Jw^T R I R^T Jw from the model document, numpy only.
+def reference_chain(doc: dict, q: np.ndarray):
+    """The chain of a model document at ``q``, numpy only.
 
     Chain: [z_u (Tz), pitch_u (Ry), roll_u (Rx), unsprung body] -> Tz(height) z_s, pitch_s,
     roll_s, platform body at the CoM -> mount (xyz, rpy = Rz Ry Rx) -> standard D-H rows
     ``Rz(theta + q) Tz(d) Tx(a) Rx(alpha)`` (prismatic: ``d + q``), link CoM and inertia in
     the row's own frame.
+
+    Returns:
+        ``(axes, bodies, frames)``: joint axes ``(kind, world origin, world axis)``, bodies
+        ``(m, world com, R I R^T, joints before)`` and the world poses of the ``unsprung``
+        and ``platform`` CoM frames (4x4).
     """
     plat, iso = doc["platform"], doc.get("isolator")
     axes, bodies = [], []  # axes: (kind, world origin, world axis); bodies: (m, com, R I R^T, n)
+    frames = {}
     t = np.eye(4)
     k = 0
 
@@ -479,10 +487,12 @@ def reference_mass_matrix(doc: dict, q: np.ndarray) -> np.ndarray:
         for kind, ax in (("P", (0, 0, 1)), ("R", (0, 1, 0)), ("R", (1, 0, 0))):
             joint(kind, ax)
         body(iso["unsprung_mass"], np.zeros(3), _inertia3(iso["unsprung_inertia"]))
+        frames["unsprung"] = t.copy()
     t = t @ _hom(pos=(0.0, 0.0, plat["height"]))
     for kind, ax in (("P", (0, 0, 1)), ("R", (0, 1, 0)), ("R", (1, 0, 0))):
         joint(kind, ax)
     body(plat["mass"], np.zeros(3), _inertia3(plat["inertia"]))
+    frames["platform"] = t.copy()
     mount = plat.get("mount", {})
     r, p, y = mount.get("rpy", [0.0, 0.0, 0.0])
     t = t @ _hom(_rot("z", y) @ _rot("y", p) @ _rot("x", r), mount.get("xyz", [0.0, 0.0, 0.0]))
@@ -496,6 +506,12 @@ def reference_mass_matrix(doc: dict, q: np.ndarray) -> np.ndarray:
         t = t @ _hom(_rot("z", theta)) @ _hom(pos=(0, 0, d))
         t = t @ _hom(pos=(link.get("a", 0.0), 0, 0)) @ _hom(_rot("x", link.get("alpha", 0.0)))
         body(link["mass"], np.array(link["com"]), _inertia3(link["inertia"]))
+    return axes, bodies, frames
+
+
+def reference_mass_matrix(doc: dict, q: np.ndarray) -> np.ndarray:
+    """M(q) = sum m Jv^T Jv + Jw^T R I R^T Jw from the model document, numpy only."""
+    axes, bodies, _ = reference_chain(doc, q)
     n = len(q)
     m_mat = np.zeros((n, n))
     for mass, com, inertia, n_before in bodies:
@@ -530,10 +546,194 @@ def test_mass_matrix_against_numpy(isolated):
         del doc["isolator"]
     rb = build(parse_model(doc, source="m.toml"))
     rng = np.random.default_rng(5)
-    for _ in range(6):
+    for _ in range(200):
         q = rng.uniform(-1.2, 1.2, rb.nv)
         reference = reference_mass_matrix(doc, q)
         np.testing.assert_allclose(rb.mass_matrix(q), reference, rtol=0, atol=1e-10)
+
+
+# --------------------------------------------------------------------------- preload stiffness
+
+# Four unequal mounts at different heights, wheels below them, the arm off the centre line:
+# the mount loads differ and the sprung weight has pitch and roll moments.
+PRELOAD_MOUNTS = [
+    ((0.42, 0.31, -0.15), 4.0e4),
+    ((0.38, -0.29, -0.10), 3.0e4),
+    ((-0.40, 0.27, -0.20), 5.0e4),
+    ((-0.36, -0.33, -0.12), 2.5e4),
+]
+PRELOAD_WHEELS = [
+    (0.45, 0.35, -0.25),
+    (0.45, -0.35, -0.22),
+    (-0.45, 0.35, -0.27),
+    (-0.4, -0.3, -0.2),
+]
+
+
+def preload_doc(tyre: float | None) -> dict:
+    doc = paper_doc(
+        motion="heave-pitch-roll",
+        mount={"xyz": [0.12, -0.05, 0.15], "rpy": [0.0, 0.0, 0.3]},
+        wheels=[{"xyz": list(w)} for w in PRELOAD_WHEELS],
+    )
+    iso = doc["isolator"]
+    del iso["stiffness"], iso["damping_ratio"]
+    iso["mounts"] = [
+        {"xyz": list(xyz), "stiffness": k, "damping_ratio": 0.2} for xyz, k in PRELOAD_MOUNTS
+    ]
+    if tyre is not None:
+        iso["tyre_stiffness"] = tyre
+    return doc
+
+
+def _gradient(fun, q0, h):
+    out = np.zeros(len(q0))
+    for i in range(len(q0)):
+        dq = np.zeros(len(q0))
+        dq[i] = h
+        out[i] = (fun(q0 + dq) - fun(q0 - dq)) / (2 * h)
+    return out
+
+
+def reference_potential(doc: dict, q0: np.ndarray):
+    """The total potential ``V(q)`` of a rocking model, numpy only, equilibrium at ``q0``.
+
+    Gravity of every body, the joint springs ``k (q - q0)^2 / 2`` (the servos' constant
+    torques are linear in q and leave the Hessian alone), and each mount and tyre as a
+    vertical spring ``k (d - L)^2 / 2`` with ``d`` the ground-frame vertical distance of its
+    attachment points, from the bodies' poses (a mount joins the platform's point ``r`` to
+    the unsprung body's point ``r + (0, 0, height)``; a tyre's wheel point is on the
+    unsprung body, its ground point fixed). The rest lengths ``L`` give each spring the
+    static load of the loaded equilibrium: the springs' reaction to the generalised gravity
+    ``g = dV_g/dq`` (numerical) of the body they carry, ``F_i = k_i t_i u`` with
+    ``sum k_i t_i^T t_i u = g`` and ``t_i = dd_i/dq`` (numerical).
+    """
+    g0 = float(doc["gravity"])
+    plat, iso = doc["platform"], doc["isolator"]
+    mounts = [(np.array(m["xyz"], dtype=float), m["stiffness"]) for m in iso["mounts"]]
+    wheels = [np.array(w["xyz"], dtype=float) for w in plat["wheels"]]
+    k_t = iso.get("tyre_stiffness", 0.0) / len(wheels)
+    k_joint = np.array([link["stiffness"] for link in doc["links"]])
+    lift = np.array([0.0, 0.0, plat["height"]])
+
+    def point_z(frame, local):
+        return float((frame[:3, :3] @ local + frame[:3, 3])[2])
+
+    def gravity(q):
+        return sum(m * g0 * com[2] for m, com, _, _ in reference_chain(doc, q)[1])
+
+    def mount_d(q):
+        fr = reference_chain(doc, q)[2]
+        return np.array(
+            [point_z(fr["platform"], r) - point_z(fr["unsprung"], r + lift) for r, _ in mounts]
+        )
+
+    def tyre_d(q):
+        fr = reference_chain(doc, q)[2]
+        return np.array([point_z(fr["unsprung"], w + lift) for w in wheels])
+
+    def loads(dist, stiff, dofs):
+        rows = np.array(
+            [_gradient(lambda q, i=i: dist(q)[i], q0, 1e-6)[dofs] for i in range(len(stiff))]
+        )
+        g_b = _gradient(gravity, q0, 1e-6)[dofs]
+        u = np.linalg.solve(rows.T @ (stiff[:, None] * rows), g_b)
+        return stiff * (rows @ u)
+
+    k_m = np.array([k for _, k in mounts])
+    rest_m = mount_d(q0) + loads(mount_d, k_m, [3, 4, 5]) / k_m
+    k_w = np.full(len(wheels), k_t)
+    rest_t = tyre_d(q0) + (loads(tyre_d, k_w, [0, 1, 2]) / k_w if k_t > 0 else 0.0)
+
+    def potential(q):
+        v = gravity(q) + 0.5 * np.sum(k_m * (mount_d(q) - rest_m) ** 2)
+        v += 0.5 * np.sum(k_joint * (q[6:] - q0[6:]) ** 2)
+        return v + 0.5 * np.sum(k_w * (tyre_d(q) - rest_t) ** 2)
+
+    return potential
+
+
+def _hessian(fun, q0, h):
+    n = len(q0)
+    out = np.zeros((n, n))
+    steps = np.eye(n) * h
+    for i in range(n):
+        for j in range(i, n):
+            a, b = steps[i], steps[j]
+            out[i, j] = out[j, i] = (
+                fun(q0 + a + b) - fun(q0 + a - b) - fun(q0 - a + b) + fun(q0 - a - b)
+            ) / (4 * h * h)
+    return out
+
+
+@pytest.mark.parametrize("tyre", [None, 6e5])
+def test_preload_stiffness_against_numerical_hessian(tyre):
+    """K (springs + gravity stiffness + preload) is the Hessian of the total potential.
+
+    Central differences with h = 1e-4: the truncation error is ~ h^2/6 times the fourth
+    derivatives of V (~ 1e5 for the stiff tyres' and mounts' pitch), i.e. ~ 1e-3 (measured:
+    3e-4 on mounts, 1.5e-3 with tyres, falling as h^2), and the round-off
+    ~ eps |V| / h^2 ~ 2e-16 * 4e3 / 1e-8 ~ 1e-4; entries agree to 0.02 [N/m, N, N m/rad],
+    far below the preload terms (~ 10^2) the test is about, and below any term in the mount
+    coordinates (~ F x ~ 10^2). The gradient at the configuration (the loaded equilibrium)
+    vanishes.
+    """
+    doc = preload_doc(tyre)
+    spec = parse_model(doc, source="preload.toml")
+    q_arm = spec.configuration("default")
+    lin = linearize(spec, q_arm)
+    q0 = np.concatenate([np.zeros(6), q_arm])
+    potential = reference_potential(doc, q0)
+    grad = _gradient(potential, q0, 1e-5)
+    platform_dofs = slice(0, 6) if tyre else slice(3, 6)  # the bodies the springs carry
+    assert np.abs(grad[platform_dofs]).max() < 1e-5  # round-off eps |V| / h ~ 1e-7
+    hess = _hessian(potential, q0, 1e-4)
+    free = [lin.dof_names.index(n) for n in lin.free_names]
+    np.testing.assert_allclose(lin.K, hess[np.ix_(free, free)], rtol=0, atol=0.02)
+    # the preload is what the spring stiffness misses: > 100 N m/rad here
+    i_p, i_r = lin.dof_names.index("pitch_s"), lin.dof_names.index("roll_s")
+    f_p, f_r = free.index(i_p), free.index(i_r)
+    assert abs(lin.K[f_p, f_p] - lin.K_spring[f_p, f_p]) > 100
+    assert abs(lin.K[f_r, f_r] - lin.K_spring[f_r, f_r]) > 100
+    if tyre is None:  # the prescribed unsprung body: its rotation loads the sprung one
+        b_idx = [lin.dof_names.index(n) for n in lin.prescribed_names]
+        np.testing.assert_allclose(lin.B_k, -hess[np.ix_(free, b_idx)] @ lin.P, rtol=0, atol=0.02)
+        assert abs(hess[i_p, lin.dof_names.index("pitch_u")]) > 100
+        assert abs(hess[i_r, lin.dof_names.index("roll_u")]) > 100
+    else:  # the tyres' preload on the unsprung body's own pitch and roll
+        for name in ("pitch_u", "roll_u"):
+            i = lin.dof_names.index(name)
+            assert abs(lin.K[i, i] - lin.K_spring[i, i] - hess_gravity_only(doc, q0)[i, i]) > 10
+
+
+def hess_gravity_only(doc, q0):
+    """Hessian of the gravity potential alone (what Pinocchio's dg/dq gives)."""
+    g0 = float(doc["gravity"])
+
+    def gravity(q):
+        return sum(m * g0 * com[2] for m, com, _, _ in reference_chain(doc, q)[1])
+
+    return _hessian(gravity, q0, 1e-4)
+
+
+def test_pitch_and_roll_with_mounts_below_the_com():
+    """Four equal mounts at (+-a, +-b) a height h below the CoM, each carrying W/4:
+    omega_pitch^2 = (4 k a^2 - W h) / Iyy, omega_roll^2 = (4 k b^2 - W h) / Ixx."""
+    a, b, k, h, g = 0.45, 0.3, 2.5e4, 0.25, 9.81
+    corners = [(sx * a, sy * b) for sx in (1, -1) for sy in (1, -1)]
+    spec = box_model([(x, y, k) for x, y in corners], corners, gravity=g, mount_z=-h)
+    weight = (M_P + TINY_LINK["mass"]) * g
+    summary = modes(linearize(spec)).summary()
+    got = dict(zip(summary["dominant_dof"], summary["natural_frequencies_hz"]))
+    assert got["z_s"] == pytest.approx(math.sqrt(4 * k / M_P) / TWO_PI, rel=1e-9)
+    pitch = math.sqrt((4 * k * a * a - weight * h) / IYY) / TWO_PI
+    roll = math.sqrt((4 * k * b * b - weight * h) / IXX) / TWO_PI
+    assert got["pitch_s"] == pytest.approx(pitch, rel=1e-9)
+    assert got["roll_s"] == pytest.approx(roll, rel=1e-9)
+    # without gravity there is no preload: the z = 0 closed form holds at any height
+    summary0 = modes(linearize(spec.without_gravity())).summary()
+    got0 = dict(zip(summary0["dominant_dof"], summary0["natural_frequencies_hz"]))
+    assert got0["pitch_s"] == pytest.approx(math.sqrt(4 * k * a * a / IYY) / TWO_PI, rel=1e-9)
 
 
 # --------------------------------------------------------------------------- validation
@@ -602,12 +802,27 @@ def test_symmetric_mounts_fast_path(tyre):
     from platvib.platform import with_symmetric_mounts
 
     spec = rocking_paper(tyre=tyre)
+    _fast_equals_slow(spec, with_symmetric_mounts)
+
+
+@pytest.mark.parametrize("tyre", [None, 6e5])
+def test_symmetric_mounts_fast_path_from_unequal_mounts(tyre):
+    """From unequal mounts the static loads change: the fast path updates their preload."""
+    from platvib.platform import with_symmetric_mounts
+
+    spec = parse_model(preload_doc(tyre), source="preload.toml")
+    _fast_equals_slow(spec, with_symmetric_mounts)
+
+
+def _fast_equals_slow(spec, with_symmetric_mounts):
     lin = linearize(spec, config="folded")
     fast = with_symmetric_mounts(lin, 6e4, 900.0)
     slow = linearize(spec.with_mounts(stiffness=6e4, damping=900.0), config="folded")
+    # b_k is round-off (~ eps |K|) when the in-phase input does not rotate the unsprung body
+    floor = 1e-15 * np.abs(slow.K).max()
     for key in ("K", "C", "K_spring", "M", "b_m", "b_c", "b_k", "B_k"):
         a, b = getattr(fast, key), getattr(slow, key)
-        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9 * np.abs(b).max())
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9 * np.abs(b).max() + floor)
     np.testing.assert_allclose(
         modes(fast).natural_frequencies_hz, modes(slow).natural_frequencies_hz, rtol=1e-10
     )

@@ -146,6 +146,67 @@ def test_nonlinear_dynamics_linearise_to_the_linear_model(paper):
     assert np.allclose(bm, sim.B[n:, 2], rtol=1e-6, atol=1e-9)
 
 
+def _rocking(paper, tyre: bool):
+    from platvib.platform import rocking
+
+    corners = [(sx * 0.4, sy * 0.3, -0.15) for sx in (1, -1) for sy in (1, -1)]
+    spec = rocking(paper, corners)
+    if tyre:
+        spec = spec.with_isolator(tyre_stiffness=8e5, tyre_damping=300.0)
+    return spec
+
+
+@pytest.mark.parametrize("tyre", [False, True])
+def test_rocking_springs_linearise_to_the_linear_model(paper, tyre):
+    """Mounts and tyres as nonlinear springs at their points: the configuration is their
+    loaded equilibrium, and finite differences give A (with the preload stiffness) and B."""
+    lin = linearize(_rocking(paper, tyre), config="folded")
+    sim = Simulator(lin)
+    n = sim.n
+    assert sim.springs is not None
+    assert np.abs(sim.acceleration(np.zeros(2 * n), np.zeros(3))).max() < 1e-9
+    eps = 1e-7
+    jac = np.zeros((n, 2 * n))
+    for i in range(2 * n):
+        dz = np.zeros(2 * n)
+        dz[i] = eps
+        jac[:, i] = (sim.acceleration(dz, np.zeros(3)) - sim.acceleration(-dz, np.zeros(3))) / (
+            2 * eps
+        )
+    assert np.allclose(jac, sim.A[n:], rtol=1e-5, atol=1e-6 * np.abs(sim.A[n:]).max())
+    # the preload stiffness is in A: it is ~ -393 N m/rad on the pitch row (~ 2 % of k a^2)
+    i_p = lin.free_names.index("pitch_s")
+    assert abs(lin.K[i_p, i_p] - lin.K_spring[i_p, i_p]) > 300.0
+    # input columns: x enters nonlinearly (tyres), x' and x'' affinely (a large step is exact)
+    for j, step in enumerate((1e-6, 1e-3, 1e-2)):
+        du = np.zeros(3)
+        du[j] = step
+        b = (sim.acceleration(np.zeros(2 * n), du) - sim.acceleration(np.zeros(2 * n), -du)) / (
+            2 * step
+        )
+        scale = max(np.abs(sim.B[n:, j]).max(), 1.0)
+        assert np.allclose(b, sim.B[n:, j], rtol=1e-6, atol=1e-8 * scale)
+
+
+def test_rocking_energy_is_conserved(paper):
+    """The spring potential of the nonlinear mounts and tyres matches their forces."""
+    spec = _rocking(paper, True)
+    links = tuple(dataclasses.replace(lk, damping=0.0, damping_ratio=None) for lk in spec.links)
+    spec = dataclasses.replace(spec, links=links).with_mounts(damping=0.0)
+    sim = Simulator(linearize(spec.with_isolator(tyre_damping=0.0)))
+    assert np.abs(sim.C).max() == 0.0
+    z0 = np.zeros(2 * sim.n)
+    z0[: sim.n] = 0.01  # 10 mm / 10 mrad on every DOF
+    e0 = sim.energy(z0)
+    drift = []
+    for step in (1e-4, 5e-5):
+        hist = sim.free_vibration(z0, 0.05, step)
+        energy = np.array([sim.energy(z) for z in hist.state[:: max(1, len(hist.state) // 200)]])
+        drift.append(float(np.abs(energy / e0 - 1).max()))
+    assert drift[-1] < 1e-5
+    assert drift[0] > drift[1]
+
+
 def test_energy_is_conserved_without_damping_and_input(paper):
     spec = _undamped(paper)
     sim = Simulator(linearize(spec))
@@ -211,12 +272,15 @@ def test_small_amplitude_sinestream_matches_analytic_without_gravity(paper):
     _check(linearize(paper.without_gravity()), ("theta6", "ee_z"), freq)
 
 
-@pytest.mark.parametrize("case", ["tyre", "rocking"])
+@pytest.mark.parametrize("case", ["tyre", "rocking", "rocking-tyre"])
 def test_small_amplitude_sinestream_matches_analytic_tyre_and_rocking(paper, case):
     """Under a tyre nothing is prescribed (the ground acts through the tyre spring and
-    damper); on a rocking platform the body's heave/pitch/roll follow the wheels."""
+    damper); on a rocking platform the body's heave/pitch/roll follow the wheels (or, on
+    tyres, the mounts and tyres are nonlinear springs with their preload)."""
     if case == "tyre":
         spec = paper.with_isolator(tyre_stiffness=1.0e6, tyre_damping=500.0)
+    elif case == "rocking-tyre":
+        spec = _rocking(paper, True)
     else:
         from platvib.platform import rocking
 
