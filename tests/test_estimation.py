@@ -20,10 +20,13 @@ from platvib.estimation import (
     _integral_fit,
     _Propagator,
     check_data,
+    chirp,
     derived,
     estimate,
     joint_estimate,
+    joint_response,
     load_csv,
+    one_dof_fit,
     simulate,
     simulate_response,
 )
@@ -197,6 +200,36 @@ def test_nees_over_100_monte_carlo_runs():
     assert lo < np.mean(nees) < hi
 
 
+def test_nees_with_the_default_settings_on_chirp_data():
+    """The issue's consistency figure with the *default* tuning, on chirp data.
+
+    100 runs of a 1 s chirp at 1 kHz (k/m = 1e4 s^-2, noise 1e-3 of RMS), default settings
+    (drift 1e-3 /sqrt(s), position noise found from the data), constant truth. Measured:
+    mean NEES 0.70 against the 95 % bounds [2.54, 3.50] (20 runs of the issue's 10 s
+    chirp: 0.73 against [2.02, 4.17]): the defaults are conservative, by a factor of about
+    4 (the random walk the filter assumes inflates the parameter covariance when the truth
+    is constant; every drift that still tracks a 20 % step within 2 s does so: 1e-4 gives
+    0.26 over 10 s, 1e-5 no longer tracks the step). Asserted: below the upper bound (not
+    over-confident) and the conservatism itself (below the lower bound), so a change of
+    either shows here; with drift = 0 the first 40 records are consistent (measured 2.78
+    in [2.29, 3.81]).
+    """
+    runs = 100
+    nees, nees0 = [], []
+    for seed in range(runs):
+        d = simulate(1e4, 1.0, duration=1.0, seed=2000 + seed)
+        r = estimate(d.time, d.force, d.position)
+        nees.append(r.nees(d.stiffness[-1], d.damping, d.mass))
+        if seed < 40:
+            r0 = estimate(d.time, d.force, d.position, drift=0.0)
+            nees0.append(r0.nees(d.stiffness[-1], d.damping, d.mass))
+    lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
+    assert np.mean(nees) < hi
+    assert np.mean(nees) < lo  # documented conservatism of the default drift
+    lo0, hi0 = chi2.ppf([0.025, 0.975], 3 * len(nees0)) / len(nees0)
+    assert lo0 < np.mean(nees0) < hi0
+
+
 @pytest.mark.parametrize(
     "k_over_m,excitation", [(1e2, "random"), (1e4, "random"), (1e6, "random"), (1e4, "chirp")]
 )
@@ -308,16 +341,89 @@ def test_data_errors():
 # ---------------------------------------------------------------- arm joint
 
 
-def test_joint_estimate_matches_the_linear_model():
+def test_joint_response_is_the_coupled_driving_point_response():
+    """Steady state under a sine torque = H_ii(w) = [(K - w^2 M + j w C)^-1]_ii (all DOFs)."""
+    from platvib.linear import linearize
     from platvib.spec import load_model
 
-    je = joint_estimate(load_model("paper"), "theta2", duration=4.0)
+    lin = linearize(load_model("paper"))
+    i = lin.free_names.index("theta3")
+    rate, f_hz = 10_000.0, 20.0
+    t = np.arange(int(3.0 * rate) + 1) / rate
+    w = 2 * math.pi * f_hz
+    y = joint_response(lin, "theta3", t, np.sin(w * t))
+    late = t >= 2.5
+    A = np.column_stack([np.sin(w * t[late]), np.cos(w * t[late])])
+    (s_, c_), *_ = np.linalg.lstsq(A, y[late], rcond=None)
+    H = np.linalg.inv(lin.K - w**2 * lin.M + 1j * w * lin.C)[i, i]
+    # y = Im(H e^{jwt}) = Re(H) sin + Im(H) cos
+    assert complex(s_, c_) == pytest.approx(H, rel=1e-4)
+    # not the locked joint: 1 / (K_ii - w^2 M_ii + j w C_ii) is far off
+    h_locked = 1 / (lin.K[i, i] - w**2 * lin.M[i, i] + 1j * w * lin.C[i, i])
+    assert abs(h_locked / H - 1) > 0.3
+
+
+def test_one_dof_fit_recovers_a_one_dof_system():
+    k, b, m = 5e3, 3.0, 0.7
+    t = np.arange(4001) / 1000.0
+    f = np.random.default_rng(8).standard_normal(t.size)
+    y = simulate_response(t, f, k, b, m)
+    fit = one_dof_fit(t, f, y, (2 * k, 0.5 * b, 1.5 * m))
+    assert (fit["stiffness"], fit["damping"], fit["mass"]) == pytest.approx((k, b, m), rel=1e-6)
+    assert fit["relative_residual"] < 1e-8
+    # non-uniform sampling takes the exact step-by-step path
+    rng = np.random.default_rng(9)
+    tn = np.cumsum(np.r_[0.0, 1e-3 * (0.6 + 0.8 * rng.random(249))])
+    fn = rng.standard_normal(tn.size)
+    yn = simulate_response(tn, fn, k, b, m)
+    fit = one_dof_fit(tn, fn, yn, (2 * k, 0.5 * b, 1.5 * m))
+    assert (fit["stiffness"], fit["damping"], fit["mass"]) == pytest.approx((k, b, m), rel=1e-6)
+
+
+def test_joint_estimate_from_measurements_equals_the_simulated_path():
+    from platvib.linear import linearize
+    from platvib.spec import load_model
+
+    spec = load_model("paper")
+    sim = joint_estimate(spec, "theta3", duration=4.0)
+    lin = linearize(spec)
+    t = np.arange(4001) / 1000.0
+    tau = chirp(t, *sim.band_hz, sim.mode["stiffness"] * 1e-3)
+    q = joint_response(lin, "theta3", t, tau)
+    q_meas = q + 1e-3 * np.sqrt(np.mean(q**2)) * np.random.default_rng(0).standard_normal(t.size)
+    meas = joint_estimate(spec, "theta3", torque=tau, deflection=q_meas, time=t)
+    assert meas.band_hz is None
+    for name in ("stiffness", "damping", "mass", "natural_frequency_hz"):
+        assert meas.fit[name] == pytest.approx(sim.fit[name], rel=1e-9)
+        assert getattr(meas.result.final, name) == pytest.approx(
+            getattr(sim.result.final, name), rel=1e-9
+        )
+
+
+@pytest.mark.parametrize("joint", ["theta2", "theta3"])
+def test_joint_estimate_matches_the_coupled_models_best_one_dof_fit(joint):
+    """A chirp over the dominant mode's band at a joint of the coupled paper model.
+
+    The estimate matches the model's best 1-DOF fit of its own response (f_n to 0.1 %,
+    k and inertia to 0.5 %, damping to 2 %), which sits at the dominant coupled mode
+    (f_n within 1 %), not at the locked-joint sqrt(K_ii/M_ii) (theta2: 10.0 Hz against
+    9.38 Hz; theta3: 19.3 Hz against 28.7 Hz).
+    """
+    from platvib.spec import load_model
+
+    je = joint_estimate(load_model("paper"), joint)
     err = je.errors()
-    assert abs(err["stiffness"]) < 0.01 and abs(err["mass"]) < 0.01
-    assert abs(err["natural_frequency_hz"]) < 0.005
-    assert je.natural_frequency_hz == pytest.approx(
-        math.sqrt(je.stiffness / je.inertia) / (2 * math.pi)
+    assert abs(err["natural_frequency_hz"]) < 1e-3
+    assert abs(err["stiffness"]) < 5e-3 and abs(err["mass"]) < 5e-3
+    assert abs(err["damping"]) < 0.02
+    fn = je.result.final.natural_frequency_hz
+    assert fn == pytest.approx(je.mode["natural_frequency_hz"], rel=0.01)
+    assert abs(fn / je.locked["natural_frequency_hz"] - 1) > 0.05
+    assert je.locked["natural_frequency_hz"] == pytest.approx(
+        math.sqrt(je.locked["stiffness"] / je.locked["mass"]) / (2 * math.pi)
     )
+    lo, hi = je.band_hz
+    assert lo < je.mode["natural_frequency_hz"] < hi
 
 
 # ---------------------------------------------------------------- CLI
@@ -369,8 +475,8 @@ def test_cli_demo_writes_plot(tmp_path, capsys):
 def _csv_cases(tmp_path):
     t, f, y = _sine_record(1000)
     rng = np.random.default_rng(0)
-    chirp = simulate(1e4, 1.0, duration=1.0)
-    ct, cf, cy = chirp.time, chirp.force, chirp.position
+    rec = simulate(1e4, 1.0, duration=1.0)
+    ct, cf, cy = rec.time, rec.force, rec.position
     nan_y = cy.copy()
     nan_y[7] = np.nan
     back_t = ct.copy()
@@ -405,8 +511,26 @@ def test_cli_joint(capsys):
     code = main(["estimate", "--joint", "theta3", "--json"])
     doc = json.loads(capsys.readouterr().out)
     assert code == 0 and doc["joint"] == "theta3"
-    assert doc["stiffness"] == pytest.approx(doc["model"]["stiffness"], rel=0.01)
-    assert abs(doc["relative_error"]["natural_frequency_hz"]) < 0.005
+    assert doc["stiffness"] == pytest.approx(doc["model"]["fit"]["stiffness"], rel=0.005)
+    assert abs(doc["relative_error"]["natural_frequency_hz"]) < 0.001
+    assert {"fit", "mode", "locked"} <= set(doc["model"])
     code = main(["estimate", "--joint", "nope"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "unknown joint 'nope'" in err[0]
+
+
+def test_cli_binary_file_exits_2_with_one_line(tmp_path, capsys):
+    path = tmp_path / "bin.csv"
+    path.write_bytes(b"t,f,y\n\xff\xfe\x00\x01,2,3\n" * 60)
+    code = main(["estimate", str(path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and str(path) in err[0] and "UTF-8" in err[0]
+
+
+@pytest.mark.parametrize(
+    "extra,field", [(["--rate", "1e12"], "--rate"), (["--duration", "1e9"], "--duration")]
+)
+def test_cli_demo_too_many_samples_exits_2(capsys, extra, field):
+    code = main(["estimate", "--demo", *extra])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and field in err[0] and "at most" in err[0]

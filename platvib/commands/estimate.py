@@ -5,8 +5,10 @@ default) and prints k, b, m, the natural frequency and the damping ratio with st
 deviations. ``platvib estimate --demo`` simulates a 1-DOF system under a chirp or random
 force with sensor noise, prints truth beside estimate and writes a convergence plot.
 ``platvib estimate --joint theta2 [--model paper] [--config NAME | --q ...]`` estimates the
-effective stiffness at one joint of a model from simulated torque and deflection and
-compares it with the model's linear prediction.
+effective stiffness at one joint of a model from a chirp torque applied to the coupled
+linear model (all free DOFs free) and the joint's simulated deflection, and compares it
+with the model's prediction: the best 1-DOF fit of that response (near the dominant
+coupled mode), beside the dominant mode and the locked-joint values.
 """
 
 from __future__ import annotations
@@ -52,9 +54,9 @@ def register(sub) -> None:
     g.add_argument(
         "--drift",
         type=float,
-        default=1e-3,
+        default=None,
         metavar="RATE",
-        help="parameter random walk [1/sqrt(s)], relative (default 1e-3)",
+        help="parameter random walk [1/sqrt(s)], relative (default 1e-3; 0 with --joint)",
     )
     g.add_argument("--backend", choices=("lean", "filterpy"), default="lean")
     d = p.add_argument_group("demo")
@@ -80,10 +82,11 @@ def run(args) -> int:
     from platvib.errors import ArgumentError
     from platvib.estimation import ObserverSettings, estimate, load_csv, simulate
 
+    drift = args.drift if args.drift is not None else (0.0 if args.joint else 1e-3)
     settings = ObserverSettings(
         position_noise=args.position_noise,
         force_noise=args.force_noise,
-        drift=args.drift,
+        drift=drift,
         backend=args.backend,
     )
     truth = None
@@ -94,6 +97,9 @@ def run(args) -> int:
     if args.demo:
         if args.data:
             raise ArgumentError("give DATA.csv or --demo, not both", field="--demo")
+        from platvib.estimation import _check_samples
+
+        _check_samples(args.duration, args.rate, names=("--duration", "--rate"))
         data = simulate(
             args.stiffness,
             args.mass,
@@ -163,19 +169,22 @@ def _joint(args, settings) -> int:
     if args.plot:
         from platvib.plot import convergence
 
-        model = {"stiffness": je.stiffness, "mass": je.inertia, "damping": je.damping}
-        model["natural_frequency_hz"] = je.natural_frequency_hz
-        convergence(je.result, model, path=args.plot, title=f"{spec.name}: observer at {je.joint}")
+        convergence(
+            je.result,
+            je.fit,
+            path=args.plot,
+            title=f"{spec.name}: observer at {je.joint} vs the model's best 1-DOF fit",
+        )
         info(args, f"wrote {args.plot}")
     if args.json:
         doc = je.result.to_dict()
         doc["joint"] = je.joint
+        doc["problem"] = je.result.final.problem
+        doc["band_hz"] = list(je.band_hz) if je.band_hz else None
         doc["model"] = {
-            "stiffness": je.stiffness,
-            "spring_stiffness": je.spring_stiffness,
-            "inertia": je.inertia,
-            "damping": je.damping,
-            "natural_frequency_hz": je.natural_frequency_hz,
+            "fit": je.fit,
+            "mode": je.mode,
+            "locked": je.locked,
             "model_frequencies_hz": je.model_frequencies_hz,
         }
         doc["relative_error"] = je.errors()
