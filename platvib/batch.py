@@ -47,8 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.errors import ArgumentError
-from platvib.spec import ModelSpec
 from platvib.modes import damped_modes
+from platvib.spec import ModelSpec
 
 TWO_PI = 2.0 * math.pi
 

@@ -235,7 +235,7 @@ class LinearModel:
         )
 
     def first_order(self) -> np.ndarray:
-        """The 2n x 2n first-order system matrix of the free vibration [[0, I], [-M^-1 K, -M^-1 C]]."""
+        """The 2n x 2n first-order matrix of the free vibration ``[[0, I], [-M^-1 K, -M^-1 C]]``."""
         return self.state_space(())[0]
 
 

@@ -199,7 +199,9 @@ def check_inertia(
     scale = max(float(np.max(np.abs(eig))), 1e-300)
     if eig[0] <= 1e-12 * scale or eig[0] <= 0:
         raise SpecError(
-            f"inertia is not positive definite (principal moments {', '.join(f'{e:.6g}' for e in eig)})",
+            "inertia is not positive definite (principal moments "
+            + ", ".join(f"{e:.6g}" for e in eig)
+            + ")",
             file=file,
             field=fieldname,
         )
@@ -523,7 +525,8 @@ class ModelSpec:
             values = tuple(float(v) for v in q)
             if len(values) != n:
                 raise ConfigurationError(
-                    f"needs {n} values (one per joint: {', '.join(self.joint_names)}), got {len(values)}",
+                    f"needs {n} values (one per joint: {', '.join(self.joint_names)}), "
+                    f"got {len(values)}",
                     file=self.source,
                     field="q",
                 )

@@ -41,8 +41,9 @@ def dump_toml(doc: dict) -> str:
     """A minimal TOML writer for model documents (top-level scalars, tables, [[links]])."""
     lines = []
     for key, value in doc.items():
-        if not isinstance(value, (dict, list)) or (isinstance(value, list) and not (
-                value and isinstance(value[0], dict))):
+        if not isinstance(value, (dict, list)) or (
+            isinstance(value, list) and not (value and isinstance(value[0], dict))
+        ):
             lines.append(f"{key} = {_toml_value(value)}")
     for key, value in doc.items():
         if isinstance(value, dict):
@@ -112,8 +113,13 @@ BAD_CASES = [
     ("links.3.damping", 5.0, False, "links[3].damping", "not both"),
     ("links.2.inertia", [1.0, 1.0, -1.0], False, "links[2].inertia", "positive definite"),
     ("links.2.inertia", [1.0, 1.0, 3.0], False, "links[2].inertia", "triangle"),
-    ("links.2.inertia", [1.0, 1.0, 1.0, 2.0, 0.0, 0.0], False, "links[2].inertia",
-     "positive definite"),
+    (
+        "links.2.inertia",
+        [1.0, 1.0, 1.0, 2.0, 0.0, 0.0],
+        False,
+        "links[2].inertia",
+        "positive definite",
+    ),
     ("links.2.inertia", [1.0, 1.0], False, "links[2].inertia", "3 or 6 elements"),
     ("links.0.com", [0.0, 0.0], False, "links[0].com", "3 elements"),
     ("links.0.com", [0.0, "x", 0.0], False, "links[0].com[1]", "number"),
@@ -125,8 +131,13 @@ BAD_CASES = [
     ("links.1.range", [1.0, -1.0], False, "links[1].range", "low < high"),
     ("platform.inertia", [1.0, 2.0, 4.0], False, "platform.inertia", "triangle"),
     ("platform.mount", {"xyz": [0.0, 0.0]}, False, "platform.mount.xyz", "3 elements"),
-    ("platform.mount", {"xyz": [0.0, 0.0, 0.0], "rot": [0, 0, 0]}, False,
-     "platform.mount.rot", "unknown key"),
+    (
+        "platform.mount",
+        {"xyz": [0.0, 0.0, 0.0], "rot": [0, 0, 0]},
+        False,
+        "platform.mount.rot",
+        "unknown key",
+    ),
     ("isolator.damping_ratio", None, True, "isolator.damping_ratio", "missing"),
     ("isolator.tyre_damping", 10.0, False, "isolator.tyre_damping", "without tyre_stiffness"),
     ("isolator.stiffness", 0.0, False, "isolator.stiffness", "> 0"),
@@ -138,10 +149,12 @@ BAD_CASES = [
 ]
 
 
-@pytest.mark.parametrize("path,value,delete,field,words", BAD_CASES,
-                         ids=[f"{c[0]}={c[1]!r}"[:40] for c in BAD_CASES])
-def test_bad_model_files_name_file_and_field(paper_doc, tmp_path, path, value, delete, field,
-                                             words):
+@pytest.mark.parametrize(
+    "path,value,delete,field,words", BAD_CASES, ids=[f"{c[0]}={c[1]!r}"[:40] for c in BAD_CASES]
+)
+def test_bad_model_files_name_file_and_field(
+    paper_doc, tmp_path, path, value, delete, field, words
+):
     doc = mutate(paper_doc, path, value, delete)
     file = tmp_path / "bad.toml"
     file.write_text(dump_toml(doc))

@@ -17,8 +17,12 @@ URDF_DIR = ROOT / "models" / "urdf"
 
 
 def test_committed_urdfs_are_up_to_date():
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "generate_urdf.py"), "--check"],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "generate_urdf.py"), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
 
 
@@ -42,8 +46,14 @@ def test_check_notices_a_stale_file(tmp_path, monkeypatch):
 def dh(theta, d, a, alpha):
     """Independent D-H transform, written out from the seed paper's matrix."""
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
-                     [0, sa, ca, d], [0, 0, 0, 1.0]])
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0, sa, ca, d],
+            [0, 0, 0, 1.0],
+        ]
+    )
 
 
 @pytest.mark.parametrize("rigid", [True, False])

@@ -26,7 +26,8 @@ def format_modes(result) -> str:
         f"input {lin.input_name}",
         "q = " + ", ".join(f"{k}={v:.4g}" for k, v in lin.q.items()),
         f"{'':>4} {'undamped modes':^31} | {'damped modes':^20}",
-        f"{'mode':>4} {'f_n [Hz]':>11} {'m_eff':>8}  {'dominant':<8} | {'f_d [Hz]':>11} {'zeta':>8}",
+        f"{'mode':>4} {'f_n [Hz]':>11} {'m_eff':>8}  {'dominant':<8} | "
+        f"{'f_d [Hz]':>11} {'zeta':>8}",
     ]
     from platvib.modes import dominant_dofs
 
