@@ -980,6 +980,14 @@ class IsolatorProblem:
             arm_f.append(fa)
             if self.has_tool3d:
                 ms3.append(self._tool_ms(self.direct_tool_responses(lin)))
+        return self._design_report(
+            label, k, c, peaks, at, rms_d, rms_a, iso_f, arm_f, np.array(ms3).T if ms3 else None
+        )
+
+    def _design_report(
+        self, label, k, c, peaks, at, rms_d, rms_a, iso_f, arm_f, tool_ms
+    ) -> DesignReport:
+        """A :class:`DesignReport` from per-configuration figures: worst case over them."""
         ip, ir = int(np.argmax(peaks)), int(np.argmax(rms_d))
         return DesignReport(
             label=label,
@@ -993,9 +1001,9 @@ class IsolatorProblem:
             peak_frequency_hz=float(at[ip]),
             peak_configuration=self.names[ip],
             rms_displacement_m=float(rms_d[ir]),
-            rms_acceleration_m_s2=float(max(rms_a)),
+            rms_acceleration_m_s2=float(np.max(rms_a)),
             rms_configuration=self.names[ir],
-            **self._tool3d_fields(np.array(ms3).T if ms3 else None),
+            **self._tool3d_fields(tool_ms),
         )
 
     # ---------------------------------------------------------------- reports
@@ -1012,24 +1020,9 @@ class IsolatorProblem:
             fi, fa = _isolator_and_arm_frequency(res, dominant_dofs(res))
             iso_f.append(fi)
             arm_f.append(fa)
-        ip, ir = int(np.argmax(peak)), int(np.argmax(rms_d))
-        return DesignReport(
-            label=label,
-            stiffness=float(stiffness),
-            damping=float(damping),
-            damping_ratio=damping_ratio(stiffness, damping, self.sprung_mass),
-            static_sag_m=self.static_sag(stiffness),
-            isolator_frequency_hz=_min_or_none(iso_f),
-            first_arm_frequency_hz=_min_or_none(arm_f),
-            peak_transmissibility=float(peak[ip]),
-            peak_frequency_hz=float(at[ip]),
-            peak_configuration=self.names[ip],
-            rms_displacement_m=float(rms_d[ir]),
-            rms_acceleration_m_s2=float(np.max(rms_a)),
-            rms_configuration=self.names[ir],
-            **self._tool3d_fields(
-                self.tool_mean_squares(stiffness, damping) if self.has_tool3d else None
-            ),
+        tool_ms = self.tool_mean_squares(stiffness, damping) if self.has_tool3d else None
+        return self._design_report(
+            label, stiffness, damping, peak, at, rms_d, rms_a, iso_f, arm_f, tool_ms
         )
 
     def rigid_report(self) -> DesignReport:
