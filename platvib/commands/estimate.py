@@ -174,6 +174,7 @@ def _joint(args, settings) -> int:
             je.fit,
             path=args.plot,
             title=f"{spec.name}: observer at {je.joint} vs the model's best 1-DOF fit",
+            reference_label="model's 1-DOF fit",
         )
         info(args, f"wrote {args.plot}")
     if args.json:

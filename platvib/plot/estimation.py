@@ -14,7 +14,15 @@ _PANELS = (
 )
 
 
-def convergence(result, truth=None, *, path=None, title: str | None = None, sigma: float = 3.0):
+def convergence(
+    result,
+    truth=None,
+    *,
+    path=None,
+    title: str | None = None,
+    sigma: float = 3.0,
+    reference_label: str = "truth",
+):
     """Draw k, b, m and f_n over time, each with its ``sigma`` band.
 
     With a truth the panels show the error against it in % (band included), else the values.
@@ -58,8 +66,8 @@ def convergence(result, truth=None, *, path=None, title: str | None = None, sigm
             e = 100 * (v / ref - 1)
             b = 100 * sigma * s / np.abs(ref)
             ax.fill_between(t, e - b, e + b, color="C0", alpha=0.3, lw=0, label=f"±{sigma:g} σ")
-            ax.plot(t, e, color="C0", lw=1.0, label="estimate − truth")
-            ax.axhline(0.0, color="k", ls="--", lw=1.0, label="truth")
+            ax.plot(t, e, color="C0", lw=1.0, label=f"estimate − {reference_label}")
+            ax.axhline(0.0, color="k", ls="--", lw=1.0, label=reference_label)
             lim = np.nanmax((np.abs(e) + b)[tail])
             if np.isfinite(lim) and lim > 0:
                 ax.set_ylim(-3 * lim, 3 * lim)
