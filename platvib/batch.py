@@ -21,10 +21,18 @@ configuration (only loops over links and joints):
   and the peak of ``|ee_z / input|`` over a frequency grid by complex modal superposition
   ``(K + sC + s^2 M)^-1 = L^-T sum_r v_r v_r^T / (a_r (s - lambda_r)) L^-1`` with
   ``a_r = v_r^T (2 lambda_r I + Ct) v_r`` (exact for a symmetric quadratic eigenproblem with
-  simple eigenvalues).
+  simple eigenvalues); a row with two eigenvalues within 1e-2 of each other (relative: equal
+  frequencies, a critically damped mode) is solved directly on the grid,
+  ``(K + sC + s^2 M) q = (b_k + s b_c + s^2 b_m) x``, as :func:`platvib.frf.frf` does.
 
 Each row equals what :func:`platvib.modes.modes` (and :func:`platvib.frf.frf` for the peak)
-give on the Pinocchio path for that configuration; the tests check it to 1e-9. A model
+give on the Pinocchio path for that configuration; the tests check it to 1e-9, repeated
+frequencies and critical damping included. One exception: the effective-mass fractions of
+modes with a repeated frequency are not unique (any basis of their common eigenspace is a
+set of mode shapes; only their sum is defined), and for nearly repeated ones they are
+ill-conditioned (the two paths differ by about 5e-18 / the relative frequency separation
+in the tests), so ``mass_frac`` of such modes matches :func:`platvib.modes.modes` only in
+sum (to 1e-9 individually from a separation of about 1e-8 up). A model
 whose arm is not a D-H table (``spec.links`` empty, joints from another description) falls
 back to a per-configuration Pinocchio loop with the same columns.
 
@@ -59,7 +67,8 @@ FIELDS = ("f", "zeta", "mass", "peak", "sag")
 _FIELD_HELP = {
     "f": "natural frequencies f1_hz ... fN_hz [Hz]",
     "zeta": "damping ratios zeta1 ... zetaN of the damped modes",
-    "mass": "effective-mass fractions mass_frac1 ... mass_fracN",
+    "mass": "effective-mass fractions mass_frac1 ... mass_fracN (for modes with a repeated "
+    "frequency only their sum is defined: the split between them is arbitrary)",
     "peak": "peak_ee_z [m/m] and its frequency peak_ee_z_hz [Hz] on the frequency grid",
     "sag": "sag_m: magnitude of the static tool sag J K_joint^-1 g (joint compliance) [m]",
 }
@@ -489,7 +498,7 @@ class BatchEngine:
                 for r in range(n):
                     out[f"mass_frac{r + 1}"] = frac[:, r]
             if "peak" in fields:
-                peak, peak_hz = self._peak(mats, m, k, c, ct, linv, lam, vec)
+                peak, peak_hz = self._peak(mats, m, k, c, ct, linv, lam, vec, unstable)
                 peak[unstable] = np.nan
                 peak_hz[unstable] = np.nan
                 out["peak_ee_z"] = peak
@@ -522,11 +531,18 @@ class BatchEngine:
             direct = np.zeros(n_cfg)
         return b_m, b_c, b_k, direct
 
-    def _peak(self, mats, m, k, c, ct, linv, lam, vec):
-        """Peak |ee_z / input| on the grid and its frequency, by complex modal superposition."""
+    def _peak(self, mats, m, k, c, ct, linv, lam, vec, unstable):
+        """Peak |ee_z / input| on the grid and its frequency, by complex modal superposition.
+
+        The modal sum needs simple, well separated eigenvalues: rows with a (nearly) repeated
+        eigenvalue (:func:`_close_eigenvalues`: two equal frequencies, a critically damped
+        mode) are solved directly on the grid instead, as :func:`platvib.frf.frf` does
+        (not the ``unstable`` rows, whose peak is NaN anyway).
+        """
         fi = self._free_slice
         n = self.free_idx.size
         b_m, b_c, b_k, direct = self._input_vectors(mats)
+        close = _close_eigenvalues(lam) & ~unstable
         # base-acceleration term removed exactly: q = d0 x + D^-1 (f0 + s f1) x
         d0 = np.linalg.solve(m, b_m[..., None])[..., 0]
         f0 = b_k - (k @ d0[..., None])[..., 0]
@@ -538,6 +554,7 @@ class BatchEngine:
         v = vec[:, :n, :]  # displacement parts of the eigenvectors, (N, n, 2n)
         proj = g.astype(complex) @ v  # (N, 3, 2n)
         a_r = 2.0 * lam * (v * v).sum(axis=1) + (v * (ct @ v)).sum(axis=1)
+        a_r[close] = 1.0  # (near) zero for a defective pair; those rows are solved directly
         alpha = proj[:, 0] / a_r
         beta0 = alpha * proj[:, 1]
         beta1 = alpha * proj[:, 2]
@@ -548,7 +565,7 @@ class BatchEngine:
         # rows whose 2n eigenvalues are n complex pairs: each pair in real arithmetic,
         # (b0 + b1 s)/(s - l) + conj. = (n2 s^2 + n1 s + n0) / (s^2 + p1 s + p0)
         tol = 1e-9 * np.abs(lam)
-        paired = np.count_nonzero(lam.imag > tol, axis=1) == n
+        paired = (np.count_nonzero(lam.imag > tol, axis=1) == n) & ~close
         rows = np.flatnonzero(paired)
         block = 2048
         for start in range(0, rows.size, block):
@@ -601,7 +618,7 @@ class BatchEngine:
                 ag[better] = i
             best[sub] = bst
             arg[sub] = ag
-        rows = np.flatnonzero(~paired)
+        rows = np.flatnonzero(~paired & ~close)
         if rows.size:  # a real (overdamped) eigenvalue: every term in complex arithmetic
             s = 1j * omega
             h = np.repeat(h_static[rows, None], s.size, axis=1).astype(complex)
@@ -611,6 +628,27 @@ class BatchEngine:
             m2 = h.real**2 + h.imag**2
             arg[rows] = np.argmax(m2, axis=1)
             best[rows] = m2[np.arange(rows.size), arg[rows]]
+        rows = np.flatnonzero(close)
+        if rows.size:
+            erow = mats.tool_jacobian[:, 2, fi]
+            w2 = omega * omega
+            chunk = max(1, 2**20 // (omega.size * n * n))  # bounded working set: 16 MB
+            for start in range(0, rows.size, chunk):
+                sub = rows[start : start + chunk]
+                # (K - w^2 M + i w C) x = b_k - w^2 b_m + i w b_c, as platvib.frf.response_matrix
+                dyn = np.empty((sub.size, omega.size, n, n), dtype=complex)
+                np.subtract(k[sub, None], w2[None, :, None, None] * m[sub, None], out=dyn.real)
+                dyn.imag = 0.0
+                diag = np.arange(n)
+                dyn.imag[:, :, diag, diag] = omega[None, :, None] * c[sub, None, :]
+                rhs = np.empty((sub.size, omega.size, n, 1), dtype=complex)
+                rhs.real[..., 0] = b_k[sub, None] - w2[None, :, None] * b_m[sub, None]
+                rhs.imag[..., 0] = omega[None, :, None] * b_c[sub, None]
+                x = np.linalg.solve(dyn, rhs)[..., 0]
+                h = np.einsum("rn,rfn->rf", erow[sub], x) + direct[sub, None]
+                m2 = h.real**2 + h.imag**2
+                arg[sub] = np.argmax(m2, axis=1)
+                best[sub] = m2[np.arange(sub.size), arg[sub]]
         return np.sqrt(best), self.frequency_hz[arg]
 
     def _evaluate_pinocchio(self, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
@@ -727,6 +765,52 @@ def _damping(stiffness: float, damping: float | None, ratio: float | None, mii: 
     if damping is not None:
         return np.full(mii.shape, float(damping))
     return 2.0 * float(ratio) * np.sqrt(stiffness * mii)
+
+
+#: Relative eigenvalue separation below which the peak is solved directly, not by modal sum.
+CLOSE_EIGENVALUES = 1e-2
+
+
+def _close_eigenvalues(lam: np.ndarray, rtol: float | None = None) -> np.ndarray:
+    """Rows with two first-order eigenvalues closer than ``rtol`` relative to the larger one.
+
+    The modal sum ``v_r v_r^T / (a_r (s - lambda_r))`` is exact only for simple eigenvalues.
+    Its rounding error grows as the separation ``d = |lambda_i - lambda_j| / max|.|``
+    shrinks: about 1e-18 / d for a semisimple pair (two joints tuned to one frequency) but
+    about 2e-15 / d^2 for a near-defective pair (a mode near critical damping, whose two
+    eigenvectors become parallel): 2e-11 at d = 9e-3 (zeta = 1 - 1e-5), 4.5e-7 at
+    d = 2.8e-5 (zeta = 1 - 1e-10), measured against a direct solve. At ``rtol = 1e-2`` both
+    kinds stay below about 2e-11; the rows flagged on the paper model are about 0.2 %.
+
+    Args:
+        lam: First-order eigenvalues, ``(N, 2n)``.
+        rtol: Relative separation threshold (default :data:`CLOSE_EIGENVALUES`).
+
+    Returns:
+        Boolean flags, ``(N,)``.
+    """
+    rtol = CLOSE_EIGENVALUES if rtol is None else rtol
+    r2 = rtol * rtol
+    n_cfg, n2 = lam.shape
+    out = np.empty(n_cfg, dtype=bool)
+    # rows of n complex pairs (the usual case): only the n upper members against each other
+    # (a lower member is as far from the other lower ones, and farther from the upper ones)
+    # and each against its own conjugate (distance 2 |Im|); rows with a real root: every pair
+    upper = lam.imag > 1e-9 * np.abs(lam)
+    paired = np.count_nonzero(upper, axis=1) == n2 // 2
+    top = lam[paired][upper[paired]].reshape(-1, n2 // 2)
+    out[paired] = _any_close(top, r2) | np.any(4.0 * top.imag**2 < r2 * np.abs(top) ** 2, axis=1)
+    out[~paired] = _any_close(lam[~paired], r2)
+    return out
+
+
+def _any_close(vals: np.ndarray, r2: float) -> np.ndarray:
+    """Rows of ``vals`` (N, m) with two entries closer than ``sqrt(r2)`` times the larger."""
+    re, im = vals.real, vals.imag
+    mag2 = re * re + im * im
+    i, j = np.triu_indices(vals.shape[1], 1)  # every pair once; squared moduli, no sqrt
+    dist2 = (re[:, i] - re[:, j]) ** 2 + (im[:, i] - im[:, j]) ** 2
+    return np.any(dist2 < r2 * np.maximum(mag2[:, i], mag2[:, j]), axis=1)
 
 
 def _select_damped(lam: np.ndarray, n: int) -> np.ndarray:

@@ -296,3 +296,166 @@ def test_parse_fields():
         parse_fields("f,freq")
     with pytest.raises(ArgumentError):
         BatchEngine(load_model("paper")).evaluate(np.zeros((2, 5)))
+
+
+# --------------------------------------------------------------------------- repeated eigenvalues
+
+
+def twin_joints_model(mount_rpy=(0.0, 0.0, 0.0), detune: float = 0.0) -> ModelSpec:
+    """Two prismatic joints (d1 horizontal, d2 vertical) tuned to one natural frequency.
+
+    With no gravity the joints are decoupled (d1 is orthogonal to d2): ``k1 / (m1 + m2)``
+    and ``k2 / m2`` are equal (for ``detune = 0``), so the rigid model has a repeated pair.
+    """
+
+    def link(name, alpha, mass, stiffness):
+        return Link(
+            name=name,
+            joint="prismatic",
+            theta=0.0,
+            d=0.1,
+            a=0.0,
+            alpha=alpha,
+            mass=mass,
+            com=(0.0, 0.0, 0.0),
+            inertia=(0.01, 0.01, 0.01, 0.0, 0.0, 0.0),
+            stiffness=stiffness,
+            damping_ratio=0.05,
+        )
+
+    m1, m2, k2 = 1.0, 2.0, 6000.0
+    k1 = k2 * (m1 + m2) / m2 * (1.0 + detune)
+    platform = Platform(
+        mass=50.0, inertia=(1.0, 1.0, 1.0, 0.0, 0.0, 0.0), height=0.2, mount_rpy=mount_rpy
+    )
+    return ModelSpec(
+        name="twin",
+        description="",
+        gravity=0.0,
+        platform=platform,
+        isolator=None,
+        links=(link("d1", math.pi / 2, m1, k1), link("d2", 0.0, m2, k2)),
+    )
+
+
+def assert_rows_equal_mass_in_sum(got: dict, want: dict) -> None:
+    """:func:`assert_rows_equal`, with mass_frac1 + mass_frac2 compared in sum only."""
+    np.testing.assert_allclose(
+        got["mass_frac1"] + got["mass_frac2"],
+        want["mass_frac1"] + want["mass_frac2"],
+        rtol=0,
+        atol=ATOL,
+    )
+    got, want = dict(got), dict(want)
+    for name in ("mass_frac1", "mass_frac2"):
+        del got[name], want[name]
+    assert_rows_equal(got, want)
+
+
+@pytest.mark.parametrize("mount_rpy", [(0.0, 0.0, 0.0), (0.3, 0.0, 0.0)])
+def test_repeated_frequency_rows_equal_pinocchio(mount_rpy):
+    """Equal natural frequencies: the modal sum does not apply, the peak is solved directly.
+
+    The mass fractions of a repeated pair are defined only in sum (any basis of the
+    eigenspace is a set of mode shapes).
+    """
+    spec = twin_joints_model(mount_rpy)
+    q = np.array([[0.0, 0.0], [0.05, -0.03]])
+    engine = BatchEngine(spec)
+    got = engine.evaluate(q)
+    want = reference_rows(spec, q, engine.frequency_hz)
+    np.testing.assert_allclose(got["f1_hz"], got["f2_hz"], rtol=1e-12)  # truly repeated
+    assert_rows_equal_mass_in_sum(got, want)
+
+
+@pytest.mark.parametrize("detune", [1e-9, 1e-6, 1e-3])
+def test_nearly_repeated_frequency_rows_equal_pinocchio(detune):
+    """Close but separate frequencies: every column to 1e-9.
+
+    The individual mass fractions are ill-conditioned as the pair closes (their difference
+    between the two paths is about 5e-18 / detune here), so at a 1e-9 detuning they are
+    compared in sum.
+    """
+    spec = twin_joints_model((0.3, 0.0, 0.0), detune)
+    q = np.array([[0.02, 0.01], [0.0, 0.0]])
+    engine = BatchEngine(spec)
+    got = engine.evaluate(q)
+    want = reference_rows(spec, q, engine.frequency_hz)
+    rel = got["f2_hz"] / got["f1_hz"] - 1.0
+    np.testing.assert_allclose(rel, detune / 2, rtol=1e-3)  # separated by the detuning
+    if detune < 1e-8:
+        assert_rows_equal_mass_in_sum(got, want)
+    else:
+        assert_rows_equal(got, want)
+
+
+@pytest.mark.parametrize("zeta", [1.0, 1.0 - 1e-10, 1.0 + 1e-8])
+def test_critically_damped_slider(zeta):
+    """zeta = 1 (a defective eigenvalue pair) and next to it: closed form and Pinocchio."""
+    spec = slider_model()
+    spec = ModelSpec(
+        **{**spec.__dict__, "links": (Link(**{**spec.links[0].__dict__, "damping_ratio": zeta}),)}
+    )
+    grid = np.linspace(1.0, 30.0, 300)
+    engine = BatchEngine(spec, grid)
+    q = np.array([[0.0], [0.03]])
+    got = engine.evaluate(q)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        want = reference_rows(spec, q, grid)
+    assert_rows_equal(got, want)
+    m, k = 2.0, 8000.0
+    c = 2 * zeta * math.sqrt(k * m)
+    w = 2 * math.pi * grid
+    trans = np.abs((k + 1j * w * c) / (k - w**2 * m + 1j * w * c))
+    np.testing.assert_allclose(got["peak_ee_z"], trans.max(), rtol=1e-11)
+    np.testing.assert_allclose(got["zeta1"], zeta, rtol=1e-9)
+
+
+@pytest.mark.parametrize(("seed", "tyre"), [(12, False), (13, True)])
+def test_direct_peak_equals_modal_sum(monkeypatch, seed, tyre):
+    """Every row through the direct solve equals the modal sum on well separated rows."""
+    import platvib.batch as batch
+
+    rng = np.random.default_rng(seed)
+    spec = random_chain(rng, 4, isolator=True, tyre=tyre)
+    q = np.column_stack(
+        [
+            rng.uniform(-0.2, 0.2, 20) if link.joint == "prismatic" else rng.uniform(-3, 3, 20)
+            for link in spec.links
+        ]
+    )
+    engine = BatchEngine(spec)
+    modal = engine.evaluate(q, ("peak",))
+    monkeypatch.setattr(batch, "CLOSE_EIGENVALUES", math.inf)
+    direct = engine.evaluate(q, ("peak",))
+    ok = ~np.isnan(modal["peak_ee_z"])
+    assert ok.sum() >= 10
+    np.testing.assert_allclose(direct["peak_ee_z"][ok], modal["peak_ee_z"][ok], rtol=1e-10)
+    np.testing.assert_array_equal(direct["peak_ee_z_hz"][ok], modal["peak_ee_z_hz"][ok])
+    assert np.array_equal(np.isnan(direct["peak_ee_z"]), ~ok)
+
+
+def test_close_eigenvalue_rows_equal_brute_force():
+    """The pair check (upper members of conjugate pairs) equals the check of every pair."""
+    from platvib.batch import _close_eigenvalues
+
+    rng = np.random.default_rng(21)
+    n = 4
+    rows = []
+    for _ in range(400):
+        mag = rng.uniform(10.0, 1000.0, n)
+        mag[1] = mag[0] * (1.0 + rng.choice([1e-3, 5e-3, 2e-2, 0.5]))
+        zeta = rng.choice([0.05, 0.3, 1.0 - 1e-6, 0.9999, 0.99995, 1.0, 1.5], n)
+        lam = []
+        for w, z in zip(mag, zeta):
+            disc = complex(z * z - 1.0) ** 0.5
+            lam += [-w * (z + disc), -w * (z - disc)]
+        rows.append(np.array(lam)[rng.permutation(2 * n)])
+    lam = np.array(rows)
+    diff = np.abs(lam[:, :, None] - lam[:, None, :])
+    scale = np.maximum(np.abs(lam)[:, :, None], np.abs(lam)[:, None, :])
+    diff[:, np.arange(2 * n), np.arange(2 * n)] = np.inf
+    want = np.any(diff < 1e-2 * scale, axis=(1, 2))
+    assert 50 < want.sum() < 350  # both kinds of row present
+    np.testing.assert_array_equal(_close_eigenvalues(lam, 1e-2), want)
