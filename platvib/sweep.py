@@ -13,6 +13,13 @@ missing chunks are computed. Configurations depend only on the arguments (grid i
 the seed and chunk number), so the resumed table equals an uninterrupted run's, row for row.
 A directory that holds a sweep of another model or other arguments is refused.
 
+Parts are flushed and ``fsync``-ed before the rename. On resume a part counts only if its
+Parquet footer reads and holds the chunk's rows; a damaged part is deleted and computed again.
+A run holds an exclusive ``flock`` on ``DIR/.lock`` (released by the kernel even on SIGKILL):
+a second run in the same directory is refused. The directory is made absolute before it is
+sent to workers; after a Dask run every part must be in it (the workers must share the file
+system).
+
 Example:
     >>> from platvib.sweep import sweep
     >>> table = sweep("paper", grid="theta2=-1:1:3,theta3=-1:1:3", rigid=True, fields="f")
@@ -48,6 +55,10 @@ MANIFEST = "_manifest.json"
 FORMAT = "platvib-sweep"
 FORMAT_VERSION = 1
 KINDS = ("grid", "random", "sobol")
+#: Lock file held by the run that writes a sweep directory.
+LOCK = ".lock"
+#: Time to wait for a Dask scheduler to answer [s].
+CONNECT_TIMEOUT_S = 5
 
 
 # --------------------------------------------------------------------------- plan
@@ -70,10 +81,23 @@ class Axis:
     count: int = 0
 
     def values(self) -> np.ndarray:
-        """The grid values of this axis."""
+        """The grid values of this axis (all ``count`` of them)."""
+        return self.values_at(np.arange(self.count, dtype=np.int64))
+
+    def values_at(self, ix: np.ndarray) -> np.ndarray:
+        """The grid values at indices ``ix``, bit for bit those of ``np.linspace``.
+
+        Computes only the values asked for (a chunk's), not the whole axis: an axis of 10^9
+        points costs nothing. As ``np.linspace``: ``ix * step + low`` with
+        ``step = (high - low) / (count - 1)``, and the last index gives ``high`` exactly.
+        """
+        ix = np.asarray(ix, dtype=np.int64)
         if self.count == 1:
-            return np.array([self.low])
-        return np.linspace(self.low, self.high, self.count)
+            return np.full(ix.shape, self.low, dtype=float)
+        step = np.subtract(self.high, self.low, dtype=float) / (self.count - 1)
+        v = ix.astype(float) * step + self.low
+        v[ix == self.count - 1] = self.high
+        return v
 
 
 @dataclass(frozen=True)
@@ -144,7 +168,7 @@ class SweepPlan:
         if self.kind == "grid":
             sub = np.unravel_index(points, tuple(a.count for a in self.axes))
             for col, axis, ix in zip(cols, self.axes, sub):
-                q[:, col] = axis.values()[ix]
+                q[:, col] = axis.values_at(ix)
             return points, q
         low = np.array([a.low for a in self.axes])
         high = np.array([a.high for a in self.axes])
@@ -287,6 +311,8 @@ def make_plan(
     """
     from platvib.frf import frequency_grid
 
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ArgumentError(f"needs an integer >= 0, got {seed!r}", field="--seed")
     if (grid is None) == (samples is None):
         raise ArgumentError("give either a grid or a number of samples", field="--grid/--samples")
     base = tuple(float(v) for v in spec.configuration(None, q))
@@ -392,9 +418,27 @@ def run_chunk(plan: SweepPlan, out: str, index: int) -> tuple[int, int]:
     table = compute_chunk(plan, index)
     final = Path(out) / part_name(index)
     tmp = Path(out) / f".{part_name(index)}.{os.getpid()}.{time.monotonic_ns()}.tmp"
-    pq.write_table(table, tmp)
+    with open(tmp, "wb") as fh:  # on disk before the rename: no truncated part after a crash
+        pq.write_table(table, fh)
+        fh.flush()
+        os.fsync(fh.fileno())
     os.replace(tmp, final)
+    _fsync_dir(Path(out))
     return index, table.num_rows
+
+
+def _fsync_dir(path: Path) -> None:
+    """Make a rename in ``path`` durable (where the system allows it)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def _set_single_thread() -> None:
@@ -425,13 +469,63 @@ def read_manifest(out: str | os.PathLike) -> dict:
     return doc
 
 
-def done_chunks(out: str | os.PathLike) -> set[int]:
-    """Indices of the chunks whose part files are complete."""
-    done = set()
+def _part_files(out: str | os.PathLike) -> dict[int, Path]:
+    """The part files of a directory by chunk index (by name only)."""
+    parts = {}
     for p in Path(out).glob("part-*.parquet"):
         stem = p.name[len("part-") : -len(".parquet")]
         if stem.isdigit():
-            done.add(int(stem))
+            parts[int(stem)] = p
+    return parts
+
+
+def _part_rows(path: Path) -> int | None:
+    """Rows of a part file by its Parquet footer (None: unreadable, e.g. truncated)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_metadata(path).num_rows
+    except (OSError, pa.ArrowException, ValueError):
+        return None
+
+
+def done_chunks(
+    out: str | os.PathLike,
+    plan: SweepPlan | None = None,
+    *,
+    remove_bad: bool = False,
+    quiet: bool = False,
+) -> set[int]:
+    """Indices of the chunks whose part files are there.
+
+    Args:
+        out: The sweep directory.
+        plan: With a plan, a part counts only if its Parquet footer reads and holds the
+            chunk's number of rows (a truncated or corrupt part does not count).
+        remove_bad: Delete the parts that do not count, so that they are computed again (only
+            by the run that holds the directory's lock).
+        quiet: Do not say on stderr which parts were deleted.
+    """
+    parts = _part_files(out)
+    if plan is None:
+        return set(parts)
+    done = set()
+    for i, path in sorted(parts.items()):
+        if i >= plan.n_chunks:
+            continue
+        start, stop = plan.chunk_bounds(i)
+        rows = _part_rows(path)
+        if rows == stop - start:
+            done.add(i)
+        elif remove_bad:
+            path.unlink(missing_ok=True)
+            if not quiet:
+                what = "unreadable" if rows is None else f"{rows} rows, not {stop - start}"
+                print(
+                    f"platvib: {path}: damaged part ({what}): deleted, computing it again",
+                    file=sys.stderr,
+                )
     return done
 
 
@@ -469,8 +563,12 @@ def _write_manifest(out: Path, doc: dict) -> None:
     os.replace(tmp, out / MANIFEST)
 
 
-def _prepare_dir(plan: SweepPlan, out: Path, resume: bool) -> set[int]:
-    """Check (or create) the output directory; the chunks already done."""
+def _prepare_dir(plan: SweepPlan, out: Path, resume: bool, quiet: bool = False) -> set[int]:
+    """Check (or create) the output directory; the chunks already done.
+
+    Called while holding the directory's lock (see :func:`_lock_dir`): it deletes the
+    temporaries of killed writers and the damaged parts.
+    """
     visible = [p for p in out.iterdir() if not p.name.startswith(".")] if out.is_dir() else []
     if out.exists() and not out.is_dir():
         raise ArgumentError("exists and is not a directory", file=str(out), field="--out")
@@ -500,7 +598,7 @@ def _prepare_dir(plan: SweepPlan, out: Path, resume: bool) -> set[int]:
                 file=str(out),
                 field="--out",
             )
-        done = {i for i in done_chunks(out) if i < plan.n_chunks}
+        done = done_chunks(out, plan, remove_bad=resume, quiet=quiet)
         if not resume:
             raise ArgumentError(
                 f"holds this sweep already ({len(done)} of {plan.n_chunks} chunks done): pass "
@@ -615,6 +713,7 @@ def run_sweep(
     scheduler: str | Any | None = None,
     progress: bool | None = None,
     max_chunks: int | None = None,
+    quiet: bool = False,
 ) -> SweepResult:
     """Run a sweep into a directory of Parquet parts (see the module docstring).
 
@@ -627,20 +726,94 @@ def run_sweep(
             the chunks run on that cluster, which must see ``out``.
         progress: Draw a progress bar on stderr (default: when stderr is a terminal).
         max_chunks: Stop after this many chunks (for tests and benchmarks).
+        quiet: Do not report damaged parts (deleted and computed again) on stderr.
 
     Returns:
         What was done.
 
     Raises:
-        ArgumentError: bad ``out`` (another model or arguments, not a sweep), bad workers.
+        ArgumentError: bad ``out`` (another model or arguments, not a sweep, another sweep
+            running there), bad workers, a scheduler that does not answer.
+        DataError: the Dask workers wrote their parts elsewhere (no shared file system).
     """
     t0 = time.perf_counter()
-    out_path = Path(out)
+    # absolute: local and Dask workers do not share this process's working directory
+    out_path = Path(out).expanduser().absolute()
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise ArgumentError(f"needs a positive integer, got {workers!r}", field="--workers")
     if scheduler is not None and workers != 1:
         raise ArgumentError("give --workers or --scheduler, not both", field="--workers")
-    done = _prepare_dir(plan, out_path, resume)
+    if out_path.exists() and not out_path.is_dir():
+        raise ArgumentError("exists and is not a directory", file=str(out_path), field="--out")
+    client, own = (None, False) if scheduler is None else _connect(scheduler)
+    try:
+        with _lock_dir(out_path) as lock:
+            return _run_locked(
+                plan, out_path, t0, resume, workers, client, progress, max_chunks, quiet, lock.fd
+            )
+    finally:
+        if own:
+            client.close()
+
+
+def _connect(scheduler) -> tuple[Any, bool]:
+    """A Dask client for ``scheduler`` (an address or a client) and whether we made it."""
+    if hasattr(scheduler, "submit"):
+        return scheduler, False
+    from distributed import Client
+
+    try:
+        return Client(scheduler, timeout=CONNECT_TIMEOUT_S), True
+    except (ValueError, OSError, TimeoutError) as exc:
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ArgumentError(
+            f"cannot connect to the Dask scheduler {scheduler!r}: {text}", field="--scheduler"
+        ) from None
+
+
+class _lock_dir:
+    """Hold an exclusive lock on ``DIR/.lock`` (``flock``; the kernel drops it if we die).
+
+    A second run in the same directory is refused. The lock file is removed on release.
+    """
+
+    def __init__(self, out: Path):
+        self.out = out
+        self.path = out / LOCK
+        self.fd = None
+
+    def __enter__(self):
+        import fcntl
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise ArgumentError(
+                    "another sweep is running in this directory", file=str(self.out), field="--out"
+                ) from None
+            try:  # the holder before us may have removed the file after we opened it
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self.fd = fd
+                return self
+            os.close(fd)
+
+    def __exit__(self, *exc) -> None:
+        try:
+            self.path.unlink(missing_ok=True)
+        finally:
+            os.close(self.fd)  # releases the lock
+            self.fd = None
+
+
+def _run_locked(plan, out_path, t0, resume, workers, client, progress, max_chunks, quiet, lock_fd):
+    done = _prepare_dir(plan, out_path, resume, quiet)
     todo = [i for i in range(plan.n_chunks) if i not in done]
     if max_chunks is not None:
         todo = todo[:max_chunks]
@@ -658,10 +831,18 @@ def run_sweep(
             last_write[0] = now
 
     try:
-        if scheduler is not None:
-            _run_dask(plan, str(out_path), todo, scheduler, record)
+        if client is not None:
+            try:
+                _run_dask(plan, str(out_path), todo, client, record)
+            except FileNotFoundError:
+                finished.difference_update(todo)
+                raise _not_shared(out_path) from None
+            missing = [i for i in todo if not (out_path / part_name(i)).is_file()]
+            if missing:
+                finished.difference_update(missing)
+                raise _not_shared(out_path)
         elif workers > 1:
-            _run_local(plan, str(out_path), todo, int(workers), record)
+            _run_local(plan, str(out_path), todo, int(workers), record, lock_fd)
         else:
             for i in todo:
                 record(*run_chunk(plan, str(out_path), i))
@@ -681,7 +862,16 @@ def run_sweep(
     )
 
 
-def _run_local(plan, out, todo, workers, record) -> None:
+def _close_inherited(fd: int | None) -> None:
+    """In a forked worker: drop the copy of the lock's descriptor (the parent holds the lock)."""
+    if fd is not None:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+
+
+def _run_local(plan, out, todo, workers, record, lock_fd=None) -> None:
     import multiprocessing
     import threading
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -693,7 +883,13 @@ def _run_local(plan, out, todo, workers, record) -> None:
     single = threading.active_count() == 1
     ctx = multiprocessing.get_context("fork" if single and "fork" in methods else "spawn")
     pending = iter(todo)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    forked = ctx.get_start_method() == "fork"
+    with ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=ctx,
+        initializer=_close_inherited,
+        initargs=(lock_fd if forked else None,),
+    ) as pool:
         running = set()
         for i in pending:
             running.add(pool.submit(run_chunk, plan, out, i))
@@ -708,30 +904,33 @@ def _run_local(plan, out, todo, workers, record) -> None:
                     running.add(pool.submit(run_chunk, plan, out, nxt))
 
 
-def _run_dask(plan, out, todo, scheduler, record) -> None:
-    from distributed import Client, as_completed
+def _not_shared(out: Path) -> DataError:
+    return DataError(
+        "the Dask workers do not see this directory: give a path on a shared file system",
+        file=str(out),
+    )
 
-    own = not hasattr(scheduler, "submit")
-    client = Client(scheduler) if own else scheduler
-    try:
-        n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
-        window = 4 * n_workers
-        pending = iter(todo)
-        plan_f = client.scatter(plan, broadcast=True)
-        futures = [
-            client.submit(run_chunk, plan_f, out, i, pure=False)
-            for i in (next(pending, None) for _ in range(window))
-            if i is not None
-        ]
-        queue = as_completed(futures)
-        for fut in queue:
-            record(*fut.result())
-            nxt = next(pending, None)
-            if nxt is not None:
-                queue.add(client.submit(run_chunk, plan_f, out, nxt, pure=False))
-    finally:
-        if own:
-            client.close()
+
+def _run_dask(plan, out, todo, client, record) -> None:
+    from distributed import as_completed
+
+    n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
+    window = 4 * n_workers
+    pending = iter(todo)
+    # hash=False: a fresh key per run; with content hashing a rerun of the same plan could
+    # reuse the key of a future still being released ("lost dependencies")
+    plan_f = client.scatter(plan, broadcast=True, hash=False)
+    futures = [
+        client.submit(run_chunk, plan_f, out, i, pure=False)
+        for i in (next(pending, None) for _ in range(window))
+        if i is not None
+    ]
+    queue = as_completed(futures)
+    for fut in queue:
+        record(*fut.result())
+        nxt = next(pending, None)
+        if nxt is not None:
+            queue.add(client.submit(run_chunk, plan_f, out, nxt, pure=False))
 
 
 # --------------------------------------------------------------------------- reading
@@ -748,12 +947,25 @@ def read_sweep(out: str | os.PathLike, columns: Sequence[str] | None = None):
         DataError: not a sweep directory, or no part written yet.
     """
     import pandas as pd
+    import pyarrow as pa
 
     read_manifest(out)
-    if not done_chunks(out):
+    parts = _part_files(out)
+    if not parts:
         raise DataError("the sweep has no part file yet", file=str(out))
+    for path in parts.values():
+        if _part_rows(path) is None:
+            raise DataError(
+                "damaged part file (unreadable Parquet): run the sweep again with --resume "
+                "to compute it again",
+                file=str(path),
+            )
     cols = None if columns is None else list(dict.fromkeys(["point", *columns]))
-    table = pd.read_parquet(out, columns=cols)
+    try:
+        table = pd.read_parquet(out, columns=cols)
+    except (OSError, pa.ArrowException) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DataError(f"unreadable sweep: {first}", file=str(out)) from None
     return table.sort_values("point", ignore_index=True)
 
 

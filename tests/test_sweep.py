@@ -21,7 +21,9 @@ from platvib.cli import main
 from platvib.errors import ArgumentError, DataError
 from platvib.spec import load_model
 from platvib.sweep import (
+    LOCK,
     MANIFEST,
+    Axis,
     Progress,
     compute_chunk,
     done_chunks,
@@ -104,6 +106,8 @@ def test_sobol_chunks_continue_one_sequence(paper):
         ({"samples": 10, "joints": "theta1,nope"}, "no joint 'nope'"),
         ({"grid": GRID, "fields": "f,frequency"}, "unknown field"),
         ({"grid": GRID, "fmin_hz": 5.0, "fmax_hz": 2.0}, "fmin < fmax"),
+        ({"samples": 10, "seed": -1}, "--seed|integer >= 0"),
+        ({"samples": 10, "seed": 1.5}, "integer >= 0"),
     ],
 )
 def test_bad_arguments(paper, kwargs, match):
@@ -116,6 +120,36 @@ def test_force_allows_huge_grid(paper):
     assert plan.total == 10**12
     points, q = plan.configurations(plan.n_chunks - 1)
     assert points[-1] == 10**12 - 1 and q[-1, 1] == 1.0 and q[-1, 2] == 1.0
+
+
+@pytest.mark.parametrize("count", [2, 3, 7, 10, 49, 100, 1001, 12345, 99991])
+def test_axis_values_bit_for_bit_linspace(count):
+    rng = np.random.default_rng(count)
+    for low, high in [(-3.0, 3.0), (-math.pi, math.pi), tuple(np.sort(rng.normal(size=2) * 5))]:
+        axis = Axis("theta2", float(low), float(high), count)
+        expected = np.linspace(low, high, count)
+        assert np.array_equal(axis.values(), expected)
+        assert axis.values()[-1] == high
+        ix = rng.integers(0, count, 50)
+        ix[0] = count - 1
+        got = axis.values_at(ix)
+        assert got.view(np.int64).tolist() == expected[ix].view(np.int64).tolist()
+
+
+def test_long_axis_chunk_does_not_build_the_axis(paper):
+    import tracemalloc
+
+    plan = make_plan(paper, grid="theta2=-3:3:30000000", chunk_size=1000, fields="f")
+    tracemalloc.start()
+    try:
+        points, q = plan.configurations(plan.n_chunks - 1)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 2_000_000  # the whole axis would be 240 MB
+    assert points[-1] == 30_000_000 - 1 and q[-1, 1] == 3.0
+    step = 6.0 / (30_000_000 - 1)
+    assert q[0, 1] == points[0] * step - 3.0
 
 
 # --------------------------------------------------------------------------- storage
@@ -395,3 +429,183 @@ def test_random_rows_of_a_sweep_equal_platvib_modes(paper, tmp_path):
         np.testing.assert_allclose(got["peak_ee_z"], peak, rtol=1e-9)
         assert got["peak_ee_z_hz"] == peak_hz
         np.testing.assert_allclose(got["sag_m"], np.linalg.norm(static_sag(lin)), rtol=1e-9)
+
+
+# --------------------------------------------------------------------------- robustness
+
+
+def test_damaged_parts_are_recomputed_on_resume(paper, tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    plan = make_plan(paper, grid=GRID, chunk_size=6, fields="f,sag")
+    out = tmp_path / "s"
+    run_sweep(plan, out)
+    truncated = out / "part-000002.parquet"
+    data = truncated.read_bytes()
+    truncated.write_bytes(data[: len(data) // 2])
+    short = out / "part-000004.parquet"  # readable, but fewer rows than the chunk
+    pq.write_table(pq.read_table(short).slice(0, 2), short)
+    assert done_chunks(out, plan) == {0, 1, 3, 5}
+    assert done_chunks(out) == set(range(6))  # by name only; nothing deleted
+    with pytest.raises(DataError, match="part-000002.parquet"):
+        read_sweep(out)
+    capsys.readouterr()
+    result = run_sweep(plan, out, resume=True)
+    assert (result.skipped, result.written) == (4, 2)
+    err = capsys.readouterr().err
+    assert "part-000002.parquet" in err and "part-000004.parquet" in err and "again" in err
+    pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))
+    assert read_manifest(out)["complete"] is True
+    # --quiet says nothing
+    truncated.write_bytes(b"PAR1")
+    run_sweep(plan, out, resume=True, quiet=True)
+    assert capsys.readouterr().err == ""
+    pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))
+
+
+def test_cli_map_on_damaged_directory_exits_2_with_one_line(tmp_path, capsys):
+    out = tmp_path / "g"
+    argv = ["sweep", "paper", "--grid", "theta2=-1:1:4,theta3=-1:1:3", "--fields", "f"]
+    assert main(argv + ["--out", str(out), "--chunk", "5", "--quiet"]) == 0
+    part = out / "part-000001.parquet"
+    part.write_bytes(part.read_bytes()[:-20])
+    png = str(tmp_path / "m.png")
+    assert main(["map", str(out), "--x", "theta2", "--y", "theta3", "-o", png]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "part-000001.parquet" in err and "Traceback" not in err
+    assert not os.path.exists(png)
+
+
+def test_second_run_in_a_locked_directory_is_refused(paper, tmp_path, capsys):
+    import fcntl
+
+    plan = make_plan(paper, grid=GRID, chunk_size=6, fields="f")
+    out = tmp_path / "s"
+    run_sweep(plan, out, max_chunks=1)
+    assert not (out / LOCK).exists()  # released and removed after the run
+    other_tmp = out / ".part-000003.parquet.999.1.tmp"  # a running writer's temporary
+    other_tmp.write_bytes(b"partial")
+    fd = os.open(out / LOCK, os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # another sweep holds the directory
+        with pytest.raises(ArgumentError, match="another sweep is running") as err:
+            run_sweep(plan, out, resume=True)
+        assert err.value.field == "--out"
+        argv = ["sweep", "paper", "--grid", GRID, "--fields", "f", "--chunk", "6"]
+        assert main(argv + ["--out", str(out), "--resume"]) == 2
+        text = capsys.readouterr().err
+        assert text.count("\n") == 1 and "another sweep is running" in text
+        assert other_tmp.exists()  # its temporaries are left alone
+    finally:
+        os.close(fd)
+    result = run_sweep(plan, out, resume=True)
+    assert (result.skipped, result.written) == (1, 5) and not other_tmp.exists()
+    pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))
+
+
+def _slow_resume(plan, out, started):  # runs in a forked process
+    import platvib.sweep as sw
+
+    real = sw.compute_chunk
+
+    def slow(*a):
+        started.set()
+        time.sleep(0.3)
+        return real(*a)
+
+    sw.compute_chunk = slow
+    run_sweep(plan, out, resume=True, progress=False)
+
+
+def test_concurrent_resumes_one_refused_other_completes(paper, tmp_path):
+    plan = make_plan(paper, grid="theta2=-1:1:20", chunk_size=5, fields="f")
+    out = tmp_path / "race"
+    run_sweep(plan, out, max_chunks=1)
+    ctx = multiprocessing.get_context("fork")
+    started = ctx.Event()
+    child = ctx.Process(target=_slow_resume, args=(plan, str(out), started))
+    child.start()
+    assert started.wait(60)
+    with pytest.raises(ArgumentError, match="another sweep is running"):
+        run_sweep(plan, out, resume=True)
+    child.join()
+    assert child.exitcode == 0
+    pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))
+    assert read_manifest(out)["complete"] is True
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [(["--seed", "-1"], "--seed"), (["--scheduler", "nonsense"], "--scheduler")],
+)
+def test_cli_bad_seed_or_scheduler_leave_dir_usable(tmp_path, capsys, extra, match):
+    out = tmp_path / "d"
+    argv = ["sweep", "paper", "--samples", "12", "--fields", "f", "--out", str(out)]
+    assert main(argv + extra) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and match in err and "Traceback" not in err
+    assert not (out / MANIFEST).exists()
+    assert main(argv + ["--seed", "2", "--quiet"]) == 0  # the corrected command runs
+    assert len(read_sweep(out)) == 12
+
+
+@pytest.fixture(scope="module")
+def process_cluster():
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=1,
+            threads_per_worker=1,
+            processes=True,
+            protocol="tcp",
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
+
+
+def _redirect_parts(elsewhere):  # runs on the Dask worker: write parts into another directory
+    import platvib.sweep as sw
+
+    real = sw.__dict__.setdefault("_real_run_chunk", sw.run_chunk)
+    if elsewhere is None:
+        sw.run_chunk = real
+    else:
+        sw.run_chunk = lambda plan, out, i: real(plan, elsewhere, i)
+
+
+def test_dask_worker_in_another_directory_with_relative_out(
+    paper, tmp_path, monkeypatch, process_cluster
+):
+    client = process_cluster
+    other = tmp_path / "worker_cwd"
+    other.mkdir()
+    client.run(os.chdir, str(other))
+    monkeypatch.chdir(tmp_path)
+    plan = make_plan(paper, samples=60, seed=8, chunk_size=20, fields="f")
+    result = run_sweep(plan, "rel", scheduler=client)
+    assert result.written == 3 and os.path.isabs(result.out)
+    pd.testing.assert_frame_equal(read_sweep(tmp_path / "rel"), in_memory(plan))
+    assert os.listdir(other) == []
+
+
+def test_dask_workers_that_do_not_see_the_directory(paper, tmp_path, process_cluster):
+    client = process_cluster
+    elsewhere = tmp_path / "elsewhere"  # what a worker on another host would write into
+    elsewhere.mkdir()
+    plan = make_plan(paper, samples=60, seed=8, chunk_size=20, fields="f")
+    out = tmp_path / "d"
+    client.run(_redirect_parts, str(elsewhere))
+    try:
+        with pytest.raises(DataError, match="do not see this directory.*shared file system"):
+            run_sweep(plan, out, scheduler=client)
+    finally:
+        client.run(_redirect_parts, None)
+    doc = read_manifest(out)
+    assert doc["complete"] is False and doc["chunks"] == []
+    result = run_sweep(plan, out, resume=True, scheduler=client)
+    assert result.written == 3
+    pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))

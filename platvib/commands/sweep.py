@@ -81,6 +81,7 @@ def run(args) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         progress=False if (args.quiet or args.json) else None,
+        quiet=args.quiet,
     )
     if args.json:
         doc = result.to_dict()
