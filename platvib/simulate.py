@@ -231,6 +231,25 @@ def _weights(phis: list[np.ndarray], h: float, nodes: Sequence[float]) -> list[n
     return [sum(vinv[j, i] * ints[j] for j in range(nodes.size)) for i in range(nodes.size)]
 
 
+#: Memory budget of the arrays of one :meth:`Simulator.run` [bytes].
+MAX_RUN_BYTES = 1.0e9
+
+#: Most integration steps of one :func:`sinestream` over all its frequencies: ~6 min of
+#: the nonlinear dynamics at the ~19 us per step of the default 100-point 1-100 Hz grid of
+#: the built-in model (2.8e5 steps, 5 s).
+MAX_SINESTREAM_STEPS = 20_000_000
+
+
+def _bytes_per_step(n: int, outputs: int) -> int:
+    """Upper estimate of the memory of one step of :meth:`Simulator.run` [bytes].
+
+    Per step: the input on the fine grid (3 sub-steps, with the excitation's temporaries),
+    the forced term and the state (``2n`` each, with a temporary), the outputs and the
+    tool displacement. Measured peak (tracemalloc): 432 B for n = 7, estimate 656 B.
+    """
+    return 8 * (4 * 2 * n + 24 + outputs)
+
+
 #: Input interpolation nodes over a step (units of the step): a cubic.
 _INPUT_NODES = (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)
 
@@ -518,6 +537,14 @@ class Simulator:
         return np.array(self.data.oMf[self.tool_frame].translation) - self.tool0
 
     # ---------------------------------------------------------------- integration
+    def max_steps(self, outputs: int = 1) -> int:
+        """Most steps one :meth:`run` may take: its arrays stay under :data:`MAX_RUN_BYTES`.
+
+        Args:
+            outputs: Number of recorded outputs.
+        """
+        return int(MAX_RUN_BYTES // _bytes_per_step(self.n, outputs))
+
     def run(
         self,
         excitation: Callable[[np.ndarray], np.ndarray] | None,
@@ -553,10 +580,16 @@ class Simulator:
             raise ArgumentError(f"step must be > 0, got {step_s}", field="step_s")
         if order not in (1, 2, 3, 4):
             raise ArgumentError(f"order must be 1-4, got {order}", field="order")
-        steps = int(round(duration_s / step_s))
-        if steps < 1 or steps > 50_000_000:
-            raise ArgumentError(f"need 1 to 5e7 steps, got {steps}", field="duration_s")
+        _check_positive("duration_s", duration_s)
         names = tuple(outputs)
+        steps = int(round(duration_s / step_s))
+        cap = self.max_steps(len(names))
+        if steps < 1 or steps > cap:
+            raise ArgumentError(
+                f"need 1 to {cap:.3g} steps (about {MAX_RUN_BYTES / 1e9:g} GB of arrays), "
+                f"got {steps} ({duration_s:g} s at {step_s:g} s)",
+                field="duration_s",
+            )
         rows, direct = self.lin.output_map(names)  # validates the names
         n2 = 2 * self.n
         h = step_s
@@ -735,6 +768,40 @@ def settling_time(sim: Simulator, tolerance: float) -> float:
     return math.log(1.0 / tolerance) / sim.slowest_decay
 
 
+def sinestream_steps(
+    frequency_hz: Sequence[float] | np.ndarray,
+    settling_time_s: float,
+    *,
+    steps_per_period: int = 32,
+    max_step_s: float = 2e-3,
+    ramp_periods: float = 2.0,
+    estimation_periods: int = 4,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The step plan of :func:`sinestream`, per frequency, before any simulation.
+
+    Args:
+        frequency_hz: Frequencies [Hz].
+        settling_time_s: Settling time of the slowest mode [s] (:func:`settling_time`).
+        steps_per_period: Steps per input period (at least).
+        max_step_s: Largest step [s].
+        ramp_periods: Periods of the amplitude ramp.
+        estimation_periods: Periods of the DFT.
+
+    Returns:
+        ``(steps_per_period, settling_periods, steps)`` per frequency as floats (exact
+        integers where they fit; the total ``steps.sum()`` is the work of the estimate:
+        ``(ramp + settling + estimation periods) * steps per period``).
+    """
+    freq = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+    with np.errstate(over="ignore", invalid="ignore"):
+        per_period = steps_per_period * np.maximum(
+            1.0, np.ceil((1.0 / freq) / (steps_per_period * max_step_s))
+        )
+        n_settle = np.maximum(1.0, np.ceil(settling_time_s * freq))
+        steps = (ramp_periods + n_settle + estimation_periods) * per_period
+    return per_period, n_settle, np.round(steps)
+
+
 def sinestream(
     lin: LinearModel,
     frequency_hz: Sequence[float] | np.ndarray,
@@ -750,6 +817,7 @@ def sinestream(
     harmonics: int = 3,
     order: int = 4,
     simulator: Simulator | None = None,
+    max_total_steps: int = MAX_SINESTREAM_STEPS,
 ) -> SinestreamResult:
     """Estimate the frequency response by simulated sine responses, one frequency at a time.
 
@@ -768,9 +836,15 @@ def sinestream(
         harmonics: Number of higher harmonics to report (2nd, 3rd, ...).
         order: Order of the exponential Adams-Bashforth scheme for the nonlinear remainder.
         simulator: A :class:`Simulator` of ``lin`` to reuse.
+        max_total_steps: Refuse (before simulating) a plan of more integration steps over
+            all frequencies (:func:`sinestream_steps`).
 
     Returns:
         The estimate with harmonics.
+
+    Raises:
+        ArgumentError: a parameter out of range, or a plan beyond ``max_total_steps`` or
+            beyond the memory of one run (:meth:`Simulator.max_steps`).
     """
     started = time.perf_counter()
     names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
@@ -778,10 +852,18 @@ def sinestream(
     if freq.size == 0 or not np.all(np.isfinite(freq)) or np.any(freq <= 0):
         raise ArgumentError("frequencies must be finite and > 0", field="frequency_hz")
     _check_positive("amplitude_m", amplitude_m)
-    if steps_per_period < 8:
-        raise ArgumentError(f"need >= 8, got {steps_per_period}", field="steps_per_period")
-    if estimation_periods < 1:
-        raise ArgumentError(f"need >= 1, got {estimation_periods}", field="estimation_periods")
+    _check_positive("max_step_s", max_step_s)
+    _check_finite("ramp_periods", ramp_periods)
+    if ramp_periods < 0:
+        raise ArgumentError(f"need >= 0, got {ramp_periods}", field="ramp_periods")
+    if not isinstance(steps_per_period, (int, np.integer)) or steps_per_period < 8:
+        raise ArgumentError(
+            f"need an integer >= 8, got {steps_per_period!r}", field="steps_per_period"
+        )
+    if not isinstance(estimation_periods, (int, np.integer)) or estimation_periods < 1:
+        raise ArgumentError(
+            f"need an integer >= 1, got {estimation_periods!r}", field="estimation_periods"
+        )
     if not 0 < settle_tolerance < 1:
         raise ArgumentError(
             f"need 0 < tolerance < 1, got {settle_tolerance}", field="settle_tolerance"
@@ -789,20 +871,39 @@ def sinestream(
     sim = simulator if simulator is not None else Simulator(lin)
     lin.output_map(names)  # unknown names raise OutputError before any simulation
     t_settle = settling_time(sim, settle_tolerance)
+    plan_pp, plan_settle, plan_steps = sinestream_steps(
+        freq,
+        t_settle,
+        steps_per_period=steps_per_period,
+        max_step_s=max_step_s,
+        ramp_periods=ramp_periods,
+        estimation_periods=estimation_periods,
+    )
+    total_steps = float(plan_steps.sum())
+    if not total_steps <= max_total_steps:
+        raise ArgumentError(
+            f"{total_steps:.3g} integration steps over {freq.size} frequencies exceed "
+            f"{max_total_steps:.3g}: fewer or lower frequencies or a larger settle_tolerance",
+            field="frequency_hz",
+        )
+    cap = sim.max_steps(len(names))
+    if not float(plan_steps.max()) <= cap:
+        raise ArgumentError(
+            f"{float(plan_steps.max()):.3g} steps at one frequency exceed one run's "
+            f"{cap:.3g}: a larger max_step_s or settle_tolerance",
+            field="frequency_hz",
+        )
     resp = np.zeros((len(names), freq.size), dtype=complex)
     harm = np.zeros((len(names), freq.size, harmonics))
     settle_periods = np.zeros(freq.size, dtype=int)
     steps_used = np.zeros(freq.size)
     for j, f_hz in enumerate(freq):
         period = 1.0 / f_hz
-        per_period = steps_per_period * max(1, math.ceil(period / (steps_per_period * max_step_s)))
+        per_period = int(plan_pp[j])
         h = period / per_period
-        n_settle = max(1, math.ceil(t_settle * f_hz))
-        n_ramp = ramp_periods
-        start = (n_ramp + n_settle) * period
-        total = start + estimation_periods * period
-        excitation = Sine(amplitude_m, f_hz, ramp_s=n_ramp * period)
-        steps = int(round(total / h))
+        n_settle = int(plan_settle[j])
+        excitation = Sine(amplitude_m, f_hz, ramp_s=ramp_periods * period)
+        steps = int(plan_steps[j])
         first = steps - estimation_periods * per_period
         result = sim.run(
             excitation,

@@ -372,3 +372,124 @@ def test_mode_shape_figures(paper, tmp_path):
 
     with Image.open(gif) as im:
         assert im.n_frames == 6
+
+
+@pytest.mark.parametrize(
+    ("flags", "flag"),
+    [
+        (["--max-step", "0"], "--max-step"),
+        (["--max-step", "nan"], "--max-step"),
+        (["--max-step", "-1"], "--max-step"),
+        (["--max-step", "inf"], "--max-step"),
+        (["--ramp-periods", "-1"], "--ramp-periods"),
+        (["--ramp-periods", "nan"], "--ramp-periods"),
+        (["--periods", "0"], "--periods"),
+        (["--steps-per-period", "4"], "--steps-per-period"),
+        (["--amplitude", "inf"], "--amplitude"),
+        (["--amplitude", "nan"], "--amplitude"),
+        (["--settle-tol", "0"], "--settle-tol"),
+        (["--settle-tol", "1"], "--settle-tol"),
+        (["--settle-tol", "nan"], "--settle-tol"),
+        (["--threshold", "nan"], "--threshold"),
+    ],
+)
+def test_verify_cli_rejects_each_bad_flag_in_one_line(capsys, flags, flag):
+    assert main(["verify", "--no-plot", *flags]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert captured.out == ""
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith(f"platvib verify: error: {flag}: ")
+    for internal in ("max_step_s", "ramp_s", "duration_s", "steps_per_period", "step_s"):
+        assert internal not in err
+
+
+@pytest.mark.parametrize(
+    ("flags", "names"),
+    [
+        # 1000 points up to 20 kHz: the total over all frequencies is beyond the budget
+        (["--fmax", "2e4", "--points", "1000"], "--fmax/--points/--settle-tol"),
+        # 100-200 kHz: the settling of one frequency is beyond one run's memory
+        (["--fmin", "1e5", "--fmax", "2e5", "--points", "2"], "--fmax/--settle-tol"),
+        # 1-2 mHz: --max-step sets millions of steps per period
+        (["--fmin", "1e-3", "--fmax", "2e-3", "--points", "2"], "--fmin/--max-step"),
+    ],
+    ids=["total", "settling", "long-period"],
+)
+def test_verify_cli_refuses_a_step_plan_beyond_the_budget_before_simulating(
+    capsys, monkeypatch, flags, names
+):
+    import platvib.simulate
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("simulated although the plan is beyond the budget")
+
+    monkeypatch.setattr(platvib.simulate, "sinestream", no_simulation)
+    monkeypatch.setattr(platvib.simulate.Simulator, "run", no_simulation)
+    assert main(["verify", "--rigid", "--no-plot", *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith(f"platvib verify: error: {names}: ")
+
+
+def test_sinestream_step_plan_closed_form_and_as_simulated(paper):
+    from platvib.simulate import settling_time, sinestream_steps
+
+    # 1 Hz at 2 ms: 32 * ceil(1 / 0.064) = 512 steps per period; 50 Hz: 32 per period
+    pp, settle, steps = sinestream_steps(
+        [1.0, 50.0], 2.5, steps_per_period=32, max_step_s=2e-3, ramp_periods=2.0
+    )
+    assert pp.tolist() == [512.0, 32.0]
+    assert settle.tolist() == [3.0, 125.0]
+    assert steps.tolist() == [(2 + 3 + 4) * 512.0, (2 + 125 + 4) * 32.0]
+    lin = linearize(paper.rigid())
+    sim = Simulator(lin)
+    freq = np.array([3.0, 17.0])
+    est = sinestream(lin, freq, outputs="ee_z", linear=True, simulator=sim)
+    pp, settle, _ = sinestream_steps(freq, settling_time(sim, 1e-3))
+    assert np.array_equal(settle, est.settling_periods)
+    assert np.allclose(pp, 1.0 / (freq * est.step_s), rtol=1e-12, atol=0)
+
+
+def test_sinestream_and_run_refuse_bad_steps_before_simulating(paper):
+    from platvib.errors import ArgumentError
+    from platvib.simulate import MAX_RUN_BYTES
+
+    lin = linearize(paper.rigid())
+    sim = Simulator(lin)
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ArgumentError, match="max_step_s"):
+            sinestream(lin, [5.0], max_step_s=bad, simulator=sim)
+    with pytest.raises(ArgumentError, match="ramp_periods"):
+        sinestream(lin, [5.0], ramp_periods=math.nan, simulator=sim)
+    with pytest.raises(ArgumentError, match="exceed 1e"):
+        sinestream(lin, [5.0, 10.0], max_total_steps=1000, simulator=sim)
+    cap = sim.max_steps(1)
+    # the cap keeps a run's arrays under the budget at the measured ~430 B per step (n=6-7)
+    assert 1e5 < cap and cap * 430 < MAX_RUN_BYTES
+    with pytest.raises(ArgumentError, match="steps"):
+        sim.run(Sine(1e-5, 5.0), (cap + 1) * 1e-3, 1e-3)
+
+
+def test_mode_shapes_draw_a_top_view(paper):
+    import matplotlib.pyplot as plt
+
+    from platvib.modes import dominant_dofs, modes
+    from platvib.plot import mode_shapes
+
+    result = modes(linearize(paper))
+    fig = mode_shapes(result, indices=[0, 1, 2])
+    try:
+        shown = [ax for ax in fig.axes if ax.get_visible()]
+        side = [ax for ax in shown if ax.get_title().endswith("side view (x-z)")]
+        top = [ax for ax in shown if ax.get_title().endswith("top view (x-y)")]
+        assert len(side) == len(top) == 3 and len(shown) == 6
+        assert all(ax.get_ylabel() == "y [m]" for ax in top)
+        # mode 3 (theta1) swings the arm in y: the top view shows it
+        dom = dominant_dofs(result)
+        assert result.linear.free_names[dom[2]] == "theta1"
+        lines = [ln for ln in top[2].get_lines() if ln.get_marker() == "o"]
+        rest, moved = (np.asarray(ln.get_ydata()) for ln in lines[:2])
+        assert np.abs(moved - rest).max() > 0.01
+    finally:
+        plt.close(fig)

@@ -73,35 +73,101 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from platvib.errors import ArgumentError
-    from platvib.frf import frequency_grid, frf
-    from platvib.linear import linearize
-    from platvib.simulate import Simulator, settling_time, sinestream
+def _check_flags(args) -> None:
+    """Every numeric flag in its range, before anything is loaded (ArgumentError)."""
+    import math
 
-    spec, q = load(args)
-    if not args.amplitude > 0:
-        raise ArgumentError(f"must be > 0, got {args.amplitude:g}", field="--amplitude")
-    if not 0 <= args.threshold < 1:
-        raise ArgumentError(f"must be in [0, 1), got {args.threshold:g}", field="--threshold")
-    freq = frequency_grid(args.fmin, args.fmax, args.points, args.log)
-    lin = linearize(spec, q)
-    outputs = tuple(args.output) if args.output else (spec.joint_names[-1], "ee_z")
-    analytic = frf(lin, outputs, freq)
-    sim = Simulator(lin)
-    est = sinestream(
-        lin,
+    from platvib.errors import ArgumentError
+
+    def need(ok: bool, flag: str, what: str, value) -> None:
+        if not ok:
+            raise ArgumentError(f"must be {what}, got {value!r}", field=flag)
+
+    finite = math.isfinite
+    a = args.amplitude
+    need(finite(a) and a > 0, "--amplitude", "a finite number > 0 [m]", a)
+    m = args.max_step
+    need(finite(m) and m > 0, "--max-step", "a finite number > 0 [s]", m)
+    need(args.steps_per_period >= 8, "--steps-per-period", "an integer >= 8", args.steps_per_period)
+    need(args.periods >= 1, "--periods", "an integer >= 1", args.periods)
+    r = args.ramp_periods
+    need(finite(r) and r >= 0, "--ramp-periods", "a finite number >= 0", r)
+    need(0 < args.settle_tol < 1, "--settle-tol", "in (0, 1)", args.settle_tol)
+    need(0 <= args.threshold < 1, "--threshold", "in [0, 1)", args.threshold)
+
+
+def _check_budget(args, freq, sim, outputs) -> None:
+    """Refuse, before simulating, a plan beyond the step budget or one run's memory."""
+    from platvib.errors import ArgumentError
+    from platvib.simulate import MAX_SINESTREAM_STEPS, settling_time, sinestream_steps
+
+    per_period, _, steps = sinestream_steps(
         freq,
-        outputs=outputs,
-        amplitude_m=args.amplitude,
-        linear=args.linear,
+        settling_time(sim, args.settle_tol),
         steps_per_period=args.steps_per_period,
         max_step_s=args.max_step,
         ramp_periods=args.ramp_periods,
         estimation_periods=args.periods,
-        settle_tolerance=args.settle_tol,
-        simulator=sim,
     )
+    total = float(steps.sum())
+    if not total <= MAX_SINESTREAM_STEPS:
+        raise ArgumentError(
+            f"{total:.3g} integration steps over {freq.size} frequencies exceed the budget "
+            f"{MAX_SINESTREAM_STEPS:.3g}: lower --fmax, fewer --points or a larger --settle-tol "
+            "(or --max-step)",
+            field="--fmax/--points/--settle-tol",
+        )
+    cap = sim.max_steps(len(outputs))
+    worst = int(steps.argmax())
+    if not float(steps[worst]) <= cap:
+        # short periods: the settling takes many periods; long ones: --max-step sets the steps
+        if per_period[worst] > args.steps_per_period:
+            fix, flags = "a higher --fmin or a larger --max-step", "--fmin/--max-step"
+        else:
+            fix, flags = "a lower --fmax or a larger --settle-tol", "--fmax/--settle-tol"
+        raise ArgumentError(
+            f"{float(steps[worst]):.3g} steps at {freq[worst]:g} Hz exceed one run's {cap:.3g} "
+            f"(~1 GB of arrays): {fix}",
+            field=flags,
+        )
+
+
+def run(args) -> int:
+    from platvib.errors import UnstableError
+    from platvib.frf import frequency_grid, frf
+    from platvib.linear import linearize
+    from platvib.simulate import Simulator, settling_time, sinestream
+
+    _check_flags(args)
+    freq = frequency_grid(args.fmin, args.fmax, args.points, args.log)
+    spec, q = load(args)
+    lin = linearize(spec, q)
+    outputs = tuple(args.output) if args.output else (spec.joint_names[-1], "ee_z")
+    analytic = frf(lin, outputs, freq)
+    sim = Simulator(lin)
+    _check_budget(args, freq, sim, outputs)
+    try:
+        est = sinestream(
+            lin,
+            freq,
+            outputs=outputs,
+            amplitude_m=args.amplitude,
+            linear=args.linear,
+            steps_per_period=args.steps_per_period,
+            max_step_s=args.max_step,
+            ramp_periods=args.ramp_periods,
+            estimation_periods=args.periods,
+            settle_tolerance=args.settle_tol,
+            simulator=sim,
+        )
+    except UnstableError as exc:
+        if exc.field != "step_s":
+            raise
+        raise UnstableError(
+            "the simulation diverged: a smaller --amplitude, a smaller --max-step or more "
+            "--steps-per-period",
+            field="--amplitude",
+        ) from None
     cmp = est.compare(analytic, threshold=args.threshold)
     plot = None
     if not args.no_plot:

@@ -3,7 +3,9 @@
 The stick figure joins the joint frames of the chain (ground, unsprung mass, platform,
 arm joints, tool) in the ground frame; the platform and the unsprung mass are drawn as
 boxes. A mode is drawn as the configuration moved by ``scale * phi`` (solid) over the
-configuration at rest (grey, dashed).
+configuration at rest (grey, dashed), in two views: the side view (x-z) and the top view
+(x-y), so that a mode moving in y (the arm swinging about theta1) is not taken for a
+still arm.
 """
 
 from __future__ import annotations
@@ -31,9 +33,13 @@ def _auto_scale(modes, index: int) -> float:
     return 0.15 * size / motion if motion > 0 else 1.0
 
 
-def _box(ax, centre, size, **kw) -> None:
-    """A box outline (x-z side view) of half sizes ``size`` around ``centre``."""
-    cx, cz = centre[0], centre[2]
+#: The two views: (name, index of the vertical axis of the panel, its label).
+_VIEWS = (("side view (x-z)", 2, "z [m]"), ("top view (x-y)", 1, "y [m]"))
+
+
+def _box(ax, centre, size, v: int = 2, **kw) -> None:
+    """A box outline of half sizes ``size`` around ``centre`` in the x-(axis v) view."""
+    cx, cz = centre[0], centre[v]
     hx, hz = size
     ax.plot(
         [cx - hx, cx + hx, cx + hx, cx - hx, cx - hx],
@@ -48,17 +54,22 @@ def _reach(names, pts) -> float:
     return max(float(np.ptp(pts[plat:], axis=0).max()), 0.3)
 
 
-def _draw(ax, names, pts, reach: float, *, style: str, color, label: str | None, alpha=1.0) -> None:
-    """Side view (x horizontal, z vertical): unsprung and platform boxes, arm, tool (star)."""
+def _draw(
+    ax, names, pts, reach: float, *, style: str, color, label: str | None, alpha=1.0, v: int = 2
+) -> None:
+    """One view (x horizontal, z (v=2) or y (v=1) vertical): boxes, arm, tool (star)."""
     plat = list(names).index("z_s")
+    top = v == 1  # boxes as footprints in the top view
     # platform box, unsprung box, ground
-    _box(ax, pts[plat], (0.35 * reach, 0.06 * reach), color=color, ls=style, alpha=alpha, lw=1.2)
+    size = (0.35 * reach, (0.25 if top else 0.06) * reach)
+    _box(ax, pts[plat], size, v, color=color, ls=style, alpha=alpha, lw=1.2)
     if "z_u" in names:
         iu = list(names).index("z_u")
-        _box(ax, pts[iu], (0.3 * reach, 0.03 * reach), color=color, ls=style, alpha=alpha, lw=1.0)
+        size = (0.3 * reach, (0.22 if top else 0.03) * reach)
+        _box(ax, pts[iu], size, v, color=color, ls=style, alpha=alpha, lw=1.0)
         ax.plot(
             [pts[iu][0], pts[plat][0]],
-            [pts[iu][2], pts[plat][2]],
+            [pts[iu][v], pts[plat][v]],
             color=color,
             ls=":",
             alpha=alpha,
@@ -66,7 +77,7 @@ def _draw(ax, names, pts, reach: float, *, style: str, color, label: str | None,
     arm = pts[plat:]
     ax.plot(
         arm[:, 0],
-        arm[:, 2],
+        arm[:, v],
         ls=style,
         marker="o",
         ms=4,
@@ -75,7 +86,7 @@ def _draw(ax, names, pts, reach: float, *, style: str, color, label: str | None,
         lw=2.0,
         label=label,
     )
-    ax.plot(arm[-1, 0], arm[-1, 2], marker="*", ms=10, color=color, alpha=alpha, ls="none")
+    ax.plot(arm[-1, 0], arm[-1, v], marker="*", ms=10, color=color, alpha=alpha, ls="none")
 
 
 def mode_shapes(
@@ -86,7 +97,7 @@ def mode_shapes(
     path=None,
     title: str | None = None,
 ):
-    """Mode shapes on stick figures (side view x-z), one panel per mode.
+    """Mode shapes on stick figures: per mode a side view (x-z) over a top view (x-y).
 
     Args:
         modes: :class:`platvib.modes.Modes`.
@@ -104,29 +115,35 @@ def mode_shapes(
         indices = list(range(min(4, lin.n)))
     cols = min(len(indices), 4)
     rows = -(-len(indices) // cols)
-    fig, axes = figure(rows, cols, size=(4.2 * cols, 4.2 * rows))
+    fig, axes = figure(2 * rows, cols, size=(4.2 * cols, 8.0 * rows))
     freq = modes.natural_frequencies_hz
     from platvib.modes import dominant_dofs
 
     dom = dominant_dofs(modes)
     for k, idx in enumerate(indices):
-        ax = axes[k // cols, k % cols]
         s = scale if scale is not None else _auto_scale(modes, idx)
         names, rest = _points(modes, idx, 0.0)
         _, moved = _points(modes, idx, s)
         reach = _reach(names, rest)
-        _draw(ax, names, rest, reach, style="--", color="0.6", label="at rest")
-        _draw(ax, names, moved, reach, style="-", color="C3", label=f"mode x {s:.3g}")
-        ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title(f"mode {idx + 1}: {freq[idx]:.2f} Hz ({lin.free_names[dom[idx]]})")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("z [m]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="x-small")
+        for row, (view, v, ylabel) in enumerate(_VIEWS):
+            ax = axes[2 * (k // cols) + row, k % cols]
+            _draw(ax, names, rest, reach, style="--", color="0.6", label="at rest", v=v)
+            _draw(ax, names, moved, reach, style="-", color="C3", label=f"mode x {s:.3g}", v=v)
+            if v == 2:
+                ax.axhline(0.0, color="k", lw=0.6)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(
+                f"mode {idx + 1}: {freq[idx]:.2f} Hz ({lin.free_names[dom[idx]]}), {view}",
+                fontsize="small",
+            )
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel(ylabel)
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="best", fontsize="x-small")
     for k in range(len(indices), rows * cols):
-        axes[k // cols, k % cols].set_visible(False)
-    fig.suptitle(title or f"{lin.spec.name} ({lin.variant}): mode shapes, side view")
+        for row in range(2):
+            axes[2 * (k // cols) + row, k % cols].set_visible(False)
+    fig.suptitle(title or f"{lin.spec.name} ({lin.variant}): mode shapes, side and top views")
     fig.tight_layout()
     save(fig, path)
     return fig
@@ -165,24 +182,30 @@ def animate_mode(
     shapes = [_points(modes, index, s * np.cos(2 * np.pi * k / frames))[1] for k in range(frames)]
     allpts = np.vstack([rest] + shapes)
     reach = _reach(names, rest)
-    fig, axes = figure(1, 1, size=(5.5, 5.0))
-    ax = axes[0, 0]
+    fig, axes = figure(1, 2, size=(10.5, 5.0))
     freq = modes.natural_frequencies_hz[index]
+    fig.suptitle(f"{lin.spec.name} ({lin.variant}) mode {index + 1}: {freq:.2f} Hz")
+    pad = 0.45 * max(float(np.ptp(allpts, axis=0).max()), 0.3)
 
     def draw(k):
-        ax.clear()
-        _draw(ax, names, rest, reach, style="--", color="0.6", label="at rest")
-        _draw(ax, names, shapes[k], reach, style="-", color="C3", label=f"mode x {s:.3g}")
-        ax.axhline(0.0, color="k", lw=0.6)
-        pad = 0.45 * max(float(np.ptp(allpts, axis=0).max()), 0.3)
-        ax.set_xlim(allpts[:, 0].min() - pad, allpts[:, 0].max() + pad)
-        ax.set_ylim(min(allpts[:, 2].min(), 0.0) - 0.2 * pad, allpts[:, 2].max() + 0.2 * pad)
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("z [m]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize="x-small")
-        ax.set_title(f"{lin.spec.name} ({lin.variant}) mode {index + 1}: {freq:.2f} Hz")
+        for ax, (view, v, ylabel) in zip(axes[0], _VIEWS):
+            ax.clear()
+            _draw(ax, names, rest, reach, style="--", color="0.6", label="at rest", v=v)
+            _draw(ax, names, shapes[k], reach, style="-", color="C3", label=f"mode x {s:.3g}", v=v)
+            ax.set_xlim(allpts[:, 0].min() - pad, allpts[:, 0].max() + pad)
+            if v == 2:
+                ax.axhline(0.0, color="k", lw=0.6)
+                ax.set_ylim(
+                    min(allpts[:, 2].min(), 0.0) - 0.2 * pad, allpts[:, 2].max() + 0.2 * pad
+                )
+            else:
+                ax.set_ylim(allpts[:, 1].min() - pad, allpts[:, 1].max() + pad)
+            ax.set_aspect("equal", adjustable="box")
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel(ylabel)
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="upper right", fontsize="x-small")
+            ax.set_title(view)
         return []
 
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
