@@ -626,7 +626,7 @@ class ArmJoint:
     effort: float | None = None
 
     def __post_init__(self) -> None:
-        from platvib.spec import _check_damping, _Checker
+        from platvib.spec import _Checker, check_joint_data
 
         chk = _Checker(None)
         if self.joint not in JOINT_TYPES:
@@ -635,14 +635,7 @@ class ArmJoint:
             raise chk.fail(
                 "name", f"joint name {self.name!r} must be letters, digits, '_', '.', '-'"
             )
-        chk.value(self.stiffness, "stiffness", positive=True, maximum=1e15)
-        _check_damping(chk, self.damping, self.damping_ratio, "")
-        if self.range is not None:
-            lo, hi = self.range
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise chk.fail(
-                    "range", f"must be [low, high] with low < high, got {list(self.range)}"
-                )
+        check_joint_data(chk, self)
 
 
 @dataclass(frozen=True)

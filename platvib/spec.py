@@ -575,14 +575,7 @@ def _validate_obj(obj: Any, kind: str) -> None:
         for i, v in enumerate(obj.com):
             chk.value(v, f"com[{i}]")
         check_inertia(obj.inertia, file=None, fieldname="inertia")
-        chk.value(obj.stiffness, "stiffness", positive=True, maximum=1e15)
-        _check_damping(chk, obj.damping, obj.damping_ratio, "")
-        if obj.range is not None:
-            lo, hi = obj.range
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise chk.fail(
-                    "range", f"must be [low, high] with low < high, got {list(obj.range)}"
-                )
+        check_joint_data(chk, obj)
         if not isinstance(obj.name, str) or not obj.name.isidentifier():
             raise chk.fail("name", f"must be an identifier (letters, digits, _), got {obj.name!r}")
     elif kind == "platform":
@@ -748,6 +741,16 @@ def _scaled_mounts(iso: Isolator, changes: Mapping[str, Any]) -> tuple[Mount, ..
             for m in mounts
         ]
     return tuple(mounts)
+
+
+def check_joint_data(chk: _Checker, joint: Any) -> None:
+    """Check what every arm joint carries: stiffness, damping (one of two forms), range."""
+    chk.value(joint.stiffness, "stiffness", positive=True, maximum=1e15)
+    _check_damping(chk, joint.damping, joint.damping_ratio, "")
+    if joint.range is not None:
+        lo, hi = joint.range
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise chk.fail("range", f"must be [low, high] with low < high, got {list(joint.range)}")
 
 
 def _check_damping(chk: _Checker, damping: float | None, ratio: float | None, prefix: str) -> None:
