@@ -16,19 +16,19 @@ __all__ = ["PlatvibError", "__version__", "load_model", "linearize", "modes", "f
 
 def __getattr__(name: str):  # PEP 562 lazy attributes
     if name == "load_model":
-        from platvib.spec import load_model
+        from platvib.model.spec import load_model
 
         return load_model
     if name == "linearize":
-        from platvib.linear import linearize
+        from platvib.analysis.linear import linearize
 
         return linearize
     if name == "modes":
-        from platvib.modes import modes
+        from platvib.analysis.modes import modes
 
         return modes
     if name == "frf":
-        from platvib.frf import frf
+        from platvib.analysis.frf import frf
 
         return frf
     raise AttributeError(f"module 'platvib' has no attribute {name!r}")

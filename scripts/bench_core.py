@@ -1,13 +1,13 @@
 #!/usr/bin/env python
 """Benchmark of the core (issue 2, "Speed"): figures and ratios measured side by side.
 
-1. Modes at one configuration, in-process: :func:`platvib.modes.modes` (natural
+1. Modes at one configuration, in-process: :func:`platvib.analysis.modes.modes` (natural
    frequencies, shapes, damped eigenvalues, participation) against the reference path
    of the same module (Cholesky + inverse + eigh + eigvals: what modes() did before) and
    against the obvious scipy calls (``scipy.linalg.eigh(K, M)`` + ``scipy.linalg.eigvals``
-   of the first-order matrix); and the time of :func:`platvib.linear.linearize`.
+   of the first-order matrix); and the time of :func:`platvib.analysis.linear.linearize`.
    Target: under 100 us for the 7-DOF (rigid) model.
-2. A 1000-point frequency response: :func:`platvib.frf.frf` against python-control's
+2. A 1000-point frequency response: :func:`platvib.analysis.frf.frf` against python-control's
    ``frequency_response`` of ``LinearModel.to_control()`` on the same system.
    Target: at least 10x faster.
 3. ``platvib modes --json`` as a whole process (subprocess, several repeats, min and
@@ -58,9 +58,9 @@ def _ms(seconds: float) -> str:
 def bench_modes(rounds: int) -> None:
     import scipy.linalg
 
-    from platvib import modes as m
-    from platvib.linear import linearize
-    from platvib.spec import load_model
+    from platvib.analysis import modes as m
+    from platvib.analysis.linear import linearize
+    from platvib.model.spec import load_model
 
     spec = load_model("paper")
 
@@ -111,9 +111,9 @@ def bench_modes(rounds: int) -> None:
 def bench_frf(rounds: int) -> None:
     import control
 
-    from platvib.frf import frf
-    from platvib.linear import linearize
-    from platvib.spec import load_model
+    from platvib.analysis.frf import frf
+    from platvib.analysis.linear import linearize
+    from platvib.model.spec import load_model
 
     spec = load_model("paper")
     freq = np.linspace(1.0, 100.0, 1000)

@@ -4,9 +4,9 @@ Measured in the same run, on the same 10 s chirp record at 1 kHz (k/m = 1e4 s^-2
 
 - ``filterpy loop``: the plainest filterpy loop, ``ExtendedKalmanFilter.predict`` +
   ``update`` per sample, with ``predict_x`` overridden by the observer's exact
-  discretisation (:func:`platvib.estimation.ImpedanceEKF`); the baseline.
+  discretisation (:func:`platvib.apps.estimation.ImpedanceEKF`); the baseline.
 - ``lean loop``: the same EKF equations without filterpy's per-step bookkeeping
-  (:class:`platvib.estimation.LeanEKF`; equal to the filterpy one to 1e-9, see the tests).
+  (:class:`platvib.apps.estimation.LeanEKF`; equal to the filterpy one to 1e-9, see the tests).
 - ``estimate()``: the whole batch API (warm-up fit, noise matching, EKF over all samples,
   checks), lean backend.
 - ``StiffnessObserver.step``: the streaming API, one call per sample, an Estimate with
@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from platvib.estimation import (
+from platvib.apps.estimation import (
     ImpedanceEKF,
     LeanEKF,
     StiffnessObserver,

@@ -42,7 +42,7 @@ def rocking_model(name: str):
 
     import tomllib
 
-    from platvib.spec import parse_model, resolve_model_path
+    from platvib.model.spec import parse_model, resolve_model_path
 
     path = resolve_model_path(name)
     doc = copy.deepcopy(tomllib.loads(path.read_text()))
@@ -80,16 +80,16 @@ def main() -> None:
         bench_rms3d(args)
         return
 
-    from platvib.frf import frf
-    from platvib.isolation import (
+    from platvib.analysis.frf import frf
+    from platvib.analysis.linear import linearize
+    from platvib.apps.isolation import (
         IsolatorProblem,
         SearchBounds,
         design_isolator,
         sample_configurations,
         search,
     )
-    from platvib.linear import linearize
-    from platvib.spec import load_model
+    from platvib.model.spec import load_model
 
     spec = rocking_model(args.model) if args.rocking else load_model(args.model)
     configs = sample_configurations(spec, args.configs, args.seed)
@@ -182,17 +182,18 @@ def bench_rms3d(args) -> None:
     """The rocking mount search on the tool's 3-D RMS (travelling profile)."""
     import math
 
-    from platvib.excitation import iso8608
-    from platvib.isolation import (
+    from platvib.analysis.excitation import iso8608
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.responses import rms_response
+    from platvib.apps.isolation import (
         TOOL_AXES,
         IsolatorProblem,
         SearchBounds,
         design_isolator,
         sample_configurations,
         search,
+        with_symmetric_mounts,
     )
-    from platvib.linear import linearize
-    from platvib.platform import rms_response, with_symmetric_mounts
 
     speed, gamma = 1.5, 0.0
     spec = rocking_model(args.model)

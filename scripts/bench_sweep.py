@@ -61,7 +61,7 @@ def rate_plain_loop(spec, n: int, repeats: int = 3):
     """Best configurations/s (wall, CPU) of the obvious loop: CRBA + gravity stiffness + eigh."""
     import scipy.linalg
 
-    from platvib.model import build
+    from platvib.model.multibody import build
 
     rb = build(spec)
     names = rb.dof_names
@@ -85,9 +85,9 @@ def rate_plain_loop(spec, n: int, repeats: int = 3):
 
 
 def check_agreement(spec, engine, n: int = 50) -> float:
-    """Largest relative difference of f*_hz between the engine and platvib.modes."""
-    from platvib.linear import linearize
-    from platvib.modes import modes
+    """Largest relative difference of f*_hz between the engine and platvib.analysis.modes."""
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.modes import modes
 
     rng = np.random.default_rng(1)
     q = rng.uniform(-np.pi, np.pi, (n, len(spec.joints)))
@@ -102,7 +102,7 @@ def check_agreement(spec, engine, n: int = 50) -> float:
 
 def rate_sweep(spec, samples: int, workers: int, fields: str, chunk: int) -> tuple[float, float]:
     """Configurations/s of a whole sweep (Parquet written), and its wall time [s]."""
-    from platvib.sweep import make_plan, run_sweep
+    from platvib.apps.sweep import make_plan, run_sweep
 
     plan = make_plan(spec, model="paper", samples=samples, seed=2, fields=fields, chunk_size=chunk)
     out = tempfile.mkdtemp(prefix="platvib-bench-")
@@ -116,7 +116,7 @@ def rate_sweep(spec, samples: int, workers: int, fields: str, chunk: int) -> tup
 
 
 def memory_run(spec, points: int, chunk: int) -> None:
-    from platvib.sweep import make_plan, run_sweep
+    from platvib.apps.sweep import make_plan, run_sweep
 
     plan = make_plan(spec, model="paper", samples=points, seed=3, fields="f", chunk_size=chunk)
     out = tempfile.mkdtemp(prefix="platvib-bench-mem-")
@@ -146,8 +146,8 @@ def main(argv=None) -> int:
     parser.add_argument("--memory-points", type=int, default=10_000_000)
     args = parser.parse_args(argv)
 
-    from platvib.batch import BatchEngine
-    from platvib.spec import load_model
+    from platvib.analysis.batch import BatchEngine
+    from platvib.model.spec import load_model
 
     spec = load_model("paper").rigid()
     if args.memory:
@@ -157,7 +157,7 @@ def main(argv=None) -> int:
     engine = BatchEngine(spec)
     print(f"model paper (rigid, gravity {spec.gravity} m/s^2): DOFs {', '.join(spec.dof_names())}")
     print(
-        f"engine vs platvib.modes on 50 random configurations: max rel. diff of f = "
+        f"engine vs platvib.analysis.modes on 50 random configurations: max rel. diff of f = "
         f"{check_agreement(spec, engine):.1e}"
     )
     print(

@@ -47,10 +47,10 @@ def main() -> int:
     parser.add_argument("--full", action="store_true", help="solve_ivp on all 100 frequencies")
     args = parser.parse_args()
 
-    from platvib.frf import frequency_grid, frf
-    from platvib.linear import linearize
-    from platvib.simulate import Simulator, sinestream, solve_ivp_sinestream
-    from platvib.spec import load_model
+    from platvib.analysis.frf import frequency_grid, frf
+    from platvib.analysis.linear import linearize
+    from platvib.apps.simulate import Simulator, sinestream, solve_ivp_sinestream
+    from platvib.model.spec import load_model
 
     spec = load_model(args.model)
     if not args.isolated:

@@ -18,8 +18,8 @@ OUT = ROOT / "models" / "urdf"
 
 def expected_files() -> dict[Path, str]:
     """Every generated URDF of every built-in model: rigid and (if it has one) isolated."""
-    from platvib.spec import builtin_models, load_model
-    from platvib.urdf import generate_urdf
+    from platvib.model.spec import builtin_models, load_model
+    from platvib.model.urdf import generate_urdf
 
     files = {}
     for name in builtin_models():

@@ -32,8 +32,8 @@ def main(argv=None) -> int:
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run")
     args = parser.parse_args(argv)
 
+    from platvib.apps.sweep import read_manifest, sweep
     from platvib.plot.maps import grid_table, heatmap
-    from platvib.sweep import read_manifest, sweep
 
     out = Path(args.out)
     table = sweep(

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
-from platvib.spec import Isolator, Link, ModelSpec, Platform
+from platvib.model.spec import Isolator, Link, ModelSpec, Platform
 
 
 def make_link(
@@ -33,7 +33,7 @@ def make_link(
     damping_ratio: float | None = None,
     range: tuple[float, float] | None = None,
 ) -> dict:
-    """Keyword arguments of one :class:`~platvib.spec.Link` (the name is filled in by make_spec).
+    """Keyword arguments of one :class:`~platvib.model.spec.Link` (make_spec fills in the name).
 
     Without ``damping`` or ``damping_ratio`` the link gets ``damping_ratio = 0.05``.
     """
@@ -83,7 +83,7 @@ def make_spec(
         height: Platform CoM above the ground or unsprung frame [m].
         mount_xyz: Arm frame 0 in the platform frame [m].
         mount_rpy: Arm frame 0 in the platform frame, URDF roll-pitch-yaw [rad].
-        isolator: Keyword arguments of :class:`~platvib.spec.Isolator` (``unsprung_inertia``
+        isolator: Keyword arguments of :class:`~platvib.model.spec.Isolator` (``unsprung_inertia``
             defaults to (1, 1, 1) kg m^2), an Isolator, or None for rigid wheels.
         configurations: Named arm configurations.
     """

@@ -1,4 +1,4 @@
-"""Arms from their URDF (platvib.arm): closed form, then every shipped arm against Pinocchio
+"""Arms from their URDF (platvib.model.arm): closed form, then every shipped arm against Pinocchio
 on its file alone, the UR5 from its URDF against the D-H UR5, and a battery of hostile files.
 """
 
@@ -15,7 +15,10 @@ import numpy as np
 import pytest
 
 from platvib import cli
-from platvib.arm import (
+from platvib.analysis.linear import linearize
+from platvib.analysis.modes import modes
+from platvib.errors import SpecError
+from platvib.model.arm import (
     SHIPPED_ARMS,
     ArmDataWarning,
     build_arm,
@@ -25,11 +28,8 @@ from platvib.arm import (
     robot_urdf_path,
     suspicious_data,
 )
-from platvib.errors import SpecError
-from platvib.linear import linearize
-from platvib.model import build
-from platvib.modes import modes
-from platvib.spec import Link, Platform, load_model
+from platvib.model.multibody import build
+from platvib.model.spec import Link, Platform, load_model
 
 pin = pytest.importorskip("pinocchio")
 
@@ -209,7 +209,7 @@ RZ_PI = np.diag([-1.0, -1.0, 1.0, 1.0])  # the UR5 URDF base frame in the D-H ba
 
 
 def _dh_frames(q):
-    from platvib.dh import dh_transform
+    from platvib.model.dh import dh_transform
 
     frames = [np.eye(4)]
     for qi, d, a, alpha in zip(q, UR5_D, UR5_A, UR5_ALPHA):
@@ -664,7 +664,7 @@ def test_arm_on_a_rocking_platform():
     """heave-pitch-roll platform on four mounts: the arm block is still the URDF's M(q)."""
     import tomllib
 
-    from platvib.spec import BUILTIN_DIR, parse_model
+    from platvib.model.spec import BUILTIN_DIR, parse_model
 
     doc = tomllib.loads((BUILTIN_DIR / "panda.toml").read_text())
     corners = [(sx * 0.4, sy * 0.3) for sx in (1, -1) for sy in (1, -1)]

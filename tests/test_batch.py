@@ -1,7 +1,7 @@
 """The vectorised batch engine: closed-form cases, then row-for-row agreement with Pinocchio.
 
-Every row of :class:`platvib.batch.BatchEngine` must equal what the Pinocchio path
-(``platvib.modes.modes(platvib.linear.linearize(spec, q))``, ``frf(...).peak()`` and
+Every row of :class:`platvib.analysis.batch.BatchEngine` must equal what the Pinocchio path
+(``modes(linearize(spec, q))``, ``frf(...).peak()`` and
 ``static_sag``) gives for that configuration, to 1e-9.
 """
 
@@ -13,12 +13,12 @@ import warnings
 import numpy as np
 import pytest
 
-from platvib.batch import FIELDS, BatchEngine, column_names, is_dh_arm, parse_fields
+from platvib.analysis.batch import FIELDS, BatchEngine, column_names, is_dh_arm, parse_fields
+from platvib.analysis.frf import frf
+from platvib.analysis.linear import linearize
+from platvib.analysis.modes import modes, static_sag
 from platvib.errors import ArgumentError, UnstableError
-from platvib.frf import frf
-from platvib.linear import linearize
-from platvib.modes import modes, static_sag
-from platvib.spec import Isolator, Link, ModelSpec, Platform, load_model
+from platvib.model.spec import Isolator, Link, ModelSpec, Platform, load_model
 
 RTOL = 1e-9  # relative, on frequencies, peaks and sag
 ATOL = 1e-9  # absolute, on dimensionless damping ratios and mass fractions (<= 1)
@@ -128,7 +128,7 @@ def test_paper_model_rows_equal_pinocchio(rigid, gravity):
 
 
 def test_overdamped_isolator_rows_equal_pinocchio():
-    """An overdamped isolator mode gives one entry (zeta > 1), as platvib.modes does."""
+    """An overdamped isolator mode gives one entry (zeta > 1), as platvib.analysis.modes does."""
     spec = load_model("paper").with_isolator(damping_ratio=1.5)
     q = np.random.default_rng(11).uniform(-math.pi, math.pi, (6, 6))
     out = BatchEngine(spec).evaluate(q, ("zeta",))
@@ -415,7 +415,7 @@ def test_critically_damped_slider(zeta):
 @pytest.mark.parametrize(("seed", "tyre"), [(12, False), (13, True)])
 def test_direct_peak_equals_modal_sum(monkeypatch, seed, tyre):
     """Every row through the direct solve equals the modal sum on well separated rows."""
-    import platvib.batch as batch
+    import platvib.analysis.batch as batch
 
     rng = np.random.default_rng(seed)
     spec = random_chain(rng, 4, isolator=True, tyre=tyre)
@@ -438,7 +438,7 @@ def test_direct_peak_equals_modal_sum(monkeypatch, seed, tyre):
 
 def test_close_eigenvalue_rows_equal_brute_force():
     """The pair check (upper members of conjugate pairs) equals the check of every pair."""
-    from platvib.batch import _close_eigenvalues
+    from platvib.analysis.batch import _close_eigenvalues
 
     rng = np.random.default_rng(21)
     n = 4

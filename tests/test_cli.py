@@ -174,7 +174,7 @@ def test_bad_model_file_from_a_real_process(tmp_path):
 def test_statically_unstable_configuration_has_no_frequency_response(capsys, tmp_path):
     """A joint spring far below its gravity stiffness: modes and frf refuse it (exit 2)."""
     text = open(
-        __import__("platvib.spec", fromlist=["BUILTIN_DIR"]).BUILTIN_DIR / "paper.toml"
+        __import__("platvib.model.spec", fromlist=["BUILTIN_DIR"]).BUILTIN_DIR / "paper.toml"
     ).read()
     text = text.replace("stiffness = 10000.0", "stiffness = 1.0", 2)
     path = tmp_path / "weak.toml"

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from conftest import make_link, make_spec
 
+from platvib.analysis.frf import frf
+from platvib.analysis.linear import linearize
+from platvib.analysis.modes import modes
 from platvib.errors import UnstableError
-from platvib.frf import frf
-from platvib.linear import linearize
-from platvib.modes import modes
 
 #: Relative tolerance of the issue for closed-form quantities.
 REL = 1e-9

@@ -10,9 +10,7 @@ import pytest
 from scipy.linalg import expm
 from scipy.stats import chi2
 
-from platvib.cli import main
-from platvib.errors import DataError, EstimationError
-from platvib.estimation import (
+from platvib.apps.estimation import (
     ImpedanceEKF,
     LeanEKF,
     StiffnessObserver,
@@ -30,6 +28,8 @@ from platvib.estimation import (
     simulate,
     simulate_response,
 )
+from platvib.cli import main
+from platvib.errors import DataError, EstimationError
 
 # ---------------------------------------------------------------- discretisation (closed form)
 
@@ -343,8 +343,8 @@ def test_data_errors():
 
 def test_joint_response_is_the_coupled_driving_point_response():
     """Steady state under a sine torque = H_ii(w) = [(K - w^2 M + j w C)^-1]_ii (all DOFs)."""
-    from platvib.linear import linearize
-    from platvib.spec import load_model
+    from platvib.analysis.linear import linearize
+    from platvib.model.spec import load_model
 
     lin = linearize(load_model("paper"))
     i = lin.free_names.index("theta3")
@@ -381,8 +381,8 @@ def test_one_dof_fit_recovers_a_one_dof_system():
 
 
 def test_joint_estimate_from_measurements_equals_the_simulated_path():
-    from platvib.linear import linearize
-    from platvib.spec import load_model
+    from platvib.analysis.linear import linearize
+    from platvib.model.spec import load_model
 
     spec = load_model("paper")
     sim = joint_estimate(spec, "theta3", duration=4.0)
@@ -409,7 +409,7 @@ def test_joint_estimate_matches_the_coupled_models_best_one_dof_fit(joint):
     (f_n within 1 %), not at the locked-joint sqrt(K_ii/M_ii) (theta2: 10.0 Hz against
     9.38 Hz; theta3: 19.3 Hz against 28.7 Hz).
     """
-    from platvib.spec import load_model
+    from platvib.model.spec import load_model
 
     je = joint_estimate(load_model("paper"), joint)
     err = je.errors()

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from platvib.errors import ArgumentError, DataError, PlatvibError
-from platvib.excitation import (
+from platvib.analysis.excitation import (
     ISO_8608_CLASSES,
     TabulatedPSD,
     iso8608,
@@ -18,10 +17,11 @@ from platvib.excitation import (
     response_statistics,
     white,
 )
-from platvib.frf import frf
-from platvib.linear import linearize
-from platvib.modes import modes
-from platvib.spec import Isolator, Link, ModelSpec, Platform
+from platvib.analysis.frf import frf
+from platvib.analysis.linear import linearize
+from platvib.analysis.modes import modes
+from platvib.errors import ArgumentError, DataError, PlatvibError
+from platvib.model.spec import Isolator, Link, ModelSpec, Platform
 
 TWO_PI = 2.0 * math.pi
 M_PLATFORM = 100.0

@@ -9,10 +9,10 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
+from platvib.analysis.frf import frequency_grid, frf, response_matrix
+from platvib.analysis.linear import linearize
 from platvib.errors import ArgumentError, OutputError
-from platvib.frf import frequency_grid, frf, response_matrix
-from platvib.linear import linearize
-from platvib.spec import load_model
+from platvib.model.spec import load_model
 
 #: The issue's tolerance against python-control (element-wise relative, complex).
 REL = 1e-9
@@ -252,8 +252,8 @@ def test_turned_wrist_decouples_theta6(paper, rigid):
 def test_refined_peak_beats_the_coarse_grid_and_matches_a_fine_one():
     """The paper's 1 Hz grid misses the isolator peak of ee_z; refine_peak finds the value a
     10^5-point grid finds (to its resolution), never below the coarse grid's."""
-    from platvib.frf import refine_peak
-    from platvib.spec import load_model
+    from platvib.analysis.frf import refine_peak
+    from platvib.model.spec import load_model
 
     lin = linearize(load_model("paper"))
     coarse = frequency_grid(1.0, 100.0, 100)

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from conftest import random_chain
 
-from platvib.linear import linearize
-from platvib.model import build
-from platvib.spec import load_model
+from platvib.analysis.linear import linearize
+from platvib.model.multibody import build
+from platvib.model.spec import load_model
 
 STEP = 1e-5
 FD_TOL = 1e-8

@@ -8,19 +8,19 @@ import math
 import numpy as np
 import pytest
 
-from platvib.cli import main
-from platvib.errors import ArgumentError
-from platvib.excitation import iso8608
-from platvib.frf import frf
-from platvib.isolation import (
+from platvib.analysis.excitation import iso8608
+from platvib.analysis.frf import frf
+from platvib.analysis.linear import linearize
+from platvib.apps.isolation import (
     IsolatorProblem,
     SearchBounds,
     design_isolator,
     prepare_spec,
     sample_configurations,
 )
-from platvib.linear import linearize
-from platvib.spec import load_model
+from platvib.cli import main
+from platvib.errors import ArgumentError
+from platvib.model.spec import load_model
 
 FREQ = np.geomspace(1.0, 100.0, 200)
 CONFIGS = ["default", "folded"]
@@ -67,7 +67,7 @@ def rocking_paper():
 
     import tomllib
 
-    from platvib.spec import BUILTIN_DIR, parse_model
+    from platvib.model.spec import BUILTIN_DIR, parse_model
 
     doc = copy.deepcopy(tomllib.loads((BUILTIN_DIR / "paper.toml").read_text()))
     corners = [(sx * 0.4, sy * 0.3) for sx in (1, -1) for sy in (1, -1)]

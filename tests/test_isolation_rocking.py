@@ -16,13 +16,13 @@ import math
 import numpy as np
 import pytest
 
+from platvib.analysis.excitation import iso8608
+from platvib.analysis.frf import frf_wheels
+from platvib.analysis.linear import linearize
+from platvib.apps.isolation import IsolatorProblem, SearchBounds, design_isolator
 from platvib.cli import main
 from platvib.errors import ArgumentError
-from platvib.excitation import iso8608
-from platvib.frf import frf_wheels
-from platvib.isolation import IsolatorProblem, SearchBounds, design_isolator
-from platvib.linear import linearize
-from platvib.spec import BUILTIN_DIR, load_model, parse_model
+from platvib.model.spec import BUILTIN_DIR, load_model, parse_model
 
 try:
     import tomllib

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from conftest import make_link, make_spec, random_box_inertia, random_chain
 
-from platvib.linear import linearize
-from platvib.model import build
+from platvib.analysis.linear import linearize
+from platvib.model.multibody import build
 
 #: Relative tolerance on M (Frobenius norm of the difference over that of M): both sides
 #: are O(n) products of rotation matrices in double precision (~1e-15 each).

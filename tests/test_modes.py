@@ -8,9 +8,9 @@ import pytest
 import scipy.linalg
 from conftest import random_chain
 
-from platvib.linear import linearize
-from platvib.modes import modes
-from platvib.spec import load_model
+from platvib.analysis.linear import linearize
+from platvib.analysis.modes import modes
+from platvib.model.spec import load_model
 
 DESIGN_KEYS = {
     "model",
@@ -142,7 +142,7 @@ def test_paper_model_frequencies_move_with_the_isolator():
 def test_fast_path_equals_the_reference_path(name):
     """modes() (one LAPACK call each: dsygvd, dgeev) against the module's reference path
     (Cholesky + inverse + eigh, eigvals of the reduced first-order matrix)."""
-    from platvib.modes import _reduce, damped_eigenvalues, undamped
+    from platvib.analysis.modes import _reduce, damped_eigenvalues, undamped
 
     lin = MODELS[name]
     result = modes(lin)
@@ -157,8 +157,8 @@ def test_fast_path_equals_the_reference_path(name):
 def test_eigenvalue_selection_rule():
     """The fast selection keeps what _select keeps (upper members of pairs, all real roots,
     near-real pairs as two real roots) and orders by (Im, |lambda|) with near-real roots
-    counted as Im = 0 (as platvib.batch does; _select orders those by their raw +-1e-13)."""
-    from platvib.modes import _select, _select_fast
+    counted as Im = 0 (as the batch engine does; _select orders those by their raw +-1e-13)."""
+    from platvib.analysis.modes import _select, _select_fast
 
     rng = np.random.default_rng(41)
     for _ in range(200):
@@ -177,9 +177,9 @@ def test_overdamped_mode_is_one_entry_paired_with_its_own_roots():
     """An overdamped isolator (zeta = 1.5 on the sprung mass) gives exactly one damped entry
     per mode; its two real roots combine into zeta close to 1.5 (the arm barely changes the
     isolator mode), and the arm modes keep their own light damping."""
-    from platvib.linear import linearize
-    from platvib.modes import modes
-    from platvib.spec import load_model
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.modes import modes
+    from platvib.model.spec import load_model
 
     spec = load_model("paper").with_isolator(damping_ratio=1.5)
     result = modes(linearize(spec))

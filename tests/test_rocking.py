@@ -18,21 +18,20 @@ import sys
 import numpy as np
 import pytest
 
-from platvib.errors import ArgumentError, SpecError
-from platvib.frf import frf, frf_input, frf_wheels
-from platvib.linear import linearize
-from platvib.model import build
-from platvib.modes import modes
-from platvib.platform import (
-    mount_matrices,
+from platvib.analysis.frf import frf, frf_input, frf_wheels
+from platvib.analysis.linear import linearize
+from platvib.analysis.modes import modes
+from platvib.analysis.responses import (
     power_transmissibility,
     response_psd,
     rms_response,
-    rocking,
     track_responses,
 )
-from platvib.spec import BUILTIN_DIR, load_model, parse_model
-from platvib.urdf import generate_urdf
+from platvib.errors import ArgumentError, SpecError
+from platvib.model.multibody import build
+from platvib.model.platform import mount_matrices, rocking
+from platvib.model.spec import BUILTIN_DIR, load_model, parse_model
+from platvib.model.urdf import generate_urdf
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -799,7 +798,7 @@ def test_mount_stiffness_changes():
 @pytest.mark.parametrize("tyre", [None, 8e5])
 def test_symmetric_mounts_fast_path(tyre):
     """The mount search's fast path equals a fresh linearisation of the changed model."""
-    from platvib.platform import with_symmetric_mounts
+    from platvib.apps.isolation import with_symmetric_mounts
 
     spec = rocking_paper(tyre=tyre)
     _fast_equals_slow(spec, with_symmetric_mounts)
@@ -808,7 +807,7 @@ def test_symmetric_mounts_fast_path(tyre):
 @pytest.mark.parametrize("tyre", [None, 6e5])
 def test_symmetric_mounts_fast_path_from_unequal_mounts(tyre):
     """From unequal mounts the static loads change: the fast path updates their preload."""
-    from platvib.platform import with_symmetric_mounts
+    from platvib.apps.isolation import with_symmetric_mounts
 
     spec = parse_model(preload_doc(tyre), source="preload.toml")
     _fast_equals_slow(spec, with_symmetric_mounts)

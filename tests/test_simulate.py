@@ -17,20 +17,20 @@ import numpy as np
 import pytest
 from conftest import make_link, make_spec, random_chain
 
-from platvib.cli import main
-from platvib.frf import frf
-from platvib.linear import linearize
-from platvib.simulate import (
+from platvib.analysis.frf import frf
+from platvib.analysis.kinematics import chain_points
+from platvib.analysis.linear import linearize
+from platvib.apps.simulate import (
     Chirp,
     Profile,
     Simulator,
     Sine,
-    chain_points,
     phi_functions,
     sinestream,
     solve_ivp_sinestream,
 )
-from platvib.spec import load_model
+from platvib.cli import main
+from platvib.model.spec import load_model
 
 #: The issue's acceptance limits.
 MAG_TOL = 0.01
@@ -147,7 +147,7 @@ def test_nonlinear_dynamics_linearise_to_the_linear_model(paper):
 
 
 def _rocking(paper, tyre: bool):
-    from platvib.platform import rocking
+    from platvib.model.platform import rocking
 
     corners = [(sx * 0.4, sy * 0.3, -0.15) for sx in (1, -1) for sy in (1, -1)]
     spec = rocking(paper, corners)
@@ -282,7 +282,7 @@ def test_small_amplitude_sinestream_matches_analytic_tyre_and_rocking(paper, cas
     elif case == "rocking-tyre":
         spec = _rocking(paper, True)
     else:
-        from platvib.platform import rocking
+        from platvib.model.platform import rocking
 
         corners = [(sx * 0.4, sy * 0.3, -0.15) for sx in (1, -1) for sy in (1, -1)]
         spec = rocking(paper, corners)
@@ -360,7 +360,7 @@ def test_verify_cli_rejects_bad_amplitude(capsys):
 
 
 def test_mode_shape_figures(paper, tmp_path):
-    from platvib.modes import modes
+    from platvib.analysis.modes import modes
     from platvib.plot import animate_mode, mode_shapes
 
     result = modes(linearize(paper))
@@ -419,13 +419,13 @@ def test_verify_cli_rejects_each_bad_flag_in_one_line(capsys, flags, flag):
 def test_verify_cli_refuses_a_step_plan_beyond_the_budget_before_simulating(
     capsys, monkeypatch, flags, names
 ):
-    import platvib.simulate
+    import platvib.apps.simulate
 
     def no_simulation(*args, **kwargs):
         raise AssertionError("simulated although the plan is beyond the budget")
 
-    monkeypatch.setattr(platvib.simulate, "sinestream", no_simulation)
-    monkeypatch.setattr(platvib.simulate.Simulator, "run", no_simulation)
+    monkeypatch.setattr(platvib.apps.simulate, "sinestream", no_simulation)
+    monkeypatch.setattr(platvib.apps.simulate.Simulator, "run", no_simulation)
     assert main(["verify", "--rigid", "--no-plot", *flags]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err
@@ -433,7 +433,7 @@ def test_verify_cli_refuses_a_step_plan_beyond_the_budget_before_simulating(
 
 
 def test_sinestream_step_plan_closed_form_and_as_simulated(paper):
-    from platvib.simulate import settling_time, sinestream_steps
+    from platvib.apps.simulate import settling_time, sinestream_steps
 
     # 1 Hz at 2 ms: 32 * ceil(1 / 0.064) = 512 steps per period; 50 Hz: 32 per period
     pp, settle, steps = sinestream_steps(
@@ -452,8 +452,8 @@ def test_sinestream_step_plan_closed_form_and_as_simulated(paper):
 
 
 def test_sinestream_and_run_refuse_bad_steps_before_simulating(paper):
+    from platvib.apps.simulate import MAX_RUN_BYTES
     from platvib.errors import ArgumentError
-    from platvib.simulate import MAX_RUN_BYTES
 
     lin = linearize(paper.rigid())
     sim = Simulator(lin)
@@ -474,7 +474,7 @@ def test_sinestream_and_run_refuse_bad_steps_before_simulating(paper):
 def test_mode_shapes_draw_a_top_view(paper):
     import matplotlib.pyplot as plt
 
-    from platvib.modes import dominant_dofs, modes
+    from platvib.analysis.modes import dominant_dofs, modes
     from platvib.plot import mode_shapes
 
     result = modes(linearize(paper))

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from platvib.errors import ModelNotFoundError, PlatvibError, SpecError
-from platvib.spec import BUILTIN_DIR, MAX_LINKS, load_model, parse_model
+from platvib.model.spec import BUILTIN_DIR, MAX_LINKS, load_model, parse_model
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -16,11 +16,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from platvib.batch import BatchEngine
-from platvib.cli import main
-from platvib.errors import ArgumentError, DataError
-from platvib.spec import load_model
-from platvib.sweep import (
+from platvib.analysis.batch import BatchEngine
+from platvib.apps.sweep import (
     LOCK,
     MANIFEST,
     Axis,
@@ -34,6 +31,9 @@ from platvib.sweep import (
     run_sweep,
     sweep,
 )
+from platvib.cli import main
+from platvib.errors import ArgumentError, DataError
+from platvib.model.spec import load_model
 
 GRID = "theta2=-3:3:7,theta3=-2:2:5"
 
@@ -397,9 +397,9 @@ def test_heatmap_grid(paper):
 
 
 def test_random_rows_of_a_sweep_equal_platvib_modes(paper, tmp_path):
-    from platvib.frf import frf
-    from platvib.linear import linearize
-    from platvib.modes import modes, static_sag
+    from platvib.analysis.frf import frf
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.modes import modes, static_sag
 
     table = sweep(paper, samples=400, seed=12, out=tmp_path / "s", chunk_size=128)
     rng = np.random.default_rng(0)
@@ -504,7 +504,7 @@ def test_second_run_in_a_locked_directory_is_refused(paper, tmp_path, capsys):
 
 
 def _slow_resume(plan, out, started):  # runs in a forked process
-    import platvib.sweep as sw
+    import platvib.apps.sweep as sw
 
     real = sw.compute_chunk
 
@@ -568,7 +568,7 @@ def process_cluster():
 
 
 def _redirect_parts(elsewhere):  # runs on the Dask worker: write parts into another directory
-    import platvib.sweep as sw
+    import platvib.apps.sweep as sw
 
     real = sw.__dict__.setdefault("_real_run_chunk", sw.run_chunk)
     if elsewhere is None:

@@ -20,7 +20,7 @@ import pinocchio as pin
 import pytest
 from conftest import make_link, make_spec
 
-from platvib.model import build
+from platvib.model.multibody import build
 
 # UR5, as published by Universal Robots (standard D-H)
 UR5_D = (0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823)

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from platvib.spec import load_model
-from platvib.urdf import generate_urdf
+from platvib.model.spec import load_model
+from platvib.model.urdf import generate_urdf
 
 ROOT = Path(__file__).resolve().parent.parent
 URDF_DIR = ROOT / "models" / "urdf"

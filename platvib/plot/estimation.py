@@ -28,9 +28,9 @@ def convergence(
     With a truth the panels show the error against it in % (band included), else the values.
 
     Args:
-        result: :class:`platvib.estimation.EstimationResult`.
+        result: :class:`platvib.apps.estimation.EstimationResult`.
         truth: Optional true values: a dict by quantity name, or a
-            :class:`platvib.estimation.SyntheticData` (time-varying stiffness is drawn as such).
+            :class:`~platvib.apps.estimation.SyntheticData` (time-varying stiffness drawn as such).
         path: PNG file to write (the figure is closed), or None to return it open.
         title: Figure title.
         sigma: Width of the band in standard deviations.

@@ -11,7 +11,7 @@ def isolation_bode(design, *, path=None, title: str | None = None):
     """Tool transmissibility at the worst configuration: rigid wheels, current, recommended.
 
     Args:
-        design: A :class:`platvib.isolation.IsolatorDesign`.
+        design: A :class:`platvib.apps.isolation.IsolatorDesign`.
         path: PNG file to write (the figure is closed), or None to return it open.
         title: Figure title (default names the model, configuration and output).
 
@@ -64,7 +64,7 @@ def isolation_tradeoff(design, *, path=None, title: str | None = None):
     """Best objective against static sag over the stiffness range, with the sag limit.
 
     Args:
-        design: A :class:`platvib.isolation.IsolatorDesign` (with a trade-off).
+        design: A :class:`platvib.apps.isolation.IsolatorDesign` (with a trade-off).
         path: PNG file to write (the figure is closed), or None to return it open.
         title: Figure title.
 

@@ -18,7 +18,7 @@ from platvib.plot._base import figure, save
 
 
 def _points(modes, index: int, amount: float):
-    from platvib.simulate import chain_points
+    from platvib.analysis.kinematics import chain_points
 
     lin = modes.linear
     return chain_points(lin, amount * modes.shapes[:, index])
@@ -100,7 +100,7 @@ def mode_shapes(
     """Mode shapes on stick figures: per mode a side view (x-z) over a top view (x-y).
 
     Args:
-        modes: :class:`platvib.modes.Modes`.
+        modes: :class:`platvib.analysis.modes.Modes`.
         indices: Modes to draw, 0-based (default the first four).
         scale: Multiplier of the mass-normalised shapes (default: the largest motion is
             15 % of the figure's size).
@@ -117,7 +117,7 @@ def mode_shapes(
     rows = -(-len(indices) // cols)
     fig, axes = figure(2 * rows, cols, size=(4.2 * cols, 8.0 * rows))
     freq = modes.natural_frequencies_hz
-    from platvib.modes import dominant_dofs
+    from platvib.analysis.modes import dominant_dofs
 
     dom = dominant_dofs(modes)
     for k, idx in enumerate(indices):
@@ -161,7 +161,7 @@ def animate_mode(
     """An animated GIF of one mode (one period, ``frames`` frames) with PillowWriter.
 
     Args:
-        modes: :class:`platvib.modes.Modes`.
+        modes: :class:`platvib.analysis.modes.Modes`.
         index: The mode, 0-based.
         path: GIF file to write (None: return the animation unsaved).
         scale: Multiplier of the mass-normalised shape (default automatic).

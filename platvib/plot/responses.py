@@ -18,7 +18,7 @@ def bode(
     """Draw a Bode diagram of one or more frequency responses.
 
     Args:
-        responses: :class:`platvib.frf.FrequencyResponse` objects.
+        responses: :class:`platvib.analysis.frf.FrequencyResponse` objects.
         labels: Legend label per response.
         output: The output (name or index) of each response to draw.
         path: PNG file to write (the figure is closed), or None to return it open.

@@ -13,8 +13,8 @@ def sinestream_check(analytic, estimate, *, path=None, title: str | None = None)
     """Analytic response (lines) and sinestream estimate (markers), with the harmonic distortion.
 
     Args:
-        analytic: :class:`platvib.frf.FrequencyResponse` on the estimate's grid.
-        estimate: :class:`platvib.simulate.SinestreamResult`.
+        analytic: :class:`platvib.analysis.frf.FrequencyResponse` on the estimate's grid.
+        estimate: :class:`platvib.apps.simulate.SinestreamResult`.
         path: PNG file to write (the figure is closed), or None to return it open.
         title: Figure title.
 
@@ -68,7 +68,7 @@ def time_history(
     title: str | None = None,
     units: Sequence[str] | None = None,
 ):
-    """Input and outputs of a :class:`platvib.simulate.Simulation` over time.
+    """Input and outputs of a :class:`platvib.apps.simulate.Simulation` over time.
 
     Args:
         simulation: The time history.

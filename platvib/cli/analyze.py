@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.commands._common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -48,9 +48,9 @@ def analyze(
     points: int = 100,
 ) -> dict:
     """The main job as a function: returns the summary and writes files to ``out``."""
-    from platvib.frf import frequency_grid, frf, refine_peak
-    from platvib.linear import linearize
-    from platvib.modes import modes
+    from platvib.analysis.frf import frequency_grid, frf, refine_peak
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.modes import modes
 
     freq = frequency_grid(fmin_hz, fmax_hz, points)
     variants = [spec.rigid()] + ([spec] if spec.isolator is not None else [])
@@ -141,12 +141,12 @@ def compare_arms(
     """
     import warnings
 
-    from platvib.arm import mount
+    from platvib.analysis.frf import frequency_grid, frf
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.modes import modes
     from platvib.errors import SpecError
-    from platvib.frf import frequency_grid, frf
-    from platvib.linear import linearize
-    from platvib.modes import modes
-    from platvib.spec import load_model
+    from platvib.model.arm import mount
+    from platvib.model.spec import load_model
 
     freq = frequency_grid(fmin_hz, fmax_hz, points)
     rows = []
@@ -213,9 +213,9 @@ def format_arm_table(rows: list[dict]) -> str:
 def _run_arms(args) -> int:
     import sys
 
-    from platvib.arm import shipped_arms
     from platvib.errors import ArgumentError
-    from platvib.spec import load_model
+    from platvib.model.arm import shipped_arms
+    from platvib.model.spec import load_model
 
     names = [a.strip() for a in args.arm.split(",") if a.strip()]
     if names == ["all"]:
@@ -247,7 +247,7 @@ def _run_arms(args) -> int:
 
 
 def run(args) -> int:
-    from platvib.commands.modes import format_modes
+    from platvib.cli.modes import format_modes
 
     if getattr(args, "arm", None):
         return _run_arms(args)

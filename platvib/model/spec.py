@@ -6,7 +6,7 @@ and urdfdom silently loads a zero mass for an inertial it cannot parse. Each
 error names the file, the field (e.g. ``links[3].inertia``) and the problem.
 
 Example:
-    >>> from platvib.spec import load_model
+    >>> from platvib.model.spec import load_model
     >>> spec = load_model("paper")
     >>> spec.dof_names()
     ('z_u', 'z_s', 'theta1', 'theta2', 'theta3', 'theta4', 'theta5', 'theta6')
@@ -23,21 +23,25 @@ from pathlib import Path
 from typing import Any
 
 from platvib.errors import ModelNotFoundError, SpecError
+from platvib.model.checks import (
+    JOINT_TYPES,
+    MAX_LINKS,
+    Checker,
+    _check_damping,
+    check_inertia,
+    check_joint_data,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-#: Largest number of arm links a model may have (Pinocchio crashes on thousands).
-MAX_LINKS = 64
 #: Directory of the built-in model files shipped inside the package.
-BUILTIN_DIR = Path(__file__).parent / "models"
+BUILTIN_DIR = Path(__file__).parent / "builtin"
 
-JOINT_TYPES = ("revolute", "prismatic")
 #: Platform motions: the paper's heave only, or heave + pitch + roll (rocking platform).
 MOTIONS = ("heave", "heave-pitch-roll")
-_MAX_ABS = 1e6  # geometric values beyond this many metres or kilograms are absurd
 
 
 def builtin_models() -> list[str]:
@@ -46,177 +50,6 @@ def builtin_models() -> list[str]:
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-class _Checker:
-    """Reads values out of a parsed TOML table, raising SpecError with the field path."""
-
-    def __init__(self, file: str | None):
-        self.file = file
-
-    def fail(self, fieldname: str, message: str) -> SpecError:
-        return SpecError(message, file=self.file, field=fieldname)
-
-    def table(self, value: Any, fieldname: str) -> Mapping[str, Any]:
-        if not isinstance(value, Mapping):
-            raise self.fail(fieldname, f"must be a table, got {_typename(value)}")
-        return value
-
-    def keys(self, tbl: Mapping[str, Any], prefix: str, allowed: Sequence[str]) -> None:
-        for key in tbl:
-            if key not in allowed:
-                where = f"{prefix}.{key}" if prefix else key
-                raise self.fail(where, f"unknown key (valid keys: {', '.join(sorted(allowed))})")
-
-    def number(
-        self,
-        tbl: Mapping[str, Any],
-        key: str,
-        prefix: str,
-        *,
-        default: Any = dataclasses.MISSING,
-        positive: bool = False,
-        nonnegative: bool = False,
-        maximum: float = _MAX_ABS,
-    ) -> float:
-        fieldname = f"{prefix}.{key}" if prefix else key
-        if key not in tbl:
-            if default is dataclasses.MISSING:
-                raise self.fail(fieldname, "missing (required)")
-            return default
-        return self.value(
-            tbl[key], fieldname, positive=positive, nonnegative=nonnegative, maximum=maximum
-        )
-
-    def value(
-        self,
-        raw: Any,
-        fieldname: str,
-        *,
-        positive: bool = False,
-        nonnegative: bool = False,
-        maximum: float = _MAX_ABS,
-    ) -> float:
-        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-            raise self.fail(fieldname, f"must be a number, got {_typename(raw)} {raw!r}")
-        x = float(raw)
-        if not math.isfinite(x):
-            raise self.fail(fieldname, f"must be finite, got {x}")
-        if positive and not x > 0:
-            raise self.fail(fieldname, f"must be > 0, got {x:g}")
-        if nonnegative and x < 0:
-            raise self.fail(fieldname, f"must be >= 0, got {x:g}")
-        if abs(x) > maximum:
-            raise self.fail(fieldname, f"must be at most {maximum:g} in magnitude, got {x:g}")
-        return x
-
-    def vector(
-        self,
-        tbl: Mapping[str, Any],
-        key: str,
-        prefix: str,
-        lengths: Sequence[int],
-        *,
-        default: Any = dataclasses.MISSING,
-    ) -> tuple[float, ...]:
-        fieldname = f"{prefix}.{key}" if prefix else key
-        if key not in tbl:
-            if default is dataclasses.MISSING:
-                raise self.fail(fieldname, "missing (required)")
-            return default
-        raw = tbl[key]
-        if not isinstance(raw, list):
-            raise self.fail(fieldname, f"must be an array of numbers, got {_typename(raw)}")
-        if len(raw) not in lengths:
-            want = " or ".join(str(n) for n in lengths)
-            raise self.fail(fieldname, f"must have {want} elements, got {len(raw)}")
-        return tuple(self.value(v, f"{fieldname}[{i}]") for i, v in enumerate(raw))
-
-    def string(
-        self,
-        tbl: Mapping[str, Any],
-        key: str,
-        prefix: str,
-        *,
-        default: Any = dataclasses.MISSING,
-        choices: Sequence[str] | None = None,
-    ) -> str:
-        fieldname = f"{prefix}.{key}" if prefix else key
-        if key not in tbl:
-            if default is dataclasses.MISSING:
-                raise self.fail(fieldname, "missing (required)")
-            return default
-        raw = tbl[key]
-        if not isinstance(raw, str):
-            raise self.fail(fieldname, f"must be a string, got {_typename(raw)}")
-        if choices is not None and raw not in choices:
-            raise self.fail(fieldname, f"must be one of {', '.join(choices)}, got {raw!r}")
-        return raw
-
-
-def _typename(value: Any) -> str:
-    return {
-        dict: "table",
-        list: "array",
-        str: "string",
-        bool: "boolean",
-        int: "integer",
-        float: "number",
-    }.get(type(value), type(value).__name__)
-
-
-def inertia_matrix(values: Sequence[float]) -> tuple[tuple[float, float, float], ...]:
-    """The 3x3 inertia tensor from 3 principal or 6 (ixx iyy izz ixy ixz iyz) values [kg m^2]."""
-    if len(values) == 3:
-        ixx, iyy, izz = values
-        ixy = ixz = iyz = 0.0
-    else:
-        ixx, iyy, izz, ixy, ixz, iyz = values
-    return ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
-
-
-def check_inertia(
-    values: Sequence[float], *, file: str | None, fieldname: str, rel_tol: float = 1e-9
-) -> tuple[float, ...]:
-    """Check a rigid-body inertia tensor: positive definite, triangle inequality.
-
-    Args:
-        values: 3 principal or 6 (ixx iyy izz ixy ixz iyz) moments [kg m^2].
-        file: File name for the error message.
-        fieldname: Field name for the error message.
-        rel_tol: Relative slack on the triangle inequality (for thin rods and discs).
-
-    Returns:
-        The 6 values ixx, iyy, izz, ixy, ixz, iyz.
-
-    Raises:
-        SpecError: if the tensor is not that of a physical body.
-    """
-    import numpy as np
-
-    tensor = np.array(inertia_matrix(values), dtype=float)
-    eig = np.linalg.eigvalsh(tensor)
-    scale = max(float(np.max(np.abs(eig))), 1e-300)
-    if eig[0] <= 1e-12 * scale or eig[0] <= 0:
-        raise SpecError(
-            "inertia is not positive definite (principal moments "
-            + ", ".join(f"{e:.6g}" for e in eig)
-            + ")",
-            file=file,
-            field=fieldname,
-        )
-    a, b, c = eig
-    if a + b < c * (1 - rel_tol):
-        raise SpecError(
-            f"principal moments {a:.6g}, {b:.6g}, {c:.6g} violate the triangle inequality "
-            f"({a:.6g} + {b:.6g} < {c:.6g}): no rigid body has them",
-            file=file,
-            field=fieldname,
-        )
-    full = tuple(float(v) for v in values)
-    if len(full) == 3:
-        full = full + (0.0, 0.0, 0.0)
-    return full
 
 
 # --------------------------------------------------------------------------- dataclasses
@@ -376,7 +209,7 @@ class ModelSpec:
         links: The arm's D-H rows, in order.
         configurations: Named arm configurations (one value per link).
         source: File the spec was read from, for error messages.
-        arm: A URDF arm (:class:`platvib.arm.UrdfArm`, from an ``[arm]`` table) instead of
+        arm: A URDF arm (:class:`platvib.model.arm.UrdfArm`, from an ``[arm]`` table) instead of
             D-H ``links`` (then empty), or None.
     """
 
@@ -563,7 +396,7 @@ class ModelSpec:
 
 def _validate_obj(obj: Any, kind: str) -> None:
     """Validate a dataclass built directly in Python (the loader checks files field by field)."""
-    chk = _Checker(getattr(obj, "source", None))
+    chk = Checker(getattr(obj, "source", None))
     if kind == "link":
         if obj.joint not in JOINT_TYPES:
             raise chk.fail("joint", f"must be one of {', '.join(JOINT_TYPES)}, got {obj.joint!r}")
@@ -626,7 +459,7 @@ def _validate_obj(obj: Any, kind: str) -> None:
                 )
 
 
-def _check_xyz(chk: _Checker, xyz: Any, fieldname: str) -> None:
+def _check_xyz(chk: Checker, xyz: Any, fieldname: str) -> None:
     if len(xyz) != 3:
         raise chk.fail(fieldname, f"must have 3 elements, got {len(xyz)}")
     for i, v in enumerate(xyz):
@@ -644,7 +477,7 @@ def _plane_rank(points: Sequence[Sequence[float]]) -> int:
     return int(np.linalg.matrix_rank(rows, tol=1e-9 * scale * len(points)))
 
 
-def _check_rocking(chk: _Checker, spec: Any) -> None:
+def _check_rocking(chk: Checker, spec: Any) -> None:
     """Heave-pitch-roll needs wheels (and mounts) that carry pitch and roll."""
     plat, iso = spec.platform, spec.isolator
     reserved = {"pitch_s", "roll_s", "pitch_u", "roll_u"}
@@ -686,7 +519,7 @@ def _mount_summary(mounts: Sequence[Mount]) -> tuple[float, float | None, float 
     return k_total, None, math.fsum(m.damping_ratio * m.stiffness for m in mounts) / k_total
 
 
-def _check_mount_summary(chk: _Checker, iso: Any) -> None:
+def _check_mount_summary(chk: Checker, iso: Any) -> None:
     if not iso.mounts:
         return
     for i, m in enumerate(iso.mounts):
@@ -741,28 +574,6 @@ def _scaled_mounts(iso: Isolator, changes: Mapping[str, Any]) -> tuple[Mount, ..
             for m in mounts
         ]
     return tuple(mounts)
-
-
-def check_joint_data(chk: _Checker, joint: Any) -> None:
-    """Check what every arm joint carries: stiffness, damping (one of two forms), range."""
-    chk.value(joint.stiffness, "stiffness", positive=True, maximum=1e15)
-    _check_damping(chk, joint.damping, joint.damping_ratio, "")
-    if joint.range is not None:
-        lo, hi = joint.range
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise chk.fail("range", f"must be [low, high] with low < high, got {list(joint.range)}")
-
-
-def _check_damping(chk: _Checker, damping: float | None, ratio: float | None, prefix: str) -> None:
-    pre = f"{prefix}." if prefix else ""
-    if damping is not None and ratio is not None:
-        raise chk.fail(f"{pre}damping", "give either damping or damping_ratio, not both")
-    if damping is None and ratio is None:
-        raise chk.fail(f"{pre}damping_ratio", "missing: give damping or damping_ratio")
-    if damping is not None:
-        chk.value(damping, f"{pre}damping", nonnegative=True, maximum=1e15)
-    if ratio is not None:
-        chk.value(ratio, f"{pre}damping_ratio", nonnegative=True, maximum=100.0)
 
 
 # --------------------------------------------------------------------------- loading
@@ -872,7 +683,7 @@ def parse_model(
         source: File name for error messages.
         default_name: Name when the document gives none.
     """
-    chk = _Checker(source)
+    chk = Checker(source)
     chk.table(data, "(top level)")
     chk.keys(data, "", _TOP_KEYS)
     name = chk.string(data, "name", "", default=default_name)
@@ -947,10 +758,10 @@ def parse_model(
         )
 
     arm = None
-    if "arm" in data:  # a URDF arm (platvib.arm) instead of D-H rows
+    if "arm" in data:  # a URDF arm (platvib.model.arm) instead of D-H rows
         if "links" in data:
             raise chk.fail("arm", "give [arm] (a URDF arm) or [[links]] (D-H rows), not both")
-        from platvib.arm import parse_arm_table
+        from platvib.model.arm import parse_arm_table
 
         arm = parse_arm_table(data["arm"], source=source, base_dir=base_dir, chk=chk)
     elif "links" not in data:
@@ -1028,7 +839,7 @@ def parse_model(
     )
 
 
-def _array_of_tables(chk: _Checker, tbl: Mapping[str, Any], key: str, where: str) -> list:
+def _array_of_tables(chk: Checker, tbl: Mapping[str, Any], key: str, where: str) -> list:
     raw = tbl.get(key, [])
     if not isinstance(raw, list) or not all(isinstance(x, Mapping) for x in raw):
         raise chk.fail(where, f"must be an array of tables ([[{where}]])")
@@ -1037,7 +848,7 @@ def _array_of_tables(chk: _Checker, tbl: Mapping[str, Any], key: str, where: str
     return raw
 
 
-def _read_wheels(chk: _Checker, ptab: Mapping[str, Any]) -> tuple[Wheel, ...]:
+def _read_wheels(chk: Checker, ptab: Mapping[str, Any]) -> tuple[Wheel, ...]:
     wheels = []
     for i, wtab in enumerate(_array_of_tables(chk, ptab, "wheels", "platform.wheels")):
         pre = f"platform.wheels[{i}]"
@@ -1046,7 +857,7 @@ def _read_wheels(chk: _Checker, ptab: Mapping[str, Any]) -> tuple[Wheel, ...]:
     return tuple(wheels)
 
 
-def _read_mounts(chk: _Checker, itab: Mapping[str, Any]) -> tuple[Mount, ...]:
+def _read_mounts(chk: Checker, itab: Mapping[str, Any]) -> tuple[Mount, ...]:
     mounts = []
     for i, mtab in enumerate(_array_of_tables(chk, itab, "mounts", "isolator.mounts")):
         pre = f"isolator.mounts[{i}]"
@@ -1072,7 +883,7 @@ def _read_mounts(chk: _Checker, itab: Mapping[str, Any]) -> tuple[Mount, ...]:
 
 
 def _read_damping(
-    chk: _Checker, tbl: Mapping[str, Any], prefix: str
+    chk: Checker, tbl: Mapping[str, Any], prefix: str
 ) -> tuple[float | None, float | None]:
     if "damping" in tbl and "damping_ratio" in tbl:
         raise chk.fail(f"{prefix}.damping", "give either damping or damping_ratio, not both")
@@ -1083,7 +894,7 @@ def _read_damping(
     raise chk.fail(f"{prefix}.damping_ratio", "missing: give damping or damping_ratio")
 
 
-def _build(chk: _Checker, prefix: str, cls: type, **kwargs: Any) -> Any:
+def _build(chk: Checker, prefix: str, cls: type, **kwargs: Any) -> Any:
     """Construct a dataclass, re-raising its own validation error with the file and field path."""
     try:
         return cls(**kwargs)

@@ -21,7 +21,7 @@ displacement) has mean square ``int |H(f)|^2 G(f) df`` over a stated band
 grids: :class:`ResponseStatistics` records the band, the grid and that change.
 
 Example:
-    >>> from platvib.excitation import iso8608
+    >>> from platvib.analysis.excitation import iso8608
     >>> psd = iso8608("C", speed=1.0)
     >>> float(psd(1.0))  # m^2/Hz at 1 Hz
     2.56e-06
@@ -446,7 +446,7 @@ def response_statistics(
     most ``rtol`` (relative) or the grid reaches ``max_points``.
 
     Args:
-        transfer: A :class:`platvib.linear.LinearModel` (with ``outputs``), or a callable
+        transfer: A :class:`platvib.analysis.linear.LinearModel` (with ``outputs``), or a callable
             ``frequency_hz -> H`` giving complex responses of shape ``(outputs, len(f))``
             or ``(len(f),)``, output per unit ground displacement.
         psd: The ground PSD (``psd(frequency_hz) -> [m^2/Hz]``).
@@ -469,7 +469,7 @@ def response_statistics(
         outputs = tuple(transfer.free_names) + ("ee_x", "ee_y", "ee_z")
     names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
     if hasattr(transfer, "output_map"):
-        from platvib.frf import frf
+        from platvib.analysis.frf import frf
 
         lin = transfer
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.linear import LinearModel
 from platvib.errors import ArgumentError
-from platvib.linear import LinearModel
 
 TWO_PI = 2.0 * math.pi
 
@@ -252,7 +252,7 @@ def input_response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:
     """Free-DOF displacement per unit height of each wheel, shape ``(n, N, len(omega))``.
 
     Args:
-        lin: The linear model (its :meth:`~platvib.linear.LinearModel.input_matrices`).
+        lin: The linear model (its :meth:`~platvib.analysis.linear.LinearModel.input_matrices`).
         omega: Angular frequencies [rad/s].
     """
     check_stable(lin)
@@ -300,7 +300,7 @@ def frf_input(
     Returns:
         The response per unit ground displacement (of the wheel, or of the profile).
     """
-    from platvib.platform import IN_PHASE, input_weights
+    from platvib.model.platform import IN_PHASE, input_weights
 
     if isinstance(input, str) and input == IN_PHASE:
         return frf(lin, outputs, frequency_hz)

@@ -15,10 +15,10 @@ on a rocking platform the body's heave, pitch and roll follow all wheels togethe
 spring and damper. On a rocking platform with an isolator the mounts and tyres are
 nonlinear vertical springs at their points, carrying their static loads (their forces
 replace the mount and tyre blocks of ``K_s`` and their share of ``tau0``), so that the
-linearisation has their preload stiffness too (:func:`platvib.platform.preload_stiffness`).
+linearisation has their preload stiffness too (:func:`platvib.model.platform.preload_stiffness`).
 
 Integrator: an exponential integrator on the state ``z = (q_f - q0_f, q_f')``. The
-linearisation ``z' = A z + B u`` at ``q0`` (the model of :mod:`platvib.linear`) is
+linearisation ``z' = A z + B u`` at ``q0`` (the model of :mod:`platvib.analysis.linear`) is
 integrated exactly by the matrix exponential, with the input ``u = (x, x', x'')``
 interpolated by a cubic over each step (exact for a piecewise-cubic input); the small
 nonlinear remainder ``R(z, t) = f(z, t) - A z - B u`` is carried by an exponential
@@ -43,8 +43,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from platvib.analysis.linear import TOOL_OUTPUTS, LinearModel
 from platvib.errors import ArgumentError, EstimationError, UnstableError
-from platvib.linear import TOOL_OUTPUTS, LinearModel
 
 TWO_PI = 2.0 * math.pi
 
@@ -264,13 +264,14 @@ class _MountSprings:
     ``R_u = Ry(pitch_u) Rx(roll_u)`` and ``R_s = Ry(pitch_s) Rx(roll_s)``. A tyre's length
     change is the height of its wheel point on the unsprung body over the ground,
     ``z_u + e . r_w - r_w,z - x``. Each spring carries its static load in the analysed
-    configuration (:func:`platvib.platform.mount_loads`, :func:`~platvib.platform.tyre_loads`)
+    configuration (:func:`platvib.model.platform.mount_loads`,
+    :func:`~platvib.model.platform.tyre_loads`)
     and pushes with ``F - k d`` along ``grad d``: the linearisation is the mount and tyre
-    stiffness plus their preload stiffness of :func:`platvib.platform.preload_stiffness`.
+    stiffness plus their preload stiffness of :func:`platvib.model.platform.preload_stiffness`.
     """
 
     def __init__(self, spec, names: Sequence[str], gravity: np.ndarray):
-        from platvib import platform as plat
+        from platvib.model import platform as plat
 
         iso = spec.isolator
         self.idx = {nm: names.index(nm) for nm in ("z_s", "pitch_s", "roll_s")}
@@ -371,7 +372,7 @@ class Simulator:
     """Nonlinear (Pinocchio) and linear time integration of a model about its configuration.
 
     Args:
-        lin: The linear model at the configuration (from :func:`platvib.linear.linearize`);
+        lin: The linear model at the configuration (from :func:`platvib.analysis.linear.linearize`);
             its spec (variant, gravity), configuration, springs and dampers are simulated.
 
     Attributes:
@@ -382,7 +383,7 @@ class Simulator:
     def __init__(self, lin: LinearModel):
         import pinocchio as pin
 
-        from platvib.model import build
+        from platvib.model.multibody import build
 
         self._pin = pin
         self.lin = lin
@@ -455,7 +456,7 @@ class Simulator:
         Their linear blocks leave ``K_spring`` (joint springs stay linear, dampers stay
         ``C``); they carry their share of the preload ``tau0`` and the ground input.
         """
-        from platvib import platform as plat
+        from platvib.model import platform as plat
 
         names = lin.dof_names
         g_full = rb.gravity(self.q0) if lin.spec.gravity > 0 else np.zeros(len(names))
@@ -704,8 +705,8 @@ class SinestreamResult:
     seconds: float
 
     def to_frf(self):
-        """The estimate as a :class:`platvib.frf.FrequencyResponse` (for plots and CSV)."""
-        from platvib.frf import FrequencyResponse
+        """The estimate as a :class:`platvib.analysis.frf.FrequencyResponse` (for plots and CSV)."""
+        from platvib.analysis.frf import FrequencyResponse
 
         return FrequencyResponse(
             frequency_hz=self.frequency_hz,
@@ -719,7 +720,7 @@ class SinestreamResult:
         """Largest deviation from an analytic response where ``|H| > threshold * max|H|``.
 
         Args:
-            analytic: :class:`platvib.frf.FrequencyResponse` on the same grid and outputs.
+            analytic: :class:`platvib.analysis.frf.FrequencyResponse` on the same grid and outputs.
             threshold: Fraction of each output's peak below which points are not compared.
 
         Returns:
@@ -1001,35 +1002,3 @@ def solve_ivp_sinestream(
 
 
 # --------------------------------------------------------------------------- geometry
-
-
-def chain_points(
-    lin: LinearModel, dq: np.ndarray | None = None, *, x: float = 0.0
-) -> tuple[tuple[str, ...], np.ndarray]:
-    """Ground-frame positions of the chain's joint frames and the tool (for stick figures).
-
-    Args:
-        lin: The linear model (its spec and configuration).
-        dq: Displacement of the free DOFs from the configuration [m, rad] (default 0).
-        x: Displacement of the prescribed input DOF [m] (ignored under a tyre).
-
-    Returns:
-        ``(names, points)``: the DOF names followed by ``"tool"``, and their ``(n+1, 3)``
-        positions [m].
-    """
-    import pinocchio as pin
-
-    from platvib.model import build
-
-    rb = build(lin.spec)
-    data = rb.model.createData()
-    q = rb.q_full([lin.q[name] for name in lin.spec.joint_names])
-    if dq is not None:
-        free = [lin.dof_names.index(n) for n in lin.free_names]
-        q[free] += np.asarray(dq, dtype=float)
-    if lin.input_name in lin.dof_names:
-        q[lin.dof_names.index(lin.input_name)] += x
-    pin.framesForwardKinematics(rb.model, data, q)
-    pts = [np.array(data.oMi[i].translation) for i in range(1, rb.model.njoints)]
-    pts.append(np.array(data.oMf[rb.tool_frame].translation))
-    return rb.dof_names + ("tool",), np.array(pts)

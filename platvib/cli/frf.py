@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.commands._common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -51,8 +51,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from platvib.frf import frequency_grid, frf
-    from platvib.linear import linearize
+    from platvib.analysis.frf import frequency_grid, frf
+    from platvib.analysis.linear import linearize
 
     spec, q = load(args)
     freq = frequency_grid(args.fmin, args.fmax, args.points, args.log)
@@ -64,7 +64,7 @@ def run(args) -> int:
     if which == "in-phase":
         resp = frf(lin, args.output, freq)
     else:
-        from platvib.frf import frf_input
+        from platvib.analysis.frf import frf_input
 
         resp = frf_input(lin, args.output, freq, which, speed=args.speed)
     if args.csv:
@@ -127,8 +127,8 @@ def _rms(args, lin, which: str) -> dict:
     """RMS displacement and acceleration of the output on the ISO 8608 floor."""
     import numpy as np
 
-    from platvib.excitation import iso8608
-    from platvib.platform import rms_response
+    from platvib.analysis.excitation import iso8608
+    from platvib.analysis.responses import rms_response
 
     psd = iso8608(args.iso_class, args.speed)
     grid = np.geomspace(args.fmin, args.fmax, 4001)
@@ -164,8 +164,8 @@ def _run_power(args, lin, freq, rms=None) -> int:
     """Travelling profile with partly coherent tracks: the power transmissibility."""
     import numpy as np
 
-    from platvib.frf import TWO_PI, frf_wheels
-    from platvib.platform import power_transmissibility
+    from platvib.analysis.frf import TWO_PI, frf_wheels
+    from platvib.analysis.responses import power_transmissibility
 
     h_w = frf_wheels(lin, [args.output], freq)
     mag = power_transmissibility(lin.spec, h_w, TWO_PI * freq, args.speed, args.track_coherence)[0]

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.commands._common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -98,8 +98,8 @@ def _check_flags(args) -> None:
 
 def _check_budget(args, freq, sim, outputs) -> None:
     """Refuse, before simulating, a plan beyond the step budget or one run's memory."""
+    from platvib.apps.simulate import MAX_SINESTREAM_STEPS, settling_time, sinestream_steps
     from platvib.errors import ArgumentError
-    from platvib.simulate import MAX_SINESTREAM_STEPS, settling_time, sinestream_steps
 
     per_period, _, steps = sinestream_steps(
         freq,
@@ -133,10 +133,10 @@ def _check_budget(args, freq, sim, outputs) -> None:
 
 
 def run(args) -> int:
+    from platvib.analysis.frf import frequency_grid, frf
+    from platvib.analysis.linear import linearize
+    from platvib.apps.simulate import Simulator, settling_time, sinestream
     from platvib.errors import UnstableError
-    from platvib.frf import frequency_grid, frf
-    from platvib.linear import linearize
-    from platvib.simulate import Simulator, settling_time, sinestream
 
     _check_flags(args)
     freq = frequency_grid(args.fmin, args.fmax, args.points, args.log)

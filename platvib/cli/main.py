@@ -1,6 +1,6 @@
 """The ``platvib`` command line: a thin face over the Python API.
 
-Each command lives in ``platvib.commands.<name>`` and provides
+Each command lives in ``platvib.cli.<name>`` and provides
 ``register(subparsers)``; registration imports nothing heavy, so that a command
 pays only for the libraries it uses. User errors (:class:`PlatvibError`, bad
 arguments) become one line on stderr and exit status 2, never a traceback.
@@ -48,9 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
         try:
-            module = importlib.import_module(f"platvib.commands.{name}")
+            module = importlib.import_module(f"platvib.cli.{name}")
         except ModuleNotFoundError as exc:  # a command not built yet
-            if exc.name == f"platvib.commands.{name}":
+            if exc.name == f"platvib.cli.{name}":
                 continue
             raise
         module.register(sub)

@@ -13,7 +13,7 @@ coupled mode), beside the dominant mode and the locked-joint values.
 
 from __future__ import annotations
 
-from platvib.commands._common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_model_args, emit_json, info, load
 
 _ROWS = (
     ("stiffness", "stiffness k [N/m]"),
@@ -79,8 +79,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from platvib.apps.estimation import ObserverSettings, estimate, load_csv, simulate
     from platvib.errors import ArgumentError
-    from platvib.estimation import ObserverSettings, estimate, load_csv, simulate
 
     drift = args.drift if args.drift is not None else (0.0 if args.joint else 1e-3)
     settings = ObserverSettings(
@@ -97,7 +97,7 @@ def run(args) -> int:
     if args.demo:
         if args.data:
             raise ArgumentError("give DATA.csv or --demo, not both", field="--demo")
-        from platvib.estimation import _check_samples
+        from platvib.apps.estimation import _check_samples
 
         _check_samples(args.duration, args.rate, names=("--duration", "--rate"))
         data = simulate(
@@ -162,7 +162,7 @@ def run(args) -> int:
 
 
 def _joint(args, settings) -> int:
-    from platvib.estimation import joint_estimate
+    from platvib.apps.estimation import joint_estimate
 
     spec, q = load(args)
     je = joint_estimate(spec, args.joint, q, noise=args.noise, seed=args.seed, settings=settings)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.commands._common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -29,7 +29,7 @@ def format_modes(result) -> str:
         f"{'mode':>4} {'f_n [Hz]':>11} {'m_eff':>8}  {'dominant':<8} | "
         f"{'f_d [Hz]':>11} {'zeta':>8}",
     ]
-    from platvib.modes import dominant_dofs
+    from platvib.analysis.modes import dominant_dofs
 
     dom = dominant_dofs(result)
     fd = result.damped_frequencies_hz
@@ -51,8 +51,8 @@ def format_modes(result) -> str:
 
 
 def run(args) -> int:
-    from platvib.linear import linearize
-    from platvib.modes import modes
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.modes import modes
 
     spec, q = load(args)
     result = modes(linearize(spec, q))

@@ -7,7 +7,7 @@ local processes, ``--scheduler ADDRESS`` a Dask distributed cluster.
 
 from __future__ import annotations
 
-from platvib.commands._common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -55,7 +55,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from platvib.sweep import make_plan, run_sweep
+    from platvib.apps.sweep import make_plan, run_sweep
 
     spec, q = load(args)
     plan = make_plan(

@@ -1,7 +1,7 @@
 """Configuration sweeps at scale: grids and samples, chunked Parquet output, resume, workers, Dask.
 
 A sweep is a :class:`SweepPlan` (model variant, configurations, fields, chunking) run chunk by
-chunk through the vectorised :class:`platvib.batch.BatchEngine`. Each chunk becomes one
+chunk through the vectorised :class:`platvib.analysis.batch.BatchEngine`. Each chunk becomes one
 Parquet part file ``part-NNNNNN.parquet`` in the output directory, written under a temporary
 name (a dot file, ignored by readers) and renamed when complete, so that a killed sweep
 leaves only whole parts. ``_manifest.json`` holds the model, its content hash, the
@@ -21,7 +21,7 @@ sent to workers; after a Dask run every part must be in it (the workers must sha
 system).
 
 Example:
-    >>> from platvib.sweep import sweep
+    >>> from platvib.apps.sweep import sweep
     >>> table = sweep("paper", grid="theta2=-1:1:3,theta3=-1:1:3", rigid=True, fields="f")
     >>> table.shape
     (9, 13)
@@ -43,9 +43,9 @@ from typing import Any
 
 import numpy as np
 
-from platvib.batch import FIELDS, column_names, parse_fields
+from platvib.analysis.batch import FIELDS, column_names, parse_fields
 from platvib.errors import ArgumentError, DataError
-from platvib.spec import ModelSpec
+from platvib.model.spec import ModelSpec
 
 #: Largest number of configurations a sweep runs without ``force=True`` (``--force``).
 MAX_POINTS = 10**9
@@ -112,7 +112,7 @@ class SweepPlan:
         base_q: Values of every joint; the unswept joints stay here [rad or m].
         samples: Number of configurations of a random or Sobol sweep (0 for a grid).
         seed: Seed of the sampling.
-        fields: Field groups (see :data:`platvib.batch.FIELDS`).
+        fields: Field groups (see :data:`platvib.analysis.batch.FIELDS`).
         fmin_hz: Lowest frequency of the peak search [Hz].
         fmax_hz: Highest frequency of the peak search [Hz].
         points: Frequencies of the (linear) peak-search grid.
@@ -151,7 +151,7 @@ class SweepPlan:
 
     def frequency_hz(self) -> np.ndarray:
         """The frequency grid of the peak search [Hz]."""
-        from platvib.frf import frequency_grid
+        from platvib.analysis.frf import frequency_grid
 
         return frequency_grid(self.fmin_hz, self.fmax_hz, self.points)
 
@@ -309,7 +309,7 @@ def make_plan(
     Raises:
         ArgumentError: a bad argument (unknown joint, empty range, too many points, ...).
     """
-    from platvib.frf import frequency_grid
+    from platvib.analysis.frf import frequency_grid
 
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ArgumentError(f"needs an integer >= 0, got {seed!r}", field="--seed")
@@ -379,7 +379,7 @@ _ENGINES: dict = {}
 
 def _engine(plan: SweepPlan):
     """The batch engine of a plan, built once per process."""
-    from platvib.batch import BatchEngine
+    from platvib.analysis.batch import BatchEngine
 
     key = (plan.spec, plan.fmin_hz, plan.fmax_hz, plan.points)
     engine = _ENGINES.get(key)
@@ -1023,7 +1023,7 @@ def sweep(
     Returns:
         The table as a pandas DataFrame (one row per configuration, ordered by ``point``).
     """
-    from platvib.spec import load_model
+    from platvib.model.spec import load_model
 
     spec = load_model(model) if not isinstance(model, ModelSpec) else model
     name = str(model) if not isinstance(model, ModelSpec) else spec.name

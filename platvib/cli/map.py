@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.commands._common import add_json_arg, emit_json, info
+from platvib.cli.common import add_json_arg, emit_json, info
 
 
 def register(sub) -> None:
@@ -26,8 +26,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from platvib.apps.sweep import read_manifest, read_sweep
     from platvib.plot.maps import grid_table, heatmap
-    from platvib.sweep import read_manifest, read_sweep
 
     manifest = read_manifest(args.dir)
     table = read_sweep(args.dir)

@@ -66,7 +66,7 @@ def load(args: argparse.Namespace):
     Returns:
         ``(spec, q_arm)`` with the spec already rigid / gravity-free as asked.
     """
-    from platvib.spec import load_model
+    from platvib.model.spec import load_model
 
     spec = load_model(args.model)
     q = parse_floats(args.q, "--q") if getattr(args, "q", None) else None

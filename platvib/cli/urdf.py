@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from platvib.commands._common import info, load
+from platvib.cli.common import info, load
 
 
 def register(sub) -> None:
@@ -22,7 +22,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from platvib.urdf import generate_urdf
+    from platvib.model.urdf import generate_urdf
 
     spec, _ = load(args)
     text = generate_urdf(spec)

@@ -1367,7 +1367,7 @@ def joint_response(lin, joint: str, t, torque) -> np.ndarray:
     integrated exactly by the matrix exponential of the model with the torque ramp.
 
     Args:
-        lin: The linear model (:class:`platvib.linear.LinearModel`).
+        lin: The linear model (:class:`platvib.analysis.linear.LinearModel`).
         joint: A free DOF of the model.
         t: Sample times [s] (need not be uniform).
         torque: Joint torque [N m] (or force [N] at a prismatic DOF).
@@ -1567,7 +1567,7 @@ class JointEstimate:
 
 
 def _dominant_mode(lin, i: int) -> tuple[dict, np.ndarray]:
-    from platvib.modes import modes
+    from platvib.analysis.modes import modes
 
     md = modes(lin)
     fr = np.asarray(md.natural_frequencies_hz, dtype=float)
@@ -1627,7 +1627,7 @@ def joint_estimate(
     """Estimate the effective stiffness and natural frequency at one joint of a model.
 
     Without measurements, a chirp torque is applied at the joint of the *coupled* linear
-    model from :func:`platvib.linear.linearize` (all free DOFs free, platform input held)
+    model from :func:`platvib.analysis.linear.linearize` (all free DOFs free, platform input held)
     and the joint's deflection, integrated exactly (:func:`joint_response`), is measured
     with position noise; with ``torque``, ``deflection`` and ``time`` the measurements are
     used. The 1-DOF observer then estimates ``k, b, m`` of ``tau = m q'' + b q' + k q``.
@@ -1643,7 +1643,7 @@ def joint_estimate(
     theta3: estimate 28.6 Hz, mode 28.7 Hz, locked joint 19.3 Hz).
 
     Args:
-        spec: The model (:class:`platvib.spec.ModelSpec`).
+        spec: The model (:class:`platvib.model.spec.ModelSpec`).
         joint: A free DOF of the model (e.g. ``"theta2"``).
         q: Arm joint values [rad or m]; default: the configuration ``config``.
         config: Configuration name.
@@ -1660,8 +1660,8 @@ def joint_estimate(
         OutputError: ``joint`` is not a free DOF of the model.
         ArgumentError: only some of ``torque``, ``deflection``, ``time``; too many samples.
     """
+    from platvib.analysis.linear import linearize
     from platvib.errors import OutputError
-    from platvib.linear import linearize
 
     lin = linearize(spec, q, config=config)
     if joint not in lin.free_names:

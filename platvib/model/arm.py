@@ -25,7 +25,7 @@ locked at 0 (or at the nearer limit when 0 is outside it). A mimic joint on the 
 is refused. Continuous joints become revolute joints (one coordinate, an angle).
 
 Example:
-    >>> from platvib.arm import parse_urdf
+    >>> from platvib.model.arm import parse_urdf
     >>> tree = parse_urdf(b'<robot name="r"><link name="a"/></robot>', source="r.urdf")
     >>> tree.root
     'a'
@@ -43,7 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from platvib.errors import SpecError
-from platvib.spec import JOINT_TYPES, MAX_LINKS, check_inertia
+from platvib.model.checks import JOINT_TYPES, MAX_LINKS, check_inertia
 
 #: Largest URDF file read [bytes].
 MAX_FILE_BYTES = 16 * 1024 * 1024
@@ -497,7 +497,7 @@ def _geometry_points(el: _Element, where: str, file: str | None) -> tuple:
     """Extreme points of the primitive shapes of a link (meshes are not read)."""
     import numpy as np
 
-    from platvib.dh import pose_matrix
+    from platvib.model.dh import pose_matrix
 
     points: list[tuple[float, float, float]] = []
     for kind in ("visual", "collision"):
@@ -626,9 +626,9 @@ class ArmJoint:
     effort: float | None = None
 
     def __post_init__(self) -> None:
-        from platvib.spec import _Checker, check_joint_data
+        from platvib.model.checks import Checker, check_joint_data
 
-        chk = _Checker(None)
+        chk = Checker(None)
         if self.joint not in JOINT_TYPES:
             raise chk.fail("joint", f"must be one of {', '.join(JOINT_TYPES)}, got {self.joint!r}")
         if not isinstance(self.name, str) or not _JOINT_NAME.match(self.name):
@@ -762,7 +762,7 @@ def _lock_origin(joint: UrdfJoint, value: float) -> tuple[tuple[float, ...], tup
         return joint.xyz, joint.rpy
     import numpy as np
 
-    from platvib.dh import matrix_rpy, pose_matrix
+    from platvib.model.dh import matrix_rpy, pose_matrix
 
     t = pose_matrix(joint.xyz, joint.rpy)
     axis = np.asarray(joint.axis)
@@ -944,8 +944,8 @@ def suspicious_data(tree: UrdfTree, link_names: Sequence[str] | None = None) -> 
     """
     import numpy as np
 
-    from platvib.dh import rpy_matrix
-    from platvib.spec import inertia_matrix
+    from platvib.model.checks import inertia_matrix
+    from platvib.model.dh import rpy_matrix
 
     out: list[str] = []
     names = set(link_names) if link_names is not None else None
@@ -995,7 +995,7 @@ def issue_warnings(arm: UrdfArm) -> None:
 
 
 def shipped_arms() -> list[str]:
-    """Names of the arms platvib ships a model file for (``platvib/models/<name>.toml``)."""
+    """Names of the arms platvib ships a model file for (``platvib/model/builtin/<name>.toml``)."""
     return list(SHIPPED_ARMS)
 
 
@@ -1102,9 +1102,9 @@ def parse_arm_table(
     Raises:
         SpecError: the table or the URDF is invalid (names file and field).
     """
-    from platvib.spec import _Checker
+    from platvib.model.checks import Checker
 
-    chk = chk or _Checker(source)
+    chk = chk or Checker(source)
     tbl = chk.table(tbl, "arm")
     chk.keys(tbl, "arm", ARM_KEYS)
     if ("urdf" in tbl) == ("robot" in tbl):

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.linear import LinearModel
 from platvib.errors import UnstableError
-from platvib.linear import LinearModel
 
 TWO_PI = 2.0 * math.pi
 
@@ -251,7 +251,7 @@ def modes(lin: LinearModel) -> Modes:
     """Compute the modes of a linear model.
 
     Args:
-        lin: The linear model (from :func:`platvib.linear.linearize`).
+        lin: The linear model (from :func:`platvib.analysis.linear.linearize`).
 
     Returns:
         The undamped and damped modes, participation and sag.
@@ -388,7 +388,8 @@ def _solve_modes(lin: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _select_fast(lam: np.ndarray) -> np.ndarray:
     """:func:`_select` with fewer temporaries: the same roots kept, ordered by ``Im`` then
-    ``|lambda|`` with near-real roots counted as ``Im = 0`` (as :mod:`platvib.batch` does)."""
+    ``|lambda|`` with near-real roots counted as ``Im = 0`` (as :mod:`~platvib.analysis.batch`
+    does)."""
     tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
     imag = lam.imag
     real = np.abs(imag) <= tol

@@ -1,6 +1,6 @@
 """The Pinocchio model of a platvib spec (Pinocchio stays behind this module and linear.py).
 
-:func:`build` turns a validated :class:`~platvib.spec.ModelSpec` into its generated
+:func:`build` turns a validated :class:`~platvib.model.spec.ModelSpec` into its generated
 URDF and a Pinocchio model, cached per spec, and offers the few rigid-body
 quantities the linear model needs: the mass matrix (CRBA), the generalised gravity
 and its derivative, and the tool Jacobian.
@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from platvib.spec import ModelSpec
-from platvib.urdf import generate_urdf
+from platvib.model.spec import ModelSpec
+from platvib.model.urdf import generate_urdf
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """The vectorised batch engine: modes, peak tool response and sag of many configurations at once.
 
-For an arm given by a D-H table, every quantity of :func:`platvib.linear.linearize` is
+For an arm given by a D-H table, every quantity of :func:`platvib.analysis.linear.linearize` is
 computed for a whole stack of ``N`` configurations in numpy, without a Python loop per
 configuration (only loops over links and joints):
 
@@ -23,23 +23,24 @@ configuration (only loops over links and joints):
   ``a_r = v_r^T (2 lambda_r I + Ct) v_r`` (exact for a symmetric quadratic eigenproblem with
   simple eigenvalues); a row with two eigenvalues within 1e-2 of each other (relative: equal
   frequencies, a critically damped mode) is solved directly on the grid,
-  ``(K + sC + s^2 M) q = (b_k + s b_c + s^2 b_m) x``, as :func:`platvib.frf.frf` does.
+  ``(K + sC + s^2 M) q = (b_k + s b_c + s^2 b_m) x``, as :func:`platvib.analysis.frf.frf` does.
 
-Each row equals what :func:`platvib.modes.modes` (and :func:`platvib.frf.frf` for the peak)
+Each row equals what :func:`platvib.analysis.modes.modes` (and
+:func:`platvib.analysis.frf.frf` for the peak)
 give on the Pinocchio path for that configuration; the tests check it to 1e-9, repeated
 frequencies and critical damping included. One exception: the effective-mass fractions of
 modes with a repeated frequency are not unique (any basis of their common eigenspace is a
 set of mode shapes; only their sum is defined), and for nearly repeated ones they are
 ill-conditioned (the two paths differ by about 5e-18 / the relative frequency separation
-in the tests), so ``mass_frac`` of such modes matches :func:`platvib.modes.modes` only in
+in the tests), so ``mass_frac`` of such modes matches :func:`platvib.analysis.modes.modes` only in
 sum (to 1e-9 individually from a separation of about 1e-8 up). A model
 whose arm is not a D-H table (``spec.links`` empty, joints from another description) falls
 back to a per-configuration Pinocchio loop with the same columns.
 
 Example:
     >>> import numpy as np
-    >>> from platvib.spec import load_model
-    >>> from platvib.batch import BatchEngine
+    >>> from platvib.model.spec import load_model
+    >>> from platvib.analysis.batch import BatchEngine
     >>> engine = BatchEngine(load_model("paper").rigid())
     >>> table = engine.frame(np.zeros((3, 6)) + 0.3, fields=("f",))
     >>> list(table.columns[:8])
@@ -54,9 +55,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.modes import damped_modes
 from platvib.errors import ArgumentError
-from platvib.modes import damped_modes
-from platvib.spec import ModelSpec
+from platvib.model.spec import ModelSpec
 
 TWO_PI = 2.0 * math.pi
 
@@ -155,7 +156,7 @@ class BatchEngine:
         spec: The model, already rigid / gravity-free as wanted (``spec.rigid()``,
             ``spec.without_gravity()``).
         frequency_hz: Frequency grid of the peak tool response [Hz] (default: 1-100 Hz,
-            100 points, as :func:`platvib.frf.frf`).
+            100 points, as :func:`platvib.analysis.frf.frf`).
         vectorised: Force the vectorised path (True) or the per-configuration Pinocchio
             path (False); default: vectorised when the arm is a D-H table.
     """
@@ -167,7 +168,7 @@ class BatchEngine:
         *,
         vectorised: bool | None = None,
     ):
-        from platvib.frf import frequency_grid
+        from platvib.analysis.frf import frequency_grid
 
         self.spec = spec
         self.frequency_hz = (
@@ -193,8 +194,8 @@ class BatchEngine:
 
     # ------------------------------------------------------------------ set-up
     def _prepare_dh(self) -> None:
-        from platvib.dh import pose_matrix
-        from platvib.urdf import link_constant, link_inertial_in_joint_frame
+        from platvib.model.dh import pose_matrix
+        from platvib.model.urdf import link_constant, link_inertial_in_joint_frame
 
         spec = self.spec
         base = pose_matrix(spec.platform.mount_xyz, spec.platform.mount_rpy)
@@ -371,17 +372,18 @@ class BatchEngine:
 
     def _matrices_pinocchio(self, q: np.ndarray) -> BatchMatrices:
         """The same matrices from Pinocchio, one configuration at a time (heave platforms)."""
-        from platvib.linear import linearize
+        from platvib.analysis.linear import linearize
 
         if getattr(self.spec.platform, "rocking", False):
             raise ArgumentError(
-                "matrices() covers heave platforms; use platvib.linear.linearize", field="q"
+                "matrices() covers heave platforms; use platvib.analysis.linear.linearize",
+                field="q",
             )
 
         rows = [linearize(self.spec, list(qi)) for qi in np.asarray(q, dtype=float)]
         n_all = len(self.dof_names)
         out = {k: [] for k in ("M", "K", "C", "ks", "g", "J", "p")}
-        from platvib.model import build
+        from platvib.model.multibody import build
 
         for lin in rows:
             rb = build(lin.spec)
@@ -536,7 +538,7 @@ class BatchEngine:
 
         The modal sum needs simple, well separated eigenvalues: rows with a (nearly) repeated
         eigenvalue (:func:`_close_eigenvalues`: two equal frequencies, a critically damped
-        mode) are solved directly on the grid instead, as :func:`platvib.frf.frf` does
+        mode) are solved directly on the grid instead, as :func:`platvib.analysis.frf.frf` does
         (not the ``unstable`` rows, whose peak is NaN anyway).
         """
         fi = self._free_slice
@@ -635,7 +637,7 @@ class BatchEngine:
             chunk = max(1, 2**20 // (omega.size * n * n))  # bounded working set: 16 MB
             for start in range(0, rows.size, chunk):
                 sub = rows[start : start + chunk]
-                # (K - w^2 M + i w C) x = b_k - w^2 b_m + i w b_c, as platvib.frf.response_matrix
+                # (K - w^2 M + i w C) x = b_k - w^2 b_m + i w b_c (as frf.response_matrix)
                 dyn = np.empty((sub.size, omega.size, n, n), dtype=complex)
                 np.subtract(k[sub, None], w2[None, :, None, None] * m[sub, None], out=dyn.real)
                 dyn.imag = 0.0
@@ -653,10 +655,10 @@ class BatchEngine:
 
     def _evaluate_pinocchio(self, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
         """The per-configuration path (Pinocchio): same columns, one linearisation per row."""
+        from platvib.analysis.frf import frf
+        from platvib.analysis.linear import linearize
+        from platvib.analysis.modes import modes
         from platvib.errors import UnstableError
-        from platvib.frf import frf
-        from platvib.linear import linearize
-        from platvib.modes import modes
 
         cols = self.columns(fields)
         out = {name: np.full(q.shape[0], np.nan) for name in cols}
@@ -689,7 +691,7 @@ class BatchEngine:
                         lin, "ee_z", self.frequency_hz
                     ).peak()
             if "sag" in fields:
-                from platvib.modes import static_sag
+                from platvib.analysis.modes import static_sag
 
                 out["sag_m"][row] = float(np.linalg.norm(static_sag(lin)))
         return out
@@ -814,7 +816,7 @@ def _any_close(vals: np.ndarray, r2: float) -> np.ndarray:
 
 
 def _select_damped(lam: np.ndarray, n: int) -> np.ndarray:
-    """The first n damped eigenvalues per row, by the rule of :func:`platvib.modes._select`.
+    """The first n damped eigenvalues per row, by the rule of ``modes._select``.
 
     Keep ``Im >= 0`` (the upper member of each complex pair, every real root), order by
     ``Im`` then ``|lambda|``.

@@ -37,12 +37,12 @@ by ``T q = z - x pitch + y roll`` with ``T = [1, -x, y]``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from platvib.errors import ArgumentError
-from platvib.spec import Isolator, ModelSpec
+from platvib.model.spec import Isolator, ModelSpec
 
 TWO_PI = 2.0 * math.pi
 #: Input names: all wheels in phase (the default, the paper's input) and the travelling profile.
@@ -92,7 +92,7 @@ def mount_matrices(iso: Isolator, sprung_mass: float) -> tuple[np.ndarray, np.nd
     Returns:
         ``(K, C)``, 3x3 each [N/m, N/rad, N m/rad; N s/m ...].
     """
-    from platvib.linear import damping_coefficient
+    from platvib.analysis.linear import damping_coefficient
 
     if iso.mounts:
         mounts = [(m.xyz, m.stiffness, m.damping, m.damping_ratio) for m in iso.mounts]
@@ -288,190 +288,6 @@ def travelling_weights(spec: ModelSpec, omega: np.ndarray, speed: float | None) 
     return np.exp(-1j * np.outer(tau, np.asarray(omega, dtype=float)))
 
 
-def track_responses(spec: ModelSpec, h_wheels: np.ndarray, omega: np.ndarray, speed: float):
-    """Responses to the left and the right track's profile, ``(outputs, 2, F)``.
-
-    Args:
-        spec: The model.
-        h_wheels: Single-wheel responses, ``(outputs, N, F)``.
-        omega: Angular frequencies [rad/s].
-        speed: Travel speed [m/s].
-    """
-    weights = travelling_weights(spec, omega, speed)
-    side = track_index(spec)
-    out = np.zeros((h_wheels.shape[0], 2, h_wheels.shape[2]), dtype=complex)
-    for s in (0, 1):
-        mask = side == s
-        out[:, s] = np.einsum("pnf,nf->pf", h_wheels[:, mask], weights[mask])
-    return out
-
-
-def response_psd(
-    spec: ModelSpec,
-    h_wheels: np.ndarray,
-    omega: np.ndarray,
-    speed: float,
-    track_psd: np.ndarray | float,
-    coherence: np.ndarray | float = 0.0,
-) -> np.ndarray:
-    """Output PSD of the travelling profile with the left-right cross-spectrum.
-
-    ``S_y = S (|H_L|^2 + |H_R|^2 + 2 gamma Re(H_L conj(H_R)))`` with ``H_L``, ``H_R`` the
-    responses to each track (wheel delays included).
-
-    Args:
-        spec: The model.
-        h_wheels: Single-wheel responses, ``(outputs, N, F)``.
-        omega: Angular frequencies [rad/s].
-        speed: Travel speed [m/s].
-        track_psd: One track's displacement PSD at each frequency [m^2/Hz].
-        coherence: Left-right correlation coefficient, scalar or per frequency, in [0, 1].
-
-    Returns:
-        Output PSD, ``(outputs, F)`` [output unit^2 / Hz].
-    """
-    gamma = check_coherence(coherence)
-    ht = track_responses(spec, h_wheels, omega, speed)
-    hl, hr = ht[:, 0], ht[:, 1]
-    power = np.abs(hl) ** 2 + np.abs(hr) ** 2 + 2.0 * gamma * np.real(hl * np.conj(hr))
-    return np.asarray(track_psd, dtype=float) * power
-
-
-def check_coherence(coherence: np.ndarray | float) -> np.ndarray:
-    """The track coherence as an array; raises ArgumentError outside [0, 1]."""
-    gamma = np.asarray(coherence, dtype=float)
-    if not np.all(np.isfinite(gamma)) or np.any(gamma < 0) or np.any(gamma > 1):
-        raise ArgumentError(
-            f"track coherence must be within [0, 1], got {coherence}", field="--track-coherence"
-        )
-    return gamma
-
-
-def power_transmissibility(
-    spec: ModelSpec, h_wheels: np.ndarray, omega: np.ndarray, speed: float, coherence=1.0
-) -> np.ndarray:
-    """``sqrt(S_y / S)``: the magnitude that multiplies one track's spectrum, ``(outputs, F)``.
-
-    With coherence 1 (identical tracks) it is ``|sum_i H_i exp(-i omega tau_i)|``.
-    """
-    return np.sqrt(response_psd(spec, h_wheels, omega, speed, 1.0, coherence))
-
-
-def rms_response(
-    lin,
-    outputs: str | Sequence[str],
-    frequency_hz: np.ndarray,
-    track_psd: Callable[[np.ndarray], np.ndarray] | np.ndarray,
-    speed: float | None = None,
-    coherence: np.ndarray | float = 1.0,
-    acceleration: bool = False,
-    input: str | Sequence[complex] = TRAVELLING,
-) -> np.ndarray:
-    """RMS response to a random ground profile (trapezoidal rule on the given grid).
-
-    Args:
-        lin: The linear model.
-        outputs: Output names.
-        frequency_hz: Frequency grid [Hz]: the band of integration. Make it fine enough to
-            resolve the resonances and the wheelbase notches (``platvib frf --iso-class``
-            uses 4001 logarithmic points over its band).
-        track_psd: One track's temporal displacement PSD [m^2/Hz], a function of the
-            frequency [Hz] (e.g. ``platvib.excitation.iso8608("C", speed)``) or values on
-            the grid.
-        speed: Travel speed [m/s] (the travelling profile's wheel delays).
-        coherence: Left-right track correlation coefficient, scalar or per frequency
-            (travelling profile only; 1: one profile under both tracks).
-        acceleration: RMS acceleration instead of displacement.
-        input: ``"travelling"`` (default), or any input of :func:`input_weights` driven by
-            the one profile (``"in-phase"``: every wheel the same ground at the same time).
-
-    Returns:
-        RMS per output [output unit, or per s^2].
-    """
-    from platvib.frf import frf_wheels
-
-    freq = np.asarray(frequency_hz, dtype=float)
-    names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
-    omega = TWO_PI * freq
-    psd = track_psd(freq) if callable(track_psd) else np.asarray(track_psd, dtype=float)
-    h_w = frf_wheels(lin, names, freq)
-    if isinstance(input, str) and input == TRAVELLING:
-        s_y = response_psd(lin.spec, h_w, omega, speed, psd, coherence)
-    else:
-        weights = input_weights(lin.spec, input, omega, speed=speed)
-        if weights.ndim == 1:
-            h = np.einsum("pkf,k->pf", h_w, weights)
-        else:
-            h = np.einsum("pkf,kf->pf", h_w, weights)
-        s_y = psd * np.abs(h) ** 2
-    if acceleration:
-        s_y = s_y * omega**4
-    return np.sqrt(np.trapezoid(s_y, freq, axis=-1))
-
-
-def mount_update(lin) -> tuple[list[int], np.ndarray]:
-    """How symmetric mounts enter a rocking model: ``K = K_rest + k G``, ``C = C_rest + c G``.
-
-    For ``platvib isolate`` over one mount stiffness ``k`` and damping ``c`` (every mount
-    the same, :meth:`~platvib.spec.ModelSpec.with_mounts`): the isolator changes only the
-    ``(z_s, pitch_s, roll_s)`` block, by the rank-3 matrix ``G = sum_i T_i^T T_i`` (a
-    Woodbury update replaces the heave model's Sherman-Morrison one).
-
-    Returns:
-        Free-DOF indices of ``z_s, pitch_s, roll_s`` and the 3x3 ``G`` [1, m, m^2].
-    """
-    iso = lin.spec.isolator
-    if iso is None or not lin.spec.platform.rocking:
-        raise ArgumentError("needs a rocking model with an isolator", field="isolator.mounts")
-    rows = plane_rows([m.xyz for m in iso.mounts])
-    idx = [lin.free_names.index(n) for n in ("z_s", "pitch_s", "roll_s")]
-    return idx, rows.T @ rows
-
-
-def with_symmetric_mounts(lin, stiffness: float, damping: float):
-    """The linear model with every mount set to one stiffness and damping, no re-linearisation.
-
-    Only the ``(z_s, pitch_s, roll_s)`` block of ``K``, ``K_spring`` and ``C`` changes
-    (``M``, the gravity stiffness and the input matrices do not depend on the mounts):
-    the fast path of a mount search (``platvib isolate`` on a rocking platform). A damping
-    ratio zeta of every mount is ``damping = 2 zeta sqrt(stiffness M[z_s, z_s] / N)``.
-
-    Args:
-        lin: A linear model of a rocking platform with mounts.
-        stiffness: Stiffness of each mount [N/m].
-        damping: Damping of each mount [N s/m].
-
-    Returns:
-        The linear model of ``lin.spec.with_mounts(stiffness=..., damping=...)``.
-    """
-    import dataclasses
-
-    idx, g = mount_update(lin)
-    iso = lin.spec.isolator
-    i_s = lin.dof_names.index("z_s")
-    k_old, c_old = mount_matrices(iso, lin.M_full[i_s, i_s])
-    block = np.ix_(idx, idx)
-    k, ks, c = lin.K.copy(), lin.K_spring.copy(), lin.C.copy()
-    k[block] += float(stiffness) * g - k_old
-    ks[block] += float(stiffness) * g - k_old
-    c[block] += float(damping) * g - c_old
-    spec = lin.spec.with_mounts(stiffness=stiffness, damping=damping)
-    changes = {}
-    if spec.gravity > 0 and len({m.stiffness for m in iso.mounts}) > 1:
-        # unequal mounts before: the static mount loads (and their preload stiffness) change
-        free = [lin.dof_names.index(nm) for nm in lin.free_names]
-        g_all = np.zeros(len(lin.dof_names))
-        g_all[free] = lin.gravity_load
-        delta = preload_stiffness(spec, lin.dof_names, g_all)
-        delta -= preload_stiffness(lin.spec, lin.dof_names, g_all)
-        k += delta[np.ix_(free, free)]
-        if lin.prescribed_names:
-            b_idx = [lin.dof_names.index(nm) for nm in lin.prescribed_names]
-            big_k = lin.B_k - delta[np.ix_(free, b_idx)] @ lin.P
-            changes = {"B_k": big_k, "b_k": big_k @ np.ones(big_k.shape[1])}
-    return dataclasses.replace(lin, spec=spec, K=k, K_spring=ks, C=c, _cache={}, **changes)
-
-
 def rocking(
     spec: ModelSpec,
     wheels: Sequence[Sequence[float]],
@@ -491,7 +307,7 @@ def rocking(
     """
     import dataclasses
 
-    from platvib.spec import Mount, Wheel, isolator_from_mounts
+    from platvib.model.spec import Mount, Wheel, isolator_from_mounts
 
     platform = dataclasses.replace(
         spec.platform,

@@ -1,4 +1,4 @@
-"""URDF generation from a :class:`~platvib.spec.ModelSpec`.
+"""URDF generation from a :class:`~platvib.model.spec.ModelSpec`.
 
 The chain is ``world -> [z_u prismatic -> unsprung] -> z_s prismatic -> platform ->
 arm joints -> tool``; joint names equal the DOF names. Each arm joint frame is the
@@ -15,8 +15,9 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from platvib.dh import dh_transform, matrix_rpy, pose_matrix
-from platvib.spec import Link, ModelSpec, inertia_matrix
+from platvib.model.dh import dh_transform, matrix_rpy, pose_matrix
+from platvib.model.checks import inertia_matrix
+from platvib.model.spec import Link, ModelSpec
 
 
 def _num(x: float) -> str:
@@ -142,7 +143,7 @@ def generate_urdf(spec: ModelSpec) -> str:
         out.append("  </link>\n")
         parent = child
         origin = link_constant(link)
-    if spec.arm is not None:  # a URDF arm (platvib.arm): spliced behind the mount transform
+    if spec.arm is not None:  # a URDF arm (platvib.model.arm): spliced behind the mount transform
         parent, origin = _arm_chain(spec.arm, parent, origin, out)
     out.append(
         '  <joint name="tool_joint" type="fixed">\n'
@@ -156,7 +157,7 @@ def generate_urdf(spec: ModelSpec) -> str:
 
 
 def _arm_chain(arm, parent: str, mount: np.ndarray, out: list[str]) -> tuple[str, np.ndarray]:
-    """Append a URDF arm (:class:`platvib.arm.UrdfArm`) under ``parent`` at ``mount``.
+    """Append a URDF arm (:class:`platvib.model.arm.UrdfArm`) under ``parent`` at ``mount``.
 
     The arm's links and joints are written as the arm's URDF gives them (names prefixed
     ``arm/``, except the moving joints, whose names are the DOF names); its base link is

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.commands._common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -96,8 +96,8 @@ def register(sub) -> None:
 
 
 def _configurations(args, spec, q_arm):
+    from platvib.apps.isolation import sample_configurations
     from platvib.errors import ArgumentError, ConfigurationError
-    from platvib.isolation import sample_configurations
 
     single = bool(args.config or args.q)
     if args.configs and args.samples is not None:
@@ -205,9 +205,9 @@ def format_table(design) -> str:
 def run(args) -> int:
     import numpy as np
 
-    from platvib.excitation import ground_psd
-    from platvib.frf import frequency_grid
-    from platvib.isolation import SearchBounds, design_isolator
+    from platvib.analysis.excitation import ground_psd
+    from platvib.analysis.frf import frequency_grid
+    from platvib.apps.isolation import SearchBounds, design_isolator
 
     spec, q_arm = load(args)
     psd = ground_psd(args.iso_class, args.speed, csv_path=args.psd)

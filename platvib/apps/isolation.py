@@ -4,7 +4,7 @@ The search minimises the worst case, over a set of arm configurations, of
 
 - ``peak``: the largest tool transmissibility ``|ee_z / ground|`` over a frequency grid, or
 - ``rms``: the RMS tool displacement on a random floor (ISO 8608 class at a speed, or any
-  :mod:`platvib.excitation` PSD) over a band,
+  :mod:`platvib.analysis.excitation` PSD) over a band,
 
 over the isolator stiffness ``k`` and damping ratio ``zeta`` (damping
 ``c = 2 zeta sqrt(k M[z_s, z_s])``, the design's rule), subject to
@@ -34,14 +34,14 @@ the totals, so that ``m g / k`` is still the heave sag (``mounts="scaled"``, the
 Symmetric mounts (``mounts="symmetric"``, issue 5): every mount gets one stiffness and one
 damping, ``k / N`` and ``c / N`` with ``N`` mounts, so the mount block is
 ``K = (k / N) G``, ``C = (c / N) G`` with ``G = sum_i T_i^T T_i``
-(:func:`platvib.platform.mount_update`). ``k`` and ``c`` stay the totals (the isolator's
+(:func:`platvib.model.platform.mount_update`). ``k`` and ``c`` stay the totals (the isolator's
 heave equivalent): the sag constraint ``m g / sum k`` of the sprung body and the damping
 ratio keep their meaning, and the bounds ``k_min``/``k_max`` are on the total.
 
 The ``rms3d`` objective (rocking platforms) is the tool's 3-D RMS displacement
 ``sqrt(rms_x^2 + rms_y^2 + rms_z^2)`` on a travelling profile over the wheels: the rear
 wheels see the front wheels' profile after ``(x_front - x_i) / speed``, left and right
-tracks with coherence ``gamma`` (:mod:`platvib.platform`). The output PSD
+tracks with coherence ``gamma`` (:mod:`platvib.model.platform`). The output PSD
 ``S (|H_L|^2 + |H_R|^2 + 2 gamma Re H_L conj(H_R))`` equals
 ``S ((1 + gamma)/2 |H_L + H_R|^2 + (1 - gamma)/2 |H_L - H_R|^2)``: two input columns
 (sum and difference of the tracks), solved once per configuration and frequency, then
@@ -52,8 +52,8 @@ with ``K_b B = V diag(lambda) V^-1`` decomposed once per node, a candidate costs
 scalar factors ``kappa / (1 + kappa lambda_m)`` and three rank-one terms per node.
 
 Example:
-    >>> from platvib.spec import load_model
-    >>> from platvib.isolation import design_isolator
+    >>> from platvib.model.spec import load_model
+    >>> from platvib.apps.isolation import design_isolator
     >>> result = design_isolator(load_model("paper"), ["default"])  # doctest: +SKIP
     >>> result.stiffness, result.damping_ratio, result.active_constraints  # doctest: +SKIP
 """
@@ -67,9 +67,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.excitation import DEFAULT_BAND_HZ, GroundPSD, check_band, iso8608, quadrature
 from platvib.errors import ArgumentError, ConfigurationError, UnstableError
-from platvib.excitation import DEFAULT_BAND_HZ, GroundPSD, check_band, iso8608, quadrature
-from platvib.spec import Isolator, ModelSpec
+from platvib.model.platform import mount_matrices, plane_rows, preload_stiffness
+from platvib.model.spec import Isolator, ModelSpec
 
 #: Gravity used for the static sag when the model has gravity 0 [m/s^2].
 STANDARD_GRAVITY = 9.81
@@ -201,7 +202,7 @@ def prepare_spec(
                 unsprung_mass=m, unsprung_inertia=inertia, stiffness=1e5, damping_ratio=0.2
             )
             if spec.platform.rocking:  # a rocking platform: one mount above each wheel
-                from platvib.spec import Mount, isolator_from_mounts
+                from platvib.model.spec import Mount, isolator_from_mounts
 
                 wheels = spec.platform.wheels
                 mounts = tuple(
@@ -417,8 +418,8 @@ class IsolatorDesign:
         """Relative difference between the fast response of the answer at the worst
         configuration and a fresh linearisation of the model with that isolator (for a
         rocking platform with a speed, the 3-D travelling-profile responses too)."""
-        from platvib.frf import frf
-        from platvib.linear import linearize
+        from platvib.analysis.frf import frf
+        from platvib.analysis.linear import linearize
 
         p = self.problem
         i = p.names.index(self.worst_configuration)
@@ -435,8 +436,8 @@ class IsolatorDesign:
     def responses(self):
         """Frequency responses at the worst configuration: rigid wheels, current (or None),
         recommended, over the objective's grid."""
-        from platvib.frf import FrequencyResponse, frf
-        from platvib.linear import linearize
+        from platvib.analysis.frf import FrequencyResponse, frf
+        from platvib.analysis.linear import linearize
 
         p = self.problem
         i = p.names.index(self.worst_configuration)
@@ -546,7 +547,7 @@ class IsolatorProblem:
         speed: float | None = None,
         track_coherence: float = 0.0,
     ):
-        from platvib.linear import linearize
+        from platvib.analysis.linear import linearize
 
         if spec.isolator is None:
             raise ArgumentError(
@@ -616,7 +617,7 @@ class IsolatorProblem:
             )
         self.speed = speed
         self.has_tool3d = self.rocking and speed is not None
-        from platvib.platform import check_coherence
+        from platvib.analysis.responses import check_coherence
 
         gamma = check_coherence(track_coherence)
         if gamma.ndim:
@@ -645,8 +646,6 @@ class IsolatorProblem:
         c0 = 2.0 * _REFERENCE_ZETA * math.sqrt(k0 * self.sprung_mass)
         self.k_ref, self.c_ref = k0, c0
         if mounts == "symmetric":
-            from platvib.platform import mount_update
-
             n_m = self.mount_count
             self.spec = spec.with_mounts(stiffness=k0 / n_m, damping=c0 / n_m)
             # K = K_rest + (k / N) G: per unit total stiffness and damping G / N
@@ -799,7 +798,7 @@ class IsolatorProblem:
     def _track_setup(self) -> None:
         """Wheel coefficients of the two track columns (sum and difference of the left and
         right tracks, each wheel delayed behind the front axle) and their PSD weights."""
-        from platvib.platform import track_index, travelling_weights
+        from platvib.model.platform import track_index, travelling_weights
 
         omega = self._omega_rms = TWO_PI * self.rms_frequency_hz
         delayed = travelling_weights(self.spec, omega, self.speed)  # (N, F)
@@ -927,8 +926,8 @@ class IsolatorProblem:
 
     def direct_tool_responses(self, lin) -> np.ndarray:
         """The track-column tool responses of one linear model, by the package's per-wheel
-        responses (:func:`platvib.frf.frf_wheels`): shape ``(3, columns, frequencies)``."""
-        from platvib.frf import frf_wheels
+        responses (:func:`platvib.analysis.frf.frf_wheels`): shape ``(3, columns, frequencies)``."""
+        from platvib.analysis.frf import frf_wheels
 
         h_w = frf_wheels(lin, TOOL_AXES, self.rms_frequency_hz)
         return np.einsum("pif,jif->pjf", h_w, self._track_coef)
@@ -956,9 +955,9 @@ class IsolatorProblem:
     def direct_report(self, label: str, spec: ModelSpec) -> DesignReport:
         """Before/after figures of the isolator of ``spec`` by fresh linearisations (any
         mounts, e.g. a model's unequal ones in a symmetric search), on the same grids."""
-        from platvib.frf import frf
-        from platvib.linear import damping_coefficient, linearize
-        from platvib.modes import dominant_dofs, modes
+        from platvib.analysis.frf import frf
+        from platvib.analysis.linear import damping_coefficient, linearize
+        from platvib.analysis.modes import dominant_dofs, modes
 
         iso = spec.isolator
         k = iso.stiffness
@@ -1009,7 +1008,7 @@ class IsolatorProblem:
     # ---------------------------------------------------------------- reports
     def report(self, label: str, stiffness: float, damping: float) -> DesignReport:
         """Before/after figures of one isolator over the configurations."""
-        from platvib.modes import dominant_dofs, modes
+        from platvib.analysis.modes import dominant_dofs, modes
 
         peak, at = self.peaks(stiffness, damping)
         rms_d = np.sqrt(self.mean_squares(stiffness, damping, 0))
@@ -1027,9 +1026,9 @@ class IsolatorProblem:
 
     def rigid_report(self) -> DesignReport:
         """The same figures for rigid wheels (the model without its isolator)."""
-        from platvib.frf import frf
-        from platvib.linear import linearize
-        from platvib.modes import dominant_dofs, modes
+        from platvib.analysis.frf import frf
+        from platvib.analysis.linear import linearize
+        from platvib.analysis.modes import dominant_dofs, modes
 
         rigid = self.spec.rigid()
         peaks, at, rms_d, rms_a, arm_f, ms3 = [], [], [], [], [], []
@@ -1141,7 +1140,7 @@ def _isolator_directions(spec: ModelSpec, q, k0: float, c0: float):
     keeping the ratios of the model's mounts; a total damping is shared in proportion to
     the mount stiffness).
     """
-    from platvib.linear import linearize
+    from platvib.analysis.linear import linearize
 
     lin0 = linearize(spec, q)
     if not getattr(spec.platform, "rocking", False):
@@ -1428,7 +1427,7 @@ def design_isolator(
     work = prepare_spec(
         spec, isolator_mass=isolator_mass, tyre_stiffness=tyre_stiffness, tyre_damping=tyre_damping
     )
-    from platvib.linear import linearize
+    from platvib.analysis.linear import linearize
 
     current = work.isolator
     # reject infeasible bounds before the work (M[z_s, z_s] is the sprung mass)
@@ -1457,7 +1456,7 @@ def design_isolator(
     if had_isolator and problem.mount_mode == "symmetric":
         before = problem.direct_report("current", work)  # its mounts need not be symmetric
     elif had_isolator:
-        from platvib.linear import damping_coefficient
+        from platvib.analysis.linear import damping_coefficient
 
         c_now = damping_coefficient(
             current.stiffness, current.damping, current.damping_ratio, problem.sprung_mass
@@ -1490,3 +1489,67 @@ def design_isolator(
         evaluations=evaluations,
         problem=problem,
     )
+
+
+# --------------------------------------------------------------------------- mounts fast path
+
+
+def mount_update(lin) -> tuple[list[int], np.ndarray]:
+    """How symmetric mounts enter a rocking model: ``K = K_rest + k G``, ``C = C_rest + c G``.
+
+    For ``platvib isolate`` over one mount stiffness ``k`` and damping ``c`` (every mount
+    the same, :meth:`~platvib.model.spec.ModelSpec.with_mounts`): the isolator changes only the
+    ``(z_s, pitch_s, roll_s)`` block, by the rank-3 matrix ``G = sum_i T_i^T T_i`` (a
+    Woodbury update replaces the heave model's Sherman-Morrison one).
+
+    Returns:
+        Free-DOF indices of ``z_s, pitch_s, roll_s`` and the 3x3 ``G`` [1, m, m^2].
+    """
+    iso = lin.spec.isolator
+    if iso is None or not lin.spec.platform.rocking:
+        raise ArgumentError("needs a rocking model with an isolator", field="isolator.mounts")
+    rows = plane_rows([m.xyz for m in iso.mounts])
+    idx = [lin.free_names.index(n) for n in ("z_s", "pitch_s", "roll_s")]
+    return idx, rows.T @ rows
+
+
+def with_symmetric_mounts(lin, stiffness: float, damping: float):
+    """The linear model with every mount set to one stiffness and damping, no re-linearisation.
+
+    Only the ``(z_s, pitch_s, roll_s)`` block of ``K``, ``K_spring`` and ``C`` changes
+    (``M``, the gravity stiffness and the input matrices do not depend on the mounts):
+    the fast path of a mount search (``platvib isolate`` on a rocking platform). A damping
+    ratio zeta of every mount is ``damping = 2 zeta sqrt(stiffness M[z_s, z_s] / N)``.
+
+    Args:
+        lin: A linear model of a rocking platform with mounts.
+        stiffness: Stiffness of each mount [N/m].
+        damping: Damping of each mount [N s/m].
+
+    Returns:
+        The linear model of ``lin.spec.with_mounts(stiffness=..., damping=...)``.
+    """
+    idx, g = mount_update(lin)
+    iso = lin.spec.isolator
+    i_s = lin.dof_names.index("z_s")
+    k_old, c_old = mount_matrices(iso, lin.M_full[i_s, i_s])
+    block = np.ix_(idx, idx)
+    k, ks, c = lin.K.copy(), lin.K_spring.copy(), lin.C.copy()
+    k[block] += float(stiffness) * g - k_old
+    ks[block] += float(stiffness) * g - k_old
+    c[block] += float(damping) * g - c_old
+    spec = lin.spec.with_mounts(stiffness=stiffness, damping=damping)
+    changes = {}
+    if spec.gravity > 0 and len({m.stiffness for m in iso.mounts}) > 1:
+        # unequal mounts before: the static mount loads (and their preload stiffness) change
+        free = [lin.dof_names.index(nm) for nm in lin.free_names]
+        g_all = np.zeros(len(lin.dof_names))
+        g_all[free] = lin.gravity_load
+        delta = preload_stiffness(spec, lin.dof_names, g_all)
+        delta -= preload_stiffness(lin.spec, lin.dof_names, g_all)
+        k += delta[np.ix_(free, free)]
+        if lin.prescribed_names:
+            b_idx = [lin.dof_names.index(nm) for nm in lin.prescribed_names]
+            big_k = lin.B_k - delta[np.ix_(free, b_idx)] @ lin.P
+            changes = {"B_k": big_k, "b_k": big_k @ np.ones(big_k.shape[1])}
+    return dataclasses.replace(lin, spec=spec, K=k, K_spring=ks, C=c, _cache={}, **changes)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from platvib.errors import ConfigurationError, OutputError
-from platvib.spec import ModelSpec
+from platvib.model.spec import ModelSpec
 
 #: Outputs of the tool point: absolute displacement in the ground frame.
 TOOL_OUTPUTS = ("ee_x", "ee_y", "ee_z")
@@ -145,7 +145,7 @@ class LinearModel:
     # ------------------------------------------------------------------ inputs per wheel
     def input_names(self) -> tuple[str, ...]:
         """Names of the per-wheel inputs (``wheel:1`` ... ``wheel:N``)."""
-        from platvib.platform import wheel_names
+        from platvib.model.platform import wheel_names
 
         return wheel_names(self.spec)
 
@@ -285,7 +285,7 @@ def linearize(
     Returns:
         The linear model over the free DOFs.
     """
-    from platvib.model import build
+    from platvib.model.multibody import build
 
     q_arm = _q_arm(spec, q, config)
     if rigid:
@@ -366,15 +366,15 @@ def linearize(
 
 
 def _linearize_rocking(spec: ModelSpec, q_arm: tuple[float, ...]) -> LinearModel:
-    """The linear model of a heave-pitch-roll platform (see :mod:`platvib.platform`).
+    """The linear model of a heave-pitch-roll platform (see :mod:`platvib.model.platform`).
 
     Mount and tyre blocks ``sum T_i^T k_i T_i`` replace the isolator's scalar spring; with
     gravity, ``K`` also gets the geometric stiffness of their static preload
-    (:func:`platvib.platform.preload_stiffness`; ``K_spring`` does not); the prescribed
+    (:func:`platvib.model.platform.preload_stiffness`; ``K_spring`` does not); the prescribed
     body follows the wheels by ``q_b = P w`` and each wheel is an input column.
     """
-    from platvib import platform as plat
-    from platvib.model import build
+    from platvib.model import platform as plat
+    from platvib.model.multibody import build
 
     rb = build(spec)
     qv = rb.q_full(q_arm)

@@ -1,0 +1,4 @@
+"""Linear analysis of a model: the linear model, modes, frequency responses, excitation, batches.
+
+Imports from :mod:`platvib.model` only (never from apps, plot or cli).
+"""
