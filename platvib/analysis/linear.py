@@ -13,6 +13,7 @@ displacement ``z_g`` and enters through the tyre spring and damper.
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -285,84 +286,144 @@ def linearize(
     Returns:
         The linear model over the free DOFs.
     """
-    from platvib.model.multibody import build
-
     q_arm = _q_arm(spec, q, config)
-    if rigid:
-        spec = spec.rigid()
-    if not gravity and spec.gravity != 0:
-        spec = spec.without_gravity()
-    if spec.platform.rocking:
+    plan = _plan(spec, rigid, gravity)
+    if plan is None:  # a rocking platform
+        spec = spec.rigid() if rigid else spec
+        if not gravity and spec.gravity != 0:
+            spec = spec.without_gravity()
         return _linearize_rocking(spec, q_arm)
-    rb = build(spec)
-    qv = rb.q_full(q_arm)
-    m_full = rb.mass_matrix(qv)
-    names = rb.dof_names
-    n_all = len(names)
-    k_spring = np.zeros(n_all)
-    c_diag = np.zeros(n_all)
-    n_plat = n_all - len(spec.joints)
-    for i, link in enumerate(spec.joints):
-        j = n_plat + i
-        k_spring[j] = link.stiffness
-        c_diag[j] = damping_coefficient(
-            link.stiffness, link.damping, link.damping_ratio, m_full[j, j]
-        )
-    iso = spec.isolator
-    i_s = names.index("z_s")
-    if iso is not None:
-        k_spring[i_s] = iso.stiffness
-        c_diag[i_s] = damping_coefficient(
-            iso.stiffness, iso.damping, iso.damping_ratio, m_full[i_s, i_s]
-        )
-        if iso.has_tyre:
-            k_spring[0] = iso.tyre_stiffness
-            c_diag[0] = iso.tyre_damping
-    k_full = np.diag(k_spring)
-    if spec.gravity > 0:
-        k_full = k_full + rb.gravity_derivative(qv)
-        g_full = rb.gravity(qv)
-    else:
-        g_full = np.zeros(n_all)
-    c_full = np.diag(c_diag)
-    jac = rb.tool_jacobian(qv)
+    return plan.linearize(q_arm)
 
-    input_name = spec.input_dof()
-    if input_name in names:
-        b = names.index(input_name)
-        free = [i for i in range(n_all) if i != b]
-        b_m = -m_full[free, b]
-        b_c = -c_full[free, b]
-        b_k = -k_full[free, b]
-        tool_input = jac[:, b].copy()
-    else:  # tyre: the input is the ground under the tyre spring of z_u
-        free = list(range(n_all))
-        b_m = np.zeros(n_all)
-        b_c = np.zeros(n_all)
-        b_k = np.zeros(n_all)
-        b_k[0] = iso.tyre_stiffness
-        b_c[0] = iso.tyre_damping
-        tool_input = np.zeros(3)
-    ix = np.ix_(free, free)
-    return LinearModel(
-        spec=spec,
-        q=dict(zip(spec.joint_names, q_arm)),
-        dof_names=names,
-        free_names=tuple(names[i] for i in free),
-        input_name=input_name,
-        M=m_full[ix],
-        C=c_full[ix],
-        K=k_full[ix],
-        K_spring=np.diag(k_spring[free]),
-        b_m=b_m,
-        b_c=b_c,
-        b_k=b_k,
-        M_full=m_full,
-        gravity_load=g_full[free],
-        tool_jacobian=jac[:, free],
-        tool_input=tool_input,
-        tool_position=rb.tool_position(qv),
-    )
+
+class _Plan:
+    """What :func:`linearize` needs of a (heave-only) spec that does not depend on ``q``:
+    the analysed spec, its Pinocchio model, the spring and damping data and the index sets
+    of the free and prescribed DOFs. Built once per spec and variant (see :func:`_plan`), so
+    one configuration costs the Pinocchio calls and a few array operations."""
+
+    def __init__(self, spec: ModelSpec) -> None:
+        from platvib.model.multibody import build
+
+        self.spec = spec
+        self.rb = rb = build(spec)
+        names = self.names = rb.dof_names
+        n_all = len(names)
+        n_plat = n_all - len(spec.joints)
+        # c = damping, or c = 2 zeta sqrt(k M_ii(q)): c_abs + two_zeta * sqrt(k * M_ii)
+        k = np.zeros(n_all)
+        c_abs = np.zeros(n_all)
+        two_zeta = np.zeros(n_all)
+        rated = np.zeros(n_all, dtype=bool)
+
+        def rule(j: int, stiffness: float, damping: float | None, ratio: float | None) -> None:
+            k[j] = stiffness
+            if damping is not None:
+                c_abs[j] = float(damping)
+            else:
+                two_zeta[j] = 2.0 * float(ratio)
+                rated[j] = True
+
+        for i, link in enumerate(spec.joints):
+            rule(n_plat + i, link.stiffness, link.damping, link.damping_ratio)
+        iso = spec.isolator
+        if iso is not None:
+            rule(names.index("z_s"), iso.stiffness, iso.damping, iso.damping_ratio)
+            if iso.has_tyre:
+                k[0] = iso.tyre_stiffness
+                c_abs[0] = iso.tyre_damping
+        self.k, self.c_abs, self.two_zeta = k, c_abs, two_zeta
+        self.rated = np.flatnonzero(rated)
+        self.input_name = spec.input_dof()
+        if self.input_name in names:
+            b = names.index(self.input_name)
+            self.b = b
+            free = [i for i in range(n_all) if i != b]
+        else:  # tyre: the input is the ground under the tyre spring of z_u
+            self.b = None
+            free = list(range(n_all))
+        self.free_names = tuple(names[i] for i in free)
+        self.n_free = len(free)
+        self.ix = np.ix_(free, free)
+        self.f = slice(1, None) if free == list(range(1, n_all)) else np.array(free, dtype=np.intp)
+        if self.b is None:
+            b_k = np.zeros(n_all)
+            b_c = np.zeros(n_all)
+            b_k[0] = iso.tyre_stiffness
+            b_c[0] = iso.tyre_damping
+            self.tyre_input = (np.zeros(n_all), b_c, b_k, np.zeros(3))
+        self.k_diag = np.diag(k)
+        self.k_spring_free = np.diag(k[free])
+        self.joint_names = spec.joint_names
+        self.n_plat = n_plat
+        self.nq = rb.model.nq
+        self.gravity = spec.gravity > 0
+
+    def linearize(self, q_arm: tuple[float, ...]) -> LinearModel:
+        """The linear model at arm values ``q_arm`` (validated by the caller)."""
+        qv = np.zeros(self.nq)
+        qv[self.n_plat :] = q_arm
+        m_full, g_full, dg, jac, tool_pos = self.rb.linear_terms(qv, self.gravity)
+        c_diag = self.c_abs.copy()
+        r = self.rated
+        c_diag[r] = self.two_zeta[r] * np.sqrt(self.k[r] * m_full[r, r])
+        k_full = self.k_diag + dg if dg is not None else self.k_diag.copy()
+        if g_full is None:
+            g_full = np.zeros(len(self.names))
+        f, b = self.f, self.b  # the free DOFs: a slice (all but DOF 0) or an index array
+        if b is not None:
+            b_m = -m_full[f, b]
+            b_c = np.zeros(self.n_free)  # C is diagonal: no damper couples b to the free DOFs
+            b_k = -k_full[f, b]
+            tool_input = jac[:, b].copy()
+        else:
+            b_m, b_c, b_k, tool_input = self.tyre_input
+            b_m, b_c, b_k, tool_input = b_m.copy(), b_c.copy(), b_k.copy(), tool_input.copy()
+        ff = (f, f) if isinstance(f, slice) else self.ix
+        c_free = np.zeros((self.n_free, self.n_free))
+        c_free.flat[:: self.n_free + 1] = c_diag[f]
+        return LinearModel(
+            spec=self.spec,
+            q=dict(zip(self.joint_names, q_arm)),
+            dof_names=self.names,
+            free_names=self.free_names,
+            input_name=self.input_name,
+            M=m_full[ff].copy(),
+            C=c_free,
+            K=k_full[ff].copy(),
+            K_spring=self.k_spring_free.copy(),
+            b_m=b_m,
+            b_c=b_c,
+            b_k=b_k,
+            M_full=m_full,
+            gravity_load=g_full[f].copy(),
+            tool_jacobian=jac[:, f].copy(),
+            tool_input=tool_input,
+            tool_position=tool_pos,
+        )
+
+
+#: Plans by ``(id(spec), rigid, gravity)``, with a weak reference that tells a live spec from
+#: a recycled id (hashing a spec by value costs more than the whole linearisation).
+_PLANS: dict[tuple[int, bool, bool], tuple[weakref.ref, _Plan]] = {}
+
+
+def _plan(spec: ModelSpec, rigid: bool, gravity: bool) -> _Plan | None:
+    """The cached :class:`_Plan` of a spec and variant (None for a rocking platform)."""
+    key = (id(spec), bool(rigid), bool(gravity))
+    hit = _PLANS.get(key)
+    if hit is not None and hit[0]() is spec:
+        return hit[1]
+    if spec.platform.rocking:
+        return None
+    analysed = spec.rigid() if rigid else spec
+    if not gravity and analysed.gravity != 0:
+        analysed = analysed.without_gravity()
+    plan = _Plan(analysed)
+    if len(_PLANS) >= 64:
+        _PLANS.clear()
+    _PLANS[key] = (weakref.ref(spec), plan)
+    return plan
 
 
 def _linearize_rocking(spec: ModelSpec, q_arm: tuple[float, ...]) -> LinearModel:

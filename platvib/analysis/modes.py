@@ -261,17 +261,9 @@ def modes(lin: LinearModel) -> Modes:
     """
     omega, phi, lam = _solve_modes(lin)
     # rigid vertical motion of the whole chain: the first chain DOF (z_u or z_s) moved by 1
-    free_idx = lin._cache.get("free_idx")
-    if free_idx is None:
-        free_idx = lin._cache["free_idx"] = [lin.dof_names.index(n) for n in lin.free_names]
-    participation = phi.T @ lin.M_full[free_idx, 0]
+    participation = phi.T @ lin.M_full[_free_index(lin), 0]
     if lam.size and np.any(lam.imag == 0):  # an overdamped mode: pair its two real roots
-        n = lin.n
-        a = np.zeros((2 * n, 2 * n))
-        a[:n, n:] = np.eye(n)
-        a[n:, :n].flat[:: n + 1] = -(omega**2)
-        a[n:, n:] = -(phi.T @ lin.C @ phi)
-        damped_hz, zeta = damped_modes(a)
+        damped_hz, zeta = damped_modes(_first_order_modal(omega**2, phi, lin.C))
     else:
         damped_hz, zeta = lam.imag / TWO_PI, -lam.real / np.abs(lam)
     return Modes(
@@ -373,17 +365,54 @@ def _solve_modes(lin: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if w2[0] <= 0:
         raise _unstable(lin, w2[0])
     # a deterministic sign: largest component positive
-    idx = np.argmax(np.abs(phi), axis=0)
-    signs = np.sign(phi[idx, np.arange(n)])
+    cols, a, lwork = _workspace(n)
+    signs = np.sign(phi[np.argmax(np.abs(phi), axis=0), cols])
     signs[signs == 0] = 1.0
-    phi = phi * signs
+    phi *= signs
+    a[n:, :n].flat[:: n + 1] = -w2
+    a[n:, n:] = -(phi.T @ lin.C @ phi)
+    wr, wi, _, _, info = geev(a, compute_vl=0, compute_vr=0, lwork=lwork, overwrite_a=1)
+    lam = np.linalg.eigvals(_first_order_modal(w2, phi, lin.C)) if info != 0 else wr + 1j * wi
+    return np.sqrt(w2), phi, _select_fast(lam)
+
+
+def _first_order_modal(w2: np.ndarray, phi: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``[[0, I], [-Omega^2, -Phi^T C Phi]]``."""
+    n = w2.size
     a = np.zeros((2 * n, 2 * n))
     a[:n, n:] = np.eye(n)
     a[n:, :n].flat[:: n + 1] = -w2
-    a[n:, n:] = -(phi.T @ lin.C @ phi)
-    wr, wi, _, _, info = geev(a, compute_vl=0, compute_vr=0)
-    lam = np.linalg.eigvals(a) if info != 0 else wr + 1j * wi
-    return np.sqrt(w2), phi, _select_fast(lam)
+    a[n:, n:] = -(phi.T @ c @ phi)
+    return a
+
+
+_WORK: dict[int, tuple[np.ndarray, np.ndarray, int]] = {}
+
+
+def _workspace(n: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """``arange(n)``, a fresh Fortran-ordered ``[[0, I], [0, 0]]`` of size 2n (``dgeev``
+    overwrites it) and ``dgeev``'s optimal workspace size, per n."""
+    hit = _WORK.get(n)
+    if hit is None:
+        from scipy.linalg import lapack
+
+        a = np.zeros((2 * n, 2 * n), order="F")
+        a[:n, n:] = np.eye(n)
+        lwork = int(lapack.dgeev_lwork(2 * n, compute_vl=0, compute_vr=0)[0])
+        hit = _WORK[n] = (np.arange(n), a, max(lwork, 4 * n))
+    return hit[0], hit[1].copy(order="F"), hit[2]
+
+
+_FREE: dict[tuple, list[int]] = {}
+
+
+def _free_index(lin: LinearModel) -> list[int]:
+    """Indices of the free DOFs among all DOFs (cached by the names)."""
+    key = (lin.dof_names, lin.free_names)
+    idx = _FREE.get(key)
+    if idx is None:
+        idx = _FREE[key] = [lin.dof_names.index(n) for n in lin.free_names]
+    return idx
 
 
 def _select_fast(lam: np.ndarray) -> np.ndarray:
@@ -393,6 +422,9 @@ def _select_fast(lam: np.ndarray) -> np.ndarray:
     tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
     imag = lam.imag
     real = np.abs(imag) <= tol
+    if not real.any():  # n complex pairs (the usual case): their upper members
+        out = lam[imag > 0]
+        return out[np.lexsort((np.abs(out), out.imag))]
     keep = (imag > tol) | real
     out = np.where(real, lam.real + 0j, lam)[keep]
     return out[np.lexsort((np.abs(out), out.imag))]

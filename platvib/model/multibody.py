@@ -50,6 +50,41 @@ class RigidBodyModel:
         q[n_plat:] = np.asarray(q_arm, dtype=float)
         return q
 
+    def linear_terms(
+        self, q: np.ndarray, gravity: bool
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray, np.ndarray]:
+        """Everything the linear model needs at one configuration, in one pass.
+
+        The same quantities as :meth:`mass_matrix`, :meth:`gravity`,
+        :meth:`gravity_derivative`, :meth:`tool_jacobian` and :meth:`tool_position`
+        (bit for bit: the same Pinocchio calls), without their per-call imports and index
+        building; the tool placement comes from the Jacobian's own forward kinematics.
+
+        Args:
+            q: Full configuration vector.
+            gravity: Also compute ``g(q)`` and the symmetrised ``dg/dq`` (else None, None).
+
+        Returns:
+            ``(M, g, dg_dq, J_tool (3 x nv), tool_position)``.
+        """
+        pin = _PIN[0] if _PIN else _pin()
+        model, data = self.model, self.data
+        m = pin.crba(model, data, q)  # a fresh array (eigenpy copies data.M)
+        iu = self._triu
+        m.T[iu] = m[iu]
+        g = dg = None
+        if gravity:
+            g = pin.computeGeneralizedGravity(model, data, q)
+            dg = pin.computeGeneralizedGravityDerivatives(model, data, q)
+            dg = 0.5 * (dg + dg.T)
+        jac = pin.computeFrameJacobian(model, data, q, self.tool_frame, _PIN[1])[:3, :].copy()
+        pos = data.oMf[self.tool_frame].translation.copy()
+        return m, g, dg, jac, pos
+
+    @functools.cached_property
+    def _triu(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.triu_indices(self.nv, 1)
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) by CRBA, symmetric [kg, kg m, kg m^2]."""
         import pinocchio as pin
@@ -88,6 +123,19 @@ class RigidBodyModel:
 
         pin.framesForwardKinematics(self.model, self.data, q)
         return np.array(self.data.oMf[self.tool_frame].translation)
+
+
+#: ``[pinocchio, LOCAL_WORLD_ALIGNED]`` once imported (see :func:`_pin`).
+_PIN: list = []
+
+
+def _pin():
+    """``pinocchio``, imported on first use (about 0.3 s), and its frame-type constant."""
+    import pinocchio as pin
+
+    if not _PIN:
+        _PIN.extend((pin, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED))
+    return pin
 
 
 @functools.lru_cache(maxsize=64)
