@@ -43,19 +43,48 @@ from pathlib import Path
 from typing import Any
 
 from platvib.errors import SpecError
-from platvib.model.checks import JOINT_TYPES, MAX_LINKS, check_inertia
+from platvib.model.checks import JOINT_TYPES, MAX_LINKS
+from platvib.model.urdfread import (
+    MAX_ATTRIBUTE,
+    MAX_DEPTH,
+    MAX_ELEMENTS,
+    MAX_FILE_BYTES,
+    MAX_URDF_LINKS,
+    UrdfJoint,
+    UrdfLink,
+    UrdfTree,
+    parse_urdf,
+    read_urdf,
+)
 
-#: Largest URDF file read [bytes].
-MAX_FILE_BYTES = 16 * 1024 * 1024
-#: Largest number of links in a URDF file (the moving chain is capped at ``spec.MAX_LINKS``).
-MAX_URDF_LINKS = 1024
-#: Longest attribute value [characters] (names, numbers, mesh paths).
-MAX_ATTRIBUTE = 4096
-#: Most XML elements in a file, and deepest nesting.
-MAX_ELEMENTS = 200_000
-MAX_DEPTH = 32
-_MAX_LENGTH = 1e3  # m: no robot is a kilometre long
-_MAX_MASS = 1e5  # kg
+__all__ = [
+    "ARM_KEYS",
+    "COM_FACTOR",
+    "GYRATION_FACTOR",
+    "MAX_ATTRIBUTE",
+    "MAX_DEPTH",
+    "MAX_ELEMENTS",
+    "MAX_FILE_BYTES",
+    "MAX_URDF_LINKS",
+    "SHIPPED_ARMS",
+    "ArmDataWarning",
+    "ArmJoint",
+    "UrdfArm",
+    "UrdfJoint",
+    "UrdfLink",
+    "UrdfTree",
+    "build_arm",
+    "default_tip",
+    "issue_warnings",
+    "load_arm",
+    "mount",
+    "parse_arm_table",
+    "parse_urdf",
+    "read_urdf",
+    "robot_urdf_path",
+    "shipped_arms",
+    "suspicious_data",
+]
 
 #: The arms platvib ships a model file for, with their example-robot-data name and default
 #: base and tip links (the tool frame of the vendor's description).
@@ -73,531 +102,14 @@ SHIPPED_ARMS: dict[str, dict[str, str]] = {
 # UR3 loader class itself for that name.
 _LOADER_OVERRIDES = {"ur3": "UR3Loader"}
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d{1,3})?\Z")
+
 _JOINT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]{0,127}\Z")
 _RESERVED = {"z_u", "z_s", "z_g", "ee_x", "ee_y", "ee_z", "tool_joint", "arm_mount"}
 _RESERVED |= {"pitch_s", "roll_s", "pitch_u", "roll_u"}  # rocking platform DOFs
-_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
 
 class ArmDataWarning(UserWarning):
     """Legal but suspicious data in an arm's URDF (e.g. an implausible inertia)."""
-
-
-# --------------------------------------------------------------------------- parsed URDF
-
-
-@dataclass(frozen=True)
-class UrdfLink:
-    """A URDF link as platvib needs it.
-
-    Attributes:
-        name: Link name.
-        mass: Mass [kg] (0 for a link without ``<inertial>``).
-        com_xyz: Origin of the inertial frame in the link frame [m].
-        com_rpy: Its orientation, roll-pitch-yaw [rad].
-        inertia: ixx, iyy, izz, ixy, ixz, iyz about the CoM, inertial-frame axes [kg m^2].
-        has_inertial: Whether the file gives an ``<inertial>``.
-        geometry_points: Points of the link's primitive shapes (box corners, cylinder and
-            sphere extremes) in the link frame [m]; meshes give none (they are never read).
-    """
-
-    name: str
-    mass: float = 0.0
-    com_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    com_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
-    has_inertial: bool = False
-    geometry_points: tuple[tuple[float, float, float], ...] = ()
-
-
-@dataclass(frozen=True)
-class UrdfJoint:
-    """A URDF joint as platvib needs it.
-
-    Attributes:
-        name: Joint name.
-        type: ``revolute``, ``continuous``, ``prismatic`` or ``fixed``.
-        parent: Parent link name.
-        child: Child link name.
-        xyz: Origin translation in the parent link frame [m].
-        rpy: Origin roll-pitch-yaw [rad].
-        axis: Unit joint axis in the joint frame.
-        lower: Lower limit [rad or m], or None.
-        upper: Upper limit [rad or m], or None.
-        effort: Effort limit [N m or N], or None.
-        mimic: Name of the joint this one mimics, or None.
-    """
-
-    name: str
-    type: str
-    parent: str
-    child: str
-    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    lower: float | None = None
-    upper: float | None = None
-    effort: float | None = None
-    mimic: str | None = None
-
-
-@dataclass(frozen=True)
-class UrdfTree:
-    """A validated kinematic tree: one root, every link reached once, no loops.
-
-    Attributes:
-        name: The robot's name.
-        links: Links by name (file order).
-        joints: Joints (file order).
-        root: Name of the root link.
-        source: File name for messages.
-    """
-
-    name: str
-    links: tuple[UrdfLink, ...]
-    joints: tuple[UrdfJoint, ...]
-    root: str
-    source: str | None = field(default=None, compare=False)
-
-    def link(self, name: str) -> UrdfLink:
-        """The link called ``name``."""
-        return {lk.name: lk for lk in self.links}[name]
-
-    def parent_joint(self, link: str) -> UrdfJoint | None:
-        """The joint whose child is ``link`` (None for the root)."""
-        for j in self.joints:
-            if j.child == link:
-                return j
-        return None
-
-    def children(self, link: str) -> list[UrdfJoint]:
-        """Joints whose parent is ``link``, in file order."""
-        return [j for j in self.joints if j.parent == link]
-
-
-# --------------------------------------------------------------------------- XML
-
-
-class _Element:
-    __slots__ = ("tag", "attrs", "children", "line")
-
-    def __init__(self, tag: str, attrs: dict[str, str], line: int):
-        self.tag = tag
-        self.attrs = attrs
-        self.children: list[_Element] = []
-        self.line = line
-
-    def find(self, tag: str) -> _Element | None:
-        for c in self.children:
-            if c.tag == tag:
-                return c
-        return None
-
-    def findall(self, tag: str) -> list[_Element]:
-        return [c for c in self.children if c.tag == tag]
-
-
-class _Refused(Exception):
-    pass
-
-
-def _parse_xml(data: bytes, source: str | None) -> _Element:
-    """Parse XML with expat, refusing DTDs, entities and external references."""
-    from xml.parsers import expat
-
-    parser = expat.ParserCreate()  # no namespace processing: "xacro:macro" is a plain tag
-    parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
-    stack: list[_Element] = []
-    root: list[_Element] = []
-    count = [0]
-
-    def refuse(what: str):
-        def handler(*_args):
-            raise _Refused(f"{what} refused (a URDF needs no DTD, entities or external data)")
-
-        return handler
-
-    def start(tag: str, attrs: dict[str, str]) -> None:
-        count[0] += 1
-        if count[0] > MAX_ELEMENTS:
-            raise _Refused(f"more than {MAX_ELEMENTS} XML elements")
-        if len(stack) >= MAX_DEPTH:
-            raise _Refused(f"elements nested deeper than {MAX_DEPTH} levels")
-        for key, value in attrs.items():
-            if len(value) > MAX_ATTRIBUTE:
-                raise _Refused(
-                    f"attribute {key!r} of <{tag[:40]}> is {len(value)} characters long "
-                    f"(limit {MAX_ATTRIBUTE})"
-                )
-        el = _Element(tag, attrs, parser.CurrentLineNumber)
-        if stack:
-            stack[-1].children.append(el)
-        else:
-            root.append(el)
-        stack.append(el)
-
-    def end(_tag: str) -> None:
-        stack.pop()
-
-    parser.StartElementHandler = start
-    parser.EndElementHandler = end
-    parser.StartDoctypeDeclHandler = refuse("DOCTYPE declaration")
-    parser.EntityDeclHandler = refuse("entity declaration")
-    parser.UnparsedEntityDeclHandler = refuse("unparsed entity declaration")
-    parser.NotationDeclHandler = refuse("notation declaration")
-    parser.ExternalEntityRefHandler = refuse("external entity reference")
-    parser.SkippedEntityHandler = refuse("entity reference")
-    try:
-        parser.Parse(data, True)
-    except _Refused as exc:
-        raise SpecError(f"line {parser.CurrentLineNumber}: {exc}", file=source) from None
-    except expat.ExpatError as exc:
-        raise SpecError(f"malformed XML: {exc}", file=source) from None
-    except (ValueError, RecursionError, MemoryError) as exc:  # pragma: no cover - defensive
-        raise SpecError(f"unreadable XML: {exc}", file=source) from None
-    if not root:
-        raise SpecError("no XML element", file=source)
-    return root[0]
-
-
-# --------------------------------------------------------------------------- values
-
-
-def _numbers(text: str | None, n: int, *, file: str | None, where: str) -> tuple[float, ...]:
-    if text is None:
-        raise SpecError("missing", file=file, field=where)
-    parts = text.split()
-    if len(parts) != n:
-        raise SpecError(f"needs {n} numbers, got {text[:80]!r}", file=file, field=where)
-    out = []
-    for p in parts:
-        if not _NUMBER.match(p):
-            raise SpecError(
-                f"{p[:40]!r} is not a plain decimal number (no units, nan or inf)",
-                file=file,
-                field=where,
-            )
-        x = float(p)
-        if not math.isfinite(x):
-            raise SpecError(f"{p[:40]!r} is not finite", file=file, field=where)
-        out.append(x)
-    return tuple(out)
-
-
-def _number(text: str | None, *, file: str | None, where: str) -> float:
-    return _numbers(text, 1, file=file, where=where)[0]
-
-
-def _name(el: _Element, attr: str, *, file: str | None, where: str) -> str:
-    value = el.attrs.get(attr)
-    if value is None or not value.strip():
-        raise SpecError(f"<{el.tag}> needs a {attr!r} attribute", file=file, field=where)
-    if len(value) > 256 or any(ord(c) < 32 or c in '"<>&' for c in value):
-        raise SpecError(f"<{el.tag}> {attr!r} is not a usable name", file=file, field=where)
-    return value
-
-
-def _origin(
-    el: _Element | None, *, file: str | None, where: str
-) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    if el is None:
-        return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-    xyz = _numbers(el.attrs.get("xyz", "0 0 0"), 3, file=file, where=f"{where} origin xyz")
-    rpy = _numbers(el.attrs.get("rpy", "0 0 0"), 3, file=file, where=f"{where} origin rpy")
-    if max(abs(v) for v in xyz) > _MAX_LENGTH:
-        raise SpecError(
-            f"origin more than {_MAX_LENGTH:g} m away", file=file, field=f"{where} origin"
-        )
-    if max(abs(v) for v in rpy) > 100.0:
-        raise SpecError("rpy beyond 100 rad", file=file, field=f"{where} origin")
-    return xyz, rpy
-
-
-# --------------------------------------------------------------------------- URDF
-
-
-def read_urdf(path: str | Path, *, shown: str | None = None) -> UrdfTree:
-    """Read and validate a URDF file (see :func:`parse_urdf`).
-
-    Raises:
-        SpecError: unreadable, too large, or invalid (the message names the element).
-    """
-    path = Path(path)
-    shown = shown or str(path)
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise SpecError(f"{size} bytes exceed the limit of {MAX_FILE_BYTES}", file=shown)
-        with path.open("rb") as fh:
-            data = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise SpecError(f"cannot read URDF: {exc.strerror or exc}", file=shown) from None
-    if len(data) > MAX_FILE_BYTES:
-        raise SpecError(f"more than {MAX_FILE_BYTES} bytes", file=shown)
-    return parse_urdf(data, source=shown)
-
-
-def parse_urdf(data: bytes | str, *, source: str | None = None) -> UrdfTree:
-    """Parse and validate URDF text: structure, numbers, inertia, and the tree.
-
-    Args:
-        data: The URDF (bytes or str).
-        source: File name for messages.
-
-    Returns:
-        The tree (one root, no loops, every link reached).
-
-    Raises:
-        SpecError: malformed XML, a DTD or entity, a bad number, a non-physical inertia,
-            a missing parent, two roots, a loop, too many links (names the element).
-    """
-    if isinstance(data, str):
-        data = data.encode("utf-8")
-    if len(data) > MAX_FILE_BYTES:
-        raise SpecError(f"more than {MAX_FILE_BYTES} bytes", file=source)
-    file = source
-    root = _parse_xml(data, source)
-    if root.tag != "robot":
-        raise SpecError(f"the root element is <{root.tag[:40]}>, not <robot>", file=file)
-    robot_name = root.attrs.get("name", "robot")
-    link_els = root.findall("link")
-    joint_els = root.findall("joint")
-    if not link_els:
-        raise SpecError("no <link> element", file=file)
-    if len(link_els) > MAX_URDF_LINKS:
-        raise SpecError(f"{len(link_els)} links exceed the cap of {MAX_URDF_LINKS}", file=file)
-    if len(joint_els) > MAX_URDF_LINKS:
-        raise SpecError(f"{len(joint_els)} joints exceed the cap of {MAX_URDF_LINKS}", file=file)
-
-    links: dict[str, UrdfLink] = {}
-    for i, el in enumerate(link_els):
-        name = _name(el, "name", file=file, where=f"link[{i}]")
-        if name in links:
-            raise SpecError("link name used twice", file=file, field=f"link {name!r}")
-        links[name] = _read_link(el, name, file)
-
-    joints: dict[str, UrdfJoint] = {}
-    parent_of: dict[str, str] = {}
-    for i, el in enumerate(joint_els):
-        name = _name(el, "name", file=file, where=f"joint[{i}]")
-        if name in joints:
-            raise SpecError("joint name used twice", file=file, field=f"joint {name!r}")
-        joint = _read_joint(el, name, file)
-        for end in ("parent", "child"):
-            ln = getattr(joint, end)
-            if ln not in links:
-                raise SpecError(
-                    f"{end} link {ln[:80]!r} does not exist", file=file, field=f"joint {name!r}"
-                )
-        if joint.parent == joint.child:
-            raise SpecError("joint connects a link to itself", file=file, field=f"joint {name!r}")
-        if joint.child in parent_of:
-            raise SpecError(
-                f"link {joint.child!r} has two parent joints ({parent_of[joint.child]!r} and "
-                f"{name!r}): a URDF is a tree",
-                file=file,
-                field=f"joint {name!r}",
-            )
-        parent_of[joint.child] = name
-        joints[name] = joint
-    for joint in joints.values():
-        if joint.mimic is not None and joint.mimic not in joints:
-            raise SpecError(
-                f"mimics joint {joint.mimic!r}, which does not exist",
-                file=file,
-                field=f"joint {joint.name!r}",
-            )
-
-    roots = [n for n in links if n not in parent_of]
-    if not roots:
-        raise SpecError("no root link: the joints form a loop", file=file)
-    if len(roots) > 1:
-        shown = ", ".join(repr(r) for r in roots[:5]) + (" ..." if len(roots) > 5 else "")
-        raise SpecError(
-            f"{len(roots)} root links ({shown}): a URDF has one root (a link without a parent)",
-            file=file,
-        )
-    children: dict[str, list[str]] = {}
-    for joint in joints.values():
-        children.setdefault(joint.parent, []).append(joint.child)
-    seen = {roots[0]}
-    todo = [roots[0]]
-    while todo:
-        for child in children.get(todo.pop(), []):
-            if child not in seen:
-                seen.add(child)
-                todo.append(child)
-    if len(seen) != len(links):
-        lost = [n for n in links if n not in seen]
-        raise SpecError(
-            f"the joints form a loop through links {', '.join(repr(n) for n in lost[:5])} "
-            "(not reachable from the root)",
-            file=file,
-        )
-    return UrdfTree(
-        name=robot_name,
-        links=tuple(links.values()),
-        joints=tuple(joints.values()),
-        root=roots[0],
-        source=source,
-    )
-
-
-def _read_link(el: _Element, name: str, file: str | None) -> UrdfLink:
-    where = f"link {name!r}"
-    points = _geometry_points(el, where, file)
-    inertials = el.findall("inertial")
-    if not inertials:
-        return UrdfLink(name=name, geometry_points=points)
-    if len(inertials) > 1:
-        raise SpecError("more than one <inertial>", file=file, field=where)
-    inert = inertials[0]
-    xyz, rpy = _origin(inert.find("origin"), file=file, where=f"{where} inertial")
-    mass_el = inert.find("mass")
-    if mass_el is None:
-        raise SpecError("<inertial> without <mass>", file=file, field=where)
-    mass = _number(mass_el.attrs.get("value"), file=file, where=f"{where} inertial mass")
-    if mass < 0 or mass > _MAX_MASS:
-        raise SpecError(
-            f"mass must be >= 0 and at most {_MAX_MASS:g} kg, got {mass:g}",
-            file=file,
-            field=f"{where} inertial mass",
-        )
-    in_el = inert.find("inertia")
-    if in_el is None:
-        raise SpecError("<inertial> without <inertia>", file=file, field=where)
-    keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-    values = tuple(
-        _number(in_el.attrs.get(k), file=file, where=f"{where} inertial inertia {k}") for k in keys
-    )
-    if max(abs(v) for v in values) > 1e6:
-        raise SpecError("inertia beyond 1e6 kg m^2", file=file, field=f"{where} inertial inertia")
-    if mass == 0:
-        if any(v != 0 for v in values):
-            raise SpecError(
-                "zero mass with a nonzero inertia: no rigid body has it",
-                file=file,
-                field=f"{where} inertial",
-            )
-    elif any(v != 0 for v in values):  # all zero: a point mass (a rigid body's limit)
-        values = check_inertia(values, file=file, fieldname=f"{where} inertial inertia")
-    return UrdfLink(
-        name=name,
-        mass=mass,
-        com_xyz=xyz,
-        com_rpy=rpy,
-        inertia=values,
-        has_inertial=True,
-        geometry_points=points,
-    )
-
-
-def _geometry_points(el: _Element, where: str, file: str | None) -> tuple:
-    """Extreme points of the primitive shapes of a link (meshes are not read)."""
-    import numpy as np
-
-    from platvib.model.dh import pose_matrix
-
-    points: list[tuple[float, float, float]] = []
-    for kind in ("visual", "collision"):
-        for shape_el in el.findall(kind):
-            geom = shape_el.find("geometry")
-            if geom is None:
-                continue
-            xyz, rpy = _origin(shape_el.find("origin"), file=file, where=f"{where} {kind}")
-            local: list[tuple[float, float, float]] = []
-            for prim in geom.children:
-                w = f"{where} {kind} {prim.tag[:20]}"
-                if prim.tag == "box":
-                    sx, sy, sz = _numbers(prim.attrs.get("size"), 3, file=file, where=f"{w} size")
-                    local += [
-                        (a * sx / 2, b * sy / 2, c * sz / 2)
-                        for a in (-1, 1)
-                        for b in (-1, 1)
-                        for c in (-1, 1)
-                    ]
-                elif prim.tag == "cylinder":
-                    r = _number(prim.attrs.get("radius"), file=file, where=f"{w} radius")
-                    h = _number(prim.attrs.get("length"), file=file, where=f"{w} length")
-                    local += [
-                        (a * r, b * r, c * h / 2)
-                        for a, b in ((1, 0), (-1, 0), (0, 1), (0, -1))
-                        for c in (-1, 1)
-                    ]
-                elif prim.tag == "sphere":
-                    r = _number(prim.attrs.get("radius"), file=file, where=f"{w} radius")
-                    local += [(r, 0, 0), (-r, 0, 0), (0, r, 0), (0, -r, 0), (0, 0, r), (0, 0, -r)]
-            if local:
-                t = pose_matrix(xyz, rpy)
-                pts = (t[:3, :3] @ np.array(local, dtype=float).T).T + t[:3, 3]
-                if not np.all(np.isfinite(pts)) or np.max(np.abs(pts)) > _MAX_LENGTH:
-                    raise SpecError("geometry out of range", file=file, field=f"{where} {kind}")
-                points += [tuple(float(v) for v in p) for p in pts]
-    return tuple(points)
-
-
-def _read_joint(el: _Element, name: str, file: str | None) -> UrdfJoint:
-    where = f"joint {name!r}"
-    jtype = el.attrs.get("type")
-    if jtype not in _URDF_JOINT_TYPES:
-        raise SpecError(
-            f"type {str(jtype)[:40]!r} is not supported "
-            f"(supported: {', '.join(_URDF_JOINT_TYPES)})",
-            file=file,
-            field=where,
-        )
-    ends = {}
-    for end in ("parent", "child"):
-        els = el.findall(end)
-        if len(els) != 1:
-            raise SpecError(f"needs exactly one <{end}>", file=file, field=where)
-        ends[end] = _name(els[0], "link", file=file, where=f"{where} {end}")
-    xyz, rpy = _origin(el.find("origin"), file=file, where=where)
-    axis = (1.0, 0.0, 0.0)
-    if el.find("axis") is not None:
-        axis = _numbers(
-            el.find("axis").attrs.get("xyz", "1 0 0"), 3, file=file, where=f"{where} axis"
-        )
-    norm = math.sqrt(sum(a * a for a in axis))
-    if jtype != "fixed":
-        if not norm > 1e-9:
-            raise SpecError(f"zero axis {list(axis)}", file=file, field=f"{where} axis")
-        if max(abs(a) for a in axis) > 1e6:
-            raise SpecError("axis out of range", file=file, field=f"{where} axis")
-        if norm != 1.0:
-            axis = tuple(a / norm for a in axis)
-    lower = upper = effort = None
-    lim = el.find("limit")
-    if lim is not None:
-        if "lower" in lim.attrs:
-            lower = _number(lim.attrs["lower"], file=file, where=f"{where} limit lower")
-        if "upper" in lim.attrs:
-            upper = _number(lim.attrs["upper"], file=file, where=f"{where} limit upper")
-        if "effort" in lim.attrs:
-            effort = _number(lim.attrs["effort"], file=file, where=f"{where} limit effort")
-    elif jtype in ("revolute", "prismatic"):
-        raise SpecError(f"a {jtype} joint needs a <limit>", file=file, field=where)
-    for v in (lower, upper):
-        if v is not None and abs(v) > 1e6:
-            raise SpecError("limit out of range", file=file, field=f"{where} limit")
-    mimic = None
-    mim = el.find("mimic")
-    if mim is not None:
-        mimic = _name(mim, "joint", file=file, where=f"{where} mimic")
-    return UrdfJoint(
-        name=name,
-        type=jtype,
-        parent=ends["parent"],
-        child=ends["child"],
-        xyz=xyz,
-        rpy=rpy,
-        axis=axis,
-        lower=lower,
-        upper=upper,
-        effort=effort,
-        mimic=mimic,
-    )
 
 
 # --------------------------------------------------------------------------- the arm
@@ -806,8 +318,28 @@ def build_arm(
     tip = tip_link if tip_link is not None else default_tip(tree, base)
     if tip not in names:
         raise SpecError(f"no link {tip!r} in the URDF", file=file, field="arm.tip_link")
-    chain = _chain(tree, base, tip)
-    moving = [j for j in chain if j.type != "fixed"]
+    moving = [j for j in _chain(tree, base, tip) if j.type != "fixed"]
+    _check_moving(tree, moving, base, tip)
+    sub_links, sub_joints = _subtree(tree, base)
+    moving_names = {j.name for j in moving}
+    mounted, locked = _mounted_joints(sub_joints, moving_names)
+    link_by = {lk.name: lk for lk in tree.links}
+    return UrdfArm(
+        source=file or "urdf",
+        robot=robot,
+        base_link=base,
+        tip_link=tip,
+        joints=_arm_joints(moving, joint_data or {}, file),
+        links=tuple(link_by[n] for n in sub_links),
+        urdf_joints=tuple(mounted),
+        locked=tuple(locked),
+        warnings=tuple(suspicious_data(tree, sub_links)),
+    )
+
+
+def _check_moving(tree: UrdfTree, moving: list[UrdfJoint], base: str, tip: str) -> None:
+    """The moving chain: not empty, not too long, no mimic, usable names and limits, mass."""
+    file = tree.source
     if not moving:
         raise SpecError(
             f"no moving joint between {base!r} and {tip!r}", file=file, field="arm.tip_link"
@@ -841,10 +373,8 @@ def build_arm(
                     file=file,
                     field=f"joint {j.name!r} limit",
                 )
-    sub_links, sub_joints = _subtree(tree, base)
-    moving_names = {j.name for j in moving}
-
     # every moving joint must carry mass: its child and everything rigidly attached to it
+    moving_names = {j.name for j in moving}
     link_by = {lk.name: lk for lk in tree.links}
     for j in moving:
         mass = _rigid_mass(tree, j.child, moving_names, link_by)
@@ -857,6 +387,11 @@ def build_arm(
                 field=f"joint {j.name!r}",
             )
 
+
+def _mounted_joints(
+    sub_joints: list[UrdfJoint], moving_names: set[str]
+) -> tuple[list[UrdfJoint], list[tuple[str, float]]]:
+    """The subtree's joints as mounted (chain joints movable, the rest fixed) and the locked."""
     mounted: list[UrdfJoint] = []
     locked: list[tuple[str, float]] = []
     for j in sub_joints:
@@ -873,7 +408,13 @@ def build_arm(
             xyz, rpy = _lock_origin(j, value)
             mounted.append(dataclasses.replace(j, type="fixed", xyz=xyz, rpy=rpy, mimic=None))
             locked.append((j.name, value))
-    data = joint_data or {}
+    return mounted, locked
+
+
+def _arm_joints(
+    moving: list[UrdfJoint], data: Mapping[str, Mapping[str, Any]], file: str | None
+) -> tuple[ArmJoint, ...]:
+    """The moving joints with their stiffness and damping (placeholders when not given)."""
     arm_joints = []
     for j in moving:
         d = dict(data.get(j.name, {"stiffness": 1.0e4, "damping_ratio": 0.1}))
@@ -894,19 +435,7 @@ def build_arm(
             )
         except SpecError as exc:
             raise SpecError(exc.message, file=file, field=f"arm.{exc.field} ({j.name})") from None
-    kept = tuple(link_by[n] for n in sub_links)
-    arm = UrdfArm(
-        source=file or "urdf",
-        robot=robot,
-        base_link=base,
-        tip_link=tip,
-        joints=tuple(arm_joints),
-        links=kept,
-        urdf_joints=tuple(mounted),
-        locked=tuple(locked),
-        warnings=tuple(suspicious_data(tree, sub_links)),
-    )
-    return arm
+    return tuple(arm_joints)
 
 
 def _rigid_mass(tree: UrdfTree, link: str, moving: set[str], link_by) -> float:
@@ -1133,6 +662,26 @@ def parse_arm_table(
             raise SpecError(exc.message, file=source, field=exc.field) from None
         raise
     names = geometry.joint_names
+    per_joint = _per_joint_data(chk, tbl, names)
+    try:
+        joints = [
+            dataclasses.replace(
+                j,
+                stiffness=per_joint[j.name]["stiffness"],
+                damping=per_joint[j.name].get("damping"),
+                damping_ratio=per_joint[j.name].get("damping_ratio"),
+            )
+            for j in geometry.joints
+        ]
+    except SpecError as exc:
+        raise chk.fail(f"arm.{exc.field}", exc.message) from None
+    arm = geometry.with_joint_data(joints)
+    issue_warnings(arm)
+    return arm
+
+
+def _per_joint_data(chk: Any, tbl: Mapping[str, Any], names: Sequence[str]) -> dict:
+    """Stiffness and damping of every joint from ``[arm]`` (one value, or a table by name)."""
     per_joint: dict[str, dict[str, Any]] = {n: {} for n in names}
     for key in ("stiffness", "damping", "damping_ratio"):
         if key not in tbl:
@@ -1168,21 +717,7 @@ def parse_arm_table(
             raise chk.fail("arm.damping", f"joint {jn!r} has both damping and damping_ratio")
         if "damping" not in d and "damping_ratio" not in d:
             raise chk.fail("arm.damping_ratio", f"no damping or damping_ratio for joint {jn!r}")
-    try:
-        joints = [
-            dataclasses.replace(
-                j,
-                stiffness=per_joint[j.name]["stiffness"],
-                damping=per_joint[j.name].get("damping"),
-                damping_ratio=per_joint[j.name].get("damping_ratio"),
-            )
-            for j in geometry.joints
-        ]
-    except SpecError as exc:
-        raise chk.fail(f"arm.{exc.field}", exc.message) from None
-    arm = geometry.with_joint_data(joints)
-    issue_warnings(arm)
-    return arm
+    return per_joint
 
 
 def mount(spec: Any, arm: UrdfArm, configurations: Mapping[str, Sequence[float]] | None = None):
