@@ -54,6 +54,11 @@ class UnstableError(PlatvibError, ArithmeticError):
     """The linearised model is not statically stable (stiffness not positive definite)."""
 
 
+class IllConditionedError(PlatvibError, ArithmeticError):
+    """The model's matrices span more than double precision resolves (the message names the
+    ratio): no answer is better than a wrong one."""
+
+
 class ArgumentError(PlatvibError, ValueError):
     """A command-line or API argument is out of its range."""
 

@@ -505,6 +505,9 @@ class BatchEngine:
                 peak_hz[unstable] = np.nan
                 out["peak_ee_z"] = peak
                 out["peak_ee_z_hz"] = peak_hz
+            self._redo_wide(
+                q, fields, out, w2, lam if "zeta" in fields or "peak" in fields else None
+            )
         if "sag" in fields:  # the design's J K_joint^-1 g: the arm joints deflect, nothing else
             gl = mats.gravity_load[:, fi]
             arm = self.free_idx >= mats.K_spring.shape[1] - len(self.spec.joints)
@@ -512,6 +515,25 @@ class BatchEngine:
             sag = np.einsum("nai,ni->na", mats.tool_jacobian[:, :, fi], dq)
             out["sag_m"] = np.linalg.norm(sag, axis=1)
         return out
+
+    def _redo_wide(self, q, fields, out, w2, lam) -> None:
+        """Rows whose spectrum is too wide for one direct solve, or not positive: solved again
+        one by one by :func:`platvib.analysis.modes.modes` (which resolves them to relative
+        accuracy, says ``unstable`` only of a resolved negative eigenvalue, or refuses with
+        :class:`~platvib.errors.IllConditionedError`), so that no row is silently wrong."""
+        from platvib.analysis.conditioning import FAST_SPREAD
+
+        wide = ~(w2[:, 0] > 0) | (w2[:, -1] > FAST_SPREAD * w2[:, 0])
+        if lam is not None and lam.shape[1]:
+            mag = np.abs(lam)
+            wide |= ~(mag.min(axis=1) * FAST_SPREAD >= mag.max(axis=1))
+        rows = np.flatnonzero(wide)
+        if rows.size == 0:
+            return
+        redo = self._evaluate_pinocchio(q[rows], fields)
+        for name, values in redo.items():
+            if name in out and name not in self.joint_names:
+                out[name][rows] = values
 
     def _input_vectors(self, mats: BatchMatrices):
         """``b_m, b_c, b_k`` (N, n) and the tool's direct term on ee_z (N,)."""

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
-from platvib.errors import UnstableError
 
 TWO_PI = 2.0 * math.pi
 
@@ -165,12 +164,9 @@ def undamped(
     linv, kt = reduced if reduced is not None else _reduce(lin)
     w2, y = np.linalg.eigh(kt)
     if w2.size and w2[0] <= 0:
-        raise UnstableError(
-            f"the configuration is statically unstable: K - omega^2 M has a negative eigenvalue "
-            f"{w2[0]:.6g} s^-2 (gravity stiffness exceeds the springs)",
-            file=lin.spec.source,
-            field="q",
-        )
+        from platvib.analysis.conditioning import unstable_error
+
+        raise unstable_error(w2[0], lin.spec.source)
     phi = linv.T @ y
     # a deterministic sign: largest component positive
     idx = np.argmax(np.abs(phi), axis=0)
@@ -259,11 +255,15 @@ def modes(lin: LinearModel) -> Modes:
     Raises:
         UnstableError: K is not positive definite on the free DOFs.
     """
-    omega, phi, lam = _solve_modes(lin)
+    omega, phi, lam, wide = _solve_modes(lin)
     # rigid vertical motion of the whole chain: the first chain DOF (z_u or z_s) moved by 1
     participation = phi.T @ lin.M_full[_free_index(lin), 0]
     if lam.size and np.any(lam.imag == 0):  # an overdamped mode: pair its two real roots
-        damped_hz, zeta = damped_modes(_first_order_modal(omega**2, phi, lin.C))
+        damped_hz, zeta = (
+            _pair_in_turn(lam)
+            if wide  # the eigenvectors of the direct solve are not to be trusted there
+            else damped_modes(_first_order_modal(omega**2, phi, lin.C))
+        )
     else:
         damped_hz, zeta = lam.imag / TWO_PI, -lam.real / np.abs(lam)
     return Modes(
@@ -276,6 +276,24 @@ def modes(lin: LinearModel) -> Modes:
         damped_hz=damped_hz,
         zeta=zeta,
     )
+
+
+def _pair_in_turn(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`damped_modes` from selected eigenvalues alone: the real roots paired in turn."""
+    upper = lam[lam.imag > 0]
+    roots = np.sort(lam.real[lam.imag == 0])
+    fd = list(upper.imag / TWO_PI)
+    zeta = list(-upper.real / np.abs(upper))
+    wn = list(np.abs(upper))
+    for i in range(0, roots.size - 1, 2):
+        l1, l2 = float(roots[i]), float(roots[i + 1])
+        w = math.sqrt(l1 * l2)
+        fd.append(0.0)
+        zeta.append(-(l1 + l2) / (2.0 * w))
+        wn.append(w)
+    fd_a, zeta_a, wn_a = np.array(fd), np.array(zeta), np.array(wn)
+    order = np.lexsort((wn_a, fd_a))
+    return fd_a[order], zeta_a[order]
 
 
 def damped_modes(a: np.ndarray, basis: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -318,7 +336,15 @@ def damped_modes(a: np.ndarray, basis: np.ndarray | None = None) -> tuple[np.nda
             srt = np.sort(roots)
             pairs = [list(srt[i : i + 2]) for i in range(0, srt.size - 1, 2)]
         for l1, l2 in pairs:
-            w = float(np.sqrt(l1 * l2))
+            w = float(np.sqrt(l1 * l2)) if l1 * l2 > 0 else 0.0
+            if not w > 0:  # a zero or positive root: not an overdamped mode of a stable model
+                from platvib.errors import IllConditionedError
+
+                raise IllConditionedError(
+                    f"ill-conditioned: real first-order eigenvalues {l1:.3g} and {l2:.3g} s^-1 "
+                    "do not pair into a mode (the spectrum exceeds double precision)",
+                    field="q",
+                )
             fd.append(0.0)
             zeta.append(-(l1 + l2) / (2.0 * w))
             wn.append(w)
@@ -341,39 +367,68 @@ def _lapack() -> tuple:
     return _LAPACK
 
 
-def _solve_modes(lin: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _solve_modes(lin: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """:func:`solve_matrices` of a linear model."""
+    return solve_matrices(lin.M, lin.K, lin.C, lin.free_names, lin.spec.source)
+
+
+def solve_matrices(
+    m: np.ndarray,
+    k: np.ndarray,
+    c: np.ndarray,
+    names: tuple[str, ...] = (),
+    source: str | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """Natural angular frequencies, mass-normalised shapes and damped eigenvalues.
 
-    One LAPACK call each (the fast path of :func:`modes`; :func:`undamped` and
-    :func:`damped_eigenvalues` are the reference path, used if LAPACK reports a failure):
-    ``dsygvd`` solves ``K phi = w^2 M phi`` with ``phi^T M phi = I`` (Cholesky and
-    reduction inside); the damped eigenvalues are those of the first-order system in
-    modal coordinates ``[[0, I], [-Omega^2, -Phi^T C Phi]]`` (similar to
-    ``[[0, I], [-M^-1 K, -M^-1 C]]``), from ``dgeev`` without eigenvectors.
+    One LAPACK call each (the fast path of :func:`modes`): ``dsygvd`` solves
+    ``K phi = w^2 M phi`` with ``phi^T M phi = I`` (Cholesky and reduction inside); the
+    damped eigenvalues are those of the first-order system in modal coordinates
+    ``[[0, I], [-Omega^2, -Phi^T C Phi]]`` (similar to ``[[0, I], [-M^-1 K, -M^-1 C]]``),
+    from ``dgeev`` without eigenvectors. A spectrum wider than
+    :data:`~platvib.analysis.conditioning.FAST_SPREAD` (or a failed or non-positive solve)
+    goes to :mod:`platvib.analysis.conditioning`, which solves each end where it is
+    accurate, or refuses.
+
+    Args:
+        m, k, c: Free-DOF mass, stiffness and damping matrices.
+        names: Free DOF names, for messages.
+        source: Model file, for messages.
+
+    Returns:
+        ``(omega, phi, lam, wide)``: ``lam`` the selected damped eigenvalues (as
+        :func:`_select`), ``wide`` True when the wide-spectrum path was taken.
+
+    Raises:
+        UnstableError: K is not positive definite (resolved).
+        IllConditionedError: beyond double precision (the message names the ratio).
     """
-    n = lin.n
+    from platvib.analysis import conditioning as cond
+
+    n = m.shape[0]
     if n == 0:
-        reduced = _reduce(lin)
-        omega, phi = undamped(lin, reduced)
-        return omega, phi, damped_eigenvalues(lin, reduced)
+        return np.zeros(0), np.zeros((0, 0)), np.zeros(0, complex), False
     sygvd, geev = _lapack()
-    w2, phi, info = sygvd(lin.K, lin.M)
-    if info != 0:  # M not positive definite, or no convergence: the reference path says why
-        reduced = _reduce(lin)
-        omega, phi = undamped(lin, reduced)
-        return omega, phi, damped_eigenvalues(lin, reduced)
-    if w2[0] <= 0:
-        raise _unstable(lin, w2[0])
+    w2, phi, info = sygvd(k, m)
+    wide = info != 0 or not w2[0] > 0 or w2[-1] > cond.FAST_SPREAD * w2[0]
+    if wide:
+        w2, phi = cond.undamped_eigen(m, k, names, source)
     # a deterministic sign: largest component positive
     cols, a, lwork = _workspace(n)
     signs = np.sign(phi[np.argmax(np.abs(phi), axis=0), cols])
     signs[signs == 0] = 1.0
     phi *= signs
-    a[n:, :n].flat[:: n + 1] = -w2
-    a[n:, n:] = -(phi.T @ lin.C @ phi)
-    wr, wi, _, _, info = geev(a, compute_vl=0, compute_vr=0, lwork=lwork, overwrite_a=1)
-    lam = np.linalg.eigvals(_first_order_modal(w2, phi, lin.C)) if info != 0 else wr + 1j * wi
-    return np.sqrt(w2), phi, _select_fast(lam)
+    ct = phi.T @ c @ phi
+    if not wide:
+        a[n:, :n].flat[:: n + 1] = -w2
+        a[n:, n:] = -ct
+        wr, wi, _, _, info = geev(a, compute_vl=0, compute_vr=0, lwork=lwork, overwrite_a=1)
+        lam = np.linalg.eigvals(_first_order_modal(w2, phi, c)) if info != 0 else wr + 1j * wi
+        mag = np.abs(lam)
+        wide = not mag.min() * cond.FAST_SPREAD >= mag.max()
+    if wide:
+        lam = cond.damped_eigenvalues(w2, ct, source)
+    return np.sqrt(w2), phi, _select_fast(lam), wide
 
 
 def _first_order_modal(w2: np.ndarray, phi: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -428,12 +483,3 @@ def _select_fast(lam: np.ndarray) -> np.ndarray:
     keep = (imag > tol) | real
     out = np.where(real, lam.real + 0j, lam)[keep]
     return out[np.lexsort((np.abs(out), out.imag))]
-
-
-def _unstable(lin: LinearModel, w2_min: float) -> UnstableError:
-    return UnstableError(
-        f"the configuration is statically unstable: K - omega^2 M has a negative eigenvalue "
-        f"{w2_min:.6g} s^-2 (gravity stiffness exceeds the springs)",
-        file=lin.spec.source,
-        field="q",
-    )
