@@ -9,6 +9,18 @@ status 2.
 
 from __future__ import annotations
 
+__all__ = [
+    "ArgumentError",
+    "ConfigurationError",
+    "DataError",
+    "EstimationError",
+    "ModelNotFoundError",
+    "OutputError",
+    "PlatvibError",
+    "SpecError",
+    "UnstableError",
+]
+
 
 class PlatvibError(Exception):
     """Base class of every error platvib raises on purpose.

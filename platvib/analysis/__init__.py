@@ -2,3 +2,5 @@
 
 Imports from :mod:`platvib.model` only (never from apps, plot or cli).
 """
+
+__all__: list[str] = []

@@ -39,6 +39,26 @@ import numpy as np
 
 from platvib.errors import ArgumentError, DataError
 
+__all__ = [
+    "check_band",
+    "DEFAULT_BAND_HZ",
+    "ground_psd",
+    "iso8608",
+    "ISO8608PSD",
+    "ISO_8608_CLASSES",
+    "ISO_CLASSIFIED_N",
+    "ISO_N0",
+    "ISO_SPEED_RANGE",
+    "psd_from_csv",
+    "quadrature",
+    "response_statistics",
+    "ResponseStatistics",
+    "TabulatedPSD",
+    "TWO_PI",
+    "white",
+    "WhitePSD",
+]
+
 #: Spatial frequencies ISO 8608 classifies [cycles/m] (wavelengths 0.35-90 m).
 ISO_CLASSIFIED_N = (0.011, 2.83)
 #: Travel speeds accepted for a ground profile [m/s].

@@ -14,7 +14,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
+from platvib.analysis.statespace import static_instability
 from platvib.errors import ArgumentError
+
+__all__ = [
+    "check_stable",
+    "frequency_grid",
+    "FrequencyResponse",
+    "frf",
+    "frf_input",
+    "frf_wheels",
+    "input_response_matrix",
+    "MAX_FREQUENCY_HZ",
+    "refine_peak",
+    "response_matrix",
+    "TWO_PI",
+]
 
 TWO_PI = 2.0 * math.pi
 
@@ -34,15 +49,8 @@ def check_stable(lin: LinearModel) -> None:
     try:
         np.linalg.cholesky(lin.K)
     except np.linalg.LinAlgError:
-        from platvib.errors import UnstableError
-
-        w2 = np.linalg.eigvalsh(lin.K)[0]
-        raise UnstableError(
-            f"the configuration is statically unstable (the stiffness matrix has the eigenvalue "
-            f"{w2:.6g}: gravity stiffness exceeds the springs): no steady-state response exists",
-            file=lin.spec.source,
-            field="q",
-        ) from None
+        lowest = float(np.linalg.eigvalsh(lin.K)[0])
+        raise static_instability(lowest, gravity=lin.gravity, file=lin.spec.source) from None
     lin._cache["stable"] = True
 
 

@@ -18,11 +18,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from platvib.analysis.statespace import first_order
 from platvib.errors import ConfigurationError, OutputError
+from platvib.model.damping import joint_damping
+from platvib.model.names import TOOL_OUTPUTS
 from platvib.model.spec import ModelSpec
 
+__all__ = [
+    "linearize",
+    "LinearModel",
+]
+
 #: Outputs of the tool point: absolute displacement in the ground frame.
-TOOL_OUTPUTS = ("ee_x", "ee_y", "ee_z")
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,13 +79,26 @@ class LinearModel:
     tool_jacobian: np.ndarray
     tool_input: np.ndarray
     tool_position: np.ndarray
-    _cache: dict = field(default_factory=dict, repr=False)
+    #: Derived values (stability, index maps) of this very model. Whatever is passed, each
+    #: instance starts with a fresh dict, so that a ``dataclasses.replace`` copy with another
+    #: ``K`` never inherits what was found for the original.
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
     prescribed_names: tuple[str, ...] = ()
     P: np.ndarray | None = None
     B_m: np.ndarray | None = None
     B_c: np.ndarray | None = None
     B_k: np.ndarray | None = None
     tool_input_matrix: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_cache", {})
+
+    def __repr__(self) -> str:
+        return (
+            f"LinearModel(model={self.spec.name!r}, variant={self.variant!r}, "
+            f"gravity={self.gravity}, input={self.input_name!r}, "
+            f"free={_name_list(self.free_names)}, natural_hz={_frequency_list(self)})"
+        )
 
     # ------------------------------------------------------------------ info
     @property
@@ -201,10 +221,7 @@ class LinearModel:
         d0 = minv @ self.b_m
         b1 = self.b_c - self.C @ d0
         b0 = self.b_k - self.K @ d0
-        a = np.zeros((2 * n, 2 * n))
-        a[:n, n:] = np.eye(n)
-        a[n:, :n] = -minv @ self.K
-        a[n:, n:] = -minv @ self.C
+        a = first_order(self.M, self.C, self.K)
         b = np.zeros((2 * n, 1))
         mb1 = minv @ b1
         b[:n, 0] = mb1
@@ -236,7 +253,7 @@ class LinearModel:
 
     def first_order(self) -> np.ndarray:
         """The 2n x 2n first-order matrix of the free vibration ``[[0, I], [-M^-1 K, -M^-1 C]]``."""
-        return self.state_space(())[0]
+        return first_order(self.M, self.C, self.K)
 
 
 def _q_arm(
@@ -256,13 +273,26 @@ def _q_arm(
     return spec.configuration(config, q)
 
 
-def damping_coefficient(
-    stiffness: float, damping: float | None, ratio: float | None, modal_mass: float
-) -> float:
-    """The design's damping rule: ``c = damping`` or ``c = 2 zeta sqrt(k M_ii)``."""
-    if damping is not None:
-        return float(damping)
-    return 2.0 * float(ratio) * math.sqrt(stiffness * modal_mass)
+#: The damping rule's former home (the rule is :func:`platvib.model.damping.joint_damping`).
+damping_coefficient = joint_damping
+
+
+def _name_list(names: Sequence[str], most: int = 8) -> str:
+    shown = ", ".join(names[:most])
+    return f"[{shown}{', ...' if len(names) > most else ''}] ({len(names)})"
+
+
+def _frequency_list(lin: LinearModel, most: int = 8) -> str:
+    """The natural frequencies [Hz] for a repr, or why there are none."""
+    try:
+        w2 = np.sort(np.linalg.eigvals(np.linalg.solve(lin.M, lin.K)).real)
+    except np.linalg.LinAlgError:
+        return "singular M"
+    if w2.size and w2[0] <= 0:
+        return "statically unstable"
+    hz = np.sqrt(w2) / (2.0 * math.pi)
+    shown = ", ".join(f"{v:.4g}" for v in hz[:most])
+    return f"[{shown}{', ...' if hz.size > most else ''}]"
 
 
 def linearize(
@@ -285,93 +315,42 @@ def linearize(
     Returns:
         The linear model over the free DOFs.
     """
-    from platvib.model.multibody import build
-
     q_arm = _q_arm(spec, q, config)
     if rigid:
         spec = spec.rigid()
     if not gravity and spec.gravity != 0:
         spec = spec.without_gravity()
+    full = _assemble(spec, q_arm)
     if spec.platform.rocking:
-        return _linearize_rocking(spec, q_arm)
-    rb = build(spec)
-    qv = rb.q_full(q_arm)
-    m_full = rb.mass_matrix(qv)
-    names = rb.dof_names
-    n_all = len(names)
-    k_spring = np.zeros(n_all)
-    c_diag = np.zeros(n_all)
-    n_plat = n_all - len(spec.joints)
-    for i, link in enumerate(spec.joints):
-        j = n_plat + i
-        k_spring[j] = link.stiffness
-        c_diag[j] = damping_coefficient(
-            link.stiffness, link.damping, link.damping_ratio, m_full[j, j]
-        )
-    iso = spec.isolator
-    i_s = names.index("z_s")
-    if iso is not None:
-        k_spring[i_s] = iso.stiffness
-        c_diag[i_s] = damping_coefficient(
-            iso.stiffness, iso.damping, iso.damping_ratio, m_full[i_s, i_s]
-        )
-        if iso.has_tyre:
-            k_spring[0] = iso.tyre_stiffness
-            c_diag[0] = iso.tyre_damping
-    k_full = np.diag(k_spring)
-    if spec.gravity > 0:
-        k_full = k_full + rb.gravity_derivative(qv)
-        g_full = rb.gravity(qv)
-    else:
-        g_full = np.zeros(n_all)
-    c_full = np.diag(c_diag)
-    jac = rb.tool_jacobian(qv)
-
-    input_name = spec.input_dof()
-    if input_name in names:
-        b = names.index(input_name)
-        free = [i for i in range(n_all) if i != b]
-        b_m = -m_full[free, b]
-        b_c = -c_full[free, b]
-        b_k = -k_full[free, b]
-        tool_input = jac[:, b].copy()
-    else:  # tyre: the input is the ground under the tyre spring of z_u
-        free = list(range(n_all))
-        b_m = np.zeros(n_all)
-        b_c = np.zeros(n_all)
-        b_k = np.zeros(n_all)
-        b_k[0] = iso.tyre_stiffness
-        b_c[0] = iso.tyre_damping
-        tool_input = np.zeros(3)
-    ix = np.ix_(free, free)
-    return LinearModel(
-        spec=spec,
-        q=dict(zip(spec.joint_names, q_arm)),
-        dof_names=names,
-        free_names=tuple(names[i] for i in free),
-        input_name=input_name,
-        M=m_full[ix],
-        C=c_full[ix],
-        K=k_full[ix],
-        K_spring=np.diag(k_spring[free]),
-        b_m=b_m,
-        b_c=b_c,
-        b_k=b_k,
-        M_full=m_full,
-        gravity_load=g_full[free],
-        tool_jacobian=jac[:, free],
-        tool_input=tool_input,
-        tool_position=rb.tool_position(qv),
-    )
+        return _partition_rocking(full)
+    return _partition_heave(full)
 
 
-def _linearize_rocking(spec: ModelSpec, q_arm: tuple[float, ...]) -> LinearModel:
-    """The linear model of a heave-pitch-roll platform (see :mod:`platvib.model.platform`).
+@dataclass(frozen=True)
+class _Assembly:
+    """The matrices over all DOFs of the chain, before the input DOFs are taken out."""
 
-    Mount and tyre blocks ``sum T_i^T k_i T_i`` replace the isolator's scalar spring; with
-    gravity, ``K`` also gets the geometric stiffness of their static preload
-    (:func:`platvib.model.platform.preload_stiffness`; ``K_spring`` does not); the prescribed
-    body follows the wheels by ``q_b = P w`` and each wheel is an input column.
+    spec: ModelSpec
+    q_arm: tuple[float, ...]
+    names: tuple[str, ...]
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray  # springs + gravity stiffness (+ preload stiffness of mounts and tyres)
+    K_spring: np.ndarray
+    gravity: np.ndarray
+    jacobian: np.ndarray
+    tool_position: np.ndarray
+    tyre_inputs: tuple[np.ndarray, np.ndarray] | None  # rocking tyres: (G_k, G_c) per wheel
+
+
+def _assemble(spec: ModelSpec, q_arm: tuple[float, ...]) -> _Assembly:
+    """One assembly for heave and rocking platforms: mass (CRBA), springs, dampers, gravity.
+
+    Joints carry their spring and damper (the damping rule on ``M_ii(q)``); the isolator is
+    a scalar spring on ``z_s`` (and a tyre on ``z_u``) for a heave platform, or the mount
+    and tyre blocks ``sum T_i^T k_i T_i`` on a rocking one (:mod:`platvib.model.platform`),
+    whose static preload adds a geometric stiffness with gravity (on ``K``, not on
+    ``K_spring``: it scales with the weight, not with the springs).
     """
     from platvib.model import platform as plat
     from platvib.model.multibody import build
@@ -387,14 +366,11 @@ def _linearize_rocking(spec: ModelSpec, q_arm: tuple[float, ...]) -> LinearModel
     for i, link in enumerate(spec.joints):
         j = n_plat + i
         k_full[j, j] = link.stiffness
-        c_full[j, j] = damping_coefficient(
-            link.stiffness, link.damping, link.damping_ratio, m_full[j, j]
-        )
+        c_full[j, j] = joint_damping(link.stiffness, link.damping, link.damping_ratio, m_full[j, j])
     iso = spec.isolator
-    sprung = [names.index(n) for n in ("z_s", "pitch_s", "roll_s")]
-    n_wheels = len(plat.wheel_points(spec))
-    g_k = g_c = None
-    if iso is not None:
+    tyre_inputs = None
+    if iso is not None and spec.platform.rocking:
+        sprung = [names.index(n) for n in ("z_s", "pitch_s", "roll_s")]
         k3, c3 = plat.mount_matrices(iso, m_full[sprung[0], sprung[0]])
         k_full[np.ix_(sprung, sprung)] += k3
         c_full[np.ix_(sprung, sprung)] += c3
@@ -403,53 +379,109 @@ def _linearize_rocking(spec: ModelSpec, q_arm: tuple[float, ...]) -> LinearModel
             kt, ct, g_k, g_c = plat.tyre_matrices(spec)
             k_full[np.ix_(unsprung, unsprung)] += kt
             c_full[np.ix_(unsprung, unsprung)] += ct
+            tyre_inputs = (g_k, g_c)
+    elif iso is not None:
+        i_s = names.index("z_s")
+        k_full[i_s, i_s] = iso.stiffness
+        c_full[i_s, i_s] = joint_damping(
+            iso.stiffness, iso.damping, iso.damping_ratio, m_full[i_s, i_s]
+        )
+        if iso.has_tyre:
+            k_full[0, 0] = iso.tyre_stiffness
+            c_full[0, 0] = iso.tyre_damping
     k_spring = k_full.copy()
     if spec.gravity > 0:
         g_full = rb.gravity(qv)
-        # gravity stiffness, and the geometric stiffness of the mounts' and tyres' preload
-        k_full = k_full + rb.gravity_derivative(qv) + plat.preload_stiffness(spec, names, g_full)
+        k_full = k_full + rb.gravity_derivative(qv)
+        if spec.platform.rocking:
+            k_full = k_full + plat.preload_stiffness(spec, names, g_full)
     else:
         g_full = np.zeros(n_all)
-    jac = rb.tool_jacobian(qv)
+    return _Assembly(
+        spec=spec,
+        q_arm=tuple(q_arm),
+        names=names,
+        M=m_full,
+        C=c_full,
+        K=k_full,
+        K_spring=k_spring,
+        gravity=g_full,
+        jacobian=rb.tool_jacobian(qv),
+        tool_position=rb.tool_position(qv),
+        tyre_inputs=tyre_inputs,
+    )
 
+
+def _common_fields(full: _Assembly, free: list[int]) -> dict:
+    ix = np.ix_(free, free)
+    return {
+        "spec": full.spec,
+        "q": dict(zip(full.spec.joint_names, full.q_arm)),
+        "dof_names": full.names,
+        "free_names": tuple(full.names[i] for i in free),
+        "input_name": full.spec.input_dof(),
+        "M": full.M[ix],
+        "C": full.C[ix],
+        "K": full.K[ix],
+        "K_spring": full.K_spring[ix],
+        "M_full": full.M,
+        "gravity_load": full.gravity[free],
+        "tool_jacobian": full.jacobian[:, free],
+        "tool_position": full.tool_position,
+    }
+
+
+def _partition_heave(full: _Assembly) -> LinearModel:
+    """Heave platform: the input DOF (``z_s`` or ``z_u``) is prescribed, or under a tyre the
+    ground loads ``z_u`` through the tyre's spring and damper."""
+    names, n_all = full.names, len(full.names)
+    input_name = full.spec.input_dof()
+    if input_name in names:
+        b = names.index(input_name)
+        free = [i for i in range(n_all) if i != b]
+        b_m, b_c, b_k = -full.M[free, b], -full.C[free, b], -full.K[free, b]
+        tool_input = full.jacobian[:, b].copy()
+    else:  # tyre: the input is the ground under the tyre spring of z_u
+        iso = full.spec.isolator
+        free = list(range(n_all))
+        b_m, b_c, b_k = np.zeros(n_all), np.zeros(n_all), np.zeros(n_all)
+        b_k[0] = iso.tyre_stiffness
+        b_c[0] = iso.tyre_damping
+        tool_input = np.zeros(3)
+    return LinearModel(
+        **_common_fields(full, free), b_m=b_m, b_c=b_c, b_k=b_k, tool_input=tool_input
+    )
+
+
+def _partition_rocking(full: _Assembly) -> LinearModel:
+    """Rocking platform: the prescribed body follows the wheels by ``q_b = P w`` (each wheel
+    an input column), or under tyres every wheel's ground displacement loads the unsprung
+    body (see :mod:`platvib.model.platform`)."""
+    from platvib.model import platform as plat
+
+    spec, names = full.spec, full.names
+    n_wheels = len(plat.wheel_points(spec))
     prescribed = spec.prescribed_dof_names()
     b_idx = [names.index(n) for n in prescribed]
-    free = [i for i in range(n_all) if i not in b_idx]
+    free = [i for i in range(len(names)) if i not in b_idx]
     if prescribed:
         p_map = plat.wheel_kinematics(spec)
         bb = np.ix_(free, b_idx)
-        big_m = -m_full[bb] @ p_map
-        big_c = -c_full[bb] @ p_map
-        big_k = -k_full[bb] @ p_map
-        tool_in = jac[:, b_idx] @ p_map
+        big_m, big_c, big_k = -full.M[bb] @ p_map, -full.C[bb] @ p_map, -full.K[bb] @ p_map
+        tool_in = full.jacobian[:, b_idx] @ p_map
     else:  # tyres: every wheel's ground displacement loads the unsprung body
         p_map = None
-        big_m = np.zeros((n_all, n_wheels))
-        big_c = np.zeros((n_all, n_wheels))
-        big_k = np.zeros((n_all, n_wheels))
-        big_k[unsprung] = g_k
-        big_c[unsprung] = g_c
+        unsprung = [names.index(n) for n in ("z_u", "pitch_u", "roll_u")]
+        big_m, big_c, big_k = (np.zeros((len(names), n_wheels)) for _ in range(3))
+        big_k[unsprung], big_c[unsprung] = full.tyre_inputs
         tool_in = np.zeros((3, n_wheels))
     ones = np.ones(n_wheels)
-    ix = np.ix_(free, free)
     return LinearModel(
-        spec=spec,
-        q=dict(zip(spec.joint_names, q_arm)),
-        dof_names=names,
-        free_names=tuple(names[i] for i in free),
-        input_name=spec.input_dof(),
-        M=m_full[ix],
-        C=c_full[ix],
-        K=k_full[ix],
-        K_spring=k_spring[ix],
+        **_common_fields(full, free),
         b_m=big_m @ ones,
         b_c=big_c @ ones,
         b_k=big_k @ ones,
-        M_full=m_full,
-        gravity_load=g_full[free],
-        tool_jacobian=jac[:, free],
         tool_input=tool_in @ ones,
-        tool_position=rb.tool_position(qv),
         prescribed_names=prescribed,
         P=p_map,
         B_m=big_m,

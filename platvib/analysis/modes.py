@@ -15,7 +15,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
+from platvib.analysis.statespace import first_order, near_real, static_instability
 from platvib.errors import UnstableError
+
+__all__ = [
+    "damped_eigen",
+    "damped_eigenvalues",
+    "damped_modes",
+    "dominant_dofs",
+    "Modes",
+    "modes",
+    "static_sag",
+    "TWO_PI",
+    "undamped",
+]
 
 TWO_PI = 2.0 * math.pi
 
@@ -165,12 +178,7 @@ def undamped(
     linv, kt = reduced if reduced is not None else _reduce(lin)
     w2, y = np.linalg.eigh(kt)
     if w2.size and w2[0] <= 0:
-        raise UnstableError(
-            f"the configuration is statically unstable: K - omega^2 M has a negative eigenvalue "
-            f"{w2[0]:.6g} s^-2 (gravity stiffness exceeds the springs)",
-            file=lin.spec.source,
-            field="q",
-        )
+        raise _unstable(lin, w2[0])
     phi = linv.T @ y
     # a deterministic sign: largest component positive
     idx = np.argmax(np.abs(phi), axis=0)
@@ -185,40 +193,28 @@ def damped_eigenvalues(
     """Eigenvalues of the first-order system with ``Im >= 0``, ascending in ``Im`` [1/s]."""
     linv, kt = reduced if reduced is not None else _reduce(lin)
     ct = linv @ lin.C @ linv.T
-    n = lin.n
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, n:] = np.eye(n)
-    a[n:, :n] = -kt
-    a[n:, n:] = -ct
-    return _select(np.linalg.eigvals(a))
+    return _select(np.linalg.eigvals(first_order(None, ct, kt)))
 
 
 def damped_eigen(lin: LinearModel) -> tuple[np.ndarray, np.ndarray]:
     """Damped eigenvalues (as :func:`damped_eigenvalues`) and their displacement eigenvectors."""
     n = lin.n
-    minv = np.linalg.inv(lin.M)
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, n:] = np.eye(n)
-    a[n:, :n] = -minv @ lin.K
-    a[n:, n:] = -minv @ lin.C
-    lam, vec = np.linalg.eig(a)
+    lam, vec = np.linalg.eig(first_order(lin.M, lin.C, lin.K))
     keep = _select_index(lam)
     return lam[keep], vec[:n, keep]
 
 
 def _select_index(lam: np.ndarray) -> np.ndarray:
-    tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
-    keep = np.flatnonzero(lam.imag >= -tol)
     # a complex pair keeps its upper member only; real roots (overdamped) are all kept
-    real = np.abs(lam.imag[keep]) <= tol[keep]
-    keep = keep[(lam.imag[keep] > tol[keep]) | real]
+    real = near_real(lam)
+    keep = np.flatnonzero((lam.imag > 0) | real)
     order = np.lexsort((np.abs(lam[keep]), lam.imag[keep]))
     return keep[order]
 
 
 def _select(lam: np.ndarray) -> np.ndarray:
     out = lam[_select_index(lam)]
-    return out.real + 1j * np.where(np.abs(out.imag) <= 1e-9 * np.abs(out), 0.0, out.imag)
+    return out.real + 1j * np.where(near_real(out), 0.0, out.imag)
 
 
 def static_sag(lin: LinearModel, joints_only: bool = True) -> np.ndarray:
@@ -266,12 +262,7 @@ def modes(lin: LinearModel) -> Modes:
         free_idx = lin._cache["free_idx"] = [lin.dof_names.index(n) for n in lin.free_names]
     participation = phi.T @ lin.M_full[free_idx, 0]
     if lam.size and np.any(lam.imag == 0):  # an overdamped mode: pair its two real roots
-        n = lin.n
-        a = np.zeros((2 * n, 2 * n))
-        a[:n, n:] = np.eye(n)
-        a[n:, :n].flat[:: n + 1] = -(omega**2)
-        a[n:, n:] = -(phi.T @ lin.C @ phi)
-        damped_hz, zeta = damped_modes(a)
+        damped_hz, zeta = damped_modes(first_order(None, phi.T @ lin.C @ phi, np.diag(omega**2)))
     else:
         damped_hz, zeta = lam.imag / TWO_PI, -lam.real / np.abs(lam)
     return Modes(
@@ -305,9 +296,8 @@ def damped_modes(a: np.ndarray, basis: np.ndarray | None = None) -> tuple[np.nda
     """
     n = a.shape[0] // 2
     lam, vec = np.linalg.eig(a)
-    tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
-    real = np.abs(lam.imag) <= tol
-    upper = lam[(lam.imag > tol) & ~real]
+    real = near_real(lam)
+    upper = lam[(lam.imag > 0) & ~real]
     fd = list(upper.imag / TWO_PI)
     zeta = list(-upper.real / np.abs(upper))
     wn = list(np.abs(upper))
@@ -377,10 +367,7 @@ def _solve_modes(lin: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     signs = np.sign(phi[idx, np.arange(n)])
     signs[signs == 0] = 1.0
     phi = phi * signs
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, n:] = np.eye(n)
-    a[n:, :n].flat[:: n + 1] = -w2
-    a[n:, n:] = -(phi.T @ lin.C @ phi)
+    a = first_order(None, phi.T @ lin.C @ phi, np.diag(w2))
     wr, wi, _, _, info = geev(a, compute_vl=0, compute_vr=0)
     lam = np.linalg.eigvals(a) if info != 0 else wr + 1j * wi
     return np.sqrt(w2), phi, _select_fast(lam)
@@ -390,18 +377,11 @@ def _select_fast(lam: np.ndarray) -> np.ndarray:
     """:func:`_select` with fewer temporaries: the same roots kept, ordered by ``Im`` then
     ``|lambda|`` with near-real roots counted as ``Im = 0`` (as :mod:`~platvib.analysis.batch`
     does)."""
-    tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
-    imag = lam.imag
-    real = np.abs(imag) <= tol
-    keep = (imag > tol) | real
+    real = near_real(lam)
+    keep = (lam.imag > 0) | real
     out = np.where(real, lam.real + 0j, lam)[keep]
     return out[np.lexsort((np.abs(out), out.imag))]
 
 
 def _unstable(lin: LinearModel, w2_min: float) -> UnstableError:
-    return UnstableError(
-        f"the configuration is statically unstable: K - omega^2 M has a negative eigenvalue "
-        f"{w2_min:.6g} s^-2 (gravity stiffness exceeds the springs)",
-        file=lin.spec.source,
-        field="q",
-    )
+    return static_instability(w2_min, gravity=lin.gravity, file=lin.spec.source)

@@ -2,3 +2,5 @@
 
 Imports from :mod:`platvib.model` and :mod:`platvib.analysis` (never from plot or cli).
 """
+
+__all__: list[str] = []

@@ -3,3 +3,5 @@
 Lowest layer of platvib: it imports nothing from :mod:`platvib.analysis`, :mod:`platvib.apps`,
 :mod:`platvib.plot` or :mod:`platvib.cli`.
 """
+
+__all__: list[str] = []

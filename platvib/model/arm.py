@@ -44,6 +44,7 @@ from typing import Any
 
 from platvib.errors import SpecError
 from platvib.model.checks import JOINT_TYPES, MAX_LINKS, check_inertia
+from platvib.model.names import reserved_reason
 
 #: Largest URDF file read [bytes].
 MAX_FILE_BYTES = 16 * 1024 * 1024
@@ -75,8 +76,6 @@ _LOADER_OVERRIDES = {"ur3": "UR3Loader"}
 
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d{1,3})?\Z")
 _JOINT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]{0,127}\Z")
-_RESERVED = {"z_u", "z_s", "z_g", "ee_x", "ee_y", "ee_z", "tool_joint", "arm_mount"}
-_RESERVED |= {"pitch_s", "roll_s", "pitch_u", "roll_u"}  # rocking platform DOFs
 _URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
 
@@ -827,10 +826,16 @@ def build_arm(
                 file=file,
                 field=f"joint {j.name!r}",
             )
-        if not _JOINT_NAME.match(j.name) or j.name in _RESERVED:
+        if not _JOINT_NAME.match(j.name):
             raise SpecError(
-                "a moving joint's name must be letters, digits, '_', '.', '-' (at most 128) "
-                f"and not one of {', '.join(sorted(_RESERVED))}",
+                "a moving joint's name must be letters, digits, '_', '.', '-' (at most 128)",
+                file=file,
+                field=f"joint {j.name!r}",
+            )
+        why = reserved_reason(j.name)
+        if why:
+            raise SpecError(
+                f"a moving joint's name must be not one of the names platvib generates: it {why}",
                 file=file,
                 field=f"joint {j.name!r}",
             )

@@ -9,6 +9,16 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "dh_transform",
+    "matrix_rpy",
+    "pose_matrix",
+    "rot_x",
+    "rot_z",
+    "rpy_matrix",
+    "trans",
+]
+
 
 def rot_z(angle: float) -> np.ndarray:
     """4x4 homogeneous rotation about z [rad]."""

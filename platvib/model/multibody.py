@@ -17,6 +17,11 @@ import numpy as np
 from platvib.model.spec import ModelSpec
 from platvib.model.urdf import generate_urdf
 
+__all__ = [
+    "build",
+    "RigidBodyModel",
+]
+
 
 @dataclass
 class RigidBodyModel:

@@ -44,6 +44,28 @@ import numpy as np
 from platvib.errors import ArgumentError
 from platvib.model.spec import Isolator, ModelSpec
 
+__all__ = [
+    "IN_PHASE",
+    "input_weights",
+    "mount_loads",
+    "mount_matrices",
+    "mount_table",
+    "plane_rows",
+    "preload_stiffness",
+    "rocking",
+    "track_index",
+    "TRAVELLING",
+    "travelling_weights",
+    "TWO_PI",
+    "tyre_loads",
+    "tyre_matrices",
+    "tyre_points",
+    "wheel_delays",
+    "wheel_kinematics",
+    "wheel_names",
+    "wheel_points",
+]
+
 TWO_PI = 2.0 * math.pi
 #: Input names: all wheels in phase (the default, the paper's input) and the travelling profile.
 IN_PHASE = "in-phase"
@@ -92,7 +114,7 @@ def mount_matrices(iso: Isolator, sprung_mass: float) -> tuple[np.ndarray, np.nd
     Returns:
         ``(K, C)``, 3x3 each [N/m, N/rad, N m/rad; N s/m ...].
     """
-    from platvib.analysis.linear import damping_coefficient
+    from platvib.model.damping import joint_damping
 
     if iso.mounts:
         mounts = [(m.xyz, m.stiffness, m.damping, m.damping_ratio) for m in iso.mounts]
@@ -105,7 +127,7 @@ def mount_matrices(iso: Isolator, sprung_mass: float) -> tuple[np.ndarray, np.nd
         t = plane_rows([xyz])[0]
         share = sprung_mass * k_i / k_total
         k += k_i * np.outer(t, t)
-        c += damping_coefficient(k_i, c_i, zeta_i, share) * np.outer(t, t)
+        c += joint_damping(k_i, c_i, zeta_i, share) * np.outer(t, t)
     return k, c
 
 

@@ -31,6 +31,7 @@ from platvib.model.checks import (
     check_inertia,
     check_joint_data,
 )
+from platvib.model.names import reserved_reason
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -444,10 +445,9 @@ def _validate_obj(obj: Any, kind: str) -> None:
         if len(obj.links) > MAX_LINKS:
             raise chk.fail("links", f"{len(obj.links)} links exceed the cap of {MAX_LINKS}")
         seen: set[str] = set()
-        reserved = {"z_u", "z_s", "z_g", "ee_x", "ee_y", "ee_z"}
         for i, link in enumerate(obj.links):
-            if link.name in seen or link.name in reserved:
-                why = "is used twice" if link.name in seen else "is reserved"
+            why = "is used twice" if link.name in seen else reserved_reason(link.name)
+            if why:
                 raise chk.fail(f"links[{i}].name", f"joint name {link.name!r} {why}")
             seen.add(link.name)
         _check_rocking(chk, obj)
@@ -480,11 +480,11 @@ def _plane_rank(points: Sequence[Sequence[float]]) -> int:
 def _check_rocking(chk: Checker, spec: Any) -> None:
     """Heave-pitch-roll needs wheels (and mounts) that carry pitch and roll."""
     plat, iso = spec.platform, spec.isolator
-    reserved = {"pitch_s", "roll_s", "pitch_u", "roll_u"}
     where = "links" if spec.arm is None else "arm.joints"
     for i, joint in enumerate(spec.joints):
-        if joint.name in reserved:
-            raise chk.fail(f"{where}[{i}].name", f"joint name {joint.name!r} is reserved")
+        why = reserved_reason(joint.name)
+        if why:
+            raise chk.fail(f"{where}[{i}].name", f"joint name {joint.name!r} {why}")
     if not plat.rocking:
         return
     how = "points not all on one line, e.g. four corners"

@@ -15,9 +15,15 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from platvib.model.dh import dh_transform, matrix_rpy, pose_matrix
 from platvib.model.checks import inertia_matrix
+from platvib.model.dh import dh_transform, matrix_rpy, pose_matrix
 from platvib.model.spec import Link, ModelSpec
+
+__all__ = [
+    "generate_urdf",
+    "link_constant",
+    "link_inertial_in_joint_frame",
+]
 
 
 def _num(x: float) -> str:

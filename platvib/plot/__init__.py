@@ -25,6 +25,9 @@ _EXPORTS = {
 }
 
 
+__all__ = [*_EXPORTS, "register"]
+
+
 def __getattr__(name: str):
     module = _EXPORTS.get(name)
     if module is None:
@@ -35,3 +38,7 @@ def __getattr__(name: str):
 def register(name: str, module: str) -> None:
     """Add a lazily loaded figure function (used by the topic modules' authors)."""
     _EXPORTS[name] = module
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -6,6 +6,10 @@ import numpy as np
 
 from platvib.plot._base import figure, save
 
+__all__ = [
+    "convergence",
+]
+
 _PANELS = (
     ("stiffness", "stiffness k [N/m]"),
     ("damping", "damping b [N s/m]"),

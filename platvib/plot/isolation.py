@@ -6,6 +6,11 @@ import numpy as np
 
 from platvib.plot._base import figure, save
 
+__all__ = [
+    "isolation_bode",
+    "isolation_tradeoff",
+]
+
 
 def isolation_bode(design, *, path=None, title: str | None = None):
     """Tool transmissibility at the worst configuration: rigid wheels, current, recommended.

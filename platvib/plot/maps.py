@@ -7,6 +7,13 @@ import numpy as np
 from platvib.errors import ArgumentError, DataError
 from platvib.plot._base import figure, save
 
+__all__ = [
+    "column_unit",
+    "grid_table",
+    "heatmap",
+    "sweep_map",
+]
+
 #: Units of the sweep columns, by prefix.
 _UNITS = (
     ("peak_ee_z_hz", "Hz"),

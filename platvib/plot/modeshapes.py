@@ -16,6 +16,11 @@ import numpy as np
 
 from platvib.plot._base import figure, save
 
+__all__ = [
+    "animate_mode",
+    "mode_shapes",
+]
+
 
 def _points(modes, index: int, amount: float):
     from platvib.analysis.kinematics import chain_points

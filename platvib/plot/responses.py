@@ -6,6 +6,10 @@ from collections.abc import Sequence
 
 from platvib.plot._base import figure, save
 
+__all__ = [
+    "bode",
+]
+
 
 def bode(
     responses: Sequence,

@@ -8,6 +8,11 @@ import numpy as np
 
 from platvib.plot._base import figure, save
 
+__all__ = [
+    "sinestream_check",
+    "time_history",
+]
+
 
 def sinestream_check(analytic, estimate, *, path=None, title: str | None = None):
     """Analytic response (lines) and sinestream estimate (markers), with the harmonic distortion.

@@ -1,0 +1,158 @@
+"""One home per rule: the first-order form, the damping rule, reserved names, stability.
+
+Also the two defects that rules written twice caused (issue 11): a D-H link named
+``tool_joint`` passed validation and then crashed Pinocchio; a ``dataclasses.replace`` copy of
+a linear model shared its cache and skipped the stability check.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from platvib.analysis.frf import frf
+from platvib.analysis.linear import linearize
+from platvib.analysis.modes import modes
+from platvib.analysis.statespace import NEAR_REAL_RTOL, first_order, near_real
+from platvib.cli import main
+from platvib.errors import SpecError, UnstableError
+from platvib.model.damping import damping_coefficient, damping_ratio, joint_damping
+from platvib.model.names import RESERVED_NAMES, URDF_ELEMENTS, reserved_reason
+from platvib.model.spec import BUILTIN_DIR, load_model, parse_model
+from platvib.model.urdf import generate_urdf
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_model("paper")
+
+
+# ------------------------------------------------------------------ first-order form
+
+
+def test_first_order_is_the_textbook_matrix(rng):
+    n = 4
+    a = rng.normal(size=(n, n))
+    m = a @ a.T + n * np.eye(n)
+    k = rng.normal(size=(n, n))
+    k = k @ k.T + np.eye(n)
+    c = 0.1 * k
+    got = first_order(m, c, k)
+    minv = np.linalg.inv(m)
+    want = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ k, -minv @ c]])
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    # identity mass and a batch of systems
+    np.testing.assert_array_equal(first_order(None, c, k)[n:, :n], -k)
+    batch = first_order(np.stack([m, 2 * m]), np.stack([c, c]), np.stack([k, k]))
+    np.testing.assert_allclose(batch[1, n:, :n], -0.5 * minv @ k, rtol=1e-12)
+
+
+def test_first_order_eigenvalues_are_those_of_a_damped_oscillator():
+    m, c, k = 2.0, 3.0, 800.0
+    lam = np.linalg.eigvals(first_order(np.array([[m]]), np.array([[c]]), np.array([[k]])))
+    wn, zeta = math.sqrt(k / m), c / (2 * math.sqrt(k * m))
+    want = -zeta * wn + 1j * wn * math.sqrt(1 - zeta**2)
+    assert min(abs(lam - want)) < 1e-12 * wn
+
+
+def test_near_real_tolerance():
+    lam = np.array([-1.0 + 0.5e-9j, -1.0 + 2e-9j, 3.0 - 1e-10j, 1j])
+    assert near_real(lam).tolist() == [True, False, True, False]
+    assert NEAR_REAL_RTOL == 1e-9
+
+
+# ------------------------------------------------------------------ damping rule
+
+
+def test_damping_rule_both_ways():
+    assert damping_coefficient(0.1, 1e4, 2.0) == pytest.approx(2 * 0.1 * math.sqrt(2e4), rel=1e-15)
+    assert damping_ratio(damping_coefficient(0.3, 5.0, 7.0), 5.0, 7.0) == pytest.approx(0.3)
+    arr = damping_coefficient(np.array([0.1, 0.2]), np.array([1.0, 4.0]), 1.0)
+    np.testing.assert_allclose(arr, [0.2, 0.8])
+    assert joint_damping(10.0, 3.0, None, 1.0) == 3.0
+    assert joint_damping(100.0, None, 0.5, 1.0) == pytest.approx(10.0)
+
+
+def test_linear_model_uses_the_damping_rule(paper):
+    lin = linearize(paper)
+    for i, name in enumerate(lin.free_names):
+        if name not in paper.joint_names:
+            continue
+        link = next(j for j in paper.joints if j.name == name)
+        want = damping_coefficient(link.damping_ratio, link.stiffness, lin.M[i, i])
+        assert lin.C[i, i] == pytest.approx(want, rel=1e-12)
+
+
+# ------------------------------------------------------------------ reserved names
+
+
+def test_every_generated_urdf_name_is_reserved(paper):
+    urdf = generate_urdf(paper)
+    import re
+
+    generated = set(re.findall(r'(?:link|joint) name="([^"]+)"', urdf))
+    user = set(paper.joint_names)
+    for name in generated - user:
+        assert reserved_reason(name), name
+    assert set(URDF_ELEMENTS) <= RESERVED_NAMES
+
+
+@pytest.mark.parametrize("name", ["tool_joint", "tool", "world", "platform", "link3", "arm_mount"])
+def test_a_link_named_after_a_generated_element_is_refused(name):
+    data = tomllib.loads((BUILTIN_DIR / "paper.toml").read_text())
+    data["links"][1]["name"] = name
+    with pytest.raises(SpecError) as info:
+        parse_model(data, source="m.toml")
+    assert info.value.field == "links[1].name"
+    assert "reserved" in str(info.value)
+
+
+def test_tool_joint_link_is_one_line_from_the_cli(tmp_path, capsys):
+    text = (
+        (BUILTIN_DIR / "paper.toml").read_text().replace('name = "theta3"', 'name = "tool_joint"')
+    )
+    assert "tool_joint" in text
+    path = tmp_path / "m.toml"
+    path.write_text(text)
+    status = main(["modes", str(path), "--json"])
+    out, err = capsys.readouterr()
+    assert status == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "tool_joint" in err and "reserved" in err
+
+
+# ------------------------------------------------------------------ the cache of a copy
+
+
+def test_a_copy_does_not_inherit_the_stability_check(paper):
+    lin = linearize(paper)
+    frf(lin, ["ee_z"], np.array([1.0, 2.0]))  # caches "stable" on lin
+    bad = dataclasses.replace(lin, K=-lin.K)
+    assert bad._cache == {} and bad._cache is not lin._cache
+    with pytest.raises(UnstableError, match="statically unstable"):
+        frf(bad, ["ee_z"], np.array([1.0, 2.0]))
+    with pytest.raises(UnstableError, match="statically unstable"):
+        modes(bad)
+
+
+def test_one_unstable_message_names_the_cause(paper):
+    lin = linearize(paper, gravity=False)
+    bad = dataclasses.replace(lin, K=-lin.K)
+    with pytest.raises(UnstableError, match="springs are not positive definite"):
+        frf(bad, ["ee_z"], np.array([1.0]))
+    with pytest.raises(UnstableError, match="springs are not positive definite"):
+        modes(bad)
+
+
+def test_repr_summarises(paper):
+    text = repr(linearize(paper))
+    assert "variant='isolated'" in text and "natural_hz=[3.764" in text
+    assert "array" not in text and len(text) < 400
