@@ -192,3 +192,39 @@ def test_overdamped_mode_is_one_entry_paired_with_its_own_roots():
     assert roots.size == 2
     assert np.isclose(result.damping_ratios[0], -(roots.sum()) / (2 * np.sqrt(roots.prod())))
     assert np.all(np.diff(result.damped_frequencies_hz) >= 0)
+
+
+@pytest.mark.parametrize("variant", ["isolated", "rigid", "no-gravity", "tyre", "damping"])
+def test_linearize_plan_equals_the_assembly(variant):
+    """The per-spec fast path of linearize() gives the assembly's numbers bit for bit."""
+    import dataclasses
+
+    from platvib.analysis.linear import _assemble, _partition_heave
+
+    spec = load_model("paper")
+    if variant == "rigid":
+        spec = spec.rigid()
+    elif variant == "no-gravity":
+        spec = spec.without_gravity()
+    elif variant == "tyre":
+        spec = spec.with_isolator(tyre_stiffness=1.0e6, tyre_damping=500.0)
+    elif variant == "damping":  # absolute damping on some joints, a ratio on the others
+        links = list(spec.links)
+        links[1] = dataclasses.replace(links[1], damping=3.0, damping_ratio=None)
+        spec = dataclasses.replace(spec, links=tuple(links))
+    q = (0.1, -0.7, 1.1, -0.4, 0.9, 0.3)
+    fast = linearize(spec, q)
+    ref = _partition_heave(_assemble(spec, q))
+    for name in ("M", "C", "K", "K_spring", "b_m", "b_c", "b_k", "M_full", "gravity_load"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
+    for name in ("tool_jacobian", "tool_input", "tool_position"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
+    assert (fast.free_names, fast.dof_names, fast.input_name, fast.q) == (
+        ref.free_names,
+        ref.dof_names,
+        ref.input_name,
+        ref.q,
+    )
+    # a second call on another spec object with equal contents is not confused with it
+    other = dataclasses.replace(spec, name="other")
+    assert linearize(other, q).spec.name == "other"

@@ -25,14 +25,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from platvib.errors import IllConditionedError, UnstableError
+from platvib.analysis.statespace import static_instability
+from platvib.errors import IllConditionedError
 
 __all__ = [
     "FAST_SPREAD",
     "RTOL",
     "damped_eigenvalues",
     "undamped_eigen",
-    "unstable_error",
 ]
 
 EPS = float(np.finfo(float).eps)
@@ -87,6 +87,7 @@ def undamped_eigen(
     k: np.ndarray,
     names: tuple[str, ...] = (),
     source: str | None = None,
+    gravity: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``K phi = w^2 M phi`` to relative accuracy over a wide spectrum.
 
@@ -95,6 +96,7 @@ def undamped_eigen(
         k: Stiffness matrix (symmetric).
         names: DOF names, for messages.
         source: Model file, for messages.
+        gravity: Whether K holds a gravity stiffness (for the message of an instability).
 
     Returns:
         ``(w2, phi)``: squared natural angular frequencies ascending [1/s^2], shapes with
@@ -153,7 +155,7 @@ def undamped_eigen(
     if not pd:
         # K is not positive definite to working precision: unstable if resolved, else refuse
         if w2s[0] < -10.0 * fac * abs(w2s[-1]):  # beyond the solver's absolute error
-            raise unstable_error(w2s[0], source)
+            raise static_instability(w2s[0], gravity=gravity, file=source)
         raise IllConditionedError(
             f"ill-conditioned: the stiffness matrix is singular to double precision "
             f"(smallest eigenvalue {w2s[0]:.3g} s^-2 against {w2s[-1]:.3g} s^-2, "
@@ -233,13 +235,3 @@ def damped_eigenvalues(w2: np.ndarray, ct: np.ndarray, source: str | None = None
             field="q",
         )
     return np.concatenate([lam_r[:s], lam_s[s:]])
-
-
-def unstable_error(w2_min: float, source: str | None) -> UnstableError:
-    """The one message of a statically unstable configuration."""
-    return UnstableError(
-        f"the configuration is statically unstable: K - omega^2 M has a negative eigenvalue "
-        f"{w2_min:.6g} s^-2 (gravity stiffness exceeds the springs)",
-        file=source,
-        field="q",
-    )

@@ -15,6 +15,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
+from platvib.analysis.statespace import first_order, near_real, static_instability
+from platvib.errors import UnstableError
+
+__all__ = [
+    "damped_eigen",
+    "damped_eigenvalues",
+    "damped_modes",
+    "dominant_dofs",
+    "Modes",
+    "modes",
+    "solve_matrices",
+    "static_sag",
+    "TWO_PI",
+    "undamped",
+]
 
 TWO_PI = 2.0 * math.pi
 
@@ -164,9 +179,7 @@ def undamped(
     linv, kt = reduced if reduced is not None else _reduce(lin)
     w2, y = np.linalg.eigh(kt)
     if w2.size and w2[0] <= 0:
-        from platvib.analysis.conditioning import unstable_error
-
-        raise unstable_error(w2[0], lin.spec.source)
+        raise _unstable(lin, w2[0])
     phi = linv.T @ y
     # a deterministic sign: largest component positive
     idx = np.argmax(np.abs(phi), axis=0)
@@ -181,40 +194,28 @@ def damped_eigenvalues(
     """Eigenvalues of the first-order system with ``Im >= 0``, ascending in ``Im`` [1/s]."""
     linv, kt = reduced if reduced is not None else _reduce(lin)
     ct = linv @ lin.C @ linv.T
-    n = lin.n
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, n:] = np.eye(n)
-    a[n:, :n] = -kt
-    a[n:, n:] = -ct
-    return _select(np.linalg.eigvals(a))
+    return _select(np.linalg.eigvals(first_order(None, ct, kt)))
 
 
 def damped_eigen(lin: LinearModel) -> tuple[np.ndarray, np.ndarray]:
     """Damped eigenvalues (as :func:`damped_eigenvalues`) and their displacement eigenvectors."""
     n = lin.n
-    minv = np.linalg.inv(lin.M)
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, n:] = np.eye(n)
-    a[n:, :n] = -minv @ lin.K
-    a[n:, n:] = -minv @ lin.C
-    lam, vec = np.linalg.eig(a)
+    lam, vec = np.linalg.eig(first_order(lin.M, lin.C, lin.K))
     keep = _select_index(lam)
     return lam[keep], vec[:n, keep]
 
 
 def _select_index(lam: np.ndarray) -> np.ndarray:
-    tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
-    keep = np.flatnonzero(lam.imag >= -tol)
     # a complex pair keeps its upper member only; real roots (overdamped) are all kept
-    real = np.abs(lam.imag[keep]) <= tol[keep]
-    keep = keep[(lam.imag[keep] > tol[keep]) | real]
+    real = near_real(lam)
+    keep = np.flatnonzero((lam.imag > 0) | real)
     order = np.lexsort((np.abs(lam[keep]), lam.imag[keep]))
     return keep[order]
 
 
 def _select(lam: np.ndarray) -> np.ndarray:
     out = lam[_select_index(lam)]
-    return out.real + 1j * np.where(np.abs(out.imag) <= 1e-9 * np.abs(out), 0.0, out.imag)
+    return out.real + 1j * np.where(near_real(out), 0.0, out.imag)
 
 
 def static_sag(lin: LinearModel, joints_only: bool = True) -> np.ndarray:
@@ -262,7 +263,7 @@ def modes(lin: LinearModel) -> Modes:
         damped_hz, zeta = (
             _pair_in_turn(lam)
             if wide  # the eigenvectors of the direct solve are not to be trusted there
-            else damped_modes(_first_order_modal(omega**2, phi, lin.C))
+            else damped_modes(first_order(None, phi.T @ lin.C @ phi, np.diag(omega**2)))
         )
     else:
         damped_hz, zeta = lam.imag / TWO_PI, -lam.real / np.abs(lam)
@@ -315,9 +316,8 @@ def damped_modes(a: np.ndarray, basis: np.ndarray | None = None) -> tuple[np.nda
     """
     n = a.shape[0] // 2
     lam, vec = np.linalg.eig(a)
-    tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
-    real = np.abs(lam.imag) <= tol
-    upper = lam[(lam.imag > tol) & ~real]
+    real = near_real(lam)
+    upper = lam[(lam.imag > 0) & ~real]
     fd = list(upper.imag / TWO_PI)
     zeta = list(-upper.real / np.abs(upper))
     wn = list(np.abs(upper))
@@ -369,7 +369,7 @@ def _lapack() -> tuple:
 
 def _solve_modes(lin: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """:func:`solve_matrices` of a linear model."""
-    return solve_matrices(lin.M, lin.K, lin.C, lin.free_names, lin.spec.source)
+    return solve_matrices(lin.M, lin.K, lin.C, lin.free_names, lin.spec.source, lin.gravity)
 
 
 def solve_matrices(
@@ -378,6 +378,7 @@ def solve_matrices(
     c: np.ndarray,
     names: tuple[str, ...] = (),
     source: str | None = None,
+    gravity: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """Natural angular frequencies, mass-normalised shapes and damped eigenvalues.
 
@@ -394,6 +395,7 @@ def solve_matrices(
         m, k, c: Free-DOF mass, stiffness and damping matrices.
         names: Free DOF names, for messages.
         source: Model file, for messages.
+        gravity: Whether K holds a gravity stiffness (names the cause of an instability).
 
     Returns:
         ``(omega, phi, lam, wide)``: ``lam`` the selected damped eigenvalues (as
@@ -412,7 +414,7 @@ def solve_matrices(
     w2, phi, info = sygvd(k, m)
     wide = info != 0 or not w2[0] > 0 or w2[-1] > cond.FAST_SPREAD * w2[0]
     if wide:
-        w2, phi = cond.undamped_eigen(m, k, names, source)
+        w2, phi = cond.undamped_eigen(m, k, names, source, gravity)
     # a deterministic sign: largest component positive
     cols, a, lwork = _workspace(n)
     signs = np.sign(phi[np.argmax(np.abs(phi), axis=0), cols])
@@ -423,22 +425,12 @@ def solve_matrices(
         a[n:, :n].flat[:: n + 1] = -w2
         a[n:, n:] = -ct
         wr, wi, _, _, info = geev(a, compute_vl=0, compute_vr=0, lwork=lwork, overwrite_a=1)
-        lam = np.linalg.eigvals(_first_order_modal(w2, phi, c)) if info != 0 else wr + 1j * wi
+        lam = np.linalg.eigvals(first_order(None, ct, np.diag(w2))) if info != 0 else wr + 1j * wi
         mag = np.abs(lam)
         wide = not mag.min() * cond.FAST_SPREAD >= mag.max()
     if wide:
         lam = cond.damped_eigenvalues(w2, ct, source)
     return np.sqrt(w2), phi, _select_fast(lam), wide
-
-
-def _first_order_modal(w2: np.ndarray, phi: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """``[[0, I], [-Omega^2, -Phi^T C Phi]]``."""
-    n = w2.size
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, n:] = np.eye(n)
-    a[n:, :n].flat[:: n + 1] = -w2
-    a[n:, n:] = -(phi.T @ c @ phi)
-    return a
 
 
 _WORK: dict[int, tuple[np.ndarray, np.ndarray, int]] = {}
@@ -474,12 +466,11 @@ def _select_fast(lam: np.ndarray) -> np.ndarray:
     """:func:`_select` with fewer temporaries: the same roots kept, ordered by ``Im`` then
     ``|lambda|`` with near-real roots counted as ``Im = 0`` (as :mod:`~platvib.analysis.batch`
     does)."""
-    tol = 1e-9 * np.maximum(np.abs(lam), 1e-300)
-    imag = lam.imag
-    real = np.abs(imag) <= tol
-    if not real.any():  # n complex pairs (the usual case): their upper members
-        out = lam[imag > 0]
-        return out[np.lexsort((np.abs(out), out.imag))]
-    keep = (imag > tol) | real
+    real = near_real(lam)
+    keep = (lam.imag > 0) | real
     out = np.where(real, lam.real + 0j, lam)[keep]
     return out[np.lexsort((np.abs(out), out.imag))]
+
+
+def _unstable(lin: LinearModel, w2_min: float) -> UnstableError:
+    return static_instability(w2_min, gravity=lin.gravity, file=lin.spec.source)
