@@ -55,7 +55,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from platvib.analysis.modes import damped_modes
+from platvib.analysis.conditioning import wide_rows
+from platvib.analysis.modes import damped_modes, select_rows
 from platvib.errors import ArgumentError
 from platvib.model.spec import ModelSpec
 
@@ -483,7 +484,7 @@ class BatchEngine:
                 else:
                     lam = np.linalg.eigvals(a)
                 if "zeta" in fields:
-                    sel = _select_damped(lam, n)
+                    sel = select_rows(lam, n)
                     zeta = -sel.real / np.abs(sel)
                     # a row with real roots has an overdamped mode: one entry per mode, as modes()
                     for row in np.flatnonzero(np.any(sel.imag == 0, axis=1) & ~unstable):
@@ -505,9 +506,11 @@ class BatchEngine:
                 peak_hz[unstable] = np.nan
                 out["peak_ee_z"] = peak
                 out["peak_ee_z_hz"] = peak_hz
-            self._redo_wide(
-                q, fields, out, w2, lam if "zeta" in fields or "peak" in fields else None
-            )
+            # rows too wide for one direct solve: again one by one, by modes() (never NaN)
+            rows = wide_rows(w2, lam if "zeta" in fields or "peak" in fields else None)
+            for name, values in self._evaluate_pinocchio(q[rows], fields).items():
+                if name in out and name not in self.joint_names:
+                    out[name][rows] = values
         if "sag" in fields:  # the design's J K_joint^-1 g: the arm joints deflect, nothing else
             gl = mats.gravity_load[:, fi]
             arm = self.free_idx >= mats.K_spring.shape[1] - len(self.spec.joints)
@@ -515,25 +518,6 @@ class BatchEngine:
             sag = np.einsum("nai,ni->na", mats.tool_jacobian[:, :, fi], dq)
             out["sag_m"] = np.linalg.norm(sag, axis=1)
         return out
-
-    def _redo_wide(self, q, fields, out, w2, lam) -> None:
-        """Rows whose spectrum is too wide for one direct solve, or not positive: solved again
-        one by one by :func:`platvib.analysis.modes.modes` (which resolves them to relative
-        accuracy, says ``unstable`` only of a resolved negative eigenvalue, or refuses with
-        :class:`~platvib.errors.IllConditionedError`), so that no row is silently wrong."""
-        from platvib.analysis.conditioning import FAST_SPREAD
-
-        wide = ~(w2[:, 0] > 0) | (w2[:, -1] > FAST_SPREAD * w2[:, 0])
-        if lam is not None and lam.shape[1]:
-            mag = np.abs(lam)
-            wide |= ~(mag.min(axis=1) * FAST_SPREAD >= mag.max(axis=1))
-        rows = np.flatnonzero(wide)
-        if rows.size == 0:
-            return
-        redo = self._evaluate_pinocchio(q[rows], fields)
-        for name, values in redo.items():
-            if name in out and name not in self.joint_names:
-                out[name][rows] = values
 
     def _input_vectors(self, mats: BatchMatrices):
         """``b_m, b_c, b_k`` (N, n) and the tool's direct term on ee_z (N,)."""
@@ -835,22 +819,6 @@ def _any_close(vals: np.ndarray, r2: float) -> np.ndarray:
     i, j = np.triu_indices(vals.shape[1], 1)  # every pair once; squared moduli, no sqrt
     dist2 = (re[:, i] - re[:, j]) ** 2 + (im[:, i] - im[:, j]) ** 2
     return np.any(dist2 < r2 * np.maximum(mag2[:, i], mag2[:, j]), axis=1)
-
-
-def _select_damped(lam: np.ndarray, n: int) -> np.ndarray:
-    """The first n damped eigenvalues per row, by the rule of ``modes._select``.
-
-    Keep ``Im >= 0`` (the upper member of each complex pair, every real root), order by
-    ``Im`` then ``|lambda|``.
-    """
-    mag = np.abs(lam)
-    tol = 1e-9 * np.maximum(mag, 1e-300)
-    real = np.abs(lam.imag) <= tol
-    keep = (lam.imag > tol) | real
-    key_im = np.where(keep, np.where(real, 0.0, lam.imag), np.inf)
-    order = np.lexsort((mag, key_im), axis=-1)[:, :n]
-    sel = np.take_along_axis(lam, order, axis=1)
-    return np.where(np.take_along_axis(real, order, axis=1), sel.real + 0j, sel)
 
 
 def evaluate(

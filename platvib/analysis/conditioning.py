@@ -33,6 +33,7 @@ __all__ = [
     "RTOL",
     "damped_eigenvalues",
     "undamped_eigen",
+    "wide_rows",
 ]
 
 EPS = float(np.finfo(float).eps)
@@ -42,6 +43,25 @@ EPS = float(np.finfo(float).eps)
 FAST_SPREAD = 1e6
 #: Largest estimated relative error of an eigenvalue that is returned (else a refusal).
 RTOL = 1e-8
+
+
+def wide_rows(w2: np.ndarray, lam: np.ndarray | None = None) -> np.ndarray:
+    """Rows of a batch whose spectrum one direct solve does not resolve (or not positive).
+
+    Args:
+        w2: Squared natural angular frequencies per row, ascending, ``(N, n)`` [1/s^2].
+        lam: First-order eigenvalues per row ``(N, 2n)``, or None.
+
+    Returns:
+        Their indices: ``w2_min <= 0`` or a spread above :data:`FAST_SPREAD`.
+    """
+    if w2.shape[1] == 0:
+        return np.zeros(0, dtype=int)
+    wide = ~(w2[:, 0] > 0) | (w2[:, -1] > FAST_SPREAD * w2[:, 0])
+    if lam is not None and lam.shape[1]:
+        mag = np.abs(lam)
+        wide |= ~(mag.min(axis=1) * FAST_SPREAD >= mag.max(axis=1))
+    return np.flatnonzero(wide)
 
 
 def _error_factor(n: int) -> float:
@@ -112,47 +132,14 @@ def undamped_eigen(
     n = m.shape[0]
     names = names or tuple(f"dof{i + 1}" for i in range(n))
     fac = _error_factor(n)
-    m_diag = np.diag(m).copy()
-    if not np.all(m_diag > 0) or not np.all(np.isfinite(m)):
-        bad = [names[i] for i in np.flatnonzero(~(m_diag > 0))]
-        raise IllConditionedError(
-            f"ill-conditioned: the mass matrix is singular: {', '.join(bad) or 'a DOF'} "
-            "moves no mass or inertia",
-            file=source,
-            field="q",
-        )
-    d = 1.0 / np.sqrt(m_diag)
-    ms = m * d[:, None] * d[None, :]
-    ks = k * d[:, None] * d[None, :]
-    ms = 0.5 * (ms + ms.T)
-    ks = 0.5 * (ks + ks.T)
-    _, info_m = lapack.dpotrf(ms)
-    m_eig = np.linalg.eigvalsh(ms)
-    if info_m != 0 or fac * m_eig[-1] > RTOL * m_eig[0]:
-        ratio = m_eig[-1] / m_eig[0] if m_eig[0] > 0 else np.inf
-        null = np.linalg.eigh(ms)[1][:, 0]
-        who = [names[i] for i in np.flatnonzero(np.abs(null) > 0.3)]
-        raise IllConditionedError(
-            f"ill-conditioned: the mass matrix is singular to double precision (its scaled "
-            f"eigenvalues span ratio {_ratio_text(ratio)}; the motion {'+'.join(who)} moves "
-            "almost no mass: massless links on coaxial joints?)",
-            file=source,
-            field="q",
-        )
+    d, ms, ks, cond_m = _scaled_by_mass(m, k, names, source)
     w2s, ys, info = lapack.dsygvd(ks, ms)
     if info != 0:
         raise IllConditionedError(
             "ill-conditioned: the eigensolver did not converge", file=source, field="q"
         )
-    k_diag = np.diag(ks)
-    pd = bool(np.all(k_diag > 0))
-    if pd:
-        e = 1.0 / np.sqrt(k_diag)
-        kss = ks * e[:, None] * e[None, :]
-        _, info_k = lapack.dpotrf(kss)
-        k_eig = np.linalg.eigvalsh(kss)
-        pd = info_k == 0 and k_eig[0] > 0
-    if not pd:
+    cond_k = _stiffness_condition(ks)
+    if cond_k is None:
         # K is not positive definite to working precision: unstable if resolved, else refuse
         if w2s[0] < -10.0 * fac * abs(w2s[-1]):  # beyond the solver's absolute error
             raise static_instability(w2s[0], gravity=gravity, file=source)
@@ -174,7 +161,6 @@ def undamped_eigen(
         w2f = np.where(mu > 0, 1.0 / mu, np.inf)  # ascending
     zf = zs[:, ::-1] * np.sqrt(np.where(mu > 0, w2f, 0.0))[None, :]  # z^T Ms z = 1
     # errors: eps * spread on each side, times the condition of the scaled matrix it inverts
-    cond_m, cond_k = m_eig[-1] / m_eig[0], k_eig[-1] / k_eig[0]
     s, spread = _split(w2f, w2s, np.arange(n + 1), cond_k, cond_m)
     if fac * spread > RTOL:
         raise IllConditionedError(
@@ -187,6 +173,64 @@ def undamped_eigen(
     w2 = np.concatenate([w2f[:s], w2s[s:]])
     y = np.concatenate([zf[:, :s], ys[:, s:]], axis=1)
     return w2, y * d[:, None]
+
+
+def _scaled_by_mass(
+    m: np.ndarray, k: np.ndarray, names: tuple[str, ...], source: str | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """``D = diag(M)^-1/2``, ``D M D``, ``D K D`` and the condition number of ``D M D``.
+
+    Raises:
+        IllConditionedError: M is singular (a DOF that moves no mass, or two DOFs that move
+            the same), or so near it that the reduction loses more than :data:`RTOL`.
+    """
+    from scipy.linalg import lapack
+
+    m_diag = np.diag(m).copy()
+    if not np.all(m_diag > 0) or not np.all(np.isfinite(m)):
+        bad = [names[i] for i in np.flatnonzero(~(m_diag > 0))]
+        raise IllConditionedError(
+            f"ill-conditioned: the mass matrix is singular: {', '.join(bad) or 'a DOF'} "
+            "moves no mass or inertia",
+            file=source,
+            field="q",
+        )
+    d = 1.0 / np.sqrt(m_diag)
+    ms = m * d[:, None] * d[None, :]
+    ks = k * d[:, None] * d[None, :]
+    ms = 0.5 * (ms + ms.T)
+    ks = 0.5 * (ks + ks.T)
+    _, info = lapack.dpotrf(ms)
+    m_eig = np.linalg.eigvalsh(ms)
+    if info != 0 or _error_factor(m.shape[0]) * m_eig[-1] > RTOL * m_eig[0]:
+        ratio = m_eig[-1] / m_eig[0] if m_eig[0] > 0 else np.inf
+        null = np.linalg.eigh(ms)[1][:, 0]
+        who = [names[i] for i in np.flatnonzero(np.abs(null) > 0.3)]
+        raise IllConditionedError(
+            f"ill-conditioned: the mass matrix is singular to double precision (its scaled "
+            f"eigenvalues span ratio {_ratio_text(ratio)}; the motion {'+'.join(who)} moves "
+            "almost no mass: massless links on coaxial joints?)",
+            file=source,
+            field="q",
+        )
+    return d, ms, ks, float(m_eig[-1] / m_eig[0])
+
+
+def _stiffness_condition(ks: np.ndarray) -> float | None:
+    """Condition number of K scaled by its own diagonal, or None if K is not positive
+    definite (a Cholesky factorisation decides: it is invariant to that scaling)."""
+    from scipy.linalg import lapack
+
+    k_diag = np.diag(ks)
+    if not np.all(k_diag > 0):
+        return None
+    e = 1.0 / np.sqrt(k_diag)
+    kss = ks * e[:, None] * e[None, :]
+    _, info = lapack.dpotrf(kss)
+    k_eig = np.linalg.eigvalsh(kss)
+    if info != 0 or not k_eig[0] > 0:
+        return None
+    return float(k_eig[-1] / k_eig[0])
 
 
 def damped_eigenvalues(w2: np.ndarray, ct: np.ndarray, source: str | None = None) -> np.ndarray:

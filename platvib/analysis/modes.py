@@ -25,6 +25,7 @@ __all__ = [
     "dominant_dofs",
     "Modes",
     "modes",
+    "select_rows",
     "solve_matrices",
     "static_sag",
     "TWO_PI",
@@ -216,6 +217,21 @@ def _select_index(lam: np.ndarray) -> np.ndarray:
 def _select(lam: np.ndarray) -> np.ndarray:
     out = lam[_select_index(lam)]
     return out.real + 1j * np.where(near_real(out), 0.0, out.imag)
+
+
+def select_rows(lam: np.ndarray, n: int) -> np.ndarray:
+    """:func:`_select` per row of a stack ``(N, 2n)``: the first n kept, near-real ones real.
+
+    Keep ``Im >= 0`` (the upper member of each complex pair, every real root), order by
+    ``Im`` then ``|lambda|``.
+    """
+    mag = np.abs(lam)
+    real = near_real(lam)
+    keep = (lam.imag > 0) | real
+    key_im = np.where(keep, np.where(real, 0.0, lam.imag), np.inf)
+    order = np.lexsort((mag, key_im), axis=-1)[:, :n]
+    sel = np.take_along_axis(lam, order, axis=1)
+    return np.where(np.take_along_axis(real, order, axis=1), sel.real + 0j, sel)
 
 
 def static_sag(lin: LinearModel, joints_only: bool = True) -> np.ndarray:

@@ -42,11 +42,11 @@ def _auto_scale(modes, index: int) -> float:
 _VIEWS = (("side view (x-z)", 2, "z [m]"), ("top view (x-y)", 1, "y [m]"))
 
 
-def _box(ax, centre, size, v: int = 2, **kw) -> None:
+def _box(plot, centre, size, v: int = 2, **kw) -> None:
     """A box outline of half sizes ``size`` around ``centre`` in the x-(axis v) view."""
     cx, cz = centre[0], centre[v]
     hx, hz = size
-    ax.plot(
+    plot(
         [cx - hx, cx + hx, cx + hx, cx - hx, cx - hx],
         [cz - hz, cz - hz, cz + hz, cz + hz, cz - hz],
         **kw,
@@ -60,19 +60,44 @@ def _reach(names, pts) -> float:
 
 
 def _draw(
-    ax, names, pts, reach: float, *, style: str, color, label: str | None, alpha=1.0, v: int = 2
-) -> None:
-    """One view (x horizontal, z (v=2) or y (v=1) vertical): boxes, arm, tool (star)."""
+    ax,
+    names,
+    pts,
+    reach: float,
+    *,
+    style: str,
+    color,
+    label: str | None,
+    alpha=1.0,
+    v: int = 2,
+    lines: list | None = None,
+) -> list:
+    """One view (x horizontal, z (v=2) or y (v=1) vertical): boxes, arm, tool (star).
+
+    Returns the lines drawn; given ``lines`` (from an earlier call on the same view), only
+    their data are replaced (an animation frame redraws nothing else).
+    """
+    drawn: list = []
+    reuse = iter(lines) if lines is not None else None
+
+    def plot(x, y, **kw):
+        if reuse is None:
+            drawn.extend(ax.plot(x, y, **kw))
+        else:
+            line = next(reuse)
+            line.set_data(x, y)
+            drawn.append(line)
+
     plat = list(names).index("z_s")
     top = v == 1  # boxes as footprints in the top view
     # platform box, unsprung box, ground
     size = (0.35 * reach, (0.25 if top else 0.06) * reach)
-    _box(ax, pts[plat], size, v, color=color, ls=style, alpha=alpha, lw=1.2)
+    _box(plot, pts[plat], size, v, color=color, ls=style, alpha=alpha, lw=1.2)
     if "z_u" in names:
         iu = list(names).index("z_u")
         size = (0.3 * reach, (0.22 if top else 0.03) * reach)
-        _box(ax, pts[iu], size, v, color=color, ls=style, alpha=alpha, lw=1.0)
-        ax.plot(
+        _box(plot, pts[iu], size, v, color=color, ls=style, alpha=alpha, lw=1.0)
+        plot(
             [pts[iu][0], pts[plat][0]],
             [pts[iu][v], pts[plat][v]],
             color=color,
@@ -80,7 +105,7 @@ def _draw(
             alpha=alpha,
         )
     arm = pts[plat:]
-    ax.plot(
+    plot(
         arm[:, 0],
         arm[:, v],
         ls=style,
@@ -91,7 +116,8 @@ def _draw(
         lw=2.0,
         label=label,
     )
-    ax.plot(arm[-1, 0], arm[-1, v], marker="*", ms=10, color=color, alpha=alpha, ls="none")
+    plot([arm[-1, 0]], [arm[-1, v]], marker="*", ms=10, color=color, alpha=alpha, ls="none")
+    return drawn
 
 
 def mode_shapes(
@@ -192,26 +218,32 @@ def animate_mode(
     fig.suptitle(f"{lin.spec.name} ({lin.variant}) mode {index + 1}: {freq:.2f} Hz")
     pad = 0.45 * max(float(np.ptp(allpts, axis=0).max()), 0.3)
 
+    moving = []  # per view, the lines of the moved figure: each frame replaces their data
+    for ax, (view, v, ylabel) in zip(axes[0], _VIEWS):
+        _draw(ax, names, rest, reach, style="--", color="0.6", label="at rest", v=v)
+        moving.append(
+            _draw(ax, names, shapes[0], reach, style="-", color="C3", label=f"mode x {s:.3g}", v=v)
+        )
+        ax.set_xlim(allpts[:, 0].min() - pad, allpts[:, 0].max() + pad)
+        if v == 2:
+            ax.axhline(0.0, color="k", lw=0.6)
+            ax.set_ylim(min(allpts[:, 2].min(), 0.0) - 0.2 * pad, allpts[:, 2].max() + 0.2 * pad)
+        else:
+            ax.set_ylim(allpts[:, 1].min() - pad, allpts[:, 1].max() + pad)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="x-small")
+        ax.set_title(view)
+
     def draw(k):
-        for ax, (view, v, ylabel) in zip(axes[0], _VIEWS):
-            ax.clear()
-            _draw(ax, names, rest, reach, style="--", color="0.6", label="at rest", v=v)
-            _draw(ax, names, shapes[k], reach, style="-", color="C3", label=f"mode x {s:.3g}", v=v)
-            ax.set_xlim(allpts[:, 0].min() - pad, allpts[:, 0].max() + pad)
-            if v == 2:
-                ax.axhline(0.0, color="k", lw=0.6)
-                ax.set_ylim(
-                    min(allpts[:, 2].min(), 0.0) - 0.2 * pad, allpts[:, 2].max() + 0.2 * pad
-                )
-            else:
-                ax.set_ylim(allpts[:, 1].min() - pad, allpts[:, 1].max() + pad)
-            ax.set_aspect("equal", adjustable="box")
-            ax.set_xlabel("x [m]")
-            ax.set_ylabel(ylabel)
-            ax.grid(True, alpha=0.3)
-            ax.legend(loc="upper right", fontsize="x-small")
-            ax.set_title(view)
-        return []
+        out = []
+        for ax, (_, v, _), lines in zip(axes[0], _VIEWS, moving):
+            out += _draw(
+                ax, names, shapes[k], reach, style="-", color="C3", label=None, v=v, lines=lines
+            )
+        return out
 
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
     if path is not None:
