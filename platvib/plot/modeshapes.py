@@ -205,7 +205,7 @@ def animate_mode(
     from pathlib import Path
 
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.animation import FuncAnimation
 
     lin = modes.linear
     s = scale if scale is not None else _auto_scale(modes, index)
@@ -249,6 +249,29 @@ def animate_mode(
     if path is not None:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        anim.save(str(path), writer=PillowWriter(fps=fps), dpi=80)
+        _save_gif(fig, [line for lines in moving for line in lines], draw, frames, fps, path)
         plt.close(fig)
     return anim
+
+
+def _save_gif(fig, moving: list, draw, frames: int, fps: int, path, dpi: int = 80) -> None:
+    """The frames as a GIF (what ``FuncAnimation.save`` with ``PillowWriter`` writes), with
+    the still part (axes, text, the figure at rest) rendered once: each frame restores it
+    and draws only the moving lines (text layout was most of the time of every frame)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    canvas = FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    for line in moving:
+        line.set_animated(True)  # left out of the background
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in range(frames):
+        canvas.restore_region(background)
+        for line in draw(k):
+            line.axes.draw_artist(line)
+        rgba = np.asarray(canvas.buffer_rgba())
+        images.append(Image.fromarray(rgba[..., :3].copy(), "RGB"))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
