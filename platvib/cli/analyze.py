@@ -9,7 +9,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import (
+    add_frequency_args,
+    add_model_args,
+    check_linear,
+    emit_json,
+    info,
+    load,
+)
 
 
 def register(sub) -> None:
@@ -25,9 +32,7 @@ def register(sub) -> None:
         metavar="DIR",
         help="output directory (default: platvib-out/)",
     )
-    p.add_argument("--fmin", type=float, default=1.0, help="lowest frequency [Hz] (default 1)")
-    p.add_argument("--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)")
-    p.add_argument("--points", type=int, default=100, help="number of frequencies (default 100)")
+    add_frequency_args(p, log=None)
     p.add_argument(
         "--arm",
         metavar="NAMES",
@@ -252,6 +257,9 @@ def run(args) -> int:
     if getattr(args, "arm", None):
         return _run_arms(args)
     spec, q = load(args)
+    from platvib.analysis.linear import linearize
+
+    check_linear(args, linearize(spec, q))
     summary = analyze(
         spec, q, out=args.out, fmin_hz=args.fmin, fmax_hz=args.fmax, points=args.points
     )

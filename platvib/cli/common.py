@@ -1,4 +1,8 @@
-"""Shared argument handling of the commands (light: imports nothing heavy)."""
+"""Shared argument handling of the commands (light: imports nothing heavy).
+
+Also the commands' sanity warnings: :func:`warn` prints one line on stderr and keeps it, and
+:func:`emit_json` adds every kept line to the document's ``warnings`` list.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,22 @@ import sys
 from typing import Any
 
 from platvib.errors import ArgumentError, ConfigurationError
+
+__all__ = [
+    "add_frequency_args",
+    "add_json_arg",
+    "add_model_args",
+    "check_linear",
+    "emit_json",
+    "info",
+    "load",
+    "parse_floats",
+    "warn",
+    "warnings_said",
+]
+
+#: Warnings said by this process's command, in order (each printed once on stderr).
+_WARNINGS: list[str] = []
 
 
 def add_model_args(parser: argparse.ArgumentParser, *, model: bool = True) -> None:
@@ -47,6 +67,31 @@ def add_json_arg(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_frequency_args(
+    parser: argparse.ArgumentParser,
+    *,
+    points: int = 100,
+    log: bool | None = False,
+    what: str = "number of frequencies",
+) -> None:
+    """The frequency-grid flags: ``--fmin``, ``--fmax``, ``--points`` and (optionally) ``--log``.
+
+    Args:
+        parser: The command's parser (or argument group).
+        points: Default of ``--points``.
+        log: Default grid spacing when a ``--log`` flag is offered (False: linear), or None
+            for no ``--log`` flag (the command chooses its own spacing).
+        what: What ``--points`` counts, for the help text.
+    """
+    parser.add_argument("--fmin", type=float, default=1.0, help="lowest frequency [Hz] (default 1)")
+    parser.add_argument(
+        "--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)"
+    )
+    parser.add_argument("--points", type=int, default=points, help=f"{what} (default {points})")
+    if log is not None:
+        parser.add_argument("--log", action="store_true", help="logarithmic frequency grid")
+
+
 def parse_floats(text: str, field: str) -> list[float]:
     """Comma-separated numbers, all finite."""
     try:
@@ -77,11 +122,53 @@ def load(args: argparse.Namespace):
         spec = spec.rigid()
     if getattr(args, "no_gravity", False):
         spec = spec.without_gravity()
+    from platvib.analysis.sanity import model_warnings
+
+    for line in model_warnings(spec, q_arm):
+        warn(args, line)
     return spec, q_arm
 
 
+def check_linear(args: argparse.Namespace, lin) -> None:
+    """Say what is implausible about a linear model (:mod:`platvib.analysis.sanity`).
+
+    Args:
+        args: The command's arguments (for the command name).
+        lin: The linear model the command analyses.
+    """
+    from platvib.analysis.sanity import linear_warnings
+
+    for line in linear_warnings(lin):
+        warn(args, line)
+
+
+def warn(args: argparse.Namespace, text: str) -> None:
+    """One warning line on stderr (``platvib CMD: warning: ...``), kept for the JSON.
+
+    Args:
+        args: The command's arguments (for the command name).
+        text: The warning, one line: what is odd and the likely cause.
+    """
+    if text in _WARNINGS:
+        return
+    _WARNINGS.append(text)
+    command = getattr(args, "command", None) or "platvib"
+    sys.stderr.write(f"platvib {command}: warning: {text}\n")
+
+
+def warnings_said() -> list[str]:
+    """The warnings said so far by this process (see :func:`warn`)."""
+    return list(_WARNINGS)
+
+
 def emit_json(doc: Any) -> None:
-    """Print one JSON document on stdout (NaN and inf become null)."""
+    """Print one JSON document on stdout (NaN and inf become null).
+
+    A dict gets the ``warnings`` list: its own entries, then every line :func:`warn` said.
+    """
+    if isinstance(doc, dict):
+        said = [w for w in _WARNINGS if w not in doc.get("warnings", [])]
+        doc = {**doc, "warnings": [*doc.get("warnings", []), *said]}
     sys.stdout.write(json.dumps(_clean(doc), indent=None, allow_nan=False))
     sys.stdout.write("\n")
 

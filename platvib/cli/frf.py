@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import (
+    add_frequency_args,
+    add_model_args,
+    check_linear,
+    emit_json,
+    info,
+    load,
+)
 
 
 def register(sub) -> None:
@@ -13,10 +20,7 @@ def register(sub) -> None:
     p.add_argument(
         "--output", default="ee_z", help="a DOF name or ee_x, ee_y, ee_z (default: ee_z)"
     )
-    p.add_argument("--fmin", type=float, default=1.0, help="lowest frequency [Hz] (default 1)")
-    p.add_argument("--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)")
-    p.add_argument("--points", type=int, default=100, help="number of frequencies (default 100)")
-    p.add_argument("--log", action="store_true", help="logarithmic frequency grid")
+    add_frequency_args(p)
     p.add_argument(
         "--input",
         default=None,
@@ -57,6 +61,7 @@ def run(args) -> int:
     spec, q = load(args)
     freq = frequency_grid(args.fmin, args.fmax, args.points, args.log)
     lin = linearize(spec, q)
+    check_linear(args, lin)
     which = _input_choice(args)
     rms = _rms(args, lin, which) if args.iso_class else None
     if which == "travelling" and args.track_coherence not in (None, 1.0):

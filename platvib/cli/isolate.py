@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_frequency_args, add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -52,11 +52,7 @@ def register(sub) -> None:
         metavar="G",
         help="left-right track correlation in [0, 1] of the travelling profile (default 0)",
     )
-    o.add_argument("--fmin", type=float, default=1.0, help="lowest frequency [Hz] (default 1)")
-    o.add_argument("--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)")
-    o.add_argument(
-        "--points", type=int, default=200, help="frequencies of the peak search (default 200)"
-    )
+    add_frequency_args(o, points=200, log=None, what="frequencies of the peak search")
     o.add_argument("--linear", action="store_true", help="linear frequency grid (default: log)")
     o.add_argument("--iso-class", default="C", help="ISO 8608 floor class A-H (default C)")
     o.add_argument("--speed", type=float, default=1.0, help="travel speed [m/s] (default 1.0)")

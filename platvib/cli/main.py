@@ -32,6 +32,11 @@ class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line on stderr and exit status 2."""
 
     def error(self, message: str):  # type: ignore[override]
+        if "expected one argument" in message:
+            flag = message.split(":")[0].replace("argument", "").strip().split("/")[-1]
+            message += (
+                f" (a value that starts with '-' must be joined to its flag: write {flag}=-0.1,...)"
+            )
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         sys.exit(2)
 
@@ -62,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    from platvib.cli.common import _WARNINGS
+
+    _WARNINGS.clear()  # one command per call (tests call main() many times in one process)
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

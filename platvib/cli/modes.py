@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_model_args, check_linear, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -55,7 +55,9 @@ def run(args) -> int:
     from platvib.analysis.modes import modes
 
     spec, q = load(args)
-    result = modes(linearize(spec, q))
+    lin = linearize(spec, q)
+    check_linear(args, lin)
+    result = modes(lin)
     if args.plot:
         from platvib.plot import mode_shapes
 

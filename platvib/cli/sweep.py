@@ -7,7 +7,7 @@ local processes, ``--scheduler ADDRESS`` a Dask distributed cluster.
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_frequency_args, add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -39,9 +39,7 @@ def register(sub) -> None:
         metavar="F,..",
         help="columns to compute among f,zeta,mass,peak,sag (default all)",
     )
-    p.add_argument("--fmin", type=float, default=1.0, help="peak search: lowest frequency [Hz]")
-    p.add_argument("--fmax", type=float, default=100.0, help="peak search: highest frequency [Hz]")
-    p.add_argument("--points", type=int, default=100, help="peak search: frequencies (default 100)")
+    add_frequency_args(p, log=None, what="peak search: frequencies")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--chunk", type=int, metavar="N", help="configurations per part file")
     p.add_argument("--resume", action="store_true", help="continue the sweep in DIR")

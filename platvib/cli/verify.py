@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_frequency_args, add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -29,10 +29,7 @@ def register(sub) -> None:
         metavar="NAME",
         help="output to check, repeatable (default: the last joint and ee_z)",
     )
-    p.add_argument("--fmin", type=float, default=1.0, help="lowest frequency [Hz] (default 1)")
-    p.add_argument("--fmax", type=float, default=100.0, help="highest frequency [Hz] (default 100)")
-    p.add_argument("--points", type=int, default=100, help="number of frequencies (default 100)")
-    p.add_argument("--log", action="store_true", help="logarithmic frequency grid")
+    add_frequency_args(p)
     p.add_argument(
         "--amplitude",
         type=float,
