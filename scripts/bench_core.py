@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Benchmark of the core (issue 2, "Speed"): figures and ratios measured side by side.
+"""Benchmark of the core: figures and ratios measured side by side.
 
 1. Modes at one configuration, in-process: :func:`platvib.analysis.modes.modes` (natural
    frequencies, shapes, damped eigenvalues, participation) against the reference path

@@ -218,7 +218,6 @@ PENDING_SIZE = {
     "platvib/analysis/batch.py": 848,
     "platvib/analysis/batch.py:_soa": 93,
     "platvib/analysis/batch.py:_peak": 119,
-    "platvib/analysis/excitation.py:response_statistics": 112,
     "platvib/apps/estimation.py": 1749,
     "platvib/apps/estimation.py:estimate": 118,
     "platvib/apps/estimation.py:joint_estimate": 113,

@@ -176,7 +176,7 @@ def random_chain(rng, n_links: int, *, isolator: bool, tyre: bool = False) -> Mo
     links = []
     for i in range(n_links):
         prismatic = bool(rng.random() < 0.4)
-        ratio = rng.random() < 0.7  # damping ratio (the design's rule) or absolute damping
+        ratio = rng.random() < 0.7  # damping ratio (the damping rule) or absolute damping
         links.append(
             Link(
                 name=f"{'d' if prismatic else 'theta'}{i + 1}",

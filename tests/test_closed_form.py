@@ -252,7 +252,7 @@ MU, MPLAT, MA = 35.0, 220.0, 4.0  # unsprung, platform, arm [kg]
 KS, KT, CT, ZETA_S = 1.2e5, 9.0e5, 150.0, 0.25  # isolator, tyre [N/m, N s/m], isolator zeta
 IZ, KA = 0.02, 2.0e4  # arm inertia about its vertical axis [kg m^2], arm stiffness [N m/rad]
 MS = MPLAT + MA  # sprung mass
-CS = 2 * ZETA_S * math.sqrt(KS * MS)  # the design's rule with M[z_s, z_s] = MS
+CS = 2 * ZETA_S * math.sqrt(KS * MS)  # the damping rule with M[z_s, z_s] = MS
 
 
 def _quarter_car():

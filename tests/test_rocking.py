@@ -1,4 +1,4 @@
-"""Rocking platform (issue 5): heave, pitch and roll on isolator mounts, input per wheel.
+"""Rocking platform: heave, pitch and roll on isolator mounts, input per wheel.
 
 Closed-form cases first (half car, four symmetric mounts, two-body pitch on tyres, static
 sag), then the heave model against the core's numbers, then internal consistency (wheel

@@ -6,7 +6,7 @@ that URDF. The URDF's base frame is rotated by pi about z from the D-H base fram
 its link frames differ from the D-H frames by constant transforms: both are found
 numerically here, and checked to be constant over random configurations. The URDF's
 own inertias are used on both sides (its wrist inertias are not physical figures, see
-the design's known traps, but they are the same numbers on both sides).
+known traps of that file, but they are the same numbers on both sides).
 """
 
 from __future__ import annotations

@@ -128,7 +128,11 @@ class ISO8608PSD:
         return f"ISO 8608 class {self.road_class} at {self.speed:g} m/s"
 
     def spatial(self, n: np.ndarray) -> np.ndarray:
-        """Spatial PSD ``G_d(n)`` [m^3] at spatial frequencies n [cycles/m]."""
+        """Spatial PSD ``G_d(n)`` [m^3] at spatial frequencies n [cycles/m].
+
+        Args:
+            n: Spatial frequencies [cycles/m], > 0.
+        """
         return self.gd_n0 * (np.asarray(n, dtype=float) / ISO_N0) ** (-self.waviness)
 
     def __call__(self, frequency_hz: np.ndarray) -> np.ndarray:
@@ -143,10 +147,17 @@ class ISO8608PSD:
         1 m/s a 1-100 Hz band is 1-100 cycles/m, far beyond it: the power law is then an
         extrapolation to short wavelengths, and a tyre's enveloping of them is not modelled.
         :meth:`classified_fraction` says how much of a band lies in the classified range.
+
+        Args:
+            band_hz: ``(f_lo, f_hi)`` [Hz].
         """
 
     def classified_fraction(self, band_hz: tuple[float, float]) -> float:
-        """Share (in log frequency) of a band whose spatial frequency ISO 8608 classifies."""
+        """Share (in log frequency) of a band whose spatial frequency ISO 8608 classifies.
+
+        Args:
+            band_hz: ``(f_lo, f_hi)`` [Hz].
+        """
         lo, hi = (math.log(f / self.speed) for f in band_hz)
         a, b = (math.log(n) for n in ISO_CLASSIFIED_N)
         return max(0.0, min(hi, b) - max(lo, a)) / (hi - lo)
@@ -175,7 +186,11 @@ class WhitePSD:
         return np.full(np.shape(frequency_hz), self.level, dtype=float)
 
     def check_band(self, band_hz: tuple[float, float]) -> None:
-        """Every band is valid."""
+        """Every band is valid.
+
+        Args:
+            band_hz: ``(f_lo, f_hi)`` [Hz].
+        """
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,7 +244,11 @@ class TabulatedPSD:
         return np.interp(fc, self.frequency_hz, self.psd)
 
     def check_band(self, band_hz: tuple[float, float]) -> None:
-        """Raise DataError unless the band lies inside the table."""
+        """Raise DataError unless the band lies inside the table.
+
+        Args:
+            band_hz: ``(f_lo, f_hi)`` [Hz].
+        """
         self(np.asarray(band_hz, dtype=float))
 
 
@@ -239,6 +258,10 @@ GroundPSD = ISO8608PSD | WhitePSD | TabulatedPSD
 def iso8608(road_class: str, speed: float = 1.0) -> ISO8608PSD:
     """The ISO 8608 ground of a class (A-H) at a travel speed [m/s].
 
+    Args:
+        road_class: ISO 8608 class, ``A`` (smoothest) to ``H``.
+        speed: Travel speed [m/s].
+
     Raises:
         ArgumentError: unknown class, or a speed that is not > 0.
     """
@@ -246,7 +269,11 @@ def iso8608(road_class: str, speed: float = 1.0) -> ISO8608PSD:
 
 
 def white(level: float = 1e-6) -> WhitePSD:
-    """A white ground PSD [m^2/Hz]."""
+    """A white ground PSD [m^2/Hz].
+
+    Args:
+        level: PSD level [m^2/Hz], > 0.
+    """
     return WhitePSD(level)
 
 
@@ -314,7 +341,14 @@ def ground_psd(
     csv_path: str | Path | None = None,
     white_level: float | None = None,
 ) -> GroundPSD:
-    """The ground PSD a command line asks for: a CSV table, white, or an ISO 8608 class."""
+    """The ground PSD a command line asks for: a CSV table, white, or an ISO 8608 class.
+
+    Args:
+        iso_class: ISO 8608 class A-H, or None when another source is given.
+        speed: Travel speed [m/s] (ISO classes and spatial CSV tables).
+        csv_path: A CSV table of the PSD (temporal, or spatial with ``speed``), or None.
+        white_level: A white PSD level [m^2/Hz], or None.
+    """
     if csv_path is not None:
         return psd_from_csv(csv_path, speed)
     if white_level is not None:
@@ -326,7 +360,11 @@ def ground_psd(
 
 
 def check_band(band_hz: Sequence[float]) -> tuple[float, float]:
-    """Validate an integration band ``(f_lo, f_hi)`` with ``0 < f_lo < f_hi`` [Hz]."""
+    """Validate an integration band ``(f_lo, f_hi)`` with ``0 < f_lo < f_hi`` [Hz].
+
+    Args:
+        band_hz: ``(f_lo, f_hi)`` [Hz].
+    """
     try:
         lo, hi = (float(v) for v in band_hz)
     except (TypeError, ValueError):
@@ -407,7 +445,12 @@ class ResponseStatistics:
         return self.outputs.index(output)
 
     def rms(self, output: str | int = 0, quantity: str = "displacement") -> float:
-        """RMS of one output: ``quantity`` is displacement, velocity or acceleration."""
+        """RMS of one output: ``quantity`` is displacement, velocity or acceleration.
+
+        Args:
+            output: Output name or index.
+            quantity: ``displacement``, ``velocity`` or ``acceleration``.
+        """
         table = {
             "displacement": self.rms_displacement,
             "velocity": self.rms_velocity,
@@ -483,6 +526,45 @@ def response_statistics(
     lo, hi = check_band(band_hz)
     if hasattr(psd, "check_band"):
         psd.check_band((lo, hi))
+    evaluate, names, units = _transfer(transfer, outputs)
+    u_lo, u_hi = math.log(lo), math.log(hi)
+
+    def integrand(u: np.ndarray) -> np.ndarray:
+        freq = np.exp(u)
+        base = np.abs(evaluate(freq)) ** 2 * np.asarray(psd(freq), dtype=float) * freq
+        w2 = (TWO_PI * freq) ** 2
+        return np.stack([base, base * w2, base * w2 * w2])  # (3, outputs, nodes)
+
+    intervals = 2 ** max(1, math.ceil(math.log2(max(initial_points - 1, 2))))
+    values = integrand(np.linspace(u_lo, u_hi, intervals + 1))
+    if values.shape[1] != len(names):
+        if len(names) == 1 and values.shape[1] > 1:
+            names = tuple(f"out{i}" for i in range(values.shape[1]))
+            units = ("m",) * len(names)
+        else:
+            raise ArgumentError(
+                f"the transfer gives {values.shape[1]} outputs, named {len(names)}",
+                field="outputs",
+            )
+    current, points, change = _doubled_simpson(integrand, values, (u_lo, u_hi), rtol, max_points)
+    ms = np.maximum(current, 0.0)
+    return ResponseStatistics(
+        outputs=names,
+        units=units,
+        rms_displacement=np.sqrt(ms[0]),
+        rms_velocity=np.sqrt(ms[1]),
+        rms_acceleration=np.sqrt(ms[2]),
+        band_hz=(lo, hi),
+        points=points,
+        relative_change=change,
+        rtol=rtol,
+        converged=change <= rtol,
+        psd_label=getattr(psd, "label", "user PSD"),
+    )
+
+
+def _transfer(transfer, outputs) -> tuple[Callable, tuple[str, ...], tuple[str, ...]]:
+    """``(evaluate, names, units)`` of a LinearModel or a callable transfer function."""
     if outputs is None:
         if not hasattr(transfer, "output_map"):
             raise ArgumentError("outputs=None needs a LinearModel", field="outputs")
@@ -497,66 +579,38 @@ def response_statistics(
             return frf(lin, names, freq).response
 
         units = tuple("rad" if lin.output_units(n) == "rad/m" else "m" for n in names)
-    elif callable(transfer):
+        return evaluate, names, units
+    if callable(transfer):
 
         def evaluate(freq: np.ndarray) -> np.ndarray:
             return np.atleast_2d(np.asarray(transfer(freq)))
 
-        units = ("m",) * len(names)
-    else:
-        raise ArgumentError("transfer must be a LinearModel or a callable", field="transfer")
+        return evaluate, names, ("m",) * len(names)
+    raise ArgumentError("transfer must be a LinearModel or a callable", field="transfer")
 
-    intervals = 2 ** max(1, math.ceil(math.log2(max(initial_points - 1, 2))))
-    u_lo, u_hi = math.log(lo), math.log(hi)
 
-    def integrand(u: np.ndarray) -> np.ndarray:
-        freq = np.exp(u)
-        h = evaluate(freq)
-        base = np.abs(h) ** 2 * np.asarray(psd(freq), dtype=float) * freq
-        w2 = (TWO_PI * freq) ** 2
-        return np.stack([base, base * w2, base * w2 * w2])  # (3, outputs, nodes)
+def _doubled_simpson(
+    integrand: Callable, values: np.ndarray, span: tuple[float, float], rtol: float, max_points: int
+) -> tuple[np.ndarray, int, float]:
+    """Composite Simpson on a grid doubled (reusing its nodes) until it changes <= rtol.
 
-    u = np.linspace(u_lo, u_hi, intervals + 1)
-    values = integrand(u)
-    if values.shape[1] != len(names):
-        if len(names) == 1 and values.shape[1] > 1:
-            names = tuple(f"out{i}" for i in range(values.shape[1]))
-            units = ("m",) * len(names)
-        else:
-            raise ArgumentError(
-                f"the transfer gives {values.shape[1]} outputs, named {len(names)}",
-                field="outputs",
-            )
+    Returns:
+        ``(sums, points, last relative change)``.
+    """
+    u_lo, u_hi = span
+    intervals = values.shape[-1] - 1
     previous = _simpson_sums(values, (u_hi - u_lo) / intervals)
     change = math.inf
-    while True:
-        if intervals * 2 + 1 > max_points:
-            current = previous
-            break
+    while intervals * 2 + 1 <= max_points:
         mid = u_lo + (np.arange(intervals) + 0.5) * (u_hi - u_lo) / intervals
-        new = integrand(mid)
         merged = np.empty(values.shape[:-1] + (2 * intervals + 1,))
         merged[..., 0::2] = values
-        merged[..., 1::2] = new
+        merged[..., 1::2] = integrand(mid)
         values = merged
         intervals *= 2
         current = _simpson_sums(values, (u_hi - u_lo) / intervals)
-        scale = np.maximum(np.abs(current), 1e-300)
-        change = float(np.max(np.abs(current - previous) / scale))
+        change = float(np.max(np.abs(current - previous) / np.maximum(np.abs(current), 1e-300)))
         previous = current
         if change <= rtol:
             break
-    ms = np.maximum(current, 0.0)
-    return ResponseStatistics(
-        outputs=names,
-        units=units,
-        rms_displacement=np.sqrt(ms[0]),
-        rms_velocity=np.sqrt(ms[1]),
-        rms_acceleration=np.sqrt(ms[2]),
-        band_hz=(lo, hi),
-        points=intervals + 1,
-        relative_change=change,
-        rtol=rtol,
-        converged=change <= rtol,
-        psd_label=getattr(psd, "label", "user PSD"),
-    )
+    return previous, intervals + 1, change

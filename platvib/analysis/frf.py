@@ -139,7 +139,7 @@ class FrequencyResponse:
             ) from None
 
     def to_dict(self, output: str | int = 0) -> dict:
-        """JSON-ready dict with the design's keys for ``platvib frf --json``."""
+        """JSON-ready dict with the stable keys of ``platvib frf --json``."""
         i = self._index(output)
         h = self.response[i]
         return {

@@ -2,7 +2,7 @@
 
 ``M(q)`` comes from Pinocchio's CRBA; ``K`` is the joint + isolator (+ tyre) stiffness
 plus, with gravity, the gravity stiffness ``dg/dq`` at the loaded equilibrium (the
-servos hold the links at ``q``); ``C`` follows the design's rule
+servos hold the links at ``q``); ``C`` follows the damping rule (docs/conventions.md)
 ``c_i = 2 zeta_i sqrt(k_i M_ii(q))`` where a damping ratio is given. The DOFs are
 partitioned into the prescribed input ``x`` and the free DOFs ``q_f`` (the seed
 paper's M1 and M2): for rigid wheels and for the isolator the input is a chain DOF
@@ -121,7 +121,11 @@ class LinearModel:
         return self.dof_names + (("z_g",) if self.input_name == "z_g" else ()) + TOOL_OUTPUTS
 
     def output_units(self, name: str) -> str:
-        """Units of a displacement response to this output (``rad/m`` or ``m/m``)."""
+        """Units of a displacement response to this output (``rad/m`` or ``m/m``).
+
+        Args:
+            name: An output name (see :meth:`output_map`).
+        """
         for link in self.spec.joints:
             if link.name == name:
                 return "rad/m" if link.joint == "revolute" else "m/m"
@@ -186,7 +190,11 @@ class LinearModel:
         )
 
     def output_map_inputs(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-        """As :meth:`output_map` per wheel: ``y = E q_f + D w`` with D ``len(names) x N``."""
+        """As :meth:`output_map` per wheel: ``y = E q_f + D w`` with D ``len(names) x N``.
+
+        Args:
+            names: Output names (see :meth:`output_map`).
+        """
         rows, _ = self.output_map(names)
         n_in = len(self.input_names())
         direct = np.zeros((len(names), n_in))

@@ -91,7 +91,7 @@ class Modes:
 
     def static_sag(self, joints_only: bool = True) -> np.ndarray:
         """Static sag of the tool under gravity, ``J dq`` with ``dq = -K_joint^-1 g``, ground
-        axes [m]: the accuracy lost to joint compliance (the design's definition).
+        axes [m]: the accuracy lost to joint compliance (docs/conventions.md).
 
         Args:
             joints_only: True (default): only the arm joints deflect. False: every spring
@@ -124,7 +124,7 @@ class Modes:
         return float(max([r1.max(initial=0.0), r3, max(r2, default=0.0)]))
 
     def summary(self) -> dict:
-        """A JSON-ready dict with the design's keys for ``platvib modes --json``."""
+        """A JSON-ready dict with the stable keys of ``platvib modes --json``."""
         lin = self.linear
         return {
             "model": lin.spec.name,
@@ -148,7 +148,11 @@ class Modes:
 
 
 def dominant_dofs(result: Modes) -> list[int]:
-    """Index of the DOF with the largest share of kinetic energy in each mode."""
+    """Index of the DOF with the largest share of kinetic energy in each mode.
+
+    Args:
+        result: Modes of a linear model.
+    """
     m = result.linear.M
     phi = result.shapes
     energy = phi * (m @ phi)
@@ -190,14 +194,23 @@ def undamped(
 def damped_eigenvalues(
     lin: LinearModel, reduced: tuple[np.ndarray, np.ndarray] | None = None
 ) -> np.ndarray:
-    """Eigenvalues of the first-order system with ``Im >= 0``, ascending in ``Im`` [1/s]."""
+    """Eigenvalues of the first-order system with ``Im >= 0``, ascending in ``Im`` [1/s].
+
+    Args:
+        lin: The linear model.
+        reduced: ``_reduce(lin)`` if already computed.
+    """
     linv, kt = reduced if reduced is not None else _reduce(lin)
     ct = linv @ lin.C @ linv.T
     return _select(np.linalg.eigvals(first_order(None, ct, kt)))
 
 
 def damped_eigen(lin: LinearModel) -> tuple[np.ndarray, np.ndarray]:
-    """Damped eigenvalues (as :func:`damped_eigenvalues`) and their displacement eigenvectors."""
+    """Damped eigenvalues (as :func:`damped_eigenvalues`) and their displacement eigenvectors.
+
+    Args:
+        lin: The linear model.
+    """
     n = lin.n
     lam, vec = np.linalg.eig(first_order(lin.M, lin.C, lin.K))
     keep = _select_index(lam)
@@ -226,8 +239,8 @@ def static_sag(lin: LinearModel, joints_only: bool = True) -> np.ndarray:
 
     Args:
         lin: The linear model.
-        joints_only: True (default, the design's ``J K_joint^-1 g``): only the arm joints
-            deflect, isolator and tyre held rigid. False: every spring deflects.
+        joints_only: True (default, ``J K_joint^-1 g`` of docs/conventions.md): only the arm
+            joints deflect, isolator and tyre held rigid. False: every spring deflects.
     """
     g = lin.gravity_load
     k = np.diag(lin.K_spring).copy()

@@ -79,7 +79,11 @@ def response_psd(
 
 
 def check_coherence(coherence: np.ndarray | float) -> np.ndarray:
-    """The track coherence as an array; raises ArgumentError outside [0, 1]."""
+    """The track coherence as an array; raises ArgumentError outside [0, 1].
+
+    Args:
+        coherence: Left-right correlation coefficient, scalar or per frequency.
+    """
     gamma = np.asarray(coherence, dtype=float)
     if not np.all(np.isfinite(gamma)) or np.any(gamma < 0) or np.any(gamma > 1):
         raise ArgumentError(
@@ -94,6 +98,13 @@ def power_transmissibility(
     """``sqrt(S_y / S)``: the magnitude that multiplies one track's spectrum, ``(outputs, F)``.
 
     With coherence 1 (identical tracks) it is ``|sum_i H_i exp(-i omega tau_i)|``.
+
+    Args:
+        spec: The model.
+        h_wheels: Single-wheel responses, ``(outputs, N, F)``.
+        omega: Angular frequencies [rad/s].
+        speed: Travel speed [m/s].
+        coherence: Left-right correlation coefficient in [0, 1].
     """
     return np.sqrt(response_psd(spec, h_wheels, omega, speed, 1.0, coherence))
 

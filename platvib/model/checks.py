@@ -37,14 +37,33 @@ class Checker:
         self.file = file
 
     def fail(self, fieldname: str, message: str) -> SpecError:
+        """The error to raise for a field.
+
+        Args:
+            fieldname: The field's path (``links[2].inertia``).
+            message: What is wrong with it.
+        """
         return SpecError(message, file=self.file, field=fieldname)
 
     def table(self, value: Any, fieldname: str) -> Mapping[str, Any]:
+        """A value that must be a TOML table.
+
+        Args:
+            value: The parsed value.
+            fieldname: The field's path, for the error.
+        """
         if not isinstance(value, Mapping):
             raise self.fail(fieldname, f"must be a table, got {_typename(value)}")
         return value
 
     def keys(self, tbl: Mapping[str, Any], prefix: str, allowed: Sequence[str]) -> None:
+        """Refuse unknown keys (a typo must not be ignored).
+
+        Args:
+            tbl: The table.
+            prefix: The table's path (empty at top level).
+            allowed: The valid keys.
+        """
         for key in tbl:
             if key not in allowed:
                 where = f"{prefix}.{key}" if prefix else key
@@ -61,6 +80,17 @@ class Checker:
         nonnegative: bool = False,
         maximum: float = _MAX_ABS,
     ) -> float:
+        """A finite number from a table.
+
+        Args:
+            tbl: The table.
+            key: The key.
+            prefix: The table's path (empty at top level).
+            default: Returned when the key is absent (default: the key is required).
+            positive: Require > 0.
+            nonnegative: Require >= 0.
+            maximum: Largest magnitude accepted.
+        """
         fieldname = f"{prefix}.{key}" if prefix else key
         if key not in tbl:
             if default is dataclasses.MISSING:
@@ -79,6 +109,15 @@ class Checker:
         nonnegative: bool = False,
         maximum: float = _MAX_ABS,
     ) -> float:
+        """A finite number (not a boolean).
+
+        Args:
+            raw: The parsed value.
+            fieldname: The field's path, for the error.
+            positive: Require > 0.
+            nonnegative: Require >= 0.
+            maximum: Largest magnitude accepted.
+        """
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
             raise self.fail(fieldname, f"must be a number, got {_typename(raw)} {raw!r}")
         x = float(raw)
@@ -101,6 +140,15 @@ class Checker:
         *,
         default: Any = dataclasses.MISSING,
     ) -> tuple[float, ...]:
+        """An array of finite numbers of one of the allowed lengths.
+
+        Args:
+            tbl: The table.
+            key: The key.
+            prefix: The table's path (empty at top level).
+            lengths: The allowed lengths.
+            default: Returned when the key is absent (default: the key is required).
+        """
         fieldname = f"{prefix}.{key}" if prefix else key
         if key not in tbl:
             if default is dataclasses.MISSING:
@@ -123,6 +171,15 @@ class Checker:
         default: Any = dataclasses.MISSING,
         choices: Sequence[str] | None = None,
     ) -> str:
+        """A string, optionally one of ``choices``.
+
+        Args:
+            tbl: The table.
+            key: The key.
+            prefix: The table's path (empty at top level).
+            default: Returned when the key is absent (default: the key is required).
+            choices: The valid values, or None for any string.
+        """
         fieldname = f"{prefix}.{key}" if prefix else key
         if key not in tbl:
             if default is dataclasses.MISSING:
@@ -148,7 +205,11 @@ def _typename(value: Any) -> str:
 
 
 def inertia_matrix(values: Sequence[float]) -> tuple[tuple[float, float, float], ...]:
-    """The 3x3 inertia tensor from 3 principal or 6 (ixx iyy izz ixy ixz iyz) values [kg m^2]."""
+    """The 3x3 inertia tensor from 3 principal or 6 (ixx iyy izz ixy ixz iyz) values [kg m^2].
+
+    Args:
+        values: 3 principal or 6 (ixx iyy izz ixy ixz iyz) moments [kg m^2].
+    """
     if len(values) == 3:
         ixx, iyy, izz = values
         ixy = ixz = iyz = 0.0
@@ -202,7 +263,12 @@ def check_inertia(
 
 
 def check_joint_data(chk: Checker, joint: Any) -> None:
-    """Check what every arm joint carries: stiffness, damping (one of two forms), range."""
+    """Check what every arm joint carries: stiffness, damping (one of two forms), range.
+
+    Args:
+        chk: The checker of the file being read (names the file in errors).
+        joint: A D-H link or URDF arm joint.
+    """
     chk.value(joint.stiffness, "stiffness", positive=True, maximum=1e15)
     _check_damping(chk, joint.damping, joint.damping_ratio, "")
     if joint.range is not None:

@@ -2,7 +2,7 @@
 
 ``A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``; joint i moves about (or along)
 ``z_{i-1}``: a revolute joint variable is added to ``theta_i``, a prismatic one to
-``d_i`` (``../shared/design.md``).
+``d_i`` (``docs/conventions.md``).
 """
 
 from __future__ import annotations
@@ -21,26 +21,47 @@ __all__ = [
 
 
 def rot_z(angle: float) -> np.ndarray:
-    """4x4 homogeneous rotation about z [rad]."""
+    """4x4 homogeneous rotation about z [rad].
+
+    Args:
+        angle: Rotation angle [rad].
+    """
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
 
 
 def rot_x(angle: float) -> np.ndarray:
-    """4x4 homogeneous rotation about x [rad]."""
+    """4x4 homogeneous rotation about x [rad].
+
+    Args:
+        angle: Rotation angle [rad].
+    """
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
 
 
 def trans(x: float, y: float, z: float) -> np.ndarray:
-    """4x4 homogeneous translation [m]."""
+    """4x4 homogeneous translation [m].
+
+    Args:
+        x: [m].
+        y: [m].
+        z: [m].
+    """
     t = np.eye(4)
     t[:3, 3] = (x, y, z)
     return t
 
 
 def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
-    """The D-H link transform ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` (4x4)."""
+    """The D-H link transform ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` (4x4).
+
+    Args:
+        theta: Rotation about z [rad].
+        d: Translation along z [m].
+        a: Translation along the new x [m].
+        alpha: Rotation about the new x [rad].
+    """
     ct, st = np.cos(theta), np.sin(theta)
     ca, sa = np.cos(alpha), np.sin(alpha)
     return np.array(
@@ -54,7 +75,13 @@ def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
 
 
 def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """3x3 rotation of URDF's fixed-axis roll-pitch-yaw: ``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    """3x3 rotation of URDF's fixed-axis roll-pitch-yaw: ``Rz(yaw) Ry(pitch) Rx(roll)``.
+
+    Args:
+        roll: About x [rad].
+        pitch: About y [rad].
+        yaw: About z [rad].
+    """
     cr, sr = np.cos(roll), np.sin(roll)
     cp, sp = np.cos(pitch), np.sin(pitch)
     cy, sy = np.cos(yaw), np.sin(yaw)
@@ -68,7 +95,11 @@ def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def matrix_rpy(rot: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll-pitch-yaw of a 3x3 rotation (inverse of :func:`rpy_matrix`)."""
+    """URDF roll-pitch-yaw of a 3x3 rotation (inverse of :func:`rpy_matrix`).
+
+    Args:
+        rot: A 3x3 rotation matrix.
+    """
     r = np.asarray(rot, dtype=float)
     sp = -r[2, 0]
     if abs(sp) < 1.0 - 1e-12:
@@ -83,7 +114,12 @@ def matrix_rpy(rot: np.ndarray) -> tuple[float, float, float]:
 
 
 def pose_matrix(xyz, rpy) -> np.ndarray:
-    """4x4 homogeneous transform of a URDF ``<origin xyz rpy>``."""
+    """4x4 homogeneous transform of a URDF ``<origin xyz rpy>``.
+
+    Args:
+        xyz: Translation [m].
+        rpy: URDF roll, pitch, yaw [rad].
+    """
     t = np.eye(4)
     t[:3, :3] = rpy_matrix(*rpy)
     t[:3, 3] = xyz

@@ -49,14 +49,22 @@ class RigidBodyModel:
         return int(self.model.nv)
 
     def q_full(self, q_arm) -> np.ndarray:
-        """The full configuration vector (platform DOFs at 0) for arm values ``q_arm``."""
+        """The full configuration vector (platform DOFs at 0) for arm values ``q_arm``.
+
+        Args:
+            q_arm: Arm joint values [rad or m], one per joint.
+        """
         q = np.zeros(self.model.nq)
         n_plat = self.nv - len(self.spec.joints)
         q[n_plat:] = np.asarray(q_arm, dtype=float)
         return q
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) by CRBA, symmetric [kg, kg m, kg m^2]."""
+        """M(q) by CRBA, symmetric [kg, kg m, kg m^2].
+
+        Args:
+            q: Full configuration vector (:meth:`q_full`).
+        """
         import pinocchio as pin
 
         m = pin.crba(self.model, self.data, q)
@@ -66,20 +74,32 @@ class RigidBodyModel:
         return m
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
-        """Generalised gravity g(q) (left-hand side of the equations of motion) [N, N m]."""
+        """Generalised gravity g(q) (left-hand side of the equations of motion) [N, N m].
+
+        Args:
+            q: Full configuration vector (:meth:`q_full`).
+        """
         import pinocchio as pin
 
         return np.array(pin.computeGeneralizedGravity(self.model, self.data, q))
 
     def gravity_derivative(self, q: np.ndarray) -> np.ndarray:
-        """dg/dq, the gravity stiffness, symmetrised [N/m, N m/rad]."""
+        """dg/dq, the gravity stiffness, symmetrised [N/m, N m/rad].
+
+        Args:
+            q: Full configuration vector (:meth:`q_full`).
+        """
         import pinocchio as pin
 
         dg = np.array(pin.computeGeneralizedGravityDerivatives(self.model, self.data, q))
         return 0.5 * (dg + dg.T)
 
     def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """3 x nv translational Jacobian of the tool point, ground-frame axes [m/m, m/rad]."""
+        """3 x nv translational Jacobian of the tool point, ground-frame axes [m/m, m/rad].
+
+        Args:
+            q: Full configuration vector (:meth:`q_full`).
+        """
         import pinocchio as pin
 
         jac = pin.computeFrameJacobian(
@@ -88,7 +108,11 @@ class RigidBodyModel:
         return np.array(jac[:3, :])
 
     def tool_position(self, q: np.ndarray) -> np.ndarray:
-        """Tool point in the ground frame [m]."""
+        """Tool point in the ground frame [m].
+
+        Args:
+            q: Full configuration vector (:meth:`q_full`).
+        """
         import pinocchio as pin
 
         pin.framesForwardKinematics(self.model, self.data, q)

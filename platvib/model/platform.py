@@ -73,13 +73,21 @@ TRAVELLING = "travelling"
 
 
 def plane_rows(points: Sequence[Sequence[float]]) -> np.ndarray:
-    """Small-angle rows ``T_i = [1, -x_i, y_i]`` on ``(z, pitch, roll)``, shape ``(N, 3)``."""
+    """Small-angle rows ``T_i = [1, -x_i, y_i]`` on ``(z, pitch, roll)``, shape ``(N, 3)``.
+
+    Args:
+        points: Points ``(x, y, ...)`` on a body [m].
+    """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     return np.column_stack([np.ones(len(pts)), -pts[:, 0], pts[:, 1]])
 
 
 def wheel_points(spec: ModelSpec) -> np.ndarray:
-    """Wheel contact points [m], shape ``(N, 3)``; one wheel at the CoM if none are given."""
+    """Wheel contact points [m], shape ``(N, 3)``; one wheel at the CoM if none are given.
+
+    Args:
+        spec: The model.
+    """
     wheels = spec.platform.wheels
     if not wheels:
         return np.zeros((1, 3))
@@ -87,12 +95,19 @@ def wheel_points(spec: ModelSpec) -> np.ndarray:
 
 
 def wheel_names(spec: ModelSpec) -> tuple[str, ...]:
-    """Names of the per-wheel inputs, ``wheel:1`` ... ``wheel:N`` (1-based, file order)."""
+    """Names of the per-wheel inputs, ``wheel:1`` ... ``wheel:N`` (1-based, file order).
+
+    Args:
+        spec: The model.
+    """
     return tuple(f"wheel:{i + 1}" for i in range(len(wheel_points(spec))))
 
 
 def wheel_kinematics(spec: ModelSpec) -> np.ndarray:
     """Prescribed-body motion per unit wheel height, ``P`` with ``q_b = P w``.
+
+    Args:
+        spec: The model.
 
     Returns:
         ``(3, N)`` for heave-pitch-roll (``P = W^+``, least-squares plane), ``(1, N)``
@@ -132,7 +147,11 @@ def mount_matrices(iso: Isolator, sprung_mass: float) -> tuple[np.ndarray, np.nd
 
 
 def mount_table(iso: Isolator) -> tuple[np.ndarray, np.ndarray]:
-    """Mount points [m] ``(N, 3)`` and stiffnesses [N/m] ``(N,)`` (shorthand: one at the CoM)."""
+    """Mount points [m] ``(N, 3)`` and stiffnesses [N/m] ``(N,)`` (shorthand: one at the CoM).
+
+    Args:
+        iso: The isolator (with mounts).
+    """
     if iso.mounts:
         return (
             np.array([m.xyz for m in iso.mounts], dtype=float),
@@ -164,6 +183,9 @@ def tyre_points(spec: ModelSpec) -> np.ndarray:
 
     The wheels' ``xyz`` are given in the platform (sprung) CoM frame, which sits
     ``platform.height`` above the unsprung CoM in the analysed configuration.
+
+    Args:
+        spec: The model (with tyres).
     """
     pts = wheel_points(spec).copy()
     pts[:, 2] += spec.platform.height
@@ -232,6 +254,9 @@ def preload_stiffness(spec: ModelSpec, dof_names: Sequence[str], gravity: np.nda
 def tyre_matrices(spec: ModelSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Tyre springs of the wheels on ``(z_u, pitch_u, roll_u)`` and their ground inputs.
 
+    Args:
+        spec: The model (with tyres).
+
     Returns:
         ``(K, C, G_k, G_c)``: 3x3 stiffness and damping, and 3xN force per unit ground
         displacement and velocity of each wheel.
@@ -288,6 +313,10 @@ def input_weights(
 def wheel_delays(spec: ModelSpec, speed: float | None) -> np.ndarray:
     """Delay of each wheel behind the front axle, ``(x_front - x_i) / v`` [s].
 
+    Args:
+        spec: The model.
+        speed: Travel speed [m/s], > 0.
+
     Raises:
         ArgumentError: speed missing, not finite or not > 0.
     """
@@ -300,12 +329,22 @@ def wheel_delays(spec: ModelSpec, speed: float | None) -> np.ndarray:
 
 
 def track_index(spec: ModelSpec) -> np.ndarray:
-    """Track of each wheel: 0 left (``y > 0``), 1 right (``y <= 0``)."""
+    """Track of each wheel: 0 left (``y > 0``), 1 right (``y <= 0``).
+
+    Args:
+        spec: The model.
+    """
     return (wheel_points(spec)[:, 1] <= 0).astype(int)
 
 
 def travelling_weights(spec: ModelSpec, omega: np.ndarray, speed: float | None) -> np.ndarray:
-    """``exp(-i omega tau_i)``: each wheel's share of its track's profile, shape ``(N, F)``."""
+    """``exp(-i omega tau_i)``: each wheel's share of its track's profile, shape ``(N, F)``.
+
+    Args:
+        spec: The model.
+        omega: Angular frequencies [rad/s].
+        speed: Travel speed [m/s].
+    """
     tau = wheel_delays(spec, speed)
     return np.exp(-1j * np.outer(tau, np.asarray(omega, dtype=float)))
 

@@ -3,7 +3,7 @@
 The public face of :mod:`platvib.model.bodies` (the parts), :mod:`platvib.model.modelspec`
 (the whole model) and :mod:`platvib.model.loading` (reading TOML), re-exported here.
 
-A model file is TOML (``../shared/design.md`` fixes the field names). Everything
+A model file is TOML (``docs/conventions.md`` and the README list the fields). Everything
 is checked here, before Pinocchio sees it: Pinocchio does not validate inertia,
 and urdfdom silently loads a zero mass for an inertial it cannot parse. Each
 error names the file, the field (e.g. ``links[3].inertia``) and the problem.
