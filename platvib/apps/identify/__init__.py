@@ -1,0 +1,34 @@
+"""Model updating: fit joint and isolator stiffness (and damping) to measured modes at several
+poses, say which parameters the data cannot determine, and choose the poses to measure.
+
+Example:
+    >>> from platvib.model.spec import load_model
+    >>> from platvib.apps.identify import design
+    >>> plan = design(load_model("paper").rigid(), 6, candidates=200, n_modes=4)
+    >>> plan.poses.shape
+    (6, 6)
+    >>> bool(plan.d_criterion > plan.random_median_d)
+    True
+"""
+
+from platvib.apps.identify.data import ModalData, read_modal_csv, write_modal_csv
+from platvib.apps.identify.design import DesignResult, candidate_poses, design
+from platvib.apps.identify.fit import FitResult, fit, updated_spec
+from platvib.apps.identify.sensitivity import Parameter, PoseModels, select_parameters
+from platvib.apps.identify.simulate import simulate_modes
+
+__all__ = [
+    "DesignResult",
+    "FitResult",
+    "ModalData",
+    "Parameter",
+    "PoseModels",
+    "candidate_poses",
+    "design",
+    "fit",
+    "read_modal_csv",
+    "select_parameters",
+    "simulate_modes",
+    "updated_spec",
+    "write_modal_csv",
+]

@@ -1,0 +1,280 @@
+"""Measured modes at several poses: the long-form CSV and its checks.
+
+One row per measured mode at a pose. Columns (header required, names exact):
+
+- one column per arm joint, by name: the pose [rad or m] (rows with equal joint values
+  form one pose);
+- ``mode``: 1 = the lowest mode at that pose (integer, at most the model's free DOFs);
+- ``frequency_hz``: the measured undamped natural frequency [Hz] (the ``|lambda| / 2 pi`` a
+  modal fit gives; compared with the model's undamped ``K phi = omega^2 M phi``);
+- optional ``std_hz``: its standard deviation [Hz] (default: 0.1 % of the frequency, with
+  a warning);
+- optional ``damping_ratio`` (may be empty on some rows) and ``damping_ratio_std``
+  (default 10 % of the ratio, with a warning);
+- optional ``shape_<dof>`` for any free DOFs (``shape_theta2``, ``shape_z_s``): the measured
+  mode shape (real, any scale), to pair measured and model modes by MAC instead of by order;
+- optional ``pose``: a label, ignored.
+
+Any other column, a missing joint column, an empty or non-numeric cell where a number is
+required, a negative, zero or NaN frequency or a mode number beyond the model's DOFs is a
+:class:`~platvib.errors.DataError` naming the file, the row and the column.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from platvib.errors import DataError
+
+__all__ = ["DEFAULT_REL_STD", "ModalData", "read_modal_csv", "write_modal_csv"]
+
+#: Frequency standard deviation assumed when the data give none (relative).
+DEFAULT_REL_STD = 1e-3
+#: Damping-ratio standard deviation assumed when the data give none (relative).
+DEFAULT_DAMPING_REL_STD = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class ModalData:
+    """Measured modes, one entry per measured mode at a pose.
+
+    Attributes:
+        joint_names: The arm joints, in the model's order.
+        poses: Joint values of the distinct poses, ``(n_poses, n_joints)`` [rad or m].
+        pose: Pose index of every measurement, ``(m,)``.
+        mode: Mode number (1 = lowest) of every measurement, ``(m,)``.
+        frequency_hz: Measured natural frequencies [Hz], ``(m,)``.
+        std_hz: Their standard deviations [Hz], ``(m,)``, or None (not given).
+        damping_ratio: Measured damping ratios, ``(m,)`` (NaN where not measured), or None.
+        damping_std: Their standard deviations, ``(m,)``, or None (not given).
+        shape_dofs: DOF names of the measured shape components (may be empty).
+        shapes: Measured shapes, ``(m, len(shape_dofs))``, or None.
+        source: The file read, for messages.
+    """
+
+    joint_names: tuple[str, ...]
+    poses: np.ndarray
+    pose: np.ndarray
+    mode: np.ndarray
+    frequency_hz: np.ndarray
+    std_hz: np.ndarray | None = None
+    damping_ratio: np.ndarray | None = None
+    damping_std: np.ndarray | None = None
+    shape_dofs: tuple[str, ...] = ()
+    shapes: np.ndarray | None = None
+    source: str | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        m = len(self.frequency_hz)
+        for name in ("pose", "mode", "std_hz", "damping_ratio", "damping_std"):
+            v = getattr(self, name)
+            if v is not None and len(v) != m:
+                raise DataError(f"{name} has {len(v)} entries, frequency_hz {m}", field=name)
+        f = np.asarray(self.frequency_hz, dtype=float)
+        if not np.all(np.isfinite(f)) or np.any(f <= 0):
+            bad = int(np.argmax(~(np.isfinite(f) & (f > 0))))
+            raise DataError(
+                f"measurement {bad + 1}: frequency {f[bad]} must be positive and finite",
+                file=self.source,
+                field="frequency_hz",
+            )
+        if self.std_hz is not None and not np.all(np.asarray(self.std_hz) > 0):
+            raise DataError("every std_hz must be positive", file=self.source, field="std_hz")
+        keys = list(zip(np.asarray(self.pose).tolist(), np.asarray(self.mode).tolist()))
+        if len(set(keys)) != len(keys):
+            dup = next(k for k in keys if keys.count(k) > 1)
+            raise DataError(
+                f"mode {dup[1]} is given twice at pose {dup[0] + 1}", file=self.source, field="mode"
+            )
+
+    @property
+    def n(self) -> int:
+        """Number of measured modes."""
+        return len(self.frequency_hz)
+
+    def frequency_std(self) -> np.ndarray:
+        """``std_hz``, or the default 0.1 % of each frequency [Hz]."""
+        if self.std_hz is not None:
+            return np.asarray(self.std_hz, dtype=float)
+        return DEFAULT_REL_STD * np.asarray(self.frequency_hz, dtype=float)
+
+    def damping_std_or_default(self) -> np.ndarray | None:
+        """``damping_ratio_std``, or 10 % of each measured ratio (None without ratios)."""
+        if self.damping_ratio is None:
+            return None
+        if self.damping_std is not None:
+            return np.asarray(self.damping_std, dtype=float)
+        return DEFAULT_DAMPING_REL_STD * np.asarray(self.damping_ratio, dtype=float)
+
+    @classmethod
+    def from_rows(
+        cls,
+        joint_names: Sequence[str],
+        q: np.ndarray,
+        mode: Sequence[int],
+        frequency_hz: Sequence[float],
+        **kwargs,
+    ) -> ModalData:
+        """Group per-row joint values ``q`` ``(m, n_joints)`` into poses."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        poses, index = np.unique(q, axis=0, return_inverse=True)
+        # keep the poses in the order they first appear
+        first = [int(np.flatnonzero(index == i)[0]) for i in range(len(poses))]
+        order = np.argsort(first)
+        remap = np.empty_like(order)
+        remap[order] = np.arange(len(order))
+        return cls(
+            joint_names=tuple(joint_names),
+            poses=poses[order],
+            pose=remap[np.asarray(index).ravel()],
+            mode=np.asarray(mode, dtype=int),
+            frequency_hz=np.asarray(frequency_hz, dtype=float),
+            **kwargs,
+        )
+
+
+def _number(text: str, row: int, col: str, src: str, *, integer: bool = False) -> float:
+    try:
+        value = int(text) if integer else float(text)
+    except ValueError:
+        kind = "an integer" if integer else "a number"
+        raise DataError(f"row {row}: expected {kind}, got {text!r}", file=src, field=col) from None
+    if not integer and not math.isfinite(value):
+        raise DataError(f"row {row}: {text!r} is not finite", file=src, field=col)
+    return value
+
+
+def read_modal_csv(
+    path: str | Path,
+    joint_names: Sequence[str],
+    free_names: Sequence[str],
+) -> ModalData:
+    """Read and check the long-form CSV of measured modes (see the module docstring).
+
+    Args:
+        path: The CSV file.
+        joint_names: The model's arm joints (every one must be a column).
+        free_names: The model's free DOFs (mode numbers up to their count; shape columns).
+
+    Raises:
+        DataError: a missing or unknown column, a bad cell, a mode beyond the DOFs.
+    """
+    src = str(path)
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    rows = [r for r in rows if any(c.strip() for c in r)]
+    if len(rows) < 2:
+        raise DataError("needs a header and at least one row", file=src)
+    header = [h.strip() for h in rows[0]]
+    if len(set(header)) != len(header):
+        dup = next(h for h in header if header.count(h) > 1)
+        raise DataError(f"column {dup!r} appears twice", file=src, field=dup)
+    shape_cols = [h for h in header if h.startswith("shape_")]
+    known = set(joint_names) | {"mode", "frequency_hz", "std_hz", "pose"}
+    known |= {"damping_ratio", "damping_ratio_std"} | {f"shape_{d}" for d in free_names}
+    unknown = [h for h in header if h not in known]
+    if unknown:
+        raise DataError(
+            f"unknown column {unknown[0]!r} (joints {', '.join(joint_names)}; mode, "
+            f"frequency_hz, std_hz, damping_ratio, damping_ratio_std, pose, shape_<dof> for "
+            f"{', '.join(free_names)})",
+            file=src,
+            field=unknown[0],
+        )
+    for need in [*joint_names, "mode", "frequency_hz"]:
+        if need not in header:
+            raise DataError(f"missing column {need!r}", file=src, field=need)
+    if "damping_ratio_std" in header and "damping_ratio" not in header:
+        raise DataError("damping_ratio_std without damping_ratio", file=src, field="damping_ratio")
+    col = {h: i for i, h in enumerate(header)}
+    n_free = len(free_names)
+    out: dict[str, list] = {h: [] for h in header if h != "pose"}
+    for r, cells in enumerate(rows[1:], start=2):
+        if len(cells) != len(header):
+            raise DataError(f"row {r}: {len(cells)} cells, header has {len(header)}", file=src)
+        for h in out:
+            text = cells[col[h]].strip()
+            if h in ("damping_ratio", "damping_ratio_std") and text == "":
+                out[h].append(math.nan)
+                continue
+            out[h].append(_number(text, r, h, src, integer=h == "mode"))
+        mode = out["mode"][-1]
+        if not 1 <= mode <= n_free:
+            raise DataError(
+                f"row {r}: mode {mode} outside 1..{n_free} (the model has {n_free} free DOFs)",
+                file=src,
+                field="mode",
+            )
+        f = out["frequency_hz"][-1]
+        if f <= 0:
+            raise DataError(
+                f"row {r}: frequency {f} must be positive", file=src, field="frequency_hz"
+            )
+        for h in ("std_hz", "damping_ratio", "damping_ratio_std"):
+            v = out.get(h, [1.0])[-1]
+            if h in out and not math.isnan(v) and v <= 0 and h != "damping_ratio":
+                raise DataError(f"row {r}: {h} {v} must be positive", file=src, field=h)
+            if h == "damping_ratio" and h in out and not math.isnan(v) and not 0 < v < 1:
+                raise DataError(f"row {r}: damping_ratio {v} outside (0, 1)", file=src, field=h)
+        if "damping_ratio_std" in out and (
+            math.isnan(out["damping_ratio"][-1]) != math.isnan(out["damping_ratio_std"][-1])
+        ):
+            raise DataError(
+                f"row {r}: damping_ratio and damping_ratio_std must be given together",
+                file=src,
+                field="damping_ratio_std",
+            )
+    q = np.array([out[j] for j in joint_names]).T
+    shapes = np.array([out[c] for c in shape_cols]).T if shape_cols else None
+    damp = np.array(out["damping_ratio"]) if "damping_ratio" in out else None
+    if damp is not None and np.all(np.isnan(damp)):
+        damp = None
+    return ModalData.from_rows(
+        joint_names,
+        q,
+        out["mode"],
+        out["frequency_hz"],
+        std_hz=np.array(out["std_hz"]) if "std_hz" in out else None,
+        damping_ratio=damp,
+        damping_std=np.array(out["damping_ratio_std"]) if "damping_ratio_std" in out else None,
+        shape_dofs=tuple(c[len("shape_") :] for c in shape_cols),
+        shapes=shapes,
+        source=src,
+    )
+
+
+def write_modal_csv(data: ModalData, path: str | Path) -> None:
+    """Write measured modes in the long form :func:`read_modal_csv` reads."""
+    header = [*data.joint_names, "mode", "frequency_hz"]
+    cols = [data.poses[data.pose, j] for j in range(len(data.joint_names))]
+    cols += [data.mode, data.frequency_hz]
+    for name, values in (
+        ("std_hz", data.std_hz),
+        ("damping_ratio", data.damping_ratio),
+        ("damping_ratio_std", data.damping_std),
+    ):
+        if values is not None:
+            header.append(name)
+            cols.append(values)
+    if data.shapes is not None:
+        header += [f"shape_{d}" for d in data.shape_dofs]
+        cols += list(np.asarray(data.shapes).T)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        n_q = len(data.joint_names)
+        for i in range(data.n):
+            cells = [_cell(c[i]) for c in cols]
+            cells[n_q] = str(int(data.mode[i]))
+            w.writerow(cells)
+
+
+def _cell(v) -> str:
+    v = float(v)
+    return "" if math.isnan(v) else repr(v)
