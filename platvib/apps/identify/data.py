@@ -172,64 +172,14 @@ def read_modal_csv(
     if len(rows) < 2:
         raise DataError("needs a header and at least one row", file=src)
     header = [h.strip() for h in rows[0]]
-    if len(set(header)) != len(header):
-        dup = next(h for h in header if header.count(h) > 1)
-        raise DataError(f"column {dup!r} appears twice", file=src, field=dup)
-    shape_cols = [h for h in header if h.startswith("shape_")]
-    known = set(joint_names) | {"mode", "frequency_hz", "std_hz", "pose"}
-    known |= {"damping_ratio", "damping_ratio_std"} | {f"shape_{d}" for d in free_names}
-    unknown = [h for h in header if h not in known]
-    if unknown:
-        raise DataError(
-            f"unknown column {unknown[0]!r} (joints {', '.join(joint_names)}; mode, "
-            f"frequency_hz, std_hz, damping_ratio, damping_ratio_std, pose, shape_<dof> for "
-            f"{', '.join(free_names)})",
-            file=src,
-            field=unknown[0],
-        )
-    for need in [*joint_names, "mode", "frequency_hz"]:
-        if need not in header:
-            raise DataError(f"missing column {need!r}", file=src, field=need)
-    if "damping_ratio_std" in header and "damping_ratio" not in header:
-        raise DataError("damping_ratio_std without damping_ratio", file=src, field="damping_ratio")
+    _check_header(header, joint_names, free_names, src)
     col = {h: i for i, h in enumerate(header)}
-    n_free = len(free_names)
     out: dict[str, list] = {h: [] for h in header if h != "pose"}
     for r, cells in enumerate(rows[1:], start=2):
         if len(cells) != len(header):
             raise DataError(f"row {r}: {len(cells)} cells, header has {len(header)}", file=src)
-        for h in out:
-            text = cells[col[h]].strip()
-            if h in ("damping_ratio", "damping_ratio_std") and text == "":
-                out[h].append(math.nan)
-                continue
-            out[h].append(_number(text, r, h, src, integer=h == "mode"))
-        mode = out["mode"][-1]
-        if not 1 <= mode <= n_free:
-            raise DataError(
-                f"row {r}: mode {mode} outside 1..{n_free} (the model has {n_free} free DOFs)",
-                file=src,
-                field="mode",
-            )
-        f = out["frequency_hz"][-1]
-        if f <= 0:
-            raise DataError(
-                f"row {r}: frequency {f} must be positive", file=src, field="frequency_hz"
-            )
-        for h in ("std_hz", "damping_ratio", "damping_ratio_std"):
-            v = out.get(h, [1.0])[-1]
-            if h in out and not math.isnan(v) and v <= 0 and h != "damping_ratio":
-                raise DataError(f"row {r}: {h} {v} must be positive", file=src, field=h)
-            if h == "damping_ratio" and h in out and not math.isnan(v) and not 0 < v < 1:
-                raise DataError(f"row {r}: damping_ratio {v} outside (0, 1)", file=src, field=h)
-        if "damping_ratio_std" in out and (
-            math.isnan(out["damping_ratio"][-1]) != math.isnan(out["damping_ratio_std"][-1])
-        ):
-            raise DataError(
-                f"row {r}: damping_ratio and damping_ratio_std must be given together",
-                file=src,
-                field="damping_ratio_std",
-            )
+        _read_row(out, cells, col, r, len(free_names), src)
+    shape_cols = [h for h in header if h.startswith("shape_")]
     q = np.array([out[j] for j in joint_names]).T
     shapes = np.array([out[c] for c in shape_cols]).T if shape_cols else None
     damp = np.array(out["damping_ratio"]) if "damping_ratio" in out else None
@@ -247,6 +197,63 @@ def read_modal_csv(
         shapes=shapes,
         source=src,
     )
+
+
+def _check_header(header, joint_names, free_names, src) -> None:
+    if len(set(header)) != len(header):
+        dup = next(h for h in header if header.count(h) > 1)
+        raise DataError(f"column {dup!r} appears twice", file=src, field=dup)
+    known = set(joint_names) | {"mode", "frequency_hz", "std_hz", "pose"}
+    known |= {"damping_ratio", "damping_ratio_std"} | {f"shape_{d}" for d in free_names}
+    unknown = [h for h in header if h not in known]
+    if unknown:
+        raise DataError(
+            f"unknown column {unknown[0]!r} (joints {', '.join(joint_names)}; mode, "
+            f"frequency_hz, std_hz, damping_ratio, damping_ratio_std, pose, shape_<dof> for "
+            f"{', '.join(free_names)})",
+            file=src,
+            field=unknown[0],
+        )
+    for need in [*joint_names, "mode", "frequency_hz"]:
+        if need not in header:
+            raise DataError(f"missing column {need!r}", file=src, field=need)
+    if "damping_ratio_std" in header and "damping_ratio" not in header:
+        raise DataError("damping_ratio_std without damping_ratio", file=src, field="damping_ratio")
+
+
+def _read_row(out: dict, cells, col, r: int, n_free: int, src: str) -> None:
+    """Parse and check one data row into the column lists of ``out``."""
+    for h in out:
+        text = cells[col[h]].strip()
+        if h in ("damping_ratio", "damping_ratio_std") and text == "":
+            out[h].append(math.nan)
+            continue
+        out[h].append(_number(text, r, h, src, integer=h == "mode"))
+    mode = out["mode"][-1]
+    if not 1 <= mode <= n_free:
+        raise DataError(
+            f"row {r}: mode {mode} outside 1..{n_free} (the model has {n_free} free DOFs)",
+            file=src,
+            field="mode",
+        )
+    f = out["frequency_hz"][-1]
+    if f <= 0:
+        raise DataError(f"row {r}: frequency {f} must be positive", file=src, field="frequency_hz")
+    for h in ("std_hz", "damping_ratio_std"):
+        if h in out and not math.isnan(out[h][-1]) and out[h][-1] <= 0:
+            raise DataError(f"row {r}: {h} {out[h][-1]} must be positive", file=src, field=h)
+    if "damping_ratio" in out:
+        z = out["damping_ratio"][-1]
+        if not math.isnan(z) and not 0 < z < 1:
+            raise DataError(
+                f"row {r}: damping_ratio {z} outside (0, 1)", file=src, field="damping_ratio"
+            )
+        if "damping_ratio_std" in out and math.isnan(z) != math.isnan(out["damping_ratio_std"][-1]):
+            raise DataError(
+                f"row {r}: damping_ratio and damping_ratio_std must be given together",
+                file=src,
+                field="damping_ratio_std",
+            )
 
 
 def write_modal_csv(data: ModalData, path: str | Path) -> None:

@@ -144,6 +144,18 @@ def _greedy_exchange(blocks: np.ndarray, n: int, max_passes: int = 50) -> np.nda
     return np.array(chosen, dtype=int)
 
 
+def _candidate_array(spec: ModelSpec, candidates, seed: int) -> np.ndarray:
+    if isinstance(candidates, (int, np.integer)):
+        return candidate_poses(spec, int(candidates), seed)
+    cand = np.atleast_2d(np.asarray(candidates, dtype=float))
+    if cand.ndim != 2 or cand.shape[1] != len(spec.joint_names) or not np.all(np.isfinite(cand)):
+        raise DataError(
+            f"candidate poses must be finite, {len(spec.joint_names)} joint values each",
+            field="--candidates",
+        )
+    return cand
+
+
 def design(
     spec: ModelSpec,
     n_poses: int,
@@ -180,15 +192,7 @@ def design(
         raise ArgumentError(f"needs at least 1 pose, got {n_poses}", field="--design")
     if not rel_noise > 0:
         raise ArgumentError(f"must be positive, got {rel_noise}", field="--noise")
-    if isinstance(candidates, (int, np.integer)):
-        cand = candidate_poses(spec, int(candidates), seed)
-    else:
-        cand = np.atleast_2d(np.asarray(candidates, dtype=float))
-        if cand.shape[1] != len(spec.joint_names) or not np.all(np.isfinite(cand)):
-            raise DataError(
-                f"candidate poses must be finite, {len(spec.joint_names)} joint values each",
-                field="--candidates",
-            )
+    cand = _candidate_array(spec, candidates, seed)
     s_w, stable = fisher_blocks(spec, params, cand, n_modes, rel_noise)
     warnings = []
     if not np.all(stable):

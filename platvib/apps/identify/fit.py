@@ -259,7 +259,6 @@ def fit(
         DataError: fewer measurements than parameters, data for another model.
         UnstableError: the model is unstable at a measured pose.
     """
-    from scipy.optimize import least_squares
 
     if params is None:
         params = select_parameters(spec, kinds, joints)
@@ -296,6 +295,22 @@ def fit(
     fixed = ~np.isfinite(_covariance(prob.jacobian(x0))[0])
     free = ~fixed
     lo, hi = x0 - math.log(BOUND_FACTOR), x0 + math.log(BOUND_FACTOR)
+    x, nfev = _solve(prob, x0, free, lo, hi)
+    r, jac, f1, phi1, zeta1 = prob.evaluate(x)
+    return _result(
+        (spec, data, params, pm, prob),
+        (x, r, jac, f1, phi0, phi1, zeta1, before, damp_before),
+        max_rel_std=max_rel_std,
+        nfev=nfev,
+        bounds=(lo, hi),
+        fixed=fixed,
+    )
+
+
+def _solve(prob: _Problem, x0, free, lo, hi) -> tuple[np.ndarray, int]:
+    """Least squares over the free ``ln p``, re-pairing by MAC until the pairing settles."""
+    from scipy.optimize import least_squares
+
     x, nfev = x0.copy(), 0
     for _ in range(3):  # refit while MAC matching changes
         if np.any(free):
@@ -311,19 +326,11 @@ def fit(
                 max_nfev=200,
             )
             x, nfev = _embed(x0, free, sol.x), nfev + sol.nfev
-        new = match_modes(data, pm, prob.evaluate(x)[3])
+        new = match_modes(prob.data, prob.pm, prob.evaluate(x)[3])
         if np.array_equal(new, prob.index):
             break
         prob.index = new
-    r, jac, f1, phi1, zeta1 = prob.evaluate(x)
-    return _result(
-        (spec, data, params, pm, prob),
-        (x, r, jac, f1, phi0, phi1, zeta1, before, damp_before),
-        max_rel_std=max_rel_std,
-        nfev=nfev,
-        bounds=(lo, hi),
-        fixed=fixed,
-    )
+    return x, nfev
 
 
 def _embed(x0: np.ndarray, free: np.ndarray, z: np.ndarray) -> np.ndarray:

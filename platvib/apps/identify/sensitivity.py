@@ -28,7 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.statespace import first_order, near_real
 from platvib.errors import ArgumentError, UnstableError
+from platvib.model.damping import damping_coefficient
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -212,7 +214,7 @@ class PoseModels:
             if obj.damping is not None:
                 c[:, j] = obj.damping
             elif obj.damping_ratio is not None:
-                c[:, j] = 2.0 * obj.damping_ratio * np.sqrt(obj.stiffness * diag_m[:, j])
+                c[:, j] = damping_coefficient(obj.damping_ratio, obj.stiffness, diag_m[:, j])
         return c
 
     def stiffness(self, values: np.ndarray) -> np.ndarray:
@@ -242,7 +244,7 @@ class PoseModels:
             if c_abs is not None:
                 c[:, j] = c_abs
             elif zeta is not None:
-                c[:, j] = 2.0 * zeta * np.sqrt(k * self._diag_m[:, j])
+                c[:, j] = damping_coefficient(zeta, k, self._diag_m[:, j])
                 if owner in k_of:  # c grows as sqrt(k)
                     dc[:, self._index(owner, "stiffness"), j] = 0.5 * c[:, j]
             for kind in ("damping_ratio", "damping"):
@@ -310,11 +312,7 @@ class PoseModels:
         n, npar = self.n, len(self.params)
         k = self.stiffness(values)
         c, dc = self.damping(values)
-        minv = np.linalg.inv(self.M)
-        a = np.zeros((self.n_poses, 2 * n, 2 * n))
-        a[:, :n, n:] = np.eye(n)
-        a[:, n:, :n] = -minv @ k
-        a[:, n:, n:] = -minv @ c
+        a = first_order(self.M, c, k)
         s_all, v_all = np.linalg.eig(a)
         zeta = np.full((self.n_poses, n), np.nan)
         dz = np.full((self.n_poses, n, npar), np.nan)
@@ -322,7 +320,7 @@ class PoseModels:
         for i in np.flatnonzero(self._is_k):
             dk[i, self._dof[i]] = values[i]
         for pose in range(self.n_poses):
-            up = s_all[pose].imag > 0
+            up = (s_all[pose].imag > 0) & ~near_real(s_all[pose])
             s, x = s_all[pose][up], v_all[pose][:n, up]
             mm = self.M[pose]
             score = np.abs(x.T @ mm @ phi[pose]) / np.linalg.norm(x, axis=0)[:, None]
