@@ -609,3 +609,155 @@ def test_dask_workers_that_do_not_see_the_directory(paper, tmp_path, process_clu
     result = run_sweep(plan, out, resume=True, scheduler=client)
     assert result.written == 3
     pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))
+
+
+# --------------------------------------------------------------------------- part checksums
+
+
+def _flip_inside_data_pages(path, column: str) -> None:
+    """Flip one byte inside a column's data pages so that the file still reads (other values).
+
+    Tries the bytes of the column chunk in order until pyarrow decodes the file without an
+    error and the column's values differ: the damage a footer check cannot see.
+    """
+    import pyarrow.parquet as pq
+
+    original = path.read_bytes()
+    good = pq.read_table(path).column(column).to_numpy()
+    meta = pq.ParquetFile(path).metadata.row_group(0)
+    chunk = next(
+        meta.column(j) for j in range(meta.num_columns) if meta.column(j).path_in_schema == column
+    )
+    start = chunk.data_page_offset
+    for offset in range(start + chunk.total_compressed_size - 1, start, -1):
+        data = bytearray(original)
+        data[offset] ^= 0x40
+        path.write_bytes(bytes(data))
+        try:
+            got = pq.read_table(path).column(column).to_numpy()
+        except Exception:
+            continue
+        if got.shape == good.shape and not np.array_equal(got, good, equal_nan=True):
+            return
+    raise AssertionError("no byte of the column chunk gives a readable, changed file")
+
+
+def test_flipped_bytes_in_data_pages_are_refused_on_read_and_recomputed_on_resume(
+    paper, tmp_path, capsys
+):
+    from platvib.apps.sweep_store import _part_rows
+
+    plan = make_plan(paper, grid=GRID, chunk_size=6, fields="f")
+    out = tmp_path / "s"
+    run_sweep(plan, out)
+    part = out / "part-000003.parquet"
+    _flip_inside_data_pages(part, "f4_hz")
+    assert _part_rows(part) == 6  # the footer is intact: a footer check keeps this part
+    assert done_chunks(out, plan) == {0, 1, 2, 4, 5}
+    with pytest.raises(DataError, match=r"part-000003.parquet.*checksum"):
+        read_sweep(out)
+    assert main(["map", str(out), "--x", "theta2", "--y", "theta3", "-o", str(tmp_path / "m.png")])
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "part-000003.parquet" in err and "--resume" in err
+    result = run_sweep(plan, out, resume=True)
+    assert (result.skipped, result.written) == (5, 1)
+    assert "part-000003.parquet" in capsys.readouterr().err
+    pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))
+
+
+def test_stray_part_files_are_refused_on_read_and_deleted_on_resume(paper, tmp_path, capsys):
+    import shutil
+
+    plan = make_plan(paper, samples=60, seed=3, chunk_size=10, fields="f")  # 6 chunks
+    out = tmp_path / "s"
+    run_sweep(plan, out)
+    shutil.copy(out / "part-000001.parquet", out / "part-000006.parquet")  # beyond the plan
+    assert len(pd.read_parquet(out)) == 70  # what a reader of the directory would get
+    with pytest.raises(DataError, match="not parts of this sweep"):
+        read_sweep(out)
+    shutil.copy(out / "part-000001.parquet", out / "part-000004.parquet")  # the wrong chunk
+    assert done_chunks(out, plan) == {0, 1, 2, 3, 5}
+    result = run_sweep(plan, out, resume=True)
+    assert (result.skipped, result.written) == (5, 1)
+    err = capsys.readouterr().err
+    assert "part-000006.parquet" in err and "stray" in err and "holds chunk 1" in err
+    assert not (out / "part-000006.parquet").exists()
+    pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))
+    # a Parquet file of another name is the user's: refused, not deleted
+    shutil.copy(out / "part-000001.parquet", out / "extra.parquet")
+    with pytest.raises(DataError, match="extra.parquet"):
+        read_sweep(out)
+    with pytest.raises(ArgumentError, match="extra.parquet.*remove"):
+        run_sweep(plan, out, resume=True)
+    assert (out / "extra.parquet").exists()
+
+
+def test_part_of_another_seed_with_the_same_rows_is_refused_and_recomputed(paper, tmp_path, capsys):
+    import shutil
+
+    mine = make_plan(paper, samples=40, seed=1, chunk_size=10, fields="f")
+    other = make_plan(paper, samples=40, seed=2, chunk_size=10, fields="f")
+    run_sweep(mine, tmp_path / "a")
+    run_sweep(other, tmp_path / "b")
+    shutil.copy(tmp_path / "b" / "part-000002.parquet", tmp_path / "a" / "part-000002.parquet")
+    with pytest.raises(DataError, match=r"part-000002.parquet.*another sweep"):
+        read_sweep(tmp_path / "a")
+    result = run_sweep(mine, tmp_path / "a", resume=True)
+    assert (result.skipped, result.written) == (3, 1)
+    assert "another sweep" in capsys.readouterr().err
+    pd.testing.assert_frame_equal(read_sweep(tmp_path / "a"), in_memory(mine))
+    # columns read alone are verified too
+    got = read_sweep(tmp_path / "a", columns=["f1_hz"])
+    assert list(got.columns) == ["point", "f1_hz"]
+    with pytest.raises(DataError, match="no column 'nope'"):
+        read_sweep(tmp_path / "a", columns=["nope"])
+
+
+# --------------------------------------------------------------------------- frictions
+
+
+def test_map_of_a_random_sweep_says_not_a_grid_before_pivoting():
+    from platvib.plot.maps import grid_table
+
+    rng = np.random.default_rng(0)  # 200k sampled rows: a pivot would have 4e10 cells
+    table = pd.DataFrame(rng.random((200_000, 3)), columns=["theta2", "theta3", "f1_hz"])
+    with pytest.raises(DataError, match=r"not a grid sweep over \(theta2, theta3\)"):
+        grid_table(table, "theta2", "theta3", "f1_hz")
+
+
+def test_map_of_a_joint_that_was_not_swept_names_the_swept_ones(tmp_path, capsys):
+    out = tmp_path / "g"
+    argv = ["sweep", "paper", "--grid", "theta2=-1:1:3,theta3=-1:1:3", "--fields", "f"]
+    assert main(argv + ["--out", str(out), "--quiet"]) == 0
+    png = str(tmp_path / "m.png")
+    assert main(["map", str(out), "--x", "theta2", "--y", "theta4", "-o", png]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'theta4' was not swept" in err
+    assert "theta2, theta3" in err and "--agg" not in err
+    from platvib.plot.maps import grid_table
+
+    with pytest.raises(ArgumentError, match="not swept"):
+        grid_table(read_sweep(out), "theta2", "theta4", "f1_hz")
+
+
+def test_ctrl_c_on_a_sweep_says_resume_continues_it(tmp_path, capsys, monkeypatch):
+    import platvib.apps.sweep as sw
+
+    real = sw.compute_chunk
+
+    def interrupted(plan, index):
+        if index == 2:
+            raise KeyboardInterrupt
+        return real(plan, index)
+
+    monkeypatch.setattr(sw, "compute_chunk", interrupted)
+    out = tmp_path / "c"
+    argv = ["sweep", "paper", "--grid", "theta2=-1:1:4,theta3=-1:1:5", "--fields", "f"]
+    argv += ["--chunk", "4", "--out", str(out), "--quiet"]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "2 of 5 parts" in err and "--resume" in err
+    monkeypatch.setattr(sw, "compute_chunk", real)
+    assert main(argv + ["--resume"]) == 0
+    plan = make_plan(load_model("paper"), grid="theta2=-1:1:4,theta3=-1:1:5", fields="f")
+    pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))

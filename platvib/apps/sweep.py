@@ -60,6 +60,7 @@ from platvib.apps.sweep_store import (
     _write_manifest,
     done_chunks,
     part_name,
+    plan_identity,
     read_manifest,
     read_sweep,
     write_part,
@@ -134,7 +135,7 @@ def run_chunk(plan: SweepPlan, out: str, index: int) -> tuple[int, int]:
     Returns:
         ``(index, rows)``.
     """
-    return index, write_part(compute_chunk(plan, index), out, index)
+    return index, write_part(compute_chunk(plan, index), out, index, plan_identity(plan))
 
 
 def _set_single_thread() -> None:

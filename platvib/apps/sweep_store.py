@@ -9,6 +9,7 @@ on SIGKILL): a second run in the same directory is refused.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -24,16 +25,22 @@ __all__ = [
     "FORMAT_VERSION",
     "LOCK",
     "MANIFEST",
+    "check_part",
     "done_chunks",
     "part_name",
+    "plan_identity",
     "read_manifest",
     "read_sweep",
+    "sweep_identity",
     "write_part",
 ]
 
 MANIFEST = "_manifest.json"
 FORMAT = "platvib-sweep"
-FORMAT_VERSION = 1
+#: 2: every part carries its sweep identity and column checksums (``platvib.part``).
+FORMAT_VERSION = 2
+#: Key of a part's Parquet metadata with its chunk, sweep and checksums.
+PART_META = b"platvib.part"
 #: Lock file held by the run that writes a sweep directory.
 LOCK = ".lock"
 
@@ -43,14 +50,31 @@ def part_name(index: int) -> str:
     return f"part-{index:06d}.parquet"
 
 
-def write_part(table, out: str, index: int) -> int:
+def write_part(table, out: str, index: int, identity: str | None = None) -> int:
     """Write a chunk's table as its part file atomically (temporary name, then rename).
+
+    The part's Parquet metadata (key ``platvib.part``) records its chunk index, its rows,
+    the identity of its sweep (:func:`sweep_identity`) and a SHA-256 of every column's
+    values: :func:`check_part` verifies them on resume and on read.
+
+    Args:
+        table: The chunk's ``pyarrow.Table``.
+        out: The sweep directory.
+        index: The chunk index.
+        identity: The sweep's identity (default: none recorded; such a part never verifies).
 
     Returns:
         The rows written.
     """
     import pyarrow.parquet as pq
 
+    meta = {
+        "index": int(index),
+        "rows": int(table.num_rows),
+        "sweep": identity,
+        "sha256": {name: _column_digest(table.column(name)) for name in table.column_names},
+    }
+    table = table.replace_schema_metadata({PART_META: json.dumps(meta, sort_keys=True)})
     final = Path(out) / part_name(index)
     tmp = Path(out) / f".{part_name(index)}.{os.getpid()}.{time.monotonic_ns()}.tmp"
     with open(tmp, "wb") as fh:  # on disk before the rename: no truncated part after a crash
@@ -120,6 +144,94 @@ def _part_rows(path: Path) -> int | None:
         return None
 
 
+def sweep_identity(arguments: dict, model_sha256: str | None) -> str:
+    """SHA-256 of what defines a sweep's table: its arguments and its model's contents.
+
+    Computed alike from a plan (:func:`plan_identity`) and from a manifest, so that a part
+    can be matched to the directory's sweep without the plan.
+    """
+    doc = {"arguments": json.loads(json.dumps(arguments)), "model_sha256": model_sha256}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+
+_IDENTITY: dict[int, tuple[SweepPlan, str]] = {}
+
+
+def plan_identity(plan: SweepPlan) -> str:
+    """:func:`sweep_identity` of a plan (computed once per plan and process)."""
+    hit = _IDENTITY.get(id(plan))
+    if hit is None or hit[0] is not plan:
+        _IDENTITY.clear()
+        hit = _IDENTITY[id(plan)] = (plan, sweep_identity(plan.arguments(), model_hash(plan.spec)))
+    return hit[1]
+
+
+def _column_digest(column) -> str:
+    """SHA-256 of a column's values (dtype and bytes)."""
+    import numpy as np
+
+    values = np.ascontiguousarray(column.to_numpy())
+    digest = hashlib.sha256(str(values.dtype).encode())
+    if values.dtype == object:  # nulls in a numeric column: never what a writer wrote
+        digest.update(repr(values.tolist()).encode())
+    else:
+        digest.update(values.tobytes())
+    return digest.hexdigest()
+
+
+def check_part(
+    path: Path, index: int, rows: int, identity: str, columns: Sequence[str] | None = None
+):
+    """Read a part file and verify it: its chunk, its sweep, its rows, its column checksums.
+
+    Args:
+        path: The part file.
+        index: The chunk it must hold.
+        rows: The rows that chunk has.
+        identity: The directory's sweep (:func:`sweep_identity`).
+        columns: Read and verify only these columns (default all).
+
+    Returns:
+        ``(table, None)`` for a good part (a ``pyarrow.Table``, metadata dropped), else
+        ``(None, reason)``.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path, columns=None if columns is None else list(columns))
+    except (OSError, pa.ArrowException, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0][:100] if str(exc).strip() else type(exc).__name__
+        return None, f"unreadable Parquet: {first}"
+    raw = (table.schema.metadata or {}).get(PART_META)
+    try:
+        meta = json.loads(raw) if raw is not None else None
+    except ValueError:
+        meta = None
+    if not isinstance(meta, dict) or not isinstance(meta.get("sha256"), dict):
+        return None, "no platvib checksum (not written by this sweep)"
+    if meta.get("sweep") != identity:
+        return None, "written by another sweep (other seed, arguments or model)"
+    if meta.get("index") != index:
+        return None, f"holds chunk {meta.get('index')!r}, not chunk {index}"
+    if table.num_rows != rows or meta.get("rows") != rows:
+        return None, f"{table.num_rows} rows, not {rows}"
+    for name in table.column_names:
+        if meta["sha256"].get(name) != _column_digest(table.column(name)):
+            return None, f"column {name!r} does not match its checksum (changed bytes)"
+    return table.replace_schema_metadata(None), None
+
+
+def _stray_files(out: Path, n_chunks: int) -> list[Path]:
+    """Parquet files in a sweep directory that are not one of its parts.
+
+    ``pandas.read_parquet(DIR)`` would read them as rows of the table.
+    """
+    parts = _part_files(out)
+    mine = {p for i, p in parts.items() if i < n_chunks and p.name == part_name(i)}
+    return sorted(p for p in out.glob("*.parquet") if p not in mine and p.name[0] not in "._")
+
+
 def done_chunks(
     out: str | os.PathLike,
     plan: SweepPlan | None = None,
@@ -131,29 +243,31 @@ def done_chunks(
 
     Args:
         out: The sweep directory.
-        plan: With a plan, a part counts only if its Parquet footer reads and holds the
-            chunk's number of rows (a truncated or corrupt part does not count).
-        remove_bad: Delete the parts that do not count, so that they are computed again (only
-            by the run that holds the directory's lock).
+        plan: With a plan, a part counts only if it verifies (:func:`check_part`: it reads,
+            holds its chunk of this sweep with the chunk's rows, and every column matches
+            the checksum written with it). Part files beyond the plan's chunks are strays.
+        remove_bad: Delete the parts that do not count and the stray parts, so that they are
+            computed again (only by the run that holds the directory's lock).
         quiet: Do not say on stderr which parts were deleted.
     """
     parts = _part_files(out)
     if plan is None:
         return set(parts)
+    identity = plan_identity(plan)
     done = set()
     for i, path in sorted(parts.items()):
-        if i >= plan.n_chunks:
-            continue
-        start, stop = plan.chunk_bounds(i)
-        rows = _part_rows(path)
-        if rows == stop - start:
+        if i >= plan.n_chunks or path.name != part_name(i):
+            reason = f"a stray part: this sweep has chunks 0 to {plan.n_chunks - 1}"
+        else:
+            start, stop = plan.chunk_bounds(i)
+            reason = check_part(path, i, stop - start, identity)[1]
+        if reason is None:
             done.add(i)
         elif remove_bad:
             path.unlink(missing_ok=True)
             if not quiet:
-                what = "unreadable" if rows is None else f"{rows} rows, not {stop - start}"
                 print(
-                    f"platvib: {path}: damaged part ({what}): deleted, computing it again",
+                    f"platvib: {path}: damaged part ({reason}): deleted, computing it again",
                     file=sys.stderr,
                 )
     return done
@@ -229,6 +343,14 @@ def _prepare_dir(plan: SweepPlan, out: Path, resume: bool, quiet: bool = False) 
                 field="--out",
             )
         done = done_chunks(out, plan, remove_bad=resume, quiet=quiet)
+        stray = _stray_files(out, plan.n_chunks)
+        if stray and resume:
+            raise ArgumentError(
+                f"holds Parquet files that are not parts of this sweep ({stray[0].name}"
+                f"{', ...' if len(stray) > 1 else ''}): remove them, then --resume",
+                file=str(out),
+                field="--out",
+            )
         if not resume:
             raise ArgumentError(
                 f"holds this sweep already ({len(done)} of {plan.n_chunks} chunks done): pass "
@@ -297,31 +419,52 @@ class _lock_dir:
 def read_sweep(out: str | os.PathLike, columns: Sequence[str] | None = None):
     """The table of a sweep directory as a pandas DataFrame, ordered by ``point``.
 
+    Every part is verified as it is read (:func:`check_part`): a damaged, foreign or stray
+    part is refused, never read into the table.
+
     Args:
         out: The sweep directory.
         columns: Only these columns (default all).
 
     Raises:
-        DataError: not a sweep directory, or no part written yet.
+        DataError: not a sweep directory, no part written yet, a damaged, foreign or stray
+            part, an unknown column.
     """
-    import pandas as pd
     import pyarrow as pa
 
-    read_manifest(out)
+    doc = read_manifest(out)
+    out = Path(out)
+    if doc.get("format_version") != FORMAT_VERSION:
+        raise DataError(
+            f"written as format {doc.get('format_version')!r}, not {FORMAT_VERSION} (parts "
+            "without checksums): run the sweep again into a new directory",
+            file=str(out),
+        )
+    known = doc.get("columns", [])
+    for name in columns or ():
+        if name not in known:
+            raise DataError(f"no column {name!r} (columns: {', '.join(known)})", file=str(out))
+    n_chunks, size, total = doc["n_chunks"], doc["chunk_size"], doc["points"]
+    stray = _stray_files(out, n_chunks)
+    if stray:
+        raise DataError(
+            f"{len(stray)} Parquet file(s) that are not parts of this sweep of {n_chunks} "
+            f"chunks ({stray[0].name}{', ...' if len(stray) > 1 else ''}): remove them",
+            file=str(out),
+        )
     parts = _part_files(out)
     if not parts:
         raise DataError("the sweep has no part file yet", file=str(out))
-    for path in parts.values():
-        if _part_rows(path) is None:
+    identity = sweep_identity(doc.get("arguments", {}), doc.get("model_sha256"))
+    cols = None if columns is None else list(dict.fromkeys(["point", *columns]))
+    tables = []
+    for i, path in sorted(parts.items()):
+        table, reason = check_part(path, i, min(size, total - i * size), identity, cols)
+        if reason is not None:
             raise DataError(
-                "damaged part file (unreadable Parquet): run the sweep again with --resume "
-                "to compute it again",
+                f"damaged part file ({reason}): run the sweep again with --resume to compute "
+                "it again",
                 file=str(path),
             )
-    cols = None if columns is None else list(dict.fromkeys(["point", *columns]))
-    try:
-        table = pd.read_parquet(out, columns=cols)
-    except (OSError, pa.ArrowException) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise DataError(f"unreadable sweep: {first}", file=str(out)) from None
-    return table.sort_values("point", ignore_index=True)
+        tables.append(table)
+    return pa.concat_tables(tables).to_pandas().sort_values("point", ignore_index=True)

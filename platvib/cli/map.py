@@ -30,6 +30,7 @@ def run(args) -> int:
     from platvib.plot.maps import grid_table, heatmap
 
     manifest = read_manifest(args.dir)
+    _check_axes(manifest, args)
     table = read_sweep(args.dir)
     units = manifest.get("joint_units", {})
     grid = grid_table(table, args.x, args.y, args.value, agg=args.agg)
@@ -61,3 +62,31 @@ def run(args) -> int:
     else:
         info(args, f"wrote {args.output} ({grid.shape[1]} x {grid.shape[0]} cells)")
     return 0
+
+
+def _check_axes(manifest: dict, args) -> None:
+    """A map needs a grid sweep whose axes include --x and --y: say so before reading it."""
+    from platvib.errors import ArgumentError
+
+    arguments = manifest.get("arguments", {})
+    kind = arguments.get("kind")
+    axes = [a[0] for a in arguments.get("axes", []) if isinstance(a, list) and a]
+    columns = manifest.get("columns", [])
+    for name, what in ((args.x, "--x"), (args.y, "--y"), (args.value, "--value")):
+        if columns and name not in columns:
+            shown = ", ".join(c for c in columns if c != "point")
+            raise ArgumentError(f"no column {name!r} (columns: {shown})", field=what)
+    if kind is not None and kind != "grid":
+        raise ArgumentError(
+            f"{args.dir} is a {kind} sweep, not a grid sweep: a map needs "
+            f"platvib sweep ... --grid {args.x}=LOW:HIGH:N,{args.y}=LOW:HIGH:N",
+            field="DIR",
+        )
+    joints = manifest.get("joint_units", {})
+    for name, what in ((args.x, "--x"), (args.y, "--y")):
+        if name in joints and axes and name not in axes:
+            raise ArgumentError(
+                f"joint {name!r} was not swept (it keeps one value in every row); the swept "
+                f"joints are {', '.join(axes)}: choose {what} among them",
+                field=what,
+            )

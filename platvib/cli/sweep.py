@@ -7,6 +7,8 @@ local processes, ``--scheduler ADDRESS`` a Dask distributed cluster.
 
 from __future__ import annotations
 
+import os
+
 from platvib.cli.common import add_model_args, emit_json, info, load
 
 
@@ -74,15 +76,19 @@ def run(args) -> int:
         chunk_size=args.chunk,
         force=args.force,
     )
-    result = run_sweep(
-        plan,
-        args.out,
-        resume=args.resume,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        progress=False if (args.quiet or args.json) else None,
-        quiet=args.quiet,
-    )
+    try:
+        result = run_sweep(
+            plan,
+            args.out,
+            resume=args.resume,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=False if (args.quiet or args.json) else None,
+            quiet=args.quiet,
+        )
+    except KeyboardInterrupt:
+        _interrupted(plan, args.out)
+        return 130
     if args.json:
         doc = result.to_dict()
         doc["columns"] = plan.columns()
@@ -95,3 +101,19 @@ def run(args) -> int:
             f"{result.rows} computed in {result.seconds:.2f} s)",
         )
     return 0
+
+
+def _interrupted(plan, out) -> None:
+    """On Ctrl-C: what is kept, and how to continue."""
+    import sys
+
+    from platvib.apps.sweep import done_chunks
+
+    try:
+        done = len(done_chunks(out)) if os.path.isdir(out) else 0
+    except OSError:
+        done = 0
+    sys.stderr.write(
+        f"platvib sweep: interrupted: {min(done, plan.n_chunks)} of {plan.n_chunks} parts are in "
+        f"{out}; run the same command with --resume to continue it\n"
+    )

@@ -47,6 +47,21 @@ def grid_table(table, x: str, y: str, value: str, *, agg: str | None = None):
             raise ArgumentError(f"no column {name!r} (columns: {cols})", field=what)
     if x == y:
         raise ArgumentError("--x and --y must differ", field="--y")
+    n_x, n_y = table[x].nunique(), table[y].nunique()
+    for name, count, what in ((x, n_x, "--x"), (y, n_y, "--y")):
+        if count == 1 and len(table) > 1:
+            raise ArgumentError(
+                f"{name!r} has one value ({table[name].iloc[0]:g}) in every row: it was not "
+                "swept; choose a swept joint",
+                field=what,
+            )
+    # a grid over (x, y) has at most len(table) distinct (x, y) cells: refuse before pivoting
+    # a random sweep (200k rows would ask for a 4e10-cell pivot)
+    if n_x * n_y > 2 * len(table) + 16:
+        raise DataError(
+            f"not a grid sweep over ({x}, {y}): {len(table)} rows hold {n_x} values of {x} and "
+            f"{n_y} of {y} (a random or Sobol sweep): map a --grid sweep over {x} and {y}"
+        )
     dup = table.duplicated([x, y]).any()
     if dup and agg is None:
         raise ArgumentError(
@@ -54,7 +69,6 @@ def grid_table(table, x: str, y: str, value: str, *, agg: str | None = None):
             field="--agg",
         )
     grid = table.pivot_table(index=y, columns=x, values=value, aggfunc=agg or "first", dropna=False)
-    n_x, n_y = table[x].nunique(), table[y].nunique()
     if grid.shape != (n_y, n_x) or grid.isna().to_numpy().mean() > 0.5:
         raise DataError(f"the sweep is not a grid over ({x}, {y}): use a --grid sweep")
     return grid.sort_index().sort_index(axis=1)
