@@ -576,6 +576,18 @@ HOSTILE = {
         ),
         "no moving joint",
     ),
+    "unknown_encoding": (
+        b'<?xml version="1.0" encoding="foo"?><robot name="r"><link name="a"/></robot>',
+        "unusable XML encoding",
+    ),
+    "codec_not_text": (
+        b'<?xml version="1.0" encoding="rot13"?><robot name="r"><link name="a"/></robot>',
+        "unusable XML encoding",
+    ),
+    "point_mass_on_the_axis": (
+        _with_inertial(mass="2", ixx="0", iyy="0", izz="0", xyz="0 0 0.1"),
+        "turns no inertia about its axis",
+    ),
     "deep_nesting": ("<robot>" + "<x>" * 100 + "</x>" * 100 + "</robot>", "nested deeper"),
     "links_5000": (
         _robot("".join(f'<link name="l{i}"/>' for i in range(5000))),
@@ -737,3 +749,59 @@ def test_mutated_vendor_files_never_crash(robot):
             assert "\n" not in str(exc)
             outcomes["refused"] += 1
     assert outcomes["refused"] > 50
+
+
+def test_point_mass_off_the_axis_is_a_body():
+    """An all-zero inertia is a point mass: accepted where it turns about the axis."""
+    tree = parse_urdf(_with_inertial(mass="2", ixx="0", iyy="0", izz="0", xyz="0.1 0 0"))
+    arm = build_arm(tree)
+    assert arm.joint_names == ("j",)
+
+
+def test_span_is_the_diameter_without_a_pairwise_matrix():
+    from scipy.spatial.distance import pdist
+
+    from platvib.model import arm as arm_module
+
+    rng = np.random.default_rng(5)
+    sets = {
+        "cloud": rng.normal(size=(3000, 3)),
+        "sphere": (lambda p: p / np.linalg.norm(p, axis=1)[:, None])(rng.normal(size=(2000, 3))),
+        "plane": np.c_[rng.random((500, 2)), np.zeros(500)],
+        "line": np.outer(rng.random(300), [1.0, 2.0, 3.0]),
+        "one_point": np.ones((40, 3)),
+        "few": rng.random((5, 3)),
+    }
+    for name, pts in sets.items():
+        assert arm_module._span(pts) == pytest.approx(float(pdist(pts).max()), rel=1e-12), name
+    # more hull vertices than the exact cap: an upper bound within a factor 2
+    old = arm_module.SPAN_EXACT_POINTS
+    try:
+        arm_module.SPAN_EXACT_POINTS = 100
+        bound = arm_module._span(sets["sphere"])
+    finally:
+        arm_module.SPAN_EXACT_POINTS = old
+    true = float(pdist(sets["sphere"]).max())
+    assert true <= bound <= 2 * true
+
+
+def test_plausibility_check_of_1200_visuals_in_bounded_memory():
+    """1,200 boxes on one link (9,601 points): the old pairwise matrix took 5.8 GB."""
+    import tracemalloc
+
+    rng = np.random.default_rng(1)
+    boxes = "".join(
+        f'<visual><origin xyz="{x:.4f} {y:.4f} {z:.4f}"/>'
+        '<geometry><box size="0.01 0.01 0.01"/></geometry></visual>'
+        for x, y, z in rng.uniform([-0.3, -0.3, 0], [0.3, 0.3, 0.5], (1200, 3))
+    )
+    tree = parse_urdf(_with_inertial(xyz="0 0 0.1").replace("</inertial>", "</inertial>" + boxes))
+    assert len(tree.link("b").geometry_points) == 9600
+    tracemalloc.start()
+    try:
+        found = suspicious_data(tree)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 200e6, peak
+    assert not found  # 0.1 kg m^2 on 1 kg within a 0.6 m cloud: plausible

@@ -224,3 +224,22 @@ def test_configurations_and_q(tmp_path):
         spec.configuration(q=[0.0, 1.0])
     with pytest.raises(ConfigurationError, match="finite"):
         spec.configuration(q=[0.0, 1.0, 2.0, 3.0, 4.0, float("nan")])
+
+
+@pytest.mark.parametrize(
+    "text", ["x = " + "[" * 900 + "]" * 900, "x = " + "{a = " * 900 + "1" + "}" * 900]
+)
+def test_toml_nested_900_deep_is_one_error(tmp_path, text):
+    file = tmp_path / "deep.toml"
+    file.write_text("name = 'x'\n" + text + "\n")
+    with pytest.raises(SpecError, match="nested too deeply"):
+        load_model(file)
+
+
+@pytest.mark.parametrize("name", ["a/b", "..\\\\x", "cost $x", "tab\there", "", " ", "n" * 200])
+def test_model_names_that_reach_files_and_plots_are_refused(paper_doc, tmp_path, name):
+    file = tmp_path / "m.toml"
+    file.write_text(dump_toml({**paper_doc, "name": name}))
+    with pytest.raises(SpecError, match="model name") as info:
+        load_model(file)
+    assert info.value.field == "name" and "\n" not in str(info.value)

@@ -95,3 +95,20 @@ def test_generation_is_deterministic():
     spec = load_model("paper")
     assert generate_urdf(spec) == generate_urdf(load_model("paper"))
     assert "do not edit by hand" in generate_urdf(spec)
+
+
+@pytest.mark.parametrize("name", ["a --> b", "x--y-", '<!-- & "q" \' >', "é模型 -->"])
+def test_model_names_that_end_xml_comments_give_a_valid_urdf(name):
+    import dataclasses
+    import xml.etree.ElementTree as ET
+
+    import pinocchio as pin
+
+    spec = dataclasses.replace(load_model("paper"), name=name)
+    text = generate_urdf(spec)
+    comment = text.splitlines()[1]
+    assert comment.startswith("<!--") and comment.endswith("-->")
+    assert "--" not in comment[4:-3]
+    assert ET.fromstring(text.split("\n", 2)[2]).get("name") == f"{name}_isolated"
+    model = pin.buildModelFromXML(text)
+    assert tuple(model.names[1:]) == spec.dof_names()

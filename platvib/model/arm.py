@@ -386,6 +386,52 @@ def _check_moving(tree: UrdfTree, moving: list[UrdfJoint], base: str, tip: str) 
                 file=file,
                 field=f"joint {j.name!r}",
             )
+        if j.type != "prismatic" and not any(k.type != "fixed" for k in _below(tree, j.child)):
+            inertia, link = _axial_inertia(tree, j, link_by)
+            if not inertia > 1e-12 * mass:  # radius of gyration below a micrometre
+                raise SpecError(
+                    f"turns no inertia about its axis: link {link!r} has mass but "
+                    "an all-zero inertia with its centre of mass on the axis (the mass matrix "
+                    "is singular): give the link's inertia",
+                    file=file,
+                    field=f"joint {j.name!r}",
+                )
+
+
+def _below(tree: UrdfTree, link: str) -> list[UrdfJoint]:
+    """Every joint in the subtree of ``link``."""
+    out, todo = [], [link]
+    while todo:
+        for j in tree.children(todo.pop()):
+            out.append(j)
+            todo.append(j.child)
+    return out
+
+
+def _axial_inertia(tree: UrdfTree, joint: UrdfJoint, link_by) -> tuple[float, str]:
+    """Moment of inertia about a revolute joint's axis of the rigid subtree it turns [kg m^2].
+
+    Returns it with the name of the heaviest link of that subtree (for the message).
+    """
+    import numpy as np
+
+    from platvib.model.checks import inertia_matrix
+    from platvib.model.dh import pose_matrix
+
+    axis = np.asarray(joint.axis, dtype=float)
+    total, heaviest = 0.0, (0.0, joint.child)
+    todo = [(joint.child, np.eye(4))]
+    while todo:
+        name, frame = todo.pop()
+        link = link_by[name]
+        if link.mass > 0:
+            com = frame @ pose_matrix(link.com_xyz, link.com_rpy)
+            inertia = com[:3, :3] @ np.asarray(inertia_matrix(link.inertia)) @ com[:3, :3].T
+            off_axis = com[:3, 3] - (com[:3, 3] @ axis) * axis
+            total += float(axis @ inertia @ axis) + link.mass * float(off_axis @ off_axis)
+            heaviest = max(heaviest, (link.mass, name))
+        todo.extend((k.child, frame @ pose_matrix(k.xyz, k.rpy)) for k in tree.children(name))
+    return total, heaviest[1]
 
 
 def _mounted_joints(
@@ -488,7 +534,7 @@ def suspicious_data(tree: UrdfTree, link_names: Sequence[str] | None = None) -> 
         pts_arr = np.array(pts)
         com = np.array(link.com_xyz)
         dist = np.linalg.norm(pts_arr - com, axis=1)
-        span = float(np.max(np.linalg.norm(pts_arr[:, None] - pts_arr[None], axis=2)))
+        span = _span(pts_arr)
         size = float(np.max(dist)) + 0.05
         rot = rpy_matrix(*link.com_rpy)
         eig = np.linalg.eigvalsh(rot @ np.array(inertia_matrix(link.inertia)) @ rot.T)
@@ -508,6 +554,38 @@ def suspicious_data(tree: UrdfTree, link_names: Sequence[str] | None = None) -> 
                 f"geometry (link size {span:.3g} m)"
             )
     return out
+
+
+#: Largest point set whose span :func:`_span` computes by all pairs (in blocks).
+SPAN_EXACT_POINTS = 4096
+
+
+def _span(points) -> float:
+    """Largest distance between two of ``points`` (n, 3), in O(n log n) time and O(n) memory.
+
+    The two farthest points are vertices of the convex hull, so only the hull's vertices are
+    compared, pair by pair in blocks of rows (no n x n matrix). A hull with more than
+    :data:`SPAN_EXACT_POINTS` vertices (points on a sphere) gives the upper bound ``2 max |p -
+    centroid|`` instead: the span only decides a warning (a CoM far from its link), and a
+    larger span errs towards silence, never towards a false alarm.
+    """
+    import numpy as np
+
+    pts = np.asarray(points, dtype=float)
+    if len(pts) > 16:
+        from scipy.spatial import ConvexHull, QhullError
+
+        try:
+            pts = pts[ConvexHull(pts, qhull_options="QJ").vertices]
+        except (QhullError, ValueError):  # all points (nearly) equal: the span is ~0 anyway
+            pass
+    if len(pts) > SPAN_EXACT_POINTS:
+        return float(2.0 * np.max(np.linalg.norm(pts - pts.mean(axis=0), axis=1)))
+    best = 0.0
+    for i in range(0, len(pts), 256):
+        block = np.linalg.norm(pts[i : i + 256, None] - pts[None], axis=2)
+        best = max(best, float(block.max()))
+    return best
 
 
 # --------------------------------------------------------------------------- robots

@@ -222,6 +222,9 @@ def _validate_obj(obj: Any, kind: str) -> None:
             chk.value(obj.tyre_stiffness, "tyre_stiffness", positive=True, maximum=1e15)
         chk.value(obj.tyre_damping, "tyre_damping", nonnegative=True, maximum=1e15)
     elif kind == "model":
+        why = _bad_model_name(obj.name)
+        if why:
+            raise chk.fail("name", f"model name {str(obj.name)[:60]!r} {why}")
         chk.value(obj.gravity, "gravity", nonnegative=True, maximum=1e3)
         if not obj.links and obj.arm is None:
             raise chk.fail("links", "the arm needs at least one [[links]] row")
@@ -243,6 +246,24 @@ def _validate_obj(obj: Any, kind: str) -> None:
                     f"configurations.{cname}",
                     f"needs {len(obj.joints)} values (one per link), got {len(values)}",
                 )
+
+
+#: Characters a model name may not hold: it reaches file names (``/``, ``\\``), plot titles
+#: (``$`` starts matplotlib mathtext) and generated XML.
+_NAME_FORBIDDEN = set("/\\$")
+#: Longest model name [characters].
+MAX_NAME = 128
+
+
+def _bad_model_name(name: Any) -> str | None:
+    """Why a model name is unusable, or None."""
+    if not isinstance(name, str) or not name.strip():
+        return "must be non-empty text"
+    if len(name) > MAX_NAME:
+        return f"is {len(name)} characters long (at most {MAX_NAME})"
+    if not name.isprintable() or any(c in _NAME_FORBIDDEN for c in name):
+        return "may not hold control characters, '/', '\\' or '$' (it names files and plots)"
+    return None
 
 
 def _check_xyz(chk: Checker, xyz: Any, fieldname: str) -> None:

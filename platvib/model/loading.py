@@ -134,6 +134,11 @@ def load_model(name_or_path: str | Path = "paper") -> ModelSpec:
         raise SpecError("not UTF-8 text", file=shown) from None
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"invalid TOML: {exc}", file=shown) from None
+    except RecursionError:  # tomllib recurses once per level of nesting
+        raise SpecError(
+            "invalid TOML: arrays or tables nested too deeply (a model needs 3 levels)",
+            file=shown,
+        ) from None
     default_name = path.stem
     return parse_model(data, source=shown, default_name=default_name, base_dir=path.parent)
 

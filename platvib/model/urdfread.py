@@ -221,6 +221,11 @@ def _parse_xml(data: bytes, source: str | None) -> _Element:
         raise SpecError(f"line {parser.CurrentLineNumber}: {exc}", file=source) from None
     except expat.ExpatError as exc:
         raise SpecError(f"malformed XML: {exc}", file=source) from None
+    except (LookupError, UnicodeError, TypeError) as exc:  # encoding="..." of no known codec
+        text = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        raise SpecError(
+            f"unusable XML encoding ({text}): write the URDF in UTF-8", file=source
+        ) from None
     except (ValueError, RecursionError, MemoryError) as exc:  # pragma: no cover - defensive
         raise SpecError(f"unreadable XML: {exc}", file=source) from None
     if not root:
