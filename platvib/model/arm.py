@@ -44,6 +44,7 @@ from typing import Any
 
 from platvib.errors import SpecError
 from platvib.model.checks import JOINT_TYPES, MAX_LINKS
+from platvib.model.names import reserved_reason
 from platvib.model.urdfread import (
     MAX_ATTRIBUTE,
     MAX_DEPTH,
@@ -104,8 +105,6 @@ _LOADER_OVERRIDES = {"ur3": "UR3Loader"}
 
 
 _JOINT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]{0,127}\Z")
-_RESERVED = {"z_u", "z_s", "z_g", "ee_x", "ee_y", "ee_z", "tool_joint", "arm_mount"}
-_RESERVED |= {"pitch_s", "roll_s", "pitch_u", "roll_u"}  # rocking platform DOFs
 
 
 class ArmDataWarning(UserWarning):
@@ -359,10 +358,16 @@ def _check_moving(tree: UrdfTree, moving: list[UrdfJoint], base: str, tip: str) 
                 file=file,
                 field=f"joint {j.name!r}",
             )
-        if not _JOINT_NAME.match(j.name) or j.name in _RESERVED:
+        if not _JOINT_NAME.match(j.name):
             raise SpecError(
-                "a moving joint's name must be letters, digits, '_', '.', '-' (at most 128) "
-                f"and not one of {', '.join(sorted(_RESERVED))}",
+                "a moving joint's name must be letters, digits, '_', '.', '-' (at most 128)",
+                file=file,
+                field=f"joint {j.name!r}",
+            )
+        why = reserved_reason(j.name)
+        if why:
+            raise SpecError(
+                f"a moving joint's name must be not one of the names platvib generates: it {why}",
                 file=file,
                 field=f"joint {j.name!r}",
             )
