@@ -761,7 +761,7 @@ def test_point_mass_off_the_axis_is_a_body():
 def test_span_is_the_diameter_without_a_pairwise_matrix():
     from scipy.spatial.distance import pdist
 
-    from platvib.model import arm as arm_module
+    from platvib.model import plausibility as arm_module
 
     rng = np.random.default_rng(5)
     sets = {

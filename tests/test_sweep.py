@@ -761,3 +761,37 @@ def test_ctrl_c_on_a_sweep_says_resume_continues_it(tmp_path, capsys, monkeypatc
     assert main(argv + ["--resume"]) == 0
     plan = make_plan(load_model("paper"), grid="theta2=-1:1:4,theta3=-1:1:5", fields="f")
     pd.testing.assert_frame_equal(read_sweep(out), in_memory(plan))
+
+
+# --------------------------------------------------------------------------- reserved columns
+
+
+@pytest.mark.parametrize("name", ["f1_hz", "f12_hz", "zeta2", "mass_frac1", "peak_ee_z", "sag_m"])
+def test_a_joint_named_like_a_sweep_column_is_refused_at_load_time(tmp_path, name):
+    from platvib.model.spec import BUILTIN_DIR
+
+    text = (BUILTIN_DIR / "paper.toml").read_text()
+    assert 'name = "theta1"' in text
+    text = text.replace('name = "theta1"', f'name = "{name}"', 1)
+    file = tmp_path / "m.toml"
+    file.write_text(text)
+    assert main(["sweep", str(file), "--samples", "4", "--out", str(tmp_path / "o")]) == 2
+    with pytest.raises(Exception, match=r"links\[0\].name.*column of sweep tables"):
+        load_model(file)
+    assert not (tmp_path / "o").exists()
+
+
+def test_every_computed_sweep_column_is_reserved_and_no_joint_column_is():
+    from platvib.model.names import reserved_reason
+    from platvib.model.spec import builtin_models
+
+    for model in builtin_models():
+        spec = load_model(model)
+        plan = make_plan(spec, samples=1)
+        joints = set(spec.joint_names)
+        computed = [c for c in plan.columns() if c not in joints]
+        assert computed[0] == "point" and len(computed) > 5
+        for column in computed:
+            assert reserved_reason(column), (model, column)
+        for joint in joints:
+            assert reserved_reason(joint) is None, (model, joint)

@@ -57,6 +57,7 @@ import numpy as np
 
 from platvib.analysis.modes import damped_modes
 from platvib.errors import ArgumentError
+from platvib.model.names import sweep_columns
 from platvib.model.spec import ModelSpec
 
 TWO_PI = 2.0 * math.pi
@@ -96,20 +97,14 @@ def parse_fields(fields: str | Sequence[str] | None) -> tuple[str, ...]:
 
 
 def column_names(spec: ModelSpec, fields: Sequence[str] = FIELDS) -> list[str]:
-    """The columns of a sweep table: joint values, then the chosen field groups."""
-    n = len(spec.free_dof_names())
-    cols = list(spec.joint_names)
-    if "f" in fields:
-        cols += [f"f{r + 1}_hz" for r in range(n)]
-    if "zeta" in fields:
-        cols += [f"zeta{r + 1}" for r in range(n)]
-    if "mass" in fields:
-        cols += [f"mass_frac{r + 1}" for r in range(n)]
-    if "peak" in fields:
-        cols += ["peak_ee_z", "peak_ee_z_hz"]
-    if "sag" in fields:
-        cols += ["sag_m"]
-    return cols
+    """The columns of a sweep table: joint values, then the chosen field groups.
+
+    The computed columns' names come from :func:`platvib.model.names.sweep_columns`, which
+    also reserves them: no joint may take one of them.
+    """
+    return list(spec.joint_names) + sweep_columns(
+        [g for g in FIELDS if g in fields], len(spec.free_dof_names())
+    )
 
 
 def is_dh_arm(spec: ModelSpec) -> bool:

@@ -442,7 +442,7 @@ def sweep(
 ):
     """Sweep a model over configurations; the Python face of ``platvib sweep``.
 
-    (Over 80 lines only by its argument list and its documentation: the body is short.)
+    Long because of its argument list and their documentation: the body is short.
 
     Args:
         model: A built-in name, a model file, or a :class:`ModelSpec`.

@@ -12,11 +12,15 @@ import re
 
 __all__ = [
     "GROUND_DOF",
+    "MODE_COLUMNS",
     "PLATFORM_DOFS",
+    "POINT_COLUMN",
     "RESERVED_NAMES",
+    "SCALAR_COLUMNS",
     "TOOL_OUTPUTS",
     "URDF_ELEMENTS",
     "reserved_reason",
+    "sweep_columns",
 ]
 
 #: Heave DOFs of the unsprung body and of the sprung platform.
@@ -63,8 +67,41 @@ URDF_ELEMENTS = (
 )
 _DH_LINK = re.compile(r"link\d+\Z")
 
-#: Every name a user's joint may not take (``link<N>`` is reserved too, as a pattern).
-RESERVED_NAMES = frozenset(PLATFORM_DOFS + (GROUND_DOF,) + TOOL_OUTPUTS + URDF_ELEMENTS)
+#: Columns of a sweep table (:mod:`platvib.analysis.batch`, :mod:`platvib.apps.sweep`) beside
+#: the joint values, which share the table's namespace with them: the configuration index,
+#: one column per mode by field group (``{}`` is the mode number, from 1), and the
+#: one-column field groups.
+POINT_COLUMN = "point"
+MODE_COLUMNS = {"f": "f{}_hz", "zeta": "zeta{}", "mass": "mass_frac{}"}
+SCALAR_COLUMNS = {"peak": ("peak_ee_z", "peak_ee_z_hz"), "sag": ("sag_m",)}
+_MODE_COLUMN = re.compile(
+    "|".join(re.escape(t).replace(r"\{\}", "[0-9]+") for t in MODE_COLUMNS.values()) + r"\Z"
+)
+_SCALAR_COLUMNS = frozenset(c for cols in SCALAR_COLUMNS.values() for c in cols)
+
+
+def sweep_columns(fields, n_modes: int) -> list[str]:
+    """The computed columns of a sweep table, in order, for these field groups.
+
+    Args:
+        fields: Field groups in canonical order (``f``, ``zeta``, ``mass``, ``peak``, ``sag``).
+        n_modes: Number of modes (free DOFs).
+    """
+    cols: list[str] = []
+    for group in fields:
+        if group in MODE_COLUMNS:
+            cols += [MODE_COLUMNS[group].format(r + 1) for r in range(n_modes)]
+        else:
+            cols += list(SCALAR_COLUMNS[group])
+    return cols
+
+
+#: Every name a user's joint may not take (``link<N>`` and the per-mode sweep columns
+#: ``f<N>_hz``, ``zeta<N>``, ``mass_frac<N>`` are reserved too, as patterns).
+RESERVED_NAMES = (
+    frozenset(PLATFORM_DOFS + (GROUND_DOF,) + TOOL_OUTPUTS + URDF_ELEMENTS + (POINT_COLUMN,))
+    | _SCALAR_COLUMNS
+)
 
 
 def reserved_reason(name: str) -> str | None:
@@ -82,4 +119,6 @@ def reserved_reason(name: str) -> str | None:
         return "is reserved (a tool output)"
     if name in URDF_ELEMENTS or _DH_LINK.match(name) or name.startswith(ARM_PREFIX):
         return "is reserved (the name of a link or joint of the generated URDF)"
+    if name == POINT_COLUMN or name in _SCALAR_COLUMNS or _MODE_COLUMN.match(name):
+        return "is reserved (a column of sweep tables, which hold the joint values beside it)"
     return None
