@@ -576,6 +576,11 @@ HOSTILE = {
         ),
         "no moving joint",
     ),
+    "sweep_column_joint_name": (
+        _joint().replace('name="j"', 'name="peak_ee_z"'),
+        "column of sweep tables",
+    ),
+    "mode_column_joint_name": (_joint().replace('name="j"', 'name="f3_hz"'), "column of sweep"),
     "unknown_encoding": (
         b'<?xml version="1.0" encoding="foo"?><robot name="r"><link name="a"/></robot>',
         "unusable XML encoding",

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from platvib.errors import PlatvibError
 
@@ -67,8 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    caught: list[warnings.WarningMessage] = []
     try:
-        status = args.func(args)
+        # warnings wait for the outcome: an error is one line, not numpy's RuntimeWarnings (or
+        # a URDF's data warnings) first; a command that succeeds shows them as they were
+        with warnings.catch_warnings(record=True) as caught:
+            status = args.func(args)
     except PlatvibError as exc:
         sys.stderr.write(f"platvib {args.command}: error: {exc}\n")
         return 2
@@ -84,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"platvib {args.command}: interrupted\n")
         return 130
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
     return int(status or 0)
 
 

@@ -129,18 +129,31 @@ class UrdfTree:
 
     def link(self, name: str) -> UrdfLink:
         """The link called ``name``."""
-        return {lk.name: lk for lk in self.links}[name]
+        return self._index()[0][name]
 
     def parent_joint(self, link: str) -> UrdfJoint | None:
         """The joint whose child is ``link`` (None for the root)."""
-        for j in self.joints:
-            if j.child == link:
-                return j
-        return None
+        return self._index()[1].get(link)
 
     def children(self, link: str) -> list[UrdfJoint]:
         """Joints whose parent is ``link``, in file order."""
-        return [j for j in self.joints if j.parent == link]
+        return list(self._index()[2].get(link, ()))
+
+    def _index(self) -> tuple[dict, dict, dict]:
+        """Links by name, parent joint by child, child joints by parent: built once, so that
+        walking the tree is linear in its size (not links x joints)."""
+        index = self.__dict__.get("_index_cache")
+        if index is None:
+            children: dict[str, list[UrdfJoint]] = {}
+            for j in self.joints:
+                children.setdefault(j.parent, []).append(j)
+            index = (
+                {lk.name: lk for lk in self.links},
+                {j.child: j for j in self.joints},
+                children,
+            )
+            object.__setattr__(self, "_index_cache", index)  # a cache, not a field
+        return index
 
 
 # --------------------------------------------------------------------------- XML

@@ -1,0 +1,455 @@
+"""Fuzz the command line with mutated model files, URDFs and CSVs: the input contract.
+
+Every input gives exit 0 with a plausible answer, or exit 2 with one line on stderr; never a
+traceback, never a warning printed before the error line. A seeded mutator (no hypothesis:
+the cases must be the same on every run) derives hostile files from the built-in models, from a
+small URDF arm and a real one (so101), and from a CSV record; each case runs ``platvib modes``
+(some ``platvib sweep``, some ``platvib estimate``) in-process.
+
+The suite runs :data:`SUITE_CASES` cases (about 20 s here). A larger campaign:
+``PLATVIB_FUZZ_CASES=1500 python -m pytest -q tests/test_fuzz.py`` (all findings are listed at
+the end, not only the first).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import random
+import re
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from platvib.cli import main
+from platvib.model.spec import BUILTIN_DIR
+
+#: Cases run by the suite (``PLATVIB_FUZZ_CASES`` overrides it for a campaign).
+SUITE_CASES = 200
+#: The seed of the mutator (``PLATVIB_FUZZ_SEED`` overrides it).
+SEED = 14
+
+HOSTILE_NUMBERS = (
+    "0",
+    "-0.0",
+    "-1",
+    "1e-300",
+    "5e-324",
+    "1e300",
+    "1.7976931348623157e308",
+    "1e-12",
+    "1e12",
+    "1e16",
+    "nan",
+    "inf",
+    "-inf",
+    "1_000",
+    "0x10",
+    "99999999999999999999999",
+    '"7"',
+    "true",
+    "[]",
+    "[1.0]",
+    "{}",
+)
+HOSTILE_NAMES = (
+    "f1_hz",
+    "sag_m",
+    "peak_ee_z",
+    "zeta2",
+    "mass_frac1",
+    "point",
+    "z_s",
+    "pitch_s",
+    "tool",
+    "tool_joint",
+    "link1",
+    "arm/x",
+    "a-->b",
+    "<!--",
+    "x&y",
+    'q"uote',
+    "a/b",
+    "$x$",
+    "",
+    " ",
+    "é",
+    "n" * 300,
+    "\\u0001",
+    "\\u202e",
+)
+HOSTILE_LINES = (
+    "x = 1",
+    "[platform]",
+    "[[links]]",
+    "[isolator]",
+    "[arm]",
+    "mass = -1",
+    "inertia = [[1.0, 2.0], [3.0]]",
+    "gravity = 1e400",
+    "v = " + "[" * 900 + "]" * 900,
+    "w = " + "{a = " * 300 + "1" + "}" * 300,
+    "[configurations]\ndefault = []",
+    "name = 7",
+    "stiffness = { '*' = 1.0 }",
+    'urdf = "/etc/passwd"',
+    'urdf = "../../../../etc/hostname"',
+    'robot = "nope"',
+)
+
+
+@dataclass
+class Case:
+    """One fuzz case: its files (name -> bytes) and its command line (``{dir}`` is replaced)."""
+
+    label: str
+    files: dict[str, bytes]
+    argv: list[str]
+    ran: list[str] | None = None  # the command as run (``{dir}`` replaced)
+
+
+# --------------------------------------------------------------------------- mutators
+
+_NUMBER = re.compile(rb"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![\w.])")
+_STRING = re.compile(rb'"[^"\n]*"')
+
+
+def _mutate_text(data: bytes, rng: random.Random, extra_lines=HOSTILE_LINES) -> tuple[str, bytes]:
+    """One mutation of a text file (TOML, URDF or CSV): what was done, and the new bytes."""
+    op = rng.choice(
+        ("scale", "scale", "scale", "number", "number", "string", "string", "drop", "dup")
+        + ("swap", "insert", "truncate", "bytes", "bom")
+    )
+    lines = data.split(b"\n")
+    if op == "scale":  # a legal but odd value: the same number times 10^k
+        spots = [m for m in _NUMBER.finditer(data) if float(m.group()) != 0]
+        if spots:
+            m = rng.choice(spots)
+            k = rng.choice((-16, -12, -9, -6, -3, -1, 1, 3, 6, 9, 12))
+            value = repr(float(m.group()) * 10.0**k).encode()
+            return f"scale@{m.start()} 1e{k}", data[: m.start()] + value + data[m.end() :]
+    if op == "number":
+        spots = list(_NUMBER.finditer(data))
+        if spots:
+            m = rng.choice(spots)
+            value = rng.choice(HOSTILE_NUMBERS).encode()
+            return f"number@{m.start()}={value.decode()}", data[: m.start()] + value + data[
+                m.end() :
+            ]
+    if op == "string":
+        spots = list(_STRING.finditer(data))
+        if spots:
+            m = rng.choice(spots)
+            name = rng.choice(HOSTILE_NAMES)
+            value = ('"' + name.replace('"', '\\"') + '"').encode()
+            return f"string@{m.start()}={name[:20]}", data[: m.start()] + value + data[m.end() :]
+    if op == "drop" and len(lines) > 1:
+        i = rng.randrange(len(lines))
+        return f"drop line {i}", b"\n".join(lines[:i] + lines[i + 1 :])
+    if op == "dup" and lines:
+        i = rng.randrange(len(lines))
+        return f"dup line {i}", b"\n".join(lines[: i + 1] + lines[i:])
+    if op == "swap" and len(lines) > 1:
+        i, j = rng.randrange(len(lines)), rng.randrange(len(lines))
+        lines[i], lines[j] = lines[j], lines[i]
+        return f"swap lines {i},{j}", b"\n".join(lines)
+    if op == "insert":
+        i = rng.randrange(len(lines) + 1)
+        line = rng.choice(extra_lines).encode()
+        return f"insert {line[:20]!r} at {i}", b"\n".join(lines[:i] + [line] + lines[i:])
+    if op == "truncate":
+        n = rng.randrange(len(data) + 1)
+        return f"truncate at {n}", data[:n]
+    if op == "bytes":
+        i = rng.randrange(len(data) + 1)
+        junk = rng.choice((b"\x00", b"\xff\xfe", b"\xc3", b"\r", b"\x1b[2J", b"\xe2\x80\xae"))
+        return f"bytes {junk!r} at {i}", data[:i] + junk + data[i:]
+    return "bom", b"\xef\xbb\xbf" + data
+
+
+def _urdf_lines() -> tuple[str, ...]:
+    box = '<visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual>'
+    return (
+        '<?xml version="1.0" encoding="foo"?>',
+        '<?xml version="1.0" encoding="rot13"?>',
+        '<!DOCTYPE r [<!ENTITY e SYSTEM "file:///etc/passwd">]>',
+        "<link/>",
+        '<link name="b"/>',
+        '<joint name="x" type="floating"><parent link="a"/><child link="b"/></joint>',
+        '<inertial><mass value="1"/><inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/>'
+        "</inertial>",
+        '<mimic joint="j1"/>',
+        "<x>" * 40 + "</x>" * 40,
+        '<link name="many">' + box * 1200 + "</link>",
+        '<xi:include href="file:///etc/passwd" xmlns:xi="http://www.w3.org/2001/XInclude"/>',
+    )
+
+
+_TWO_LINK = """<?xml version="1.0"?>
+<robot name="two">
+  <link name="base"/>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3.0" upper="3.0" effort="10.0" velocity="1.0"/>
+  </joint>
+  <link name="l1">
+    <inertial><origin xyz="0.1 0 0.05" rpy="0 0 0"/><mass value="2.0"/>
+      <inertia ixx="0.01" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><geometry><box size="0.2 0.05 0.05"/></geometry></visual>
+  </link>
+  <joint name="j2" type="revolute">
+    <parent link="l1"/><child link="l2"/>
+    <origin xyz="0.2 0 0" rpy="1.5707963 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-2.0" upper="2.0" effort="10.0" velocity="1.0"/>
+  </joint>
+  <link name="l2">
+    <inertial><origin xyz="0.1 0 0" rpy="0 0 0"/><mass value="1.0"/>
+      <inertia ixx="0.005" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="tip" type="fixed"><parent link="l2"/><child link="tcp"/>
+    <origin xyz="0.2 0 0"/></joint>
+  <link name="tcp"/>
+</robot>
+"""
+
+_URDF_MODEL = """name = "urdf_arm"
+[platform]
+mass = 120.0
+inertia = [8.0, 10.0, 12.0]
+height = 0.3
+[isolator]
+unsprung_mass = 30.0
+unsprung_inertia = [1.0, 1.0, 1.0]
+stiffness = 1.0e5
+damping_ratio = 0.2
+[arm]
+urdf = "arm.urdf"
+stiffness = { "*" = 2.0e3, j2 = 1.5e3 }
+damping_ratio = 0.05
+"""
+
+
+_SO101_MODEL = _URDF_MODEL.replace('{ "*" = 2.0e3, j2 = 1.5e3 }', "50.0")
+
+_ROCKING_LINES = """
+motion = "heave-pitch-roll"
+[[platform.wheels]]
+xyz = [0.4, 0.3, -0.2]
+[[platform.wheels]]
+xyz = [0.4, -0.3, -0.2]
+[[platform.wheels]]
+xyz = [-0.4, 0.3, -0.2]
+[[platform.wheels]]
+xyz = [-0.4, -0.3, -0.2]
+"""
+
+
+def _rocking_paper() -> bytes:
+    """The paper's model on four wheels and four isolator mounts (heave, pitch and roll)."""
+    text = (BUILTIN_DIR / "paper.toml").read_text()
+    head, rest = text.split("[isolator]", 1)
+    iso, tail = rest.split("[[links]]", 1)
+    keep = [ln for ln in iso.splitlines() if ln.startswith(("unsprung_", "[", "#")) or not ln]
+    mounts = "".join(
+        f"[[isolator.mounts]]\nxyz = [{x}, {y}, -0.1]\nstiffness = 3.75e4\ndamping_ratio = 0.2\n"
+        for x, y in ((0.4, 0.3), (0.4, -0.3), (-0.4, 0.3), (-0.4, -0.3))
+    )
+    head = head.replace("[platform]", "[platform]" + _ROCKING_LINES.split("[[", 1)[0], 1)
+    wheels = "[[" + _ROCKING_LINES.split("[[", 1)[1]
+    text = head + wheels + "\n[isolator]\n" + "\n".join(keep) + "\n" + mounts + "\n[[links]]" + tail
+    return text.encode()
+
+
+def _csv_record() -> bytes:
+    """A 1-DOF record (m = 1 kg, k = 1e3 N/m, c = 2 N s/m) under a chirp force, by lsim."""
+    from scipy import signal
+
+    t = np.arange(1500) * 1e-3
+    force = np.sin(2 * np.pi * (1 + 15 * t) * t)
+    _, y, _ = signal.lsim(([1.0], [1.0, 2.0, 1e3]), force, t)
+    rows = ["t,f,y"] + [f"{a:.6f},{b:.9f},{c:.12e}" for a, b, c in zip(t, force, y)]
+    return ("\n".join(rows) + "\n").encode()
+
+
+def _seeds() -> list[tuple[str, dict[str, bytes], str, list[str]]]:
+    """(label, files, the file to mutate, command) of every seed input."""
+    modes = ["modes", "{dir}/m.toml", "--json"]
+    paper = (BUILTIN_DIR / "paper.toml").read_bytes()
+    seeds = [
+        ("paper", {"m.toml": paper}, "m.toml", modes),
+        ("rocking", {"m.toml": _rocking_paper()}, "m.toml", modes),
+        ("ur5", {"m.toml": (BUILTIN_DIR / "ur5.toml").read_bytes()}, "m.toml", modes),
+    ]
+    files = {"m.toml": _URDF_MODEL.encode(), "arm.urdf": _TWO_LINK.encode()}
+    seeds += [("urdf-model", files, "m.toml", modes), ("urdf", files, "arm.urdf", modes)]
+    try:
+        from platvib.model.arm import robot_urdf_path
+
+        so101 = robot_urdf_path("so101").read_bytes()
+        files = {"m.toml": _SO101_MODEL.encode(), "arm.urdf": so101}
+        seeds.append(("so101", files, "arm.urdf", modes))
+    except Exception:  # example-robot-data without so101: the small arm is enough
+        pass
+    csv = ["estimate", "{dir}/r.csv", "--json"]
+    seeds.append(("csv", {"r.csv": _csv_record()}, "r.csv", csv))
+    return seeds
+
+
+def _command(argv: list[str], rng: random.Random) -> list[str]:
+    """The command of a model case: mostly ``modes``, sometimes another (and options)."""
+    if argv[0] != "modes":
+        return argv
+    model = argv[1]
+    u = rng.random()
+    if u < 0.12:
+        argv = ["sweep", model, "--samples", "6", "--fields", "f,sag", "--quiet"]
+        argv += ["--out", "{dir}/sweep"]
+    elif u < 0.2:
+        argv = ["frf", model, "--points", "40", "--json"]
+    elif u < 0.26:
+        argv = ["urdf", model, "-o", "{dir}/out.urdf"]
+    if argv[0] != "urdf" and rng.random() < 0.2:
+        argv.append(rng.choice(("--no-gravity", "--rigid")))
+    return argv
+
+
+def make_cases(n: int, seed: int = SEED) -> list[Case]:
+    """``n`` mutated cases, the same for the same seed."""
+    rng = random.Random(seed)
+    seeds = _seeds()
+    cases = []
+    for k in range(n):
+        label, files, target, argv = seeds[k % len(seeds)]
+        files = dict(files)
+        data = files[target]
+        done = []
+        extra = _urdf_lines() if target.endswith(".urdf") else HOSTILE_LINES
+        for _ in range(rng.choice((1, 1, 1, 2, 3))):
+            what, data = _mutate_text(data, rng, extra)
+            done.append(what)
+        files[target] = data
+        command = _command(list(argv), rng)
+        cases.append(Case(f"{k}:{label}:{'; '.join(done)}", files, command))
+    return cases
+
+
+# --------------------------------------------------------------------------- the contract
+
+
+def _show(message, category, filename, lineno, file=None, line=None):
+    """Print a warning as the command line does (to the current stderr)."""
+    import sys
+
+    sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
+def run_case(case: Case, tmp: Path) -> tuple[int | str, str, str]:
+    """Run a case in-process: exit status (or the escaped exception), stdout, stderr."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    for name, data in case.files.items():
+        (tmp / name).write_bytes(data)
+    argv = case.ran = [a.replace("{dir}", str(tmp)) for a in case.argv]
+    out, err = io.StringIO(), io.StringIO()
+    with (
+        warnings.catch_warnings(),
+        contextlib.redirect_stdout(out),
+        contextlib.redirect_stderr(err),
+    ):
+        warnings.simplefilter("always")
+        warnings.showwarning = _show
+        try:
+            status: int | str = main(argv)
+        except SystemExit as exc:  # argparse
+            status = exc.code if isinstance(exc.code, int) else 2
+        except BaseException as exc:  # a traceback a user would see
+            status = f"{type(exc).__name__}: {str(exc)[:200]}"
+    return status, out.getvalue(), err.getvalue()
+
+
+def violation(case: Case, status, stdout: str, stderr: str) -> str | None:
+    """What breaks the contract in a case's outcome, or None."""
+    if isinstance(status, str):
+        return f"traceback: {status}"
+    if "Traceback" in stderr:
+        return "traceback on stderr"
+    if status == 2:
+        lines = stderr.splitlines()
+        if len(lines) != 1:
+            return f"exit 2 with {len(lines)} stderr lines: {stderr[:300]!r}"
+        if "error" not in lines[0]:
+            return f"exit 2 without an error line: {lines[0][:200]!r}"
+        return None
+    if status != 0:
+        return f"exit {status}"
+    if case.argv[0] == "urdf":
+        import pinocchio as pin
+
+        try:
+            pin.buildModelFromUrdf((case.ran or case.argv)[-1])
+        except Exception as exc:
+            return f"exit 0 with a URDF Pinocchio refuses: {str(exc)[:200]}"
+    if case.argv[0] == "frf":
+        try:
+            json.loads(stdout)
+        except ValueError:
+            return f"exit 0 without JSON: {stdout[:200]!r}"
+    if case.argv[0] == "modes":
+        try:
+            doc = json.loads(stdout)
+        except ValueError:
+            return f"exit 0 without JSON: {stdout[:200]!r}"
+        f = np.asarray(doc.get("natural_frequencies_hz", []), dtype=float)
+        if f.size == 0 or not np.all(np.isfinite(f)) or np.any(f < 0):
+            return f"exit 0 with frequencies {f[:5]}"
+        if f.size != len(doc.get("dof_names", [])):
+            return "exit 0 with a mode count that is not the DOF count"
+    return None
+
+
+def _cases_from_env() -> int:
+    return int(os.environ.get("PLATVIB_FUZZ_CASES", SUITE_CASES))
+
+
+def test_fuzzed_inputs_exit_0_or_one_line(tmp_path):
+    n = _cases_from_env()
+    seed = int(os.environ.get("PLATVIB_FUZZ_SEED", SEED))
+    findings, outcomes = [], {0: 0, 2: 0}
+    for i, case in enumerate(make_cases(n, seed)):
+        status, stdout, stderr = run_case(case, tmp_path / f"c{i}")
+        if status in outcomes:
+            outcomes[status] += 1
+        problem = violation(case, status, stdout, stderr)
+        if problem:
+            findings.append(f"{case.label}: {problem}")
+    assert not findings, f"{len(findings)} of {n} cases break the contract:\n" + "\n".join(
+        findings[:60]
+    )
+    assert outcomes[0] > n // 20 and outcomes[2] > n // 4, outcomes  # both kinds exercised
+
+
+def test_the_mutator_is_deterministic():
+    a, b = make_cases(30), make_cases(30)
+    assert [c.label for c in a] == [c.label for c in b]
+    assert all(x.files == y.files for x, y in zip(a, b))
+    assert len({c.label.split(":", 2)[2] for c in a}) > 20
+
+
+@pytest.mark.parametrize(
+    "status, stderr, ok",
+    [
+        (0, "", True),
+        (2, "platvib modes: error: m.toml: mass: bad\n", True),
+        (2, "x.py:3: RuntimeWarning: overflow\nplatvib modes: error: m.toml: bad\n", False),
+        ("LinAlgError: Matrix is not positive definite", "", False),
+        (1, "", False),
+    ],
+)
+def test_the_contract_check_itself(status, stderr, ok):
+    case = Case("t", {}, ["sweep"])
+    assert (violation(case, status, "", stderr) is None) is ok
