@@ -26,6 +26,7 @@ COMMANDS = (
     "isolate",
     "verify",
     "estimate",
+    "identify",
 )
 
 
