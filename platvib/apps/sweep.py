@@ -60,6 +60,7 @@ from platvib.apps.sweep_store import (
     _write_manifest,
     done_chunks,
     part_name,
+    plan_identity,
     read_manifest,
     read_sweep,
     write_part,
@@ -134,7 +135,7 @@ def run_chunk(plan: SweepPlan, out: str, index: int) -> tuple[int, int]:
     Returns:
         ``(index, rows)``.
     """
-    return index, write_part(compute_chunk(plan, index), out, index)
+    return index, write_part(compute_chunk(plan, index), out, index, plan_identity(plan))
 
 
 def _set_single_thread() -> None:
@@ -441,7 +442,7 @@ def sweep(
 ):
     """Sweep a model over configurations; the Python face of ``platvib sweep``.
 
-    (Over 80 lines only by its argument list and its documentation: the body is short.)
+    Long because of its argument list and their documentation: the body is short.
 
     Args:
         model: A built-in name, a model file, or a :class:`ModelSpec`.
