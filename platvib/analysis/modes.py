@@ -237,6 +237,13 @@ def select_rows(lam: np.ndarray, n: int) -> np.ndarray:
 
     Keep ``Im >= 0`` (the upper member of each complex pair, every real root), order by
     ``Im`` then ``|lambda|``.
+
+    Args:
+        lam: First-order eigenvalues per row, ``(N, 2n)`` [1/s].
+        n: How many to keep per row (the number of modes).
+
+    Returns:
+        ``(N, n)`` selected eigenvalues.
     """
     mag = np.abs(lam)
     real = near_real(lam)
@@ -421,7 +428,9 @@ def solve_matrices(
     accurate, or refuses.
 
     Args:
-        m, k, c: Free-DOF mass, stiffness and damping matrices.
+        m: Free-DOF mass matrix [kg, kg m^2].
+        k: Free-DOF stiffness matrix [N/m, N m/rad].
+        c: Free-DOF damping matrix [N s/m, N m s/rad].
         names: Free DOF names, for messages.
         source: Model file, for messages.
         gravity: Whether K holds a gravity stiffness (names the cause of an instability).
