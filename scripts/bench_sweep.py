@@ -5,7 +5,9 @@ Model: the rigid paper model (z_s + 6 joints, 7 DOF; gravity on). Figures printe
 1. natural frequencies only, one worker: vectorised engine vs. a plain loop
    (``pinocchio.crba`` + gravity stiffness + ``scipy.linalg.eigh(K, M)`` per configuration)
    -> configurations/s and the ratio;
-2. the engine with ``peak_ee_z`` (fields f,peak) and with every field;
+2. the engine with ``peak_ee_z`` (fields f,peak: the true maximum over the band, Newton ascent
+   on the modal superposition) beside the grid version it replaced (the largest of 100 grid
+   samples of the same modal sum, several per cent low), and with every field;
 3. whole sweeps (Parquet parts written) with 1 and 2 local worker processes -> the ratio;
 4. ``--memory``: 10 million configurations streamed through a sweep (fields f) with the peak
    resident set size (long: about two minutes).
@@ -57,6 +59,67 @@ def rate_engine(engine, n: int, fields, chunk: int = 20_000, repeats: int = 3):
     return _best(run, n, repeats)
 
 
+class GridPeakEngine:
+    """The grid version of ``peak_ee_z`` (before the true peak): the largest of the 100 samples
+    of the modal superposition on the 1-100 Hz grid, pairs in real arithmetic, for timing.
+
+    Rows without n complex pairs, or with close eigenvalues, keep the engine's own path.
+    """
+
+    @staticmethod
+    def make(spec):
+        from platvib.analysis import batch, batch_peaks
+
+        class Engine(batch.BatchEngine):
+            def _peak(self, mats, m, k, c, ct, linv, lam, vec, unstable):
+                n = self.free_idx.size
+                tol = 1e-9 * np.abs(lam)
+                close = batch._close_eigenvalues(lam)
+                paired = (np.count_nonzero(lam.imag > tol, axis=1) == n) & ~close & ~unstable
+                # the few other rows (a real root, close eigenvalues) by the engine's own path
+                peak, hz, edge = super()._peak(mats, m, k, c, ct, linv, lam, vec, unstable | paired)
+                fi = self._free_slice
+                b_m, b_c, b_k, direct = self._input_vectors(mats)
+                inputs = batch_peaks.PeakInputs(
+                    m=m, k=k, c=c, ct=ct, linv=linv, lam=lam, vec=vec, poles=lam[:, :n],
+                    b_m=b_m, b_c=b_c, b_k=b_k, erow=mats.tool_jacobian[:, 2, fi], direct=direct,
+                )  # fmt: skip
+                h_inf, res = batch_peaks._modal_residues(inputs, close)
+                rows = np.flatnonzero(paired)
+                for s in range(0, rows.size, 2048):
+                    sub = rows[s : s + 2048]
+                    grid_peak, grid_w = _grid_pairs(
+                        h_inf[sub], lam[sub], res[sub], n, 2 * np.pi * self.frequency_hz
+                    )
+                    peak[sub], hz[sub] = grid_peak, grid_w / (2 * np.pi)
+                return peak, hz, edge
+
+        return Engine(spec)
+
+
+def _grid_pairs(h_inf, lam, res, n, omega):
+    """Largest |H| on the grid per row, pair by pair in real arithmetic (the replaced loop)."""
+    order = np.argsort(-lam.imag, axis=1)[:, :n]
+    lu = np.ascontiguousarray(np.take_along_axis(lam, order, axis=1).T)
+    cu = np.ascontiguousarray(np.take_along_axis(res, order, axis=1).T)
+    a0 = -2.0 * (cu * lu.conj()).real
+    b1 = 2.0 * cu.real
+    p0 = lu.real**2 + lu.imag**2
+    p1 = -2.0 * lu.real
+    best = np.full(lam.shape[0], -1.0)
+    arg = np.zeros(lam.shape[0], dtype=np.intp)
+    for i, w in enumerate(omega):
+        rc = p0 - w * w
+        den = 1.0 / (rc * rc + p1 * p1 * w * w)
+        re = ((a0 * rc + b1 * p1 * w * w) * den).sum(axis=0) + h_inf
+        im = ((b1 * rc - a0 * p1) * w * den).sum(axis=0)
+        m2 = re * re + im * im
+        better = m2 > best
+        best[better] = m2[better]
+        arg[better] = i
+    return np.sqrt(best), omega[arg]
+
+
 def rate_plain_loop(spec, n: int, repeats: int = 3):
     """Best configurations/s (wall, CPU) of the obvious loop: CRBA + gravity stiffness + eigh."""
     import scipy.linalg
@@ -98,6 +161,15 @@ def check_agreement(spec, engine, n: int = 50) -> float:
         got = np.array([out[f"f{r + 1}_hz"][row] for r in range(ref.size)])
         worst = max(worst, float(np.max(np.abs(got - ref) / ref)))
     return worst
+
+
+def check_grid_error(spec, engine, grid_engine, n: int = 2000) -> tuple[float, float]:
+    """Median and worst shortfall [%] of the grid version's peak_ee_z against the true peak."""
+    q = np.random.default_rng(4).uniform(-np.pi, np.pi, (n, len(spec.joints)))
+    true = engine.evaluate(q, ("peak",))["peak_ee_z"]
+    grid = grid_engine.evaluate(q, ("peak",))["peak_ee_z"]
+    low = (1.0 - grid / true) * 100.0
+    return float(np.nanmedian(low)), float(np.nanmax(low))
 
 
 def rate_sweep(spec, samples: int, workers: int, fields: str, chunk: int) -> tuple[float, float]:
@@ -180,12 +252,23 @@ def main(argv=None) -> int:
         f"(targets >= 100,000 cfg/s: {'PASS' if fast >= 1e5 else 'FAIL'}, "
         f">= 10x: {'PASS' if fast / slow >= 10 else 'FAIL'})"
     )
-    peak, peak_cpu = rate_engine(engine, int(100_000 * scale), ("f", "peak"))
+    grid_engine = GridPeakEngine.make(spec)
+    n_peak = int(100_000 * scale)
+    peak = peak_cpu = grid = grid_cpu = 0.0
+    for _ in range(3):  # interleaved, best of the rounds of each
+        p_wall, p_cpu = rate_engine(engine, n_peak, ("f", "peak"), repeats=1)
+        g_wall, g_cpu = rate_engine(grid_engine, n_peak, ("f", "peak"), repeats=1)
+        peak, peak_cpu = max(peak, p_wall), max(peak_cpu, p_cpu)
+        grid, grid_cpu = max(grid, g_wall), max(grid_cpu, g_cpu)
+    low, worst = check_grid_error(spec, engine, grid_engine)
     every, every_cpu = rate_engine(engine, int(100_000 * scale), None)
     print(
-        f"with peak_ee_z (fields f,peak), 1 worker: {peak:,.0f} cfg/s ({peak_cpu:,.0f} per CPU-s; "
-        f"target >= 20,000: {'PASS' if peak >= 2e4 else 'FAIL'}); every field "
-        f"(f,zeta,mass,peak,sag): {every:,.0f} cfg/s ({every_cpu:,.0f} per CPU-s)"
+        f"with peak_ee_z (fields f,peak), 1 worker: true peak {peak:,.0f} cfg/s ({peak_cpu:,.0f} "
+        f"per CPU-s; target >= 20,000: {'PASS' if peak >= 2e4 else 'FAIL'}); grid version "
+        f"{grid:,.0f} cfg/s ({grid_cpu:,.0f} per CPU-s); ratio {peak / grid:.2f}x "
+        f"({peak_cpu / grid_cpu:.2f}x per CPU-s); the grid version reads {low:.1f} % low in the "
+        f"median, {worst:.1f} % worst; every field (f,zeta,mass,peak,sag): {every:,.0f} cfg/s "
+        f"({every_cpu:,.0f} per CPU-s)"
     )
     samples = int(240_000 * scale)
     one, t1 = rate_sweep(spec, samples, 1, "f,peak", 20_000)

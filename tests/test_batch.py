@@ -41,7 +41,9 @@ def reference_rows(spec: ModelSpec, q: np.ndarray, frequency_hz: np.ndarray) -> 
             cols[f"f{r + 1}_hz"][row] = res.natural_frequencies_hz[r]
             cols[f"zeta{r + 1}"][row] = res.damping_ratios[r]
             cols[f"mass_frac{r + 1}"][row] = res.effective_mass_fraction[r]
-        cols["peak_ee_z"][row], cols["peak_ee_z_hz"][row] = frf(lin, "ee_z", frequency_hz).peak()
+        peak = frf(lin, "ee_z", frequency_hz).peak_info()
+        cols["peak_ee_z"][row], cols["peak_ee_z_hz"][row] = peak.magnitude, peak.frequency_hz
+        cols["peak_ee_z_at_edge"][row] = float(peak.at_band_edge)
     return cols
 
 
@@ -101,8 +103,23 @@ def test_single_oscillator_closed_form():
     c = 2 * zeta * math.sqrt(k * m)
     w = 2 * math.pi * grid
     trans = np.abs((k + 1j * w * c) / (k - w**2 * m + 1j * w * c))
-    np.testing.assert_allclose(out["peak_ee_z"], trans.max(), rtol=1e-11)
-    np.testing.assert_allclose(out["peak_ee_z_hz"], grid[np.argmax(trans)], rtol=0)
+    # the true maximum (closed form), not the grid's largest sample (which is below it)
+    t_max, f_max = transmissibility_peak(k, m, zeta)
+    assert t_max > trans.max() * (1 + 1e-5)
+    np.testing.assert_allclose(out["peak_ee_z"], t_max, rtol=1e-11)
+    np.testing.assert_allclose(out["peak_ee_z_hz"], f_max, rtol=1e-9)
+    assert np.all(out["peak_ee_z_at_edge"] == 0.0)
+
+
+def transmissibility_peak(k: float, m: float, zeta: float) -> tuple[float, float]:
+    """Maximum of the absolute transmissibility of a base-excited oscillator and its frequency.
+
+    ``T^2 = (1 + (2 zeta r)^2) / ((1 - r^2)^2 + (2 zeta r)^2)`` is largest at
+    ``r^2 = (sqrt(1 + 8 zeta^2) - 1) / (4 zeta^2)``.
+    """
+    r2 = (math.sqrt(1 + 8 * zeta**2) - 1) / (4 * zeta**2)
+    t2 = (1 + 4 * zeta**2 * r2) / ((1 - r2) ** 2 + 4 * zeta**2 * r2)
+    return math.sqrt(t2), math.sqrt(r2 * k / m) / (2 * math.pi)
 
 
 def test_no_gravity_no_sag():
@@ -408,7 +425,11 @@ def test_critically_damped_slider(zeta):
     c = 2 * zeta * math.sqrt(k * m)
     w = 2 * math.pi * grid
     trans = np.abs((k + 1j * w * c) / (k - w**2 * m + 1j * w * c))
-    np.testing.assert_allclose(got["peak_ee_z"], trans.max(), rtol=1e-11)
+    # the true maximum (closed form), never below the grid's largest sample
+    t_max, f_max = transmissibility_peak(k, m, zeta)
+    assert t_max >= trans.max()
+    np.testing.assert_allclose(got["peak_ee_z"], t_max, rtol=1e-11)
+    np.testing.assert_allclose(got["peak_ee_z_hz"], f_max, rtol=1e-7)
     np.testing.assert_allclose(got["zeta1"], zeta, rtol=1e-9)
 
 
@@ -432,7 +453,8 @@ def test_direct_peak_equals_modal_sum(monkeypatch, seed, tyre):
     ok = ~np.isnan(modal["peak_ee_z"])
     assert ok.sum() >= 10
     np.testing.assert_allclose(direct["peak_ee_z"][ok], modal["peak_ee_z"][ok], rtol=1e-10)
-    np.testing.assert_array_equal(direct["peak_ee_z_hz"][ok], modal["peak_ee_z_hz"][ok])
+    # the true peak's frequency is no grid sample: two algorithms agree to rounding, not bits
+    np.testing.assert_allclose(direct["peak_ee_z_hz"][ok], modal["peak_ee_z_hz"][ok], rtol=1e-10)
     assert np.array_equal(np.isnan(direct["peak_ee_z"]), ~ok)
 
 

@@ -257,10 +257,12 @@ def test_refined_peak_beats_the_coarse_grid_and_matches_a_fine_one():
 
     lin = linearize(load_model("paper"))
     coarse = frequency_grid(1.0, 100.0, 100)
-    grid_mag, _ = frf(lin, "ee_z", coarse).peak()
+    grid_mag = frf(lin, "ee_z", coarse).magnitude().max()  # the coarse grid's largest sample
     mag, at_hz = refine_peak(lin, "ee_z", coarse)
     fine = frequency_grid(3.0, 5.0, 100001)
-    fine_mag, fine_hz = frf(lin, "ee_z", fine).peak()
+    fine_resp = frf(lin, "ee_z", fine)
+    fine_mag = fine_resp.magnitude().max()  # the fine grid's samples (peak() is refined now)
+    fine_hz = fine[np.argmax(fine_resp.magnitude())]
     assert mag >= grid_mag * (1 + 1e-3)
     assert abs(mag - fine_mag) <= 1e-9 * fine_mag
     assert abs(at_hz - fine_hz) <= 2 * (fine[1] - fine[0])

@@ -55,6 +55,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.batch_fallback import fallback_evaluate, fallback_matrices
+from platvib.analysis.batch_peaks import PeakInputs, peak_ee_z
 from platvib.analysis.modes import damped_modes
 from platvib.errors import ArgumentError
 from platvib.model.spec import ModelSpec
@@ -70,7 +72,9 @@ _FIELD_HELP = {
     "zeta": "damping ratios zeta1 ... zetaN of the damped modes",
     "mass": "effective-mass fractions mass_frac1 ... mass_fracN (for modes with a repeated "
     "frequency only their sum is defined: the split between them is arbitrary)",
-    "peak": "peak_ee_z [m/m] and its frequency peak_ee_z_hz [Hz] on the frequency grid",
+    "peak": "peak_ee_z [m/m]: the true maximum of |ee_z / input| over the band (not a grid "
+    "sample), its frequency peak_ee_z_hz [Hz], and peak_ee_z_at_edge (1: the maximum is the "
+    "band's end, the response still rising there: not a resonance)",
     "sag": "sag_m: magnitude of the static tool sag J K_joint^-1 g (joint compliance) [m]",
 }
 
@@ -106,7 +110,7 @@ def column_names(spec: ModelSpec, fields: Sequence[str] = FIELDS) -> list[str]:
     if "mass" in fields:
         cols += [f"mass_frac{r + 1}" for r in range(n)]
     if "peak" in fields:
-        cols += ["peak_ee_z", "peak_ee_z_hz"]
+        cols += ["peak_ee_z", "peak_ee_z_hz", "peak_ee_z_at_edge"]
     if "sag" in fields:
         cols += ["sag_m"]
     return cols
@@ -235,7 +239,7 @@ class BatchEngine:
             q: Arm joint values, ``(N, n_joints)`` [rad or m].
         """
         if not self.vectorised:
-            return self._matrices_pinocchio(q)
+            return BatchMatrices(*fallback_matrices(self, q))
         return self._to_matrices(self._soa(np.asarray(q, dtype=float)))
 
     def _soa(self, q: np.ndarray, full: bool = True) -> dict:
@@ -370,39 +374,6 @@ class BatchEngine:
                 c_diag[:, 0] = iso.tyre_damping
         return k_spring, c_diag
 
-    def _matrices_pinocchio(self, q: np.ndarray) -> BatchMatrices:
-        """The same matrices from Pinocchio, one configuration at a time (heave platforms)."""
-        from platvib.analysis.linear import linearize
-
-        if getattr(self.spec.platform, "rocking", False):
-            raise ArgumentError(
-                "matrices() covers heave platforms; use platvib.analysis.linear.linearize",
-                field="q",
-            )
-
-        rows = [linearize(self.spec, list(qi)) for qi in np.asarray(q, dtype=float)]
-        n_all = len(self.dof_names)
-        out = {k: [] for k in ("M", "K", "C", "ks", "g", "J", "p")}
-        from platvib.model.multibody import build
-
-        for lin in rows:
-            rb = build(lin.spec)
-            qv = rb.q_full([lin.q[n] for n in self.joint_names])
-            k_spring, c_diag = self._springs(np.diag(lin.M_full)[None])
-            kf = np.diag(k_spring[0])
-            g = np.zeros(n_all)
-            if self.spec.gravity > 0:
-                kf = kf + rb.gravity_derivative(qv)
-                g = rb.gravity(qv)
-            out["M"].append(lin.M_full)
-            out["K"].append(kf)
-            out["C"].append(np.diag(c_diag[0]))
-            out["ks"].append(k_spring[0])
-            out["g"].append(g)
-            out["J"].append(rb.tool_jacobian(qv))
-            out["p"].append(lin.tool_position)
-        return BatchMatrices(*(np.array(out[k]) for k in ("M", "K", "C", "ks", "g", "J", "p")))
-
     # ------------------------------------------------------------------ results
     def columns(self, fields: Sequence[str] = FIELDS) -> list[str]:
         """Column names of :meth:`evaluate` for these field groups."""
@@ -428,7 +399,7 @@ class BatchEngine:
                 field="q",
             )
         if not self.vectorised:
-            return self._evaluate_pinocchio(q, fields)
+            return fallback_evaluate(self, q, fields)
         if q.shape[0] <= BLOCK:
             return self._evaluate_batch(q, fields)
         # blocks small enough for the working arrays to stay in cache (about 1.4x faster)
@@ -500,11 +471,10 @@ class BatchEngine:
                 for r in range(n):
                     out[f"mass_frac{r + 1}"] = frac[:, r]
             if "peak" in fields:
-                peak, peak_hz = self._peak(mats, m, k, c, ct, linv, lam, vec, unstable)
-                peak[unstable] = np.nan
-                peak_hz[unstable] = np.nan
+                peak, peak_hz, edge = self._peak(mats, m, k, c, ct, linv, lam, vec, unstable)
                 out["peak_ee_z"] = peak
                 out["peak_ee_z_hz"] = peak_hz
+                out["peak_ee_z_at_edge"] = np.where(unstable, np.nan, edge.astype(float))
         if "sag" in fields:  # the design's J K_joint^-1 g: the arm joints deflect, nothing else
             gl = mats.gravity_load[:, fi]
             arm = self.free_idx >= mats.K_spring.shape[1] - len(self.spec.joints)
@@ -534,167 +504,24 @@ class BatchEngine:
         return b_m, b_c, b_k, direct
 
     def _peak(self, mats, m, k, c, ct, linv, lam, vec, unstable):
-        """Peak |ee_z / input| on the grid and its frequency, by complex modal superposition.
+        """True peak |ee_z / input| over the band, its frequency [Hz] and the band-edge flag.
 
-        The modal sum needs simple, well separated eigenvalues: rows with a (nearly) repeated
-        eigenvalue (:func:`_close_eigenvalues`: two equal frequencies, a critically damped
-        mode) are solved directly on the grid instead, as :func:`platvib.analysis.frf.frf` does
-        (not the ``unstable`` rows, whose peak is NaN anyway).
+        See :mod:`platvib.analysis.batch_peaks`: modal superposition on rows of simple
+        eigenvalues; rows with a (nearly) repeated eigenvalue (:func:`_close_eigenvalues`:
+        two equal frequencies, a critically damped mode) by a direct solve instead (not the
+        ``unstable`` rows, whose peak is NaN anyway).
         """
         fi = self._free_slice
         n = self.free_idx.size
         b_m, b_c, b_k, direct = self._input_vectors(mats)
+        inputs = PeakInputs(
+            m=m, k=k, c=c, ct=ct, linv=linv, lam=lam, vec=vec, poles=_select_damped(lam, n),
+            b_m=b_m, b_c=b_c, b_k=b_k, erow=mats.tool_jacobian[:, 2, fi], direct=direct,
+        )  # fmt: skip
         close = _close_eigenvalues(lam) & ~unstable
-        # base-acceleration term removed exactly: q = d0 x + D^-1 (f0 + s f1) x
-        d0 = np.linalg.solve(m, b_m[..., None])[..., 0]
-        f0 = b_k - (k @ d0[..., None])[..., 0]
-        f1 = b_c - c * d0
-        erow = mats.tool_jacobian[:, 2, fi]
-        h_static = (erow * d0).sum(axis=1) + direct
-        # rows: tool row, f0, f1 in the Cholesky-reduced coordinates, projected on the modes
-        g = np.stack((erow, f0, f1), axis=1) @ linv.transpose(0, 2, 1)  # (N, 3, n)
-        v = vec[:, :n, :]  # displacement parts of the eigenvectors, (N, n, 2n)
-        proj = g.astype(complex) @ v  # (N, 3, 2n)
-        a_r = 2.0 * lam * (v * v).sum(axis=1) + (v * (ct @ v)).sum(axis=1)
-        a_r[close] = 1.0  # (near) zero for a defective pair; those rows are solved directly
-        alpha = proj[:, 0] / a_r
-        beta0 = alpha * proj[:, 1]
-        beta1 = alpha * proj[:, 2]
-        omega = TWO_PI * self.frequency_hz
-        n_cfg = lam.shape[0]
-        best = np.full(n_cfg, -1.0)
-        arg = np.zeros(n_cfg, dtype=np.intp)
-        # rows whose 2n eigenvalues are n complex pairs: each pair in real arithmetic,
-        # (b0 + b1 s)/(s - l) + conj. = (n2 s^2 + n1 s + n0) / (s^2 + p1 s + p0)
-        tol = 1e-9 * np.abs(lam)
-        paired = (np.count_nonzero(lam.imag > tol, axis=1) == n) & ~close
-        rows = np.flatnonzero(paired)
-        block = 2048
-        for start in range(0, rows.size, block):
-            sub = rows[start : start + block]
-            lam_s = lam[sub]
-            order = np.argsort(-lam_s.imag, axis=1)[:, :n]
-            lu = np.take_along_axis(lam_s, order, axis=1)
-            b0 = np.take_along_axis(beta0[sub], order, axis=1)
-            b1 = np.take_along_axis(beta1[sub], order, axis=1)
-            # pair quantities in (pair, row) layout: sums over pairs add contiguous rows
-            lu = np.ascontiguousarray(lu.T)
-            b0 = np.ascontiguousarray(b0.T)
-            b1 = np.ascontiguousarray(b1.T)
-            luc = lu.conj()
-            n2 = 2.0 * b1.real
-            n1 = 2.0 * (b0 - b1 * luc).real
-            n0 = -2.0 * (b0 * luc).real
-            p0 = lu.real**2 + lu.imag**2
-            p1 = -2.0 * lu.real
-            n1p1 = n1 * p1
-            p1sq = p1 * p1
-            hs = h_static[sub]
-            bst = np.full(sub.size, -1.0)
-            ag = np.zeros(sub.size, dtype=np.intp)
-            rc = np.empty_like(p0)
-            ra = np.empty_like(p0)
-            den = np.empty_like(p0)
-            tmp = np.empty_like(p0)
-            for i, w in enumerate(omega):
-                x = w * w
-                np.subtract(p0, x, out=rc)
-                np.multiply(rc, rc, out=den)
-                den += p1sq * x
-                np.reciprocal(den, out=den)
-                np.multiply(n2, -x, out=ra)
-                ra += n0
-                np.multiply(ra, rc, out=tmp)
-                tmp += n1p1 * x
-                tmp *= den
-                re = tmp.sum(axis=0)
-                re += hs
-                np.multiply(n1, rc, out=tmp)
-                tmp -= p1 * ra
-                tmp *= den
-                im = tmp.sum(axis=0)
-                im *= w
-                m2 = re * re + im * im
-                better = m2 > bst
-                bst[better] = m2[better]
-                ag[better] = i
-            best[sub] = bst
-            arg[sub] = ag
-        rows = np.flatnonzero(~paired & ~close)
-        if rows.size:  # a real (overdamped) eigenvalue: every term in complex arithmetic
-            s = 1j * omega
-            h = np.repeat(h_static[rows, None], s.size, axis=1).astype(complex)
-            for r in range(2 * n):
-                lr = lam[rows, r, None]
-                h = h + (beta0[rows, r, None] + beta1[rows, r, None] * s) / (s - lr)
-            m2 = h.real**2 + h.imag**2
-            arg[rows] = np.argmax(m2, axis=1)
-            best[rows] = m2[np.arange(rows.size), arg[rows]]
-        rows = np.flatnonzero(close)
-        if rows.size:
-            erow = mats.tool_jacobian[:, 2, fi]
-            w2 = omega * omega
-            chunk = max(1, 2**20 // (omega.size * n * n))  # bounded working set: 16 MB
-            for start in range(0, rows.size, chunk):
-                sub = rows[start : start + chunk]
-                # (K - w^2 M + i w C) x = b_k - w^2 b_m + i w b_c (as frf.response_matrix)
-                dyn = np.empty((sub.size, omega.size, n, n), dtype=complex)
-                np.subtract(k[sub, None], w2[None, :, None, None] * m[sub, None], out=dyn.real)
-                dyn.imag = 0.0
-                diag = np.arange(n)
-                dyn.imag[:, :, diag, diag] = omega[None, :, None] * c[sub, None, :]
-                rhs = np.empty((sub.size, omega.size, n, 1), dtype=complex)
-                rhs.real[..., 0] = b_k[sub, None] - w2[None, :, None] * b_m[sub, None]
-                rhs.imag[..., 0] = omega[None, :, None] * b_c[sub, None]
-                x = np.linalg.solve(dyn, rhs)[..., 0]
-                h = np.einsum("rn,rfn->rf", erow[sub], x) + direct[sub, None]
-                m2 = h.real**2 + h.imag**2
-                arg[sub] = np.argmax(m2, axis=1)
-                best[sub] = m2[np.arange(sub.size), arg[sub]]
-        return np.sqrt(best), self.frequency_hz[arg]
-
-    def _evaluate_pinocchio(self, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
-        """The per-configuration path (Pinocchio): same columns, one linearisation per row."""
-        from platvib.analysis.frf import frf
-        from platvib.analysis.linear import linearize
-        from platvib.analysis.modes import modes
-        from platvib.errors import UnstableError
-
-        cols = self.columns(fields)
-        out = {name: np.full(q.shape[0], np.nan) for name in cols}
-        n = len(self.free_names)
-        for row, qi in enumerate(q):
-            for i, name in enumerate(self.joint_names):
-                out[name][row] = qi[i]
-            lin = linearize(self.spec, list(qi))
-            try:
-                res = modes(lin) if any(f in fields for f in ("f", "zeta", "mass")) else None
-                if "peak" in fields:
-                    modes(lin)  # raise on an unstable configuration, like the batch path
-            except UnstableError:
-                res = None
-                unstable = True
-            else:
-                unstable = False
-            if not unstable:
-                if "f" in fields:
-                    for r in range(n):
-                        out[f"f{r + 1}_hz"][row] = res.natural_frequencies_hz[r]
-                if "zeta" in fields:
-                    for r in range(n):
-                        out[f"zeta{r + 1}"][row] = res.damping_ratios[r]
-                if "mass" in fields:
-                    for r in range(n):
-                        out[f"mass_frac{r + 1}"][row] = res.effective_mass_fraction[r]
-                if "peak" in fields:
-                    out["peak_ee_z"][row], out["peak_ee_z_hz"][row] = frf(
-                        lin, "ee_z", self.frequency_hz
-                    ).peak()
-            if "sag" in fields:
-                from platvib.analysis.modes import static_sag
-
-                out["sag_m"][row] = float(np.linalg.norm(static_sag(lin)))
-        return out
+        band = (TWO_PI * float(self.frequency_hz[0]), TWO_PI * float(self.frequency_hz[-1]))
+        peak, omega, edge = peak_ee_z(inputs, close, unstable, band)
+        return peak, omega / TWO_PI, edge
 
 
 def _reduce_soa(m: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

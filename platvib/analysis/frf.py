@@ -8,13 +8,27 @@ frequency). Responses are displacement over input displacement (rad/m or m/m).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
+from platvib.analysis.peaks import Peak, drawing_grid, mode_frequencies, sampled_peak, true_peak
 from platvib.errors import ArgumentError
+
+__all__ = [
+    "FrequencyResponse",
+    "Peak",
+    "check_stable",
+    "frequency_grid",
+    "frf",
+    "frf_input",
+    "frf_wheels",
+    "input_response_matrix",
+    "refine_peak",
+    "response_matrix",
+]
 
 TWO_PI = 2.0 * math.pi
 
@@ -85,6 +99,11 @@ class FrequencyResponse:
         outputs: Output names.
         input_name: Input name.
         units: Units per output (``rad/m`` or ``m/m``).
+        exact: The model's response at any frequencies (``frequency_hz -> (outputs, F)``
+            complex), or None: then :meth:`peak` can only give the grid's largest sample.
+        poles: Damped eigenvalues of the model [1/s] (``Im >= 0``), or None.
+        linear: The linear model when the input is the in-phase one (the peak is then found
+            by Newton steps on the exact response, :func:`platvib.analysis.peaks.true_peak`).
     """
 
     frequency_hz: np.ndarray
@@ -92,11 +111,21 @@ class FrequencyResponse:
     outputs: tuple[str, ...]
     input_name: str
     units: tuple[str, ...]
+    exact: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False)
+    poles: np.ndarray | None = field(default=None, repr=False)
+    linear: LinearModel | None = field(default=None, repr=False)
 
     @property
     def omega(self) -> np.ndarray:
         """Angular frequencies [rad/s]."""
         return TWO_PI * self.frequency_hz
+
+    @property
+    def natural_frequencies_hz(self) -> np.ndarray:
+        """Undamped natural frequencies ``|lambda| / 2 pi`` of the model's modes [Hz]."""
+        if self.poles is None:
+            return np.zeros(0)
+        return np.abs(self.poles) / TWO_PI
 
     def magnitude(self, output: str | int = 0) -> np.ndarray:
         """|H| of one output."""
@@ -112,10 +141,50 @@ class FrequencyResponse:
         return np.degrees(np.unwrap(np.angle(self.response[self._index(output)])))
 
     def peak(self, output: str | int = 0) -> tuple[float, float]:
-        """Largest |H| on the grid and its frequency [Hz]."""
-        mag = self.magnitude(output)
-        i = int(np.argmax(mag))
-        return float(mag[i]), float(self.frequency_hz[i])
+        """The true maximum of |H| over the grid's band and its frequency [Hz].
+
+        Found from the model (see :meth:`peak_info`), not the grid's largest sample; use
+        :meth:`peak_info` to know whether it is the band's edge rather than a resonance.
+        """
+        p = self.peak_info(output)
+        return p.magnitude, p.frequency_hz
+
+    def peak_info(self, output: str | int = 0) -> Peak:
+        """The true maximum of |H| over ``[frequency_hz[0], frequency_hz[-1]]``.
+
+        In-phase input: Newton ascent on the exact response from every damped pole and the
+        band edges; other inputs: every local maximum of the exact response on a grid
+        densified around the modes, refined by a bounded scalar search. Without a model
+        (:attr:`exact` None) the grid's largest sample, with ``refined = False``.
+        """
+        i = self._index(output)
+        lo, hi = float(self.frequency_hz.min()), float(self.frequency_hz.max())
+        if self.linear is not None:
+            return true_peak(self.linear, self.outputs[i], lo, hi)
+        if self.exact is None:
+            return sampled_peak(self.frequency_hz, self.magnitude(i), None)
+        grid = drawing_grid(lo, hi, () if self.poles is None else self.poles, 400)
+        grid = np.union1d(grid, self.frequency_hz)
+        mag = np.abs(self.exact(grid)[i])
+        return sampled_peak(grid, mag, lambda f: float(np.abs(self.exact(np.array([f]))[i, 0])))
+
+    def drawing(self, points: int = 400) -> FrequencyResponse:
+        """The same response on a grid for drawing: log-spaced, densified around every damped
+        mode in the band, through every output's true peak (:meth:`peak_info`).
+
+        The drawn curve's maximum is then the true peak, and no resonance falls between two
+        samples. Without a model (:attr:`exact` None) the response itself.
+
+        Args:
+            points: Log-spaced points of the base grid.
+        """
+        if self.exact is None:
+            return self
+        lo, hi = float(self.frequency_hz.min()), float(self.frequency_hz.max())
+        peaks = [self.peak_info(i).frequency_hz for i in range(len(self.outputs))]
+        poles = () if self.poles is None else self.poles
+        grid = drawing_grid(lo, hi, poles, points, extra_hz=peaks)
+        return replace(self, frequency_hz=grid, response=self.exact(grid))
 
     def _index(self, output: str | int) -> int:
         if isinstance(output, int):
@@ -194,55 +263,46 @@ def frf(
     names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
     freq = frequency_grid() if frequency_hz is None else np.asarray(frequency_hz, dtype=float)
     rows, direct = lin.output_map(names)
-    x = response_matrix(lin, TWO_PI * freq)
-    # einsum, not matmul: a (p x n) @ (n x F) product goes to a multi-threaded BLAS gemm,
-    # which on a busy machine waits for its threads (15 ms instead of 0.02 ms, measured)
-    h = np.einsum("pn,nf->pf", rows, x) + direct[:, None]
+
+    def exact(f_hz: np.ndarray) -> np.ndarray:
+        x = response_matrix(lin, TWO_PI * np.asarray(f_hz, dtype=float))
+        # einsum, not matmul: a (p x n) @ (n x F) product goes to a multi-threaded BLAS gemm,
+        # which on a busy machine waits for its threads (15 ms instead of 0.02 ms, measured)
+        return np.einsum("pn,nf->pf", rows, x) + direct[:, None]
+
+    h = exact(freq)
     return FrequencyResponse(
         frequency_hz=freq,
         response=h,
         outputs=names,
         input_name=lin.input_name,
         units=tuple(lin.output_units(n) for n in names),
+        exact=exact,
+        poles=mode_frequencies(lin),
+        linear=lin,
     )
 
 
 def refine_peak(
     lin: LinearModel, output: str, frequency_hz: np.ndarray, *, xtol_hz: float = 1e-9
 ) -> tuple[float, float]:
-    """The largest |H| of an output, refined between grid points.
+    """The true maximum of |H| of an output over the grid's band (kept for callers).
 
-    The grid's largest value brackets a local maximum between its two neighbours; a bounded
-    scalar search (Brent) then finds it to ``xtol_hz`` times its frequency. A coarse grid
-    (the paper's 1 Hz spacing) can miss a lightly damped peak by several per cent.
+    The same as ``frf(lin, output, frequency_hz).peak()``:
+    :func:`platvib.analysis.peaks.true_peak` over ``[frequency_hz[0], frequency_hz[-1]]``.
 
     Args:
         lin: The linear model.
         output: Output name.
-        frequency_hz: The grid [Hz], ascending.
-        xtol_hz: Relative tolerance on the peak frequency.
+        frequency_hz: The grid [Hz], ascending (only its ends are used).
+        xtol_hz: Unused (the Newton ascent converges to rounding); kept for compatibility.
 
     Returns:
-        ``(magnitude, frequency_hz)`` of the refined peak (never below the grid's).
+        ``(magnitude, frequency_hz)`` of the peak.
     """
-    from scipy.optimize import minimize_scalar
-
     freq = np.asarray(frequency_hz, dtype=float)
-    grid = np.abs(frf(lin, output, freq).response[0])
-    i = int(np.argmax(grid))
-    lo, hi = freq[max(i - 1, 0)], freq[min(i + 1, freq.size - 1)]
-    if hi <= lo:
-        return float(grid[i]), float(freq[i])
-
-    def neg(f: float) -> float:
-        return -float(np.abs(frf(lin, output, np.array([f])).response[0, 0]))
-
-    res = minimize_scalar(
-        neg, bounds=(lo, hi), method="bounded", options={"xatol": xtol_hz * freq[i]}
-    )
-    if -res.fun > grid[i]:
-        return float(-res.fun), float(res.x)
-    return float(grid[i]), float(freq[i])
+    p = true_peak(lin, output, float(freq[0]), float(freq[-1]))
+    return p.magnitude, p.frequency_hz
 
 
 # --------------------------------------------------------------------------- inputs per wheel
@@ -313,10 +373,16 @@ def frf_input(
     else:
         h = np.einsum("pkf,kf->pf", h_w, weights)
     label = input if isinstance(input, str) else "weighted"
+
+    def exact(f_hz: np.ndarray) -> np.ndarray:
+        return frf_input(lin, names, np.asarray(f_hz, dtype=float), input, speed=speed).response
+
     return FrequencyResponse(
         frequency_hz=freq,
         response=h,
         outputs=names,
         input_name=label,
         units=tuple(lin.output_units(n) for n in names),
+        exact=exact,
+        poles=mode_frequencies(lin),
     )

@@ -48,7 +48,7 @@ def analyze(
     points: int = 100,
 ) -> dict:
     """The main job as a function: returns the summary and writes files to ``out``."""
-    from platvib.analysis.frf import frequency_grid, frf, refine_peak
+    from platvib.analysis.frf import frequency_grid, frf
     from platvib.analysis.linear import linearize
     from platvib.analysis.modes import modes
 
@@ -74,13 +74,14 @@ def analyze(
         entry = res.summary()
         entry["peaks"] = {}
         for name in outputs:
-            grid_mag, grid_hz = resp.peak(name)
-            mag, at_hz = refine_peak(lin, name, freq)
+            grid = resp.magnitude(name)
+            i_grid = int(grid.argmax())
+            peak = resp.peak_info(name)  # the true maximum over the band, from the model
             entry["peaks"][name] = {
-                "magnitude": mag,
-                "frequency_hz": at_hz,
-                "grid_magnitude": grid_mag,
-                "grid_frequency_hz": grid_hz,
+                **peak.to_dict(),
+                "text": peak.describe(resp.units[resp._index(name)]),
+                "grid_magnitude": float(grid[i_grid]),
+                "grid_frequency_hz": float(freq[i_grid]),
             }
         summary["variants"][lin.variant] = entry
     if out is not None:
@@ -176,11 +177,12 @@ def compare_arms(
         for variant in variants:
             lin = linearize(variant, q)
             res = modes(lin)
-            peak, at = frf(lin, ("ee_z",), freq).peak("ee_z")
+            peak = frf(lin, ("ee_z",), freq).peak_info("ee_z")  # true maximum over the band
             row[lin.variant] = {
                 "f1_hz": float(res.natural_frequencies_hz[0]),
-                "peak_ee_z": peak,
-                "peak_ee_z_hz": at,
+                "peak_ee_z": peak.magnitude,
+                "peak_ee_z_hz": peak.frequency_hz,
+                "peak_ee_z_at_band_edge": peak.at_band_edge,
                 "input": lin.input_name,
             }
         rows.append(row)
@@ -200,13 +202,22 @@ def format_arm_table(rows: list[dict]) -> str:
         def num(d: dict, key: str, fmt: str) -> str:
             return format(d[key], fmt) if key in d else "-"
 
+        def at(d: dict) -> str:
+            if "peak_ee_z_hz" not in d:
+                return f"{'-':>7}"
+            edge = d.get("peak_ee_z_at_band_edge", False)
+            return f"{d['peak_ee_z_hz']:.3g}{'*' if edge else ''}".rjust(7)
+
         lines.append(
             f"{r['arm']:<10} {r['dof']:>3d} {r['arm_mass_kg']:>8.3g} "
             f"{num(rig, 'f1_hz', '12.4g')} {num(iso, 'f1_hz', '12.4g')} "
-            f"{num(rig, 'peak_ee_z', '17.4g')} {num(rig, 'peak_ee_z_hz', '7.3g')} "
-            f"{num(iso, 'peak_ee_z', '17.4g')} {num(iso, 'peak_ee_z_hz', '7.3g')} "
+            f"{num(rig, 'peak_ee_z', '17.4g')} {at(rig)} "
+            f"{num(iso, 'peak_ee_z', '17.4g')} {at(iso)} "
             f"{len(r['warnings']):>4d}"
         )
+    if any(r.get(v, {}).get("peak_ee_z_at_band_edge") for r in rows for v in ("rigid", "isolated")):
+        lines.append("* the band's edge: |ee_z| still rising there, not a resonance")
+    lines.append("peaks: the true maximum of |ee_z / input| over the band (from the model)")
     return "\n".join(lines)
 
 
@@ -264,9 +275,8 @@ def run(args) -> int:
         entry = summary["variants"][res.linear.variant]
         for name, peak in entry["peaks"].items():
             print(
-                f"peak |{res.linear.input_name} -> {name}| = {peak['magnitude']:.5g} "
-                f"at {peak['frequency_hz']:.4g} Hz (on the grid: {peak['grid_magnitude']:.5g} "
-                f"at {peak['grid_frequency_hz']:.4g} Hz)"
+                f"|{res.linear.input_name} -> {name}|: {peak['text']} (largest grid sample: "
+                f"{peak['grid_magnitude']:.5g} at {peak['grid_frequency_hz']:.4g} Hz)"
             )
         print()
     for f in summary["files"]:
