@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.peaks import band_maxima, direct_evaluator, modal_evaluator
+from platvib.analysis.statespace import near_real
 
 __all__ = ["PeakInputs", "peak_ee_z"]
 
@@ -87,8 +88,7 @@ def peak_ee_z(
     lo, hi = omega_band
     close = close & ~skip
     h_inf, residues = _modal_residues(p, close)
-    tol = 1e-9 * np.abs(p.lam)
-    paired = (np.count_nonzero(p.lam.imag > tol, axis=1) == n) & ~close & ~skip
+    paired = (np.count_nonzero(~near_real(p.lam) & (p.lam.imag > 0), axis=1) == n) & ~close & ~skip
     for rows, is_paired in ((np.flatnonzero(paired), True), (np.flatnonzero(~paired), False)):
         rows = rows[~close[rows] & ~skip[rows]]
         for start in range(0, rows.size, ROW_BLOCK):

@@ -15,19 +15,22 @@ import numpy as np
 
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.peaks import Peak, drawing_grid, mode_frequencies, sampled_peak, true_peak
+from platvib.analysis.statespace import static_instability
 from platvib.errors import ArgumentError
 
 __all__ = [
-    "FrequencyResponse",
-    "Peak",
     "check_stable",
     "frequency_grid",
+    "FrequencyResponse",
+    "Peak",
     "frf",
     "frf_input",
     "frf_wheels",
     "input_response_matrix",
+    "MAX_FREQUENCY_HZ",
     "refine_peak",
     "response_matrix",
+    "TWO_PI",
 ]
 
 TWO_PI = 2.0 * math.pi
@@ -48,15 +51,8 @@ def check_stable(lin: LinearModel) -> None:
     try:
         np.linalg.cholesky(lin.K)
     except np.linalg.LinAlgError:
-        from platvib.errors import UnstableError
-
-        w2 = np.linalg.eigvalsh(lin.K)[0]
-        raise UnstableError(
-            f"the configuration is statically unstable (the stiffness matrix has the eigenvalue "
-            f"{w2:.6g}: gravity stiffness exceeds the springs): no steady-state response exists",
-            file=lin.spec.source,
-            field="q",
-        ) from None
+        lowest = float(np.linalg.eigvalsh(lin.K)[0])
+        raise static_instability(lowest, gravity=lin.gravity, file=lin.spec.source) from None
     lin._cache["stable"] = True
 
 

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
+from platvib.analysis.modes import damped_eigenvalues
+from platvib.analysis.statespace import near_real, static_instability
 
 __all__ = [
     "Peak",
@@ -128,7 +130,7 @@ def band_maxima(
         ``(f_max, omega_at, at_edge)``, each ``(N,)``.
     """
     mag = np.abs(poles)
-    w_pole = np.where(poles.imag > 1e-9 * mag, poles.imag, mag)
+    w_pole = np.where(near_real(poles), mag, np.abs(poles.imag))
     zeta = np.clip(-poles.real / np.maximum(mag, 1e-300), 1e-4, 1.0)
     n_rows = poles.shape[0]
     # a pole outside the band starts at the edge, as the edge's own start does: in-band first
@@ -309,7 +311,7 @@ def drawing_grid(
     t = np.arange(-40, 41) * 0.1
     for lam in np.asarray(poles, dtype=complex).ravel():
         mag = abs(lam)
-        if lam.imag <= 1e-9 * mag:
+        if near_real(lam) or lam.imag < 0:
             continue
         zeta = min(max(-lam.real / mag, 1e-6), 0.5)
         parts.append(lam.imag / TWO_PI * np.exp(zeta * t))
@@ -360,8 +362,6 @@ def sampled_peak(
 
 def mode_frequencies(lin: LinearModel) -> np.ndarray:
     """Damped eigenvalues of a linear model (``Im >= 0``, ascending) [1/s]."""
-    from platvib.analysis.modes import damped_eigenvalues
-
     return damped_eigenvalues(lin)
 
 
@@ -388,12 +388,11 @@ def true_peak(
     Raises:
         UnstableError: the configuration is statically unstable (no response exists).
     """
-    from platvib.analysis.modes import _unstable
-
     try:
         np.linalg.cholesky(lin.K)
     except np.linalg.LinAlgError:
-        raise _unstable(lin, float(np.linalg.eigvalsh(lin.K)[0])) from None
+        lowest = float(np.linalg.eigvalsh(lin.K)[0])
+        raise static_instability(lowest, gravity=lin.gravity, file=lin.spec.source) from None
     rows, direct = lin.output_map([output])
     evaluate = direct_evaluator(
         lin.M[None], lin.C[None], lin.K[None], lin.b_m[None], lin.b_c[None], lin.b_k[None],
