@@ -427,7 +427,8 @@ def test_random_rows_of_a_sweep_equal_platvib_modes(paper, tmp_path):
         )
         peak, peak_hz = frf(lin, "ee_z").peak()
         np.testing.assert_allclose(got["peak_ee_z"], peak, rtol=1e-9)
-        assert got["peak_ee_z_hz"] == peak_hz
+        # a true peak's frequency is no grid sample: the two paths agree to rounding
+        np.testing.assert_allclose(got["peak_ee_z_hz"], peak_hz, rtol=1e-9)
         np.testing.assert_allclose(got["sag_m"], np.linalg.norm(static_sag(lin)), rtol=1e-9)
 
 

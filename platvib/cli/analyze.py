@@ -217,7 +217,6 @@ def format_arm_table(rows: list[dict]) -> str:
         )
     if any(r.get(v, {}).get("peak_ee_z_at_band_edge") for r in rows for v in ("rigid", "isolated")):
         lines.append("* the band's edge: |ee_z| still rising there, not a resonance")
-    lines.append("peaks: the true maximum of |ee_z / input| over the band (from the model)")
     return "\n".join(lines)
 
 
@@ -251,7 +250,7 @@ def _run_arms(args) -> int:
     else:
         print(
             f"arms on the platform of model {spec.name!r} "
-            f"(|ee_z| over {args.fmin:g}-{args.fmax:g} Hz)"
+            f"(peak |ee_z|: the true maximum over {args.fmin:g}-{args.fmax:g} Hz)"
         )
         print(format_arm_table(rows))
     return 0
