@@ -14,9 +14,6 @@ from platvib.apps.estimation import (
     ImpedanceEKF,
     LeanEKF,
     StiffnessObserver,
-    _arx_fit,
-    _integral_fit,
-    _Propagator,
     check_data,
     chirp,
     derived,
@@ -28,6 +25,8 @@ from platvib.apps.estimation import (
     simulate,
     simulate_response,
 )
+from platvib.apps.estimation.filter import _Propagator
+from platvib.apps.estimation.warmup import _arx_fit, _integral_fit
 from platvib.cli import main
 from platvib.errors import DataError, EstimationError
 

@@ -97,7 +97,7 @@ def run(args) -> int:
     if args.demo:
         if args.data:
             raise ArgumentError("give DATA.csv or --demo, not both", field="--demo")
-        from platvib.apps.estimation import _check_samples
+        from platvib.apps.estimation.synthetic import _check_samples
 
         _check_samples(args.duration, args.rate, names=("--duration", "--rate"))
         data = simulate(

@@ -1,0 +1,332 @@
+"""The streaming stiffness observer and its settings."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from platvib.apps.estimation.data import MIN_SAMPLES
+from platvib.apps.estimation.filter import ImpedanceEKF, LeanEKF
+from platvib.apps.estimation.results import QUANTITIES, Estimate, _derived_scalar
+from platvib.apps.estimation.warmup import _MATCH_MAX, WarmupFit, _try_window
+from platvib.errors import ArgumentError, DataError, EstimationError
+
+
+# ---------------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class ObserverSettings:
+    """Tuning of the stiffness observer (the defaults need no hand tuning).
+
+    Attributes:
+        position_noise: Standard deviation of the position measurement [m]; None: found
+            from the data (covariance matching of the innovations over the warm-up).
+        force_noise: Standard deviation of the force measurement [N] (process noise).
+        drift: Random-walk intensity of the parameter states [1/sqrt(s)], relative to their
+            warm-up values (0: constant parameters).
+        warmup: First warm-up window [samples]; doubled until the least-squares fit is
+            trustworthy, up to ``warmup_max``.
+        warmup_max: Largest warm-up window [samples].
+        initial_uncertainty: Relative standard deviation of the warm-up parameters in the
+            EKF prior.
+        max_relative_std: A final relative standard deviation of ``k`` or ``m`` above this
+            means insufficient excitation.
+        nis_window: Window of the NIS monitor [samples].
+        nis_limit: A mean NIS over the last window above this means divergence (1 when
+            consistent; an abrupt change of the parameters raises it for a moment, which is
+            not reported once the filter has recovered).
+        backend: ``"lean"`` (default) or ``"filterpy"``.
+    """
+
+    position_noise: float | None = None
+    force_noise: float = 0.0
+    drift: float = 1e-3
+    warmup: int = 256
+    warmup_max: int = 16384
+    initial_uncertainty: float = 0.3
+    max_relative_std: float = 0.05
+    nis_window: int = 500
+    nis_limit: float = 10.0
+    backend: str = "lean"
+
+    def __post_init__(self):
+        def bad(name, text):
+            raise ArgumentError(f"{text}, got {getattr(self, name)!r}", field=name)
+
+        if self.position_noise is not None and not (
+            math.isfinite(self.position_noise) and self.position_noise > 0
+        ):
+            bad("position_noise", "must be a positive number of metres or None")
+        for name in ("force_noise", "drift"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                bad(name, "must be finite and >= 0")
+        for name in ("initial_uncertainty", "max_relative_std", "nis_limit"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                bad(name, "must be finite and > 0")
+        if self.warmup < MIN_SAMPLES:
+            bad("warmup", f"must be at least {MIN_SAMPLES} samples")
+        if self.warmup_max < self.warmup:
+            bad("warmup_max", "must be >= warmup")
+        if self.nis_window < 10:
+            bad("nis_window", "must be at least 10 samples")
+        if self.backend not in ("lean", "filterpy"):
+            bad("backend", "must be 'lean' or 'filterpy'")
+
+
+# ---------------------------------------------------------------------------- the observer
+@dataclass(frozen=True)
+class _Scales:
+    omega: float  # [rad/s]
+    y: float  # [m]
+    force: float  # [N]
+
+    def theta(self) -> np.ndarray:
+        """Diagonal scale from dimensionless to physical parameter states."""
+        return np.array([self.omega**2, self.omega, self.y * self.omega**2 / self.force])
+
+
+class StiffnessObserver:
+    """Streaming impedance observer: feed ``step(f, y, dt)`` from a control loop.
+
+    Until the warm-up has a trustworthy fit, :meth:`step` buffers the samples and returns
+    None (:attr:`status` says why); then the EKF starts at the first buffered sample,
+    replays the buffer and from there on returns an :class:`Estimate` at every step.
+    A detected problem does not raise here: it is in ``Estimate.problem`` (call
+    :meth:`check` to raise it as :class:`EstimationError`).
+
+    Args:
+        settings: :class:`ObserverSettings` (default tuning).
+        **overrides: Fields of :class:`ObserverSettings` to change.
+    """
+
+    def __init__(self, settings: ObserverSettings | None = None, **overrides):
+        settings = settings or ObserverSettings()
+        self.settings = replace(settings, **overrides) if overrides else settings
+        self._buf_t: list[float] = []
+        self._buf_f: list[float] = []
+        self._buf_y: list[float] = []
+        self._next_try = self.settings.warmup
+        self._ekf = None
+        self._scales: _Scales | None = None
+        self._t = 0.0
+        self._f_prev = 0.0
+        self._n = 0
+        self._nis = deque(maxlen=self.settings.nis_window)
+        self._nis_sum = 0.0
+        self.status = "warming up"
+        self.warmup_samples = 0
+        self.position_noise = float("nan")
+        self._problem: str | None = None
+        self._dt = 0.0  # a typical sample interval [s]
+
+    # -------------------------------------------------------------- public
+    @property
+    def ready(self) -> bool:
+        """True once the EKF runs."""
+        return self._ekf is not None
+
+    def step(self, f: float, y: float, dt: float | None = None) -> Estimate | None:
+        """Feed one sample: force ``f`` [N], position ``y`` [m], ``dt`` [s] since the last.
+
+        ``dt`` is ignored (may be None) for the very first sample and must be positive after.
+
+        Returns:
+            The estimate after this sample, or None while warming up.
+        """
+        f = float(f)
+        y = float(y)
+        if not (math.isfinite(f) and math.isfinite(y)):
+            raise DataError(f"non-finite sample f={f!r}, y={y!r} at sample {self._n + 1}")
+        if self._n == 0 and not self._buf_t:
+            t = 0.0
+        else:
+            if dt is None or not (math.isfinite(dt) and dt > 0):
+                raise ArgumentError(f"dt must be a positive number of seconds, got {dt!r}")
+            t = (self._buf_t[-1] if self._ekf is None else self._t) + float(dt)
+        if self._ekf is None:
+            self._buf_t.append(t)
+            self._buf_f.append(f)
+            self._buf_y.append(y)
+            if len(self._buf_t) < self._next_try:
+                return None
+            self._try_start()
+            if self._ekf is None:
+                return None
+            return self.estimate()
+        self._advance(t, f, y)
+        return self.estimate()
+
+    def estimate(self) -> Estimate:
+        """The current estimate (raises EstimationError while still warming up)."""
+        if self._ekf is None:
+            raise EstimationError(self.status)
+        theta, cov = self._theta()
+        values, std = _derived_scalar(theta, cov)
+        problem = self._problem or self._state_problem(values, std, final=False)
+        mean_nis = self._nis_sum / max(len(self._nis), 1)
+        if (
+            problem is None
+            and len(self._nis) == self._nis.maxlen
+            and (mean_nis > self.settings.nis_limit)
+        ):
+            problem = (
+                f"divergence: mean NIS {mean_nis:.3g} over the last {len(self._nis)} samples "
+                "(about 1 when consistent)"
+            )
+        return Estimate(
+            time=self._t,
+            **{k: float(v) for k, v in values.items()},
+            std={k: float(v) for k, v in std.items()},
+            samples=self._n,
+            nis=mean_nis,
+            problem=problem,
+        )
+
+    def check(self) -> Estimate:
+        """The current estimate, raising :class:`EstimationError` if it cannot be trusted."""
+        est = self.estimate()
+        problem = est.problem or self._state_problem(
+            {k: getattr(est, k) for k in QUANTITIES}, est.std, final=True
+        )
+        if problem:
+            raise EstimationError(problem)
+        return est
+
+    # -------------------------------------------------------------- internals
+    def _try_start(self) -> None:
+        s = self.settings
+        t = np.array(self._buf_t)
+        f = np.array(self._buf_f)
+        y = np.array(self._buf_y)
+        n = t.size
+        self._next_try = min(2 * n, s.warmup_max)
+        fit, why = _try_window(t, f, y)
+        if fit is None:
+            self.status = why
+            if n >= s.warmup_max:  # forget the oldest half and try again when full
+                keep = n - n // 2
+                self._buf_t = self._buf_t[-keep:]
+                self._buf_f = self._buf_f[-keep:]
+                self._buf_y = self._buf_y[-keep:]
+                self._next_try = s.warmup_max
+            return
+        self._start(fit, t, f, y)
+
+    def _make_ekf(self, fit: WarmupFit, t, f, y, r: float):
+        s = self.settings
+        sc = self._scales
+        b_tilde = -fit.damping / fit.mass / sc.omega
+        x0 = np.array([y[0] / sc.y, fit.velocity0 / (sc.y * sc.omega), -1.0, b_tilde, 1.0])
+        u = s.initial_uncertainty
+        P0 = np.diag([r, 1.0, u**2, max(u * abs(b_tilde), 0.1) ** 2, u**2])
+        q_force = (s.force_noise / sc.force) ** 2
+        cls = LeanEKF if s.backend == "lean" else ImpedanceEKF
+        return cls(x0, P0, r, q_drift=s.drift**2, q_force=q_force)
+
+    def _start(self, fit: WarmupFit, t, f, y) -> None:
+        omega = math.sqrt(fit.stiffness / fit.mass)
+        ys = float(np.sqrt(np.mean(y**2)))
+        self._scales = _Scales(omega=omega, y=ys, force=fit.stiffness * ys)
+        sc = self._scales
+        self._d = sc.theta().tolist()
+        if self.settings.position_noise is not None:
+            r = (self.settings.position_noise / sc.y) ** 2
+        else:
+            r = self._match_noise(fit, t, f, y)
+        self.position_noise = math.sqrt(r) * sc.y
+        self.warmup_samples = int(t.size)
+        self._ekf = self._make_ekf(fit, t, f, y, r)
+        self._t = float(t[0])
+        self._f_prev = float(f[0])
+        self._n = 1
+        for i in range(1, t.size):
+            self._advance(float(t[i]), float(f[i]), float(y[i]))
+        self._buf_t, self._buf_f, self._buf_y = [], [], []
+        self.status = "running"
+
+    def _match_noise(self, fit, t, f, y) -> float:
+        """Position noise variance (dimensionless) by covariance matching of innovations.
+
+        Innovations ``nu`` of the second half of (at most) the first ``_MATCH_MAX`` warm-up
+        samples: ``r = mean(nu^2) - mean(H P- H^T)``, iterated until it settles.
+        """
+        n = min(t.size, _MATCH_MAX)
+        t, f, y = t[:n], f[:n], y[:n]
+        sc = self._scales
+        tau = (t - t[0]) * sc.omega
+        ft = f / sc.force
+        yt = y / sc.y
+        r = 1e-4
+        half = t.size // 2
+        for _ in range(3):
+            ekf = self._make_ekf(fit, t, f, y, r)
+            ekf.q_drift = 0.0  # the drift would inflate the prior and bias r low
+            nu2 = np.empty(t.size - 1)
+            prior = np.empty(t.size - 1)
+            for i in range(1, t.size):
+                nu, S = ekf.step(ft[i - 1], ft[i], tau[i] - tau[i - 1], t[i] - t[i - 1], yt[i])
+                nu2[i - 1] = nu * nu
+                prior[i - 1] = S - r
+            est = float(np.mean(nu2[half:]) - np.mean(prior[half:]))
+            est = max(est, 0.05 * float(np.mean(nu2[half:])), 1e-16)
+            done = abs(math.log(est / r)) < 0.1
+            r = est
+            if done:
+                break
+        return r
+
+    def _advance(self, t: float, f: float, y: float) -> None:
+        sc = self._scales
+        dt = t - self._t
+        self._dt = dt
+        nu, S = self._ekf.step(self._f_prev / sc.force, f / sc.force, dt * sc.omega, dt, y / sc.y)
+        self._t = t
+        self._f_prev = f
+        self._n += 1
+        nis = nu * nu / S
+        if len(self._nis) == self._nis.maxlen:
+            self._nis_sum -= self._nis[0]
+        self._nis.append(nis)
+        self._nis_sum += nis
+        self._last_nis = nis
+        if self._problem is None and not math.isfinite(nis):
+            self._problem = f"divergence: non-finite state at t = {t:.6g} s"
+
+    def _theta(self):
+        """Parameter states and covariance in SI units, as plain floats."""
+        x = np.asarray(self._ekf.x).reshape(5).tolist()
+        P = np.asarray(self._ekf.P)[2:, 2:].tolist()
+        d = self._d
+        theta = [x[2 + i] * d[i] for i in range(3)]
+        cov = [[P[i][j] * d[i] * d[j] for j in range(3)] for i in range(3)]
+        return theta, cov
+
+    def _state_problem(self, values, std, *, final: bool) -> str | None:
+        k, m, b = values["stiffness"], values["mass"], values["damping"]
+        if not (math.isfinite(k) and math.isfinite(m) and math.isfinite(b)):
+            return "divergence: non-finite estimates"
+        if k <= 0 or m <= 0:
+            return f"divergence: non-physical estimate k = {k:.4g} N/m, m = {m:.4g} kg"
+        fn = values["natural_frequency_hz"]
+        if self._dt > 0 and fn > 0.25 / self._dt:
+            return (
+                f"natural frequency {fn:.4g} Hz is above a quarter of the sample rate "
+                f"{1 / self._dt:.4g} Hz: aliasing makes the estimate unreliable; sample faster"
+            )
+        if b < -3 * std["damping"]:
+            return f"divergence: negative damping b = {b:.4g} +- {std['damping']:.2g} N s/m"
+        if final:
+            rk, rm = std["stiffness"] / k, std["mass"] / m
+            if max(rk, rm) > self.settings.max_relative_std:
+                return (
+                    f"insufficient excitation: relative std of k {100 * rk:.3g} %, of m "
+                    f"{100 * rm:.3g} % (limit {100 * self.settings.max_relative_std:g} %)"
+                )
+        return None
+
+
+__all__ = ["ObserverSettings", "StiffnessObserver"]
