@@ -29,7 +29,6 @@ Example:
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -37,7 +36,11 @@ from pathlib import Path
 
 import numpy as np
 
+from platvib.csvread import read_table
 from platvib.errors import ArgumentError, DataError
+
+#: Most rows of a PSD table (a table, not a record).
+_PSD_MAX_ROWS = 100_000
 
 #: Spatial frequencies ISO 8608 classifies [cycles/m] (wavelengths 0.35-90 m).
 ISO_CLASSIFIED_N = (0.011, 2.83)
@@ -246,37 +249,22 @@ def psd_from_csv(path: str | Path, speed: float | None = None) -> TabulatedPSD:
         ArgumentError: a spatial table without a positive speed.
     """
     shown = str(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise DataError(f"cannot read: {exc.strerror}", file=shown) from None
-    except UnicodeDecodeError:
-        raise DataError("not UTF-8 text", file=shown) from None
-    numbered = [(i, r) for i, r in enumerate(rows, start=1) if r and any(c.strip() for c in r)]
-    if not numbered:
-        raise DataError("empty file", file=shown)
-    header = [c.strip().lower() for c in numbered[0][1]]
-    if "frequency_hz" in header and "psd" in header:
-        cols, spatial = (header.index("frequency_hz"), header.index("psd")), False
-    elif "n" in header and "gd" in header:
-        cols, spatial = (header.index("n"), header.index("gd")), True
-    else:
+
+    def select(names):
+        header = [c.lower() for c in names]
+        if "frequency_hz" in header and "psd" in header:
+            return header.index("frequency_hz"), header.index("psd")
+        if "n" in header and "gd" in header:
+            return header.index("n"), header.index("gd")
         raise DataError(
             f"needs columns frequency_hz,psd (temporal, m^2/Hz) or n,gd (spatial, m^3); "
             f"header is {','.join(header)}",
             file=shown,
         )
-    xs, ys = [], []
-    for lineno, row in numbered[1:]:
-        try:
-            xs.append(float(row[cols[0]]))
-            ys.append(float(row[cols[1]]))
-        except (ValueError, IndexError):
-            raise DataError(
-                f"line {lineno}: expected two numbers, got {row!r}", file=shown
-            ) from None
-    x, y = np.array(xs), np.array(ys)
+
+    table = read_table(path, select, max_rows=_PSD_MAX_ROWS)
+    spatial = table.header[table.columns[0]].lower() == "n"
+    x, y = table.data[:, 0], table.data[:, 1]
     if spatial:
         if speed is None:
             raise ArgumentError(

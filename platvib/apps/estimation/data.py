@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from platvib.csvread import read_table
 from platvib.errors import DataError
 
 #: Fewest samples a data set must have.
@@ -57,69 +58,87 @@ def check_data(
             file=file,
             field=f"column {names[0]!r}",
         )
+    _check_scales(arrays, dt, file, names)
     return tuple(arrays)
 
 
-def load_csv(path, *, time: str = "t", force: str = "f", position: str = "y"):
-    """Read a CSV with a header; returns validated arrays ``(t, f, y)``.
+#: Sample intervals [s] and magnitudes of force [N] and position [m] the estimators resolve
+#: (squares and products of these stay far inside double precision).
+DT_RANGE = (1e-9, 1e6)
+VALUE_RANGE = (1e-100, 1e100)
+
+
+def _check_scales(arrays, dt, file, names) -> None:
+    """Refuse sample intervals and magnitudes outside :data:`DT_RANGE` / :data:`VALUE_RANGE`."""
+    h = float(np.median(dt))
+    if not DT_RANGE[0] <= h <= DT_RANGE[1]:
+        raise DataError(
+            f"median sample interval {h:.3g} s is outside {DT_RANGE[0]:g}..{DT_RANGE[1]:g} s "
+            "(is the column in seconds?)",
+            file=file,
+            field=f"column {names[0]!r}",
+        )
+    tmax = float(np.max(np.abs(arrays[0])))
+    if tmax > 1e12 * h:
+        raise DataError(
+            f"times reach {tmax:.3g} s with a sample interval of {h:.3g} s: double precision "
+            "does not resolve the steps (subtract the start time)",
+            file=file,
+            field=f"column {names[0]!r}",
+        )
+    for name, a in zip(names[1:], arrays[1:]):
+        big = float(np.max(np.abs(a)))
+        if big > VALUE_RANGE[1] or 0.0 < big < VALUE_RANGE[0]:
+            raise DataError(
+                f"largest magnitude {big:.3g} is outside {VALUE_RANGE[0]:g}..{VALUE_RANGE[1]:g} "
+                "(SI units are expected: N and m)",
+                file=file,
+                field=f"column {name!r}",
+            )
+
+
+#: Most data rows :func:`load_csv` reads (about 500 s at 1 kHz; the EKF runs at some 10^4 to
+#: 10^5 samples per second, so this bounds a run to under a minute).
+MAX_ROWS = 500_000
+
+
+def load_csv(path, *, time: str = "t", force: str = "f", position: str = "y", max_rows=MAX_ROWS):
+    """Read a CSV with a header (strictly, :mod:`platvib.csvread`); returns ``(t, f, y)``.
 
     Args:
         path: The CSV file.
         time, force, position: Column names of time [s], force [N] and position [m].
+        max_rows: Most data rows accepted (default :data:`MAX_ROWS`).
 
     Raises:
-        DataError: the file cannot be read, a column is missing, a value is not a number,
-            or :func:`check_data` fails.
+        DataError: the file cannot be read, a column is missing, a value is not a plain
+            decimal number, too many rows, or :func:`check_data` fails.
     """
-    import csv
+    shown = str(path)
 
-    path = str(path)
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise DataError(f"cannot read: {exc.strerror or exc}", file=path) from None
-    except UnicodeDecodeError as exc:
-        raise DataError(
-            f"not a UTF-8 text CSV file (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})",
-            file=path,
-        ) from None
-    except csv.Error as exc:
-        raise DataError(f"not a readable CSV file: {exc}", file=path) from None
-    lines = [i + 1 for i, r in enumerate(rows) if r and any(c.strip() for c in r)]
-    rows = [rows[i - 1] for i in lines]
-    if not rows:
-        raise DataError("empty file (a header with columns t, f, y is expected)", file=path)
-    header = [h.strip() for h in rows[0]]
-    cols = []
-    for role, name in (("time", time), ("force", force), ("position", position)):
-        if name not in header:
-            raise DataError(
-                f"missing {role} column {name!r} (columns: {', '.join(header)}; "
-                f"rename with --{role})",
-                file=path,
-                field=f"column {name!r}",
-            )
-        cols.append(header.index(name))
-    data = np.empty((len(rows) - 1, 3))
-    for i, row in enumerate(rows[1:]):
-        for j, c in enumerate(cols):
-            try:
-                data[i, j] = float(row[c])
-            except (ValueError, IndexError):
-                text = row[c] if c < len(row) else ""
+    def select(header):
+        cols = []
+        for role, name in (("time", time), ("force", force), ("position", position)):
+            if name not in header:
                 raise DataError(
-                    f"line {lines[i + 1]}: {text!r} is not a number",
-                    file=path,
-                    field=f"column {header[c]!r}",
-                ) from None
+                    f"missing {role} column {name!r} (columns: {', '.join(header)}; "
+                    f"rename with --{role})",
+                    file=shown,
+                    field=f"column {name!r}",
+                )
+            cols.append(header.index(name))
+        return cols
+
+    table = read_table(path, select, max_rows=max_rows)
+    lines = table.lines
+    contiguous = lines.size > 0 and int(lines[-1] - lines[0]) == lines.size - 1
     return check_data(
-        data[:, 0],
-        data[:, 1],
-        data[:, 2],
-        file=path,
+        table.data[:, 0],
+        table.data[:, 1],
+        table.data[:, 2],
+        file=shown,
         names=(time, force, position),
-        first_line=lines[1] if len(lines) > 1 and lines[-1] - lines[1] == len(lines) - 2 else None,
+        first_line=int(lines[0]) if contiguous else None,
     )
 
 
@@ -153,4 +172,4 @@ def excitation_problem(t, f, y) -> str | None:
     return None
 
 
-__all__ = ["MIN_SAMPLES", "check_data", "excitation_problem", "load_csv"]
+__all__ = ["MAX_ROWS", "MIN_SAMPLES", "check_data", "excitation_problem", "load_csv"]
