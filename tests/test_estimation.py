@@ -1,4 +1,10 @@
-"""The stiffness observer (issue 6): discretisation, accuracy, consistency, failures, CLI."""
+"""The stiffness observer (issue 6): discretisation, internal consistency, failures, CLI.
+
+The records of this module come from :func:`platvib.apps.estimation.simulate`, which is exact
+for a force linear between its samples: they test the filter against its own model
+(``hold="foh"``, the matched assumption) and the refusals. Accuracy on records sampled from
+continuous-time truth (no inverse crime) is tested in ``test_estimation_truth.py``.
+"""
 
 from __future__ import annotations
 
@@ -115,8 +121,8 @@ def test_lean_filter_equals_filterpy_filter():
 
 def test_batch_backends_agree():
     d = simulate(1e4, 1.0, duration=1.0, seed=2)
-    a = estimate(d.time, d.force, d.position, backend="lean")
-    b = estimate(d.time, d.force, d.position, backend="filterpy")
+    a = estimate(d.time, d.force, d.position, backend="lean", hold="foh")
+    b = estimate(d.time, d.force, d.position, backend="filterpy", hold="foh")
     np.testing.assert_allclose(a.parameters, b.parameters, rtol=1e-9)
     np.testing.assert_allclose(
         a.covariance, b.covariance, rtol=1e-9, atol=1e-9 * np.abs(b.covariance).max()
@@ -146,7 +152,7 @@ def test_chirp_accuracy_over_k_over_m(k_over_m):
     """Chirp, 1 kHz, 10 s, noise 1e-3 of RMS: k, m within 1 %, b within 10 %, 3 sigma covers."""
     mass = 2.5
     d = simulate(k_over_m * mass, mass, duration=10.0, rate_hz=1000.0, noise=1e-3, seed=11)
-    result = estimate(d.time, d.force, d.position)
+    result = estimate(d.time, d.force, d.position, hold="foh")
     est = result.final
     truth = d.truth()
     late = d.time >= 5.0  # the bands cover the truth over the whole second half too
@@ -164,7 +170,7 @@ def test_chirp_accuracy_over_k_over_m(k_over_m):
 def test_force_noise_untold(k_over_m):
     """Noise 1e-3 of RMS on the force as well (the filter is not told): still within 1 %."""
     d = simulate(k_over_m, 1.0, duration=10.0, noise=1e-3, force_noise=1e-3, seed=12)
-    est = estimate(d.time, d.force, d.position).final
+    est = estimate(d.time, d.force, d.position, hold="foh").final
     truth = d.truth()
     for name, tol in (("stiffness", 0.01), ("mass", 0.01), ("damping", 0.1)):
         assert getattr(est, name) == pytest.approx(truth[name], rel=tol)
@@ -193,7 +199,9 @@ def test_nees_over_100_monte_carlo_runs():
     nees = []
     for seed in range(runs):
         d = simulate(1e4, 1.0, duration=1.5, excitation="random", seed=1000 + seed)
-        r = estimate(d.time, d.force, d.position, drift=0.0)  # constant truth: matched model
+        r = estimate(
+            d.time, d.force, d.position, drift=0.0, hold="foh"
+        )  # constant truth: matched model
         nees.append(r.nees(d.stiffness[-1], d.damping, d.mass))
     lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
     assert lo < np.mean(nees) < hi
@@ -217,10 +225,10 @@ def test_nees_with_the_default_settings_on_chirp_data():
     nees, nees0 = [], []
     for seed in range(runs):
         d = simulate(1e4, 1.0, duration=1.0, seed=2000 + seed)
-        r = estimate(d.time, d.force, d.position)
+        r = estimate(d.time, d.force, d.position, hold="foh")
         nees.append(r.nees(d.stiffness[-1], d.damping, d.mass))
         if seed < 40:
-            r0 = estimate(d.time, d.force, d.position, drift=0.0)
+            r0 = estimate(d.time, d.force, d.position, drift=0.0, hold="foh")
             nees0.append(r0.nees(d.stiffness[-1], d.damping, d.mass))
     lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
     assert np.mean(nees) < hi
@@ -235,7 +243,7 @@ def test_nees_with_the_default_settings_on_chirp_data():
 def test_step_in_stiffness_is_tracked(k_over_m, excitation):
     """k + 20 % half-way: within 2 % of the new value from 2 s after the step on."""
     d = simulate(k_over_m, 1.0, duration=10.0, excitation=excitation, stiffness_step=0.2, seed=3)
-    r = estimate(d.time, d.force, d.position)
+    r = estimate(d.time, d.force, d.position, hold="foh")
     after = d.time >= 5.0 + 2.0
     err = np.abs(r.values["stiffness"][after] / d.stiffness[after] - 1)
     assert err.max() < 0.02
@@ -249,21 +257,22 @@ def test_non_uniform_time_steps():
     k, b, m = 5e3, 4.0, 0.8
     y = simulate_response(t, f, k, b, m)
     y = y + 1e-3 * np.sqrt(np.mean(y**2)) * rng.standard_normal(t.size)
-    est = estimate(t, f, y).final
+    est = estimate(t, f, y, hold="foh").final
     assert est.stiffness == pytest.approx(k, rel=0.01)
     assert est.mass == pytest.approx(m, rel=0.01)
     assert abs(est.stiffness - k) < 3 * est.std["stiffness"]
 
 
-def test_streaming_equals_batch():
+@pytest.mark.parametrize("hold", ["foh", "zoh", "band-limited"])
+def test_streaming_equals_batch(hold):
     d = simulate(3e3, 0.5, duration=2.0, seed=9)
-    obs = StiffnessObserver()
+    obs = StiffnessObserver(hold=hold)
     out = [obs.step(d.force[0], d.position[0])]
     for i in range(1, d.time.size):
         out.append(obs.step(d.force[i], d.position[i], d.time[i] - d.time[i - 1]))
     first = next(i for i, e in enumerate(out) if e is not None)
     assert first == obs.warmup_samples - 1 and all(e is not None for e in out[first:])
-    batch = estimate(d.time, d.force, d.position)
+    batch = estimate(d.time, d.force, d.position, hold=hold)
     assert batch.warmup_samples == obs.warmup_samples
     last = obs.check()
     for name in ("stiffness", "damping", "mass"):
@@ -310,15 +319,15 @@ def test_weak_excitation_is_reported_from_the_covariance():
 def test_divergence_is_reported_from_the_nis():
     d = simulate(1e4, 1.0, duration=3.0, noise=1e-2, seed=5)
     with pytest.raises(EstimationError, match="divergence: mean NIS"):
-        estimate(d.time, d.force, d.position, position_noise=d.noise / 100)
-    r = estimate(d.time, d.force, d.position, position_noise=d.noise / 100, check=False)
+        estimate(d.time, d.force, d.position, position_noise=d.noise / 100, hold="foh")
+    r = estimate(d.time, d.force, d.position, position_noise=d.noise / 100, check=False, hold="foh")
     assert not r.final.ok and r.final.nis > 10
 
 
 def test_aliased_natural_frequency_is_reported():
     d = simulate(7500.0, 1.32e-4, 0.2, duration=3.0)  # f_n 1.2 kHz sampled at 1 kHz
     with pytest.raises(EstimationError):
-        estimate(d.time, d.force, d.position)
+        estimate(d.time, d.force, d.position, hold="foh")
 
 
 def test_data_errors():

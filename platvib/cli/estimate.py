@@ -2,7 +2,11 @@
 
 ``platvib estimate DATA.csv`` reads a CSV with a header (columns t [s], f [N], y [m] by
 default) and prints k, b, m, the natural frequency and the damping ratio with standard
-deviations. ``platvib estimate --demo`` simulates a 1-DOF system under a chirp or random
+deviations. ``--method auto`` (default) fits the whole record in the frequency domain and runs
+the EKF beside it, compares them and reports the frequency fit (checked across its band);
+``--method ekf`` or ``frequency`` runs one. ``--hold`` says how the force behaves between
+samples (``band-limited``, ``zoh`` for a DAC, ``foh``); by default the record's residuals
+choose. ``platvib estimate --demo`` simulates a 1-DOF system under a chirp or random
 force with sensor noise, prints truth beside estimate and writes a convergence plot.
 ``platvib estimate --joint theta2 [--model paper] [--config NAME | --q ...]`` estimates the
 effective stiffness at one joint of a model from a chirp torque applied to the coupled
@@ -44,6 +48,20 @@ def register(sub) -> None:
         default="platvib-out",
         help="directory of the demo's plot (default platvib-out/)",
     )
+    p.add_argument(
+        "--method",
+        choices=("auto", "ekf", "frequency"),
+        default="auto",
+        help="estimator: the frequency-domain fit of the whole record, the EKF, or auto "
+        "(default: both, compared; the checked frequency fit is reported)",
+    )
+    p.add_argument(
+        "--hold",
+        choices=("auto", "band-limited", "zoh", "foh"),
+        default="auto",
+        help="the force between samples: band-limited (smooth), zoh (held by a DAC), foh "
+        "(linear); default auto: chosen by the record's residuals",
+    )
     g = p.add_argument_group("observer tuning (defaults need none)")
     g.add_argument(
         "--position-noise", type=float, metavar="M", help="position noise std [m] (default: found)"
@@ -79,7 +97,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from platvib.apps.estimation import ObserverSettings, estimate, load_csv, simulate
+    import numpy as np
+
+    from platvib.apps.estimation import ObserverSettings, estimate_record, load_csv, simulate
     from platvib.errors import ArgumentError
 
     drift = args.drift if args.drift is not None else (0.0 if args.joint else 1e-3)
@@ -88,6 +108,8 @@ def run(args) -> int:
         force_noise=args.force_noise,
         drift=drift,
         backend=args.backend,
+        # a joint's simulated torque is linear between samples; a record's hold is chosen below
+        hold="foh" if args.joint and args.hold == "auto" else _ekf_hold(args.hold),
     )
     truth = None
     if args.joint:
@@ -123,42 +145,64 @@ def run(args) -> int:
         source = args.data
         file = args.data
         names = (args.time, args.force, args.position)
-    result = estimate(t, f, y, settings, file=file, names=names)
-    est = result.final
+    if args.plot and args.method == "frequency":
+        raise ArgumentError("--plot draws the EKF's convergence: not with --method frequency")
+    with np.errstate(all="ignore"):
+        rec = estimate_record(
+            t, f, y, method=args.method, hold=args.hold, settings=settings, file=file, names=names
+        )
     plot = args.plot
-    if args.demo and not plot:
+    if args.demo and not plot and rec.ekf is not None:
         from pathlib import Path
 
         plot = str(Path(args.out) / "estimate-demo.png")
-    if plot:
+    if plot and rec.ekf is not None:
         from platvib.plot import convergence
 
-        convergence(result, truth, path=plot, title=f"stiffness observer: {source}")
+        convergence(rec.ekf, truth, path=plot, title=f"stiffness observer: {source}")
         info(args, f"wrote {plot}")
     if args.json:
-        doc = result.to_dict()
+        doc = rec.to_dict()
         if truth is not None:
             doc["truth"] = truth.truth()
-        if plot:
+        if plot and rec.ekf is not None:
             doc["plot"] = plot
         emit_json(doc)
         return 0
-    print(
-        f"{source}: {est.samples} samples over {est.time:.6g} s (warm-up {result.warmup_samples}), "
-        f"position noise {result.position_noise:.3g} m, mean NIS {est.nis:.3g}"
-    )
+    _print(rec, source, truth)
+    return 0
+
+
+def _ekf_hold(hold: str) -> str:
+    return "band-limited" if hold == "auto" else hold
+
+
+def _print(rec, source: str, truth) -> None:
+    """The human-readable report of a record's estimate."""
+    line = f"{source}: {rec.samples} samples; {rec.method} estimate ({rec.hold} hold)"
+    if rec.ekf is not None:
+        line += (
+            f"; EKF position noise {rec.ekf.position_noise:.3g} m, mean NIS {rec.ekf.final.nis:.3g}"
+        )
+    print(line)
     head = f"{'':24} {'estimate':>13} {'std':>11}"
+    other = rec.ekf if rec.method == "frequency" else None
+    if other is not None:
+        head += f" {'EKF':>13} {'sigma':>7}"
     if truth is not None:
         head += f" {'truth':>13} {'error':>9}"
     print(head)
     tv = truth.truth() if truth is not None else {}
     for name, label in _ROWS:
-        v = getattr(est, name)
-        line = f"{label:24} {v:13.6g} {est.std[name]:11.3g}"
+        v = rec.values[name]
+        row = f"{label:24} {v:13.6g} {rec.std[name]:11.3g}"
+        if other is not None:
+            row += f" {getattr(other.final, name):13.6g} {rec.agreement[name]:+7.2f}"
         if truth is not None:
-            line += f" {tv[name]:13.6g} {100 * (v / tv[name] - 1):+8.3f}%"
-        print(line)
-    return 0
+            row += f" {tv[name]:13.6g} {100 * (v / tv[name] - 1):+8.3f}%"
+        print(row)
+    for w in rec.warnings:
+        print(f"warning: {w}")
 
 
 def _joint(args, settings) -> int:

@@ -60,7 +60,8 @@ filterpy's ``ExtendedKalmanFilter`` and a lean one (:class:`LeanEKF`, the defaul
 
 from platvib.apps.estimation.batch import estimate
 from platvib.apps.estimation.data import MIN_SAMPLES, check_data, excitation_problem, load_csv
-from platvib.apps.estimation.filter import ImpedanceEKF, LeanEKF
+from platvib.apps.estimation.filter import EKF_HOLDS, ImpedanceEKF, LeanEKF
+from platvib.apps.estimation.frequency import HOLDS, FrequencyFit, frequency_fit
 from platvib.apps.estimation.joints import (
     JointEstimate,
     joint_estimate,
@@ -68,6 +69,7 @@ from platvib.apps.estimation.joints import (
     one_dof_fit,
 )
 from platvib.apps.estimation.observer import ObserverSettings, StiffnessObserver
+from platvib.apps.estimation.record import METHODS, RecordEstimate, estimate_record
 from platvib.apps.estimation.results import QUANTITIES, Estimate, EstimationResult, derived
 from platvib.apps.estimation.synthetic import (
     MAX_SIMULATED_SAMPLES,
@@ -79,6 +81,13 @@ from platvib.apps.estimation.synthetic import (
 from platvib.apps.estimation.warmup import WarmupFit, warmup_fit
 
 __all__ = [
+    "EKF_HOLDS",
+    "HOLDS",
+    "METHODS",
+    "FrequencyFit",
+    "RecordEstimate",
+    "estimate_record",
+    "frequency_fit",
     "MAX_SIMULATED_SAMPLES",
     "MIN_SAMPLES",
     "QUANTITIES",

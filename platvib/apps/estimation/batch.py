@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from platvib.apps.estimation.data import check_data, excitation_problem
-from platvib.apps.estimation.observer import ObserverSettings, StiffnessObserver, _Scales
+from platvib.apps.estimation.filter import _GAP, force_ramps, reset_motion
+from platvib.apps.estimation.observer import ObserverSettings, StiffnessObserver
 from platvib.apps.estimation.results import Estimate, EstimationResult, derived
 from platvib.apps.estimation.warmup import _try_window
 from platvib.errors import EstimationError
@@ -49,67 +48,17 @@ def estimate(
     problem = excitation_problem(t, f, y)
     if problem and check:
         raise EstimationError(problem, file=file)
-    obs = StiffnessObserver(settings, **overrides)
-    s = obs.settings
+    s = StiffnessObserver(settings, **overrides).settings
     n = t.size
-    thetas = np.full((n, 3), np.nan)
-    covs = np.full((n, 3, 3), np.nan)
-    nis = np.full(n, np.nan)
-    # warm-up on growing prefixes
-    size = min(s.warmup, n)
-    while True:
-        fit, why = _try_window(t[:size], f[:size], y[:size])
-        if fit is not None or size >= min(n, s.warmup_max):
-            break
-        size = min(2 * size, n, s.warmup_max)
-    if fit is None:
-        if not why.startswith(("insufficient", "no excitation", "position")):
-            why = f"insufficient excitation: {why}"
-        raise EstimationError(why, file=file)
-    omega = math.sqrt(fit.stiffness / fit.mass)
-    ys = float(np.sqrt(np.mean(y[:size] ** 2)))
-    obs._scales = _Scales(omega=omega, y=ys, force=fit.stiffness * ys)
-    sc = obs._scales
-    if s.position_noise is not None:
-        r = (s.position_noise / sc.y) ** 2
-    else:
-        r = obs._match_noise(fit, t[:size], f[:size], y[:size])
-    ekf = obs._make_ekf(fit, t, f, y, r)
-    tau = (t - t[0]) * sc.omega
-    ft = f / sc.force
-    yt = y / sc.y
-    d = sc.theta()
-    dd = np.outer(d, d)
-    thetas[0] = ekf.x.reshape(5)[2:] * d
-    covs[0] = np.asarray(ekf.P)[2:, 2:] * dd
-    step = ekf.step
-    for i in range(1, n):
-        nu, S = step(ft[i - 1], ft[i], tau[i] - tau[i - 1], t[i] - t[i - 1], yt[i])
-        nis[i] = nu * nu / S
-        x = ekf.x
-        thetas[i] = x.reshape(5)[2:]
-        covs[i] = np.asarray(ekf.P)[2:, 2:]
-    thetas[1:] *= d
-    covs[1:] *= dd
+    fit, size = _warmup(t, f, y, s, file)
+    obs = StiffnessObserver.from_warmup(fit, t[:size], f[:size], y[:size], s)
+    thetas, covs, nis, gaps = _run(obs, t, f, y)
     values, std = derived(thetas, covs)
-    problem = None
-    if not np.all(np.isfinite(thetas)):
-        bad = int(np.argmax(~np.all(np.isfinite(thetas), axis=1)))
-        problem = f"divergence: non-finite state at t = {t[bad] - t[0]:.6g} s"
-    else:
-        w = min(s.nis_window, n - 1)
-        last = float(np.mean(nis[-w:]))
-        if last > s.nis_limit:
-            problem = (
-                f"divergence: mean NIS {last:.3g} over the last {w} samples (about 1 when "
-                "consistent)"
-            )
+    problem = _run_problem(t, thetas, nis, s)
     final_values = {k: float(v[-1]) for k, v in values.items()}
     final_std = {k: float(v[-1]) for k, v in std.items()}
     problem = problem or excitation_problem(t, f, y)
-    obs._ekf = ekf
-    obs._dt = float(np.median(np.diff(t)))
-    problem = problem or obs._state_problem(final_values, final_std, final=True)
+    problem = problem or obs.final_problem(final_values, final_std, float(np.median(np.diff(t))))
     w = min(s.nis_window, n - 1)
     final = Estimate(
         time=float(t[-1] - t[0]),
@@ -128,10 +77,73 @@ def estimate(
         parameters=thetas,
         covariance=covs,
         nis=nis,
-        position_noise=math.sqrt(r) * sc.y,
+        position_noise=obs.position_noise,
         warmup_samples=size,
         final=final,
+        hold=s.hold,
+        gaps=gaps,
     )
+
+
+def _warmup(t, f, y, s: ObserverSettings, file):
+    """The warm-up fit on growing prefixes of the record; ``(fit, samples)``."""
+    n = t.size
+    size = min(s.warmup, n)
+    while True:
+        fit, why = _try_window(t[:size], f[:size], y[:size])
+        if fit is not None or size >= min(n, s.warmup_max):
+            break
+        size = min(2 * size, n, s.warmup_max)
+    if fit is None:
+        if not why.startswith(("insufficient", "no excitation", "position")):
+            why = f"insufficient excitation: {why}"
+        raise EstimationError(why, file=file)
+    return fit, size
+
+
+def _run_problem(t, thetas, nis, s: ObserverSettings) -> str | None:
+    """Divergence of a whole run: a non-finite state, or a high mean NIS at the end."""
+    if not np.all(np.isfinite(thetas)):
+        bad = int(np.argmax(~np.all(np.isfinite(thetas), axis=1)))
+        return f"divergence: non-finite state at t = {t[bad] - t[0]:.6g} s"
+    w = min(s.nis_window, t.size - 1)
+    last = float(np.mean(nis[-w:]))
+    if last > s.nis_limit:
+        return (
+            f"divergence: mean NIS {last:.3g} over the last {w} samples (about 1 when consistent)"
+        )
+    return None
+
+
+def _run(obs: StiffnessObserver, t, f, y):
+    """The EKF of a started observer over a whole record (vectorised inputs, plain loop)."""
+    sc = obs.scales
+    ekf = obs.filter
+    n = t.size
+    thetas = np.full((n, 3), np.nan)
+    covs = np.full((n, 3, 3), np.nan)
+    nis = np.full(n, np.nan)
+    tau = (t - t[0]) * sc.omega
+    fa, fb = force_ramps(t, f / sc.force, obs.settings.hold)
+    yt = y / sc.y
+    dt = np.diff(t)
+    gap = np.zeros(n, dtype=bool)
+    gap[1:] = dt > _GAP * float(np.median(dt[: obs.warmup_samples - 1]))
+    d = sc.theta()
+    dd = np.outer(d, d)
+    thetas[0] = np.asarray(ekf.x).reshape(5)[2:]
+    covs[0] = np.asarray(ekf.P)[2:, 2:]
+    step = ekf.step
+    for i in range(1, n):
+        if gap[i]:
+            ekf.P = reset_motion(ekf.P)
+        nu, S = step(fa[i], fb[i], tau[i] - tau[i - 1], dt[i - 1], yt[i])
+        nis[i] = nu * nu / S
+        thetas[i] = ekf.x.reshape(5)[2:]
+        covs[i] = np.asarray(ekf.P)[2:, 2:]
+    thetas *= d
+    covs *= dd
+    return thetas, covs, nis, int(gap.sum())
 
 
 __all__ = ["estimate"]

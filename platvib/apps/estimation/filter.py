@@ -180,4 +180,64 @@ def ImpedanceEKF(x0, P0, r: float, q_drift: float = 0.0, q_force: float = 0.0):
     return _filterpy_class()(x0, P0, r, q_drift, q_force)
 
 
-__all__ = ["ImpedanceEKF", "LeanEKF"]
+__all__ = ["EKF_HOLDS", "ImpedanceEKF", "LeanEKF", "force_ramps", "moment_ramp", "reset_motion"]
+
+
+#: Intersample models of the force the EKF takes.
+EKF_HOLDS = ("band-limited", "zoh", "foh")
+_GAP = 3.0  # a step this many times the previous one (or the typical one) is a gap
+
+
+def force_ramps(t, f, hold: str):
+    """The force ramp ``(f_a, f_b)`` over every sample interval ``[t_i-1, t_i]``.
+
+    ``"foh"``: the samples themselves (linear between samples). ``"zoh"``: ``f_i-1`` held
+    (a DAC; exact). ``"band-limited"``: the ramp with the same first two moments
+    (``int p``, ``int u p`` over the interval) as the quadratic through ``f_i-2, f_i-1, f_i``
+    (a smooth force between its samples, no look-ahead, so the streaming observer does the
+    same); at the first interval and after a gap, the linear ramp.
+
+    Args:
+        t: Sample times [s].
+        f: Force samples [N].
+        hold: One of :data:`EKF_HOLDS`.
+
+    Returns:
+        Arrays ``f_a, f_b`` of length ``len(t)`` (index 0 unused).
+    """
+    f = np.asarray(f, dtype=float)
+    fa = np.empty_like(f)
+    fb = np.empty_like(f)
+    fa[1:] = f[:-1]
+    fb[1:] = f[1:] if hold != "zoh" else f[:-1]
+    fa[0] = fb[0] = f[0]
+    if hold != "band-limited" or f.size < 3:
+        return fa, fb
+    dt = np.diff(np.asarray(t, dtype=float))
+    r = dt[:-1] / dt[1:]
+    ok = (r < _GAP) & (r > 1.0 / _GAP)
+    a, b = moment_ramp(f[:-2], f[1:-1], f[2:], r)
+    fa[2:] = np.where(ok, a, fa[2:])
+    fb[2:] = np.where(ok, b, fb[2:])
+    return fa, fb
+
+
+def moment_ramp(f2, f1, f0, r):
+    """The ramp ``(a, b)`` over ``[t_1, t_0]`` with the moments of the quadratic through
+    ``f2, f1, f0`` at ``t_1 - r (t_0 - t_1), t_1, t_0`` (scalars or arrays)."""
+    c2 = (f2 - f1 + r * (f0 - f1)) / (r * (1.0 + r))
+    c1 = f0 - f1 - c2
+    m0 = f1 + c1 / 2 + c2 / 3
+    m1 = f1 / 2 + c1 / 3 + c2 / 4
+    return 4 * m0 - 6 * m1, 6 * m1 - 2 * m0
+
+
+def reset_motion(P: np.ndarray, var_y: float = 1.0, var_v: float = 1.0) -> np.ndarray:
+    """Covariance after a gap: the motion states ``(y, y')`` forgotten (their correlations
+    with the parameters dropped, large variances), the parameters' block kept."""
+    P = np.array(P, dtype=float)
+    P[0:2, :] = 0.0
+    P[:, 0:2] = 0.0
+    P[0, 0] = var_y
+    P[1, 1] = var_v
+    return P

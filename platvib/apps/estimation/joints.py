@@ -1,4 +1,15 @@
-"""Effective stiffness at an arm joint of the coupled linear model."""
+"""Effective stiffness at an arm joint of the coupled linear model.
+
+What the estimate is compared with: a 1-DOF impedance fit of a multi-DOF system
+converges to the best 1-DOF model of the joint's response over the excited band, so
+the model's prediction is :attr:`JointEstimate.fit`, the output-error least-squares
+fit of the model's own noise-free response to the same torque (:func:`one_dof_fit`).
+With the default chirp (an octave either side of the mode that dominates the joint's
+driving-point response, stopping short of neighbouring modes), that fit and the
+estimate sit at the dominant coupled mode's frequency (``mode``), not at the
+locked-joint ``sqrt(K_ii/M_ii)/2pi`` (``locked``), which can be far off (paper model,
+theta3: estimate 28.6 Hz, mode 28.7 Hz, locked joint 19.3 Hz).
+"""
 
 from __future__ import annotations
 
@@ -7,12 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.linear import linearize
 from platvib.apps.estimation.batch import estimate
 from platvib.apps.estimation.data import check_data
 from platvib.apps.estimation.observer import ObserverSettings
 from platvib.apps.estimation.results import QUANTITIES, EstimationResult
 from platvib.apps.estimation.synthetic import _check_samples, _discrete, chirp, simulate_response
-from platvib.errors import ArgumentError, EstimationError
+from platvib.errors import ArgumentError, EstimationError, OutputError
 
 
 # ---------------------------------------------------------------------------- arm joints
@@ -265,6 +277,43 @@ def _mode_band(mode: dict, fr: np.ndarray, rate_hz: float) -> tuple[float, float
     return float(lo), float(min(hi, rate_hz / 4))
 
 
+def _check_stable(fr, joint: str, source) -> None:
+    if not np.all(np.isfinite(fr)) or np.any(fr <= 0):
+        raise EstimationError(
+            f"the linear model at {joint} is not stable (natural frequencies "
+            f"{', '.join(f'{v:.4g}' for v in fr)} Hz): gravity exceeds the springs",
+            file=source,
+        )
+
+
+def _locked(lin, i: int) -> dict:
+    """The joint with every other DOF locked: ``K_ii, M_ii, C_ii`` and what follows."""
+    k_ii, m_ii, c_ii = float(lin.K[i, i]), float(lin.M[i, i]), float(lin.C[i, i])
+    return {
+        "stiffness": k_ii,
+        "spring_stiffness": float(lin.K_spring[i, i]),
+        "mass": m_ii,
+        "damping": c_ii,
+        "natural_frequency_hz": math.sqrt(max(k_ii, 0.0) / m_ii) / (2 * math.pi),
+        "damping_ratio": c_ii / (2 * math.sqrt(k_ii * m_ii)) if k_ii > 0 else float("nan"),
+    }
+
+
+def _simulated_record(lin, joint, mode, fr, duration, rate_hz, band_hz, noise, seed):
+    """A chirp torque around the dominant mode and the joint's noisy deflection."""
+    f_r = mode["natural_frequency_hz"]
+    rate_hz = max(1000.0, 10.0 * f_r) if rate_hz is None else float(rate_hz)
+    duration = min(10.0, 5e4 / rate_hz) if duration is None else float(duration)
+    n = _check_samples(duration, rate_hz)
+    band = tuple(band_hz) if band_hz is not None else _mode_band(mode, fr, rate_hz)
+    time = np.arange(n) / rate_hz
+    torque = chirp(time, band[0], band[1], mode["stiffness"] * 1e-3)
+    exact = joint_response(lin, joint, time, torque)
+    rng = np.random.default_rng(seed)
+    deflection = exact + noise * float(np.sqrt(np.mean(exact**2))) * rng.standard_normal(n)
+    return time, torque, exact, deflection, band
+
+
 def joint_estimate(
     spec,
     joint: str,
@@ -283,21 +332,10 @@ def joint_estimate(
 ) -> JointEstimate:
     """Estimate the effective stiffness and natural frequency at one joint of a model.
 
-    Without measurements, a chirp torque is applied at the joint of the *coupled* linear
-    model from :func:`platvib.analysis.linear.linearize` (all free DOFs free, platform input held)
-    and the joint's deflection, integrated exactly (:func:`joint_response`), is measured
-    with position noise; with ``torque``, ``deflection`` and ``time`` the measurements are
-    used. The 1-DOF observer then estimates ``k, b, m`` of ``tau = m q'' + b q' + k q``.
-
-    What the estimate is compared with: a 1-DOF impedance fit of a multi-DOF system
-    converges to the best 1-DOF model of the joint's response over the excited band, so
-    the model's prediction is :attr:`JointEstimate.fit`, the output-error least-squares
-    fit of the model's own noise-free response to the same torque (:func:`one_dof_fit`).
-    With the default chirp (an octave either side of the mode that dominates the joint's
-    driving-point response, stopping short of neighbouring modes), that fit and the
-    estimate sit at the dominant coupled mode's frequency (``mode``), not at the
-    locked-joint ``sqrt(K_ii/M_ii)/2pi`` (``locked``), which can be far off (paper model,
-    theta3: estimate 28.6 Hz, mode 28.7 Hz, locked joint 19.3 Hz).
+    Without measurements, a chirp torque at the joint of the *coupled* linear model (all
+    free DOFs free, platform input held) and the joint's deflection (:func:`joint_response`)
+    with position noise; else the measurements. The 1-DOF observer then estimates ``k, b,
+    m`` of ``tau = m q'' + b q' + k q`` (compared with what: the module docstring).
 
     Args:
         spec: The model (:class:`platvib.model.spec.ModelSpec`).
@@ -310,16 +348,14 @@ def joint_estimate(
         rate_hz: Simulation sample rate [Hz]; default ``max(1000, 10 f_r)``.
         band_hz: Chirp band [Hz]; default around the dominant mode (see above).
         noise, seed: Position noise relative to its RMS, random seed (simulation).
-        settings: Observer tuning; default ``ObserverSettings(drift=0)`` (the linear model
-            is time-invariant, so constant parameters are the matched assumption).
+        settings: Observer tuning; default ``ObserverSettings(drift=0, hold="foh")`` (the
+            linear model is time-invariant, so constant parameters are the matched
+            assumption, and the simulated torque is linear between its samples).
 
     Raises:
         OutputError: ``joint`` is not a free DOF of the model.
         ArgumentError: only some of ``torque``, ``deflection``, ``time``; too many samples.
     """
-    from platvib.analysis.linear import linearize
-    from platvib.errors import OutputError
-
     lin = linearize(spec, q, config=config)
     if joint not in lin.free_names:
         raise OutputError(
@@ -328,37 +364,18 @@ def joint_estimate(
             field="joint",
         )
     i = lin.free_names.index(joint)
-    k_ii, m_ii, c_ii = float(lin.K[i, i]), float(lin.M[i, i]), float(lin.C[i, i])
-    locked = {
-        "stiffness": k_ii,
-        "spring_stiffness": float(lin.K_spring[i, i]),
-        "mass": m_ii,
-        "damping": c_ii,
-        "natural_frequency_hz": math.sqrt(max(k_ii, 0.0) / m_ii) / (2 * math.pi),
-        "damping_ratio": c_ii / (2 * math.sqrt(k_ii * m_ii)) if k_ii > 0 else float("nan"),
-    }
+    locked = _locked(lin, i)
     mode, fr = _dominant_mode(lin, i)
-    if not np.all(np.isfinite(fr)) or np.any(fr <= 0):
-        raise EstimationError(
-            f"the linear model at {joint} is not stable (natural frequencies "
-            f"{', '.join(f'{v:.4g}' for v in fr)} Hz): gravity exceeds the springs",
-            file=spec.source,
-        )
-    settings = settings or ObserverSettings(drift=0.0)
+    _check_stable(fr, joint, spec.source)
+    # the simulated torque is linear between samples: the filter's matched hold is "foh"
+    settings = settings or ObserverSettings(drift=0.0, hold="foh")
     band = None
     if torque is None:
         if deflection is not None or time is not None:
             raise ArgumentError("give torque, deflection and time together", field="torque")
-        f_r = mode["natural_frequency_hz"]
-        rate_hz = max(1000.0, 10.0 * f_r) if rate_hz is None else float(rate_hz)
-        duration = min(10.0, 5e4 / rate_hz) if duration is None else float(duration)
-        n = _check_samples(duration, rate_hz)
-        band = tuple(band_hz) if band_hz is not None else _mode_band(mode, fr, rate_hz)
-        time = np.arange(n) / rate_hz
-        torque = chirp(time, band[0], band[1], mode["stiffness"] * 1e-3)
-        exact = joint_response(lin, joint, time, torque)
-        rng = np.random.default_rng(seed)
-        deflection = exact + noise * float(np.sqrt(np.mean(exact**2))) * rng.standard_normal(n)
+        time, torque, exact, deflection, band = _simulated_record(
+            lin, joint, mode, fr, duration, rate_hz, band_hz, noise, seed
+        )
     elif deflection is None or time is None:
         raise ArgumentError("give torque, deflection and time together", field="torque")
     names = ("time", "torque", "deflection")
@@ -369,15 +386,7 @@ def joint_estimate(
         exact = joint_response(lin, joint, time, torque)
     fit = one_dof_fit(time, torque, exact, (mode["stiffness"], mode["damping"], mode["mass"]))
     mode = {k: v for k, v in mode.items() if k != "peak_share"}
-    return JointEstimate(
-        joint=joint,
-        result=result,
-        fit=fit,
-        mode=mode,
-        locked=locked,
-        band_hz=band,
-        model_frequencies_hz=fr,
-    )
+    return JointEstimate(joint, result, fit, mode, locked, band, fr)
 
 
 __all__ = ["JointEstimate", "joint_estimate", "joint_response", "one_dof_fit"]

@@ -9,7 +9,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from platvib.apps.estimation.data import MIN_SAMPLES
-from platvib.apps.estimation.filter import ImpedanceEKF, LeanEKF
+from platvib.apps.estimation.filter import (
+    _GAP,
+    EKF_HOLDS,
+    ImpedanceEKF,
+    LeanEKF,
+    force_ramps,
+    moment_ramp,
+    reset_motion,
+)
 from platvib.apps.estimation.results import QUANTITIES, Estimate, _derived_scalar
 from platvib.apps.estimation.warmup import _MATCH_MAX, WarmupFit, _try_window
 from platvib.errors import ArgumentError, DataError, EstimationError
@@ -38,6 +46,9 @@ class ObserverSettings:
             consistent; an abrupt change of the parameters raises it for a moment, which is
             not reported once the filter has recovered).
         backend: ``"lean"`` (default) or ``"filterpy"``.
+        hold: Intersample model of the force (:func:`force_ramps`): ``"band-limited"``
+            (default: a smooth force between samples), ``"zoh"`` (held by a DAC: exact),
+            ``"foh"`` (linear between samples).
     """
 
     position_noise: float | None = None
@@ -50,6 +61,7 @@ class ObserverSettings:
     nis_window: int = 500
     nis_limit: float = 10.0
     backend: str = "lean"
+    hold: str = "band-limited"
 
     def __post_init__(self):
         def bad(name, text):
@@ -75,6 +87,8 @@ class ObserverSettings:
             bad("nis_window", "must be at least 10 samples")
         if self.backend not in ("lean", "filterpy"):
             bad("backend", "must be 'lean' or 'filterpy'")
+        if self.hold not in EKF_HOLDS:
+            bad("hold", f"must be one of {', '.join(EKF_HOLDS)}")
 
 
 # ---------------------------------------------------------------------------- the observer
@@ -122,6 +136,10 @@ class StiffnessObserver:
         self.position_noise = float("nan")
         self._problem: str | None = None
         self._dt = 0.0  # a typical sample interval [s]
+        self._dt_prev = 0.0  # the previous sample interval [s]
+        self._f_prev2 = 0.0
+        self.gaps = 0
+        self._h = math.inf  # the warm-up's median sample interval [s]
 
     # -------------------------------------------------------------- public
     @property
@@ -227,26 +245,70 @@ class StiffnessObserver:
         cls = LeanEKF if s.backend == "lean" else ImpedanceEKF
         return cls(x0, P0, r, q_drift=s.drift**2, q_force=q_force)
 
-    def _start(self, fit: WarmupFit, t, f, y) -> None:
+    @classmethod
+    def from_warmup(
+        cls, fit: WarmupFit, t, f, y, settings: ObserverSettings | None = None, **overrides
+    ) -> StiffnessObserver:
+        """An observer whose EKF starts at ``t[0]`` from a warm-up fit of the window ``t, f, y``.
+
+        The scales come from the fit and the window, the position noise (unless given) from
+        covariance matching over the window; nothing is replayed: feed the samples from
+        ``t[1]`` on with :meth:`advance` (or :meth:`step`).
+
+        Args:
+            fit: The warm-up fit (:func:`platvib.apps.estimation.warmup_fit`).
+            t, f, y: The warm-up window: time [s], force [N], position [m].
+            settings: Observer tuning.
+            **overrides: Fields of :class:`ObserverSettings`.
+        """
+        obs = cls(settings, **overrides)
+        t = np.asarray(t, dtype=float)
+        f = np.asarray(f, dtype=float)
+        y = np.asarray(y, dtype=float)
         omega = math.sqrt(fit.stiffness / fit.mass)
         ys = float(np.sqrt(np.mean(y**2)))
-        self._scales = _Scales(omega=omega, y=ys, force=fit.stiffness * ys)
-        sc = self._scales
-        self._d = sc.theta().tolist()
-        if self.settings.position_noise is not None:
-            r = (self.settings.position_noise / sc.y) ** 2
+        obs._scales = _Scales(omega=omega, y=ys, force=fit.stiffness * ys)
+        sc = obs._scales
+        obs._d = sc.theta().tolist()
+        obs._h = float(np.median(np.diff(t)))
+        if obs.settings.position_noise is not None:
+            r = (obs.settings.position_noise / sc.y) ** 2
         else:
-            r = self._match_noise(fit, t, f, y)
-        self.position_noise = math.sqrt(r) * sc.y
-        self.warmup_samples = int(t.size)
-        self._ekf = self._make_ekf(fit, t, f, y, r)
-        self._t = float(t[0])
-        self._f_prev = float(f[0])
-        self._n = 1
+            r = obs._match_noise(fit, t, f, y)
+        obs.position_noise = math.sqrt(r) * sc.y
+        obs.warmup_samples = int(t.size)
+        obs._ekf = obs._make_ekf(fit, t, f, y, r)
+        obs._t = float(t[0])
+        obs._f_prev = obs._f_prev2 = float(f[0])
+        obs._dt_prev = 0.0
+        obs._n = 1
+        obs.status = "running"
+        return obs
+
+    @property
+    def filter(self):
+        """The running EKF (:class:`LeanEKF` or filterpy's), in the observer's scaled units."""
+        return self._ekf
+
+    @property
+    def scales(self) -> _Scales:
+        """Units of the filter: ``omega`` [rad/s], ``y`` [m], ``force`` [N]."""
+        return self._scales
+
+    def advance(self, t: float, f: float, y: float) -> tuple[float, float]:
+        """Feed one sample at absolute time ``t`` [s] to a running observer.
+
+        Returns:
+            ``(innovation, S)`` of the update (scaled units).
+        """
+        return self._advance(float(t), float(f), float(y))
+
+    def _start(self, fit: WarmupFit, t, f, y) -> None:
+        started = StiffnessObserver.from_warmup(fit, t, f, y, self.settings)
+        self.__dict__.update(started.__dict__)
         for i in range(1, t.size):
             self._advance(float(t[i]), float(f[i]), float(y[i]))
         self._buf_t, self._buf_f, self._buf_y = [], [], []
-        self.status = "running"
 
     def _match_noise(self, fit, t, f, y) -> float:
         """Position noise variance (dimensionless) by covariance matching of innovations.
@@ -258,7 +320,7 @@ class StiffnessObserver:
         t, f, y = t[:n], f[:n], y[:n]
         sc = self._scales
         tau = (t - t[0]) * sc.omega
-        ft = f / sc.force
+        fa, fb = force_ramps(t, f / sc.force, self.settings.hold)
         yt = y / sc.y
         r = 1e-4
         half = t.size // 2
@@ -268,7 +330,7 @@ class StiffnessObserver:
             nu2 = np.empty(t.size - 1)
             prior = np.empty(t.size - 1)
             for i in range(1, t.size):
-                nu, S = ekf.step(ft[i - 1], ft[i], tau[i] - tau[i - 1], t[i] - t[i - 1], yt[i])
+                nu, S = ekf.step(fa[i], fb[i], tau[i] - tau[i - 1], t[i] - t[i - 1], yt[i])
                 nu2[i - 1] = nu * nu
                 prior[i - 1] = S - r
             est = float(np.mean(nu2[half:]) - np.mean(prior[half:]))
@@ -279,13 +341,19 @@ class StiffnessObserver:
                 break
         return r
 
-    def _advance(self, t: float, f: float, y: float) -> None:
+    def _advance(self, t: float, f: float, y: float) -> tuple[float, float]:
         sc = self._scales
         dt = t - self._t
         self._dt = dt
-        nu, S = self._ekf.step(self._f_prev / sc.force, f / sc.force, dt * sc.omega, dt, y / sc.y)
+        fa, fb = self._ramp(f, dt)
+        if dt > _GAP * self._h:  # a gap: the force over it is unknown, so is the motion
+            self._ekf.P = reset_motion(self._ekf.P)
+            self.gaps += 1
+        nu, S = self._ekf.step(fa / sc.force, fb / sc.force, dt * sc.omega, dt, y / sc.y)
         self._t = t
+        self._f_prev2 = self._f_prev
         self._f_prev = f
+        self._dt_prev = dt
         self._n += 1
         nis = nu * nu / S
         if len(self._nis) == self._nis.maxlen:
@@ -295,6 +363,17 @@ class StiffnessObserver:
         self._last_nis = nis
         if self._problem is None and not math.isfinite(nis):
             self._problem = f"divergence: non-finite state at t = {t:.6g} s"
+        return nu, S
+
+    def _ramp(self, f: float, dt: float) -> tuple[float, float]:
+        """The force ramp of the interval ending now (as :func:`force_ramps`, streaming)."""
+        hold = self.settings.hold
+        if hold == "zoh":
+            return self._f_prev, self._f_prev
+        dtp = self._dt_prev
+        if hold == "foh" or dtp <= 0 or not (1.0 / _GAP < dtp / dt < _GAP):
+            return self._f_prev, f
+        return moment_ramp(self._f_prev2, self._f_prev, f, dtp / dt)
 
     def _theta(self):
         """Parameter states and covariance in SI units, as plain floats."""
@@ -304,6 +383,17 @@ class StiffnessObserver:
         theta = [x[2 + i] * d[i] for i in range(3)]
         cov = [[P[i][j] * d[i] * d[j] for j in range(3)] for i in range(3)]
         return theta, cov
+
+    def final_problem(self, values: dict, std: dict, dt: float) -> str | None:
+        """Why a final estimate (values and std by name) cannot be trusted, or None.
+
+        Args:
+            values: Estimates by the names of :data:`QUANTITIES`.
+            std: Their standard deviations.
+            dt: A typical sample interval [s] (for the aliasing check).
+        """
+        self._dt = float(dt)
+        return self._state_problem(values, std, final=True)
 
     def _state_problem(self, values, std, *, final: bool) -> str | None:
         k, m, b = values["stiffness"], values["mass"], values["damping"]

@@ -141,6 +141,9 @@ class EstimationResult:
         position_noise: Position noise std the filter used [m].
         warmup_samples: Samples of the least-squares warm-up.
         final: The final :class:`Estimate`.
+        hold: Intersample model of the force the filter used.
+        gaps: Gaps in the record (steps over 3 times the typical one) at which the motion
+            states were re-initialised.
     """
 
     time: np.ndarray
@@ -152,6 +155,8 @@ class EstimationResult:
     position_noise: float
     warmup_samples: int
     final: Estimate
+    hold: str = "band-limited"
+    gaps: int = 0
 
     def to_dict(self) -> dict:
         """The final estimate as the design's JSON document."""

@@ -1,0 +1,484 @@
+"""Offline estimation of k, b, m from a whole record: a fit in the frequency domain.
+
+On a whole record the impedance ``f = m y'' + b y' + k y`` is fitted to the discrete Fourier
+transforms of force and position over the excited bins, with the record's transient (the
+leakage of a record that does not start and end at rest) as extra unknowns, so nothing is
+windowed away. Three intersample models, chosen by the data unless the caller says:
+
+- ``"band-limited"``: force and position are samples of band-limited continuous signals
+  (an analogue force, a smooth chirp, a random force through an anti-alias filter). For the
+  Fourier coefficients over the record ``[0, T)`` the equation of motion gives exactly
+  ``F_k = (k + b s_k + m s_k^2) Y_k + T(s_k)``, ``s_k = j w_k``, where ``T`` is a real
+  polynomial carrying the jumps of ``y, y'`` and ``f`` at the record's ends (degree 3 here,
+  which also absorbs the first terms of their aliasing). Iteratively reweighted linear least
+  squares (weights ``1/|k - m w^2 + j b w|``: the residual is then an output error in metres).
+- ``"zoh"``: the force is held constant over each sample period (a DAC): the exact
+  discretisation of the motion under a held force gives ``Y = B(z)/A(z) F + T(z)/A(z)``;
+  fitted by variable projection (``k, b, m`` nonlinear, the transient polynomial linear).
+- ``"foh"``: the force is linear between its samples (the same, with the ramp's exact
+  discretisation).
+
+With ``hold="auto"`` all three are fitted and the one with the smallest residual wins (the
+band-limited one unless another is clearly better); a record is then told by its own
+residual spectrum whether its force was held by a DAC.
+
+Uncertainty: the least-squares covariance from the residual variance, and a jackknife over
+eight contiguous frequency blocks of the excited band (each block left out in turn). A model
+error that depends on frequency (the wrong intersample model, a non-1-DOF system, aliasing)
+makes the blocks disagree; the reported standard deviation is the larger of the two, so a
+wrong model widens the band instead of giving a tight one around a wrong value.
+
+Gaps and non-uniform steps: the record is cut into uniformly sampled segments (a step more
+than ``1e-4`` relative from the median starts a new one); each segment has its own transform
+and transient, all share ``k, b, m``. Segments shorter than :data:`MIN_SEGMENT` are dropped
+(with a warning); if none is left the fit refuses and the EKF is the estimator to use.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from platvib.apps.estimation.results import QUANTITIES, derived
+from platvib.errors import ArgumentError, EstimationError
+
+__all__ = ["HOLDS", "MIN_SEGMENT", "FrequencyFit", "frequency_fit", "uniform_segments"]
+
+#: Intersample models of the force.
+HOLDS = ("band-limited", "zoh", "foh")
+#: Fewest samples of a uniformly sampled segment the fit uses.
+MIN_SEGMENT = 256
+_BLOCKS = 8  # jackknife blocks
+_EXCITED = 1e-3  # a bin is excited when |F_k|^2 exceeds this fraction of the segment's peak
+_NYQUIST_USE = 0.49  # highest bin used, as a fraction of the sample rate
+_T_DEGREE = 3  # degree of the transient polynomial
+_PREFER_DEFAULT = 0.95  # another hold wins only with a residual variance below this ratio
+
+
+def uniform_segments(t, *, tol: float = 1e-4) -> list[slice]:
+    """Slices of ``t`` over which the sample interval is uniform (within ``tol`` relative).
+
+    Args:
+        t: Strictly increasing sample times [s].
+        tol: Relative tolerance on the sample interval against the record's median.
+
+    Returns:
+        The uniformly sampled runs, in order (single samples included).
+    """
+    t = np.asarray(t, dtype=float)
+    dt = np.diff(t)
+    h = float(np.median(dt))
+    breaks = np.flatnonzero(np.abs(dt - h) > tol * h) + 1
+    edges = [0, *breaks.tolist(), t.size]
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+@dataclass(frozen=True, eq=False)
+class _Bins:
+    """The excited bins of all segments, stacked (weights make every bin's noise equal)."""
+
+    omega: np.ndarray  # [rad/s]
+    F: np.ndarray
+    Y: np.ndarray
+    weight: np.ndarray  # sqrt(N) of the segment
+    segment: np.ndarray  # index of the segment of each bin
+    segments: int
+    h: float
+
+    def take(self, keep: np.ndarray) -> _Bins:
+        seg = self.segment[keep]
+        _, seg = np.unique(seg, return_inverse=True)
+        return _Bins(
+            self.omega[keep],
+            self.F[keep],
+            self.Y[keep],
+            self.weight[keep],
+            seg,
+            int(seg.max()) + 1 if seg.size else 0,
+            self.h,
+        )
+
+
+def _bins(t, f, y, segments: list[slice], h: float) -> _Bins:
+    parts = []
+    for j, sl in enumerate(segments):
+        n = sl.stop - sl.start
+        Fk = np.fft.rfft(f[sl]) / n
+        Yk = np.fft.rfft(y[sl]) / n
+        w = 2 * math.pi * np.arange(Fk.size) / (n * h)
+        P = np.abs(Fk) ** 2
+        P[0] = 0.0
+        sel = (P > _EXCITED * P.max()) & (w < _NYQUIST_USE * 2 * math.pi / h)
+        sel[0] = False
+        parts.append((w[sel], Fk[sel], Yk[sel], np.full(sel.sum(), math.sqrt(n)), j))
+    return _Bins(
+        np.concatenate([p[0] for p in parts]),
+        np.concatenate([p[1] for p in parts]),
+        np.concatenate([p[2] for p in parts]),
+        np.concatenate([p[3] for p in parts]),
+        np.concatenate([np.full(p[0].size, p[4]) for p in parts]),
+        len(parts),
+        h,
+    )
+
+
+def _transient_columns(bins: _Bins, x: np.ndarray) -> np.ndarray:
+    """Columns of a real polynomial in ``x`` (per bin), one set per segment."""
+    deg = _T_DEGREE
+    cols = np.zeros((bins.omega.size, bins.segments * (deg + 1)), dtype=complex)
+    for j in range(deg + 1):
+        cols[np.arange(bins.omega.size), bins.segment * (deg + 1) + j] = x**j
+    return cols
+
+
+def _lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least squares by a QR factorisation of the column-scaled matrix (a few times faster
+    than the SVD of ``np.linalg.lstsq`` on these tall, well scaled systems)."""
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    Q, R = np.linalg.qr(A / scale)
+    return np.linalg.solve(R, Q.T @ b) / scale
+
+
+def _real(A: np.ndarray) -> np.ndarray:
+    return np.concatenate([A.real, A.imag])
+
+
+def _fit_band_limited(bins: _Bins, iterations: int = 6):
+    """``F = (k + b s + m s^2) Y + T(s)`` by reweighted least squares; ``(kbm, cov, resid)``."""
+    s = 1j * bins.omega
+    wref = math.pi / bins.h
+    A = np.column_stack([bins.Y, s * bins.Y, s * s * bins.Y, _transient_columns(bins, s / wref)])
+    wgt = bins.weight.astype(complex)
+    for _ in range(iterations):
+        Aw = _real(A * wgt[:, None])
+        Fw = _real(bins.F * wgt)
+        p = _lstsq(Aw, Fw)
+        D = p[0] + p[1] * s + p[2] * s * s
+        if not np.all(np.abs(D) > 0):
+            raise EstimationError("frequency fit: the impedance vanishes at an excited bin")
+        wgt = bins.weight / D  # residual (F - D Y - T)/D: an output error [m]
+    Aw = _real(A * wgt[:, None])
+    r = _real(bins.F * wgt) - Aw @ p
+    dof = max(r.size - p.size, 1)
+    s2 = float(r @ r) / dof
+    scale = np.linalg.norm(Aw, axis=0)
+    scale[scale == 0] = 1.0
+    cov = np.linalg.pinv((Aw / scale).T @ (Aw / scale))[:3, :3] / np.outer(scale[:3], scale[:3])
+    return p[:3], cov * s2, s2
+
+
+def _discrete_poly(k: float, b: float, m: float, h: float, hold: str):
+    """``A(z^-1) = 1 + a1 z^-1 + a2 z^-2`` and ``B(z^-1)`` of the exact discretisation."""
+    from scipy.linalg import expm
+
+    M = np.zeros((4, 4))
+    M[0, 1] = 1.0
+    M[1, 0] = -k / m
+    M[1, 1] = -b / m
+    M[1, 2] = 1.0 / m
+    M[2, 3] = 1.0
+    E = expm(M * h)
+    phi = E[:2, :2]
+    if hold == "zoh":  # x+ = phi x + g0 f_n
+        g0, g1 = E[:2, 2], np.zeros(2)
+    else:  # x+ = phi x + g0 f_n + g1 f_n+1
+        g0, g1 = E[:2, 2] - E[:2, 3] / h, E[:2, 3] / h
+    a = np.array([1.0, -np.trace(phi), np.linalg.det(phi)])
+
+    def row(g):  # first row of adj(zI - phi) g: coefficients of z^1, z^0
+        return np.array([g[0], -phi[1, 1] * g[0] + phi[0, 1] * g[1]])
+
+    n0, n1 = row(g0), row(g1)
+    return a, np.array([n1[0], n0[0] + n1[1], n0[1]])
+
+
+def _fit_discrete(bins: _Bins, hold: str, start):
+    """Exact discrete model under a held or ramped force, by variable projection."""
+    from scipy.optimize import least_squares
+
+    zi = np.exp(-1j * bins.omega * bins.h)
+    T = _transient_columns(bins, zi)
+
+    def residual(q):
+        k, b, m = np.exp(q)
+        a, bn = _discrete_poly(k, b, m, bins.h, hold)
+        Az = a[0] + a[1] * zi + a[2] * zi * zi
+        Bz = bn[0] + bn[1] * zi + bn[2] * zi * zi
+        wgt = bins.weight / Az  # (A Y - B F - T)/A: an output error [m]
+        e = _real((Az * bins.Y - Bz * bins.F) * wgt)
+        if not np.all(np.isfinite(e)):
+            return np.full(e.size, 1e300)
+        Tw = _real(T * wgt[:, None])
+        return e - Tw @ _lstsq(Tw, e)
+
+    q0 = np.log(np.maximum(np.asarray(start, dtype=float), 1e-300))
+    with np.errstate(all="ignore"):
+        sol = least_squares(residual, q0, method="lm", xtol=1e-13, ftol=1e-13, gtol=1e-13)
+    kbm = np.exp(sol.x)
+    if not np.all(np.isfinite(kbm)):
+        raise EstimationError(f"frequency fit ({hold}) did not converge")
+    r = sol.fun
+    n_par = 3 + T.shape[1]
+    s2 = float(r @ r) / max(r.size - n_par, 1)
+    J = sol.jac  # d r / d(log k, log b, log m): well scaled, unlike d r / d(k, b, m)
+    cov = np.linalg.pinv(J.T @ J) * s2 * np.outer(kbm, kbm)
+    return kbm, cov, s2
+
+
+def _fit(bins: _Bins, hold: str, start=None):
+    if hold == "band-limited":
+        return _fit_band_limited(bins)
+    if start is None:
+        start = _fit_band_limited(bins)[0]
+    start = np.abs(np.asarray(start, dtype=float))
+    start[1] = max(start[1], 1e-6 * math.sqrt(start[0] * start[2]))
+    return _fit_discrete(bins, hold, start)
+
+
+def _jackknife(bins: _Bins, hold: str, kbm) -> np.ndarray:
+    """Jackknife covariance of ``k, b, m`` over interleaved blocks of bins (bin ``i`` of the
+    frequency order in block ``i mod 8``): the spread of the data themselves, which covers a
+    noise that is not white or not the same at every frequency."""
+    order = np.argsort(bins.omega, kind="stable")
+    thetas = []
+    for g in range(_BLOCKS):
+        keep = np.ones(bins.omega.size, dtype=bool)
+        keep[order[g::_BLOCKS]] = False
+        try:
+            thetas.append(_fit(bins.take(keep), hold, kbm)[0])
+        except (EstimationError, np.linalg.LinAlgError, ValueError):
+            thetas.append(np.full(3, np.nan))
+    th = np.array(thetas)
+    good = th[np.all(np.isfinite(th), axis=1)]
+    if good.shape[0] < 3:
+        return np.full((3, 3), np.inf)
+    d = good - good.mean(axis=0)
+    n = good.shape[0]
+    return (n - 1) / n * (d.T @ d)
+
+
+_CHI2_3_999 = 16.27  # 99.9 % point of chi-square with 3 degrees of freedom
+
+
+def _band_split(bins: _Bins, hold: str, kbm, cov) -> tuple[float, np.ndarray]:
+    """Agreement of the lower and the upper half of the band with the whole fit.
+
+    For nested least squares the difference ``d`` of a half-band fit from the whole fit has
+    covariance ``C_half - C_whole``; ``chi2 = d^T (C_half - C_whole)^-1 d`` (3 dof) tests the
+    model across the band. Returns the larger chi-square and the larger ``|d|`` per parameter.
+    """
+    order = np.argsort(bins.omega, kind="stable")
+    half = order.size // 2
+    worst, spread = 0.0, np.zeros(3)
+    for idx in (order[:half], order[half:]):
+        keep = np.zeros(bins.omega.size, dtype=bool)
+        keep[idx] = True
+        try:
+            sub, cov_sub, _ = _fit(bins.take(keep), hold, kbm)
+        except (EstimationError, np.linalg.LinAlgError, ValueError):
+            continue
+        d = sub - kbm
+        rel = np.sqrt(np.maximum(np.diag(cov_sub), 0.0)) / np.abs(sub)
+        if not (np.all(np.isfinite(d)) and sub[0] > 0 and sub[2] > 0 and max(rel[0], rel[2]) < 0.1):
+            continue  # this half alone does not determine k and m: nothing to test
+        C = cov_sub - cov
+        w, V = np.linalg.eigh(0.5 * (C + C.T))
+        ok = w > 1e-12 * max(w.max(), 1e-300)
+        proj = V[:, ok].T @ d
+        chi2 = float(np.sum(proj**2 / w[ok]))
+        if chi2 > worst:
+            worst = chi2
+        spread = np.maximum(spread, np.abs(d))
+    return worst, spread
+
+
+@dataclass(frozen=True, eq=False)
+class FrequencyFit:
+    """The frequency-domain estimate of a whole record.
+
+    Attributes:
+        values: ``k, b, m, f_n, zeta`` by the names of :data:`QUANTITIES` [SI].
+        std: Their standard deviations (the larger of least squares and jackknife).
+        covariance: Covariance of ``(k, b, m)`` behind ``std``.
+        hold: The intersample model used.
+        residuals: Residual variance of every hold model fitted, by name (output error).
+        inflation: Factor by which the jackknife widened the least-squares std of
+            ``(k, b, m)`` (1: the record agrees with the model across its band).
+        band_hz: Lowest and highest excited frequency used [Hz].
+        bins: Excited bins used.
+        samples: Samples in the segments used.
+        segments: Uniformly sampled segments used.
+        warnings: Things a user must know (dropped segments, widened uncertainty, ...).
+    """
+
+    values: dict
+    std: dict
+    covariance: np.ndarray
+    hold: str
+    residuals: dict
+    inflation: tuple[float, float, float]
+    band_hz: tuple[float, float]
+    bins: int
+    samples: int
+    segments: int
+    warnings: tuple[str, ...] = field(default=())
+
+    def to_dict(self) -> dict:
+        """The JSON document of ``platvib estimate --json`` for this method."""
+        doc = {name: float(self.values[name]) for name in QUANTITIES}
+        doc["std"] = {name: float(self.std[name]) for name in QUANTITIES}
+        doc["samples"] = int(self.samples)
+        doc["hold"] = self.hold
+        doc["band_hz"] = [float(v) for v in self.band_hz]
+        doc["bins"] = int(self.bins)
+        doc["segments"] = int(self.segments)
+        doc["residual_variance"] = {k: float(v) for k, v in self.residuals.items()}
+        doc["uncertainty_inflation"] = [float(v) for v in self.inflation]
+        doc["warnings"] = list(self.warnings)
+        return doc
+
+
+def _to_theta(kbm, cov):
+    """``(k, b, m)`` and covariance -> ``(-k/m, -b/m, 1/m)`` and covariance."""
+    k, b, m = kbm
+    J = np.array([[-1 / m, 0, k / m**2], [0, -1 / m, b / m**2], [0, 0, -1 / m**2]])
+    return np.array([-k / m, -b / m, 1 / m]), J @ cov @ J.T
+
+
+def _choose(bins: _Bins, hold: str):
+    """Fit the requested hold (or all, for ``auto``); returns ``(hold, fit, residuals)``."""
+    if hold != "auto":
+        fit = _fit(bins, hold)
+        return hold, fit, {hold: fit[2]}
+    fits = {"band-limited": _fit(bins, "band-limited")}
+    for name in ("zoh", "foh"):
+        try:
+            fits[name] = _fit(bins, name, fits["band-limited"][0])
+        except (EstimationError, np.linalg.LinAlgError, ValueError):
+            continue
+    residuals = {name: fit[2] for name, fit in fits.items()}
+    best = min(residuals, key=residuals.get)
+    if residuals[best] > _PREFER_DEFAULT * residuals["band-limited"]:
+        best = "band-limited"
+    return best, fits[best], residuals
+
+
+def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05) -> FrequencyFit:
+    """Estimate k, b, m from a whole record in the frequency domain (module docstring).
+
+    Args:
+        t: Sample times [s] (strictly increasing; gaps and non-uniform steps cut segments).
+        f: Force [N].
+        y: Position [m], from the unloaded equilibrium.
+        hold: ``"auto"`` (chosen by the residuals), or one of :data:`HOLDS`.
+        max_relative_std: Refuse when the std of ``k`` or ``m`` exceeds this fraction.
+
+    Returns:
+        The estimate with its uncertainty, the hold used and the residual of every hold.
+
+    Raises:
+        ArgumentError: unknown ``hold``.
+        EstimationError: no uniformly sampled segment of :data:`MIN_SEGMENT` samples, too
+            few excited bins, a non-physical or too uncertain fit, a natural frequency
+            above half the sample rate.
+    """
+    if hold != "auto" and hold not in HOLDS:
+        raise ArgumentError(
+            f"unknown hold {hold!r} (choose auto, {', '.join(HOLDS)})", field="hold"
+        )
+    t = np.asarray(t, dtype=float)
+    f = np.asarray(f, dtype=float)
+    y = np.asarray(y, dtype=float)
+    h = float(np.median(np.diff(t)))
+    segs = uniform_segments(t)
+    used = [s for s in segs if s.stop - s.start >= MIN_SEGMENT]
+    warnings = []
+    if not used:
+        raise EstimationError(
+            f"frequency fit needs a uniformly sampled run of {MIN_SEGMENT} samples; the "
+            f"longest is {max(s.stop - s.start for s in segs)} (use --method ekf)"
+        )
+    dropped = t.size - sum(s.stop - s.start for s in used)
+    if len(segs) > 1:
+        warnings.append(
+            f"the record has {len(segs) - 1} gap(s) or irregular step(s): fitted as "
+            f"{len(used)} uniform segment(s)" + (f", {dropped} samples left out" if dropped else "")
+        )
+    with np.errstate(all="ignore"):
+        bins = _bins(t, f, y, used, h)
+        if bins.omega.size < 4 * _BLOCKS:
+            raise EstimationError(
+                f"insufficient excitation: {bins.omega.size} excited frequency bins (need "
+                f"{4 * _BLOCKS}); excite with a chirp or a random force"
+            )
+        chosen, (kbm, cov, s2), residuals = _choose(bins, hold)
+        _check_physical(kbm, h)
+        cov_jk = _jackknife(bins, chosen, kbm)
+        split = _band_split(bins, chosen, kbm, cov)
+    return _result(
+        kbm, (cov, cov_jk, split), chosen, residuals, bins, used, warnings, max_relative_std
+    )
+
+
+def _check_physical(kbm, h: float) -> None:
+    k, b, m = kbm
+    if not (np.all(np.isfinite(kbm)) and k > 0 and m > 0):
+        raise EstimationError(
+            f"frequency fit gives non-physical k = {k:.4g} N/m, m = {m:.4g} kg: the record "
+            "is not the response of a mass-spring-damper to the measured force"
+        )
+    fn = math.sqrt(k / m) / (2 * math.pi)
+    if fn > 0.5 / h:
+        raise EstimationError(
+            f"natural frequency {fn:.4g} Hz is above half the sample rate {1 / h:.4g} Hz: "
+            "aliased; sample faster"
+        )
+
+
+def _result(kbm, covs, hold, residuals, bins, used, warnings, max_relative_std):
+    """Combine the least-squares, jackknife and band-split uncertainties (the largest of
+    each, per parameter) into a :class:`FrequencyFit`."""
+    cov, cov_jk, (chi2, spread) = covs
+    sd_ls = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    sd = np.maximum(sd_ls, np.sqrt(np.maximum(np.diag(cov_jk), 0.0)))
+    if chi2 > _CHI2_3_999:
+        sd = sd * math.sqrt(chi2 / 3.0)
+        warnings.append(
+            f"the lower and upper halves of the excited band disagree (chi-square {chi2:.3g}, "
+            "3 dof): model error (another intersample model, a system that is not 1-DOF, "
+            f"aliasing); std widened {math.sqrt(chi2 / 3.0):.3g}x"
+        )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        infl = np.where(sd_ls > 0, sd / sd_ls, 1.0)
+    if not np.all(np.isfinite(infl)):
+        raise EstimationError(
+            "frequency fit: the uncertainty cannot be checked on this band (excite a wider one)"
+        )
+    D = np.diag(infl)
+    cov_final = D @ cov @ D
+    theta, cov_theta = _to_theta(kbm, cov_final)
+    values, std = derived(theta, cov_theta)
+    values = {k: float(v) for k, v in values.items()}
+    std = {k: float(v) for k, v in std.items()}
+    rk, rm = std["stiffness"] / values["stiffness"], std["mass"] / values["mass"]
+    if max(rk, rm) > max_relative_std:
+        raise EstimationError(
+            f"insufficient excitation: frequency fit relative std of k {100 * rk:.3g} %, of m "
+            f"{100 * rm:.3g} % (limit {100 * max_relative_std:g} %)"
+        )
+    return FrequencyFit(
+        values=values,
+        std=std,
+        covariance=cov_final,
+        hold=hold,
+        residuals=residuals,
+        inflation=tuple(float(v) for v in infl),
+        band_hz=(float(bins.omega.min() / (2 * math.pi)), float(bins.omega.max() / (2 * math.pi))),
+        bins=int(bins.omega.size),
+        samples=int(sum(s.stop - s.start for s in used)),
+        segments=len(used),
+        warnings=tuple(warnings),
+    )

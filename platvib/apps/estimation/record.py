@@ -1,0 +1,235 @@
+"""A whole record estimated by the EKF, the frequency fit, or both compared (``--method``).
+
+``method="auto"`` (the default of ``platvib estimate``) runs the frequency fit, then the EKF
+with the intersample model the frequency fit found in the data, compares them and reports
+the frequency fit (the more accurate estimator on a whole record, with its own model checks)
+beside the EKF:
+
+- the two agree within their combined uncertainty: the frequency fit is reported, the EKF
+  shown beside it;
+- they disagree and the frequency fit passed its own checks: the frequency fit is reported
+  with a warning that says by how many sigma the EKF is off (its intersample model does not
+  fit the record);
+- they disagree and the frequency fit itself found a model error: refused (nothing is
+  trustworthy), with what to do;
+- the frequency fit cannot run (no uniformly sampled run of samples): the EKF alone.
+
+``method="ekf"`` reports the EKF; where the record also allows a frequency fit, a
+disagreement beyond 3 sigma widens the EKF's standard deviations to cover the difference
+(with a warning). ``method="frequency"`` reports the frequency fit alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from platvib.apps.estimation.batch import estimate
+from platvib.apps.estimation.data import check_data, excitation_problem
+from platvib.apps.estimation.frequency import FrequencyFit, frequency_fit
+from platvib.apps.estimation.observer import ObserverSettings
+from platvib.apps.estimation.results import QUANTITIES, EstimationResult
+from platvib.errors import ArgumentError, EstimationError
+
+__all__ = ["METHODS", "RecordEstimate", "estimate_record"]
+
+#: Estimators of a whole record.
+METHODS = ("auto", "ekf", "frequency")
+#: Longest record the automatic method also runs the EKF on (a cross-check) [samples].
+AUTO_EKF_MAX = 200_000
+_AGREE = 3.0  # sigma
+_CHECKED = ("stiffness", "damping", "mass")
+
+
+@dataclass(frozen=True, eq=False)
+class RecordEstimate:
+    """The estimate of a whole record and how it was chosen.
+
+    Attributes:
+        method: The estimator reported (``"frequency"`` or ``"ekf"``).
+        values: ``k, b, m, f_n, zeta`` by the names of :data:`QUANTITIES` [SI].
+        std: Their standard deviations.
+        samples: Samples in the record.
+        hold: The intersample model of the reported estimator.
+        frequency: The frequency fit, if it ran.
+        ekf: The EKF run, if it ran.
+        agreement: ``(ekf - frequency) / sqrt(std_ekf^2 + std_frequency^2)`` by name, when
+            both ran.
+        warnings: What a user must know.
+    """
+
+    method: str
+    values: dict
+    std: dict
+    samples: int
+    hold: str
+    frequency: FrequencyFit | None = None
+    ekf: EstimationResult | None = None
+    agreement: dict | None = None
+    warnings: tuple[str, ...] = field(default=())
+
+    def to_dict(self) -> dict:
+        """The JSON document of ``platvib estimate --json`` (the design's keys first)."""
+        doc = {name: float(self.values[name]) for name in QUANTITIES}
+        doc["std"] = {name: float(self.std[name]) for name in QUANTITIES}
+        doc["samples"] = int(self.samples)
+        doc["method"] = self.method
+        doc["hold"] = self.hold
+        methods = {}
+        if self.frequency is not None:
+            methods["frequency"] = self.frequency.to_dict()
+        if self.ekf is not None:
+            e = self.ekf.to_dict()
+            e["hold"] = self.ekf.hold
+            e["gaps"] = int(self.ekf.gaps)
+            e["problem"] = self.ekf.final.problem
+            methods["ekf"] = e
+            doc["nis"] = float(self.ekf.final.nis)
+        doc["methods"] = methods
+        doc["agreement"] = self.agreement
+        doc["warnings"] = list(self.warnings)
+        return doc
+
+
+def _agreement(ekf: EstimationResult, ff: FrequencyFit) -> dict:
+    e = ekf.final
+    out = {}
+    for name in QUANTITIES:
+        s = math.hypot(e.std[name], ff.std[name])
+        d = getattr(e, name) - ff.values[name]
+        out[name] = float(d / s) if s > 0 else (0.0 if d == 0 else math.inf)
+    return out
+
+
+def _ekf_values(ekf: EstimationResult):
+    e = ekf.final
+    return {name: float(getattr(e, name)) for name in QUANTITIES}, dict(e.std)
+
+
+def estimate_record(
+    t,
+    f,
+    y,
+    *,
+    method: str = "auto",
+    hold: str = "auto",
+    settings: ObserverSettings | None = None,
+    file: str | None = None,
+    names=("t", "f", "y"),
+) -> RecordEstimate:
+    """Estimate k, b, m of a whole record (module docstring for the choice).
+
+    Args:
+        t: Sample times [s] (strictly increasing).
+        f: Force [N].
+        y: Position [m].
+        method: One of :data:`METHODS`.
+        hold: ``"auto"`` (found by the frequency fit; the EKF's default where there is no
+            frequency fit), ``"band-limited"``, ``"zoh"`` or ``"foh"``.
+        settings: EKF tuning (its ``hold`` is replaced by the one chosen here).
+        file: Data file name, for messages.
+        names: Column names, for messages.
+
+    Raises:
+        ArgumentError: unknown method or hold.
+        DataError: unusable data.
+        EstimationError: no trustworthy estimate.
+    """
+    if method not in METHODS:
+        raise ArgumentError(
+            f"unknown method {method!r} (choose {', '.join(METHODS)})", field="--method"
+        )
+    t, f, y = check_data(t, f, y, file=file, names=names)
+    problem = excitation_problem(t, f, y)
+    if problem:
+        raise EstimationError(problem, file=file)
+    settings = settings or ObserverSettings()
+    warnings: list[str] = []
+    ff, why = None, None
+    try:  # also the EKF's cross-check and its intersample model
+        ff = frequency_fit(t, f, y, hold=hold, max_relative_std=settings.max_relative_std)
+        warnings.extend(ff.warnings)
+    except EstimationError as exc:
+        if method == "frequency":
+            raise EstimationError(exc.message, file=file) from None
+        why = exc.message
+    if method == "frequency":
+        return RecordEstimate(
+            "frequency", ff.values, ff.std, t.size, ff.hold, ff, None, None, tuple(warnings)
+        )
+    ekf_hold = ff.hold if (hold == "auto" and ff is not None) else hold
+    if ekf_hold == "auto":
+        ekf_hold = "band-limited"
+    settings = replace(settings, hold=ekf_hold)
+    if method == "ekf":
+        return _ekf_method(t, f, y, settings, ff, why, warnings, file, names)
+    return _auto_method(t, f, y, settings, ff, why, warnings, file, names)
+
+
+def _ekf_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEstimate:
+    """The EKF reported; widened to cover a disagreement with the frequency fit."""
+    ekf = estimate(t, f, y, settings, file=file, names=names)
+    values, std = _ekf_values(ekf)
+    agreement = None
+    if ff is None:
+        warnings.append(f"no frequency-domain cross-check of the EKF: {why}")
+    else:
+        agreement = _agreement(ekf, ff)
+        worst = max(abs(agreement[n]) for n in _CHECKED)
+        if worst > _AGREE:
+            for name in QUANTITIES:
+                std[name] = math.hypot(std[name], values[name] - ff.values[name])
+            warnings.append(
+                f"the EKF ({settings.hold} hold) disagrees with the frequency fit of the same "
+                f"record by {worst:.3g} sigma: its std widened to cover the difference "
+                "(its intersample model does not fit the record; use --method frequency)"
+            )
+    return RecordEstimate(
+        "ekf", values, std, t.size, settings.hold, ff, ekf, agreement, tuple(warnings)
+    )
+
+
+def _auto_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEstimate:
+    """The frequency fit reported, the EKF beside it (or alone if there is no fit)."""
+    if ff is None:
+        warnings.append(f"frequency fit not possible ({why}): the EKF alone is reported")
+        ekf = estimate(t, f, y, settings, file=file, names=names)
+        values, std = _ekf_values(ekf)
+        return RecordEstimate(
+            "ekf", values, std, t.size, settings.hold, None, ekf, None, tuple(warnings)
+        )
+    if t.size > AUTO_EKF_MAX:
+        warnings.append(
+            f"EKF cross-check skipped: {t.size} samples is more than {AUTO_EKF_MAX} (run "
+            "--method ekf for it)"
+        )
+        return RecordEstimate(
+            "frequency", ff.values, ff.std, t.size, ff.hold, ff, None, None, tuple(warnings)
+        )
+    try:
+        ekf = estimate(t, f, y, settings, file=file, names=names, check=False)
+    except EstimationError as exc:
+        warnings.append(f"EKF: {exc.message}")
+        ekf = None
+    agreement = None
+    if ekf is not None:
+        if ekf.final.problem:
+            warnings.append(f"EKF: {ekf.final.problem}")
+        agreement = _agreement(ekf, ff)
+        worst = max(abs(agreement[n]) for n in _CHECKED)
+        if worst > _AGREE:
+            if any("disagree" in w for w in ff.warnings):
+                raise EstimationError(
+                    f"the EKF and the frequency fit disagree by {worst:.3g} sigma and the "
+                    "frequency fit finds a model error: the record does not fit a 1-DOF "
+                    "model with this intersample model; sample faster, or give --hold zoh "
+                    "(force held by a DAC) or --hold foh",
+                    file=file,
+                )
+            warnings.append(
+                f"the EKF ({settings.hold} hold) disagrees with the frequency fit by "
+                f"{worst:.3g} sigma; the frequency fit (checked across its band) is reported"
+            )
+    return RecordEstimate(
+        "frequency", ff.values, ff.std, t.size, ff.hold, ff, ekf, agreement, tuple(warnings)
+    )

@@ -1,0 +1,230 @@
+"""The estimators on records sampled from continuous-time truth (issue 13: no inverse crime).
+
+The records here are made by methods the estimators do not use: the analytic response of
+``m y'' + b y' + k y = f`` from rest to a multisine (a band-limited random force: many sines
+of random frequency, amplitude and phase inside a band), and classical Runge-Kutta at a step
+20 times finer than the sample interval for an analytic chirp or a force held constant over
+each sample period (a DAC). Noise 1e-3 of the RMS position. The estimators discretise with
+matrix exponentials of a held, linear or band-limited force; neither generator does.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from platvib.apps.estimation import estimate, estimate_record, frequency_fit
+from platvib.cli import main
+from platvib.errors import EstimationError
+
+RATE = 1000.0
+
+
+# ---------------------------------------------------------------- truth generators
+
+
+def multisine_record(k, b, m, *, duration=6.0, band=(1.0, 400.0), lines=200, seed=0, noise=1e-3):
+    """Analytic response from rest to ``sum A_j cos(w_j t + phi_j)``, sampled at 1 kHz."""
+    rng = np.random.default_rng(seed)
+    n = int(round(duration * RATE)) + 1
+    t = np.arange(n) / RATE
+    w = 2 * np.pi * rng.uniform(band[0], band[1], lines)
+    c = (
+        rng.standard_normal(lines)
+        / math.sqrt(lines)
+        * np.exp(1j * rng.uniform(0, 2 * np.pi, lines))
+    )
+    H = 1.0 / (k - m * w**2 + 1j * b * w)
+    f = np.zeros(n)
+    yp = np.zeros(n)
+    for i in range(0, lines, 50):
+        E = np.exp(1j * np.outer(t, w[i : i + 50]))
+        f += (E @ c[i : i + 50]).real
+        yp += (E @ (c[i : i + 50] * H[i : i + 50])).real
+    lam = np.roots([m, b, k])  # homogeneous part: y(0) = y'(0) = 0
+    y0, v0 = (c * H).real.sum(), (1j * w * c * H).real.sum()
+    a = np.linalg.solve(np.array([[1, 1], lam]), np.array([-y0, -v0], dtype=complex))
+    y = yp + (a[0] * np.exp(lam[0] * t) + a[1] * np.exp(lam[1] * t)).real
+    scale = k * 1e-3
+    f, y = f * scale, y * scale
+    return t, f, y + noise * np.sqrt(np.mean(y**2)) * rng.standard_normal(n)
+
+
+def rk4_record(k, b, m, force, *, duration=6.0, held=False, sub=20, seed=0, noise=1e-3):
+    """Classical RK4 at ``1/(20 RATE)`` from rest, sampled at ``RATE``.
+
+    ``force(t)`` is evaluated at every RK stage time (an analytic force), or, with ``held``,
+    once per sample period and held (a DAC).
+    """
+    n = int(round(duration * RATE)) + 1
+    h = 1.0 / RATE / sub
+    t = np.arange(n) / RATE
+    stages = np.arange(2 * (n - 1) * sub + 1) * (h / 2)
+    fs = np.repeat(force(t[:-1]), 2 * sub) if held else force(stages)
+    fs = np.asarray(fs, dtype=float) / m
+    a, c = -k / m, -b / m
+    y = v = 0.0
+    out = np.zeros(n)
+    for j in range((n - 1) * sub):
+        f0 = fs[2 * j]
+        fh = fs[2 * j + 1]
+        f1 = fs[2 * j + 2] if not held else f0
+        k1y, k1v = v, a * y + c * v + f0
+        k2y = v + 0.5 * h * k1v
+        k2v = a * (y + 0.5 * h * k1y) + c * k2y + fh
+        k3y = v + 0.5 * h * k2v
+        k3v = a * (y + 0.5 * h * k2y) + c * k3y + fh
+        k4y = v + h * k3v
+        k4v = a * (y + h * k3y) + c * k4y + f1
+        y += h / 6 * (k1y + 2 * k2y + 2 * k3y + k4y)
+        v += h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        if (j + 1) % sub == 0:
+            out[(j + 1) // sub] = y
+    rng = np.random.default_rng(seed)
+    f = force(t)
+    return t, f, out + noise * np.sqrt(np.mean(out**2)) * rng.standard_normal(n)
+
+
+def linear_chirp(f0_hz, f1_hz, duration, amplitude):
+    def force(t):
+        return amplitude * np.sin(2 * np.pi * (f0_hz * t + 0.5 * (f1_hz - f0_hz) / duration * t**2))
+
+    return force
+
+
+def dac_force(amplitude, seed, duration):
+    values = amplitude * np.random.default_rng(seed).standard_normal(int(duration * RATE) + 2)
+
+    def force(t):
+        return values[np.round(np.asarray(t) * RATE).astype(int)]
+
+    return force
+
+
+def test_the_two_generators_agree():
+    """RK4 at 20x and the analytic response to the same multisine: 1e-7 of the RMS."""
+    k, b, m = 4e4, 8.0, 1.0
+    t, f, y = multisine_record(k, b, m, duration=1.0, lines=20, noise=0.0, seed=4)
+    rng = np.random.default_rng(4)
+    w = 2 * np.pi * rng.uniform(1.0, 400.0, 20)
+    phase = np.exp(1j * rng.uniform(0, 2 * np.pi, 20))
+    c = rng.standard_normal(20) / math.sqrt(20) * phase
+
+    def force(tt):
+        return k * 1e-3 * (np.exp(1j * np.outer(tt, w)) @ c).real
+
+    t2, f2, y2 = rk4_record(k, b, m, force, duration=1.0, noise=0.0)
+    np.testing.assert_allclose(f2, f, rtol=0, atol=1e-9 * np.abs(f).max())
+    assert np.max(np.abs(y2 - y)) < 1e-7 * np.sqrt(np.mean(y**2))
+
+
+# ---------------------------------------------------------------- what must hold
+
+
+def _write(tmp_path, t, f, y, name="d.csv"):
+    path = tmp_path / name
+    np.savetxt(
+        path, np.column_stack([t, f, y]), delimiter=",", header="t,f,y", comments="", fmt="%.17g"
+    )
+    return str(path)
+
+
+def _check(doc, k, b, m):
+    for name, truth, tol in (("stiffness", k, 0.01), ("mass", m, 0.01), ("damping", b, 0.1)):
+        v, s = doc[name], doc["std"][name]
+        assert abs(v / truth - 1) < tol, (name, v, truth)
+        assert abs(v - truth) < 3 * s, (name, v, truth, s)
+
+
+CASES = {  # (m, b, k): the issue's table and the ends of its f_n range
+    "chirp 0.032 fs to 0.25 fs": ((0.5, 2.0, 2e4), "chirp", 250.0),
+    "chirp 0.16 fs to 0.4 fs": ((1.0, 20.0, 1e6), "chirp", 400.0),
+    "random 0.0032 fs to 0.4 fs": ((2.0, 4.0, 800.0), "random", 400.0),
+    "random f_n 0.5 Hz": ((12.0, 3.0, 12.0 * math.pi**2), "random", 40.0),
+    "chirp f_n 160 Hz": ((4.0, 402.0, 4.0 * (2 * math.pi * 160) ** 2), "chirp", 400.0),
+}
+
+
+def _record(case, duration=6.0):
+    (m, b, k), kind, top = CASES[case]
+    fn = math.sqrt(k / m) / (2 * math.pi)
+    lo = max(fn / 5, 0.1)
+    if kind == "chirp":
+        return rk4_record(k, b, m, linear_chirp(lo, top, duration, k * 1e-3), duration=duration)
+    return multisine_record(k, b, m, band=(lo, top), duration=duration)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_cli_estimate_json_on_continuous_truth(tmp_path, capsys, case):
+    """``platvib estimate DATA.csv --json`` as a new user runs it: k, m 1 %, b 10 %, 3 sigma."""
+    (m, b, k), _, _ = CASES[case]
+    path = _write(tmp_path, *_record(case))
+    assert main(["estimate", path, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["method"] == "frequency" and doc["hold"] == "band-limited"
+    _check(doc, k, b, m)
+
+
+def test_dac_held_force_zoh_and_auto(tmp_path, capsys):
+    m, b, k = 12.0, 60.0, 1200.0
+    t, f, y = rk4_record(k, b, m, dac_force(1.2, 3, 6.0), held=True)
+    path = _write(tmp_path, t, f, y)
+    for extra in (["--hold", "zoh"], []):
+        assert main(["estimate", path, "--json", *extra]) == 0
+        doc = json.loads(capsys.readouterr().out)
+        assert doc["hold"] == "zoh"  # auto: the record's residuals choose the DAC model
+        _check(doc, k, b, m)
+    # the EKF with the exact held-force model agrees too
+    ekf = estimate(t, f, y, hold="zoh").final
+    _check(
+        {"std": ekf.std, **{n: getattr(ekf, n) for n in ("stiffness", "mass", "damping")}}, k, b, m
+    )
+
+
+def test_a_late_gap_gives_the_same_answer(tmp_path):
+    """k 800, m 2, b 4, 10 s; 28 rows missing at t = 8.94 s."""
+    m, b, k = 2.0, 4.0, 800.0
+    t, f, y = multisine_record(k, b, m, duration=10.0, band=(0.2, 400.0), seed=5)
+    keep = np.ones(t.size, dtype=bool)
+    keep[8940 : 8940 + 28] = False
+    full = estimate_record(t, f, y)
+    gap = estimate_record(t[keep], f[keep], y[keep])
+    assert any("gap" in w for w in gap.warnings)
+    for rec in (full, gap):
+        _check({"std": rec.std, **rec.values}, k, b, m)
+    ekf = gap.ekf.final  # the EKF forgets the motion over the gap instead of guessing it
+    assert gap.ekf.gaps == 1
+    _check(
+        {"std": ekf.std, **{n: getattr(ekf, n) for n in ("stiffness", "mass", "damping")}}, k, b, m
+    )
+
+
+def test_ekf_widened_to_the_frequency_fit_when_its_hold_does_not_fit():
+    """The EKF's intersample model is off on these records (chirps to 0.4 f_s): --method ekf
+    refuses (its NIS check) or says so and widens its std to cover the frequency fit; it
+    never reports a tight band around a wrong value."""
+    for case in ("chirp 0.16 fs to 0.4 fs", "random 0.0032 fs to 0.4 fs", "chirp f_n 160 Hz"):
+        (m, b, k), _, _ = CASES[case]
+        t, f, y = _record(case)
+        try:
+            rec = estimate_record(t, f, y, method="ekf")
+        except EstimationError as exc:
+            assert "NIS" in str(exc) or "disagree" in str(exc)
+            continue
+        for name, truth in (("stiffness", k), ("mass", m)):
+            z = abs(rec.values[name] - truth) / rec.std[name]
+            assert z < 3, (case, name, z)
+
+
+def test_frequency_fit_refuses_without_a_uniform_run():
+    m, b, k = 1.0, 6.0, 1e4
+    t, f, y = multisine_record(k, b, m, duration=2.0, band=(2.0, 200.0))
+    rng = np.random.default_rng(1)
+    tj = t + 2e-4 * rng.uniform(-1, 1, t.size) / RATE * 1e3  # 0.02 % jitter everywhere
+    with pytest.raises(Exception, match="uniformly sampled"):
+        frequency_fit(tj, f, y)
+    rec = estimate_record(tj, f, y)  # auto: the EKF alone, said so
+    assert rec.method == "ekf" and any("EKF alone" in w for w in rec.warnings)
