@@ -226,7 +226,6 @@ PENDING_SIZE = {
     "platvib/apps/simulate.py": 1004,
     "platvib/apps/simulate.py:sinestream": 137,
     "platvib/apps/simulate.py:run": 89,
-    "platvib/cli/estimate.py:run": 81,
     "platvib/cli/verify.py:run": 94,
 }
 

@@ -26,17 +26,19 @@ RATE = 1000.0
 # ---------------------------------------------------------------- truth generators
 
 
+def _lines(rng, band, lines):
+    """Random frequencies [rad/s] and complex amplitudes of a multisine."""
+    w = 2 * np.pi * rng.uniform(band[0], band[1], lines)
+    c = rng.standard_normal(lines) / math.sqrt(lines)
+    return w, c * np.exp(1j * rng.uniform(0, 2 * np.pi, lines))
+
+
 def multisine_record(k, b, m, *, duration=6.0, band=(1.0, 400.0), lines=200, seed=0, noise=1e-3):
     """Analytic response from rest to ``sum A_j cos(w_j t + phi_j)``, sampled at 1 kHz."""
     rng = np.random.default_rng(seed)
     n = int(round(duration * RATE)) + 1
     t = np.arange(n) / RATE
-    w = 2 * np.pi * rng.uniform(band[0], band[1], lines)
-    c = (
-        rng.standard_normal(lines)
-        / math.sqrt(lines)
-        * np.exp(1j * rng.uniform(0, 2 * np.pi, lines))
-    )
+    w, c = _lines(rng, band, lines)
     H = 1.0 / (k - m * w**2 + 1j * b * w)
     f = np.zeros(n)
     yp = np.zeros(n)
@@ -108,10 +110,7 @@ def test_the_two_generators_agree():
     """RK4 at 20x and the analytic response to the same multisine: 1e-7 of the RMS."""
     k, b, m = 4e4, 8.0, 1.0
     t, f, y = multisine_record(k, b, m, duration=1.0, lines=20, noise=0.0, seed=4)
-    rng = np.random.default_rng(4)
-    w = 2 * np.pi * rng.uniform(1.0, 400.0, 20)
-    phase = np.exp(1j * rng.uniform(0, 2 * np.pi, 20))
-    c = rng.standard_normal(20) / math.sqrt(20) * phase
+    w, c = _lines(np.random.default_rng(4), (1.0, 400.0), 20)
 
     def force(tt):
         return k * 1e-3 * (np.exp(1j * np.outer(tt, w)) @ c).real

@@ -7,11 +7,10 @@ beside the EKF:
 
 - the two agree within their combined uncertainty: the frequency fit is reported, the EKF
   shown beside it;
-- they disagree and the frequency fit passed its own checks: the frequency fit is reported
-  with a warning that says by how many sigma the EKF is off (its intersample model does not
-  fit the record);
-- they disagree and the frequency fit itself found a model error: refused (nothing is
-  trustworthy), with what to do;
+- they disagree: the frequency fit is reported with a warning that says by how many sigma
+  the EKF is off (its intersample model does not fit the record); where the frequency fit's
+  own band check found a model error, its std is already widened (see
+  :mod:`platvib.apps.estimation.frequency`);
 - the frequency fit cannot run (no uniformly sampled run of samples): the EKF alone.
 
 ``method="ekf"`` reports the EKF; where the record also allows a frequency fit, a
@@ -218,14 +217,6 @@ def _auto_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEst
         agreement = _agreement(ekf, ff)
         worst = max(abs(agreement[n]) for n in _CHECKED)
         if worst > _AGREE:
-            if any("disagree" in w for w in ff.warnings):
-                raise EstimationError(
-                    f"the EKF and the frequency fit disagree by {worst:.3g} sigma and the "
-                    "frequency fit finds a model error: the record does not fit a 1-DOF "
-                    "model with this intersample model; sample faster, or give --hold zoh "
-                    "(force held by a DAC) or --hold foh",
-                    file=file,
-                )
             warnings.append(
                 f"the EKF ({settings.hold} hold) disagrees with the frequency fit by "
                 f"{worst:.3g} sigma; the frequency fit (checked across its band) is reported"
