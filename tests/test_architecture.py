@@ -218,7 +218,6 @@ PENDING_SIZE = {
     "platvib/analysis/batch.py": 848,
     "platvib/analysis/batch.py:_soa": 93,
     "platvib/analysis/batch.py:_peak": 119,
-    "platvib/analysis/excitation.py:response_statistics": 112,
     "platvib/apps/isolation.py": 1555,
     "platvib/apps/isolation.py:search": 90,
     "platvib/apps/isolation.py:design_isolator": 122,
