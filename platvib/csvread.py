@@ -36,7 +36,11 @@ _BLANK = " \t"
 
 
 def parse_number(text: str) -> float:
-    """A plain decimal number, or ValueError (see the module docstring for the format)."""
+    """A plain decimal number, or ValueError (see the module docstring for the format).
+
+    Args:
+        text: The field.
+    """
     s = text.strip(_BLANK)
     if not _NUMBER.match(s):
         raise ValueError(f"{text!r} is not a plain decimal number")
@@ -60,7 +64,11 @@ class Table:
     lines: np.ndarray
 
     def column(self, name: str) -> np.ndarray:
-        """The values of one selected column by its header name."""
+        """The values of one selected column.
+
+        Args:
+            name: Its header name.
+        """
         return self.data[:, self.columns.index(self.header.index(name))]
 
 

@@ -10,7 +10,10 @@ Measured in the same run, on the same 10 s chirp record at 1 kHz (k/m = 1e4 s^-2
 - ``estimate()``: the whole batch API (warm-up fit, noise matching, EKF over all samples,
   checks), lean backend.
 - ``StiffnessObserver.step``: the streaming API, one call per sample, an Estimate with
-  standard deviations returned every step.
+  standard deviations returned every step (default band-limited hold, and ``zoh``).
+- ``frequency_fit`` / ``estimate_record``: the offline fit of the whole record, and the
+  default of ``platvib estimate`` (the fit, the EKF beside it, compared), as samples per
+  second of record.
 
 Usage: ``python scripts/bench_estimation.py [--repeat 3] [--samples 10001]``.
 Prints best-of-``repeat`` rates by wall clock and by process CPU time (the latter is what
@@ -30,6 +33,8 @@ from platvib.apps.estimation import (
     LeanEKF,
     StiffnessObserver,
     estimate,
+    estimate_record,
+    frequency_fit,
     simulate,
 )
 
@@ -56,13 +61,19 @@ def _batch(data, n):
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def _stream(data, n):
-    obs = StiffnessObserver()
+def _stream(data, n, hold="band-limited"):
+    obs = StiffnessObserver(hold=hold)
     f, y, t = data.force, data.position, data.time
     t0, c0 = time.perf_counter(), time.process_time()
     obs.step(f[0], y[0])
     for i in range(1, n):
         obs.step(f[i], y[i], t[i] - t[i - 1])
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def _whole(fn, data, n):
+    t0, c0 = time.perf_counter(), time.process_time()
+    fn(data.time[:n], data.force[:n], data.position[:n])
     return time.perf_counter() - t0, time.process_time() - c0
 
 
@@ -78,6 +89,9 @@ def main(argv=None) -> int:
         "lean loop": lambda: _loop(LeanEKF, data, n),
         "estimate() batch API": lambda: _batch(data, n),
         "StiffnessObserver.step": lambda: _stream(data, n),
+        "StiffnessObserver.step zoh": lambda: _stream(data, n, "zoh"),
+        "frequency_fit (record)": lambda: _whole(frequency_fit, data, n),
+        "estimate_record (auto)": lambda: _whole(estimate_record, data, n),
     }
     wall, cpu = {}, {}
     for name, fn in cases.items():
@@ -95,7 +109,7 @@ def main(argv=None) -> int:
             f"{name:28} {wall[name]:10.0f} {wall[name] / base_w:12.2f} "
             f"{cpu[name]:14.0f} {cpu[name] / base_c:12.2f}"
         )
-    ours = ("lean loop", "estimate() batch API", "StiffnessObserver.step")
+    ours = ("lean loop", "estimate() batch API", "StiffnessObserver.step")  # the filters
     worst = min(wall[k] for k in ours)
     worst_cpu = min(cpu[k] for k in ours)
     print(

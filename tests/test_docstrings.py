@@ -24,7 +24,6 @@ PENDING = {
     "platvib.apps.identify.report",
     "platvib.apps.identify.sensitivity",
     "platvib.analysis.frf",
-    "platvib.apps.estimation",
     "platvib.apps.sweep",
     "platvib.apps.sweep_plan",
     "platvib.apps.sweep_store",

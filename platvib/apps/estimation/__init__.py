@@ -11,15 +11,16 @@ to separate ``k`` from ``m``: a constant force or a single pure sine is not).
 
 How it is done:
 
-- **Discretisation.** Over a sample interval the parameters are held and the force is
-  linearly interpolated between its samples (first-order hold, the force ``f`` at both ends
-  is measured), so the motion is a linear ODE. It is integrated *exactly* (to ~1e-11) by the
-  matrix exponential of the motion together with its sensitivity (variational) equations
-  and the force ramp, a 10 x 10 system, by a Taylor series (order <= 8, truncation below
-  1e-13) with scaling and squaring. The same product gives the EKF Jacobian ``F`` of the
-  discrete map at every step (filterpy's own ``predict`` is linear; :class:`ImpedanceEKF`
-  overrides ``predict_x``).
-  Time steps may be non-uniform.
+- **Discretisation.** Over a sample interval the parameters are held and the force is a
+  ramp between two values given by the intersample model (``hold``: the samples themselves
+  for ``"foh"``, the previous sample for ``"zoh"``), so the motion is a linear ODE. It is
+  integrated *exactly* (to ~1e-11) by the matrix exponential of the motion together with
+  its sensitivity (variational) equations and the force ramp, a 10 x 10 system, by a
+  Taylor series (order <= 8, truncation below 1e-13) with scaling and squaring. The same
+  product gives the EKF Jacobian ``F`` of the discrete map at every step (filterpy's own
+  ``predict`` is linear; :class:`ImpedanceEKF` overrides ``predict_x``). Time steps may be
+  non-uniform; a step over 3 times the previous or typical one is a gap, across which the
+  motion states are forgotten (the force over it is unknown).
 - **Scaling.** The filter runs in dimensionless units (time in ``1/omega_0``, position in
   the RMS of ``y``, force in ``k_0`` times that) from the warm-up values, so that the
   covariance stays well conditioned over ``k/m`` from 10 to 1e6 s^-2 and beyond.
@@ -45,6 +46,12 @@ How it is done:
   change needs persistent excitation (a random force tracks a 20 % step within 2 % in
   under 2 s for k/m from 10 to 1e6 s^-2; a slow chirp only while it sweeps near the new
   resonance).
+
+**Whole records** (:func:`estimate_record`, ``platvib estimate``): the frequency-domain fit
+(:func:`frequency_fit`, band-limited, held or linear force between samples, chosen by the
+residuals) beside the EKF, compared; the EKF takes the same intersample model
+(``ObserverSettings.hold``: ``"band-limited"`` by default, a ramp with the moments of the
+quadratic through the last three force samples; ``"zoh"``, exact for a DAC; ``"foh"``).
 
 **Arm joints** (:func:`joint_estimate`): a chirp torque at one joint of the *coupled*
 linear model (all free DOFs free, integrated exactly, :func:`joint_response`); a 1-DOF

@@ -18,7 +18,9 @@ def check_data(
     """Validate measured data; returns float arrays ``(t, f, y)``.
 
     Args:
-        t, f, y: Time [s], force [N], position [m].
+        t: Time [s].
+        f: Force [N].
+        y: Position [m].
         file: File name, for messages.
         names: Column names, for messages.
         first_line: File line of the first sample (messages then name file lines, else
@@ -107,7 +109,9 @@ def load_csv(path, *, time: str = "t", force: str = "f", position: str = "y", ma
 
     Args:
         path: The CSV file.
-        time, force, position: Column names of time [s], force [N] and position [m].
+        time: Column name of time [s].
+        force: Column name of force [N].
+        position: Column name of position [m].
         max_rows: Most data rows accepted (default :data:`MAX_ROWS`).
 
     Raises:
@@ -148,6 +152,11 @@ def excitation_problem(t, f, y) -> str | None:
     Checks: constant position (``y = y' = 0``: unobservable), constant force (nothing
     separates the mass), and a force with a single spectral line (a pure sine gives one
     complex ratio ``1/(k - m w^2 + j b w)``: two equations for three unknowns).
+
+    Args:
+        t: Time [s].
+        f: Force [N].
+        y: Position [m].
     """
     f = np.asarray(f, dtype=float)
     y = np.asarray(y, dtype=float)

@@ -119,13 +119,24 @@ class LeanEKF:
         self._prop = _Propagator()
 
     def predict(self, f0: float, f1: float, dtau: float, dt: float) -> None:
-        """Propagate over one step (``dtau`` in the filter's time unit, ``dt`` in seconds)."""
+        """Propagate over one step.
+
+        Args:
+            f0: Force at the start of the step (scaled).
+            f1: Force at its end (scaled).
+            dtau: Step in the filter's time unit.
+            dt: Step [s] (the random walk's time).
+        """
         Q = _process_noise(self.x, dtau, dt, self.q_drift, self.q_force)
         self.x, F = self._prop(self.x, f0, f1, dtau)
         self.P = F @ self.P @ F.T + Q
 
     def update(self, z: float) -> tuple[float, float]:
-        """Measurement update with position ``z``; returns ``(innovation, S)``."""
+        """Measurement update; returns ``(innovation, S)``.
+
+        Args:
+            z: Measured position (scaled).
+        """
         P = self.P
         p = P[:, 0].copy()
         S = p[0] + self.r
@@ -136,7 +147,15 @@ class LeanEKF:
         return nu, S
 
     def step(self, f0: float, f1: float, dtau: float, dt: float, z: float) -> tuple[float, float]:
-        """Predict then update; returns ``(innovation, S)``."""
+        """Predict then update; returns ``(innovation, S)``.
+
+        Args:
+            f0: Force at the start of the step (scaled).
+            f1: Force at its end (scaled).
+            dtau: Step in the filter's time unit.
+            dt: Step [s].
+            z: Measured position (scaled).
+        """
         self.predict(f0, f1, dtau, dt)
         return self.update(z)
 
@@ -174,8 +193,15 @@ def _filterpy_class():
 def ImpedanceEKF(x0, P0, r: float, q_drift: float = 0.0, q_force: float = 0.0):
     """The impedance EKF as a subclass of ``filterpy.kalman.ExtendedKalmanFilter``.
 
-    Same arguments and ``step`` as :class:`LeanEKF`; ``x`` is a 5 x 1 column (filterpy's
-    convention). filterpy is imported only when this is called.
+    Same ``step`` as :class:`LeanEKF`; ``x`` is a 5 x 1 column (filterpy's convention).
+    filterpy is imported only when this is called.
+
+    Args:
+        x0: Initial state ``(y, y', -k/m, -b/m, 1/m)``.
+        P0: Initial covariance (5 x 5).
+        r: Measurement noise variance of ``y``.
+        q_drift: Random-walk intensity of the parameter states.
+        q_force: Variance of the force noise.
     """
     return _filterpy_class()(x0, P0, r, q_drift, q_force)
 
@@ -224,7 +250,14 @@ def force_ramps(t, f, hold: str):
 
 def moment_ramp(f2, f1, f0, r):
     """The ramp ``(a, b)`` over ``[t_1, t_0]`` with the moments of the quadratic through
-    ``f2, f1, f0`` at ``t_1 - r (t_0 - t_1), t_1, t_0`` (scalars or arrays)."""
+    ``f2, f1, f0`` at ``t_1 - r (t_0 - t_1), t_1, t_0`` (scalars or arrays).
+
+    Args:
+        f2: Force two samples back [N].
+        f1: Force at the start of the interval [N].
+        f0: Force at its end [N].
+        r: Previous interval over this one.
+    """
     c2 = (f2 - f1 + r * (f0 - f1)) / (r * (1.0 + r))
     c1 = f0 - f1 - c2
     m0 = f1 + c1 / 2 + c2 / 3
@@ -234,7 +267,13 @@ def moment_ramp(f2, f1, f0, r):
 
 def reset_motion(P: np.ndarray, var_y: float = 1.0, var_v: float = 1.0) -> np.ndarray:
     """Covariance after a gap: the motion states ``(y, y')`` forgotten (their correlations
-    with the parameters dropped, large variances), the parameters' block kept."""
+    with the parameters dropped, large variances), the parameters' block kept.
+
+    Args:
+        P: The covariance (5 x 5).
+        var_y: New variance of the position state.
+        var_v: New variance of the velocity state.
+    """
     P = np.array(P, dtype=float)
     P[0:2, :] = 0.0
     P[:, 0:2] = 0.0

@@ -113,7 +113,9 @@ def one_dof_fit(t, f, y, start: tuple[float, float, float]) -> dict:
     (its innovations are output errors: the motion states carry no process noise).
 
     Args:
-        t, f, y: Time [s], force [N], noise-free position [m].
+        t: Time [s].
+        f: Force [N].
+        y: Noise-free position [m].
         start: Starting ``(k, b, m)`` [SI].
 
     Returns:
@@ -342,12 +344,15 @@ def joint_estimate(
         joint: A free DOF of the model (e.g. ``"theta2"``).
         q: Arm joint values [rad or m]; default: the configuration ``config``.
         config: Configuration name.
-        torque, deflection, time: Measured joint torque [N m], deflection [rad], time [s]
-            (deflection from the equilibrium, at rest at the first sample for the fit).
+        torque: Measured joint torque [N m] (with ``deflection`` and ``time``).
+        deflection: Measured deflection [rad] from the equilibrium, at rest at the first
+            sample (for the fit).
+        time: Sample times [s] of the measurements.
         duration: Simulated time [s]; default 10 s, shortened to keep 50 000 samples.
         rate_hz: Simulation sample rate [Hz]; default ``max(1000, 10 f_r)``.
         band_hz: Chirp band [Hz]; default around the dominant mode (see above).
-        noise, seed: Position noise relative to its RMS, random seed (simulation).
+        noise: Position noise relative to its RMS (simulation).
+        seed: Random seed (simulation).
         settings: Observer tuning; default ``ObserverSettings(drift=0, hold="foh")`` (the
             linear model is time-invariant, so constant parameters are the matched
             assumption, and the simulated torque is linear between its samples).

@@ -148,9 +148,13 @@ class StiffnessObserver:
         return self._ekf is not None
 
     def step(self, f: float, y: float, dt: float | None = None) -> Estimate | None:
-        """Feed one sample: force ``f`` [N], position ``y`` [m], ``dt`` [s] since the last.
+        """Feed one sample.
 
-        ``dt`` is ignored (may be None) for the very first sample and must be positive after.
+        Args:
+            f: Force [N].
+            y: Position [m].
+            dt: Time since the last sample [s]; ignored (may be None) for the very first
+                sample, positive after.
 
         Returns:
             The estimate after this sample, or None while warming up.
@@ -257,7 +261,9 @@ class StiffnessObserver:
 
         Args:
             fit: The warm-up fit (:func:`platvib.apps.estimation.warmup_fit`).
-            t, f, y: The warm-up window: time [s], force [N], position [m].
+            t: The warm-up window's time [s].
+            f: Its force [N].
+            y: Its position [m].
             settings: Observer tuning.
             **overrides: Fields of :class:`ObserverSettings`.
         """
@@ -296,7 +302,12 @@ class StiffnessObserver:
         return self._scales
 
     def advance(self, t: float, f: float, y: float) -> tuple[float, float]:
-        """Feed one sample at absolute time ``t`` [s] to a running observer.
+        """Feed one sample to a running observer.
+
+        Args:
+            t: Absolute time of the sample [s].
+            f: Force [N].
+            y: Position [m].
 
         Returns:
             ``(innovation, S)`` of the update (scaled units).

@@ -163,7 +163,14 @@ class EstimationResult:
         return self.final.to_dict()
 
     def nees(self, stiffness: float, damping: float, mass: float, index: int = -1) -> float:
-        """NEES of the parameter states against the truth (chi-square with 3 dof if consistent)."""
+        """NEES of the parameter states against the truth (chi-square with 3 dof if consistent).
+
+        Args:
+            stiffness: True k [N/m].
+            damping: True b [N s/m].
+            mass: True m [kg].
+            index: The sample.
+        """
         truth = np.array([-stiffness / mass, -damping / mass, 1.0 / mass])
         e = self.parameters[index] - truth
         return float(e @ np.linalg.solve(self.covariance[index], e))

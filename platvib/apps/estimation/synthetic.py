@@ -47,7 +47,11 @@ class SyntheticData:
         return self.damping / (2 * np.sqrt(self.stiffness * self.mass))
 
     def truth(self, index: int = -1) -> dict:
-        """True values at a sample, by the names of :data:`QUANTITIES`."""
+        """True values at a sample, by the names of :data:`QUANTITIES`.
+
+        Args:
+            index: The sample.
+        """
         return {
             "stiffness": float(self.stiffness[index]),
             "damping": float(self.damping),
@@ -90,7 +94,14 @@ def _check_samples(duration: float, rate_hz: float, names=("duration", "rate_hz"
 
 
 def chirp(t, f_start_hz: float, f_end_hz: float, amplitude: float = 1.0) -> np.ndarray:
-    """Logarithmic chirp force from ``f_start_hz`` to ``f_end_hz`` over the span of ``t`` [N]."""
+    """Logarithmic chirp force from ``f_start_hz`` to ``f_end_hz`` over the span of ``t`` [N].
+
+    Args:
+        t: Sample times [s].
+        f_start_hz: Start frequency [Hz].
+        f_end_hz: End frequency [Hz].
+        amplitude: Force amplitude [N].
+    """
     t = np.asarray(t, dtype=float) - float(t[0])
     duration = float(t[-1]) if t[-1] > 0 else 1.0
     ratio = f_end_hz / f_start_hz
@@ -111,7 +122,8 @@ def simulate_response(t, force, stiffness, damping: float, mass: float, y0=0.0, 
         stiffness: k [N/m], a number or one value per sample (held over each interval).
         damping: b [N s/m].
         mass: m [kg].
-        y0, v0: Initial position [m] and velocity [m/s].
+        y0: Initial position [m].
+        v0: Initial velocity [m/s].
 
     Returns:
         Position samples [m].

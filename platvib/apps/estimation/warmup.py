@@ -48,6 +48,11 @@ def warmup_fit(t, f, y) -> WarmupFit:
     (:func:`_arx_fit`, good up to a few samples per period, ill-conditioned at very
     fine sampling).
 
+    Args:
+        t: Time [s].
+        f: Force [N].
+        y: Position [m].
+
     Raises:
         EstimationError: neither fit is physical (k <= 0 or m <= 0) or both are singular.
     """
