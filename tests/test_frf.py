@@ -266,3 +266,40 @@ def test_refined_peak_beats_the_coarse_grid_and_matches_a_fine_one():
     assert mag >= grid_mag * (1 + 1e-3)
     assert abs(mag - fine_mag) <= 1e-9 * fine_mag
     assert abs(at_hz - fine_hz) <= 2 * (fine[1] - fine[0])
+
+
+@pytest.mark.parametrize("rigid", [True, False])
+def test_drawn_bode_maximum_is_the_true_peak(paper, rigid):
+    """The drawn curve's maximum is within 1 % of the true peak (it was 2 dB below it)."""
+    import matplotlib.pyplot as plt
+
+    from platvib.plot import bode
+
+    lin = linearize(paper.rigid() if rigid else paper)
+    resp = frf(lin, ("theta6", "ee_z"), frequency_grid())
+    true = resp.peak("ee_z")[0]
+    fig = bode([resp], output="ee_z", title="t")
+    ax = fig.axes[0]
+    drawn = 10 ** (np.max(ax.lines[0].get_ydata()) / 20)
+    assert abs(drawn / true - 1) < 0.01
+    # the natural frequencies inside the band are marked, the pose is in the title
+    in_band = [f for f in resp.natural_frequencies_hz if 1.0 <= f <= 100.0]
+    marks = [ln for ln in ax.lines if ln.get_linestyle() == ":"]
+    assert len(marks) == len(in_band) >= 1
+    assert "default pose" in ax.get_title()
+    plt.close(fig)
+    # the defect: the same curve through the 100 grid samples only reads low
+    fig = bode([resp], output="ee_z", dense=False)
+    sampled = 10 ** (np.max(fig.axes[0].lines[0].get_ydata()) / 20)
+    assert sampled < true * 0.99
+    plt.close(fig)
+
+
+def test_frf_power_transmissibility_plot_is_written(tmp_path, capsys):
+    from platvib.cli.main import main
+
+    path = tmp_path / "p.png"
+    assert main(["frf", "--speed", "2", "--track-coherence", "0.5", "--plot", str(path)]) == 0
+    assert path.exists() and path.stat().st_size > 1000
+    out = capsys.readouterr().out
+    assert "power transmissibility: peak" in out

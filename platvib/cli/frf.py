@@ -50,7 +50,12 @@ def register(sub) -> None:
         "floor driven at --speed (band fmin-fmax, 4001 log points, trapezoidal rule)",
     )
     p.add_argument("--csv", metavar="FILE", help="write the response as CSV")
-    p.add_argument("--plot", metavar="FILE.png", help="write a Bode diagram")
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        help="write a Bode diagram (magnitude only for --track-coherence < 1), drawn on a grid "
+        "densified around the modes, the true peak and the natural frequencies marked",
+    )
     p.set_defaults(func=run)
 
 
@@ -77,25 +82,28 @@ def run(args) -> int:
         info(args, f"wrote {args.csv}")
     if args.plot:
         from platvib.plot import bode
+        from platvib.plot.responses import pose_text
 
         bode(
             [resp],
             labels=[f"{spec.name} {lin.variant}"],
             path=args.plot,
             title=f"{spec.name}: {resp.input_name} -> {args.output}",
+            pose=pose_text(lin),
         )
         info(args, f"wrote {args.plot}")
+    peak = resp.peak_info()  # the true maximum over the band, from the model
     if args.json:
         doc = resp.to_dict()
+        doc["peak"] = peak.to_dict()
         if rms is not None:
             doc["rms"] = rms
         emit_json(doc)
     else:
         _print_rms(rms)
-        peak, at = resp.peak()
         print(
             f"{resp.input_name} -> {args.output} [{resp.units[0]}], {freq.size} points "
-            f"{freq[0]:g}-{freq[-1]:g} Hz: peak {peak:.6g} at {at:.4g} Hz"
+            f"{freq[0]:g}-{freq[-1]:g} Hz: {peak.describe()}"
         )
         if not args.csv and not args.plot:
             print(f"{'f [Hz]':>10} {'|H|':>12} {'dB':>9} {'phase [deg]':>12}")
@@ -170,26 +178,42 @@ def _run_power(args, lin, freq, rms=None) -> int:
     import numpy as np
 
     from platvib.analysis.frf import TWO_PI, frf_wheels
+    from platvib.analysis.peaks import drawing_grid, mode_frequencies, sampled_peak
     from platvib.analysis.responses import power_transmissibility
 
-    h_w = frf_wheels(lin, [args.output], freq)
-    mag = power_transmissibility(lin.spec, h_w, TWO_PI * freq, args.speed, args.track_coherence)[0]
+    def power(f_hz):
+        f_hz = np.asarray(f_hz, dtype=float)
+        h_w = frf_wheels(lin, [args.output], f_hz)
+        return power_transmissibility(
+            lin.spec, h_w, TWO_PI * f_hz, args.speed, args.track_coherence
+        )[0]
+
+    mag = power(freq)
     units = lin.output_units(args.output)
+    # the true maximum: every local maximum of a grid densified around the modes, refined
+    poles = mode_frequencies(lin)
+    dense = np.union1d(drawing_grid(float(freq.min()), float(freq.max()), poles), freq)
+    dense_mag = power(dense)
+    peak = sampled_peak(dense, dense_mag, lambda f: float(power([f])[0]))
     if args.csv:
-        with np.errstate(divide="ignore"):
-            db = 20.0 * np.log10(mag)
-        table = np.column_stack([freq, mag, db])
-        np.savetxt(
-            args.csv,
-            table,
-            delimiter=",",
-            header="frequency_hz,magnitude,magnitude_db",
-            comments="",
-            fmt="%.12g",
-        )
+        _write_power_csv(args.csv, freq, mag)
         info(args, f"wrote {args.csv}")
-    if args.plot:
-        info(args, "--plot needs a complex response: not written for --track-coherence < 1")
+    if args.plot:  # magnitude only: a power transmissibility has no phase
+        from platvib.plot.responses import pose_text, transmissibility_plot
+
+        transmissibility_plot(
+            dense,
+            dense_mag,
+            label=f"{lin.spec.name} {lin.variant}, v = {args.speed:g} m/s, "
+            f"coherence {args.track_coherence:g}",
+            unit=units,
+            peak=peak,
+            natural_hz=np.abs(poles) / TWO_PI,
+            path=args.plot,
+            title=f"{lin.spec.name}: travelling -> {args.output}, power transmissibility\n"
+            f"{pose_text(lin)}",
+        )
+        info(args, f"wrote {args.plot}")
     if args.json:
         none = [None] * freq.size
         emit_json(
@@ -205,19 +229,34 @@ def _run_power(args, lin, freq, rms=None) -> int:
                 "phase_deg": none,
                 "real": none,
                 "imag": none,
+                "peak": peak.to_dict(),
                 **({"rms": rms} if rms is not None else {}),
             }
         )
     else:
         _print_rms(rms)
-        i = int(np.argmax(mag))
         print(
             f"travelling (v = {args.speed:g} m/s, track coherence {args.track_coherence:g}) -> "
-            f"{args.output} [{units}], power transmissibility: "
-            f"peak {mag[i]:.6g} at {freq[i]:.4g} Hz"
+            f"{args.output} [{units}], power transmissibility: {peak.describe()}"
         )
         if not args.csv:
             print(f"{'f [Hz]':>10} {'|H|':>12}")
             for k in range(freq.size):
                 print(f"{freq[k]:10.4f} {mag[k]:12.6g}")
     return 0
+
+
+def _write_power_csv(path, freq, mag) -> None:
+    """The power transmissibility as CSV: frequency_hz, magnitude, magnitude_db."""
+    import numpy as np
+
+    with np.errstate(divide="ignore"):
+        db = 20.0 * np.log10(mag)
+    np.savetxt(
+        path,
+        np.column_stack([freq, mag, db]),
+        delimiter=",",
+        header="frequency_hz,magnitude,magnitude_db",
+        comments="",
+        fmt="%.12g",
+    )

@@ -1,14 +1,39 @@
-"""Bode diagrams: magnitude [dB] and phase [deg] over log frequency, several responses overlaid."""
+"""Bode diagrams that show the truth: magnitude [dB] and phase [deg] over log frequency.
+
+A response with a model behind it (every :func:`platvib.analysis.frf.frf`) is drawn on its
+drawing grid (:meth:`platvib.analysis.frf.FrequencyResponse.drawing`: log-spaced, densified
+around every damped mode in the band, through the true peak), so the drawn maximum is the
+peak the text reports, not a sample 2 dB below it. The natural frequencies inside the band
+are marked, the true peak (or "rising at the band's edge") is marked and labelled, and the
+title says which configuration it is.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 from platvib.plot._base import figure, save
 
-__all__ = [
-    "bode",
-]
+__all__ = ["bode", "pose_text", "transmissibility_plot"]
+
+
+def pose_text(lin) -> str:
+    """``"default pose"`` or ``"q = (0.1, -1, ...) rad"`` for a linear model's configuration.
+
+    Args:
+        lin: A :class:`platvib.analysis.linear.LinearModel`.
+    """
+    spec = lin.spec
+    q = tuple(float(lin.q[name]) for name in spec.joint_names)
+    try:
+        default = tuple(float(v) for v in spec.configuration())
+    except Exception:  # a model without configurations: all zeros is its default
+        default = (0.0,) * len(q)
+    if np.allclose(q, default, rtol=0, atol=1e-12):
+        return "default pose"
+    return "q = (" + ", ".join(f"{v:.4g}" for v in q) + ")"
 
 
 def bode(
@@ -18,6 +43,8 @@ def bode(
     output: str | int = 0,
     path=None,
     title: str | None = None,
+    pose: str | None = None,
+    dense: bool = True,
 ):
     """Draw a Bode diagram of one or more frequency responses.
 
@@ -25,8 +52,11 @@ def bode(
         responses: :class:`platvib.analysis.frf.FrequencyResponse` objects.
         labels: Legend label per response.
         output: The output (name or index) of each response to draw.
-        path: PNG file to write (the figure is closed), or None to return it open.
-        title: Figure title.
+        path: Figure file to write (the figure is closed), or None to return it open.
+        title: Figure title (the configuration is added on a second line).
+        pose: The configuration's description (default: from the first response's model,
+            :func:`pose_text`).
+        dense: Draw each response on its drawing grid (True), or on its own grid only.
 
     Returns:
         The matplotlib figure.
@@ -35,20 +65,96 @@ def bode(
     ax_mag, ax_ph = axes[0, 0], axes[1, 0]
     labels = list(labels) if labels is not None else [None] * len(responses)
     units = set()
-    for resp, label in zip(responses, labels):
+    for k, (resp, label) in enumerate(zip(responses, labels)):
+        color = f"C{k % 10}"
         idx = resp._index(output)
         units.add(resp.units[idx])
         name = f"{resp.input_name} -> {resp.outputs[idx]}"
-        ax_mag.semilogx(resp.frequency_hz, resp.magnitude_db(idx), label=label or name)
-        ax_ph.semilogx(resp.frequency_hz, resp.phase_deg(idx), label=label or name)
+        drawn = resp.drawing() if dense else resp
+        ax_mag.semilogx(
+            drawn.frequency_hz, drawn.magnitude_db(idx), color=color, label=label or name
+        )
+        ax_ph.semilogx(drawn.frequency_hz, drawn.phase_deg(idx), color=color, label=label or name)
+        _mark_modes(ax_mag, ax_ph, resp, color)
+        if resp.exact is not None:
+            peak = resp.peak_info(idx)
+            text = "rising at the band's edge" if peak.at_band_edge else "peak"
+            ax_mag.plot(
+                [peak.frequency_hz], [20.0 * np.log10(peak.magnitude)], "v", color=color, ms=6,
+                label=f"{text}: {peak.magnitude:.4g} {resp.units[idx]} at "
+                f"{peak.frequency_hz:.4g} Hz",
+            )  # fmt: skip
     unit = " / ".join(sorted(units))
     ax_mag.set_ylabel(f"magnitude [dB re 1 {unit}]")
     ax_ph.set_ylabel("phase [deg]")
-    ax_ph.set_xlabel("frequency [Hz]")
+    ax_ph.set_xlabel("frequency [Hz] (dotted: natural frequencies)")
     for ax in (ax_mag, ax_ph):
         ax.grid(True, which="both", alpha=0.3)
     ax_mag.legend(loc="best", fontsize="small")
+    if pose is None:
+        lin = next((r.linear for r in responses if getattr(r, "linear", None) is not None), None)
+        pose = pose_text(lin) if lin is not None else None
+    heading = "\n".join(t for t in (title, pose) if t)
+    if heading:
+        ax_mag.set_title(heading)
+    save(fig, path)
+    return fig
+
+
+def _mark_modes(ax_mag, ax_ph, resp, color: str) -> None:
+    """Dotted vertical lines at the model's natural frequencies inside the band."""
+    lo, hi = float(resp.frequency_hz.min()), float(resp.frequency_hz.max())
+    for f_n in resp.natural_frequencies_hz:
+        if lo <= f_n <= hi:
+            for ax in (ax_mag, ax_ph):
+                ax.axvline(f_n, color=color, ls=":", lw=0.9, alpha=0.6)
+
+
+def transmissibility_plot(
+    frequency_hz: np.ndarray,
+    magnitude: np.ndarray,
+    *,
+    label: str,
+    unit: str,
+    peak=None,
+    natural_hz: Sequence[float] = (),
+    path=None,
+    title: str | None = None,
+):
+    """A magnitude-only response over log frequency (e.g. a power transmissibility).
+
+    Args:
+        frequency_hz: Frequencies [Hz] (a drawing grid: densified around the modes).
+        magnitude: |H| at them.
+        label: Legend label.
+        unit: Unit of |H|.
+        peak: The true :class:`platvib.analysis.peaks.Peak`, marked if given.
+        natural_hz: Natural frequencies to mark [Hz].
+        path: Figure file to write (the figure is closed), or None to return it open.
+        title: Figure title.
+
+    Returns:
+        The matplotlib figure.
+    """
+    fig, axes = figure(1, 1, size=(8.0, 4.5))
+    ax = axes[0, 0]
+    with np.errstate(divide="ignore"):
+        ax.semilogx(frequency_hz, 20.0 * np.log10(magnitude), color="C0", label=label)
+    lo, hi = float(np.min(frequency_hz)), float(np.max(frequency_hz))
+    for f_n in natural_hz:
+        if lo <= f_n <= hi:
+            ax.axvline(f_n, color="C0", ls=":", lw=0.9, alpha=0.6)
+    if peak is not None:
+        text = "rising at the band's edge" if peak.at_band_edge else "peak"
+        ax.plot(
+            [peak.frequency_hz], [20.0 * np.log10(peak.magnitude)], "v", color="C0",
+            label=f"{text}: {peak.magnitude:.4g} {unit} at {peak.frequency_hz:.4g} Hz",
+        )  # fmt: skip
+    ax.set_ylabel(f"magnitude [dB re 1 {unit}]")
+    ax.set_xlabel("frequency [Hz] (dotted: natural frequencies)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
     if title:
-        ax_mag.set_title(title)
+        ax.set_title(title)
     save(fig, path)
     return fig

@@ -29,18 +29,27 @@ def sinestream_check(analytic, estimate, *, path=None, title: str | None = None)
     cols = len(estimate.outputs)
     fig, axes = figure(3, cols, size=(5.5 * cols, 9.0), sharex=True)
     freq = estimate.frequency_hz
+    # the analytic curve on its drawing grid (densified around the modes), not only through
+    # the few sinestream frequencies
+    drawn = analytic.drawing() if getattr(analytic, "exact", None) is not None else analytic
     for c, name in enumerate(estimate.outputs):
         ha = analytic.response[analytic._index(name)]
+        hd = drawn.response[drawn._index(name)]
         hs = estimate.response[c]
         unit = estimate.units[c]
         ax_m, ax_p, ax_h = axes[0, c], axes[1, c], axes[2, c]
         with np.errstate(divide="ignore"):
-            ax_m.semilogx(freq, 20 * np.log10(np.abs(ha)), "-", color="C0", label="analytic")
+            ax_m.semilogx(
+                drawn.frequency_hz, 20 * np.log10(np.abs(hd)), "-", color="C0", label="analytic"
+            )
             db_s = 20 * np.log10(np.abs(hs))
             ax_m.semilogx(freq, db_s, "o", ms=3.5, mfc="none", color="C1", label="sinestream")
-        ph_a = np.degrees(np.unwrap(np.angle(ha)))
+        ph_d = np.degrees(np.unwrap(np.angle(hd)))
+        # the exact phase at the sinestream frequencies, on the drawn curve's branch
+        ph_a = np.degrees(np.angle(ha))
+        ph_a += 360.0 * np.round((np.interp(freq, drawn.frequency_hz, ph_d) - ph_a) / 360.0)
         ph_s = ph_a + np.degrees(np.angle(hs / ha))
-        ax_p.semilogx(freq, ph_a, "-", color="C0", label="analytic")
+        ax_p.semilogx(drawn.frequency_hz, ph_d, "-", color="C0", label="analytic")
         ax_p.semilogx(freq, ph_s, "o", ms=3.5, mfc="none", color="C1", label="sinestream")
         for k in range(estimate.harmonics.shape[2]):
             ax_h.loglog(
