@@ -189,7 +189,17 @@ def random_inertia(rng) -> tuple[float, ...]:
     return (t[0, 0], t[1, 1], t[2, 2], t[0, 1], t[0, 2], t[1, 2])
 
 
-def random_chain(rng, n_links: int, *, isolator: bool, tyre: bool = False) -> ModelSpec:
+def random_chain(
+    rng,
+    n_links: int,
+    *,
+    isolator: bool,
+    tyre: bool = False,
+    gravity: float = 9.81,
+    zeta: tuple[float, float] = (0.02, 0.3),
+    stiffness: tuple[float, float] = (2e4, 8e4),
+) -> ModelSpec:
+    """A random D-H chain on a heave platform (joint damping ratios drawn from ``zeta``)."""
     links = []
     for i in range(n_links):
         prismatic = bool(rng.random() < 0.4)
@@ -205,8 +215,8 @@ def random_chain(rng, n_links: int, *, isolator: bool, tyre: bool = False) -> Mo
                 mass=float(rng.uniform(0.3, 5.0)),
                 com=tuple(float(v) for v in rng.uniform(-0.15, 0.15, 3)),
                 inertia=random_inertia(rng),
-                stiffness=float(rng.uniform(2e4, 8e4)),
-                damping_ratio=float(rng.uniform(0.02, 0.3)) if ratio else None,
+                stiffness=float(rng.uniform(*stiffness)),
+                damping_ratio=float(rng.uniform(*zeta)) if ratio else None,
                 damping=None if ratio else float(rng.uniform(1.0, 30.0)),
             )
         )
@@ -230,7 +240,7 @@ def random_chain(rng, n_links: int, *, isolator: bool, tyre: bool = False) -> Mo
     return ModelSpec(
         name="random",
         description="",
-        gravity=9.81,
+        gravity=gravity,
         platform=platform,
         isolator=iso,
         links=tuple(links),

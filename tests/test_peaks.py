@@ -13,13 +13,14 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
+from test_batch import random_chain  # the test directory is on the path (pytest's rootdir)
 
 from platvib.analysis.batch import BatchEngine
 from platvib.analysis.frf import frequency_grid, frf
 from platvib.analysis.linear import linearize
 from platvib.analysis.peaks import drawing_grid, true_peak
 from platvib.errors import UnstableError
-from platvib.model.spec import Isolator, Link, ModelSpec, Platform, load_model
+from platvib.model.spec import Link, ModelSpec, Platform, load_model
 
 REL = 1e-6  # relative, on the peak and its frequency (the hidden checks ask for 5e-3)
 
@@ -49,50 +50,14 @@ def reference_peak(lin, fmin_hz: float = 1.0, fmax_hz: float = 100.0, output: st
 
 def random_dh_model(rng, *, isolated: bool, gravity: bool, tyre: bool = False) -> ModelSpec:
     """A random D-H chain of 2-6 links, light to heavy joint damping, on a heave platform."""
-    links = []
-    for i in range(int(rng.integers(2, 7))):
-        prismatic = bool(rng.random() < 0.3)
-        ratio = rng.random() < 0.7
-        links.append(
-            Link(
-                name=f"j{i + 1}",
-                joint="prismatic" if prismatic else "revolute",
-                theta=float(rng.uniform(-math.pi, math.pi)),
-                d=float(rng.uniform(-0.2, 0.3)),
-                a=float(rng.uniform(-0.4, 0.4)),
-                alpha=float(rng.choice([0.0, math.pi / 2, -math.pi / 2, rng.uniform(-3, 3)])),
-                mass=float(rng.uniform(0.3, 6.0)),
-                com=tuple(float(v) for v in rng.uniform(-0.15, 0.15, 3)),
-                inertia=(*(float(v) for v in rng.uniform(0.02, 0.035, 3)), 0.0, 0.0, 0.0),
-                stiffness=float(rng.uniform(3e3, 9e4)),
-                damping_ratio=float(rng.uniform(0.01, 0.4)) if ratio else None,
-                damping=None if ratio else float(rng.uniform(1.0, 40.0)),
-            )
-        )
-    platform = Platform(
-        mass=float(rng.uniform(40, 300)),
-        inertia=(5.0, 6.0, 7.0, 0.0, 0.0, 0.0),
-        height=float(rng.uniform(0.1, 0.5)),
-        mount_xyz=tuple(float(v) for v in rng.uniform(-0.3, 0.3, 3)),
-        mount_rpy=tuple(float(v) for v in rng.uniform(-0.5, 0.5, 3)),
-    )
-    iso = None
-    if isolated:
-        iso = Isolator(
-            unsprung_mass=float(rng.uniform(10, 40)),
-            unsprung_inertia=(1.0, 2.0, 2.5, 0.0, 0.0, 0.0),
-            stiffness=float(rng.uniform(3e4, 3e5)),
-            damping_ratio=float(rng.uniform(0.03, 0.3)),
-            tyre_stiffness=8e5 if tyre else None,
-            tyre_damping=300.0 if tyre else 0.0,
-        )
-    return ModelSpec(
-        name="random",
-        description="",
+    return random_chain(
+        rng,
+        int(rng.integers(2, 7)),
+        isolator=isolated,
+        tyre=tyre,
         gravity=9.81 if gravity else 0.0,
-        platform=platform,
-        isolator=iso,
-        links=tuple(links),
+        zeta=(0.01, 0.4),
+        stiffness=(3e3, 9e4),
     )
 
 
