@@ -216,9 +216,6 @@ MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
 PENDING_SIZE = {
     "platvib/analysis/batch.py:_soa": 93,
-    "platvib/apps/estimation.py": 1749,
-    "platvib/apps/estimation.py:estimate": 118,
-    "platvib/apps/estimation.py:joint_estimate": 113,
     "platvib/apps/isolation.py": 1555,
     "platvib/apps/isolation.py:search": 90,
     "platvib/apps/isolation.py:design_isolator": 122,
@@ -226,7 +223,6 @@ PENDING_SIZE = {
     "platvib/apps/simulate.py": 1004,
     "platvib/apps/simulate.py:sinestream": 137,
     "platvib/apps/simulate.py:run": 89,
-    "platvib/cli/estimate.py:run": 81,
     "platvib/cli/verify.py:run": 94,
 }
 
