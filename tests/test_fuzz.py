@@ -30,7 +30,7 @@ from platvib.cli import main
 from platvib.model.spec import BUILTIN_DIR
 
 #: Cases run by the suite (``PLATVIB_FUZZ_CASES`` overrides it for a campaign).
-SUITE_CASES = 200
+SUITE_CASES = 300
 #: The seed of the mutator (``PLATVIB_FUZZ_SEED`` overrides it).
 SEED = 14
 
@@ -298,7 +298,35 @@ def _seeds() -> list[tuple[str, dict[str, bytes], str, list[str]]]:
         pass
     csv = ["estimate", "{dir}/r.csv", "--json"]
     seeds.append(("csv", {"r.csv": _csv_record()}, "r.csv", csv))
+    psd = "frequency_hz,psd\n" + "".join(
+        f"{f:.3f},{1e-6 / (1 + f * f):.6e}\n" for f in np.linspace(0.5, 100.0, 60)
+    )
+    seeds.append(("psd", {"p.csv": psd.encode()}, "p.csv", [PSD_COMMAND, "{dir}/p.csv"]))
     return seeds
+
+
+#: Not a command: the ground-PSD CSV loader (``platvib isolate --psd``), called directly (an
+#: isolator search per case would take seconds).
+PSD_COMMAND = "(psd_from_csv)"
+
+
+def _psd_main(argv: list[str]) -> int:
+    """``psd_from_csv`` with the command line's error contract (one line, exit 2)."""
+    import sys
+
+    from platvib.analysis.excitation import psd_from_csv
+    from platvib.errors import PlatvibError
+
+    try:
+        psd = psd_from_csv(argv[1])
+        values = psd(np.linspace(1.0, 100.0, 50))
+    except PlatvibError as exc:
+        sys.stderr.write(f"platvib isolate: error: {exc}\n")
+        return 2
+    if not np.all(np.isfinite(values)) or np.any(values < 0):
+        sys.stderr.write(f"a PSD with values {values[:3]}\n")
+        return 1
+    return 0
 
 
 def _command(argv: list[str], rng: random.Random) -> list[str]:
@@ -364,7 +392,7 @@ def run_case(case: Case, tmp: Path) -> tuple[int | str, str, str]:
         warnings.simplefilter("always")
         warnings.showwarning = _show
         try:
-            status: int | str = main(argv)
+            status: int | str = _psd_main(argv) if argv[0] == PSD_COMMAND else main(argv)
         except SystemExit as exc:  # argparse
             status = exc.code if isinstance(exc.code, int) else 2
         except BaseException as exc:  # a traceback a user would see
@@ -453,3 +481,17 @@ def test_the_mutator_is_deterministic():
 def test_the_contract_check_itself(status, stderr, ok):
     case = Case("t", {}, ["sweep"])
     assert (violation(case, status, "", stderr) is None) is ok
+
+
+def test_warnings_before_an_error_are_held_and_shown_on_success(tmp_path, capsys):
+    """A sanity warning (stiffness 1e6 too small) then 'statically unstable': one line."""
+    text = (BUILTIN_DIR / "paper.toml").read_text()
+    soft = re.sub(r"stiffness = 10000\.0", "stiffness = 0.01", text, count=2)
+    assert soft != text
+    (tmp_path / "soft.toml").write_text(soft)
+    assert main(["modes", str(tmp_path / "soft.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "error" in err and ": warning:" not in err
+    assert main(["modes", str(tmp_path / "soft.toml"), "--no-gravity"]) == 0
+    err = capsys.readouterr().err
+    assert "platvib modes: warning:" in err and "error" not in err

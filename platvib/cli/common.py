@@ -7,6 +7,7 @@ Also the commands' sanity warnings: :func:`warn` prints one line on stderr and k
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -153,7 +154,26 @@ def warn(args: argparse.Namespace, text: str) -> None:
         return
     _WARNINGS.append(text)
     command = getattr(args, "command", None) or "platvib"
-    sys.stderr.write(f"platvib {command}: warning: {text}\n")
+    line = f"platvib {command}: warning: {text}\n"
+    if _HELD is not None:
+        _HELD.append(line)
+    else:
+        sys.stderr.write(line)
+
+
+_HELD: list[str] | None = None
+
+
+@contextlib.contextmanager
+def held_warnings():
+    """Hold the :func:`warn` lines of a command (``platvib.cli.main`` shows them once it
+    succeeds: an error is one line alone); yields the list of held lines."""
+    global _HELD
+    _HELD = held = []
+    try:
+        yield held
+    finally:
+        _HELD = None
 
 
 def warnings_said() -> list[str]:

@@ -69,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
-    from platvib.cli.common import _WARNINGS
+    from platvib.cli.common import _WARNINGS, held_warnings
 
     _WARNINGS.clear()  # one command per call (tests call main() many times in one process)
     parser = build_parser()
@@ -78,10 +78,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     caught: list[warnings.WarningMessage] = []
+    held: list[str] = []
     try:
-        # warnings wait for the outcome: an error is one line, not numpy's RuntimeWarnings (or
-        # a URDF's data warnings) first; a command that succeeds shows them as they were
-        with warnings.catch_warnings(record=True) as caught:
+        # warnings wait for the outcome: an error is one line, not numpy's RuntimeWarnings, a
+        # URDF's data warnings or sanity warnings first; a command that succeeds shows them
+        with warnings.catch_warnings(record=True) as caught, held_warnings() as held:
             status = args.func(args)
     except PlatvibError as exc:
         sys.stderr.write(f"platvib {args.command}: error: {exc}\n")
@@ -98,8 +99,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"platvib {args.command}: interrupted\n")
         return 130
-    for w in caught:
-        warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
+    if not status:
+        sys.stderr.write("".join(held))
+        for w in caught:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
     return int(status or 0)
 
 
