@@ -498,47 +498,61 @@ def _read_link(el: _Element, name: str, file: str | None) -> UrdfLink:
 
 
 def _geometry_points(el: _Element, where: str, file: str | None) -> tuple:
-    """Extreme points of the primitive shapes of a link (meshes are not read)."""
+    """Extreme points of the primitive shapes of a link (meshes are not read).
+
+    All shapes of the link are placed in one vectorised step (a link may carry tens of
+    thousands of primitives: no numpy call per shape).
+    """
     import numpy as np
 
-    from platvib.model.dh import pose_matrix
+    from platvib.model.dh import rpy_matrix
 
-    points: list[tuple[float, float, float]] = []
+    origins, kinds, local = [], [], []
     for kind in ("visual", "collision"):
         for shape_el in el.findall(kind):
             geom = shape_el.find("geometry")
             if geom is None:
                 continue
             xyz, rpy = _origin(shape_el.find("origin"), file=file, where=f"{where} {kind}")
-            local: list[tuple[float, float, float]] = []
-            for prim in geom.children:
-                w = f"{where} {kind} {prim.tag[:20]}"
-                if prim.tag == "box":
-                    sx, sy, sz = _numbers(prim.attrs.get("size"), 3, file=file, where=f"{w} size")
-                    local += [
-                        (a * sx / 2, b * sy / 2, c * sz / 2)
-                        for a in (-1, 1)
-                        for b in (-1, 1)
-                        for c in (-1, 1)
-                    ]
-                elif prim.tag == "cylinder":
-                    r = _number(prim.attrs.get("radius"), file=file, where=f"{w} radius")
-                    h = _number(prim.attrs.get("length"), file=file, where=f"{w} length")
-                    local += [
-                        (a * r, b * r, c * h / 2)
-                        for a, b in ((1, 0), (-1, 0), (0, 1), (0, -1))
-                        for c in (-1, 1)
-                    ]
-                elif prim.tag == "sphere":
-                    r = _number(prim.attrs.get("radius"), file=file, where=f"{w} radius")
-                    local += [(r, 0, 0), (-r, 0, 0), (0, r, 0), (0, -r, 0), (0, 0, r), (0, 0, -r)]
-            if local:
-                t = pose_matrix(xyz, rpy)
-                pts = (t[:3, :3] @ np.array(local, dtype=float).T).T + t[:3, 3]
-                if not np.all(np.isfinite(pts)) or np.max(np.abs(pts)) > _MAX_LENGTH:
-                    raise SpecError("geometry out of range", file=file, field=f"{where} {kind}")
-                points += [tuple(float(v) for v in p) for p in pts]
-    return tuple(points)
+            pts = [p for prim in geom.children for p in _primitive(prim, f"{where} {kind}", file)]
+            if pts:
+                origins.append(xyz + rpy)
+                kinds.append(kind)
+                local.append(pts)
+    if not local:
+        return ()
+    pose = np.array(origins, dtype=float)
+    rot = np.moveaxis(rpy_matrix(pose[:, 3], pose[:, 4], pose[:, 5]), -1, 0)  # (shapes, 3, 3)
+    owner = np.repeat(np.arange(len(local)), [len(p) for p in local])
+    flat = np.array([p for pts in local for p in pts], dtype=float)
+    points = np.einsum("nij,nj->ni", rot[owner], flat) + pose[owner, :3]
+    bad = ~np.all(np.isfinite(points) & (np.abs(points) <= _MAX_LENGTH), axis=1)
+    if bad.any():
+        kind = kinds[int(owner[np.argmax(bad)])]
+        raise SpecError("geometry out of range", file=file, field=f"{where} {kind}")
+    return tuple(map(tuple, points.tolist()))
+
+
+def _primitive(prim: _Element, where: str, file: str | None) -> list[tuple[float, float, float]]:
+    """Extreme points of one primitive (box corners, cylinder and sphere extremes) [m]."""
+    w = f"{where} {prim.tag[:20]}"
+    if prim.tag == "box":
+        sx, sy, sz = _numbers(prim.attrs.get("size"), 3, file=file, where=f"{w} size")
+        return [
+            (a * sx / 2, b * sy / 2, c * sz / 2) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)
+        ]
+    if prim.tag == "cylinder":
+        r = _number(prim.attrs.get("radius"), file=file, where=f"{w} radius")
+        h = _number(prim.attrs.get("length"), file=file, where=f"{w} length")
+        return [
+            (a * r, b * r, c * h / 2)
+            for a, b in ((1, 0), (-1, 0), (0, 1), (0, -1))
+            for c in (-1, 1)
+        ]
+    if prim.tag == "sphere":
+        r = _number(prim.attrs.get("radius"), file=file, where=f"{w} radius")
+        return [(r, 0, 0), (-r, 0, 0), (0, r, 0), (0, -r, 0), (0, 0, r), (0, 0, -r)]
+    return []
 
 
 def _read_joint(el: _Element, name: str, file: str | None) -> UrdfJoint:
