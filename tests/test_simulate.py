@@ -493,3 +493,20 @@ def test_mode_shapes_draw_a_top_view(paper):
         assert np.abs(moved - rest).max() > 0.01
     finally:
         plt.close(fig)
+
+
+def test_verify_progress_lines_follow_the_work_and_stay_off_json(capsys):
+    """Issue 12: verify reports progress on stderr in text mode, never with --json."""
+    import io
+
+    from platvib.cli.verify import Progress
+
+    out = io.StringIO()
+    progress = Progress(work=[1.0, 1.0, 2.0], interval_s=0.0, stream=out)
+    for done, f_hz in enumerate((1.0, 2.0, 3.0), start=1):
+        progress(done, 3, f_hz)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 2  # the last frequency is not announced: the result follows
+    assert lines[0].startswith("verify: 1/3 frequencies (up to 1 Hz)")
+    assert main(["verify", "--rigid", "--points", "3", "--fmax", "20", "--json", "--no-plot"]) == 0
+    assert "verify:" not in capsys.readouterr().err

@@ -11,6 +11,8 @@ shift of the peak).
 
 from __future__ import annotations
 
+import sys
+import time
 from pathlib import Path
 
 from platvib.cli.common import add_model_args, emit_json, info, load
@@ -96,8 +98,12 @@ def _check_flags(args) -> None:
     need(0 <= args.threshold < 1, "--threshold", "in [0, 1)", args.threshold)
 
 
-def _check_budget(args, freq, sim, outputs) -> None:
-    """Refuse, before simulating, a plan beyond the step budget or one run's memory."""
+def _check_budget(args, freq, sim, outputs):
+    """Refuse, before simulating, a plan beyond the step budget or one run's memory.
+
+    Returns:
+        The integration steps of each frequency.
+    """
     from platvib.apps.simulate import MAX_SINESTREAM_STEPS, settling_time, sinestream_steps
     from platvib.errors import ArgumentError
 
@@ -130,6 +136,41 @@ def _check_budget(args, freq, sim, outputs) -> None:
             f"(~1 GB of arrays): {fix}",
             field=flags,
         )
+    return steps
+
+
+class Progress:
+    """A line on stderr every ``interval_s`` seconds while a sinestream runs.
+
+    Args:
+        work: Work of each frequency (its integration steps), for the time left; None:
+            equal shares.
+        interval_s: Least time between two lines [s].
+        stream: Where to write (default ``sys.stderr``).
+    """
+
+    def __init__(self, work=None, interval_s: float = 3.0, stream=None):
+        self.work = None if work is None else [float(w) for w in work]
+        self.interval_s = float(interval_s)
+        self.stream = stream if stream is not None else sys.stderr
+        self.started = time.perf_counter()
+        self.last = self.started
+
+    def __call__(self, done: int, total: int, frequency_hz: float) -> None:
+        """Report ``done`` of ``total`` frequencies (the last one at ``frequency_hz`` [Hz])."""
+        now = time.perf_counter()
+        if now - self.last < self.interval_s or done == total:
+            return
+        self.last = now
+        spent = now - self.started
+        share = done / total if self.work is None else sum(self.work[:done]) / sum(self.work)
+        left = spent * (1.0 - share) / max(share, 1e-12)
+        print(
+            f"verify: {done}/{total} frequencies (up to {frequency_hz:.4g} Hz), "
+            f"{spent:.0f} s, about {left:.0f} s left",
+            file=self.stream,
+            flush=True,
+        )
 
 
 def run(args) -> int:
@@ -145,7 +186,7 @@ def run(args) -> int:
     outputs = tuple(args.output) if args.output else (spec.joint_names[-1], "ee_z")
     analytic = frf(lin, outputs, freq)
     sim = Simulator(lin)
-    _check_budget(args, freq, sim, outputs)
+    work = _check_budget(args, freq, sim, outputs)
     try:
         est = sinestream(
             lin,
@@ -159,6 +200,7 @@ def run(args) -> int:
             estimation_periods=args.periods,
             settle_tolerance=args.settle_tol,
             simulator=sim,
+            progress=None if args.json else Progress(work),
         )
     except UnstableError as exc:
         if exc.field != "step_s":
@@ -202,8 +244,14 @@ def run(args) -> int:
     if args.json:
         emit_json(doc)
         return 0
+    _print_text(args, doc, cmp, freq, sim, est)
+    return 0
+
+
+def _print_text(args, doc: dict, cmp: dict, freq, sim, est) -> None:
+    """The human-readable table of :func:`run`."""
     print(
-        f"{spec.name} ({lin.variant}), input {lin.input_name}, {freq.size} frequencies "
+        f"{doc['model']} ({doc['variant']}), input {doc['input']}, {freq.size} frequencies "
         f"{freq[0]:g}-{freq[-1]:g} Hz, amplitude {args.amplitude:g} m, "
         f"{'linear' if args.linear else 'nonlinear'} simulation: {est.seconds:.1f} s"
     )
@@ -225,4 +273,3 @@ def run(args) -> int:
         f"largest deviation where |H| > {args.threshold:g} of its peak: "
         f"{cmp['max_rel_error']:.3g} in magnitude, {cmp['max_phase_error_deg']:.3g} deg in phase"
     )
-    return 0
