@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from platvib.errors import SpecError
+from platvib.model.actuator import Actuator
 from platvib.model.checks import (
     JOINT_TYPES,
     MAX_LINKS,
@@ -157,6 +158,8 @@ class Isolator:
         mounts: The isolator mounts (``[[isolator.mounts]]``); empty for the one-mount
             shorthand. With mounts, ``stiffness`` is their sum and ``damping`` their sum
             (or ``damping_ratio`` their stiffness-weighted mean): the heave equivalent.
+        actuator: The active isolator's actuator and sensors (``[isolator.actuator]``,
+            :class:`platvib.model.actuator.Actuator`), or None.
     """
 
     unsprung_mass: float
@@ -167,6 +170,7 @@ class Isolator:
     tyre_stiffness: float | None = None
     tyre_damping: float = 0.0
     mounts: tuple[Mount, ...] = ()
+    actuator: Actuator | None = None
 
     def __post_init__(self) -> None:
         _validate_obj(self, "isolator")

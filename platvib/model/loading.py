@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from platvib.errors import ModelNotFoundError, SpecError
+from platvib.model.actuator import read_actuator
 from platvib.model.bodies import (
     MOTIONS,
     Isolator,
@@ -70,6 +71,7 @@ _ISOLATOR_KEYS = (
     "tyre_stiffness",
     "tyre_damping",
     "mounts",
+    "actuator",
 )
 _LINK_KEYS = (
     "name",
@@ -261,6 +263,7 @@ def _read_isolator(chk: Checker, raw: Any) -> Isolator:
             itab, "tyre_damping", "isolator", default=0.0, nonnegative=True, maximum=1e15
         ),
         mounts=mounts,
+        actuator=read_actuator(itab["actuator"], file=chk.file) if "actuator" in itab else None,
     )
 
 

@@ -96,3 +96,42 @@ def time_history(
     fig.tight_layout()
     save(fig, path)
     return fig
+
+
+def closed_loop_history(sim, path=None, *, title: str | None = None, window_s=None):
+    """A closed-loop time history: ground, tool, actuator force and stroke.
+
+    Args:
+        sim: :class:`platvib.apps.control.timedomain.ClosedLoopSimulation`.
+        path: PNG file to write, or None to return the figure open.
+        title: Figure title.
+        window_s: ``(t0, t1)`` to draw [s] (default the whole record).
+
+    Returns:
+        The matplotlib figure.
+    """
+    t = sim.time_s
+    sel = np.ones(t.size, bool) if window_s is None else (t >= window_s[0]) & (t <= window_s[1])
+    fig, axes = figure(3, 1, size=(9.0, 7.5), sharex=True)
+    ax = axes[:, 0]
+    ax[0].plot(t[sel], 1e3 * sim.ground_m[sel], color="0.5", lw=0.8, label="ground")
+    ax[0].plot(t[sel], 1e3 * sim.tool_m[sel], color="C1", lw=0.9, label="tool ee_z")
+    ax[0].set_ylabel("displacement [mm]")
+    ax[1].plot(t[sel], sim.force_n[sel], lw=0.8)
+    ax[1].set_ylabel("actuator force [N]")
+    ax[2].plot(t[sel], 1e3 * sim.stroke_m[sel], lw=0.8, color="C2")
+    ax[2].set_ylabel("stroke [mm]")
+    ax[2].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    ax[0].legend(loc="upper right")
+    f = sim.figures
+    ax[0].set_title(
+        title
+        or f"closed loop ({'linear' if sim.linear else 'nonlinear'}): tool RMS "
+        f"{1e3 * f.tool_rms_m:.3g} mm, force RMS {f.force_rms_n:.3g} N"
+        + (f", saturated {100 * sim.saturated_fraction:.2g} %" if sim.saturated_fraction else ""),
+        fontsize=10,
+    )
+    save(fig, path)
+    return fig

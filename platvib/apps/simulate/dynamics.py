@@ -259,12 +259,15 @@ class Simulator:
             v[self.prescribed] = self.input_shape * u[1]
         return q, v
 
-    def acceleration(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def acceleration(
+        self, z: np.ndarray, u: np.ndarray, force: np.ndarray | None = None
+    ) -> np.ndarray:
         """Free-DOF accelerations of the nonlinear dynamics [m/s^2, rad/s^2].
 
         Args:
             z: State ``(q_f - q0_f, q_f')``.
             u: Input ``(x, x', x'')`` [m, m/s, m/s^2].
+            force: Extra generalised force on the free DOFs [N, N m] (an actuator), or None.
         """
         pin = self._pin
         q, v = self._full(z, u)
@@ -278,6 +281,8 @@ class Simulator:
         )
         if self.springs is not None:
             rhs = rhs + self.springs.force(q, u[0])[self._fidx]
+        if force is not None:
+            rhs = rhs + force
         _, qdd, info = self._posv(mff, rhs, lower=0)  # Cholesky on the upper triangle
         if info != 0:
             raise UnstableError(

@@ -1,0 +1,215 @@
+"""Controller designs: ideal skyhook, clipped (semi-active) skyhook and LQG on the floor.
+
+- ``skyhook``: ``u_j = -(c_sky / m) v_j`` with ``v_j`` the platform's absolute vertical
+  velocity at mount j (an ideal, noise-free velocity signal; through the actuator's lag).
+- ``semi-active``: a variable damper ``c(t)`` in ``[c_min, c_max]`` across each mount that
+  can only dissipate: ``u_j = -c_j v_rel,j`` with ``c_j = clip(c_sky v_j / v_rel,j)`` when
+  ``v_j v_rel,j > 0`` and ``c_min`` otherwise (the clipped skyhook). It is not linear:
+  :class:`ClippedSkyhook` is evaluated in the time domain.
+- ``lqr``: LQG, the H2-optimal controller on the shaped plant
+  (:meth:`ActivePlant.shaped`): ``lqr`` on the cost
+  ``E[(tool / z_ref)^2 + R (u / f_ref)^2 + S sum_j (stroke_j / s_ref)^2]`` (tool displacement
+  or acceleration) and a Kalman filter (``lqe``) on the sensors with their noise, the
+  ground velocity as process noise. The references are the passive loop's RMS tool
+  figure, isolator force and stroke at the design configuration, so that the weights are
+  dimensionless (``R = 1``: one passive tool RMS is worth one passive isolator force RMS).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from platvib.apps.control.loop import Controller, close_loop, h2_rms, passive_controller
+from platvib.apps.control.plant import ActivePlant, ShapedPlant
+from platvib.errors import ArgumentError
+
+__all__ = [
+    "ClippedSkyhook",
+    "Weights",
+    "lqg",
+    "lqr_gain",
+    "passive_references",
+    "skyhook",
+]
+
+
+def skyhook(plant: ActivePlant, c_sky: float) -> Controller:
+    """Ideal skyhook ``u = -c_sky v_platform`` (total over the mounts, shared equally).
+
+    Args:
+        plant: The plant.
+        c_sky: Skyhook damping [N s/m], >= 0.
+    """
+    if not (np.isfinite(c_sky) and c_sky >= 0):
+        raise ArgumentError(f"must be >= 0 [N s/m], got {c_sky!r}", field="--skyhook-damping")
+    m = plant.m
+    names = tuple(f"platform_vel:{j}" for j in range(m))
+    return Controller(
+        "skyhook",
+        names,
+        np.zeros(m),
+        np.zeros((0, 0)),
+        np.zeros((0, m)),
+        np.zeros((m, 0)),
+        -(c_sky / m) * np.eye(m),
+        info={"skyhook_damping": float(c_sky)},
+    )
+
+
+@dataclass(frozen=True)
+class ClippedSkyhook:
+    """The semi-active clipped skyhook law (a variable damper across each mount).
+
+    Attributes:
+        c_sky: Skyhook damping it imitates [N s/m] (total).
+        c_min: Least damping of the variable damper [N s/m] (total).
+        c_max: Largest damping [N s/m] (total).
+    """
+
+    c_sky: float
+    c_min: float = 0.0
+    c_max: float = float("inf")
+
+    def __post_init__(self) -> None:
+        if not (self.c_sky >= 0 and 0 <= self.c_min <= self.c_max):
+            raise ArgumentError(
+                f"need c_sky >= 0 and 0 <= c_min <= c_max, got {self.c_sky}, {self.c_min}, "
+                f"{self.c_max}",
+                field="--skyhook-damping",
+            )
+
+    def force(self, v_abs: np.ndarray, v_rel: np.ndarray, mounts: int) -> np.ndarray:
+        """Damper force per mount [N] from absolute and relative velocities [m/s].
+
+        Dissipative by construction: the force always opposes the relative velocity.
+        """
+        with np.errstate(divide="ignore", invalid="ignore"):
+            wanted = np.where(v_rel != 0, self.c_sky * v_abs / v_rel, 0.0)
+        c = np.where(v_abs * v_rel > 0, np.clip(wanted, self.c_min, self.c_max), self.c_min)
+        return -(c / mounts) * v_rel
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Weights of the LQG cost (dimensionless, see the module docstring).
+
+    Attributes:
+        force: ``R`` on the command.
+        stroke: ``S`` on the isolator deflection.
+        objective: ``displacement`` or ``acceleration`` of the tool.
+    """
+
+    force: float = 1.0
+    stroke: float = 0.0
+    objective: str = "displacement"
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.force) and self.force > 0):
+            raise ArgumentError(f"must be > 0, got {self.force!r}", field="--weight")
+        if not (np.isfinite(self.stroke) and self.stroke >= 0):
+            raise ArgumentError(f"must be >= 0, got {self.stroke!r}", field="stroke")
+        if self.objective not in ("displacement", "acceleration"):
+            raise ArgumentError(
+                f"must be displacement or acceleration, got {self.objective!r}",
+                field="--objective",
+            )
+
+
+def passive_references(shaped: ShapedPlant) -> dict:
+    """RMS of the passive loop: tool displacement and acceleration, isolator force, stroke.
+
+    The isolator force is ``k_j d_j + c_j d_j'`` summed over the mounts' heave share.
+    """
+    core = shaped.core
+    loop = close_loop(shaped.A, shaped.B_u, shaped.B_w, _rows(shaped), passive_controller(core.m))
+    names = ["tool", "tool_acc", "stroke:0", "rel_vel:0"]
+    tool, acc, stroke, rel = h2_rms(loop, names, shaped.velocity_psd)
+    iso = core.lin.spec.isolator
+    i_s = core.lin.free_names.index("z_s")
+    c_iso = float(core.lin.C[i_s, i_s])
+    force = float(
+        np.hypot(iso.stiffness * stroke, c_iso * rel)
+    )  # in quadrature: d, d' uncorrelated
+    return {"tool": float(tool), "tool_acc": float(acc), "stroke": float(stroke), "force": force}
+
+
+def _rows(shaped: ShapedPlant):
+    """``names -> (C, D, E)`` of the shaped plant (no direct ground term: E = 0)."""
+
+    def rows(names):
+        c, d = shaped.signals(list(names))
+        return c, d, np.zeros((len(names), 1))
+
+    return rows
+
+
+def lqr_gain(a, b, q, r, n=None) -> np.ndarray:
+    """The LQR gain ``K`` of ``u = -K x`` minimising ``int x'Qx + u'Ru + 2x'Nu dt``.
+
+    Args:
+        a: State matrix.
+        b: Input matrix.
+        q: State weight (symmetric, >= 0).
+        r: Input weight (symmetric, > 0).
+        n: Cross weight (default 0).
+
+    Raises:
+        ArgumentError: the closed loop ``a - b K`` is not stable (no stabilising solution).
+    """
+    import control
+
+    n = np.zeros((a.shape[0], b.shape[1])) if n is None else n
+    k, _, _ = control.lqr(a, b, q, r, n)
+    k = np.asarray(k)
+    if not np.all(np.linalg.eigvals(a - b @ k).real < 0):
+        raise ArgumentError("the LQR solution does not stabilise the plant", field="--weight")
+    return k
+
+
+def lqg(shaped: ShapedPlant, weights: Weights = Weights(), references: dict | None = None):
+    """The LQG controller: LQR on the weighted H2 cost, Kalman filter on the sensors.
+
+    Args:
+        shaped: The plant on the floor (:meth:`ActivePlant.shaped`).
+        weights: Cost weights.
+        references: Scales of the cost (default :func:`passive_references` of ``shaped``).
+
+    Returns:
+        The controller (reads :meth:`ActivePlant.sensor_names`).
+    """
+    import control
+
+    core = shaped.core
+    ref = references or passive_references(shaped)
+    m = core.m
+    tool = "tool" if weights.objective == "displacement" else "tool_acc"
+    c_t, d_t = shaped.signals([tool])
+    scale = 1.0 / ref[tool if tool == "tool" else "tool_acc"]
+    cz, dz = [c_t * scale], [d_t * scale]
+    if weights.stroke > 0:
+        c_s, d_s = shaped.signals([f"stroke:{j}" for j in range(m)])
+        cz.append(c_s * np.sqrt(weights.stroke) / ref["stroke"])
+        dz.append(d_s * np.sqrt(weights.stroke) / ref["stroke"])
+    cz, dz = np.vstack(cz), np.vstack(dz)
+    r_u = dz.T @ dz + (weights.force / ref["force"] ** 2) * np.eye(m)
+    k_lqr = lqr_gain(shaped.A, shaped.B_u, cz.T @ cz, r_u, cz.T @ dz)
+    sensors = core.sensor_names()
+    noise = core.sensor_noise()
+    cy, dy = shaped.signals(sensors)
+    qn = np.array([[shaped.velocity_psd / 2.0]])
+    rn = np.diag(noise**2 / 2.0)
+    l_kf, _, _ = control.lqe(shaped.A, shaped.B_w, cy, qn, rn)
+    k_lqr, l_kf = np.asarray(k_lqr), np.asarray(l_kf)
+    a_c = shaped.A - shaped.B_u @ k_lqr - l_kf @ cy + l_kf @ dy @ k_lqr
+    return Controller(
+        "lqr",
+        sensors,
+        noise,
+        a_c,
+        l_kf,
+        -k_lqr,
+        np.zeros((m, len(sensors))),
+        info={"weight": weights.force, "stroke_weight": weights.stroke, "references": ref},
+    )

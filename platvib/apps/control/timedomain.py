@@ -1,0 +1,434 @@
+"""Proof in the time domain: the nonlinear simulator with the controller in the loop.
+
+The plant is :class:`platvib.apps.simulate.Simulator` (Pinocchio's rigid-body dynamics
+about the configuration) with the actuator force ``G f`` added to its generalised forces.
+The actuator's first-order lag is integrated exactly with the mechanics (one matrix
+exponential of ``[[A, B_f], [0, -omega_a]]``); the nonlinear remainder is carried by the
+exponential Adams-Bashforth scheme of the simulator (order 4). The controller runs at the
+actuator's ``sample_rate``: every sample it reads the sensors (their linear maps on the
+state, plus white noise of variance ``sigma^2 fs / 2`` for the one-sided density sigma),
+updates its state (the continuous design discretised by Tustin's rule), and holds its
+command (zero-order hold), clipped at ``force_limit``.
+
+The ground is a sample path of the floor the linear figures use: white ground velocity
+through the band filter ``W(s)/s`` (:func:`platvib.apps.control.plant.floor_filter`),
+discretised exactly (Van Loan) at four times the sample rate and interpolated by a C2
+spline, so that the time-domain RMS and the Lyapunov prediction describe one process.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from platvib.apps.control.designs import ClippedSkyhook
+from platvib.apps.control.evaluate import Figures
+from platvib.apps.control.loop import Controller
+from platvib.apps.control.plant import ShapedPlant, floor_filter
+from platvib.errors import ArgumentError, UnstableError
+
+__all__ = [
+    "ClosedLoopSimulation",
+    "floor_profile",
+    "sampled_figures",
+    "semi_active_figures",
+    "simulate_closed_loop",
+]
+
+#: Most samples of one closed-loop simulation (10 min at 1 kHz).
+MAX_SAMPLES = 600_000
+
+
+def floor_profile(shaped: ShapedPlant, duration_s: float, rate_hz: float, seed: int = 0):
+    """A sample path of the shaped floor as a :class:`platvib.apps.simulate.Profile`.
+
+    Args:
+        shaped: The plant on the floor (its band and velocity PSD).
+        duration_s: Length [s].
+        rate_hz: Sample rate of the path [Hz] (interpolated by a C2 spline between).
+        seed: Seed of the white noise.
+    """
+    from scipy.linalg import expm
+
+    from platvib.apps.simulate import Profile
+
+    ag, bg, eg = floor_filter(shaped.band_hz)
+    h = 1.0 / rate_hz
+    steps = int(math.ceil(duration_s * rate_hz)) + 4
+    k = ag.shape[0]
+    q = shaped.velocity_psd / 2.0  # two-sided intensity of the ground velocity
+    van = np.zeros((2 * k, 2 * k))  # Van Loan: [[-A, B q B'], [0, A']] h
+    van[:k, :k] = -ag
+    van[:k, k:] = q * bg @ bg.T
+    van[k:, k:] = ag.T
+    ex = expm(van * h)
+    phi = ex[k:, k:].T
+    qd = phi @ ex[:k, k:]
+    chol = np.linalg.cholesky(0.5 * (qd + qd.T) + 1e-300 * np.eye(k))
+    rng = np.random.default_rng(seed)
+    # start from the stationary distribution: no transient of the floor itself
+    from scipy.linalg import solve_continuous_lyapunov
+
+    p_stat = solve_continuous_lyapunov(ag, -q * bg @ bg.T)
+    g = np.linalg.cholesky(0.5 * (p_stat + p_stat.T)) @ rng.standard_normal(k)
+    x = np.empty(steps)
+    noise = rng.standard_normal((steps, k)) @ chol.T
+    for i in range(steps):
+        x[i] = eg[0] @ g
+        g = phi @ g + noise[i]
+    return Profile(np.arange(steps) * h, x)
+
+
+def _tustin(ctrl: Controller, h: float) -> tuple[np.ndarray, ...]:
+    """Tustin discretisation ``xc+ = Ad xc + Bd y``, ``u = Cd xc + Dd y``."""
+    k = ctrl.A.shape[0]
+    if k == 0:
+        return ctrl.A, ctrl.B, ctrl.C, ctrl.D
+    eye = np.eye(k)
+    inv = np.linalg.inv(eye - 0.5 * h * ctrl.A)
+    ad = inv @ (eye + 0.5 * h * ctrl.A)
+    bd = inv @ ctrl.B * h
+    cd = ctrl.C @ inv
+    dd = ctrl.D + 0.5 * h * ctrl.C @ inv @ ctrl.B
+    return ad, bd, cd, dd
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoopSimulation:
+    """A closed-loop time history and its RMS figures.
+
+    Attributes:
+        time_s: Sample times [s].
+        ground_m: Ground displacement [m].
+        tool_m: Tool ee_z displacement from equilibrium [m] (forward kinematics).
+        force_n: Actuator force per actuator [N], ``(samples, m)``.
+        stroke_m: Isolator deflection per mount [m].
+        command_n: Commanded force per actuator [N] (after the saturation).
+        saturated_fraction: Share of samples with a command at the force limit.
+        figures: RMS over the record after ``settle_s`` (the tool from its mean).
+        predicted: The Lyapunov prediction of the same figures (linear, continuous loop).
+        linear: True when the linear model was simulated.
+        settle_s: Discarded start [s].
+        warnings: Saturation and stroke messages.
+    """
+
+    time_s: np.ndarray
+    ground_m: np.ndarray
+    tool_m: np.ndarray
+    force_n: np.ndarray
+    stroke_m: np.ndarray
+    command_n: np.ndarray
+    saturated_fraction: float
+    figures: Figures
+    predicted: Figures | None
+    linear: bool
+    settle_s: float
+    warnings: tuple[str, ...] = field(default=())
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no arrays)."""
+        return {
+            "duration_s": float(self.time_s[-1]),
+            "samples": int(self.time_s.size),
+            "simulation": "linear" if self.linear else "nonlinear",
+            "settle_s": self.settle_s,
+            "figures": self.figures.to_dict(),
+            "predicted": self.predicted.to_dict() if self.predicted else None,
+            "saturated_fraction": self.saturated_fraction,
+            "warnings": list(self.warnings),
+        }
+
+
+class _Loop:
+    """The discretised plant + actuator of one simulation (see the module docstring)."""
+
+    def __init__(self, shaped: ShapedPlant, h: float, linear: bool):
+        from platvib.apps.simulate import Simulator
+        from platvib.apps.simulate.integrator import INPUT_NODES, phi_functions, weights
+
+        core = shaped.core
+        self.core, self.h, self.linear = core, h, linear
+        self.sim = Simulator(core.lin)
+        n, m = core.n, core.m
+        self.n, self.m = n, m
+        a = self.sim.A
+        minv_g = np.linalg.solve(core.lin.M, core.G)
+        self.lag = not core.actuator.ideal
+        size = 2 * n + (m if self.lag else 0)
+        big = np.zeros((size, size))
+        big[: 2 * n, : 2 * n] = a
+        b_cmd = np.zeros((size, m))
+        if self.lag:
+            wa = 2.0 * math.pi * core.actuator.bandwidth
+            big[n : 2 * n, 2 * n :] = minv_g
+            big[2 * n :, 2 * n :] = -wa * np.eye(m)
+            b_cmd[2 * n :] = wa * np.eye(m)
+        else:
+            b_cmd[n : 2 * n] = minv_g
+        b_g = np.zeros((size, 3))
+        b_g[: 2 * n] = self.sim.B
+        self.big, self.minv_g = big, minv_g
+        phis = phi_functions(big, h, 4)
+        self.phi0 = phis[0]
+        self.w_in = [w @ b_g for w in weights(phis, h, INPUT_NODES)]
+        self.gamma = h * phis[1] @ b_cmd
+        self.w_r = [w[:, n : 2 * n] for w in weights(phis, h, [0.0, -1.0, -2.0, -3.0])]
+        self.nodes = np.asarray(INPUT_NODES)
+
+    def remainder(self, y: np.ndarray, ug: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Nonlinear acceleration minus its linear part at ``(y, ground, force)``."""
+        n = self.n
+        z = y[: 2 * n]
+        nl = self.sim.acceleration(z, ug, self.core.G @ f)
+        return nl - self.sim.A[n:] @ z - self.sim.B[n:] @ ug - self.minv_g @ f
+
+
+def simulate_closed_loop(
+    shaped: ShapedPlant,
+    ctrl: Controller | ClippedSkyhook,
+    duration_s: float,
+    *,
+    seed: int = 0,
+    linear: bool = False,
+    settle_s: float | None = None,
+    predicted: Figures | None = None,
+) -> ClosedLoopSimulation:
+    """Simulate the closed loop on a sample path of the floor.
+
+    Args:
+        shaped: The plant on the floor (configuration, actuator, sensors, floor).
+        ctrl: A linear controller, or the semi-active :class:`ClippedSkyhook` law.
+        duration_s: Simulated time [s].
+        seed: Seed of the floor and the sensor noise.
+        linear: Simulate the linear model (no nonlinear remainder).
+        settle_s: Start discarded from the statistics [s] (default: 2 s or 20 % of the record).
+        predicted: The linear prediction to report beside (e.g. :func:`figures`).
+
+    Returns:
+        The time history, its RMS figures and warnings (saturation, stroke).
+    """
+    core = shaped.core
+    act = core.actuator
+    fs = act.sample_rate
+    h = 1.0 / fs
+    steps = int(round(duration_s * fs))
+    if not 1 <= steps <= MAX_SAMPLES:
+        raise ArgumentError(
+            f"need 1 to {MAX_SAMPLES} samples at {fs:g} Hz, got {steps}", field="--simulate"
+        )
+    settle = min(2.0, 0.2 * duration_s) if settle_s is None else float(settle_s)
+    loop = _Loop(shaped, h, linear)
+    profile = floor_profile(shaped, duration_s + h, 4.0 * fs, seed=seed)
+    hist = _run(loop, ctrl, profile, steps, np.random.default_rng(seed + 1))
+    return _result(loop, hist, settle, predicted)
+
+
+def _sensor_maps(core, ctrl):
+    """Rows of the controller's inputs on ``(z, f)``, on the command and on the ground."""
+    if isinstance(ctrl, ClippedSkyhook):
+        names = [f"platform_vel:{j}" for j in range(core.m)] + [
+            f"rel_vel:{j}" for j in range(core.m)
+        ]
+        noise = np.zeros(len(names))
+    else:
+        names, noise = list(ctrl.inputs), np.asarray(ctrl.noise)
+    if not names:
+        return np.zeros((0, core.states)), np.zeros((0, core.m)), np.zeros((0, 3)), noise
+    c, d, e = core.signals(names)
+    return c, d, e, noise
+
+
+def _run(loop: _Loop, ctrl, profile, steps: int, rng) -> dict:
+    """The sample loop; returns the recorded arrays."""
+    core, h, n, m = loop.core, loop.h, loop.n, loop.m
+    limit = core.actuator.force_limit
+    c_y, d_y, e_y, noise = _sensor_maps(core, ctrl)
+    sigma = noise * math.sqrt(core.actuator.sample_rate / 2.0)
+    semi = isinstance(ctrl, ClippedSkyhook)
+    ad, bd, cd, dd = (None,) * 4 if semi else _tustin(ctrl, h)
+    xc = np.zeros(0 if semi else ad.shape[0])
+    t_nodes = (np.arange(steps)[:, None] + loop.nodes[None, :]) * h
+    ug_nodes = profile(t_nodes)  # (steps, 4, 3)
+    ug = ug_nodes[:, 0]
+    forced = sum(ug_nodes[:, i] @ w.T for i, w in enumerate(loop.w_in))
+    # the measurement's ground term and noise, for every sample at once
+    meas_ext = ug @ e_y.T + rng.standard_normal((steps, sigma.size)) * sigma
+    y = np.zeros(loop.big.shape[0])
+    states = np.zeros((steps + 1, y.size))
+    command = np.zeros((steps + 1, m))
+    rhist = [np.zeros(n) for _ in range(4)]
+    saturated = 0
+    u_prev = np.zeros(m)
+    phi0, gamma, w_r = loop.phi0, loop.gamma, loop.w_r
+    for k in range(steps):
+        # the sensors see the force held since the last sample (ideal actuator: u_prev)
+        meas = c_y @ y + d_y @ u_prev + meas_ext[k]
+        if semi:
+            u = ctrl.force(meas[:m], meas[m:], m)
+        else:
+            u = cd @ xc + dd @ meas
+            xc = ad @ xc + bd @ meas
+        clipped = np.clip(u, -limit, limit)
+        saturated += bool(np.any(clipped != u))
+        f = y[2 * n :] if loop.lag else clipped
+        u_prev = clipped
+        command[k] = clipped
+        y_next = phi0 @ y + gamma @ clipped + forced[k]
+        if not loop.linear:
+            rhist = [loop.remainder(y, ug[k], f)] + rhist[:3]
+            y_next += w_r[0] @ rhist[0] + w_r[1] @ rhist[1] + w_r[2] @ rhist[2] + w_r[3] @ rhist[3]
+        y = y_next
+        states[k + 1] = y
+        if k % 2048 == 0 and not np.all(np.isfinite(y)):
+            raise UnstableError("the closed-loop simulation diverged", field="--simulate")
+    command[steps] = command[steps - 1]
+    ug_all = np.vstack([ug, profile(np.array([steps * h]))])
+    return {
+        "states": states,
+        "command": command,
+        "force": states[:, 2 * n :] if loop.lag else command,
+        "stroke": states[:, :n] @ core.mount_rows.T,
+        "tool": _tool(loop, states, ug_all),
+        "time": np.arange(steps + 1) * h,
+        "ground": ug_all[:, 0],
+        "saturated": saturated / steps,
+    }
+
+
+def _tool(loop: _Loop, states: np.ndarray, ug: np.ndarray) -> np.ndarray:
+    """Tool ee_z displacement: forward kinematics (nonlinear) or the linear output map."""
+    n = loop.n
+    if loop.linear:
+        rows, direct = loop.core.lin.output_map(["ee_z"])
+        return states[:, :n] @ rows[0] + direct[0] * ug[:, 0]
+    return np.array([loop.sim.tool_displacement(y[: 2 * n], g)[2] for y, g in zip(states, ug)])
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((x - x.mean(axis=0)) ** 2)))
+
+
+def _result(loop: _Loop, hist: dict, settle: float, predicted) -> ClosedLoopSimulation:
+    t = hist["time"]
+    keep = t >= settle
+    tool = hist["tool"][keep]
+    acc = np.gradient(np.gradient(hist["tool"], loop.h), loop.h)[keep]
+    figs = Figures(
+        _rms(tool),
+        _rms(acc),
+        max(_rms(hist["force"][keep, j]) for j in range(loop.m)),
+        max(_rms(hist["stroke"][keep, j]) for j in range(loop.m)),
+    )
+    warnings = []
+    act = loop.core.actuator
+    if hist["saturated"] > 0:
+        warnings.append(
+            f"the actuator saturated at {act.force_limit:g} N in {100 * hist['saturated']:.3g} % "
+            "of the samples: the linear prediction does not hold"
+        )
+    peak_stroke = float(np.abs(hist["stroke"]).max())
+    if peak_stroke > act.stroke_limit:
+        warnings.append(
+            f"the isolator deflection reached {peak_stroke:.4g} m, beyond the stroke limit "
+            f"{act.stroke_limit:g} m (end stops are not modelled)"
+        )
+    return ClosedLoopSimulation(
+        time_s=t,
+        ground_m=hist["ground"],
+        tool_m=hist["tool"],
+        force_n=hist["force"],
+        stroke_m=hist["stroke"],
+        command_n=hist["command"],
+        saturated_fraction=float(hist["saturated"]),
+        figures=figs,
+        predicted=predicted,
+        linear=loop.linear,
+        settle_s=settle,
+        warnings=tuple(warnings),
+    )
+
+
+def _van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(e^{Ah}, int_0^h e^{As} BQB' e^{A's} ds)``: exact discretisation of white noise."""
+    from scipy.linalg import expm
+
+    k = a.shape[0]
+    van = np.zeros((2 * k, 2 * k))
+    van[:k, :k] = -a
+    van[:k, k:] = bqb
+    van[k:, k:] = a.T
+    ex = expm(van * h)
+    phi = ex[k:, k:].T
+    return phi, phi @ ex[:k, k:]
+
+
+def sampled_figures(shaped: ShapedPlant, ctrl: Controller) -> Figures | None:
+    """The linear prediction of the sampled-data loop that :func:`simulate_closed_loop` runs.
+
+    The plant discretised exactly (zero-order hold of the command, the white ground
+    velocity by Van Loan), the controller by Tustin's rule at the sample rate, the sensors
+    read with the command of the previous sample and discrete noise of variance
+    ``sigma^2 fs / 2``: the state ``S = (Z, xc, u_prev)`` obeys ``S+ = F S + G (w, v)``, and
+    the RMS at the samples comes from the discrete Lyapunov equation. No saturation.
+
+    Returns:
+        The figures, or None when the sampled loop is unstable.
+    """
+    from scipy.linalg import expm, solve_discrete_lyapunov
+
+    core = shaped.core
+    fs = core.actuator.sample_rate
+    h = 1.0 / fs
+    nz, m = shaped.A.shape[0], core.m
+    qw = shaped.velocity_psd / 2.0
+    phi, qd = _van_loan(shaped.A, qw * shaped.B_w @ shaped.B_w.T, h)
+    aug = np.zeros((nz + m, nz + m))  # ZOH of the command: [[A, B_u], [0, 0]]
+    aug[:nz, :nz] = shaped.A
+    aug[:nz, nz:] = shaped.B_u
+    gam = expm(aug * h)[:nz, nz:]
+    ad, bd, cd, dd = _tustin(ctrl, h)
+    k = ad.shape[0]
+    p = len(ctrl.inputs)
+    cy, dy = shaped.signals(list(ctrl.inputs)) if p else (np.zeros((0, nz)), np.zeros((0, m)))
+    # u = ku S + dd v with S = (Z, xc, u_prev)
+    ku = np.hstack([dd @ cy, cd, dd @ dy])
+    ns = nz + k + m
+    f = np.zeros((ns, ns))
+    f[:nz, :nz] = phi
+    f[:nz] += gam @ ku
+    f[nz : nz + k] = bd @ np.hstack([cy, np.zeros((p, k)), dy])
+    f[nz : nz + k, nz : nz + k] += ad
+    f[nz + k :] = ku
+    if not np.all(np.abs(np.linalg.eigvals(f)) < 1.0):
+        return None
+    v = np.diag(np.asarray(ctrl.noise, dtype=float) ** 2 * fs / 2.0)
+    g_v = np.vstack([gam @ dd, bd, dd])
+    q = np.zeros((ns, ns))
+    q[:nz, :nz] = qd
+    q += g_v @ v @ g_v.T
+    cov = solve_discrete_lyapunov(f, 0.5 * (q + q.T))
+
+    def rms(name: str) -> float:
+        c, d = shaped.signals([name])
+        row = np.hstack([c[0], np.zeros(k + m)]) + d[0] @ ku
+        extra = d[0] @ dd @ v @ dd.T @ d[0] if p else 0.0
+        return float(np.sqrt(max(row @ cov @ row + extra, 0.0)))
+
+    return Figures(
+        rms("tool"),
+        rms("tool_acc"),
+        max(rms(f"force:{j}") for j in range(m)),
+        max(rms(f"stroke:{j}") for j in range(m)),
+    )
+
+
+def semi_active_figures(shaped: ShapedPlant, law: ClippedSkyhook, duration_s: float = 30.0):
+    """RMS figures of the clipped skyhook, by a linear simulation on the floor (seeded).
+
+    The law is not linear: no Lyapunov figure exists. The relative statistical error of
+    an RMS over ``T`` seconds is about ``1 / sqrt(2 B T)`` (B the response's bandwidth).
+    """
+    sim = simulate_closed_loop(shaped, law, duration_s, linear=True, settle_s=1.0)
+    return sim.figures

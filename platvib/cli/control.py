@@ -1,0 +1,171 @@
+"""``platvib control``: active and semi-active isolation, designed on the model.
+
+An actuator in parallel with the isolator (one per mount; the model's optional
+``[isolator.actuator]`` table gives its force and stroke limits, bandwidth, sample rate
+and the sensor noise) is driven by --controller: ``passive`` (the best passive isolator
+under the model's sag limit, the baseline), ``skyhook`` (ideal skyhook on the platform's
+absolute velocity, --skyhook-damping N s/m), ``semi-active`` (clipped skyhook: a variable
+damper between --c-min and --c-max that only dissipates; evaluated by simulation) or
+``lqr`` (LQG: LQR on the tool's RMS on the floor plus --weight R times the RMS force, both
+relative to the passive isolator's, and a Kalman filter on the platform accelerometer,
+isolator deflection and joint encoders). --force-limit F tunes the skyhook damping or the
+weight so that the RMS force at the design configuration is F newtons.
+
+The design configuration is --config/--q; the controller is evaluated there and at
+--samples N - 1 random configurations (or --configs NAMES), fixed (--schedule none),
+gain-scheduled on a grid of the joints that matter (grid) or following the stiffness
+observer's estimate of the dominant frequency (observer). The floor is ISO 8608
+--iso-class at --speed, statistics over the 1-100 Hz band; every RMS is an H2 norm.
+--simulate SECONDS runs the nonlinear simulator with the controller in the loop at the
+design configuration and prints its RMS beside the linear predictions.
+"""
+
+from __future__ import annotations
+
+from platvib.cli.common import add_model_args, emit_json, info, load
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "control",
+        help="active isolation: skyhook, semi-active and LQG controllers over the workspace",
+        description=__doc__,
+    )
+    add_model_args(p)
+    c = p.add_argument_group("controller")
+    c.add_argument(
+        "--controller",
+        choices=("passive", "skyhook", "semi-active", "lqr"),
+        default="lqr",
+        help="default: lqr",
+    )
+    c.add_argument("--skyhook-damping", type=float, metavar="C", help="skyhook damping [N s/m]")
+    c.add_argument("--c-min", type=float, default=0.0, help="semi-active: least damping [N s/m]")
+    c.add_argument(
+        "--c-max", type=float, default=float("inf"), help="semi-active: largest damping [N s/m]"
+    )
+    c.add_argument("--weight", type=float, default=1.0, metavar="R", help="LQG force weight")
+    c.add_argument(
+        "--stroke-weight", type=float, default=0.0, metavar="S", help="LQG stroke weight"
+    )
+    c.add_argument(
+        "--objective",
+        choices=("displacement", "acceleration"),
+        default="displacement",
+        help="the tool figure the LQG minimises (default displacement)",
+    )
+    c.add_argument("--force-limit", type=float, metavar="F_RMS", help="tune to this RMS force [N]")
+    f = p.add_argument_group("floor")
+    f.add_argument("--iso-class", default="C", metavar="C", help="ISO 8608 class A-H (default C)")
+    f.add_argument("--speed", type=float, default=1.0, metavar="V", help="speed [m/s] (default 1)")
+    w = p.add_argument_group("workspace")
+    w.add_argument("--samples", type=int, metavar="N", help="N configurations (design + random)")
+    w.add_argument("--configs", metavar="NAME,...", help="named configurations")
+    w.add_argument("--seed", type=int, default=0, help="seed of --samples and --simulate")
+    w.add_argument("--schedule", choices=("none", "grid", "observer"), default="none")
+    p.add_argument("--simulate", type=float, metavar="SECONDS", help="closed-loop simulation")
+    p.add_argument("--plot", metavar="F.png", help="closed-loop transmissibility figure")
+    p.set_defaults(func=run)
+
+
+def _configurations(args, spec, q0):
+    from platvib.apps.isolation import sample_configurations
+    from platvib.errors import ArgumentError
+
+    if args.samples is not None and args.configs:
+        raise ArgumentError("give --samples or --configs, not both", field="--samples")
+    first = [("design", tuple(q0))]
+    if args.configs:
+        return first + [(n.strip(), spec.configuration(n.strip())) for n in args.configs.split(",")]
+    if args.samples is not None:
+        if args.samples < 1:
+            raise ArgumentError(f"need >= 1, got {args.samples}", field="--samples")
+        if args.samples == 1:
+            return first
+        return first + sample_configurations(spec, args.samples - 1, seed=args.seed)
+    return first
+
+
+def run(args) -> int:
+    from platvib.analysis.excitation import iso8608
+    from platvib.apps.control import ControlSettings, Weights, evaluate_workspace
+
+    spec, q0 = load(args)
+    settings = ControlSettings(
+        controller=args.controller,
+        psd=iso8608(args.iso_class, args.speed),
+        skyhook_damping=args.skyhook_damping,
+        weights=Weights(force=args.weight, stroke=args.stroke_weight, objective=args.objective),
+        force_rms=args.force_limit,
+        schedule=args.schedule,
+        semi_active_range=(args.c_min, args.c_max),
+    )
+    configs = _configurations(args, spec, q0)
+    result = evaluate_workspace(spec, settings, configs)
+    doc = result.to_dict()
+    sim = _simulate(args, spec, q0, settings) if args.simulate else None
+    if sim is not None:
+        doc["simulation"] = sim.to_dict()
+        doc["warnings"] += list(sim.warnings)
+    if args.plot:
+        from platvib.plot.control import control_transmissibility
+
+        control_transmissibility(result, args.plot)
+        info(args, f"wrote {args.plot}")
+    if args.json:
+        emit_json(doc)
+        return 0
+    _print_text(doc)
+    return 0
+
+
+def _simulate(args, spec, q0, settings):
+    from platvib.analysis.linear import linearize
+    from platvib.apps.control import ActivePlant, ClippedSkyhook, design_controller, figures
+    from platvib.apps.control.timedomain import sampled_figures, simulate_closed_loop
+
+    core = ActivePlant.from_linear(linearize(spec, q0), settings.actuator)
+    shaped = core.shaped(settings.psd, settings.band_hz)
+    ctrl = design_controller(core, shaped, settings)
+    if settings.controller == "semi-active":
+        law = ClippedSkyhook(ctrl.info["skyhook_damping"], *settings.semi_active_range)
+        return simulate_closed_loop(shaped, law, args.simulate, seed=args.seed)
+    predicted = sampled_figures(shaped, ctrl) or figures(shaped, ctrl)[1]
+    return simulate_closed_loop(shaped, ctrl, args.simulate, seed=args.seed, predicted=predicted)
+
+
+def _row(label: str, fig: dict | None) -> str:
+    if fig is None:
+        return f"{label:<24} {'unstable':>12}"
+    return (
+        f"{label:<24} {1e3 * fig['tool_rms_m']:12.4g} {fig['tool_acc_rms_m_s2']:12.4g} "
+        f"{fig['force_rms_n']:12.4g} {1e3 * fig['stroke_rms_m']:12.4g}"
+    )
+
+
+def _print_text(doc: dict) -> None:
+    print(
+        f"{doc['controller']} (schedule {doc['schedule']}) on {doc['floor']}, "
+        f"{doc['band_hz'][0]:g}-{doc['band_hz'][1]:g} Hz, over {doc['configurations']} "
+        f"configurations: {'stable everywhere' if doc['closed_loop_stable'] else 'UNSTABLE'}"
+    )
+    print(
+        f"{'worst case':<24} {'tool [mm]':>12} {'acc [m/s2]':>12} {'force [N]':>12} "
+        f"{'stroke [mm]':>12}"
+    )
+    print(_row(doc["controller"], doc["worst"]))
+    pd = doc["passive_design"]
+    print(
+        _row(f"passive k={pd['stiffness']:.3g} z={pd['damping_ratio']:.2f}", doc["passive_worst"])
+    )
+    if doc["worst"]:
+        gain = doc["passive_worst"]["tool_rms_m"] / doc["worst"]["tool_rms_m"]
+        print(f"worst-case tool RMS {gain:.3g} x lower than the best passive isolator's")
+    sim = doc.get("simulation")
+    if sim:
+        print(f"closed-loop {sim['simulation']} simulation over {sim['duration_s']:g} s:")
+        print(_row("  time domain", sim["figures"]))
+        if sim["predicted"]:
+            print(_row("  linear (sampled loop)", sim["predicted"]))
+    for w in doc["warnings"]:
+        print(f"warning: {w}")
