@@ -22,6 +22,7 @@ from platvib.model.checks import (
     check_inertia,
     check_joint_data,
 )
+from platvib.model.names import reserved_reason
 
 __all__ = [
     "MOTIONS",
@@ -226,6 +227,9 @@ def _validate_obj(obj: Any, kind: str) -> None:
             chk.value(obj.tyre_stiffness, "tyre_stiffness", positive=True, maximum=1e15)
         chk.value(obj.tyre_damping, "tyre_damping", nonnegative=True, maximum=1e15)
     elif kind == "model":
+        why = _bad_model_name(obj.name)
+        if why:
+            raise chk.fail("name", f"model name {str(obj.name)[:60]!r} {why}")
         chk.value(obj.gravity, "gravity", nonnegative=True, maximum=1e3)
         if not obj.links and obj.arm is None:
             raise chk.fail("links", "the arm needs at least one [[links]] row")
@@ -234,10 +238,9 @@ def _validate_obj(obj: Any, kind: str) -> None:
         if len(obj.links) > MAX_LINKS:
             raise chk.fail("links", f"{len(obj.links)} links exceed the cap of {MAX_LINKS}")
         seen: set[str] = set()
-        reserved = {"z_u", "z_s", "z_g", "ee_x", "ee_y", "ee_z"}
         for i, link in enumerate(obj.links):
-            if link.name in seen or link.name in reserved:
-                why = "is used twice" if link.name in seen else "is reserved"
+            why = "is used twice" if link.name in seen else reserved_reason(link.name)
+            if why:
                 raise chk.fail(f"links[{i}].name", f"joint name {link.name!r} {why}")
             seen.add(link.name)
         _check_rocking(chk, obj)
@@ -247,6 +250,24 @@ def _validate_obj(obj: Any, kind: str) -> None:
                     f"configurations.{cname}",
                     f"needs {len(obj.joints)} values (one per link), got {len(values)}",
                 )
+
+
+#: Characters a model name may not hold: it reaches file names (``/``, ``\\``), plot titles
+#: (``$`` starts matplotlib mathtext) and generated XML.
+_NAME_FORBIDDEN = set("/\\$")
+#: Longest model name [characters].
+MAX_NAME = 128
+
+
+def _bad_model_name(name: Any) -> str | None:
+    """Why a model name is unusable, or None."""
+    if not isinstance(name, str) or not name.strip():
+        return "must be non-empty text"
+    if len(name) > MAX_NAME:
+        return f"is {len(name)} characters long (at most {MAX_NAME})"
+    if not name.isprintable() or any(c in _NAME_FORBIDDEN for c in name):
+        return "may not hold control characters, '/', '\\' or '$' (it names files and plots)"
+    return None
 
 
 def _check_xyz(chk: Checker, xyz: Any, fieldname: str) -> None:
@@ -270,11 +291,11 @@ def _plane_rank(points: Sequence[Sequence[float]]) -> int:
 def _check_rocking(chk: Checker, spec: Any) -> None:
     """Heave-pitch-roll needs wheels (and mounts) that carry pitch and roll."""
     plat, iso = spec.platform, spec.isolator
-    reserved = {"pitch_s", "roll_s", "pitch_u", "roll_u"}
     where = "links" if spec.arm is None else "arm.joints"
     for i, joint in enumerate(spec.joints):
-        if joint.name in reserved:
-            raise chk.fail(f"{where}[{i}].name", f"joint name {joint.name!r} is reserved")
+        why = reserved_reason(joint.name)
+        if why:
+            raise chk.fail(f"{where}[{i}].name", f"joint name {joint.name!r} {why}")
     if not plat.rocking:
         return
     how = "points not all on one line, e.g. four corners"
