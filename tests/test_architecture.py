@@ -208,7 +208,6 @@ def test_every_module_imports() -> None:
 PENDING_ALL = {
     "platvib.analysis.batch",
     "platvib.apps.isolation",
-    "platvib.apps.simulate",
 }
 #: Modules and functions over the size limits, with their size when the limit came in
 #: (a ratchet as above: they may only shrink, and leave the list once within the limit).
@@ -226,11 +225,7 @@ PENDING_SIZE = {
     "platvib/apps/isolation.py:search": 90,
     "platvib/apps/isolation.py:design_isolator": 122,
     "platvib/apps/isolation.py:__init__": 167,
-    "platvib/apps/simulate.py": 1004,
-    "platvib/apps/simulate.py:sinestream": 137,
-    "platvib/apps/simulate.py:run": 89,
     "platvib/cli/estimate.py:run": 81,
-    "platvib/cli/verify.py:run": 94,
 }
 
 

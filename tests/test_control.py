@@ -306,3 +306,50 @@ def test_control_cli_refuses_a_model_without_isolator_in_one_line(capsys):
     assert main(["control", "--rigid"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "isolator" in err[0]
+
+
+def test_wheel_hop_invariant_point_holds_for_the_semi_active_damper(tyre_plant):
+    """The clipped skyhook is not linear: the first harmonic of a steady sine response."""
+    from platvib.apps.control import ClippedSkyhook
+    from platvib.apps.control.timedomain import simulate_closed_loop
+    from platvib.apps.simulate import Sine
+
+    lin = tyre_plant.lin
+    iso = lin.spec.isolator
+    m_sprung = lin.M_full[lin.dof_names.index("z_s"), lin.dof_names.index("z_s")]
+    f_hop = math.sqrt(iso.tyre_stiffness / iso.unsprung_mass) / (2 * math.pi)
+    shaped = tyre_plant.shaped(iso8608("C", 1.0))
+    law = ClippedSkyhook(6000.0, 200.0, 20000.0)
+    ground = Sine(1e-3, f_hop, ramp_s=0.2)
+    sim = simulate_closed_loop(shaped, law, 3.0, linear=True, ground=ground)
+    acc = sim.signal(tyre_plant, "sprung_com_acc")
+    t = sim.time_s
+    periods = int((t[-1] - 1.5) * f_hop)
+    keep = t >= t[-1] - periods / f_hop  # whole periods at the end
+    basis = np.exp(-2j * np.pi * f_hop * t[keep])
+    first = 2 * np.mean(acc[keep] * basis)
+    x1 = 2 * np.mean(sim.ground_state[keep, 0] * basis)
+    expected = iso.tyre_stiffness / m_sprung
+    # the actuator lag and the 1 kHz sampling do not matter: the invariant point holds for
+    # any force between the bodies; the DFT over whole periods of a sampled record: ~1e-4
+    assert abs(first / x1 - expected) / expected < 2e-3
+    # a semi-active force was applied
+    assert np.abs(sim.force_n).max() > 1.0
+
+
+def test_moving_arm_record_reduces_to_the_fixed_one_and_follows_the_schedule(design_point):
+    from platvib.apps.control.motion import simulate_moving_arm
+    from platvib.apps.control.timedomain import simulate_closed_loop
+
+    plant, shaped, ctrl = design_point
+    spec = plant.lin.spec
+    q0 = np.array(spec.configuration("default"))
+    still = simulate_moving_arm(spec, ControlSettings(), q0, q0, 2.0, knots=3, seed=4)
+    fixed = simulate_closed_loop(shaped, ctrl, 2.0, seed=4, linear=True)
+    assert np.allclose(still.simulation.tool_m, fixed.tool_m, rtol=0, atol=1e-12)
+    q1 = q0.copy()
+    q1[2] -= 1.0
+    moving = simulate_moving_arm(spec, ControlSettings(schedule="grid"), q0, q1, 2.0, knots=4)
+    assert np.ptp(moving.knot_q[:, 2]) > 0.5
+    assert np.all(np.isfinite(moving.simulation.tool_m))
+    assert len(set(np.round(moving.predicted_tool_rms_m, 9))) == 4  # a new plant per knot

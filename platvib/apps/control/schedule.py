@@ -152,8 +152,8 @@ class FrequencySchedule:
         cls,
         spec,
         q0: Sequence[float],
-        make: Callable[[Sequence[float]], Controller],
         joint: str,
+        make: Callable[[Sequence[float]], Controller],
         points: int = 9,
         observer_error: float = 0.0,
     ) -> FrequencySchedule:

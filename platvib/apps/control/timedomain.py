@@ -112,6 +112,8 @@ class ClosedLoopSimulation:
         linear: True when the linear model was simulated.
         settle_s: Discarded start [s].
         warnings: Saturation and stroke messages.
+        states: Core plant states ``(q, q', f)`` per sample.
+        ground_state: Ground ``(x, x', x'')`` per sample.
     """
 
     time_s: np.ndarray
@@ -126,6 +128,13 @@ class ClosedLoopSimulation:
     linear: bool
     settle_s: float
     warnings: tuple[str, ...] = field(default=())
+    states: np.ndarray | None = field(default=None, repr=False)
+    ground_state: np.ndarray | None = field(default=None, repr=False)
+
+    def signal(self, plant, name: str) -> np.ndarray:
+        """A plant signal (:meth:`ActivePlant.signal`) along the record, linear in the state."""
+        c, d, e = plant.signal(name)
+        return self.states @ c + self.command_n @ d + self.ground_state @ e
 
     def to_dict(self) -> dict:
         """JSON-ready summary (no arrays)."""
@@ -194,6 +203,7 @@ def simulate_closed_loop(
     linear: bool = False,
     settle_s: float | None = None,
     predicted: Figures | None = None,
+    ground=None,
 ) -> ClosedLoopSimulation:
     """Simulate the closed loop on a sample path of the floor.
 
@@ -205,6 +215,8 @@ def simulate_closed_loop(
         linear: Simulate the linear model (no nonlinear remainder).
         settle_s: Start discarded from the statistics [s] (default: 2 s or 20 % of the record).
         predicted: The linear prediction to report beside (e.g. :func:`figures`).
+        ground: A ground input ``t -> (x, x', x'')`` (e.g. :class:`platvib.apps.simulate.Sine`)
+            instead of a sample path of the floor.
 
     Returns:
         The time history, its RMS figures and warnings (saturation, stroke).
@@ -220,8 +232,11 @@ def simulate_closed_loop(
         )
     settle = min(2.0, 0.2 * duration_s) if settle_s is None else float(settle_s)
     loop = _Loop(shaped, h, linear)
-    profile = floor_profile(shaped, duration_s + h, 4.0 * fs, seed=seed)
-    hist = _run(loop, ctrl, profile, steps, np.random.default_rng(seed + 1))
+    profile = (
+        floor_profile(shaped, duration_s + h, 4.0 * fs, seed=seed) if ground is None else ground
+    )
+    segment = _Segment(loop, ctrl, 0, steps, profile, np.random.default_rng(seed + 1))
+    hist = _run([segment], profile, steps)
     return _result(loop, hist, settle, predicted)
 
 
@@ -240,57 +255,76 @@ def _sensor_maps(core, ctrl):
     return c, d, e, noise
 
 
-def _run(loop: _Loop, ctrl, profile, steps: int, rng) -> dict:
-    """The sample loop; returns the recorded arrays."""
-    core, h, n, m = loop.core, loop.h, loop.n, loop.m
+class _Segment:
+    """The discretised plant and controller over a run of samples (one arm configuration)."""
+
+    def __init__(self, loop: _Loop, ctrl, first: int, last: int, profile, rng):
+        core, h = loop.core, loop.h
+        self.loop, self.ctrl, self.first, self.last = loop, ctrl, first, last
+        self.c_y, self.d_y, e_y, noise = _sensor_maps(core, ctrl)
+        sigma = noise * math.sqrt(core.actuator.sample_rate / 2.0)
+        self.semi = isinstance(ctrl, ClippedSkyhook)
+        self.tustin = None if self.semi else _tustin(ctrl, h)
+        t_nodes = (np.arange(first, last)[:, None] + loop.nodes[None, :]) * h
+        ug_nodes = profile(t_nodes)  # (samples, 4, 3)
+        self.ug = ug_nodes[:, 0]
+        self.forced = sum(ug_nodes[:, i] @ w.T for i, w in enumerate(loop.w_in))
+        # the measurement's ground term and noise, for every sample at once
+        self.meas_ext = self.ug @ e_y.T + rng.standard_normal((last - first, sigma.size)) * sigma
+
+
+def _run(segments: list[_Segment], profile, steps: int) -> dict:
+    """The sample loop over consecutive segments; returns the recorded arrays."""
+    loop0 = segments[0].loop
+    core, h, n, m = loop0.core, loop0.h, loop0.n, loop0.m
     limit = core.actuator.force_limit
-    c_y, d_y, e_y, noise = _sensor_maps(core, ctrl)
-    sigma = noise * math.sqrt(core.actuator.sample_rate / 2.0)
-    semi = isinstance(ctrl, ClippedSkyhook)
-    ad, bd, cd, dd = (None,) * 4 if semi else _tustin(ctrl, h)
-    xc = np.zeros(0 if semi else ad.shape[0])
-    t_nodes = (np.arange(steps)[:, None] + loop.nodes[None, :]) * h
-    ug_nodes = profile(t_nodes)  # (steps, 4, 3)
-    ug = ug_nodes[:, 0]
-    forced = sum(ug_nodes[:, i] @ w.T for i, w in enumerate(loop.w_in))
-    # the measurement's ground term and noise, for every sample at once
-    meas_ext = ug @ e_y.T + rng.standard_normal((steps, sigma.size)) * sigma
-    y = np.zeros(loop.big.shape[0])
+    y = np.zeros(loop0.big.shape[0])
+    xc = np.zeros(0 if segments[0].semi else segments[0].tustin[0].shape[0])
     states = np.zeros((steps + 1, y.size))
     command = np.zeros((steps + 1, m))
     rhist = [np.zeros(n) for _ in range(4)]
     saturated = 0
     u_prev = np.zeros(m)
-    phi0, gamma, w_r = loop.phi0, loop.gamma, loop.w_r
-    for k in range(steps):
-        # the sensors see the force held since the last sample (ideal actuator: u_prev)
-        meas = c_y @ y + d_y @ u_prev + meas_ext[k]
-        if semi:
-            u = ctrl.force(meas[:m], meas[m:], m)
-        else:
-            u = cd @ xc + dd @ meas
-            xc = ad @ xc + bd @ meas
-        clipped = np.clip(u, -limit, limit)
-        saturated += bool(np.any(clipped != u))
-        f = y[2 * n :] if loop.lag else clipped
-        u_prev = clipped
-        command[k] = clipped
-        y_next = phi0 @ y + gamma @ clipped + forced[k]
-        if not loop.linear:
-            rhist = [loop.remainder(y, ug[k], f)] + rhist[:3]
-            y_next += w_r[0] @ rhist[0] + w_r[1] @ rhist[1] + w_r[2] @ rhist[2] + w_r[3] @ rhist[3]
-        y = y_next
-        states[k + 1] = y
-        if k % 2048 == 0 and not np.all(np.isfinite(y)):
-            raise UnstableError("the closed-loop simulation diverged", field="--simulate")
+    for seg in segments:
+        loop = seg.loop
+        phi0, gamma, w_r = loop.phi0, loop.gamma, loop.w_r
+        c_y, d_y = seg.c_y, seg.d_y
+        ad, bd, cd, dd = seg.tustin or (None,) * 4
+        for i, k in enumerate(range(seg.first, seg.last)):
+            # the sensors see the force held since the last sample (ideal actuator: u_prev)
+            meas = c_y @ y + d_y @ u_prev + seg.meas_ext[i]
+            if seg.semi:
+                u = seg.ctrl.force(meas[:m], meas[m:], m)
+            else:
+                u = cd @ xc + dd @ meas
+                xc = ad @ xc + bd @ meas
+            clipped = np.clip(u, -limit, limit)
+            saturated += bool(np.any(clipped != u))
+            f = y[2 * n :] if loop.lag else clipped
+            u_prev = clipped
+            command[k] = clipped
+            y_next = phi0 @ y + gamma @ clipped + seg.forced[i]
+            if not loop.linear:
+                rhist = [loop.remainder(y, seg.ug[i], f)] + rhist[:3]
+                y_next += sum(w @ r for w, r in zip(w_r, rhist))
+            y = y_next
+            states[k + 1] = y
+            if k % 2048 == 0 and not np.all(np.isfinite(y)):
+                raise UnstableError("the closed-loop simulation diverged", field="--simulate")
     command[steps] = command[steps - 1]
-    ug_all = np.vstack([ug, profile(np.array([steps * h]))])
+    ug_all = np.vstack([seg.ug for seg in segments] + [profile(np.array([steps * h]))])
+    tool = np.concatenate(
+        [_tool(seg.loop, states[seg.first : seg.last], ug_all[seg.first : seg.last])
+         for seg in segments]
+        + [_tool(segments[-1].loop, states[steps:], ug_all[steps:])]
+    )  # fmt: skip
     return {
         "states": states,
+        "ground_all": ug_all,
         "command": command,
-        "force": states[:, 2 * n :] if loop.lag else command,
+        "force": states[:, 2 * n :] if loop0.lag else command,
         "stroke": states[:, :n] @ core.mount_rows.T,
-        "tool": _tool(loop, states, ug_all),
+        "tool": tool,
         "time": np.arange(steps + 1) * h,
         "ground": ug_all[:, 0],
         "saturated": saturated / steps,
@@ -347,6 +381,8 @@ def _result(loop: _Loop, hist: dict, settle: float, predicted) -> ClosedLoopSimu
         linear=loop.linear,
         settle_s=settle,
         warnings=tuple(warnings),
+        states=hist["states"],
+        ground_state=hist["ground_all"],
     )
 
 

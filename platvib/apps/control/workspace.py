@@ -300,7 +300,7 @@ def _controllers(spec, configs, settings, core0, shaped0):
         sched = GridSchedule.design(spec, q0, make, joints, settings.grid_points)
         return (lambda i, lin: sched.controller_at(lin.q)), info
     sched = FrequencySchedule.design(
-        spec, q0, make, joints[0], observer_error=settings.observer_error
+        spec, q0, joints[0], make, observer_error=settings.observer_error
     )
     info["observer_error"] = settings.observer_error
     return (lambda i, lin: sched.controller_at(sched.estimate(lin))), info

@@ -215,7 +215,7 @@ def sinestream(
 ) -> SinestreamResult:
     """Estimate the frequency response by simulated sine responses, one frequency at a time.
 
-    (Over 80 lines only by its documented argument list: the work is in the helpers.)
+    Long because of its documented argument list: the work is in the helpers.
 
     Args:
         lin: The linear model at the configuration (the nonlinear model is built around it).
