@@ -22,7 +22,7 @@ design configuration and prints its RMS beside the linear predictions.
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_model_args, emit_json, info, load, warn
 
 
 def register(sub) -> None:
@@ -112,6 +112,8 @@ def run(args) -> int:
 
         control_transmissibility(result, args.plot)
         info(args, f"wrote {args.plot}")
+    for text in doc["warnings"]:
+        warn(args, text)
     if args.json:
         emit_json(doc)
         return 0
@@ -167,5 +169,3 @@ def _print_text(doc: dict) -> None:
         print(_row("  time domain", sim["figures"]))
         if sim["predicted"]:
             print(_row("  linear (sampled loop)", sim["predicted"]))
-    for w in doc["warnings"]:
-        print(f"warning: {w}")
