@@ -84,6 +84,11 @@ class ClippedSkyhook:
         """Damper force per mount [N] from absolute and relative velocities [m/s].
 
         Dissipative by construction: the force always opposes the relative velocity.
+
+        Args:
+            v_abs: Absolute vertical velocity of the platform at each mount [m/s].
+            v_rel: Deflection rate of each mount [m/s].
+            mounts: Number of mounts (the damping is shared equally).
         """
         with np.errstate(divide="ignore", invalid="ignore"):
             wanted = np.where(v_rel != 0, self.c_sky * v_abs / v_rel, 0.0)
@@ -121,6 +126,9 @@ def passive_references(shaped: ShapedPlant) -> dict:
     """RMS of the passive loop: tool displacement and acceleration, isolator force, stroke.
 
     The isolator force is ``k_j d_j + c_j d_j'`` summed over the mounts' heave share.
+
+    Args:
+        shaped: The plant on the floor (:meth:`ActivePlant.shaped`).
     """
     core = shaped.core
     loop = close_loop(shaped.A, shaped.B_u, shaped.B_w, _rows(shaped), passive_controller(core.m))

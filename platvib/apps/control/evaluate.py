@@ -66,17 +66,31 @@ def _signal_rows(plant):
 
 
 def shaped_loop(shaped: ShapedPlant, ctrl: Controller) -> ClosedLoop:
-    """The closed loop on the white ground velocity."""
+    """The closed loop on the white ground velocity.
+
+    Args:
+        shaped: The plant on the floor (:meth:`ActivePlant.shaped`).
+        ctrl: The controller.
+    """
     return close_loop(shaped.A, shaped.B_u, shaped.B_w, _signal_rows(shaped), ctrl)
 
 
 def core_loop(plant: ActivePlant, ctrl: Controller) -> ClosedLoop:
-    """The closed loop on the ground ``(x, x', x'')`` (for frequency responses)."""
+    """The closed loop on the ground ``(x, x', x'')`` (for frequency responses).
+
+    Args:
+        plant: The plant (:class:`~platvib.apps.control.plant.ActivePlant`).
+        ctrl: The controller.
+    """
     return close_loop(plant.A, plant.B_u, plant.B_xi, _signal_rows(plant), ctrl)
 
 
 def figures(shaped: ShapedPlant, ctrl: Controller) -> tuple[bool, Figures | None]:
     """Stability and RMS figures of a controller on a shaped plant.
+
+    Args:
+        shaped: The plant on the floor (:meth:`ActivePlant.shaped`).
+        ctrl: The controller.
 
     Returns:
         ``(stable, figures)``; figures is None when the loop is unstable.
@@ -114,5 +128,11 @@ def frequency_response(loop: ClosedLoop, names, frequency_hz) -> np.ndarray:
 
 
 def transmissibility(plant: ActivePlant, ctrl: Controller, frequency_hz) -> np.ndarray:
-    """``ee_z / ground`` of the closed loop [m/m], complex, per frequency."""
+    """``ee_z / ground`` of the closed loop [m/m], complex, per frequency.
+
+    Args:
+        plant: The plant (:class:`~platvib.apps.control.plant.ActivePlant`).
+        ctrl: The controller.
+        frequency_hz: Frequencies [Hz].
+    """
     return frequency_response(core_loop(plant, ctrl), ["tool"], frequency_hz)[0]

@@ -74,7 +74,12 @@ class Controller:
         return self.C.shape[0]
 
     def blended(self, other: Controller, weight: float) -> Controller:
-        """Matrices interpolated ``(1 - weight) self + weight other`` (same structure)."""
+        """Matrices interpolated ``(1 - weight) self + weight other`` (same structure).
+
+        Args:
+            other: A controller of the same structure.
+            weight: Share of ``other``, 0-1.
+        """
         if self.inputs != other.inputs or self.A.shape != other.A.shape:
             raise ArgumentError("controllers of different structure", field="controller")
         mix = {
@@ -85,7 +90,11 @@ class Controller:
 
 
 def passive_controller(m: int) -> Controller:
-    """No command: the isolator alone."""
+    """No command: the isolator alone.
+
+    Args:
+        m: Number of actuators.
+    """
     return Controller(
         "passive", (), np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((m, 0)),
         np.zeros((m, 0)),
@@ -116,7 +125,12 @@ class ClosedLoop:
 
 
 def is_stable(loop: ClosedLoop, margin: float = 1e-9) -> bool:
-    """True when every closed-loop pole has ``Re < -margin`` [1/s]."""
+    """True when every closed-loop pole has ``Re < -margin`` [1/s].
+
+    Args:
+        loop: The closed loop.
+        margin: Least decay rate counted as stable [1/s].
+    """
     return bool(np.all(loop.poles().real < -margin))
 
 

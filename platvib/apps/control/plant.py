@@ -265,7 +265,11 @@ class ActivePlant:
         raise ArgumentError(f"unknown signal {name!r}", field="signal")
 
     def signals(self, names) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Several signals stacked: ``(C, D_u, E_xi)``."""
+        """Several signals stacked: ``(C, D_u, E_xi)``.
+
+        Args:
+            names: Signal names.
+        """
         parts = [self.signal(nm) for nm in names]
         return tuple(np.array([p[i] for p in parts]).reshape(len(parts), -1) for i in range(3))
 
@@ -289,7 +293,12 @@ class ActivePlant:
         return np.array(out, dtype=float)
 
     def shaped(self, psd, band_hz=DEFAULT_BAND_HZ) -> ShapedPlant:
-        """This plant driven by the white ground velocity of an ISO 8608 floor (band W)."""
+        """This plant driven by the white ground velocity of an ISO 8608 floor (band W).
+
+        Args:
+            psd: The floor (an ISO 8608 class at a speed).
+            band_hz: ``(f_lo, f_hi)`` of the band filter [Hz].
+        """
         ag, bg, eg = floor_filter(band_hz)
         ns, k = self.states, 4
         a = np.zeros((ns + k, ns + k))
@@ -324,7 +333,11 @@ class ShapedPlant:
     band_hz: tuple[float, float]
 
     def signals(self, names) -> tuple[np.ndarray, np.ndarray]:
-        """Signals as ``(C on Z, D on u)``."""
+        """Signals as ``(C on Z, D on u)``.
+
+        Args:
+            names: Signal names.
+        """
         c, d, e = self.core.signals(names)
         return np.hstack([c, e @ self.E]), d
 

@@ -35,7 +35,12 @@ __all__ = [
 
 
 def mix(controllers: Sequence[Controller], weights: Sequence[float]) -> Controller:
-    """The weighted sum of controllers of one structure (weights sum to 1)."""
+    """The weighted sum of controllers of one structure (weights sum to 1).
+
+    Args:
+        controllers: The controllers, one structure.
+        weights: Their weights (summing to 1).
+    """
     first = controllers[0]
     mats = {}
     for key in ("A", "B", "C", "D"):
@@ -44,7 +49,11 @@ def mix(controllers: Sequence[Controller], weights: Sequence[float]) -> Controll
 
 
 def dominant_frequency(lin: LinearModel) -> float:
-    """The first arm mode [Hz]: the lowest natural frequency dominated by an arm joint."""
+    """The first arm mode [Hz]: the lowest natural frequency dominated by an arm joint.
+
+    Args:
+        lin: The linear model at the configuration.
+    """
     from platvib.analysis.modes import dominant_dofs, modes
 
     res = modes(lin)
@@ -60,6 +69,12 @@ def joints_that_matter(spec, q0: Sequence[float], count: int = 2, points: int = 
 
     Each joint is swept over ``points`` values of its range, the others at ``q0``; the
     joints are ranked by the spread of ``ln f`` of :func:`dominant_frequency`.
+
+    Args:
+        spec: The model (with an isolator).
+        q0: The other joints' values [rad or m].
+        count: How many joints to return.
+        points: Values per joint over its range.
     """
     spread = []
     for i, name in enumerate(spec.joint_names):
@@ -118,7 +133,11 @@ class GridSchedule:
         return cls(tuple(joints), nodes, ctrls)
 
     def controller_at(self, q: dict) -> Controller:
-        """The interpolated controller at the configuration ``q`` (joint name -> value)."""
+        """The interpolated controller at the configuration ``q`` (joint name -> value).
+
+        Args:
+            q: Arm joint values by joint name [rad or m].
+        """
         brackets = [_bracket(nd, q[j]) for j, nd in zip(self.joints, self.nodes)]
         ctrls, weights = [], []
         for corner in np.ndindex(*(2,) * len(self.joints)):
@@ -174,10 +193,18 @@ class FrequencySchedule:
         return cls(freqs, tuple(designs[f] for f in freqs), float(observer_error))
 
     def estimate(self, lin: LinearModel) -> float:
-        """The observer's estimate of the dominant frequency at a configuration [Hz]."""
+        """The observer's estimate of the dominant frequency at a configuration [Hz].
+
+        Args:
+            lin: The linear model at the configuration.
+        """
         return dominant_frequency(lin) * (1.0 + self.observer_error)
 
     def controller_at(self, frequency_hz: float) -> Controller:
-        """The controller interpolated at an (estimated) dominant frequency [Hz]."""
+        """The controller interpolated at an (estimated) dominant frequency [Hz].
+
+        Args:
+            frequency_hz: The (estimated) dominant frequency [Hz].
+        """
         i, t = _bracket(self.frequency_hz, frequency_hz)
         return mix([self.controllers[i], self.controllers[i + 1]], [1.0 - t, t])

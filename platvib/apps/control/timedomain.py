@@ -132,7 +132,12 @@ class ClosedLoopSimulation:
     ground_state: np.ndarray | None = field(default=None, repr=False)
 
     def signal(self, plant, name: str) -> np.ndarray:
-        """A plant signal (:meth:`ActivePlant.signal`) along the record, linear in the state."""
+        """A plant signal (:meth:`ActivePlant.signal`) along the record, linear in the state.
+
+        Args:
+            plant: The plant (:class:`~platvib.apps.control.plant.ActivePlant`).
+            name: Name of the value (for messages) or of the signal.
+        """
         c, d, e = plant.signal(name)
         return self.states @ c + self.command_n @ d + self.ground_state @ e
 
@@ -409,6 +414,10 @@ def sampled_figures(shaped: ShapedPlant, ctrl: Controller) -> Figures | None:
     ``sigma^2 fs / 2``: the state ``S = (Z, xc, u_prev)`` obeys ``S+ = F S + G (w, v)``, and
     the RMS at the samples comes from the discrete Lyapunov equation. No saturation.
 
+    Args:
+        shaped: The plant on the floor (:meth:`ActivePlant.shaped`).
+        ctrl: The controller.
+
     Returns:
         The figures, or None when the sampled loop is unstable.
     """
@@ -465,6 +474,11 @@ def semi_active_figures(shaped: ShapedPlant, law: ClippedSkyhook, duration_s: fl
 
     The law is not linear: no Lyapunov figure exists. The relative statistical error of
     an RMS over ``T`` seconds is about ``1 / sqrt(2 B T)`` (B the response's bandwidth).
+
+    Args:
+        shaped: The plant on the floor (:meth:`ActivePlant.shaped`).
+        law: The clipped skyhook law.
+        duration_s: Length of the simulated record [s].
     """
     sim = simulate_closed_loop(shaped, law, duration_s, linear=True, settle_s=1.0)
     return sim.figures

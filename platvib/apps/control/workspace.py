@@ -174,6 +174,11 @@ def design_controller(core: ActivePlant, shaped, settings: ControlSettings) -> C
 def best_passive(spec, configs, settings: ControlSettings):
     """The best passive isolator under the model's sag limit (the isolator optimiser).
 
+    Args:
+        spec: The model (with an isolator).
+        configs: ``(name, q)`` configurations.
+        settings: What to design and on which floor (:class:`ControlSettings`).
+
     Returns:
         ``(spec with that isolator, its design)``.
     """
@@ -468,7 +473,14 @@ class ParetoFront:
 def pareto(
     spec, q=None, settings: ControlSettings = ControlSettings(), weights=None
 ) -> ParetoFront:
-    """The LQG Pareto front (tool RMS vs RMS force) over the force weight at ``q``."""
+    """The LQG Pareto front (tool RMS vs RMS force) over the force weight at ``q``.
+
+    Args:
+        spec: The model (with an isolator).
+        q: The configuration (default: the model's default).
+        settings: What to design and on which floor (:class:`ControlSettings`).
+        weights: Force weights R (default 16 values 1e-3-1e2).
+    """
     from platvib.apps.control.designs import passive_references
 
     r = np.geomspace(1e-3, 1e2, 16) if weights is None else np.sort(np.asarray(weights, float))

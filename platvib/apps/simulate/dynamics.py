@@ -295,6 +295,9 @@ class Simulator:
 
         ``T(q, q') + V_gravity(q) - V_gravity(q0) + dq^T K_s dq / 2 - tau0^T dq``: conserved
         by the undamped, unforced dynamics (the preload is a constant force).
+
+        Args:
+            z: State ``(q_f - q0_f, q_f')`` (input at rest).
         """
         pin = self._pin
         n = self.n
@@ -307,7 +310,12 @@ class Simulator:
         return kinetic + grav + 0.5 * dq @ self.K_spring @ dq - self.tau0 @ dq
 
     def tool_displacement(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Tool-point displacement from equilibrium in the ground frame [m]."""
+        """Tool-point displacement from equilibrium in the ground frame [m].
+
+        Args:
+            z: State ``(q_f - q0_f, q_f')``.
+            u: Input ``(x, x', x'')`` [m, m/s, m/s^2].
+        """
         pin = self._pin
         q, _ = self._full(z, u)
         pin.framesForwardKinematics(self.model, self.data, q)
@@ -447,5 +455,12 @@ class Simulator:
     def free_vibration(
         self, z0: np.ndarray, duration_s: float, step_s: float, *, order: int = 4
     ) -> Simulation:
-        """Free vibration (no input) from the initial state ``z0``."""
+        """Free vibration (no input) from the initial state ``z0``.
+
+        Args:
+            z0: Initial state ``(q_f - q0_f, q_f')``.
+            duration_s: Simulated time [s].
+            step_s: Fixed step [s].
+            order: Order of the exponential Adams-Bashforth scheme (1-4).
+        """
         return self.run(None, duration_s, step_s, outputs=(), order=order, z0=z0)

@@ -91,7 +91,11 @@ class Chirp:
         check_finite("amplitude_m", self.amplitude_m)
 
     def frequency_at(self, t: np.ndarray) -> np.ndarray:
-        """Instantaneous frequency [Hz]."""
+        """Instantaneous frequency [Hz].
+
+        Args:
+            t: Times [s].
+        """
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration_s)
         return self.f0_hz + (self.f1_hz - self.f0_hz) * t / self.duration_s
 
@@ -160,10 +164,22 @@ class Profile:
 
 
 def check_positive(name: str, value: float) -> None:
+    """Raise ArgumentError unless ``value`` is a finite number > 0 (``name``: the field).
+
+    Args:
+        name: Name of the value (for messages) or of the signal.
+        value: The value to check.
+    """
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ArgumentError(f"must be a finite number > 0, got {value!r}", field=name)
 
 
 def check_finite(name: str, value: float) -> None:
+    """Raise ArgumentError unless ``value`` is a finite number (``name``: the field).
+
+    Args:
+        name: Name of the value (for messages) or of the signal.
+        value: The value to check.
+    """
     if not (isinstance(value, (int, float)) and math.isfinite(value)):
         raise ArgumentError(f"must be a finite number, got {value!r}", field=name)

@@ -26,6 +26,11 @@ def phi_functions(a: np.ndarray, h: float, order: int) -> list[np.ndarray]:
     """``[phi_0(hA), ..., phi_order(hA)]`` by one matrix exponential of an augmented matrix.
 
     ``phi_0(Z) = e^Z``, ``phi_k(Z) = int_0^1 e^((1-s) Z) s^(k-1) / (k-1)! ds``.
+
+    Args:
+        a: State matrix.
+        h: Step [s].
+        order: Highest phi function wanted.
     """
     from scipy.linalg import expm
 
@@ -40,7 +45,13 @@ def phi_functions(a: np.ndarray, h: float, order: int) -> list[np.ndarray]:
 
 def weights(phis: list[np.ndarray], h: float, nodes: Sequence[float]) -> list[np.ndarray]:
     """Weights ``W_i`` with ``int_0^h e^(A(h-s)) p(s) ds = sum_i W_i p(nodes_i h)`` for the
-    polynomial p through the nodes (in units of h): ``sum_j Vinv[j, i] h j! phi_{j+1}``."""
+    polynomial p through the nodes (in units of h): ``sum_j Vinv[j, i] h j! phi_{j+1}``.
+
+    Args:
+        phis: ``[phi_0(hA), ...]`` of :func:`phi_functions`.
+        h: Step [s].
+        nodes: Interpolation nodes in units of the step.
+    """
     nodes = np.asarray(nodes, dtype=float)
     vinv = np.linalg.inv(np.vander(nodes, increasing=True))
     ints = [h * math.factorial(j) * phis[j + 1] for j in range(nodes.size)]
@@ -62,6 +73,10 @@ def bytes_per_step(n: int, outputs: int) -> int:
     Per step: the input on the fine grid (3 sub-steps, with the excitation's temporaries),
     the forced term and the state (``2n`` each, with a temporary), the outputs and the
     tool displacement. Measured peak (tracemalloc): 432 B for n = 7, estimate 656 B.
+
+    Args:
+        n: Free DOFs.
+        outputs: Recorded outputs.
     """
     return 8 * (4 * 2 * n + 24 + outputs)
 

@@ -108,6 +108,10 @@ class SinestreamResult:
 def settling_time(sim: Simulator, tolerance: float) -> float:
     """Time for the slowest mode to decay to ``tolerance`` of its amplitude [s].
 
+    Args:
+        sim: The simulator.
+        tolerance: Decay to reach, a fraction of the initial amplitude.
+
     Raises:
         UnstableError: a mode does not decay (undamped or unstable): no steady state.
     """
@@ -335,6 +339,19 @@ def solve_ivp_sinestream(
 
     Same ramp, settling and DFT as :func:`sinestream`; for the benchmark and as a
     cross-library check. Returns the first-harmonic response, shape ``(outputs, freqs)``.
+
+    Args:
+        lin: The linear model at the configuration.
+        frequency_hz: Frequencies [Hz].
+        outputs: Output names.
+        amplitude_m: Input displacement amplitude [m].
+        ramp_periods: Periods of the smooth amplitude ramp.
+        estimation_periods: Whole periods of the DFT.
+        settle_tolerance: Decay of the slowest mode required before estimating.
+        samples_per_period: Output samples per period of the DFT.
+        method: solve_ivp method (RK45, Radau, BDF, LSODA ...).
+        rtol: Relative tolerance of solve_ivp.
+        atol: Absolute tolerance of solve_ivp.
     """
     from scipy.integrate import solve_ivp
 
