@@ -215,14 +215,10 @@ MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
 PENDING_SIZE = {
     "platvib/analysis/batch.py:_soa": 93,
-    "platvib/apps/estimation.py": 1749,
-    "platvib/apps/estimation.py:estimate": 118,
-    "platvib/apps/estimation.py:joint_estimate": 113,
     "platvib/apps/isolation.py": 1555,
     "platvib/apps/isolation.py:search": 90,
     "platvib/apps/isolation.py:design_isolator": 122,
     "platvib/apps/isolation.py:__init__": 167,
-    "platvib/cli/estimate.py:run": 81,
 }
 
 
