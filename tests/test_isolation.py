@@ -174,13 +174,15 @@ def test_peak_optimum_within_one_percent_of_brute_force(paper):
     brute = brute_force(paper, CONFIGS, "peak", ks, cs, bounds)
     assert design.value <= brute * 1.01
     assert design.value >= brute * 0.99  # a fine grid: a much lower value would be a bug
-    # the reported value is that of the model with the recommended isolator
+    # the reported value is the true peak of the model with the recommended isolator (a
+    # fresh linearisation, sampled 200 times finer than the search grid)
     assert design.verification() < 1e-9
+    dense = np.geomspace(1.0, 100.0, 40001)
     worst = max(
-        frf(linearize(design.spec, paper.configuration(n)), "ee_z", FREQ).magnitude().max()
+        frf(linearize(design.spec, paper.configuration(n)), "ee_z", dense).magnitude().max()
         for n in CONFIGS
     )
-    assert worst == pytest.approx(design.value, rel=1e-9)
+    assert worst == pytest.approx(design.value, rel=1e-6)
     assert design.static_sag_m <= bounds.max_sag * (1 + 1e-12)
     assert bounds.zeta_min <= design.damping_ratio <= bounds.zeta_max
     assert design.after.peak_transmissibility == pytest.approx(design.value, rel=1e-12)

@@ -1,13 +1,17 @@
 """``platvib isolate``: choose the isolator stiffness and damping.
 
-Minimises the worst case over arm configurations of the peak tool transmissibility
-``|ee_z / ground|`` over --fmin/--fmax (``--objective peak``) or of the RMS tool
+Minimises the worst case over arm configurations of the true peak tool transmissibility
+``|ee_z / ground|`` over --fmin/--fmax (``--objective peak``; the grid's largest samples
+refined with the model; a maximum at the band edge is flagged), of the RMS tool
 displacement on a rough floor (``--objective rms``: ISO 8608 --iso-class at --speed,
-or --psd FILE), over the isolator stiffness and damping ratio, with the static sag
+or --psd FILE), of the RMS tool acceleration (``acc``) or of the ISO 2631-1
+W_k-weighted RMS tool acceleration (``wk``), over the isolator stiffness and damping ratio,
+with the static sag
 ``m g / k`` of the sprung weight at most --max-sag, the damping ratio within
 [--zeta-min, --zeta-max] and the stiffness within [--k-min, --k-max]. With --tyre the
-unsprung mass stands on that tyre (given, not searched). Prints a before/after table
-and writes a Bode overlay and a trade-off plot to --out.
+unsprung mass stands on that tyre (given, not searched). Prints a before/after table of
+every metric (whatever the objective), the active bounds, and a warning naming every metric
+the design makes worse by more than 20 %; writes a Bode overlay and a trade-off plot to --out.
 
 Rocking platforms (motion = "heave-pitch-roll"): --mounts scaled (default) scales every
 mount together, keeping the model's stiffness ratios; --mounts symmetric gives every
@@ -41,9 +45,11 @@ def register(sub) -> None:
     o = p.add_argument_group("objective")
     o.add_argument(
         "--objective",
-        choices=("peak", "rms", "rms3d"),
+        choices=("peak", "rms", "acc", "wk", "rms3d"),
         default="peak",
-        help="default: peak; rms3d: 3-D tool RMS on a travelling profile (rocking platforms)",
+        help="peak (default): true peak |ee_z/ground| over the band; rms: RMS tool "
+        "displacement; acc: RMS tool acceleration; wk: ISO 2631-1 W_k-weighted RMS tool "
+        "acceleration; rms3d: 3-D tool RMS on a travelling profile (rocking platforms)",
     )
     o.add_argument(
         "--track-coherence",
@@ -92,6 +98,9 @@ def register(sub) -> None:
         "--out", default="platvib-out", metavar="DIR", help="directory of the PNGs (platvib-out/)"
     )
     p.add_argument("--no-plots", action="store_true", help="write no PNG")
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress lines on stderr (shown on a terminal)"
+    )
     p.set_defaults(func=run)
 
 
@@ -114,100 +123,50 @@ def _configurations(args, spec, q_arm):
     return [(args.config or ("q" if args.q else "default"), tuple(q_arm))]
 
 
-def _each(report, key: str, n: int):
-    """A per-mount value of the 'current' column: the mean (the model's mounts may differ)."""
-    value = getattr(report, key)
-    return None if value is None else value / n
+_STAGES = {
+    "linearise": "configurations linearised",
+    "search": "evaluations",
+    "report": "reports",
+    "tradeoff": "trade-off stiffnesses",
+}
 
 
-def _fmt(value, spec: str = ".4g") -> str:
-    return "-" if value is None else format(value, spec)
+class _Progress:
+    """Progress lines on stderr for a run longer than a couple of seconds: the stage and its
+    count, at most one line every :attr:`every` seconds (none before :attr:`after`)."""
 
+    after = 2.0
+    every = 3.0
 
-def format_table(design) -> str:
-    """The before/after table."""
-    p = design.problem
-    b, a = design.before, design.after
-    rows = [
-        ("stiffness [N/m]", b.stiffness, a.stiffness),
-        ("damping [N s/m]", b.damping, a.damping),
-        ("damping ratio", b.damping_ratio, a.damping_ratio),
-        ("isolator frequency [Hz]", b.isolator_frequency_hz, a.isolator_frequency_hz),
-        ("first arm frequency [Hz]", b.first_arm_frequency_hz, a.first_arm_frequency_hz),
-        (f"peak |{p.output}/ground| [m/m]", b.peak_transmissibility, a.peak_transmissibility),
-        ("  at [Hz]", b.peak_frequency_hz, a.peak_frequency_hz),
-        (f"RMS {p.output} displacement [m]", b.rms_displacement_m, a.rms_displacement_m),
-        (f"RMS {p.output} acceleration [m/s^2]", b.rms_acceleration_m_s2, a.rms_acceleration_m_s2),
-        ("static sag m g/k [m]", b.static_sag_m, a.static_sag_m),
-    ]
-    if p.rocking:  # the paper's figures are those of the in-phase ground
-        rows = [
-            (label.replace(f"RMS {p.output}", f"RMS {p.output} in-phase"), b_, a_)
-            for label, b_, a_ in rows
-        ]
-        rows[-1] = ("static sag m g/sum k [m]", b.static_sag_m, a.static_sag_m)
-    if p.rocking and p.mount_mode == "symmetric":
-        n = p.mount_count
-        each = [
-            ("per mount (mean) stiffness [N/m]", _each(b, "stiffness", n), a.stiffness / n),
-            ("per mount (mean) damping [N s/m]", _each(b, "damping", n), a.damping / n),
-        ]
-        rows[2:2] = each
-    if p.has_tool3d:
-        rows += [
-            ("RMS ee_x travelling [m]", b.rms_ee_x_m, a.rms_ee_x_m),
-            ("RMS ee_y travelling [m]", b.rms_ee_y_m, a.rms_ee_y_m),
-            ("RMS ee_z travelling [m]", b.rms_ee_z_m, a.rms_ee_z_m),
-            ("3-D RMS tool travelling [m]", b.rms_3d_m, a.rms_3d_m),
-        ]
-    import numpy as np
+    def __init__(self, enabled: bool, stream=None):
+        import sys
+        import time
 
-    width = max([32] + [len(label) for label, _, _ in rows])
-    f = p.frequency_hz
-    grid = (
-        "log" if f.size > 2 and np.allclose(np.diff(np.log(f)), np.log(f[1] / f[0])) else "linear"
-    )
-    lines = [
-        f"isolator design for {p.spec.name}: objective {design.objective}, worst case over "
-        f"{p.n_configurations} configuration(s), input {p.input_name}",
-        f"peak over {f[0]:g}-{f[-1]:g} Hz ({f.size} {grid} points); floor {p.psd.label}, RMS over "
-        f"{p.band_hz[0]:g}-{p.band_hz[1]:g} Hz ({p.rms_frequency_hz.size} log points, Simpson; "
-        f"half-grid change {p.rms_convergence(a.stiffness, a.damping):.1e})",
-        f"sprung mass {p.sprung_mass:.6g} kg; feasible k {design.stiffness_range[0]:.6g}-"
-        f"{design.stiffness_range[1]:.6g} N/m; {design.evaluations} evaluations",
-        f"{'':{width}} {b.label:>14} {a.label:>14}",
-    ]
-    if p.rocking:
-        spread = (
-            "one stiffness and one damping each"
-            if p.mount_mode == "symmetric"
-            else "all scaled together, the model's ratios kept"
-        )
-        lines.insert(3, f"mounts: {p.mount_count}, {spread}; totals below unless 'per mount'")
-    if p.has_tool3d:
-        lines.insert(
-            4,
-            f"travelling profile at {p.speed:g} m/s, track coherence {p.track_coherence:g}; "
-            f"3-D RMS at the worst configuration "
-            f"(half-grid change {p.tool3d_convergence(a.stiffness, a.damping):.1e})",
-        )
-    for label, before, after in rows:
-        lines.append(f"{label:{width}} {_fmt(before):>14} {_fmt(after):>14}")
-    lines.append(
-        f"objective value {design.value:.6g} "
-        f"(worst at configuration {design.worst_configuration!r})"
-    )
-    active = ", ".join(design.active_constraints) if design.active_constraints else "none"
-    lines.append(f"active constraints: {active}")
-    return "\n".join(lines)
+        self.enabled = enabled
+        self.stream = stream if stream is not None else sys.stderr
+        self._clock = time.perf_counter
+        self.start = self._clock()
+        self._last = self.start
+
+    def __call__(self, stage: str, done: int, total) -> None:
+        now = self._clock()
+        if not self.enabled or now - self.start < self.after or now - self._last < self.every:
+            return
+        self._last = now
+        count = f"{done}/{total}" if total else f"{done}"
+        what = _STAGES.get(stage, stage)
+        self.stream.write(f"isolate: {count} {what} ({now - self.start:.0f} s)\n")
+        self.stream.flush()
 
 
 def run(args) -> int:
+    import sys
+
     import numpy as np
 
     from platvib.analysis.excitation import ground_psd
     from platvib.analysis.frf import frequency_grid
-    from platvib.apps.isolation import SearchBounds, design_isolator
+    from platvib.apps.isolation import SearchBounds, design_isolator, format_table
 
     spec, q_arm = load(args)
     psd = ground_psd(args.iso_class, args.speed, csv_path=args.psd)
@@ -234,6 +193,7 @@ def run(args) -> int:
         mounts=args.mounts,
         speed=args.speed,
         track_coherence=args.track_coherence,
+        progress=_Progress(sys.stderr.isatty() and not (args.quiet or args.json)),
     )
     files = []
     if not args.no_plots:
@@ -244,12 +204,14 @@ def run(args) -> int:
         files = [out / "isolate_bode.png", out / "isolate_tradeoff.png"]
         isolation_bode(design, path=files[0])
         isolation_tradeoff(design, path=files[1])
+    for text in design.warnings:
+        sys.stderr.write(f"warning: {text}\n")
     if args.json:
         doc = design.to_dict()
         doc["files"] = [str(f) for f in files]
         emit_json(doc)
     else:
-        print(format_table(design))
+        print(format_table(design, warnings=False))  # the warnings went to stderr
     for f in files:
         info(args, f"wrote {f}")
     return 0

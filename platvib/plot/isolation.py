@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from platvib.apps.isolation import METRICS
 from platvib.plot._base import figure, save
+
+__all__ = ["isolation_bode", "isolation_tradeoff", "mark_peak"]
 
 
 def isolation_bode(design, *, path=None, title: str | None = None):
@@ -45,6 +48,7 @@ def isolation_bode(design, *, path=None, title: str | None = None):
     for resp, label, color, style in curves:
         ax_mag.semilogx(resp.frequency_hz, resp.magnitude_db(0), style, color=color, label=label)
         ax_ph.semilogx(resp.frequency_hz, resp.phase_deg(0), style, color=color, label=label)
+        mark_peak(ax_mag, resp, color)
     ax_mag.axhline(0.0, color="k", lw=0.6, alpha=0.5)
     ax_mag.set_ylabel(f"|{p.output} / ground| [dB re 1 m/m]")
     ax_ph.set_ylabel("phase [deg]")
@@ -58,6 +62,24 @@ def isolation_bode(design, *, path=None, title: str | None = None):
     )
     save(fig, path)
     return fig
+
+
+def mark_peak(ax, resp, color) -> None:
+    """Mark the maximum of a drawn curve: its true peak (the curve's grid holds the peak
+    frequency), or the band edge it rises to ("rising at 100 Hz").
+
+    Args:
+        ax: The magnitude axes (dB).
+        resp: The drawn response.
+        color: Its colour.
+    """
+    mag = resp.magnitude(0)
+    i = int(np.argmax(mag))
+    f = float(resp.frequency_hz[i])
+    edge = i in (0, mag.size - 1)
+    text = f"rising at {f:.4g} Hz (band edge)" if edge else f"peak {mag[i]:.3g} at {f:.3g} Hz"
+    ax.plot([f], [20.0 * np.log10(mag[i])], "<" if edge else "v", color=color, ms=7,
+            label=text)  # fmt: skip
 
 
 def isolation_tradeoff(design, *, path=None, title: str | None = None):
@@ -111,11 +133,7 @@ def isolation_tradeoff(design, *, path=None, title: str | None = None):
     )
     b = design.before
     if b.stiffness is not None:
-        now = {
-            "peak": b.peak_transmissibility,
-            "rms": b.rms_displacement_m,
-            "rms3d": b.rms_3d_m,
-        }[design.objective]
+        now = getattr(b, METRICS[design.objective])
         ax.loglog([1e3 * b.static_sag_m], [now], "s", ms=8, color="tab:blue", label="current")
     ax.set_xlabel(
         "static sag of the sprung body m g / sum k [mm]"
@@ -125,10 +143,14 @@ def isolation_tradeoff(design, *, path=None, title: str | None = None):
     if design.objective == "peak":
         p = design.problem
         band = f"{p.frequency_hz[0]:g}-{p.frequency_hz[-1]:g} Hz"
-        ax.set_ylabel(f"worst peak |{p.output} / ground| over {band} [m/m]")
+        ax.set_ylabel(f"worst true peak |{p.output} / ground| over {band} [m/m]")
     elif design.objective == "rms3d":
         p = design.problem
         ax.set_ylabel(f"worst 3-D RMS tool displacement [m] (travelling, {p.speed:g} m/s)")
+    elif design.objective == "acc":
+        ax.set_ylabel(f"worst RMS {design.problem.output} acceleration [m/s^2]")
+    elif design.objective == "wk":
+        ax.set_ylabel(f"worst W_k-weighted RMS {design.problem.output} acceleration [m/s^2]")
     else:
         ax.set_ylabel(f"worst RMS {design.problem.output} displacement [m]")
     ax.grid(True, which="both", alpha=0.3)
