@@ -1,11 +1,16 @@
 """Benchmark of the isolator search (issue 4): 100 configurations, peak objective, 200 frequencies.
 
-Target: the search finishes in under 10 s on one core. Printed beside it, measured in the
-same run, the obvious alternatives per candidate (k, c):
+Target: the search finishes in under 10 s on one core. The objective is the true peak over
+the band (the grid's largest samples refined by direct solves, ``truepeak``); the fast path's
+cost per candidate is printed with and without that refinement (grid maximum only, the
+objective before issue 12). Printed beside it, measured in the same run, the obvious
+alternatives per candidate (k, c), each with the same true peak (``frf.refine_peak``: the grid
+then a bounded Brent search):
 
-- re-linearise: ``linearize(spec.with_isolator(k, c), q)`` + ``frf`` at every configuration
-  (what a plain loop over candidates does);
-- linearise once, solve per candidate: the z_s entries of K and C replaced, then ``frf``.
+- re-linearise: ``linearize(spec.with_isolator(k, c), q)`` + ``refine_peak`` at every
+  configuration (what a plain loop over candidates does);
+- linearise once, solve per candidate: the z_s entries of K and C replaced, then
+  ``refine_peak``.
 
 The projected time of a search by each alternative is its cost per candidate times the
 number of objective evaluations the search made.
@@ -80,7 +85,7 @@ def main() -> None:
         bench_rms3d(args)
         return
 
-    from platvib.analysis.frf import frf
+    from platvib.analysis.frf import refine_peak
     from platvib.analysis.linear import linearize
     from platvib.apps.isolation import (
         IsolatorProblem,
@@ -103,7 +108,7 @@ def main() -> None:
     t1 = time.perf_counter()
     best, _ = search(problem, bounds)
     t2 = time.perf_counter()
-    evaluations = problem.evaluations
+    evaluations = best.evaluations
 
     t3 = time.perf_counter()
     design = design_isolator(spec, configs, frequency_hz=freq, bounds=bounds, tradeoff_points=25)
@@ -118,6 +123,10 @@ def main() -> None:
     for i in range(reps):
         problem.objective(1e5 + i, 0.3)
     fast_each = (time.perf_counter() - ta) / reps
+    ta = time.perf_counter()
+    for i in range(reps):
+        np.abs(problem.response(1e5 + i, 2000.0)).max()
+    grid_each = (time.perf_counter() - ta) / reps
 
     # alternative 1: re-linearise every configuration for each candidate
     trial = [(1.1e5, 3000.0), (2.0e5, 5000.0), (3.3e5, 2000.0)]
@@ -126,16 +135,17 @@ def main() -> None:
         worst = 0.0
         with_iso = spec.with_isolator(stiffness=k, damping=c)
         for _, q in configs:
-            worst = max(worst, frf(linearize(with_iso, q), "ee_z", freq).magnitude().max())
+            worst = max(worst, refine_peak(linearize(with_iso, q), "ee_z", freq)[0])
     relin_each = (time.perf_counter() - ta) / len(trial)
     # alternative 2: linearise once, full solve per candidate
     ta = time.perf_counter()
     for k, c in trial:
         worst = 0.0
         for i in range(problem.n_configurations):
-            worst = max(worst, frf(problem.linear_model(i, k, c), "ee_z", freq).magnitude().max())
+            worst = max(worst, refine_peak(problem.linear_model(i, k, c), "ee_z", freq)[0])
     solve_each = (time.perf_counter() - ta) / len(trial)
-    check = abs(worst - problem.objective(k, c / (2 * np.sqrt(k * problem.sprung_mass))))
+    fast = problem.objective(k, c / (2 * np.sqrt(k * problem.sprung_mass)))
+    check = abs(worst - fast) / worst
 
     search_time = t2 - t0
     relin_search = evaluations * relin_each
@@ -157,23 +167,28 @@ def main() -> None:
     print(
         f"  answer: k {best.stiffness:.6g} N/m, zeta {best.zeta:.4g}, worst peak {best.value:.6g} "
         f"({', '.join(design.active_constraints) or 'no'} active); "
-        f"re-linearised check {design.verification():.1e}; alternative-2 check {check:.1e}"
+        f"re-linearised check {design.verification():.1e}; true peak against refine_peak "
+        f"{check:.1e}"
     )
     print("per candidate (k, c), all configurations:")
     fast_label = (
         "fast (Woodbury rank-3 update)" if args.rocking else "fast (Sherman-Morrison update)"
     )
-    print(f"  {fast_label:40} {1e3 * fast_each:9.3f} ms")
+    print(f"  {fast_label + ', true peak':40} {1e3 * fast_each:9.3f} ms")
+    print(
+        f"  {'  of which the grid maximum only':40} {1e3 * grid_each:9.3f} ms  "
+        f"(refinement x{fast_each / grid_each:.1f})"
+    )
     for label, each in (
-        ("linearise once, solve per candidate", solve_each),
-        ("re-linearise per candidate", relin_each),
+        ("linearise once, solve + refine_peak", solve_each),
+        ("re-linearise + refine_peak", relin_each),
     ):
         print(f"  {label:40} {1e3 * each:9.3f} ms  ratio {each / fast_each:7.1f}x")
     print(f"projected search of {evaluations} evaluations:")
     print(f"  {'this search':40} {search_time:9.2f} s")
     for label, total in (
-        ("linearise once, solve per candidate", solve_search),
-        ("re-linearise per candidate", relin_search),
+        ("linearise once, solve + refine_peak", solve_search),
+        ("re-linearise + refine_peak", relin_search),
     ):
         print(f"  {label:40} {total:9.2f} s  ratio {total / search_time:6.1f}x")
 
@@ -210,7 +225,7 @@ def bench_rms3d(args) -> None:
     t1 = time.perf_counter()
     best, _ = search(problem, bounds)
     t2 = time.perf_counter()
-    evaluations = problem.evaluations
+    evaluations = best.evaluations
     t3 = time.perf_counter()
     design = design_isolator(spec, configs, bounds=bounds, tradeoff_points=0, **kw)
     t4 = time.perf_counter()

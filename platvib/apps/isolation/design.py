@@ -158,7 +158,7 @@ class IsolatorDesign:
         freq = dense_grid(band, peaks)
 
         def on_grid(k: float, c: float) -> FrequencyResponse:
-            h = p.evaluator.response_at(np.full(freq.size, i), freq, k, c)
+            h = p.evaluator.at_rows(np.full(freq.size, i), k, c)(freq)
             return FrequencyResponse(
                 frequency_hz=freq,
                 response=h[None, :],

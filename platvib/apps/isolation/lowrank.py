@@ -24,6 +24,7 @@ from platvib.apps.isolation.truepeak import PeakSet, refine_peaks
 
 __all__ = [
     "LowRankEvaluator",
+    "ModalResponses",
     "TrackEvaluator",
     "isolator_directions",
     "small_solve",
@@ -144,6 +145,88 @@ def _component_first(x: np.ndarray, axes) -> np.ndarray:
     return np.moveaxis(x, axes, tuple(range(len(axes)))).copy()
 
 
+class ModalResponses:
+    """The reference transfer functions of every configuration in pole-residue form.
+
+    With the first-order form ``A = V diag(lambda) V^-1`` of the reference model, the
+    receptance is ``(M s^2 + C s + K)^-1 = L diag(1 / (s - lambda)) R`` (``L`` the
+    displacement rows of ``V``, ``R = (V^-1)[:, n:] M^-1``), so the four reference quantities of
+    the low-rank update, ``y0``, ``G``, ``A`` and ``B``, cost a few products of length ``2 n`` at
+    any ``s``: the true-peak search evaluates candidates between grid points without a solve.
+    :meth:`check` compares them with the solved grid and marks a configuration whose
+    eigenvectors are too ill-conditioned for that (``good`` False: direct solves serve it).
+
+    Args:
+        linear: Reference linear models.
+        index: Free DOFs the isolator acts on.
+        maps: ``(E, e)`` output map of each model.
+    """
+
+    def __init__(self, linear, index, maps):
+        parts = [self._one(lin, index, m) for lin, m in zip(linear, maps)]
+        self.rank = len(index)
+        self.lam = np.array([p[0] for p in parts])  # (cfg, 2n)
+        # every coefficient of one configuration in one (2n, Q) block: y0 (3: s^0, s^1, s^2),
+        # A (3 r), G (r), B (r r); a candidate then costs one product per step
+        self.coef = np.array([np.concatenate([
+            p[1].T, p[2].reshape(-1, p[2].shape[-1]).T, p[3].T, p[4].reshape(-1, p[4].shape[-1]).T
+        ], axis=1) for p in parts])  # fmt: skip
+        self.direct = np.array([p[5] for p in parts])
+        self.good = np.ones(len(parts), dtype=bool)
+
+    @staticmethod
+    def _one(lin, index, output_map):
+        n = lin.n
+        m_inv = np.linalg.inv(lin.M)
+        a = np.block([[np.zeros((n, n)), np.eye(n)], [-m_inv @ lin.K, -m_inv @ lin.C]])
+        lam, vec = np.linalg.eig(a)
+        left = vec[:n]  # (n, 2n)
+        right = np.linalg.solve(vec, np.eye(2 * n))[:, n:] @ m_inv  # (2n, n)
+        row, direct = output_map[0][0], output_map[1][0]
+        out_l = row @ left  # (2n,)
+        rho = np.array([right @ lin.b_k, right @ lin.b_c, right @ lin.b_m])  # (3, 2n)
+        cy = out_l[None] * rho
+        ca = left[index][None] * rho[:, None, :]  # (3, r, 2n)
+        cg = out_l[None, :] * right[:, index].T  # (r, 2n)
+        cb = left[index][:, None, :] * right[:, index].T[None, :, :]  # (r, r, 2n)
+        return lam, cy, ca, cg, cb, direct
+
+    def check(self, omega: np.ndarray, y0: np.ndarray, rtol: float = 1e-8) -> None:
+        """Mark the configurations whose modal ``y0`` differs from the solved one.
+
+        Args:
+            omega: A grid [rad/s].
+            y0: The solved reference outputs on it, ``(cfg, F)``.
+            rtol: Largest relative difference accepted.
+        """
+        for i in range(self.lam.shape[0]):
+            got = self.at_rows(np.full(omega.size, i))(1j * omega)[0]
+            err = np.max(np.abs(got - y0[i]))
+            self.good[i] = bool(err <= rtol * np.max(np.abs(y0[i])))
+
+    def at_rows(self, rows: np.ndarray):
+        """A function of ``s`` (one per entry of ``rows``) -> ``(y0, G, A, B)``, shapes
+        ``(P,)``, ``(P, r)``, ``(P, r)``, ``(P, r, r)``.
+
+        Args:
+            rows: Configuration indices.
+        """
+        lam, coef, direct, r = self.lam[rows], self.coef[rows], self.direct[rows], self.rank
+
+        def fn(s: np.ndarray):
+            d = 1.0 / (s[:, None] - lam)  # (P, 2n)
+            v = (d[:, None, :] @ coef)[:, 0, :]
+            s2 = s * s
+            y0 = v[:, 0] + s * v[:, 1] + s2 * v[:, 2] + direct
+            a = v[:, 3 : 3 + r] + s[:, None] * v[:, 3 + r : 3 + 2 * r]
+            a += s2[:, None] * v[:, 3 + 2 * r : 3 + 3 * r]
+            g = v[:, 3 + 3 * r : 3 + 4 * r]
+            b = v[:, 3 + 4 * r :].reshape(-1, r, r)
+            return y0, g, a, b
+
+        return fn
+
+
 class LowRankEvaluator:
     """One output of every configuration for any isolator ``(k, c)``, by low-rank updates.
 
@@ -186,18 +269,10 @@ class LowRankEvaluator:
                     _component_first(a @ self.C_b.T, (2,)),
                     _component_first(self._g[g], (2,)),
                 )
-        # the direct systems of the peak refinement: K, C, M, input vectors, output rows
-        n = self.linear[0].n
-        self._kb_full = np.zeros((n, n))
-        self._cb_full = np.zeros((n, n))
-        ix = np.ix_(self.index, self.index)
-        self._kb_full[ix], self._cb_full[ix] = self.K_b, self.C_b
-        self._sys = {
-            name: np.array([getattr(lin, name) for lin in self.linear])
-            for name in ("K", "C", "M", "b_k", "b_c", "b_m")
-        }
-        self._rows = np.array([m[0][0] for m in maps])
-        self._direct = np.array([m[1][0] for m in maps])
+        self._maps = maps
+        self._modal = ModalResponses(self.linear, self.index, maps)
+        if "peak" in self.omega:  # the grid the peaks are refined from
+            self._modal.check(self.omega["peak"], self._y0["peak"])
 
     def response(self, stiffness: float, damping: float, grid: str) -> np.ndarray:
         """Complex output over ground at every configuration and frequency of a grid.
@@ -224,26 +299,49 @@ class LowRankEvaluator:
         z = small_solve(lhs, dk * kb_a + jwc * cb_a)
         return self._y0[grid] - np.sum(g * z, axis=0)
 
-    def response_at(
-        self, rows: np.ndarray, frequency_hz: np.ndarray, stiffness: float, damping: float
-    ) -> np.ndarray:
-        """The output of configurations ``rows`` at frequencies (pairwise) by direct solves.
+    def at_rows(self, rows: np.ndarray, stiffness: float, damping: float):
+        """A function of one frequency per entry of ``rows`` [Hz]: the output of those
+        configurations there for the isolator ``(k, c)``, from the reference poles (exact at
+        any frequency; the configurations whose modal form fails its check by direct solves).
 
         Args:
             rows: Configuration indices.
-            frequency_hz: One frequency per index [Hz].
             stiffness: Isolator stiffness [N/m].
             damping: Isolator damping [N s/m].
         """
-        s = self._sys
-        omega = 2.0 * np.pi * np.asarray(frequency_hz, dtype=float)
-        jw = 1j * omega[:, None]
-        k = s["K"][rows] + (stiffness - self.k_ref) * self._kb_full
-        c = s["C"][rows] + (damping - self.c_ref) * self._cb_full
-        dyn = k + jw[:, :, None] * c + (jw * jw)[:, :, None] * s["M"][rows]
-        rhs = s["b_k"][rows] + jw * s["b_c"][rows] + (jw * jw) * s["b_m"][rows]
-        x = np.linalg.solve(dyn, rhs[..., None])[..., 0]
-        return np.einsum("pn,pn->p", self._rows[rows], x) + self._direct[rows]
+        rows = np.asarray(rows, dtype=int)
+        dk, dc = stiffness - self.k_ref, damping - self.c_ref
+        modal = self._modal.at_rows(rows)
+        bad = ~self._modal.good[rows]
+
+        def fn(frequency_hz: np.ndarray) -> np.ndarray:
+            s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
+            y0, g, a, b = modal(s)
+            delta = dk * self.K_b + s[:, None, None] * (dc * self.C_b)  # (P, r, r)
+            if self.rank == 1:
+                kappa = delta[:, 0, 0]
+                y = y0 - g[:, 0] * (kappa * a[:, 0] / (1.0 + kappa * b[:, 0, 0]))
+            else:
+                lhs = np.eye(self.rank) + delta @ b
+                z = np.linalg.solve(lhs, (delta @ a[..., None]))[..., 0]
+                y = y0 - np.einsum("pr,pr->p", g, z)
+            if bad.any():
+                y[bad] = self._direct(rows[bad], frequency_hz[bad], stiffness, damping)
+            return y
+
+        return fn
+
+    def _direct(self, rows, frequency_hz, stiffness: float, damping: float) -> np.ndarray:
+        """The output by direct solves of the full model (the fallback of :meth:`at_rows`)."""
+        out = np.empty(len(rows), dtype=complex)
+        for j, (i, f) in enumerate(zip(rows, frequency_hz)):
+            lin = self.linear_model(int(i), stiffness, damping)
+            w = 2.0 * np.pi * float(f)
+            dyn = lin.K + 1j * w * lin.C - w * w * lin.M
+            x = np.linalg.solve(dyn, lin.b_k + 1j * w * lin.b_c - w * w * lin.b_m)
+            rows_, direct = self._maps[int(i)]
+            out[j] = rows_[0] @ x + direct[0]
+        return out
 
     def peaks(self, stiffness: float, damping: float, grid: str = "peak") -> PeakSet:
         """True peak ``|output / ground|`` per configuration (grid maximum refined).
@@ -255,9 +353,7 @@ class LowRankEvaluator:
         """
         mag = np.abs(self.response(stiffness, damping, grid))
         freq = self.omega[grid] / (2.0 * np.pi)
-        return refine_peaks(
-            lambda rows, f: self.response_at(rows, f, stiffness, damping), freq, mag
-        )
+        return refine_peaks(lambda rows: self.at_rows(rows, stiffness, damping), freq, mag)
 
     def linear_model(self, index: int, stiffness: float, damping: float):
         """The full linear model of configuration ``index`` with an isolator (no new

@@ -193,7 +193,7 @@ def model_peak(lin, output: str, frequency_hz: np.ndarray) -> PeakSet:
     from platvib.analysis.frf import frf
 
     mag = np.abs(frf(lin, output, frequency_hz).response)
-    return refine_peaks(lambda rows, f: frf(lin, output, f).response[0], frequency_hz, mag)
+    return refine_peaks(lambda rows: lambda f: frf(lin, output, f).response[0], frequency_hz, mag)
 
 
 def direct_figures(problem: IsolatorProblem, spec: ModelSpec) -> Figures:
