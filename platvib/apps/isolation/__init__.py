@@ -71,7 +71,6 @@ worsened metrics, the table), :mod:`.design` (:func:`design_isolator`), :mod:`.m
 from platvib.apps.isolation.design import IsolatorDesign, design_isolator
 from platvib.apps.isolation.inputs import (
     SearchBounds,
-    damping_ratio,
     prepare_spec,
     resolve_configurations,
     sample_configurations,
@@ -125,7 +124,6 @@ __all__ = [
     "TrackEvaluator",
     "Tradeoff",
     "active_constraints",
-    "damping_ratio",
     "design_isolator",
     "format_table",
     "mount_update",

@@ -35,6 +35,7 @@ from platvib.apps.isolation.report import (
 )
 from platvib.apps.isolation.search import active_constraints, search, tradeoff
 from platvib.errors import ArgumentError
+from platvib.model.damping import joint_damping
 from platvib.model.spec import ModelSpec
 
 __all__ = ["IsolatorDesign", "design_isolator"]
@@ -248,22 +249,20 @@ Progress = Callable[[str, int, "int | None"], None]
 
 def _reports(problem, work, had_isolator, best_k, best_c):
     """The recommended, current (or rigid-wheel) and rigid-wheel reports."""
-    from platvib.analysis.linear import damping_coefficient
-
     after = build_report(
         problem, "recommended", best_k, best_c, fast_figures(problem, best_k, best_c)
     )
     rigid = build_report(problem, "rigid wheels", None, None, direct_figures(problem, work.rigid()))
     current = work.isolator
     if had_isolator and problem.mount_mode == "symmetric":  # its mounts need not be symmetric
-        c_now = damping_coefficient(
+        c_now = joint_damping(
             current.stiffness, current.damping, current.damping_ratio, problem.sprung_mass
         )
         before = build_report(
             problem, "current", current.stiffness, c_now, direct_figures(problem, work)
         )
     elif had_isolator:
-        c_now = damping_coefficient(
+        c_now = joint_damping(
             current.stiffness, current.damping, current.damping_ratio, problem.sprung_mass
         )
         figs = fast_figures(problem, current.stiffness, c_now)
@@ -325,9 +324,9 @@ def design_isolator(
 ) -> IsolatorDesign:
     """Search the isolator stiffness and damping; the Python face of ``platvib isolate``.
 
-    (Over 80 lines only for its signature and the documentation of its 17 arguments; the
-    work is in :func:`_problem`, :func:`~platvib.apps.isolation.search.search`,
-    :func:`_reports` and :func:`_warnings`.)
+    Long because of its signature and the documentation of its 17 arguments; the work is in
+    :func:`_problem`, :func:`~platvib.apps.isolation.search.search`, :func:`_reports` and
+    :func:`_warnings`.
 
     Args:
         spec: The model (with an isolator, or give ``isolator_mass``).

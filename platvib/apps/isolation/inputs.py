@@ -15,7 +15,6 @@ from platvib.model.spec import Isolator, ModelSpec, Mount, isolator_from_mounts
 __all__ = [
     "DEFAULT_BOUNDS",
     "SearchBounds",
-    "damping_ratio",
     "prepare_spec",
     "resolve_configurations",
     "sample_configurations",
@@ -88,17 +87,6 @@ class SearchBounds:
 
 #: The default bounds of a search.
 DEFAULT_BOUNDS = SearchBounds()
-
-
-def damping_ratio(stiffness: float, damping: float, sprung_mass: float) -> float:
-    """``zeta = c / (2 sqrt(k M[z_s, z_s]))``.
-
-    Args:
-        stiffness: Isolator stiffness [N/m].
-        damping: Isolator damping [N s/m].
-        sprung_mass: ``M[z_s, z_s]`` [kg].
-    """
-    return float(damping) / (2.0 * math.sqrt(float(stiffness) * float(sprung_mass)))
 
 
 # --------------------------------------------------------------------------- model set-up

@@ -20,6 +20,7 @@ import dataclasses
 
 import numpy as np
 
+from platvib.analysis.statespace import first_order
 from platvib.apps.isolation.truepeak import PeakSet, refine_peaks
 
 __all__ = [
@@ -178,8 +179,7 @@ class ModalResponses:
     def _one(lin, index, output_map):
         n = lin.n
         m_inv = np.linalg.inv(lin.M)
-        a = np.block([[np.zeros((n, n)), np.eye(n)], [-m_inv @ lin.K, -m_inv @ lin.C]])
-        lam, vec = np.linalg.eig(a)
+        lam, vec = np.linalg.eig(first_order(lin.M, lin.C, lin.K))
         left = vec[:n]  # (n, 2n)
         right = np.linalg.solve(vec, np.eye(2 * n))[:, n:] @ m_inv  # (2n, n)
         row, direct = output_map[0][0], output_map[1][0]
@@ -370,7 +370,7 @@ class LowRankEvaluator:
         k[ix] += (stiffness - self.k_ref) * self.K_b
         c[ix] += (damping - self.c_ref) * self.C_b
         ks[ix] += (stiffness - self.k_ref) * self.K_b
-        return dataclasses.replace(lin, K=k, C=c, K_spring=ks, _cache={})
+        return dataclasses.replace(lin, K=k, C=c, K_spring=ks)
 
 
 class TrackEvaluator:

@@ -79,4 +79,4 @@ def with_symmetric_mounts(lin, stiffness: float, damping: float):
             b_idx = [lin.dof_names.index(nm) for nm in lin.prescribed_names]
             big_k = lin.B_k - delta[np.ix_(free, b_idx)] @ lin.P
             changes = {"B_k": big_k, "b_k": big_k @ np.ones(big_k.shape[1])}
-    return dataclasses.replace(lin, spec=spec, K=k, K_spring=ks, C=c, _cache={}, **changes)
+    return dataclasses.replace(lin, spec=spec, K=k, K_spring=ks, C=c, **changes)

@@ -22,6 +22,7 @@ from platvib.apps.isolation.mounts import mount_update
 from platvib.apps.isolation.truepeak import PeakSet
 from platvib.apps.isolation.weighting import wk_magnitude
 from platvib.errors import ArgumentError, UnstableError
+from platvib.model.damping import damping_coefficient
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -240,7 +241,7 @@ class IsolatorProblem:
         self.sprung_mass = float(probe.M_full[self._i_s, self._i_s])
         self.weight = self.sprung_mass * self.gravity
         k0 = float(reference_stiffness or spec.isolator.stiffness)
-        c0 = 2.0 * _REFERENCE_ZETA * math.sqrt(k0 * self.sprung_mass)
+        c0 = damping_coefficient(_REFERENCE_ZETA, k0, self.sprung_mass)
         self.k_ref, self.c_ref = k0, c0
         if self.mount_mode == "symmetric":
             n_m = self.mount_count
@@ -314,7 +315,7 @@ class IsolatorProblem:
             stiffness: Isolator stiffness [N/m].
             zeta: Damping ratio.
         """
-        return 2.0 * zeta * math.sqrt(stiffness * self.sprung_mass)
+        return damping_coefficient(zeta, stiffness, self.sprung_mass)
 
     def static_sag(self, stiffness: float) -> float:
         """Static isolator deflection under the sprung weight ``m g / k`` [m].

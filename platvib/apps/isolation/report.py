@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from platvib.apps.isolation.inputs import damping_ratio
 from platvib.apps.isolation.problem import METRICS, IsolatorProblem, mean_squares
 from platvib.apps.isolation.truepeak import PeakSet, refine_peaks
+from platvib.model.damping import damping_ratio
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -269,7 +269,7 @@ def build_report(
         label=label,
         stiffness=None if rigid else float(stiffness),
         damping=None if rigid else float(damping),
-        damping_ratio=None if rigid else damping_ratio(stiffness, damping, problem.sprung_mass),
+        damping_ratio=None if rigid else damping_ratio(damping, stiffness, problem.sprung_mass),
         static_sag_m=0.0 if rigid else problem.static_sag(stiffness),
         isolator_frequency_hz=None if rigid else _min_or_none(f.iso_f),
         first_arm_frequency_hz=_min_or_none(f.arm_f),
