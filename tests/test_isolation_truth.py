@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
+from test_isolation import rocking_paper  # the built-in model rocking on four unequal mounts
 
 from platvib.analysis.excitation import iso8608
 from platvib.analysis.linear import linearize
@@ -21,12 +22,7 @@ from platvib.apps.isolation import (
     wk_magnitude,
 )
 from platvib.cli import main
-from platvib.model.spec import BUILTIN_DIR, load_model, parse_model
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover
-    import tomli as tomllib
+from platvib.model.spec import load_model
 
 CONFIGS = ["default", "folded"]
 
@@ -63,21 +59,6 @@ def dense_peak(lin, output: str, fmin: float, fmax: float) -> tuple[float, float
     return float(h[i]), float(f[i])
 
 
-def rocking_spec():
-    """The built-in model rocking on four wheels with four unequal mounts (rank-3 updates)."""
-    doc = tomllib.loads((BUILTIN_DIR / "paper.toml").read_text())
-    corners = [(sx * 0.4, sy * 0.3) for sx in (1, -1) for sy in (1, -1)]
-    doc["platform"]["motion"] = "heave-pitch-roll"
-    doc["platform"]["wheels"] = [{"xyz": [x, y, -0.2]} for x, y in corners]
-    iso = doc["isolator"]
-    del iso["stiffness"], iso["damping_ratio"]
-    iso["mounts"] = [
-        {"xyz": [x, y, -0.15], "stiffness": k, "damping_ratio": 0.2}
-        for (x, y), k in zip(corners, (3.0e4, 4.0e4, 3.5e4, 4.5e4))
-    ]
-    return parse_model(doc, source="rocking.toml")
-
-
 # --------------------------------------------------------------------------- true peaks
 
 
@@ -85,7 +66,7 @@ def rocking_spec():
 def test_true_peak_matches_a_dense_independent_search(paper, rocking):
     """On a coarse grid (the paper's 1 Hz steps) the fast path's refined peak equals a dense
     brute-force search of a fresh linearisation to 0.1 %, where the grid reads low."""
-    spec = rocking_spec() if rocking else paper
+    spec = rocking_paper() if rocking else paper
     grid = np.linspace(1.0, 100.0, 100)
     problem = IsolatorProblem(spec, CONFIGS, frequency_hz=grid)
     low_by = []

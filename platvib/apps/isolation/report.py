@@ -68,6 +68,8 @@ class DesignReport:
         wk_acceleration_m_s2: Largest ISO 2631-1 W_k-weighted RMS tool acceleration [m/s^2].
         peak_at_band_edge: The peak is the first or last frequency of the band (the response
             still rising there): not a resonance.
+        rms_3d_acceleration_m_s2: Largest 3-D RMS tool acceleration on the travelling
+            profile [m/s^2] (None for a heave model or without a speed).
     """
 
     label: str
@@ -90,6 +92,7 @@ class DesignReport:
     rms_3d_configuration: str | None = None
     wk_acceleration_m_s2: float = math.nan
     peak_at_band_edge: bool = False
+    rms_3d_acceleration_m_s2: float | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready dict (the dataclass fields)."""
@@ -134,6 +137,7 @@ class Figures:
         iso_f: Isolator-mode frequency [Hz] (None entries: none).
         arm_f: First arm-mode frequency [Hz] (None entries: none).
         tool_ms: Mean squares of the tool axes on the travelling profile ``(3, cfg)`` or None.
+        tool_acc_ms: The same of the tool's acceleration [m^2/s^4] or None.
     """
 
     peaks: PeakSet
@@ -143,6 +147,7 @@ class Figures:
     iso_f: list
     arm_f: list
     tool_ms: np.ndarray | None
+    tool_acc_ms: np.ndarray | None = None
 
 
 def _mode_frequencies(lin) -> tuple[float | None, float | None]:
@@ -169,6 +174,10 @@ def fast_figures(problem: IsolatorProblem, stiffness: float, damping: float) -> 
         damping: Isolator damping [N s/m].
     """
     ms = problem.mean_squares
+    tool = None
+    if problem.has_tool3d:
+        h = problem.tool_responses(stiffness, damping)
+        tool = (problem.tool_ms(h), problem.tool_ms(h, power=2))
     freqs = [_mode_frequencies(problem.linear_model(i, stiffness, damping)) for i in range(
         problem.n_configurations)]  # fmt: skip
     return Figures(
@@ -178,7 +187,8 @@ def fast_figures(problem: IsolatorProblem, stiffness: float, damping: float) -> 
         rms_wk=np.sqrt(ms(stiffness, damping, 2, weighted=True)),
         iso_f=[f[0] for f in freqs],
         arm_f=[f[1] for f in freqs],
-        tool_ms=problem.tool_mean_squares(stiffness, damping) if problem.has_tool3d else None,
+        tool_ms=tool[0] if tool else None,
+        tool_acc_ms=tool[1] if tool else None,
     )
 
 
@@ -208,7 +218,7 @@ def direct_figures(problem: IsolatorProblem, spec: ModelSpec) -> Figures:
     from platvib.analysis.linear import linearize
 
     omega, psd, w = problem._omega["rms"], problem.rms_psd, problem.rms_weights
-    rows, figs = [], {k: [] for k in ("d", "a", "wk", "iso", "arm", "ms")}
+    rows, figs = [], {k: [] for k in ("d", "a", "wk", "iso", "arm", "ms", "acc")}
     for q in problem.qs:
         lin = linearize(spec, q)
         rows.append(model_peak(lin, problem.output, problem.frequency_hz))
@@ -220,7 +230,9 @@ def direct_figures(problem: IsolatorProblem, spec: ModelSpec) -> Figures:
         figs["iso"].append(fi)
         figs["arm"].append(fa)
         if problem.has_tool3d:
-            figs["ms"].append(problem.tool_ms(problem.direct_tool_responses(lin)))
+            h3 = problem.direct_tool_responses(lin)
+            figs["ms"].append(problem.tool_ms(h3))
+            figs["acc"].append(problem.tool_ms(h3, power=2))
     peaks = PeakSet(*(np.concatenate([getattr(r, f) for r in rows]) for f in (
         "value", "frequency_hz", "at_band_edge")))  # fmt: skip
     return Figures(
@@ -231,6 +243,7 @@ def direct_figures(problem: IsolatorProblem, spec: ModelSpec) -> Figures:
         iso_f=figs["iso"],
         arm_f=figs["arm"],
         tool_ms=np.array(figs["ms"]).T if figs["ms"] else None,
+        tool_acc_ms=np.array(figs["acc"]).T if figs["acc"] else None,
     )
 
 
@@ -264,6 +277,7 @@ def build_report(
             "rms_ee_z_m": float(math.sqrt(f.tool_ms[2, i])),
             "rms_3d_m": float(math.sqrt(total[i])),
             "rms_3d_configuration": problem.names[i],
+            "rms_3d_acceleration_m_s2": float(math.sqrt(f.tool_acc_ms.sum(axis=0).max())),
         }
     return DesignReport(
         label=label,
@@ -304,6 +318,7 @@ def metric_rows(problem: IsolatorProblem) -> list[tuple[str, str, str]]:
     ]
     if problem.has_tool3d:
         rows.append(("rms3d", METRICS["rms3d"], "3-D RMS tool travelling [m]"))
+        rows.append(("acc3d", "rms_3d_acceleration_m_s2", "3-D RMS tool accel. travelling [m/s^2]"))
     sag = "static sag m g/sum k [m]" if problem.rocking else "static sag m g/k [m]"
     rows.append(("sag", "static_sag_m", sag))
     return rows
@@ -413,7 +428,7 @@ def _table_rows(design) -> list[tuple[str, object, object]]:
             ("per mount (mean) damping [N s/m]", _each(b, "damping", n), a.damping / n),
         ]
     if p.has_tool3d:
-        rows[-2:-2] = [
+        rows[-3:-3] = [
             ("RMS ee_x travelling [m]", b.rms_ee_x_m, a.rms_ee_x_m),
             ("RMS ee_y travelling [m]", b.rms_ee_y_m, a.rms_ee_y_m),
             ("RMS ee_z travelling [m]", b.rms_ee_z_m, a.rms_ee_z_m),
