@@ -32,6 +32,13 @@ def suspicious_data(tree: UrdfTree, link_names: Sequence[str] | None = None) -> 
     radius of gyration ``sqrt(I_max / m)`` above ``GYRATION_FACTOR`` times that size
     (plus 0.05 m for the housing), and when the CoM is farther than ``COM_FACTOR`` link
     sizes (at least 0.1 m) from every known point of the link.
+
+    Args:
+        tree: The parsed URDF (links, joints, shapes).
+        link_names: Check only these links (default: every link with mass).
+
+    Returns:
+        One warning line per implausible link.
     """
     import numpy as np
 
