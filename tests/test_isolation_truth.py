@@ -178,7 +178,7 @@ def test_worsened_metric_warning_fires_on_the_rms_example(capsys):
     assert a["rms_displacement_m"] < b["rms_displacement_m"]
     assert a["rms_acceleration_m_s2"] > 1.2 * b["rms_acceleration_m_s2"]
     assert len(doc["warnings"]) == 1 and "RMS ee_z acceleration" in doc["warnings"][0]
-    lines = [line for line in err.splitlines() if line.startswith("warning:")]
+    lines = [line for line in err.splitlines() if "warning:" in line]
     assert len(lines) == 1 and "acceleration +" in lines[0]
     assert any("sag limit binds" in note for note in doc["active_bounds"])
     status, out, err = run_cli(capsys, "isolate", "--objective", "rms", "--no-plots")

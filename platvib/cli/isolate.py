@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_frequency_args, add_model_args, emit_json, info, load
+from platvib.cli.common import add_frequency_args, add_model_args, emit_json, info, load, warn
 
 
 def register(sub) -> None:
@@ -201,7 +201,7 @@ def run(args) -> int:
         isolation_bode(design, path=files[0])
         isolation_tradeoff(design, path=files[1])
     for text in design.warnings:
-        sys.stderr.write(f"warning: {text}\n")
+        warn(args, text)
     if args.json:
         doc = design.to_dict()
         doc["files"] = [str(f) for f in files]
