@@ -214,9 +214,7 @@ PENDING_ALL = {
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
 PENDING_SIZE = {
-    "platvib/analysis/batch.py": 848,
     "platvib/analysis/batch.py:_soa": 93,
-    "platvib/analysis/batch.py:_peak": 119,
     "platvib/apps/estimation.py": 1749,
     "platvib/apps/estimation.py:estimate": 118,
     "platvib/apps/estimation.py:joint_estimate": 113,
