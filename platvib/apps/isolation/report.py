@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.apps.isolation.problem import METRICS, IsolatorProblem, mean_squares
-from platvib.apps.isolation.truepeak import PeakSet, refine_peaks
+from platvib.apps.isolation.truepeak import PeakSet
 from platvib.model.damping import damping_ratio
 from platvib.model.spec import ModelSpec
 
@@ -193,17 +193,22 @@ def fast_figures(problem: IsolatorProblem, stiffness: float, damping: float) -> 
 
 
 def model_peak(lin, output: str, frequency_hz: np.ndarray) -> PeakSet:
-    """True peak of one output of a linear model over the band of a grid (one row).
+    """True peak of one output of a linear model over the band of a grid (one row), by
+    :func:`platvib.analysis.peaks.true_peak` (Newton ascent from the damped poles).
 
     Args:
         lin: The linear model.
         output: Output name.
         frequency_hz: Ascending grid spanning the band [Hz].
     """
-    from platvib.analysis.frf import frf
+    from platvib.analysis.peaks import true_peak
 
-    mag = np.abs(frf(lin, output, frequency_hz).response)
-    return refine_peaks(lambda rows: lambda f: frf(lin, output, f).response[0], frequency_hz, mag)
+    p = true_peak(lin, output, float(frequency_hz[0]), float(frequency_hz[-1]))
+    return PeakSet(
+        value=np.array([p.magnitude]),
+        frequency_hz=np.array([p.frequency_hz]),
+        at_band_edge=np.array([p.at_band_edge]),
+    )
 
 
 def direct_figures(problem: IsolatorProblem, spec: ModelSpec) -> Figures:
