@@ -215,13 +215,9 @@ MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
 PENDING_SIZE = {
     "platvib/analysis/batch.py:_soa": 93,
-    "platvib/apps/estimation.py": 1749,
-    "platvib/apps/estimation.py:estimate": 118,
-    "platvib/apps/estimation.py:joint_estimate": 113,
     "platvib/apps/simulate.py": 1004,
     "platvib/apps/simulate.py:sinestream": 137,
     "platvib/apps/simulate.py:run": 89,
-    "platvib/cli/estimate.py:run": 81,
     "platvib/cli/verify.py:run": 94,
 }
 
