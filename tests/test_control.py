@@ -218,6 +218,9 @@ def test_built_in_model_stable_everywhere_and_quieter_than_the_best_passive(pape
     for key in ("worst", "passive_worst"):
         assert set(doc[key]) == {"tool_rms_m", "tool_acc_rms_m_s2", "force_rms_n", "stroke_rms_m"}
     assert doc["configurations"] == 100 and doc["closed_loop_stable"] is True
+    sampled = res.sampled_worst()  # the 1 kHz implementation: stable, close to the design
+    assert sampled is not None
+    assert abs(sampled.tool_rms_m / res.worst().tool_rms_m - 1) < 0.3
 
 
 def test_pareto_front_is_monotone_on_the_built_in_model():

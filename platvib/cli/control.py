@@ -156,6 +156,8 @@ def _print_text(doc: dict) -> None:
         f"{'stroke [mm]':>12}"
     )
     print(_row(doc["controller"], doc["worst"]))
+    if doc.get("worst_sampled"):
+        print(_row("  run at the sample rate", doc["worst_sampled"]))
     pd = doc["passive_design"]
     print(
         _row(f"passive k={pd['stiffness']:.3g} z={pd['damping_ratio']:.2f}", doc["passive_worst"])

@@ -235,6 +235,15 @@ class WorkspaceResult:
     transmissibility_passive: np.ndarray
     info: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    sampled: tuple = ()
+
+    def sampled_worst(self) -> Figures | None:
+        """Worst figures of the sampled-data loops the controller runs at its sample rate
+        (:func:`~platvib.apps.control.timedomain.sampled_figures`), None if any is unstable
+        or the law is not linear."""
+        if not self.sampled or any(f is None for f in self.sampled):
+            return None
+        return Figures.worst(self.sampled)
 
     @property
     def closed_loop_stable(self) -> bool:
@@ -271,6 +280,7 @@ class WorkspaceResult:
             "closed_loop_stable": self.closed_loop_stable,
             "worst": worst.to_dict() if worst else None,
             "passive_worst": self.passive_worst().to_dict(),
+            "worst_sampled": self.sampled_worst().to_dict() if self.sampled_worst() else None,
             "unstable_configurations": self.unstable(),
             "worse_than_passive": self.worse_than_passive(),
             "passive_design": self.passive_design,
@@ -342,13 +352,17 @@ def evaluate_workspace(
     spec_p, design = passive if passive is not None else best_passive(spec, configs, settings)
     core0, shaped0 = _plant(spec, configs[0][1], settings)
     controller_at, info = _controllers(spec, configs, settings, core0, shaped0)
-    stable, figs, pfigs = [], [], []
+    from platvib.apps.control.timedomain import sampled_figures
+
+    stable, figs, pfigs, sampled = [], [], [], []
     for i, (_, q) in enumerate(configs):
         core, shaped = _plant(spec, q, settings)
         if settings.controller == "semi-active":
             ok, fig = _semi_active(core, shaped, settings)
         else:
-            ok, fig = figures(shaped, controller_at(i, core.lin))
+            ctrl = controller_at(i, core.lin)
+            ok, fig = figures(shaped, ctrl)
+            sampled.append(sampled_figures(shaped, ctrl) if ok else None)
         stable.append(ok)
         figs.append(fig)
         pcore, pshaped = _plant(spec_p, q, settings)
@@ -361,6 +375,7 @@ def evaluate_workspace(
         q=np.array([q for _, q in configs], dtype=float),
         stable=np.array(stable, dtype=bool),
         figures=tuple(figs),
+        sampled=tuple(sampled),
         passive=tuple(pfigs),
         passive_design={
             "stiffness": float(design.stiffness),
@@ -403,6 +418,12 @@ def _some(names: list[str], count: int = 5) -> str:
 
 def _warnings(res: WorkspaceResult) -> list[str]:
     out = []
+    if res.sampled and res.closed_loop_stable and res.sampled_worst() is None:
+        out.append(
+            f"the controller is stable in continuous time but unstable at some configurations "
+            f"when run at {res.settings.actuator.sample_rate if res.settings.actuator else 'its'}"
+            " sample rate"
+        )
     bad = res.unstable()
     if bad:
         out.append(
