@@ -215,7 +215,6 @@ PENDING_ALL = {
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
 PENDING_SIZE = {
-    "platvib/analysis/batch.py:_soa": 93,
     "platvib/apps/isolation.py": 1555,
     "platvib/apps/isolation.py:search": 90,
     "platvib/apps/isolation.py:design_isolator": 122,

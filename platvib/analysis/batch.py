@@ -253,40 +253,7 @@ class BatchEngine:
         nplat = self.n_plat
         n_all = nplat + n_j
         links = self._links
-        # structure of arrays: vectors (3, N), rotations (3, 3, N); positions from the arm base
-        r = np.repeat(self._r0[:, :, None], n_cfg, axis=2)
-        p = np.zeros((3, n_cfg))
-        omega = np.zeros((n_j, 3, n_cfg))  # joint twists about the arm base: angular part
-        vel = np.zeros((n_j, 3, n_cfg))  # and linear part (o x a, or a for prismatic)
-        first = np.empty((n_j, 3, n_cfg))  # m_i c_i
-        second = np.empty((n_j, 3, 3, n_cfg))  # I_i + m_i (|c_i|^2 1 - c_i c_i^T), about the base
-        for i, (revolute, mass, com, inertia, b_rot, b_pos) in enumerate(links):
-            z = r[:, 2]
-            if revolute:
-                omega[i] = z
-                vel[i] = _cross(p, z)
-                c = np.cos(q[:, i])
-                s = np.sin(q[:, i])
-                rj = np.empty_like(r)
-                rj[:, 0] = c * r[:, 0] + s * r[:, 1]
-                rj[:, 1] = c * r[:, 1] - s * r[:, 0]
-                rj[:, 2] = z
-                pj = p
-            else:
-                vel[i] = z
-                rj = r
-                pj = p + q[:, i] * z
-            com_w = pj + _rot_vec(rj, com)
-            first[i] = mass * com_w
-            iw = np.einsum("acn,dcn->adn", np.einsum("abn,bc->acn", rj, inertia), rj)
-            iw -= mass * (com_w[:, None] * com_w[None, :])
-            sq = mass * _dot(com_w, com_w)
-            for a in range(3):
-                iw[a, a] += sq
-            second[i] = iw
-            r = _rot_rot(rj, b_rot)
-            p = pj + _rot_vec(rj, b_pos)
-        tool = p
+        omega, vel, first, second, tool = _chain_pass(links, self._r0, q)
         # composite bodies k..n: mass, first and second moments (suffix sums)
         masses = np.array([link[1] for link in links])
         mass_k = np.cumsum(masses[::-1])[::-1]
@@ -517,6 +484,56 @@ class BatchEngine:
         band = (TWO_PI * float(self.frequency_hz[0]), TWO_PI * float(self.frequency_hz[-1]))
         peak, omega, edge = peak_ee_z(inputs, close, unstable, band)
         return peak, omega / TWO_PI, edge
+
+
+def _chain_pass(links: list, r0: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Forward kinematics and link moments of N configurations, about the arm base.
+
+    Args:
+        links: Per link ``(revolute, mass, com, inertia, b_rot, b_pos)`` (engine set-up).
+        r0: Rotation of the arm base in the ground frame, ``(3, 3)``.
+        q: Arm joint values, ``(N, n_joints)`` [rad or m].
+
+    Returns:
+        ``(omega, vel, first, second, tool)``: the joint twists' angular and linear parts
+        ``(n_j, 3, N)``, ``m_i c_i`` ``(n_j, 3, N)``, the second moments about the base
+        ``(n_j, 3, 3, N)`` and the tool point from the arm base ``(3, N)``.
+    """
+    n_cfg, n_j = q.shape
+    # structure of arrays: vectors (3, N), rotations (3, 3, N); positions from the arm base
+    r = np.repeat(r0[:, :, None], n_cfg, axis=2)
+    p = np.zeros((3, n_cfg))
+    omega = np.zeros((n_j, 3, n_cfg))  # joint twists about the arm base: angular part
+    vel = np.zeros((n_j, 3, n_cfg))  # and linear part (o x a, or a for prismatic)
+    first = np.empty((n_j, 3, n_cfg))  # m_i c_i
+    second = np.empty((n_j, 3, 3, n_cfg))  # I_i + m_i (|c_i|^2 1 - c_i c_i^T), about the base
+    for i, (revolute, mass, com, inertia, b_rot, b_pos) in enumerate(links):
+        z = r[:, 2]
+        if revolute:
+            omega[i] = z
+            vel[i] = _cross(p, z)
+            c = np.cos(q[:, i])
+            s = np.sin(q[:, i])
+            rj = np.empty_like(r)
+            rj[:, 0] = c * r[:, 0] + s * r[:, 1]
+            rj[:, 1] = c * r[:, 1] - s * r[:, 0]
+            rj[:, 2] = z
+            pj = p
+        else:
+            vel[i] = z
+            rj = r
+            pj = p + q[:, i] * z
+        com_w = pj + _rot_vec(rj, com)
+        first[i] = mass * com_w
+        iw = np.einsum("acn,dcn->adn", np.einsum("abn,bc->acn", rj, inertia), rj)
+        iw -= mass * (com_w[:, None] * com_w[None, :])
+        sq = mass * _dot(com_w, com_w)
+        for a in range(3):
+            iw[a, a] += sq
+        second[i] = iw
+        r = _rot_rot(rj, b_rot)
+        p = pj + _rot_vec(rj, b_pos)
+    return omega, vel, first, second, p
 
 
 def _reduce_soa(m: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
