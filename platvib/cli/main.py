@@ -27,6 +27,7 @@ COMMANDS = (
     "verify",
     "estimate",
     "identify",
+    "control",
 )
 
 
