@@ -213,7 +213,6 @@ PENDING_ALL = {
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
 PENDING_SIZE = {
-    "platvib/analysis/batch.py:_soa": 93,
 }
 
 
