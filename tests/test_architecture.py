@@ -212,8 +212,7 @@ PENDING_ALL = {
 #: (a ratchet as above: they may only shrink, and leave the list once within the limit).
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
-PENDING_SIZE = {
-}
+PENDING_SIZE = {}
 
 
 def _declares_all(path: Path) -> bool:
