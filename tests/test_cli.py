@@ -134,7 +134,7 @@ BAD_ARGS = [
     (["nonsense"], "invalid choice"),
     (["frf", "--fmax", "1e300", "--log"], "beyond"),
     (["frf", "--csv", "/proc/no/such/dir/h.csv"], "No such file"),
-    (["frf", "--plot", "h.txt"], "must end in .png"),
+    (["frf", "--plot", "h.txt"], "must end in .png, .svg or .pdf"),
     (["analyze", "--out", "/proc/no/such/dir"], "No such file"),
     (["modes", "/"], "is a directory"),
     (["frf", "--iso-class", "C", "--speed", "1e300"], "--speed"),

@@ -146,14 +146,24 @@ class FrequencyResponse:
         }
 
     def write_csv(self, path, output: str | int = 0) -> None:
-        """Write one output as CSV: frequency_hz, magnitude, magnitude_db, phase_deg, real, imag."""
+        """Write one output as CSV, the unit in every column name.
+
+        Columns: ``frequency_hz, magnitude_<u>, magnitude_db, phase_deg, real_<u>, imag_<u>``
+        with ``<u>`` the response's unit (``m_per_m`` or ``rad_per_m``).
+        """
         i = self._index(output)
         h = self.response[i]
         table = np.column_stack(
             [self.frequency_hz, np.abs(h), self.magnitude_db(i), self.phase_deg(i), h.real, h.imag]
         )
-        header = "frequency_hz,magnitude,magnitude_db,phase_deg,real,imag"
+        u = unit_token(self.units[i])
+        header = f"frequency_hz,magnitude_{u},magnitude_db,phase_deg,real_{u},imag_{u}"
         np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.12g")
+
+
+def unit_token(units: str) -> str:
+    """A unit as it goes into a column name: ``m/m`` -> ``m_per_m``, ``rad/m`` -> ``rad_per_m``."""
+    return units.replace("/", "_per_").replace(" ", "_")
 
 
 def response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:

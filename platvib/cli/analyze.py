@@ -190,8 +190,9 @@ def compare_arms(
 def format_arm_table(rows: list[dict]) -> str:
     """The comparison as a text table, one line per arm."""
     head = (
-        f"{'arm':<10} {'dof':>3} {'mass kg':>8} {'f1 rigid Hz':>12} {'f1 isol. Hz':>12} "
-        f"{'peak|ee_z| rigid':>17} {'at Hz':>7} {'peak|ee_z| isol.':>17} {'at Hz':>7} {'warn':>4}"
+        f"{'arm':<10} {'dof':>3} {'mass [kg]':>9} {'f1 rigid [Hz]':>13} {'f1 isol. [Hz]':>13} "
+        f"{'peak|ee_z| rigid [m/m]':>23} {'at [Hz]':>7} {'peak|ee_z| isol. [m/m]':>23} "
+        f"{'at [Hz]':>7} {'warn':>4}"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
@@ -201,10 +202,10 @@ def format_arm_table(rows: list[dict]) -> str:
             return format(d[key], fmt) if key in d else "-"
 
         lines.append(
-            f"{r['arm']:<10} {r['dof']:>3d} {r['arm_mass_kg']:>8.3g} "
-            f"{num(rig, 'f1_hz', '12.4g')} {num(iso, 'f1_hz', '12.4g')} "
-            f"{num(rig, 'peak_ee_z', '17.4g')} {num(rig, 'peak_ee_z_hz', '7.3g')} "
-            f"{num(iso, 'peak_ee_z', '17.4g')} {num(iso, 'peak_ee_z_hz', '7.3g')} "
+            f"{r['arm']:<10} {r['dof']:>3d} {r['arm_mass_kg']:>9.3g} "
+            f"{num(rig, 'f1_hz', '13.4g')} {num(iso, 'f1_hz', '13.4g')} "
+            f"{num(rig, 'peak_ee_z', '23.4g')} {num(rig, 'peak_ee_z_hz', '7.3g')} "
+            f"{num(iso, 'peak_ee_z', '23.4g')} {num(iso, 'peak_ee_z_hz', '7.3g')} "
             f"{len(r['warnings']):>4d}"
         )
     return "\n".join(lines)

@@ -37,7 +37,7 @@ def register(sub) -> None:
     p.add_argument(
         "--position", default="y", metavar="NAME", help="position column [m] (default y)"
     )
-    p.add_argument("--plot", metavar="FILE.png", help="write the convergence plot here")
+    p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="write the convergence plot here")
     p.add_argument(
         "--out",
         metavar="DIR",

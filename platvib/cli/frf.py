@@ -46,7 +46,7 @@ def register(sub) -> None:
         "floor driven at --speed (band fmin-fmax, 4001 log points, trapezoidal rule)",
     )
     p.add_argument("--csv", metavar="FILE", help="write the response as CSV")
-    p.add_argument("--plot", metavar="FILE.png", help="write a Bode diagram")
+    p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="write a Bode diagram")
     p.set_defaults(func=run)
 
 
@@ -93,7 +93,8 @@ def run(args) -> int:
             f"{freq[0]:g}-{freq[-1]:g} Hz: peak {peak:.6g} at {at:.4g} Hz"
         )
         if not args.csv and not args.plot:
-            print(f"{'f [Hz]':>10} {'|H|':>12} {'dB':>9} {'phase [deg]':>12}")
+            unit = f"|H| [{resp.units[0]}]"
+            print(f"{'f [Hz]':>10} {unit:>12} {'|H| [dB]':>9} {'phase [deg]':>12}")
             mag, db, ph = resp.magnitude(), resp.magnitude_db(), resp.phase_deg()
             for i in range(freq.size):
                 print(f"{freq[i]:10.4f} {mag[i]:12.6g} {db[i]:9.3f} {ph[i]:12.3f}")
@@ -164,7 +165,7 @@ def _run_power(args, lin, freq, rms=None) -> int:
     """Travelling profile with partly coherent tracks: the power transmissibility."""
     import numpy as np
 
-    from platvib.analysis.frf import TWO_PI, frf_wheels
+    from platvib.analysis.frf import TWO_PI, frf_wheels, unit_token
     from platvib.analysis.responses import power_transmissibility
 
     h_w = frf_wheels(lin, [args.output], freq)
@@ -178,7 +179,7 @@ def _run_power(args, lin, freq, rms=None) -> int:
             args.csv,
             table,
             delimiter=",",
-            header="frequency_hz,magnitude,magnitude_db",
+            header=f"frequency_hz,magnitude_{unit_token(units)},magnitude_db",
             comments="",
             fmt="%.12g",
         )
@@ -212,7 +213,7 @@ def _run_power(args, lin, freq, rms=None) -> int:
             f"peak {mag[i]:.6g} at {freq[i]:.4g} Hz"
         )
         if not args.csv:
-            print(f"{'f [Hz]':>10} {'|H|':>12}")
+            print(f"{'f [Hz]':>10} {'|H| [' + units + ']':>12}")
             for k in range(freq.size):
                 print(f"{freq[k]:10.4f} {mag[k]:12.6g}")
     return 0

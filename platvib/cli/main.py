@@ -25,6 +25,7 @@ COMMANDS = (
     "isolate",
     "verify",
     "estimate",
+    "statespace",
 )
 
 

@@ -20,7 +20,13 @@ def register(sub) -> None:
         choices=("min", "max", "mean"),
         help="combine rows that share (x, y) when other joints vary too",
     )
-    p.add_argument("-o", "--output", required=True, metavar="FILE.png", help="PNG to write")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="FILE.png|svg|pdf",
+        help="figure to write (.png, .svg or .pdf)",
+    )
     add_json_arg(p)
     p.set_defaults(func=run)
 

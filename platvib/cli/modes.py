@@ -12,7 +12,9 @@ def register(sub) -> None:
         description=__doc__,
     )
     add_model_args(p)
-    p.add_argument("--plot", metavar="FILE.png", help="draw the first mode shapes on the arm")
+    p.add_argument(
+        "--plot", metavar="FILE.png|svg|pdf", help="draw the first mode shapes on the arm"
+    )
     p.add_argument("--gif", metavar="FILE.gif", help="animate one mode (see --mode)")
     p.add_argument("--mode", type=int, default=1, help="mode of --gif, 1-based (default 1)")
     p.set_defaults(func=run)
@@ -26,8 +28,8 @@ def format_modes(result) -> str:
         f"input {lin.input_name}",
         "q = " + ", ".join(f"{k}={v:.4g}" for k, v in lin.q.items()),
         f"{'':>4} {'undamped modes':^31} | {'damped modes':^20}",
-        f"{'mode':>4} {'f_n [Hz]':>11} {'m_eff':>8}  {'dominant':<8} | "
-        f"{'f_d [Hz]':>11} {'zeta':>8}",
+        f"{'mode':>4} {'f_n [Hz]':>11} {'m_eff [-]':>9} {'dominant':<8} | "
+        f"{'f_d [Hz]':>11} {'zeta [-]':>8}",
     ]
     from platvib.analysis.modes import dominant_dofs
 
@@ -36,7 +38,7 @@ def format_modes(result) -> str:
     zeta = result.damping_ratios
     for i, fn in enumerate(result.natural_frequencies_hz):
         lines.append(
-            f"{i + 1:>4} {fn:11.4f} {result.effective_mass_fraction[i]:8.5f}  "
+            f"{i + 1:>4} {fn:11.4f} {result.effective_mass_fraction[i]:9.5f} "
             f"{lin.free_names[dom[i]]:<8} | {fd[i]:11.4f} {zeta[i]:8.4f}"
         )
     sag = result.static_sag()

@@ -65,7 +65,7 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--plot",
-        metavar="FILE.png",
+        metavar="FILE.png|svg|pdf",
         default=None,
         help="plot of both responses (default platvib-out/verify_<model>_<variant>.png)",
     )
