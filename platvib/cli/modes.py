@@ -13,7 +13,12 @@ def register(sub) -> None:
     )
     add_model_args(p)
     p.add_argument(
-        "--plot", metavar="FILE.png|svg|pdf", help="draw the first mode shapes on the arm"
+        "--plot", metavar="FILE.png|svg|pdf", help="draw mode shapes on the bodies (see --modes)"
+    )
+    p.add_argument(
+        "--modes",
+        metavar="N1,N2,...",
+        help="modes of --plot, 1-based, comma separated (default 1,2,3,4)",
     )
     p.add_argument("--gif", metavar="FILE.gif", help="animate one mode (see --mode)")
     p.add_argument("--mode", type=int, default=1, help="mode of --gif, 1-based (default 1)")
@@ -52,6 +57,24 @@ def format_modes(result) -> str:
     return "\n".join(lines)
 
 
+def _mode_list(text: str | None, n: int) -> list[int] | None:
+    """0-based mode indices from ``--modes 1,5,7`` (None: the figure's default)."""
+    from platvib.errors import ArgumentError
+
+    if not text:
+        return None
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ArgumentError(
+            f"expected comma-separated mode numbers, got {text!r}", field="--modes"
+        ) from None
+    bad = [v for v in values if not 1 <= v <= n]
+    if bad or not values:
+        raise ArgumentError(f"modes are 1 to {n}, got {text!r}", field="--modes")
+    return [v - 1 for v in values]
+
+
 def run(args) -> int:
     from platvib.analysis.linear import linearize
     from platvib.analysis.modes import modes
@@ -62,18 +85,22 @@ def run(args) -> int:
         from platvib.plot import mode_shapes
 
         mode_shapes(
-            result, path=args.plot, title=f"{spec.name} ({result.linear.variant}): mode shapes"
+            result,
+            _mode_list(args.modes, result.linear.n),
+            path=args.plot,
+            title=f"{spec.name} ({result.linear.variant}): mode shapes",
         )
         info(args, f"wrote {args.plot}")
     if args.gif:
         from platvib.errors import ArgumentError
         from platvib.plot import animate_mode
+        from platvib.plot.modeshapes import stderr_progress
 
         if not 1 <= args.mode <= result.linear.n:
             raise ArgumentError(f"needs 1 to {result.linear.n}, got {args.mode}", field="--mode")
         if not args.gif.lower().endswith(".gif"):
             raise ArgumentError("an animation file must end in .gif", file=args.gif)
-        animate_mode(result, args.mode - 1, path=args.gif)
+        animate_mode(result, args.mode - 1, path=args.gif, progress=stderr_progress("modes --gif"))
         info(args, f"wrote {args.gif}")
     if args.json:
         emit_json(result.summary())

@@ -105,6 +105,8 @@ class Platform:
         mount_rpy: Arm frame 0 in the platform frame, roll-pitch-yaw [rad].
         motion: ``"heave"`` (the paper's model) or ``"heave-pitch-roll"``.
         wheels: Ground contact points (``[[platform.wheels]]``); may be empty for heave.
+        size: Outer size of the platform box ``(lx, ly, lz)`` about its CoM [m], for
+            drawings only (None: drawn at a schematic size).
     """
 
     mass: float
@@ -114,6 +116,7 @@ class Platform:
     mount_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
     motion: str = "heave"
     wheels: tuple[Wheel, ...] = ()
+    size: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         _validate_obj(self, "platform")
@@ -420,6 +423,11 @@ def _validate_obj(obj: Any, kind: str) -> None:
         for i, wheel in enumerate(obj.wheels):
             if not isinstance(wheel, Wheel):
                 raise chk.fail(f"wheels[{i}]", "must be a Wheel")
+        if obj.size is not None:
+            if len(obj.size) != 3:
+                raise chk.fail("size", "must have 3 elements [lx, ly, lz] [m]")
+            for i, v in enumerate(obj.size):
+                chk.value(v, f"size[{i}]", positive=True, maximum=1e3)
     elif kind == "wheel":
         _check_xyz(chk, obj.xyz, "xyz")
     elif kind == "mount":
@@ -588,7 +596,7 @@ _TOP_KEYS = (
     "configurations",
     "arm",
 )
-_PLATFORM_KEYS = ("mass", "inertia", "height", "mount", "motion", "wheels")
+_PLATFORM_KEYS = ("mass", "inertia", "height", "mount", "motion", "wheels", "size")
 _WHEEL_KEYS = ("xyz",)
 _ISO_MOUNT_KEYS = ("xyz", "stiffness", "damping", "damping_ratio")
 _MOUNT_KEYS = ("xyz", "rpy")
@@ -715,6 +723,7 @@ def parse_model(
         mount_rpy=mount_rpy,
         motion=chk.string(ptab, "motion", "platform", default="heave", choices=MOTIONS),
         wheels=_read_wheels(chk, ptab),
+        size=chk.vector(ptab, "size", "platform", (3,), default=None),
     )
 
     isolator = None
