@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -19,6 +19,7 @@ def register(sub) -> None:
         description=__doc__,
     )
     add_model_args(p)
+    add_html_arg(p)
     p.add_argument(
         "--out",
         default="platvib-out",
@@ -112,6 +113,7 @@ def analyze(
         (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=True) + "\n")
         summary["files"].append(str(out / "summary.json"))
     summary["_results"] = results
+    summary["_responses"] = responses
     return summary
 
 
@@ -247,6 +249,18 @@ def _run_arms(args) -> int:
     return 0
 
 
+def _html(args, spec, q, summary, results, responses) -> None:
+    """The HTML report, its tables from the summary.json just written."""
+    import json
+
+    from platvib.report.pages import analyze_report
+
+    path = Path(args.out) / "summary.json" if args.out else None
+    doc = json.loads(path.read_text()) if path else summary
+    rep = analyze_report(spec, q, doc, results, responses, summary_file=path and str(path))
+    info(args, f"wrote {rep.write(args.html)}")
+
+
 def run(args) -> int:
     from platvib.cli.modes import format_modes
 
@@ -257,6 +271,9 @@ def run(args) -> int:
         spec, q, out=args.out, fmin_hz=args.fmin, fmax_hz=args.fmax, points=args.points
     )
     results = summary.pop("_results")
+    responses = summary.pop("_responses")
+    if args.html:
+        _html(args, spec, q, summary, results, responses)
     if args.json:
         emit_json(summary)
         return 0

@@ -40,6 +40,23 @@ def add_model_args(parser: argparse.ArgumentParser, *, model: bool = True) -> No
     add_json_arg(parser)
 
 
+def add_html_arg(parser: argparse.ArgumentParser) -> None:
+    """The --html flag: an interactive, self-contained HTML report (platvib.report)."""
+    parser.add_argument(
+        "--html",
+        metavar="FILE.html",
+        type=_html_path,
+        help="also write an interactive HTML report (one file, opens without a network)",
+    )
+
+
+def _html_path(text: str) -> str:
+    """Refuse a report name that does not end in .html before any work is done."""
+    if not text.lower().endswith((".html", ".htm")):
+        raise argparse.ArgumentTypeError(f"an HTML report must end in .html, got {text!r}")
+    return text
+
+
 def add_json_arg(parser: argparse.ArgumentParser) -> None:
     """The --json flag."""
     parser.add_argument(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -47,6 +47,7 @@ def register(sub) -> None:
     )
     p.add_argument("--csv", metavar="FILE", help="write the response as CSV")
     p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="write a Bode diagram")
+    add_html_arg(p)
     p.set_defaults(func=run)
 
 
@@ -80,6 +81,10 @@ def run(args) -> int:
             title=f"{spec.name}: {resp.input_name} -> {args.output}",
         )
         info(args, f"wrote {args.plot}")
+    if args.html:
+        from platvib.report.pages import frf_report
+
+        info(args, f"wrote {frf_report(spec, q, resp.to_dict(), resp).write(args.html)}")
     if args.json:
         doc = resp.to_dict()
         if rms is not None:
@@ -186,6 +191,8 @@ def _run_power(args, lin, freq, rms=None) -> int:
         info(args, f"wrote {args.csv}")
     if args.plot:
         info(args, "--plot needs a complex response: not written for --track-coherence < 1")
+    if args.html:
+        info(args, "--html needs a complex response: not written for --track-coherence < 1")
     if args.json:
         none = [None] * freq.size
         emit_json(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_json_arg, emit_json, info
+from platvib.cli.common import add_html_arg, add_json_arg, emit_json, info
 
 
 def register(sub) -> None:
@@ -28,6 +28,7 @@ def register(sub) -> None:
         help="figure to write (.png, .svg or .pdf)",
     )
     add_json_arg(p)
+    add_html_arg(p)
     p.set_defaults(func=run)
 
 
@@ -52,6 +53,11 @@ def run(args) -> int:
         path=args.output,
         title=title,
     )
+    if args.html:
+        from platvib.report.pages import map_report
+
+        rep = map_report(grid, args.x, args.y, args.value, manifest=manifest, units=units)
+        info(args, f"wrote {rep.write(args.html)}")
     if args.json:
         emit_json(
             {

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -22,6 +22,7 @@ def register(sub) -> None:
     )
     p.add_argument("--gif", metavar="FILE.gif", help="animate one mode (see --mode)")
     p.add_argument("--mode", type=int, default=1, help="mode of --gif, 1-based (default 1)")
+    add_html_arg(p)
     p.set_defaults(func=run)
 
 
@@ -81,6 +82,7 @@ def run(args) -> int:
 
     spec, q = load(args)
     result = modes(linearize(spec, q))
+    n = result.linear.n
     if args.plot:
         from platvib.plot import mode_shapes
 
@@ -102,6 +104,11 @@ def run(args) -> int:
             raise ArgumentError("an animation file must end in .gif", file=args.gif)
         animate_mode(result, args.mode - 1, path=args.gif, progress=stderr_progress("modes --gif"))
         info(args, f"wrote {args.gif}")
+    if args.html:
+        from platvib.report.pages import modes_report
+
+        rep = modes_report(spec, q, result.summary(), result, indices=_mode_list(args.modes, n))
+        info(args, f"wrote {rep.write(args.html)}")
     if args.json:
         emit_json(result.summary())
     else:

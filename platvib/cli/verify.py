@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -70,6 +70,7 @@ def register(sub) -> None:
         help="plot of both responses (default platvib-out/verify_<model>_<variant>.png)",
     )
     p.add_argument("--no-plot", action="store_true", help="write no plot")
+    add_html_arg(p)
     p.set_defaults(func=run)
 
 
@@ -199,6 +200,10 @@ def run(args) -> int:
         "outputs": cmp["per_output"],
         "plot": plot,
     }
+    if args.html:
+        from platvib.report.pages import verify_report
+
+        info(args, f"wrote {verify_report(spec, q, doc, analytic, est).write(args.html)}")
     if args.json:
         emit_json(doc)
         return 0
