@@ -50,6 +50,23 @@ def add_html_arg(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def write_html(args: argparse.Namespace, page: str, *data: Any, **options: Any) -> None:
+    """Write the --html report if asked: ``platvib.report.pages.<page>(*data, **options)``.
+
+    Args:
+        args: The parsed arguments (``args.html``: the file, or None).
+        page: Name of the page builder in :mod:`platvib.report.pages` (e.g. ``"frf_report"``).
+        data: Its positional arguments (what the command computed).
+        options: Its keyword arguments.
+    """
+    if not getattr(args, "html", None):
+        return
+    import importlib
+
+    build = getattr(importlib.import_module("platvib.report.pages"), page)
+    info(args, f"wrote {build(*data, **options).write(args.html)}")
+
+
 def _html_path(text: str) -> str:
     """Refuse a report name that does not end in .html before any work is done."""
     if not text.lower().endswith((".html", ".htm")):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load
+from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load, write_html
 
 
 def register(sub) -> None:
@@ -81,10 +81,7 @@ def run(args) -> int:
             title=f"{spec.name}: {resp.input_name} -> {args.output}",
         )
         info(args, f"wrote {args.plot}")
-    if args.html:
-        from platvib.report.pages import frf_report
-
-        info(args, f"wrote {frf_report(spec, q, resp.to_dict(), resp).write(args.html)}")
+    write_html(args, "frf_report", spec, q, resp.to_dict(), resp)
     if args.json:
         doc = resp.to_dict()
         if rms is not None:

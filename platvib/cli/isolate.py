@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load
+from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load, write_html
 
 
 def register(sub) -> None:
@@ -245,11 +245,7 @@ def run(args) -> int:
         files = [out / "isolate_bode.png", out / "isolate_tradeoff.png"]
         isolation_bode(design, path=files[0])
         isolation_tradeoff(design, path=files[1])
-    if args.html:
-        from platvib.report.pages import isolate_report
-
-        html_doc = dict(design.to_dict(), files=[str(f) for f in files])
-        info(args, f"wrote {isolate_report(design, html_doc).write(args.html)}")
+    write_html(args, "isolate_report", design, dict(design.to_dict(), files=list(map(str, files))))
     if args.json:
         doc = design.to_dict()
         doc["files"] = [str(f) for f in files]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_html_arg, add_json_arg, emit_json, info
+from platvib.cli.common import add_html_arg, add_json_arg, emit_json, info, write_html
 
 
 def register(sub) -> None:
@@ -53,11 +53,7 @@ def run(args) -> int:
         path=args.output,
         title=title,
     )
-    if args.html:
-        from platvib.report.pages import map_report
-
-        rep = map_report(grid, args.x, args.y, args.value, manifest=manifest, units=units)
-        info(args, f"wrote {rep.write(args.html)}")
+    write_html(args, "map_report", grid, args.x, args.y, args.value, manifest=manifest, units=units)
     if args.json:
         emit_json(
             {

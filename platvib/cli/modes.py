@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load
+from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load, write_html
 
 
 def register(sub) -> None:
@@ -104,11 +104,8 @@ def run(args) -> int:
             raise ArgumentError("an animation file must end in .gif", file=args.gif)
         animate_mode(result, args.mode - 1, path=args.gif, progress=stderr_progress("modes --gif"))
         info(args, f"wrote {args.gif}")
-    if args.html:
-        from platvib.report.pages import modes_report
-
-        rep = modes_report(spec, q, result.summary(), result, indices=_mode_list(args.modes, n))
-        info(args, f"wrote {rep.write(args.html)}")
+    indices = _mode_list(args.modes, n)
+    write_html(args, "modes_report", spec, q, result.summary(), result, indices=indices)
     if args.json:
         emit_json(result.summary())
     else:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load
+from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load, write_html
 
 
 def register(sub) -> None:
@@ -145,8 +145,7 @@ def run(args) -> int:
     lin = linearize(spec, q)
     outputs = tuple(args.output) if args.output else (spec.joint_names[-1], "ee_z")
     analytic = frf(lin, outputs, freq)
-    sim = Simulator(lin)
-    _check_budget(args, freq, sim, outputs)
+    _check_budget(args, freq, sim := Simulator(lin), outputs)
     try:
         est = sinestream(
             lin,
@@ -200,10 +199,7 @@ def run(args) -> int:
         "outputs": cmp["per_output"],
         "plot": plot,
     }
-    if args.html:
-        from platvib.report.pages import verify_report
-
-        info(args, f"wrote {verify_report(spec, q, doc, analytic, est).write(args.html)}")
+    write_html(args, "verify_report", spec, q, doc, analytic, est)
     if args.json:
         emit_json(doc)
         return 0

@@ -50,69 +50,13 @@ def bode_figure(curves: Sequence[Curve], *, title: str, output: str):
     Returns:
         A ``plotly.graph_objects.Figure``.
     """
-    import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.06)
     per_curve = []
     for k, c in enumerate(curves):
-        color = _COLORS[k % len(_COLORS)]
-        mag = np.abs(c.response)
-        with np.errstate(divide="ignore"):
-            db = 20.0 * np.log10(mag)
-        phase = np.degrees(np.unwrap(np.angle(c.response)))
-        hover = (
-            f"<b>{c.label}</b><br>%{{x:.5g}} Hz<br>|H| = %{{customdata:.6g}} {c.units}"
-            "<br>%{y:.3f} dB<extra></extra>"
-        )
-        line = dict(color=color, dash=c.dash)
         first = len(fig.data)
-        fig.add_trace(
-            go.Scatter(
-                x=c.frequency_hz,
-                y=db,
-                customdata=mag,
-                name=c.label,
-                legendgroup=c.label,
-                line=line,
-                hovertemplate=hover,
-            ),
-            row=1,
-            col=1,
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=c.frequency_hz,
-                y=phase,
-                name=c.label,
-                legendgroup=c.label,
-                showlegend=False,
-                line=line,
-                hovertemplate=f"<b>{c.label}</b><br>%{{x:.5g}} Hz<br>%{{y:.2f}} deg<extra></extra>",
-            ),
-            row=2,
-            col=1,
-        )
-        if c.markers:
-            fm = np.array([m[0] for m in c.markers])
-            mm = np.array([m[1] for m in c.markers])
-            fig.add_trace(
-                go.Scatter(
-                    x=fm,
-                    y=20.0 * np.log10(mm),
-                    customdata=mm,
-                    text=[m[2] for m in c.markers],
-                    mode="markers",
-                    marker=dict(symbol="x", size=9, color=color),
-                    name=f"{c.label}: peaks",
-                    legendgroup=c.label,
-                    showlegend=False,
-                    hovertemplate=f"<b>%{{text}}</b><br>%{{x:.6g}} Hz<br>|H| = %{{customdata:.6g}}"
-                    f" {c.units}<extra></extra>",
-                ),
-                row=1,
-                col=1,
-            )
+        _bode_traces(fig, c, _COLORS[k % len(_COLORS)])
         per_curve.append(range(first, len(fig.data)))
     units = " / ".join(sorted({c.units for c in curves}))
     fig.update_xaxes(type="log", showgrid=True, row=1, col=1)
@@ -129,6 +73,67 @@ def bode_figure(curves: Sequence[Curve], *, title: str, output: str):
     if len(curves) > 1:
         fig.update_layout(updatemenus=[_variant_buttons(curves, per_curve, len(fig.data))])
     return fig
+
+
+def _bode_traces(fig, c: Curve, color: str) -> None:
+    """Magnitude and phase traces of one curve (one legend group), and its peak markers."""
+    import plotly.graph_objects as go
+
+    mag = np.abs(c.response)
+    with np.errstate(divide="ignore"):
+        db = 20.0 * np.log10(mag)
+    phase = np.degrees(np.unwrap(np.angle(c.response)))
+    hover = (
+        f"<b>{c.label}</b><br>%{{x:.5g}} Hz<br>|H| = %{{customdata:.6g}} {c.units}"
+        "<br>%{y:.3f} dB<extra></extra>"
+    )
+    line = dict(color=color, dash=c.dash)
+    fig.add_trace(
+        go.Scatter(
+            x=c.frequency_hz,
+            y=db,
+            customdata=mag,
+            name=c.label,
+            legendgroup=c.label,
+            line=line,
+            hovertemplate=hover,
+        ),
+        row=1,
+        col=1,
+    )
+    fig.add_trace(
+        go.Scatter(
+            x=c.frequency_hz,
+            y=phase,
+            name=c.label,
+            legendgroup=c.label,
+            showlegend=False,
+            line=line,
+            hovertemplate=f"<b>{c.label}</b><br>%{{x:.5g}} Hz<br>%{{y:.2f}} deg<extra></extra>",
+        ),
+        row=2,
+        col=1,
+    )
+    if c.markers:
+        fm = np.array([m[0] for m in c.markers])
+        mm = np.array([m[1] for m in c.markers])
+        fig.add_trace(
+            go.Scatter(
+                x=fm,
+                y=20.0 * np.log10(mm),
+                customdata=mm,
+                text=[m[2] for m in c.markers],
+                mode="markers",
+                marker=dict(symbol="x", size=9, color=color),
+                name=f"{c.label}: peaks",
+                legendgroup=c.label,
+                showlegend=False,
+                hovertemplate=f"<b>%{{text}}</b><br>%{{x:.6g}} Hz<br>|H| = %{{customdata:.6g}}"
+                f" {c.units}<extra></extra>",
+            ),
+            row=1,
+            col=1,
+        )
 
 
 def _variant_buttons(curves, per_curve, n_traces: int) -> dict:
@@ -239,9 +244,15 @@ def mode_animation(modes, indices: Sequence[int], *, frames: int = 24, title: st
         label = f"mode {i + 1}: {freq[i]:.3g} Hz ({lin.free_names[dom[i]]})"
         buttons.append(dict(label=label, method="restyle", args=[{"visible": vis}]))
     pts = np.vstack([np.vstack(_parts(s)) for i in indices for s in scenes[i]])
+    fig.update_layout(_scene_layout(pts, title, buttons, frames))
+    return fig
+
+
+def _scene_layout(pts: np.ndarray, title: str, buttons: list, frames: int) -> dict:
+    """Layout of a mode animation: equal axes around every drawn point, the controls."""
     lo, hi = np.nanmin(pts, axis=0), np.nanmax(pts, axis=0)
     pad = 0.1 * float(np.max(hi - lo))
-    fig.update_layout(
+    return dict(
         title=title,
         height=640,
         scene=dict(
@@ -258,7 +269,6 @@ def mode_animation(modes, indices: Sequence[int], *, frames: int = 24, title: st
         ],
         sliders=[_slider(frames)],
     )
-    return fig
 
 
 def _scatter3d(pts, name, color, style, visible, dash=False):
