@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.kinematics import frame_poses
 from platvib.analysis.linear import LinearModel
 
 __all__ = ["Box", "Scene", "auto_scale", "mode_scene", "scene"]
@@ -102,26 +103,6 @@ class Scene:
         return np.vstack(parts)
 
 
-def _poses(lin: LinearModel, dq: np.ndarray | None):
-    """Joint-frame poses (rotation, translation) by DOF name, and the tool point."""
-    import pinocchio as pin
-
-    from platvib.model.multibody import build
-
-    rb = build(lin.spec)
-    data = rb.model.createData()
-    q = rb.q_full([lin.q[name] for name in lin.spec.joint_names])
-    if dq is not None:
-        free = [lin.dof_names.index(n) for n in lin.free_names]
-        q[free] += np.asarray(dq, dtype=float)
-    pin.framesForwardKinematics(rb.model, data, q)
-    poses = {
-        name: (np.array(data.oMi[i].rotation), np.array(data.oMi[i].translation))
-        for i, name in enumerate(rb.dof_names, start=1)
-    }
-    return poses, np.array(data.oMf[rb.tool_frame].translation)
-
-
 def _body_joint(lin: LinearModel, suffix: str) -> str | None:
     """The joint whose frame is a platform body's CoM frame (``s``: platform, ``u``: unsprung)."""
     name = f"roll_{suffix}" if lin.spec.platform.rocking else f"z_{suffix}"
@@ -178,10 +159,8 @@ def scene(lin: LinearModel, dq: np.ndarray | None = None) -> Scene:
         The scene in the ground frame. The bodies move rigidly with their joint frames
         (finite rotations, not the small-angle rule), so a pitch shape tilts the box.
     """
-    rest, _ = _poses(lin, None)
-    poses, tool = _poses(lin, dq) if dq is not None else (rest, None)
-    if tool is None:
-        tool = _poses(lin, None)[1]
+    rest, tool = frame_poses(lin)
+    poses, tool = frame_poses(lin, dq) if dq is not None else (rest, tool)
     arm_names = ("platform",) + lin.spec.joint_names + ("tool",)
     plat = _body_joint(lin, "s")
     arm = np.array([poses[plat][1]] + [poses[n][1] for n in lin.spec.joint_names] + [tool])
