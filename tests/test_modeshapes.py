@@ -161,3 +161,21 @@ def test_figure_any_modes_legend_and_formats(tmp_path, capsys):
     assert (tmp_path / "m.pdf").read_bytes()[:4] == b"%PDF"
     assert main(["modes", "--plot", str(tmp_path / "m.png"), "--modes", "1,9"]) == 2
     assert "--modes" in capsys.readouterr().err
+
+
+def test_gif_reports_progress(tmp_path, capsys):
+    """animate_mode calls progress once per frame; stderr_progress writes a line (after 0 s)."""
+    from platvib.plot import animate_mode
+    from platvib.plot.modeshapes import stderr_progress
+
+    calls = []
+    result = _box_modes()
+    path = tmp_path / "m.gif"
+    animate_mode(result, 1, path=path, frames=3, progress=lambda i, n: calls.append((i, n)))
+    assert calls == [(1, 3), (2, 3), (3, 3)] and path.read_bytes()[:3] == b"GIF"
+    report = stderr_progress("modes --gif", after_s=0.0, every_s=0.0)
+    report(2, 3)
+    assert "modes --gif: 2/3 frames" in capsys.readouterr().err
+    quiet = stderr_progress("modes --gif", after_s=3600.0)
+    quiet(3, 3)
+    assert capsys.readouterr().err == ""

@@ -483,7 +483,8 @@ def test_mode_shapes_draw_a_top_view(paper):
         shown = [ax for ax in fig.axes if ax.get_visible()]
         side = [ax for ax in shown if ax.get_title().endswith("side view (x-z)")]
         top = [ax for ax in shown if ax.get_title().endswith("top view (x-y)")]
-        assert len(side) == len(top) == 3 and len(shown) == 6
+        front = [ax for ax in shown if ax.get_title().endswith("front view (y-z)")]
+        assert len(side) == len(top) == len(front) == 3 and len(shown) == 9
         assert all(ax.get_ylabel() == "y [m]" for ax in top)
         # mode 3 (theta1) swings the arm in y: the top view shows it
         dom = dominant_dofs(result)
