@@ -218,7 +218,6 @@ PENDING_SIZE = {
     "platvib/analysis/batch.py": 848,
     "platvib/analysis/batch.py:_soa": 93,
     "platvib/analysis/batch.py:_peak": 119,
-    "platvib/analysis/excitation.py:response_statistics": 112,
     "platvib/apps/estimation.py": 1749,
     "platvib/apps/estimation.py:estimate": 118,
     "platvib/apps/estimation.py:joint_estimate": 113,
@@ -229,7 +228,6 @@ PENDING_SIZE = {
     "platvib/apps/simulate.py": 1004,
     "platvib/apps/simulate.py:sinestream": 137,
     "platvib/apps/simulate.py:run": 89,
-    "platvib/apps/sweep.py:sweep": 92,
     "platvib/cli/estimate.py:run": 81,
     "platvib/cli/verify.py:run": 94,
 }

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from platvib.errors import PlatvibError
 
@@ -34,6 +35,11 @@ class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line on stderr and exit status 2."""
 
     def error(self, message: str):  # type: ignore[override]
+        if "expected one argument" in message:
+            flag = message.split(":")[0].replace("argument", "").strip().split("/")[-1]
+            message += (
+                f" (a value that starts with '-' must be joined to its flag: write {flag}=-0.1,...)"
+            )
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         sys.exit(2)
 
@@ -64,13 +70,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    from platvib.cli.common import _WARNINGS
+
+    _WARNINGS.clear()  # one command per call (tests call main() many times in one process)
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    caught: list[warnings.WarningMessage] = []
     try:
-        status = args.func(args)
+        # warnings wait for the outcome: an error is one line, not numpy's RuntimeWarnings (or
+        # a URDF's data warnings) first; a command that succeeds shows them as they were
+        with warnings.catch_warnings(record=True) as caught:
+            status = args.func(args)
     except PlatvibError as exc:
         sys.stderr.write(f"platvib {args.command}: error: {exc}\n")
         return 2
@@ -86,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"platvib {args.command}: interrupted\n")
         return 130
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
     return int(status or 0)
 
 

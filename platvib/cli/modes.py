@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load, write_html
+from platvib.cli.common import (
+    add_html_arg,
+    add_model_args,
+    check_linear,
+    emit_json,
+    info,
+    load,
+    write_html,
+)
 
 
 def register(sub) -> None:
@@ -81,7 +89,9 @@ def run(args) -> int:
     from platvib.analysis.modes import modes
 
     spec, q = load(args)
-    result = modes(linearize(spec, q))
+    lin = linearize(spec, q)
+    check_linear(args, lin)
+    result = modes(lin)
     n = result.linear.n
     if args.plot:
         from platvib.plot import mode_shapes

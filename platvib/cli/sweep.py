@@ -7,7 +7,9 @@ local processes, ``--scheduler ADDRESS`` a Dask distributed cluster.
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+import os
+
+from platvib.cli.common import add_frequency_args, add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -39,9 +41,7 @@ def register(sub) -> None:
         metavar="F,..",
         help="columns to compute among f,zeta,mass,peak,sag (default all)",
     )
-    p.add_argument("--fmin", type=float, default=1.0, help="peak search: lowest frequency [Hz]")
-    p.add_argument("--fmax", type=float, default=100.0, help="peak search: highest frequency [Hz]")
-    p.add_argument("--points", type=int, default=100, help="peak search: frequencies (default 100)")
+    add_frequency_args(p, log=None, what="peak search: frequencies")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--chunk", type=int, metavar="N", help="configurations per part file")
     p.add_argument("--resume", action="store_true", help="continue the sweep in DIR")
@@ -74,15 +74,19 @@ def run(args) -> int:
         chunk_size=args.chunk,
         force=args.force,
     )
-    result = run_sweep(
-        plan,
-        args.out,
-        resume=args.resume,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        progress=False if (args.quiet or args.json) else None,
-        quiet=args.quiet,
-    )
+    try:
+        result = run_sweep(
+            plan,
+            args.out,
+            resume=args.resume,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=False if (args.quiet or args.json) else None,
+            quiet=args.quiet,
+        )
+    except KeyboardInterrupt:
+        _interrupted(plan, args.out)
+        return 130
     if args.json:
         doc = result.to_dict()
         doc["columns"] = plan.columns()
@@ -95,3 +99,19 @@ def run(args) -> int:
             f"{result.rows} computed in {result.seconds:.2f} s)",
         )
     return 0
+
+
+def _interrupted(plan, out) -> None:
+    """On Ctrl-C: what is kept, and how to continue."""
+    import sys
+
+    from platvib.apps.sweep import done_chunks
+
+    try:
+        done = len(done_chunks(out)) if os.path.isdir(out) else 0
+    except OSError:
+        done = 0
+    sys.stderr.write(
+        f"platvib sweep: interrupted: {min(done, plan.n_chunks)} of {plan.n_chunks} parts are in "
+        f"{out}; run the same command with --resume to continue it\n"
+    )
