@@ -93,7 +93,11 @@ class Scene:
         return self.arm[-1]
 
     def box(self, name: str) -> Box | None:
-        """The box of that name, or None."""
+        """The box of that name, or None.
+
+        Args:
+            name: ``"platform"`` or ``"unsprung"``.
+        """
         return next((b for b in self.boxes if b.name == name), None)
 
     def points(self) -> np.ndarray:

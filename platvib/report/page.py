@@ -45,7 +45,12 @@ p.note { color: #555; font-size: 0.9em; }
 
 
 def format_number(value: Any, digits: int = 6) -> str:
-    """A number as a table shows it: ``digits`` significant digits, NaN as "-"."""
+    """A number as a table shows it: ``digits`` significant digits, NaN as "-".
+
+    Args:
+        value: A number (or text, shown as it is).
+        digits: Significant digits of a float.
+    """
     if value is None:
         return "-"
     if isinstance(value, bool):
@@ -96,11 +101,20 @@ class Report:
 
     # ------------------------------------------------------------------ sections
     def heading(self, text: str) -> None:
-        """A section heading."""
+        """A section heading.
+
+        Args:
+            text: The heading.
+        """
         self._parts.append(f"<h2>{html.escape(text)}</h2>")
 
     def text(self, text: str, *, note: bool = False) -> None:
-        """A paragraph (escaped)."""
+        """A paragraph (escaped).
+
+        Args:
+            text: The paragraph.
+            note: Set in the small grey style of notes.
+        """
         cls = ' class="note"' if note else ""
         self._parts.append(f"<p{cls}>{html.escape(text)}</p>")
 
@@ -196,6 +210,9 @@ class Report:
 
     def write(self, path: str | os.PathLike) -> Path:
         """Write the page (the directory is created); returns the path.
+
+        Args:
+            path: The ``.html`` file.
 
         Raises:
             ArgumentError: the file does not end in ``.html`` or ``.htm``.

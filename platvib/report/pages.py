@@ -186,7 +186,16 @@ def _variant_label(lin) -> str:
 
 
 def modes_report(spec, q, summary: dict, result, *, indices=None, argv=None) -> Report:
-    """The report of ``platvib modes``: modes table, static sag, 3-D shapes."""
+    """The report of ``platvib modes``: modes table, static sag, 3-D shapes.
+
+    Args:
+        spec: The model.
+        q: Arm configuration [rad or m].
+        summary: ``Modes.summary()`` (the ``modes --json`` document).
+        result: The ``Modes``.
+        indices: Modes to animate, 0-based (default the first ones).
+        argv: Command-line arguments shown (default ``sys.argv[1:]``).
+    """
     rep = Report(
         f"platvib modes: {spec.name} ({result.linear.variant})",
         model=spec,
@@ -200,7 +209,15 @@ def modes_report(spec, q, summary: dict, result, *, indices=None, argv=None) -> 
 
 
 def frf_report(spec, q, doc: dict, resp, *, argv=None) -> Report:
-    """The report of ``platvib frf``: the Bode diagram and the response table."""
+    """The report of ``platvib frf``: the Bode diagram and the response table.
+
+    Args:
+        spec: The model.
+        q: Arm configuration [rad or m].
+        doc: ``FrequencyResponse.to_dict()`` (the ``frf --json`` document).
+        resp: The ``FrequencyResponse``.
+        argv: Command-line arguments shown (default ``sys.argv[1:]``).
+    """
     rep = Report(
         f"platvib frf: {spec.name}: {doc['input']} -> {doc['output']}",
         model=spec,
@@ -233,7 +250,13 @@ def frf_report(spec, q, doc: dict, resp, *, argv=None) -> Report:
 
 
 def isolate_report(design, doc: dict, *, argv=None) -> Report:
-    """The report of ``platvib isolate``: Bode overlay and the before/after table."""
+    """The report of ``platvib isolate``: Bode overlay and the before/after table.
+
+    Args:
+        design: The ``IsolatorDesign``.
+        doc: ``design.to_dict()`` (the ``isolate --json`` document).
+        argv: Command-line arguments shown (default ``sys.argv[1:]``).
+    """
     p = design.problem
     rep = Report(f"platvib isolate: {p.spec.name}", model=p.spec, command=_command(argv))
     rigid, current, recommended = design.responses()
@@ -301,7 +324,16 @@ def map_report(
 
 
 def verify_report(spec, q, doc: dict, analytic, est, *, argv=None) -> Report:
-    """The report of ``platvib verify``: analytic and simulated responses, the error table."""
+    """The report of ``platvib verify``: analytic and simulated responses, the error table.
+
+    Args:
+        spec: The model.
+        q: Arm configuration [rad or m].
+        doc: The ``verify --json`` document.
+        analytic: The analytic ``FrequencyResponse``.
+        est: The ``SinestreamResult``.
+        argv: Command-line arguments shown (default ``sys.argv[1:]``).
+    """
     rep = Report(f"platvib verify: {spec.name}", model=spec, q=q, command=_command(argv))
     for c, name in enumerate(est.outputs):
         ha = analytic.response[analytic._index(name)]
