@@ -256,7 +256,8 @@ def test_analyze_report(browser, reports, tmp_path):
     peaks = _table(browser, "peaks")
     for row in peaks:
         p = summary["variants"][row[0]]["peaks"][row[1]]
-        got = [float(x) for x in row[3:7]]
+        assert row[5] in ("yes", "no") and (row[5] == "yes") == p["at_band_edge"]
+        got = [float(x) for x in row[3:5] + row[6:8]]
         want = [p["magnitude"], p["frequency_hz"], p["grid_magnitude"], p["grid_frequency_hz"]]
         assert got == pytest.approx(want, rel=1e-7)
     assert len(peaks) == 2 * len(summary["variants"])

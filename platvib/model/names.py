@@ -73,7 +73,10 @@ _DH_LINK = re.compile(r"link\d+\Z")
 #: one-column field groups.
 POINT_COLUMN = "point"
 MODE_COLUMNS = {"f": "f{}_hz", "zeta": "zeta{}", "mass": "mass_frac{}"}
-SCALAR_COLUMNS = {"peak": ("peak_ee_z", "peak_ee_z_hz"), "sag": ("sag_m",)}
+SCALAR_COLUMNS = {
+    "peak": ("peak_ee_z", "peak_ee_z_hz", "peak_ee_z_at_edge"),
+    "sag": ("sag_m",),
+}
 _MODE_COLUMN = re.compile(
     "|".join(re.escape(t).replace(r"\{\}", "[0-9]+") for t in MODE_COLUMNS.values()) + r"\Z"
 )

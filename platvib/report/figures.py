@@ -29,6 +29,7 @@ class Curve:
         units: Unit of the response (``m/m``, ``rad/m``).
         markers: Frequency [Hz] and magnitude of points to mark (peaks), with a label each.
         dash: Line dash (``"solid"``, ``"dash"``, ``"dot"``) or None.
+        mode: ``"lines"``, or ``"markers"`` for measured / simulated points.
     """
 
     label: str
@@ -37,6 +38,7 @@ class Curve:
     units: str
     markers: tuple[tuple[float, float, str], ...] = ()
     dash: str | None = None
+    mode: str = "lines"
 
 
 def bode_figure(curves: Sequence[Curve], *, title: str, output: str):
@@ -96,6 +98,7 @@ def _bode_traces(fig, c: Curve, color: str) -> None:
             name=c.label,
             legendgroup=c.label,
             line=line,
+            mode=c.mode,
             hovertemplate=hover,
         ),
         row=1,
@@ -109,6 +112,7 @@ def _bode_traces(fig, c: Curve, color: str) -> None:
             legendgroup=c.label,
             showlegend=False,
             line=line,
+            mode=c.mode,
             hovertemplate=f"<b>{c.label}</b><br>%{{x:.5g}} Hz<br>%{{y:.2f}} deg<extra></extra>",
         ),
         row=2,

@@ -126,20 +126,22 @@ def analyze_report(
             v = res.linear.variant
             peak = summary["variants"][v]["peaks"][name]
             i = resp._index(name)
+            drawn = resp.drawing()  # densified around the modes, through the true peaks
+            what = "band edge (not a resonance)" if peak.get("at_band_edge") else "peak"
             curves.append(
                 Curve(
                     label=_variant_label(res.linear),
-                    frequency_hz=resp.frequency_hz,
-                    response=resp.response[i],
+                    frequency_hz=drawn.frequency_hz,
+                    response=drawn.response[i],
                     units=resp.units[i],
-                    markers=((peak["frequency_hz"], peak["magnitude"], "refined peak"),),
+                    markers=((peak["frequency_hz"], peak["magnitude"], what),),
                 )
             )
         rep.heading(f"Ground -> {name}")
         rep.figure(
             bode_figure(curves, title=f"{spec.name}: ground -> {name}", output=name),
             caption="Hover for values; click a legend entry or a button to toggle a variant. "
-            "x: the refined peak (between grid points).",
+            "x: the true maximum over the band (from the model, not a grid sample).",
         )
     rows = []
     for res, resp in zip(results, responses):
@@ -153,6 +155,7 @@ def analyze_report(
                     unit,
                     p["magnitude"],
                     p["frequency_hz"],
+                    bool(p.get("at_band_edge")),
                     p["grid_magnitude"],
                     p["grid_frequency_hz"],
                 ]
@@ -165,6 +168,7 @@ def analyze_report(
             "unit",
             "peak |H| [unit]",
             "at [Hz]",
+            "at the band's edge",
             "grid peak |H| [unit]",
             "grid at [Hz]",
         ],
@@ -226,7 +230,8 @@ def frf_report(spec, q, doc: dict, resp, *, argv=None) -> Report:
     )
     i = resp._index(doc["output"])
     rep.heading(f"{doc['input']} -> {doc['output']} [{doc['units']}]")
-    curve = Curve(spec.variant, resp.frequency_hz, resp.response[i], resp.units[i])
+    drawn = resp.drawing()
+    curve = Curve(spec.variant, drawn.frequency_hz, drawn.response[i], resp.units[i])
     rep.figure(
         bode_figure(
             [curve], title=f"{spec.name}: {doc['input']} -> {doc['output']}", output=doc["output"]
@@ -259,7 +264,7 @@ def isolate_report(design, doc: dict, *, argv=None) -> Report:
     """
     p = design.problem
     rep = Report(f"platvib isolate: {p.spec.name}", model=p.spec, command=_command(argv))
-    rigid, current, recommended = design.responses()
+    rigid, current, recommended = (None if r is None else r.drawing() for r in design.responses())
     curves = [
         Curve("rigid wheels", rigid.frequency_hz, rigid.response[0], rigid.units[0], dash="dash")
     ]
@@ -336,15 +341,16 @@ def verify_report(spec, q, doc: dict, analytic, est, *, argv=None) -> Report:
     """
     rep = Report(f"platvib verify: {spec.name}", model=spec, q=q, command=_command(argv))
     for c, name in enumerate(est.outputs):
-        ha = analytic.response[analytic._index(name)]
+        drawn = analytic.drawing()
+        ha = drawn.response[drawn._index(name)]
         curves = [
-            Curve("analytic", analytic.frequency_hz, ha, est.units[c]),
+            Curve("analytic", drawn.frequency_hz, ha, est.units[c]),
             Curve(
                 "sinestream (simulated)",
                 est.frequency_hz,
                 est.response[c],
                 est.units[c],
-                dash="dot",
+                mode="markers",
             ),
         ]
         rep.heading(f"{est.input_name} -> {name}")
