@@ -361,7 +361,11 @@ def sampled_peak(
 
 
 def mode_frequencies(lin: LinearModel) -> np.ndarray:
-    """Damped eigenvalues of a linear model (``Im >= 0``, ascending) [1/s]."""
+    """Damped eigenvalues of a linear model (``Im >= 0``, ascending) [1/s].
+
+    Args:
+        lin: The linear model.
+    """
     return damped_eigenvalues(lin)
 
 
