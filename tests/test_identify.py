@@ -281,3 +281,52 @@ def test_damping_ratios_are_fitted_with_the_stiffness(paper):
     ok = res.identifiable
     assert any(p.kind == "damping_ratio" for p, o in zip(res.params, ok) if o)
     assert np.abs(res.values[ok] / true[ok] - 1).max() < 1e-6
+
+
+def test_urdf_arm_model_file_is_updated_in_its_arm_stiffness_table(tmp_path):
+    """The writer on an [arm.stiffness] table (ur5). The data here only exercise the writer
+    (made by platvib's own model, they validate nothing about the estimator)."""
+    from platvib.apps.identify import fit, simulate_modes, updated_spec
+    from platvib.apps.identify.report import write_updated_model
+
+    spec = load_model("ur5").rigid()
+    params = select_parameters(spec, joints=["shoulder_lift_joint", "elbow_joint"])
+    truth = updated_spec(spec, params, {p.name: 1.1 * p.value for p in params})
+    q = np.random.default_rng(81).uniform(-2.0, 2.0, size=(4, 6))
+    res = fit(spec, simulate_modes(truth, q, 3, rel_noise=1e-4, seed=1), params)
+    assert res.identifiable.all()
+    out = tmp_path / "ur5-updated.toml"
+    written = write_updated_model(res, out)
+    back = {j.name: j for j in load_model(out).joints}
+    for p, rel in zip(params, res.rel_std):
+        assert back[p.owner].stiffness == pytest.approx(written[p.name], rel=1e-12)
+        assert abs(written[p.name] / (1.1 * p.value) - 1) < 3 * rel
+    assert back["wrist_1_joint"].stiffness == 2800.0  # untouched
+
+
+def test_design_from_the_command_line_and_a_sweep(tmp_path, capsys):
+    from platvib.apps.sweep import sweep
+
+    out = tmp_path / "sw"
+    sweep("paper", out=out, samples=60, seed=1, rigid=True, fields=("f",))
+    argv = ["identify", "paper", "--rigid", "--design", "6", "--candidates", str(out), "--json"]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert len(doc["poses"]) == 6 and len(doc["poses"][0]) == 6
+    assert doc["d_criterion"] > doc["random_median_d"]
+    assert doc["candidates"] == 60
+    assert set(doc["expected_std"]) == {f"theta{i}.stiffness" for i in range(1, 7)}
+    assert main(["identify", "--design", "0"]) == 2
+    assert "--design" in capsys.readouterr().err
+
+
+def test_figures_are_written(paper, tmp_path):
+    from platvib.plot.identify import plot_design, plot_fit
+
+    rng = np.random.default_rng(91)
+    truth = _truth(paper, rng)
+    res = fit(paper, _measure(paper, truth, rng.uniform(-2.5, 2.5, size=(4, 6)), 4, 1e-3, rng))
+    plot_fit(res, truth={f"{k}.stiffness": v for k, v in truth.items()}, path=tmp_path / "f.png")
+    plot_design(design(paper, 4, candidates=50, n_modes=4), path=tmp_path / "d.png")
+    assert (tmp_path / "f.png").stat().st_size > 10_000
+    assert (tmp_path / "d.png").stat().st_size > 10_000

@@ -37,14 +37,13 @@ def plot_fit(result, truth: dict | None = None, *, path=None, sigma: float = 3.0
     ax.grid(True, which="both", alpha=0.3)
 
     ax = axes[1][0]
-    rel_b = 100 * (result.before_hz / d.frequency_hz - 1)
-    rel_a = 100 * (result.after_hz / d.frequency_hz - 1)
-    band = 100 * d.frequency_std() / d.frequency_hz
-    ax.errorbar(x, np.zeros_like(x), yerr=band, fmt="none", ecolor="k", label="measured +-1 std")
-    ax.plot(x, rel_b, "x", color="tab:red", label="before")
-    ax.plot(x, rel_a, "+", color="tab:blue", ms=9, label="after")
-    ax.set_yscale("symlog", linthresh=max(float(band.min()), 1e-3))
-    ax.set_ylabel("model / measured - 1 [%]")
+    std = d.frequency_std()
+    ax.axhspan(-1.0, 1.0, color="0.85", label="+-1 std of the measurement")
+    ax.plot(x, (result.before_hz - d.frequency_hz) / std, "x", color="tab:red", label="before")
+    ax.plot(x, (result.after_hz - d.frequency_hz) / std, "+", color="tab:blue", ms=9,
+            label="after")  # fmt: skip
+    ax.set_yscale("symlog", linthresh=3.0)
+    ax.set_ylabel("(model - measured) / std_hz")
     ax.set_xticks(range(len(d.poses)), [str(i + 1) for i in range(len(d.poses))])
     ax.set_xlabel("pose")
     ax.legend(loc="best", fontsize=8)
