@@ -45,6 +45,7 @@ from typing import Any
 from platvib.errors import SpecError
 from platvib.model.checks import JOINT_TYPES, MAX_LINKS
 from platvib.model.names import reserved_reason
+from platvib.model.plausibility import COM_FACTOR, GYRATION_FACTOR, suspicious_data
 from platvib.model.urdfread import (
     MAX_ATTRIBUTE,
     MAX_DEPTH,
@@ -391,6 +392,52 @@ def _check_moving(tree: UrdfTree, moving: list[UrdfJoint], base: str, tip: str) 
                 file=file,
                 field=f"joint {j.name!r}",
             )
+        if j.type != "prismatic" and not any(k.type != "fixed" for k in _below(tree, j.child)):
+            inertia, link = _axial_inertia(tree, j, link_by)
+            if not inertia > 1e-12 * mass:  # radius of gyration below a micrometre
+                raise SpecError(
+                    f"turns no inertia about its axis: link {link!r} has mass but "
+                    "an all-zero inertia with its centre of mass on the axis (the mass matrix "
+                    "is singular): give the link's inertia",
+                    file=file,
+                    field=f"joint {j.name!r}",
+                )
+
+
+def _below(tree: UrdfTree, link: str) -> list[UrdfJoint]:
+    """Every joint in the subtree of ``link``."""
+    out, todo = [], [link]
+    while todo:
+        for j in tree.children(todo.pop()):
+            out.append(j)
+            todo.append(j.child)
+    return out
+
+
+def _axial_inertia(tree: UrdfTree, joint: UrdfJoint, link_by) -> tuple[float, str]:
+    """Moment of inertia about a revolute joint's axis of the rigid subtree it turns [kg m^2].
+
+    Returns it with the name of the heaviest link of that subtree (for the message).
+    """
+    import numpy as np
+
+    from platvib.model.checks import inertia_matrix
+    from platvib.model.dh import pose_matrix
+
+    axis = np.asarray(joint.axis, dtype=float)
+    total, heaviest = 0.0, (0.0, joint.child)
+    todo = [(joint.child, np.eye(4))]
+    while todo:
+        name, frame = todo.pop()
+        link = link_by[name]
+        if link.mass > 0:
+            com = frame @ pose_matrix(link.com_xyz, link.com_rpy)
+            inertia = com[:3, :3] @ np.asarray(inertia_matrix(link.inertia)) @ com[:3, :3].T
+            off_axis = com[:3, 3] - (com[:3, 3] @ axis) * axis
+            total += float(axis @ inertia @ axis) + link.mass * float(off_axis @ off_axis)
+            heaviest = max(heaviest, (link.mass, name))
+        todo.extend((k.child, frame @ pose_matrix(k.xyz, k.rpy)) for k in tree.children(name))
+    return total, heaviest[1]
 
 
 def _mounted_joints(
@@ -452,67 +499,6 @@ def _rigid_mass(tree: UrdfTree, link: str, moving: set[str], link_by) -> float:
         total += link_by[ln].mass
         todo.extend(j.child for j in tree.children(ln) if j.name not in moving)
     return total
-
-
-# --------------------------------------------------------------------------- warnings
-
-
-#: A link's radius of gyration may exceed its size (the largest distance from its CoM to
-#: its joints, geometry primitives, and 0.05 m of housing) by this factor before a warning.
-GYRATION_FACTOR = 2.0
-#: The CoM may lie this many link sizes (and at least 0.1 m) away from the link's joints
-#: and geometry before a warning.
-COM_FACTOR = 1.0
-
-
-def suspicious_data(tree: UrdfTree, link_names: Sequence[str] | None = None) -> list[str]:
-    """Warnings about legal but implausible inertial data (no meshes read).
-
-    For each link with mass, its size is taken from the points known without meshes:
-    the link's own frame origin, its child joints' origins and the extreme points of its
-    primitive shapes. A rigid body inside a ball of radius ``R`` about its CoM has every
-    moment at most ``m R^2``; the check warns when the largest principal moment gives a
-    radius of gyration ``sqrt(I_max / m)`` above ``GYRATION_FACTOR`` times that size
-    (plus 0.05 m for the housing), and when the CoM is farther than ``COM_FACTOR`` link
-    sizes (at least 0.1 m) from every known point of the link.
-    """
-    import numpy as np
-
-    from platvib.model.checks import inertia_matrix
-    from platvib.model.dh import rpy_matrix
-
-    out: list[str] = []
-    names = set(link_names) if link_names is not None else None
-    for link in tree.links:
-        if names is not None and link.name not in names:
-            continue
-        if not link.mass > 0:
-            continue
-        pts = [np.zeros(3)] + [np.array(j.xyz) for j in tree.children(link.name)]
-        pts += [np.array(p) for p in link.geometry_points]
-        pts_arr = np.array(pts)
-        com = np.array(link.com_xyz)
-        dist = np.linalg.norm(pts_arr - com, axis=1)
-        span = float(np.max(np.linalg.norm(pts_arr[:, None] - pts_arr[None], axis=2)))
-        size = float(np.max(dist)) + 0.05
-        rot = rpy_matrix(*link.com_rpy)
-        eig = np.linalg.eigvalsh(rot @ np.array(inertia_matrix(link.inertia)) @ rot.T)
-        gyration = math.sqrt(max(float(eig[-1]), 0.0) / link.mass)
-        if gyration > GYRATION_FACTOR * size:
-            equiv = math.sqrt(2.0 * float(eig[-1]) / link.mass)
-            out.append(
-                f"link {link.name!r}: inertia implausible for its mass and size: "
-                f"{link.mass:g} kg with a principal moment of {float(eig[-1]):.3g} kg m^2 "
-                f"(radius of gyration {gyration:.3g} m, a {equiv:.2g} m radius cylinder) "
-                f"on a link whose known points lie within {size - 0.05:.3g} m of its CoM"
-            )
-        far = float(np.min(dist))
-        if far > max(COM_FACTOR * span, 0.1):
-            out.append(
-                f"link {link.name!r}: centre of mass {far:.3g} m away from the link's joints and "
-                f"geometry (link size {span:.3g} m)"
-            )
-    return out
 
 
 # --------------------------------------------------------------------------- robots
