@@ -330,3 +330,11 @@ def test_figures_are_written(paper, tmp_path):
     plot_design(design(paper, 4, candidates=50, n_modes=4), path=tmp_path / "d.png")
     assert (tmp_path / "f.png").stat().st_size > 10_000
     assert (tmp_path / "d.png").stat().st_size > 10_000
+
+
+def test_undecodable_csv_is_one_line(tmp_path, capsys):
+    path = tmp_path / "bin.csv"
+    path.write_bytes(b"theta1,\xff\xfe\n1,2\n")
+    assert main(["identify", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not UTF-8" in err

@@ -141,7 +141,11 @@ class ModalData:
 
 def _number(text: str, row: int, col: str, src: str, *, integer: bool = False) -> float:
     try:
-        value = int(text) if integer else float(text)
+        value = float(text)
+        if integer:  # "3" or "3.0", nothing else
+            if not (math.isfinite(value) and value.is_integer()):
+                raise ValueError(text)
+            value = int(value)
     except ValueError:
         kind = "an integer" if integer else "a number"
         raise DataError(f"row {row}: expected {kind}, got {text!r}", file=src, field=col) from None
@@ -166,8 +170,13 @@ def read_modal_csv(
         DataError: a missing or unknown column, a bad cell, a mode beyond the DOFs.
     """
     src = str(path)
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            rows = list(csv.reader(fh, strict=True))
+    except UnicodeDecodeError:
+        raise DataError("not UTF-8 text", file=src) from None
+    except csv.Error as exc:
+        raise DataError(f"not a readable CSV file: {exc}", file=src) from None
     rows = [r for r in rows if any(c.strip() for c in r)]
     if len(rows) < 2:
         raise DataError("needs a header and at least one row", file=src)
