@@ -4,7 +4,7 @@ measure (``--design N``: D-optimal design)."""
 
 from __future__ import annotations
 
-from platvib.cli.common import add_json_arg, emit_json, info
+from platvib.cli.common import add_json_arg, emit_json, info, warn
 from platvib.errors import ArgumentError
 
 
@@ -106,7 +106,9 @@ def run(args) -> int:
     kinds = [k.strip() for k in args.params.split(",") if k.strip()]
     params = select_parameters(spec, kinds, _joints(args))
     data = read_modal_csv(data_path, spec.joint_names, spec.free_dof_names())
+    _sanity(args, spec, data.poses)
     res = fit(spec, data, params, max_rel_std=args.max_std)
+    _sanity(args, res.updated_spec(), [])
     doc = fit_summary(res)
     if args.output:
         write_updated_model(res, args.output)
@@ -124,6 +126,17 @@ def run(args) -> int:
     return 0
 
 
+def _sanity(args, spec, poses) -> None:
+    """Sanity warnings of a model and of the measured poses (joint ranges)."""
+    from platvib.analysis.sanity import model_warnings
+
+    for line in model_warnings(spec):
+        warn(args, line)
+    for q in poses:
+        for line in model_warnings(spec, list(q)):
+            warn(args, line)
+
+
 def _run_design(args) -> int:
     if len(args.files) > 1:
         raise ArgumentError("--design takes only [MODEL] (no data file)", field="files")
@@ -131,6 +144,7 @@ def _run_design(args) -> int:
     from platvib.apps.identify.report import design_summary, format_design
 
     spec = _spec(args.files[0] if args.files else "paper", args)
+    _sanity(args, spec, [])
     params = select_parameters(spec, ("stiffness",), _joints(args))
     candidates = _candidates(args.candidates, spec)
     res = design(
