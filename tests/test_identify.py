@@ -228,7 +228,7 @@ HEADER = ["theta1", "theta2", "theta3", "theta4", "theta5", "theta6", "mode", "f
         (HEADER, [[*Q, 9, 10.0]] * 1 + [[*Q, m, 5.0 * m] for m in range(1, 8)], "mode 9"),
         (HEADER[1:], [[*Q[1:], m, 5.0 * m] for m in range(1, 8)], "missing column 'theta1'"),
         (HEADER, [[*Q, m, -5.0 * m] for m in range(1, 8)], "must be positive"),
-        (HEADER, [[*Q, m, "nan"] for m in range(1, 8)], "not finite"),
+        (HEADER, [[*Q, m, "nan"] for m in range(1, 8)], "not a plain decimal"),
         (HEADER, [[*Q, m, 5.0 * m] for m in range(1, 4)], "cannot determine 7 parameters"),
         (HEADER + ["colour"], [[*Q, 1, 5.0, "red"]], "unknown column 'colour'"),
         (HEADER, [[*Q, 1, 5.0], [*Q, 1, 6.0]], "given twice"),
@@ -337,4 +337,4 @@ def test_undecodable_csv_is_one_line(tmp_path, capsys):
     path.write_bytes(b"theta1,\xff\xfe\n1,2\n")
     assert main(["identify", str(path)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "not UTF-8" in err
+    assert err.count("\n") == 1 and "not a UTF-8" in err

@@ -9,15 +9,16 @@ One row per measured mode at a pose. Columns (header required, names exact):
   modal fit gives; compared with the model's undamped ``K phi = omega^2 M phi``);
 - optional ``std_hz``: its standard deviation [Hz] (default: 0.1 % of the frequency, with
   a warning);
-- optional ``damping_ratio`` (may be empty on some rows) and ``damping_ratio_std``
+- optional ``damping_ratio`` (on every row) and ``damping_ratio_std``
   (default 10 % of the ratio, with a warning);
 - optional ``shape_<dof>`` for any free DOFs (``shape_theta2``, ``shape_z_s``): the measured
   mode shape (real, any scale), to pair measured and model modes by MAC instead of by order;
 - optional ``pose``: a label, ignored.
 
-Any other column, a missing joint column, an empty or non-numeric cell where a number is
-required, a negative, zero or NaN frequency or a mode number beyond the model's DOFs is a
-:class:`~platvib.errors.DataError` naming the file, the row and the column.
+The file is read by the package's strict CSV reader (:mod:`platvib.csvread`: plain decimals
+only, no ``nan``). Any other column, a missing joint column, an empty or non-numeric cell,
+a negative or zero frequency or a mode number beyond the model's DOFs is a
+:class:`~platvib.errors.DataError` naming the file, the line and the column.
 """
 
 from __future__ import annotations
@@ -139,21 +140,6 @@ class ModalData:
         )
 
 
-def _number(text: str, row: int, col: str, src: str, *, integer: bool = False) -> float:
-    try:
-        value = float(text)
-        if integer:  # "3" or "3.0", nothing else
-            if not (math.isfinite(value) and value.is_integer()):
-                raise ValueError(text)
-            value = int(value)
-    except ValueError:
-        kind = "an integer" if integer else "a number"
-        raise DataError(f"row {row}: expected {kind}, got {text!r}", file=src, field=col) from None
-    if not integer and not math.isfinite(value):
-        raise DataError(f"row {row}: {text!r} is not finite", file=src, field=col)
-    return value
-
-
 def read_modal_csv(
     path: str | Path,
     joint_names: Sequence[str],
@@ -169,31 +155,23 @@ def read_modal_csv(
     Raises:
         DataError: a missing or unknown column, a bad cell, a mode beyond the DOFs.
     """
+    from platvib.csvread import read_table
+
     src = str(path)
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.reader(fh, strict=True))
-    except UnicodeDecodeError:
-        raise DataError("not UTF-8 text", file=src) from None
-    except csv.Error as exc:
-        raise DataError(f"not a readable CSV file: {exc}", file=src) from None
-    rows = [r for r in rows if any(c.strip() for c in r)]
-    if len(rows) < 2:
-        raise DataError("needs a header and at least one row", file=src)
-    header = [h.strip() for h in rows[0]]
-    _check_header(header, joint_names, free_names, src)
-    col = {h: i for i, h in enumerate(header)}
-    out: dict[str, list] = {h: [] for h in header if h != "pose"}
-    for r, cells in enumerate(rows[1:], start=2):
-        if len(cells) != len(header):
-            raise DataError(f"row {r}: {len(cells)} cells, header has {len(header)}", file=src)
-        _read_row(out, cells, col, r, len(free_names), src)
-    shape_cols = [h for h in header if h.startswith("shape_")]
+    n_free = len(free_names)
+
+    def select(header):
+        _check_header(list(header), joint_names, free_names, src)
+        return [i for i, h in enumerate(header) if h != "pose"]
+
+    table = read_table(path, select)
+    names = [table.header[c] for c in table.columns]
+    out = {h: table.data[:, j] for j, h in enumerate(names)}
+    _check_rows(out, table.lines, n_free, src)
+    shape_cols = [h for h in names if h.startswith("shape_")]
     q = np.array([out[j] for j in joint_names]).T
     shapes = np.array([out[c] for c in shape_cols]).T if shape_cols else None
     damp = np.array(out["damping_ratio"]) if "damping_ratio" in out else None
-    if damp is not None and np.all(np.isnan(damp)):
-        damp = None
     return ModalData.from_rows(
         joint_names,
         q,
@@ -230,39 +208,31 @@ def _check_header(header, joint_names, free_names, src) -> None:
         raise DataError("damping_ratio_std without damping_ratio", file=src, field="damping_ratio")
 
 
-def _read_row(out: dict, cells, col, r: int, n_free: int, src: str) -> None:
-    """Parse and check one data row into the column lists of ``out``."""
-    for h in out:
-        text = cells[col[h]].strip()
-        if h in ("damping_ratio", "damping_ratio_std") and text == "":
-            out[h].append(math.nan)
-            continue
-        out[h].append(_number(text, r, h, src, integer=h == "mode"))
-    mode = out["mode"][-1]
-    if not 1 <= mode <= n_free:
-        raise DataError(
-            f"row {r}: mode {mode} outside 1..{n_free} (the model has {n_free} free DOFs)",
-            file=src,
-            field="mode",
-        )
-    f = out["frequency_hz"][-1]
-    if f <= 0:
-        raise DataError(f"row {r}: frequency {f} must be positive", file=src, field="frequency_hz")
-    for h in ("std_hz", "damping_ratio_std"):
-        if h in out and not math.isnan(out[h][-1]) and out[h][-1] <= 0:
-            raise DataError(f"row {r}: {h} {out[h][-1]} must be positive", file=src, field=h)
+def _check_rows(out: dict, lines: np.ndarray, n_free: int, src: str) -> None:
+    """Check the values of every row (``lines``: the file line of each row)."""
+    if len(lines) == 0:
+        raise DataError("needs at least one data row", file=src)
+
+    def fail(mask, text, col):
+        i = int(np.argmax(mask))
+        raise DataError(f"line {lines[i]}: {text(out[col][i])}", file=src, field=col)
+
+    mode = out["mode"]
+    bad = ~((mode == np.round(mode)) & (mode >= 1) & (mode <= n_free))
+    if bad.any():
+        fail(bad, lambda v: f"mode {v:g} is not one of 1..{n_free} (the model's free DOFs)", "mode")
+    for col in ("frequency_hz", "std_hz", "damping_ratio_std"):
+        if col in out and (out[col] <= 0).any():
+            fail(out[col] <= 0, lambda v: f"{v:g} must be positive", col)
     if "damping_ratio" in out:
-        z = out["damping_ratio"][-1]
-        if not math.isnan(z) and not 0 < z < 1:
-            raise DataError(
-                f"row {r}: damping_ratio {z} outside (0, 1)", file=src, field="damping_ratio"
+        z = out["damping_ratio"]
+        if ((z <= 0) | (z >= 1)).any():
+            fail(
+                (z <= 0) | (z >= 1),
+                lambda v: f"damping ratio {v:g} outside (0, 1)",
+                "damping_ratio",
             )
-        if "damping_ratio_std" in out and math.isnan(z) != math.isnan(out["damping_ratio_std"][-1]):
-            raise DataError(
-                f"row {r}: damping_ratio and damping_ratio_std must be given together",
-                file=src,
-                field="damping_ratio_std",
-            )
+    out["mode"] = mode.astype(int)
 
 
 def write_modal_csv(data: ModalData, path: str | Path) -> None:
