@@ -207,18 +207,12 @@ def test_every_module_imports() -> None:
 #: fails when one of them gains ``__all__`` without leaving this list, so it only shrinks.
 PENDING_ALL = {
     "platvib.analysis.batch",
-    "platvib.apps.isolation",
 }
 #: Modules and functions over the size limits, with their size when the limit came in
 #: (a ratchet as above: they may only shrink, and leave the list once within the limit).
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
-PENDING_SIZE = {
-    "platvib/apps/isolation.py": 1555,
-    "platvib/apps/isolation.py:search": 90,
-    "platvib/apps/isolation.py:design_isolator": 122,
-    "platvib/apps/isolation.py:__init__": 167,
-}
+PENDING_SIZE = {}
 
 
 def _declares_all(path: Path) -> bool:
