@@ -18,11 +18,6 @@ ROOT = Path(platvib.__file__).resolve().parent
 #: Modules whose docstrings do not cover every argument yet. A ratchet: a module leaves the
 #: list when it is complete (the test fails while a complete module is still listed).
 PENDING = {
-    "platvib.apps.identify.data",
-    "platvib.apps.identify.design",
-    "platvib.apps.identify.fit",
-    "platvib.apps.identify.report",
-    "platvib.apps.identify.sensitivity",
     "platvib.analysis.frf",
     "platvib.apps.sweep",
     "platvib.apps.sweep_plan",

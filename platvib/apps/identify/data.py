@@ -236,7 +236,12 @@ def _check_rows(out: dict, lines: np.ndarray, n_free: int, src: str) -> None:
 
 
 def write_modal_csv(data: ModalData, path: str | Path) -> None:
-    """Write measured modes in the long form :func:`read_modal_csv` reads."""
+    """Write measured modes in the long form :func:`read_modal_csv` reads.
+
+    Args:
+        data: The measured modes.
+        path: The CSV file to write.
+    """
     header = [*data.joint_names, "mode", "frequency_hz"]
     cols = [data.poses[data.pose, j] for j in range(len(data.joint_names))]
     cols += [data.mode, data.frequency_hz]

@@ -74,7 +74,13 @@ class DesignResult:
 
 
 def candidate_poses(spec: ModelSpec, n: int, seed: int = 0) -> np.ndarray:
-    """``n`` poses drawn uniformly inside the joint ranges (default range ``[-pi, pi]``)."""
+    """``n`` poses drawn uniformly inside the joint ranges (default range ``[-pi, pi]``).
+
+    Args:
+        spec: The model.
+        n: Number of poses.
+        seed: Seed of the draw.
+    """
     if n < 1:
         raise ArgumentError(f"needs at least 1 candidate, got {n}", field="--candidates")
     rng = np.random.default_rng(seed)
@@ -90,6 +96,13 @@ def fisher_blocks(
     rel_noise: float = 1e-3,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Weighted sensitivities of the first K frequencies at each pose.
+
+    Args:
+        spec: The model (rigid / gravity-free already applied).
+        params: The parameters.
+        poses: Arm joint values, ``(N, n_joints)`` [rad or m].
+        n_modes: The lowest modes measured per pose (K).
+        rel_noise: Relative standard deviation of a measured frequency.
 
     Returns:
         ``S_w`` ``(N, K, n_params)`` = ``(d f / d ln p) / (rel_noise f)``, and a mask of the
@@ -109,7 +122,11 @@ def fisher_blocks(
 
 
 def d_criterion(info: np.ndarray) -> np.ndarray:
-    """``log det`` of information matrices ``(..., P, P)``; -inf where singular."""
+    """``log det`` of information matrices; -inf where singular.
+
+    Args:
+        info: Fisher information matrices, ``(..., P, P)``.
+    """
     sign, logdet = np.linalg.slogdet(info)
     return np.where(sign > 0, logdet, -np.inf)
 

@@ -156,6 +156,11 @@ def match_modes(data: ModalData, pm: PoseModels, phi: np.ndarray) -> np.ndarray:
     With ``shape_<dof>`` columns the measured modes of a pose are assigned one-to-one to the
     model modes that maximise the sum of MAC values (Hungarian assignment) over the measured
     DOFs; without them, measured mode r is model mode r.
+
+    Args:
+        data: The measurements.
+        pm: The model at the measured poses.
+        phi: Mass-normalised model shapes at every pose, ``(n_poses, n, n)``.
     """
     index = data.mode - 1
     if data.shapes is None or not data.shape_dofs:

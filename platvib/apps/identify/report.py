@@ -35,6 +35,9 @@ def fit_summary(res: FitResult) -> dict:
     ``parameters`` holds the value the updated model takes (fitted where identifiable, the
     model's where not), ``std`` its standard deviation (null where not identifiable);
     ``fitted`` and ``fitted_std`` hold the fit's numbers for every parameter.
+
+    Args:
+        res: The fit.
     """
     names = res.names
     d = res.data
@@ -80,7 +83,11 @@ def fit_summary(res: FitResult) -> dict:
 
 
 def format_fit(res: FitResult) -> str:
-    """A readable report of a fit."""
+    """A readable report of a fit.
+
+    Args:
+        res: The fit.
+    """
     lines = [
         f"model {res.spec.name} ({res.spec.variant}, gravity "
         f"{'on' if res.spec.gravity > 0 else 'off'}): {res.data.n} measured modes at "
@@ -106,7 +113,11 @@ def format_fit(res: FitResult) -> str:
 
 
 def design_summary(res: DesignResult) -> dict:
-    """The JSON document of ``platvib identify --design N --json``."""
+    """The JSON document of ``platvib identify --design N --json``.
+
+    Args:
+        res: The design.
+    """
     names = [p.name for p in res.params]
     return {
         "model": res.spec.name,
@@ -126,7 +137,11 @@ def design_summary(res: DesignResult) -> dict:
 
 
 def format_design(res: DesignResult) -> str:
-    """A readable report of a design."""
+    """A readable report of a design.
+
+    Args:
+        res: The design.
+    """
     lines = [
         f"{len(res.poses)} poses from {len(res.candidates)} candidates, first {res.n_modes} "
         f"modes, frequency std {100 * res.rel_noise:g} %",

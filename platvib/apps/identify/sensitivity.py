@@ -191,7 +191,11 @@ class PoseModels:
         self.linv = np.linalg.inv(np.linalg.cholesky(m))  # M = L L^T; Kt = L^-1 K L^-T
 
     def subset(self, keep: np.ndarray) -> PoseModels:
-        """The same models at some of the poses (a boolean mask or indices)."""
+        """The same models at some of the poses.
+
+        Args:
+            keep: A boolean mask or indices of the poses.
+        """
         new = object.__new__(PoseModels)
         new.__dict__.update(self.__dict__)
         for name in ("M", "K_fixed", "linv", "q", "_c_file", "_diag_m"):
@@ -218,7 +222,11 @@ class PoseModels:
         return c
 
     def stiffness(self, values: np.ndarray) -> np.ndarray:
-        """``K(p)`` at every pose, ``(N, n, n)``."""
+        """``K(p)`` at every pose, ``(N, n, n)``.
+
+        Args:
+            values: Parameter values [SI], in parameter order.
+        """
         k = self.K_fixed.copy()
         for i in np.flatnonzero(self._is_k):
             j = self._dof[i]
@@ -227,7 +235,11 @@ class PoseModels:
 
     def damping(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``C(p)`` at every pose, ``(N, n, n)``, and ``dC/d ln p``, ``(N, n_params, n)``
-        (diagonal entries: every damper acts on one DOF)."""
+        (diagonal entries: every damper acts on one DOF).
+
+        Args:
+            values: Parameter values [SI], in parameter order.
+        """
         c = self._c_file.copy()
         k_of = {}
         for i, p in enumerate(self.params):
@@ -272,6 +284,9 @@ class PoseModels:
     def undamped(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Natural frequencies, mass-normalised shapes and ``d f / d ln p`` at every pose.
 
+        Args:
+            values: Parameter values [SI], in parameter order.
+
         Returns:
             ``f`` ``(N, n)`` [Hz] ascending, ``phi`` ``(N, n, n)`` (columns: modes),
             ``dfdp`` ``(N, n, n_params)`` [Hz per unit ln p] (zero for damping parameters).
@@ -303,6 +318,10 @@ class PoseModels:
 
         Each undamped mode (column of ``phi``) is paired with the damped eigenvalue whose
         displacement shape ``x`` has the largest ``|x^T M phi|``.
+
+        Args:
+            values: Parameter values [SI], in parameter order.
+            phi: Mass-normalised undamped shapes at every pose, ``(N, n, n)``.
 
         Returns:
             ``zeta`` ``(N, n)`` and ``dzdp`` ``(N, n, n_params)``; NaN for a mode with no
