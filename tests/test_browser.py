@@ -314,3 +314,20 @@ def _nan_to_none(obj):
     if isinstance(obj, list):
         return [_nan_to_none(v) for v in obj]
     return obj
+
+
+def test_control_report(browser, tmp_path):
+    """``control --html`` (the simple page: its JSON document as a table, embedded)."""
+    page = tmp_path / "control.html"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        assert main(["control", "--controller", "skyhook", "--json", "--html", str(page)]) == 0
+    browser.get_log("browser")
+    browser.get(page.resolve().as_uri())
+    assert not _severe(browser)
+    embedded = json.loads(
+        browser.execute_script("return document.getElementById('summary').textContent")
+    )
+    assert embedded == _nan_to_none(json.loads(out.getvalue()))
+    assert len(_table(browser, "summary")) > 5
+    browser.save_screenshot(str(tmp_path / "control.png"))

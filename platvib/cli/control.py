@@ -22,7 +22,7 @@ design configuration and prints its RMS beside the linear predictions.
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, load, warn
+from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load, warn, write_html
 
 
 def register(sub) -> None:
@@ -65,6 +65,7 @@ def register(sub) -> None:
     w.add_argument("--schedule", choices=("none", "grid", "observer"), default="none")
     p.add_argument("--simulate", type=float, metavar="SECONDS", help="closed-loop simulation")
     p.add_argument("--plot", metavar="F.png", help="closed-loop transmissibility figure")
+    add_html_arg(p)
     p.set_defaults(func=run)
 
 
@@ -114,6 +115,8 @@ def run(args) -> int:
         info(args, f"wrote {args.plot}")
     for text in doc["warnings"]:
         warn(args, text)
+    title = f"platvib control: {spec.name}, {args.controller}"
+    write_html(args, "simple_report", title, doc, model=spec, q=q0)
     if args.json:
         emit_json(doc)
         return 0
