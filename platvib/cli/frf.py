@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from platvib.cli.common import (
     add_frequency_args,
+    add_html_arg,
     add_model_args,
     check_linear,
     emit_json,
     info,
     load,
+    write_html,
 )
 
 
@@ -52,10 +54,11 @@ def register(sub) -> None:
     p.add_argument("--csv", metavar="FILE", help="write the response as CSV")
     p.add_argument(
         "--plot",
-        metavar="FILE.png",
+        metavar="FILE.png|svg|pdf",
         help="write a Bode diagram (magnitude only for --track-coherence < 1), drawn on a grid "
         "densified around the modes, the true peak and the natural frequencies marked",
     )
+    add_html_arg(p)
     p.set_defaults(func=run)
 
 
@@ -93,6 +96,7 @@ def run(args) -> int:
         )
         info(args, f"wrote {args.plot}")
     peak = resp.peak_info()  # the true maximum over the band, from the model
+    write_html(args, "frf_report", spec, q, dict(resp.to_dict(), peak=peak.to_dict()), resp)
     if args.json:
         doc = resp.to_dict()
         doc["peak"] = peak.to_dict()
@@ -106,7 +110,8 @@ def run(args) -> int:
             f"{freq[0]:g}-{freq[-1]:g} Hz: {peak.describe()}"
         )
         if not args.csv and not args.plot:
-            print(f"{'f [Hz]':>10} {'|H|':>12} {'dB':>9} {'phase [deg]':>12}")
+            unit = f"|H| [{resp.units[0]}]"
+            print(f"{'f [Hz]':>10} {unit:>12} {'|H| [dB]':>9} {'phase [deg]':>12}")
             mag, db, ph = resp.magnitude(), resp.magnitude_db(), resp.phase_deg()
             for i in range(freq.size):
                 print(f"{freq[i]:10.4f} {mag[i]:12.6g} {db[i]:9.3f} {ph[i]:12.3f}")
@@ -196,7 +201,7 @@ def _run_power(args, lin, freq, rms=None) -> int:
     dense_mag = power(dense)
     peak = sampled_peak(dense, dense_mag, lambda f: float(power([f])[0]))
     if args.csv:
-        _write_power_csv(args.csv, freq, mag)
+        _write_power_csv(args.csv, freq, mag, units)
         info(args, f"wrote {args.csv}")
     if args.plot:  # magnitude only: a power transmissibility has no phase
         from platvib.plot.responses import pose_text, transmissibility_plot
@@ -214,6 +219,8 @@ def _run_power(args, lin, freq, rms=None) -> int:
             f"{pose_text(lin)}",
         )
         info(args, f"wrote {args.plot}")
+    if args.html:
+        info(args, "--html needs a complex response: not written for --track-coherence < 1")
     if args.json:
         none = [None] * freq.size
         emit_json(
@@ -240,15 +247,17 @@ def _run_power(args, lin, freq, rms=None) -> int:
             f"{args.output} [{units}], power transmissibility: {peak.describe()}"
         )
         if not args.csv:
-            print(f"{'f [Hz]':>10} {'|H|':>12}")
+            print(f"{'f [Hz]':>10} {'|H| [' + units + ']':>12}")
             for k in range(freq.size):
                 print(f"{freq[k]:10.4f} {mag[k]:12.6g}")
     return 0
 
 
-def _write_power_csv(path, freq, mag) -> None:
-    """The power transmissibility as CSV: frequency_hz, magnitude, magnitude_db."""
+def _write_power_csv(path, freq, mag, units: str) -> None:
+    """The power transmissibility as CSV: frequency_hz, magnitude_<unit>, magnitude_db."""
     import numpy as np
+
+    from platvib.analysis.frf import unit_token
 
     with np.errstate(divide="ignore"):
         db = 20.0 * np.log10(mag)
@@ -256,7 +265,7 @@ def _write_power_csv(path, freq, mag) -> None:
         path,
         np.column_stack([freq, mag, db]),
         delimiter=",",
-        header="frequency_hz,magnitude,magnitude_db",
+        header=f"frequency_hz,magnitude_{unit_token(units)},magnitude_db",
         comments="",
         fmt="%.12g",
     )

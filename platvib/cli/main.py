@@ -28,6 +28,7 @@ COMMANDS = (
     "estimate",
     "identify",
     "control",
+    "statespace",
 )
 
 

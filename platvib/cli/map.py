@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_json_arg, emit_json, info
+from platvib.cli.common import add_html_arg, add_json_arg, emit_json, info, write_html
 
 
 def register(sub) -> None:
@@ -20,8 +20,15 @@ def register(sub) -> None:
         choices=("min", "max", "mean"),
         help="combine rows that share (x, y) when other joints vary too",
     )
-    p.add_argument("-o", "--output", required=True, metavar="FILE.png", help="PNG to write")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="FILE.png|svg|pdf",
+        help="figure to write (.png, .svg or .pdf)",
+    )
     add_json_arg(p)
+    add_html_arg(p)
     p.set_defaults(func=run)
 
 
@@ -47,6 +54,7 @@ def run(args) -> int:
         path=args.output,
         title=title,
     )
+    write_html(args, "map_report", grid, args.x, args.y, args.value, manifest=manifest, units=units)
     if args.json:
         emit_json(
             {
