@@ -227,3 +227,19 @@ def test_frequency_fit_refuses_without_a_uniform_run():
         frequency_fit(tj, f, y)
     rec = estimate_record(tj, f, y)  # auto: the EKF alone, said so
     assert rec.method == "ekf" and any("EKF alone" in w for w in rec.warnings)
+
+
+def test_innovation_whiteness_check():
+    """Batch means: white innovations leave the std alone; AR(1) ones (rho 0.5, long-run
+    variance ratio (1 + rho)/(1 - rho) = 3) widen it by about sqrt(3)."""
+    from platvib.apps.estimation.batch import innovation_correlation
+
+    rng = np.random.default_rng(0)
+    white = rng.standard_normal(40000)
+    assert innovation_correlation(white)[1] == 1.0
+    ar = np.empty_like(white)
+    ar[0] = white[0]
+    for i in range(1, ar.size):
+        ar[i] = 0.5 * ar[i - 1] + math.sqrt(1 - 0.25) * white[i]
+    ratio, widen = innovation_correlation(ar)
+    assert ratio == pytest.approx(3.0, rel=0.15) and widen == pytest.approx(math.sqrt(ratio))

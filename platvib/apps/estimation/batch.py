@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from platvib.apps.estimation.data import check_data, excitation_problem
@@ -52,11 +54,12 @@ def estimate(
     n = t.size
     fit, size = _warmup(t, f, y, s, file)
     obs = StiffnessObserver.from_warmup(fit, t[:size], f[:size], y[:size], s)
-    thetas, covs, nis, gaps = _run(obs, t, f, y)
+    thetas, covs, nis, gaps, innov = _run(obs, t, f, y)
     values, std = derived(thetas, covs)
     problem = _run_problem(t, thetas, nis, s)
     final_values = {k: float(v[-1]) for k, v in values.items()}
-    final_std = {k: float(v[-1]) for k, v in std.items()}
+    rho, widen = innovation_correlation(innov)
+    final_std = {k: float(v[-1]) * widen for k, v in std.items()}
     problem = problem or excitation_problem(t, f, y)
     problem = problem or obs.final_problem(final_values, final_std, float(np.median(np.diff(t))))
     w = min(s.nis_window, n - 1)
@@ -82,6 +85,8 @@ def estimate(
         final=final,
         hold=s.hold,
         gaps=gaps,
+        innovation_correlation=rho,
+        std_widening=widen,
     )
 
 
@@ -123,6 +128,7 @@ def _run(obs: StiffnessObserver, t, f, y):
     thetas = np.full((n, 3), np.nan)
     covs = np.full((n, 3, 3), np.nan)
     nis = np.full(n, np.nan)
+    innov = np.full(n, np.nan)
     tau = (t - t[0]) * sc.omega
     fa, fb = force_ramps(t, f / sc.force, obs.settings.hold)
     yt = y / sc.y
@@ -139,11 +145,44 @@ def _run(obs: StiffnessObserver, t, f, y):
             ekf.P = reset_motion(ekf.P)
         nu, S = step(fa[i], fb[i], tau[i] - tau[i - 1], dt[i - 1], yt[i])
         nis[i] = nu * nu / S
+        innov[i] = nu / math.sqrt(S) if S > 0 else math.nan
         thetas[i] = ekf.x.reshape(5)[2:]
         covs[i] = np.asarray(ekf.P)[2:, 2:]
     thetas *= d
     covs *= dd
-    return thetas, covs, nis, int(gap.sum())
+    return thetas, covs, nis, int(gap.sum()), innov
 
 
-__all__ = ["estimate"]
+def innovation_correlation(innov) -> tuple[float, float]:
+    """Whiteness of the normalised innovations over the last quarter of a run (what the
+    final estimate rests on; a change of the parameters earlier is not held against it).
+
+    Batch means: for blocks of 10, 50 and 200 samples, ``R = L var(block means)`` is 1 for
+    white innovations (the filter's model fits the record) and grows with their long-range
+    correlation (a model error: the wrong intersample model, a system that is not 1-DOF),
+    which makes a covariance built on white innovations too small by about ``R``.
+
+    Args:
+        innov: Normalised innovations ``nu / sqrt(S)`` of every sample (NaN where none).
+
+    Returns:
+        ``(R, widening)``: the largest ratio, and ``sqrt(R)`` where it is significant
+        (above ``1 + 3 sqrt(2 / (blocks - 1))``), else 1.
+    """
+    e = np.asarray(innov, dtype=float)
+    e = e[(3 * e.size) // 4 :]
+    e = e[np.isfinite(e)]
+    worst, widen = 1.0, 1.0
+    for L in (10, 50, 200):
+        nb = e.size // L
+        if nb < 10:
+            continue
+        means = e[: nb * L].reshape(nb, L).mean(axis=1)
+        R = float(L * np.var(means, ddof=1))
+        worst = max(worst, R)
+        if R > 1.0 + 3.0 * math.sqrt(2.0 / (nb - 1)):
+            widen = max(widen, math.sqrt(R))
+    return worst, widen
+
+
+__all__ = ["estimate", "innovation_correlation"]

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from platvib.apps.estimation.results import QUANTITIES, derived
+from platvib.apps.estimation.synthetic import _discrete
 from platvib.errors import ArgumentError, EstimationError
 
 __all__ = ["HOLDS", "MIN_SEGMENT", "FrequencyFit", "frequency_fit", "uniform_segments"]
@@ -172,20 +173,9 @@ def _fit_band_limited(bins: _Bins, iterations: int = 6):
 
 def _discrete_poly(k: float, b: float, m: float, h: float, hold: str):
     """``A(z^-1) = 1 + a1 z^-1 + a2 z^-2`` and ``B(z^-1)`` of the exact discretisation."""
-    from scipy.linalg import expm
-
-    M = np.zeros((4, 4))
-    M[0, 1] = 1.0
-    M[1, 0] = -k / m
-    M[1, 1] = -b / m
-    M[1, 2] = 1.0 / m
-    M[2, 3] = 1.0
-    E = expm(M * h)
-    phi = E[:2, :2]
-    if hold == "zoh":  # x+ = phi x + g0 f_n
-        g0, g1 = E[:2, 2], np.zeros(2)
-    else:  # x+ = phi x + g0 f_n + g1 f_n+1
-        g0, g1 = E[:2, 2] - E[:2, 3] / h, E[:2, 3] / h
+    phi, g0, g1 = _discrete(k, b, m, h)  # x+ = phi x + g0 f_n + g1 f_n+1 (force linear)
+    if hold == "zoh":  # held: the whole input on f_n
+        g0, g1 = g0 + g1, np.zeros(2)
     a = np.array([1.0, -np.trace(phi), np.linalg.det(phi)])
 
     def row(g):  # first row of adj(zI - phi) g: coefficients of z^1, z^0

@@ -81,6 +81,8 @@ class RecordEstimate:
             e = self.ekf.to_dict()
             e["hold"] = self.ekf.hold
             e["gaps"] = int(self.ekf.gaps)
+            e["innovation_correlation"] = float(self.ekf.innovation_correlation)
+            e["std_widening"] = float(self.ekf.std_widening)
             e["problem"] = self.ekf.final.problem
             methods["ekf"] = e
             doc["nis"] = float(self.ekf.final.nis)

@@ -144,6 +144,11 @@ class EstimationResult:
         hold: Intersample model of the force the filter used.
         gaps: Gaps in the record (steps over 3 times the typical one) at which the motion
             states were re-initialised.
+        innovation_correlation: Largest batch-means variance ratio of the normalised
+            innovations over the last quarter (about 1 when the filter's model fits the
+            record; :func:`platvib.apps.estimation.batch.innovation_correlation`).
+        std_widening: Factor applied to the final estimate's std for that correlation
+            (``sqrt(ratio)`` when significant, else 1).
     """
 
     time: np.ndarray
@@ -157,6 +162,8 @@ class EstimationResult:
     final: Estimate
     hold: str = "band-limited"
     gaps: int = 0
+    innovation_correlation: float = 1.0
+    std_widening: float = 1.0
 
     def to_dict(self) -> dict:
         """The final estimate as the design's JSON document."""

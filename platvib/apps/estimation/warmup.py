@@ -68,6 +68,17 @@ def warmup_fit(t, f, y) -> WarmupFit:
     return min(fits, key=lambda w: max(w.relative_se))
 
 
+def _scaled_lstsq(A, target):
+    """Least squares on unit-norm columns; ``(A_scaled, scale, coef_scaled, residual)``."""
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    As = A / scale
+    coef, _, rank, _ = np.linalg.lstsq(As, target, rcond=None)
+    if rank < A.shape[1]:
+        raise EstimationError("least-squares warm-up is singular: insufficient excitation")
+    return As, scale, coef, target - As @ coef
+
+
 def _arx_fit(t, f, y) -> WarmupFit:
     """``y_n = a1 y_n-1 + a2 y_n-2 + b0 f_n + b1 f_n-1 + b2 f_n-2`` (exact for a FOH force)."""
     dt = np.diff(t)
@@ -78,13 +89,7 @@ def _arx_fit(t, f, y) -> WarmupFit:
     y = np.asarray(y, dtype=float)
     A = np.column_stack([y[1:-1], y[:-2], f[2:], f[1:-1], f[:-2]])
     target = y[2:]
-    scale = np.linalg.norm(A, axis=0)
-    scale[scale == 0] = 1.0
-    As = A / scale
-    coef, _, rank, _ = np.linalg.lstsq(As, target, rcond=None)
-    if rank < 5:
-        raise EstimationError("least-squares warm-up is singular: insufficient excitation")
-    resid = target - As @ coef
+    As, scale, coef, resid = _scaled_lstsq(A, target)
     s2 = float(resid @ resid) / max(target.size - 5, 1)
     cov = np.linalg.pinv(As.T @ As) * s2 / np.outer(scale, scale)
     coef = coef / scale
@@ -146,13 +151,7 @@ def _integral_fit(t, f, y) -> WarmupFit:
     i2 = _cumtrapz(i1, t)
     target = _cumtrapz(_cumtrapz(f, t), t)
     A = np.column_stack([y, i1, i2, np.ones_like(t), t])
-    scale = np.linalg.norm(A, axis=0)
-    scale[scale == 0] = 1.0
-    As = A / scale
-    coef, _, rank, sv = np.linalg.lstsq(As, target, rcond=None)
-    if rank < 5:
-        raise EstimationError("least-squares warm-up is singular: insufficient excitation")
-    resid = target - As @ coef
+    As, scale, coef, resid = _scaled_lstsq(A, target)
     dof = max(t.size - 5, 1)
     s2 = float(resid @ resid) / dof
     cov = np.linalg.pinv(As.T @ As) * s2
