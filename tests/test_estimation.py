@@ -277,7 +277,8 @@ def test_streaming_equals_batch(hold):
     last = obs.check()
     for name in ("stiffness", "damping", "mass"):
         assert getattr(last, name) == pytest.approx(getattr(batch.final, name), rel=1e-9)
-        assert last.std[name] == pytest.approx(batch.final.std[name], rel=1e-6)
+        # the history (the batch's final std may be widened by its whiteness check)
+        assert last.std[name] == pytest.approx(batch.std[name][-1], rel=1e-6)
     mid = out[first + 100]
     assert mid.stiffness == pytest.approx(batch.values["stiffness"][first + 100], rel=1e-9)
 

@@ -232,14 +232,13 @@ def test_frequency_fit_refuses_without_a_uniform_run():
 def test_innovation_whiteness_check():
     """Batch means: white innovations leave the std alone; AR(1) ones (rho 0.5, long-run
     variance ratio (1 + rho)/(1 - rho) = 3) widen it by about sqrt(3)."""
+    from scipy.signal import lfilter
+
     from platvib.apps.estimation.batch import innovation_correlation
 
     rng = np.random.default_rng(0)
-    white = rng.standard_normal(40000)
+    white = rng.standard_normal(400_000)  # the check reads the last quarter
     assert innovation_correlation(white)[1] == 1.0
-    ar = np.empty_like(white)
-    ar[0] = white[0]
-    for i in range(1, ar.size):
-        ar[i] = 0.5 * ar[i - 1] + math.sqrt(1 - 0.25) * white[i]
+    ar = lfilter([math.sqrt(1 - 0.25)], [1.0, -0.5], white)
     ratio, widen = innovation_correlation(ar)
     assert ratio == pytest.approx(3.0, rel=0.15) and widen == pytest.approx(math.sqrt(ratio))
