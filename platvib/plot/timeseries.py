@@ -29,18 +29,27 @@ def sinestream_check(analytic, estimate, *, path=None, title: str | None = None)
     cols = len(estimate.outputs)
     fig, axes = figure(3, cols, size=(5.5 * cols, 9.0), sharex=True)
     freq = estimate.frequency_hz
+    # the analytic curve on its drawing grid (densified around the modes), not only through
+    # the few sinestream frequencies
+    drawn = analytic.drawing() if getattr(analytic, "exact", None) is not None else analytic
     for c, name in enumerate(estimate.outputs):
         ha = analytic.response[analytic._index(name)]
+        hd = drawn.response[drawn._index(name)]
         hs = estimate.response[c]
         unit = estimate.units[c]
         ax_m, ax_p, ax_h = axes[0, c], axes[1, c], axes[2, c]
         with np.errstate(divide="ignore"):
-            ax_m.semilogx(freq, 20 * np.log10(np.abs(ha)), "-", color="C0", label="analytic")
+            ax_m.semilogx(
+                drawn.frequency_hz, 20 * np.log10(np.abs(hd)), "-", color="C0", label="analytic"
+            )
             db_s = 20 * np.log10(np.abs(hs))
             ax_m.semilogx(freq, db_s, "o", ms=3.5, mfc="none", color="C1", label="sinestream")
-        ph_a = np.degrees(np.unwrap(np.angle(ha)))
+        ph_d = np.degrees(np.unwrap(np.angle(hd)))
+        # the exact phase at the sinestream frequencies, on the drawn curve's branch
+        ph_a = np.degrees(np.angle(ha))
+        ph_a += 360.0 * np.round((np.interp(freq, drawn.frequency_hz, ph_d) - ph_a) / 360.0)
         ph_s = ph_a + np.degrees(np.angle(hs / ha))
-        ax_p.semilogx(freq, ph_a, "-", color="C0", label="analytic")
+        ax_p.semilogx(drawn.frequency_hz, ph_d, "-", color="C0", label="analytic")
         ax_p.semilogx(freq, ph_s, "o", ms=3.5, mfc="none", color="C1", label="sinestream")
         for k in range(estimate.harmonics.shape[2]):
             ax_h.loglog(
@@ -99,5 +108,44 @@ def time_history(
     kind = "linear" if simulation.linear else "nonlinear"
     axes[0, 0].set_title(title or f"simulated time history ({kind} dynamics)")
     fig.tight_layout()
+    save(fig, path)
+    return fig
+
+
+def closed_loop_history(sim, path=None, *, title: str | None = None, window_s=None):
+    """A closed-loop time history: ground, tool, actuator force and stroke.
+
+    Args:
+        sim: :class:`platvib.apps.control.timedomain.ClosedLoopSimulation`.
+        path: PNG file to write, or None to return the figure open.
+        title: Figure title.
+        window_s: ``(t0, t1)`` to draw [s] (default the whole record).
+
+    Returns:
+        The matplotlib figure.
+    """
+    t = sim.time_s
+    sel = np.ones(t.size, bool) if window_s is None else (t >= window_s[0]) & (t <= window_s[1])
+    fig, axes = figure(3, 1, size=(9.0, 7.5), sharex=True)
+    ax = axes[:, 0]
+    ax[0].plot(t[sel], 1e3 * sim.ground_m[sel], color="0.5", lw=0.8, label="ground")
+    ax[0].plot(t[sel], 1e3 * sim.tool_m[sel], color="C1", lw=0.9, label="tool ee_z")
+    ax[0].set_ylabel("displacement [mm]")
+    ax[1].plot(t[sel], sim.force_n[sel], lw=0.8)
+    ax[1].set_ylabel("actuator force [N]")
+    ax[2].plot(t[sel], 1e3 * sim.stroke_m[sel], lw=0.8, color="C2")
+    ax[2].set_ylabel("stroke [mm]")
+    ax[2].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    ax[0].legend(loc="upper right")
+    f = sim.figures
+    ax[0].set_title(
+        title
+        or f"closed loop ({'linear' if sim.linear else 'nonlinear'}): tool RMS "
+        f"{1e3 * f.tool_rms_m:.3g} mm, force RMS {f.force_rms_n:.3g} N"
+        + (f", saturated {100 * sim.saturated_fraction:.2g} %" if sim.saturated_fraction else ""),
+        fontsize=10,
+    )
     save(fig, path)
     return fig
