@@ -11,6 +11,7 @@ from pathlib import Path
 
 from platvib.cli.common import (
     add_frequency_args,
+    add_html_arg,
     add_model_args,
     check_linear,
     emit_json,
@@ -26,6 +27,7 @@ def register(sub) -> None:
         description=__doc__,
     )
     add_model_args(p)
+    add_html_arg(p)
     p.add_argument(
         "--out",
         default="platvib-out",
@@ -118,6 +120,7 @@ def analyze(
         (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=True) + "\n")
         summary["files"].append(str(out / "summary.json"))
     summary["_results"] = results
+    summary["_responses"] = responses
     return summary
 
 
@@ -197,8 +200,9 @@ def compare_arms(
 def format_arm_table(rows: list[dict]) -> str:
     """The comparison as a text table, one line per arm."""
     head = (
-        f"{'arm':<10} {'dof':>3} {'mass kg':>8} {'f1 rigid Hz':>12} {'f1 isol. Hz':>12} "
-        f"{'peak|ee_z| rigid':>17} {'at Hz':>7} {'peak|ee_z| isol.':>17} {'at Hz':>7} {'warn':>4}"
+        f"{'arm':<10} {'dof':>3} {'mass [kg]':>9} {'f1 rigid [Hz]':>13} {'f1 isol. [Hz]':>13} "
+        f"{'peak|ee_z| rigid [m/m]':>23} {'at [Hz]':>7} {'peak|ee_z| isol. [m/m]':>23} "
+        f"{'at [Hz]':>7} {'warn':>4}"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
@@ -214,10 +218,10 @@ def format_arm_table(rows: list[dict]) -> str:
             return f"{d['peak_ee_z_hz']:.3g}{'*' if edge else ''}".rjust(7)
 
         lines.append(
-            f"{r['arm']:<10} {r['dof']:>3d} {r['arm_mass_kg']:>8.3g} "
-            f"{num(rig, 'f1_hz', '12.4g')} {num(iso, 'f1_hz', '12.4g')} "
-            f"{num(rig, 'peak_ee_z', '17.4g')} {at(rig)} "
-            f"{num(iso, 'peak_ee_z', '17.4g')} {at(iso)} "
+            f"{r['arm']:<10} {r['dof']:>3d} {r['arm_mass_kg']:>9.3g} "
+            f"{num(rig, 'f1_hz', '13.4g')} {num(iso, 'f1_hz', '13.4g')} "
+            f"{num(rig, 'peak_ee_z', '23.4g')} {at(rig)} "
+            f"{num(iso, 'peak_ee_z', '23.4g')} {at(iso)} "
             f"{len(r['warnings']):>4d}"
         )
     if any(r.get(v, {}).get("peak_ee_z_at_band_edge") for r in rows for v in ("rigid", "isolated")):
@@ -261,6 +265,18 @@ def _run_arms(args) -> int:
     return 0
 
 
+def _html(args, spec, q, summary, results, responses) -> None:
+    """The HTML report, its tables from the summary.json just written."""
+    import json
+
+    from platvib.report.pages import analyze_report
+
+    path = Path(args.out) / "summary.json" if args.out else None
+    doc = json.loads(path.read_text()) if path else summary
+    rep = analyze_report(spec, q, doc, results, responses, summary_file=path and str(path))
+    info(args, f"wrote {rep.write(args.html)}")
+
+
 def run(args) -> int:
     from platvib.cli.modes import format_modes
 
@@ -274,6 +290,9 @@ def run(args) -> int:
         spec, q, out=args.out, fmin_hz=args.fmin, fmax_hz=args.fmax, points=args.points
     )
     results = summary.pop("_results")
+    responses = summary.pop("_responses")
+    if args.html:
+        _html(args, spec, q, summary, results, responses)
     if args.json:
         emit_json(summary)
         return 0

@@ -26,7 +26,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_frequency_args, add_model_args, emit_json, info, load, warn
+from platvib.cli.common import (
+    add_frequency_args,
+    add_html_arg,
+    add_model_args,
+    emit_json,
+    info,
+    load,
+    warn,
+    write_html,
+)
 
 
 def register(sub) -> None:
@@ -97,6 +106,7 @@ def register(sub) -> None:
     p.add_argument(
         "--quiet", action="store_true", help="no progress lines on stderr (shown on a terminal)"
     )
+    add_html_arg(p)
     p.set_defaults(func=run)
 
 
@@ -202,6 +212,7 @@ def run(args) -> int:
         isolation_tradeoff(design, path=files[1])
     for text in design.warnings:
         warn(args, text)
+    write_html(args, "isolate_report", design, dict(design.to_dict(), files=list(map(str, files))))
     if args.json:
         doc = design.to_dict()
         doc["files"] = [str(f) for f in files]

@@ -15,7 +15,15 @@ import sys
 import time
 from pathlib import Path
 
-from platvib.cli.common import add_frequency_args, add_model_args, emit_json, info, load
+from platvib.cli.common import (
+    add_frequency_args,
+    add_html_arg,
+    add_model_args,
+    emit_json,
+    info,
+    load,
+    write_html,
+)
 
 
 def register(sub) -> None:
@@ -64,11 +72,12 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--plot",
-        metavar="FILE.png",
+        metavar="FILE.png|svg|pdf",
         default=None,
         help="plot of both responses (default platvib-out/verify_<model>_<variant>.png)",
     )
     p.add_argument("--no-plot", action="store_true", help="write no plot")
+    add_html_arg(p)
     p.set_defaults(func=run)
 
 
@@ -238,6 +247,7 @@ def run(args) -> int:
         "outputs": cmp["per_output"],
         "plot": plot,
     }
+    write_html(args, "verify_report", spec, q, doc, analytic, est)
     if args.json:
         emit_json(doc)
         return 0

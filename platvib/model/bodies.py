@@ -88,6 +88,8 @@ class Platform:
         mount_rpy: Arm frame 0 in the platform frame, roll-pitch-yaw [rad].
         motion: ``"heave"`` (the paper's model) or ``"heave-pitch-roll"``.
         wheels: Ground contact points (``[[platform.wheels]]``); may be empty for heave.
+        size: Outer size of the platform box ``(lx, ly, lz)`` about its CoM [m], for
+            drawings only (None: drawn at a schematic size).
     """
 
     mass: float
@@ -97,6 +99,7 @@ class Platform:
     mount_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
     motion: str = "heave"
     wheels: tuple[Wheel, ...] = ()
+    size: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         _validate_obj(self, "platform")
@@ -211,6 +214,11 @@ def _validate_obj(obj: Any, kind: str) -> None:
         for i, wheel in enumerate(obj.wheels):
             if not isinstance(wheel, Wheel):
                 raise chk.fail(f"wheels[{i}]", "must be a Wheel")
+        if obj.size is not None:
+            if len(obj.size) != 3:
+                raise chk.fail("size", "must have 3 elements [lx, ly, lz] [m]")
+            for i, v in enumerate(obj.size):
+                chk.value(v, f"size[{i}]", positive=True, maximum=1e3)
     elif kind == "wheel":
         _check_xyz(chk, obj.xyz, "xyz")
     elif kind == "mount":

@@ -58,7 +58,7 @@ _TOP_KEYS = (
     "configurations",
     "arm",
 )
-_PLATFORM_KEYS = ("mass", "inertia", "height", "mount", "motion", "wheels")
+_PLATFORM_KEYS = ("mass", "inertia", "height", "mount", "motion", "wheels", "size")
 _WHEEL_KEYS = ("xyz",)
 _ISO_MOUNT_KEYS = ("xyz", "stiffness", "damping", "damping_ratio")
 _MOUNT_KEYS = ("xyz", "rpy")
@@ -227,6 +227,7 @@ def _read_platform(chk: Checker, raw: Any) -> Platform:
         mount_rpy=mount_rpy,
         motion=chk.string(ptab, "motion", "platform", default="heave", choices=MOTIONS),
         wheels=_read_wheels(chk, ptab),
+        size=chk.vector(ptab, "size", "platform", (3,), default=None),
     )
 
 
