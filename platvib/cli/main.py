@@ -10,10 +10,17 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import warnings
 
 from platvib.errors import PlatvibError
+
+# platvib's matrices are small (tens of DOFs): a BLAS thread pool only costs time, many times
+# over on a shared machine (a 10 s record's frequency fit went from 1 s to 20 s with
+# OpenBLAS's default pool). Set before numpy is imported; the user's own setting wins.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
 #: Command modules, in the order ``platvib --help`` lists them.
 COMMANDS = (
