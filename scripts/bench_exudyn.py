@@ -148,6 +148,7 @@ class ExudynModel:
         mbs.Assemble()
         self.sc, self.mbs = sc, mbs
         self.settings = exu.SimulationSettings()
+        self.settings.solutionSettings.writeSolutionToFile = False  # no solution/ directory
         self.set_dampers(q)
 
     def coordinates(self, q) -> list[float]:
