@@ -205,9 +205,7 @@ def test_every_module_imports() -> None:
 
 #: Modules being split (issue 11) that do not declare ``__all__`` yet. A ratchet: the test
 #: fails when one of them gains ``__all__`` without leaving this list, so it only shrinks.
-PENDING_ALL = {
-    "platvib.analysis.batch",
-}
+PENDING_ALL: set[str] = {}
 #: Modules and functions over the size limits, with their size when the limit came in
 #: (a ratchet as above: they may only shrink, and leave the list once within the limit).
 MAX_MODULE_LINES = 800

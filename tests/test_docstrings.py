@@ -17,21 +17,7 @@ ROOT = Path(platvib.__file__).resolve().parent
 
 #: Modules whose docstrings do not cover every argument yet. A ratchet: a module leaves the
 #: list when it is complete (the test fails while a complete module is still listed).
-PENDING = {
-    "platvib.analysis.frf",
-    "platvib.apps.sweep",
-    "platvib.apps.sweep_plan",
-    "platvib.apps.sweep_store",
-    "platvib.model.arm",
-    "platvib.model.bodies",
-    "platvib.model.loading",
-    "platvib.model.modelspec",
-    "platvib.model.urdf",
-    "platvib.model.urdfread",
-    "platvib.plot",
-    "platvib.plot.estimation",
-    "platvib.plot.maps",
-}
+PENDING: set[str] = set()
 
 
 def public_modules() -> list[str]:

@@ -63,6 +63,19 @@ from platvib.errors import ArgumentError
 from platvib.model.names import sweep_columns
 from platvib.model.spec import ModelSpec
 
+__all__ = [
+    "BatchEngine",
+    "BatchMatrices",
+    "BLOCK",
+    "CLOSE_EIGENVALUES",
+    "column_names",
+    "evaluate",
+    "FIELDS",
+    "is_dh_arm",
+    "parse_fields",
+    "TWO_PI",
+]
+
 TWO_PI = 2.0 * math.pi
 
 #: Configurations evaluated together inside the engine (larger inputs are split).
@@ -83,6 +96,9 @@ _FIELD_HELP = {
 
 def parse_fields(fields: str | Sequence[str] | None) -> tuple[str, ...]:
     """Field groups from ``"f,zeta"`` or a sequence, in canonical order (None: all).
+
+    Args:
+        fields: Comma-separated groups among f, zeta, mass, peak, sag, a sequence of them, or None.
 
     Raises:
         ArgumentError: an unknown field name (the message lists the valid ones).
@@ -106,6 +122,10 @@ def column_names(spec: ModelSpec, fields: Sequence[str] = FIELDS) -> list[str]:
 
     The computed columns' names come from :func:`platvib.model.names.sweep_columns`, which
     also reserves them: no joint may take one of them.
+
+    Args:
+        spec: The model.
+        fields: Field groups (see :func:`parse_fields`).
     """
     return list(spec.joint_names) + sweep_columns(
         [g for g in FIELDS if g in fields], len(spec.free_dof_names())
@@ -117,6 +137,9 @@ def is_dh_arm(spec: ModelSpec) -> bool:
 
     Other models (a URDF arm, a rocking heave-pitch-roll platform) take the per-configuration
     Pinocchio path.
+
+    Args:
+        spec: The model.
     """
     links = getattr(spec, "links", ())
     if not links or getattr(spec, "arm", None) is not None:
@@ -339,7 +362,11 @@ class BatchEngine:
 
     # ------------------------------------------------------------------ results
     def columns(self, fields: Sequence[str] = FIELDS) -> list[str]:
-        """Column names of :meth:`evaluate` for these field groups."""
+        """Column names of :meth:`evaluate` for these field groups.
+
+        Args:
+            fields: Field groups (see :func:`parse_fields`).
+        """
         return column_names(self.spec, fields)
 
     def evaluate(self, q: np.ndarray, fields: Sequence[str] = FIELDS) -> dict[str, np.ndarray]:
@@ -370,7 +397,12 @@ class BatchEngine:
         return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
 
     def frame(self, q: np.ndarray, fields: Sequence[str] = FIELDS):
-        """:meth:`evaluate` as a pandas DataFrame."""
+        """:meth:`evaluate` as a pandas DataFrame.
+
+        Args:
+            q: Configurations, ``(N, n_joints)`` [rad or m].
+            fields: Field groups (see :func:`parse_fields`).
+        """
         import pandas as pd
 
         return pd.DataFrame(self.evaluate(q, fields))

@@ -43,6 +43,9 @@ MAX_FREQUENCY_HZ = 1.0e6
 def check_stable(lin: LinearModel) -> None:
     """Refuse a statically unstable linear model: it has no steady-state response.
 
+    Args:
+        lin: The linear model.
+
     Raises:
         UnstableError: K is not positive definite on the free DOFs.
     """
@@ -60,6 +63,12 @@ def frequency_grid(
     fmin_hz: float = 1.0, fmax_hz: float = 100.0, points: int = 100, log: bool = False
 ) -> np.ndarray:
     """A frequency grid [Hz], linear (the paper's 1-100 Hz, 100 points) or logarithmic.
+
+    Args:
+        fmin_hz: Lowest frequency [Hz], > 0.
+        fmax_hz: Highest frequency [Hz], above ``fmin_hz``.
+        points: Number of frequencies, >= 2.
+        log: Logarithmic spacing (default: linear).
 
     Raises:
         ArgumentError: non-positive or inverted bounds, fewer than 2 points.
@@ -124,16 +133,28 @@ class FrequencyResponse:
         return np.abs(self.poles) / TWO_PI
 
     def magnitude(self, output: str | int = 0) -> np.ndarray:
-        """|H| of one output."""
+        """|H| of one output.
+
+        Args:
+            output: Output name or index.
+        """
         return np.abs(self.response[self._index(output)])
 
     def magnitude_db(self, output: str | int = 0) -> np.ndarray:
-        """20 log10 |H| of one output [dB]."""
+        """20 log10 |H| of one output [dB].
+
+        Args:
+            output: Output name or index.
+        """
         with np.errstate(divide="ignore"):
             return 20.0 * np.log10(self.magnitude(output))
 
     def phase_deg(self, output: str | int = 0) -> np.ndarray:
-        """Unwrapped phase of one output [deg]."""
+        """Unwrapped phase of one output [deg].
+
+        Args:
+            output: Output name or index.
+        """
         return np.degrees(np.unwrap(np.angle(self.response[self._index(output)])))
 
     def peak(self, output: str | int = 0) -> tuple[float, float]:
@@ -141,6 +162,9 @@ class FrequencyResponse:
 
         Found from the model (see :meth:`peak_info`), not the grid's largest sample; use
         :meth:`peak_info` to know whether it is the band's edge rather than a resonance.
+
+        Args:
+            output: Output name or index.
         """
         p = self.peak_info(output)
         return p.magnitude, p.frequency_hz
@@ -152,6 +176,9 @@ class FrequencyResponse:
         band edges; other inputs: every local maximum of the exact response on a grid
         densified around the modes, refined by a bounded scalar search. Without a model
         (:attr:`exact` None) the grid's largest sample, with ``refined = False``.
+
+        Args:
+            output: Output name or index.
         """
         i = self._index(output)
         lo, hi = float(self.frequency_hz.min()), float(self.frequency_hz.max())
@@ -196,7 +223,11 @@ class FrequencyResponse:
             ) from None
 
     def to_dict(self, output: str | int = 0) -> dict:
-        """JSON-ready dict with the stable keys of ``platvib frf --json``."""
+        """JSON-ready dict with the stable keys of ``platvib frf --json``.
+
+        Args:
+            output: Output name or index.
+        """
         i = self._index(output)
         h = self.response[i]
         return {
@@ -215,6 +246,10 @@ class FrequencyResponse:
 
         Columns: ``frequency_hz, magnitude_<u>, magnitude_db, phase_deg, real_<u>, imag_<u>``
         with ``<u>`` the response's unit (``m_per_m`` or ``rad_per_m``).
+
+        Args:
+            path: The CSV file to write.
+            output: Output name or index.
         """
         i = self._index(output)
         h = self.response[i]
@@ -336,6 +371,11 @@ def frf_wheels(
     """Responses to each wheel alone, complex, shape ``(outputs, N, frequencies)``.
 
     The in-phase response (the default input of :func:`frf`) is their sum over wheels.
+
+    Args:
+        lin: The linear model.
+        outputs: Output names (see :meth:`LinearModel.output_map`).
+        frequency_hz: Frequencies [Hz].
     """
     names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
     freq = np.asarray(frequency_hz, dtype=float)

@@ -117,7 +117,12 @@ def _engine(plan: SweepPlan):
 
 
 def compute_chunk(plan: SweepPlan, index: int):
-    """The table of one chunk as a ``pyarrow.Table`` (columns of :meth:`SweepPlan.columns`)."""
+    """The table of one chunk as a ``pyarrow.Table`` (columns of :meth:`SweepPlan.columns`).
+
+    Args:
+        plan: The sweep plan.
+        index: The chunk's index (0-based).
+    """
     import pyarrow as pa
 
     points, q = plan.configurations(index)
@@ -131,6 +136,11 @@ def run_chunk(plan: SweepPlan, out: str, index: int) -> tuple[int, int]:
     """Compute one chunk and write its part file atomically (temporary name, then rename).
 
     Runs in a local worker process or on a Dask worker as well as in-process.
+
+    Args:
+        plan: The sweep plan.
+        out: The sweep directory.
+        index: The chunk's index (0-based).
 
     Returns:
         ``(index, rows)``.
@@ -163,7 +173,11 @@ class Progress:
         self._last = 0.0
 
     def update(self, rows: int) -> None:
-        """Count rows done and redraw (at most 10 times a second)."""
+        """Count rows done and redraw (at most 10 times a second).
+
+        Args:
+            rows: Configurations just finished.
+        """
         self.done += rows
         now = time.perf_counter()
         if self.enabled and (now - self._last > 0.1 or self.done >= self.total):
@@ -172,7 +186,11 @@ class Progress:
             self.stream.flush()
 
     def line(self, now: float | None = None) -> str:
-        """The bar as text: ``[#####-----]  50.0% 500/1000 cfg  2.1e+04 cfg/s  ETA 0:00:02``."""
+        """The bar as text: ``[#####-----]  50.0% 500/1000 cfg  2.1e+04 cfg/s  ETA 0:00:02``.
+
+        Args:
+            now: Current ``time.perf_counter()`` [s] (default: now).
+        """
         now = time.perf_counter() if now is None else now
         elapsed = max(now - self.start, 1e-9)
         frac = min(self.done / self.total, 1.0)

@@ -64,6 +64,9 @@ class Axis:
         Computes only the values asked for (a chunk's), not the whole axis: an axis of 10^9
         points costs nothing. As ``np.linspace``: ``ix * step + low`` with
         ``step = (high - low) / (count - 1)``, and the last index gives ``high`` exactly.
+
+        Args:
+            ix: Grid indices (integers in ``[0, count)``).
         """
         ix = np.asarray(ix, dtype=np.int64)
         if self.count == 1:
@@ -119,7 +122,11 @@ class SweepPlan:
         return -(-self.total // self.chunk_size)
 
     def chunk_bounds(self, index: int) -> tuple[int, int]:
-        """First and one-past-last point index of a chunk."""
+        """First and one-past-last point index of a chunk.
+
+        Args:
+            index: The chunk's index (0-based).
+        """
         start = index * self.chunk_size
         return start, min(start + self.chunk_size, self.total)
 
@@ -134,7 +141,11 @@ class SweepPlan:
         return ["point"] + column_names(self.spec, self.fields)
 
     def configurations(self, index: int) -> tuple[np.ndarray, np.ndarray]:
-        """Point indices and joint values ``(rows, n_joints)`` of a chunk (deterministic)."""
+        """Point indices and joint values ``(rows, n_joints)`` of a chunk (deterministic).
+
+        Args:
+            index: The chunk's index (0-based).
+        """
         start, stop = self.chunk_bounds(index)
         points = np.arange(start, stop, dtype=np.int64)
         q = np.tile(np.asarray(self.base_q, dtype=float), (points.size, 1))
@@ -182,7 +193,11 @@ class SweepPlan:
 
 
 def model_hash(spec: ModelSpec) -> str:
-    """SHA-256 of a model's contents (not of its file name): two equal models hash alike."""
+    """SHA-256 of a model's contents (not of its file name): two equal models hash alike.
+
+    Args:
+        spec: The model.
+    """
     data = dataclasses.asdict(spec)
     data.pop("source", None)
     text = json.dumps(data, sort_keys=True, default=repr)
@@ -194,6 +209,10 @@ def parse_grid(text: str, spec: ModelSpec) -> tuple[Axis, ...]:
 
     Each item is ``JOINT=LOW:HIGH:COUNT`` (``COUNT`` values from LOW to HIGH, both included),
     or ``JOINT=COUNT`` for the joint's whole range (the model's ``range``, default [-pi, pi]).
+
+    Args:
+        text: The ``--grid`` text.
+        spec: The model (joint names and ranges).
 
     Raises:
         ArgumentError: unknown or repeated joint, malformed item, empty range, count < 1.

@@ -46,7 +46,11 @@ LOCK = ".lock"
 
 
 def part_name(index: int) -> str:
-    """File name of a chunk's part."""
+    """File name of a chunk's part.
+
+    Args:
+        index: The chunk's index (0-based).
+    """
     return f"part-{index:06d}.parquet"
 
 
@@ -106,6 +110,9 @@ def _fsync_dir(path: Path) -> None:
 def read_manifest(out: str | os.PathLike) -> dict:
     """The manifest of a sweep directory.
 
+    Args:
+        out: The sweep directory.
+
     Raises:
         DataError: no sweep there, or an unreadable manifest.
     """
@@ -149,6 +156,10 @@ def sweep_identity(arguments: dict, model_sha256: str | None) -> str:
 
     Computed alike from a plan (:func:`plan_identity`) and from a manifest, so that a part
     can be matched to the directory's sweep without the plan.
+
+    Args:
+        arguments: The sweep's arguments as the manifest records them.
+        model_sha256: The model's content hash (``sweep_plan.model_hash``), or None.
     """
     doc = {"arguments": json.loads(json.dumps(arguments)), "model_sha256": model_sha256}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
@@ -158,7 +169,11 @@ _IDENTITY: dict[int, tuple[SweepPlan, str]] = {}
 
 
 def plan_identity(plan: SweepPlan) -> str:
-    """:func:`sweep_identity` of a plan (computed once per plan and process)."""
+    """:func:`sweep_identity` of a plan (computed once per plan and process).
+
+    Args:
+        plan: The sweep plan.
+    """
     hit = _IDENTITY.get(id(plan))
     if hit is None or hit[0] is not plan:
         _IDENTITY.clear()

@@ -188,7 +188,11 @@ class UrdfArm:
         return float(sum(lk.mass for lk in self.links))
 
     def with_joint_data(self, joints: Sequence[ArmJoint]) -> UrdfArm:
-        """The same arm with other joint stiffness/damping (same names, same order)."""
+        """The same arm with other joint stiffness/damping (same names, same order).
+
+        Args:
+            joints: New joint data, same names and order as the arm's.
+        """
         if tuple(j.name for j in joints) != self.joint_names:
             raise SpecError("joint names differ from the arm's", file=self.source, field="arm")
         return dataclasses.replace(self, joints=tuple(joints))
@@ -232,6 +236,10 @@ def default_tip(tree: UrdfTree, base: str) -> str:
     between branches that both move (a two-finger gripper) is an error asking for
     ``tip_link``. Past the last moving joint, a single chain of fixed joints is followed to
     its end (the vendor's tool frame); several fixed leaves stop at the last moving link.
+
+    Args:
+        tree: The parsed URDF.
+        base: The link the chain starts from.
     """
     memo: dict[str, int] = {}
 
@@ -509,6 +517,9 @@ def issue_warnings(arm: UrdfArm) -> None:
 
     The warning's location is the URDF file itself (so Python prints one line,
     ``FILE:0: ArmDataWarning: link ...``, not a line of platvib's source).
+
+    Args:
+        arm: The arm read from a URDF.
     """
     for text in arm.warnings:
         warnings.warn_explicit(text, ArmDataWarning, filename=arm.source, lineno=0)
@@ -521,6 +532,9 @@ def shipped_arms() -> list[str]:
 
 def robot_urdf_path(robot: str) -> Path:
     """The URDF file example-robot-data ships for ``robot`` (the file is not loaded).
+
+    Args:
+        robot: A robot name example-robot-data knows (``ur5``, ``panda``, ...).
 
     Raises:
         SpecError: example-robot-data is not installed, or does not know the robot.

@@ -362,7 +362,13 @@ def _check_mount_summary(chk: Checker, iso: Any) -> None:
 def isolator_from_mounts(
     iso: Isolator, mounts: tuple[Mount, ...], *, file: str | None = None
 ) -> Isolator:
-    """The isolator with these mounts and its heave-equivalent stiffness and damping."""
+    """The isolator with these mounts and its heave-equivalent stiffness and damping.
+
+    Args:
+        iso: The isolator (unsprung body, tyre).
+        mounts: The mounts that replace its spring and damper.
+        file: The model file, for error messages.
+    """
     try:
         k_total, c_total, ratio = _mount_summary(mounts)
     except SpecError as exc:

@@ -93,6 +93,9 @@ _LINK_KEYS = (
 def resolve_model_path(name_or_path: str | Path) -> Path:
     """The file of a built-in model name, or the path itself if it exists.
 
+    Args:
+        name_or_path: A built-in model name (``paper``) or a path to a TOML file.
+
     Raises:
         ModelNotFoundError: neither a built-in name nor an existing file.
     """

@@ -203,7 +203,11 @@ class ModelSpec:
         return self.configurations[name]
 
     def joint_range(self, name: str) -> tuple[float, float]:
-        """Range of an arm joint for sweeps [rad or m]; default [-pi, pi]."""
+        """Range of an arm joint for sweeps [rad or m]; default [-pi, pi].
+
+        Args:
+            name: An arm joint's name.
+        """
         for joint in self.joints:
             if joint.name == name:
                 return joint.range if joint.range is not None else (-math.pi, math.pi)

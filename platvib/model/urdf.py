@@ -61,12 +61,20 @@ def _inertial(mass: float, com: np.ndarray, inertia: np.ndarray) -> str:
 
 
 def link_constant(link: Link) -> np.ndarray:
-    """The constant part of a D-H row: ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` (4x4)."""
+    """The constant part of a D-H row: ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` (4x4).
+
+    Args:
+        link: A D-H row.
+    """
     return dh_transform(link.theta, link.d, link.a, link.alpha)
 
 
 def link_inertial_in_joint_frame(link: Link) -> tuple[np.ndarray, np.ndarray]:
-    """CoM [m] and inertia [kg m^2] of a link re-expressed in its URDF (joint) frame."""
+    """CoM [m] and inertia [kg m^2] of a link re-expressed in its URDF (joint) frame.
+
+    Args:
+        link: A D-H row with its inertial data.
+    """
     b = link_constant(link)
     com = b[:3, :3] @ np.asarray(link.com) + b[:3, 3]
     rot = b[:3, :3]

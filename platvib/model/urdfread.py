@@ -128,15 +128,27 @@ class UrdfTree:
     source: str | None = field(default=None, compare=False)
 
     def link(self, name: str) -> UrdfLink:
-        """The link called ``name``."""
+        """The link called ``name``.
+
+        Args:
+            name: A link name.
+        """
         return self._index()[0][name]
 
     def parent_joint(self, link: str) -> UrdfJoint | None:
-        """The joint whose child is ``link`` (None for the root)."""
+        """The joint whose child is ``link`` (None for the root).
+
+        Args:
+            link: A link name.
+        """
         return self._index()[1].get(link)
 
     def children(self, link: str) -> list[UrdfJoint]:
-        """Joints whose parent is ``link``, in file order."""
+        """Joints whose parent is ``link``, in file order.
+
+        Args:
+            link: A link name.
+        """
         return list(self._index()[2].get(link, ()))
 
     def _index(self) -> tuple[dict, dict, dict]:
@@ -304,6 +316,10 @@ def _origin(
 
 def read_urdf(path: str | Path, *, shown: str | None = None) -> UrdfTree:
     """Read and validate a URDF file (see :func:`parse_urdf`).
+
+    Args:
+        path: The URDF file.
+        shown: The name to show in messages instead of the path (e.g. ``panda (panda.urdf)``).
 
     Raises:
         SpecError: unreadable, too large, or invalid (the message names the element).

@@ -36,7 +36,12 @@ def __getattr__(name: str):
 
 
 def register(name: str, module: str) -> None:
-    """Add a lazily loaded figure function (used by the topic modules' authors)."""
+    """Add a lazily loaded figure function (used by the topic modules' authors).
+
+    Args:
+        name: The figure function's name in :mod:`platvib.plot`.
+        module: The module that defines it.
+    """
     _EXPORTS[name] = module
 
 

@@ -38,6 +38,7 @@ def convergence(
         path: PNG file to write (the figure is closed), or None to return it open.
         title: Figure title.
         sigma: Width of the band in standard deviations.
+        reference_label: Legend label of ``truth`` (e.g. ``"1-DOF fit"`` when it is a fit).
 
     Returns:
         The matplotlib figure.

@@ -25,7 +25,11 @@ _UNITS = (
 
 
 def column_unit(name: str) -> str:
-    """Unit of a sweep column (``Hz``, ``m/m``, ``m``, ...)."""
+    """Unit of a sweep column (``Hz``, ``m/m``, ``m``, ...).
+
+    Args:
+        name: A sweep column name.
+    """
     if name.endswith("_hz"):
         return "Hz"
     for prefix, unit in _UNITS:
@@ -139,5 +143,14 @@ def heatmap(
 
 
 def sweep_map(table, x: str, y: str, value: str = "f1_hz", *, agg=None, path=None, **kwargs):
-    """Pivot a sweep table and draw its heat map in one call (see :func:`heatmap`)."""
+    """Pivot a sweep table and draw its heat map in one call (see :func:`heatmap`).
+
+    Args:
+        table: A sweep table (:func:`~platvib.apps.sweep.read_sweep`).
+        x: The column on the x axis.
+        y: The column on the y axis.
+        value: The column drawn as colour.
+        agg: How to aggregate rows per cell (``max``, ``min``, ``mean``), None for a grid.
+        path: Where to write the figure (.png, .svg or .pdf), or None.
+    """
     return heatmap(grid_table(table, x, y, value, agg=agg), x, y, value, path=path, **kwargs)
