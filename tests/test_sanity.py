@@ -107,3 +107,15 @@ def test_negative_q_hint(capsys):
         main(["modes", "--q", "-0.1,1,1,1,1,1"])
     err = capsys.readouterr().err
     assert info.value.code == 2 and "write --q=-0.1" in err and len(err.splitlines()) == 1
+
+
+def test_estimate_joint_takes_the_model_positionally(capsys, tmp_path):
+    """``platvib estimate MODEL --joint J`` works as every other command's MODEL does."""
+    status, out, err = _run(capsys, ["estimate", "paper", "--joint", "theta2", "--json"])
+    assert status == 0, err
+    positional = json.loads(out)
+    status, out, err = _run(capsys, ["estimate", "--model", "paper", "--joint", "theta2", "--json"])
+    assert status == 0, err
+    assert json.loads(out)["stiffness"] == positional["stiffness"]
+    status, out, err = _run(capsys, ["estimate", "x.csv", "--joint", "theta2"])
+    assert status == 2 and "one of them" in err and len(err.strip().splitlines()) == 1

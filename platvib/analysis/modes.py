@@ -315,6 +315,14 @@ def modes(lin: LinearModel) -> Modes:
     )
 
 
+def _by_frequency(fd: list, zeta: list, wn: list) -> tuple[np.ndarray, np.ndarray]:
+    """Damped frequencies and ratios by ascending damped frequency (overdamped modes, at 0,
+    first), then ascending ``|lambda|``."""
+    fd_a, zeta_a, wn_a = np.array(fd), np.array(zeta), np.array(wn)
+    order = np.lexsort((wn_a, fd_a))
+    return fd_a[order], zeta_a[order]
+
+
 def _pair_in_turn(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`damped_modes` from selected eigenvalues alone: the real roots paired in turn."""
     upper = lam[lam.imag > 0]
@@ -328,9 +336,7 @@ def _pair_in_turn(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         fd.append(0.0)
         zeta.append(-(l1 + l2) / (2.0 * w))
         wn.append(w)
-    fd_a, zeta_a, wn_a = np.array(fd), np.array(zeta), np.array(wn)
-    order = np.lexsort((wn_a, fd_a))
-    return fd_a[order], zeta_a[order]
+    return _by_frequency(fd, zeta, wn)
 
 
 def damped_modes(a: np.ndarray, basis: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -384,9 +390,7 @@ def damped_modes(a: np.ndarray, basis: np.ndarray | None = None) -> tuple[np.nda
             fd.append(0.0)
             zeta.append(-(l1 + l2) / (2.0 * w))
             wn.append(w)
-    fd_a, zeta_a, wn_a = np.array(fd), np.array(zeta), np.array(wn)
-    order = np.lexsort((wn_a, fd_a))
-    return fd_a[order], zeta_a[order]
+    return _by_frequency(fd, zeta, wn)
 
 
 _LAPACK: tuple | None = None
