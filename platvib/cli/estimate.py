@@ -113,19 +113,7 @@ def run(args) -> int:
     )
     truth = None
     if args.joint:
-        if args.data and not args.demo and not args.data.lower().endswith(".csv"):
-            # ``platvib estimate MODEL --joint J``: the positional is the model, as elsewhere
-            if args.model != "paper" and args.model != args.data:
-                raise ArgumentError(
-                    f"two models: {args.data!r} and --model {args.model!r}", field="--model"
-                )
-            args.model, args.data = args.data, None
-        if args.data or args.demo:
-            raise ArgumentError(
-                "--joint simulates its own record: give --joint (with the model as MODEL or "
-                "--model), DATA.csv or --demo, one of them",
-                field="--joint",
-            )
+        _joint_model(args)
         return _joint(args, settings)
     if args.demo:
         if args.data:
@@ -248,3 +236,21 @@ def _joint(args, settings) -> int:
     else:
         print(je.summary())
     return 0
+
+
+def _joint_model(args) -> None:
+    """``platvib estimate MODEL --joint J``: the positional is the model, as elsewhere."""
+    from platvib.errors import ArgumentError
+
+    if args.data and not args.demo and not args.data.lower().endswith(".csv"):
+        if args.model != "paper" and args.model != args.data:
+            raise ArgumentError(
+                f"two models: {args.data!r} and --model {args.model!r}", field="--model"
+            )
+        args.model, args.data = args.data, None
+    if args.data or args.demo:
+        raise ArgumentError(
+            "--joint simulates its own record: give --joint (with the model as MODEL or "
+            "--model), DATA.csv or --demo, one of them",
+            field="--joint",
+        )
