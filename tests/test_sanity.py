@@ -119,3 +119,18 @@ def test_estimate_joint_takes_the_model_positionally(capsys, tmp_path):
     assert json.loads(out)["stiffness"] == positional["stiffness"]
     status, out, err = _run(capsys, ["estimate", "x.csv", "--joint", "theta2"])
     assert status == 2 and "one of them" in err and len(err.strip().splitlines()) == 1
+
+
+def test_low_mode_warning_states_the_modes_own_frequency(tmp_path, capsys):
+    """At theta1 = 1e-9 N m/rad the spectrum spans about 1e17: the warning quotes the
+    frequency `modes` reports (3.59e-6 Hz, its conditioned solver); a plain eigvals of
+    M^-1 K gives 1.67e-6 Hz there, and without gravity at 1e-12 a negative root."""
+    from platvib.analysis.modes import modes
+
+    path = _soft_joint(tmp_path, "theta1", "1e-9")
+    spec = load_model(path)
+    lin = linearize(spec, spec.configuration())
+    f1 = modes(lin).natural_frequencies_hz[0]
+    said = [w for w in linear_warnings(lin) if "lowest natural frequency" in w]
+    assert len(said) == 1 and f"is {f1:.3g} Hz" in said[0], (said, f1)
+    assert f"natural_hz=[{f1:.4g}" in repr(lin)

@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from platvib.analysis.conditioning import undamped_eigen
 from platvib.analysis.statespace import first_order
-from platvib.errors import ConfigurationError, OutputError
+from platvib.errors import ConfigurationError, IllConditionedError, OutputError, UnstableError
 from platvib.model import damping as _damping
 from platvib.model.damping import joint_damping
 from platvib.model.names import TOOL_OUTPUTS
@@ -294,12 +295,12 @@ def _name_list(names: Sequence[str], most: int = 8) -> str:
 
 def _frequency_list(lin: LinearModel, most: int = 8) -> str:
     """The natural frequencies [Hz] for a repr, or why there are none."""
-    try:
-        w2 = np.sort(np.linalg.eigvals(np.linalg.solve(lin.M, lin.K)).real)
-    except np.linalg.LinAlgError:
-        return "singular M"
-    if w2.size and w2[0] <= 0:
+    try:  # the modes' own solver (a plain eigvals of M^-1 K is wrong over wide spectra)
+        w2, _ = undamped_eigen(lin.M, lin.K, lin.free_names, lin.spec.source, lin.gravity)
+    except UnstableError:
         return "statically unstable"
+    except IllConditionedError:
+        return "ill-conditioned"
     hz = np.sqrt(w2) / (2.0 * math.pi)
     shown = ", ".join(f"{v:.4g}" for v in hz[:most])
     return f"[{shown}{', ...' if hz.size > most else ''}]"

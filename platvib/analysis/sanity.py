@@ -17,8 +17,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from platvib.analysis.conditioning import undamped_eigen
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.modes import static_sag
+from platvib.errors import PlatvibError
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -88,11 +90,11 @@ def linear_warnings(lin: LinearModel) -> list[str]:
         One line per oddity (empty when nothing is odd).
     """
     out: list[str] = []
-    try:
-        w2 = np.sort(np.linalg.eigvals(np.linalg.solve(lin.M, lin.K)).real)
-    except np.linalg.LinAlgError:
+    try:  # the modes' own solver: accurate where a typo makes the spectrum very wide
+        w2, _ = undamped_eigen(lin.M, lin.K, lin.free_names, lin.spec.source, lin.gravity)
+    except PlatvibError:  # unstable or ill-conditioned: the analysis itself refuses, saying why
         w2 = np.empty(0)
-    if w2.size and w2[0] > 0:
+    if w2.size:
         f1 = math.sqrt(w2[0]) / (2 * math.pi)
         if f1 < LOWEST_MODE_HZ:
             out.append(
