@@ -39,12 +39,15 @@ from platvib.errors import DataError, EstimationError
 # ---------------------------------------------------------------- discretisation (closed form)
 
 
-def _exact_step(x, f0, f1, dtau):
-    """Exact map by scipy's expm of the 4 x 4 system (y, v, f, f')."""
+def _exact_step(x, f0, f1, dtau, e2=0.0, e3=0.0):
+    """Exact map by scipy's expm of the 6 x 6 system (y, v and f with three derivatives)
+    for the force ``f0 + (f1 - f0) u + e2 (u^2 - u) + e3 (u^3 - u)``, ``u = tau / dtau``."""
     a, c, g = x[2:]
-    A = np.zeros((4, 4))
-    A[0, 1], A[1, 0], A[1, 1], A[1, 2], A[2, 3] = 1.0, a, c, g, 1.0
-    w = expm(A * dtau) @ np.array([x[0], x[1], f0, (f1 - f0) / dtau])
+    A = np.zeros((6, 6))
+    A[0, 1], A[1, 0], A[1, 1], A[1, 2], A[2, 3], A[3, 4], A[4, 5] = 1.0, a, c, g, 1.0, 1.0, 1.0
+    p = np.polynomial.Polynomial([f0, f1 - f0 - e2 - e3, e2, e3])  # in u
+    d = [p.deriv(j)(0.0) / dtau**j for j in range(4)]
+    w = expm(A * dtau) @ np.array([x[0], x[1], *d])
     return w[:2]
 
 
@@ -62,9 +65,12 @@ def test_propagator_is_the_exact_map_and_its_jacobian(dtau):
                 rng.uniform(0.2, 3),
             ]
         )
-        f0, f1 = rng.normal(size=2)
+        f0, f1, e2, e3 = rng.normal(size=4)
         xn, F = prop(x, f0, f1, dtau)
         np.testing.assert_allclose(xn[:2], _exact_step(x, f0, f1, dtau), rtol=0, atol=1e-10)
+        xc, _ = prop(x, f0, f1, dtau, e2, e3)  # a cubic force over the step (its derivative
+        # states, up to 6 e3 / dtau^3, set the series' truncation: 1e-9 of the unit state)
+        np.testing.assert_allclose(xc[:2], _exact_step(x, f0, f1, dtau, e2, e3), rtol=0, atol=1e-9)
         np.testing.assert_array_equal(xn[2:], x[2:])
         J = np.zeros((2, 5))
         for j in range(5):
@@ -279,8 +285,11 @@ def test_streaming_equals_batch(hold):
         assert getattr(last, name) == pytest.approx(getattr(batch.final, name), rel=1e-9)
         # the history (the batch's final std may be widened by its whiteness check)
         assert last.std[name] == pytest.approx(batch.std[name][-1], rel=1e-6)
-    mid = out[first + 100]
-    assert mid.stiffness == pytest.approx(batch.values["stiffness"][first + 100], rel=1e-9)
+    mid = out[first + 100]  # band-limited: the estimate of the sample `lookahead` before
+    lag = obs.lookahead
+    assert lag == (11 if hold == "band-limited" else 0)
+    assert mid.time == pytest.approx(d.time[first + 100 - lag], abs=1e-12)
+    assert mid.stiffness == pytest.approx(batch.values["stiffness"][first + 100 - lag], rel=1e-9)
 
 
 # ---------------------------------------------------------------- honest failure (API)

@@ -165,6 +165,9 @@ def test_cli_estimate_json_on_continuous_truth(tmp_path, capsys, case):
     doc = json.loads(capsys.readouterr().out)
     assert doc["method"] == "frequency" and doc["hold"] == "band-limited"
     _check(doc, k, b, m)
+    ekf = doc["methods"]["ekf"]  # the EKF beside it, band-limited hold: the same targets
+    assert ekf["problem"] is None and ekf["std_widening"] == 1.0
+    _check(ekf, k, b, m)
 
 
 def test_dac_held_force_zoh_and_auto(tmp_path, capsys):
@@ -202,14 +205,14 @@ def test_a_late_gap_gives_the_same_answer(tmp_path):
 
 
 def test_ekf_widened_to_the_frequency_fit_when_its_hold_does_not_fit():
-    """The EKF's intersample model is off on these records (chirps to 0.4 f_s): --method ekf
-    refuses (its NIS check) or says so and widens its std to cover the frequency fit; it
-    never reports a tight band around a wrong value."""
+    """``--method ekf`` with the wrong intersample model (``foh`` on records excited to
+    0.4 f_s): it refuses (its NIS check) or says so and widens its std to cover the
+    frequency fit; it never reports a tight band around a wrong value."""
     for case in ("chirp 0.16 fs to 0.4 fs", "random 0.0032 fs to 0.4 fs", "chirp f_n 160 Hz"):
         (m, b, k), _, _ = CASES[case]
         t, f, y = _record(case)
         try:
-            rec = estimate_record(t, f, y, method="ekf")
+            rec = estimate_record(t, f, y, method="ekf", hold="foh")
         except EstimationError as exc:
             assert "NIS" in str(exc) or "disagree" in str(exc)
             continue
@@ -242,3 +245,45 @@ def test_innovation_whiteness_check():
     ar = lfilter([math.sqrt(1 - 0.25)], [1.0, -0.5], white)
     ratio, widen = innovation_correlation(ar)
     assert ratio == pytest.approx(3.0, rel=0.15) and widen == pytest.approx(math.sqrt(ratio))
+
+
+def test_band_limited_reconstruction_moments():
+    """The force reconstruction of the EKF's default hold: polynomials to degree 7 exactly,
+    and the first two moments of a sinusoid over the interval (what the motion over a short
+    step depends on most) to the documented accuracy, against their closed forms."""
+    from platvib.apps.estimation.filter import HALF_WIDTH, reconstruction_weights
+
+    W = reconstruction_weights()
+    m = np.arange(1 - HALF_WIDTH, HALF_WIDTH + 1, dtype=float)
+    for q in range(8):
+        c = W @ m**q
+        for j in range(4):
+            moment = sum(c[i] / (i + j + 1) for i in range(4))
+            assert moment == pytest.approx(1.0 / (j + q + 1), abs=1e-9)
+    for top, tol in ((0.05, 2e-6), (0.35, 2e-4), (0.4, 1e-3)):
+        for fr in np.linspace(0.0, top, 41):
+            w = 2 * np.pi * fr
+            c = W @ np.exp(1j * w * m)
+            m0 = sum(c[i] / (i + 1) for i in range(4))
+            m1 = sum(c[i] / (i + 2) for i in range(4))
+            e0 = (np.exp(1j * w) - 1) / (1j * w) if w else 1.0
+            e1 = (np.exp(1j * w) * (1 - 1j * w) - 1) / w**2 if w else 0.5
+            assert abs(m0 - e0) < tol and abs(m1 - e1) < tol, (fr, abs(m0 - e0), abs(m1 - e1))
+
+
+def test_streaming_ekf_on_the_issue_chirp():
+    """The streaming observer alone (no whole record to check against): chirp to 0.25 f_s
+    at f_n = 0.032 f_s (it was -1.1 % at -5 sigma with a one-step quadratic force)."""
+    from platvib.apps.estimation import StiffnessObserver
+
+    (m, b, k), _, _ = CASES["chirp 0.032 fs to 0.25 fs"]
+    t, f, y = _record("chirp 0.032 fs to 0.25 fs", duration=3.0)
+    obs = StiffnessObserver()
+    obs.step(f[0], y[0])
+    for i in range(1, t.size):
+        obs.step(f[i], y[i], t[i] - t[i - 1])
+    est = obs.check()
+    assert est.time == pytest.approx(t[-1 - obs.lookahead])
+    _check(
+        {"std": est.std, **{n: getattr(est, n) for n in ("stiffness", "mass", "damping")}}, k, b, m
+    )

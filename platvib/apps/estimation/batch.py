@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from platvib.apps.estimation.data import check_data, excitation_problem
-from platvib.apps.estimation.filter import _GAP, force_ramps, reset_motion
+from platvib.apps.estimation.filter import _GAP, force_pieces, reset_motion
 from platvib.apps.estimation.observer import ObserverSettings, StiffnessObserver
 from platvib.apps.estimation.results import Estimate, EstimationResult, derived
 from platvib.apps.estimation.warmup import _try_window
@@ -62,13 +62,13 @@ def estimate(
     final_std = {k: float(v[-1]) * widen for k, v in std.items()}
     problem = problem or excitation_problem(t, f, y)
     problem = problem or obs.final_problem(final_values, final_std, float(np.median(np.diff(t))))
-    w = min(s.nis_window, n - 1)
+    w = min(s.nis_window, n - 1 - obs.lookahead)
     final = Estimate(
         time=float(t[-1] - t[0]),
         **final_values,
         std=final_std,
         samples=n,
-        nis=float(np.mean(nis[-w:])),
+        nis=float(np.mean(nis[np.isfinite(nis)][-w:])),
         problem=problem,
     )
     if problem and check:
@@ -111,7 +111,8 @@ def _run_problem(t, thetas, nis, s: ObserverSettings) -> str | None:
     if not np.all(np.isfinite(thetas)):
         bad = int(np.argmax(~np.all(np.isfinite(thetas), axis=1)))
         return f"divergence: non-finite state at t = {t[bad] - t[0]:.6g} s"
-    w = min(s.nis_window, t.size - 1)
+    nis = nis[np.isfinite(nis)]
+    w = min(s.nis_window, nis.size)
     last = float(np.mean(nis[-w:]))
     if last > s.nis_limit:
         return (
@@ -130,7 +131,7 @@ def _run(obs: StiffnessObserver, t, f, y):
     nis = np.full(n, np.nan)
     innov = np.full(n, np.nan)
     tau = (t - t[0]) * sc.omega
-    fa, fb = force_ramps(t, f / sc.force, obs.settings.hold)
+    fa, fb, e2, e3 = force_pieces(t, f / sc.force, obs.settings.hold)
     yt = y / sc.y
     dt = np.diff(t)
     gap = np.zeros(n, dtype=bool)
@@ -140,14 +141,17 @@ def _run(obs: StiffnessObserver, t, f, y):
     thetas[0] = np.asarray(ekf.x).reshape(5)[2:]
     covs[0] = np.asarray(ekf.P)[2:, 2:]
     step = ekf.step
-    for i in range(1, n):
+    stop = n - obs.lookahead  # the last intervals wait for samples that never come
+    for i in range(1, stop):
         if gap[i]:
             ekf.P = reset_motion(ekf.P)
-        nu, S = step(fa[i], fb[i], tau[i] - tau[i - 1], dt[i - 1], yt[i])
+        nu, S = step(fa[i], fb[i], tau[i] - tau[i - 1], dt[i - 1], yt[i], e2[i], e3[i])
         nis[i] = nu * nu / S
         innov[i] = nu / math.sqrt(S) if S > 0 else math.nan
         thetas[i] = ekf.x.reshape(5)[2:]
         covs[i] = np.asarray(ekf.P)[2:, 2:]
+    thetas[stop:] = thetas[stop - 1]  # the estimate at t_i is that of t_(i - lookahead)
+    covs[stop:] = covs[stop - 1]
     thetas *= d
     covs *= dd
     return thetas, covs, nis, int(gap.sum()), innov

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 # ---------------------------------------------------------------------------- discretisation
-# Augmented state w = (y, v, dy/da, dv/da, dy/dc, dv/dc, dy/dg, dv/dg, f, f') with
-# (a, c, g) = (-k/m, -b/m, 1/m) held over the step and f linear in time.
+# Augmented state w = (y, v, dy/da, dv/da, dy/dc, dv/dc, dy/dg, dv/dg, f and its first three
+# time derivatives) with (a, c, g) = (-k/m, -b/m, 1/m) held over the step and f a cubic in time.
 _I5 = np.eye(5)
-_ONES = (np.array([0, 2, 3, 4, 5, 6, 7, 8]), np.array([1, 3, 0, 5, 1, 7, 8, 9]))
+_ONES = (np.array([0, 2, 3, 4, 5, 6, 7, 8, 9, 10]), np.array([1, 3, 0, 5, 1, 7, 8, 9, 10, 11]))
+_NW = 12
 _A_AT = (np.array([1, 3, 5, 7]), np.array([0, 2, 4, 6]))
 _C_AT = (np.array([1, 3, 5, 7]), np.array([1, 3, 5, 7]))
 _TAYLOR_ORDER = 8
@@ -18,15 +20,18 @@ _THETA_MAX = 0.25  # scaled step norm of the Taylor series (truncation ~ 0.25^9/
 
 
 class _Propagator:
-    """Exact one-step map of the motion (parameters held, force linear) and its Jacobian."""
+    """Exact one-step map of the motion (parameters held, force a cubic) and its Jacobian."""
 
     def __init__(self):
-        self._x = np.zeros((10, 10))
-        self._u = np.zeros((10, 10))
-        self._w0 = np.zeros(10)
+        self._x = np.zeros((_NW, _NW))
+        self._u = np.zeros((_NW, _NW))
+        self._w0 = np.zeros(_NW)
 
-    def __call__(self, x: np.ndarray, f0: float, f1: float, dtau: float):
-        """Propagate state ``x`` (5,) over ``dtau`` with force ``f0 -> f1``.
+    def __call__(
+        self, x: np.ndarray, f0: float, f1: float, dtau: float, e2: float = 0.0, e3: float = 0.0
+    ):
+        """Propagate state ``x`` (5,) over ``dtau`` with the force
+        ``p(u) = f0 + (f1 - f0) u + e2 (u^2 - u) + e3 (u^3 - u)``, ``u`` from 0 to 1.
 
         Returns:
             ``(x_next, F)``: the new state (5,) and the 5 x 5 Jacobian of the map at ``x``.
@@ -42,18 +47,19 @@ class _Propagator:
         X[_A_AT] = a * h
         X[_C_AT] = c * h
         X[1, 8] = g * h
-        # order of the Taylor series: truncation rho^(p+1)/(p+1)! below 1e-13
+        # order of the Taylor series: truncation rho^(p+1)/(p+1)! below 1e-13, at least 5 (the
+        # chain from the third derivative of the force to the position is 5 long: exact)
         rho_s = rho / (1 << s)
         order = _TAYLOR_ORDER
-        while order > 3 and rho_s**order / math.factorial(order) < 1e-13:
+        while order > 5 and rho_s**order / math.factorial(order) < 1e-13:
             order -= 1
         T = X * (1.0 / order)
-        T.flat[::11] += 1.0
+        T.flat[:: _NW + 1] += 1.0
         U = self._u
         for k in range(order - 1, 0, -1):
             np.matmul(X, T, out=U)
             U *= 1.0 / k
-            U.flat[::11] += 1.0
+            U.flat[:: _NW + 1] += 1.0
             T, U = U, T
         for _ in range(s):
             np.matmul(T, T, out=U)
@@ -62,7 +68,9 @@ class _Propagator:
         w0[0] = x[0]
         w0[1] = x[1]
         w0[8] = f0
-        w0[9] = (f1 - f0) / dtau
+        w0[9] = (f1 - f0 - e2 - e3) / dtau
+        w0[10] = 2.0 * e2 / dtau**2
+        w0[11] = 6.0 * e3 / dtau**3
         w = T @ w0
         xn = x.copy()
         xn[0] = w[0]
@@ -118,7 +126,9 @@ class LeanEKF:
         self.q_force = float(q_force)
         self._prop = _Propagator()
 
-    def predict(self, f0: float, f1: float, dtau: float, dt: float) -> None:
+    def predict(
+        self, f0: float, f1: float, dtau: float, dt: float, e2: float = 0.0, e3: float = 0.0
+    ) -> None:
         """Propagate over one step.
 
         Args:
@@ -126,9 +136,11 @@ class LeanEKF:
             f1: Force at its end (scaled).
             dtau: Step in the filter's time unit.
             dt: Step [s] (the random walk's time).
+            e2: Quadratic term of the force over the step (:class:`_Propagator`).
+            e3: Cubic term.
         """
         Q = _process_noise(self.x, dtau, dt, self.q_drift, self.q_force)
-        self.x, F = self._prop(self.x, f0, f1, dtau)
+        self.x, F = self._prop(self.x, f0, f1, dtau, e2, e3)
         self.P = F @ self.P @ F.T + Q
 
     def update(self, z: float) -> tuple[float, float]:
@@ -146,7 +158,16 @@ class LeanEKF:
         self.P = 0.5 * (P + P.T)
         return nu, S
 
-    def step(self, f0: float, f1: float, dtau: float, dt: float, z: float) -> tuple[float, float]:
+    def step(
+        self,
+        f0: float,
+        f1: float,
+        dtau: float,
+        dt: float,
+        z: float,
+        e2: float = 0.0,
+        e3: float = 0.0,
+    ) -> tuple[float, float]:
         """Predict then update; returns ``(innovation, S)``.
 
         Args:
@@ -155,8 +176,10 @@ class LeanEKF:
             dtau: Step in the filter's time unit.
             dt: Step [s].
             z: Measured position (scaled).
+            e2: Quadratic term of the force over the step (:class:`_Propagator`).
+            e3: Cubic term.
         """
-        self.predict(f0, f1, dtau, dt)
+        self.predict(f0, f1, dtau, dt, e2, e3)
         return self.update(z)
 
 
@@ -176,14 +199,13 @@ def _filterpy_class():
             self._prop = _Propagator()
 
         def predict_x(self, u=0):
-            f0, f1, dtau = u
-            x, self.F = self._prop(self.x.reshape(5), f0, f1, dtau)
+            x, self.F = self._prop(self.x.reshape(5), *u)
             self.x = x.reshape(5, 1)
 
-        def step(self, f0, f1, dtau, dt, z):
+        def step(self, f0, f1, dtau, dt, z, e2=0.0, e3=0.0):
             """Predict then update; returns ``(innovation, S)``."""
             self.Q = _process_noise(self.x.reshape(5), dtau, dt, self.q_drift, self.q_force)
-            self.predict(u=(f0, f1, dtau))
+            self.predict(u=(f0, f1, dtau, e2, e3))
             self.update(np.array([z]), _hjacobian, _hx)
             return float(self.y[0, 0]), float(self.S[0, 0])
 
@@ -206,7 +228,17 @@ def ImpedanceEKF(x0, P0, r: float, q_drift: float = 0.0, q_force: float = 0.0):
     return _filterpy_class()(x0, P0, r, q_drift, q_force)
 
 
-__all__ = ["EKF_HOLDS", "ImpedanceEKF", "LeanEKF", "force_ramps", "moment_ramp", "reset_motion"]
+__all__ = [
+    "EKF_HOLDS",
+    "ImpedanceEKF",
+    "LeanEKF",
+    "HALF_WIDTH",
+    "cubic_terms",
+    "force_pieces",
+    "pieces_from_cubic",
+    "reconstruction_weights",
+    "reset_motion",
+]
 
 
 #: Intersample models of the force the EKF takes.
@@ -214,14 +246,63 @@ EKF_HOLDS = ("band-limited", "zoh", "foh")
 _GAP = 3.0  # a step this many times the previous one (or the typical one) is a gap
 
 
-def force_ramps(t, f, hold: str):
-    """The force ramp ``(f_a, f_b)`` over every sample interval ``[t_i-1, t_i]``.
+#: Samples on either side of an interval the band-limited reconstruction uses (the look-ahead
+#: of the streaming observer is one less: ``t_i+1 .. t_i+11`` for the interval ending at ``t_i``).
+HALF_WIDTH = 12
+_BAND = 0.4  # fraction of the sample rate up to which the reconstruction is designed
+_EXACT_DEGREE = 7  # polynomials up to this degree are reconstructed exactly
+_UNIFORM = 1e-4  # relative spread of the steps of a window taken as uniform
+
+
+@functools.cache
+def reconstruction_weights() -> np.ndarray:
+    """The ``(4, 2 HALF_WIDTH)`` map from the samples ``f_-11 .. f_12`` (``f_0, f_1`` at the
+    ends of an interval) to the cubic ``c0 + c1 u + c2 u^2 + c3 u^3`` (``u`` from 0 to 1) with
+    the same first four moments ``int u^j f du`` as the band-limited force.
+
+    Designed by least squares over sinusoids from 0 to 0.4 of the sample rate, constrained to
+    be exact for polynomials up to degree 7: the moments are within 1e-6 of the force's up to
+    0.05 of the sample rate, 1.3e-4 up to 0.35 and 5.5e-4 at 0.4 (the 4-point cubic is off by
+    7.5 % at 0.25 and 35 % at 0.4). The exact map of the motion over the step then takes the
+    force's effect to that accuracy.
+    """
+    xg, wg = np.polynomial.legendre.leggauss(32)
+    ug, wu = 0.5 * (xg + 1.0), 0.5 * wg
+    m = np.arange(1 - HALF_WIDTH, HALF_WIDTH + 1, dtype=float)
+    w = 2 * math.pi * np.linspace(0.0, _BAND, 600)
+    E = np.exp(1j * np.outer(w, m))
+    mom = (np.exp(1j * np.outer(w, ug)) * wu) @ (ug[:, None] ** np.arange(4))
+    A = np.concatenate([E.real, E.imag])
+    B = np.concatenate([mom.real, mom.imag])
+    C = np.array([m**q for q in range(_EXACT_DEGREE + 1)])
+    D = np.array([[1.0 / (j + q + 1) for j in range(4)] for q in range(_EXACT_DEGREE + 1)])
+    nc = C.shape[0]
+    kkt = np.block([[A.T @ A, C.T], [C, np.zeros((nc, nc))]])
+    sol = np.linalg.solve(kkt, np.vstack([A.T @ B, D]))[: m.size]  # samples -> moments
+    hilbert = np.array([[1.0 / (i + j + 1) for j in range(4)] for i in range(4)])
+    return np.linalg.solve(hilbert, sol.T)
+
+
+def pieces_from_cubic(c):
+    """``(fa, fb, e2, e3)`` of the cubic ``c0 + c1 u + c2 u^2 + c3 u^3`` (last axis of ``c``).
+
+    Args:
+        c: Monomial coefficients, shape (..., 4).
+    """
+    c = np.asarray(c)
+    return c[..., 0], c[..., 0] + c[..., 1] + c[..., 2] + c[..., 3], c[..., 2], c[..., 3]
+
+
+def force_pieces(t, f, hold: str):
+    """The force over every sample interval ``[t_i-1, t_i]`` as
+    ``p(u) = fa + (fb - fa) u + e2 (u^2 - u) + e3 (u^3 - u)``, ``u`` from 0 to 1.
 
     ``"foh"``: the samples themselves (linear between samples). ``"zoh"``: ``f_i-1`` held
-    (a DAC; exact). ``"band-limited"``: the ramp with the same first two moments
-    (``int p``, ``int u p`` over the interval) as the quadratic through ``f_i-2, f_i-1, f_i``
-    (a smooth force between its samples, no look-ahead, so the streaming observer does the
-    same); at the first interval and after a gap, the linear ramp.
+    (a DAC; exact). ``"band-limited"``: the cubic with the moments of the band-limited force
+    (:func:`reconstruction_weights`, from the ``2 HALF_WIDTH`` samples around the interval:
+    a look-ahead the streaming observer waits for); where those samples are not uniformly
+    spaced (the record's ends, gaps, irregular steps) the cubic through ``f_i-2 .. f_i+1``
+    (:func:`cubic_terms`; the quadratic at the very ends and next to a gap).
 
     Args:
         t: Sample times [s].
@@ -229,7 +310,7 @@ def force_ramps(t, f, hold: str):
         hold: One of :data:`EKF_HOLDS`.
 
     Returns:
-        Arrays ``f_a, f_b`` of length ``len(t)`` (index 0 unused).
+        Arrays ``fa, fb, e2, e3`` of length ``len(t)`` (index 0 unused).
     """
     f = np.asarray(f, dtype=float)
     fa = np.empty_like(f)
@@ -237,32 +318,65 @@ def force_ramps(t, f, hold: str):
     fa[1:] = f[:-1]
     fb[1:] = f[1:] if hold != "zoh" else f[:-1]
     fa[0] = fb[0] = f[0]
+    e2 = np.zeros_like(f)
+    e3 = np.zeros_like(f)
     if hold != "band-limited" or f.size < 3:
-        return fa, fb
+        return fa, fb, e2, e3
     dt = np.diff(np.asarray(t, dtype=float))
-    r = dt[:-1] / dt[1:]
-    ok = (r < _GAP) & (r > 1.0 / _GAP)
-    a, b = moment_ramp(f[:-2], f[1:-1], f[2:], r)
-    fa[2:] = np.where(ok, a, fa[2:])
-    fb[2:] = np.where(ok, b, fb[2:])
-    return fa, fb
+    n = f.size
+    rp = np.ones(n)  # previous interval over this one (interval i ends at sample i)
+    rn = np.ones(n)  # next interval over this one
+    rp[2:] = dt[:-1] / dt[1:]
+    rn[1:-1] = dt[1:] / dt[:-1]
+    has_p = np.zeros(n, dtype=bool)
+    has_n = np.zeros(n, dtype=bool)
+    has_p[2:] = (rp[2:] < _GAP) & (rp[2:] > 1.0 / _GAP)
+    has_n[1:-1] = (rn[1:-1] < _GAP) & (rn[1:-1] > 1.0 / _GAP)
+    fm = np.zeros(n)
+    fp = np.zeros(n)
+    fm[2:] = f[:-2]
+    fp[1:-1] = f[2:]
+    e2[1:], e3[1:] = cubic_terms(
+        fm[1:], fa[1:], fb[1:], fp[1:], rp[1:], rn[1:], has_p[1:], has_n[1:]
+    )
+    L = 2 * HALF_WIDTH
+    if n >= L:  # interval i (HALF_WIDTH .. n - HALF_WIDTH) from f_i-12 .. f_i+11
+        win_dt = np.lib.stride_tricks.sliding_window_view(dt, L - 1)
+        uniform = np.ptp(win_dt, axis=1) <= _UNIFORM * win_dt[:, 0]
+        c = np.lib.stride_tricks.sliding_window_view(f, L) @ reconstruction_weights().T
+        a, b, q2, q3 = pieces_from_cubic(c)
+        sl = slice(HALF_WIDTH, n - HALF_WIDTH + 1)
+        fa[sl] = np.where(uniform, a, fa[sl])
+        fb[sl] = np.where(uniform, b, fb[sl])
+        e2[sl] = np.where(uniform, q2, e2[sl])
+        e3[sl] = np.where(uniform, q3, e3[sl])
+    return fa, fb, e2, e3
 
 
-def moment_ramp(f2, f1, f0, r):
-    """The ramp ``(a, b)`` over ``[t_1, t_0]`` with the moments of the quadratic through
-    ``f2, f1, f0`` at ``t_1 - r (t_0 - t_1), t_1, t_0`` (scalars or arrays).
+def cubic_terms(fm, f0, f1, fp, rp, rn, has_p=True, has_n=True):
+    """``(e2, e3)`` of the interpolating polynomial over ``[t_0, t_1]`` (scalars or arrays).
+
+    The cubic through ``fm, f0, f1, fp`` at ``u = -rp, 0, 1, 1 + rn`` (``u`` in units of the
+    interval), the quadratic through three of them where ``has_p`` or ``has_n`` is False,
+    the line through ``f0, f1`` where both are.
 
     Args:
-        f2: Force two samples back [N].
-        f1: Force at the start of the interval [N].
-        f0: Force at its end [N].
-        r: Previous interval over this one.
+        fm: Force one sample before the interval [N].
+        f0: Force at its start [N].
+        f1: Force at its end [N].
+        fp: Force one sample after it [N].
+        rp: Previous interval over this one.
+        rn: Next interval over this one.
+        has_p: ``fm`` is usable.
+        has_n: ``fp`` is usable.
     """
-    c2 = (f2 - f1 + r * (f0 - f1)) / (r * (1.0 + r))
-    c1 = f0 - f1 - c2
-    m0 = f1 + c1 / 2 + c2 / 3
-    m1 = f1 / 2 + c1 / 3 + c2 / 4
-    return 4 * m0 - 6 * m1, 6 * m1 - 2 * m0
+    d = f1 - f0
+    a = np.where(has_p, (fm - f0 + d * rp) / (rp * (rp + 1.0)), 0.0)
+    b = np.where(has_n, (fp - f1 - d * rn) / (rn * (rn + 1.0)), 0.0)
+    both = np.logical_and(has_p, has_n)
+    e3 = np.where(both, (b - a) / (1.0 + rn + rp), 0.0)
+    e2 = np.where(both, a - e3 * (1.0 - rp), np.where(has_p, a, b))
+    return e2, e3
 
 
 def reset_motion(P: np.ndarray, var_y: float = 1.0, var_v: float = 1.0) -> np.ndarray:

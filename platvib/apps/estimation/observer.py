@@ -11,11 +11,15 @@ import numpy as np
 from platvib.apps.estimation.data import MIN_SAMPLES
 from platvib.apps.estimation.filter import (
     _GAP,
+    _UNIFORM,
     EKF_HOLDS,
+    HALF_WIDTH,
     ImpedanceEKF,
     LeanEKF,
-    force_ramps,
-    moment_ramp,
+    cubic_terms,
+    force_pieces,
+    pieces_from_cubic,
+    reconstruction_weights,
     reset_motion,
 )
 from platvib.apps.estimation.results import QUANTITIES, Estimate, _derived_scalar
@@ -46,9 +50,10 @@ class ObserverSettings:
             consistent; an abrupt change of the parameters raises it for a moment, which is
             not reported once the filter has recovered).
         backend: ``"lean"`` (default) or ``"filterpy"``.
-        hold: Intersample model of the force (:func:`force_ramps`): ``"band-limited"``
-            (default: a smooth force between samples), ``"zoh"`` (held by a DAC: exact),
-            ``"foh"`` (linear between samples).
+        hold: Intersample model of the force (:func:`force_pieces`): ``"band-limited"``
+            (default: a smooth force between samples, reconstructed from the samples on
+            either side, so the streaming estimate lags ``HALF_WIDTH - 1`` = 11 samples),
+            ``"zoh"`` (held by a DAC: exact), ``"foh"`` (linear between samples).
     """
 
     position_noise: float | None = None
@@ -108,7 +113,11 @@ class StiffnessObserver:
 
     Until the warm-up has a trustworthy fit, :meth:`step` buffers the samples and returns
     None (:attr:`status` says why); then the EKF starts at the first buffered sample,
-    replays the buffer and from there on returns an :class:`Estimate` at every step.
+    replays the buffer and from there on returns an :class:`Estimate` at every step. With
+    the default band-limited hold the force between two samples is reconstructed from the
+    samples on either side (:func:`platvib.apps.estimation.filter.force_pieces`), so the
+    estimate returned by a step is that of the sample 11 samples before (``Estimate.time``
+    says which; :attr:`lookahead`), and the last 11 samples of a record are not used.
     A detected problem does not raise here: it is in ``Estimate.problem`` (call
     :meth:`check` to raise it as :class:`EstimationError`).
 
@@ -136,10 +145,13 @@ class StiffnessObserver:
         self.position_noise = float("nan")
         self._problem: str | None = None
         self._dt = 0.0  # a typical sample interval [s]
-        self._dt_prev = 0.0  # the previous sample interval [s]
-        self._f_prev2 = 0.0
         self.gaps = 0
         self._h = math.inf  # the warm-up's median sample interval [s]
+        self._pend: deque = deque()  # (t, f, y) awaiting their look-ahead (band-limited)
+        self._win_t: deque = deque(maxlen=2 * HALF_WIDTH)  # the latest samples' times [s]
+        self._win_f: deque = deque(maxlen=2 * HALF_WIDTH)  # and forces [N]
+        self._weights = reconstruction_weights()
+        self._t_in = 0.0  # time of the latest sample fed [s]
 
     # -------------------------------------------------------------- public
     @property
@@ -168,7 +180,7 @@ class StiffnessObserver:
         else:
             if dt is None or not (math.isfinite(dt) and dt > 0):
                 raise ArgumentError(f"dt must be a positive number of seconds, got {dt!r}")
-            t = (self._buf_t[-1] if self._ekf is None else self._t) + float(dt)
+            t = (self._buf_t[-1] if self._ekf is None else self._t_in) + float(dt)
         if self._ekf is None:
             self._buf_t.append(t)
             self._buf_f.append(f)
@@ -284,12 +296,18 @@ class StiffnessObserver:
         obs.position_noise = math.sqrt(r) * sc.y
         obs.warmup_samples = int(t.size)
         obs._ekf = obs._make_ekf(fit, t, f, y, r)
-        obs._t = float(t[0])
-        obs._f_prev = obs._f_prev2 = float(f[0])
-        obs._dt_prev = 0.0
+        obs._t = obs._t_in = float(t[0])
+        obs._f_prev = float(f[0])
+        obs._win_t.append(obs._t)
+        obs._win_f.append(obs._f_prev)
         obs._n = 1
         obs.status = "running"
         return obs
+
+    @property
+    def lookahead(self) -> int:
+        """Samples a step waits for before its update (band-limited hold: 11; else 0)."""
+        return HALF_WIDTH - 1 if self.settings.hold == "band-limited" else 0
 
     @property
     def filter(self):
@@ -310,7 +328,9 @@ class StiffnessObserver:
             y: Position [m].
 
         Returns:
-            ``(innovation, S)`` of the update (scaled units).
+            ``(innovation, S)`` of the update (scaled units), or None when no sample is
+            ready (band-limited hold: the update is that of the sample :attr:`lookahead`
+            samples before).
         """
         return self._advance(float(t), float(f), float(y))
 
@@ -328,20 +348,22 @@ class StiffnessObserver:
         samples: ``r = mean(nu^2) - mean(H P- H^T)``, iterated until it settles.
         """
         n = min(t.size, _MATCH_MAX)
-        t, f, y = t[:n], f[:n], y[:n]
         sc = self._scales
         tau = (t - t[0]) * sc.omega
-        fa, fb = force_ramps(t, f / sc.force, self.settings.hold)
+        fa, fb, e2, e3 = force_pieces(t, f / sc.force, self.settings.hold)
         yt = y / sc.y
         r = 1e-4
-        half = t.size // 2
+        stop = min(n, t.size - self.lookahead)
+        half = stop // 2
         for _ in range(3):
             ekf = self._make_ekf(fit, t, f, y, r)
             ekf.q_drift = 0.0  # the drift would inflate the prior and bias r low
-            nu2 = np.empty(t.size - 1)
-            prior = np.empty(t.size - 1)
-            for i in range(1, t.size):
-                nu, S = ekf.step(fa[i], fb[i], tau[i] - tau[i - 1], t[i] - t[i - 1], yt[i])
+            nu2 = np.empty(stop - 1)
+            prior = np.empty(stop - 1)
+            for i in range(1, stop):
+                nu, S = ekf.step(
+                    fa[i], fb[i], tau[i] - tau[i - 1], t[i] - t[i - 1], yt[i], e2[i], e3[i]
+                )
                 nu2[i - 1] = nu * nu
                 prior[i - 1] = S - r
             est = float(np.mean(nu2[half:]) - np.mean(prior[half:]))
@@ -352,19 +374,55 @@ class StiffnessObserver:
                 break
         return r
 
-    def _advance(self, t: float, f: float, y: float) -> tuple[float, float]:
+    def _advance(self, t: float, f: float, y: float) -> tuple[float, float] | None:
+        self._t_in = t
+        if self.settings.hold != "band-limited":
+            f0 = self._f_prev
+            piece = (f0, f0, 0.0, 0.0) if self.settings.hold == "zoh" else (f0, f, 0.0, 0.0)
+            return self._process(t, f, y, piece)
+        self._win_t.append(t)
+        self._win_f.append(f)
+        self._pend.append((t, f, y))
+        if len(self._pend) < HALF_WIDTH:
+            return None
+        return self._process(*self._pend.popleft(), self._piece())
+
+    def _piece(self):
+        """The force over the interval ending at the oldest pending sample (as
+        :func:`force_pieces`, streaming: the same formulas on the same samples)."""
+        wt, wf = self._win_t, self._win_f
+        p = len(wt) - len(self._pend) - 1  # the pending sample's place in the window
+        if p == HALF_WIDTH and len(wt) == 2 * HALF_WIDTH:
+            dt = np.diff(wt)
+            if np.ptp(dt) <= _UNIFORM * dt[0]:
+                return pieces_from_cubic(self._weights @ np.asarray(wf))
+        t0, t1, f0, f1 = wt[p - 1], wt[p], wf[p - 1], wf[p]
+        h = t1 - t0
+        rp = (t0 - wt[p - 2]) / h if p >= 2 else 1.0
+        rn = (wt[p + 1] - t1) / h if p + 1 < len(wt) else 1.0
+        has_p = p >= 2 and 1.0 / _GAP < rp < _GAP
+        has_n = p + 1 < len(wt) and 1.0 / _GAP < rn < _GAP
+        fm = wf[p - 2] if p >= 2 else 0.0
+        fp = wf[p + 1] if p + 1 < len(wt) else 0.0
+        e2, e3 = cubic_terms(fm, f0, f1, fp, rp, rn, has_p, has_n)
+        return f0, f1, float(e2), float(e3)
+
+    def _process(self, t: float, f: float, y: float, piece) -> tuple[float, float]:
+        """The EKF step of the interval ending at sample ``(t, f, y)``, the force over it
+        ``piece = (fa, fb, e2, e3)``."""
         sc = self._scales
         dt = t - self._t
         self._dt = dt
-        fa, fb = self._ramp(f, dt)
         if dt > _GAP * self._h:  # a gap: the force over it is unknown, so is the motion
             self._ekf.P = reset_motion(self._ekf.P)
             self.gaps += 1
-        nu, S = self._ekf.step(fa / sc.force, fb / sc.force, dt * sc.omega, dt, y / sc.y)
+        u = 1.0 / sc.force
+        fa, fb, e2, e3 = piece
+        nu, S = self._ekf.step(
+            float(fa) * u, float(fb) * u, dt * sc.omega, dt, y / sc.y, float(e2) * u, float(e3) * u
+        )
         self._t = t
-        self._f_prev2 = self._f_prev
         self._f_prev = f
-        self._dt_prev = dt
         self._n += 1
         nis = nu * nu / S
         if len(self._nis) == self._nis.maxlen:
@@ -375,16 +433,6 @@ class StiffnessObserver:
         if self._problem is None and not math.isfinite(nis):
             self._problem = f"divergence: non-finite state at t = {t:.6g} s"
         return nu, S
-
-    def _ramp(self, f: float, dt: float) -> tuple[float, float]:
-        """The force ramp of the interval ending now (as :func:`force_ramps`, streaming)."""
-        hold = self.settings.hold
-        if hold == "zoh":
-            return self._f_prev, self._f_prev
-        dtp = self._dt_prev
-        if hold == "foh" or dtp <= 0 or not (1.0 / _GAP < dtp / dt < _GAP):
-            return self._f_prev, f
-        return moment_ramp(self._f_prev2, self._f_prev, f, dtp / dt)
 
     def _theta(self):
         """Parameter states and covariance in SI units, as plain floats."""
