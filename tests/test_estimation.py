@@ -213,34 +213,22 @@ def test_nees_over_100_monte_carlo_runs():
     assert lo < np.mean(nees) < hi
 
 
-def test_nees_with_the_default_settings_on_chirp_data():
-    """The issue's consistency figure with the *default* tuning, on chirp data.
+def test_nees_with_the_default_settings_on_truth_records():
+    """The issue's consistency figure with the *default* settings (band-limited hold, no
+    drift, the change detector on, position noise found from the data), on records from
+    continuous-time truth: 60 analytic multisine responses (2-400 Hz, 1.5 s at 1 kHz,
+    k/m = 1e4 s^-2, noise 1e-3 of RMS), constant truth. Mean NEES inside the 95 % bounds
+    (``scripts/bench_estimation.py --nees 100`` measures the 100-run figure)."""
+    from platvib.apps.estimation.truth import multisine_record
 
-    100 runs of a 1 s chirp at 1 kHz (k/m = 1e4 s^-2, noise 1e-3 of RMS), default settings
-    (drift 1e-3 /sqrt(s), position noise found from the data), constant truth. Measured:
-    mean NEES 0.70 against the 95 % bounds [2.54, 3.50] (20 runs of the issue's 10 s
-    chirp: 0.73 against [2.02, 4.17]): the defaults are conservative, by a factor of about
-    4 (the random walk the filter assumes inflates the parameter covariance when the truth
-    is constant; every drift that still tracks a 20 % step within 2 s does so: 1e-4 gives
-    0.26 over 10 s, 1e-5 no longer tracks the step). Asserted: below the upper bound (not
-    over-confident) and the conservatism itself (below the lower bound), so a change of
-    either shows here; with drift = 0 the first 40 records are consistent (measured 2.78
-    in [2.29, 3.81]).
-    """
-    runs = 100
-    nees, nees0 = [], []
+    runs = 60
+    k, b, m = 1e4, 10.0, 1.0
+    nees = []
     for seed in range(runs):
-        d = simulate(1e4, 1.0, duration=1.0, seed=2000 + seed)
-        r = estimate(d.time, d.force, d.position, hold="foh")
-        nees.append(r.nees(d.stiffness[-1], d.damping, d.mass))
-        if seed < 40:
-            r0 = estimate(d.time, d.force, d.position, drift=0.0, hold="foh")
-            nees0.append(r0.nees(d.stiffness[-1], d.damping, d.mass))
+        t, f, y = multisine_record(k, b, m, duration=1.5, band=(2.0, 400.0), seed=seed)
+        nees.append(estimate(t, f, y).nees(k, b, m))
     lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
-    assert np.mean(nees) < hi
-    assert np.mean(nees) < lo  # documented conservatism of the default drift
-    lo0, hi0 = chi2.ppf([0.025, 0.975], 3 * len(nees0)) / len(nees0)
-    assert lo0 < np.mean(nees0) < hi0
+    assert lo < np.mean(nees) < hi, (np.mean(nees), lo, hi)
 
 
 @pytest.mark.parametrize(

@@ -17,100 +17,23 @@ import numpy as np
 import pytest
 
 from platvib.apps.estimation import estimate, estimate_record, frequency_fit
+from platvib.apps.estimation.truth import (
+    RATE,
+    dac_force,
+    linear_chirp,
+    multisine_lines,
+    multisine_record,
+    rk4_record,
+)
 from platvib.cli import main
 from platvib.errors import EstimationError
-
-RATE = 1000.0
-
-
-# ---------------------------------------------------------------- truth generators
-
-
-def _lines(rng, band, lines):
-    """Random frequencies [rad/s] and complex amplitudes of a multisine."""
-    w = 2 * np.pi * rng.uniform(band[0], band[1], lines)
-    c = rng.standard_normal(lines) / math.sqrt(lines)
-    return w, c * np.exp(1j * rng.uniform(0, 2 * np.pi, lines))
-
-
-def multisine_record(k, b, m, *, duration=6.0, band=(1.0, 400.0), lines=200, seed=0, noise=1e-3):
-    """Analytic response from rest to ``sum A_j cos(w_j t + phi_j)``, sampled at 1 kHz."""
-    rng = np.random.default_rng(seed)
-    n = int(round(duration * RATE)) + 1
-    t = np.arange(n) / RATE
-    w, c = _lines(rng, band, lines)
-    H = 1.0 / (k - m * w**2 + 1j * b * w)
-    f = np.zeros(n)
-    yp = np.zeros(n)
-    for i in range(0, lines, 50):
-        E = np.exp(1j * np.outer(t, w[i : i + 50]))
-        f += (E @ c[i : i + 50]).real
-        yp += (E @ (c[i : i + 50] * H[i : i + 50])).real
-    lam = np.roots([m, b, k])  # homogeneous part: y(0) = y'(0) = 0
-    y0, v0 = (c * H).real.sum(), (1j * w * c * H).real.sum()
-    a = np.linalg.solve(np.array([[1, 1], lam]), np.array([-y0, -v0], dtype=complex))
-    y = yp + (a[0] * np.exp(lam[0] * t) + a[1] * np.exp(lam[1] * t)).real
-    scale = k * 1e-3
-    f, y = f * scale, y * scale
-    return t, f, y + noise * np.sqrt(np.mean(y**2)) * rng.standard_normal(n)
-
-
-def rk4_record(k, b, m, force, *, duration=6.0, held=False, sub=20, seed=0, noise=1e-3):
-    """Classical RK4 at ``1/(20 RATE)`` from rest, sampled at ``RATE``.
-
-    ``force(t)`` is evaluated at every RK stage time (an analytic force), or, with ``held``,
-    once per sample period and held (a DAC).
-    """
-    n = int(round(duration * RATE)) + 1
-    h = 1.0 / RATE / sub
-    t = np.arange(n) / RATE
-    stages = np.arange(2 * (n - 1) * sub + 1) * (h / 2)
-    fs = np.repeat(force(t[:-1]), 2 * sub) if held else force(stages)
-    fs = np.asarray(fs, dtype=float) / m
-    a, c = -k / m, -b / m
-    y = v = 0.0
-    out = np.zeros(n)
-    for j in range((n - 1) * sub):
-        f0 = fs[2 * j]
-        fh = fs[2 * j + 1]
-        f1 = fs[2 * j + 2] if not held else f0
-        k1y, k1v = v, a * y + c * v + f0
-        k2y = v + 0.5 * h * k1v
-        k2v = a * (y + 0.5 * h * k1y) + c * k2y + fh
-        k3y = v + 0.5 * h * k2v
-        k3v = a * (y + 0.5 * h * k2y) + c * k3y + fh
-        k4y = v + h * k3v
-        k4v = a * (y + h * k3y) + c * k4y + f1
-        y += h / 6 * (k1y + 2 * k2y + 2 * k3y + k4y)
-        v += h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        if (j + 1) % sub == 0:
-            out[(j + 1) // sub] = y
-    rng = np.random.default_rng(seed)
-    f = force(t)
-    return t, f, out + noise * np.sqrt(np.mean(out**2)) * rng.standard_normal(n)
-
-
-def linear_chirp(f0_hz, f1_hz, duration, amplitude):
-    def force(t):
-        return amplitude * np.sin(2 * np.pi * (f0_hz * t + 0.5 * (f1_hz - f0_hz) / duration * t**2))
-
-    return force
-
-
-def dac_force(amplitude, seed, duration):
-    values = amplitude * np.random.default_rng(seed).standard_normal(int(duration * RATE) + 2)
-
-    def force(t):
-        return values[np.round(np.asarray(t) * RATE).astype(int)]
-
-    return force
 
 
 def test_the_two_generators_agree():
     """RK4 at 20x and the analytic response to the same multisine: 1e-7 of the RMS."""
     k, b, m = 4e4, 8.0, 1.0
     t, f, y = multisine_record(k, b, m, duration=1.0, lines=20, noise=0.0, seed=4)
-    w, c = _lines(np.random.default_rng(4), (1.0, 400.0), 20)
+    w, c = multisine_lines(np.random.default_rng(4), (1.0, 400.0), 20)
 
     def force(tt):
         return k * 1e-3 * (np.exp(1j * np.outer(tt, w)) @ c).real
@@ -213,12 +136,12 @@ def test_ekf_widened_to_the_frequency_fit_when_its_hold_does_not_fit():
         t, f, y = _record(case)
         try:
             rec = estimate_record(t, f, y, method="ekf", hold="foh")
-        except EstimationError as exc:
-            assert "NIS" in str(exc) or "disagree" in str(exc)
+        except EstimationError:  # a refusal (NIS, too uncertain once re-opened): honest
             continue
         for name, truth in (("stiffness", k), ("mass", m)):
             z = abs(rec.values[name] - truth) / rec.std[name]
             assert z < 3, (case, name, z)
+        assert rec.frequency.hold == "band-limited"  # the cross-check found its own hold
 
 
 def test_frequency_fit_refuses_without_a_uniform_run():

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from platvib.apps.estimation.data import check_data, excitation_problem
-from platvib.apps.estimation.filter import _GAP, force_pieces, reset_motion
+from platvib.apps.estimation.filter import _GAP, force_pieces, reopen_parameters, reset_motion
 from platvib.apps.estimation.observer import ObserverSettings, StiffnessObserver
 from platvib.apps.estimation.results import Estimate, EstimationResult, derived
 from platvib.apps.estimation.warmup import _try_window
@@ -138,15 +138,20 @@ def _run(obs: StiffnessObserver, t, f, y):
     gap[1:] = dt > _GAP * float(np.median(dt[: obs.warmup_samples - 1]))
     d = sc.theta()
     dd = np.outer(d, d)
-    thetas[0] = np.asarray(ekf.x).reshape(5)[2:]
-    covs[0] = np.asarray(ekf.P)[2:, 2:]
+    j0 = obs.start
+    thetas[: j0 + 1] = np.asarray(ekf.x).reshape(5)[2:]
+    covs[: j0 + 1] = np.asarray(ekf.P)[2:, 2:]
     step = ekf.step
+    update = obs.detector.update
+    reopen = obs.settings.initial_uncertainty
     stop = n - obs.lookahead  # the last intervals wait for samples that never come
-    for i in range(1, stop):
+    for i in range(j0 + 1, stop):
         if gap[i]:
             ekf.P = reset_motion(ekf.P)
         nu, S = step(fa[i], fb[i], tau[i] - tau[i - 1], dt[i - 1], yt[i], e2[i], e3[i])
         nis[i] = nu * nu / S
+        if update(nis[i]):
+            ekf.P = reopen_parameters(ekf.P, ekf.x, reopen)
         innov[i] = nu / math.sqrt(S) if S > 0 else math.nan
         thetas[i] = ekf.x.reshape(5)[2:]
         covs[i] = np.asarray(ekf.P)[2:, 2:]

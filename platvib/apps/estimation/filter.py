@@ -229,6 +229,7 @@ def ImpedanceEKF(x0, P0, r: float, q_drift: float = 0.0, q_force: float = 0.0):
 
 
 __all__ = [
+    "ChangeDetector",
     "EKF_HOLDS",
     "ImpedanceEKF",
     "LeanEKF",
@@ -237,6 +238,7 @@ __all__ = [
     "force_pieces",
     "pieces_from_cubic",
     "reconstruction_weights",
+    "reopen_parameters",
     "reset_motion",
 ]
 
@@ -393,4 +395,67 @@ def reset_motion(P: np.ndarray, var_y: float = 1.0, var_v: float = 1.0) -> np.nd
     P[:, 0:2] = 0.0
     P[0, 0] = var_y
     P[1, 1] = var_v
+    return P
+
+
+class ChangeDetector:
+    """A CUSUM test on the normalised innovations: has the innovation variance grown?
+
+    Each update adds the log-likelihood ratio of "the innovation variance is ``ratio`` times
+    what the filter predicts" against "it is what the filter predicts",
+    ``l = (nis (1 - 1/ratio) - ln ratio) / 2``, to a sum kept at or above 0; the sum crossing
+    ``threshold`` is a detected change (then it restarts from 0). On a consistent filter the
+    mean time between false alarms is about ``exp(threshold)`` samples (e^12: 1.6e5, 2.7
+    minutes at 1 kHz); a change of the parameters that makes the prediction errors grow is
+    detected within a few dozen samples of the errors reaching the noise.
+
+    Args:
+        threshold: Alarm level of the sum.
+        ratio: Variance ratio the test is tuned to.
+    """
+
+    def __init__(self, threshold: float = 12.0, ratio: float = 4.0):
+        self.threshold = float(threshold)
+        self._a = 0.5 * (1.0 - 1.0 / ratio)
+        self._b = 0.5 * math.log(ratio)
+        self.sum = 0.0
+        self.samples = 0
+        #: Update counts (1 = the first update) at which the alarms were raised.
+        self.alarms: list[int] = []
+
+    def update(self, nis: float) -> bool:
+        """Add one normalised innovation squared; True on an alarm.
+
+        Args:
+            nis: ``nu^2 / S`` of the update.
+        """
+        self.samples += 1
+        s = self.sum + self._a * nis - self._b
+        if not s > 0.0:  # also NaN
+            self.sum = 0.0
+            return False
+        if s > self.threshold:
+            self.sum = 0.0
+            self.alarms.append(self.samples)
+            return True
+        self.sum = s
+        return False
+
+
+def reopen_parameters(P: np.ndarray, x: np.ndarray, relative: float) -> np.ndarray:
+    """Covariance after a detected change: the parameters' variances raised by
+    ``(relative x_i)^2`` (damping at least ``relative * 0.1``: it may be near 0), as at the
+    start of the filter, so that it re-learns them from the data that follow.
+
+    Args:
+        P: The covariance (5 x 5).
+        x: The state (5,).
+        relative: Relative standard deviation added to each parameter state.
+    """
+    P = np.array(P, dtype=float)
+    x = np.asarray(x, dtype=float).reshape(5)
+    add = (relative * np.maximum(np.abs(x[2:]), [0.0, 0.1, 0.0])) ** 2
+    P[2, 2] += add[0]
+    P[3, 3] += add[1]
+    P[4, 4] += add[2]
     return P

@@ -14,12 +14,14 @@ from platvib.apps.estimation.filter import (
     _UNIFORM,
     EKF_HOLDS,
     HALF_WIDTH,
+    ChangeDetector,
     ImpedanceEKF,
     LeanEKF,
     cubic_terms,
     force_pieces,
     pieces_from_cubic,
     reconstruction_weights,
+    reopen_parameters,
     reset_motion,
 )
 from platvib.apps.estimation.results import QUANTITIES, Estimate, _derived_scalar
@@ -37,7 +39,13 @@ class ObserverSettings:
             from the data (covariance matching of the innovations over the warm-up).
         force_noise: Standard deviation of the force measurement [N] (process noise).
         drift: Random-walk intensity of the parameter states [1/sqrt(s)], relative to their
-            warm-up values (0: constant parameters).
+            warm-up values (0, the default: constant parameters between detected changes).
+        change_threshold: Alarm level of the change detector (:class:`ChangeDetector`, a
+            CUSUM test on the innovations: about ``exp(change_threshold)`` samples between
+            false alarms on a consistent filter); on an alarm the parameters' variances are
+            raised by ``initial_uncertainty`` (relative) and the filter re-learns them.
+            ``inf``: no detector.
+        change_ratio: Growth of the innovation variance the detector is tuned to.
         warmup: First warm-up window [samples]; doubled until the least-squares fit is
             trustworthy, up to ``warmup_max``.
         warmup_max: Largest warm-up window [samples].
@@ -58,7 +66,9 @@ class ObserverSettings:
 
     position_noise: float | None = None
     force_noise: float = 0.0
-    drift: float = 1e-3
+    drift: float = 0.0
+    change_threshold: float = 12.0
+    change_ratio: float = 4.0
     warmup: int = 256
     warmup_max: int = 16384
     initial_uncertainty: float = 0.3
@@ -80,6 +90,10 @@ class ObserverSettings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 bad(name, "must be finite and >= 0")
+        if not self.change_threshold > 0:
+            bad("change_threshold", "must be > 0 (inf: no change detector)")
+        if not (math.isfinite(self.change_ratio) and self.change_ratio > 1):
+            bad("change_ratio", "must be finite and > 1")
         for name in ("initial_uncertainty", "max_relative_std", "nis_limit"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -146,6 +160,7 @@ class StiffnessObserver:
         self._problem: str | None = None
         self._dt = 0.0  # a typical sample interval [s]
         self.gaps = 0
+        self.detector: ChangeDetector | None = None  # the CUSUM change test, once running
         self._h = math.inf  # the warm-up's median sample interval [s]
         self._pend: deque = deque()  # (t, f, y) awaiting their look-ahead (band-limited)
         self._win_t: deque = deque(maxlen=2 * HALF_WIDTH)  # the latest samples' times [s]
@@ -251,10 +266,14 @@ class StiffnessObserver:
         self._start(fit, t, f, y)
 
     def _make_ekf(self, fit: WarmupFit, t, f, y, r: float):
+        """The EKF at the start sample ``t[self.start]`` of the window (its velocity the
+        warm-up fit's at ``t[0]``, else a central difference: its prior is wide anyway)."""
         s = self.settings
         sc = self._scales
         b_tilde = -fit.damping / fit.mass / sc.omega
-        x0 = np.array([y[0] / sc.y, fit.velocity0 / (sc.y * sc.omega), -1.0, b_tilde, 1.0])
+        j = self.start
+        v0 = fit.velocity0 if j == 0 else (y[j + 1] - y[j - 1]) / (t[j + 1] - t[j - 1])
+        x0 = np.array([y[j] / sc.y, v0 / (sc.y * sc.omega), -1.0, b_tilde, 1.0])
         u = s.initial_uncertainty
         P0 = np.diag([r, 1.0, u**2, max(u * abs(b_tilde), 0.1) ** 2, u**2])
         q_force = (s.force_noise / sc.force) ** 2
@@ -265,11 +284,13 @@ class StiffnessObserver:
     def from_warmup(
         cls, fit: WarmupFit, t, f, y, settings: ObserverSettings | None = None, **overrides
     ) -> StiffnessObserver:
-        """An observer whose EKF starts at ``t[0]`` from a warm-up fit of the window ``t, f, y``.
+        """An observer whose EKF starts at ``t[start]`` from a warm-up fit of the window
+        ``t, f, y`` (:attr:`start`: 0, or with the band-limited hold :attr:`lookahead`, the
+        first sample with a whole reconstruction window before it).
 
         The scales come from the fit and the window, the position noise (unless given) from
         covariance matching over the window; nothing is replayed: feed the samples from
-        ``t[1]`` on with :meth:`advance` (or :meth:`step`).
+        ``t[start + 1]`` on with :meth:`advance` (or :meth:`step`).
 
         Args:
             fit: The warm-up fit (:func:`platvib.apps.estimation.warmup_fit`).
@@ -296,13 +317,20 @@ class StiffnessObserver:
         obs.position_noise = math.sqrt(r) * sc.y
         obs.warmup_samples = int(t.size)
         obs._ekf = obs._make_ekf(fit, t, f, y, r)
-        obs._t = obs._t_in = float(t[0])
-        obs._f_prev = float(f[0])
-        obs._win_t.append(obs._t)
-        obs._win_f.append(obs._f_prev)
-        obs._n = 1
+        obs.detector = ChangeDetector(obs.settings.change_threshold, obs.settings.change_ratio)
+        j = obs.start
+        obs._t = obs._t_in = float(t[j])
+        obs._f_prev = float(f[j])
+        obs._win_t.extend(t[: j + 1].tolist())
+        obs._win_f.extend(f[: j + 1].tolist())
+        obs._n = j + 1
         obs.status = "running"
         return obs
+
+    @property
+    def start(self) -> int:
+        """Index in the warm-up window of the sample the EKF starts at."""
+        return self.lookahead
 
     @property
     def lookahead(self) -> int:
@@ -337,7 +365,7 @@ class StiffnessObserver:
     def _start(self, fit: WarmupFit, t, f, y) -> None:
         started = StiffnessObserver.from_warmup(fit, t, f, y, self.settings)
         self.__dict__.update(started.__dict__)
-        for i in range(1, t.size):
+        for i in range(self.start + 1, t.size):
             self._advance(float(t[i]), float(f[i]), float(y[i]))
         self._buf_t, self._buf_f, self._buf_y = [], [], []
 
@@ -350,22 +378,23 @@ class StiffnessObserver:
         n = min(t.size, _MATCH_MAX)
         sc = self._scales
         tau = (t - t[0]) * sc.omega
+        j0 = self.start
         fa, fb, e2, e3 = force_pieces(t, f / sc.force, self.settings.hold)
         yt = y / sc.y
         r = 1e-4
         stop = min(n, t.size - self.lookahead)
-        half = stop // 2
+        half = (stop - j0) // 2
         for _ in range(3):
             ekf = self._make_ekf(fit, t, f, y, r)
             ekf.q_drift = 0.0  # the drift would inflate the prior and bias r low
-            nu2 = np.empty(stop - 1)
-            prior = np.empty(stop - 1)
-            for i in range(1, stop):
+            nu2 = np.empty(stop - 1 - j0)
+            prior = np.empty(stop - 1 - j0)
+            for i in range(j0 + 1, stop):
                 nu, S = ekf.step(
                     fa[i], fb[i], tau[i] - tau[i - 1], t[i] - t[i - 1], yt[i], e2[i], e3[i]
                 )
-                nu2[i - 1] = nu * nu
-                prior[i - 1] = S - r
+                nu2[i - 1 - j0] = nu * nu
+                prior[i - 1 - j0] = S - r
             est = float(np.mean(nu2[half:]) - np.mean(prior[half:]))
             est = max(est, 0.05 * float(np.mean(nu2[half:])), 1e-16)
             done = abs(math.log(est / r)) < 0.1
@@ -425,6 +454,10 @@ class StiffnessObserver:
         self._f_prev = f
         self._n += 1
         nis = nu * nu / S
+        if self.detector.update(nis):
+            self._ekf.P = reopen_parameters(
+                self._ekf.P, self._ekf.x, self.settings.initial_uncertainty
+            )
         if len(self._nis) == self._nis.maxlen:
             self._nis_sum -= self._nis[0]
         self._nis.append(nis)

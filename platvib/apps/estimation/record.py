@@ -13,9 +13,9 @@ beside the EKF:
   :mod:`platvib.apps.estimation.frequency`);
 - the frequency fit cannot run (no uniformly sampled run of samples): the EKF alone.
 
-``method="ekf"`` reports the EKF; where the record also allows a frequency fit, a
-disagreement beyond 3 sigma widens the EKF's standard deviations to cover the difference
-(with a warning). ``method="frequency"`` reports the frequency fit alone.
+``method="ekf"`` reports the EKF; where the record also allows a frequency fit (with the
+hold it finds in the data, whatever the EKF was told), a disagreement beyond 3 sigma widens
+the EKF's standard deviations to cover the difference (with a warning). ``method="frequency"`` reports the frequency fit alone.
 """
 
 from __future__ import annotations
@@ -147,8 +147,11 @@ def estimate_record(
     settings = settings or ObserverSettings()
     warnings: list[str] = []
     ff, why = None, None
-    try:  # also the EKF's cross-check and its intersample model
-        ff = frequency_fit(t, f, y, hold=hold, max_relative_std=settings.max_relative_std)
+    # the EKF's cross-check and its intersample model; for --method ekf the fit finds its
+    # own hold in the data, so a hold the user chose is checked, not assumed twice
+    ff_hold = "auto" if method == "ekf" else hold
+    try:
+        ff = frequency_fit(t, f, y, hold=ff_hold, max_relative_std=settings.max_relative_std)
         warnings.extend(ff.warnings)
     except EstimationError as exc:
         if method == "frequency":
