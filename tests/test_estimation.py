@@ -316,10 +316,28 @@ def test_weak_excitation_is_reported_from_the_covariance():
 
 def test_divergence_is_reported_from_the_nis():
     d = simulate(1e4, 1.0, duration=3.0, noise=1e-2, seed=5)
-    with pytest.raises(EstimationError, match="divergence: mean NIS"):
-        estimate(d.time, d.force, d.position, position_noise=d.noise / 100, hold="foh")
-    r = estimate(d.time, d.force, d.position, position_noise=d.noise / 100, check=False, hold="foh")
+    with pytest.raises(EstimationError, match="divergence: mean NIS"):  # no change detector
+        estimate(
+            d.time,
+            d.force,
+            d.position,
+            position_noise=d.noise / 100,
+            hold="foh",
+            change_threshold=math.inf,
+        )
+    r = estimate(
+        d.time,
+        d.force,
+        d.position,
+        position_noise=d.noise / 100,
+        check=False,
+        hold="foh",
+        change_threshold=math.inf,
+    )
     assert not r.final.ok and r.final.nis > 10
+    # with it (the default) the re-opened parameters chase the noise: still refused
+    with pytest.raises(EstimationError, match="divergence"):
+        estimate(d.time, d.force, d.position, position_noise=d.noise / 100, hold="foh")
 
 
 def test_aliased_natural_frequency_is_reported():

@@ -148,11 +148,21 @@ def test_frequency_fit_refuses_without_a_uniform_run():
     m, b, k = 1.0, 6.0, 1e4
     t, f, y = multisine_record(k, b, m, duration=2.0, band=(2.0, 200.0))
     rng = np.random.default_rng(1)
-    tj = t + 2e-4 * rng.uniform(-1, 1, t.size) / RATE * 1e3  # 0.02 % jitter everywhere
+    tj = t + 2e-4 * rng.uniform(-1, 1, t.size) / RATE  # 0.02 % jitter of the time stamps
     with pytest.raises(Exception, match="uniformly sampled"):
         frequency_fit(tj, f, y)
     rec = estimate_record(tj, f, y)  # auto: the EKF alone, said so
     assert rec.method == "ekf" and any("EKF alone" in w for w in rec.warnings)
+    _check({"std": rec.std, **rec.values}, k, b, m)
+    # 20 % jitter of the stamps (the samples are still those of the uniform times): the
+    # EKF's model no longer fits; it refuses or its band holds the truth, never tight+wrong
+    tj = t + 0.2 * rng.uniform(-1, 1, t.size) / RATE
+    try:
+        rec = estimate_record(tj, f, y)
+    except EstimationError:
+        return
+    for name, truth in (("stiffness", k), ("mass", m)):
+        assert abs(rec.values[name] - truth) < 3 * rec.std[name]
 
 
 def test_innovation_whiteness_check():

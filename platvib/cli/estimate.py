@@ -74,7 +74,8 @@ def register(sub) -> None:
         type=float,
         default=None,
         metavar="RATE",
-        help="parameter random walk [1/sqrt(s)], relative (default 1e-3; 0 with --joint)",
+        help="parameter random walk [1/sqrt(s)], relative (default 0: constant between the "
+        "changes the observer detects)",
     )
     g.add_argument("--backend", choices=("lean", "filterpy"), default="lean")
     d = p.add_argument_group("demo")
@@ -97,16 +98,19 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    import math
+
     import numpy as np
 
     from platvib.apps.estimation import ObserverSettings, estimate_record, load_csv, simulate
     from platvib.errors import ArgumentError
 
-    drift = args.drift if args.drift is not None else (0.0 if args.joint else 1e-3)
     settings = ObserverSettings(
         position_noise=args.position_noise,
         force_noise=args.force_noise,
-        drift=drift,
+        drift=args.drift or 0.0,
+        # a joint's coupled response is not a 1-DOF one: that is no change to detect
+        change_threshold=math.inf if args.joint else ObserverSettings.change_threshold,
         backend=args.backend,
         # a joint's simulated torque is linear between samples; a record's hold is chosen below
         hold="foh" if args.joint and args.hold == "auto" else _ekf_hold(args.hold),

@@ -54,8 +54,11 @@ def estimate(
     n = t.size
     fit, size = _warmup(t, f, y, s, file)
     obs = StiffnessObserver.from_warmup(fit, t[:size], f[:size], y[:size], s)
-    thetas, covs, nis, gaps, innov = _run(obs, t, f, y)
+    with np.errstate(over="ignore", invalid="ignore"):  # a divergence is reported below
+        thetas, covs, nis, gaps, innov = _run(obs, t, f, y)
     values, std = derived(thetas, covs)
+    jw = size - 1 - obs.lookahead  # the end of the warm-up window, as the observer sees it
+    obs.check_warmup({k: v[jw] for k, v in values.items()}, {k: v[jw] for k, v in std.items()})
     problem = _run_problem(t, thetas, nis, s)
     final_values = {k: float(v[-1]) for k, v in values.items()}
     rho, widen = innovation_correlation(innov)
@@ -64,12 +67,13 @@ def estimate(
     problem = problem or obs.final_problem(final_values, final_std, float(np.median(np.diff(t))))
     w = min(s.nis_window, n - 1 - obs.lookahead)
     final = Estimate(
-        time=float(t[-1] - t[0]),
+        time=float(t[n - 1 - obs.lookahead] - t[0]),
         **final_values,
         std=final_std,
         samples=n,
         nis=float(np.mean(nis[np.isfinite(nis)][-w:])),
         problem=problem,
+        warnings=tuple(obs.warnings),
     )
     if problem and check:
         raise EstimationError(problem, file=file)

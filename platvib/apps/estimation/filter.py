@@ -253,7 +253,7 @@ _GAP = 3.0  # a step this many times the previous one (or the typical one) is a 
 HALF_WIDTH = 12
 _BAND = 0.4  # fraction of the sample rate up to which the reconstruction is designed
 _EXACT_DEGREE = 7  # polynomials up to this degree are reconstructed exactly
-_UNIFORM = 1e-4  # relative spread of the steps of a window taken as uniform
+_UNIFORM = 1e-3  # relative spread of the steps of a window taken as uniform (0.1 %)
 
 
 @functools.cache
@@ -409,13 +409,18 @@ class ChangeDetector:
     minutes at 1 kHz); a change of the parameters that makes the prediction errors grow is
     detected within a few dozen samples of the errors reaching the noise.
 
+    After an alarm the test rests for ``holdoff`` updates (the filter re-learning the
+    parameters has large innovations for a while: that is not a new change).
+
     Args:
         threshold: Alarm level of the sum.
         ratio: Variance ratio the test is tuned to.
+        holdoff: Updates after an alarm during which no new one is raised.
     """
 
-    def __init__(self, threshold: float = 12.0, ratio: float = 4.0):
+    def __init__(self, threshold: float = 12.0, ratio: float = 4.0, holdoff: int = 20):
         self.threshold = float(threshold)
+        self.holdoff = int(holdoff)
         self._a = 0.5 * (1.0 - 1.0 / ratio)
         self._b = 0.5 * math.log(ratio)
         self.sum = 0.0
@@ -430,6 +435,8 @@ class ChangeDetector:
             nis: ``nu^2 / S`` of the update.
         """
         self.samples += 1
+        if self.alarms and self.samples - self.alarms[-1] <= self.holdoff:
+            return False
         s = self.sum + self._a * nis - self._b
         if not s > 0.0:  # also NaN
             self.sum = 0.0
@@ -443,9 +450,10 @@ class ChangeDetector:
 
 
 def reopen_parameters(P: np.ndarray, x: np.ndarray, relative: float) -> np.ndarray:
-    """Covariance after a detected change: the parameters' variances raised by
+    """Covariance after a detected change: the parameters' variances raised to at least
     ``(relative x_i)^2`` (damping at least ``relative * 0.1``: it may be near 0), as at the
-    start of the filter, so that it re-learns them from the data that follow.
+    start of the filter, so that it re-learns them from the data that follow (repeated
+    alarms do not pile up variance).
 
     Args:
         P: The covariance (5 x 5).
@@ -454,8 +462,7 @@ def reopen_parameters(P: np.ndarray, x: np.ndarray, relative: float) -> np.ndarr
     """
     P = np.array(P, dtype=float)
     x = np.asarray(x, dtype=float).reshape(5)
-    add = (relative * np.maximum(np.abs(x[2:]), [0.0, 0.1, 0.0])) ** 2
-    P[2, 2] += add[0]
-    P[3, 3] += add[1]
-    P[4, 4] += add[2]
+    floor = (relative * np.maximum(np.abs(x[2:]), [0.0, 0.1, 0.0])) ** 2
+    for i in range(3):
+        P[2 + i, 2 + i] = max(P[2 + i, 2 + i], floor[i])
     return P

@@ -353,9 +353,11 @@ def joint_estimate(
         band_hz: Chirp band [Hz]; default around the dominant mode (see above).
         noise: Position noise relative to its RMS (simulation).
         seed: Random seed (simulation).
-        settings: Observer tuning; default ``ObserverSettings(drift=0, hold="foh")`` (the
-            linear model is time-invariant, so constant parameters are the matched
-            assumption, and the simulated torque is linear between its samples).
+        settings: Observer tuning; default ``ObserverSettings(drift=0, hold="foh",
+            change_threshold=inf)`` (the linear model is time-invariant, so constant
+            parameters are the matched assumption, with no change detector: the coupled
+            response is not that of one DOF, which is not a change; and the simulated torque
+            is linear between its samples).
 
     Raises:
         OutputError: ``joint`` is not a free DOF of the model.
@@ -373,7 +375,7 @@ def joint_estimate(
     mode, fr = _dominant_mode(lin, i)
     _check_stable(fr, joint, spec.source)
     # the simulated torque is linear between samples: the filter's matched hold is "foh"
-    settings = settings or ObserverSettings(drift=0.0, hold="foh")
+    settings = settings or ObserverSettings(drift=0.0, hold="foh", change_threshold=math.inf)
     band = None
     if torque is None:
         if deflection is not None or time is not None:

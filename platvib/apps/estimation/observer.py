@@ -161,6 +161,8 @@ class StiffnessObserver:
         self._dt = 0.0  # a typical sample interval [s]
         self.gaps = 0
         self.detector: ChangeDetector | None = None  # the CUSUM change test, once running
+        self.warnings: list[str] = []  # what the estimates must carry (warm-up check, ...)
+        self.warmup_fit: WarmupFit | None = None
         self._h = math.inf  # the warm-up's median sample interval [s]
         self._pend: deque = deque()  # (t, f, y) awaiting their look-ahead (band-limited)
         self._win_t: deque = deque(maxlen=2 * HALF_WIDTH)  # the latest samples' times [s]
@@ -233,6 +235,7 @@ class StiffnessObserver:
             samples=self._n,
             nis=mean_nis,
             problem=problem,
+            warnings=tuple(self.warnings),
         )
 
     def check(self) -> Estimate:
@@ -316,8 +319,10 @@ class StiffnessObserver:
             r = obs._match_noise(fit, t, f, y)
         obs.position_noise = math.sqrt(r) * sc.y
         obs.warmup_samples = int(t.size)
+        obs.warmup_fit = fit
         obs._ekf = obs._make_ekf(fit, t, f, y, r)
-        obs.detector = ChangeDetector(obs.settings.change_threshold, obs.settings.change_ratio)
+        s = obs.settings
+        obs.detector = ChangeDetector(s.change_threshold, s.change_ratio)
         j = obs.start
         obs._t = obs._t_in = float(t[j])
         obs._f_prev = float(f[j])
@@ -368,6 +373,39 @@ class StiffnessObserver:
         for i in range(self.start + 1, t.size):
             self._advance(float(t[i]), float(f[i]), float(y[i]))
         self._buf_t, self._buf_f, self._buf_y = [], [], []
+        est = self.estimate()
+        self.check_warmup({k: getattr(est, k) for k in QUANTITIES}, est.std)
+
+    def check_warmup(self, values: dict, std: dict) -> float:
+        """Compare the filter at the end of the warm-up window with the warm-up fit of the
+        same samples: ``z = (filter - fit) / sqrt(std_filter^2 + se_fit^2)`` for ``k`` and
+        ``m`` (the fit's :attr:`WarmupFit.robust_se`; as the two share their data the
+        difference's true spread is smaller, so ``z`` errs on the side of agreement). Over
+        3 sigma adds a warning to every later estimate. Returns the larger ``|z|``.
+
+        Args:
+            values: The filter's estimates by name at the end of the window.
+            std: Their standard deviations.
+        """
+        fit = self.warmup_fit
+        worst, text = 0.0, ""
+        for name, w, rse in (
+            ("stiffness", fit.stiffness, fit.robust_se[0]),
+            ("mass", fit.mass, fit.robust_se[1]),
+        ):
+            s = math.hypot(std[name], w * rse)
+            z = abs(values[name] - w) / s if s > 0 else 0.0
+            if z > worst:
+                worst, text = z, f"{name} {values[name]:.6g} vs {w:.6g}"
+        if worst > 3.0:
+            self.warnings.append(
+                f"the EKF and the least-squares warm-up fit of the same first {fit.samples} "
+                f"samples disagree by {worst:.3g} sigma ({text}): one of the two models does "
+                f"not fit the record (the EKF's {self.settings.hold} hold, or the fit's "
+                "integrals of the samples)"
+            )
+        self.warmup_agreement = worst
+        return worst
 
     def _match_noise(self, fit, t, f, y) -> float:
         """Position noise variance (dimensionless) by covariance matching of innovations.
@@ -504,8 +542,16 @@ class StiffnessObserver:
         if final:
             rk, rm = std["stiffness"] / k, std["mass"] / m
             if max(rk, rm) > self.settings.max_relative_std:
+                alarms = len(self.detector.alarms) if self.detector is not None else 0
+                why = "insufficient excitation"
+                if alarms >= 3:  # re-opened again and again: not the excitation's fault
+                    why = (
+                        f"the parameters do not settle: {alarms} changes detected (a system "
+                        "that varies, or a model that does not fit the record: another "
+                        "--hold, not 1-DOF)"
+                    )
                 return (
-                    f"insufficient excitation: relative std of k {100 * rk:.3g} %, of m "
+                    f"{why}: relative std of k {100 * rk:.3g} %, of m "
                     f"{100 * rm:.3g} % (limit {100 * self.settings.max_relative_std:g} %)"
                 )
         return None

@@ -15,7 +15,8 @@ beside the EKF:
 
 ``method="ekf"`` reports the EKF; where the record also allows a frequency fit (with the
 hold it finds in the data, whatever the EKF was told), a disagreement beyond 3 sigma widens
-the EKF's standard deviations to cover the difference (with a warning). ``method="frequency"`` reports the frequency fit alone.
+the EKF's standard deviations to cover the difference (with a warning).
+``method="frequency"`` reports the frequency fit alone.
 """
 
 from __future__ import annotations
@@ -84,6 +85,7 @@ class RecordEstimate:
             e["innovation_correlation"] = float(self.ekf.innovation_correlation)
             e["std_widening"] = float(self.ekf.std_widening)
             e["problem"] = self.ekf.final.problem
+            e["warnings"] = list(self.ekf.final.warnings)
             methods["ekf"] = e
             doc["nis"] = float(self.ekf.final.nis)
         doc["methods"] = methods
@@ -174,6 +176,7 @@ def _ekf_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEsti
     """The EKF reported; widened to cover a disagreement with the frequency fit."""
     ekf = estimate(t, f, y, settings, file=file, names=names)
     values, std = _ekf_values(ekf)
+    warnings.extend(ekf.final.warnings)
     agreement = None
     if ff is None:
         warnings.append(f"no frequency-domain cross-check of the EKF: {why}")
@@ -219,6 +222,7 @@ def _auto_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEst
     if ekf is not None:
         if ekf.final.problem:
             warnings.append(f"EKF: {ekf.final.problem}")
+        warnings.extend(f"EKF: {w}" for w in ekf.final.warnings)
         agreement = _agreement(ekf, ff)
         worst = max(abs(agreement[n]) for n in _CHECKED)
         if worst > _AGREE:

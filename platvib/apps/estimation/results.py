@@ -100,6 +100,8 @@ class Estimate:
         samples: Samples used so far.
         nis: Mean normalised innovation squared over the last ``nis_window`` samples.
         problem: Why the numbers cannot be trusted, or None.
+        warnings: What a user must know besides (the warm-up fit disagreeing with the
+            filter, changes detected).
     """
 
     time: float
@@ -112,6 +114,7 @@ class Estimate:
     samples: int
     nis: float
     problem: str | None = None
+    warnings: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:

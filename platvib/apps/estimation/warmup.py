@@ -23,6 +23,9 @@ class WarmupFit:
         velocity0: Velocity at the first sample [m/s].
         relative_se: Relative standard errors of (k, m) from the fit.
         samples: Samples used.
+        robust_se: The same, widened by :func:`residual_correlation` of the fit's residuals
+            (which are far from white: integrated noise, or a model error), for comparing
+            the fit with the filter.
     """
 
     stiffness: float
@@ -31,6 +34,7 @@ class WarmupFit:
     velocity0: float
     relative_se: tuple[float, float]
     samples: int
+    robust_se: tuple[float, float] = (float("nan"), float("nan"))
 
 
 def _cumtrapz(v: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -66,6 +70,27 @@ def warmup_fit(t, f, y) -> WarmupFit:
     if not fits:
         raise EstimationError(errors[0])
     return min(fits, key=lambda w: max(w.relative_se))
+
+
+def residual_correlation(resid) -> float:
+    """Variance ratio by batch means of least-squares residuals: ``L var(block means) /
+    var`` for blocks of 8, 32 and 128 samples (at least 10 blocks), the largest, at least 1.
+    A least-squares covariance built on white residuals is too small by about this factor.
+
+    Args:
+        resid: Residuals in sample order.
+    """
+    e = np.asarray(resid, dtype=float)
+    e = e - e.mean()
+    var = float(e @ e) / max(e.size, 1)
+    worst = 1.0
+    for L in (8, 32, 128):
+        nb = e.size // L
+        if nb < 10 or var <= 0:
+            continue
+        means = e[: nb * L].reshape(nb, L).mean(axis=1)
+        worst = max(worst, L * float(np.mean(means**2)) / var)
+    return worst
 
 
 def _scaled_lstsq(A, target):
@@ -128,6 +153,7 @@ def _arx_fit(t, f, y) -> WarmupFit:
             J[:, j] = np.inf
     var = np.einsum("ij,jk,ik->i", J, cov, J)
     se = np.sqrt(np.maximum(var, 0.0))
+    widen = math.sqrt(residual_correlation(resid))
     return WarmupFit(
         stiffness=float(k),
         damping=float(b),
@@ -135,6 +161,7 @@ def _arx_fit(t, f, y) -> WarmupFit:
         velocity0=float((y[1] - y[0]) / h),
         relative_se=(float(se[0] / k), float(se[2] / m)),
         samples=int(t.size),
+        robust_se=(float(widen * se[0] / k), float(widen * se[2] / m)),
     )
 
 
@@ -164,6 +191,10 @@ def _integral_fit(t, f, y) -> WarmupFit:
         )
     y0 = float(y[0])
     v0 = -(coef[4] + b * y0) / m
+    widen = math.sqrt(residual_correlation(resid))
+    quad = _quadrature_error(t, f, y, np.array([k, m]))
+    rk = math.hypot(widen * se[2] / k, quad[0] / k)
+    rm = math.hypot(widen * se[0] / m, quad[1] / m)
     return WarmupFit(
         stiffness=float(k),
         damping=float(b),
@@ -171,7 +202,27 @@ def _integral_fit(t, f, y) -> WarmupFit:
         velocity0=float(v0),
         relative_se=(float(se[2] / k), float(se[0] / m)),
         samples=int(t.size),
+        robust_se=(float(rk), float(rm)),
     )
+
+
+def _quadrature_error(t, f, y, km) -> np.ndarray:
+    """``|k, m|`` of the same fit with Simpson's cumulative integrals minus the trapezoidal
+    fit's: the size of the fit's own discretisation error (0 where Simpson's rule cannot
+    run)."""
+    from scipy.integrate import cumulative_simpson
+
+    def cum(v):
+        return cumulative_simpson(v, x=t, initial=0.0)
+
+    try:
+        i1 = cum(y)
+        A = np.column_stack([y, i1, cum(i1), np.ones_like(t), t])
+        _, scale, coef, _ = _scaled_lstsq(A, cum(cum(f)))
+    except (EstimationError, ValueError, np.linalg.LinAlgError):
+        return np.zeros(2)
+    coef = coef / scale
+    return np.abs(np.array([coef[2], coef[0]]) - km)
 
 
 _MATCH_MAX = 1024  # samples used by the noise matching
@@ -194,4 +245,4 @@ def _try_window(t, f, y) -> tuple[WarmupFit | None, str]:
     return fit, "ok"
 
 
-__all__ = ["WarmupFit", "warmup_fit"]
+__all__ = ["WarmupFit", "residual_correlation", "warmup_fit"]
