@@ -220,3 +220,33 @@ def test_streaming_ekf_on_the_issue_chirp():
     _check(
         {"std": est.std, **{n: getattr(est, n) for n in ("stiffness", "mass", "damping")}}, k, b, m
     )
+
+
+def test_frequency_fit_band_test_and_uncertainty_at_their_nominal_rates():
+    """On exactly modelled records (whole periods of a multisine on the DFT bins: no
+    transient), the half-band test is chi-square with 3 dof and the sandwich does not widen
+    the output-error least squares (the old jackknife over blocks of bins widened such
+    records 10x, the old band test fired on correct ones). With the wrong hold the same
+    test fires."""
+    import platvib.apps.estimation.frequency as fr
+    from platvib.apps.estimation.truth import periodic_record
+
+    m, b, k = 2.0, 4.0, 800.0
+    chi2s, z = [], []
+    for seed in range(12):
+        t, f, y = periodic_record(k, b, m, band=(0.637, 400.0), seed=seed)
+        bins = fr._bins(t, f, y, fr.uniform_segments(t), 1.0 / RATE)
+        kbm, cov, s2, _ = fr._fit(bins, "band-limited")
+        chi2s.append(fr._band_split(bins, "band-limited", kbm, cov, s2)[0])
+        ff = frequency_fit(t, f, y, hold="band-limited")
+        assert not ff.warnings and max(ff.inflation) < 1.5, (seed, ff.inflation)
+        z.append((ff.values["stiffness"] - k) / ff.std["stiffness"])
+    assert max(chi2s) < 16.27 and 1.0 < np.mean(chi2s) < 5.5, chi2s  # mean 3 +- 0.7
+    assert 0.5 < np.std(z) < 1.6, z
+    t, f, y = _record("chirp 0.16 fs to 0.4 fs")
+    try:
+        ff = frequency_fit(t, f, y, hold="foh")
+    except EstimationError as exc:
+        assert "does not follow the model with the foh hold" in str(exc)
+    else:
+        assert any("halves of the excited band disagree" in w for w in ff.warnings)

@@ -22,11 +22,14 @@ With ``hold="auto"`` all three are fitted and the one with the smallest residual
 band-limited one unless another is clearly better); a record is then told by its own
 residual spectrum whether its force was held by a DAC.
 
-Uncertainty: the least-squares covariance from the residual variance, and a jackknife over
-eight contiguous frequency blocks of the excited band (each block left out in turn). A model
-error that depends on frequency (the wrong intersample model, a non-1-DOF system, aliasing)
-makes the blocks disagree; the reported standard deviation is the larger of the two, so a
-wrong model widens the band instead of giving a tight one around a wrong value.
+Uncertainty: the output-error least-squares covariance (its Jacobian holds the model's
+response, not the noisy measured ``Y``), and the heteroscedasticity-consistent (HC2)
+sandwich of the same fit for a noise that is not the same at every frequency; the larger of
+the two. A model error that depends on frequency (the wrong intersample model, a non-1-DOF
+system, aliasing) is tested by fitting the lower and the upper half of the excited bins
+apart (:func:`_band_split`, chi-square with 3 dof at 99.9 %): where they disagree the
+standard deviations are widened to cover the difference, with a warning, so a wrong model
+widens the band (or is refused) instead of giving a tight one around a wrong value.
 
 Gaps and non-uniform steps: the record is cut into uniformly sampled segments (a step more
 than ``1e-4`` relative from the median starts a new one); each segment has its own transform
@@ -51,7 +54,7 @@ __all__ = ["HOLDS", "MIN_SEGMENT", "FrequencyFit", "frequency_fit", "uniform_seg
 HOLDS = ("band-limited", "zoh", "foh")
 #: Fewest samples of a uniformly sampled segment the fit uses.
 MIN_SEGMENT = 256
-_BLOCKS = 8  # jackknife blocks
+_MIN_BINS = 32  # fewest excited bins the fit uses
 _EXCITED = 1e-3  # a bin is excited when |F_k|^2 exceeds this fraction of the segment's peak
 _NYQUIST_USE = 0.49  # highest bin used, as a fraction of the sample rate
 _T_DEGREE = 3  # degree of the transient polynomial
@@ -147,28 +150,66 @@ def _real(A: np.ndarray) -> np.ndarray:
     return np.concatenate([A.real, A.imag])
 
 
-def _fit_band_limited(bins: _Bins, iterations: int = 6):
-    """``F = (k + b s + m s^2) Y + T(s)`` by reweighted least squares; ``(kbm, cov, resid)``."""
+def _sandwich(J: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Heteroscedasticity-consistent (HC2) covariance of a least-squares fit whose rows are
+    the real then the imaginary parts of the bins: each bin's own squared residual, over
+    one minus its leverage, in place of a common variance (a noise that is not the same at
+    every frequency; unlike a jackknife over blocks of bins it is not thrown by the few
+    bins near the resonance that carry most of the information).
+
+    Args:
+        J: Jacobian (2 n_bins x p), columns already scaled.
+        r: Residuals (2 n_bins,).
+    """
+    n = r.size // 2
+    G = np.linalg.pinv(J.T @ J)
+    h = np.einsum("ij,jk,ik->i", J, G, J)
+    u = (r[:n] ** 2 + r[n:] ** 2) / np.maximum(2.0 - h[:n] - h[n:], 1e-3)
+    u = np.concatenate([u, u])
+    return G @ ((J * u[:, None]).T @ J) @ G
+
+
+def _fit_band_limited(bins: _Bins, iterations: int = 6, refine: int = 4):
+    """``F = (k + b s + m s^2) Y + T(s)``; ``(kbm, cov, s2)``.
+
+    Started by reweighted linear least squares (weights ``1/D``, an output error), then
+    Gauss-Newton on the output error itself, ``r = Y - (F - T) / D``: its Jacobian holds
+    the model's response, not the measured ``Y`` whose noise would otherwise pass for
+    information (the reweighted fit's own covariance was up to 10 times too small where
+    ``Y`` is mostly noise, above the resonance).
+    """
     s = 1j * bins.omega
     wref = math.pi / bins.h
-    A = np.column_stack([bins.Y, s * bins.Y, s * s * bins.Y, _transient_columns(bins, s / wref)])
+    C = _transient_columns(bins, s / wref)
+    A = np.column_stack([bins.Y, s * bins.Y, s * s * bins.Y, C])
     wgt = bins.weight.astype(complex)
     for _ in range(iterations):
-        Aw = _real(A * wgt[:, None])
-        Fw = _real(bins.F * wgt)
-        p = _lstsq(Aw, Fw)
+        p = _lstsq(_real(A * wgt[:, None]), _real(bins.F * wgt))
         D = p[0] + p[1] * s + p[2] * s * s
         if not np.all(np.abs(D) > 0):
             raise EstimationError("frequency fit: the impedance vanishes at an excited bin")
         wgt = bins.weight / D  # residual (F - D Y - T)/D: an output error [m]
-    Aw = _real(A * wgt[:, None])
-    r = _real(bins.F * wgt) - Aw @ p
+    S = np.column_stack([np.ones_like(s), s, s * s])
+    for _ in range(refine + 1):
+        D = S @ p[:3]
+        if not np.all(np.abs(D) > 0):
+            raise EstimationError("frequency fit: the impedance vanishes at an excited bin")
+        model = (bins.F - C @ p[3:]) / D  # the model's Y
+        w = bins.weight[:, None]
+        J = _real(np.column_stack([S * (model / D)[:, None], C / D[:, None]]) * w)
+        r = _real((bins.Y - model) * bins.weight)
+        scale = np.linalg.norm(J, axis=0)
+        scale[scale == 0] = 1.0
+        if _ == refine:
+            break
+        Q, R = np.linalg.qr(J / scale)
+        p = p - np.linalg.solve(R, Q.T @ r) / scale
     dof = max(r.size - p.size, 1)
     s2 = float(r @ r) / dof
-    scale = np.linalg.norm(Aw, axis=0)
-    scale[scale == 0] = 1.0
-    cov = np.linalg.pinv((Aw / scale).T @ (Aw / scale))[:3, :3] / np.outer(scale[:3], scale[:3])
-    return p[:3], cov * s2, s2
+    Js = J / scale
+    cov = np.linalg.pinv(Js.T @ Js)[:3, :3] / np.outer(scale[:3], scale[:3])
+    hc = _sandwich(Js, r)[:3, :3] / np.outer(scale[:3], scale[:3])
+    return p[:3], cov * s2, s2, hc
 
 
 def _discrete_poly(k: float, b: float, m: float, h: float, hold: str):
@@ -215,7 +256,7 @@ def _fit_discrete(bins: _Bins, hold: str, start):
     s2 = float(r @ r) / max(r.size - n_par, 1)
     J = sol.jac  # d r / d(log k, log b, log m): well scaled, unlike d r / d(k, b, m)
     cov = np.linalg.pinv(J.T @ J) * s2 * np.outer(kbm, kbm)
-    return kbm, cov, s2
+    return kbm, cov, s2, _sandwich(J, r) * np.outer(kbm, kbm)
 
 
 def _fit(bins: _Bins, hold: str, start=None):
@@ -228,37 +269,19 @@ def _fit(bins: _Bins, hold: str, start=None):
     return _fit_discrete(bins, hold, start)
 
 
-def _jackknife(bins: _Bins, hold: str, kbm) -> np.ndarray:
-    """Jackknife covariance of ``k, b, m`` over interleaved blocks of bins (bin ``i`` of the
-    frequency order in block ``i mod 8``): the spread of the data themselves, which covers a
-    noise that is not white or not the same at every frequency."""
-    order = np.argsort(bins.omega, kind="stable")
-    thetas = []
-    for g in range(_BLOCKS):
-        keep = np.ones(bins.omega.size, dtype=bool)
-        keep[order[g::_BLOCKS]] = False
-        try:
-            thetas.append(_fit(bins.take(keep), hold, kbm)[0])
-        except (EstimationError, np.linalg.LinAlgError, ValueError):
-            thetas.append(np.full(3, np.nan))
-    th = np.array(thetas)
-    good = th[np.all(np.isfinite(th), axis=1)]
-    if good.shape[0] < 3:
-        return np.full((3, 3), np.inf)
-    d = good - good.mean(axis=0)
-    n = good.shape[0]
-    return (n - 1) / n * (d.T @ d)
-
-
 _CHI2_3_999 = 16.27  # 99.9 % point of chi-square with 3 degrees of freedom
 
 
-def _band_split(bins: _Bins, hold: str, kbm, cov) -> tuple[float, np.ndarray]:
+def _band_split(bins: _Bins, hold: str, kbm, cov, s2: float) -> tuple[float, np.ndarray]:
     """Agreement of the lower and the upper half of the band with the whole fit.
 
-    For nested least squares the difference ``d`` of a half-band fit from the whole fit has
-    covariance ``C_half - C_whole``; ``chi2 = d^T (C_half - C_whole)^-1 d`` (3 dof) tests the
-    model across the band. Returns the larger chi-square and the larger ``|d|`` per parameter.
+    For nested least squares with one noise variance ``s2`` the difference ``d`` of a
+    half-band fit from the whole fit has covariance ``C_half - C_whole`` (both scaled by the
+    whole fit's ``s2``); ``chi2 = d^T (C_half - C_whole)^-1 d`` is chi-square with 3 dof
+    when the record follows the model across its band (measured on exactly modelled records:
+    median 2.4, none of 12 above 5.4; the 99.9 % point is 16.3). A half that alone does not
+    determine ``k`` and ``m`` to 10 % is not tested. Returns the larger chi-square and the
+    larger ``|d|`` per parameter.
     """
     order = np.argsort(bins.omega, kind="stable")
     half = order.size // 2
@@ -267,14 +290,14 @@ def _band_split(bins: _Bins, hold: str, kbm, cov) -> tuple[float, np.ndarray]:
         keep = np.zeros(bins.omega.size, dtype=bool)
         keep[idx] = True
         try:
-            sub, cov_sub, _ = _fit(bins.take(keep), hold, kbm)
+            sub, cov_sub, s2_sub, _ = _fit(bins.take(keep), hold, kbm)
         except (EstimationError, np.linalg.LinAlgError, ValueError):
             continue
         d = sub - kbm
         rel = np.sqrt(np.maximum(np.diag(cov_sub), 0.0)) / np.abs(sub)
         if not (np.all(np.isfinite(d)) and sub[0] > 0 and sub[2] > 0 and max(rel[0], rel[2]) < 0.1):
             continue  # this half alone does not determine k and m: nothing to test
-        C = cov_sub - cov
+        C = (cov_sub / s2_sub - cov / s2) * s2  # one noise variance for both fits
         w, V = np.linalg.eigh(0.5 * (C + C.T))
         ok = w > 1e-12 * max(w.max(), 1e-300)
         proj = V[:, ok].T @ d
@@ -291,11 +314,12 @@ class FrequencyFit:
 
     Attributes:
         values: ``k, b, m, f_n, zeta`` by the names of :data:`QUANTITIES` [SI].
-        std: Their standard deviations (the larger of least squares and jackknife).
+        std: Their standard deviations (the larger of least squares and the sandwich,
+            widened where the halves of the band disagree).
         covariance: Covariance of ``(k, b, m)`` behind ``std``.
         hold: The intersample model used.
         residuals: Residual variance of every hold model fitted, by name (output error).
-        inflation: Factor by which the jackknife widened the least-squares std of
+        inflation: Factor by which the sandwich and the band test widened the std of
             ``(k, b, m)`` (1: the record agrees with the model across its band).
         band_hz: Lowest and highest excited frequency used [Hz].
         bins: Excited bins used.
@@ -399,17 +423,16 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
         )
     with np.errstate(all="ignore"):
         bins = _bins(t, f, y, used, h)
-        if bins.omega.size < 4 * _BLOCKS:
+        if bins.omega.size < _MIN_BINS:
             raise EstimationError(
                 f"insufficient excitation: {bins.omega.size} excited frequency bins (need "
-                f"{4 * _BLOCKS}); excite with a chirp or a random force"
+                f"{_MIN_BINS}); excite with a chirp or a random force"
             )
-        chosen, (kbm, cov, s2), residuals = _choose(bins, hold)
+        chosen, (kbm, cov, s2, cov_hc), residuals = _choose(bins, hold)
         _check_physical(kbm, h)
-        cov_jk = _jackknife(bins, chosen, kbm)
-        split = _band_split(bins, chosen, kbm, cov)
+        split = _band_split(bins, chosen, kbm, cov, s2)
     return _result(
-        kbm, (cov, cov_jk, split), chosen, residuals, bins, used, warnings, max_relative_std
+        kbm, (cov, cov_hc, split), chosen, residuals, bins, used, warnings, max_relative_std
     )
 
 
@@ -429,18 +452,20 @@ def _check_physical(kbm, h: float) -> None:
 
 
 def _result(kbm, covs, hold, residuals, bins, used, warnings, max_relative_std):
-    """Combine the least-squares, jackknife and band-split uncertainties (the largest of
+    """Combine the least-squares, sandwich and band-split uncertainties (the largest of
     each, per parameter) into a :class:`FrequencyFit`."""
-    cov, cov_jk, (chi2, spread) = covs
+    cov, cov_hc, (chi2, spread) = covs
     sd_ls = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    sd = np.maximum(sd_ls, np.sqrt(np.maximum(np.diag(cov_jk), 0.0)))
-    if chi2 > _CHI2_3_999:
-        sd = sd * math.sqrt(chi2 / 3.0)
+    sd = np.maximum(sd_ls, np.sqrt(np.maximum(np.diag(cov_hc), 0.0)))
+    if chi2 > _CHI2_3_999:  # a correctly modelled record passes 999 times in 1000
+        wide = np.maximum(sd * math.sqrt(chi2 / 3.0), spread)
         warnings.append(
             f"the lower and upper halves of the excited band disagree (chi-square {chi2:.3g}, "
-            "3 dof): model error (another intersample model, a system that is not 1-DOF, "
-            f"aliasing); std widened {math.sqrt(chi2 / 3.0):.3g}x"
+            f"3 dof, against {_CHI2_3_999:g} at 99.9 %): the record does not follow the model "
+            f"with the {hold} hold (another intersample model, a system that is not 1-DOF, "
+            f"aliasing); std widened {float(np.max(wide / sd)):.3g}x to cover the difference"
         )
+        sd = wide
     with np.errstate(divide="ignore", invalid="ignore"):
         infl = np.where(sd_ls > 0, sd / sd_ls, 1.0)
     if not np.all(np.isfinite(infl)):
@@ -455,8 +480,14 @@ def _result(kbm, covs, hold, residuals, bins, used, warnings, max_relative_std):
     std = {k: float(v) for k, v in std.items()}
     rk, rm = std["stiffness"] / values["stiffness"], std["mass"] / values["mass"]
     if max(rk, rm) > max_relative_std:
+        why = "insufficient excitation"
+        if chi2 > _CHI2_3_999:
+            why = (
+                f"the record does not follow the model with the {hold} hold (the halves of "
+                f"its band disagree, chi-square {chi2:.3g}; try another --hold)"
+            )
         raise EstimationError(
-            f"insufficient excitation: frequency fit relative std of k {100 * rk:.3g} %, of m "
+            f"{why}: frequency fit relative std of k {100 * rk:.3g} %, of m "
             f"{100 * rm:.3g} % (limit {100 * max_relative_std:g} %)"
         )
     return FrequencyFit(

@@ -16,7 +16,15 @@ import math
 
 import numpy as np
 
-__all__ = ["RATE", "dac_force", "linear_chirp", "multisine_lines", "multisine_record", "rk4_record"]
+__all__ = [
+    "RATE",
+    "dac_force",
+    "linear_chirp",
+    "multisine_lines",
+    "multisine_record",
+    "periodic_record",
+    "rk4_record",
+]
 
 #: Sample rate of the generated records [Hz].
 RATE = 1000.0
@@ -154,3 +162,36 @@ def dac_force(amplitude, seed, duration):
         return values[np.round(np.asarray(t) * RATE).astype(int)]
 
     return force
+
+
+def periodic_record(k, b, m, *, samples=10000, band=(1.0, 400.0), lines=200, seed=0, noise=1e-3):
+    """The analytic steady state under a multisine whose lines fall on the record's DFT bins
+    (a record of whole periods: no transient, no leakage), sampled at :data:`RATE`.
+
+    On such a record the frequency fit's model is exact (its transient terms are zero), so
+    its uncertainty and its band test can be checked at their nominal rates.
+
+    Args:
+        k: Stiffness [N/m].
+        b: Damping [N s/m].
+        m: Mass [kg].
+        samples: Record length [samples].
+        band: Band of the lines [Hz].
+        lines: Number of lines.
+        seed: Random seed (lines and noise).
+        noise: Position noise std relative to the RMS position.
+
+    Returns:
+        ``(t, f, y)`` [s, N, m].
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(samples) / RATE
+    span = samples / RATE
+    on = rng.choice(np.arange(int(band[0] * span) + 1, int(band[1] * span)), lines, replace=False)
+    w = 2 * np.pi * on / span
+    c = rng.standard_normal(lines) * np.exp(1j * rng.uniform(0, 2 * np.pi, lines))
+    H = 1.0 / (k - m * w**2 + 1j * b * w)
+    E = np.exp(1j * np.outer(t, w))
+    f = (E @ c).real * k * 1e-3
+    y = (E @ (c * H)).real * k * 1e-3
+    return t, f, y + noise * np.sqrt(np.mean(y**2)) * rng.standard_normal(samples)
