@@ -19,6 +19,16 @@ Usage: ``python scripts/bench_estimation.py [--repeat 3] [--samples 10001]``.
 Prints best-of-``repeat`` rates by wall clock and by process CPU time (the latter is what
 one filter costs on a core of its own, when other jobs share the machine) and the ratios
 to the filterpy loop.
+
+Consistency and tracking with the *default* settings, on records from continuous-time truth
+(:mod:`platvib.apps.estimation.truth`; no inverse crime):
+
+- ``--nees RUNS``: mean NEES of the parameter states over RUNS analytic multisine records
+  (1.5 s at 1 kHz, k 1e4 N/m, b 10 N s/m, m 1 kg, noise 1e-3 of RMS, seeds 0..RUNS-1),
+  bands 2-100 Hz and 2-400 Hz, against the 95 % chi-square bounds;
+- ``--step``: a 20 % step in k at 5 s of a 10 s RK4 record (k/m 1e2, 1e4, 1e6 under a
+  multisine to 0.4 f_s, and 1e4 under a chirp): how long after the step the estimate stays
+  within 2 %.
 """
 
 from __future__ import annotations
@@ -77,11 +87,81 @@ def _whole(fn, data, n):
     return time.perf_counter() - t0, time.process_time() - c0
 
 
+def nees(runs: int) -> None:
+    """Mean NEES with the default settings on truth records (module docstring)."""
+    from scipy.stats import chi2
+
+    from platvib.apps.estimation.truth import multisine_record
+
+    k, b, m = 1e4, 10.0, 1.0
+    lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
+    for top in (100.0, 400.0):
+        values = []
+        for seed in range(runs):
+            t, f, y = multisine_record(k, b, m, duration=1.5, band=(2.0, top), seed=seed)
+            values.append(estimate(t, f, y).nees(k, b, m))
+        mean = float(np.mean(values))
+        inside = "inside" if lo < mean < hi else "OUTSIDE"
+        print(
+            f"mean NEES over {runs} runs, multisine 2-{top:g} Hz: {mean:.3f} "
+            f"(95 % bounds [{lo:.2f}, {hi:.2f}]: {inside})"
+        )
+
+
+def _multisine_force(k, band, seed, lines=200):
+    from platvib.apps.estimation.truth import multisine_lines
+
+    w, c = multisine_lines(np.random.default_rng(seed), band, lines)
+
+    def force(t):
+        t = np.asarray(t, dtype=float)
+        out = np.zeros(t.shape)
+        for i in range(0, lines, 50):
+            out += (np.exp(1j * np.outer(t, w[i : i + 50])) @ c[i : i + 50]).real
+        return k * 1e-3 * out
+
+    return force
+
+
+def step() -> None:
+    """20 % step in k tracked with the default settings on RK4 truth records."""
+    from platvib.apps.estimation.truth import linear_chirp, rk4_record
+
+    for kom, kind in ((1e2, "multisine"), (1e4, "multisine"), (1e6, "multisine"), (1e4, "chirp")):
+        k, m = kom, 1.0
+        b = 2 * 0.05 * np.sqrt(k * m)
+        fn = np.sqrt(kom) / (2 * np.pi)
+        if kind == "multisine":
+            force = _multisine_force(k, (max(fn / 5, 0.2), 400.0), 3)
+        else:
+            force = linear_chirp(fn / 5, min(4 * fn, 250.0), 10.0, k * 1e-3)
+        t, f, y = rk4_record(k, b, m, force, duration=10.0, k_step=(5.0, 1.2), seed=3)
+        r = estimate(t, f, y, check=False)
+        true = np.where(t >= 5.0, 1.2 * k, k)
+        err = np.abs(r.values["stiffness"] / true - 1)
+        bad = np.flatnonzero((err >= 0.02) & (t >= 5.0))
+        within = float(t[bad[-1]] - 5.0) if bad.size else 0.0
+        z = (r.final.stiffness - 1.2 * k) / r.final.std["stiffness"]
+        print(
+            f"k/m {kom:7.0e} {kind:9}: within 2 % from {within:.3f} s after the step "
+            f"(target 2 s); final error {100 * err[-1]:.4f} % ({z:+.2f} sigma)"
+        )
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--samples", type=int, default=10001)
+    parser.add_argument("--nees", type=int, default=0, metavar="RUNS", help="NEES runs (0: no)")
+    parser.add_argument("--step", action="store_true", help="measure the step tracking")
+    parser.add_argument("--no-speed", action="store_true", help="skip the speed benchmark")
     args = parser.parse_args(argv)
+    if args.nees:
+        nees(args.nees)
+    if args.step:
+        step()
+    if args.no_speed:
+        return 0
     n = args.samples
     data = simulate(1e4, 1.0, duration=(n - 1) / 1000.0, rate_hz=1000.0, seed=0)
     cases = {

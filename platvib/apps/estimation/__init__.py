@@ -12,11 +12,15 @@ to separate ``k`` from ``m``: a constant force or a single pure sine is not).
 How it is done:
 
 - **Discretisation.** Over a sample interval the parameters are held and the force is a
-  ramp between two values given by the intersample model (``hold``: the samples themselves
-  for ``"foh"``, the previous sample for ``"zoh"``), so the motion is a linear ODE. It is
-  integrated *exactly* (to ~1e-11) by the matrix exponential of the motion together with
-  its sensitivity (variational) equations and the force ramp, a 10 x 10 system, by a
-  Taylor series (order <= 8, truncation below 1e-13) with scaling and squaring. The same
+  cubic in time given by the intersample model (``hold``: ``"band-limited"``, the default,
+  the cubic with the moments of the force reconstructed from the 24 samples around the
+  interval by a least-squares FIR designed to 0.4 of the sample rate, within 1e-6 up to
+  0.05 f_s and 5.5e-4 at 0.4 f_s, so the streaming estimate lags 11 samples; the samples
+  themselves for ``"foh"``, the previous sample for ``"zoh"``), so the motion is a linear
+  ODE. It is integrated *exactly* (to ~1e-10) by the matrix exponential of the motion
+  together with its sensitivity (variational) equations and the force polynomial, a
+  12 x 12 system, by a Taylor series (order <= 8, truncation below 1e-13) with scaling
+  and squaring. The same
   product gives the EKF Jacobian ``F`` of the discrete map at every step (filterpy's own
   ``predict`` is linear; :class:`ImpedanceEKF` overrides ``predict_x``). Time steps may be
   non-uniform; a step over 3 times the previous or typical one is a gap, across which the
@@ -29,10 +33,15 @@ How it is done:
   interpolated force for coarse sampling; windows of 256, 512, ... samples until a fit is
   trustworthy) gives ``k, b, m`` and the initial velocity; the position noise, unless given,
   is found by covariance matching of the innovations over the warm-up window; then the
-  EKF runs from the first sample (the warm-up samples are replayed, so no data are lost).
-- **Process noise.** A random walk on the three parameter states, ``drift`` [1/sqrt(s)]
-  relative to their warm-up values (so a slowly varying stiffness is tracked), and an
-  optional force-measurement noise that drives the motion states.
+  EKF runs from the first sample (the warm-up samples are replayed, so no data are lost;
+  with the band-limited hold from the 12th, the first with a whole reconstruction window).
+- **Process noise that adapts.** No random walk by default (``drift`` 0: the truth is
+  constant between changes, so the covariance is consistent: mean NEES 3.1 over 100 runs
+  on truth records, inside its 95 % bounds); a CUSUM test on the innovations
+  (:class:`~platvib.apps.estimation.filter.ChangeDetector`, about e^12 samples between
+  false alarms) detects a change of the system and re-opens the parameters' variances, so
+  a 20 % step in ``k`` is tracked within 2 % in under 0.1 s (k/m 1e2..1e6, truth records).
+  An optional random walk ``drift`` and force-measurement noise remain.
 - **Outputs.** ``k, b, m``, ``f_n = sqrt(k/m)/2pi`` and ``zeta = b/(2 sqrt(k m))``, each with
   its standard deviation from the parameter covariance by the delta method, at every step.
 - **Honest failure.** :class:`EstimationError` (or, in the streaming API, the ``problem``
@@ -40,18 +49,22 @@ How it is done:
   with one spectral line (pure sine; checked on the whole record and on every warm-up
   window), a final relative uncertainty of ``k`` or ``m`` above ``max_relative_std``,
   non-physical or non-finite estimates, a natural frequency above a quarter of the sample
-  rate (aliasing), and a mean NIS over the last window far above 1.
+  rate (aliasing), a mean NIS over the last window far above 1, parameters that never
+  settle (the change detector firing again and again). A warning (``Estimate.warnings``)
+  when the EKF at the end of the warm-up window and the warm-up fit of the same samples
+  disagree beyond 3 sigma of their combined uncertainty.
 - **Limits.** The paper's model has no position offset: ``y`` must be measured from the
   unloaded equilibrium (a constant force is fine, a sensor offset is not). Tracking a
   change needs persistent excitation (a random force tracks a 20 % step within 2 % in
-  under 2 s for k/m from 10 to 1e6 s^-2; a slow chirp only while it sweeps near the new
+  under 0.1 s for k/m from 1e2 to 1e6 s^-2; a slow chirp only while it sweeps near the new
   resonance).
 
 **Whole records** (:func:`estimate_record`, ``platvib estimate``): the frequency-domain fit
 (:func:`frequency_fit`, band-limited, held or linear force between samples, chosen by the
 residuals) beside the EKF, compared; the EKF takes the same intersample model
-(``ObserverSettings.hold``: ``"band-limited"`` by default, a ramp with the moments of the
-quadratic through the last three force samples; ``"zoh"``, exact for a DAC; ``"foh"``).
+(``ObserverSettings.hold``: ``"band-limited"`` by default; ``"zoh"``, exact for a DAC;
+``"foh"``). Records from continuous-time truth for checking both:
+:mod:`platvib.apps.estimation.truth`.
 
 **Arm joints** (:func:`joint_estimate`): a chirp torque at one joint of the *coupled*
 linear model (all free DOFs free, integrated exactly, :func:`joint_response`); a 1-DOF
