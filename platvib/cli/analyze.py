@@ -111,12 +111,17 @@ def analyze(
                 csv = out / f"frf_{r.linear.variant}_{name}.csv"
                 resp.write_csv(csv, name)
                 summary["files"].append(str(csv))
-        from platvib.plot import mode_shapes
+        from platvib.plot import mode_shape_files
 
-        for r in results:
-            path = out / f"modes_{r.linear.variant}.png"
-            mode_shapes(r, path=path, title=f"{spec.name} ({r.linear.variant}): mode shapes")
-            summary["files"].append(str(path))
+        jobs = [
+            (
+                r,
+                out / f"modes_{r.linear.variant}.png",
+                f"{spec.name} ({r.linear.variant}): mode shapes",
+            )
+            for r in results
+        ]
+        summary["files"] += [str(path) for path in mode_shape_files(jobs)]
         (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=True) + "\n")
         summary["files"].append(str(out / "summary.json"))
     summary["_results"] = results

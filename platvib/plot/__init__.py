@@ -20,6 +20,7 @@ _EXPORTS = {
     "time_history": "platvib.plot.timeseries",
     "mode_shapes": "platvib.plot.modeshapes",
     "animate_mode": "platvib.plot.modeshapes",
+    "mode_shape_files": "platvib.plot.modeshapes",
     "heatmap": "platvib.plot.maps",
     "sweep_map": "platvib.plot.maps",
 }

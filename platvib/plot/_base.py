@@ -12,7 +12,15 @@ if not os.environ.get("MPLBACKEND"):
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["FIGURE_FORMATS", "check_figure_path", "figure", "save"]
+__all__ = [
+    "FIGURE_FORMATS",
+    "check_figure_path",
+    "figure",
+    "margins",
+    "offscreen_figure",
+    "save",
+    "write_figure",
+]
 
 #: File suffixes a figure may be written as (raster for screens, vector for papers).
 FIGURE_FORMATS = (".png", ".svg", ".pdf")
@@ -21,6 +29,59 @@ FIGURE_FORMATS = (".png", ".svg", ".pdf")
 def figure(rows: int = 1, cols: int = 1, *, size=(8.0, 6.0), sharex: bool = False):
     """A new figure and its axes."""
     return plt.subplots(rows, cols, figsize=size, sharex=sharex, squeeze=False)
+
+
+def offscreen_figure(rows: int = 1, cols: int = 1, *, size=(8.0, 6.0)):
+    """A figure and its axes for files only: drawn by Agg, never shown by pyplot.
+
+    Not registered with pyplot, so that one can be kept and drawn again (a notebook would
+    show every open pyplot figure).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, cols, squeeze=False)
+
+
+def margins(
+    fig,
+    *,
+    left: float,
+    right: float,
+    top: float,
+    bottom: float,
+    wspace: float = 0.0,
+    hspace: float = 0.0,
+) -> None:
+    """Place a figure's grid of axes by margins and gaps in inches (a fixed layout).
+
+    What ``tight_layout`` and ``bbox_inches="tight"`` find by measuring every tick label
+    (several layout passes over the figure's text: most of the time of a many-axes
+    figure), given once for a figure whose labels are known.
+
+    Args:
+        fig: The figure (axes from :func:`figure`).
+        left: Margin left of the axes [in].
+        right: Margin right of the axes [in].
+        top: Margin above the axes [in].
+        bottom: Margin below the axes [in].
+        wspace: Gap between columns [in].
+        hspace: Gap between rows [in].
+    """
+    width, height = fig.get_size_inches()
+    rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry()
+    axes_w = (width - left - right - (cols - 1) * wspace) / cols
+    axes_h = (height - top - bottom - (rows - 1) * hspace) / rows
+    fig.subplots_adjust(
+        left=left / width,
+        right=1.0 - right / width,
+        top=1.0 - top / height,
+        bottom=bottom / height,
+        wspace=wspace / axes_w,
+        hspace=hspace / axes_h,
+    )
 
 
 def check_figure_path(path: str | os.PathLike) -> Path:
@@ -40,19 +101,39 @@ def check_figure_path(path: str | os.PathLike) -> Path:
     return path
 
 
-def save(fig, path: str | os.PathLike | None) -> None:
-    """Save a figure (PNG, SVG or PDF by the suffix), creating the directory, and close it.
+def write_figure(fig, path: str | os.PathLike, *, tight: bool = True) -> Path:
+    """Write a figure (PNG, SVG or PDF by the suffix), creating the directory; keep it open.
 
-    Keeps the figure open if path is None.
+    Args:
+        fig: The figure.
+        path: The file.
+        tight: Crop the figure to what it draws (an extra layout pass over every text);
+            False for a figure laid out by :func:`margins`.
+
+    Returns:
+        The path written.
+
+    Raises:
+        ArgumentError: the suffix is not one of :data:`FIGURE_FORMATS`.
+    """
+    path = check_figure_path(path)
+    if path.parent and not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120, bbox_inches="tight" if tight else None)
+    return path
+
+
+def save(fig, path: str | os.PathLike | None, *, tight: bool = True) -> None:
+    """Save a figure (:func:`write_figure`) and close it; keep it open if path is None.
+
+    Args:
+        fig: The figure.
+        path: The file, or None.
+        tight: Crop the figure to what it draws (see :func:`write_figure`).
     """
     if path is None:
         return
     try:
-        path = check_figure_path(path)
-    except Exception:
+        write_figure(fig, path, tight=tight)
+    finally:
         plt.close(fig)
-        raise
-    if path.parent and not path.parent.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from platvib.plot._base import figure, save
+from platvib.plot._base import figure, margins, save
 
 __all__ = ["bode", "pose_text", "transmissibility_plot"]
 
@@ -96,8 +96,11 @@ def bode(
         pose = pose_text(lin) if lin is not None else None
     heading = "\n".join(t for t in (title, pose) if t)
     if heading:
-        ax_mag.set_title(heading)
-    save(fig, path)
+        ax_mag.set_title(heading, y=1.0)  # y given: no title placement pass over the ticks
+    # fixed margins [in] (what bbox_inches="tight" measured, at a third of the figure's time)
+    lines = heading.count("\n") + 1 if heading else 0
+    margins(fig, left=0.9, right=0.2, top=0.2 + 0.24 * lines, bottom=0.55, hspace=0.45)
+    save(fig, path, tight=False)
     return fig
 
 
