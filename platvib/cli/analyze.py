@@ -92,41 +92,38 @@ def analyze(
             }
         summary["variants"][lin.variant] = entry
     if out is not None:
-        import json
-
-        from platvib.plot import bode
-
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        labels = [
-            ("rigid wheels" if r.linear.variant == "rigid" else "with isolator")
-            + f" (input {r.linear.input_name})"
-            for r in results
-        ]
-        for name in outputs:
-            path = out / f"bode_{name}.png"
-            bode(responses, labels, output=name, path=path, title=f"{spec.name}: ground -> {name}")
-            summary["files"].append(str(path))
-            for r, resp in zip(results, responses):
-                csv = out / f"frf_{r.linear.variant}_{name}.csv"
-                resp.write_csv(csv, name)
-                summary["files"].append(str(csv))
-        from platvib.plot import mode_shape_files
-
-        jobs = [
-            (
-                r,
-                out / f"modes_{r.linear.variant}.png",
-                f"{spec.name} ({r.linear.variant}): mode shapes",
-            )
-            for r in results
-        ]
-        summary["files"] += [str(path) for path in mode_shape_files(jobs)]
-        (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=True) + "\n")
-        summary["files"].append(str(out / "summary.json"))
+        _write_files(Path(out), spec.name, outputs, results, responses, summary)
     summary["_results"] = results
     summary["_responses"] = responses
     return summary
+
+
+def _write_files(out: Path, name: str, outputs, results, responses, summary: dict) -> None:
+    """analyze's files in ``out``: Bode diagrams, CSV, mode shapes, summary.json."""
+    import json
+
+    from platvib.plot import bode_files, mode_shape_files
+
+    out.mkdir(parents=True, exist_ok=True)
+    labels = [
+        ("rigid wheels" if r.linear.variant == "rigid" else "with isolator")
+        + f" (input {r.linear.input_name})"
+        for r in results
+    ]
+    jobs = [(o, out / f"bode_{o}.png", f"{name}: ground -> {o}") for o in outputs]
+    for output, path in zip(outputs, bode_files(responses, labels, jobs)):
+        summary["files"].append(str(path))
+        for r, resp in zip(results, responses):
+            csv = out / f"frf_{r.linear.variant}_{output}.csv"
+            resp.write_csv(csv, output)
+            summary["files"].append(str(csv))
+    variants = [r.linear.variant for r in results]
+    jobs = [
+        (r, out / f"modes_{v}.png", f"{name} ({v}): mode shapes") for r, v in zip(results, variants)
+    ]
+    summary["files"] += [str(path) for path in mode_shape_files(jobs)]
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=True) + "\n")
+    summary["files"].append(str(out / "summary.json"))
 
 
 def compare_arms(

@@ -11,6 +11,7 @@ import importlib
 
 _EXPORTS = {
     "bode": "platvib.plot.responses",
+    "bode_files": "platvib.plot.responses",
     "convergence": "platvib.plot.estimation",
     "figure": "platvib.plot._base",
     "isolation_bode": "platvib.plot.isolation",

@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 __all__ = [
     "FIGURE_FORMATS",
     "check_figure_path",
+    "clear_drawing",
     "figure",
     "margins",
     "offscreen_figure",
@@ -31,7 +32,7 @@ def figure(rows: int = 1, cols: int = 1, *, size=(8.0, 6.0), sharex: bool = Fals
     return plt.subplots(rows, cols, figsize=size, sharex=sharex, squeeze=False)
 
 
-def offscreen_figure(rows: int = 1, cols: int = 1, *, size=(8.0, 6.0)):
+def offscreen_figure(rows: int = 1, cols: int = 1, *, size=(8.0, 6.0), sharex: bool = False):
     """A figure and its axes for files only: drawn by Agg, never shown by pyplot.
 
     Not registered with pyplot, so that one can be kept and drawn again (a notebook would
@@ -42,7 +43,24 @@ def offscreen_figure(rows: int = 1, cols: int = 1, *, size=(8.0, 6.0)):
 
     fig = Figure(figsize=size)
     FigureCanvasAgg(fig)
-    return fig, fig.subplots(rows, cols, squeeze=False)
+    return fig, fig.subplots(rows, cols, sharex=sharex, squeeze=False)
+
+
+def clear_drawing(fig) -> None:
+    """Remove the lines and legends of a figure, keep its axes (and their ticks) to draw again.
+
+    A figure drawn again this way saves creating the axes and the tick artists (half of the
+    time of a figure of many axes); its next drawing sets the data limits afresh.
+    """
+    for ax in fig.axes:
+        for line in list(ax.lines):
+            line.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.ignore_existing_data_limits = True
+        ax.set_autoscale_on(True)
+    for legend in list(fig.legends):
+        legend.remove()
 
 
 def margins(

@@ -18,7 +18,14 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from platvib.analysis.geometry import auto_scale, mode_scene
-from platvib.plot._base import figure, margins, offscreen_figure, save, write_figure
+from platvib.plot._base import (
+    clear_drawing,
+    figure,
+    margins,
+    offscreen_figure,
+    save,
+    write_figure,
+)
 
 __all__ = [
     "VIEWS",
@@ -201,19 +208,6 @@ def _draw_modes(fig, axes, modes, indices: list[int], scale, title: str | None) 
     )
 
 
-def _clear_drawing(fig) -> None:
-    """Remove what :func:`_draw_modes` drew, keep the axes (and their ticks) for the next."""
-    for ax in fig.axes:
-        for line in list(ax.lines):
-            line.remove()
-        if ax.get_legend() is not None:
-            ax.get_legend().remove()
-        ax.ignore_existing_data_limits = True  # the next drawing sets the limits afresh
-        ax.set_autoscale_on(True)
-    for legend in list(fig.legends):
-        legend.remove()
-
-
 def mode_shapes(
     modes,
     indices: Sequence[int] | None = None,
@@ -262,7 +256,7 @@ def mode_shape_files(jobs: Sequence[tuple], *, indices: Sequence[int] | None = N
         if axes is None or _grid_figure_size(len(chosen)) != axes.shape:
             fig, axes = _grid_figure(len(chosen), offscreen=True)
         else:
-            _clear_drawing(fig)
+            clear_drawing(fig)
         _draw_modes(fig, axes, modes, chosen, None, title)
         written.append(write_figure(fig, path, tight=False))
     return written

@@ -14,9 +14,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from platvib.plot._base import figure, margins, save
+from platvib.plot._base import (
+    clear_drawing,
+    figure,
+    margins,
+    offscreen_figure,
+    save,
+    write_figure,
+)
 
-__all__ = ["bode", "pose_text", "transmissibility_plot"]
+__all__ = ["bode", "bode_files", "pose_text", "transmissibility_plot"]
 
 
 def pose_text(lin) -> str:
@@ -34,6 +41,10 @@ def pose_text(lin) -> str:
     if np.allclose(q, default, rtol=0, atol=1e-12):
         return "default pose"
     return "q = (" + ", ".join(f"{v:.4g}" for v in q) + ")"
+
+
+#: Size of a Bode diagram [in].
+_BODE_SIZE = (8.0, 6.5)
 
 
 def bode(
@@ -61,7 +72,47 @@ def bode(
     Returns:
         The matplotlib figure.
     """
-    fig, axes = figure(2, 1, size=(8.0, 6.5), sharex=True)
+    fig, axes = figure(2, 1, size=_BODE_SIZE, sharex=True)
+    _draw_bode(fig, axes, responses, labels, output, title, pose, dense)
+    save(fig, path, tight=False)
+    return fig
+
+
+def bode_files(
+    responses: Sequence,
+    labels: Sequence[str] | None,
+    jobs: Sequence[tuple],
+    *,
+    pose: str | None = None,
+    dense: bool = True,
+) -> list:
+    """:func:`bode` diagrams of several outputs of the same responses, written to files.
+
+    One figure is drawn again for each (a new figure's axes and log-axis ticks are about a
+    third of a Bode diagram's time); the files are those :func:`bode` writes.
+
+    Args:
+        responses: :class:`platvib.analysis.frf.FrequencyResponse` objects.
+        labels: Legend label per response.
+        jobs: ``(output, path, title)`` per figure (a figure file: .png, .svg, .pdf).
+        pose: The configuration's description (default: :func:`pose_text`).
+        dense: Draw each response on its drawing grid (True), or on its own grid only.
+
+    Returns:
+        The paths written.
+    """
+    fig, axes = offscreen_figure(2, 1, size=_BODE_SIZE, sharex=True)
+    written = []
+    for k, (output, path, title) in enumerate(jobs):
+        if k:
+            clear_drawing(fig)
+        _draw_bode(fig, axes, responses, labels, output, title, pose, dense)
+        written.append(write_figure(fig, path, tight=False))
+    return written
+
+
+def _draw_bode(fig, axes, responses, labels, output, title, pose, dense) -> None:
+    """Draw :func:`bode`'s diagram into the two axes (magnitude over phase) of ``fig``."""
     ax_mag, ax_ph = axes[0, 0], axes[1, 0]
     labels = list(labels) if labels is not None else [None] * len(responses)
     units = set()
@@ -90,18 +141,25 @@ def bode(
     ax_ph.set_xlabel("frequency [Hz] (dotted: natural frequencies)")
     for ax in (ax_mag, ax_ph):
         ax.grid(True, which="both", alpha=0.3)
+    _plain_decades(ax_ph)
     ax_mag.legend(loc="best", fontsize="small")
     if pose is None:
         lin = next((r.linear for r in responses if getattr(r, "linear", None) is not None), None)
         pose = pose_text(lin) if lin is not None else None
     heading = "\n".join(t for t in (title, pose) if t)
-    if heading:
-        ax_mag.set_title(heading, y=1.0)  # y given: no title placement pass over the ticks
+    ax_mag.set_title(heading, y=1.0)  # y given: no title placement pass over the ticks
     # fixed margins [in] (what bbox_inches="tight" measured, at a third of the figure's time)
     lines = heading.count("\n") + 1 if heading else 0
     margins(fig, left=0.9, right=0.2, top=0.2 + 0.24 * lines, bottom=0.55, hspace=0.45)
-    save(fig, path, tight=False)
-    return fig
+
+
+def _plain_decades(ax) -> None:
+    """A log frequency axis labelled 1, 10, 100 (and 2, 5, 20 on a narrow band), not
+    10^0, 10^1, 10^2: the same ticks as matplotlib's default, without typesetting TeX."""
+    from matplotlib.ticker import LogFormatter
+
+    ax.xaxis.set_major_formatter(LogFormatter(10.0))
+    ax.xaxis.set_minor_formatter(LogFormatter(10.0, labelOnlyBase=False))
 
 
 def _mark_modes(ax_mag, ax_ph, resp, color: str) -> None:
