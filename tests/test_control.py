@@ -340,7 +340,7 @@ def test_wheel_hop_invariant_point_holds_for_the_semi_active_damper(tyre_plant):
     assert np.abs(sim.force_n).max() > 1.0
 
 
-def test_moving_arm_record_reduces_to_the_fixed_one_and_follows_the_schedule(design_point):
+def test_moving_arm_at_a_fixed_reference_is_the_fixed_pose_nonlinear_record(design_point):
     from platvib.apps.control.motion import simulate_moving_arm
     from platvib.apps.control.timedomain import simulate_closed_loop
 
@@ -348,11 +348,83 @@ def test_moving_arm_record_reduces_to_the_fixed_one_and_follows_the_schedule(des
     spec = plant.lin.spec
     q0 = np.array(spec.configuration("default"))
     still = simulate_moving_arm(spec, ControlSettings(), q0, q0, 2.0, knots=3, seed=4)
-    fixed = simulate_closed_loop(shaped, ctrl, 2.0, seed=4, linear=True)
+    fixed = simulate_closed_loop(shaped, ctrl, 2.0, seed=4)
+    assert not fixed.linear and not still.linear
+    assert np.allclose(still.tool_total_m, fixed.tool_m, rtol=0, atol=1e-12)
     assert np.allclose(still.simulation.tool_m, fixed.tool_m, rtol=0, atol=1e-12)
+    assert np.allclose(still.simulation.force_n, fixed.force_n, rtol=1e-8, atol=1e-8)
+
+
+@pytest.fixture(scope="module")
+def moving_path(design_point):
+    spec = design_point[0].lin.spec
+    q0 = np.array(spec.configuration("default"))
+    q1 = q0.copy()
+    q1[2] -= 0.5  # theta3 and theta4: the tool travels 0.22 m
+    q1[3] += 0.25
+    return spec, q0, q1
+
+
+def test_moving_arm_nonlinear_record_matches_the_frozen_time_linear_one(moving_path):
+    """Slow motion, small floor: the vibration of the nonlinear moving arm (the run minus
+    the same run on a still floor) is the frozen-time linear record's on the same floor."""
+    from platvib.apps.control.motion import simulate_moving_arm
+
+    spec, q0, q1 = moving_path
+    args = (spec, ControlSettings(), q0, q1, 12.0)
+    nonlinear = simulate_moving_arm(*args, knots=8, seed=1)
+    linear = simulate_moving_arm(*args, knots=8, seed=1, linear=True)
+    for key in ("tool_rms_m", "force_rms_n", "stroke_rms_m"):
+        a, b = getattr(nonlinear.simulation.figures, key), getattr(linear.simulation.figures, key)
+        assert abs(a / b - 1) < 0.01, key
+    doc = nonlinear.to_dict()
+    assert doc["rigid_tool_travel_m"] > 0.1
+    # the arm's inertial forces move the tool on a still floor too (removed from the RMS)
+    assert doc["motion_induced_peak_m"] > 1e-7
+    assert len(set(np.round(nonlinear.predicted_tool_rms_m, 12))) == 8  # a plant per knot
+
+
+def test_moving_arm_rms_matches_the_linear_prediction_along_the_path(moving_path):
+    """240 s of the frozen-time loop along the path against the time average of the
+    frozen-pose sampled-loop RMS^2: the RMS estimate's spread is ~2 % (measured over six
+    seeds of 120 s: 2.8 %), the issue's limit 5 %."""
+    from platvib.apps.control.motion import simulate_moving_arm
+
+    spec, q0, q1 = moving_path
+    rec = simulate_moving_arm(spec, ControlSettings(), q0, q1, 240.0, knots=10, linear=True)
+    assert abs(rec.to_dict()["tool_rms_over_predicted"] - 1) < 0.05
+    assert abs(rec.simulation.figures.force_rms_n / rec.predicted.force_rms_n - 1) < 0.05
+
+
+def test_moving_arm_follows_the_grid_schedule(moving_path):
+    from platvib.apps.control.motion import simulate_moving_arm
+
+    spec, q0, _ = moving_path
     q1 = q0.copy()
     q1[2] -= 1.0
     moving = simulate_moving_arm(spec, ControlSettings(schedule="grid"), q0, q1, 2.0, knots=4)
     assert np.ptp(moving.knot_q[:, 2]) > 0.5
     assert np.all(np.isfinite(moving.simulation.tool_m))
-    assert len(set(np.round(moving.predicted_tool_rms_m, 9))) == 4  # a new plant per knot
+    assert moving.predicted is not None
+
+
+def test_observer_schedule_runs_the_stiffness_observer_in_the_loop(moving_path):
+    """The EKF of apps.estimation on the probe torque and the noisy encoder, while the floor
+    shakes the arm: it follows the frequency it converges to (its noise-free 1-DOF fit at
+    each configuration) as theta3 moves; measured worst error 10.5 % (linear, lagging the
+    motion by about a segment), 2.9 % at a fixed pose."""
+    from platvib.apps.control.motion import simulate_moving_arm
+
+    spec, q0, _ = moving_path
+    q1 = q0.copy()
+    q1[2] -= 1.0
+    rec = simulate_moving_arm(
+        spec, ControlSettings(schedule="observer"), q0, q1, 12.0, knots=6, linear=True
+    )
+    obs = rec.to_dict()["observer"]
+    est = [r["estimate_hz"] for r in obs["segments"]]
+    truth = [r["converged_value_at_start_hz"] for r in obs["segments"]]
+    assert est[0] is None  # warming up: the design point's controller
+    assert est[-1] is not None and obs["problem"] is None
+    assert obs["worst_relative_error"] < 0.15
+    assert truth[-1] / truth[2] > 1.4 and est[-1] / est[2] > 1.3  # it follows the change

@@ -1,31 +1,44 @@
-"""The closed loop while the arm moves: a frozen-time linear plant along a joint trajectory.
+"""The closed loop while the arm moves: the nonlinear simulator along a joint trajectory.
 
-The arm goes from ``q_start`` to ``q_end`` along a smooth (C2) path over the record. The
-record is cut into ``knots`` segments; in each the plant is the linear model at the
-configuration of the segment's midpoint and the controller is the fixed design (schedule
-``none``), the grid-scheduled one at that configuration (``grid``) or the one the
-observer's frequency estimate selects (``observer``): the scheduled controller follows
-``q(t)``. The vibration state and the controller state carry over from segment to segment.
+The arm's joint references follow a C2 trajectory from ``q_start`` to ``q_end``
+(:class:`platvib.apps.simulate.moving.JointTrajectory`); the elastic joints are springs and
+dampers about the reference with a feedforward torque, so the arm's own inertial and
+Coriolis forces and the change of the gravity equilibrium are in the dynamics (Pinocchio's
+RNEA and CRBA, :class:`platvib.apps.simulate.moving.MovingArm`). The platform sits on its
+isolator with the actuator, on the ISO 8608 floor; the controller runs at its sample rate
+with the actuator lag, saturation and sensor noise (:mod:`.runner`).
 
-This is a linear time-varying (frozen-time) model of the vibration about the moving
-equilibrium: the inertial forces of the arm's own motion and the change of the static
-equilibrium are not in it (the nonlinear simulator of :mod:`platvib.apps.simulate` is
-built about one configuration).
+The record is cut into ``knots`` segments. In each, the exact (exponential) part of the
+integrator is the linear model at the reference configuration of the segment's midpoint,
+and the controller is the fixed design (schedule ``none``), the grid-scheduled one at that
+configuration (``grid``) or the one the stiffness observer's running estimate selects
+(``observer``, :mod:`.adaptive`). The damping rule ``c = 2 zeta sqrt(k M_ii(q))`` is
+evaluated along the path (interpolated between the segments' configurations).
+
+**The vibration part.** The tool's motion is the rigid-body motion of the trajectory,
+plus the elastic response to the motion (the arm's inertial forces, the controller's
+reaction to them) and the response to the floor and sensor noise. The same run is
+repeated on a still floor without sensor noise (same trajectory, same controllers, same
+probe); the vibration is the difference of the two tool records. Its RMS is reported
+beside the linear prediction along the path: the time average of the frozen-pose RMS^2
+of the sampled-data loop (:func:`~platvib.apps.control.timedomain.sampled_figures`) over
+the segments.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from platvib.apps.control.adaptive import ProbeSettings
+from platvib.apps.control.evaluate import Figures
 from platvib.apps.control.plant import ActivePlant
+from platvib.apps.control.runner import Loop, Segment, run_segments
 from platvib.apps.control.timedomain import (
     ClosedLoopSimulation,
-    _Loop,
     _result,
-    _run,
-    _Segment,
     floor_profile,
     sampled_figures,
 )
@@ -40,25 +53,106 @@ class MovingArmSimulation:
     """A closed-loop record while the arm moves.
 
     Attributes:
-        simulation: The record (time, tool, force, stroke, RMS figures).
+        simulation: The record; its ``tool_m`` and figures are the vibration part (the
+            run minus the same run on a still floor, module docstring).
         knot_time_s: Midpoint time of each segment [s].
-        knot_q: Arm configuration of each segment, one row each.
+        knot_q: Arm reference configuration of each segment, one row each.
         predicted_tool_rms_m: Sampled-loop tool RMS at each segment's configuration, frozen
             [m] (None where that loop is unstable).
+        predicted: The linear prediction along the path (time average of the frozen-pose
+            mean squares over the kept samples), or None if a segment's loop is unstable.
         schedule: The schedule the controller followed.
+        tool_total_m: Tool ee_z of the run, from its start position [m].
+        tool_still_floor_m: Tool ee_z of the same run on a still floor [m].
+        tool_rigid_m: Tool ee_z of the reference configuration (the rigid-body motion) [m].
+        linear: True for the frozen-time linear plant (no nonlinear dynamics).
+        observer: What the stiffness observer did (``observer`` schedule), else None.
     """
 
     simulation: ClosedLoopSimulation
     knot_time_s: np.ndarray
     knot_q: np.ndarray
     predicted_tool_rms_m: list
+    predicted: Figures | None
     schedule: str
+    tool_total_m: np.ndarray
+    tool_still_floor_m: np.ndarray
+    tool_rigid_m: np.ndarray
+    linear: bool
+    observer: dict | None = field(default=None)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no arrays)."""
+        sim = self.simulation
+        keep = sim.time_s >= sim.settle_s
+        elastic = self.tool_still_floor_m - self.tool_rigid_m
+        out = sim.to_dict()
+        out.update(
+            {
+                "moving_arm": True,
+                "schedule": self.schedule,
+                "vibration": "tool minus the same run on a still floor without sensor noise",
+                "predicted": self.predicted.to_dict() if self.predicted else None,
+                "predicted_along_path": "time average of the frozen-pose sampled-loop RMS^2",
+                "tool_rms_over_predicted": (
+                    sim.figures.tool_rms_m / self.predicted.tool_rms_m if self.predicted else None
+                ),
+                "motion_induced_peak_m": float(np.abs(elastic[keep]).max()),
+                "rigid_tool_travel_m": float(np.ptp(self.tool_rigid_m)),
+                "knots": len(self.knot_time_s),
+                "observer": self.observer,
+            }
+        )
+        return out
 
 
-def _path(q_start, q_end, t: np.ndarray, duration_s: float) -> np.ndarray:
-    s = np.clip(t / duration_s, 0.0, 1.0)
-    r = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
-    return np.asarray(q_start)[None, :] + r[:, None] * (np.asarray(q_end) - q_start)[None, :]
+class _Path:
+    """The moving arm's dynamics, reference and damping along a record."""
+
+    def __init__(self, spec, lin0, trajectory, times, knot_t, knot_c, feedforward):
+        from platvib.apps.simulate import Simulator
+        from platvib.apps.simulate.moving import MovingArm
+
+        self.arm = MovingArm(Simulator(lin0), trajectory, feedforward)
+        self.ref = self.arm.reference(times)
+        self.knot_t, self.knot_c = knot_t, knot_c
+        self.h = times[1] - times[0] if times.size > 1 else 1.0
+
+    def damping(self, k: int) -> np.ndarray:
+        """The damping matrix at sample k: interpolated between the segments' models."""
+        t = k * self.h
+        kt = self.knot_t
+        if kt.size == 1 or t <= kt[0]:
+            return self.knot_c[0]
+        if t >= kt[-1]:
+            return self.knot_c[-1]
+        j = int(np.searchsorted(kt, t)) - 1
+        w = (t - kt[j]) / (kt[j + 1] - kt[j])
+        return (1.0 - w) * self.knot_c[j] + w * self.knot_c[j + 1]
+
+    def accel_for(self, g_map, probe_map):
+        arm, ref = self.arm, self.ref
+        n = arm.n
+
+        def accel(k, y, ug, f, p):
+            force = g_map @ f + (probe_map @ p if p.size else 0.0)
+            return arm.acceleration(y[: 2 * n], ug, ref, k, force, self.damping(k))
+
+        return accel
+
+    def tool(self, states, ug) -> np.ndarray:
+        n = self.arm.n
+        return np.array(
+            [
+                self.arm.tool(y[: 2 * n], g, self.ref, k)[2]
+                for k, (y, g) in enumerate(zip(states, ug))
+            ]
+        )
+
+
+def _zero_ground(t):
+    t = np.asarray(t, dtype=float)
+    return np.zeros(t.shape + (3,))
 
 
 def simulate_moving_arm(
@@ -70,48 +164,168 @@ def simulate_moving_arm(
     *,
     knots: int = 12,
     seed: int = 0,
+    linear: bool = False,
+    motion_s: tuple[float, float] | None = None,
+    feedforward: str = "inverse-dynamics",
+    settle_s: float | None = None,
+    probe: ProbeSettings | None = None,
 ) -> MovingArmSimulation:
-    """The LQG (fixed or scheduled) in the loop while the arm moves from q_start to q_end.
+    """A linear controller (fixed or scheduled) in the loop while the arm moves.
 
     Args:
         spec: The model.
         settings: Controller and schedule (designed at ``q_start``).
         q_start: First arm configuration [rad or m].
         q_end: Last arm configuration.
-        duration_s: Record length [s] (the motion spans it).
-        knots: Segments of frozen plant.
+        duration_s: Record length [s].
+        knots: Segments of the record (a plant and a controller each).
         seed: Seed of the floor and the sensor noise.
+        linear: Frozen-time linear plant per segment (no nonlinear dynamics, no arm
+            inertial forces).
+        motion_s: ``(start, end)`` of the motion [s] (default: from the end of the settling
+            time to the end of the record).
+        feedforward: Joint servo feedforward, ``"inverse-dynamics"`` or ``"gravity"``.
+        settle_s: Start discarded from the statistics [s] (default 2 s or 20 %).
+        probe: The probe torque and observer tuning (schedule ``observer``).
     """
     from platvib.analysis.linear import linearize
+    from platvib.apps.simulate.moving import JointTrajectory
 
     if settings.controller == "semi-active":
         raise ArgumentError("the moving-arm record takes a linear controller", field="controller")
     if knots < 1:
         raise ArgumentError(f"need >= 1 knots, got {knots}", field="knots")
+    settle = min(2.0, 0.2 * duration_s) if settle_s is None else float(settle_s)
+    start, end = (settle, duration_s) if motion_s is None else motion_s
     q_start = np.asarray(spec.configuration(None, list(q_start)), dtype=float)
     q_end = np.asarray(spec.configuration(None, list(q_end)), dtype=float)
+    trajectory = JointTrajectory(tuple(q_start), tuple(q_end), max(end - start, 1e-9), start)
     lin0 = linearize(spec, q_start)
     core0 = ActivePlant.from_linear(lin0, settings.actuator)
     shaped0 = core0.shaped(settings.psd, settings.band_hz)
-    controller_at, _ = _controllers(spec, [("start", tuple(q_start))], settings, core0, shaped0)
+    adaptive = settings.schedule == "observer"
+    design = dataclasses.replace(settings, schedule="none") if adaptive else settings
+    controller_at, info = _controllers(spec, [("start", tuple(q_start))], design, core0, shaped0)
     fs = core0.actuator.sample_rate
+    h = 1.0 / fs
     steps = int(round(duration_s * fs))
     bounds = np.linspace(0, steps, knots + 1).round().astype(int)
-    mid_t = 0.5 * (bounds[:-1] + bounds[1:]) / fs
-    qs = _path(q_start, q_end, mid_t, duration_s)
-    profile = floor_profile(shaped0, duration_s + 1.0 / fs, 4.0 * fs, seed=seed)
-    rng = np.random.default_rng(seed + 1)
-    segments, predicted = [], []
+    mid_t = 0.5 * (bounds[:-1] + bounds[1:]) * h
+    qs = trajectory(mid_t)[0]
+    profile = floor_profile(shaped0, duration_s + h, 4.0 * fs, seed=seed)
+    obs = None
+    if adaptive:
+        fallback = controller_at(0, lin0)
+        obs = _observer(spec, settings, q_start, info, fallback, probe, fs, duration_s)
+    loops, ctrls = [], []
     for j, q in enumerate(qs):
         lin = linearize(spec, q)
         shaped = ActivePlant.from_linear(lin, settings.actuator).shaped(
             settings.psd, settings.band_hz
         )
-        ctrl = controller_at(j, lin)
-        loop = _Loop(shaped, 1.0 / fs, linear=True)
-        segments.append(_Segment(loop, ctrl, int(bounds[j]), int(bounds[j + 1]), profile, rng))
-        fig = sampled_figures(shaped, ctrl)
-        predicted.append(fig.tool_rms_m if fig else None)
-    hist = _run(segments, profile, steps)
-    sim = _result(segments[0].loop, hist, min(2.0, 0.2 * duration_s), None)
-    return MovingArmSimulation(sim, mid_t, qs, predicted, settings.schedule)
+        dofs = (lin.free_names.index(obs.joint),) if obs else ()
+        loops.append(Loop(shaped, h, linear, probe_dofs=dofs))
+        ctrls.append(None if obs else controller_at(j, lin))
+    times = np.arange(steps + 1) * h
+    path = None
+    if not linear:
+        knot_c = [lp.core.lin.C for lp in loops]
+        path = _Path(spec, lin0, trajectory, times, mid_t, knot_c, feedforward)
+
+    torque = obs.signal if obs else None
+
+    def record(ground, noise: bool, choose=None, observe=None):
+        segs = [
+            Segment(lp, c, int(bounds[j]), int(bounds[j + 1]), ground, probe=torque)
+            for j, (lp, c) in enumerate(zip(loops, ctrls))
+        ]
+        accel = None if linear else path.accel_for(core0.G, loops[0].probe_map)
+        rng = np.random.default_rng(seed + 1)
+        hist = run_segments(
+            segs, ground, steps, accel, rng, noise=noise, choose=choose, observe=observe
+        )
+        if linear:
+            tool = np.concatenate(
+                [_linear_tool(s.loop, hist, s.first, s.last) for s in segs]
+                + [_linear_tool(segs[-1].loop, hist, steps, steps + 1)]
+            )
+        else:
+            tool = path.tool(hist["states"], hist["ground_all"])
+        return hist, tool
+
+    if obs:
+        hist, tool = record(profile, True, obs.choose, obs.observe)
+        ctrls = hist["controllers"]  # the still-floor run replays the observer's choices
+    else:
+        hist, tool = record(profile, True)
+    if linear and not obs:  # no floor, no noise, no probe: the linear record is zero
+        tool_still = np.zeros_like(tool)
+    else:
+        tool_still = record(_zero_ground, False)[1]
+    hist["tool"] = tool - tool_still
+    sim = _result(loops[0], hist, settle, None)
+    predicted, per_knot = _prediction(loops, ctrls, bounds, times >= settle)
+    rigid = path.arm.reference_tool(path.ref)[:, 2] if path else np.zeros(steps + 1)
+    sim = _with_prediction(sim, predicted)
+    report = None
+    if obs:
+        q_starts = trajectory(bounds[:-1] * h)[0]
+        report = obs.report(spec, qs, mid_t, q_starts, tool_still - rigid, times >= settle)
+    return MovingArmSimulation(
+        sim, mid_t, qs, per_knot, predicted, settings.schedule, tool, tool_still, rigid, linear,
+        report,
+    )  # fmt: skip
+
+
+def _observer(spec, settings, q_start, info, fallback, probe, fs, duration_s):
+    """The observer in the loop: the probed joint, its schedule, the probe torque."""
+    from platvib.apps.control.adaptive import ObserverInLoop, observer_schedule, probe_signal
+    from platvib.apps.control.schedule import joints_that_matter
+    from platvib.apps.control.workspace import node_design
+
+    probe = probe or ProbeSettings()
+    joint = joints_that_matter(spec, q_start, count=1)[0]
+    from platvib.analysis.linear import linearize
+
+    lin0 = linearize(spec, q_start)
+    i = lin0.free_names.index(joint)
+    amp = probe.torque_rms or 5e-4 * float(lin0.K_spring[i, i])
+    band = (probe.band_hz[0], min(probe.band_hz[1], fs / 4.0))
+    length = max(duration_s, probe.calibration_s) + 1.0
+    signal = probe_signal(amp, band, length, 4.0 * fs, seed=12345)
+    make = node_design(spec, settings, info)
+    sched, nodes = observer_schedule(spec, q_start, joint, make, signal, fs, probe)
+    obs = ObserverInLoop(sched, fallback, joint, 1.0 / fs, probe.drift)
+    obs.signal, obs.amplitude, obs.band, obs.nodes, obs.probe = signal, amp, band, nodes, probe
+    return obs
+
+
+def _linear_tool(loop: Loop, hist: dict, first: int, last: int) -> np.ndarray:
+    rows, direct = loop.core.lin.output_map(["ee_z"])
+    states = hist["states"][first:last, : loop.n]
+    return states @ rows[0] + direct[0] * hist["ground_all"][first:last, 0]
+
+
+def _prediction(loops, ctrls, bounds, keep):
+    """Time average of the frozen-pose sampled-loop mean squares over the kept samples."""
+    per_knot, figs, counts = [], [], []
+    for j, (lp, c) in enumerate(zip(loops, ctrls)):
+        fig = sampled_figures(lp.shaped, c)
+        per_knot.append(fig.tool_rms_m if fig else None)
+        figs.append(fig)
+        counts.append(int(np.count_nonzero(keep[bounds[j] : bounds[j + 1]])))
+    w = np.asarray(counts, dtype=float)
+    if any(f is None for f in figs) or w.sum() == 0:
+        return None, per_knot
+    w = w / w.sum()
+    avg = [
+        float(np.sqrt(sum(wi * getattr(f, key) ** 2 for wi, f in zip(w, figs))))
+        for key in ("tool_rms_m", "tool_acc_rms_m_s2", "force_rms_n", "stroke_rms_m")
+    ]
+    return Figures(*avg), per_knot
+
+
+def _with_prediction(sim: ClosedLoopSimulation, predicted) -> ClosedLoopSimulation:
+    import dataclasses
+
+    return dataclasses.replace(sim, predicted=predicted)

@@ -264,6 +264,28 @@ class ActivePlant:
             return c[0], d[0], e[0] + np.array([0.0, 0.0, self.unsprung_direct[j]])
         raise ArgumentError(f"unknown signal {name!r}", field="signal")
 
+    def acceleration_rows(self, names) -> np.ndarray:
+        """Rows of signals on the free-DOF accelerations ``q''`` (zero for signals that are
+        not accelerations): what a nonlinear acceleration adds to their linear value.
+
+        Args:
+            names: Signal names (:meth:`signal`).
+        """
+        out = np.zeros((len(names), self.n))
+        for i, name in enumerate(names):
+            base, _, idx = name.partition(":")
+            if name == "tool_acc":
+                out[i] = self.lin.output_map(["ee_z"])[0][0]
+            elif name == "sprung_com_acc":
+                lin = self.lin
+                i_s = lin.dof_names.index("z_s")
+                free = [lin.dof_names.index(f) for f in lin.free_names]
+                out[i] = lin.M_full[i_s, free] / lin.M_full[i_s, i_s]
+            elif base == "platform_acc":
+                j = int(idx)
+                out[i] = self.mount_rows[j] + self.unsprung_rows[j]
+        return out
+
     def signals(self, names) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Several signals stacked: ``(C, D_u, E_xi)``.
 

@@ -27,7 +27,8 @@ from platvib.apps.control.designs import ClippedSkyhook
 from platvib.apps.control.evaluate import Figures
 from platvib.apps.control.loop import Controller
 from platvib.apps.control.plant import ShapedPlant, floor_filter
-from platvib.errors import ArgumentError, UnstableError
+from platvib.apps.control.runner import Loop, Segment, run_segments, tustin
+from platvib.errors import ArgumentError
 
 __all__ = [
     "ClosedLoopSimulation",
@@ -35,6 +36,7 @@ __all__ = [
     "sampled_figures",
     "semi_active_figures",
     "simulate_closed_loop",
+    "tool_history",
 ]
 
 #: Most samples of one closed-loop simulation (10 min at 1 kHz).
@@ -79,20 +81,6 @@ def floor_profile(shaped: ShapedPlant, duration_s: float, rate_hz: float, seed: 
         x[i] = eg[0] @ g
         g = phi @ g + noise[i]
     return Profile(np.arange(steps) * h, x)
-
-
-def _tustin(ctrl: Controller, h: float) -> tuple[np.ndarray, ...]:
-    """Tustin discretisation ``xc+ = Ad xc + Bd y``, ``u = Cd xc + Dd y``."""
-    k = ctrl.A.shape[0]
-    if k == 0:
-        return ctrl.A, ctrl.B, ctrl.C, ctrl.D
-    eye = np.eye(k)
-    inv = np.linalg.inv(eye - 0.5 * h * ctrl.A)
-    ad = inv @ (eye + 0.5 * h * ctrl.A)
-    bd = inv @ ctrl.B * h
-    cd = ctrl.C @ inv
-    dd = ctrl.D + 0.5 * h * ctrl.C @ inv @ ctrl.B
-    return ad, bd, cd, dd
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,50 +143,6 @@ class ClosedLoopSimulation:
         }
 
 
-class _Loop:
-    """The discretised plant + actuator of one simulation (see the module docstring)."""
-
-    def __init__(self, shaped: ShapedPlant, h: float, linear: bool):
-        from platvib.apps.simulate import Simulator
-        from platvib.apps.simulate.integrator import INPUT_NODES, phi_functions, weights
-
-        core = shaped.core
-        self.core, self.h, self.linear = core, h, linear
-        self.sim = Simulator(core.lin)
-        n, m = core.n, core.m
-        self.n, self.m = n, m
-        a = self.sim.A
-        minv_g = np.linalg.solve(core.lin.M, core.G)
-        self.lag = not core.actuator.ideal
-        size = 2 * n + (m if self.lag else 0)
-        big = np.zeros((size, size))
-        big[: 2 * n, : 2 * n] = a
-        b_cmd = np.zeros((size, m))
-        if self.lag:
-            wa = 2.0 * math.pi * core.actuator.bandwidth
-            big[n : 2 * n, 2 * n :] = minv_g
-            big[2 * n :, 2 * n :] = -wa * np.eye(m)
-            b_cmd[2 * n :] = wa * np.eye(m)
-        else:
-            b_cmd[n : 2 * n] = minv_g
-        b_g = np.zeros((size, 3))
-        b_g[: 2 * n] = self.sim.B
-        self.big, self.minv_g = big, minv_g
-        phis = phi_functions(big, h, 4)
-        self.phi0 = phis[0]
-        self.w_in = [w @ b_g for w in weights(phis, h, INPUT_NODES)]
-        self.gamma = h * phis[1] @ b_cmd
-        self.w_r = [w[:, n : 2 * n] for w in weights(phis, h, [0.0, -1.0, -2.0, -3.0])]
-        self.nodes = np.asarray(INPUT_NODES)
-
-    def remainder(self, y: np.ndarray, ug: np.ndarray, f: np.ndarray) -> np.ndarray:
-        """Nonlinear acceleration minus its linear part at ``(y, ground, force)``."""
-        n = self.n
-        z = y[: 2 * n]
-        nl = self.sim.acceleration(z, ug, self.core.G @ f)
-        return nl - self.sim.A[n:] @ z - self.sim.B[n:] @ ug - self.minv_g @ f
-
-
 def simulate_closed_loop(
     shaped: ShapedPlant,
     ctrl: Controller | ClippedSkyhook,
@@ -236,120 +180,58 @@ def simulate_closed_loop(
             f"need 1 to {MAX_SAMPLES} samples at {fs:g} Hz, got {steps}", field="--simulate"
         )
     settle = min(2.0, 0.2 * duration_s) if settle_s is None else float(settle_s)
-    loop = _Loop(shaped, h, linear)
+    loop = Loop(shaped, h, linear)
     profile = (
         floor_profile(shaped, duration_s + h, 4.0 * fs, seed=seed) if ground is None else ground
     )
-    segment = _Segment(loop, ctrl, 0, steps, profile, np.random.default_rng(seed + 1))
-    hist = _run([segment], profile, steps)
+    accel, tool = _fixed_pose(loop, linear)
+    segment = Segment(loop, ctrl, 0, steps, profile)
+    hist = run_segments([segment], profile, steps, accel, np.random.default_rng(seed + 1))
+    hist["tool"] = tool_history(loop, hist["states"], hist["ground_all"], tool)
     return _result(loop, hist, settle, predicted)
 
 
-def _sensor_maps(core, ctrl):
-    """Rows of the controller's inputs on ``(z, f)``, on the command and on the ground."""
-    if isinstance(ctrl, ClippedSkyhook):
-        names = [f"platform_vel:{j}" for j in range(core.m)] + [
-            f"rel_vel:{j}" for j in range(core.m)
-        ]
-        noise = np.zeros(len(names))
-    else:
-        names, noise = list(ctrl.inputs), np.asarray(ctrl.noise)
-    if not names:
-        return np.zeros((0, core.states)), np.zeros((0, core.m)), np.zeros((0, 3)), noise
-    c, d, e = core.signals(names)
-    return c, d, e, noise
+def _fixed_pose(loop: Loop, linear: bool):
+    """``(accel, tool)`` of the nonlinear dynamics at the configuration (None when linear)."""
+    if linear:
+        return None, None
+    from platvib.apps.simulate import Simulator
+
+    core, n = loop.core, loop.n
+    sim = Simulator(core.lin)
+
+    def accel(k, y, ug, f, p):
+        return sim.acceleration(y[: 2 * n], ug, core.G @ f)
+
+    def tool(k, y, ug):
+        return sim.tool_displacement(y[: 2 * n], ug)[2]
+
+    return accel, tool
 
 
-class _Segment:
-    """The discretised plant and controller over a run of samples (one arm configuration)."""
+def tool_history(loop: Loop, states: np.ndarray, ug: np.ndarray, tool=None, first: int = 0):
+    """Tool ee_z displacement along a record: ``tool(k, y, ground)`` (forward kinematics of
+    the nonlinear model) or, when None, the linear output map.
 
-    def __init__(self, loop: _Loop, ctrl, first: int, last: int, profile, rng):
-        core, h = loop.core, loop.h
-        self.loop, self.ctrl, self.first, self.last = loop, ctrl, first, last
-        self.c_y, self.d_y, e_y, noise = _sensor_maps(core, ctrl)
-        sigma = noise * math.sqrt(core.actuator.sample_rate / 2.0)
-        self.semi = isinstance(ctrl, ClippedSkyhook)
-        self.tustin = None if self.semi else _tustin(ctrl, h)
-        t_nodes = (np.arange(first, last)[:, None] + loop.nodes[None, :]) * h
-        ug_nodes = profile(t_nodes)  # (samples, 4, 3)
-        self.ug = ug_nodes[:, 0]
-        self.forced = sum(ug_nodes[:, i] @ w.T for i, w in enumerate(loop.w_in))
-        # the measurement's ground term and noise, for every sample at once
-        self.meas_ext = self.ug @ e_y.T + rng.standard_normal((last - first, sigma.size)) * sigma
-
-
-def _run(segments: list[_Segment], profile, steps: int) -> dict:
-    """The sample loop over consecutive segments; returns the recorded arrays."""
-    loop0 = segments[0].loop
-    core, h, n, m = loop0.core, loop0.h, loop0.n, loop0.m
-    limit = core.actuator.force_limit
-    y = np.zeros(loop0.big.shape[0])
-    xc = np.zeros(0 if segments[0].semi else segments[0].tustin[0].shape[0])
-    states = np.zeros((steps + 1, y.size))
-    command = np.zeros((steps + 1, m))
-    rhist = [np.zeros(n) for _ in range(4)]
-    saturated = 0
-    u_prev = np.zeros(m)
-    for seg in segments:
-        loop = seg.loop
-        phi0, gamma, w_r = loop.phi0, loop.gamma, loop.w_r
-        c_y, d_y = seg.c_y, seg.d_y
-        ad, bd, cd, dd = seg.tustin or (None,) * 4
-        for i, k in enumerate(range(seg.first, seg.last)):
-            # the sensors see the force held since the last sample (ideal actuator: u_prev)
-            meas = c_y @ y + d_y @ u_prev + seg.meas_ext[i]
-            if seg.semi:
-                u = seg.ctrl.force(meas[:m], meas[m:], m)
-            else:
-                u = cd @ xc + dd @ meas
-                xc = ad @ xc + bd @ meas
-            clipped = np.clip(u, -limit, limit)
-            saturated += bool(np.any(clipped != u))
-            f = y[2 * n :] if loop.lag else clipped
-            u_prev = clipped
-            command[k] = clipped
-            y_next = phi0 @ y + gamma @ clipped + seg.forced[i]
-            if not loop.linear:
-                rhist = [loop.remainder(y, seg.ug[i], f)] + rhist[:3]
-                y_next += sum(w @ r for w, r in zip(w_r, rhist))
-            y = y_next
-            states[k + 1] = y
-            if k % 2048 == 0 and not np.all(np.isfinite(y)):
-                raise UnstableError("the closed-loop simulation diverged", field="--simulate")
-    command[steps] = command[steps - 1]
-    ug_all = np.vstack([seg.ug for seg in segments] + [profile(np.array([steps * h]))])
-    tool = np.concatenate(
-        [_tool(seg.loop, states[seg.first : seg.last], ug_all[seg.first : seg.last])
-         for seg in segments]
-        + [_tool(segments[-1].loop, states[steps:], ug_all[steps:])]
-    )  # fmt: skip
-    return {
-        "states": states,
-        "ground_all": ug_all,
-        "command": command,
-        "force": states[:, 2 * n :] if loop0.lag else command,
-        "stroke": states[:, :n] @ core.mount_rows.T,
-        "tool": tool,
-        "time": np.arange(steps + 1) * h,
-        "ground": ug_all[:, 0],
-        "saturated": saturated / steps,
-    }
-
-
-def _tool(loop: _Loop, states: np.ndarray, ug: np.ndarray) -> np.ndarray:
-    """Tool ee_z displacement: forward kinematics (nonlinear) or the linear output map."""
+    Args:
+        loop: The plant (its linear model's output map).
+        states: Plant states, one row per sample.
+        ug: Ground ``(x, x', x'')`` per sample.
+        tool: Nonlinear tool function or None.
+        first: Sample index of the first row.
+    """
     n = loop.n
-    if loop.linear:
+    if tool is None:
         rows, direct = loop.core.lin.output_map(["ee_z"])
         return states[:, :n] @ rows[0] + direct[0] * ug[:, 0]
-    return np.array([loop.sim.tool_displacement(y[: 2 * n], g)[2] for y, g in zip(states, ug)])
+    return np.array([tool(first + i, y, g) for i, (y, g) in enumerate(zip(states, ug))])
 
 
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean((x - x.mean(axis=0)) ** 2)))
 
 
-def _result(loop: _Loop, hist: dict, settle: float, predicted) -> ClosedLoopSimulation:
+def _result(loop: Loop, hist: dict, settle: float, predicted) -> ClosedLoopSimulation:
     t = hist["time"]
     keep = t >= settle
     tool = hist["tool"][keep]
@@ -433,7 +315,7 @@ def sampled_figures(shaped: ShapedPlant, ctrl: Controller) -> Figures | None:
     aug[:nz, :nz] = shaped.A
     aug[:nz, nz:] = shaped.B_u
     gam = expm(aug * h)[:nz, nz:]
-    ad, bd, cd, dd = _tustin(ctrl, h)
+    ad, bd, cd, dd = tustin(ctrl, h)
     k = ad.shape[0]
     p = len(ctrl.inputs)
     cy, dy = shaped.signals(list(ctrl.inputs)) if p else (np.zeros((0, nz)), np.zeros((0, m)))

@@ -34,6 +34,7 @@ __all__ = [
     "best_passive",
     "design_controller",
     "evaluate_workspace",
+    "node_design",
     "pareto",
 ]
 
@@ -294,6 +295,25 @@ class WorkspaceResult:
         }
 
 
+def node_design(spec, settings: ControlSettings, info: dict):
+    """``q -> Controller``: the LQG at a configuration with the design point's weight and
+    scales (the same physical cost at every node of a schedule).
+
+    Args:
+        spec: The model.
+        settings: What is designed.
+        info: The design point's controller info (its ``weight`` and ``references``).
+    """
+    weights = dataclasses.replace(settings.weights, force=info.get("weight", 1.0))
+    references = info.get("references")
+
+    def make(q):
+        _, shaped = _plant(spec, q, settings)
+        return lqg(shaped, weights, references)
+
+    return make
+
+
 def _controllers(spec, configs, settings, core0, shaped0):
     """A function ``(index, lin) -> Controller`` for the schedule, and design info."""
     fixed = design_controller(core0, shaped0, settings)
@@ -302,13 +322,7 @@ def _controllers(spec, configs, settings, core0, shaped0):
     if settings.schedule == "none":
         return (lambda i, lin: fixed), info
 
-    weights = dataclasses.replace(settings.weights, force=info.get("weight", 1.0))
-    references = info.get("references")
-
-    def make(q):  # the same physical cost at every node: the design point's scales
-        _, shaped = _plant(spec, q, settings)
-        return lqg(shaped, weights, references)
-
+    make = node_design(spec, settings, info)
     joints = joints_that_matter(spec, q0, count=2 if settings.schedule == "grid" else 1)
     info["scheduled_joints"] = joints
     if settings.schedule == "grid":

@@ -1,0 +1,246 @@
+"""The sample loop shared by the closed-loop simulations (fixed pose and moving arm).
+
+Between two samples the plant is integrated by the exponential integrator of
+:mod:`platvib.apps.simulate`: the linear model of the current configuration with the
+actuator lag, ``y' = A y + B_u u + B_xi xi + B_p p`` (``u`` held, the ground ``xi`` and
+the probe torques ``p`` cubic over the step), exactly, and the nonlinear remainder
+``R = a(y) - (A y + ...)[accelerations]`` by the fourth-order exponential Adams-Bashforth
+history. When the configuration changes (a new segment of a moving arm) the history's
+remainders are recomputed against the new linear part, so the scheme stays consistent.
+The accelerometer signals read the nonlinear acceleration (their linear rows plus the
+remainder).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from platvib.apps.control.designs import ClippedSkyhook
+from platvib.apps.control.plant import ShapedPlant
+from platvib.errors import UnstableError
+
+__all__ = ["Loop", "Segment", "run_segments", "sensor_maps", "tustin"]
+
+
+def tustin(ctrl, h: float) -> tuple[np.ndarray, ...]:
+    """Tustin discretisation ``xc+ = Ad xc + Bd y``, ``u = Cd xc + Dd y``.
+
+    Args:
+        ctrl: The continuous controller.
+        h: Sample interval [s].
+    """
+    k = ctrl.A.shape[0]
+    if k == 0:
+        return ctrl.A, ctrl.B, ctrl.C, ctrl.D
+    eye = np.eye(k)
+    inv = np.linalg.inv(eye - 0.5 * h * ctrl.A)
+    ad = inv @ (eye + 0.5 * h * ctrl.A)
+    bd = inv @ ctrl.B * h
+    cd = ctrl.C @ inv
+    dd = ctrl.D + 0.5 * h * ctrl.C @ inv @ ctrl.B
+    return ad, bd, cd, dd
+
+
+class Loop:
+    """The discretised plant + actuator at one configuration.
+
+    Args:
+        shaped: The plant on the floor (its core plant is discretised).
+        h: Sample interval [s].
+        linear: Drop the nonlinear remainder.
+        probe_dofs: Free DOF indices that take a probe torque (observer excitation).
+    """
+
+    def __init__(self, shaped: ShapedPlant, h: float, linear: bool, probe_dofs=()):
+        from platvib.apps.simulate.integrator import INPUT_NODES, phi_functions, weights
+
+        core = shaped.core
+        self.core, self.h, self.linear, self.shaped = core, h, linear, shaped
+        n, m = core.n, core.m
+        self.n, self.m = n, m
+        self.lag = not core.actuator.ideal
+        self.minv_g = np.linalg.solve(core.lin.M, core.G)
+        e = np.zeros((n, len(probe_dofs)))
+        for i, dof in enumerate(probe_dofs):
+            e[dof, i] = 1.0
+        self.probe_map = e  # generalised force per unit probe torque
+        self.minv_e = np.linalg.solve(core.lin.M, e)
+        b_p = np.zeros((core.states, e.shape[1]))
+        b_p[n : 2 * n] = self.minv_e
+        phis = phi_functions(core.A, h, 4)
+        self.phi0 = phis[0]
+        w = weights(phis, h, INPUT_NODES)
+        self.w_in = [wi @ core.B_xi for wi in w]
+        self.w_probe = [wi @ b_p for wi in w]
+        self.gamma = h * phis[1] @ core.B_u
+        self.w_r = [wi[:, n : 2 * n] for wi in weights(phis, h, [0.0, -1.0, -2.0, -3.0])]
+        self.a_low = core.A[n : 2 * n, : 2 * n]
+        self.b_low = core.B_xi[n : 2 * n]
+        self.nodes = np.asarray(INPUT_NODES)
+
+    def linear_acc(self, y, ug, f, p) -> np.ndarray:
+        """The linear model's free-DOF accelerations at ``(y, ground, force, probe)``."""
+        out = self.a_low @ y[: 2 * self.n] + self.b_low @ ug + self.minv_g @ f
+        return out + self.minv_e @ p if p.size else out
+
+
+def sensor_maps(core, ctrl):
+    """Rows of the controller's inputs on ``(z, f)``, on the command, on the ground, on the
+    accelerations (for the nonlinear remainder) and their noise densities.
+
+    Args:
+        core: The plant (:class:`~platvib.apps.control.plant.ActivePlant`).
+        ctrl: The controller (a :class:`~platvib.apps.control.loop.Controller` or
+            :class:`ClippedSkyhook`).
+    """
+    if isinstance(ctrl, ClippedSkyhook):
+        names = [f"platform_vel:{j}" for j in range(core.m)] + [
+            f"rel_vel:{j}" for j in range(core.m)
+        ]
+        noise = np.zeros(len(names))
+    else:
+        names, noise = list(ctrl.inputs), np.asarray(ctrl.noise)
+    if not names:
+        z = np.zeros((0, core.states))
+        return z, np.zeros((0, core.m)), np.zeros((0, 3)), np.zeros((0, core.n)), noise
+    c, d, e = core.signals(names)
+    return c, d, e, core.acceleration_rows(names), noise
+
+
+class Segment:
+    """The discretised plant and its controller over a run of samples (one configuration).
+
+    Args:
+        loop: The plant at the segment's configuration.
+        ctrl: The controller (None: chosen when the segment starts, see :func:`run_segments`).
+        first: First sample.
+        last: One past the last sample.
+        profile: Ground ``t -> (x, x', x'')``.
+        probe: Probe torques ``t -> (len(t), p)`` [N m] or None.
+    """
+
+    def __init__(self, loop: Loop, ctrl, first: int, last: int, profile, probe=None):
+        h = loop.h
+        self.loop, self.first, self.last = loop, first, last
+        t_nodes = (np.arange(first, last)[:, None] + loop.nodes[None, :]) * h
+        ug_nodes = profile(t_nodes)  # (samples, 4, 3)
+        self.ug = ug_nodes[:, 0]
+        self.forced = sum(ug_nodes[:, i] @ w.T for i, w in enumerate(loop.w_in))
+        p = loop.probe_map.shape[1]
+        self.probe = np.zeros((last - first, p))
+        if probe is not None and p:
+            nodes = probe(t_nodes.ravel()).reshape(last - first, 4, p)
+            self.probe = nodes[:, 0]
+            self.forced = self.forced + sum(nodes[:, i] @ w.T for i, w in enumerate(loop.w_probe))
+        self.ctrl = None
+        if ctrl is not None:
+            self.set_controller(ctrl)
+
+    def set_controller(self, ctrl) -> None:
+        """Use ``ctrl`` over this segment (its sensor rows and discretisation).
+
+        Args:
+            ctrl: The controller.
+        """
+        self.ctrl = ctrl
+        self.c_y, self.d_y, self.e_y, self.acc_y, self.noise = sensor_maps(self.loop.core, ctrl)
+        self.semi = isinstance(ctrl, ClippedSkyhook)
+        self.tustin = None if self.semi else tustin(ctrl, self.loop.h)
+
+
+def run_segments(
+    segments: list[Segment],
+    profile,
+    steps: int,
+    accel: Callable | None,
+    rng,
+    *,
+    choose: Callable | None = None,
+    observe: Callable | None = None,
+    noise: bool = True,
+) -> dict:
+    """The sample loop over consecutive segments; returns the recorded arrays.
+
+    Args:
+        segments: The segments, consecutive from sample 0 to ``steps``.
+        profile: The ground input (for the last sample).
+        steps: Samples.
+        accel: ``(k, y, ground, force, probe) -> free-DOF accelerations`` of the nonlinear
+            dynamics, or None (linear).
+        rng: Generator of the sensor noise (drawn once for the whole record).
+        choose: ``(j, segment) -> controller`` called when segment ``j`` starts (the
+            observer schedule), or None (the segments' own controllers).
+        observe: ``(k, measurements, probe) -> None`` called every sample (an observer).
+        noise: Add the sensor noise.
+    """
+    loop0 = segments[0].loop
+    core, n, m = loop0.core, loop0.n, loop0.m
+    limit = core.actuator.force_limit
+    if choose is not None:
+        segments[0].set_controller(choose(0, segments[0]))
+    y = np.zeros(loop0.phi0.shape[0])
+    xc = np.zeros(0 if segments[0].semi else segments[0].tustin[0].shape[0])
+    sigma = segments[0].noise * math.sqrt(core.actuator.sample_rate / 2.0)
+    draws = rng.standard_normal((steps, sigma.size)) * sigma * (1.0 if noise else 0.0)
+    states = np.zeros((steps + 1, y.size))
+    command = np.zeros((steps + 1, m))
+    past: list[tuple] = []  # (nonlinear acc, y, ug, f, p) of the last 4 samples
+    rhist = [np.zeros(n) for _ in range(4)]
+    saturated = 0
+    u_prev = np.zeros(m)
+    chosen = []
+    for j, seg in enumerate(segments):
+        if choose is not None and j:
+            seg.set_controller(choose(j, seg))
+        chosen.append(seg.ctrl)
+        loop = seg.loop
+        phi0, gamma, w_r = loop.phi0, loop.gamma, loop.w_r
+        c_y, d_y, acc_y = seg.c_y, seg.d_y, seg.acc_y
+        meas_ext = seg.ug @ seg.e_y.T + draws[seg.first : seg.last]
+        ad, bd, cd, dd = seg.tustin or (None,) * 4
+        if past:  # a new linear part: the history's remainders against it
+            rhist = [a - loop.linear_acc(*rest) for a, *rest in past] + rhist[len(past) :]
+        for i, k in enumerate(range(seg.first, seg.last)):
+            f = y[2 * n :] if loop.lag else u_prev
+            p = seg.probe[i]
+            meas = c_y @ y + d_y @ u_prev + meas_ext[i]
+            if accel is not None:
+                acc = accel(k, y, seg.ug[i], f, p)
+                past = [(acc, y, seg.ug[i], f, p)] + past[:3]
+                rhist = [acc - loop.linear_acc(y, seg.ug[i], f, p)] + rhist[:3]
+                meas = meas + acc_y @ rhist[0]
+            if observe is not None:
+                observe(k, meas, p)
+            if seg.semi:
+                u = seg.ctrl.force(meas[:m], meas[m:], m)
+            else:
+                u = cd @ xc + dd @ meas
+                xc = ad @ xc + bd @ meas
+            clipped = np.clip(u, -limit, limit)
+            saturated += bool(np.any(clipped != u))
+            u_prev = clipped
+            command[k] = clipped
+            y_next = phi0 @ y + gamma @ clipped + seg.forced[i]
+            if accel is not None:
+                y_next += sum(w @ r for w, r in zip(w_r, rhist))
+            y = y_next
+            states[k + 1] = y
+            if k % 2048 == 0 and not np.all(np.isfinite(y)):
+                raise UnstableError("the closed-loop simulation diverged", field="--simulate")
+    command[steps] = command[steps - 1]
+    h = loop0.h
+    ug_all = np.vstack([seg.ug for seg in segments] + [profile(np.array([steps * h]))])
+    return {
+        "states": states,
+        "ground_all": ug_all,
+        "command": command,
+        "force": states[:, 2 * n :] if loop0.lag else command,
+        "stroke": states[:, :n] @ core.mount_rows.T,
+        "time": np.arange(steps + 1) * h,
+        "ground": ug_all[:, 0],
+        "saturated": saturated / steps,
+        "controllers": chosen,
+    }
