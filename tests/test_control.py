@@ -428,3 +428,15 @@ def test_observer_schedule_runs_the_stiffness_observer_in_the_loop(moving_path):
     assert est[-1] is not None and obs["problem"] is None
     assert obs["worst_relative_error"] < 0.15
     assert truth[-1] / truth[2] > 1.4 and est[-1] / est[2] > 1.3  # it follows the change
+
+
+def test_control_cli_simulates_the_moving_arm(capsys):
+    import json
+
+    from platvib.cli import main
+
+    args = ["control", "--simulate", "1.5", "--move-to", "0.3,-1.0,0.7,-0.35,1.1,0.4", "--json"]
+    assert main(args) == 0
+    sim = json.loads(capsys.readouterr().out)["simulation"]
+    assert sim["moving_arm"] and sim["simulation"] == "nonlinear"
+    assert sim["rigid_tool_travel_m"] > 0.1 and sim["predicted"]["tool_rms_m"] > 0

@@ -17,7 +17,16 @@ gain-scheduled on a grid of the joints that matter (grid) or following the stiff
 observer's estimate of the dominant frequency (observer). The floor is ISO 8608
 --iso-class at --speed, statistics over the 1-100 Hz band; every RMS is an H2 norm.
 --simulate SECONDS runs the nonlinear simulator with the controller in the loop at the
-design configuration and prints its RMS beside the linear predictions.
+design configuration and prints its RMS beside the linear predictions; with --move-to the
+arm moves from the design configuration to that one meanwhile (joint servos following a
+C2 trajectory, the arm's inertial forces in the dynamics), the scheduled controller
+following it, and the RMS is the vibration part (the run minus the same run on a still
+floor) beside the time average of the frozen-pose linear RMS^2 along the path. In the
+time domain --schedule observer runs the stiffness observer (the EKF of ``platvib
+estimate``) in the loop on a probe torque and the noisy encoder; over the workspace its
+tuning is model-based (the model's dominant frequency), as the JSON's info says. The
+skyhook reads the platform accelerometer through a leaky integrator
+(--skyhook-sensor ideal: the ideal absolute velocity).
 """
 
 from __future__ import annotations
@@ -40,6 +49,13 @@ def register(sub) -> None:
         help="default: lqr",
     )
     c.add_argument("--skyhook-damping", type=float, metavar="C", help="skyhook damping [N s/m]")
+    c.add_argument(
+        "--skyhook-sensor",
+        choices=("accelerometer", "ideal"),
+        default="accelerometer",
+        help="the skyhook's velocity: the platform accelerometer through a leaky integrator "
+        "(default) or the ideal absolute velocity",
+    )
     c.add_argument("--c-min", type=float, default=0.0, help="semi-active: least damping [N s/m]")
     c.add_argument(
         "--c-max", type=float, default=float("inf"), help="semi-active: largest damping [N s/m]"
@@ -64,6 +80,12 @@ def register(sub) -> None:
     w.add_argument("--seed", type=int, default=0, help="seed of --samples and --simulate")
     w.add_argument("--schedule", choices=("none", "grid", "observer"), default="none")
     p.add_argument("--simulate", type=float, metavar="SECONDS", help="closed-loop simulation")
+    p.add_argument(
+        "--move-to",
+        metavar="CONFIG|Q,...",
+        help="with --simulate: the arm moves from the design configuration to this one "
+        "(a configuration name or joint values) during the simulation (nonlinear)",
+    )
     p.add_argument("--plot", metavar="F.png", help="closed-loop transmissibility figure")
     add_html_arg(p)
     p.set_defaults(func=run)
@@ -100,6 +122,7 @@ def run(args) -> int:
         force_rms=args.force_limit,
         schedule=args.schedule,
         semi_active_range=(args.c_min, args.c_max),
+        skyhook_sensor=args.skyhook_sensor,
     )
     configs = _configurations(args, spec, q0)
     result = evaluate_workspace(spec, settings, configs)
@@ -107,7 +130,7 @@ def run(args) -> int:
     sim = _simulate(args, spec, q0, settings) if args.simulate else None
     if sim is not None:
         doc["simulation"] = sim.to_dict()
-        doc["warnings"] += list(sim.warnings)
+        doc["warnings"] += list(getattr(sim, "simulation", sim).warnings)
     if args.plot:
         from platvib.plot.control import control_transmissibility
 
@@ -124,7 +147,34 @@ def run(args) -> int:
     return 0
 
 
+def _target(spec, text: str):
+    from platvib.errors import ArgumentError
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        return spec.configuration(text.strip())
+    if len(values) != len(spec.joint_names):
+        raise ArgumentError(
+            f"need {len(spec.joint_names)} joint values, got {len(values)}", field="--move-to"
+        )
+    return spec.configuration(None, values)
+
+
 def _simulate(args, spec, q0, settings):
+    from platvib.errors import ArgumentError
+
+    if args.move_to or settings.schedule != "none":
+        from platvib.apps.control.motion import simulate_moving_arm
+
+        if settings.controller == "semi-active":
+            raise ArgumentError("--move-to takes a linear controller", field="--move-to")
+        target = _target(spec, args.move_to) if args.move_to else q0
+        return simulate_moving_arm(spec, settings, q0, target, args.simulate, seed=args.seed)
+    return _simulate_fixed(args, spec, q0, settings)
+
+
+def _simulate_fixed(args, spec, q0, settings):
     from platvib.analysis.linear import linearize
     from platvib.apps.control import ActivePlant, ClippedSkyhook, design_controller, figures
     from platvib.apps.control.timedomain import sampled_figures, simulate_closed_loop
@@ -165,6 +215,8 @@ def _print_text(doc: dict) -> None:
     print(
         _row(f"passive k={pd['stiffness']:.3g} z={pd['damping_ratio']:.2f}", doc["passive_worst"])
     )
+    if doc["info"].get("ideal_skyhook_worst"):
+        print(_row("  ideal velocity signal", doc["info"]["ideal_skyhook_worst"]))
     if doc["worst"]:
         gain = doc["passive_worst"]["tool_rms_m"] / doc["worst"]["tool_rms_m"]
         print(f"worst-case tool RMS {gain:.3g} x lower than the best passive isolator's")
@@ -172,5 +224,18 @@ def _print_text(doc: dict) -> None:
     if sim:
         print(f"closed-loop {sim['simulation']} simulation over {sim['duration_s']:g} s:")
         print(_row("  time domain", sim["figures"]))
+        if sim.get("moving_arm"):
+            print(f"  the arm moves (tool travel {1e3 * sim['rigid_tool_travel_m']:.4g} mm); "
+                  f"vibration = {sim['vibration']}")  # fmt: skip
         if sim["predicted"]:
-            print(_row("  linear (sampled loop)", sim["predicted"]))
+            label = (
+                "  linear along the path" if sim.get("moving_arm") else "  linear (sampled loop)"
+            )
+            print(_row(label, sim["predicted"]))
+        obs = sim.get("observer")
+        if obs:
+            print(
+                f"  observer on {obs['joint']} (probe {obs['probe_torque_rms_n_m']:.3g} N m RMS): "
+                f"final estimate {obs['final_estimate_hz']} Hz, worst tracking error "
+                f"{obs['worst_relative_error']}"
+            )

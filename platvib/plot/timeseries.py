@@ -9,6 +9,8 @@ import numpy as np
 from platvib.plot._base import figure, save
 
 __all__ = [
+    "closed_loop_history",
+    "moving_arm_history",
     "sinestream_check",
     "time_history",
 ]
@@ -147,5 +149,59 @@ def closed_loop_history(sim, path=None, *, title: str | None = None, window_s=No
         + (f", saturated {100 * sim.saturated_fraction:.2g} %" if sim.saturated_fraction else ""),
         fontsize=10,
     )
+    save(fig, path)
+    return fig
+
+
+def moving_arm_history(moving, path=None, *, title: str | None = None):
+    """The closed loop while the arm moves: the tool's path, its vibration, the force and
+    (observer schedule) the observer's estimate.
+
+    Args:
+        moving: :class:`platvib.apps.control.motion.MovingArmSimulation`.
+        path: PNG file to write, or None to return the figure open.
+        title: Figure title.
+
+    Returns:
+        The matplotlib figure.
+    """
+    sim = moving.simulation
+    t = sim.time_s
+    obs = moving.observer
+    rows = 4 if obs else 3
+    fig, axes = figure(rows, 1, size=(9.0, 2.3 * rows + 0.6), sharex=True)
+    ax = axes[:, 0]
+    ax[0].plot(t, 1e3 * moving.tool_rigid_m, color="0.5", lw=1.2, label="rigid-body path")
+    ax[0].plot(t, 1e3 * moving.tool_total_m, color="C1", lw=0.7, label="tool ee_z")
+    ax[0].set_ylabel("tool ee_z [mm]")
+    ax[0].legend(loc="best", fontsize=8)
+    ax[1].plot(t, 1e3 * sim.ground_m, color="0.6", lw=0.7, label="ground")
+    ax[1].plot(t, 1e3 * sim.tool_m, color="C3", lw=0.7, label="tool vibration")
+    ax[1].axvline(sim.settle_s, color="k", lw=0.6, ls=":")
+    ax[1].set_ylabel("displacement [mm]")
+    ax[1].legend(loc="upper right", fontsize=8)
+    ax[2].plot(t, sim.force_n, lw=0.7)
+    ax[2].set_ylabel("actuator force [N]")
+    if obs:
+        seg = obs["segments"]
+        est = [np.nan if r["estimate_hz"] is None else r["estimate_hz"] for r in seg]
+        ax[3].step([r["start_s"] for r in seg], est, where="post", label="observer (EKF)")
+        ax[3].plot(
+            [r["start_s"] for r in seg],
+            [r["converged_value_at_start_hz"] for r in seg],
+            "k.",
+            label="its converged value at the pose",
+        )
+        ax[3].set_ylabel(f"{obs['joint']} frequency [Hz]")
+        ax[3].legend(loc="best", fontsize=8)
+    ax[-1].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    f, p = sim.figures, moving.predicted
+    text = f"vibration RMS {1e3 * f.tool_rms_m:.3g} mm"
+    if p is not None:
+        text += f" (linear along the path {1e3 * p.tool_rms_m:.3g} mm)"
+    kind = "frozen-time linear" if moving.linear else "nonlinear"
+    ax[0].set_title(title or f"moving arm, {kind}, schedule {moving.schedule}: {text}", fontsize=10)
     save(fig, path)
     return fig

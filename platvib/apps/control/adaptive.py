@@ -154,7 +154,13 @@ class ObserverInLoop:
         self._k = 0
 
     def observe(self, k: int, meas: np.ndarray, probe: np.ndarray) -> None:
-        """Feed sample ``k``: the probe torque and the joint's encoder reading."""
+        """Feed one sample: the probe torque and the joint's encoder reading.
+
+        Args:
+            k: Sample index.
+            meas: The controller's measurements at the sample (the encoder among them).
+            probe: The probe torques at the sample [N m].
+        """
         est = self.observer.step(float(probe[0]), float(meas[self.index]), self.dt if k else None)
         self._k = k
         if est is not None:
@@ -163,7 +169,12 @@ class ObserverInLoop:
                 self.estimate_hz = est.natural_frequency_hz
 
     def choose(self, j: int, segment):
-        """The controller for a segment starting now (interpolated at the estimate)."""
+        """The controller for a segment starting now (interpolated at the estimate).
+
+        Args:
+            j: Segment index.
+            segment: The segment (:class:`~platvib.apps.control.runner.Segment`).
+        """
         t = segment.first * self.dt
         self.history.append((t, self.estimate_hz))
         if not math.isfinite(self.estimate_hz):

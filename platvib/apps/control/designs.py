@@ -1,7 +1,9 @@
 """Controller designs: ideal skyhook, clipped (semi-active) skyhook and LQG on the floor.
 
 - ``skyhook``: ``u_j = -(c_sky / m) v_j`` with ``v_j`` the platform's absolute vertical
-  velocity at mount j (an ideal, noise-free velocity signal; through the actuator's lag).
+  velocity at mount j: an ideal, noise-free velocity signal, or (``sensor="accelerometer"``)
+  the platform accelerometer with its noise through a leaky integrator (through the
+  actuator's lag either way).
 - ``semi-active``: a variable damper ``c(t)`` in ``[c_min, c_max]`` across each mount that
   can only dissipate: ``u_j = -c_j v_rel,j`` with ``c_j = clip(c_sky v_j / v_rel,j)`` when
   ``v_j v_rel,j > 0`` and ``c_min`` otherwise (the clipped skyhook). It is not linear:
@@ -26,6 +28,8 @@ from platvib.apps.control.plant import ActivePlant, ShapedPlant
 from platvib.errors import ArgumentError
 
 __all__ = [
+    "DEFAULT_LEAK_HZ",
+    "SKYHOOK_SENSORS",
     "ClippedSkyhook",
     "Weights",
     "lqg",
@@ -35,27 +39,48 @@ __all__ = [
 ]
 
 
-def skyhook(plant: ActivePlant, c_sky: float) -> Controller:
-    """Ideal skyhook ``u = -c_sky v_platform`` (total over the mounts, shared equally).
+#: Velocity signals of the skyhook: ideal, or the platform accelerometer integrated.
+SKYHOOK_SENSORS = ("ideal", "accelerometer")
+#: Corner of the leaky integrator of the measured skyhook [Hz].
+DEFAULT_LEAK_HZ = 0.1
+
+
+def skyhook(
+    plant: ActivePlant, c_sky: float, sensor: str = "ideal", leak_hz: float = DEFAULT_LEAK_HZ
+) -> Controller:
+    """Skyhook ``u = -c_sky v_platform`` (total over the mounts, shared equally).
+
+    ``sensor="ideal"``: the absolute velocity itself, noise-free. ``"accelerometer"``: the
+    platform accelerometer at each mount (with its noise) through the leaky integrator
+    ``v = a / (s + 2 pi leak_hz)``, a velocity high-passed at ``leak_hz`` (an integrator's
+    drift on the sensor's bias and noise stays bounded).
 
     Args:
         plant: The plant.
         c_sky: Skyhook damping [N s/m], >= 0.
+        sensor: One of :data:`SKYHOOK_SENSORS`.
+        leak_hz: Corner of the leaky integrator [Hz] (measured sensor).
     """
     if not (np.isfinite(c_sky) and c_sky >= 0):
         raise ArgumentError(f"must be >= 0 [N s/m], got {c_sky!r}", field="--skyhook-damping")
+    if sensor not in SKYHOOK_SENSORS:
+        raise ArgumentError(
+            f"unknown sensor {sensor!r} (valid: {', '.join(SKYHOOK_SENSORS)})", field="sensor"
+        )
     m = plant.m
-    names = tuple(f"platform_vel:{j}" for j in range(m))
-    return Controller(
-        "skyhook",
-        names,
-        np.zeros(m),
-        np.zeros((0, 0)),
-        np.zeros((0, m)),
-        np.zeros((m, 0)),
-        -(c_sky / m) * np.eye(m),
-        info={"skyhook_damping": float(c_sky)},
-    )
+    gain = -(c_sky / m) * np.eye(m)
+    info = {"skyhook_damping": float(c_sky), "skyhook_sensor": sensor}
+    if sensor == "ideal":
+        names = tuple(f"platform_vel:{j}" for j in range(m))
+        empty = (np.zeros((0, 0)), np.zeros((0, m)), np.zeros((m, 0)))
+        return Controller("skyhook", names, np.zeros(m), *empty, gain, info=info)
+    if not (np.isfinite(leak_hz) and leak_hz > 0):
+        raise ArgumentError(f"must be > 0 [Hz], got {leak_hz!r}", field="leak_hz")
+    info["leak_hz"] = float(leak_hz)
+    names = tuple(f"platform_acc:{j}" for j in range(m))
+    noise = np.full(m, plant.actuator.accelerometer_noise)
+    a = -2.0 * np.pi * leak_hz * np.eye(m)
+    return Controller("skyhook", names, noise, a, np.eye(m), gain, np.zeros((m, m)), info=info)
 
 
 @dataclass(frozen=True)

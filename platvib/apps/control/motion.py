@@ -188,93 +188,123 @@ def simulate_moving_arm(
         settle_s: Start discarded from the statistics [s] (default 2 s or 20 %).
         probe: The probe torque and observer tuning (schedule ``observer``).
     """
-    from platvib.analysis.linear import linearize
-    from platvib.apps.simulate.moving import JointTrajectory
-
     if settings.controller == "semi-active":
         raise ArgumentError("the moving-arm record takes a linear controller", field="controller")
     if knots < 1:
         raise ArgumentError(f"need >= 1 knots, got {knots}", field="knots")
     settle = min(2.0, 0.2 * duration_s) if settle_s is None else float(settle_s)
     start, end = (settle, duration_s) if motion_s is None else motion_s
-    q_start = np.asarray(spec.configuration(None, list(q_start)), dtype=float)
-    q_end = np.asarray(spec.configuration(None, list(q_end)), dtype=float)
-    trajectory = JointTrajectory(tuple(q_start), tuple(q_end), max(end - start, 1e-9), start)
-    lin0 = linearize(spec, q_start)
-    core0 = ActivePlant.from_linear(lin0, settings.actuator)
-    shaped0 = core0.shaped(settings.psd, settings.band_hz)
-    adaptive = settings.schedule == "observer"
-    design = dataclasses.replace(settings, schedule="none") if adaptive else settings
-    controller_at, info = _controllers(spec, [("start", tuple(q_start))], design, core0, shaped0)
-    fs = core0.actuator.sample_rate
-    h = 1.0 / fs
-    steps = int(round(duration_s * fs))
-    bounds = np.linspace(0, steps, knots + 1).round().astype(int)
-    mid_t = 0.5 * (bounds[:-1] + bounds[1:]) * h
-    qs = trajectory(mid_t)[0]
-    profile = floor_profile(shaped0, duration_s + h, 4.0 * fs, seed=seed)
-    obs = None
-    if adaptive:
-        fallback = controller_at(0, lin0)
-        obs = _observer(spec, settings, q_start, info, fallback, probe, fs, duration_s)
-    loops, ctrls = [], []
-    for j, q in enumerate(qs):
-        lin = linearize(spec, q)
-        shaped = ActivePlant.from_linear(lin, settings.actuator).shaped(
-            settings.psd, settings.band_hz
-        )
-        dofs = (lin.free_names.index(obs.joint),) if obs else ()
-        loops.append(Loop(shaped, h, linear, probe_dofs=dofs))
-        ctrls.append(None if obs else controller_at(j, lin))
-    times = np.arange(steps + 1) * h
-    path = None
-    if not linear:
-        knot_c = [lp.core.lin.C for lp in loops]
-        path = _Path(spec, lin0, trajectory, times, mid_t, knot_c, feedforward)
-
-    torque = obs.signal if obs else None
-
-    def record(ground, noise: bool, choose=None, observe=None):
-        segs = [
-            Segment(lp, c, int(bounds[j]), int(bounds[j + 1]), ground, probe=torque)
-            for j, (lp, c) in enumerate(zip(loops, ctrls))
-        ]
-        accel = None if linear else path.accel_for(core0.G, loops[0].probe_map)
-        rng = np.random.default_rng(seed + 1)
-        hist = run_segments(
-            segs, ground, steps, accel, rng, noise=noise, choose=choose, observe=observe
-        )
-        if linear:
-            tool = np.concatenate(
-                [_linear_tool(s.loop, hist, s.first, s.last) for s in segs]
-                + [_linear_tool(segs[-1].loop, hist, steps, steps + 1)]
-            )
-        else:
-            tool = path.tool(hist["states"], hist["ground_all"])
-        return hist, tool
-
+    run = _Run(spec, settings, q_start, q_end, duration_s, knots, seed, linear, probe)
+    run.build((start, end), feedforward)
+    obs, steps = run.obs, run.steps
     if obs:
-        hist, tool = record(profile, True, obs.choose, obs.observe)
-        ctrls = hist["controllers"]  # the still-floor run replays the observer's choices
+        hist, tool = run.record(run.profile, True, obs.choose, obs.observe)
+        run.ctrls = hist["controllers"]  # the still-floor run replays the observer's choices
     else:
-        hist, tool = record(profile, True)
+        hist, tool = run.record(run.profile, True)
     if linear and not obs:  # no floor, no noise, no probe: the linear record is zero
         tool_still = np.zeros_like(tool)
     else:
-        tool_still = record(_zero_ground, False)[1]
+        tool_still = run.record(_zero_ground, False)[1]
     hist["tool"] = tool - tool_still
-    sim = _result(loops[0], hist, settle, None)
-    predicted, per_knot = _prediction(loops, ctrls, bounds, times >= settle)
+    keep = run.times >= settle
+    sim = _result(run.loops[0], hist, settle, None)
+    predicted, per_knot = _prediction(run.loops, run.ctrls, run.bounds, keep)
+    path = run.path
     rigid = path.arm.reference_tool(path.ref)[:, 2] if path else np.zeros(steps + 1)
-    sim = _with_prediction(sim, predicted)
+    sim = dataclasses.replace(sim, predicted=predicted)
     report = None
     if obs:
-        q_starts = trajectory(bounds[:-1] * h)[0]
-        report = obs.report(spec, qs, mid_t, q_starts, tool_still - rigid, times >= settle)
+        q_starts = run.trajectory(run.bounds[:-1] * run.h)[0]
+        report = obs.report(spec, run.qs, run.mid_t, q_starts, tool_still - rigid, keep)
     return MovingArmSimulation(
-        sim, mid_t, qs, per_knot, predicted, settings.schedule, tool, tool_still, rigid, linear,
-        report,
+        sim, run.mid_t, run.qs, per_knot, predicted, settings.schedule, tool, tool_still, rigid,
+        linear, report,
     )  # fmt: skip
+
+
+class _Run:
+    """The segments, controllers, dynamics and floor of one moving-arm simulation."""
+
+    def __init__(self, spec, settings, q_start, q_end, duration_s, knots, seed, linear, probe):
+        from platvib.analysis.linear import linearize
+
+        self.spec, self.settings, self.linear, self.seed = spec, settings, linear, seed
+        self.q_start = np.asarray(spec.configuration(None, list(q_start)), dtype=float)
+        self.q_end = np.asarray(spec.configuration(None, list(q_end)), dtype=float)
+        self.lin0 = linearize(spec, self.q_start)
+        self.core0 = ActivePlant.from_linear(self.lin0, settings.actuator)
+        self.shaped0 = self.core0.shaped(settings.psd, settings.band_hz)
+        fs = self.core0.actuator.sample_rate
+        self.h = 1.0 / fs
+        self.steps = int(round(duration_s * fs))
+        self.bounds = np.linspace(0, self.steps, knots + 1).round().astype(int)
+        self.mid_t = 0.5 * (self.bounds[:-1] + self.bounds[1:]) * self.h
+        self.times = np.arange(self.steps + 1) * self.h
+        self.profile = floor_profile(self.shaped0, duration_s + self.h, 4.0 * fs, seed=seed)
+        self.duration_s, self.probe = duration_s, probe
+
+    def build(self, motion_s, feedforward: str) -> None:
+        """The trajectory, the controllers (or the observer), the segments' plants."""
+        from platvib.analysis.linear import linearize
+        from platvib.apps.simulate.moving import JointTrajectory
+
+        spec, settings = self.spec, self.settings
+        start, end = motion_s
+        self.trajectory = JointTrajectory(
+            tuple(self.q_start), tuple(self.q_end), max(end - start, 1e-9), start
+        )
+        self.qs = self.trajectory(self.mid_t)[0]
+        adaptive = settings.schedule == "observer"
+        design = dataclasses.replace(settings, schedule="none") if adaptive else settings
+        configs = [("start", tuple(self.q_start))]
+        controller_at, info = _controllers(spec, configs, design, self.core0, self.shaped0)
+        self.obs = None
+        fs = 1.0 / self.h
+        if adaptive:
+            fallback = controller_at(0, self.lin0)
+            self.obs = _observer(
+                spec, settings, self.q_start, info, fallback, self.probe, fs, self.duration_s
+            )
+        self.loops, self.ctrls = [], []
+        for j, q in enumerate(self.qs):
+            lin = linearize(spec, q)
+            shaped = ActivePlant.from_linear(lin, settings.actuator).shaped(
+                settings.psd, settings.band_hz
+            )
+            dofs = (lin.free_names.index(self.obs.joint),) if self.obs else ()
+            self.loops.append(Loop(shaped, self.h, self.linear, probe_dofs=dofs))
+            self.ctrls.append(None if self.obs else controller_at(j, lin))
+        self.path = None
+        if not self.linear:
+            knot_c = [lp.core.lin.C for lp in self.loops]
+            self.path = _Path(
+                spec, self.lin0, self.trajectory, self.times, self.mid_t, knot_c, feedforward
+            )
+
+    def record(self, ground, noise: bool, choose=None, observe=None):
+        """One run on ``ground``: the recorded arrays and the tool ee_z."""
+        torque = self.obs.signal if self.obs else None
+        bounds, steps = self.bounds, self.steps
+        segs = [
+            Segment(lp, c, int(bounds[j]), int(bounds[j + 1]), ground, probe=torque)
+            for j, (lp, c) in enumerate(zip(self.loops, self.ctrls))
+        ]
+        accel = None
+        if not self.linear:
+            accel = self.path.accel_for(self.core0.G, self.loops[0].probe_map)
+        rng = np.random.default_rng(self.seed + 1)
+        hist = run_segments(
+            segs, ground, steps, accel, rng, noise=noise, choose=choose, observe=observe
+        )
+        if self.linear:
+            tool = np.concatenate(
+                [_linear_tool(sg.loop, hist, sg.first, sg.last) for sg in segs]
+                + [_linear_tool(segs[-1].loop, hist, steps, steps + 1)]
+            )
+        else:
+            tool = self.path.tool(hist["states"], hist["ground_all"])
+        return hist, tool
 
 
 def _observer(spec, settings, q_start, info, fallback, probe, fs, duration_s):
@@ -323,9 +353,3 @@ def _prediction(loops, ctrls, bounds, keep):
         for key in ("tool_rms_m", "tool_acc_rms_m_s2", "force_rms_n", "stroke_rms_m")
     ]
     return Figures(*avg), per_knot
-
-
-def _with_prediction(sim: ClosedLoopSimulation, predicted) -> ClosedLoopSimulation:
-    import dataclasses
-
-    return dataclasses.replace(sim, predicted=predicted)

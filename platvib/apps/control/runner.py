@@ -82,7 +82,14 @@ class Loop:
         self.nodes = np.asarray(INPUT_NODES)
 
     def linear_acc(self, y, ug, f, p) -> np.ndarray:
-        """The linear model's free-DOF accelerations at ``(y, ground, force, probe)``."""
+        """The linear model's free-DOF accelerations [m/s^2, rad/s^2].
+
+        Args:
+            y: Plant state ``(z, f)``.
+            ug: Ground ``(x, x', x'')``.
+            f: Actuator forces [N].
+            p: Probe torques [N m].
+        """
         out = self.a_low @ y[: 2 * self.n] + self.b_low @ ug + self.minv_g @ f
         return out + self.minv_e @ p if p.size else out
 
@@ -163,6 +170,9 @@ def run_segments(
     noise: bool = True,
 ) -> dict:
     """The sample loop over consecutive segments; returns the recorded arrays.
+
+    Long because it is the hot loop: its locals are bound once per segment, not looked up
+    on an object at every sample.
 
     Args:
         segments: The segments, consecutive from sample 0 to ``steps``.

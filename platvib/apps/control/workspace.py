@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from platvib.analysis.linear import linearize
-from platvib.apps.control.designs import ClippedSkyhook, Weights, lqg, skyhook
+from platvib.apps.control.designs import SKYHOOK_SENSORS, ClippedSkyhook, Weights, lqg, skyhook
 from platvib.apps.control.evaluate import Figures, figures, transmissibility
 from platvib.apps.control.loop import Controller, passive_controller
 from platvib.apps.control.plant import DEFAULT_BAND_HZ, ActivePlant
@@ -60,6 +60,8 @@ class ControlSettings:
         observer_error: Relative error of the observer's frequency estimate.
         semi_active_range: ``(c_min, c_max)`` of the variable damper [N s/m] (total).
         actuator: Actuator and sensors (default the model's, else the defaults).
+        skyhook_sensor: The skyhook's velocity: ``"accelerometer"`` (the platform
+            accelerometer with its noise, leaky-integrated) or ``"ideal"``.
     """
 
     controller: str = "lqr"
@@ -73,12 +75,19 @@ class ControlSettings:
     observer_error: float = 0.0
     semi_active_range: tuple[float, float] = (0.0, math.inf)
     actuator: Actuator | None = None
+    skyhook_sensor: str = "accelerometer"
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
             raise ArgumentError(
                 f"unknown controller {self.controller!r} (valid: {', '.join(CONTROLLERS)})",
                 field="--controller",
+            )
+        if self.skyhook_sensor not in SKYHOOK_SENSORS:
+            raise ArgumentError(
+                f"unknown skyhook sensor {self.skyhook_sensor!r} "
+                f"(valid: {', '.join(SKYHOOK_SENSORS)})",
+                field="skyhook_sensor",
             )
         if self.schedule not in SCHEDULES:
             raise ArgumentError(
@@ -154,10 +163,16 @@ def design_controller(core: ActivePlant, shaped, settings: ControlSettings) -> C
         return passive_controller(core.m)
     if kind in ("skyhook", "semi-active"):
         c0 = settings.skyhook_damping or _default_skyhook(core)
+        sensor = settings.skyhook_sensor if kind == "skyhook" else "ideal"
         if settings.force_rms is None or kind == "semi-active":
-            return skyhook(core, c0)
+            return skyhook(core, c0, sensor)
         return _tune(
-            lambda c: skyhook(core, c), settings.force_rms, c0 * 1e-4, c0 * 1e2, shaped, False
+            lambda c: skyhook(core, c, sensor),
+            settings.force_rms,
+            c0 * 1e-4,
+            c0 * 1e2,
+            shaped,
+            False,
         )
     w = settings.weights
     if settings.force_rms is None:
@@ -332,6 +347,11 @@ def _controllers(spec, configs, settings, core0, shaped0):
         spec, q0, joints[0], make, observer_error=settings.observer_error
     )
     info["observer_error"] = settings.observer_error
+    info["observer_tuning"] = (
+        "model-based over the workspace: the linear model's dominant frequency times "
+        "(1 + observer_error); the stiffness observer (EKF) runs in the loop only in the "
+        "time-domain simulation (simulate_moving_arm, platvib control --simulate)"
+    )
     return (lambda i, lin: sched.controller_at(sched.estimate(lin))), info
 
 
@@ -368,7 +388,8 @@ def evaluate_workspace(
     controller_at, info = _controllers(spec, configs, settings, core0, shaped0)
     from platvib.apps.control.timedomain import sampled_figures
 
-    stable, figs, pfigs, sampled = [], [], [], []
+    stable, figs, pfigs, sampled, ideal = [], [], [], [], []
+    measured_skyhook = settings.controller == "skyhook" and settings.skyhook_sensor != "ideal"
     for i, (_, q) in enumerate(configs):
         core, shaped = _plant(spec, q, settings)
         if settings.controller == "semi-active":
@@ -377,10 +398,19 @@ def evaluate_workspace(
             ctrl = controller_at(i, core.lin)
             ok, fig = figures(shaped, ctrl)
             sampled.append(sampled_figures(shaped, ctrl) if ok else None)
+            if measured_skyhook:
+                c_sky = ctrl.info["skyhook_damping"]
+                ideal.append(figures(shaped, skyhook(core, c_sky, "ideal"))[1])
         stable.append(ok)
         figs.append(fig)
         pcore, pshaped = _plant(spec_p, q, settings)
         pfigs.append(figures(pshaped, passive_controller(pcore.m))[1])
+    if ideal and all(f is not None for f in ideal):
+        info["ideal_skyhook_worst"] = Figures.worst(ideal).to_dict()
+        info["skyhook_sensor_note"] = (
+            "the skyhook reads the platform accelerometer through a leaky integrator; "
+            "ideal_skyhook_worst is the same damping on the ideal absolute velocity"
+        )
     pcore0, _ = _plant(spec_p, configs[0][1], settings)
     ctrl0 = controller_at(0, core0.lin)
     result = WorkspaceResult(
