@@ -8,7 +8,8 @@ Exudyn). Per configuration, each side starts from the joint values and ends with
 eigenvalues:
 
 - platvib: ``linearize(spec, q)`` + ``modes(lin)`` (natural frequencies, mass-normalised
-  shapes, participation, damped eigenvalues, frequencies and damping ratios);
+  shapes, participation, damped eigenvalues, frequencies and damping ratios), and
+  ``linearize(spec, q)`` + ``undamped(lin)`` (natural frequencies and shapes only);
 - Exudyn, natural: set the joint values, ``ComputeODE2Eigenvalues(mbs)`` (mass matrix,
   stiffness by its Jacobian, ``scipy.linalg.eigh``);
 - Exudyn, damped: the same with ``computeComplexEigenvalues=True`` (the first-order
@@ -148,7 +149,10 @@ class ExudynModel:
         mbs.Assemble()
         self.sc, self.mbs = sc, mbs
         self.settings = exu.SimulationSettings()
-        self.settings.solutionSettings.writeSolutionToFile = False  # no solution/ directory
+        if hasattr(self.settings, "solution"):  # no solution/ directory (Exudyn >= 1.10 name)
+            self.settings.solution.file.write = False
+        else:
+            self.settings.solutionSettings.writeSolutionToFile = False
         self.set_dampers(q)
 
     def coordinates(self, q) -> list[float]:
@@ -211,7 +215,7 @@ def main() -> int:
         return 2
 
     from platvib.analysis.linear import linearize
-    from platvib.analysis.modes import modes
+    from platvib.analysis.modes import modes, undamped
     from platvib.model.spec import load_model
 
     spec0 = load_model(args.model)
@@ -236,11 +240,12 @@ def main() -> int:
 
         def ours(spec=spec, q=q):
             r = modes(linearize(spec, q))
-            return r.omega, r.damped_frequencies_hz, r.damping_ratios
+            return r.omega, r.shapes, r.damped_frequencies_hz, r.damping_ratios
 
         times = best_of(
             {
                 "platvib linearize + modes": ours,
+                "platvib linearize + undamped": lambda spec=spec, q=q: undamped(linearize(spec, q)),
                 "exudyn natural": lambda m=exu_model, q=q: m.natural(q),
                 "exudyn natural + damped": lambda m=exu_model, q=q: m.damped(q),
                 "platvib linearize": lambda spec=spec, q=q: linearize(spec, q),
@@ -252,17 +257,21 @@ def main() -> int:
         print(f"\n{label}")
         print(f"  natural frequencies agree with Exudyn to {d_nat:.1e} (relative)")
         print(f"  damped eigenvalues agree with Exudyn to {d_damp:.1e} (relative)")
-        best, med = times["platvib linearize + modes"]
         for name, (b, m) in times.items():
-            line = f"  {name:28s} best {b * 1e6:8.1f} us  median {m * 1e6:8.1f} us"
-            if name.startswith("exudyn"):
-                line += f"   platvib {b / best:5.2f}x faster (best), {m / med:5.2f}x (median)"
-                verdicts.append((label, name, b / best, m / med))
-            print(line)
-    print("\ntarget: platvib linearize + modes (natural and damped) >= 2x faster than Exudyn")
-    for label, name, rb, rm in verdicts:
-        verdict = "MET" if min(rb, rm) >= 2 else "NOT MET"
-        print(f"  {label:30s} vs {name:24s} {rb:5.2f}x best, {rm:5.2f}x median: {verdict}")
+            print(f"  {name:28s} best {b * 1e6:8.1f} us  median {m * 1e6:8.1f} us")
+        for ours_name in ("platvib linearize + modes", "platvib linearize + undamped"):
+            best, med = times[ours_name]
+            for name in ("exudyn natural", "exudyn natural + damped"):
+                b, m = times[name]
+                verdicts.append((label, ours_name, name, b / best, m / med))
+    print("\nplatvib faster than Exudyn by (Exudyn time / platvib time, same run):")
+    for label, ours_name, name, rb, rm in verdicts:
+        print(f"  {label:30s} {ours_name:29s} vs {name:24s} {rb:5.2f}x best, {rm:5.2f}x median")
+    print("target: platvib linearize + modes (natural and damped) >= 2x Exudyn natural")
+    for label, ours_name, name, rb, rm in verdicts:
+        if ours_name.endswith("modes") and name == "exudyn natural":
+            verdict = "MET" if min(rb, rm) >= 2 else "NOT MET"
+            print(f"  {label:30s} {rb:5.2f}x best, {rm:5.2f}x median: {verdict}")
     print(f"load average {os.getloadavg()[0]:.2f} at end")
     return 0
 

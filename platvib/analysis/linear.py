@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 
 import numpy as np
 
@@ -398,53 +398,83 @@ class _Plan:
             self.tyre_input = (np.zeros(n_all), b_c, b_k, np.zeros(3))
         self.k_diag = np.diag(k)
         self.k_spring_free = np.diag(k[free])
+        self.zeta_rated, self.k_rated = zeta[self.rated], k[self.rated]
+        self.diag_rated = self.rated * (n_all + 1)  # flat indices of M_ii, i rated
+        self.free_diag = np.arange(self.n_free) * (self.n_free + 1)
         self.joint_names = spec.joint_names
         self.n_plat = n_plat
-        self.nq = rb.model.nq
+        self.q0 = np.zeros(rb.model.nq)
         self.gravity = spec.gravity > 0
 
     def linearize(self, q_arm: tuple[float, ...]) -> LinearModel:
-        """The linear model at arm values ``q_arm`` (validated by the caller)."""
-        qv = np.zeros(self.nq)
+        """The linear model at arm values ``q_arm`` (validated by the caller).
+
+        Each line is one array operation on small arrays, whose fixed cost per call is most
+        of the time here: hence the precomputed indices and the direct construction."""
+        qv = self.q0.copy()
         qv[self.n_plat :] = q_arm
         m_full, g_full, dg, jac, tool_pos = self.rb.linear_terms(qv, self.gravity)
         c_diag = self.c_abs.copy()
-        r = self.rated
-        c_diag[r] = _damping.damping_coefficient(self.zeta[r], self.k[r], m_full[r, r])
-        k_full = self.k_diag + dg if dg is not None else self.k_diag.copy()
-        if g_full is None:
+        c_diag[self.rated] = _damping.damping_coefficient(
+            self.zeta_rated, self.k_rated, m_full.flat[self.diag_rated]
+        )
+        if dg is not None:
+            k_full = dg
+            k_full += self.k_diag
+        else:
+            k_full = self.k_diag.copy()
             g_full = np.zeros(len(self.names))
         f, b = self.f, self.b  # the free DOFs: a slice (all but DOF 0) or an index array
+        ff = (f, f) if isinstance(f, slice) else self.ix
+        c_free = np.zeros((self.n_free, self.n_free))
+        c_free.flat[self.free_diag] = c_diag[f]
         if b is not None:
             b_m = -m_full[f, b]
             b_c = np.zeros(self.n_free)  # C is diagonal: no damper couples b to the free DOFs
             b_k = -k_full[f, b]
             tool_input = jac[:, b].copy()
         else:
-            b_m, b_c, b_k, tool_input = self.tyre_input
-            b_m, b_c, b_k, tool_input = b_m.copy(), b_c.copy(), b_k.copy(), tool_input.copy()
-        ff = (f, f) if isinstance(f, slice) else self.ix
-        c_free = np.zeros((self.n_free, self.n_free))
-        c_free.flat[:: self.n_free + 1] = c_diag[f]
-        return LinearModel(
-            spec=self.spec,
-            q=dict(zip(self.joint_names, q_arm)),
-            dof_names=self.names,
-            free_names=self.free_names,
-            input_name=self.input_name,
-            M=m_full[ff].copy(),
-            C=c_free,
-            K=k_full[ff].copy(),
-            K_spring=self.k_spring_free.copy(),
-            b_m=b_m,
-            b_c=b_c,
-            b_k=b_k,
-            M_full=m_full,
-            gravity_load=g_full[f].copy(),
-            tool_jacobian=jac[:, f].copy(),
-            tool_input=tool_input,
-            tool_position=tool_pos,
+            b_m, b_c, b_k, tool_input = (x.copy() for x in self.tyre_input)
+        return _trusted(
+            {
+                "spec": self.spec,
+                "q": dict(zip(self.joint_names, q_arm)),
+                "dof_names": self.names,
+                "free_names": self.free_names,
+                "input_name": self.input_name,
+                "M": m_full[ff].copy(),
+                "C": c_free,
+                "K": k_full[ff].copy(),
+                "K_spring": self.k_spring_free.copy(),
+                "b_m": b_m,
+                "b_c": b_c,
+                "b_k": b_k,
+                "M_full": m_full,
+                "gravity_load": g_full[f].copy(),
+                "tool_jacobian": jac[:, f].copy(),
+                "tool_input": tool_input,
+                "tool_position": tool_pos,
+            }
         )
+
+
+#: The defaults of :class:`LinearModel`'s optional fields (see :func:`_trusted`).
+_DEFAULTS = {f.name: f.default for f in fields(LinearModel) if f.default is not MISSING}
+
+
+def _trusted(values: dict) -> LinearModel:
+    """A :class:`LinearModel` from values built here, without the dataclass ``__init__``.
+
+    The frozen ``__init__`` sets each of its 23 fields through ``object.__setattr__``, which
+    costs more than a whole plan linearisation's arithmetic; this fills the instance dict in
+    one step instead. ``values`` must hold every field without a default (tests compare the
+    result with the constructor's); ``_cache`` starts empty, as ``__post_init__`` does."""
+    obj = object.__new__(LinearModel)
+    state = obj.__dict__
+    state.update(_DEFAULTS)
+    state.update(values)
+    state["_cache"] = {}
+    return obj
 
 
 #: Plans by ``(id(spec), rigid, gravity)``, with a weak reference that tells a live spec from

@@ -10,12 +10,14 @@ check themselves with :meth:`Modes.residual`.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis import conditioning as cond
 from platvib.analysis.linear import LinearModel
-from platvib.analysis.statespace import first_order, near_real, static_instability
+from platvib.analysis.statespace import NEAR_REAL_RTOL, first_order, near_real, static_instability
 from platvib.errors import UnstableError
 
 __all__ = [
@@ -174,14 +176,21 @@ def undamped(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Natural angular frequencies [rad/s] and mass-normalised shapes of ``K phi = w^2 M phi``.
 
+    Without ``reduced``: the solve of :func:`modes` (the same numbers, bit for bit; wide
+    spectra through :mod:`~platvib.analysis.conditioning`). With it: the reference path,
+    ``eigh`` of the reduced ``L^-1 K L^-T``.
+
     Args:
         lin: The linear model.
-        reduced: ``_reduce(lin)`` if already computed.
+        reduced: ``_reduce(lin)`` if already computed (selects the reference path).
 
     Raises:
         UnstableError: K is not positive definite on the free DOFs (statically unstable).
     """
-    linv, kt = reduced if reduced is not None else _reduce(lin)
+    if reduced is None:
+        w2, phi, _ = _natural(lin.M, lin.K, lin.free_names, lin.spec.source, lin.gravity)
+        return np.sqrt(w2), phi
+    linv, kt = reduced
     w2, y = np.linalg.eigh(kt)
     if w2.size and w2[0] <= 0:
         raise _unstable(lin, w2[0])
@@ -292,27 +301,36 @@ def modes(lin: LinearModel) -> Modes:
     Raises:
         UnstableError: K is not positive definite on the free DOFs.
     """
-    omega, phi, lam, wide = _solve_modes(lin)
-    # rigid vertical motion of the whole chain: the first chain DOF (z_u or z_s) moved by 1
-    participation = phi.T @ lin.M_full[_free_index(lin), 0]
-    if lam.size and np.any(lam.imag == 0):  # an overdamped mode: pair its two real roots
+    w2, phi, lam, mag, wide = _solve(
+        lin.M, lin.K, lin.C, lin.free_names, lin.spec.source, lin.gravity
+    )
+    omega = np.sqrt(w2)
+    if mag is not None:  # every root complex (the common case): one mode per upper root
+        damped_hz = lam.imag / TWO_PI
+        zeta = lam.real / mag
+        np.negative(zeta, out=zeta)
+    elif lam.size and np.any(lam.imag == 0):  # an overdamped mode: pair its two real roots
         damped_hz, zeta = (
             _pair_in_turn(lam)
             if wide  # the eigenvectors of the direct solve are not to be trusted there
-            else damped_modes(first_order(None, phi.T @ lin.C @ phi, np.diag(omega**2)))
+            else damped_modes(first_order(None, phi.T @ lin.C @ phi, np.diag(w2)))
         )
     else:
         damped_hz, zeta = lam.imag / TWO_PI, -lam.real / np.abs(lam)
-    return Modes(
+    m_full = lin.M_full
+    result = object.__new__(Modes)  # no __init__: see _trusted in analysis/linear.py
+    result.__dict__.update(
         linear=lin,
         omega=omega,
         shapes=phi,
         eigenvalues=lam,
-        participation=participation,
-        total_mass=float(lin.M_full[0, 0]),
+        # rigid vertical motion of the whole chain: the first chain DOF (z_u or z_s) moved by 1
+        participation=phi.T @ m_full[:, 0][_free_index(lin)],
+        total_mass=float(m_full[0, 0]),
         damped_hz=damped_hz,
         zeta=zeta,
     )
+    return result
 
 
 def _by_frequency(fd: list, zeta: list, wn: list) -> tuple[np.ndarray, np.ndarray]:
@@ -393,23 +411,17 @@ def damped_modes(a: np.ndarray, basis: np.ndarray | None = None) -> tuple[np.nda
     return _by_frequency(fd, zeta, wn)
 
 
-_LAPACK: tuple | None = None
+_SYGVD: list = []
 
 
-def _lapack() -> tuple:
-    """scipy's LAPACK wrappers ``(dsygvd, dgeev)``, imported on first use (scipy.linalg
-    takes about 0.2 s to import, so the command line pays it only when it computes modes)."""
-    global _LAPACK
-    if _LAPACK is None:
+def _sygvd():
+    """scipy's LAPACK ``dsygvd`` wrapper, imported on first use (scipy.linalg takes about
+    0.2 s to import, so the command line pays it only when it computes modes)."""
+    if not _SYGVD:
         from scipy.linalg import lapack
 
-        _LAPACK = (lapack.dsygvd, lapack.dgeev)
-    return _LAPACK
-
-
-def _solve_modes(lin: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-    """:func:`solve_matrices` of a linear model."""
-    return solve_matrices(lin.M, lin.K, lin.C, lin.free_names, lin.spec.source, lin.gravity)
+        _SYGVD.append(lapack.dsygvd)
+    return _SYGVD[0]
 
 
 def solve_matrices(
@@ -422,11 +434,11 @@ def solve_matrices(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """Natural angular frequencies, mass-normalised shapes and damped eigenvalues.
 
-    One LAPACK call each (the fast path of :func:`modes`): ``dsygvd`` solves
-    ``K phi = w^2 M phi`` with ``phi^T M phi = I`` (Cholesky and reduction inside); the
-    damped eigenvalues are those of the first-order system in modal coordinates
-    ``[[0, I], [-Omega^2, -Phi^T C Phi]]`` (similar to ``[[0, I], [-M^-1 K, -M^-1 C]]``),
-    from ``dgeev`` without eigenvectors. A spectrum wider than
+    ``K phi = w^2 M phi`` with ``phi^T M phi = I`` by one LAPACK ``dsygvd`` (Cholesky and
+    reduction inside); the damped eigenvalues are those of the first-order system in scaled
+    modal coordinates ``(Omega x, x')``, ``[[0, Omega], [-Omega, -Phi^T C Phi]]`` (similar
+    to ``[[0, I], [-M^-1 K, -M^-1 C]]``, and balanced: its entries are frequencies), by one
+    Eigen real Schur decomposition without vectors. A spectrum wider than
     :data:`~platvib.analysis.conditioning.FAST_SPREAD` (or a failed or non-positive solve)
     goes to :mod:`platvib.analysis.conditioning`, which solves each end where it is
     accurate, or refuses.
@@ -447,60 +459,129 @@ def solve_matrices(
         UnstableError: K is not positive definite (resolved).
         IllConditionedError: beyond double precision (the message names the ratio).
     """
-    from platvib.analysis import conditioning as cond
+    w2, phi, lam, _, wide = _solve(m, k, c, names, source, gravity)
+    return np.sqrt(w2), phi, lam, wide
 
+
+def _solve(
+    m: np.ndarray,
+    k: np.ndarray,
+    c: np.ndarray,
+    names: tuple[str, ...],
+    source: str | None,
+    gravity: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, bool]:
+    """:func:`solve_matrices` with ``w2`` for ``omega`` and, when every first-order root is
+    complex (one upper root per mode), their magnitudes ``|lam|`` (else None).
+
+    One configuration is a few microseconds of arithmetic and many small array operations,
+    whose fixed cost dominates: hence the per-size workspace and the straight line of the
+    common case (every root complex, none near-real, a narrow spectrum)."""
     n = m.shape[0]
     if n == 0:
-        return np.zeros(0), np.zeros((0, 0)), np.zeros(0, complex), False
-    sygvd, geev = _lapack()
-    w2, phi, info = sygvd(k, m)
+        return np.zeros(0), np.zeros((0, 0)), np.zeros(0, complex), None, False
+    w2, phi, wide = _natural(m, k, names, source, gravity)
+    ct = phi.T @ c @ phi
+    if wide:
+        return w2, phi, _select_fast(cond.damped_eigenvalues(w2, ct, source)), None, True
+    work = _WORK.get(n) or _workspace(n)
+    lam = work.eigenvalues(w2, ct)
+    if lam is None:  # no convergence: LAPACK on the unscaled modal matrix
+        lam = np.linalg.eigvals(first_order(None, ct, np.diag(w2)))
+    else:
+        up = lam[::2]  # Eigen, as LAPACK, lists the upper member of a complex pair first
+        im = up.imag
+        mag = np.abs(up)
+        if (im / mag).min() > NEAR_REAL_RTOL and mag.min() * cond.FAST_SPREAD >= mag.max():
+            order = np.lexsort((mag, im))  # ascending Im, then |lambda| (as _select_fast)
+            return w2, phi, up[order], mag[order], False
+    mag = np.abs(lam)
+    if not mag.min() * cond.FAST_SPREAD >= mag.max():
+        return w2, phi, _select_fast(cond.damped_eigenvalues(w2, ct, source)), None, True
+    return w2, phi, _select_fast(lam), None, False
+
+
+def _natural(
+    m: np.ndarray, k: np.ndarray, names: tuple[str, ...], source: str | None, gravity: bool
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """``(w2, phi, wide)``: ``K phi = w2 M phi`` by ``dsygvd`` (``phi^T M phi = I``), or by
+    :func:`~platvib.analysis.conditioning.undamped_eigen` when the spectrum is wide
+    (``wide`` True); each shape's largest component positive."""
+    if m.shape[0] == 0:
+        return np.zeros(0), np.zeros((0, 0)), False
+    w2, phi, info = (_SYGVD[0] if _SYGVD else _sygvd())(k, m)
     wide = info != 0 or not w2[0] > 0 or w2[-1] > cond.FAST_SPREAD * w2[0]
     if wide:
         w2, phi = cond.undamped_eigen(m, k, names, source, gravity)
-    # a deterministic sign: largest component positive
-    cols, a, lwork = _workspace(n)
-    signs = np.sign(phi[np.argmax(np.abs(phi), axis=0), cols])
-    signs[signs == 0] = 1.0
-    phi *= signs
-    ct = phi.T @ c @ phi
-    if not wide:
-        a[n:, :n].flat[:: n + 1] = -w2
-        a[n:, n:] = -ct
-        wr, wi, _, _, info = geev(a, compute_vl=0, compute_vr=0, lwork=lwork, overwrite_a=1)
-        lam = np.linalg.eigvals(first_order(None, ct, np.diag(w2))) if info != 0 else wr + 1j * wi
-        mag = np.abs(lam)
-        wide = not mag.min() * cond.FAST_SPREAD >= mag.max()
-    if wide:
-        lam = cond.damped_eigenvalues(w2, ct, source)
-    return np.sqrt(w2), phi, _select_fast(lam), wide
+    cols = _COLS.get(w2.size)
+    if cols is None:
+        cols = _COLS[w2.size] = np.arange(w2.size)
+    phi *= np.copysign(1.0, phi[np.abs(phi).argmax(0), cols])  # a deterministic sign
+    return w2, phi, wide
 
 
-_WORK: dict[int, tuple[np.ndarray, np.ndarray, int]] = {}
+_COLS: dict[int, np.ndarray] = {}
 
 
-def _workspace(n: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """``arange(n)``, a fresh Fortran-ordered ``[[0, I], [0, 0]]`` of size 2n (``dgeev``
-    overwrites it) and ``dgeev``'s optimal workspace size, per n."""
-    hit = _WORK.get(n)
+class _Workspace:
+    """Per free-DOF count: the scaled first-order matrix with its Eigen solver, filled in
+    place (off-diagonal zeros stay zero). One per thread (see :func:`_workspace`)."""
+
+    def __init__(self, n: int) -> None:
+        import eigenpy  # Pinocchio's own bindings of Eigen (installed with it)
+
+        size = 2 * n
+        self.matrix = np.zeros((size, size))
+        flat = self.matrix.reshape(-1)
+        step = size + 1
+        self.upper = flat[n : n + n * step : step]  # the diagonal of block (0, 1)
+        self.lower = flat[n * size : n * size + n * step : step]  # of block (1, 0)
+        self.corner = self.matrix[n:, n:]
+        self.solver = eigenpy.EigenSolver(size)
+        self.success = eigenpy.ComputationInfo.Success
+
+    def eigenvalues(self, w2: np.ndarray, ct: np.ndarray) -> np.ndarray | None:
+        """The 2n eigenvalues of ``[[0, Omega], [-Omega, -ct]]``, or None without
+        convergence.
+
+        Args:
+            w2: Squared natural angular frequencies (the diagonal of ``Omega^2``) [1/s^2].
+            ct: Modal damping matrix ``Phi^T C Phi`` [1/s].
+        """
+        omega = np.sqrt(w2, out=self.upper)
+        np.negative(omega, out=self.lower)
+        np.negative(ct, out=self.corner)
+        solver = self.solver
+        solver.compute(self.matrix, False)
+        return solver.eigenvalues() if solver.info() == self.success else None
+
+
+_LOCAL = threading.local()
+_WORK: dict[int, _Workspace] = {}
+
+
+def _workspace(n: int) -> _Workspace:
+    """This thread's :class:`_Workspace` for ``n`` free DOFs (``_WORK`` is the main thread's,
+    read without a call)."""
+    if threading.current_thread() is threading.main_thread():
+        table = _WORK
+    else:
+        table = _LOCAL.__dict__.setdefault("work", {})
+    hit = table.get(n)
     if hit is None:
-        from scipy.linalg import lapack
-
-        a = np.zeros((2 * n, 2 * n), order="F")
-        a[:n, n:] = np.eye(n)
-        lwork = int(lapack.dgeev_lwork(2 * n, compute_vl=0, compute_vr=0)[0])
-        hit = _WORK[n] = (np.arange(n), a, max(lwork, 4 * n))
-    return hit[0], hit[1].copy(order="F"), hit[2]
+        hit = table[n] = _Workspace(n)
+    return hit
 
 
-_FREE: dict[tuple, list[int]] = {}
+_FREE: dict[tuple, np.ndarray] = {}
 
 
-def _free_index(lin: LinearModel) -> list[int]:
+def _free_index(lin: LinearModel) -> np.ndarray:
     """Indices of the free DOFs among all DOFs (cached by the names)."""
     key = (lin.dof_names, lin.free_names)
     idx = _FREE.get(key)
     if idx is None:
-        idx = _FREE[key] = [lin.dof_names.index(n) for n in lin.free_names]
+        idx = _FREE[key] = np.array([lin.dof_names.index(n) for n in lin.free_names], np.intp)
     return idx
 
 

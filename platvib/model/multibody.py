@@ -78,21 +78,27 @@ class RigidBodyModel:
         """
         pin = _PIN[0] if _PIN else _pin()
         model, data = self.model, self.data
-        m = pin.crba(model, data, q)  # a fresh array (eigenpy copies data.M)
-        iu = self._triu
-        m.T[iu] = m[iu]
+        m = pin.crba(model, data, q)  # a fresh C-ordered array, upper triangle filled
+        flat = m.reshape(-1)
+        lower, upper = self._triangles
+        flat[lower] = flat[upper]
         g = dg = None
         if gravity:
             g = pin.computeGeneralizedGravity(model, data, q)
             dg = pin.computeGeneralizedGravityDerivatives(model, data, q)
-            dg = 0.5 * (dg + dg.T)
-        jac = pin.computeFrameJacobian(model, data, q, self.tool_frame, _PIN[1])[:3, :].copy()
+            dg = dg + dg.T
+            dg *= 0.5  # the symmetric part, as 0.5 * (dg + dg.T) bit for bit
+        # rows 0-2 of a fresh array: a view is enough
+        jac = pin.computeFrameJacobian(model, data, q, self.tool_frame, _PIN[1])[:3]
         pos = data.oMf[self.tool_frame].translation.copy()
         return m, g, dg, jac, pos
 
     @functools.cached_property
-    def _triu(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.triu_indices(self.nv, 1)
+    def _triangles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Flat indices of the strict lower triangle and of its mirror image in the upper."""
+        nv = self.nv
+        rows, cols = np.triu_indices(nv, 1)
+        return cols * nv + rows, rows * nv + cols
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) by CRBA, symmetric [kg, kg m, kg m^2].

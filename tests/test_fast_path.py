@@ -1,0 +1,156 @@
+"""The single-configuration fast path (issue 16 item 6) against the reference path.
+
+``linearize`` on a heave platform runs a per-spec plan; ``modes`` solves the damped problem
+in scaled modal coordinates with Eigen's real Schur decomposition and builds its results
+without the dataclass constructors. Here each is compared with the path it replaced: the
+assembly (``_assemble`` + ``_partition_*``, bit for bit) and the former solve (LAPACK
+``dgeev`` of the unscaled modal matrix ``[[0, I], [-W, -Ct]]``, the selection rule of
+``_select``), to 1e-12, on random D-H chains (rigid, isolated, tyre; gravity on and off,
+light to heavy damping) and on rocking platforms.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.linalg import lapack
+from test_batch import random_chain  # the test directory is on the path (pytest's rootdir)
+from test_rocking import rocking_paper
+
+from platvib.analysis.linear import LinearModel, _assemble, _partition_heave, linearize
+from platvib.analysis.modes import Modes, _select, damped_modes, modes
+from platvib.analysis.statespace import first_order
+from platvib.model.spec import load_model
+
+RTOL = 1e-12
+
+
+def reference_modes(lin: LinearModel) -> tuple[np.ndarray, ...]:
+    """The former solve: dsygvd, the largest component positive, ``dgeev`` of the modal
+    first-order matrix, ``_select``; damped frequencies and ratios from the upper roots (or
+    :func:`damped_modes` when a mode is overdamped)."""
+    w2, phi, info = lapack.dsygvd(lin.K, lin.M)
+    assert info == 0
+    idx = np.argmax(np.abs(phi), axis=0)
+    phi = phi * np.sign(phi[idx, np.arange(phi.shape[1])])
+    ct = phi.T @ lin.C @ phi
+    a = first_order(None, ct, np.diag(w2))
+    wr, wi, _, _, info = lapack.dgeev(a, compute_vl=0, compute_vr=0)
+    assert info == 0
+    lam = _select(wr + 1j * wi)
+    if np.any(lam.imag == 0):
+        hz, zeta = damped_modes(first_order(None, ct, np.diag(w2)))
+    else:
+        hz, zeta = lam.imag / (2 * np.pi), -lam.real / np.abs(lam)
+    return np.sqrt(w2), phi, lam, hz, zeta
+
+
+def assert_same_modes(res: Modes, lin: LinearModel) -> None:
+    omega, phi, lam, hz, zeta = reference_modes(lin)
+    np.testing.assert_allclose(res.omega, omega, rtol=RTOL, atol=0)
+    scale = np.abs(phi).max(axis=0)
+    np.testing.assert_allclose(res.shapes / scale, phi / scale, rtol=0, atol=RTOL)
+    assert res.eigenvalues.shape == lam.shape
+    np.testing.assert_allclose(res.eigenvalues, lam, rtol=RTOL, atol=0)
+    np.testing.assert_allclose(res.damped_frequencies_hz, hz, rtol=RTOL, atol=0)
+    np.testing.assert_allclose(res.damping_ratios, zeta, rtol=RTOL, atol=0)
+    col = lin.M_full[[lin.dof_names.index(n) for n in lin.free_names], 0]
+    np.testing.assert_allclose(res.participation, phi.T @ col, rtol=1e-9, atol=1e-12)
+    assert res.total_mass == lin.M_full[0, 0]
+    # every field set, as the constructor sets them
+    assert set(vars(res)) == {f.name for f in dataclasses.fields(Modes)}
+
+
+def assert_same_linear(lin: LinearModel, ref: LinearModel) -> None:
+    for f in dataclasses.fields(LinearModel):
+        a, b = getattr(lin, f.name), getattr(ref, f.name)
+        if f.name == "_cache":
+            assert a == {} and a is not b
+        elif isinstance(b, np.ndarray):
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+        else:
+            assert a == b, f.name
+    assert set(vars(lin)) == set(vars(ref))
+
+
+def random_poses(rng, spec, count: int) -> list[tuple[float, ...]]:
+    return [
+        tuple(
+            float(rng.uniform(-0.2, 0.2) if link.joint == "prismatic" else rng.uniform(-3, 3))
+            for link in spec.links
+        )
+        for _ in range(count)
+    ]
+
+
+@pytest.mark.parametrize("variant", ["rigid", "isolated", "tyre"])
+@pytest.mark.parametrize("gravity", [True, False])
+def test_random_chains_match_the_reference(variant, gravity):
+    rng = np.random.default_rng(16_06 + 7 * (variant == "isolated") + 13 * gravity)
+    checked = 0
+    for trial in range(6):
+        spec = random_chain(
+            rng,
+            int(rng.integers(2, 8)),
+            isolator=variant != "rigid",
+            tyre=variant == "tyre",
+            gravity=9.81 if gravity else 0.0,
+            zeta=(0.01, 0.6) if trial % 2 else (0.01, 0.1),
+            stiffness=(3e3, 9e4),
+        )
+        for q in random_poses(rng, spec, 3):
+            try:
+                lin = linearize(spec, q)
+                res = modes(lin)
+            except Exception as exc:  # a random pose may be statically unstable: skip it
+                assert "unstable" in str(exc) or "ill-conditioned" in str(exc), exc
+                continue
+            assert_same_linear(lin, _partition_heave(_assemble(spec, q)))
+            assert_same_modes(res, lin)
+            checked += 1
+    assert checked >= 12
+
+
+@pytest.mark.parametrize("tyre", [None, 6e5])
+def test_rocking_platforms_match_the_reference(tyre):
+    spec = rocking_paper(tyre=tyre)
+    rng = np.random.default_rng(1616)
+    for q in random_poses(rng, spec, 3):
+        assert_same_modes(modes(linearize(spec, q)), linearize(spec, q))
+
+
+@pytest.mark.parametrize("variant", ["rigid", "isolated", "no-gravity"])
+def test_paper_model_matches_the_reference(variant):
+    spec = load_model("paper")
+    lin = linearize(spec, rigid=variant == "rigid", gravity=variant != "no-gravity")
+    assert_same_modes(modes(lin), lin)
+    # repeated calls give fresh, equal results (the workspace is reused, the results not)
+    again = modes(lin)
+    for name in ("omega", "shapes", "eigenvalues", "damped_hz", "zeta"):
+        a, b = getattr(modes(lin), name), getattr(again, name)
+        np.testing.assert_array_equal(a, b)
+        assert not np.shares_memory(a, b)
+
+
+def test_an_overdamped_mode_takes_the_general_path():
+    """A joint damped far beyond critical: two real roots, paired as before."""
+    spec = load_model("paper")
+    links = list(spec.links)
+    links[5] = dataclasses.replace(links[5], damping_ratio=4.0)
+    spec = dataclasses.replace(spec, links=tuple(links))
+    lin = linearize(spec)
+    res = modes(lin)
+    assert np.any(res.eigenvalues.imag == 0) and np.any(res.damping_ratios > 1)
+    assert_same_modes(res, lin)
+
+
+def test_threads_get_their_own_workspace():
+    from concurrent.futures import ThreadPoolExecutor
+
+    lin = linearize(load_model("paper"))
+    expected = modes(lin).eigenvalues
+    with ThreadPoolExecutor(2) as pool:
+        for lam in pool.map(lambda _: modes(lin).eigenvalues, range(8)):
+            np.testing.assert_array_equal(lam, expected)
