@@ -147,7 +147,7 @@ def _run(obs: StiffnessObserver, t, f, y):
     covs[: j0 + 1] = np.asarray(ekf.P)[2:, 2:]
     step = ekf.step
     update = obs.detector.update
-    reopen = obs.settings.initial_uncertainty
+    reopen = obs.settings.change_uncertainty
     stop = n - obs.lookahead  # the last intervals wait for samples that never come
     for i in range(j0 + 1, stop):
         if gap[i]:

@@ -19,7 +19,6 @@ from platvib.apps.estimation.filter import (
     LeanEKF,
     cubic_terms,
     force_pieces,
-    pieces_from_cubic,
     reconstruction_weights,
     reopen_parameters,
     reset_motion,
@@ -43,9 +42,12 @@ class ObserverSettings:
         change_threshold: Alarm level of the change detector (:class:`ChangeDetector`, a
             CUSUM test on the innovations: about ``exp(change_threshold)`` samples between
             false alarms on a consistent filter); on an alarm the parameters' variances are
-            raised by ``initial_uncertainty`` (relative) and the filter re-learns them.
+            raised to ``change_uncertainty`` (relative) and the filter re-learns them.
             ``inf``: no detector.
         change_ratio: Growth of the innovation variance the detector is tuned to.
+        change_uncertainty: Relative standard deviation the parameters are re-opened to on
+            a detected change (per alarm; alarms come at most every 20 samples, so a large
+            change re-opens them a few times).
         warmup: First warm-up window [samples]; doubled until the least-squares fit is
             trustworthy, up to ``warmup_max``.
         warmup_max: Largest warm-up window [samples].
@@ -69,6 +71,7 @@ class ObserverSettings:
     drift: float = 0.0
     change_threshold: float = 12.0
     change_ratio: float = 4.0
+    change_uncertainty: float = 0.1
     warmup: int = 256
     warmup_max: int = 16384
     initial_uncertainty: float = 0.3
@@ -94,7 +97,7 @@ class ObserverSettings:
             bad("change_threshold", "must be > 0 (inf: no change detector)")
         if not (math.isfinite(self.change_ratio) and self.change_ratio > 1):
             bad("change_ratio", "must be finite and > 1")
-        for name in ("initial_uncertainty", "max_relative_std", "nis_limit"):
+        for name in ("initial_uncertainty", "change_uncertainty", "max_relative_std", "nis_limit"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 bad(name, "must be finite and > 0")
@@ -167,6 +170,7 @@ class StiffnessObserver:
         self._pend: deque = deque()  # (t, f, y) awaiting their look-ahead (band-limited)
         self._win_t: deque = deque(maxlen=2 * HALF_WIDTH)  # the latest samples' times [s]
         self._win_f: deque = deque(maxlen=2 * HALF_WIDTH)  # and forces [N]
+        self._win_dt: deque = deque(maxlen=2 * HALF_WIDTH - 1)  # and steps [s]
         self._weights = reconstruction_weights()
         self._t_in = 0.0  # time of the latest sample fed [s]
 
@@ -328,6 +332,7 @@ class StiffnessObserver:
         obs._f_prev = float(f[j])
         obs._win_t.extend(t[: j + 1].tolist())
         obs._win_f.extend(f[: j + 1].tolist())
+        obs._win_dt.extend(np.diff(t[: j + 1]).tolist())
         obs._n = j + 1
         obs.status = "running"
         return obs
@@ -447,6 +452,7 @@ class StiffnessObserver:
             f0 = self._f_prev
             piece = (f0, f0, 0.0, 0.0) if self.settings.hold == "zoh" else (f0, f, 0.0, 0.0)
             return self._process(t, f, y, piece)
+        self._win_dt.append(t - self._win_t[-1])
         self._win_t.append(t)
         self._win_f.append(f)
         self._pend.append((t, f, y))
@@ -460,9 +466,10 @@ class StiffnessObserver:
         wt, wf = self._win_t, self._win_f
         p = len(wt) - len(self._pend) - 1  # the pending sample's place in the window
         if p == HALF_WIDTH and len(wt) == 2 * HALF_WIDTH:
-            dt = np.diff(wt)
-            if np.ptp(dt) <= _UNIFORM * dt[0]:
-                return pieces_from_cubic(self._weights @ np.asarray(wf))
+            dt = self._win_dt  # the window's steps, as np.diff of its times
+            if max(dt) - min(dt) <= _UNIFORM * dt[0]:
+                c0, c1, c2, c3 = (self._weights @ np.array(wf)).tolist()
+                return c0, c0 + c1 + c2 + c3, c2, c3
         t0, t1, f0, f1 = wt[p - 1], wt[p], wf[p - 1], wf[p]
         h = t1 - t0
         rp = (t0 - wt[p - 2]) / h if p >= 2 else 1.0
@@ -494,7 +501,7 @@ class StiffnessObserver:
         nis = nu * nu / S
         if self.detector.update(nis):
             self._ekf.P = reopen_parameters(
-                self._ekf.P, self._ekf.x, self.settings.initial_uncertainty
+                self._ekf.P, self._ekf.x, self.settings.change_uncertainty
             )
         if len(self._nis) == self._nis.maxlen:
             self._nis_sum -= self._nis[0]
