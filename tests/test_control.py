@@ -24,9 +24,9 @@ from platvib.apps.control import (
     skyhook,
 )
 from platvib.apps.control.designs import passive_references
-from platvib.apps.control.evaluate import core_loop, frequency_response, shaped_loop
+from platvib.apps.control.evaluate import core_loop, figures, frequency_response, shaped_loop
 from platvib.apps.control.plant import floor_filter
-from platvib.errors import SpecError
+from platvib.errors import ArgumentError, SpecError
 from platvib.model.actuator import Actuator
 from platvib.model.spec import load_model, parse_model
 
@@ -440,3 +440,98 @@ def test_control_cli_simulates_the_moving_arm(capsys):
     sim = json.loads(capsys.readouterr().out)["simulation"]
     assert sim["moving_arm"] and sim["simulation"] == "nonlinear"
     assert sim["rigid_tool_travel_m"] > 0.1 and sim["predicted"]["tool_rms_m"] > 0
+
+
+def test_semi_active_linearisation_of_a_fixed_damper_is_that_damper(design_point):
+    """c_min = c_max: the clipped law is a plain damper, its linearisation exact."""
+    from platvib.apps.control import ClippedSkyhook
+    from platvib.apps.control.semiactive import damper_moments, equivalent_damper
+
+    plant, shaped, _ = design_point
+    c = 1500.0
+    eq = equivalent_damper(shaped, ClippedSkyhook(4000.0, c, c))
+    assert np.allclose(eq.gains, [[0.0, c]], rtol=0, atol=1e-9 * c) and eq.converged
+    cov = np.array([[2.0, 0.7], [0.7, 1.3]])
+    cross, g2 = damper_moments(ClippedSkyhook(4000.0, c, c), cov)
+    assert np.allclose(cross, c * cov[:, 1], rtol=1e-12)
+    assert g2 == pytest.approx(c * c * cov[1, 1], rel=1e-12)
+
+
+def test_semi_active_linearisation_matches_the_time_domain(design_point):
+    """The statistically linearised clipped skyhook against a 120 s record of the clipped law:
+    within three standard errors of the record's mean square (batch means over 10 windows)."""
+    from platvib.apps.control import ClippedSkyhook
+    from platvib.apps.control.semiactive import equivalent_damper
+    from platvib.apps.control.timedomain import simulate_closed_loop
+
+    _, shaped, _ = design_point
+    law = ClippedSkyhook(8000.0, 200.0, 6000.0)
+    eq = equivalent_damper(shaped, law)
+    sim = simulate_closed_loop(shaped, law, 121.0, seed=5, linear=True, settle_s=1.0)
+    tool = sim.tool_m[sim.time_s >= 1.0]
+    tool = tool - tool.mean()
+    ms = np.mean(tool**2)
+    batches = np.array([np.mean(b**2) for b in np.array_split(tool, 10)])
+    se = batches.std(ddof=1) / np.sqrt(batches.size)
+    assert abs(eq.figures.tool_rms_m**2 - ms) < 3 * se
+    assert se / ms < 0.06  # the check has teeth: a 3 se band of about +-9 % in RMS
+    # the force: the lower and upper estimates bracket the record's
+    assert eq.force_rms_lower_n < sim.figures.force_rms_n < eq.figures.force_rms_n
+
+
+def test_rocking_platform_takes_one_actuator_per_mount():
+    """Four mounts, four actuators: with a negligible arm on symmetric mounts the in-phase
+    floor drives heave alone, and the skyhook shared over the mounts is the 1-DOF closed
+    form; on the full model the LQG is stable and beats the passive loop; the moving-arm
+    simulator (nonlinear mount springs) at a fixed reference is the fixed-pose one."""
+    from platvib.apps.control.motion import simulate_moving_arm
+    from platvib.apps.control.timedomain import simulate_closed_loop
+    from platvib.model.platform import rocking
+
+    corners = [(sx * 0.4, sy * 0.3, -0.15) for sx in (1, -1) for sy in (1, -1)]
+    spec = rocking(_negligible_arm(load_model("paper")), corners)
+    lin = linearize(spec)
+    plant = ActivePlant.from_linear(lin, IDEAL)
+    assert plant.m == 4
+    i = lin.free_names.index("z_s")
+    m = lin.M_full[lin.dof_names.index("z_s"), lin.dof_names.index("z_s")]
+    k, c, c_sky = lin.K[i, i], lin.C[i, i], 4000.0
+    freq = np.geomspace(0.3, 80.0, 40)
+    w = 2 * np.pi * freq
+    t_sim = frequency_response(core_loop(plant, skyhook(plant, c_sky)), ["tool"], freq)[0]
+    t_ref = (k + 1j * w * c) / (k - m * w**2 + 1j * w * (c + c_sky))
+    assert np.max(np.abs(t_sim - t_ref) / np.abs(t_ref)) < 1e-6
+
+    full = rocking(load_model("paper"), corners)
+    core = ActivePlant.from_linear(linearize(full))
+    shaped = core.shaped(iso8608("C", 1.0))
+    ctrl = lqg(shaped, Weights(force=1.0))
+    ok, fig = figures(shaped, ctrl)
+    passive = figures(shaped, passive_controller(4))[1]
+    assert ok and fig.tool_rms_m < 0.7 * passive.tool_rms_m
+    q0 = np.array(full.configuration("default"))
+    still = simulate_moving_arm(full, ControlSettings(), q0, q0, 0.6, knots=2, seed=2)
+    fixed = simulate_closed_loop(shaped, ctrl, 0.6, seed=2)
+    assert np.allclose(still.tool_total_m, fixed.tool_m, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("weight", [1.0, 0.01])
+def test_discrete_lqg_is_optimal_for_the_sampled_cost(design_point, weight):
+    """dlqr + the current estimator on the sampled plant (with the lag) minimise the LQG
+    cost at the samples over every controller reading the same samples: the Tustin
+    implementation of the continuous design cannot do better; it recovers the tool RMS."""
+    from platvib.apps.control.designs import passive_references
+    from platvib.apps.control.discrete import dlqg, sampled_cost
+    from platvib.apps.control.timedomain import sampled_figures
+
+    _, shaped, _ = design_point
+    ref = passive_references(shaped)
+    w = Weights(force=weight)
+    cont, disc = lqg(shaped, w, ref), dlqg(shaped, w, ref)
+    j_cont, j_disc = sampled_cost(shaped, cont, w, ref), sampled_cost(shaped, disc, w, ref)
+    assert j_disc <= j_cont * (1 + 1e-9)
+    ideal = figures(shaped, cont)[1].tool_rms_m  # the continuous loop's
+    tustin, discrete = sampled_figures(shaped, cont).tool_rms_m, sampled_figures(shaped, disc)
+    assert ideal < discrete.tool_rms_m < tustin
+    with pytest.raises(ArgumentError):
+        dlqg(ActivePlant.from_linear(shaped.core.lin, IDEAL).shaped(iso8608("C", 1.0)))

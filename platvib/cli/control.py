@@ -183,8 +183,11 @@ def _simulate_fixed(args, spec, q0, settings):
     shaped = core.shaped(settings.psd, settings.band_hz)
     ctrl = design_controller(core, shaped, settings)
     if settings.controller == "semi-active":
+        from platvib.apps.control.semiactive import equivalent_damper
+
         law = ClippedSkyhook(ctrl.info["skyhook_damping"], *settings.semi_active_range)
-        return simulate_closed_loop(shaped, law, args.simulate, seed=args.seed)
+        predicted = equivalent_damper(shaped, law).figures  # statistical linearisation
+        return simulate_closed_loop(shaped, law, args.simulate, seed=args.seed, predicted=predicted)
     predicted = sampled_figures(shaped, ctrl) or figures(shaped, ctrl)[1]
     return simulate_closed_loop(shaped, ctrl, args.simulate, seed=args.seed, predicted=predicted)
 

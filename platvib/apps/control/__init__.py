@@ -6,7 +6,10 @@ a state-space system), :mod:`.loop` (controllers as linear systems, the closed l
 RMS), :mod:`.designs` (skyhook, clipped skyhook, LQG), :mod:`.evaluate` (figures and
 transmissibility at one configuration), :mod:`.schedule` (grid and observer scheduling),
 :mod:`.workspace` (over the workspace against the best passive isolator, Pareto front),
-:mod:`.timedomain` (the nonlinear simulator with the controller in the loop).
+:mod:`.semiactive` (the clipped skyhook by statistical linearisation), :mod:`.discrete` (the
+LQG designed on the sampled plant), :mod:`.timedomain` (the nonlinear simulator with the
+controller in the loop, :mod:`.runner` its sample loop), :mod:`.motion` (the same while the
+arm moves along a joint trajectory) and :mod:`.adaptive` (the stiffness observer in the loop).
 
 Example:
     >>> from platvib.model.spec import load_model

@@ -32,6 +32,7 @@ __all__ = [
     "SKYHOOK_SENSORS",
     "ClippedSkyhook",
     "Weights",
+    "cost_rows",
     "lqg",
     "lqr_gain",
     "passive_references",
@@ -201,6 +202,27 @@ def lqr_gain(a, b, q, r, n=None) -> np.ndarray:
     return k
 
 
+def cost_rows(shaped: ShapedPlant, weights: Weights, ref: dict):
+    """``(cz, dz, r_u)`` of the LQG cost: ``z = cz Z + dz u`` (weighted tool and stroke) and
+    the command weight ``r_u = dz' dz + R / f_ref^2``, so the cost is ``|z|^2 + R |u / f_ref|^2``.
+
+    Args:
+        shaped: The plant on the floor.
+        weights: Cost weights.
+        ref: Scales (:func:`passive_references`).
+    """
+    m = shaped.core.m
+    tool = "tool" if weights.objective == "displacement" else "tool_acc"
+    c_t, d_t = shaped.signals([tool])
+    cz, dz = [c_t / ref[tool]], [d_t / ref[tool]]
+    if weights.stroke > 0:
+        c_s, d_s = shaped.signals([f"stroke:{j}" for j in range(m)])
+        cz.append(c_s * np.sqrt(weights.stroke) / ref["stroke"])
+        dz.append(d_s * np.sqrt(weights.stroke) / ref["stroke"])
+    cz, dz = np.vstack(cz), np.vstack(dz)
+    return cz, dz, dz.T @ dz + (weights.force / ref["force"] ** 2) * np.eye(m)
+
+
 def lqg(shaped: ShapedPlant, weights: Weights = Weights(), references: dict | None = None):
     """The LQG controller: LQR on the weighted H2 cost, Kalman filter on the sensors.
 
@@ -217,16 +239,7 @@ def lqg(shaped: ShapedPlant, weights: Weights = Weights(), references: dict | No
     core = shaped.core
     ref = references or passive_references(shaped)
     m = core.m
-    tool = "tool" if weights.objective == "displacement" else "tool_acc"
-    c_t, d_t = shaped.signals([tool])
-    scale = 1.0 / ref[tool if tool == "tool" else "tool_acc"]
-    cz, dz = [c_t * scale], [d_t * scale]
-    if weights.stroke > 0:
-        c_s, d_s = shaped.signals([f"stroke:{j}" for j in range(m)])
-        cz.append(c_s * np.sqrt(weights.stroke) / ref["stroke"])
-        dz.append(d_s * np.sqrt(weights.stroke) / ref["stroke"])
-    cz, dz = np.vstack(cz), np.vstack(dz)
-    r_u = dz.T @ dz + (weights.force / ref["force"] ** 2) * np.eye(m)
+    cz, dz, r_u = cost_rows(shaped, weights, ref)
     k_lqr = lqr_gain(shaped.A, shaped.B_u, cz.T @ cz, r_u, cz.T @ dz)
     sensors = core.sensor_names()
     noise = core.sensor_noise()

@@ -21,7 +21,9 @@ __all__ = [
     "METRICS",
     "ClosedLoop",
     "Controller",
+    "DiscreteController",
     "close_loop",
+    "h2_covariance",
     "h2_rms",
     "is_stable",
     "passive_controller",
@@ -87,6 +89,30 @@ class Controller:
             for k in ("A", "B", "C", "D")
         }
         return Controller(self.name, self.inputs, self.noise, info=dict(self.info), **mix)
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteController:
+    """A controller designed in discrete time: ``xc+ = A xc + B y + E u_applied``,
+    ``u = C xc + D y`` with ``(A, B, C, D)`` the matrices of ``law``, run at the interval
+    ``sample_s`` (it has no continuous figures). ``E`` feeds the applied (saturated) command
+    back to the controller's state (an observer that knows what the actuator got: no
+    wind-up); without saturation the controller is ``(A + E C, B + E D, C, D)``.
+
+    Attributes:
+        law: The matrices, inputs, noise and info (a :class:`Controller` read as discrete).
+        sample_s: Sample interval [s].
+        E: ``states x m``, the applied command into the state.
+    """
+
+    law: Controller
+    sample_s: float
+    E: np.ndarray
+
+    def __getattr__(self, key: str):
+        if key in ("name", "inputs", "noise", "A", "B", "C", "D", "info", "m"):
+            return getattr(self.law, key)
+        raise AttributeError(key)
 
 
 def passive_controller(m: int) -> Controller:
@@ -180,20 +206,23 @@ def close_loop(a, b_u, b_d, signals, ctrl: Controller) -> ClosedLoop:
     return ClosedLoop(big_a, big_b, nd, np.asarray(ctrl.noise, dtype=float), rows)
 
 
-def h2_rms(loop: ClosedLoop, names, velocity_psd: float) -> np.ndarray:
-    """RMS of signals of a closed loop on a white ground velocity (H2 norm, Lyapunov).
+def h2_covariance(loop: ClosedLoop, names, velocity_psd: float) -> np.ndarray:
+    """Covariance of signals of a closed loop on a white ground velocity (Lyapunov).
 
     Args:
         loop: A closed loop whose single exogenous input is the ground velocity ``w``.
-        names: Signal names.
+        names: Signal names (none with a direct term in a white input).
         velocity_psd: One-sided PSD of ``w`` [m^2/s^2/Hz].
-
-    Returns:
-        RMS per signal; ``inf`` where a signal has a direct term in a white input.
 
     Raises:
         ArgumentError: the loop is not stable (no stationary RMS).
     """
+    c, _, p = _lyapunov(loop, names, velocity_psd)
+    return c @ p @ c.T
+
+
+def _lyapunov(loop: ClosedLoop, names, velocity_psd: float):
+    """``(C scaled, D, P)``: the signals' rows on the balanced state and its covariance."""
     from scipy.linalg import matrix_balance, solve_continuous_lyapunov
 
     if loop.exogenous != 1:
@@ -208,9 +237,26 @@ def h2_rms(loop: ClosedLoop, names, velocity_psd: float) -> np.ndarray:
     b = loop.B / scale[:, None]
     p = solve_continuous_lyapunov(a, -(b * q[None, :]) @ b.T)
     c, d = loop.rows(list(names))
-    c = c * scale[None, :]
+    return c * scale[None, :], d * (q[None, :] > 0), p
+
+
+def h2_rms(loop: ClosedLoop, names, velocity_psd: float) -> np.ndarray:
+    """RMS of signals of a closed loop on a white ground velocity (H2 norm, Lyapunov).
+
+    Args:
+        loop: A closed loop whose single exogenous input is the ground velocity ``w``.
+        names: Signal names.
+        velocity_psd: One-sided PSD of ``w`` [m^2/s^2/Hz].
+
+    Returns:
+        RMS per signal; ``inf`` where a signal has a direct term in a white input.
+
+    Raises:
+        ArgumentError: the loop is not stable (no stationary RMS).
+    """
+    c, d, p = _lyapunov(loop, names, velocity_psd)
     var = np.einsum("ij,jk,ik->i", c, p, c)
-    direct = np.any(np.abs(d) * (q[None, :] > 0) > 0, axis=1)
+    direct = np.any(np.abs(d) > 0, axis=1)
     out = np.sqrt(np.maximum(var, 0.0))
     out[direct] = np.inf
     return out

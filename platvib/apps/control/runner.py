@@ -19,10 +19,19 @@ from collections.abc import Callable
 import numpy as np
 
 from platvib.apps.control.designs import ClippedSkyhook
+from platvib.apps.control.loop import DiscreteController
 from platvib.apps.control.plant import ShapedPlant
-from platvib.errors import UnstableError
+from platvib.errors import ArgumentError, UnstableError
 
-__all__ = ["Loop", "Segment", "run_segments", "sensor_maps", "tustin"]
+__all__ = [
+    "Loop",
+    "Segment",
+    "discrete_matrices",
+    "run_segments",
+    "sensor_maps",
+    "tustin",
+    "van_loan",
+]
 
 
 def tustin(ctrl, h: float) -> tuple[np.ndarray, ...]:
@@ -42,6 +51,48 @@ def tustin(ctrl, h: float) -> tuple[np.ndarray, ...]:
     cd = ctrl.C @ inv
     dd = ctrl.D + 0.5 * h * ctrl.C @ inv @ ctrl.B
     return ad, bd, cd, dd
+
+
+def discrete_matrices(ctrl, h: float) -> tuple[np.ndarray, ...]:
+    """``(Ad, Bd, Cd, Dd)`` of a controller run at the interval ``h``: a
+    :class:`~platvib.apps.control.loop.DiscreteController`'s own (designed at ``h``), else
+    Tustin's rule on the continuous one.
+
+    Args:
+        ctrl: The controller.
+        h: Sample interval [s].
+
+    Raises:
+        ArgumentError: a discrete controller designed for another interval.
+    """
+    if isinstance(ctrl, DiscreteController):
+        if abs(ctrl.sample_s - h) > 1e-12 * h:
+            raise ArgumentError(
+                f"the controller was designed at {ctrl.sample_s:g} s, the loop runs at {h:g} s",
+                field="controller",
+            )
+        return ctrl.A + ctrl.E @ ctrl.C, ctrl.B + ctrl.E @ ctrl.D, ctrl.C, ctrl.D
+    return tustin(ctrl, h)
+
+
+def van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(e^{Ah}, int_0^h e^{As} BQB' e^{A's} ds)``: exact discretisation of white noise.
+
+    Args:
+        a: State matrix.
+        bqb: Input noise intensity ``B Q B'``.
+        h: Interval [s].
+    """
+    from scipy.linalg import expm
+
+    k = a.shape[0]
+    van = np.zeros((2 * k, 2 * k))
+    van[:k, :k] = -a
+    van[:k, k:] = bqb
+    van[k:, k:] = a.T
+    ex = expm(van * h)
+    phi = ex[k:, k:].T
+    return phi, phi @ ex[:k, k:]
 
 
 class Loop:
@@ -155,7 +206,11 @@ class Segment:
         self.ctrl = ctrl
         self.c_y, self.d_y, self.e_y, self.acc_y, self.noise = sensor_maps(self.loop.core, ctrl)
         self.semi = isinstance(ctrl, ClippedSkyhook)
-        self.tustin = None if self.semi else tustin(ctrl, self.loop.h)
+        self.tustin = None if self.semi else discrete_matrices(ctrl, self.loop.h)
+        self.applied = None  # the applied command into the controller state (anti-windup)
+        if isinstance(ctrl, DiscreteController):
+            self.tustin = (ctrl.A, ctrl.B, ctrl.C, ctrl.D)
+            self.applied = ctrl.E
 
 
 def run_segments(
@@ -211,6 +266,7 @@ def run_segments(
         c_y, d_y, acc_y = seg.c_y, seg.d_y, seg.acc_y
         meas_ext = seg.ug @ seg.e_y.T + draws[seg.first : seg.last]
         ad, bd, cd, dd = seg.tustin or (None,) * 4
+        applied = seg.applied
         if past:  # a new linear part: the history's remainders against it
             rhist = [a - loop.linear_acc(*rest) for a, *rest in past] + rhist[len(past) :]
         for i, k in enumerate(range(seg.first, seg.last)):
@@ -230,6 +286,8 @@ def run_segments(
                 u = cd @ xc + dd @ meas
                 xc = ad @ xc + bd @ meas
             clipped = np.clip(u, -limit, limit)
+            if applied is not None:
+                xc = xc + applied @ clipped
             saturated += bool(np.any(clipped != u))
             u_prev = clipped
             command[k] = clipped

@@ -27,13 +27,15 @@ from platvib.apps.control.designs import ClippedSkyhook
 from platvib.apps.control.evaluate import Figures
 from platvib.apps.control.loop import Controller
 from platvib.apps.control.plant import ShapedPlant, floor_filter
-from platvib.apps.control.runner import Loop, Segment, run_segments, tustin
+from platvib.apps.control.runner import Loop, Segment, discrete_matrices, run_segments, van_loan
 from platvib.errors import ArgumentError
 
 __all__ = [
     "ClosedLoopSimulation",
+    "SampledLoop",
     "floor_profile",
     "sampled_figures",
+    "sampled_loop",
     "semi_active_figures",
     "simulate_closed_loop",
     "tool_history",
@@ -273,35 +275,67 @@ def _result(loop: Loop, hist: dict, settle: float, predicted) -> ClosedLoopSimul
     )
 
 
-def _van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(e^{Ah}, int_0^h e^{As} BQB' e^{A's} ds)``: exact discretisation of white noise."""
-    from scipy.linalg import expm
+@dataclass(frozen=True, eq=False)
+class SampledLoop:
+    """Second moments of the sampled-data loop at the samples (:func:`sampled_loop`).
 
-    k = a.shape[0]
-    van = np.zeros((2 * k, 2 * k))
-    van[:k, :k] = -a
-    van[:k, k:] = bqb
-    van[k:, k:] = a.T
-    ex = expm(van * h)
-    phi = ex[k:, k:].T
-    return phi, phi @ ex[:k, k:]
+    Attributes:
+        shaped: The plant on the floor.
+        cov: Covariance of ``S = (Z, xc, u_prev)``.
+        ku: The command on ``S`` (``u = ku S + dd v``).
+        dd: The command on the sensor noise.
+        v: Covariance of the discrete sensor noise.
+    """
+
+    shaped: ShapedPlant
+    cov: np.ndarray
+    ku: np.ndarray
+    dd: np.ndarray
+    v: np.ndarray
+
+    def rms(self, name: str) -> float:
+        """RMS of a plant signal at the samples.
+
+        Args:
+            name: Signal name (:meth:`ActivePlant.signal`).
+        """
+        c, d = self.shaped.signals([name])
+        row = np.hstack([c[0], np.zeros(self.cov.shape[0] - c.shape[1])]) + d[0] @ self.ku
+        extra = d[0] @ self.dd @ self.v @ self.dd.T @ d[0] if self.v.size else 0.0
+        return float(np.sqrt(max(row @ self.cov @ row + extra, 0.0)))
+
+    def command_covariance(self) -> np.ndarray:
+        """Covariance of the command ``u`` at the samples [N^2]."""
+        extra = self.dd @ self.v @ self.dd.T if self.v.size else 0.0
+        return self.ku @ self.cov @ self.ku.T + extra
+
+    def figures(self) -> Figures:
+        """The four RMS figures."""
+        m = self.shaped.core.m
+        return Figures(
+            self.rms("tool"),
+            self.rms("tool_acc"),
+            max(self.rms(f"force:{j}") for j in range(m)),
+            max(self.rms(f"stroke:{j}") for j in range(m)),
+        )
 
 
-def sampled_figures(shaped: ShapedPlant, ctrl: Controller) -> Figures | None:
-    """The linear prediction of the sampled-data loop that :func:`simulate_closed_loop` runs.
+def sampled_loop(shaped: ShapedPlant, ctrl) -> SampledLoop | None:
+    """The sampled-data loop that :func:`simulate_closed_loop` runs, linear, at the samples.
 
     The plant discretised exactly (zero-order hold of the command, the white ground
-    velocity by Van Loan), the controller by Tustin's rule at the sample rate, the sensors
-    read with the command of the previous sample and discrete noise of variance
-    ``sigma^2 fs / 2``: the state ``S = (Z, xc, u_prev)`` obeys ``S+ = F S + G (w, v)``, and
-    the RMS at the samples comes from the discrete Lyapunov equation. No saturation.
+    velocity by Van Loan), the controller by Tustin's rule at the sample rate (or its own
+    discrete matrices), the sensors read with the command of the previous sample and
+    discrete noise of variance ``sigma^2 fs / 2``: the state ``S = (Z, xc, u_prev)`` obeys
+    ``S+ = F S + G (w, v)``, and its covariance comes from the discrete Lyapunov equation.
+    No saturation.
 
     Args:
         shaped: The plant on the floor (:meth:`ActivePlant.shaped`).
         ctrl: The controller.
 
     Returns:
-        The figures, or None when the sampled loop is unstable.
+        The loop's moments, or None when it is unstable.
     """
     from scipy.linalg import expm, solve_discrete_lyapunov
 
@@ -310,12 +344,12 @@ def sampled_figures(shaped: ShapedPlant, ctrl: Controller) -> Figures | None:
     h = 1.0 / fs
     nz, m = shaped.A.shape[0], core.m
     qw = shaped.velocity_psd / 2.0
-    phi, qd = _van_loan(shaped.A, qw * shaped.B_w @ shaped.B_w.T, h)
+    phi, qd = van_loan(shaped.A, qw * shaped.B_w @ shaped.B_w.T, h)
     aug = np.zeros((nz + m, nz + m))  # ZOH of the command: [[A, B_u], [0, 0]]
     aug[:nz, :nz] = shaped.A
     aug[:nz, nz:] = shaped.B_u
     gam = expm(aug * h)[:nz, nz:]
-    ad, bd, cd, dd = tustin(ctrl, h)
+    ad, bd, cd, dd = discrete_matrices(ctrl, h)
     k = ad.shape[0]
     p = len(ctrl.inputs)
     cy, dy = shaped.signals(list(ctrl.inputs)) if p else (np.zeros((0, nz)), np.zeros((0, m)))
@@ -336,19 +370,22 @@ def sampled_figures(shaped: ShapedPlant, ctrl: Controller) -> Figures | None:
     q[:nz, :nz] = qd
     q += g_v @ v @ g_v.T
     cov = solve_discrete_lyapunov(f, 0.5 * (q + q.T))
+    return SampledLoop(shaped, cov, ku, dd, v)
 
-    def rms(name: str) -> float:
-        c, d = shaped.signals([name])
-        row = np.hstack([c[0], np.zeros(k + m)]) + d[0] @ ku
-        extra = d[0] @ dd @ v @ dd.T @ d[0] if p else 0.0
-        return float(np.sqrt(max(row @ cov @ row + extra, 0.0)))
 
-    return Figures(
-        rms("tool"),
-        rms("tool_acc"),
-        max(rms(f"force:{j}") for j in range(m)),
-        max(rms(f"stroke:{j}") for j in range(m)),
-    )
+def sampled_figures(shaped: ShapedPlant, ctrl) -> Figures | None:
+    """The linear prediction of the sampled-data loop that :func:`simulate_closed_loop` runs
+    (:func:`sampled_loop`).
+
+    Args:
+        shaped: The plant on the floor (:meth:`ActivePlant.shaped`).
+        ctrl: The controller.
+
+    Returns:
+        The figures, or None when the sampled loop is unstable.
+    """
+    loop = sampled_loop(shaped, ctrl)
+    return None if loop is None else loop.figures()
 
 
 def semi_active_figures(shaped: ShapedPlant, law: ClippedSkyhook, duration_s: float = 30.0):

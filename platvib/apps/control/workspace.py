@@ -386,33 +386,22 @@ def evaluate_workspace(
     spec_p, design = passive if passive is not None else best_passive(spec, configs, settings)
     core0, shaped0 = _plant(spec, configs[0][1], settings)
     controller_at, info = _controllers(spec, configs, settings, core0, shaped0)
-    from platvib.apps.control.timedomain import sampled_figures
-
-    stable, figs, pfigs, sampled, ideal = [], [], [], [], []
-    measured_skyhook = settings.controller == "skyhook" and settings.skyhook_sensor != "ideal"
-    for i, (_, q) in enumerate(configs):
-        core, shaped = _plant(spec, q, settings)
-        if settings.controller == "semi-active":
-            ok, fig = _semi_active(core, shaped, settings)
-        else:
-            ctrl = controller_at(i, core.lin)
-            ok, fig = figures(shaped, ctrl)
-            sampled.append(sampled_figures(shaped, ctrl) if ok else None)
-            if measured_skyhook:
-                c_sky = ctrl.info["skyhook_damping"]
-                ideal.append(figures(shaped, skyhook(core, c_sky, "ideal"))[1])
-        stable.append(ok)
-        figs.append(fig)
+    stable, figs, sampled, eq_first = _evaluate_configs(
+        spec, configs, settings, controller_at, info
+    )
+    pfigs = []
+    for _, q in configs:
         pcore, pshaped = _plant(spec_p, q, settings)
         pfigs.append(figures(pshaped, passive_controller(pcore.m))[1])
-    if ideal and all(f is not None for f in ideal):
-        info["ideal_skyhook_worst"] = Figures.worst(ideal).to_dict()
-        info["skyhook_sensor_note"] = (
-            "the skyhook reads the platform accelerometer through a leaky integrator; "
-            "ideal_skyhook_worst is the same damping on the ideal absolute velocity"
-        )
     pcore0, _ = _plant(spec_p, configs[0][1], settings)
     ctrl0 = controller_at(0, core0.lin)
+    if eq_first is not None:
+        ctrl0 = eq_first.controller
+        info["semi_active_method"] = (
+            "statistical linearisation of the clipped damper (Gaussian velocities); its RMS "
+            "force is an upper estimate"
+        )
+        info["force_rms_lower_n_design_point"] = eq_first.force_rms_lower_n
     result = WorkspaceResult(
         settings=settings,
         names=tuple(n for n, _ in configs),
@@ -435,13 +424,46 @@ def evaluate_workspace(
     return dataclasses.replace(result, warnings=tuple(_warnings(result)))
 
 
-def _semi_active(core, shaped, settings):
-    """Figures of the clipped skyhook by simulation (see :mod:`platvib.apps.control.timedomain`)."""
-    from platvib.apps.control.timedomain import semi_active_figures
+def _evaluate_configs(spec, configs, settings, controller_at, info):
+    """Stability and figures of the controller (and its sampled loop) per configuration;
+    the ideal skyhook's worst case and the semi-active equivalent go into ``info``."""
+    from platvib.apps.control.timedomain import sampled_figures
+
+    stable, figs, sampled, ideal, eq_list, eq_first = [], [], [], [], [], None
+    measured_skyhook = settings.controller == "skyhook" and settings.skyhook_sensor != "ideal"
+    for i, (_, q) in enumerate(configs):
+        core, shaped = _plant(spec, q, settings)
+        if settings.controller == "semi-active":
+            ok, fig, eq = _semi_active(core, shaped, settings, eq_list[-1] if eq_list else None)
+            eq_list.append(eq.gains)
+            eq_first = eq_first or eq
+        else:
+            ctrl = controller_at(i, core.lin)
+            ok, fig = figures(shaped, ctrl)
+            sampled.append(sampled_figures(shaped, ctrl) if ok else None)
+            if measured_skyhook:
+                c_sky = ctrl.info["skyhook_damping"]
+                ideal.append(figures(shaped, skyhook(core, c_sky, "ideal"))[1])
+        stable.append(ok)
+        figs.append(fig)
+    if ideal and all(f is not None for f in ideal):
+        info["ideal_skyhook_worst"] = Figures.worst(ideal).to_dict()
+        info["skyhook_sensor_note"] = (
+            "the skyhook reads the platform accelerometer through a leaky integrator; "
+            "ideal_skyhook_worst is the same damping on the ideal absolute velocity"
+        )
+    return stable, figs, sampled, eq_first
+
+
+def _semi_active(core, shaped, settings, start=None):
+    """The clipped skyhook by statistical linearisation (:mod:`.semiactive`): ``(stable,
+    figures, equivalent damper)``."""
+    from platvib.apps.control.semiactive import equivalent_damper
 
     c0 = settings.skyhook_damping or _default_skyhook(core)
     law = ClippedSkyhook(c0, *settings.semi_active_range)
-    return True, semi_active_figures(shaped, law)
+    eq = equivalent_damper(shaped, law, start=start)
+    return True, eq.figures, eq
 
 
 def _jsonable(info: dict) -> dict:
