@@ -11,6 +11,7 @@ import importlib
 
 _EXPORTS = {
     "bode": "platvib.plot.responses",
+    "bode_files": "platvib.plot.responses",
     "convergence": "platvib.plot.estimation",
     "figure": "platvib.plot._base",
     "isolation_bode": "platvib.plot.isolation",
@@ -20,6 +21,7 @@ _EXPORTS = {
     "time_history": "platvib.plot.timeseries",
     "mode_shapes": "platvib.plot.modeshapes",
     "animate_mode": "platvib.plot.modeshapes",
+    "mode_shape_files": "platvib.plot.modeshapes",
     "heatmap": "platvib.plot.maps",
     "sweep_map": "platvib.plot.maps",
 }
