@@ -154,3 +154,37 @@ def test_threads_get_their_own_workspace():
     with ThreadPoolExecutor(2) as pool:
         for lam in pool.map(lambda _: modes(lin).eigenvalues, range(8)):
             np.testing.assert_array_equal(lam, expected)
+
+
+def test_deferred_fields_are_computed_for_their_own_configuration():
+    """linearize() leaves the input vectors, gravity load and tool terms to first access;
+    they are those of the model's own pose even after other poses reused Pinocchio's data."""
+    from platvib.analysis.linear import _DEFERRED
+
+    spec = load_model("paper")
+    q1, q2 = (0.1, -0.7, 1.1, -0.4, 0.9, 0.3), (1.0, 0.2, -0.5, 0.8, -1.2, 2.0)
+    first = linearize(spec, q1)
+    assert _DEFERRED.isdisjoint(vars(first)) and "_lazy" in vars(first)
+    modes(linearize(spec, q2))  # another pose through the same Pinocchio data
+    assert_same_linear(first, _partition_heave(_assemble(spec, q1)))
+    assert "_lazy" not in vars(first)
+    # replace() and copies see every field; unknown attributes stay unknown
+    fresh = linearize(spec, q1)
+    other = dataclasses.replace(fresh, K=2 * fresh.K)
+    np.testing.assert_array_equal(other.tool_jacobian, first.tool_jacobian)
+    assert not hasattr(linearize(spec, q1), "no_such_field")
+    res = modes(linearize(spec, q1))
+    assert "participation" not in vars(res)
+    np.testing.assert_array_equal(res.effective_mass, modes(first).effective_mass)
+    with pytest.raises(AttributeError):
+        res.no_such_field  # noqa: B018
+
+
+def test_copies_and_pickles_carry_every_field():
+    import copy
+    import pickle
+
+    lin = linearize(load_model("paper"))
+    for other in (copy.deepcopy(lin), pickle.loads(pickle.dumps(lin))):
+        assert "_lazy" not in vars(other)
+        np.testing.assert_array_equal(other.tool_jacobian, lin.tool_jacobian)

@@ -96,6 +96,27 @@ class LinearModel:
     def __post_init__(self) -> None:
         object.__setattr__(self, "_cache", {})
 
+    def __getattr__(self, name: str):
+        """A field the per-spec plan of :func:`linearize` deferred (the input vectors, the
+        gravity load, the tool's Jacobian and position: what a modal analysis does not read),
+        computed with the others on first access. Called only when ``name`` is not set."""
+        state = self.__dict__
+        lazy = state.get("_lazy")
+        if lazy is not None:
+            plan, args = lazy
+            state.update(plan.deferred(*args))
+            state.pop("_lazy", None)
+            if name in state:
+                return state[name]
+        raise AttributeError(f"'LinearModel' object has no attribute {name!r}")
+
+    def __getstate__(self) -> dict:
+        """The instance dict for pickling and copying, deferred fields computed (a copy
+        does not carry the plan and its Pinocchio model along)."""
+        if "_lazy" in self.__dict__:
+            self.__getattr__("K_spring")
+        return self.__dict__
+
     def __repr__(self) -> str:
         return (
             f"LinearModel(model={self.spec.name!r}, variant={self.variant!r}, "
@@ -410,10 +431,12 @@ class _Plan:
         """The linear model at arm values ``q_arm`` (validated by the caller).
 
         Each line is one array operation on small arrays, whose fixed cost per call is most
-        of the time here: hence the precomputed indices and the direct construction."""
+        of the time here: hence the precomputed indices, the direct construction, and the
+        fields a modal analysis does not read (:data:`_DEFERRED`) left to
+        :meth:`deferred`, on first access."""
         qv = self.q0.copy()
         qv[self.n_plat :] = q_arm
-        m_full, g_full, dg, jac, tool_pos = self.rb.linear_terms(qv, self.gravity)
+        m_full, dg = self.rb.stiffness_terms(qv, self.gravity)
         c_diag = self.c_abs.copy()
         c_diag[self.rated] = _damping.damping_coefficient(
             self.zeta_rated, self.k_rated, m_full.flat[self.diag_rated]
@@ -423,18 +446,10 @@ class _Plan:
             k_full += self.k_diag
         else:
             k_full = self.k_diag.copy()
-            g_full = np.zeros(len(self.names))
-        f, b = self.f, self.b  # the free DOFs: a slice (all but DOF 0) or an index array
+        f = self.f  # the free DOFs: a slice (all but DOF 0) or an index array
         ff = (f, f) if isinstance(f, slice) else self.ix
         c_free = np.zeros((self.n_free, self.n_free))
         c_free.flat[self.free_diag] = c_diag[f]
-        if b is not None:
-            b_m = -m_full[f, b]
-            b_c = np.zeros(self.n_free)  # C is diagonal: no damper couples b to the free DOFs
-            b_k = -k_full[f, b]
-            tool_input = jac[:, b].copy()
-        else:
-            b_m, b_c, b_k, tool_input = (x.copy() for x in self.tyre_input)
         return _trusted(
             {
                 "spec": self.spec,
@@ -445,19 +460,41 @@ class _Plan:
                 "M": m_full[ff].copy(),
                 "C": c_free,
                 "K": k_full[ff].copy(),
-                "K_spring": self.k_spring_free.copy(),
-                "b_m": b_m,
-                "b_c": b_c,
-                "b_k": b_k,
                 "M_full": m_full,
-                "gravity_load": g_full[f].copy(),
-                "tool_jacobian": jac[:, f].copy(),
-                "tool_input": tool_input,
-                "tool_position": tool_pos,
+                "_lazy": (self, (qv, m_full, k_full)),
             }
         )
 
+    def deferred(self, qv: np.ndarray, m_full: np.ndarray, k_full: np.ndarray) -> dict:
+        """The :data:`_DEFERRED` fields of the model at ``qv`` (full configuration) with
+        mass and stiffness ``m_full``, ``k_full`` over all DOFs."""
+        g_full, jac, tool_pos = self.rb.load_terms(qv, self.gravity)
+        if g_full is None:
+            g_full = np.zeros(len(self.names))
+        f, b = self.f, self.b
+        if b is not None:
+            b_m = -m_full[f, b]
+            b_c = np.zeros(self.n_free)  # C is diagonal: no damper couples b to the free DOFs
+            b_k = -k_full[f, b]
+            tool_input = jac[:, b].copy()
+        else:
+            b_m, b_c, b_k, tool_input = (x.copy() for x in self.tyre_input)
+        return {
+            "K_spring": self.k_spring_free.copy(),
+            "b_m": b_m,
+            "b_c": b_c,
+            "b_k": b_k,
+            "gravity_load": g_full[f].copy(),
+            "tool_jacobian": jac[:, f].copy(),
+            "tool_input": tool_input,
+            "tool_position": tool_pos,
+        }
 
+
+#: Fields a per-spec plan computes on first access (see :meth:`LinearModel.__getattr__`).
+_DEFERRED = frozenset(
+    "K_spring b_m b_c b_k gravity_load tool_jacobian tool_input tool_position".split()
+)
 #: The defaults of :class:`LinearModel`'s optional fields (see :func:`_trusted`).
 _DEFAULTS = {f.name: f.default for f in fields(LinearModel) if f.default is not MISSING}
 
@@ -467,8 +504,10 @@ def _trusted(values: dict) -> LinearModel:
 
     The frozen ``__init__`` sets each of its 23 fields through ``object.__setattr__``, which
     costs more than a whole plan linearisation's arithmetic; this fills the instance dict in
-    one step instead. ``values`` must hold every field without a default (tests compare the
-    result with the constructor's); ``_cache`` starts empty, as ``__post_init__`` does."""
+    one step instead. ``values`` must hold every field without a default, or those but the
+    :data:`_DEFERRED` ones and ``_lazy = (plan, args)``, ``plan.deferred(*args)`` giving the
+    rest (tests compare the result with the constructor's); ``_cache`` starts empty, as
+    ``__post_init__`` does."""
     obj = object.__new__(LinearModel)
     state = obj.__dict__
     state.update(_DEFAULTS)

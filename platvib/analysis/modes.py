@@ -62,6 +62,18 @@ class Modes:
     damped_hz: np.ndarray
     zeta: np.ndarray
 
+    def __getattr__(self, name: str):
+        """``participation`` and ``total_mass`` when :func:`modes` left them to first access
+        (called only when ``name`` is not set)."""
+        state = self.__dict__
+        if name in ("participation", "total_mass") and "shapes" in state:
+            m_full = state["linear"].M_full
+            # rigid vertical motion of the whole chain: the first chain DOF (z_u or z_s) by 1
+            state["participation"] = state["shapes"].T @ m_full[:, 0][_free_index(state["linear"])]
+            state["total_mass"] = float(m_full[0, 0])
+            return state[name]
+        raise AttributeError(f"'Modes' object has no attribute {name!r}")
+
     @property
     def natural_frequencies_hz(self) -> np.ndarray:
         """Undamped natural frequencies [Hz]."""
@@ -317,19 +329,10 @@ def modes(lin: LinearModel) -> Modes:
         )
     else:
         damped_hz, zeta = lam.imag / TWO_PI, -lam.real / np.abs(lam)
-    m_full = lin.M_full
     result = object.__new__(Modes)  # no __init__: see _trusted in analysis/linear.py
     result.__dict__.update(
-        linear=lin,
-        omega=omega,
-        shapes=phi,
-        eigenvalues=lam,
-        # rigid vertical motion of the whole chain: the first chain DOF (z_u or z_s) moved by 1
-        participation=phi.T @ m_full[:, 0][_free_index(lin)],
-        total_mass=float(m_full[0, 0]),
-        damped_hz=damped_hz,
-        zeta=zeta,
-    )
+        linear=lin, omega=omega, shapes=phi, eigenvalues=lam, damped_hz=damped_hz, zeta=zeta
+    )  # participation and total_mass on first access (Modes.__getattr__)
     return result
 
 

@@ -180,7 +180,7 @@ class ModelSpec:
 
         n = len(self.joints)
         if q is not None:
-            values = tuple(float(v) for v in q)
+            values = tuple(map(float, q))
             if len(values) != n:
                 raise ConfigurationError(
                     f"needs {n} values (one per joint: {', '.join(self.joint_names)}), "
@@ -188,7 +188,7 @@ class ModelSpec:
                     file=self.source,
                     field="q",
                 )
-            if not all(math.isfinite(v) for v in values):
+            if not all(map(math.isfinite, values)):
                 raise ConfigurationError("values must be finite", file=self.source, field="q")
             return values
         if name is None:

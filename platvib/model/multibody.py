@@ -59,22 +59,18 @@ class RigidBodyModel:
         q[n_plat:] = np.asarray(q_arm, dtype=float)
         return q
 
-    def linear_terms(
-        self, q: np.ndarray, gravity: bool
-    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray, np.ndarray]:
-        """Everything the linear model needs at one configuration, in one pass.
+    def stiffness_terms(self, q: np.ndarray, gravity: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """``M(q)`` and the symmetrised ``dg/dq`` at one configuration, in one pass.
 
-        The same quantities as :meth:`mass_matrix`, :meth:`gravity`,
-        :meth:`gravity_derivative`, :meth:`tool_jacobian` and :meth:`tool_position`
-        (bit for bit: the same Pinocchio calls), without their per-call imports and index
-        building; the tool placement comes from the Jacobian's own forward kinematics.
+        The same numbers as :meth:`mass_matrix` and :meth:`gravity_derivative` (bit for bit:
+        the same Pinocchio calls), without their per-call imports and index building.
 
         Args:
             q: Full configuration vector.
-            gravity: Also compute ``g(q)`` and the symmetrised ``dg/dq`` (else None, None).
+            gravity: Also compute ``dg/dq`` (else None).
 
         Returns:
-            ``(M, g, dg_dq, J_tool (3 x nv), tool_position)``.
+            ``(M, dg_dq)``.
         """
         pin = _PIN[0] if _PIN else _pin()
         model, data = self.model, self.data
@@ -82,16 +78,33 @@ class RigidBodyModel:
         flat = m.reshape(-1)
         lower, upper = self._triangles
         flat[lower] = flat[upper]
-        g = dg = None
-        if gravity:
-            g = pin.computeGeneralizedGravity(model, data, q)
-            dg = pin.computeGeneralizedGravityDerivatives(model, data, q)
-            dg = dg + dg.T
-            dg *= 0.5  # the symmetric part, as 0.5 * (dg + dg.T) bit for bit
+        if not gravity:
+            return m, None
+        dg = pin.computeGeneralizedGravityDerivatives(model, data, q)
+        dg = dg + dg.T
+        dg *= 0.5  # the symmetric part, as 0.5 * (dg + dg.T) bit for bit
+        return m, dg
+
+    def load_terms(
+        self, q: np.ndarray, gravity: bool
+    ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """``g(q)``, the tool Jacobian and the tool position at one configuration (as
+        :meth:`gravity`, :meth:`tool_jacobian` and :meth:`tool_position`, bit for bit; the
+        tool placement comes from the Jacobian's own forward kinematics).
+
+        Args:
+            q: Full configuration vector.
+            gravity: Also compute ``g(q)`` (else None).
+
+        Returns:
+            ``(g, J_tool (3 x nv), tool_position)``.
+        """
+        pin = _PIN[0] if _PIN else _pin()
+        model, data = self.model, self.data
+        g = pin.computeGeneralizedGravity(model, data, q) if gravity else None
         # rows 0-2 of a fresh array: a view is enough
         jac = pin.computeFrameJacobian(model, data, q, self.tool_frame, _PIN[1])[:3]
-        pos = data.oMf[self.tool_frame].translation.copy()
-        return m, g, dg, jac, pos
+        return g, jac, data.oMf[self.tool_frame].translation.copy()
 
     @functools.cached_property
     def _triangles(self) -> tuple[np.ndarray, np.ndarray]:
