@@ -10,8 +10,6 @@ import matplotlib
 if not os.environ.get("MPLBACKEND"):
     matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-
 __all__ = [
     "FIGURE_FORMATS",
     "check_figure_path",
@@ -28,7 +26,9 @@ FIGURE_FORMATS = (".png", ".svg", ".pdf")
 
 
 def figure(rows: int = 1, cols: int = 1, *, size=(8.0, 6.0), sharex: bool = False):
-    """A new figure and its axes."""
+    """A new figure and its axes (a pyplot figure: a notebook shows it)."""
+    import matplotlib.pyplot as plt  # here: a figure only written to a file does without
+
     return plt.subplots(rows, cols, figsize=size, sharex=sharex, squeeze=False)
 
 
@@ -151,6 +151,8 @@ def save(fig, path: str | os.PathLike | None, *, tight: bool = True) -> None:
     """
     if path is None:
         return
+    import matplotlib.pyplot as plt
+
     try:
         write_figure(fig, path, tight=tight)
     finally:

@@ -317,8 +317,6 @@ def animate_mode(
     """
     from pathlib import Path
 
-    import matplotlib.pyplot as plt
-
     lin = modes.linear
     s = scale if scale is not None else auto_scale(modes, index)
     rest = mode_scene(modes, index, 0.0)
@@ -326,7 +324,8 @@ def animate_mode(
     allpts = np.vstack([rest.points()] + [sc.points() for sc in shapes])
     lo, hi = allpts.min(axis=0), allpts.max(axis=0)
     pad = 0.15 * max(float((hi - lo).max()), 0.3)
-    fig, axes = figure(1, len(VIEWS), size=(5.0 * len(VIEWS), 5.0))
+    make = figure if path is None else offscreen_figure  # a file only: no pyplot figure
+    fig, axes = make(1, len(VIEWS), size=(5.0 * len(VIEWS), 5.0))
     freq = modes.natural_frequencies_hz[index]
     fig.suptitle(
         f"{lin.spec.name} ({lin.variant}) mode {index + 1}: {freq:.2f} Hz, "
@@ -359,10 +358,7 @@ def animate_mode(
         return FuncAnimation(fig, draw, frames=frames, blit=False)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        _write_gif(fig, draw, frames, fps, path, progress=progress)
-    finally:
-        plt.close(fig)
+    _write_gif(fig, draw, frames, fps, path, progress=progress)
     return path
 
 
@@ -377,7 +373,7 @@ def _write_gif(fig, draw, frames: int, fps: int, path, *, progress=None, dpi: in
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
-    canvas = FigureCanvasAgg(fig)
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     fig.set_dpi(dpi)
     animated = draw(0)
     for artist in animated:
