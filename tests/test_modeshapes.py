@@ -179,3 +179,51 @@ def test_gif_reports_progress(tmp_path, capsys):
     quiet = stderr_progress("modes --gif", after_s=3600.0)
     quiet(3, 3)
     assert capsys.readouterr().err == ""
+
+
+def _pixels(path) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return np.asarray(im.convert("RGB"))
+
+
+def test_figures_drawn_again_equal_fresh_ones(tmp_path):
+    """mode_shape_files / bode_files reuse one figure: each file equals a fresh figure's,
+    pixel for pixel (nothing of the previous drawing stays: the isolated model's mounts and
+    unsprung box are gone from the rigid model's figure drawn after it)."""
+    from platvib.analysis.frf import frequency_grid, frf
+    from platvib.plot import bode, bode_files, mode_shape_files, mode_shapes
+
+    spec = load_model("paper")
+    results = [modes(linearize(spec)), modes(linearize(spec.rigid()))]
+    jobs = [(r, tmp_path / f"re_{k}.png", f"figure {k}") for k, r in enumerate(results)]
+    mode_shape_files(jobs, indices=[0, 2])
+    for k, r in enumerate(results):
+        mode_shapes(r, [0, 2], path=tmp_path / f"fresh_{k}.png", title=f"figure {k}")
+        assert np.array_equal(
+            _pixels(tmp_path / f"re_{k}.png"), _pixels(tmp_path / f"fresh_{k}.png")
+        )
+    responses = [frf(r.linear, ("theta6", "ee_z"), frequency_grid(1.0, 100.0, 50)) for r in results]
+    bode_files(responses, ["a", "b"], [(o, tmp_path / f"b_{o}.png", o) for o in ("theta6", "ee_z")])
+    for o in ("theta6", "ee_z"):
+        bode(responses, ["a", "b"], output=o, path=tmp_path / f"fresh_{o}.png", title=o)
+        assert np.array_equal(
+            _pixels(tmp_path / f"b_{o}.png"), _pixels(tmp_path / f"fresh_{o}.png")
+        )
+
+
+def test_gif_frames_follow_the_period(tmp_path):
+    """The blitted frames show the mode at s cos(2 pi k / n): frame k equals frame n - k
+    (the same displacement), frame 0 differs from frame n/2 (opposite displacements)."""
+    from PIL import Image, ImageSequence
+
+    from platvib.plot import animate_mode
+
+    path = animate_mode(_box_modes(), 0, tmp_path / "m.gif", frames=8)
+    with Image.open(path) as im:
+        frames = [np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(im)]
+    assert len(frames) == 8
+    for k in (1, 2, 3):
+        assert np.array_equal(frames[k], frames[8 - k])
+    assert (frames[0] != frames[4]).any(axis=2).sum() > 100
