@@ -205,6 +205,8 @@ def _draw_modes(fig, axes, modes, indices: list[int], scale, title: str | None) 
         (title or f"{lin.spec.name} ({lin.variant}): mode shapes")
         + "\n(displacements: the mass-normalised shape times the scale in the legend)",
         fontsize="medium",
+        y=1.0 - 0.1 / fig.get_size_inches()[1],  # 0.1 in from the top, in the top margin
+        va="top",
     )
 
 
@@ -232,7 +234,7 @@ def mode_shapes(
     indices = _mode_indices(modes, indices)
     fig, axes = _grid_figure(len(indices))
     _draw_modes(fig, axes, modes, indices, scale, title)
-    save(fig, path, tight=False)
+    save(fig, path, tight=_too_narrow(axes))
     return fig
 
 
@@ -258,8 +260,14 @@ def mode_shape_files(jobs: Sequence[tuple], *, indices: Sequence[int] | None = N
         else:
             clear_drawing(fig)
         _draw_modes(fig, axes, modes, chosen, None, title)
-        written.append(write_figure(fig, path, tight=False))
+        written.append(write_figure(fig, path, tight=_too_narrow(axes)))
     return written
+
+
+def _too_narrow(axes) -> bool:
+    """One or two columns of views are narrower than the title and the parts' legend: the
+    file then grows to them (``bbox_inches="tight"``, a layout pass more)."""
+    return axes.shape[1] < 3
 
 
 def _grid_figure_size(count: int) -> tuple[int, int]:
