@@ -535,3 +535,18 @@ def test_discrete_lqg_is_optimal_for_the_sampled_cost(design_point, weight):
     assert ideal < discrete.tool_rms_m < tustin
     with pytest.raises(ArgumentError):
         dlqg(ActivePlant.from_linear(shaped.core.lin, IDEAL).shaped(iso8608("C", 1.0)))
+
+
+def test_control_cli_runs_the_discrete_lqg(capsys):
+    import json
+
+    from platvib.cli import main
+
+    assert main(["control", "--samples", "2", "--weight", "0.01", "--json"]) == 0
+    tustin = json.loads(capsys.readouterr().out)
+    assert main(["control", "--samples", "2", "--weight", "0.01", "--discrete", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["discrete"] and not tustin["discrete"]
+    assert doc["worst"] == tustin["worst"]  # the continuous design's figures
+    # at R = 0.01 the 1 kHz Tustin loop loses a factor of 3; the discrete design less
+    assert doc["worst_sampled"]["tool_rms_m"] < 0.6 * tustin["worst_sampled"]["tool_rms_m"]

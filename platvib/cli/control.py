@@ -71,6 +71,12 @@ def register(sub) -> None:
         help="the tool figure the LQG minimises (default displacement)",
     )
     c.add_argument("--force-limit", type=float, metavar="F_RMS", help="tune to this RMS force [N]")
+    c.add_argument(
+        "--discrete",
+        action="store_true",
+        help="lqr: run the LQG designed in discrete time on the sampled plant (dlqr, a current "
+        "estimator) for the sampled figures and --simulate, instead of the continuous one",
+    )
     f = p.add_argument_group("floor")
     f.add_argument("--iso-class", default="C", metavar="C", help="ISO 8608 class A-H (default C)")
     f.add_argument("--speed", type=float, default=1.0, metavar="V", help="speed [m/s] (default 1)")
@@ -123,6 +129,7 @@ def run(args) -> int:
         schedule=args.schedule,
         semi_active_range=(args.c_min, args.c_max),
         skyhook_sensor=args.skyhook_sensor,
+        discrete=args.discrete,
     )
     configs = _configurations(args, spec, q0)
     result = evaluate_workspace(spec, settings, configs)
@@ -167,14 +174,18 @@ def _simulate(args, spec, q0, settings):
     if args.move_to or settings.schedule != "none":
         from platvib.apps.control.motion import simulate_moving_arm
 
-        if settings.controller == "semi-active":
-            raise ArgumentError("--move-to takes a linear controller", field="--move-to")
+        if settings.controller == "semi-active" or settings.discrete:
+            raise ArgumentError(
+                "the moving-arm record takes a continuous linear controller", field="--move-to"
+            )
         target = _target(spec, args.move_to) if args.move_to else q0
         return simulate_moving_arm(spec, settings, q0, target, args.simulate, seed=args.seed)
     return _simulate_fixed(args, spec, q0, settings)
 
 
 def _simulate_fixed(args, spec, q0, settings):
+    import dataclasses
+
     from platvib.analysis.linear import linearize
     from platvib.apps.control import ActivePlant, ClippedSkyhook, design_controller, figures
     from platvib.apps.control.timedomain import sampled_figures, simulate_closed_loop
@@ -188,7 +199,14 @@ def _simulate_fixed(args, spec, q0, settings):
         law = ClippedSkyhook(ctrl.info["skyhook_damping"], *settings.semi_active_range)
         predicted = equivalent_damper(shaped, law).figures  # statistical linearisation
         return simulate_closed_loop(shaped, law, args.simulate, seed=args.seed, predicted=predicted)
-    predicted = sampled_figures(shaped, ctrl) or figures(shaped, ctrl)[1]
+    if settings.discrete:
+        from platvib.apps.control.discrete import dlqg
+
+        weights = dataclasses.replace(settings.weights, force=ctrl.info["weight"])
+        ctrl = dlqg(shaped, weights, ctrl.info["references"])
+    predicted = sampled_figures(shaped, ctrl) or (
+        None if settings.discrete else figures(shaped, ctrl)[1]
+    )
     return simulate_closed_loop(shaped, ctrl, args.simulate, seed=args.seed, predicted=predicted)
 
 

@@ -62,6 +62,9 @@ class ControlSettings:
         actuator: Actuator and sensors (default the model's, else the defaults).
         skyhook_sensor: The skyhook's velocity: ``"accelerometer"`` (the platform
             accelerometer with its noise, leaky-integrated) or ``"ideal"``.
+        discrete: Run the LQG designed in discrete time on the sampled plant
+            (:func:`~platvib.apps.control.discrete.dlqg`, at the design configuration)
+            instead of the continuous design by Tustin's rule: it gives the sampled figures.
     """
 
     controller: str = "lqr"
@@ -76,6 +79,7 @@ class ControlSettings:
     semi_active_range: tuple[float, float] = (0.0, math.inf)
     actuator: Actuator | None = None
     skyhook_sensor: str = "accelerometer"
+    discrete: bool = False
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -93,6 +97,11 @@ class ControlSettings:
             raise ArgumentError(
                 f"unknown schedule {self.schedule!r} (valid: {', '.join(SCHEDULES)})",
                 field="--schedule",
+            )
+        if self.discrete and (self.controller != "lqr" or self.schedule != "none"):
+            raise ArgumentError(
+                "the discrete-time design is the fixed LQG (--controller lqr --schedule none)",
+                field="--discrete",
             )
         if self.schedule != "none" and self.controller != "lqr":
             raise ArgumentError(
@@ -292,6 +301,7 @@ class WorkspaceResult:
         return {
             "controller": self.settings.controller,
             "schedule": self.settings.schedule,
+            "discrete": self.settings.discrete,
             "configurations": len(self.names),
             "closed_loop_stable": self.closed_loop_stable,
             "worst": worst.to_dict() if worst else None,
@@ -431,6 +441,13 @@ def _evaluate_configs(spec, configs, settings, controller_at, info):
 
     stable, figs, sampled, ideal, eq_list, eq_first = [], [], [], [], [], None
     measured_skyhook = settings.controller == "skyhook" and settings.skyhook_sensor != "ideal"
+    run = None  # the controller the sampled loop runs (None: the continuous one, by Tustin)
+    if settings.discrete:
+        from platvib.apps.control.discrete import dlqg
+
+        weights = dataclasses.replace(settings.weights, force=info.get("weight", 1.0))
+        run = dlqg(_plant(spec, configs[0][1], settings)[1], weights, info.get("references"))
+        info["sampled_controller"] = "discrete-time LQG designed on the sampled plant"
     for i, (_, q) in enumerate(configs):
         core, shaped = _plant(spec, q, settings)
         if settings.controller == "semi-active":
@@ -440,7 +457,7 @@ def _evaluate_configs(spec, configs, settings, controller_at, info):
         else:
             ctrl = controller_at(i, core.lin)
             ok, fig = figures(shaped, ctrl)
-            sampled.append(sampled_figures(shaped, ctrl) if ok else None)
+            sampled.append(sampled_figures(shaped, run or ctrl) if ok else None)
             if measured_skyhook:
                 c_sky = ctrl.info["skyhook_damping"]
                 ideal.append(figures(shaped, skyhook(core, c_sky, "ideal"))[1])
