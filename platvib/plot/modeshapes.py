@@ -205,6 +205,8 @@ def _draw_modes(fig, axes, modes, indices: list[int], scale, title: str | None) 
         (title or f"{lin.spec.name} ({lin.variant}): mode shapes")
         + "\n(displacements: the mass-normalised shape times the scale in the legend)",
         fontsize="medium",
+        y=1.0 - 0.1 / fig.get_size_inches()[1],  # 0.1 in from the top, in the top margin
+        va="top",
     )
 
 
@@ -232,7 +234,7 @@ def mode_shapes(
     indices = _mode_indices(modes, indices)
     fig, axes = _grid_figure(len(indices))
     _draw_modes(fig, axes, modes, indices, scale, title)
-    save(fig, path, tight=False)
+    save(fig, path, tight=_too_narrow(axes))
     return fig
 
 
@@ -258,8 +260,14 @@ def mode_shape_files(jobs: Sequence[tuple], *, indices: Sequence[int] | None = N
         else:
             clear_drawing(fig)
         _draw_modes(fig, axes, modes, chosen, None, title)
-        written.append(write_figure(fig, path, tight=False))
+        written.append(write_figure(fig, path, tight=_too_narrow(axes)))
     return written
+
+
+def _too_narrow(axes) -> bool:
+    """One or two columns of views are narrower than the title and the parts' legend: the
+    file then grows to them (``bbox_inches="tight"``, a layout pass more)."""
+    return axes.shape[1] < 3
 
 
 def _grid_figure_size(count: int) -> tuple[int, int]:
@@ -317,8 +325,6 @@ def animate_mode(
     """
     from pathlib import Path
 
-    import matplotlib.pyplot as plt
-
     lin = modes.linear
     s = scale if scale is not None else auto_scale(modes, index)
     rest = mode_scene(modes, index, 0.0)
@@ -326,7 +332,8 @@ def animate_mode(
     allpts = np.vstack([rest.points()] + [sc.points() for sc in shapes])
     lo, hi = allpts.min(axis=0), allpts.max(axis=0)
     pad = 0.15 * max(float((hi - lo).max()), 0.3)
-    fig, axes = figure(1, len(VIEWS), size=(5.0 * len(VIEWS), 5.0))
+    make = figure if path is None else offscreen_figure  # a file only: no pyplot figure
+    fig, axes = make(1, len(VIEWS), size=(5.0 * len(VIEWS), 5.0))
     freq = modes.natural_frequencies_hz[index]
     fig.suptitle(
         f"{lin.spec.name} ({lin.variant}) mode {index + 1}: {freq:.2f} Hz, "
@@ -359,10 +366,7 @@ def animate_mode(
         return FuncAnimation(fig, draw, frames=frames, blit=False)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        _write_gif(fig, draw, frames, fps, path, progress=progress)
-    finally:
-        plt.close(fig)
+    _write_gif(fig, draw, frames, fps, path, progress=progress)
     return path
 
 
@@ -377,7 +381,7 @@ def _write_gif(fig, draw, frames: int, fps: int, path, *, progress=None, dpi: in
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
-    canvas = FigureCanvasAgg(fig)
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     fig.set_dpi(dpi)
     animated = draw(0)
     for artist in animated:
