@@ -8,7 +8,9 @@ Exudyn). Per configuration, each side starts from the joint values and ends with
 eigenvalues:
 
 - platvib: ``linearize(spec, q)`` + ``modes(lin)`` (natural frequencies, mass-normalised
-  shapes, participation, damped eigenvalues, frequencies and damping ratios), and
+  shapes, damped eigenvalues, frequencies and damping ratios, all four read; what a modal
+  analysis does not need, such as the tool Jacobian or the participation factors, is
+  computed on first access and not timed here), and
   ``linearize(spec, q)`` + ``undamped(lin)`` (natural frequencies and shapes only);
 - Exudyn, natural: set the joint values, ``ComputeODE2Eigenvalues(mbs)`` (mass matrix,
   stiffness by its Jacobian, ``scipy.linalg.eigh``);

@@ -493,11 +493,18 @@ def _solve(
         lam = np.linalg.eigvals(first_order(None, ct, np.diag(w2)))
     else:
         up = lam[::2]  # Eigen, as LAPACK, lists the upper member of a complex pair first
-        im = up.imag
         mag = np.abs(up)
-        if (im / mag).min() > NEAR_REAL_RTOL and mag.min() * cond.FAST_SPREAD >= mag.max():
-            order = np.lexsort((mag, im))  # ascending Im, then |lambda| (as _select_fast)
-            return w2, phi, up[order], mag[order], False
+        order = np.lexsort((mag, up.imag))  # ascending Im, then |lambda| (as _select_fast)
+        up, mag = up[order], mag[order]
+        # every root finite, complex and none near-real, a narrow spectrum (tested on lists:
+        # numpy's reductions cost more than the comparisons on a few numbers)
+        ratio, size = (up.imag / mag).tolist(), mag.tolist()
+        if (
+            math.isfinite(sum(ratio) + sum(size))
+            and min(ratio) > NEAR_REAL_RTOL
+            and min(size) * cond.FAST_SPREAD >= max(size)
+        ):
+            return w2, phi, up, mag, False
     mag = np.abs(lam)
     if not mag.min() * cond.FAST_SPREAD >= mag.max():
         return w2, phi, _select_fast(cond.damped_eigenvalues(w2, ct, source)), None, True

@@ -23,11 +23,7 @@ def damping_coefficient(ratio, stiffness, mass):
     Returns:
         The damping coefficient: a float for scalar arguments, else an array.
     """
-    c = (
-        2.0
-        * np.asarray(ratio, dtype=float)
-        * np.sqrt(np.asarray(stiffness, dtype=float) * np.asarray(mass, dtype=float))
-    )
+    c = 2.0 * np.asarray(ratio, dtype=float) * np.sqrt(np.multiply(stiffness, mass, dtype=float))
     return float(c) if c.ndim == 0 else c
 
 
