@@ -275,7 +275,7 @@ def test_streaming_equals_batch(hold):
         assert last.std[name] == pytest.approx(batch.std[name][-1], rel=1e-6)
     mid = out[first + 100]  # band-limited: the estimate of the sample `lookahead` before
     lag = obs.lookahead
-    assert lag == (11 if hold == "band-limited" else 0)
+    assert lag == (15 if hold == "band-limited" else 0)
     assert mid.time == pytest.approx(d.time[first + 100 - lag], abs=1e-12)
     assert mid.stiffness == pytest.approx(batch.values["stiffness"][first + 100 - lag], rel=1e-9)
 

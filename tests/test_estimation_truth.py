@@ -193,7 +193,7 @@ def test_band_limited_reconstruction_moments():
         for j in range(4):
             moment = sum(c[i] / (i + j + 1) for i in range(4))
             assert moment == pytest.approx(1.0 / (j + q + 1), abs=1e-9)
-    for top, tol in ((0.05, 2e-6), (0.35, 2e-4), (0.4, 1e-3)):
+    for top, tol in ((0.05, 1e-6), (0.35, 1e-5), (0.4, 5e-5)):
         for fr in np.linspace(0.0, top, 41):
             w = 2 * np.pi * fr
             c = W @ np.exp(1j * w * m)

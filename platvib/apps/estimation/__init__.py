@@ -13,14 +13,14 @@ How it is done:
 
 - **Discretisation.** Over a sample interval the parameters are held and the force is a
   cubic in time given by the intersample model (``hold``: ``"band-limited"``, the default,
-  the cubic with the moments of the force reconstructed from the 24 samples around the
+  the cubic with the moments of the force reconstructed from the 32 samples around the
   interval by a least-squares FIR designed to 0.4 of the sample rate, within 1e-6 up to
-  0.05 f_s and 5.5e-4 at 0.4 f_s, so the streaming estimate lags 11 samples; the samples
-  themselves for ``"foh"``, the previous sample for ``"zoh"``), so the motion is a linear
-  ODE. It is integrated *exactly* (to ~1e-10) by the matrix exponential of the motion
-  together with its sensitivity (variational) equations and the force polynomial, a
-  12 x 12 system, by a Taylor series (order <= 8, truncation below 1e-13) with scaling
-  and squaring. The same
+  0.05 f_s, 8e-6 to 0.35 f_s and 4e-5 at 0.4 f_s, so the streaming estimate lags 15
+  samples; the samples themselves for ``"foh"``, the previous sample for ``"zoh"``), so
+  the motion is a linear ODE. It is integrated *exactly* (to ~1e-10) by the matrix
+  exponential of the motion together with its sensitivity (variational) equations and the
+  force polynomial, a 12 x 12 system, by a Taylor series (order <= 8, truncation below
+  1e-13) with scaling and squaring. The same
   product gives the EKF Jacobian ``F`` of the discrete map at every step (filterpy's own
   ``predict`` is linear; :class:`ImpedanceEKF` overrides ``predict_x``). Time steps may be
   non-uniform; a step over 3 times the previous or typical one is a gap, across which the
@@ -34,7 +34,7 @@ How it is done:
   trustworthy) gives ``k, b, m`` and the initial velocity; the position noise, unless given,
   is found by covariance matching of the innovations over the warm-up window; then the
   EKF runs from the first sample (the warm-up samples are replayed, so no data are lost;
-  with the band-limited hold from the 12th, the first with a whole reconstruction window).
+  with the band-limited hold from the 16th, the first with a whole reconstruction window).
 - **Process noise that adapts.** No random walk by default (``drift`` 0: the truth is
   constant between changes, so the covariance is consistent: mean NEES 3.1 over 100 runs
   on truth records, inside its 95 % bounds); a CUSUM test on the innovations

@@ -249,8 +249,8 @@ _GAP = 3.0  # a step this many times the previous one (or the typical one) is a 
 
 
 #: Samples on either side of an interval the band-limited reconstruction uses (the look-ahead
-#: of the streaming observer is one less: ``t_i+1 .. t_i+11`` for the interval ending at ``t_i``).
-HALF_WIDTH = 12
+#: of the streaming observer is one less: ``t_i+1 .. t_i+15`` for the interval ending at ``t_i``).
+HALF_WIDTH = 16
 _BAND = 0.4  # fraction of the sample rate up to which the reconstruction is designed
 _EXACT_DEGREE = 7  # polynomials up to this degree are reconstructed exactly
 _UNIFORM = 1e-3  # relative spread of the steps of a window taken as uniform (0.1 %)
@@ -258,13 +258,13 @@ _UNIFORM = 1e-3  # relative spread of the steps of a window taken as uniform (0.
 
 @functools.cache
 def reconstruction_weights() -> np.ndarray:
-    """The ``(4, 2 HALF_WIDTH)`` map from the samples ``f_-11 .. f_12`` (``f_0, f_1`` at the
+    """The ``(4, 2 HALF_WIDTH)`` map from the samples ``f_-15 .. f_16`` (``f_0, f_1`` at the
     ends of an interval) to the cubic ``c0 + c1 u + c2 u^2 + c3 u^3`` (``u`` from 0 to 1) with
     the same first four moments ``int u^j f du`` as the band-limited force.
 
     Designed by least squares over sinusoids from 0 to 0.4 of the sample rate, constrained to
     be exact for polynomials up to degree 7: the moments are within 1e-6 of the force's up to
-    0.05 of the sample rate, 1.3e-4 up to 0.35 and 5.5e-4 at 0.4 (the 4-point cubic is off by
+    0.05 of the sample rate, 8e-6 up to 0.35 and 4e-5 at 0.4 (the 4-point cubic is off by
     7.5 % at 0.25 and 35 % at 0.4). The exact map of the motion over the step then takes the
     force's effect to that accuracy.
     """
@@ -342,7 +342,7 @@ def force_pieces(t, f, hold: str):
         fm[1:], fa[1:], fb[1:], fp[1:], rp[1:], rn[1:], has_p[1:], has_n[1:]
     )
     L = 2 * HALF_WIDTH
-    if n >= L:  # interval i (HALF_WIDTH .. n - HALF_WIDTH) from f_i-12 .. f_i+11
+    if n >= L:  # interval i (HALF_WIDTH .. n - HALF_WIDTH) from f_i-16 .. f_i+15
         win_dt = np.lib.stride_tricks.sliding_window_view(dt, L - 1)
         uniform = np.ptp(win_dt, axis=1) <= _UNIFORM * win_dt[:, 0]
         c = np.lib.stride_tricks.sliding_window_view(f, L) @ reconstruction_weights().T

@@ -62,7 +62,7 @@ class ObserverSettings:
         backend: ``"lean"`` (default) or ``"filterpy"``.
         hold: Intersample model of the force (:func:`force_pieces`): ``"band-limited"``
             (default: a smooth force between samples, reconstructed from the samples on
-            either side, so the streaming estimate lags ``HALF_WIDTH - 1`` = 11 samples),
+            either side, so the streaming estimate lags ``HALF_WIDTH - 1`` = 15 samples),
             ``"zoh"`` (held by a DAC: exact), ``"foh"`` (linear between samples).
     """
 
@@ -133,8 +133,8 @@ class StiffnessObserver:
     replays the buffer and from there on returns an :class:`Estimate` at every step. With
     the default band-limited hold the force between two samples is reconstructed from the
     samples on either side (:func:`platvib.apps.estimation.filter.force_pieces`), so the
-    estimate returned by a step is that of the sample 11 samples before (``Estimate.time``
-    says which; :attr:`lookahead`), and the last 11 samples of a record are not used.
+    estimate returned by a step is that of the sample 15 samples before (``Estimate.time``
+    says which; :attr:`lookahead`), and the last 15 samples of a record are not used.
     A detected problem does not raise here: it is in ``Estimate.problem`` (call
     :meth:`check` to raise it as :class:`EstimationError`).
 
@@ -344,7 +344,7 @@ class StiffnessObserver:
 
     @property
     def lookahead(self) -> int:
-        """Samples a step waits for before its update (band-limited hold: 11; else 0)."""
+        """Samples a step waits for before its update (band-limited hold: 15; else 0)."""
         return HALF_WIDTH - 1 if self.settings.hold == "band-limited" else 0
 
     @property
