@@ -17,13 +17,17 @@ Jobs and targets (issue 16, item 6):
 Each job is run beside an alternative in the same rounds (A B A B ...: a drift of the
 machine's speed moves both), and the ratio job/alternative is printed:
 
-- by default the floor of the job: ``python -c "import platvib"`` for the commands, and an
-  empty notebook through the same nbclient for the notebooks (the kernel's start);
+- by default the floor of the job: the imports alone for the commands (``python -c "import
+  platvib.cli.main, pinocchio, scipy.linalg, matplotlib.figure, ..."``: what they cannot do
+  without), and an empty notebook through the same nbclient for the notebooks (the kernel's
+  start);
 - with ``--baseline REV``: the same job run from the source of the git revision REV (its
   ``platvib/`` and ``notebooks/``, taken with ``git archive`` and put first on
   ``PYTHONPATH``), i.e. the old code path.
 
-The load average is printed before and after: on a shared machine, read the figures with it.
+The load average is printed before and after: on a shared machine, read the figures with it
+(with more runnable processes than processors, wall time grows beyond CPU time: the CPU
+time is then the better measure of the job itself).
 
 Usage::
 
@@ -47,6 +51,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGETS_S = {"analyze": 2.5, "gif": 5.0, "nb": 20.0}
+
+#: What a command cannot do without: the libraries ``analyze`` and ``modes --gif`` import.
+_IMPORTS = (
+    "import platvib.cli.main, pinocchio, scipy.linalg, matplotlib.figure,"
+    " matplotlib.backends.backend_agg"
+)
 
 #: Executes one notebook the way tests/test_notebooks.py does (argv: notebook, scratch dir).
 _RUN_NOTEBOOK = """
@@ -103,9 +113,12 @@ def floors(names: list[str], scratch: Path) -> dict[str, list[str]]:
     empty = scratch / "empty.ipynb"
     nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")]), empty)
     py = sys.executable
-    bare = [py, "-c", "import platvib"]
     return {
-        n: ([py, "-c", _RUN_NOTEBOOK, str(empty), "."] if n.startswith("nb:") else bare)
+        n: (
+            [py, "-c", _RUN_NOTEBOOK, str(empty), "."]
+            if n.startswith("nb:")
+            else [py, "-c", _IMPORTS]
+        )
         for n in names
     }
 
@@ -160,10 +173,11 @@ def report(name: str, ours: Samples, theirs: Samples, alt_label: str) -> None:
     print(_row("cpu", ours.cpu))
     if ours.failed:
         print(f"  FAILED in {ours.failed} run(s)")
-    if ours.wall:
-        med = statistics.median(ours.wall)
-        verdict = "met" if med < target else "NOT met"
-        print(f"  median wall / target: {med / target:.2f} ({verdict})")
+    for label, values in (("wall", ours.wall), ("cpu", ours.cpu)):
+        if values:
+            med = statistics.median(values)
+            verdict = "met" if med < target else "NOT met"
+            print(f"  median {label} / target: {med / target:.2f} ({verdict})")
     if ours.wall and theirs.wall:
         for label, a, b in (("wall", ours.wall, theirs.wall), ("cpu", ours.cpu, theirs.cpu)):
             ratio = statistics.median(a) / statistics.median(b)
@@ -193,7 +207,11 @@ def main() -> int:
             alt_env = dict(env, PYTHONPATH=os.pathsep.join([str(old), env["PYTHONPATH"]]))
             alt_label = f"{args.baseline}"
         else:
-            alt, alt_env, alt_label = floors(list(todo), scratch), env, "the start alone"
+            alt, alt_env, alt_label = (
+                floors(list(todo), scratch),
+                env,
+                "the start alone (imports/kernel)",
+            )
         print(f"{len(todo)} jobs x {args.runs} runs, {os.cpu_count()} cpus, {_load()}\n")
         for name, argv in todo.items():
             ours, theirs = measure(name, argv, alt[name], args.runs, env, alt_env, scratch)
