@@ -39,12 +39,15 @@ from platvib.errors import DataError, EstimationError
 # ---------------------------------------------------------------- discretisation (closed form)
 
 
-def _exact_step(x, f0, f1, dtau):
-    """Exact map by scipy's expm of the 4 x 4 system (y, v, f, f')."""
+def _exact_step(x, f0, f1, dtau, e2=0.0, e3=0.0):
+    """Exact map by scipy's expm of the 6 x 6 system (y, v and f with three derivatives)
+    for the force ``f0 + (f1 - f0) u + e2 (u^2 - u) + e3 (u^3 - u)``, ``u = tau / dtau``."""
     a, c, g = x[2:]
-    A = np.zeros((4, 4))
-    A[0, 1], A[1, 0], A[1, 1], A[1, 2], A[2, 3] = 1.0, a, c, g, 1.0
-    w = expm(A * dtau) @ np.array([x[0], x[1], f0, (f1 - f0) / dtau])
+    A = np.zeros((6, 6))
+    A[0, 1], A[1, 0], A[1, 1], A[1, 2], A[2, 3], A[3, 4], A[4, 5] = 1.0, a, c, g, 1.0, 1.0, 1.0
+    p = np.polynomial.Polynomial([f0, f1 - f0 - e2 - e3, e2, e3])  # in u
+    d = [p.deriv(j)(0.0) / dtau**j for j in range(4)]
+    w = expm(A * dtau) @ np.array([x[0], x[1], *d])
     return w[:2]
 
 
@@ -62,9 +65,12 @@ def test_propagator_is_the_exact_map_and_its_jacobian(dtau):
                 rng.uniform(0.2, 3),
             ]
         )
-        f0, f1 = rng.normal(size=2)
+        f0, f1, e2, e3 = rng.normal(size=4)
         xn, F = prop(x, f0, f1, dtau)
         np.testing.assert_allclose(xn[:2], _exact_step(x, f0, f1, dtau), rtol=0, atol=1e-10)
+        xc, _ = prop(x, f0, f1, dtau, e2, e3)  # a cubic force over the step (its derivative
+        # states, up to 6 e3 / dtau^3, set the series' truncation: 1e-9 of the unit state)
+        np.testing.assert_allclose(xc[:2], _exact_step(x, f0, f1, dtau, e2, e3), rtol=0, atol=1e-9)
         np.testing.assert_array_equal(xn[2:], x[2:])
         J = np.zeros((2, 5))
         for j in range(5):
@@ -207,34 +213,22 @@ def test_nees_over_100_monte_carlo_runs():
     assert lo < np.mean(nees) < hi
 
 
-def test_nees_with_the_default_settings_on_chirp_data():
-    """The issue's consistency figure with the *default* tuning, on chirp data.
+def test_nees_with_the_default_settings_on_truth_records():
+    """The issue's consistency figure with the *default* settings (band-limited hold, no
+    drift, the change detector on, position noise found from the data), on records from
+    continuous-time truth: 60 analytic multisine responses (2-400 Hz, 1.5 s at 1 kHz,
+    k/m = 1e4 s^-2, noise 1e-3 of RMS), constant truth. Mean NEES inside the 95 % bounds
+    (``scripts/bench_estimation.py --nees 100`` measures the 100-run figure)."""
+    from platvib.apps.estimation.truth import multisine_record
 
-    100 runs of a 1 s chirp at 1 kHz (k/m = 1e4 s^-2, noise 1e-3 of RMS), default settings
-    (drift 1e-3 /sqrt(s), position noise found from the data), constant truth. Measured:
-    mean NEES 0.70 against the 95 % bounds [2.54, 3.50] (20 runs of the issue's 10 s
-    chirp: 0.73 against [2.02, 4.17]): the defaults are conservative, by a factor of about
-    4 (the random walk the filter assumes inflates the parameter covariance when the truth
-    is constant; every drift that still tracks a 20 % step within 2 s does so: 1e-4 gives
-    0.26 over 10 s, 1e-5 no longer tracks the step). Asserted: below the upper bound (not
-    over-confident) and the conservatism itself (below the lower bound), so a change of
-    either shows here; with drift = 0 the first 40 records are consistent (measured 2.78
-    in [2.29, 3.81]).
-    """
-    runs = 100
-    nees, nees0 = [], []
+    runs = 60
+    k, b, m = 1e4, 10.0, 1.0
+    nees = []
     for seed in range(runs):
-        d = simulate(1e4, 1.0, duration=1.0, seed=2000 + seed)
-        r = estimate(d.time, d.force, d.position, hold="foh")
-        nees.append(r.nees(d.stiffness[-1], d.damping, d.mass))
-        if seed < 40:
-            r0 = estimate(d.time, d.force, d.position, drift=0.0, hold="foh")
-            nees0.append(r0.nees(d.stiffness[-1], d.damping, d.mass))
+        t, f, y = multisine_record(k, b, m, duration=1.5, band=(2.0, 400.0), seed=seed)
+        nees.append(estimate(t, f, y).nees(k, b, m))
     lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
-    assert np.mean(nees) < hi
-    assert np.mean(nees) < lo  # documented conservatism of the default drift
-    lo0, hi0 = chi2.ppf([0.025, 0.975], 3 * len(nees0)) / len(nees0)
-    assert lo0 < np.mean(nees0) < hi0
+    assert lo < np.mean(nees) < hi, (np.mean(nees), lo, hi)
 
 
 @pytest.mark.parametrize(
@@ -279,8 +273,11 @@ def test_streaming_equals_batch(hold):
         assert getattr(last, name) == pytest.approx(getattr(batch.final, name), rel=1e-9)
         # the history (the batch's final std may be widened by its whiteness check)
         assert last.std[name] == pytest.approx(batch.std[name][-1], rel=1e-6)
-    mid = out[first + 100]
-    assert mid.stiffness == pytest.approx(batch.values["stiffness"][first + 100], rel=1e-9)
+    mid = out[first + 100]  # band-limited: the estimate of the sample `lookahead` before
+    lag = obs.lookahead
+    assert lag == (11 if hold == "band-limited" else 0)
+    assert mid.time == pytest.approx(d.time[first + 100 - lag], abs=1e-12)
+    assert mid.stiffness == pytest.approx(batch.values["stiffness"][first + 100 - lag], rel=1e-9)
 
 
 # ---------------------------------------------------------------- honest failure (API)
@@ -319,10 +316,28 @@ def test_weak_excitation_is_reported_from_the_covariance():
 
 def test_divergence_is_reported_from_the_nis():
     d = simulate(1e4, 1.0, duration=3.0, noise=1e-2, seed=5)
-    with pytest.raises(EstimationError, match="divergence: mean NIS"):
-        estimate(d.time, d.force, d.position, position_noise=d.noise / 100, hold="foh")
-    r = estimate(d.time, d.force, d.position, position_noise=d.noise / 100, check=False, hold="foh")
+    with pytest.raises(EstimationError, match="divergence: mean NIS"):  # no change detector
+        estimate(
+            d.time,
+            d.force,
+            d.position,
+            position_noise=d.noise / 100,
+            hold="foh",
+            change_threshold=math.inf,
+        )
+    r = estimate(
+        d.time,
+        d.force,
+        d.position,
+        position_noise=d.noise / 100,
+        check=False,
+        hold="foh",
+        change_threshold=math.inf,
+    )
     assert not r.final.ok and r.final.nis > 10
+    # with it (the default) the re-opened parameters chase the noise: still refused
+    with pytest.raises(EstimationError, match="divergence"):
+        estimate(d.time, d.force, d.position, position_noise=d.noise / 100, hold="foh")
 
 
 def test_aliased_natural_frequency_is_reported():

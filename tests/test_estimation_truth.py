@@ -17,100 +17,23 @@ import numpy as np
 import pytest
 
 from platvib.apps.estimation import estimate, estimate_record, frequency_fit
+from platvib.apps.estimation.truth import (
+    RATE,
+    dac_force,
+    linear_chirp,
+    multisine_lines,
+    multisine_record,
+    rk4_record,
+)
 from platvib.cli import main
 from platvib.errors import EstimationError
-
-RATE = 1000.0
-
-
-# ---------------------------------------------------------------- truth generators
-
-
-def _lines(rng, band, lines):
-    """Random frequencies [rad/s] and complex amplitudes of a multisine."""
-    w = 2 * np.pi * rng.uniform(band[0], band[1], lines)
-    c = rng.standard_normal(lines) / math.sqrt(lines)
-    return w, c * np.exp(1j * rng.uniform(0, 2 * np.pi, lines))
-
-
-def multisine_record(k, b, m, *, duration=6.0, band=(1.0, 400.0), lines=200, seed=0, noise=1e-3):
-    """Analytic response from rest to ``sum A_j cos(w_j t + phi_j)``, sampled at 1 kHz."""
-    rng = np.random.default_rng(seed)
-    n = int(round(duration * RATE)) + 1
-    t = np.arange(n) / RATE
-    w, c = _lines(rng, band, lines)
-    H = 1.0 / (k - m * w**2 + 1j * b * w)
-    f = np.zeros(n)
-    yp = np.zeros(n)
-    for i in range(0, lines, 50):
-        E = np.exp(1j * np.outer(t, w[i : i + 50]))
-        f += (E @ c[i : i + 50]).real
-        yp += (E @ (c[i : i + 50] * H[i : i + 50])).real
-    lam = np.roots([m, b, k])  # homogeneous part: y(0) = y'(0) = 0
-    y0, v0 = (c * H).real.sum(), (1j * w * c * H).real.sum()
-    a = np.linalg.solve(np.array([[1, 1], lam]), np.array([-y0, -v0], dtype=complex))
-    y = yp + (a[0] * np.exp(lam[0] * t) + a[1] * np.exp(lam[1] * t)).real
-    scale = k * 1e-3
-    f, y = f * scale, y * scale
-    return t, f, y + noise * np.sqrt(np.mean(y**2)) * rng.standard_normal(n)
-
-
-def rk4_record(k, b, m, force, *, duration=6.0, held=False, sub=20, seed=0, noise=1e-3):
-    """Classical RK4 at ``1/(20 RATE)`` from rest, sampled at ``RATE``.
-
-    ``force(t)`` is evaluated at every RK stage time (an analytic force), or, with ``held``,
-    once per sample period and held (a DAC).
-    """
-    n = int(round(duration * RATE)) + 1
-    h = 1.0 / RATE / sub
-    t = np.arange(n) / RATE
-    stages = np.arange(2 * (n - 1) * sub + 1) * (h / 2)
-    fs = np.repeat(force(t[:-1]), 2 * sub) if held else force(stages)
-    fs = np.asarray(fs, dtype=float) / m
-    a, c = -k / m, -b / m
-    y = v = 0.0
-    out = np.zeros(n)
-    for j in range((n - 1) * sub):
-        f0 = fs[2 * j]
-        fh = fs[2 * j + 1]
-        f1 = fs[2 * j + 2] if not held else f0
-        k1y, k1v = v, a * y + c * v + f0
-        k2y = v + 0.5 * h * k1v
-        k2v = a * (y + 0.5 * h * k1y) + c * k2y + fh
-        k3y = v + 0.5 * h * k2v
-        k3v = a * (y + 0.5 * h * k2y) + c * k3y + fh
-        k4y = v + h * k3v
-        k4v = a * (y + h * k3y) + c * k4y + f1
-        y += h / 6 * (k1y + 2 * k2y + 2 * k3y + k4y)
-        v += h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        if (j + 1) % sub == 0:
-            out[(j + 1) // sub] = y
-    rng = np.random.default_rng(seed)
-    f = force(t)
-    return t, f, out + noise * np.sqrt(np.mean(out**2)) * rng.standard_normal(n)
-
-
-def linear_chirp(f0_hz, f1_hz, duration, amplitude):
-    def force(t):
-        return amplitude * np.sin(2 * np.pi * (f0_hz * t + 0.5 * (f1_hz - f0_hz) / duration * t**2))
-
-    return force
-
-
-def dac_force(amplitude, seed, duration):
-    values = amplitude * np.random.default_rng(seed).standard_normal(int(duration * RATE) + 2)
-
-    def force(t):
-        return values[np.round(np.asarray(t) * RATE).astype(int)]
-
-    return force
 
 
 def test_the_two_generators_agree():
     """RK4 at 20x and the analytic response to the same multisine: 1e-7 of the RMS."""
     k, b, m = 4e4, 8.0, 1.0
     t, f, y = multisine_record(k, b, m, duration=1.0, lines=20, noise=0.0, seed=4)
-    w, c = _lines(np.random.default_rng(4), (1.0, 400.0), 20)
+    w, c = multisine_lines(np.random.default_rng(4), (1.0, 400.0), 20)
 
     def force(tt):
         return k * 1e-3 * (np.exp(1j * np.outer(tt, w)) @ c).real
@@ -165,6 +88,9 @@ def test_cli_estimate_json_on_continuous_truth(tmp_path, capsys, case):
     doc = json.loads(capsys.readouterr().out)
     assert doc["method"] == "frequency" and doc["hold"] == "band-limited"
     _check(doc, k, b, m)
+    ekf = doc["methods"]["ekf"]  # the EKF beside it, band-limited hold: the same targets
+    assert ekf["problem"] is None and ekf["std_widening"] == 1.0
+    _check(ekf, k, b, m)
 
 
 def test_dac_held_force_zoh_and_auto(tmp_path, capsys):
@@ -202,31 +128,41 @@ def test_a_late_gap_gives_the_same_answer(tmp_path):
 
 
 def test_ekf_widened_to_the_frequency_fit_when_its_hold_does_not_fit():
-    """The EKF's intersample model is off on these records (chirps to 0.4 f_s): --method ekf
-    refuses (its NIS check) or says so and widens its std to cover the frequency fit; it
-    never reports a tight band around a wrong value."""
+    """``--method ekf`` with the wrong intersample model (``foh`` on records excited to
+    0.4 f_s): it refuses (its NIS check) or says so and widens its std to cover the
+    frequency fit; it never reports a tight band around a wrong value."""
     for case in ("chirp 0.16 fs to 0.4 fs", "random 0.0032 fs to 0.4 fs", "chirp f_n 160 Hz"):
         (m, b, k), _, _ = CASES[case]
         t, f, y = _record(case)
         try:
-            rec = estimate_record(t, f, y, method="ekf")
-        except EstimationError as exc:
-            assert "NIS" in str(exc) or "disagree" in str(exc)
+            rec = estimate_record(t, f, y, method="ekf", hold="foh")
+        except EstimationError:  # a refusal (NIS, too uncertain once re-opened): honest
             continue
         for name, truth in (("stiffness", k), ("mass", m)):
             z = abs(rec.values[name] - truth) / rec.std[name]
             assert z < 3, (case, name, z)
+        assert rec.frequency.hold == "band-limited"  # the cross-check found its own hold
 
 
 def test_frequency_fit_refuses_without_a_uniform_run():
     m, b, k = 1.0, 6.0, 1e4
     t, f, y = multisine_record(k, b, m, duration=2.0, band=(2.0, 200.0))
     rng = np.random.default_rng(1)
-    tj = t + 2e-4 * rng.uniform(-1, 1, t.size) / RATE * 1e3  # 0.02 % jitter everywhere
+    tj = t + 2e-4 * rng.uniform(-1, 1, t.size) / RATE  # 0.02 % jitter of the time stamps
     with pytest.raises(Exception, match="uniformly sampled"):
         frequency_fit(tj, f, y)
     rec = estimate_record(tj, f, y)  # auto: the EKF alone, said so
     assert rec.method == "ekf" and any("EKF alone" in w for w in rec.warnings)
+    _check({"std": rec.std, **rec.values}, k, b, m)
+    # 20 % jitter of the stamps (the samples are still those of the uniform times): the
+    # EKF's model no longer fits; it refuses or its band holds the truth, never tight+wrong
+    tj = t + 0.2 * rng.uniform(-1, 1, t.size) / RATE
+    try:
+        rec = estimate_record(tj, f, y)
+    except EstimationError:
+        return
+    for name, truth in (("stiffness", k), ("mass", m)):
+        assert abs(rec.values[name] - truth) < 3 * rec.std[name]
 
 
 def test_innovation_whiteness_check():
@@ -242,3 +178,75 @@ def test_innovation_whiteness_check():
     ar = lfilter([math.sqrt(1 - 0.25)], [1.0, -0.5], white)
     ratio, widen = innovation_correlation(ar)
     assert ratio == pytest.approx(3.0, rel=0.15) and widen == pytest.approx(math.sqrt(ratio))
+
+
+def test_band_limited_reconstruction_moments():
+    """The force reconstruction of the EKF's default hold: polynomials to degree 7 exactly,
+    and the first two moments of a sinusoid over the interval (what the motion over a short
+    step depends on most) to the documented accuracy, against their closed forms."""
+    from platvib.apps.estimation.filter import HALF_WIDTH, reconstruction_weights
+
+    W = reconstruction_weights()
+    m = np.arange(1 - HALF_WIDTH, HALF_WIDTH + 1, dtype=float)
+    for q in range(8):
+        c = W @ m**q
+        for j in range(4):
+            moment = sum(c[i] / (i + j + 1) for i in range(4))
+            assert moment == pytest.approx(1.0 / (j + q + 1), abs=1e-9)
+    for top, tol in ((0.05, 2e-6), (0.35, 2e-4), (0.4, 1e-3)):
+        for fr in np.linspace(0.0, top, 41):
+            w = 2 * np.pi * fr
+            c = W @ np.exp(1j * w * m)
+            m0 = sum(c[i] / (i + 1) for i in range(4))
+            m1 = sum(c[i] / (i + 2) for i in range(4))
+            e0 = (np.exp(1j * w) - 1) / (1j * w) if w else 1.0
+            e1 = (np.exp(1j * w) * (1 - 1j * w) - 1) / w**2 if w else 0.5
+            assert abs(m0 - e0) < tol and abs(m1 - e1) < tol, (fr, abs(m0 - e0), abs(m1 - e1))
+
+
+def test_streaming_ekf_on_the_issue_chirp():
+    """The streaming observer alone (no whole record to check against): chirp to 0.25 f_s
+    at f_n = 0.032 f_s (it was -1.1 % at -5 sigma with a one-step quadratic force)."""
+    from platvib.apps.estimation import StiffnessObserver
+
+    (m, b, k), _, _ = CASES["chirp 0.032 fs to 0.25 fs"]
+    t, f, y = _record("chirp 0.032 fs to 0.25 fs", duration=3.0)
+    obs = StiffnessObserver()
+    obs.step(f[0], y[0])
+    for i in range(1, t.size):
+        obs.step(f[i], y[i], t[i] - t[i - 1])
+    est = obs.check()
+    assert est.time == pytest.approx(t[-1 - obs.lookahead])
+    _check(
+        {"std": est.std, **{n: getattr(est, n) for n in ("stiffness", "mass", "damping")}}, k, b, m
+    )
+
+
+def test_frequency_fit_band_test_and_uncertainty_at_their_nominal_rates():
+    """On exactly modelled records (whole periods of a multisine on the DFT bins: no
+    transient), the half-band test is chi-square with 3 dof and the sandwich does not widen
+    the output-error least squares (the old jackknife over blocks of bins widened such
+    records 10x, the old band test fired on correct ones). With the wrong hold the same
+    test fires."""
+    import platvib.apps.estimation.frequency as fr
+    from platvib.apps.estimation.truth import periodic_record
+
+    m, b, k = 2.0, 4.0, 800.0
+    chi2s, z = [], []
+    for seed in range(12):
+        t, f, y = periodic_record(k, b, m, band=(0.637, 400.0), seed=seed)
+        bins = fr._bins(t, f, y, fr.uniform_segments(t), 1.0 / RATE)
+        kbm, cov, s2, _ = fr._fit(bins, "band-limited")
+        chi2s.append(fr._band_split(bins, "band-limited", kbm, cov, s2)[0])
+        ff = frequency_fit(t, f, y, hold="band-limited")
+        assert not ff.warnings and max(ff.inflation) < 1.5, (seed, ff.inflation)
+        z.append((ff.values["stiffness"] - k) / ff.std["stiffness"])
+    assert max(chi2s) < 16.27 and 1.0 < np.mean(chi2s) < 5.5, chi2s  # mean 3 +- 0.7
+    assert 0.5 < np.std(z) < 1.6, z
+    t, f, y = _record("chirp 0.16 fs to 0.4 fs")
+    try:
+        ff = frequency_fit(t, f, y, hold="foh")
+    except EstimationError as exc:
+        assert "does not follow the model with the foh hold" in str(exc)
+    else:
+        assert any("halves of the excited band disagree" in w for w in ff.warnings)

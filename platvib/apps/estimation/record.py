@@ -13,9 +13,10 @@ beside the EKF:
   :mod:`platvib.apps.estimation.frequency`);
 - the frequency fit cannot run (no uniformly sampled run of samples): the EKF alone.
 
-``method="ekf"`` reports the EKF; where the record also allows a frequency fit, a
-disagreement beyond 3 sigma widens the EKF's standard deviations to cover the difference
-(with a warning). ``method="frequency"`` reports the frequency fit alone.
+``method="ekf"`` reports the EKF; where the record also allows a frequency fit (with the
+hold it finds in the data, whatever the EKF was told), a disagreement beyond 3 sigma widens
+the EKF's standard deviations to cover the difference (with a warning).
+``method="frequency"`` reports the frequency fit alone.
 """
 
 from __future__ import annotations
@@ -84,6 +85,7 @@ class RecordEstimate:
             e["innovation_correlation"] = float(self.ekf.innovation_correlation)
             e["std_widening"] = float(self.ekf.std_widening)
             e["problem"] = self.ekf.final.problem
+            e["warnings"] = list(self.ekf.final.warnings)
             methods["ekf"] = e
             doc["nis"] = float(self.ekf.final.nis)
         doc["methods"] = methods
@@ -147,8 +149,11 @@ def estimate_record(
     settings = settings or ObserverSettings()
     warnings: list[str] = []
     ff, why = None, None
-    try:  # also the EKF's cross-check and its intersample model
-        ff = frequency_fit(t, f, y, hold=hold, max_relative_std=settings.max_relative_std)
+    # the EKF's cross-check and its intersample model; for --method ekf the fit finds its
+    # own hold in the data, so a hold the user chose is checked, not assumed twice
+    ff_hold = "auto" if method == "ekf" else hold
+    try:
+        ff = frequency_fit(t, f, y, hold=ff_hold, max_relative_std=settings.max_relative_std)
         warnings.extend(ff.warnings)
     except EstimationError as exc:
         if method == "frequency":
@@ -171,6 +176,7 @@ def _ekf_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEsti
     """The EKF reported; widened to cover a disagreement with the frequency fit."""
     ekf = estimate(t, f, y, settings, file=file, names=names)
     values, std = _ekf_values(ekf)
+    warnings.extend(ekf.final.warnings)
     agreement = None
     if ff is None:
         warnings.append(f"no frequency-domain cross-check of the EKF: {why}")
@@ -216,6 +222,7 @@ def _auto_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEst
     if ekf is not None:
         if ekf.final.problem:
             warnings.append(f"EKF: {ekf.final.problem}")
+        warnings.extend(f"EKF: {w}" for w in ekf.final.warnings)
         agreement = _agreement(ekf, ff)
         worst = max(abs(agreement[n]) for n in _CHECKED)
         if worst > _AGREE:
