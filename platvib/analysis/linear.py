@@ -419,9 +419,16 @@ class _Plan:
             self.tyre_input = (np.zeros(n_all), b_c, b_k, np.zeros(3))
         self.k_diag = np.diag(k)
         self.k_spring_free = np.diag(k[free])
-        self.zeta_rated, self.k_rated = zeta[self.rated], k[self.rated]
-        self.diag_rated = self.rated * (n_all + 1)  # flat indices of M_ii, i rated
-        self.free_diag = np.arange(self.n_free) * (self.n_free + 1)
+        # C over the free DOFs: the absolute dampers, then the rule on the rated free DOFs
+        # (a rated DOF that is not free enters no matrix: C is diagonal)
+        self.c_free = np.diag(c_abs[free])
+        position = {j: i for i, j in enumerate(free)}
+        rated_free = [j for j in self.rated if j in position]
+        self.zeta_rated, self.k_rated = zeta[rated_free], k[rated_free]
+        self.diag_rated = np.array(rated_free, dtype=np.intp) * (n_all + 1)  # M_ii in M_full
+        self.free_rated = np.array([position[j] for j in rated_free], dtype=np.intp) * (
+            self.n_free + 1
+        )  # C_ii in C
         self.joint_names = spec.joint_names
         self.n_plat = n_plat
         self.q0 = np.zeros(rb.model.nq)
@@ -437,8 +444,8 @@ class _Plan:
         qv = self.q0.copy()
         qv[self.n_plat :] = q_arm
         m_full, dg = self.rb.stiffness_terms(qv, self.gravity)
-        c_diag = self.c_abs.copy()
-        c_diag[self.rated] = _damping.damping_coefficient(
+        c_free = self.c_free.copy()
+        c_free.flat[self.free_rated] = _damping.damping_coefficient(
             self.zeta_rated, self.k_rated, m_full.flat[self.diag_rated]
         )
         if dg is not None:
@@ -448,8 +455,6 @@ class _Plan:
             k_full = self.k_diag.copy()
         f = self.f  # the free DOFs: a slice (all but DOF 0) or an index array
         ff = (f, f) if isinstance(f, slice) else self.ix
-        c_free = np.zeros((self.n_free, self.n_free))
-        c_free.flat[self.free_diag] = c_diag[f]
         return _trusted(
             {
                 "spec": self.spec,
