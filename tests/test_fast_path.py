@@ -7,11 +7,18 @@ assembly (``_assemble`` + ``_partition_*``, bit for bit) and the former solve (L
 ``dgeev`` of the unscaled modal matrix ``[[0, I], [-W, -Ct]]``, the selection rule of
 ``_select``), to 1e-12, on random D-H chains (rigid, isolated, tyre; gravity on and off,
 light to heavy damping) and on rocking platforms.
+
+Each modes test runs twice: through the optional compiled kernel (``analysis/_modal.cpp``,
+the common case in one call) and through the pure-Python path (``PLATVIB_NATIVE=0``, or no
+kernel built); both must match the reference, and each other, to 1e-12.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -19,12 +26,25 @@ from scipy.linalg import lapack
 from test_batch import random_chain  # the test directory is on the path (pytest's rootdir)
 from test_rocking import rocking_paper
 
+from platvib.analysis import conditioning as cond
+from platvib.analysis import modes as modes_module
 from platvib.analysis.linear import LinearModel, _assemble, _partition_heave, linearize
-from platvib.analysis.modes import Modes, _select, damped_modes, modes
-from platvib.analysis.statespace import first_order
+from platvib.analysis.modes import Modes, _kernel, _select, _solve, damped_modes, modes
+from platvib.analysis.statespace import NEAR_REAL_RTOL, first_order
 from platvib.model.spec import load_model
 
 RTOL = 1e-12
+FORCED_PYTHON = os.environ.get("PLATVIB_NATIVE", "1") == "0"
+
+
+@pytest.fixture(params=["native", "python"])
+def path(request, monkeypatch):
+    """Run the test through the compiled kernel, then through the pure-Python path."""
+    if request.param == "python":
+        monkeypatch.setattr(modes_module, "_KERNEL", [None])
+    elif _kernel() is None:
+        pytest.skip("PLATVIB_NATIVE=0: the compiled kernel is switched off")
+    return request.param
 
 
 def reference_modes(lin: LinearModel) -> tuple[np.ndarray, ...]:
@@ -87,7 +107,7 @@ def random_poses(rng, spec, count: int) -> list[tuple[float, ...]]:
 
 @pytest.mark.parametrize("variant", ["rigid", "isolated", "tyre"])
 @pytest.mark.parametrize("gravity", [True, False])
-def test_random_chains_match_the_reference(variant, gravity):
+def test_random_chains_match_the_reference(variant, gravity, path):
     rng = np.random.default_rng(16_06 + 7 * (variant == "isolated") + 13 * gravity)
     checked = 0
     for trial in range(6):
@@ -114,7 +134,7 @@ def test_random_chains_match_the_reference(variant, gravity):
 
 
 @pytest.mark.parametrize("tyre", [None, 6e5])
-def test_rocking_platforms_match_the_reference(tyre):
+def test_rocking_platforms_match_the_reference(tyre, path):
     spec = rocking_paper(tyre=tyre)
     rng = np.random.default_rng(1616)
     for q in random_poses(rng, spec, 3):
@@ -122,7 +142,7 @@ def test_rocking_platforms_match_the_reference(tyre):
 
 
 @pytest.mark.parametrize("variant", ["rigid", "isolated", "no-gravity"])
-def test_paper_model_matches_the_reference(variant):
+def test_paper_model_matches_the_reference(variant, path):
     spec = load_model("paper")
     lin = linearize(spec, rigid=variant == "rigid", gravity=variant != "no-gravity")
     assert_same_modes(modes(lin), lin)
@@ -134,7 +154,7 @@ def test_paper_model_matches_the_reference(variant):
         assert not np.shares_memory(a, b)
 
 
-def test_an_overdamped_mode_takes_the_general_path():
+def test_an_overdamped_mode_takes_the_general_path(path):
     """A joint damped far beyond critical: two real roots, paired as before."""
     spec = load_model("paper")
     links = list(spec.links)
@@ -146,7 +166,7 @@ def test_an_overdamped_mode_takes_the_general_path():
     assert_same_modes(res, lin)
 
 
-def test_threads_get_their_own_workspace():
+def test_threads_get_their_own_workspace(path):
     from concurrent.futures import ThreadPoolExecutor
 
     lin = linearize(load_model("paper"))
@@ -188,3 +208,88 @@ def test_copies_and_pickles_carry_every_field():
     for other in (copy.deepcopy(lin), pickle.loads(pickle.dumps(lin))):
         assert "_lazy" not in vars(other)
         np.testing.assert_array_equal(other.tool_jacobian, lin.tool_jacobian)
+
+
+# ------------------------------------------------------------------ the compiled kernel
+
+
+def test_the_kernel_is_built():
+    """The install builds the kernel where a C++ compiler is (as in CI); only
+    ``PLATVIB_NATIVE=0`` switches it off."""
+    if FORCED_PYTHON:
+        pytest.skip("PLATVIB_NATIVE=0")
+    assert _kernel() is not None
+
+
+def test_the_switch_forces_the_python_path():
+    code = "from platvib.analysis.modes import _kernel; print(_kernel() is None)"
+    env = dict(os.environ, PLATVIB_NATIVE="0")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == "True", out.stderr
+
+
+def _fields(res: Modes) -> tuple[np.ndarray, ...]:
+    return res.omega, res.shapes, res.eigenvalues, res.damped_hz, res.zeta
+
+
+def test_both_paths_agree_on_random_chains(monkeypatch):
+    """Kernel against Python path, case by case; the kernel takes the common case (the
+    Python path's straight line), and declines the rest."""
+    solve = _kernel()
+    if solve is None:
+        pytest.skip("PLATVIB_NATIVE=0")
+    rng = np.random.default_rng(16_61)
+    taken = compared = 0
+    for trial in range(8):
+        spec = random_chain(
+            rng,
+            int(rng.integers(2, 8)),
+            isolator=trial % 2 == 0,
+            tyre=trial % 4 == 0,
+            zeta=(0.01, 0.6),
+            stiffness=(3e3, 9e4),
+        )
+        for q in random_poses(rng, spec, 3):
+            try:
+                lin = linearize(spec, q)
+                native = modes(lin)
+            except Exception as exc:  # a random pose may be statically unstable: skip it
+                assert "unstable" in str(exc) or "ill-conditioned" in str(exc), exc
+                continue
+            fast = solve(lin.M, lin.K, lin.C, cond.FAST_SPREAD, NEAR_REAL_RTOL) is not None
+            straight = _solve(lin.M, lin.K, lin.C, (), None, True)[3] is not None
+            assert fast == straight  # the kernel takes exactly the Python path's straight line
+            taken += fast
+            with monkeypatch.context() as mp:
+                mp.setattr(modes_module, "_KERNEL", [None])
+                python = modes(lin)
+            for name, a, b in zip(
+                ("omega", "shapes", "lam", "hz", "zeta"), _fields(native), _fields(python)
+            ):
+                assert a.shape == b.shape and a.dtype == b.dtype, name
+                if name == "shapes":  # to the largest component of each shape
+                    scale = np.abs(b).max(axis=0)
+                    np.testing.assert_allclose(a / scale, b / scale, rtol=0, atol=RTOL)
+                else:
+                    np.testing.assert_allclose(a, b, rtol=RTOL, atol=0, err_msg=name)
+            compared += 1
+    assert compared >= 12 and taken >= 8
+
+
+def test_the_kernel_declines_outside_the_common_case():
+    """None (the Python path decides) for an overdamped mode, a wide spectrum, an unstable
+    or non-finite model; the same answers as the Python path through modes()."""
+    solve = _kernel()
+    if solve is None:
+        pytest.skip("PLATVIB_NATIVE=0")
+    m = np.diag([1.0, 2.0])
+    k = np.array([[2e4, -1e3], [-1e3, 5e4]])
+    args = (cond.FAST_SPREAD, NEAR_REAL_RTOL)
+    assert solve(m, k, 1e-3 * k, *args) is not None
+    assert solve(m, k, np.diag([2e3, 1.0]), *args) is None  # overdamped: real roots
+    assert solve(m, np.diag([1e-4, 5e4]), 1e-3 * np.eye(2), *args) is None  # wide spectrum
+    assert solve(m, np.diag([-1.0, 5e4]), 1e-3 * np.eye(2), *args) is None  # unstable
+    assert solve(m, np.diag([np.nan, 5e4]), 1e-3 * np.eye(2), *args) is None
+    assert solve(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)), *args) is None
+    with pytest.raises(ValueError):
+        solve(m, np.eye(3), np.eye(2), *args)
