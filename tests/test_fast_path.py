@@ -43,7 +43,7 @@ def path(request, monkeypatch):
     if request.param == "python":
         monkeypatch.setattr(modes_module, "_KERNEL", [None])
     elif _kernel() is None:
-        pytest.skip("PLATVIB_NATIVE=0: the compiled kernel is switched off")
+        pytest.skip("no compiled kernel (not built, or PLATVIB_NATIVE=0)")
     return request.param
 
 
@@ -105,19 +105,19 @@ def random_poses(rng, spec, count: int) -> list[tuple[float, ...]]:
     ]
 
 
-@pytest.mark.parametrize("variant", ["rigid", "isolated", "tyre"])
-@pytest.mark.parametrize("gravity", [True, False])
-def test_random_chains_match_the_reference(variant, gravity, path):
-    rng = np.random.default_rng(16_06 + 7 * (variant == "isolated") + 13 * gravity)
-    checked = 0
-    for trial in range(6):
+def chain_cases(rng, trials: int, variants: tuple[str, ...], gravity: bool = True, zeta=None):
+    """``(spec, q, lin, modes(lin))`` of random D-H chains (``variants[trial % len]``), 3 poses
+    each; a statically unstable pose is skipped. Damping ratios ``zeta`` or, alternately,
+    light and heavy."""
+    for trial in range(trials):
+        variant = variants[trial % len(variants)]
         spec = random_chain(
             rng,
             int(rng.integers(2, 8)),
             isolator=variant != "rigid",
             tyre=variant == "tyre",
             gravity=9.81 if gravity else 0.0,
-            zeta=(0.01, 0.6) if trial % 2 else (0.01, 0.1),
+            zeta=zeta or ((0.01, 0.6) if trial % 2 else (0.01, 0.1)),
             stiffness=(3e3, 9e4),
         )
         for q in random_poses(rng, spec, 3):
@@ -127,9 +127,18 @@ def test_random_chains_match_the_reference(variant, gravity, path):
             except Exception as exc:  # a random pose may be statically unstable: skip it
                 assert "unstable" in str(exc) or "ill-conditioned" in str(exc), exc
                 continue
-            assert_same_linear(lin, _partition_heave(_assemble(spec, q)))
-            assert_same_modes(res, lin)
-            checked += 1
+            yield spec, q, lin, res
+
+
+@pytest.mark.parametrize("variant", ["rigid", "isolated", "tyre"])
+@pytest.mark.parametrize("gravity", [True, False])
+def test_random_chains_match_the_reference(variant, gravity, path):
+    rng = np.random.default_rng(16_06 + 7 * (variant == "isolated") + 13 * gravity)
+    checked = 0
+    for spec, q, lin, res in chain_cases(rng, 6, (variant,), gravity):
+        assert_same_linear(lin, _partition_heave(_assemble(spec, q)))
+        assert_same_modes(res, lin)
+        checked += 1
     assert checked >= 12
 
 
@@ -218,7 +227,10 @@ def test_the_kernel_is_built():
     ``PLATVIB_NATIVE=0`` switches it off."""
     if FORCED_PYTHON:
         pytest.skip("PLATVIB_NATIVE=0")
-    assert _kernel() is not None
+    assert _kernel() is not None, (
+        "the compiled kernel of modes is not built (no C++ compiler at install?); "
+        "PLATVIB_NATIVE=0 tests the pure-Python path alone"
+    )
 
 
 def test_the_switch_forces_the_python_path():
@@ -237,51 +249,37 @@ def test_both_paths_agree_on_random_chains(monkeypatch):
     Python path's straight line), and declines the rest."""
     solve = _kernel()
     if solve is None:
-        pytest.skip("PLATVIB_NATIVE=0")
+        pytest.skip("no compiled kernel (not built, or PLATVIB_NATIVE=0)")
     rng = np.random.default_rng(16_61)
     taken = compared = 0
-    for trial in range(8):
-        spec = random_chain(
-            rng,
-            int(rng.integers(2, 8)),
-            isolator=trial % 2 == 0,
-            tyre=trial % 4 == 0,
-            zeta=(0.01, 0.6),
-            stiffness=(3e3, 9e4),
-        )
-        for q in random_poses(rng, spec, 3):
-            try:
-                lin = linearize(spec, q)
-                native = modes(lin)
-            except Exception as exc:  # a random pose may be statically unstable: skip it
-                assert "unstable" in str(exc) or "ill-conditioned" in str(exc), exc
-                continue
-            fast = solve(lin.M, lin.K, lin.C, cond.FAST_SPREAD, NEAR_REAL_RTOL) is not None
-            straight = _solve(lin.M, lin.K, lin.C, (), None, True)[3] is not None
-            assert fast == straight  # the kernel takes exactly the Python path's straight line
-            taken += fast
-            with monkeypatch.context() as mp:
-                mp.setattr(modes_module, "_KERNEL", [None])
-                python = modes(lin)
-            for name, a, b in zip(
-                ("omega", "shapes", "lam", "hz", "zeta"), _fields(native), _fields(python)
-            ):
-                assert a.shape == b.shape and a.dtype == b.dtype, name
-                if name == "shapes":  # to the largest component of each shape
-                    scale = np.abs(b).max(axis=0)
-                    np.testing.assert_allclose(a / scale, b / scale, rtol=0, atol=RTOL)
-                else:
-                    np.testing.assert_allclose(a, b, rtol=RTOL, atol=0, err_msg=name)
-            compared += 1
+    variants = ("tyre", "rigid", "isolated", "rigid")
+    for _, _, lin, native in chain_cases(rng, 8, variants, zeta=(0.01, 0.6)):
+        fast = solve(lin.M, lin.K, lin.C, cond.FAST_SPREAD, NEAR_REAL_RTOL) is not None
+        straight = _solve(lin.M, lin.K, lin.C, (), None, True)[3] is not None
+        assert fast == straight  # the kernel takes exactly the Python path's straight line
+        taken += fast
+        with monkeypatch.context() as mp:
+            mp.setattr(modes_module, "_KERNEL", [None])
+            python = modes(lin)
+        for name, a, b in zip(
+            ("omega", "shapes", "lam", "hz", "zeta"), _fields(native), _fields(python)
+        ):
+            assert a.shape == b.shape and a.dtype == b.dtype, name
+            if name == "shapes":  # to the largest component of each shape
+                scale = np.abs(b).max(axis=0)
+                np.testing.assert_allclose(a / scale, b / scale, rtol=0, atol=RTOL)
+            else:
+                np.testing.assert_allclose(a, b, rtol=RTOL, atol=0, err_msg=name)
+        compared += 1
     assert compared >= 12 and taken >= 8
 
 
 def test_the_kernel_declines_outside_the_common_case():
     """None (the Python path decides) for an overdamped mode, a wide spectrum, an unstable
-    or non-finite model; the same answers as the Python path through modes()."""
+    or non-finite model, a mismatched shape (an error)."""
     solve = _kernel()
     if solve is None:
-        pytest.skip("PLATVIB_NATIVE=0")
+        pytest.skip("no compiled kernel (not built, or PLATVIB_NATIVE=0)")
     m = np.diag([1.0, 2.0])
     k = np.array([[2e4, -1e3], [-1e3, 5e4]])
     args = (cond.FAST_SPREAD, NEAR_REAL_RTOL)

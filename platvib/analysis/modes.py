@@ -305,6 +305,10 @@ def static_sag(lin: LinearModel, joints_only: bool = True) -> np.ndarray:
 def modes(lin: LinearModel) -> Modes:
     """Compute the modes of a linear model.
 
+    The common case (a narrow spectrum, every damped root complex) runs in one call of the
+    optional compiled kernel when it is built (:func:`_kernel`); everything else, or no
+    kernel, takes the Python path of :func:`_solve` (the same answers to 1e-12).
+
     Args:
         lin: The linear model (from :func:`platvib.analysis.linear.linearize`).
 
