@@ -144,6 +144,22 @@ def test_ekf_widened_to_the_frequency_fit_when_its_hold_does_not_fit():
         assert rec.frequency.hold == "band-limited"  # the cross-check found its own hold
 
 
+def test_frequency_fit_with_a_forced_hold_the_record_rejects_covers_the_difference():
+    """``--hold zoh`` on a band-limited chirp to 0.4 f_s (k 800, m 2, b 4): the zoh fit
+    alone put the truth 3.8 sigma out; the record fits the band-limited model better, so
+    the std is widened to cover the difference, with a warning naming both holds."""
+    k, b, m = 800.0, 4.0, 2.0
+    t, f, y = rk4_record(k, b, m, linear_chirp(1.0, 400.0, 10.0, 0.8), duration=10.0, seed=1)
+    fit = frequency_fit(t, f, y, hold="zoh")
+    assert fit.hold == "zoh"
+    assert any(
+        "fits the band-limited hold better than the requested zoh" in w for w in fit.warnings
+    )
+    for name, truth in (("stiffness", k), ("mass", m), ("damping", b)):
+        assert abs(fit.values[name] - truth) < 3 * fit.std[name], name
+    assert fit.residuals["band-limited"] < fit.residuals["zoh"]
+
+
 def test_frequency_fit_refuses_without_a_uniform_run():
     m, b, k = 1.0, 6.0, 1e4
     t, f, y = multisine_record(k, b, m, duration=2.0, band=(2.0, 200.0))

@@ -29,7 +29,10 @@ the two. A model error that depends on frequency (the wrong intersample model, a
 system, aliasing) is tested by fitting the lower and the upper half of the excited bins
 apart (:func:`_band_split`, chi-square with 3 dof at 99.9 %): where they disagree the
 standard deviations are widened to cover the difference, with a warning, so a wrong model
-widens the band (or is refused) instead of giving a tight one around a wrong value.
+widens the band (or is refused) instead of giving a tight one around a wrong value. A hold
+the user forces is fitted beside the others: where the record fits another clearly better
+and the two estimates differ by more than 3 sigma, the std is widened to cover the
+difference, with a warning (:func:`_other_hold`).
 
 Gaps and non-uniform steps: the record is cut into uniformly sampled segments (a step more
 than ``1e-4`` relative from the median starts a new one); each segment has its own transform
@@ -363,21 +366,43 @@ def _to_theta(kbm, cov):
 
 
 def _choose(bins: _Bins, hold: str):
-    """Fit the requested hold (or all, for ``auto``); returns ``(hold, fit, residuals)``."""
-    if hold != "auto":
-        fit = _fit(bins, hold)
-        return hold, fit, {hold: fit[2]}
+    """Fit every hold; returns ``(hold, fit, residuals, best)``: the requested hold (the
+    best-fitting one for ``auto``), its fit, the residual variance of each hold, and the
+    hold the residuals prefer with its fit (``None`` when it is the one returned)."""
     fits = {"band-limited": _fit(bins, "band-limited")}
     for name in ("zoh", "foh"):
         try:
             fits[name] = _fit(bins, name, fits["band-limited"][0])
         except (EstimationError, np.linalg.LinAlgError, ValueError):
-            continue
+            if name == hold:
+                raise
     residuals = {name: fit[2] for name, fit in fits.items()}
     best = min(residuals, key=residuals.get)
     if residuals[best] > _PREFER_DEFAULT * residuals["band-limited"]:
         best = "band-limited"
-    return best, fits[best], residuals
+    chosen = best if hold == "auto" else hold
+    other = None if best == chosen else (best, fits[best])
+    return chosen, fits[chosen], residuals, other
+
+
+def _other_hold(kbm, cov, residuals, chosen: str, other) -> tuple[np.ndarray, list[str]]:
+    """Where a forced hold fits the record worse than another, the std that covers the
+    difference of the two estimates (per parameter) and the warning saying so."""
+    if other is None:
+        return np.zeros(3), []
+    best, (kbm_best, *_rest) = other
+    ratio = residuals[chosen] / residuals[best]
+    d = np.abs(np.asarray(kbm_best) - kbm)
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sigmas = float(np.max(np.where(sd > 0, d / sd, np.inf)))
+    if ratio < 1.0 / _PREFER_DEFAULT or sigmas <= 3.0:
+        return np.zeros(3), []
+    return d, [
+        f"the record fits the {best} hold better than the requested {chosen} (residual "
+        f"variance {ratio:.3g}x lower): their estimates differ by up to {sigmas:.3g} sigma; "
+        f"std widened to cover the difference (omit --hold to let the record choose)"
+    ]
 
 
 def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05) -> FrequencyFit:
@@ -428,11 +453,19 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
                 f"insufficient excitation: {bins.omega.size} excited frequency bins (need "
                 f"{_MIN_BINS}); excite with a chirp or a random force"
             )
-        chosen, (kbm, cov, s2, cov_hc), residuals = _choose(bins, hold)
+        chosen, (kbm, cov, s2, cov_hc), residuals, other = _choose(bins, hold)
         _check_physical(kbm, h)
         split = _band_split(bins, chosen, kbm, cov, s2)
+        cover, said = _other_hold(kbm, cov, residuals, chosen, other)
     return _result(
-        kbm, (cov, cov_hc, split), chosen, residuals, bins, used, warnings, max_relative_std
+        kbm,
+        (cov, cov_hc, split, cover),
+        chosen,
+        residuals,
+        bins,
+        used,
+        warnings + said,
+        max_relative_std,
     )
 
 
@@ -454,9 +487,10 @@ def _check_physical(kbm, h: float) -> None:
 def _result(kbm, covs, hold, residuals, bins, used, warnings, max_relative_std):
     """Combine the least-squares, sandwich and band-split uncertainties (the largest of
     each, per parameter) into a :class:`FrequencyFit`."""
-    cov, cov_hc, (chi2, spread) = covs
+    cov, cov_hc, (chi2, spread), cover = covs
     sd_ls = np.sqrt(np.maximum(np.diag(cov), 0.0))
     sd = np.maximum(sd_ls, np.sqrt(np.maximum(np.diag(cov_hc), 0.0)))
+    sd = np.maximum(sd, cover)  # a forced hold the record rejects (see _other_hold)
     if chi2 > _CHI2_3_999:  # a correctly modelled record passes 999 times in 1000
         wide = np.maximum(sd * math.sqrt(chi2 / 3.0), spread)
         warnings.append(
