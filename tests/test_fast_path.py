@@ -223,10 +223,14 @@ def test_copies_and_pickles_carry_every_field():
 
 
 def test_the_kernel_is_built():
-    """The install builds the kernel where a C++ compiler is (as in CI); only
-    ``PLATVIB_NATIVE=0`` switches it off."""
+    """The install builds the kernel where a C++ compiler is; only ``PLATVIB_NATIVE=0``
+    switches it off. CI (``PLATVIB_REQUIRE_NATIVE=1``, set by .ci/run) requires it; elsewhere a
+    missing kernel (no compiler, or an environment installed before the kernel existed) is a
+    skip that says so."""
     if FORCED_PYTHON:
         pytest.skip("PLATVIB_NATIVE=0")
+    if _kernel() is None and os.environ.get("PLATVIB_REQUIRE_NATIVE") != "1":
+        pytest.skip("the compiled kernel is not built: reinstall (pip install -e .) to build it")
     assert _kernel() is not None, (
         "the compiled kernel of modes is not built (no C++ compiler at install?); "
         "PLATVIB_NATIVE=0 tests the pure-Python path alone"
