@@ -144,6 +144,24 @@ def test_ekf_widened_to_the_frequency_fit_when_its_hold_does_not_fit():
         assert rec.frequency.hold == "band-limited"  # the cross-check found its own hold
 
 
+@pytest.mark.parametrize(
+    "case, extra",
+    [
+        ("chirp 0.032 fs to 0.25 fs", ["--hold", "foh"]),  # was k -2.3 % at -45 sigma
+        ("chirp f_n 160 Hz", ["--hold", "zoh"]),  # was k -26 % at -9 sigma
+        ("chirp f_n 160 Hz", ["--method", "ekf", "--hold", "foh"]),  # was -74 % +- 74 %
+    ],
+)
+def test_a_forced_hold_the_record_rejects_is_refused_not_reported(tmp_path, capsys, case, extra):
+    """The frequency fit refuses the user's hold on a record it fits with its own: the EKF
+    under that hold is not reported alone instead (it was, tight and wrong), and an EKF
+    widened past the relative-std limit by the cross-check is refused like any other."""
+    path = _write(tmp_path, *_record(case))
+    assert main(["estimate", path, "--json", *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "hold" in err, err
+
+
 def test_frequency_fit_with_a_forced_hold_the_record_rejects_covers_the_difference():
     """``--hold zoh`` on a band-limited chirp to 0.4 f_s (k 800, m 2, b 4): the zoh fit
     alone put the truth 3.8 sigma out; the record fits the band-limited model better, so

@@ -159,6 +159,7 @@ def estimate_record(
         if method == "frequency":
             raise EstimationError(exc.message, file=file) from None
         why = exc.message
+        _refuse_rejected_hold(t, f, y, hold, why, settings, file)
     if method == "frequency":
         return RecordEstimate(
             "frequency", ff.values, ff.std, t.size, ff.hold, ff, None, None, tuple(warnings)
@@ -170,6 +171,22 @@ def estimate_record(
     if method == "ekf":
         return _ekf_method(t, f, y, settings, ff, why, warnings, file, names)
     return _auto_method(t, f, y, settings, ff, why, warnings, file, names)
+
+
+def _refuse_rejected_hold(t, f, y, hold: str, why: str, settings, file) -> None:
+    """A hold the user forced that the frequency fit refused, on a record the fit takes
+    with a hold of its own choosing: the EKF under that hold is not to be trusted either
+    (it would be reported alone, with nothing to check it), so refuse."""
+    if hold == "auto":
+        return
+    try:
+        other = frequency_fit(t, f, y, hold="auto", max_relative_std=settings.max_relative_std)
+    except EstimationError:
+        return  # the record defeats the fit whatever the hold: the EKF alone, said so
+    raise EstimationError(
+        f"{why}; the record fits the {other.hold} hold (omit --hold to let it choose)",
+        file=file,
+    )
 
 
 def _ekf_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEstimate:
@@ -186,6 +203,16 @@ def _ekf_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEsti
         if worst > _AGREE:
             for name in QUANTITIES:
                 std[name] = math.hypot(std[name], values[name] - ff.values[name])
+            rel = max(std[n] / abs(values[n]) for n in ("stiffness", "mass"))
+            if rel > settings.max_relative_std:
+                raise EstimationError(
+                    f"the EKF ({settings.hold} hold) disagrees with the frequency fit of the "
+                    f"same record by {worst:.3g} sigma (relative std {100 * rel:.3g} % once "
+                    f"widened to cover it, limit {100 * settings.max_relative_std:g} %): its "
+                    "intersample model does not fit the record; use --method frequency or "
+                    "another --hold",
+                    file=file,
+                )
             warnings.append(
                 f"the EKF ({settings.hold} hold) disagrees with the frequency fit of the same "
                 f"record by {worst:.3g} sigma: its std widened to cover the difference "
