@@ -14,6 +14,7 @@ __all__ = [
     "ConfigurationError",
     "DataError",
     "EstimationError",
+    "HoldRejectedError",
     "ModelNotFoundError",
     "OutputError",
     "PlatvibError",
@@ -81,3 +82,17 @@ class DataError(PlatvibError, ValueError):
 
 class EstimationError(PlatvibError, RuntimeError):
     """An estimator cannot give trustworthy numbers (no excitation, divergence)."""
+
+
+class HoldRejectedError(EstimationError):
+    """The record refuses the intersample model (hold) the user forced, and fits another.
+
+    Args:
+        message: What is wrong, in words a user can act on.
+        fits: The hold the record fits.
+        file: The file the problem is in, if any.
+    """
+
+    def __init__(self, message: str, *, fits: str, file: str | None = None):
+        super().__init__(message, file=file)
+        self.fits = fits

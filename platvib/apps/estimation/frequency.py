@@ -49,7 +49,7 @@ import numpy as np
 
 from platvib.apps.estimation.results import QUANTITIES, derived
 from platvib.apps.estimation.synthetic import _discrete
-from platvib.errors import ArgumentError, EstimationError
+from platvib.errors import ArgumentError, EstimationError, HoldRejectedError
 
 __all__ = ["HOLDS", "MIN_SEGMENT", "FrequencyFit", "frequency_fit", "uniform_segments"]
 
@@ -366,23 +366,25 @@ def _to_theta(kbm, cov):
 
 
 def _choose(bins: _Bins, hold: str):
-    """Fit every hold; returns ``(hold, fit, residuals, best)``: the requested hold (the
-    best-fitting one for ``auto``), its fit, the residual variance of each hold, and the
-    hold the residuals prefer with its fit (``None`` when it is the one returned)."""
+    """Fit every hold; returns ``(hold, fit, residuals, other, failed)``: the requested
+    hold (the best-fitting one for ``auto``), its fit, the residual variance of each hold
+    fitted, the hold the residuals prefer with its fit (``None`` when it is the one
+    returned), and the error of a requested hold whose fit failed (its fit is then None)."""
     fits = {"band-limited": _fit(bins, "band-limited")}
+    failed = None
     for name in ("zoh", "foh"):
         try:
             fits[name] = _fit(bins, name, fits["band-limited"][0])
-        except (EstimationError, np.linalg.LinAlgError, ValueError):
+        except (EstimationError, np.linalg.LinAlgError, ValueError) as exc:
             if name == hold:
-                raise
+                failed = exc
     residuals = {name: fit[2] for name, fit in fits.items()}
     best = min(residuals, key=residuals.get)
     if residuals[best] > _PREFER_DEFAULT * residuals["band-limited"]:
         best = "band-limited"
     chosen = best if hold == "auto" else hold
     other = None if best == chosen else (best, fits[best])
-    return chosen, fits[chosen], residuals, other
+    return chosen, fits.get(chosen), residuals, other, failed
 
 
 def _other_hold(kbm, cov, residuals, chosen: str, other) -> tuple[np.ndarray, list[str]]:
@@ -423,6 +425,8 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
         EstimationError: no uniformly sampled segment of :data:`MIN_SEGMENT` samples, too
             few excited bins, a non-physical or too uncertain fit, a natural frequency
             above half the sample rate.
+        HoldRejectedError: the fit refuses a forced ``hold`` but takes the record with the
+            hold the record prefers (named in the message and in ``fits``).
     """
     if hold != "auto" and hold not in HOLDS:
         raise ArgumentError(
@@ -453,7 +457,29 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
                 f"insufficient excitation: {bins.omega.size} excited frequency bins (need "
                 f"{_MIN_BINS}); excite with a chirp or a random force"
             )
-        chosen, (kbm, cov, s2, cov_hc), residuals, other = _choose(bins, hold)
+        chosen, fit, residuals, other, failed = _choose(bins, hold)
+    try:
+        if failed is not None:
+            raise failed
+        return _finish(bins, h, chosen, fit, residuals, other, used, warnings, max_relative_std)
+    except EstimationError as exc:
+        if other is None:
+            raise
+        try:  # would the record's own hold be taken?
+            _finish(bins, h, *other, residuals, None, used, [], max_relative_std)
+        except EstimationError:
+            raise exc from None
+        raise HoldRejectedError(
+            f"{exc.message}; the record fits the {other[0]} hold (omit --hold to let it choose)",
+            fits=other[0],
+        ) from None
+
+
+def _finish(bins, h, chosen, fit, residuals, other, used, warnings, max_relative_std):
+    """The checks, the band test and the uncertainty of one hold's fit (``other``: the
+    hold the record prefers, see :func:`_other_hold`) -> :class:`FrequencyFit`."""
+    kbm, cov, s2, cov_hc = fit
+    with np.errstate(all="ignore"):
         _check_physical(kbm, h)
         split = _band_split(bins, chosen, kbm, cov, s2)
         cover, said = _other_hold(kbm, cov, residuals, chosen, other)

@@ -29,7 +29,7 @@ from platvib.apps.estimation.data import check_data, excitation_problem
 from platvib.apps.estimation.frequency import FrequencyFit, frequency_fit
 from platvib.apps.estimation.observer import ObserverSettings
 from platvib.apps.estimation.results import QUANTITIES, EstimationResult
-from platvib.errors import ArgumentError, EstimationError
+from platvib.errors import ArgumentError, EstimationError, HoldRejectedError
 
 __all__ = ["METHODS", "RecordEstimate", "estimate_record"]
 
@@ -156,10 +156,11 @@ def estimate_record(
         ff = frequency_fit(t, f, y, hold=ff_hold, max_relative_std=settings.max_relative_std)
         warnings.extend(ff.warnings)
     except EstimationError as exc:
-        if method == "frequency":
+        # a forced hold the record rejects, in favour of another: the EKF under that hold
+        # is not to be trusted either (it would be reported alone, with nothing to check it)
+        if method == "frequency" or isinstance(exc, HoldRejectedError):
             raise EstimationError(exc.message, file=file) from None
         why = exc.message
-        _refuse_rejected_hold(t, f, y, hold, why, settings, file)
     if method == "frequency":
         return RecordEstimate(
             "frequency", ff.values, ff.std, t.size, ff.hold, ff, None, None, tuple(warnings)
@@ -171,22 +172,6 @@ def estimate_record(
     if method == "ekf":
         return _ekf_method(t, f, y, settings, ff, why, warnings, file, names)
     return _auto_method(t, f, y, settings, ff, why, warnings, file, names)
-
-
-def _refuse_rejected_hold(t, f, y, hold: str, why: str, settings, file) -> None:
-    """A hold the user forced that the frequency fit refused, on a record the fit takes
-    with a hold of its own choosing: the EKF under that hold is not to be trusted either
-    (it would be reported alone, with nothing to check it), so refuse."""
-    if hold == "auto":
-        return
-    try:
-        other = frequency_fit(t, f, y, hold="auto", max_relative_std=settings.max_relative_std)
-    except EstimationError:
-        return  # the record defeats the fit whatever the hold: the EKF alone, said so
-    raise EstimationError(
-        f"{why}; the record fits the {other.hold} hold (omit --hold to let it choose)",
-        file=file,
-    )
 
 
 def _ekf_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEstimate:
