@@ -175,14 +175,29 @@ def test_an_overdamped_mode_takes_the_general_path(path):
     assert_same_modes(res, lin)
 
 
-def test_threads_get_their_own_workspace(path):
+def test_threads_get_their_own_workspace(path, monkeypatch):
+    """Each thread fills its own first-order matrix: a worker thread never writes into the
+    main thread's (which ``modes`` of the same size filled first), and answers as it does."""
+    import threading
     from concurrent.futures import ThreadPoolExecutor
 
     lin = linearize(load_model("paper"))
     expected = modes(lin).eigenvalues
+    main_work = modes_module._WORK.get(lin.M.shape[0])  # None when the kernel ran
+    shared = []
+    fill = modes_module._Workspace.eigenvalues
+
+    def spy(self, w2, ct):
+        if threading.current_thread() is not threading.main_thread():
+            shared.append(self is main_work)
+        return fill(self, w2, ct)
+
+    monkeypatch.setattr(modes_module._Workspace, "eigenvalues", spy)
     with ThreadPoolExecutor(2) as pool:
         for lam in pool.map(lambda _: modes(lin).eigenvalues, range(8)):
             np.testing.assert_array_equal(lam, expected)
+    if path == "python":
+        assert main_work is not None and shared and not any(shared)
 
 
 def test_deferred_fields_are_computed_for_their_own_configuration():

@@ -530,7 +530,7 @@ def _solve(
     ct = phi.T @ c @ phi
     if wide:
         return w2, phi, _select_fast(cond.damped_eigenvalues(w2, ct, source)), None, True
-    work = _WORK.get(n) or _workspace(n)
+    work = _workspace(n)  # this thread's: the matrix and solver are filled in place
     lam = work.eigenvalues(w2, ct)
     if lam is None:  # no convergence: LAPACK on the unscaled modal matrix
         lam = np.linalg.eigvals(first_order(None, ct, np.diag(w2)))
@@ -614,8 +614,8 @@ _WORK: dict[int, _Workspace] = {}
 
 
 def _workspace(n: int) -> _Workspace:
-    """This thread's :class:`_Workspace` for ``n`` free DOFs (``_WORK`` is the main thread's,
-    read without a call)."""
+    """This thread's :class:`_Workspace` for ``n`` free DOFs (``_WORK`` holds the main
+    thread's; other threads keep theirs in :data:`_LOCAL`)."""
     if threading.current_thread() is threading.main_thread():
         table = _WORK
     else:
