@@ -14,7 +14,8 @@ configuration (only loops over links and joints):
   ``V = g sum_i m_i z_ci(q)``: with ``W_k`` the linear part of ``h_k`` (the mass-weighted CoM
   Jacobian of links k..n), ``d2V/dq_j dq_k = g e_z . (a_j x W_k)`` for ``j <= k`` and
   revolute ``j`` (zero for prismatic ``j``);
-- the tool Jacobian, the design's damping rule ``c_i = 2 zeta sqrt(k_i M_ii(q))``;
+- the tool Jacobian, the design's damping rule (:func:`platvib.model.damping.joint_damping`
+  on ``M_ii(q)``);
 - batch Cholesky reduction ``Kt = L^-1 K L^-T`` (numpy over the stack, one operation per
   matrix entry) and ``numpy.linalg.eigvalsh`` on the stack
   (natural frequencies), ``numpy.linalg.eig`` of the first-order matrices (damping ratios),
@@ -59,7 +60,9 @@ from platvib.analysis.batch_fallback import fallback_evaluate, fallback_matrices
 from platvib.analysis.batch_peaks import PeakInputs, peak_ee_z
 from platvib.analysis.conditioning import wide_rows
 from platvib.analysis.modes import damped_modes, select_rows
+from platvib.analysis.statespace import first_order
 from platvib.errors import ArgumentError
+from platvib.model.damping import joint_damping
 from platvib.model.names import sweep_columns
 from platvib.model.spec import ModelSpec
 
@@ -349,12 +352,16 @@ class BatchEngine:
         for i, joint in enumerate(self.spec.joints):
             j = self.n_plat + i
             k_spring[:, j] = joint.stiffness
-            c_diag[:, j] = _damping(joint.stiffness, joint.damping, joint.damping_ratio, diag[:, j])
+            c_diag[:, j] = joint_damping(
+                joint.stiffness, joint.damping, joint.damping_ratio, diag[:, j]
+            )
         iso = self.spec.isolator
         if iso is not None:
             i_s = self.dof_names.index("z_s")
             k_spring[:, i_s] = iso.stiffness
-            c_diag[:, i_s] = _damping(iso.stiffness, iso.damping, iso.damping_ratio, diag[:, i_s])
+            c_diag[:, i_s] = joint_damping(
+                iso.stiffness, iso.damping, iso.damping_ratio, diag[:, i_s]
+            )
             if iso.has_tyre:
                 k_spring[:, 0] = iso.tyre_stiffness
                 c_diag[:, 0] = iso.tyre_damping
@@ -408,7 +415,6 @@ class BatchEngine:
         return pd.DataFrame(self.evaluate(q, fields))
 
     def _evaluate_batch(self, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
-        n_cfg = q.shape[0]
         others = any(f in fields for f in ("zeta", "mass", "peak", "sag"))
         parts = self._soa(q, full=others)
         mats = self._to_matrices(parts) if others else None
@@ -440,10 +446,7 @@ class BatchEngine:
             if "zeta" in fields or "peak" in fields:
                 c = np.einsum("nii->ni", mats.C_full)[:, fi]  # C is diagonal
                 ct = (linv * c[:, None, :]) @ linv_t
-                a = np.zeros((n_cfg, 2 * n, 2 * n))
-                a[:, :n, n:] = np.eye(n)
-                a[:, n:, :n] = -kt
-                a[:, n:, n:] = -ct
+                a = first_order(None, ct, kt)  # mass-reduced coordinates
                 if "peak" in fields:
                     lam, vec = np.linalg.eig(a)
                 else:
@@ -638,12 +641,6 @@ def _rot_rot(rot: np.ndarray, b: np.ndarray) -> np.ndarray:
     for c in range(3):
         out[:, c] = rot[:, 0] * b[0, c] + rot[:, 1] * b[1, c] + rot[:, 2] * b[2, c]
     return out
-
-
-def _damping(stiffness: float, damping: float | None, ratio: float | None, mii: np.ndarray):
-    if damping is not None:
-        return np.full(mii.shape, float(damping))
-    return 2.0 * float(ratio) * np.sqrt(stiffness * mii)
 
 
 #: Relative eigenvalue separation below which the peak is solved directly, not by modal sum.

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from platvib.analysis.statespace import static_instability
+from platvib.analysis.statespace import first_order, static_instability
 from platvib.errors import IllConditionedError
 
 __all__ = [
@@ -245,17 +245,9 @@ def damped_eigenvalues(w2: np.ndarray, ct: np.ndarray, source: str | None = None
         IllConditionedError: the eigenvalues span more than double precision resolves.
     """
     n = w2.size
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, n:] = np.eye(n)
-    a[n:, :n].flat[:: n + 1] = -w2
-    a[n:, n:] = -ct
-    lam_s = np.linalg.eigvals(a)
-    winv = 1.0 / w2
-    r = np.zeros((2 * n, 2 * n))
-    r[:n, n:] = np.eye(n)
-    r[n:, :n].flat[:: n + 1] = -winv
-    r[n:, n:] = -(winv[:, None] * ct)
-    mu = np.linalg.eigvals(r)
+    lam_s = np.linalg.eigvals(first_order(None, ct, np.diag(w2)))
+    winv = 1.0 / w2  # the reciprocal problem mu = 1/lambda: mu^2 + mu W^-1 Ct + W^-1 = 0
+    mu = np.linalg.eigvals(first_order(None, winv[:, None] * ct, np.diag(winv)))
     if np.any(mu == 0):
         raise IllConditionedError(
             "ill-conditioned: a damped eigenvalue is unresolved", file=source, field="q"

@@ -2,14 +2,22 @@
 
 For a joint, ``m`` is the diagonal ``M_ii(q)`` of the mass matrix at the analysed
 configuration; for the isolator, ``M[z_s, z_s]`` (the sprung mass); for a mount, its share of
-it. One rule, both directions, scalars or arrays (broadcast elementwise).
+it. One rule, both directions, scalars or arrays (broadcast elementwise), and its derivative
+in the stiffness (:func:`damping_stiffness_derivative`: model updating and isolator design
+differentiate through it). This module is the rule's only home: every analysis calls it, and
+``tests/test_one_home.py`` fails if a copy of ``2 zeta sqrt(k m)`` appears elsewhere.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["damping_coefficient", "damping_ratio", "joint_damping"]
+__all__ = [
+    "damping_coefficient",
+    "damping_ratio",
+    "damping_stiffness_derivative",
+    "joint_damping",
+]
 
 
 def damping_coefficient(ratio, stiffness, mass):
@@ -44,20 +52,41 @@ def damping_ratio(damping, stiffness, mass):
     return float(z) if z.ndim == 0 else z
 
 
-def joint_damping(
-    stiffness: float, damping: float | None, ratio: float | None, mass: float
-) -> float:
+def joint_damping(stiffness, damping: float | None, ratio: float | None, mass):
     """A spring's damping coefficient as a model file gives it: ``damping``, or from ``zeta``.
 
     Args:
         stiffness: Stiffness k [N/m or N m/rad].
         damping: The absolute damping [N s/m or N m s/rad], or None.
         ratio: The damping ratio zeta [-], used when ``damping`` is None.
-        mass: The mass the ratio refers to, ``M_ii(q)`` [kg or kg m^2].
+        mass: The mass the ratio refers to, ``M_ii(q)`` [kg or kg m^2]: a scalar, or an
+            array (one per configuration).
 
     Returns:
-        ``damping`` if given, else ``2 zeta sqrt(k m)``.
+        ``damping`` if given (as an array of ``mass``'s shape for an array ``mass``), else
+        ``2 zeta sqrt(k m)``.
     """
     if damping is not None:
-        return float(damping)
+        return float(damping) if np.ndim(mass) == 0 else np.full(np.shape(mass), float(damping))
     return damping_coefficient(ratio, stiffness, mass)
+
+
+def damping_stiffness_derivative(stiffness, damping: float | None, ratio: float | None, mass):
+    """``d c / d k`` of a spring's damper at fixed ``m`` [s].
+
+    A damper given as ``damping`` does not change with the stiffness (0); one given as a ratio
+    follows ``c = 2 zeta sqrt(k m)``, so ``d c / d k = zeta sqrt(m / k) = c / (2 k)``
+    (``d c / d ln k = c / 2``).
+
+    Args:
+        stiffness: Stiffness k [N/m or N m/rad], > 0.
+        damping: The absolute damping [N s/m or N m s/rad], or None.
+        ratio: The damping ratio zeta [-], used when ``damping`` is None.
+        mass: The mass the ratio refers to, ``M_ii(q)`` [kg or kg m^2] (scalar or array).
+
+    Returns:
+        ``d c / d k`` [s]: a float for scalar arguments, else an array of ``mass``'s shape.
+    """
+    if damping is not None:
+        return 0.0 if np.ndim(mass) == 0 else np.zeros(np.shape(mass))
+    return damping_coefficient(ratio, stiffness, mass) / (2.0 * np.asarray(stiffness, dtype=float))

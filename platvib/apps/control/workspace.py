@@ -24,6 +24,7 @@ from platvib.apps.control.plant import DEFAULT_BAND_HZ, ActivePlant
 from platvib.apps.control.schedule import FrequencySchedule, GridSchedule, joints_that_matter
 from platvib.errors import ArgumentError
 from platvib.model.actuator import Actuator
+from platvib.model.damping import damping_coefficient
 
 __all__ = [
     "CONTROLLERS",
@@ -127,7 +128,7 @@ def _plant(spec, q, settings: ControlSettings):
 def _default_skyhook(core: ActivePlant) -> float:
     lin = core.lin
     i_s = lin.dof_names.index("z_s")
-    return 2.0 * math.sqrt(lin.spec.isolator.stiffness * lin.M_full[i_s, i_s])
+    return damping_coefficient(1.0, lin.spec.isolator.stiffness, lin.M_full[i_s, i_s])
 
 
 def _tune(make, target: float, lo: float, hi: float, shaped, decreasing: bool):

@@ -19,12 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.linear import linearize
+from platvib.analysis.statespace import first_order
 from platvib.apps.estimation.batch import estimate
 from platvib.apps.estimation.data import check_data
 from platvib.apps.estimation.observer import ObserverSettings
 from platvib.apps.estimation.results import QUANTITIES, EstimationResult
 from platvib.apps.estimation.synthetic import _check_samples, _discrete, chirp, simulate_response
 from platvib.errors import ArgumentError, EstimationError, OutputError
+from platvib.model.damping import damping_ratio
 
 
 # ---------------------------------------------------------------------------- arm joints
@@ -50,13 +52,9 @@ def joint_response(lin, joint: str, t, torque) -> np.ndarray:
     torque = np.asarray(torque, dtype=float)
     n = lin.n
     i = lin.free_names.index(joint)
-    minv_k = np.linalg.solve(lin.M, lin.K)
-    minv_c = np.linalg.solve(lin.M, lin.C)
     minv_e = np.linalg.solve(lin.M, np.eye(n)[:, i])
     A = np.zeros((2 * n + 2, 2 * n + 2))
-    A[:n, n : 2 * n] = np.eye(n)
-    A[n : 2 * n, :n] = -minv_k
-    A[n : 2 * n, n : 2 * n] = -minv_c
+    A[: 2 * n, : 2 * n] = first_order(lin.M, lin.C, lin.K)
     A[n : 2 * n, 2 * n] = minv_e
     A[2 * n, 2 * n + 1] = 1.0
     x = np.zeros(2 * n)
@@ -141,7 +139,7 @@ def one_dof_fit(t, f, y, start: tuple[float, float, float]) -> dict:
         "damping": b,
         "mass": m,
         "natural_frequency_hz": math.sqrt(k / m) / (2 * math.pi),
-        "damping_ratio": b / (2 * math.sqrt(k * m)),
+        "damping_ratio": damping_ratio(b, k, m),
         "relative_residual": float(np.sqrt(np.mean(sol.fun**2))),
     }
 
@@ -297,7 +295,7 @@ def _locked(lin, i: int) -> dict:
         "mass": m_ii,
         "damping": c_ii,
         "natural_frequency_hz": math.sqrt(max(k_ii, 0.0) / m_ii) / (2 * math.pi),
-        "damping_ratio": c_ii / (2 * math.sqrt(k_ii * m_ii)) if k_ii > 0 else float("nan"),
+        "damping_ratio": damping_ratio(c_ii, k_ii, m_ii) if k_ii > 0 else float("nan"),
     }
 
 

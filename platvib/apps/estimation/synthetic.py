@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.errors import ArgumentError
+from platvib.model import damping as damping_rule
 
 #: Most samples :func:`simulate` (and the simulated joint record) will generate: about 100 s
 #: of filtering and 0.3 GB of history; more is refused as an argument error.
@@ -44,7 +45,7 @@ class SyntheticData:
     @property
     def damping_ratio(self) -> np.ndarray:
         """True damping ratio at every sample."""
-        return self.damping / (2 * np.sqrt(self.stiffness * self.mass))
+        return damping_rule.damping_ratio(self.damping, self.stiffness, self.mass)
 
     def truth(self, index: int = -1) -> dict:
         """True values at a sample, by the names of :data:`QUANTITIES`.
@@ -191,7 +192,7 @@ def simulate(
         )
     _check_samples(duration, rate_hz)
     rng = np.random.default_rng(seed)
-    b = 2 * damping_ratio * math.sqrt(stiffness * mass) if damping is None else float(damping)
+    b = damping_rule.joint_damping(stiffness, damping, damping_ratio, mass)
     n = int(round(duration * rate_hz)) + 1
     t = np.arange(n) / rate_hz
     fn = math.sqrt(stiffness / mass) / (2 * math.pi)

@@ -17,7 +17,8 @@ Damping ratios of the modes come from the damped quadratic eigenproblem
 ``(s^2 M + s C + K) x = 0`` (the first-order system's eigenvalues, as
 :func:`platvib.analysis.modes.modes`), with ``d s = -x^T (s dC + dK) x / x^T (2 s M + C) x``
 (symmetric matrices, unconjugated products) and ``zeta = -Re(s) / |s|``. Under the damping
-rule ``c_j`` grows as ``sqrt(k_j)``: ``dC/d ln k_j = c_j / 2`` on that diagonal entry.
+rule ``dC/d ln k_j = k_j dc_j/dk_j`` on that diagonal entry, the rule's own derivative
+(:func:`platvib.model.damping.damping_stiffness_derivative`).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import numpy as np
 
 from platvib.analysis.statespace import first_order, near_real
 from platvib.errors import ArgumentError, UnstableError
-from platvib.model.damping import damping_coefficient
+from platvib.model.damping import damping_stiffness_derivative, joint_damping
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -215,10 +216,8 @@ class PoseModels:
             if dof not in self.free_names:
                 continue
             j = self.free_names.index(dof)
-            if obj.damping is not None:
-                c[:, j] = obj.damping
-            elif obj.damping_ratio is not None:
-                c[:, j] = damping_coefficient(obj.damping_ratio, obj.stiffness, diag_m[:, j])
+            if obj.damping is not None or obj.damping_ratio is not None:
+                c[:, j] = joint_damping(obj.stiffness, obj.damping, obj.damping_ratio, diag_m[:, j])
         return c
 
     def stiffness(self, values: np.ndarray) -> np.ndarray:
@@ -256,9 +255,11 @@ class PoseModels:
             if c_abs is not None:
                 c[:, j] = c_abs
             elif zeta is not None:
-                c[:, j] = damping_coefficient(zeta, k, self._diag_m[:, j])
-                if owner in k_of:  # c grows as sqrt(k)
-                    dc[:, self._index(owner, "stiffness"), j] = 0.5 * c[:, j]
+                c[:, j] = joint_damping(k, None, zeta, self._diag_m[:, j])
+                if owner in k_of:  # d c / d ln k = k dc/dk, by the rule's own derivative
+                    dc[:, self._index(owner, "stiffness"), j] = k * damping_stiffness_derivative(
+                        k, None, zeta, self._diag_m[:, j]
+                    )
             for kind in ("damping_ratio", "damping"):
                 if self._index(owner, kind) is not None:
                     dc[:, self._index(owner, kind), j] = c[:, j]

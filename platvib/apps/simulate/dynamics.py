@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.linear import TOOL_OUTPUTS, LinearModel
+from platvib.analysis.statespace import first_order
 from platvib.apps.simulate.inputs import check_positive
 from platvib.apps.simulate.integrator import (
     INPUT_NODES,
@@ -180,10 +181,7 @@ class Simulator:
         n = lin.n
         self.n = n
         minv = np.linalg.inv(lin.M)
-        a = np.zeros((2 * n, 2 * n))
-        a[:n, n:] = np.eye(n)
-        a[n:, :n] = -minv @ lin.K
-        a[n:, n:] = -minv @ lin.C
+        a = first_order(lin.M, lin.C, lin.K)
         b = np.zeros((2 * n, 3))
         b[n:, 0] = minv @ lin.b_k
         b[n:, 1] = minv @ lin.b_c
