@@ -10,7 +10,10 @@
 2. A 1000-point frequency response: :func:`platvib.analysis.frf.frf` against python-control's
    ``frequency_response`` of ``LinearModel.to_control()`` on the same system.
    Target: at least 10x faster.
-3. ``platvib modes --json`` as a whole process (subprocess, several repeats, min and
+3. Peak refinement of 100 configurations: :func:`platvib.analysis.peaks.refine_peaks`
+   (vectorised parabolic search) against ``scipy.optimize.minimize_scalar`` (bounded Brent)
+   per candidate on the same exact response: the gain that keeps the rewrite.
+4. ``platvib modes --json`` as a whole process (subprocess, several repeats, min and
    median). Target: under 1.5 s.
 
 The candidates of each comparison run interleaved, round after round (short rounds,
@@ -149,10 +152,83 @@ def bench_frf(rounds: int) -> None:
         )
 
 
+def _scalar_refinement(evaluator, freq, mag):
+    """The obvious alternative to refine_peaks: the same candidates, each refined by
+    ``scipy.optimize.minimize_scalar(method="bounded")`` in ln f (one evaluator call per
+    candidate and step)."""
+    from scipy.optimize import minimize_scalar
+
+    from platvib.analysis.peaks import _candidates
+
+    rows, cols = _candidates(mag)
+    x = np.log(freq)
+    best = mag.max(axis=1).copy()
+    for r, c in zip(rows, cols):
+        lo, hi = x[max(c - 1, 0)], x[min(c + 1, x.size - 1)]
+        func = evaluator(np.array([r]))
+        res = minimize_scalar(
+            lambda v, func=func: -abs(func(np.array([np.exp(v)]))[0]),
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": 1e-6},
+        )
+        best[r] = max(best[r], -res.fun)
+    return best
+
+
+def bench_peak_search(rounds: int) -> None:
+    """refine_peaks (vectorised parabolic search, all candidates per step) against a bounded
+    Brent search per candidate, on the same exact response (direct solves) of many
+    configurations."""
+    from platvib.analysis.batch import BatchEngine
+    from platvib.analysis.peaks import refine_peaks
+    from platvib.model.spec import load_model
+
+    spec = load_model("paper")
+    engine = BatchEngine(spec)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1.5, 1.5, (100, len(spec.joint_names)))
+    mats = engine.matrices(q)
+    fi = engine.free_idx
+    m, k, c = (a[:, fi][:, :, fi] for a in (mats.M_full, mats.K_full, mats.C_full))
+    b_m, b_c, b_k, direct = engine._input_vectors(mats)
+    erow = mats.tool_jacobian[:, 2, fi]
+    freq = np.geomspace(1.0, 100.0, 200)
+
+    def evaluator(rows):
+        def at(f_hz):
+            s = 2j * np.pi * np.asarray(f_hz)[:, None, None]
+            dyn = k[rows] + s * c[rows] + s * s * m[rows]
+            rhs = b_k[rows] + s[:, :, 0] * b_c[rows] + (s * s)[:, :, 0] * b_m[rows]
+            x = np.linalg.solve(dyn, rhs[..., None])[..., 0]
+            return np.einsum("ri,ri->r", erow[rows], x) + direct[rows]
+
+        return at
+
+    all_rows = np.arange(len(q))
+    mag = np.stack([np.abs(evaluator(all_rows)(np.full(len(q), f))) for f in freq], axis=1)
+    ours = refine_peaks(evaluator, freq, mag).value
+    theirs = _scalar_refinement(evaluator, freq, mag)
+    agree = np.abs(ours - theirs).max() / theirs.max()
+    times = best_of(
+        {
+            "refine_peaks": lambda: refine_peaks(evaluator, freq, mag),
+            "minimize_scalar each": lambda: _scalar_refinement(evaluator, freq, mag),
+        },
+        number=1,
+        rounds=max(3, rounds // 3),
+    )
+    a, b = times["refine_peaks"], times["minimize_scalar each"]
+    print(f"3. peak refinement of {len(q)} configurations (200-point grid, agree to {agree:.1e})")
+    print(f"    refine_peaks (vectorised)  best {_ms(a[0])}  median {_ms(a[1])}")
+    print(f"    minimize_scalar each       best {_ms(b[0])}  median {_ms(b[1])}")
+    print(f"    ratio {b[0] / a[0]:5.1f}x best, {b[1] / a[1]:5.1f}x median")
+
+
 def bench_cli(repeats: int) -> None:
     exe = shutil.which("platvib") or str(Path(sys.executable).parent / "platvib")
     cmd = [exe, "modes", "--json"]
-    print(f"3. `platvib modes --json` as a whole process ({repeats} runs)")
+    print(f"4. `platvib modes --json` as a whole process ({repeats} runs)")
     durations = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -176,6 +252,7 @@ def main() -> int:
     print(f"platvib core benchmark: {os.cpu_count()} CPUs, load average {load[0]:.2f} at start")
     bench_modes(args.rounds)
     bench_frf(args.rounds)
+    bench_peak_search(args.rounds)
     bench_cli(args.cli_repeats)
     print(f"load average {os.getloadavg()[0]:.2f} at end (above ~1 the figures are pessimistic)")
     return 0
