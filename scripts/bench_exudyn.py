@@ -18,8 +18,6 @@ eigenvalues:
   eigenproblem with the damping matrix; the joint dampers are set from the damping rule
   ``c = 2 zeta sqrt(k M_ii(q))`` with Exudyn's own mass matrix at the configuration).
 
-``modes`` runs its compiled kernel when it is built (``analysis/_modal.cpp``); then the
-same ``linearize`` + ``modes`` is also timed on the pure-Python path (``PLATVIB_NATIVE=0``).
 Answers are compared (natural frequencies; damped eigenvalues), and the calls are timed
 interleaved, round after round, in CPU time; each figure is the best and the median round
 (the machine may be shared: the load average is printed). Exudyn's stiffness is a
@@ -218,7 +216,6 @@ def main() -> int:
         print("bench_exudyn: exudyn is not installed (pip install -e '.[bench]')", file=sys.stderr)
         return 2
 
-    from platvib.analysis import modes as modes_module
     from platvib.analysis.linear import linearize
     from platvib.analysis.modes import modes, undamped
     from platvib.model.spec import load_model
@@ -229,13 +226,7 @@ def main() -> int:
         f"platvib vs Exudyn {exudyn.__version__}, model {spec0.name!r}: {os.cpu_count()} CPUs, "
         f"load average {load:.2f} at start; {args.rounds} rounds x {args.number} calls"
     )
-    native = modes_module._kernel() is not None
-    print(
-        "modes: compiled kernel"
-        if native
-        else "modes: pure-Python path (the compiled kernel is not built, or PLATVIB_NATIVE=0)"
-    )
-    verdicts, gains = [], []
+    verdicts = []
     for label, spec in [
         ("rigid wheels (7 DOFs, 6 free)", spec0.rigid()),
         ("isolated (8 DOFs, 7 free)", spec0),
@@ -253,19 +244,9 @@ def main() -> int:
             r = modes(linearize(spec, q))
             return r.omega, r.shapes, r.damped_frequencies_hz, r.damping_ratios
 
-        def python_path(spec=spec, q=q):  # the same with the kernel switched off
-            saved = modes_module._KERNEL[:]
-            modes_module._KERNEL[:] = [None]
-            try:
-                return ours(spec, q)
-            finally:
-                modes_module._KERNEL[:] = saved
-
-        extra = {"platvib lin. + modes, Python": python_path} if native else {}
         times = best_of(
             {
                 "platvib linearize + modes": ours,
-                **extra,
                 "platvib linearize + undamped": lambda spec=spec, q=q: undamped(linearize(spec, q)),
                 "exudyn natural": lambda m=exu_model, q=q: m.natural(q),
                 "exudyn natural + damped": lambda m=exu_model, q=q: m.damped(q),
@@ -285,18 +266,9 @@ def main() -> int:
             for name in ("exudyn natural", "exudyn natural + damped"):
                 b, m = times[name]
                 verdicts.append((label, ours_name, name, b / best, m / med))
-        if native:
-            b, m = times["platvib lin. + modes, Python"]
-            best, med = times["platvib linearize + modes"]
-            gains.append((label, b / best, m / med))
     print("\nplatvib faster than Exudyn by (Exudyn time / platvib time, same run):")
     for label, ours_name, name, rb, rm in verdicts:
         print(f"  {label:30s} {ours_name:29s} vs {name:24s} {rb:5.2f}x best, {rm:5.2f}x median")
-    for label, rb, rm in gains:
-        print(
-            f"  {label:30s} compiled kernel vs the Python path of modes: {rb:5.2f}x best, "
-            f"{rm:5.2f}x median (linearize + modes)"
-        )
     print("target: platvib linearize + modes (natural and damped) >= 2x Exudyn natural")
     for label, ours_name, name, rb, rm in verdicts:
         if ours_name.endswith("modes") and name == "exudyn natural":

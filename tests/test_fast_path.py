@@ -8,17 +8,13 @@ assembly (``_assemble`` + ``_partition_*``, bit for bit) and the former solve (L
 ``_select``), to 1e-12, on random D-H chains (rigid, isolated, tyre; gravity on and off,
 light to heavy damping) and on rocking platforms.
 
-Each modes test runs twice: through the optional compiled kernel (``analysis/_modal.cpp``,
-the common case in one call) and through the pure-Python path (``PLATVIB_NATIVE=0``, or no
-kernel built); both must match the reference, and each other, to 1e-12.
+(The compiled kernel of ``modes`` and its tests were removed in issue 23: it bought about
+1.7x on one configuration and nothing on the sweeps, see the README's benchmarks.)
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -26,25 +22,13 @@ from scipy.linalg import lapack
 from test_batch import random_chain  # the test directory is on the path (pytest's rootdir)
 from test_rocking import rocking_paper
 
-from platvib.analysis import conditioning as cond
 from platvib.analysis import modes as modes_module
 from platvib.analysis.linear import LinearModel, _assemble, _partition_heave, linearize
-from platvib.analysis.modes import Modes, _kernel, _select, _solve, damped_modes, modes
-from platvib.analysis.statespace import NEAR_REAL_RTOL, first_order
+from platvib.analysis.modes import Modes, _select, damped_modes, modes
+from platvib.analysis.statespace import first_order
 from platvib.model.spec import load_model
 
 RTOL = 1e-12
-FORCED_PYTHON = os.environ.get("PLATVIB_NATIVE", "1") == "0"
-
-
-@pytest.fixture(params=["native", "python"])
-def path(request, monkeypatch):
-    """Run the test through the compiled kernel, then through the pure-Python path."""
-    if request.param == "python":
-        monkeypatch.setattr(modes_module, "_KERNEL", [None])
-    elif _kernel() is None:
-        pytest.skip("no compiled kernel (not built, or PLATVIB_NATIVE=0)")
-    return request.param
 
 
 def reference_modes(lin: LinearModel) -> tuple[np.ndarray, ...]:
@@ -132,7 +116,7 @@ def chain_cases(rng, trials: int, variants: tuple[str, ...], gravity: bool = Tru
 
 @pytest.mark.parametrize("variant", ["rigid", "isolated", "tyre"])
 @pytest.mark.parametrize("gravity", [True, False])
-def test_random_chains_match_the_reference(variant, gravity, path):
+def test_random_chains_match_the_reference(variant, gravity):
     rng = np.random.default_rng(16_06 + 7 * (variant == "isolated") + 13 * gravity)
     checked = 0
     for spec, q, lin, res in chain_cases(rng, 6, (variant,), gravity):
@@ -143,7 +127,7 @@ def test_random_chains_match_the_reference(variant, gravity, path):
 
 
 @pytest.mark.parametrize("tyre", [None, 6e5])
-def test_rocking_platforms_match_the_reference(tyre, path):
+def test_rocking_platforms_match_the_reference(tyre):
     spec = rocking_paper(tyre=tyre)
     rng = np.random.default_rng(1616)
     for q in random_poses(rng, spec, 3):
@@ -151,7 +135,7 @@ def test_rocking_platforms_match_the_reference(tyre, path):
 
 
 @pytest.mark.parametrize("variant", ["rigid", "isolated", "no-gravity"])
-def test_paper_model_matches_the_reference(variant, path):
+def test_paper_model_matches_the_reference(variant):
     spec = load_model("paper")
     lin = linearize(spec, rigid=variant == "rigid", gravity=variant != "no-gravity")
     assert_same_modes(modes(lin), lin)
@@ -163,7 +147,7 @@ def test_paper_model_matches_the_reference(variant, path):
         assert not np.shares_memory(a, b)
 
 
-def test_an_overdamped_mode_takes_the_general_path(path):
+def test_an_overdamped_mode_takes_the_general_path():
     """A joint damped far beyond critical: two real roots, paired as before."""
     spec = load_model("paper")
     links = list(spec.links)
@@ -175,7 +159,7 @@ def test_an_overdamped_mode_takes_the_general_path(path):
     assert_same_modes(res, lin)
 
 
-def test_threads_get_their_own_workspace(path, monkeypatch):
+def test_threads_get_their_own_workspace(monkeypatch):
     """Each thread fills its own first-order matrix: a worker thread never writes into the
     main thread's (which ``modes`` of the same size filled first), and answers as it does."""
     import threading
@@ -183,7 +167,7 @@ def test_threads_get_their_own_workspace(path, monkeypatch):
 
     lin = linearize(load_model("paper"))
     expected = modes(lin).eigenvalues
-    main_work = modes_module._WORK.get(lin.M.shape[0])  # None when the kernel ran
+    main_work = modes_module._WORK.get(lin.M.shape[0])
     shared = []
     fill = modes_module._Workspace.eigenvalues
 
@@ -196,8 +180,7 @@ def test_threads_get_their_own_workspace(path, monkeypatch):
     with ThreadPoolExecutor(2) as pool:
         for lam in pool.map(lambda _: modes(lin).eigenvalues, range(8)):
             np.testing.assert_array_equal(lam, expected)
-    if path == "python":
-        assert main_work is not None and shared and not any(shared)
+    assert main_work is not None and shared and not any(shared)
 
 
 def test_deferred_fields_are_computed_for_their_own_configuration():
@@ -232,81 +215,3 @@ def test_copies_and_pickles_carry_every_field():
     for other in (copy.deepcopy(lin), pickle.loads(pickle.dumps(lin))):
         assert "_lazy" not in vars(other)
         np.testing.assert_array_equal(other.tool_jacobian, lin.tool_jacobian)
-
-
-# ------------------------------------------------------------------ the compiled kernel
-
-
-def test_the_kernel_is_built():
-    """The install builds the kernel where a C++ compiler is; only ``PLATVIB_NATIVE=0``
-    switches it off. CI (``PLATVIB_REQUIRE_NATIVE=1``, set by .ci/run) requires it; elsewhere a
-    missing kernel (no compiler, or an environment installed before the kernel existed) is a
-    skip that says so."""
-    if FORCED_PYTHON:
-        pytest.skip("PLATVIB_NATIVE=0")
-    if _kernel() is None and os.environ.get("PLATVIB_REQUIRE_NATIVE") != "1":
-        pytest.skip("the compiled kernel is not built: reinstall (pip install -e .) to build it")
-    assert _kernel() is not None, (
-        "the compiled kernel of modes is not built (no C++ compiler at install?); "
-        "PLATVIB_NATIVE=0 tests the pure-Python path alone"
-    )
-
-
-def test_the_switch_forces_the_python_path():
-    code = "from platvib.analysis.modes import _kernel; print(_kernel() is None)"
-    env = dict(os.environ, PLATVIB_NATIVE="0")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.stdout.strip() == "True", out.stderr
-
-
-def _fields(res: Modes) -> tuple[np.ndarray, ...]:
-    return res.omega, res.shapes, res.eigenvalues, res.damped_hz, res.zeta
-
-
-def test_both_paths_agree_on_random_chains(monkeypatch):
-    """Kernel against Python path, case by case; the kernel takes the common case (the
-    Python path's straight line), and declines the rest."""
-    solve = _kernel()
-    if solve is None:
-        pytest.skip("no compiled kernel (not built, or PLATVIB_NATIVE=0)")
-    rng = np.random.default_rng(16_61)
-    taken = compared = 0
-    variants = ("tyre", "rigid", "isolated", "rigid")
-    for _, _, lin, native in chain_cases(rng, 8, variants, zeta=(0.01, 0.6)):
-        fast = solve(lin.M, lin.K, lin.C, cond.FAST_SPREAD, NEAR_REAL_RTOL) is not None
-        straight = _solve(lin.M, lin.K, lin.C, (), None, True)[3] is not None
-        assert fast == straight  # the kernel takes exactly the Python path's straight line
-        taken += fast
-        with monkeypatch.context() as mp:
-            mp.setattr(modes_module, "_KERNEL", [None])
-            python = modes(lin)
-        for name, a, b in zip(
-            ("omega", "shapes", "lam", "hz", "zeta"), _fields(native), _fields(python)
-        ):
-            assert a.shape == b.shape and a.dtype == b.dtype, name
-            if name == "shapes":  # to the largest component of each shape
-                scale = np.abs(b).max(axis=0)
-                np.testing.assert_allclose(a / scale, b / scale, rtol=0, atol=RTOL)
-            else:
-                np.testing.assert_allclose(a, b, rtol=RTOL, atol=0, err_msg=name)
-        compared += 1
-    assert compared >= 12 and taken >= 8
-
-
-def test_the_kernel_declines_outside_the_common_case():
-    """None (the Python path decides) for an overdamped mode, a wide spectrum, an unstable
-    or non-finite model, a mismatched shape (an error)."""
-    solve = _kernel()
-    if solve is None:
-        pytest.skip("no compiled kernel (not built, or PLATVIB_NATIVE=0)")
-    m = np.diag([1.0, 2.0])
-    k = np.array([[2e4, -1e3], [-1e3, 5e4]])
-    args = (cond.FAST_SPREAD, NEAR_REAL_RTOL)
-    assert solve(m, k, 1e-3 * k, *args) is not None
-    assert solve(m, k, np.diag([2e3, 1.0]), *args) is None  # overdamped: real roots
-    assert solve(m, np.diag([1e-4, 5e4]), 1e-3 * np.eye(2), *args) is None  # wide spectrum
-    assert solve(m, np.diag([-1.0, 5e4]), 1e-3 * np.eye(2), *args) is None  # unstable
-    assert solve(m, np.diag([np.nan, 5e4]), 1e-3 * np.eye(2), *args) is None
-    assert solve(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)), *args) is None
-    with pytest.raises(ValueError):
-        solve(m, np.eye(3), np.eye(2), *args)

@@ -10,7 +10,6 @@ check themselves with :meth:`Modes.residual`.
 from __future__ import annotations
 
 import math
-import os
 import threading
 from dataclasses import dataclass
 
@@ -305,9 +304,8 @@ def static_sag(lin: LinearModel, joints_only: bool = True) -> np.ndarray:
 def modes(lin: LinearModel) -> Modes:
     """Compute the modes of a linear model.
 
-    The common case (a narrow spectrum, every damped root complex) runs in one call of the
-    optional compiled kernel when it is built (:func:`_kernel`); everything else, or no
-    kernel, takes the Python path of :func:`_solve` (the same answers to 1e-12).
+    The common case (a narrow spectrum, every damped root complex) takes the straight line
+    of :func:`_solve`; the rest (an overdamped mode, a wide spectrum) its general path.
 
     Args:
         lin: The linear model (from :func:`platvib.analysis.linear.linearize`).
@@ -318,15 +316,6 @@ def modes(lin: LinearModel) -> Modes:
     Raises:
         UnstableError: K is not positive definite on the free DOFs.
     """
-    kernel = _KERNEL[0] if _KERNEL else _kernel()
-    fast = kernel and kernel(lin.M, lin.K, lin.C, cond.FAST_SPREAD, NEAR_REAL_RTOL)
-    if fast:  # the common case, compiled (the same steps as _solve's straight line)
-        omega, phi, lam, damped_hz, zeta = fast
-        result = object.__new__(Modes)
-        result.__dict__.update(
-            linear=lin, omega=omega, shapes=phi, eigenvalues=lam, damped_hz=damped_hz, zeta=zeta
-        )
-        return result
     w2, phi, lam, mag, wide = _solve(
         lin.M, lin.K, lin.C, lin.free_names, lin.spec.source, lin.gravity
     )
@@ -439,35 +428,6 @@ def _sygvd():
 
         _SYGVD.append(lapack.dsygvd)
     return _SYGVD[0]
-
-
-_KERNEL: list = []
-
-
-def _kernel():
-    """The compiled straight line of :func:`modes` (``platvib.analysis._modal.solve``, built
-    from ``_modal.cpp`` at install when a C++ compiler is there), or None: not built, or
-    ``PLATVIB_NATIVE=0`` in the environment. Loaded on first use, with scipy's LAPACK.
-
-    The kernel does linear algebra only, the steps of :func:`_solve`'s common case (dsygvd,
-    the sign rule of :func:`_natural`, the scaled modal matrix, Eigen's real Schur solve, the
-    order of :func:`_select_fast`); it returns None wherever that case does not hold, and
-    the Python path decides. tests/test_fast_path.py runs both paths and compares them."""
-    if not _KERNEL:
-        solve = None
-        if os.environ.get("PLATVIB_NATIVE", "1") != "0":
-            try:
-                from platvib.analysis import _modal
-            except ImportError:  # not built: the pure-Python path
-                _modal = None
-            if _modal is not None:
-                from scipy.linalg import cython_blas, cython_lapack
-
-                lapack, blas = cython_lapack.__pyx_capi__, cython_blas.__pyx_capi__
-                _modal.set_lapack(lapack["dsygvd"], blas["dgemm"])
-                solve = _modal.solve
-        _KERNEL.append(solve)
-    return _KERNEL[0]
 
 
 def solve_matrices(
