@@ -215,3 +215,65 @@ def test_copies_and_pickles_carry_every_field():
     for other in (copy.deepcopy(lin), pickle.loads(pickle.dumps(lin))):
         assert "_lazy" not in vars(other)
         np.testing.assert_array_equal(other.tool_jacobian, lin.tool_jacobian)
+
+
+# ------------------------------------------------------------------ cheap parameter updates
+
+
+def assert_close_linear(lin: LinearModel, ref: LinearModel) -> None:
+    """Every field of two linear models equal (arrays to 1e-12 of their largest entry)."""
+    for f in dataclasses.fields(LinearModel):
+        a, b = getattr(lin, f.name), getattr(ref, f.name)
+        if f.name == "_cache":
+            continue
+        if isinstance(b, np.ndarray):
+            scale = max(float(np.abs(b).max()), 1e-300) if b.size else 1.0
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale, err_msg=f.name)
+        elif f.name != "spec":
+            assert a == b, f.name
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [{"stiffness": 3.1e5}, {"damping_ratio": 0.42}, {"damping": 950.0}, {"stiffness": 9e4,
+     "damping_ratio": 0.05}],
+)  # fmt: skip
+@pytest.mark.parametrize("gravity", [True, False])
+def test_with_isolator_is_the_new_model_linearised(changes, gravity):
+    spec = load_model("paper")
+    q = (0.3, -0.9, 1.2, 0.4, -0.6, 0.2)
+    lin = linearize(spec, q, gravity=gravity)
+    new = lin.with_isolator(**changes)
+    ref = linearize(spec.with_isolator(**changes), q, gravity=gravity)
+    assert new.spec.isolator == ref.spec.isolator
+    assert_close_linear(new, ref)
+    np.testing.assert_allclose(modes(new).omega, modes(ref).omega, rtol=1e-12)
+    np.testing.assert_array_equal(new.M, lin.M)  # the mass matrix is reused
+    assert lin.spec.isolator == spec.isolator  # the original is unchanged
+
+
+def test_with_isolator_on_a_rocking_platform_linearises_again():
+    spec = rocking_paper(tyre=None)
+    q = spec.configuration(None)
+    lin = linearize(spec, q)
+    new = lin.with_isolator(stiffness=2.0 * spec.isolator.stiffness)
+    assert_close_linear(
+        new, linearize(spec.with_isolator(stiffness=2.0 * spec.isolator.stiffness), q)
+    )
+
+
+def test_with_joint_stiffness_is_the_new_model_linearised():
+    spec = load_model("paper")
+    q = (1.0, 0.2, -0.5, 0.8, -1.2, 2.0)
+    change = {spec.joint_names[1]: 5.5e4, spec.joint_names[4]: 2.0e3}
+    lin = linearize(spec, q)
+    new = lin.with_joint_stiffness(change)
+    joints = [
+        dataclasses.replace(j, stiffness=change[j.name]) if j.name in change else j
+        for j in spec.joints
+    ]
+    ref = linearize(dataclasses.replace(spec, links=tuple(joints)), q)
+    assert_close_linear(new, ref)
+    assert spec.joints[1].damping_ratio is not None and new.C[2, 2] != lin.C[2, 2]  # the rule
+    with pytest.raises(Exception, match="unknown joints"):
+        lin.with_joint_stiffness({"no_such_joint": 1.0})

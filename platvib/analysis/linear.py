@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import weakref
 from collections.abc import Sequence
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -286,6 +286,91 @@ class LinearModel:
     def first_order(self) -> np.ndarray:
         """The 2n x 2n first-order matrix of the free vibration ``[[0, I], [-M^-1 K, -M^-1 C]]``."""
         return first_order(self.M, self.C, self.K)
+
+    # ------------------------------------------------------------------ parameter updates
+    def with_isolator(self, **changes) -> LinearModel:
+        """The linear model of ``spec.with_isolator(**changes)`` at the same configuration.
+
+        The mass matrix (CRBA), the gravity stiffness and the input vectors do not depend on
+        the isolator's spring and damper: on a heave platform a change of ``stiffness``,
+        ``damping`` or ``damping_ratio`` only replaces ``K``, ``K_spring`` and ``C`` at
+        ``z_s`` (the damping rule on ``M[z_s, z_s]``), with no new linearisation. Any other
+        change (a tyre, masses, mounts of a rocking platform) linearises the new model again.
+
+        Args:
+            **changes: Isolator fields, e.g. ``stiffness=2e5`` [N/m], ``damping_ratio=0.3``
+                or ``damping=800`` [N s/m].
+
+        Returns:
+            A new model (this one is unchanged).
+
+        Raises:
+            SpecError: the model has no isolator (a rigid variant).
+        """
+        spec = self.spec.with_isolator(**changes)
+        cheap = {"stiffness", "damping", "damping_ratio"}
+        if spec.platform.rocking or "z_s" not in self.free_names or set(changes) - cheap:
+            return self._linearized_again(spec)
+        iso = spec.isolator
+        i_s = self.dof_names.index("z_s")
+        c = joint_damping(iso.stiffness, iso.damping, iso.damping_ratio, self.M_full[i_s, i_s])
+        return self._with_springs(spec, {"z_s": (iso.stiffness - self.spec.isolator.stiffness, c)})
+
+    def with_joint_stiffness(self, stiffness: dict[str, float]) -> LinearModel:
+        """The linear model with joint spring stiffnesses replaced, at the same configuration.
+
+        Only ``K``, ``K_spring`` and the damping of those joints change (a joint given a
+        damping ratio keeps it: ``c = 2 zeta sqrt(k M_ii(q))`` with the new ``k``); the mass
+        matrix and the gravity stiffness are kept (no new linearisation).
+
+        Args:
+            stiffness: New stiffness by joint name [N m/rad or N/m].
+
+        Returns:
+            A new model whose ``spec`` holds the new stiffnesses.
+
+        Raises:
+            ConfigurationError: an unknown joint name.
+        """
+        joints = {j.name: j for j in self.spec.joints}
+        unknown = sorted(set(stiffness) - set(joints))
+        if unknown:
+            raise ConfigurationError(
+                f"unknown joints {unknown} (joints: {', '.join(joints)})",
+                file=self.spec.source,
+                field="stiffness",
+            )
+        new = [
+            replace(j, stiffness=float(stiffness[j.name])) if j.name in stiffness else j
+            for j in self.spec.joints
+        ]
+        if self.spec.arm is not None:
+            spec = replace(self.spec, arm=self.spec.arm.with_joint_data(new))
+        else:
+            spec = replace(self.spec, links=tuple(new))
+        springs = {}
+        for name, k in stiffness.items():
+            old, i = joints[name], self.dof_names.index(name)
+            c = joint_damping(k, old.damping, old.damping_ratio, self.M_full[i, i])
+            springs[name] = (float(k) - old.stiffness, c)
+        return self._with_springs(spec, springs)
+
+    def _with_springs(self, spec: ModelSpec, springs: dict) -> LinearModel:
+        """This model with ``spec``, and for each free DOF ``name -> (dk, c)`` the spring
+        stiffness raised by ``dk`` and the damping set to ``c`` (diagonal springs)."""
+        state = dict(self.__getstate__())  # every deferred field computed first
+        k, k_spring, c = self.K.copy(), self.K_spring.copy(), self.C.copy()
+        for name, (dk, c_new) in springs.items():
+            j = self.free_names.index(name)
+            k[j, j] += dk
+            k_spring[j, j] += dk
+            c[j, j] = c_new
+        state.update(spec=spec, K=k, K_spring=k_spring, C=c)
+        return _trusted(state)
+
+    def _linearized_again(self, spec: ModelSpec) -> LinearModel:
+        """``spec`` (already the analysed variant) linearised at this configuration."""
+        return linearize(spec, [self.q[name] for name in spec.joint_names])
 
 
 def _q_arm(
