@@ -491,3 +491,33 @@ def test_close_eigenvalue_rows_equal_brute_force():
     want = np.any(diff < 1e-2 * scale, axis=(1, 2))
     assert 50 < want.sum() < 350  # both kinds of row present
     np.testing.assert_array_equal(_close_eigenvalues(lam, 1e-2), want)
+
+
+@pytest.mark.parametrize("tyre", [False, True])
+def test_model_updating_damps_as_the_linear_model(tyre):
+    """identify's pose models take C from the engine (every damper: joints, isolator, tyre),
+    and their parameter update reproduces it at the file's values; d C / d ln k of a
+    ratio-given damper is the damping rule's own derivative (c / 2)."""
+    from platvib.analysis.linear import linearize
+    from platvib.apps.identify.sensitivity import PoseModels, select_parameters
+
+    rng = np.random.default_rng(23_1 + tyre)
+    spec = random_chain(rng, 4, isolator=True, tyre=tyre)
+    params = select_parameters(spec, ("stiffness", "damping"))
+    q = rng.uniform(-1.0, 1.0, (3, len(spec.joint_names)))
+    pm = PoseModels(spec, params, q)
+    c, dc = pm.damping(pm.p0)
+    for row, qi in enumerate(q):
+        ref = linearize(spec, list(qi)).C
+        np.testing.assert_allclose(c[row], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    joints = {j.name: j for j in spec.joints}
+    checked = 0
+    for i, p in enumerate(params):
+        if p.kind == "stiffness" and p.owner in joints:
+            j = pm.free_names.index(p.dof)
+            if joints[p.owner].damping_ratio is not None:  # c = 2 zeta sqrt(k m): c / 2
+                np.testing.assert_allclose(dc[:, i, j], 0.5 * c[:, j, j], rtol=1e-14)
+                checked += 1
+            else:  # an absolute damper does not follow the stiffness
+                assert np.all(dc[:, i, j] == 0)
+    assert checked >= 1

@@ -140,21 +140,29 @@ def select_parameters(
     return tuple(params)
 
 
-def _pose_matrices(spec: ModelSpec, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
-    """Free-DOF ``M`` and ``K`` (springs + gravity) of N poses, and the free DOF names."""
+def _pose_matrices(spec: ModelSpec, q: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Free-DOF ``M``, ``K`` (springs + gravity) and ``C`` of N poses, and the free DOF names,
+    as the linear model builds them (every damper of the file: joints, isolator or mounts,
+    tyres)."""
     if not spec.platform.rocking:
         from platvib.analysis.batch import BatchEngine
 
         engine = BatchEngine(spec)
         mats = engine.matrices(q)
         ix = np.ix_(engine.free_idx, engine.free_idx)
-        return mats.M_full[:, ix[0], ix[1]], mats.K_full[:, ix[0], ix[1]], engine.free_names
+        return (
+            mats.M_full[:, ix[0], ix[1]],
+            mats.K_full[:, ix[0], ix[1]],
+            mats.C_full[:, ix[0], ix[1]],
+            engine.free_names,
+        )
     from platvib.analysis.linear import linearize
 
     lins = [linearize(spec, list(row)) for row in q]
     return (
         np.array([lin.M for lin in lins]),
         np.array([lin.K for lin in lins]),
+        np.array([lin.C for lin in lins]),
         lins[0].free_names,
     )
 
@@ -172,17 +180,16 @@ class PoseModels:
         self.spec = spec
         self.params = tuple(params)
         self.q = np.atleast_2d(np.asarray(q, dtype=float))
-        m, k, free = _pose_matrices(spec, self.q)
+        m, k, c, free = _pose_matrices(spec, self.q)
         self.free_names = tuple(free)
         self.M = m
         self.n_poses, self.n = m.shape[0], m.shape[1]
         self.p0 = np.array([p.value for p in self.params])
         self._dof = np.array([self.free_names.index(p.dof) for p in self.params], dtype=int)
         self._is_k = np.array([p.kind == "stiffness" for p in self.params])
-        # springs and damping of the file at every pose (diagonals, (N, n))
-        self._k_file = np.zeros((self.n_poses, self.n))
+        # the damping of the file at every pose, (N, n, n), as the linear model has it
         diag_m = np.einsum("nii->ni", m)
-        self._c_file = self._damping_diagonal(diag_m)
+        self._c_file = c
         stiff = [(i, p) for i, p in enumerate(self.params) if p.kind == "stiffness"]
         self.K_fixed = k.copy()
         for _, p in stiff:
@@ -205,21 +212,6 @@ class PoseModels:
         return new
 
     # ------------------------------------------------------------------ damping
-    def _damping_diagonal(self, diag_m: np.ndarray) -> np.ndarray:
-        """Damping diagonal of the file at every pose (joints and isolator) [N m s/rad, N s/m]."""
-        c = np.zeros_like(diag_m)
-        owners = [(j.name, j) for j in self.spec.joints]
-        iso = self.spec.isolator
-        if iso is not None and not self.spec.platform.rocking and "z_s" in self.free_names:
-            owners.append(("z_s", iso))
-        for dof, obj in owners:
-            if dof not in self.free_names:
-                continue
-            j = self.free_names.index(dof)
-            if obj.damping is not None or obj.damping_ratio is not None:
-                c[:, j] = joint_damping(obj.stiffness, obj.damping, obj.damping_ratio, diag_m[:, j])
-        return c
-
     def stiffness(self, values: np.ndarray) -> np.ndarray:
         """``K(p)`` at every pose, ``(N, n, n)``.
 
@@ -239,7 +231,7 @@ class PoseModels:
         Args:
             values: Parameter values [SI], in parameter order.
         """
-        c = self._c_file.copy()
+        c_full = self._c_file.copy()
         k_of = {}
         for i, p in enumerate(self.params):
             if p.kind == "stiffness":
@@ -253,19 +245,16 @@ class PoseModels:
             zeta = self._value(values, owner, "damping_ratio", obj.damping_ratio)
             c_abs = self._value(values, owner, "damping", obj.damping)
             if c_abs is not None:
-                c[:, j] = c_abs
+                c_full[:, j, j] = c_abs
             elif zeta is not None:
-                c[:, j] = joint_damping(k, None, zeta, self._diag_m[:, j])
+                c_full[:, j, j] = joint_damping(k, None, zeta, self._diag_m[:, j])
                 if owner in k_of:  # d c / d ln k = k dc/dk, by the rule's own derivative
                     dc[:, self._index(owner, "stiffness"), j] = k * damping_stiffness_derivative(
                         k, None, zeta, self._diag_m[:, j]
                     )
             for kind in ("damping_ratio", "damping"):
                 if self._index(owner, kind) is not None:
-                    dc[:, self._index(owner, kind), j] = c[:, j]
-        idx = np.arange(self.n)
-        c_full = np.zeros((self.n_poses, self.n, self.n))
-        c_full[:, idx, idx] = c
+                    dc[:, self._index(owner, kind), j] = c_full[:, j, j]
         return c_full, dc
 
     def _joint(self, name: str):
