@@ -224,7 +224,7 @@ def test_not_converged_is_reported():
 
 def test_bad_band():
     for band in [(0.0, 10.0), (10.0, 1.0), (-1.0, 5.0)]:
-        with pytest.raises(ArgumentError, match="fmin"):
+        with pytest.raises(ArgumentError, match="band_hz"):
             response_statistics(lambda f: np.ones_like(f), white(1e-6), band)
 
 

@@ -249,7 +249,7 @@ def test_infeasible_bounds():
 
 def test_model_without_isolator(paper):
     rigid = paper.rigid()
-    with pytest.raises(ArgumentError, match="--isolator-mass"):
+    with pytest.raises(ArgumentError, match="isolator_mass"):
         design_isolator(rigid, ["default"])
     d = design_isolator(
         rigid, ["default"], isolator_mass=30.0, frequency_hz=FREQ, tradeoff_points=0

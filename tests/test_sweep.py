@@ -101,11 +101,11 @@ def test_sobol_chunks_continue_one_sequence(paper):
         ({"grid": "theta2=1:0:3"}, "empty range"),
         ({"grid": "theta2=0:1:0"}, "at least 1 point"),
         ({"grid": "theta2=0:1"}, "not JOINT=LOW:HIGH:COUNT"),
-        ({"grid": "theta2=-1:1:1000000,theta3=-1:1:1000000"}, "--force"),
+        ({"grid": "theta2=-1:1:1000000,theta3=-1:1:1000000"}, "force=True"),
         ({"samples": 0}, "positive integer"),
         ({"samples": 10, "joints": "theta1,nope"}, "no joint 'nope'"),
         ({"grid": GRID, "fields": "f,frequency"}, "unknown field"),
-        ({"grid": GRID, "fmin_hz": 5.0, "fmax_hz": 2.0}, "fmin < fmax"),
+        ({"grid": GRID, "fmin_hz": 5.0, "fmax_hz": 2.0}, "fmin_hz < fmax_hz"),
         ({"samples": 10, "seed": -1}, "--seed|integer >= 0"),
         ({"samples": 10, "seed": 1.5}, "integer >= 0"),
     ],
@@ -176,7 +176,7 @@ def test_resume_continues_and_refuses_other_sweeps(paper, tmp_path):
     plan = make_plan(paper, grid=GRID, chunk_size=6)
     first = run_sweep(plan, out, max_chunks=2)
     assert first.written == 2 and read_manifest(out)["complete"] is False
-    with pytest.raises(ArgumentError, match="pass --resume"):
+    with pytest.raises(ArgumentError, match="pass resume=True"):
         run_sweep(plan, out)
     rest = run_sweep(plan, out, resume=True)
     assert (rest.skipped, rest.written) == (2, 4)
@@ -491,7 +491,7 @@ def test_second_run_in_a_locked_directory_is_refused(paper, tmp_path, capsys):
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # another sweep holds the directory
         with pytest.raises(ArgumentError, match="another sweep is running") as err:
             run_sweep(plan, out, resume=True)
-        assert err.value.field == "--out"
+        assert err.value.field == "out"
         argv = ["sweep", "paper", "--grid", GRID, "--fields", "f", "--chunk", "6"]
         assert main(argv + ["--out", str(out), "--resume"]) == 2
         text = capsys.readouterr().err

@@ -109,11 +109,9 @@ def parse_fields(fields: str | Sequence[str] | None) -> tuple[str, ...]:
     items = [f for f in items if f]
     for f in items:
         if f not in FIELDS:
-            raise ArgumentError(
-                f"unknown field {f!r} (valid: {', '.join(FIELDS)})", field="--fields"
-            )
+            raise ArgumentError(f"unknown field {f!r} (valid: {', '.join(FIELDS)})", field="fields")
     if not items:
-        raise ArgumentError(f"no field given (valid: {', '.join(FIELDS)})", field="--fields")
+        raise ArgumentError(f"no field given (valid: {', '.join(FIELDS)})", field="fields")
     return tuple(f for f in FIELDS if f in items)
 
 

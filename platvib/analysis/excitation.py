@@ -106,15 +106,15 @@ class ISO8608PSD:
             raise ArgumentError(
                 f"unknown ISO 8608 class {self.road_class!r} "
                 f"(valid: {', '.join(ISO_8608_CLASSES)})",
-                field="--iso-class",
+                field="road_class",
             )
         object.__setattr__(self, "road_class", letter)
-        object.__setattr__(self, "speed", _check_positive(self.speed, "--speed", "speed [m/s]"))
+        object.__setattr__(self, "speed", _check_positive(self.speed, "speed", "speed [m/s]"))
         if not ISO_SPEED_RANGE[0] <= self.speed <= ISO_SPEED_RANGE[1]:
             raise ArgumentError(
                 f"speed {self.speed:g} m/s is outside {ISO_SPEED_RANGE[0]:g}-"
                 f"{ISO_SPEED_RANGE[1]:g} m/s, where a ground profile PSD means something",
-                field="--speed",
+                field="speed",
             )
         w = float(self.waviness)
         if not math.isfinite(w) or w <= 0:
@@ -315,9 +315,9 @@ def psd_from_csv(path: str | Path, speed: float | None = None) -> TabulatedPSD:
     if spatial:
         if speed is None:
             raise ArgumentError(
-                f"{shown}: a spatial PSD table (n, gd) needs a travel speed", field="--speed"
+                f"{shown}: a spatial PSD table (n, gd) needs a travel speed", field="speed"
             )
-        v = _check_positive(speed, "--speed", "speed [m/s]")
+        v = _check_positive(speed, "speed", "speed [m/s]")
         x, y = x * v, y / v
     return TabulatedPSD(x, y, source=shown)
 
@@ -359,7 +359,7 @@ def check_band(band_hz: Sequence[float]) -> tuple[float, float]:
         raise ArgumentError(f"a band is two frequencies, got {band_hz!r}", field="band") from None
     if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= 0 or hi <= lo:
         raise ArgumentError(
-            f"need 0 < fmin < fmax, got fmin={lo:g}, fmax={hi:g}", field="--fmin/--fmax"
+            f"need 0 < low < high [Hz], got band_hz=({lo:g}, {hi:g})", field="band_hz"
         )
     return lo, hi
 

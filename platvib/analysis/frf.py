@@ -79,16 +79,17 @@ def frequency_grid(
         or fmax_hz <= fmin_hz
     ):
         raise ArgumentError(
-            f"need 0 < fmin < fmax, got fmin={fmin_hz:g}, fmax={fmax_hz:g}", field="--fmin/--fmax"
+            f"need 0 < fmin_hz < fmax_hz, got fmin_hz={fmin_hz:g}, fmax_hz={fmax_hz:g}",
+            field="fmin_hz/fmax_hz",
         )
     if fmax_hz > MAX_FREQUENCY_HZ:
         raise ArgumentError(
-            f"fmax={fmax_hz:g} Hz is beyond {MAX_FREQUENCY_HZ:g} Hz: a rigid-body model means "
+            f"fmax_hz={fmax_hz:g} Hz is beyond {MAX_FREQUENCY_HZ:g} Hz: a rigid-body model means "
             "nothing there",
-            field="--fmax",
+            field="fmax_hz",
         )
     if points < 2 or points > 10_000_000:
-        raise ArgumentError(f"need 2 to 10^7 points, got {points}", field="--points")
+        raise ArgumentError(f"need 2 to 10^7 points, got {points}", field="points")
     if log:
         return np.geomspace(fmin_hz, fmax_hz, points)
     return np.linspace(fmin_hz, fmax_hz, points)

@@ -87,7 +87,7 @@ def check_coherence(coherence: np.ndarray | float) -> np.ndarray:
     gamma = np.asarray(coherence, dtype=float)
     if not np.all(np.isfinite(gamma)) or np.any(gamma < 0) or np.any(gamma > 1):
         raise ArgumentError(
-            f"track coherence must be within [0, 1], got {coherence}", field="--track-coherence"
+            f"track coherence must be within [0, 1], got {coherence}", field="track_coherence"
         )
     return gamma
 

@@ -281,11 +281,11 @@ def run_sweep(
     # absolute: local and Dask workers do not share this process's working directory
     out_path = Path(out).expanduser().absolute()
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
-        raise ArgumentError(f"needs a positive integer, got {workers!r}", field="--workers")
+        raise ArgumentError(f"needs a positive integer, got {workers!r}", field="workers")
     if scheduler is not None and workers != 1:
-        raise ArgumentError("give --workers or --scheduler, not both", field="--workers")
+        raise ArgumentError("give workers or scheduler, not both", field="workers/scheduler")
     if out_path.exists() and not out_path.is_dir():
-        raise ArgumentError("exists and is not a directory", file=str(out_path), field="--out")
+        raise ArgumentError("exists and is not a directory", file=str(out_path), field="out")
     client, own = (None, False) if scheduler is None else _connect(scheduler)
     try:
         with _lock_dir(out_path) as lock:
@@ -308,7 +308,7 @@ def _connect(scheduler) -> tuple[Any, bool]:
     except (ValueError, OSError, TimeoutError) as exc:
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ArgumentError(
-            f"cannot connect to the Dask scheduler {scheduler!r}: {text}", field="--scheduler"
+            f"cannot connect to the Dask scheduler {scheduler!r}: {text}", field="scheduler"
         ) from None
 
 

@@ -220,17 +220,17 @@ def parse_grid(text: str, spec: ModelSpec) -> tuple[Axis, ...]:
     axes: list[Axis] = []
     items = [t.strip() for t in str(text).split(",") if t.strip()]
     if not items:
-        raise ArgumentError("empty grid (write JOINT=LOW:HIGH:COUNT,...)", field="--grid")
+        raise ArgumentError("empty grid (write JOINT=LOW:HIGH:COUNT,...)", field="grid")
     for item in items:
         name, eq, rest = item.partition("=")
         name = name.strip()
         if not eq:
             raise ArgumentError(
-                f"{item!r} is not JOINT=LOW:HIGH:COUNT (e.g. theta2=-3.14:3.14:64)", field="--grid"
+                f"{item!r} is not JOINT=LOW:HIGH:COUNT (e.g. theta2=-3.14:3.14:64)", field="grid"
             )
-        _check_joint(spec, name, "--grid")
+        _check_joint(spec, name, "grid")
         if any(a.name == name for a in axes):
-            raise ArgumentError(f"joint {name!r} is given twice", field="--grid")
+            raise ArgumentError(f"joint {name!r} is given twice", field="grid")
         parts = rest.split(":")
         try:
             if len(parts) == 1:
@@ -242,15 +242,15 @@ def parse_grid(text: str, spec: ModelSpec) -> tuple[Axis, ...]:
                 raise ValueError
         except ValueError:
             raise ArgumentError(
-                f"{item!r} is not JOINT=LOW:HIGH:COUNT (e.g. theta2=-3.14:3.14:64)", field="--grid"
+                f"{item!r} is not JOINT=LOW:HIGH:COUNT (e.g. theta2=-3.14:3.14:64)", field="grid"
             ) from None
         if not (math.isfinite(low) and math.isfinite(high)):
-            raise ArgumentError(f"{item!r}: bounds must be finite", field="--grid")
+            raise ArgumentError(f"{item!r}: bounds must be finite", field="grid")
         if count < 1:
-            raise ArgumentError(f"{item!r}: needs at least 1 point, got {count}", field="--grid")
+            raise ArgumentError(f"{item!r}: needs at least 1 point, got {count}", field="grid")
         if count > 1 and not low < high:
             raise ArgumentError(
-                f"{item!r}: empty range (need LOW < HIGH, got {low:g} >= {high:g})", field="--grid"
+                f"{item!r}: empty range (need LOW < HIGH, got {low:g} >= {high:g})", field="grid"
             )
         axes.append(Axis(name, float(low), float(high) if count > 1 else float(low), count))
     return tuple(axes)
@@ -305,22 +305,22 @@ def make_plan(
     from platvib.analysis.frf import frequency_grid
 
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ArgumentError(f"needs an integer >= 0, got {seed!r}", field="--seed")
+        raise ArgumentError(f"needs an integer >= 0, got {seed!r}", field="seed")
     if (grid is None) == (samples is None):
-        raise ArgumentError("give either a grid or a number of samples", field="--grid/--samples")
+        raise ArgumentError("give either a grid or a number of samples", field="grid/samples")
     base = tuple(float(v) for v in spec.configuration(None, q))
     if grid is not None:
         if sobol:
-            raise ArgumentError("--sobol samples; it does not apply to a grid", field="--sobol")
+            raise ArgumentError("sobol=True samples; it does not apply to a grid", field="sobol")
         axes = parse_grid(grid, spec) if isinstance(grid, str) else tuple(grid)
         for a in axes:
-            _check_joint(spec, a.name, "--grid")
+            _check_joint(spec, a.name, "grid")
         kind = "grid"
         total = math.prod(a.count for a in axes)
         samples = 0
     else:
         if isinstance(samples, bool) or int(samples) != samples or samples < 1:
-            raise ArgumentError(f"needs a positive integer, got {samples!r}", field="--samples")
+            raise ArgumentError(f"needs a positive integer, got {samples!r}", field="samples")
         samples = int(samples)
         axes = _sampled_axes(spec, joints)
         kind = "sobol" if sobol else "random"
@@ -351,12 +351,12 @@ def _sampled_axes(spec: ModelSpec, joints: str | Sequence[str] | None) -> tuple[
         names = [j.strip() for j in joints.split(",")] if isinstance(joints, str) else joints
         names = [j for j in names if j]
         if not names:
-            raise ArgumentError("no joint given", field="--joints")
+            raise ArgumentError("no joint given", field="joints")
     axes_list = []
     for name in names:
-        _check_joint(spec, name, "--joints")
+        _check_joint(spec, name, "joints")
         if any(a.name == name for a in axes_list):
-            raise ArgumentError(f"joint {name!r} is given twice", field="--joints")
+            raise ArgumentError(f"joint {name!r} is given twice", field="joints")
         low, high = spec.joint_range(name)
         axes_list.append(Axis(name, float(low), float(high), 0))
     return tuple(axes_list)
@@ -366,11 +366,10 @@ def _chunk_size(total: int, kind: str, force: bool, chunk_size: int | None) -> i
     """The chunk size, after the cap on the number of configurations."""
     if total > MAX_POINTS and not force:
         raise ArgumentError(
-            f"{total:.3g} configurations exceed {MAX_POINTS:.0e}: pass --force (force=True) "
-            "if you mean it",
-            field="--grid" if kind == "grid" else "--samples",
+            f"{total:.3g} configurations exceed {MAX_POINTS:.0e}: pass force=True if you mean it",
+            field="grid" if kind == "grid" else "samples",
         )
     chunk = DEFAULT_CHUNK if chunk_size is None else int(chunk_size)
     if chunk < 1:
-        raise ArgumentError(f"needs a positive integer, got {chunk_size!r}", field="--chunk")
+        raise ArgumentError(f"needs a positive integer, got {chunk_size!r}", field="chunk_size")
     return chunk

@@ -330,48 +330,48 @@ def _prepare_dir(plan: SweepPlan, out: Path, resume: bool, quiet: bool = False) 
     """
     visible = [p for p in out.iterdir() if not p.name.startswith(".")] if out.is_dir() else []
     if out.exists() and not out.is_dir():
-        raise ArgumentError("exists and is not a directory", file=str(out), field="--out")
+        raise ArgumentError("exists and is not a directory", file=str(out), field="out")
     if (out / MANIFEST).is_file():
         doc = read_manifest(out)
         new = _manifest(plan, (), False)
         if doc.get("model") != new["model"]:
             raise ArgumentError(
                 f"holds a sweep of model {doc.get('model')!r}, not of {new['model']!r}: "
-                "choose another --out",
+                "choose another directory",
                 file=str(out),
-                field="--out",
+                field="out",
             )
         old_args = doc.get("arguments", {})
         for key, value in new["arguments"].items():
             if json.loads(json.dumps(value)) != old_args.get(key):
                 raise ArgumentError(
                     f"holds a sweep with different arguments ({key}: {old_args.get(key)!r} there, "
-                    f"{value!r} now): choose another --out",
+                    f"{value!r} now): choose another directory",
                     file=str(out),
-                    field="--out",
+                    field="out",
                 )
         if doc.get("model_sha256") != new["model_sha256"]:
             raise ArgumentError(
                 f"holds a sweep of another version of model {new['model']!r} (the model's "
-                "contents differ): choose another --out",
+                "contents differ): choose another directory",
                 file=str(out),
-                field="--out",
+                field="out",
             )
         done = done_chunks(out, plan, remove_bad=resume, quiet=quiet)
         stray = _stray_files(out, plan.n_chunks)
         if stray and resume:
             raise ArgumentError(
                 f"holds Parquet files that are not parts of this sweep ({stray[0].name}"
-                f"{', ...' if len(stray) > 1 else ''}): remove them, then --resume",
+                f"{', ...' if len(stray) > 1 else ''}): remove them, then resume=True",
                 file=str(out),
-                field="--out",
+                field="out",
             )
         if not resume:
             raise ArgumentError(
                 f"holds this sweep already ({len(done)} of {plan.n_chunks} chunks done): pass "
-                "--resume to continue it, or choose another --out",
+                "resume=True to continue it, or choose another directory",
                 file=str(out),
-                field="--out",
+                field="out",
             )
         for tmp in out.glob(".part-*.tmp"):  # left by a killed writer
             tmp.unlink(missing_ok=True)
@@ -380,7 +380,7 @@ def _prepare_dir(plan: SweepPlan, out: Path, resume: bool, quiet: bool = False) 
         raise ArgumentError(
             f"is not empty and holds no sweep (no {MANIFEST}): choose a new or empty directory",
             file=str(out),
-            field="--out",
+            field="out",
         )
     out.mkdir(parents=True, exist_ok=True)
     _write_manifest(out, _manifest(plan, (), False))
@@ -409,7 +409,7 @@ class _lock_dir:
             except BlockingIOError:
                 os.close(fd)
                 raise ArgumentError(
-                    "another sweep is running in this directory", file=str(self.out), field="--out"
+                    "another sweep is running in this directory", file=str(self.out), field="out"
                 ) from None
             try:  # the holder before us may have removed the file after we opened it
                 same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
@@ -477,7 +477,7 @@ def read_sweep(out: str | os.PathLike, columns: Sequence[str] | None = None):
         table, reason = check_part(path, i, min(size, total - i * size), identity, cols)
         if reason is not None:
             raise DataError(
-                f"damaged part file ({reason}): run the sweep again with --resume to compute "
+                f"damaged part file ({reason}): run the sweep again with resume=True to compute "
                 "it again",
                 file=str(path),
             )

@@ -79,6 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     from platvib.cli.common import _WARNINGS, held_warnings
+    from platvib.cli.flags import error_line, to_flags
 
     _WARNINGS.clear()  # one command per call (tests call main() many times in one process)
     parser = build_parser()
@@ -93,8 +94,8 @@ def main(argv: list[str] | None = None) -> int:
         # URDF's data warnings or sanity warnings first; a command that succeeds shows them
         with warnings.catch_warnings(record=True) as caught, held_warnings() as held:
             status = args.func(args)
-    except PlatvibError as exc:
-        sys.stderr.write(f"platvib {args.command}: error: {exc}\n")
+    except PlatvibError as exc:  # the library names parameters; the line names flags
+        sys.stderr.write(f"platvib {args.command}: error: {error_line(exc)}\n")
         return 2
     except BrokenPipeError:  # stdout closed early (e.g. | head): not an error
         return 0
@@ -109,9 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"platvib {args.command}: interrupted\n")
         return 130
     if not status:
-        sys.stderr.write("".join(held))
+        sys.stderr.write(to_flags("".join(held)))
         for w in caught:
-            warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
+            text = to_flags(str(w.message))
+            warnings.showwarning(text, w.category, w.filename, w.lineno, w.file, w.line)
     return int(status or 0)
 
 

@@ -292,13 +292,13 @@ def input_weights(
     if not isinstance(which, str):
         w = np.asarray(which, dtype=complex)
         if w.shape[0] != n:
-            raise ArgumentError(f"needs {n} wheel weights, got {w.shape[0]}", field="--input")
+            raise ArgumentError(f"needs {n} wheel weights, got {w.shape[0]}", field="input")
         return w
     if which == IN_PHASE:
         return np.ones(n)
     if which == TRAVELLING:
         if omega is None:
-            raise ArgumentError("the travelling profile needs frequencies", field="--input")
+            raise ArgumentError("the travelling profile needs frequencies", field="input")
         return travelling_weights(spec, omega, kw.get("speed"))
     if which in names:
         w = np.zeros(n)
@@ -306,7 +306,7 @@ def input_weights(
         return w
     raise ArgumentError(
         f"unknown input {which!r} (valid: {IN_PHASE}, {TRAVELLING}, {', '.join(names)})",
-        field="--input",
+        field="input",
     )
 
 
@@ -322,7 +322,7 @@ def wheel_delays(spec: ModelSpec, speed: float | None) -> np.ndarray:
     """
     if speed is None or not math.isfinite(speed) or speed <= 0:
         raise ArgumentError(
-            f"the travelling profile needs a speed > 0 [m/s], got {speed}", field="--speed"
+            f"the travelling profile needs a speed > 0 [m/s], got {speed}", field="speed"
         )
     x = wheel_points(spec)[:, 0]
     return (x.max() - x) / float(speed)

@@ -63,7 +63,7 @@ def skyhook(
         leak_hz: Corner of the leaky integrator [Hz] (measured sensor).
     """
     if not (np.isfinite(c_sky) and c_sky >= 0):
-        raise ArgumentError(f"must be >= 0 [N s/m], got {c_sky!r}", field="--skyhook-damping")
+        raise ArgumentError(f"must be >= 0 [N s/m], got {c_sky!r}", field="skyhook_damping")
     if sensor not in SKYHOOK_SENSORS:
         raise ArgumentError(
             f"unknown sensor {sensor!r} (valid: {', '.join(SKYHOOK_SENSORS)})", field="sensor"
@@ -103,7 +103,7 @@ class ClippedSkyhook:
             raise ArgumentError(
                 f"need c_sky >= 0 and 0 <= c_min <= c_max, got {self.c_sky}, {self.c_min}, "
                 f"{self.c_max}",
-                field="--skyhook-damping",
+                field="skyhook_damping",
             )
 
     def force(self, v_abs: np.ndarray, v_rel: np.ndarray, mounts: int) -> np.ndarray:
@@ -138,13 +138,13 @@ class Weights:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.force) and self.force > 0):
-            raise ArgumentError(f"must be > 0, got {self.force!r}", field="--weight")
+            raise ArgumentError(f"must be > 0, got {self.force!r}", field="weights.force")
         if not (np.isfinite(self.stroke) and self.stroke >= 0):
             raise ArgumentError(f"must be >= 0, got {self.stroke!r}", field="stroke")
         if self.objective not in ("displacement", "acceleration"):
             raise ArgumentError(
                 f"must be displacement or acceleration, got {self.objective!r}",
-                field="--objective",
+                field="weights.objective",
             )
 
 
@@ -198,7 +198,7 @@ def lqr_gain(a, b, q, r, n=None) -> np.ndarray:
     k, _, _ = control.lqr(a, b, q, r, n)
     k = np.asarray(k)
     if not np.all(np.linalg.eigvals(a - b @ k).real < 0):
-        raise ArgumentError("the LQR solution does not stabilise the plant", field="--weight")
+        raise ArgumentError("the LQR solution does not stabilise the plant", field="weights")
     return k
 
 

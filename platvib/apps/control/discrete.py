@@ -84,7 +84,7 @@ def dlqg(
     gain = p @ cy.T @ np.linalg.inv(cy @ p @ cy.T + v)
     closed = phi - gam @ k_lqr
     if not np.all(np.abs(np.linalg.eigvals(closed)) < 1.0):
-        raise ArgumentError("the discrete LQR does not stabilise the plant", field="--weight")
+        raise ArgumentError("the discrete LQR does not stabilise the plant", field="weights")
     i_mc = np.eye(phi.shape[0]) - gain @ cy
     # x_k+1|k = Phi x_k|k + Gamma u_applied, x_k|k = (I - M C) x_k|k-1 + M y_k, u = -K x_k|k
     law = Controller(

@@ -297,7 +297,7 @@ def run_segments(
             y = y_next
             states[k + 1] = y
             if k % 2048 == 0 and not np.all(np.isfinite(y)):
-                raise UnstableError("the closed-loop simulation diverged", field="--simulate")
+                raise UnstableError("the closed-loop simulation diverged", field="duration_s")
     command[steps] = command[steps - 1]
     h = loop0.h
     ug_all = np.vstack([seg.ug for seg in segments] + [profile(np.array([steps * h]))])

@@ -188,7 +188,7 @@ class FrequencySchedule:
         if freqs.size < 2:
             raise ArgumentError(
                 f"the dominant frequency does not move along {joint}: nothing to schedule",
-                field="--schedule",
+                field="schedule",
             )
         return cls(freqs, tuple(designs[f] for f in freqs), float(observer_error))
 

@@ -179,7 +179,7 @@ def simulate_closed_loop(
     steps = int(round(duration_s * fs))
     if not 1 <= steps <= MAX_SAMPLES:
         raise ArgumentError(
-            f"need 1 to {MAX_SAMPLES} samples at {fs:g} Hz, got {steps}", field="--simulate"
+            f"need 1 to {MAX_SAMPLES} samples at {fs:g} Hz, got {steps}", field="duration_s"
         )
     settle = min(2.0, 0.2 * duration_s) if settle_s is None else float(settle_s)
     loop = Loop(shaped, h, linear)

@@ -85,7 +85,7 @@ class ControlSettings:
         if self.controller not in CONTROLLERS:
             raise ArgumentError(
                 f"unknown controller {self.controller!r} (valid: {', '.join(CONTROLLERS)})",
-                field="--controller",
+                field="controller",
             )
         if self.skyhook_sensor not in SKYHOOK_SENSORS:
             raise ArgumentError(
@@ -96,22 +96,22 @@ class ControlSettings:
         if self.schedule not in SCHEDULES:
             raise ArgumentError(
                 f"unknown schedule {self.schedule!r} (valid: {', '.join(SCHEDULES)})",
-                field="--schedule",
+                field="schedule",
             )
         if self.discrete and (self.controller != "lqr" or self.schedule != "none"):
             raise ArgumentError(
-                "the discrete-time design is the fixed LQG (--controller lqr --schedule none)",
-                field="--discrete",
+                "the discrete-time design is the fixed LQG (controller='lqr', schedule='none')",
+                field="discrete",
             )
         if self.schedule != "none" and self.controller != "lqr":
             raise ArgumentError(
-                "scheduling applies to --controller lqr (the other laws have no model inside)",
-                field="--schedule",
+                "scheduling applies to controller='lqr' (the other laws have no model inside)",
+                field="schedule",
             )
         if self.force_rms is not None and not (
             self.force_rms > 0 and math.isfinite(self.force_rms)
         ):
-            raise ArgumentError(f"must be > 0 [N], got {self.force_rms!r}", field="--force-limit")
+            raise ArgumentError(f"must be > 0 [N], got {self.force_rms!r}", field="force_rms")
         if self.psd is None:
             from platvib.analysis.excitation import iso8608
 
@@ -143,7 +143,7 @@ def _tune(make, target: float, lo: float, hi: float, shaped, decreasing: bool):
         raise ArgumentError(
             f"an RMS force of {target:g} N is outside the reach {reach[0]:.4g}-{reach[1]:.4g} N "
             "of this controller at the design configuration",
-            field="--force-limit",
+            field="force_rms",
         )
     for _ in range(40):
         mid = math.sqrt(lo * hi)
@@ -360,7 +360,7 @@ def _controllers(spec, configs, settings, core0, shaped0):
     info["observer_tuning"] = (
         "model-based over the workspace: the linear model's dominant frequency times "
         "(1 + observer_error); the stiffness observer (EKF) runs in the loop only in the "
-        "time-domain simulation (simulate_moving_arm, platvib control --simulate)"
+        "time-domain simulation (simulate_moving_arm)"
     )
     return (lambda i, lin: sched.controller_at(sched.estimate(lin))), info
 

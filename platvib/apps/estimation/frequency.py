@@ -403,7 +403,7 @@ def _other_hold(kbm, cov, residuals, chosen: str, other) -> tuple[np.ndarray, li
     return d, [
         f"the record fits the {best} hold better than the requested {chosen} (residual "
         f"variance {ratio:.3g}x lower): their estimates differ by up to {sigmas:.3g} sigma; "
-        f"std widened to cover the difference (omit --hold to let the record choose)"
+        f"std widened to cover the difference (hold='auto' lets the record choose)"
     ]
 
 
@@ -442,7 +442,7 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
     if not used:
         raise EstimationError(
             f"frequency fit needs a uniformly sampled run of {MIN_SEGMENT} samples; the "
-            f"longest is {max(s.stop - s.start for s in segs)} (use --method ekf)"
+            f"longest is {max(s.stop - s.start for s in segs)} (use method='ekf')"
         )
     dropped = t.size - sum(s.stop - s.start for s in used)
     if len(segs) > 1:
@@ -470,7 +470,7 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
         except EstimationError:
             raise exc from None
         raise HoldRejectedError(
-            f"{exc.message}; the record fits the {other[0]} hold (omit --hold to let it choose)",
+            f"{exc.message}; the record fits the {other[0]} hold (hold='auto' lets it choose)",
             fits=other[0],
         ) from None
 
@@ -544,7 +544,7 @@ def _result(kbm, covs, hold, residuals, bins, used, warnings, max_relative_std):
         if chi2 > _CHI2_3_999:
             why = (
                 f"the record does not follow the model with the {hold} hold (the halves of "
-                f"its band disagree, chi-square {chi2:.3g}; try another --hold)"
+                f"its band disagree, chi-square {chi2:.3g}; try another hold)"
             )
         raise EstimationError(
             f"{why}: frequency fit relative std of k {100 * rk:.3g} %, of m "

@@ -555,7 +555,7 @@ class StiffnessObserver:
                     why = (
                         f"the parameters do not settle: {alarms} changes detected (a system "
                         "that varies, or a model that does not fit the record: another "
-                        "--hold, not 1-DOF)"
+                        "hold, not 1-DOF)"
                     )
                 return (
                     f"{why}: relative std of k {100 * rk:.3g} %, of m "

@@ -140,7 +140,7 @@ def estimate_record(
     """
     if method not in METHODS:
         raise ArgumentError(
-            f"unknown method {method!r} (choose {', '.join(METHODS)})", field="--method"
+            f"unknown method {method!r} (choose {', '.join(METHODS)})", field="method"
         )
     t, f, y = check_data(t, f, y, file=file, names=names)
     problem = excitation_problem(t, f, y)
@@ -194,14 +194,14 @@ def _ekf_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEsti
                     f"the EKF ({settings.hold} hold) disagrees with the frequency fit of the "
                     f"same record by {worst:.3g} sigma (relative std {100 * rel:.3g} % once "
                     f"widened to cover it, limit {100 * settings.max_relative_std:g} %): its "
-                    "intersample model does not fit the record; use --method frequency or "
-                    "another --hold",
+                    "intersample model does not fit the record; use method='frequency' or "
+                    "another hold",
                     file=file,
                 )
             warnings.append(
                 f"the EKF ({settings.hold} hold) disagrees with the frequency fit of the same "
                 f"record by {worst:.3g} sigma: its std widened to cover the difference "
-                "(its intersample model does not fit the record; use --method frequency)"
+                "(its intersample model does not fit the record; use method='frequency')"
             )
     return RecordEstimate(
         "ekf", values, std, t.size, settings.hold, ff, ekf, agreement, tuple(warnings)
@@ -220,7 +220,7 @@ def _auto_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEst
     if t.size > AUTO_EKF_MAX:
         warnings.append(
             f"EKF cross-check skipped: {t.size} samples is more than {AUTO_EKF_MAX} (run "
-            "--method ekf for it)"
+            "method='ekf' for it)"
         )
         return RecordEstimate(
             "frequency", ff.values, ff.std, t.size, ff.hold, ff, None, None, tuple(warnings)

@@ -82,7 +82,7 @@ def candidate_poses(spec: ModelSpec, n: int, seed: int = 0) -> np.ndarray:
         seed: Seed of the draw.
     """
     if n < 1:
-        raise ArgumentError(f"needs at least 1 candidate, got {n}", field="--candidates")
+        raise ArgumentError(f"needs at least 1 candidate, got {n}", field="candidates")
     rng = np.random.default_rng(seed)
     lo, hi = np.array([spec.joint_range(j) for j in spec.joint_names]).T
     return rng.uniform(lo, hi, size=(n, len(lo)))
@@ -110,7 +110,7 @@ def fisher_blocks(
     """
     pm = PoseModels(spec, params, poses)
     if not 1 <= n_modes <= pm.n:
-        raise ArgumentError(f"needs 1 to {pm.n} modes, got {n_modes}", field="--modes")
+        raise ArgumentError(f"needs 1 to {pm.n} modes, got {n_modes}", field="n_modes")
     kt = pm.linv @ pm.stiffness(pm.p0) @ pm.linv.transpose(0, 2, 1)
     lam = np.linalg.eigvalsh(kt)
     stable = np.all(lam > 0, axis=1)
@@ -168,7 +168,7 @@ def _candidate_array(spec: ModelSpec, candidates, seed: int) -> np.ndarray:
     if cand.ndim != 2 or cand.shape[1] != len(spec.joint_names) or not np.all(np.isfinite(cand)):
         raise DataError(
             f"candidate poses must be finite, {len(spec.joint_names)} joint values each",
-            field="--candidates",
+            field="candidates",
         )
     return cand
 
@@ -206,9 +206,9 @@ def design(
         params = select_parameters(spec, ("stiffness",), joints)
     params = tuple(params)
     if n_poses < 1:
-        raise ArgumentError(f"needs at least 1 pose, got {n_poses}", field="--design")
+        raise ArgumentError(f"needs at least 1 pose, got {n_poses}", field="n_poses")
     if not rel_noise > 0:
-        raise ArgumentError(f"must be positive, got {rel_noise}", field="--noise")
+        raise ArgumentError(f"must be positive, got {rel_noise}", field="rel_noise")
     cand = _candidate_array(spec, candidates, seed)
     s_w, stable = fisher_blocks(spec, params, cand, n_modes, rel_noise)
     warnings = []
@@ -217,7 +217,7 @@ def design(
     cand, s_w = cand[stable], s_w[stable]
     if len(cand) < n_poses:
         raise ArgumentError(
-            f"{len(cand)} usable candidates for {n_poses} poses", field="--candidates"
+            f"{len(cand)} usable candidates for {n_poses} poses", field="candidates"
         )
     if n_poses * n_modes < len(params):
         warnings.append(

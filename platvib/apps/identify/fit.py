@@ -289,7 +289,7 @@ def fit(
         raise DataError(
             f"{n_res} measurements cannot determine {len(params)} parameters "
             f"({', '.join(p.name for p in params)}): measure more modes or poses, or fit fewer "
-            "(--joints)",
+            "(joints)",
             file=data.source,
         )
     _, _, f0, phi0, zeta0 = prob.evaluate(x0)

@@ -91,7 +91,7 @@ def _owners(spec: ModelSpec, joints: Sequence[str] | None) -> list[tuple[str, ob
             raise ArgumentError(
                 f"unknown joint {bad[0]!r}{extra} (valid: {', '.join(valid)})",
                 file=spec.source,
-                field="--joints",
+                field="joints",
             )
     by_name = {j.name: j for j in spec.joints}
     return [(n, spec.isolator, "z_s") if n == "isolator" else (n, by_name[n], n) for n in chosen]
@@ -117,8 +117,8 @@ def select_parameters(
     bad = [k for k in kinds if k not in PARAM_KINDS]
     if bad or not kinds or "stiffness" not in kinds:
         raise ArgumentError(
-            f"--params must be 'stiffness' or 'stiffness,damping', got {','.join(kinds)!r}",
-            field="--params",
+            f"must be stiffness or stiffness and damping, got {','.join(kinds)!r}",
+            field="kinds",
         )
     params = []
     for owner, obj, dof in _owners(spec, joints):
@@ -133,7 +133,7 @@ def select_parameters(
                 raise ArgumentError(
                     f"{owner} has no damping in the model: nothing to update",
                     file=spec.source,
-                    field="--params",
+                    field="kinds",
                 )
             params.append(Parameter(f"{owner}.{kind}", owner, kind, dof, float(value)))
     return tuple(params)

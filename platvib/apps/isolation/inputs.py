@@ -41,11 +41,11 @@ class SearchBounds:
 
     def __post_init__(self) -> None:
         for name, flag in (
-            ("k_min", "--k-min"),
-            ("k_max", "--k-max"),
-            ("zeta_min", "--zeta-min"),
-            ("zeta_max", "--zeta-max"),
-            ("max_sag", "--max-sag"),
+            ("k_min", "k_min"),
+            ("k_max", "k_max"),
+            ("zeta_min", "zeta_min"),
+            ("zeta_max", "zeta_max"),
+            ("max_sag", "max_sag"),
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -55,15 +55,15 @@ class SearchBounds:
         if self.k_min > self.k_max:
             raise ArgumentError(
                 f"infeasible bounds: k_min {self.k_min:g} N/m > k_max {self.k_max:g} N/m",
-                field="--k-min/--k-max",
+                field="k_min/k_max",
             )
         if self.zeta_min > self.zeta_max:
             raise ArgumentError(
                 f"infeasible bounds: zeta_min {self.zeta_min:g} > zeta_max {self.zeta_max:g}",
-                field="--zeta-min/--zeta-max",
+                field="zeta_min/zeta_max",
             )
         if self.zeta_max > 10.0:
-            raise ArgumentError(f"must be at most 10, got {self.zeta_max:g}", field="--zeta-max")
+            raise ArgumentError(f"must be at most 10, got {self.zeta_max:g}", field="zeta_max")
 
     def stiffness_range(self, weight: float) -> tuple[float, float]:
         """The feasible stiffness interval ``[max(k_min, weight/max_sag), k_max]`` [N/m].
@@ -80,7 +80,7 @@ class SearchBounds:
             raise ArgumentError(
                 f"infeasible bounds: a static sag <= {self.max_sag:g} m under the sprung weight "
                 f"{weight:.6g} N needs k >= {k_sag:.6g} N/m, above k_max {self.k_max:g} N/m",
-                field="--max-sag/--k-max",
+                field="max_sag/k_max",
             )
         return lo, max(lo, self.k_max)
 
@@ -117,7 +117,7 @@ def prepare_spec(
         m = float(isolator_mass)
         if not math.isfinite(m) or m <= 0:
             raise ArgumentError(
-                f"must be a mass > 0 [kg], got {isolator_mass!r}", field="--isolator-mass"
+                f"must be a mass > 0 [kg], got {isolator_mass!r}", field="isolator_mass"
             )
         if iso is None:  # stiffness and damping are placeholders: the search sets them
             ratio = m / spec.platform.mass
@@ -135,7 +135,7 @@ def prepare_spec(
             iso = dataclasses.replace(iso, unsprung_mass=m)
     if iso is None:
         raise ArgumentError(
-            "the model has no [isolator] section: give --isolator-mass KG (the unsprung mass) "
+            "the model has no [isolator] section: give isolator_mass (the unsprung mass [kg]) "
             "to add one",
             file=spec.source,
             field="isolator",
@@ -144,17 +144,15 @@ def prepare_spec(
         kt = float(tyre_stiffness)
         if not math.isfinite(kt) or kt <= 0:
             raise ArgumentError(
-                f"must be a stiffness > 0 [N/m], got {tyre_stiffness!r}", field="--tyre"
+                f"must be a stiffness > 0 [N/m], got {tyre_stiffness!r}", field="tyre_stiffness"
             )
         iso = dataclasses.replace(iso, tyre_stiffness=kt)
     if tyre_damping is not None:
         ct = float(tyre_damping)
         if not math.isfinite(ct) or ct < 0:
-            raise ArgumentError(
-                f"must be >= 0 [N s/m], got {tyre_damping!r}", field="--tyre-damping"
-            )
+            raise ArgumentError(f"must be >= 0 [N s/m], got {tyre_damping!r}", field="tyre_damping")
         if iso.tyre_stiffness is None:
-            raise ArgumentError("needs a tyre (--tyre N/M)", field="--tyre-damping")
+            raise ArgumentError("needs a tyre (tyre_stiffness [N/m])", field="tyre_damping")
         iso = dataclasses.replace(iso, tyre_damping=ct)
     return dataclasses.replace(spec, isolator=iso)
 
@@ -171,7 +169,7 @@ def sample_configurations(spec: ModelSpec, samples: int, seed: int = 0) -> list[
         ``(name, q)`` pairs named ``sample0``, ``sample1``, ...
     """
     if samples < 1 or samples > 1_000_000:
-        raise ArgumentError(f"need 1 to 10^6 samples, got {samples}", field="--samples")
+        raise ArgumentError(f"need 1 to 10^6 samples, got {samples}", field="samples")
     rng = np.random.default_rng(seed)
     ranges = np.array([spec.joint_range(n) for n in spec.joint_names])
     qs = rng.uniform(ranges[:, 0], ranges[:, 1], size=(samples, len(ranges)))
@@ -203,5 +201,5 @@ def resolve_configurations(
         else:
             out.append((f"q{i}", spec.configuration(None, item)))
     if not out:
-        raise ConfigurationError("no configurations to design for", field="--configs")
+        raise ConfigurationError("no configurations to design for", field="configurations")
     return out

@@ -69,32 +69,32 @@ def _check_choices(spec: ModelSpec, objective: str, mounts: str) -> None:
     choice on a heave model."""
     if spec.isolator is None:
         raise ArgumentError(
-            "the model has no [isolator] section: give --isolator-mass KG (the unsprung "
-            "mass) to add one",
+            "the model has no [isolator] section: give isolator_mass (the unsprung "
+            "mass [kg]) to add one",
             file=spec.source,
             field="isolator",
         )
     if objective not in OBJECTIVES:
         raise ArgumentError(
             f"unknown objective {objective!r} (valid: {', '.join(OBJECTIVES)})",
-            field="--objective",
+            field="objective",
         )
     if mounts not in MOUNT_MODES:
         raise ArgumentError(
             f"unknown mount search {mounts!r} (valid: {', '.join(MOUNT_MODES)})",
-            field="--mounts",
+            field="mounts",
         )
     if not spec.platform.rocking and (objective == "rms3d" or mounts == "symmetric"):
-        what = "--objective rms3d" if objective == "rms3d" else "--mounts symmetric"
+        what = "objective='rms3d'" if objective == "rms3d" else "mounts='symmetric'"
         raise ArgumentError(
             f"{what} needs a rocking platform ([platform] motion = 'heave-pitch-roll' "
             "with [[isolator.mounts]]); this model only heaves",
             file=spec.source,
-            field="--objective" if objective == "rms3d" else "--mounts",
+            field="objective" if objective == "rms3d" else "mounts",
         )
     if mounts == "symmetric" and not spec.isolator.mounts:
         raise ArgumentError(
-            "--mounts symmetric needs [[isolator.mounts]]",
+            "mounts='symmetric' needs [[isolator.mounts]]",
             file=spec.source,
             field="isolator.mounts",
         )
@@ -104,9 +104,7 @@ def _check_grid(frequency_hz) -> np.ndarray:
     freq = np.asarray(np.geomspace(1.0, 100.0, 200) if frequency_hz is None else frequency_hz)
     freq = freq.astype(float)
     if freq.ndim != 1 or freq.size < 1 or np.any(freq <= 0):
-        raise ArgumentError(
-            "the frequency grid must be positive frequencies", field="--fmin/--fmax"
-        )
+        raise ArgumentError("the frequency grid must be positive frequencies", field="frequency_hz")
     return freq
 
 
@@ -116,10 +114,10 @@ def _check_speed(speed, psd, objective: str) -> float | None:
     if speed is not None:
         speed = float(speed)
         if not math.isfinite(speed) or speed <= 0:
-            raise ArgumentError(f"must be a speed > 0 [m/s], got {speed:g}", field="--speed")
+            raise ArgumentError(f"must be a speed > 0 [m/s], got {speed:g}", field="speed")
     if objective == "rms3d" and speed is None:
         raise ArgumentError(
-            "--objective rms3d needs the travel speed of the profile", field="--speed"
+            "objective='rms3d' needs the travel speed of the profile", field="speed"
         )
     return speed
 
@@ -214,14 +212,14 @@ class IsolatorProblem:
         self.has_tool3d = self.rocking and self.speed is not None
         gamma = check_coherence(track_coherence)
         if gamma.ndim:
-            raise ArgumentError("the track coherence must be one number", field="--track-coherence")
+            raise ArgumentError("the track coherence must be one number", field="track_coherence")
         self.track_coherence = float(gamma)
         configs = resolve_configurations(spec, configurations)
         if len(configs) > MAX_CONFIGURATIONS:
             raise ArgumentError(
                 f"{len(configs)} configurations exceed the cap of {MAX_CONFIGURATIONS} of an "
                 "isolator search (memory); use a representative subset",
-                field="--samples",
+                field="configurations",
             )
         self.names = [n for n, _ in configs]
         self.qs = [tuple(q) for _, q in configs]
@@ -459,7 +457,7 @@ class IsolatorProblem:
         """
         if not self.has_tool3d:
             raise ArgumentError(
-                "3-D tool responses need a rocking platform and a speed", field="--speed"
+                "3-D tool responses need a rocking platform and a speed", field="speed"
             )
         return self.tracks.responses(stiffness, damping)
 

@@ -376,12 +376,12 @@ def worsened_warning(objective: str, before_label: str, items) -> str | None:
 
 
 _BOUND_TEXT = {
-    "max_sag": "the sag limit binds: static sag {sag:.4g} m = --max-sag {max_sag:g} m "
+    "max_sag": "the sag limit binds: static sag {sag:.4g} m = max_sag {max_sag:g} m "
     "(k = m g / max_sag); a softer isolator would do better if more sag were allowed",
-    "k_min": "the stiffness is at its lower bound --k-min {k_min:g} N/m",
-    "k_max": "the stiffness is at its upper bound --k-max {k_max:g} N/m",
-    "damping_ratio_min": "the damping ratio is at its lower bound --zeta-min {zeta_min:g}",
-    "damping_ratio_max": "the damping ratio is at its upper bound --zeta-max {zeta_max:g}"
+    "k_min": "the stiffness is at its lower bound k_min {k_min:g} N/m",
+    "k_max": "the stiffness is at its upper bound k_max {k_max:g} N/m",
+    "damping_ratio_min": "the damping ratio is at its lower bound zeta_min {zeta_min:g}",
+    "damping_ratio_max": "the damping ratio is at its upper bound zeta_max {zeta_max:g}"
     "{critical}: the objective asks for more damping than allowed",
 }
 
@@ -495,7 +495,7 @@ def format_table(design, *, warnings: bool = True) -> str:
         if r.peak_at_band_edge:
             lines.append(
                 f"peak of '{r.label}' is the band edge {r.peak_frequency_hz:g} Hz (still "
-                "rising there): not a resonance; widen --fmin/--fmax to see it"
+                "rising there): not a resonance; widen fmin_hz/fmax_hz to see it"
             )
     if warnings:
         lines += [f"warning: {w}" for w in design.warnings]
