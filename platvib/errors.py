@@ -5,6 +5,10 @@ subclass also derives from the built-in exception it means, so that callers who
 do not know platvib can still catch ``ValueError`` or ``FileNotFoundError``.
 The command line turns a :class:`PlatvibError` into one line on stderr and exit
 status 2.
+
+Every warning platvib issues derives from :class:`PlatvibWarning` (a ``UserWarning``), so
+``warnings.simplefilter("error", PlatvibWarning)`` turns platvib's warnings, and only those,
+into errors; a deprecated name warns with :class:`PlatvibDeprecationWarning`.
 """
 
 from __future__ import annotations
@@ -15,9 +19,12 @@ __all__ = [
     "DataError",
     "EstimationError",
     "HoldRejectedError",
+    "IllConditionedError",
     "ModelNotFoundError",
     "OutputError",
+    "PlatvibDeprecationWarning",
     "PlatvibError",
+    "PlatvibWarning",
     "SpecError",
     "UnstableError",
 ]
@@ -96,3 +103,32 @@ class HoldRejectedError(EstimationError):
     def __init__(self, message: str, *, fits: str, file: str | None = None):
         super().__init__(message, file=file)
         self.fits = fits
+
+
+class PlatvibWarning(UserWarning):
+    """Base class of every warning platvib issues (suspicious data, implausible input)."""
+
+
+class PlatvibDeprecationWarning(PlatvibWarning, DeprecationWarning):
+    """A name platvib keeps for a while under another (the message names the new one)."""
+
+
+def deprecated_alias(old: str, new: str) -> property:
+    """A read-only property ``old`` that returns attribute ``new`` and warns that it moved.
+
+    Args:
+        old: The deprecated name.
+        new: The name to use.
+    """
+
+    def getter(self):
+        import warnings
+
+        warnings.warn(
+            f"{type(self).__name__}.{old} is deprecated: use .{new}",
+            PlatvibDeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(self, new)
+
+    return property(getter, doc=f"Deprecated alias of :attr:`{new}`.")

@@ -157,7 +157,7 @@ def test_paper_model_matches_the_reference(variant, path):
     assert_same_modes(modes(lin), lin)
     # repeated calls give fresh, equal results (the workspace is reused, the results not)
     again = modes(lin)
-    for name in ("omega", "shapes", "eigenvalues", "damped_hz", "zeta"):
+    for name in ("omega", "shapes", "eigenvalues", "damped_frequencies_hz", "damping_ratios"):
         a, b = getattr(modes(lin), name), getattr(again, name)
         np.testing.assert_array_equal(a, b)
         assert not np.shares_memory(a, b)
@@ -260,7 +260,7 @@ def test_the_switch_forces_the_python_path():
 
 
 def _fields(res: Modes) -> tuple[np.ndarray, ...]:
-    return res.omega, res.shapes, res.eigenvalues, res.damped_hz, res.zeta
+    return res.omega, res.shapes, res.eigenvalues, res.damped_frequencies_hz, res.damping_ratios
 
 
 def test_both_paths_agree_on_random_chains(monkeypatch):

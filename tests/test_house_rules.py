@@ -7,19 +7,27 @@ a linear model shared its cache and skipped the stability check.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import importlib
 import math
+import re
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from platvib.analysis.frf import frf
+import platvib
+from platvib import errors
+from platvib.analysis.frf import frequency_grid, frf
 from platvib.analysis.linear import linearize
 from platvib.analysis.modes import modes
 from platvib.analysis.statespace import NEAR_REAL_RTOL, first_order, near_real
 from platvib.cli import main
-from platvib.errors import SpecError, UnstableError
+from platvib.cli.flags import error_line, field_flags, to_flags
+from platvib.errors import ArgumentError, SpecError, UnstableError
+from platvib.model.arm import ArmDataWarning
 from platvib.model.damping import damping_coefficient, damping_ratio, joint_damping
 from platvib.model.names import RESERVED_NAMES, URDF_ELEMENTS, reserved_reason
 from platvib.model.spec import BUILTIN_DIR, load_model, parse_model
@@ -156,3 +164,140 @@ def test_repr_summarises(paper):
     text = repr(linearize(paper))
     assert "variant='isolated'" in text and "natural_hz=[3.764" in text
     assert "array" not in text and len(text) < 400
+
+
+# ------------------------------------------------------------------ parameters, not flags
+
+_LIBRARY = ("model", "analysis", "apps")
+_FLAG = re.compile(r"--[A-Za-z]")
+
+
+def _flag_literals(path) -> list[str]:
+    """``LINE: text`` of each string literal (f-string parts included, docstrings not) of
+    ``path`` that names a command-line flag."""
+    tree = ast.parse(path.read_text())
+    docstrings = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            first = node.body[0] if node.body else None
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                docstrings.add(id(first.value))
+    return [
+        f"{path}:{node.lineno}: {node.value!r}"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Constant)
+        and isinstance(node.value, str)
+        and id(node) not in docstrings
+        and _FLAG.search(node.value)
+    ]
+
+
+def test_the_library_speaks_in_parameters_not_flags():
+    """No message of model/analysis/apps names a CLI flag (issue 23): a Python caller gets
+    the parameter's name; ``platvib.cli.flags`` maps it to the flag once, for the CLI."""
+    root = Path(platvib.__file__).parent
+    found = [
+        hit
+        for layer in _LIBRARY
+        for p in sorted((root / layer).rglob("*.py"))
+        for hit in _flag_literals(p)
+    ]
+    assert not found, "flags named outside cli/:\n" + "\n".join(found)
+
+
+def test_the_flag_check_can_fail(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text(
+        '"""Docstrings may say ``platvib frf --json``."""\n'
+        'def f(x):\n    raise ValueError(f"{x}: use --fmin")\n'
+    )
+    hits = _flag_literals(bad)
+    assert len(hits) == 1 and ":3:" in hits[0] and "--fmin" in hits[0]
+
+
+def test_frequency_grid_names_its_parameters():
+    with pytest.raises(ArgumentError) as info:
+        frequency_grid(0, 1)
+    assert info.value.field == "fmin_hz/fmax_hz" and "--" not in str(info.value)
+
+
+def test_the_cli_maps_parameters_to_flags_once():
+    assert to_flags("need 0 < fmin_hz < fmax_hz, got fmin_hz=0, fmax_hz=1") == (
+        "need 0 < --fmin < --fmax, got --fmin=0, --fmax=1"
+    )
+    assert to_flags("pass resume=True to continue") == "pass --resume to continue"
+    assert to_flags("use method='frequency' or another hold") == (
+        "use --method frequency or another hold"
+    )
+    # one-word names are English words too: only their assignments are flags
+    assert to_flags("speed 0 m/s; the track_coherence") == "speed 0 m/s; the --track-coherence"
+    assert (
+        to_flags("theta2=-3.14:3.14:64, links[3].k_min") == "theta2=-3.14:3.14:64, links[3].k_min"
+    )
+    assert field_flags("k_min/k_max") == "--k-min/--k-max"
+    assert field_flags("links[3].inertia") == "links[3].inertia"
+    err = ArgumentError("must be > 0, got 0", file="m.toml", field="max_sag")
+    assert error_line(err) == "m.toml: --max-sag: must be > 0, got 0"
+
+
+def test_frequency_grid_error_in_the_cli_names_the_flags(capsys):
+    assert main(["frf", "paper", "--fmin", "0", "--fmax", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("platvib frf: error: --fmin/--fmax: need 0 < --fmin < --fmax")
+    assert len(err.splitlines()) == 1
+
+
+# ------------------------------------------------------------------ errors and warnings
+
+
+def test_errors_module_exports_every_exception_and_warning():
+    public = {
+        name
+        for name, obj in vars(errors).items()
+        if isinstance(obj, type)
+        and issubclass(obj, (Exception, Warning))
+        and obj.__module__ == errors.__name__
+    }
+    assert public == set(errors.__all__)
+    assert "IllConditionedError" in errors.__all__
+    for name in errors.__all__:
+        cls = getattr(errors, name)
+        assert issubclass(cls, (errors.PlatvibError, errors.PlatvibWarning)), name
+
+
+def test_every_warning_platvib_issues_derives_from_platvib_warning():
+    """Each ``warnings.warn``/``warn_explicit`` call outside cli/ names a category, and each
+    warning class platvib defines derives from PlatvibWarning."""
+    root = Path(platvib.__file__).parent
+    bad = []
+    for path in sorted(root.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ClassDef) and node.name.endswith("Warning"):
+                module = importlib.import_module(
+                    ".".join(path.relative_to(root.parent).with_suffix("").parts)
+                )
+                if not issubclass(getattr(module, node.name), errors.PlatvibWarning):
+                    bad.append(f"{path}:{node.lineno}: class {node.name}")
+            if (
+                isinstance(node, ast.Call)
+                and isinstance(node.func, ast.Attribute)
+                and node.func.attr in ("warn", "warn_explicit")
+                and isinstance(node.func.value, ast.Name)
+                and node.func.value.id == "warnings"
+            ):
+                given = len(node.args) >= 2 or any(k.arg == "category" for k in node.keywords)
+                if not given:
+                    bad.append(f"{path}:{node.lineno}: warnings.{node.func.attr} without category")
+    assert not bad, "\n".join(bad)
+    assert issubclass(ArmDataWarning, errors.PlatvibWarning)
+
+
+def test_one_name_per_modal_quantity(paper):
+    m = modes(linearize(paper))
+    with pytest.warns(errors.PlatvibDeprecationWarning, match="damped_frequencies_hz"):
+        old = m.damped_hz
+    np.testing.assert_array_equal(old, m.damped_frequencies_hz)
+    with pytest.warns(errors.PlatvibDeprecationWarning, match="damping_ratios"):
+        old = m.zeta
+    np.testing.assert_array_equal(old, m.damping_ratios)

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from platvib.errors import SpecError
+from platvib.errors import PlatvibWarning, SpecError
 from platvib.model.checks import JOINT_TYPES, MAX_LINKS
 from platvib.model.names import reserved_reason
 from platvib.model.plausibility import COM_FACTOR, GYRATION_FACTOR, suspicious_data
@@ -108,7 +108,7 @@ _LOADER_OVERRIDES = {"ur3": "UR3Loader"}
 _JOINT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]{0,127}\Z")
 
 
-class ArmDataWarning(UserWarning):
+class ArmDataWarning(PlatvibWarning):
     """Legal but suspicious data in an arm's URDF (e.g. an implausible inertia)."""
 
 
