@@ -2,16 +2,20 @@
 
 Layers, lowest first (a module may import its own layer and those below, never above):
 
-    base      platvib/errors.py, platvib/csvread.py, platvib/__init__.py
+    base      platvib/errors.py, platvib/constants.py, platvib/csvread.py, platvib/__init__.py
     model     platvib/model/
     analysis  platvib/analysis/
-    apps      platvib/apps/
+    apps      platvib/apps/, the topic front doors platvib/control.py, estimation.py,
+              identify.py (thin re-exports of platvib/apps/)
     present   platvib/plot/, platvib/report/
     cli       platvib/cli/, platvib/__main__.py
 
 Every import counts, function-level and TYPE_CHECKING ones included; only the lazy
 re-exports inside ``platvib/__init__.py``'s ``__getattr__`` are exempt (they are the public
 front door). Import cycles between modules are refused too, whatever their layers.
+
+The checker is a set of functions of a source tree, so that it is also run on synthetic bad
+trees (``tmp_path``) where it must find each kind of breach.
 """
 
 from __future__ import annotations
@@ -27,7 +31,16 @@ import platvib
 
 ROOT = Path(platvib.__file__).resolve().parent
 LAYERS = ("base", "model", "analysis", "apps", "present", "cli")
-_TOP = {"errors": "base", "csvread": "base", "__init__": "base", "__main__": "cli"}
+_TOP = {
+    "errors": "base",
+    "constants": "base",
+    "csvread": "base",
+    "__init__": "base",
+    "control": "apps",
+    "estimation": "apps",
+    "identify": "apps",
+    "__main__": "cli",
+}
 _PACKAGES = {
     "model": "model",
     "analysis": "analysis",
@@ -43,8 +56,8 @@ WALLS = {
 }
 
 
-def module_name(path: Path) -> str:
-    rel = path.relative_to(ROOT.parent).with_suffix("")
+def module_name(path: Path, root: Path = ROOT) -> str:
+    rel = path.relative_to(root.parent).with_suffix("")
     parts = list(rel.parts)
     if parts[-1] == "__init__":
         parts = parts[:-1]
@@ -62,17 +75,17 @@ def layer_of(module: str) -> str:
     raise AssertionError(f"{module} is in no layer: add it to tests/test_architecture.py")
 
 
-def all_modules() -> dict[str, Path]:
-    return {module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+def all_modules(root: Path = ROOT) -> dict[str, Path]:
+    return {module_name(p, root): p for p in sorted(root.rglob("*.py"))}
 
 
 MODULES = all_modules()
 
 
-def _resolve(module: str, node: ast.ImportFrom) -> str:
+def _resolve(module: str, node: ast.ImportFrom, modules: dict[str, Path]) -> str:
     if node.level == 0:
         return node.module or ""
-    is_pkg = MODULES[module].name == "__init__.py"
+    is_pkg = modules[module].name == "__init__.py"
     base = module.split(".")
     base = base if is_pkg else base[:-1]
     base = base[: len(base) - (node.level - 1)]
@@ -86,19 +99,19 @@ def _exempt(module: str, stack: list[ast.AST]) -> bool:
     )
 
 
-def imports_of(module: str) -> list[tuple[str, int]]:
+def imports_of(module: str, modules: dict[str, Path] = MODULES) -> list[tuple[str, int]]:
     """``(imported module, line)`` of every import in the module, nested ones included."""
-    tree = ast.parse(MODULES[module].read_text(), filename=str(MODULES[module]))
+    tree = ast.parse(modules[module].read_text(), filename=str(modules[module]))
     found: list[tuple[str, int]] = []
 
     def visit(node: ast.AST, stack: list[ast.AST]) -> None:
         if isinstance(node, ast.Import) and not _exempt(module, stack):
             found.extend((alias.name, node.lineno) for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and not _exempt(module, stack):
-            target = _resolve(module, node)
+            target = _resolve(module, node, modules)
             for alias in node.names:
                 sub = f"{target}.{alias.name}"
-                found.append((sub if sub in MODULES else target, node.lineno))
+                found.append((sub if sub in modules else target, node.lineno))
         for child in ast.iter_child_nodes(node):
             visit(child, stack + [node])
 
@@ -106,13 +119,13 @@ def imports_of(module: str) -> list[tuple[str, int]]:
     return found
 
 
-def internal_edges() -> dict[str, set[str]]:
-    edges: dict[str, set[str]] = {m: set() for m in MODULES}
-    for module in MODULES:
-        for target, _ in imports_of(module):
+def internal_edges(modules: dict[str, Path] = MODULES) -> dict[str, set[str]]:
+    edges: dict[str, set[str]] = {m: set() for m in modules}
+    for module in modules:
+        for target, _ in imports_of(module, modules):
             if target == "platvib" or target.startswith("platvib."):
                 # importing platvib.a.b runs platvib.a's __init__ too: the edge is to the module
-                edges[module].add(target if target in MODULES else target.rsplit(".", 1)[0])
+                edges[module].add(target if target in modules else target.rsplit(".", 1)[0])
     return edges
 
 
@@ -121,24 +134,31 @@ def test_every_module_has_a_layer() -> None:
         assert layer_of(module) in LAYERS
 
 
-def test_no_upward_import() -> None:
+def upward_imports(modules: dict[str, Path] = MODULES) -> list[str]:
+    """``FILE:LINE: ...`` of every import of a higher layer."""
     bad = []
-    for module in MODULES:
+    for module, path in modules.items():
         here = LAYERS.index(layer_of(module))
-        for target, line in imports_of(module):
+        for target, line in imports_of(module, modules):
             if target == "platvib" or not target.startswith("platvib."):
                 continue
             there = LAYERS.index(layer_of(target))
             if there > here:
                 bad.append(
-                    f"{MODULES[module].relative_to(ROOT.parent)}:{line}: {module} "
-                    f"({LAYERS[here]}) imports {target} ({LAYERS[there]})"
+                    f"{path.name}:{line}: {module} ({LAYERS[here]}) imports {target} "
+                    f"({LAYERS[there]})"
                 )
+    return bad
+
+
+def test_no_upward_import() -> None:
+    bad = upward_imports()
     assert not bad, "upward imports:\n" + "\n".join(bad)
 
 
-def test_no_import_cycle() -> None:
-    edges = internal_edges()
+def import_cycles(modules: dict[str, Path] = MODULES) -> list[list[str]]:
+    """The import cycles (strongly connected components), each as sorted module names."""
+    edges = internal_edges(modules)
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
@@ -152,7 +172,7 @@ def test_no_import_cycle() -> None:
         stack.append(v)
         on_stack.add(v)
         for w in sorted(edges.get(v, ())):
-            if w not in MODULES:
+            if w not in modules:
                 continue
             if w not in index:
                 strongconnect(w)
@@ -170,31 +190,117 @@ def test_no_import_cycle() -> None:
             if len(comp) > 1 or v in edges.get(v, ()):
                 cycles.append(sorted(comp))
 
-    for v in sorted(MODULES):
+    for v in sorted(modules):
         if v not in index:
             strongconnect(v)
+    return cycles
+
+
+def test_no_import_cycle() -> None:
+    cycles = import_cycles()
     assert not cycles, "import cycles:\n" + "\n".join(" <-> ".join(c) for c in cycles)
+
+
+def wall_breaches(library: str, modules: dict[str, Path] = MODULES) -> list[str]:
+    """``MODULE:LINE`` of every import of ``library`` outside its :data:`WALLS`."""
+    allowed = WALLS[library]
+    return [
+        f"{module}:{line}"
+        for module in modules
+        for target, line in imports_of(module, modules)
+        if (target == library or target.startswith(library + "."))
+        and not any(module == a or module.startswith(a + ".") for a in allowed)
+    ]
 
 
 @pytest.mark.parametrize("library", sorted(WALLS))
 def test_libraries_stay_behind_their_walls(library: str) -> None:
-    allowed = WALLS[library]
-    bad = [
-        f"{module}:{line}"
-        for module in MODULES
-        for target, line in imports_of(module)
-        if (target == library or target.startswith(library + "."))
-        and not any(module == a or module.startswith(a + ".") for a in allowed)
-    ]
-    assert not bad, f"{library} imported outside {allowed}: {bad}"
+    bad = wall_breaches(library)
+    assert not bad, f"{library} imported outside {WALLS[library]}: {bad}"
 
 
-def test_the_checker_sees_an_upward_import(tmp_path: Path) -> None:
-    """The rule can fail: a model module importing the CLI is caught."""
-    probe = ast.parse("def f():\n    from platvib.cli.main import main\n")
-    node = probe.body[0].body[0]
-    assert isinstance(node, ast.ImportFrom)
-    assert LAYERS.index(layer_of("platvib.model.spec")) < LAYERS.index(layer_of(node.module))
+# --------------------------------------------------------------------------- the checker fails
+
+
+def _tree(tmp_path: Path, files: dict[str, str]) -> dict[str, Path]:
+    """A synthetic ``platvib`` package under ``tmp_path`` (every package gets an __init__)."""
+    root = tmp_path / "platvib"
+    for rel in ["__init__.py", *files]:
+        path = root / rel
+        for parent in reversed(path.relative_to(root).parents[:-1]):
+            (root / parent).mkdir(parents=True, exist_ok=True)
+            (root / parent / "__init__.py").touch()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(files.get(rel, ""))
+    return all_modules(root)
+
+
+_CLEAN = {
+    "errors.py": "",
+    "model/spec.py": "from platvib.errors import PlatvibError\n",
+    "analysis/linear.py": "import pinocchio\nfrom platvib.model import spec\n",
+    "plot/figs.py": "import matplotlib\nfrom platvib.analysis.linear import x\n",
+    "cli/main.py": "from platvib.plot.figs import f\n",
+}
+
+
+def test_the_checker_passes_a_clean_tree(tmp_path: Path) -> None:
+    modules = _tree(tmp_path, _CLEAN)
+    assert "platvib.analysis.linear" in modules
+    assert upward_imports(modules) == [] and import_cycles(modules) == []
+    assert wall_breaches("pinocchio", modules) == wall_breaches("matplotlib", modules) == []
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        "from platvib.cli.main import main\n",  # module level
+        "def f():\n    from platvib.cli import main\n",  # inside a function
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import platvib.cli.main\n",
+        "from ..cli.main import main\n",  # relative
+        "from ..apps import sweep\n",  # a layer above, not only the top
+    ],
+)
+def test_the_checker_finds_an_upward_import(tmp_path: Path, source: str) -> None:
+    modules = _tree(tmp_path, {**_CLEAN, "apps/sweep.py": "", "model/bad.py": source})
+    bad = upward_imports(modules)
+    assert len(bad) == 1 and "platvib.model.bad (model) imports platvib." in bad[0]
+
+
+def test_the_checker_finds_a_cycle(tmp_path: Path) -> None:
+    modules = _tree(
+        tmp_path,
+        {
+            **_CLEAN,
+            "analysis/a.py": "from platvib.analysis import b\n",
+            "analysis/b.py": "def f():\n    from platvib.analysis.a import g\n",
+        },
+    )
+    assert import_cycles(modules) == [["platvib.analysis.a", "platvib.analysis.b"]]
+    assert upward_imports(modules) == []  # one layer: only the cycle is wrong
+
+
+def test_the_checker_finds_a_library_outside_its_wall(tmp_path: Path) -> None:
+    modules = _tree(
+        tmp_path,
+        {
+            **_CLEAN,
+            "analysis/draw.py": "def f():\n    import matplotlib.pyplot as plt\n",
+            "cli/run.py": "from pinocchio import buildModelFromUrdf\n",
+        },
+    )
+    assert wall_breaches("matplotlib", modules) == ["platvib.analysis.draw:2"]
+    assert wall_breaches("pinocchio", modules) == ["platvib.cli.run:1"]
+
+
+def test_the_front_door_is_the_only_exemption(tmp_path: Path) -> None:
+    lazy = "def __getattr__(name):\n    from platvib.cli import main\n"
+    modules = _tree(tmp_path, {**_CLEAN, "model/__init__.py": lazy})
+    assert len(upward_imports(modules)) == 1  # model/__init__'s __getattr__ is not exempt
+    root = tmp_path / "platvib"
+    (root / "model" / "__init__.py").write_text("")
+    (root / "__init__.py").write_text(lazy)
+    assert upward_imports(all_modules(root)) == []  # platvib/__init__'s is
 
 
 def test_every_module_imports() -> None:
