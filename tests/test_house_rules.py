@@ -12,6 +12,7 @@ import dataclasses
 import importlib
 import math
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -301,3 +302,38 @@ def test_one_name_per_modal_quantity(paper):
     with pytest.warns(errors.PlatvibDeprecationWarning, match="damping_ratios"):
         old = m.zeta
     np.testing.assert_array_equal(old, m.damping_ratios)
+
+
+# ------------------------------------------------------------------ the front door
+
+
+def test_import_platvib_stays_cheap():
+    """``import platvib`` loads no third-party library (the front door is lazy)."""
+    code = (
+        "import sys, platvib\n"
+        "heavy = ('numpy', 'scipy', 'pinocchio', 'control', 'matplotlib', 'pandas')\n"
+        "print(','.join(m for m in heavy if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+
+
+@pytest.mark.parametrize(
+    "door", ["platvib", "platvib.control", "platvib.estimation", "platvib.identify"]
+)
+def test_every_front_door_name_resolves(door):
+    module = importlib.import_module(door)
+    for name in module.__all__:
+        assert getattr(module, name) is not None, f"{door}.{name}"
+    assert set(errors.__all__) <= set(platvib.__all__)
+    assert platvib.control is importlib.import_module("platvib.control")
+
+
+def test_two_pi_has_one_definition():
+    root = Path(platvib.__file__).parent
+    found = [
+        f"{p.relative_to(root)}"
+        for p in sorted(root.rglob("*.py"))
+        if re.search(r"^TWO_PI\s*=", p.read_text(), re.M)
+    ]
+    assert found == ["constants.py"]

@@ -49,7 +49,6 @@ Example:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -59,6 +58,7 @@ from platvib.analysis.batch_fallback import fallback_evaluate, fallback_matrices
 from platvib.analysis.batch_peaks import PeakInputs, peak_ee_z
 from platvib.analysis.conditioning import wide_rows
 from platvib.analysis.modes import damped_modes, select_rows
+from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError
 from platvib.model.names import sweep_columns
 from platvib.model.spec import ModelSpec
@@ -76,7 +76,6 @@ __all__ = [
     "TWO_PI",
 ]
 
-TWO_PI = 2.0 * math.pi
 
 #: Configurations evaluated together inside the engine (larger inputs are split).
 BLOCK = 4096

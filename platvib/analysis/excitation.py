@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from platvib.constants import TWO_PI
 from platvib.csvread import read_table
 from platvib.errors import ArgumentError, DataError
 
@@ -72,8 +73,6 @@ ISO_N0 = 0.1
 ISO_8608_CLASSES: dict[str, float] = {letter: 16e-6 * 4.0**i for i, letter in enumerate("ABCDEFGH")}
 #: Default integration band of the response statistics [Hz].
 DEFAULT_BAND_HZ = (1.0, 100.0)
-
-TWO_PI = 2.0 * math.pi
 
 
 # --------------------------------------------------------------------------- PSDs

@@ -16,6 +16,7 @@ import numpy as np
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.peaks import Peak, drawing_grid, mode_frequencies, sampled_peak, true_peak
 from platvib.analysis.statespace import static_instability
+from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError
 
 __all__ = [
@@ -32,8 +33,6 @@ __all__ = [
     "response_matrix",
     "TWO_PI",
 ]
-
-TWO_PI = 2.0 * math.pi
 
 
 #: Highest frequency a grid may reach [Hz].

@@ -19,6 +19,7 @@ import numpy as np
 from platvib.analysis import conditioning as cond
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.statespace import NEAR_REAL_RTOL, first_order, near_real, static_instability
+from platvib.constants import TWO_PI
 from platvib.errors import UnstableError, deprecated_alias
 
 __all__ = [
@@ -34,8 +35,6 @@ __all__ = [
     "TWO_PI",
     "undamped",
 ]
-
-TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True, eq=False)

@@ -21,7 +21,6 @@ and :meth:`Peak.describe` writes "rising at 100 Hz" instead of "peak".
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -30,6 +29,7 @@ import numpy as np
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.modes import damped_eigenvalues
 from platvib.analysis.statespace import near_real, static_instability
+from platvib.constants import TWO_PI
 
 __all__ = [
     "Peak",
@@ -42,7 +42,6 @@ __all__ = [
     "true_peak",
 ]
 
-TWO_PI = 2.0 * math.pi
 
 #: Relative distance from a band edge under which a maximum counts as "at the edge".
 EDGE_RTOL = 1e-9

@@ -41,6 +41,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError
 from platvib.model.spec import Isolator, ModelSpec
 
@@ -66,7 +67,6 @@ __all__ = [
     "wheel_points",
 ]
 
-TWO_PI = 2.0 * math.pi
 #: Input names: all wheels in phase (the default, the paper's input) and the travelling profile.
 IN_PHASE = "in-phase"
 TRAVELLING = "travelling"

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
+from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError
 from platvib.model.actuator import Actuator
 
@@ -44,7 +45,6 @@ __all__ = [
     "velocity_psd",
 ]
 
-TWO_PI = 2.0 * math.pi
 #: Band of the statistics [Hz]: the Butterworth band W(s) of the ground.
 DEFAULT_BAND_HZ = (1.0, 100.0)
 #: Reference spatial frequency of ISO 8608 [cycles/m].

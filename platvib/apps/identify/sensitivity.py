@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.statespace import first_order, near_real
+from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError, UnstableError
 from platvib.model.damping import damping_coefficient
 from platvib.model.spec import ModelSpec
@@ -42,7 +43,6 @@ __all__ = [
 
 #: The parameter groups of ``--params``.
 PARAM_KINDS = ("stiffness", "damping")
-TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)

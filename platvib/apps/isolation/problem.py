@@ -21,6 +21,7 @@ from platvib.apps.isolation.lowrank import LowRankEvaluator, TrackEvaluator, iso
 from platvib.apps.isolation.mounts import mount_update
 from platvib.apps.isolation.truepeak import PeakSet
 from platvib.apps.isolation.weighting import wk_magnitude
+from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError, UnstableError
 from platvib.model.damping import damping_coefficient
 from platvib.model.spec import ModelSpec
@@ -60,8 +61,6 @@ _REFERENCE_ZETA = 0.5
 RMS_POINTS = 1025
 #: Most configurations one search takes (each keeps its responses on both grids).
 MAX_CONFIGURATIONS = 5000
-
-TWO_PI = 2.0 * math.pi
 
 
 def _check_choices(spec: ModelSpec, objective: str, mounts: str) -> None:

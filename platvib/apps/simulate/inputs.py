@@ -10,11 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError
 
 __all__ = ["TWO_PI", "Chirp", "Profile", "Sine", "check_finite", "check_positive"]
-
-TWO_PI = 2.0 * math.pi
 
 
 def _smootherstep(t: np.ndarray, duration: float) -> tuple[np.ndarray, ...]:
