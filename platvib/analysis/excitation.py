@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from platvib.analysis.spectra import floor_psd, register_spectrum
 from platvib.constants import TWO_PI
 from platvib.csvread import read_table
 from platvib.errors import ArgumentError, DataError
@@ -337,10 +338,34 @@ def ground_psd(
         white_level: A white PSD level [m^2/Hz], or None.
     """
     if csv_path is not None:
-        return psd_from_csv(csv_path, speed)
+        return floor_psd("csv", csv_path, speed)
     if white_level is not None:
-        return white(white_level)
-    return iso8608(iso_class if iso_class is not None else "C", speed)
+        return floor_psd("white", white_level, speed)
+    return floor_psd("iso8608", iso_class if iso_class is not None else "C", speed)
+
+
+# The built-in floor spectra (the table and its protocol: platvib.analysis.spectra).
+
+
+@register_spectrum("iso8608", metavar="CLASS", summary="ISO 8608 class A-H driven over at speed")
+def _iso8608_floor(value, speed: float | None) -> ISO8608PSD:
+    return iso8608(str(value), 1.0 if speed is None else speed)
+
+
+@register_spectrum("white", metavar="LEVEL", summary="white: a constant PSD [m^2/Hz]")
+def _white_floor(value, speed: float | None) -> WhitePSD:
+    try:
+        level = float(value)
+    except (TypeError, ValueError):
+        raise ArgumentError(
+            f"a white level is a number [m^2/Hz], got {value!r}", field="floor"
+        ) from None
+    return white(level)
+
+
+@register_spectrum("csv", metavar="FILE", summary="a CSV table: frequency_hz,psd or n,gd (spatial)")
+def _csv_floor(value, speed: float | None) -> TabulatedPSD:
+    return psd_from_csv(value, speed)
 
 
 # --------------------------------------------------------------------------- integration

@@ -34,6 +34,22 @@ from __future__ import annotations
 from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load, warn, write_html
 
 
+class _RegisteredControllers:
+    """``--controller``'s choices: the controller table, read when argparse first asks (it
+    loads the control layer, so only ``platvib control`` pays for it)."""
+
+    def _names(self) -> tuple[str, ...]:
+        from platvib.apps.control.registry import controller_names
+
+        return controller_names()
+
+    def __contains__(self, name) -> bool:
+        return name in self._names()
+
+    def __iter__(self):
+        return iter(self._names())
+
+
 def register(sub) -> None:
     p = sub.add_parser(
         "control",
@@ -44,7 +60,7 @@ def register(sub) -> None:
     c = p.add_argument_group("controller")
     c.add_argument(
         "--controller",
-        choices=("passive", "skyhook", "semi-active", "lqr"),
+        choices=_RegisteredControllers(),
         default="lqr",
         help="default: lqr",
     )
@@ -173,8 +189,9 @@ def _simulate(args, spec, q0, settings):
 
     if args.move_to or settings.schedule != "none":
         from platvib.apps.control.motion import simulate_moving_arm
+        from platvib.apps.control.registry import controller_kind
 
-        if settings.controller == "semi-active" or settings.discrete:
+        if not controller_kind(settings.controller).linear or settings.discrete:
             raise ArgumentError(
                 "the moving-arm record takes a continuous linear controller", field="--move-to"
             )

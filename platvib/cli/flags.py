@@ -36,6 +36,7 @@ PARAMETER_FLAGS: dict[str, str] = {
     "iso_class": "--iso-class",
     "road_class": "--iso-class",
     "track_coherence": "--track-coherence",
+    "floor": "--floor",
     # sweeps
     "fields": "--fields",
     "grid": "--grid",

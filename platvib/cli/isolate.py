@@ -76,6 +76,12 @@ def register(sub) -> None:
         metavar="FILE.csv",
         help="floor PSD table instead of ISO 8608: columns frequency_hz,psd [m^2/Hz] or n,gd",
     )
+    o.add_argument(
+        "--floor",
+        metavar="KIND:VALUE",
+        help="a registered floor spectrum instead of --iso-class/--psd (iso8608:C, white:1e-6, "
+        "csv:FILE, ...; platvib.analysis.spectra)",
+    )
     c = p.add_argument_group("constraints and isolator")
     c.add_argument(
         "--max-sag", type=float, default=0.02, help="largest static sag m g / k [m] (default 0.02)"
@@ -175,7 +181,12 @@ def run(args) -> int:
     from platvib.apps.isolation import SearchBounds, design_isolator, format_table
 
     spec, q_arm = load(args)
-    psd = ground_psd(args.iso_class, args.speed, csv_path=args.psd)
+    if args.floor:
+        from platvib.analysis.spectra import parse_floor
+
+        psd = parse_floor(args.floor, args.speed)
+    else:
+        psd = ground_psd(args.iso_class, args.speed, csv_path=args.psd)
     bounds = SearchBounds(
         k_min=args.k_min,
         k_max=args.k_max,

@@ -35,6 +35,7 @@ import numpy as np
 from platvib.apps.control.adaptive import ProbeSettings
 from platvib.apps.control.evaluate import Figures
 from platvib.apps.control.plant import ActivePlant
+from platvib.apps.control.registry import controller_kind
 from platvib.apps.control.runner import Loop, Segment, run_segments
 from platvib.apps.control.timedomain import (
     ClosedLoopSimulation,
@@ -188,7 +189,7 @@ def simulate_moving_arm(
         settle_s: Start discarded from the statistics [s] (default 2 s or 20 %).
         probe: The probe torque and observer tuning (schedule ``observer``).
     """
-    if settings.controller == "semi-active":
+    if not controller_kind(settings.controller).linear:
         raise ArgumentError("the moving-arm record takes a linear controller", field="controller")
     if knots < 1:
         raise ArgumentError(f"need >= 1 knots, got {knots}", field="knots")

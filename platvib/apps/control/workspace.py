@@ -21,6 +21,7 @@ from platvib.apps.control.designs import SKYHOOK_SENSORS, ClippedSkyhook, Weight
 from platvib.apps.control.evaluate import Figures, figures, transmissibility
 from platvib.apps.control.loop import Controller, passive_controller
 from platvib.apps.control.plant import DEFAULT_BAND_HZ, ActivePlant
+from platvib.apps.control.registry import controller_kind, controller_names, register_controller
 from platvib.apps.control.schedule import FrequencySchedule, GridSchedule, joints_that_matter
 from platvib.errors import ArgumentError
 from platvib.model.actuator import Actuator
@@ -38,7 +39,6 @@ __all__ = [
     "pareto",
 ]
 
-CONTROLLERS = ("passive", "skyhook", "semi-active", "lqr")
 SCHEDULES = ("none", "grid", "observer")
 STANDARD_GRAVITY = 9.80665
 
@@ -82,11 +82,7 @@ class ControlSettings:
     discrete: bool = False
 
     def __post_init__(self) -> None:
-        if self.controller not in CONTROLLERS:
-            raise ArgumentError(
-                f"unknown controller {self.controller!r} (valid: {', '.join(CONTROLLERS)})",
-                field="controller",
-            )
+        kind = controller_kind(self.controller)  # refuses an unregistered name
         if self.skyhook_sensor not in SKYHOOK_SENSORS:
             raise ArgumentError(
                 f"unknown skyhook sensor {self.skyhook_sensor!r} "
@@ -98,14 +94,16 @@ class ControlSettings:
                 f"unknown schedule {self.schedule!r} (valid: {', '.join(SCHEDULES)})",
                 field="schedule",
             )
-        if self.discrete and (self.controller != "lqr" or self.schedule != "none"):
+        with_model = " or ".join(f"controller={n!r}" for n in controller_names(model_based=True))
+        if self.discrete and (not kind.model_based or self.schedule != "none"):
             raise ArgumentError(
-                "the discrete-time design is the fixed LQG (controller='lqr', schedule='none')",
+                f"the discrete-time design is a fixed model-based law ({with_model}, "
+                "schedule='none')",
                 field="discrete",
             )
-        if self.schedule != "none" and self.controller != "lqr":
+        if self.schedule != "none" and not kind.model_based:
             raise ArgumentError(
-                "scheduling applies to controller='lqr' (the other laws have no model inside)",
+                f"scheduling applies to {with_model} (the other laws have no model inside)",
                 field="schedule",
             )
         if self.force_rms is not None and not (
@@ -167,22 +165,44 @@ def design_controller(core: ActivePlant, shaped, settings: ControlSettings) -> C
     Returns:
         A linear controller (the semi-active law's linear part is its ideal skyhook).
     """
-    kind = settings.controller
-    if kind == "passive":
-        return passive_controller(core.m)
-    if kind in ("skyhook", "semi-active"):
-        c0 = settings.skyhook_damping or _default_skyhook(core)
-        sensor = settings.skyhook_sensor if kind == "skyhook" else "ideal"
-        if settings.force_rms is None or kind == "semi-active":
-            return skyhook(core, c0, sensor)
-        return _tune(
-            lambda c: skyhook(core, c, sensor),
-            settings.force_rms,
-            c0 * 1e-4,
-            c0 * 1e2,
-            shaped,
-            False,
-        )
+    return controller_kind(settings.controller).design(core, shaped, settings)
+
+
+# The built-in controllers (the table: platvib.apps.control.registry), in the order the
+# command line lists them. Each is design(core, shaped, settings) -> Controller.
+
+
+@register_controller("passive", summary="the best passive isolator: no actuator force")
+def _design_passive(core, shaped, settings) -> Controller:
+    return passive_controller(core.m)
+
+
+@register_controller("skyhook", summary="skyhook damping on the platform's absolute velocity")
+def _design_skyhook(core, shaped, settings) -> Controller:
+    c0 = settings.skyhook_damping or _default_skyhook(core)
+    sensor = settings.skyhook_sensor
+    if settings.force_rms is None:
+        return skyhook(core, c0, sensor)
+    return _tune(
+        lambda c: skyhook(core, c, sensor),
+        settings.force_rms,
+        c0 * 1e-4,
+        c0 * 1e2,
+        shaped,
+        False,
+    )
+
+
+@register_controller(
+    "semi-active", linear=False, summary="clipped skyhook: a variable damper, by simulation"
+)
+def _design_semi_active(core, shaped, settings) -> Controller:
+    # the law's linear part, its ideal skyhook (the clipped law is evaluated by simulation)
+    return skyhook(core, settings.skyhook_damping or _default_skyhook(core), "ideal")
+
+
+@register_controller("lqr", model_based=True, summary="LQG: LQR and a Kalman filter")
+def _design_lqr(core, shaped, settings) -> Controller:
     w = settings.weights
     if settings.force_rms is None:
         return lqg(shaped, w)
@@ -194,6 +214,10 @@ def design_controller(core: ActivePlant, shaped, settings: ControlSettings) -> C
         return lqg(shaped, dataclasses.replace(w, force=r), ref)
 
     return _tune(make, settings.force_rms, 1e-5, 1e3, shaped, True)
+
+
+#: The registered controllers once the package is loaded (the table is the truth).
+CONTROLLERS = controller_names()
 
 
 def best_passive(spec, configs, settings: ControlSettings):
