@@ -717,8 +717,12 @@ def test_analyze_arm_refuses_a_bare_urdf(tmp_path, capsys):
 def test_platform_variant_keeps_the_arm():
     spec = _quiet_load("so101")
     assert spec.rigid().arm is spec.arm and spec.without_gravity().joints == spec.joints
-    assert mount(load_model("paper"), spec.arm).joint_names == spec.joint_names
-    assert Platform  # the platform dataclass is untouched by the arm
+    paper = load_model("paper")
+    mounted = mount(paper, spec.arm)
+    assert mounted.joint_names == spec.joint_names
+    # the arm replaces the links only: platform and isolator are the paper's, field for field
+    assert isinstance(mounted.platform, Platform) and mounted.platform == paper.platform
+    assert mounted.isolator == paper.isolator and mounted.gravity == paper.gravity
 
 
 @pytest.mark.parametrize("robot", ["ur5", "panda", "kinova", "so101"])

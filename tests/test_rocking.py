@@ -209,8 +209,15 @@ def test_mount_damping_rule():
 
 # --------------------------------------------------------------------------- heave = core
 
-# Numbers computed by the core code (commit 707216c, before this issue) for the built-in model.
-CORE = {
+# SNAPSHOT, not a truth: numbers the code itself computed (commit 707216c, before the rocking
+# platform came) for the built-in model. test_heave_equals_core detects a CHANGE of the heave
+# model since then (a regression guard while the platform code grew), never an error: a wrong
+# model at 707216c would pass it. What the heave model is checked against instead: closed
+# forms in tests/test_closed_form.py (slider, pendulum, quarter car), the mass matrix
+# against numpy in test_mass_matrix_against_numpy, and in this file the half car's bounce and
+# pitch (test_half_car_bounce_and_pitch). When a deliberate change moves these numbers,
+# recompute them and say why in the commit.
+SNAPSHOT_707216C = {
     "isolated": {
         "K_sum": 207490.5288817822, "C_sum": 2611.9899821553263, "M_norm": 267.1351186055176,
         "b_m": [-267.0489, 0.0, 3.7519441878798228, 1.6502924875831084, 0.08762359292596517,
@@ -253,7 +260,8 @@ CORE = {
 
 @pytest.mark.parametrize("variant", ["isolated", "rigid"])
 def test_heave_equals_core(variant):
-    """motion = "heave" (explicit or default): URDF byte for byte, modes and FRFs as the core.
+    """motion = "heave" (explicit or default): URDF byte for byte, modes and FRFs as the core
+    computed them (a SNAPSHOT: see :data:`SNAPSHOT_707216C`; it detects change, not error).
 
     The linear model's matrices are compared to 1e-13 relative, frequency responses (a
     well-conditioned solve) to 1e-10 and natural frequencies to 1e-10: not bit for bit,
@@ -265,7 +273,7 @@ def test_heave_equals_core(variant):
     explicit = parse_model(paper_doc(motion="heave"), source="paper")
     if variant == "rigid":
         implicit, explicit = implicit.rigid(), explicit.rigid()
-    ref = CORE[variant]
+    ref = SNAPSHOT_707216C[variant]
     for spec in (implicit, explicit):
         urdf = generate_urdf(spec).encode()
         assert hashlib.sha256(urdf).hexdigest() == ref["urdf_sha256"]

@@ -117,3 +117,55 @@ def test_bad_suffix_and_output(tmp_path, capsys):
     assert ".json, .npz, .mat" in capsys.readouterr().err
     assert main(["statespace", "--outputs", "theta9", "-o", str(tmp_path / "a.mat")]) == 2
     assert "unknown output" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- closed form
+
+#: A 1-DOF model: a vertical slider of mass m on a spring k (damping ratio zeta) on a rigid
+#: platform that moves with the ground (no gravity): base excitation of a mass-spring-damper.
+ONE_DOF = """
+name = "one"
+gravity = 0.0
+[platform]
+mass = 100.0
+inertia = [1.0, 1.0, 1.0]
+height = 0.2
+[[links]]
+name = "slider"
+joint = "prismatic"
+d = 0.0
+a = 0.0
+alpha = 0.0
+mass = 2.0
+com = [0.0, 0.0, 0.0]
+inertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]
+stiffness = 800.0
+damping_ratio = 0.05
+"""
+
+
+@pytest.mark.parametrize("suffix", [".mat", ".npz", ".json"])
+def test_one_dof_realisation_is_the_closed_form(suffix, tmp_path, capsys):
+    """Each format's A, B, C, D, evaluated here, against the textbook base-excited oscillator:
+    relative motion ``q / z = m w^2 / (k - m w^2 + j c w)``, absolute motion (transmissibility)
+    ``ee_z / z = (k + j c w) / (k - m w^2 + j c w)`` with ``c = 2 zeta sqrt(k m)``, and the
+    poles ``-zeta w_n +- j w_n sqrt(1 - zeta^2)`` (independent of platvib's own frf())."""
+    model = tmp_path / "one.toml"
+    model.write_text(ONE_DOF)
+    path = tmp_path / f"ss{suffix}"
+    assert main(["statespace", str(model), "--outputs", "slider,ee_z", "-o", str(path)]) == 0
+    capsys.readouterr()
+    *mats, names = _load(path)
+    a, b, c, d = (np.asarray(x, dtype=float) for x in (mats[0] if suffix == ".json" else mats))
+    assert names["outputs"] == ["slider", "ee_z"] and a.shape == (2, 2)
+    m, k, zeta = 2.0, 800.0, 0.05
+    damping = 2.0 * zeta * np.sqrt(k * m)
+    w = 2.0 * np.pi * FREQ
+    den = k - m * w**2 + 1j * damping * w
+    want = np.array([m * w**2 / den, (k + 1j * damping * w) / den])
+    got = _frf_of(a, b, c, d, FREQ)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+    wn = np.sqrt(k / m)
+    poles = np.sort_complex(np.linalg.eigvals(a))
+    want_poles = np.sort_complex(-zeta * wn + np.array([-1j, 1j]) * wn * np.sqrt(1 - zeta**2))
+    np.testing.assert_allclose(poles, want_poles, rtol=1e-12)
