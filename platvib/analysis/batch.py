@@ -50,7 +50,6 @@ Example:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -61,6 +60,7 @@ from platvib.analysis.batch_peaks import PeakInputs, peak_ee_z
 from platvib.analysis.conditioning import wide_rows
 from platvib.analysis.modes import damped_modes, select_rows
 from platvib.analysis.statespace import first_order
+from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError
 from platvib.model.damping import joint_damping
 from platvib.model.names import sweep_columns
@@ -79,7 +79,6 @@ __all__ = [
     "TWO_PI",
 ]
 
-TWO_PI = 2.0 * math.pi
 
 #: Configurations evaluated together inside the engine (larger inputs are split).
 BLOCK = 4096
@@ -112,11 +111,9 @@ def parse_fields(fields: str | Sequence[str] | None) -> tuple[str, ...]:
     items = [f for f in items if f]
     for f in items:
         if f not in FIELDS:
-            raise ArgumentError(
-                f"unknown field {f!r} (valid: {', '.join(FIELDS)})", field="--fields"
-            )
+            raise ArgumentError(f"unknown field {f!r} (valid: {', '.join(FIELDS)})", field="fields")
     if not items:
-        raise ArgumentError(f"no field given (valid: {', '.join(FIELDS)})", field="--fields")
+        raise ArgumentError(f"no field given (valid: {', '.join(FIELDS)})", field="fields")
     return tuple(f for f in FIELDS if f in items)
 
 

@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from platvib.analysis.spectra import floor_psd, register_spectrum
+from platvib.constants import TWO_PI
 from platvib.csvread import read_table
 from platvib.errors import ArgumentError, DataError
 
@@ -73,8 +75,6 @@ ISO_8608_CLASSES: dict[str, float] = {letter: 16e-6 * 4.0**i for i, letter in en
 #: Default integration band of the response statistics [Hz].
 DEFAULT_BAND_HZ = (1.0, 100.0)
 
-TWO_PI = 2.0 * math.pi
-
 
 # --------------------------------------------------------------------------- PSDs
 
@@ -106,15 +106,15 @@ class ISO8608PSD:
             raise ArgumentError(
                 f"unknown ISO 8608 class {self.road_class!r} "
                 f"(valid: {', '.join(ISO_8608_CLASSES)})",
-                field="--iso-class",
+                field="road_class",
             )
         object.__setattr__(self, "road_class", letter)
-        object.__setattr__(self, "speed", _check_positive(self.speed, "--speed", "speed [m/s]"))
+        object.__setattr__(self, "speed", _check_positive(self.speed, "speed", "speed [m/s]"))
         if not ISO_SPEED_RANGE[0] <= self.speed <= ISO_SPEED_RANGE[1]:
             raise ArgumentError(
                 f"speed {self.speed:g} m/s is outside {ISO_SPEED_RANGE[0]:g}-"
                 f"{ISO_SPEED_RANGE[1]:g} m/s, where a ground profile PSD means something",
-                field="--speed",
+                field="speed",
             )
         w = float(self.waviness)
         if not math.isfinite(w) or w <= 0:
@@ -315,9 +315,9 @@ def psd_from_csv(path: str | Path, speed: float | None = None) -> TabulatedPSD:
     if spatial:
         if speed is None:
             raise ArgumentError(
-                f"{shown}: a spatial PSD table (n, gd) needs a travel speed", field="--speed"
+                f"{shown}: a spatial PSD table (n, gd) needs a travel speed", field="speed"
             )
-        v = _check_positive(speed, "--speed", "speed [m/s]")
+        v = _check_positive(speed, "speed", "speed [m/s]")
         x, y = x * v, y / v
     return TabulatedPSD(x, y, source=shown)
 
@@ -338,10 +338,34 @@ def ground_psd(
         white_level: A white PSD level [m^2/Hz], or None.
     """
     if csv_path is not None:
-        return psd_from_csv(csv_path, speed)
+        return floor_psd("csv", csv_path, speed)
     if white_level is not None:
-        return white(white_level)
-    return iso8608(iso_class if iso_class is not None else "C", speed)
+        return floor_psd("white", white_level, speed)
+    return floor_psd("iso8608", iso_class if iso_class is not None else "C", speed)
+
+
+# The built-in floor spectra (the table and its protocol: platvib.analysis.spectra).
+
+
+@register_spectrum("iso8608", metavar="CLASS", summary="ISO 8608 class A-H driven over at speed")
+def _iso8608_floor(value, speed: float | None) -> ISO8608PSD:
+    return iso8608(str(value), 1.0 if speed is None else speed)
+
+
+@register_spectrum("white", metavar="LEVEL", summary="white: a constant PSD [m^2/Hz]")
+def _white_floor(value, speed: float | None) -> WhitePSD:
+    try:
+        level = float(value)
+    except (TypeError, ValueError):
+        raise ArgumentError(
+            f"a white level is a number [m^2/Hz], got {value!r}", field="floor"
+        ) from None
+    return white(level)
+
+
+@register_spectrum("csv", metavar="FILE", summary="a CSV table: frequency_hz,psd or n,gd (spatial)")
+def _csv_floor(value, speed: float | None) -> TabulatedPSD:
+    return psd_from_csv(value, speed)
 
 
 # --------------------------------------------------------------------------- integration
@@ -359,7 +383,7 @@ def check_band(band_hz: Sequence[float]) -> tuple[float, float]:
         raise ArgumentError(f"a band is two frequencies, got {band_hz!r}", field="band") from None
     if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= 0 or hi <= lo:
         raise ArgumentError(
-            f"need 0 < fmin < fmax, got fmin={lo:g}, fmax={hi:g}", field="--fmin/--fmax"
+            f"need 0 < low < high [Hz], got band_hz=({lo:g}, {hi:g})", field="band_hz"
         )
     return lo, hi
 

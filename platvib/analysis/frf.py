@@ -16,6 +16,7 @@ import numpy as np
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.peaks import Peak, drawing_grid, mode_frequencies, sampled_peak, true_peak
 from platvib.analysis.statespace import static_instability
+from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError
 
 __all__ = [
@@ -32,8 +33,6 @@ __all__ = [
     "response_matrix",
     "TWO_PI",
 ]
-
-TWO_PI = 2.0 * math.pi
 
 
 #: Highest frequency a grid may reach [Hz].
@@ -79,16 +78,17 @@ def frequency_grid(
         or fmax_hz <= fmin_hz
     ):
         raise ArgumentError(
-            f"need 0 < fmin < fmax, got fmin={fmin_hz:g}, fmax={fmax_hz:g}", field="--fmin/--fmax"
+            f"need 0 < fmin_hz < fmax_hz, got fmin_hz={fmin_hz:g}, fmax_hz={fmax_hz:g}",
+            field="fmin_hz/fmax_hz",
         )
     if fmax_hz > MAX_FREQUENCY_HZ:
         raise ArgumentError(
-            f"fmax={fmax_hz:g} Hz is beyond {MAX_FREQUENCY_HZ:g} Hz: a rigid-body model means "
+            f"fmax_hz={fmax_hz:g} Hz is beyond {MAX_FREQUENCY_HZ:g} Hz: a rigid-body model means "
             "nothing there",
-            field="--fmax",
+            field="fmax_hz",
         )
     if points < 2 or points > 10_000_000:
-        raise ArgumentError(f"need 2 to 10^7 points, got {points}", field="--points")
+        raise ArgumentError(f"need 2 to 10^7 points, got {points}", field="points")
     if log:
         return np.geomspace(fmin_hz, fmax_hz, points)
     return np.linspace(fmin_hz, fmax_hz, points)
