@@ -338,3 +338,60 @@ def test_undecodable_csv_is_one_line(tmp_path, capsys):
     assert main(["identify", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not a UTF-8" in err
+
+
+def test_a_damping_ratio_known_to_a_thousandth_is_kept_and_one_model_is_reported(
+    paper, tmp_path, capsys
+):
+    """Issue 24.6: zeta 0.15 +- 0.003 (2 % relative) is determined; the old 1 % relative limit,
+    sized for a stiffness, kept the model's 0.1. Printed, written and reported numbers are one
+    model: the reported updated chi-square is recomputed here from the written file with the
+    independent truth generator."""
+    from identify_truth import truth_damping_ratios
+
+    rng = np.random.default_rng(71)
+    truth = _truth(paper, rng)
+    ratios = {lk.name: 0.15 for lk in paper.links}
+    ratios["isolator"] = 0.2
+    poses = rng.uniform(-2.5, 2.5, size=(8, 6))
+    data = _measure(paper, truth, poses, 4, 1e-3, rng)
+    zeta = np.concatenate([truth_damping_ratios(paper, q, truth, ratios)[:4] for q in poses])
+    zs = np.full_like(zeta, 0.006)
+    damped = ModalData(
+        joint_names=data.joint_names, poses=data.poses, pose=data.pose, mode=data.mode,
+        frequency_hz=data.frequency_hz, std_hz=data.std_hz,
+        damping_ratio=zeta + zs * rng.standard_normal(len(zeta)), damping_std=zs,
+    )  # fmt: skip
+    csv_path, out = tmp_path / "damped.csv", tmp_path / "updated.toml"
+    write_modal_csv(damped, csv_path)
+    args = ["identify", str(csv_path), "--params", "stiffness,damping", "-o", str(out)]
+    assert main([*args, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    kept = [n for n, ok in doc["identifiable"].items() if not ok]
+    assert kept, "the check of the updated chi-square needs a kept parameter"
+    for j in ("theta1", "theta2", "theta3"):
+        name = f"{j}.damping_ratio"
+        value, std = doc["parameters"][name], doc["std"][name]
+        assert doc["identifiable"][name], (name, doc["fitted"][name], doc["fitted_std"][name])
+        assert doc["relative_std"][name] > 0.01  # the old limit would have kept 0.1
+        assert abs(value - 0.15) < 3 * std and std < 0.005, (name, value, std)
+    back = load_model(out)
+    written = {f"{j.name}.damping_ratio": j.damping_ratio for j in back.joints}
+    written |= {f"{j.name}.stiffness": j.stiffness for j in back.joints}
+    written["isolator.stiffness"] = back.isolator.stiffness
+    written["isolator.damping_ratio"] = back.isolator.damping_ratio
+    for name, value in doc["parameters"].items():
+        assert written[name] == pytest.approx(value, rel=1e-12), name
+    # the chi-square of the written model, from the independent generator
+    chi2 = 0.0
+    for i, q in enumerate(damped.poses):
+        rows = np.flatnonzero(damped.pose == i)
+        f = truth_modes(back, q, {})[0][damped.mode[rows] - 1]
+        z = truth_damping_ratios(back, q, {}, {})[damped.mode[rows] - 1]
+        chi2 += np.sum(((f - damped.frequency_hz[rows]) / damped.std_hz[rows]) ** 2)
+        chi2 += np.sum(((z - damped.damping_ratio[rows]) / zs[rows]) ** 2)
+    assert doc["updated_chi2"] == pytest.approx(chi2, rel=1e-4)
+    assert doc["updated_chi2"] != pytest.approx(doc["chi2"], rel=1e-3)
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert f"chi2 = {doc['updated_chi2']:.4g}" in text, text

@@ -4,6 +4,8 @@ measure (``--design N``: D-optimal design)."""
 
 from __future__ import annotations
 
+import math
+
 from platvib.cli.common import add_json_arg, emit_json, info, warn
 from platvib.errors import ArgumentError
 
@@ -38,7 +40,16 @@ def register(sub) -> None:
         type=float,
         default=0.01,
         metavar="REL",
-        help="identifiable when the relative std is at most this (default 0.01 = 1 %%)",
+        help="a stiffness is identifiable when its relative std is at most this (default 0.01 "
+        "= 1 %%)",
+    )
+    p.add_argument(
+        "--max-damping-std",
+        type=float,
+        default=0.005,
+        metavar="ZETA",
+        help="a damping ratio is identifiable when its std is at most this absolute value or "
+        "10 %% of the ratio (default 0.005)",
     )
     p.add_argument("-o", "--output", metavar="UPDATED.toml", help="write the updated model file")
     p.add_argument("--plot", metavar="FILE.png", help="draw the fit (or the design)")
@@ -97,9 +108,11 @@ def run(args) -> int:
     if len(args.files) not in (1, 2):
         raise ArgumentError("give [MODEL] DATA.csv (or --design N)", field="files")
     model, data_path = (["paper"] + args.files)[-2:]
-    if not args.max_std > 0:
-        raise ArgumentError(f"must be positive, got {args.max_std}", field="--max-std")
+    for flag, value in (("--max-std", args.max_std), ("--max-damping-std", args.max_damping_std)):
+        if not (value > 0 and math.isfinite(value)):
+            raise ArgumentError(f"must be a positive number, got {value}", field=flag)
     from platvib.apps.identify import fit, read_modal_csv, select_parameters
+    from platvib.apps.identify.fit import Limits
     from platvib.apps.identify.report import fit_summary, format_fit, write_updated_model
 
     spec = _spec(model, args)
@@ -107,7 +120,8 @@ def run(args) -> int:
     params = select_parameters(spec, kinds, _joints(args))
     data = read_modal_csv(data_path, spec.joint_names, spec.free_dof_names())
     _sanity(args, spec, data.poses)
-    res = fit(spec, data, params, max_rel_std=args.max_std)
+    limits = Limits(stiffness_rel=args.max_std, zeta_abs=args.max_damping_std)
+    res = fit(spec, data, params, limits=limits)
     _sanity(args, res.updated_spec(), [])
     doc = fit_summary(res)
     if args.output:

@@ -11,13 +11,18 @@ solution, written with its singular values ``s_i`` and right singular vectors ``
 information and a parameter with weight on it has an unbounded standard deviation. When the
 scatter exceeds the stated ``std_hz`` (``chi2 / dof > 1``) the standard deviations are
 widened by ``sqrt(chi2 / dof)``, never narrowed. A parameter is *identifiable* when its
-relative standard deviation is at most ``max_rel_std`` (default 1 %): the data then pin it
-to a few per cent at 3 sigma. Any other parameter is reported as not identifiable: the
+standard deviation is below a limit that suits its kind (:class:`Limits`): a stiffness (or a
+damping coefficient) by its relative standard deviation (default 1 %, 10 % for a damping
+coefficient); a damping ratio by its absolute one (default 0.005, or 10 % of it if that is
+larger), since a ratio of 0.15 known to +-0.002 is determined although that is 1.3 %.
+Any other parameter is reported as not identifiable: the
 data barely move it, and the updated model file keeps the value it had. Every parameter the data
 see at all is fitted (holding a weakly determined one at a wrong value would bias the
 others); every standard deviation is the marginal one of all of them together. A
 non-identifiable parameter's fitted value is reported apart (``fitted``), never as the
-answer: ``parameters`` and the updated file give it its model value.
+answer: ``parameters`` and the updated file give it its model value, and the residuals and
+chi-square of that *updated* model (``updated_after_hz``, ``updated_chi2``) are reported beside
+the fit's own, so that what is printed, written and reported is one model.
 """
 
 from __future__ import annotations
@@ -30,10 +35,10 @@ import numpy as np
 
 from platvib.apps.identify.data import ModalData
 from platvib.apps.identify.sensitivity import Parameter, PoseModels, select_parameters
-from platvib.errors import DataError
+from platvib.errors import ArgumentError, DataError
 from platvib.model.spec import ModelSpec
 
-__all__ = ["FitResult", "fit", "match_modes", "updated_spec"]
+__all__ = ["FitResult", "Limits", "fit", "match_modes", "updated_spec"]
 
 #: Singular values below this fraction of the largest carry no information.
 RCOND = 1e-9
@@ -41,6 +46,54 @@ RCOND = 1e-9
 MAX_REL_STD = 0.01
 #: The fit keeps every parameter within this factor of its start.
 BOUND_FACTOR = 100.0
+#: Default identifiability limit of a damping ratio: largest absolute standard deviation.
+MAX_ZETA_STD = 0.005
+#: ... or this fraction of the ratio, if larger; also the relative limit of a damping coefficient.
+MAX_DAMPING_REL_STD = 0.1
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Identifiability limits per kind of parameter (1 sigma).
+
+    Attributes:
+        stiffness_rel: Largest relative std of a stiffness.
+        zeta_abs: Largest absolute std of a damping ratio (or ``damping_rel`` of it if larger).
+        damping_rel: Largest relative std of a damping coefficient; also the relative
+            alternative for a damping ratio.
+    """
+
+    stiffness_rel: float = MAX_REL_STD
+    zeta_abs: float = MAX_ZETA_STD
+    damping_rel: float = MAX_DAMPING_REL_STD
+
+    def __post_init__(self):
+        for name in ("stiffness_rel", "zeta_abs", "damping_rel"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ArgumentError(f"must be a positive number, got {v!r}", field=name)
+
+    def identifiable(self, params, values: np.ndarray, rel: np.ndarray) -> np.ndarray:
+        """Per parameter: is its std within the limit of its kind."""
+        out = np.zeros(len(params), dtype=bool)
+        for i, p in enumerate(params):
+            if not math.isfinite(rel[i]):
+                continue
+            if p.kind == "stiffness":
+                out[i] = rel[i] <= self.stiffness_rel
+            elif p.kind == "damping_ratio":
+                out[i] = values[i] * rel[i] <= max(self.zeta_abs, self.damping_rel * values[i])
+            else:
+                out[i] = rel[i] <= self.damping_rel
+        return out
+
+    def describe(self) -> str:
+        """The limits in words (for the report)."""
+        return (
+            f"stiffness: relative std <= {100 * self.stiffness_rel:g} %; damping ratio: std <= "
+            f"{self.zeta_abs:g} or {100 * self.damping_rel:g} % of it; damping coefficient: "
+            f"relative std <= {100 * self.damping_rel:g} %"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,8 +120,13 @@ class FitResult:
         dof: Measurements minus parameters.
         scale: Factor applied to the standard deviations (``max(1, sqrt(chi2/dof))``).
         warnings: Mode-order crossings, defaults assumed, bounds reached.
-        max_rel_std: The identifiability limit used.
+        max_rel_std: The stiffness identifiability limit used (``limits.stiffness_rel``).
         nfev: Model evaluations of the fit.
+        limits: The identifiability limits used, per kind.
+        updated_after_hz: Model frequency of each measurement with the updated model (fitted
+            where identifiable, kept where not): the model the updated file holds [Hz].
+        updated_damping_after: Its damping ratio per measurement (NaN if not measured).
+        updated_chi2: Chi-square of the updated model against the data.
     """
 
     spec: ModelSpec
@@ -92,6 +150,10 @@ class FitResult:
     warnings: tuple[str, ...] = ()
     max_rel_std: float = MAX_REL_STD
     nfev: int = 0
+    limits: Limits = field(default_factory=Limits)
+    updated_after_hz: np.ndarray | None = None
+    updated_damping_after: np.ndarray | None = None
+    updated_chi2: float = math.nan
     _extra: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -103,6 +165,12 @@ class FitResult:
     def residual_rms_hz(self) -> float:
         """RMS of the frequency residuals after the update [Hz]."""
         return float(np.sqrt(np.mean(self.residual_hz**2)))
+
+    @property
+    def updated_residual_rms_hz(self) -> float:
+        """RMS of the frequency residuals of the updated model (the one written) [Hz]."""
+        after = self.after_hz if self.updated_after_hz is None else self.updated_after_hz
+        return float(np.sqrt(np.mean((after - self.data.frequency_hz) ** 2)))
 
     @property
     def initial(self) -> np.ndarray:
@@ -249,6 +317,7 @@ def fit(
     kinds: Sequence[str] = ("stiffness",),
     joints: Sequence[str] | None = None,
     max_rel_std: float = MAX_REL_STD,
+    limits: Limits | None = None,
 ) -> FitResult:
     """Fit parameters of a model to measured modes.
 
@@ -258,13 +327,18 @@ def fit(
         params: The parameters (default: :func:`select_parameters` of ``kinds``, ``joints``).
         kinds: ``("stiffness",)`` or ``("stiffness", "damping")``.
         joints: Joints (and ``isolator``) whose parameters are fitted (default: all).
-        max_rel_std: Identifiability limit on the relative standard deviation.
+        max_rel_std: Identifiability limit on the relative std of a stiffness (ignored when
+            ``limits`` is given).
+        limits: Identifiability limits per kind (default: :class:`Limits` with
+            ``stiffness_rel = max_rel_std``).
 
     Raises:
         DataError: fewer measurements than parameters, data for another model.
         UnstableError: the model is unstable at a measured pose.
     """
 
+    if limits is None:
+        limits = Limits(stiffness_rel=max_rel_std)
     if params is None:
         params = select_parameters(spec, kinds, joints)
     params = tuple(params)
@@ -305,7 +379,7 @@ def fit(
     return _result(
         (spec, data, params, pm, prob),
         (x, r, jac, f1, phi0, phi1, zeta1, before, damp_before),
-        max_rel_std=max_rel_std,
+        limits=limits,
         nfev=nfev,
         bounds=(lo, hi),
         fixed=fixed,
@@ -352,7 +426,7 @@ def _damping_per_row(data: ModalData, index: np.ndarray, zeta) -> np.ndarray:
     return out
 
 
-def _result(problem, solution, *, max_rel_std, nfev, bounds, fixed) -> FitResult:
+def _result(problem, solution, *, limits, nfev, bounds, fixed) -> FitResult:
     """Assemble the honest output of a converged fit (std, identifiability, warnings)."""
     spec, data, params, pm, prob = problem
     x, r, jac, f1, phi0, phi1, zeta1, before, damp_before = solution
@@ -364,12 +438,13 @@ def _result(problem, solution, *, max_rel_std, nfev, bounds, fixed) -> FitResult
     scale = max(1.0, math.sqrt(chi2 / dof)) if dof > 0 else 1.0
     rel = rel * scale
     values = np.exp(x)
+    ident = limits.identifiable(params, values, rel)
     warnings = _warnings(data, pm, prob.index, phi0, phi1, f1)
     if data.std_hz is None:
         warnings.insert(0, "no std_hz column: assumed 0.1 % of each frequency")
     if prob.damp is not None and data.damping_std is None:
         warnings.insert(0, "no damping_ratio_std column: assumed 10 % of each damping ratio")
-    for p, xi, a, b, held, ok in zip(params, x, lo, hi, fixed, rel <= max_rel_std):
+    for p, xi, a, b, held, ok in zip(params, x, lo, hi, fixed, ident):
         if held:
             warnings.append(f"{p.name}: no measured mode depends on it; kept at its model value")
         elif min(xi - a, b - xi) < 1e-6 and ok:
@@ -384,6 +459,12 @@ def _result(problem, solution, *, max_rel_std, nfev, bounds, fixed) -> FitResult
             f"{scale:.3g}"
         )
     after = f1[data.pose, prob.index]
+    upd_after, upd_damp, upd_chi2 = after, _damping_per_row(data, prob.index, zeta1), chi2
+    if not ident.all():  # the model the file holds: kept parameters at their model values
+        x_upd = np.where(ident, x, np.log(pm.p0))
+        r_u, _, f_u, _, zeta_u = prob.evaluate(x_upd)
+        upd_after, upd_chi2 = f_u[data.pose, prob.index], float(r_u @ r_u)
+        upd_damp = _damping_per_row(data, prob.index, zeta_u)
     return FitResult(
         spec=spec,
         data=data,
@@ -391,7 +472,7 @@ def _result(problem, solution, *, max_rel_std, nfev, bounds, fixed) -> FitResult
         values=values,
         std=values * rel,
         rel_std=rel,
-        identifiable=rel <= max_rel_std,
+        identifiable=ident,
         singular_values=s,
         singular_vectors=vt,
         index=prob.index.copy(),
@@ -404,8 +485,12 @@ def _result(problem, solution, *, max_rel_std, nfev, bounds, fixed) -> FitResult
         dof=dof,
         scale=scale,
         warnings=tuple(warnings),
-        max_rel_std=max_rel_std,
+        max_rel_std=limits.stiffness_rel,
         nfev=nfev,
+        limits=limits,
+        updated_after_hz=upd_after,
+        updated_damping_after=upd_damp,
+        updated_chi2=upd_chi2,
     )
 
 

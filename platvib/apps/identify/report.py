@@ -34,7 +34,11 @@ def fit_summary(res: FitResult) -> dict:
 
     ``parameters`` holds the value the updated model takes (fitted where identifiable, the
     model's where not), ``std`` its standard deviation (null where not identifiable);
-    ``fitted`` and ``fitted_std`` hold the fit's numbers for every parameter.
+    ``fitted`` and ``fitted_std`` hold the fit's numbers for every parameter. ``chi2`` and
+    ``residual_rms_hz`` are the fit's (every parameter at its fitted value);
+    ``updated_chi2``, ``updated_residual_rms_hz`` and each mode's ``updated_hz`` are those of
+    the model ``parameters`` describes (the one ``-o`` writes): equal when every parameter
+    is identifiable.
 
     Args:
         res: The fit.
@@ -53,6 +57,8 @@ def fit_summary(res: FitResult) -> dict:
             "residual_hz": float(res.residual_hz[i]),
             "measured_damping_ratio": None if d.damping_ratio is None else _num(d.damping_ratio[i]),
             "damping_ratio_after": _num(res.damping_after[i]),
+            "updated_hz": float(_upd_after(res)[i]),
+            "updated_damping_ratio": _num(_upd_damp(res)[i]),
         }
         for i in range(d.n)
     ]
@@ -70,16 +76,35 @@ def fit_summary(res: FitResult) -> dict:
         "fitted_std": {n: _num(s) for n, s in zip(names, res.std)},
         "relative_std": {n: _num(s) for n, s in zip(names, res.rel_std)},
         "max_relative_std": res.max_rel_std,
+        "identifiability_limits": {
+            "stiffness_relative_std": res.limits.stiffness_rel,
+            "damping_ratio_std": res.limits.zeta_abs,
+            "damping_relative_std": res.limits.damping_rel,
+        },
         "singular_values": res.singular_values.tolist(),
         "residual_rms_hz": res.residual_rms_hz,
         "residual_rms_before_hz": float(np.sqrt(np.mean((res.before_hz - d.frequency_hz) ** 2))),
         "chi2": res.chi2,
+        "updated_chi2": _num(_upd_chi2(res)),
+        "updated_residual_rms_hz": res.updated_residual_rms_hz,
         "dof": res.dof,
         "std_scale": res.scale,
         "poses": d.poses.tolist(),
         "modes": per_mode,
         "warnings": list(res.warnings),
     }
+
+
+def _upd_after(res: FitResult) -> np.ndarray:
+    return res.after_hz if res.updated_after_hz is None else res.updated_after_hz
+
+
+def _upd_damp(res: FitResult) -> np.ndarray:
+    return res.damping_after if res.updated_damping_after is None else res.updated_damping_after
+
+
+def _upd_chi2(res: FitResult) -> float:
+    return res.chi2 if not math.isfinite(res.updated_chi2) else res.updated_chi2
 
 
 def format_fit(res: FitResult) -> str:
@@ -98,16 +123,29 @@ def format_fit(res: FitResult) -> str:
         if ok:
             lines.append(f"{p.name:<22} {p.value:12.6g} {v:12.6g} {s:11.3g} {100 * rel:7.3f}%  yes")
         else:
-            why = "unbounded" if not math.isfinite(rel) else f"rel std {100 * rel:.3g} %"
+            why = (
+                "unbounded"
+                if not math.isfinite(rel)
+                else f"fitted {v:.4g} +- {s:.3g}, rel std {100 * rel:.3g} %"
+            )
             lines.append(
                 f"{p.name:<22} {p.value:12.6g} {'(kept)':>12} {'':>11} {'':>8}  no ({why})"
             )
     rms0 = float(np.sqrt(np.mean((res.before_hz - res.data.frequency_hz) ** 2)))
-    lines.append(
-        f"residual RMS {rms0:.4g} Hz before, {res.residual_rms_hz:.4g} Hz after; "
-        f"chi2 = {res.chi2:.4g} for {res.dof} degrees of freedom"
-    )
-    lines.append(f"(identifiable: relative std <= {100 * res.max_rel_std:g} %)")
+    if res.identifiable.all():
+        lines.append(
+            f"residual RMS {rms0:.4g} Hz before, {res.residual_rms_hz:.4g} Hz after; "
+            f"chi2 = {res.chi2:.4g} for {res.dof} degrees of freedom"
+        )
+    else:
+        lines.append(
+            f"residual RMS {rms0:.4g} Hz before, {res.updated_residual_rms_hz:.4g} Hz with the "
+            f"updated model (kept parameters at their model values), chi2 = "
+            f"{_upd_chi2(res):.4g}; the fit with every parameter free: "
+            f"{res.residual_rms_hz:.4g} Hz, chi2 = {res.chi2:.4g} for {res.dof} degrees of "
+            "freedom"
+        )
+    lines.append(f"(identifiable: {res.limits.describe()})")
     lines += [f"warning: {w}" for w in res.warnings]
     return "\n".join(lines)
 
