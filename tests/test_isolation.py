@@ -382,3 +382,29 @@ def test_cli_psd_table_equals_the_iso_class(capsys, tmp_path):
     assert by_table["stiffness"] == pytest.approx(by_class["stiffness"], rel=1e-6)
     status, out, err = run_cli(capsys, *common, "--psd", str(table), "--fmax", "300")
     assert status == 2 and "covers" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_says_when_the_current_isolator_breaks_the_sag_limit(paper, capsys):
+    """Issue 24.7: the current sag m g / k (here from the masses by hand: 17.5 mm) breaks
+    --max-sag 15 mm; the search keeps to the limit, so its design is worse than the current
+    isolator in its own objective. Both facts are warned, in JSON too; not at 20 mm."""
+    m = paper.platform.mass + sum(lk.mass for lk in paper.links)
+    sag = m * paper.gravity / paper.isolator.stiffness
+    assert 0.015 < sag < 0.02
+    status, out, err = run_cli(
+        capsys, "isolate", "--objective", "acc", "--max-sag", "0.015", "--no-plots", "--json"
+    )
+    assert status == 0
+    doc = json.loads(out)
+    assert doc["before"]["static_sag_m"] == pytest.approx(sag, rel=1e-6)
+    broken = [w for w in doc["warnings"] if "breaks the constraints" in w]
+    assert broken and f"{1e3 * sag:.4g} mm exceeds --max-sag 15 mm" in broken[0], doc["warnings"]
+    b, a = doc["before"]["rms_acceleration_m_s2"], doc["after"]["rms_acceleration_m_s2"]
+    assert a > b  # the premise: the design is worse in its own objective
+    worse = [w for w in doc["warnings"] if "in its own objective" in w]
+    assert worse and f"({b:.4g} -> {a:.4g})" in worse[0], doc["warnings"]
+    status, out, err = run_cli(
+        capsys, "isolate", "--objective", "acc", "--max-sag", "0.02", "--no-plots", "--json"
+    )
+    doc = json.loads(out)
+    assert not [w for w in doc["warnings"] if "breaks the constraints" in w], doc["warnings"]

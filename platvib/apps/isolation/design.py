@@ -21,7 +21,7 @@ from platvib.apps.isolation.inputs import (
     prepare_spec,
     resolve_configurations,
 )
-from platvib.apps.isolation.problem import STANDARD_GRAVITY, IsolatorProblem
+from platvib.apps.isolation.problem import METRICS, STANDARD_GRAVITY, IsolatorProblem
 from platvib.apps.isolation.report import (
     DesignReport,
     Tradeoff,
@@ -280,7 +280,48 @@ def _warnings(problem, objective, before, after, active, bounds) -> tuple[str, .
         out.append(line)
     pushed = [n for n in active if n != "max_sag"]  # the sag limit is the design's own
     out += bound_notes(tuple(pushed), bounds, after.static_sag_m)
+    out += _current_outside(objective, before, after, bounds)
     return tuple(out)
+
+
+def _current_outside(objective, before, after, bounds) -> list[str]:
+    """Warnings when the current isolator breaks the constraints (and so may beat the design).
+
+    The search only looks inside ``bounds``; a current isolator outside them is no candidate,
+    so the recommendation can be worse in its own objective. Both facts are said.
+    """
+    if before.label != "current" or before.stiffness is None:
+        return []
+    broken = []
+    if before.static_sag_m > bounds.max_sag * (1 + 1e-9):
+        broken.append(
+            f"its static sag {1e3 * before.static_sag_m:.4g} mm exceeds --max-sag "
+            f"{1e3 * bounds.max_sag:.4g} mm"
+        )
+    if not bounds.k_min * (1 - 1e-9) <= before.stiffness <= bounds.k_max * (1 + 1e-9):
+        broken.append(
+            f"its stiffness {before.stiffness:.4g} N/m is outside [--k-min, --k-max] = "
+            f"[{bounds.k_min:g}, {bounds.k_max:g}] N/m"
+        )
+    z = before.damping_ratio
+    if z is not None and not bounds.zeta_min * (1 - 1e-9) <= z <= bounds.zeta_max * (1 + 1e-9):
+        broken.append(
+            f"its damping ratio {z:.4g} is outside [--zeta-min, --zeta-max] = "
+            f"[{bounds.zeta_min:g}, {bounds.zeta_max:g}]"
+        )
+    if not broken:
+        return []
+    out = ["the current isolator breaks the constraints: " + "; ".join(broken)]
+    field = METRICS.get(objective)
+    b = getattr(before, field, None) if field else None
+    a = getattr(after, field, None) if field else None
+    if b is not None and a is not None and a > b:
+        out.append(
+            f"the recommendation is worse than the current isolator in its own objective "
+            f"{objective} ({b:.4g} -> {a:.4g}) because the current isolator is outside the "
+            "constraints the search keeps to (relax them to consider it)"
+        )
+    return out
 
 
 def _problem(work: ModelSpec, configurations, bounds: SearchBounds, tell, **options):
