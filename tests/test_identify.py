@@ -314,7 +314,10 @@ def test_design_from_the_command_line_and_a_sweep(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert len(doc["poses"]) == 6 and len(doc["poses"][0]) == 6
     assert doc["d_criterion"] > doc["random_median_d"]
-    assert doc["candidates"] == 60
+    # a sweep's poses are screened: only those the robot can take are candidates
+    assert doc["feasibility"]["drawn"] == 60
+    assert doc["candidates"] == doc["feasibility"]["feasible"] < 60
+    assert any("dropped" in w for w in doc["warnings"])
     assert set(doc["expected_std"]) == {f"theta{i}.stiffness" for i in range(1, 7)}
     assert main(["identify", "--design", "0"]) == 2
     assert "--design" in capsys.readouterr().err

@@ -6,7 +6,11 @@ log-parameters, is ``F = sum_poses S^T W S`` with ``S`` the sensitivity ``d f / 
 ``log det F`` is maximised over N distinct poses out of M candidates (drawn uniformly inside
 the joint ranges, or read from a sweep), greedily (one pose at a time; a tiny ridge makes the
 first, singular steps well defined) and then by exchange (Fedorov: swap a chosen pose for the
-candidate that raises the criterion most, until no swap helps). ``F^-1`` predicts the
+candidate that raises the criterion most, until no swap helps). Only poses the robot can take
+are candidates (:func:`platvib.analysis.feasibility.check_poses`: every link above the floor,
+out of the platform box and of each other, within the joint ranges): drawn ones are drawn until
+M of them are feasible, given ones (a sweep) are filtered, and the warnings say how many were
+dropped. ``F^-1`` predicts the
 standard deviation of each ``ln p``, i.e. the relative standard deviation of a fit
 (:func:`platvib.apps.identify.fit.fit`) of data measured at those poses.
 """
@@ -14,7 +18,7 @@ standard deviation of each ``ln p``, i.e. the relative standard deviation of a f
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +31,7 @@ __all__ = [
     "candidate_poses",
     "d_criterion",
     "design",
+    "feasible_candidates",
     "fisher_blocks",
 ]
 
@@ -47,6 +52,8 @@ class DesignResult:
         n_modes: Modes measured per pose (K).
         rel_noise: Relative frequency standard deviation assumed.
         warnings: Candidates dropped, singular designs.
+        feasibility: ``{"drawn": ..., "feasible": ..., "notes": [...]}``: how the
+            candidates were screened (empty when the check was off).
     """
 
     spec: ModelSpec
@@ -60,6 +67,7 @@ class DesignResult:
     n_modes: int
     rel_noise: float
     warnings: tuple[str, ...] = ()
+    feasibility: dict = field(default_factory=dict)
 
     @property
     def random_median_d(self) -> float:
@@ -86,6 +94,52 @@ def candidate_poses(spec: ModelSpec, n: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     lo, hi = np.array([spec.joint_range(j) for j in spec.joint_names]).T
     return rng.uniform(lo, hi, size=(n, len(lo)))
+
+
+#: Draws per wanted candidate before giving up on a model whose poses are almost all infeasible.
+MAX_DRAWS_PER_CANDIDATE = 50
+
+
+def feasible_candidates(spec: ModelSpec, n: int, seed: int = 0) -> tuple[np.ndarray, dict]:
+    """``n`` feasible poses drawn uniformly inside the joint ranges (rejection sampling).
+
+    Args:
+        spec: The model.
+        n: Number of feasible poses wanted.
+        seed: Seed of the draw.
+
+    Returns:
+        The poses ``(n, n_joints)`` and ``{"drawn", "feasible", "notes"}``.
+
+    Raises:
+        ArgumentError: fewer than ``n`` feasible poses in ``MAX_DRAWS_PER_CANDIDATE * n`` draws.
+    """
+    from platvib.analysis.feasibility import check_poses
+
+    if n < 1:
+        raise ArgumentError(f"needs at least 1 candidate, got {n}", field="--candidates")
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array([spec.joint_range(j) for j in spec.joint_names]).T
+    kept, drawn, notes = [], 0, ()
+    batch = n
+    while sum(len(k) for k in kept) < n:
+        if drawn >= MAX_DRAWS_PER_CANDIDATE * n:
+            got = sum(len(k) for k in kept)
+            raise ArgumentError(
+                f"only {got} of {drawn} drawn poses are feasible (links above the floor, out "
+                f"of the platform and of each other), fewer than the {n} candidates asked",
+                field="--candidates",
+            )
+        q = rng.uniform(lo, hi, size=(batch, len(lo)))
+        res = check_poses(spec, q)
+        drawn += batch
+        notes = res.notes
+        kept.append(q[res.feasible])
+        rate = max(res.feasible.mean(), 0.02)
+        need = n - sum(len(k) for k in kept)
+        batch = int(min(max(need / rate * 1.2, 16), MAX_DRAWS_PER_CANDIDATE * n - drawn + 1))
+    cand = np.vstack(kept)[:n]
+    return cand, {"drawn": drawn, "feasible": n, "notes": list(notes)}
 
 
 def fisher_blocks(
@@ -161,16 +215,33 @@ def _greedy_exchange(blocks: np.ndarray, n: int, max_passes: int = 50) -> np.nda
     return np.array(chosen, dtype=int)
 
 
-def _candidate_array(spec: ModelSpec, candidates, seed: int) -> np.ndarray:
+def _candidate_array(spec: ModelSpec, candidates, seed: int, feasible: bool):
+    """The candidate poses, the screening's record and its warnings."""
+    from platvib.analysis.feasibility import check_poses
+
     if isinstance(candidates, (int, np.integer)):
-        return candidate_poses(spec, int(candidates), seed)
+        if not feasible:
+            return candidate_poses(spec, int(candidates), seed), {}, []
+        cand, info = feasible_candidates(spec, int(candidates), seed)
+        warn = []
+        if info["drawn"] > info["feasible"]:
+            warn.append(
+                f"{info['drawn'] - info['feasible']} of {info['drawn']} drawn poses dropped: "
+                "a link below the floor, in the platform, in another link or out of range"
+            )
+        return cand, info, warn
     cand = np.atleast_2d(np.asarray(candidates, dtype=float))
     if cand.ndim != 2 or cand.shape[1] != len(spec.joint_names) or not np.all(np.isfinite(cand)):
         raise DataError(
             f"candidate poses must be finite, {len(spec.joint_names)} joint values each",
             field="--candidates",
         )
-    return cand
+    if not feasible:
+        return cand, {}, []
+    res = check_poses(spec, cand)
+    info = {"drawn": len(cand), "feasible": int(res.feasible.sum()), "notes": list(res.notes)}
+    warn = [f"candidates: {res.summary()}; dropped"] if not res.feasible.all() else []
+    return cand[res.feasible], info, warn
 
 
 def design(
@@ -184,6 +255,7 @@ def design(
     rel_noise: float = 1e-3,
     seed: int = 0,
     n_random: int = 200,
+    feasible: bool = True,
 ) -> DesignResult:
     """Choose N poses that maximise the D-criterion of the first K modes' frequencies.
 
@@ -198,6 +270,7 @@ def design(
         rel_noise: Relative standard deviation of a measured frequency.
         seed: Seed of the candidate draw and of the random comparison sets.
         n_random: Random N-pose sets for the comparison median.
+        feasible: Keep only poses the robot can take (default; False: every pose in range).
 
     Raises:
         ArgumentError: N < 1, fewer candidates than N, K out of range.
@@ -209,9 +282,10 @@ def design(
         raise ArgumentError(f"needs at least 1 pose, got {n_poses}", field="--design")
     if not rel_noise > 0:
         raise ArgumentError(f"must be positive, got {rel_noise}", field="--noise")
-    cand = _candidate_array(spec, candidates, seed)
+    cand, screened, warnings = _candidate_array(spec, candidates, seed, feasible)
+    if len(cand) == 0:
+        raise ArgumentError("no candidate pose is feasible", field="--candidates")
     s_w, stable = fisher_blocks(spec, params, cand, n_modes, rel_noise)
-    warnings = []
     if not np.all(stable):
         warnings.append(f"{int((~stable).sum())} statically unstable candidates dropped")
     cand, s_w = cand[stable], s_w[stable]
@@ -248,4 +322,5 @@ def design(
         n_modes=n_modes,
         rel_noise=rel_noise,
         warnings=tuple(warnings),
+        feasibility=screened,
     )

@@ -74,7 +74,13 @@ class Limits:
                 raise ArgumentError(f"must be a positive number, got {v!r}", field=name)
 
     def identifiable(self, params, values: np.ndarray, rel: np.ndarray) -> np.ndarray:
-        """Per parameter: is its std within the limit of its kind."""
+        """Per parameter: is its std within the limit of its kind.
+
+        Args:
+            params: The parameters (their ``kind``).
+            values: Their fitted values [SI].
+            rel: Their relative standard deviations.
+        """
         out = np.zeros(len(params), dtype=bool)
         for i, p in enumerate(params):
             if not math.isfinite(rel[i]):

@@ -168,6 +168,7 @@ def design_summary(res: DesignResult) -> dict:
         "candidates": len(res.candidates),
         "modes": res.n_modes,
         "relative_noise": res.rel_noise,
+        "feasibility": res.feasibility,
         "expected_std": {n: _num(s) for n, s in zip(names, res.expected_std)},
         "expected_relative_std": {n: _num(s) for n, s in zip(names, res.expected_rel_std)},
         "warnings": list(res.warnings),
@@ -194,6 +195,13 @@ def format_design(res: DesignResult) -> str:
     lines.append(f"{'parameter':<22} {'expected std':>13} {'relative':>10}")
     for p, s, rel in zip(res.params, res.expected_std, res.expected_rel_std):
         lines.append(f"{p.name:<22} {s:13.4g} {100 * rel:9.3g}%")
+    screened = res.feasibility
+    if screened:
+        lines.append(
+            f"candidates: {screened['feasible']} feasible of {screened['drawn']} (links above "
+            "the floor, out of the platform and of each other, in range)"
+        )
+        lines += [f"note: {n}" for n in screened.get("notes", [])]
     lines += [f"warning: {w}" for w in res.warnings]
     return "\n".join(lines)
 
