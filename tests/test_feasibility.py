@@ -128,3 +128,23 @@ def test_design_proposes_only_poses_the_robot_can_take(paper, capsys):
     for q in doc["poses"]:
         floor, box, self_c = _brute(paper, q, LINK_RADIUS)
         assert min(floor, box, self_c) > 0, (q, floor, box, self_c)
+
+
+def test_sweep_samples_feasible_keeps_only_free_poses(paper, tmp_path, capsys):
+    """``sweep --samples N --feasible``: every row is free by the brute force; without the flag
+    the same draw holds poses through the floor (the premise); a grid is refused."""
+    import pandas as pd
+
+    cols = list(paper.joint_names)
+    for flag, out in (([], tmp_path / "all"), (["--feasible"], tmp_path / "free")):
+        argv = ["sweep", "paper", "--samples", "30", "--fields", "f", "--out", str(out)]
+        assert main([*argv, *flag, "--quiet"]) == 0
+    table_all = pd.read_parquet(tmp_path / "all")
+    table = pd.read_parquet(tmp_path / "free")
+    assert len(table) == 30
+    clear = [min(_brute(paper, q, LINK_RADIUS)) for q in table[cols].to_numpy()]
+    assert min(clear) > 0, clear
+    assert min(min(_brute(paper, q, LINK_RADIUS)) for q in table_all[cols].to_numpy()) < 0
+    argv = ["sweep", "paper", "--grid", "theta2=4", "--feasible", "--out", str(tmp_path / "g")]
+    assert main(argv) == 2
+    assert "--feasible" in capsys.readouterr().err

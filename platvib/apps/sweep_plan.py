@@ -94,6 +94,8 @@ class SweepPlan:
         fmax_hz: Highest frequency of the peak search [Hz].
         points: Frequencies of the (linear) peak-search grid.
         chunk_size: Configurations per chunk (one Parquet part).
+        feasible: A random sweep draws only poses the robot can take
+            (:func:`platvib.analysis.feasibility.check_poses`), by rejection per chunk.
     """
 
     spec: ModelSpec
@@ -108,6 +110,7 @@ class SweepPlan:
     fmax_hz: float = 100.0
     points: int = 100
     chunk_size: int = DEFAULT_CHUNK
+    feasible: bool = False
 
     @property
     def total(self) -> int:
@@ -157,6 +160,8 @@ class SweepPlan:
             return points, q
         low = np.array([a.low for a in self.axes])
         high = np.array([a.high for a in self.axes])
+        if self.kind == "random" and self.feasible:
+            return points, self._feasible_draw(index, q, cols, low, high)
         if self.kind == "random":
             rng = np.random.default_rng([self.seed, index])
             u = rng.random((points.size, len(self.axes)))
@@ -174,9 +179,29 @@ class SweepPlan:
         q[:, cols] = low + u * (high - low)
         return points, q
 
+    def _feasible_draw(self, index, q, cols, low, high) -> np.ndarray:
+        """The chunk's rows drawn uniformly among feasible poses (deterministic per chunk)."""
+        from platvib.analysis.feasibility import check_poses
+
+        rng = np.random.default_rng([self.seed, index, 1])
+        n, rows, drawn = len(q), [], 0
+        while sum(len(r) for r in rows) < n:
+            if drawn > 50 * n:
+                raise ArgumentError(
+                    f"fewer than 1 in 50 sampled poses is feasible ({sum(map(len, rows))} of "
+                    f"{drawn}): --feasible cannot fill the sweep",
+                    field="--feasible",
+                )
+            batch = np.tile(q[:1], (max(n, 16), 1))
+            batch[:, cols] = low + rng.random((len(batch), len(cols))) * (high - low)
+            rows.append(batch[check_poses(self.spec, batch).feasible])
+            drawn += len(batch)
+        return np.vstack(rows)[:n]
+
     def arguments(self) -> dict[str, Any]:
         """The arguments that define the table (compared on resume), JSON-ready."""
-        return {
+        extra = {"feasible": True} if self.feasible else {}
+        return extra | {
             "kind": self.kind,
             "axes": [[a.name, a.low, a.high, a.count] for a in self.axes],
             "base_q": list(self.base_q),
@@ -280,6 +305,7 @@ def make_plan(
     points: int = 100,
     chunk_size: int | None = None,
     force: bool = False,
+    feasible: bool = False,
 ) -> SweepPlan:
     """Validate sweep arguments into a plan.
 
@@ -298,6 +324,7 @@ def make_plan(
         points: Frequencies of the peak search.
         chunk_size: Configurations per chunk (default :data:`DEFAULT_CHUNK`).
         force: Allow more than :data:`MAX_POINTS` configurations.
+        feasible: Draw only poses the robot can take (random sampling only).
 
     Raises:
         ArgumentError: a bad argument (unknown joint, empty range, too many points, ...).
@@ -325,6 +352,11 @@ def make_plan(
         axes = _sampled_axes(spec, joints)
         kind = "sobol" if sobol else "random"
         total = samples
+    if feasible and kind != "random":
+        raise ArgumentError(
+            "--feasible draws random samples by rejection: not with --grid or --sobol",
+            field="--feasible",
+        )
     chunk = _chunk_size(total, kind, force, chunk_size)
     frequency_grid(fmin_hz, fmax_hz, points)  # validates the bounds
     return SweepPlan(
@@ -340,6 +372,7 @@ def make_plan(
         fmax_hz=float(fmax_hz),
         points=int(points),
         chunk_size=chunk,
+        feasible=bool(feasible),
     )
 
 

@@ -34,6 +34,12 @@ def register(sub) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the sampling (default 0)")
     p.add_argument(
+        "--feasible",
+        action="store_true",
+        help="--samples: only poses the robot can take (links above the floor, out of the "
+        "platform and of each other)",
+    )
+    p.add_argument(
         "--joints", metavar="J1,J2", help="joints to sample (default all; others stay at --q)"
     )
     p.add_argument(
@@ -73,6 +79,7 @@ def run(args) -> int:
         points=args.points,
         chunk_size=args.chunk,
         force=args.force,
+        feasible=args.feasible,
     )
     try:
         result = run_sweep(
