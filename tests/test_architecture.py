@@ -2,7 +2,8 @@
 
 Layers, lowest first (a module may import its own layer and those below, never above):
 
-    base      platvib/errors.py, platvib/csvread.py, platvib/__init__.py
+    base      platvib/errors.py, platvib/csvread.py, platvib/fileio.py, platvib/textsafe.py,
+              platvib/__init__.py
     model     platvib/model/
     analysis  platvib/analysis/
     apps      platvib/apps/
@@ -27,7 +28,14 @@ import platvib
 
 ROOT = Path(platvib.__file__).resolve().parent
 LAYERS = ("base", "model", "analysis", "apps", "present", "cli")
-_TOP = {"errors": "base", "csvread": "base", "__init__": "base", "__main__": "cli"}
+_TOP = {
+    "errors": "base",
+    "csvread": "base",
+    "fileio": "base",
+    "textsafe": "base",
+    "__init__": "base",
+    "__main__": "cli",
+}
 _PACKAGES = {
     "model": "model",
     "analysis": "analysis",

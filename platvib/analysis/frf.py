@@ -258,7 +258,10 @@ class FrequencyResponse:
         )
         u = unit_token(self.units[i])
         header = f"frequency_hz,magnitude_{u},magnitude_db,phase_deg,real_{u},imag_{u}"
-        np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.12g")
+        from platvib.fileio import atomic_write
+
+        with atomic_write(path, "w", newline="", field="--csv") as fh:  # never a cut file
+            np.savetxt(fh, table, delimiter=",", header=header, comments="", fmt="%.12g")
 
 
 def unit_token(units: str) -> str:

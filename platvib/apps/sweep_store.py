@@ -13,7 +13,6 @@ import hashlib
 import json
 import os
 import sys
-import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -80,12 +79,10 @@ def write_part(table, out: str, index: int, identity: str | None = None) -> int:
     }
     table = table.replace_schema_metadata({PART_META: json.dumps(meta, sort_keys=True)})
     final = Path(out) / part_name(index)
-    tmp = Path(out) / f".{part_name(index)}.{os.getpid()}.{time.monotonic_ns()}.tmp"
-    with open(tmp, "wb") as fh:  # on disk before the rename: no truncated part after a crash
+    from platvib.fileio import atomic_write
+
+    with atomic_write(final, "wb", field="--out") as fh:  # synced, then renamed: never cut
         pq.write_table(table, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, final)
     _fsync_dir(Path(out))
     return table.num_rows
 
@@ -317,9 +314,10 @@ def _manifest(plan: SweepPlan, done: Iterable[int], complete: bool) -> dict:
 
 
 def _write_manifest(out: Path, doc: dict) -> None:
-    tmp = out / f".{MANIFEST}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(doc, indent=1))
-    os.replace(tmp, out / MANIFEST)
+    from platvib.fileio import atomic_write
+
+    with atomic_write(out / MANIFEST, "w", field="--out") as fh:
+        fh.write(json.dumps(doc, indent=1))
 
 
 def _prepare_dir(plan: SweepPlan, out: Path, resume: bool, quiet: bool = False) -> set[int]:
@@ -390,20 +388,35 @@ def _prepare_dir(plan: SweepPlan, out: Path, resume: bool, quiet: bool = False) 
 class _lock_dir:
     """Hold an exclusive lock on ``DIR/.lock`` (``flock``; the kernel drops it if we die).
 
-    A second run in the same directory is refused. The lock file is removed on release.
+    A second run in the same directory is refused. The lock file is removed on release only
+    if this run created it: a ``.lock`` that was there before (the user's own file, or one a
+    killed run left) is locked and left as it was.
     """
 
     def __init__(self, out: Path):
         self.out = out
         self.path = out / LOCK
         self.fd = None
+        self.created = False
+
+    def _open(self) -> tuple[int, bool]:
+        try:
+            return os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644), True
+        except FileExistsError:
+            pass
+        try:
+            return os.open(self.path, os.O_RDONLY), False
+        except FileNotFoundError:  # removed between the two opens: try again
+            return -1, False
 
     def __enter__(self):
         import fcntl
 
         self.out.mkdir(parents=True, exist_ok=True)
         while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd, created = self._open()
+            if fd < 0:
+                continue
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -416,13 +429,14 @@ class _lock_dir:
             except FileNotFoundError:
                 same = False
             if same:
-                self.fd = fd
+                self.fd, self.created = fd, created
                 return self
             os.close(fd)
 
     def __exit__(self, *exc) -> None:
         try:
-            self.path.unlink(missing_ok=True)
+            if self.created:
+                self.path.unlink(missing_ok=True)
         finally:
             os.close(self.fd)  # releases the lock
             self.fd = None

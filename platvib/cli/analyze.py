@@ -122,7 +122,10 @@ def _write_files(out: Path, name: str, outputs, results, responses, summary: dic
         (r, out / f"modes_{v}.png", f"{name} ({v}): mode shapes") for r, v in zip(results, variants)
     ]
     summary["files"] += [str(path) for path in mode_shape_files(jobs)]
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=True) + "\n")
+    from platvib.fileio import atomic_write
+
+    with atomic_write(out / "summary.json", "w", field="--out") as fh:
+        fh.write(json.dumps(summary, indent=1, allow_nan=True) + "\n")
     summary["files"].append(str(out / "summary.json"))
 
 

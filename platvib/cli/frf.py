@@ -261,11 +261,14 @@ def _write_power_csv(path, freq, mag, units: str) -> None:
 
     with np.errstate(divide="ignore"):
         db = 20.0 * np.log10(mag)
-    np.savetxt(
-        path,
-        np.column_stack([freq, mag, db]),
-        delimiter=",",
-        header=f"frequency_hz,magnitude_{unit_token(units)},magnitude_db",
-        comments="",
-        fmt="%.12g",
-    )
+    from platvib.fileio import atomic_write
+
+    with atomic_write(path, "w", newline="", field="--csv") as fh:  # never a cut file
+        np.savetxt(
+            fh,
+            np.column_stack([freq, mag, db]),
+            delimiter=",",
+            header=f"frequency_hz,magnitude_{unit_token(units)},magnitude_db",
+            comments="",
+            fmt="%.12g",
+        )

@@ -101,30 +101,42 @@ def write_state_space(doc: dict, path: str | Path) -> Path:
         raise ArgumentError(
             f"the file must end in {', '.join(FORMATS)}", file=str(path), field="-o"
         )
-    if suffix == ".json":
-        import json
+    from platvib.fileio import atomic_write
 
-        plain = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in doc.items()}
-        path.write_text(json.dumps(plain, indent=1) + "\n")
-    elif suffix == ".npz":
-        arrays = {k: np.asarray(v) for k, v in doc.items() if k != "q"}
-        arrays["q_names"] = np.array(list(doc["q"]))
-        arrays["q"] = np.array(list(doc["q"].values()), dtype=float)
-        np.savez(path, **arrays)
-    else:
-        from scipy.io import savemat
+    # file objects, not names: numpy and scipy would add their own suffix to out.NPZ / F.MAT
+    # (what is said written is what is written); a temporary renamed once complete
+    with atomic_write(path, "w" if suffix == ".json" else "wb", field="-o") as fh:
+        if suffix == ".json":
+            import json
 
-        mat = {}
-        for key, value in doc.items():
-            if key == "q":
-                mat["q_names"] = np.array(list(value), dtype=object)
-                mat["q"] = np.array(list(value.values()), dtype=float)
-            elif isinstance(value, list):  # names: cell arrays of char
-                mat[key] = np.array(value, dtype=object)
-            else:
-                mat[key] = value
-        savemat(path, mat, oned_as="column")
+            plain = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in doc.items()}
+            fh.write(json.dumps(plain, indent=1) + "\n")
+        elif suffix == ".npz":
+            arrays = {k: np.asarray(v) for k, v in doc.items() if k != "q"}
+            arrays["q_names"] = np.array(list(doc["q"]))
+            arrays["q"] = np.array(list(doc["q"].values()), dtype=float)
+            np.savez(fh, **arrays)
+        else:
+            from scipy.io import savemat
+
+            savemat(fh, _mat_document(doc), oned_as="column")
     return path
+
+
+def _mat_document(doc: dict) -> dict:
+    """The document as MATLAB variables (names as cell arrays of char)."""
+    import numpy as np
+
+    mat = {}
+    for key, value in doc.items():
+        if key == "q":
+            mat["q_names"] = np.array(list(value), dtype=object)
+            mat["q"] = np.array(list(value.values()), dtype=float)
+        elif isinstance(value, list):
+            mat[key] = np.array(value, dtype=object)
+        else:
+            mat[key] = value
+    return mat
 
 
 def run(args) -> int:

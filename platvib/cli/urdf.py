@@ -27,13 +27,10 @@ def run(args) -> int:
     spec, _ = load(args)
     text = generate_urdf(spec)
     if args.output:
-        try:
-            with open(args.output, "w", encoding="utf-8") as fh:
-                fh.write(text)
-        except OSError as exc:
-            from platvib.errors import ArgumentError
+        from platvib.fileio import atomic_write
 
-            raise ArgumentError(f"cannot write: {exc.strerror}", file=args.output) from None
+        with atomic_write(args.output, "w", encoding="utf-8", field="-o") as fh:
+            fh.write(text)
         info(args, f"wrote {args.output}")
     else:
         sys.stdout.write(text)

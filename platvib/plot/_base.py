@@ -135,17 +135,20 @@ def write_figure(fig, path: str | os.PathLike, *, tight: bool = True) -> Path:
     Raises:
         ArgumentError: the suffix is not one of :data:`FIGURE_FORMATS`.
     """
+    from platvib.fileio import atomic_write
+
     path = check_figure_path(path)
-    if path.parent and not path.parent.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-    if tight or path.suffix.lower() != ".png":
-        fig.savefig(path, dpi=120, bbox_inches="tight" if tight else None)
-    else:
-        _write_png(fig, path)
+    suffix = path.suffix.lower()
+    # through a temporary renamed once complete: a full disk or Ctrl-C leaves the old file
+    with atomic_write(path, "wb") as fh:
+        if tight or suffix != ".png":
+            fig.savefig(fh, format=suffix[1:], dpi=120, bbox_inches="tight" if tight else None)
+        else:
+            _write_png(fig, fh)
     return path
 
 
-def _write_png(fig, path: Path, dpi: int = 120) -> None:
+def _write_png(fig, path, dpi: int = 120) -> None:
     """The figure as an RGB PNG at zlib level 3: what ``savefig`` writes (an opaque figure's
     RGBA at level 6), the same size on disk, in 60 % of the encoding time."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg

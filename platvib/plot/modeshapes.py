@@ -397,4 +397,14 @@ def _write_gif(fig, draw, frames: int, fps: int, path, *, progress=None, dpi: in
         images.append(Image.fromarray(rgba[..., :3].copy(), "RGB"))
         if progress is not None:
             progress(k + 1, frames)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    from platvib.fileio import atomic_write
+
+    with atomic_write(path, "wb") as fh:  # a temporary renamed once complete
+        images[0].save(
+            fh,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=int(1000 / fps),
+            loop=0,
+        )

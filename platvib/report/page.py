@@ -17,13 +17,15 @@ Example:
 from __future__ import annotations
 
 import datetime
-import html
 import json
 import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+from platvib.fileio import atomic_write
+from platvib.textsafe import html_text, script_json
 
 __all__ = ["Report", "format_number"]
 
@@ -78,8 +80,8 @@ def _clean(obj: Any) -> Any:
 
 
 def _script_json(doc: Any) -> str:
-    """JSON safe inside a <script> element (no "</" sequence)."""
-    return json.dumps(_clean(doc), allow_nan=False).replace("</", "<\\/")
+    """JSON safe inside a <script> element (:func:`platvib.textsafe.script_json`)."""
+    return script_json(_clean(doc), allow_nan=False)
 
 
 class Report:
@@ -106,7 +108,7 @@ class Report:
         Args:
             text: The heading.
         """
-        self._parts.append(f"<h2>{html.escape(text)}</h2>")
+        self._parts.append(f"<h2>{html_text(text)}</h2>")
 
     def text(self, text: str, *, note: bool = False) -> None:
         """A paragraph (escaped).
@@ -116,7 +118,7 @@ class Report:
             note: Set in the small grey style of notes.
         """
         cls = ' class="note"' if note else ""
-        self._parts.append(f"<p{cls}>{html.escape(text)}</p>")
+        self._parts.append(f"<p{cls}>{html_text(text)}</p>")
 
     def table(
         self,
@@ -136,16 +138,16 @@ class Report:
             name: ``data-name`` of the table (for tests and scripts).
             digits: Significant digits of floats.
         """
-        attr = f' data-name="{html.escape(name)}"' if name else ""
+        attr = f' data-name="{html_text(name)}"' if name else ""
         out = [f'<table class="platvib-table"{attr}>']
         if caption:
-            out.append(f"<caption>{html.escape(caption)}</caption>")
-        out.append("<tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in headers) + "</tr>")
+            out.append(f"<caption>{html_text(caption)}</caption>")
+        out.append("<tr>" + "".join(f"<th>{html_text(str(h))}</th>" for h in headers) + "</tr>")
         for row in rows:
             cells = []
             for v in row:
                 cls = ' class="text"' if isinstance(v, str) else ""
-                cells.append(f"<td{cls}>{html.escape(format_number(v, digits))}</td>")
+                cells.append(f"<td{cls}>{html_text(format_number(v, digits))}</td>")
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</table>")
         self._parts.append("\n".join(out))
@@ -172,7 +174,7 @@ class Report:
             auto_play=False,
             config={"displaylogo": False, "responsive": True},
         )
-        cap = f"<p class='note'>{html.escape(caption)}</p>" if caption else ""
+        cap = f"<p class='note'>{html_text(caption)}</p>" if caption else ""
         self._parts.append(f'<div class="platvib-figure" data-figure="{div_id}">{body}{cap}</div>')
         return div_id
 
@@ -185,13 +187,13 @@ class Report:
             show: Also show it, folded, on the page.
         """
         self._parts.append(
-            f'<script type="application/json" id="{html.escape(name)}">{_script_json(doc)}</script>'
+            f'<script type="application/json" id="{html_text(name)}">{_script_json(doc)}</script>'
         )
         if show:
             text = json.dumps(_clean(doc), indent=1, allow_nan=False)
             self._parts.append(
-                f"<details><summary>{html.escape(name)} (JSON)</summary>"
-                f"<pre>{html.escape(text)}</pre></details>"
+                f"<details><summary>{html_text(name)} (JSON)</summary>"
+                f"<pre>{html_text(text)}</pre></details>"
             )
 
     # ------------------------------------------------------------------ output
@@ -201,11 +203,9 @@ class Report:
 
         return (
             "<!DOCTYPE html>\n<html lang='en'>\n<head>\n<meta charset='utf-8'>\n"
-            f"<title>{html.escape(self.title)}</title>\n<style>{_STYLE}</style>\n"
+            f"<title>{html_text(self.title)}</title>\n<style>{_STYLE}</style>\n"
             f"<script type='text/javascript'>{get_plotlyjs()}</script>\n</head>\n<body>\n"
-            f"<h1>{html.escape(self.title)}</h1>\n"
-            + "\n".join(self._parts)
-            + "\n</body>\n</html>\n"
+            f"<h1>{html_text(self.title)}</h1>\n" + "\n".join(self._parts) + "\n</body>\n</html>\n"
         )
 
     def write(self, path: str | os.PathLike) -> Path:
@@ -222,9 +222,9 @@ class Report:
         path = Path(path)
         if path.suffix.lower() not in (".html", ".htm"):
             raise ArgumentError("an HTML report must end in .html", file=str(path), field="--html")
-        if path.parent and not path.parent.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(self.html(), encoding="utf-8")
+        page = self.html()
+        with atomic_write(path, "w", encoding="utf-8", field="--html") as fh:
+            fh.write(page)
         return path
 
     # ------------------------------------------------------------------ provenance
@@ -256,8 +256,7 @@ class Report:
         text = _model_text(model)
         if text:
             self._parts.append(
-                "<details><summary>the model file</summary>"
-                f"<pre>{html.escape(text)}</pre></details>"
+                f"<details><summary>the model file</summary><pre>{html_text(text)}</pre></details>"
             )
 
 

@@ -256,7 +256,9 @@ def write_modal_csv(data: ModalData, path: str | Path) -> None:
     if data.shapes is not None:
         header += [f"shape_{d}" for d in data.shape_dofs]
         cols += list(np.asarray(data.shapes).T)
-    with open(path, "w", newline="") as fh:
+    from platvib.fileio import atomic_write
+
+    with atomic_write(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)
         n_q = len(data.joint_names)

@@ -251,16 +251,15 @@ def write_updated_model(res: FitResult, path: str | Path) -> dict[str, float]:
         if p.name in written:
             changes.setdefault(p.owner, {})[p.kind] = written[p.name]
     text = _edit(src.read_text(), spec, changes)
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    try:
-        back = load_model(tmp)
+    from platvib.fileio import atomic_write
+
+    # an exclusive temporary with an unguessable name (a planted symlink is never followed),
+    # read back before it replaces the target; removed on any failure
+    with atomic_write(path, "w", field="-o") as fh:
+        fh.write(text)
+        fh.flush()
+        back = load_model(fh.path)
         _check_written(back, res, written)
-    except Exception:
-        tmp.unlink(missing_ok=True)
-        raise
-    tmp.replace(path)
     return written
 
 
