@@ -39,9 +39,12 @@ class PlatvibError(Exception):
         super().__init__(self.__str__())
 
     def __str__(self) -> str:
+        from platvib.textsafe import terminal
+
         parts = [p for p in (self.file, self.field) if p]
         parts.append(self.message)
-        return ": ".join(parts)
+        # a name from the user's files (a CSV header, a configuration) is shown, never run
+        return terminal(": ".join(parts))
 
 
 class SpecError(PlatvibError, ValueError):

@@ -217,3 +217,22 @@ def test_a_model_named_like_markup_keeps_the_reports_summary_parseable(tmp_path,
     for _, body in blocks:
         json.loads(body)
     assert "<!--<script>" not in text
+
+
+def test_csv_headers_and_configuration_names_are_never_echoed_raw(tmp_path, capsys):
+    from platvib.model.spec import resolve_model_path
+
+    csv_path = tmp_path / "e.csv"
+    csv_path.write_text("t,f\x1b]0;TITLE\x07\x1b[2J,y\n0,1,2\n0.1,1,2\n")
+    assert main(["estimate", str(csv_path)]) == 2
+    err = capsys.readouterr().err
+    assert "\x1b" not in err and "\x07" not in err and "\\x1b[2J" in err, err
+    text = resolve_model_path("paper").read_text()
+    model = tmp_path / "cfg.toml"
+    model.write_text(text.replace("\nwrist_turned =", '\n"w\\u001b[2J\\r" ='))
+    assert main(["modes", str(model), "--config", "x\x1b[2J"]) == 2
+    err = capsys.readouterr().err
+    assert "\x1b" not in err and "\r" not in err and "w\\x1b[2J\\x0d" in err, err
+    assert main(["modes", str(model), "--config", "w\x1b[2J\r"]) == 0
+    out, err = capsys.readouterr()
+    assert "\x1b" not in out + err and "\r" not in out + err

@@ -14,6 +14,7 @@ import sys
 from typing import Any
 
 from platvib.errors import ArgumentError, ConfigurationError
+from platvib.textsafe import terminal
 
 __all__ = [
     "add_frequency_args",
@@ -184,6 +185,7 @@ def warn(args: argparse.Namespace, text: str) -> None:
         args: The command's arguments (for the command name).
         text: The warning, one line: what is odd and the likely cause.
     """
+    text = terminal(text)  # names in it are shown, never run as escape sequences
     if text in _WARNINGS:
         return
     _WARNINGS.append(text)
@@ -242,4 +244,5 @@ def _clean(obj: Any) -> Any:
 def info(args: argparse.Namespace, text: str) -> None:
     """Human-readable text: on stdout normally, on stderr under --json (stdout is JSON only)."""
     stream = sys.stderr if getattr(args, "json", False) else sys.stdout
+    text = terminal(text)
     stream.write(text if text.endswith("\n") else text + "\n")
