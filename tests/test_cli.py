@@ -195,3 +195,28 @@ def test_modes_plot_and_gif(capsys, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and gif.read_bytes()[:6] == b"GIF89a"
     status, _, err = run_cli(capsys, "modes", "--gif", str(gif), "--mode", "99")
     assert status == 2 and "--mode" in err
+
+
+def test_every_value_flag_given_as_double_dash_is_one_line_exit_2(capsys):
+    """``FLAG=--`` (argparse drops the "--") handed the flag an empty list: TypeError."""
+    import argparse
+
+    from platvib.cli.main import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    tried = 0
+    for name, command in sub.choices.items():
+        for action in command._actions:
+            if not action.option_strings or action.nargs not in (None, "?"):
+                continue
+            if isinstance(action, (argparse._StoreTrueAction, argparse._HelpAction)):
+                continue
+            flag = action.option_strings[-1]
+            with pytest.raises(SystemExit) as exc:
+                main([name, f"{flag}=--"])
+            err = capsys.readouterr().err
+            assert exc.value.code == 2 and err.count("\n") == 1, (name, flag, err)
+            assert "expected a value" in err, (name, flag, err)
+            tried += 1
+    assert tried > 50

@@ -796,3 +796,32 @@ def test_every_computed_sweep_column_is_reserved_and_no_joint_column_is():
             assert reserved_reason(column), (model, column)
         for joint in joints:
             assert reserved_reason(joint) is None, (model, joint)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("joint_units", []),
+        ("columns", "f"),
+        ("arguments", None),
+        ("chunk_size", "6"),
+        ("joint_units", {"theta2": 3}),
+        ("chunks", [1]),
+    ],
+)
+def test_a_manifest_field_of_the_wrong_type_is_one_line_for_map_and_resume(
+    paper, tmp_path, capsys, key, value
+):
+    plan = make_plan(paper, grid=GRID, chunk_size=6, fields="f")
+    out = tmp_path / "s"
+    run_sweep(plan, out, max_chunks=1)
+    doc = json.loads((out / MANIFEST).read_text())
+    doc[key] = value
+    (out / MANIFEST).write_text(json.dumps(doc))
+    argv = ["sweep", "paper", "--grid", GRID, "--fields", "f", "--chunk", "6"]
+    png = str(tmp_path / "m.png")
+    map_argv = ["map", str(out), "--x", "theta2", "--y", "theta3", "-o", png]
+    for cmd in (map_argv, argv + ["--out", str(out), "--resume"]):
+        assert main(cmd) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and MANIFEST in err and key in err, err

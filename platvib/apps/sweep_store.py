@@ -120,11 +120,70 @@ def read_manifest(out: str | os.PathLike) -> dict:
         doc = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise DataError(f"unreadable manifest: {exc}", file=str(path)) from None
-    if doc.get("format") != FORMAT:
-        raise DataError(
-            f"not a platvib sweep manifest (format {doc.get('format')!r})", file=str(path)
-        )
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        what = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise DataError(f"not a platvib sweep manifest (format {what!r})", file=str(path))
+    _check_manifest_types(doc, path)
     return doc
+
+
+#: The manifest's fields and the JSON types they must have (checked when it is read: a
+#: hand-edited field of the wrong type is refused by name, never an AttributeError later).
+_MANIFEST_TYPES: dict[str, tuple[type, ...]] = {
+    "format_version": (int,),
+    "platvib_version": (str,),
+    "model": (str,),
+    "model_argument": (str,),
+    "model_source": (str, type(None)),
+    "model_sha256": (str,),
+    "arguments": (dict,),
+    "columns": (list,),
+    "joint_units": (dict,),
+    "points": (int,),
+    "chunk_size": (int,),
+    "n_chunks": (int,),
+    "complete": (bool,),
+    "chunks": (list,),
+}
+_JSON_NAMES = {
+    int: "an integer",
+    str: "a string",
+    dict: "an object",
+    list: "a list",
+    bool: "true or false",
+    type(None): "null",
+}
+
+
+def _check_manifest_types(doc: dict, path: Path) -> None:
+    """Refuse a manifest whose fields have the wrong JSON types (the message names the field)."""
+
+    def bad(field: str, want: str) -> DataError:
+        return DataError(f"unreadable manifest: must be {want}", file=str(path), field=field)
+
+    for key in ("arguments", "points", "chunk_size", "n_chunks"):
+        if key not in doc:
+            raise bad(key, f"present ({_JSON_NAMES[_MANIFEST_TYPES[key][0]]})")
+    for key, types in _MANIFEST_TYPES.items():
+        if key not in doc:
+            continue
+        value = doc[key]
+        ok = isinstance(value, types) and not (bool not in types and isinstance(value, bool))
+        if not ok:
+            raise bad(key, " or ".join(_JSON_NAMES[t] for t in types))
+    if doc["points"] < 0 or doc["n_chunks"] < 0 or doc["chunk_size"] < 1:
+        raise bad("chunk_size" if doc["chunk_size"] < 1 else "points", "a positive integer")
+    if not all(isinstance(c, str) for c in doc.get("columns", [])):
+        raise bad("columns", "a list of strings")
+    units = doc.get("joint_units", {})
+    if not all(isinstance(k, str) and v in ("rad", "m") for k, v in units.items()):
+        raise bad("joint_units", 'an object of "rad" or "m"')
+    for i, chunk in enumerate(doc.get("chunks", [])):
+        if not isinstance(chunk, dict) or not all(
+            isinstance(chunk.get(k), int) and not isinstance(chunk.get(k), bool)
+            for k in ("index", "start", "rows")
+        ):
+            raise bad(f"chunks[{i}]", "an object of integers index, start, rows")
 
 
 def _part_files(out: str | os.PathLike) -> dict[int, Path]:

@@ -42,6 +42,12 @@ COMMANDS = (
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line on stderr and exit status 2."""
 
+    def _get_values(self, action, arg_strings):  # type: ignore[override]
+        # argparse drops a value "--" (FLAG=--) and hands the flag an empty list
+        if action.option_strings and action.nargs in (None, "?") and arg_strings == ["--"]:
+            self.error(f"argument {'/'.join(action.option_strings)}: expected a value, got '--'")
+        return super()._get_values(action, arg_strings)
+
     def error(self, message: str):  # type: ignore[override]
         if "expected one argument" in message:
             flag = message.split(":")[0].replace("argument", "").strip().split("/")[-1]
