@@ -220,3 +220,40 @@ def test_every_value_flag_given_as_double_dash_is_one_line_exit_2(capsys):
             assert "expected a value" in err, (name, flag, err)
             tried += 1
     assert tried > 50
+
+
+def _paper_edited(tmp_path, old: str, new: str):
+    from platvib.model.spec import resolve_model_path
+
+    text = resolve_model_path("paper").read_text()
+    assert old in text
+    path = tmp_path / "edited.toml"
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field"),
+    [
+        ("a = -0.425\n", "a = -425\n", "links[1].a"),
+        ("d = 0.08916\n", "d = 89.16\n", "links[0].d"),
+    ],
+)
+def test_lengths_in_mm_are_said_to_be_mm_not_unstable(tmp_path, capsys, old, new, field):
+    path = _paper_edited(tmp_path, old, new)
+    status, _, err = run_cli(capsys, "modes", str(path))
+    assert status == 2 and err.count("\n") == 1, err
+    assert field in err and "lengths in mm?" in err and "unstable" not in err, err
+
+
+def test_a_sag_limit_in_mm_is_asked_about(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["isolate", "--max-sag", "20"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "a sag limit of 20 m?" in err and err.count("\n") == 1, err
+
+
+def test_an_implausibly_small_mass_is_refused_not_answered_with_nan(tmp_path, capsys):
+    path = _paper_edited(tmp_path, "mass = 3.7\n", "mass = 1e-165\n")
+    status, out, err = run_cli(capsys, "modes", "--json", str(path))
+    assert status == 2 and out == "" and "mass" in err and "1e-165" in err, err

@@ -17,6 +17,7 @@ from platvib.errors import ArgumentError, ConfigurationError
 from platvib.textsafe import terminal
 
 __all__ = [
+    "MAX_SAG_LIMIT_M",
     "add_frequency_args",
     "add_json_arg",
     "add_model_args",
@@ -24,10 +25,35 @@ __all__ = [
     "emit_json",
     "info",
     "load",
+    "metres_at_most",
     "parse_floats",
     "warn",
     "warnings_said",
 ]
+
+#: Largest --max-sag an isolator of a mobile platform can mean [m]; more is a unit slip.
+MAX_SAG_LIMIT_M = 0.5
+
+
+def metres_at_most(maximum: float, what: str):
+    """An argparse type: a positive finite length [m] at most ``maximum`` (a value in mm
+    refused with the question it raises: "a sag limit of 20 m?")."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a length [m], got {text!r}") from None
+        if not (math.isfinite(x) and x > 0):
+            raise argparse.ArgumentTypeError(f"expected a positive length [m], got {text!r}")
+        if x > maximum:
+            raise argparse.ArgumentTypeError(
+                f"a {what} of {x:g} m? (in metres, at most {maximum:g}: write 0.02 for 20 mm)"
+            )
+        return x
+
+    return parse
+
 
 #: Warnings said by this process's command, in order (each printed once on stderr).
 _WARNINGS: list[str] = []

@@ -27,12 +27,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from platvib.cli.common import (
+    MAX_SAG_LIMIT_M,
     add_frequency_args,
     add_html_arg,
     add_model_args,
     emit_json,
     info,
     load,
+    metres_at_most,
     warn,
     write_html,
 )
@@ -78,7 +80,10 @@ def register(sub) -> None:
     )
     c = p.add_argument_group("constraints and isolator")
     c.add_argument(
-        "--max-sag", type=float, default=0.02, help="largest static sag m g / k [m] (default 0.02)"
+        "--max-sag",
+        type=metres_at_most(MAX_SAG_LIMIT_M, "sag limit"),
+        default=0.02,
+        help=f"largest static sag m g / k [m] (default 0.02, at most {MAX_SAG_LIMIT_M:g})",
     )
     c.add_argument("--k-min", type=float, default=1e3, help="lowest stiffness [N/m] (default 1e3)")
     c.add_argument("--k-max", type=float, default=1e7, help="highest stiffness [N/m] (default 1e7)")

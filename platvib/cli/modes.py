@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from platvib.cli.common import (
     add_html_arg,
     add_model_args,
@@ -93,6 +95,15 @@ def run(args) -> int:
     check_linear(args, lin)
     result = modes(lin)
     n = result.linear.n
+    residual = result.residual()
+    if not math.isfinite(residual):  # never an unchecked answer printed as a success
+        from platvib.errors import IllConditionedError
+
+        raise IllConditionedError(
+            f"the modes do not check (residual {residual}): the model's numbers leave double "
+            "precision (a mass or inertia in the wrong units?)",
+            file=spec.source,
+        )
     if args.plot:
         from platvib.plot import mode_shapes
 

@@ -16,7 +16,9 @@ from platvib.errors import SpecError
 
 __all__ = [
     "JOINT_TYPES",
+    "MAX_LENGTH_M",
     "MAX_LINKS",
+    "MIN_MASS_KG",
     "Checker",
     "check_inertia",
     "check_joint_data",
@@ -28,6 +30,12 @@ MAX_LINKS = 64
 #: The joint types of a D-H row or URDF arm joint.
 JOINT_TYPES = ("revolute", "prismatic")
 _MAX_ABS = 1e6  # geometric values beyond this many metres or kilograms are absurd
+#: A body lighter than this [kg] is a typo or a unit slip (a mass of 1e-165 kg underflows
+#: the modes' checks to NaN); a massless frame is not a body: leave it out.
+MIN_MASS_KG = 1e-6
+#: A link length, offset or platform dimension over this [m] is a unit slip (mm for m): the
+#: arm is then "statically unstable" under its own weight, an answer that hides the cause.
+MAX_LENGTH_M = 10.0
 
 
 class Checker:
@@ -130,6 +138,35 @@ class Checker:
         if abs(x) > maximum:
             raise self.fail(fieldname, f"must be at most {maximum:g} in magnitude, got {x:g}")
         return x
+
+    def mass(self, tbl: Mapping[str, Any], key: str, prefix: str) -> float:
+        """A body's mass [kg]: required, finite, from :data:`MIN_MASS_KG` to 1e6 kg."""
+        m = self.number(tbl, key, prefix, positive=True)
+        if m < MIN_MASS_KG:
+            fieldname = f"{prefix}.{key}" if prefix else key
+            raise self.fail(
+                fieldname, f"must be at least {MIN_MASS_KG:g} kg (a milligram), got {m:g}"
+            )
+        return m
+
+    def length(
+        self, tbl: Mapping[str, Any], key: str, prefix: str, *, default: Any = dataclasses.MISSING
+    ) -> float:
+        """A length or offset [m] of a mobile manipulator: at most :data:`MAX_LENGTH_M`."""
+        x = self.number(tbl, key, prefix, default=default)
+        self.lengths((x,), f"{prefix}.{key}" if prefix else key)
+        return x
+
+    def lengths(self, values: Sequence[float] | None, fieldname: str) -> None:
+        """Refuse a length over :data:`MAX_LENGTH_M` (a file in millimetres, most likely)."""
+        for i, x in enumerate(values or ()):
+            if abs(x) > MAX_LENGTH_M:
+                where = fieldname if len(values) == 1 else f"{fieldname}[{i}]"
+                raise self.fail(
+                    where,
+                    f"{x:g} m is not a length on a mobile manipulator (at most {MAX_LENGTH_M:g} "
+                    "m): lengths in mm? (a model file is in metres)",
+                )
 
     def vector(
         self,

@@ -216,7 +216,8 @@ def _read_platform(chk: Checker, raw: Any) -> Platform:
         chk.keys(mtab, "platform.mount", _MOUNT_KEYS)
         mount_xyz = chk.vector(mtab, "xyz", "platform.mount", (3,), default=mount_xyz)
         mount_rpy = chk.vector(mtab, "rpy", "platform.mount", (3,), default=mount_rpy)
-    pmass = chk.number(ptab, "mass", "platform", positive=True)
+        chk.lengths(mount_xyz, "platform.mount.xyz")
+    pmass = chk.mass(ptab, "mass", "platform")
     pinertia = chk.vector(ptab, "inertia", "platform", (3, 6))
     pinertia = check_inertia(pinertia, file=chk.file, fieldname="platform.inertia")
     return _build(
@@ -225,7 +226,7 @@ def _read_platform(chk: Checker, raw: Any) -> Platform:
         Platform,
         mass=pmass,
         inertia=pinertia,
-        height=chk.number(ptab, "height", "platform"),
+        height=chk.length(ptab, "height", "platform"),
         mount_xyz=mount_xyz,
         mount_rpy=mount_rpy,
         motion=chk.string(ptab, "motion", "platform", default="heave", choices=MOTIONS),
@@ -262,7 +263,7 @@ def _read_isolator(chk: Checker, raw: Any) -> Isolator:
         chk,
         "isolator",
         Isolator,
-        unsprung_mass=chk.number(itab, "unsprung_mass", "isolator", positive=True),
+        unsprung_mass=chk.mass(itab, "unsprung_mass", "isolator"),
         unsprung_inertia=uinertia,
         stiffness=chk.number(itab, "stiffness", "isolator", positive=True, maximum=1e15),
         damping=damping,
@@ -312,11 +313,11 @@ def _read_link(chk: Checker, ltab: Mapping[str, Any], i: int) -> Link:
         name=lname,
         joint=joint,
         theta=chk.number(ltab, "theta", pre, default=0.0),
-        d=chk.number(ltab, "d", pre, default=0.0),
-        a=chk.number(ltab, "a", pre, default=0.0),
+        d=chk.length(ltab, "d", pre, default=0.0),
+        a=chk.length(ltab, "a", pre, default=0.0),
         alpha=chk.number(ltab, "alpha", pre, default=0.0),
-        mass=chk.number(ltab, "mass", pre, positive=True),
-        com=chk.vector(ltab, "com", pre, (3,)),
+        mass=chk.mass(ltab, "mass", pre),
+        com=_com(chk, ltab, pre),
         inertia=inertia,
         stiffness=chk.number(ltab, "stiffness", pre, positive=True, maximum=1e15),
         damping=damping,
@@ -334,12 +335,20 @@ def _array_of_tables(chk: Checker, tbl: Mapping[str, Any], key: str, where: str)
     return raw
 
 
+def _com(chk: Checker, ltab: Mapping[str, Any], pre: str) -> tuple[float, ...]:
+    com = chk.vector(ltab, "com", pre, (3,))
+    chk.lengths(com, f"{pre}.com")
+    return com
+
+
 def _read_wheels(chk: Checker, ptab: Mapping[str, Any]) -> tuple[Wheel, ...]:
     wheels = []
     for i, wtab in enumerate(_array_of_tables(chk, ptab, "wheels", "platform.wheels")):
         pre = f"platform.wheels[{i}]"
         chk.keys(wtab, pre, _WHEEL_KEYS)
-        wheels.append(_build(chk, pre, Wheel, xyz=chk.vector(wtab, "xyz", pre, (3,))))
+        xyz = chk.vector(wtab, "xyz", pre, (3,))
+        chk.lengths(xyz, f"{pre}.xyz")
+        wheels.append(_build(chk, pre, Wheel, xyz=xyz))
     return tuple(wheels)
 
 
