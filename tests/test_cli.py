@@ -257,3 +257,38 @@ def test_an_implausibly_small_mass_is_refused_not_answered_with_nan(tmp_path, ca
     path = _paper_edited(tmp_path, "mass = 3.7\n", "mass = 1e-165\n")
     status, out, err = run_cli(capsys, "modes", "--json", str(path))
     assert status == 2 and out == "" and "mass" in err and "1e-165" in err, err
+
+
+def test_frf_points_cap_is_stated_in_memory_terms(capsys):
+    status, out, err = run_cli(capsys, "frf", "--points", "2000000")
+    assert status == 2 and err.count("\n") == 1 and "--points" in err and "GB" in err, err
+
+
+def test_sweep_chunk_cap_is_stated_in_memory_terms(tmp_path, capsys):
+    argv = ["sweep", "paper", "--grid", "theta2=-1:1:3", "--chunk", "1000000"]
+    status, _, err = run_cli(capsys, *argv, "--out", str(tmp_path / "s"))
+    assert status == 2 and err.count("\n") == 1 and "--chunk" in err and "GB" in err, err
+
+
+def test_frf_refuses_a_nan_frequency_and_solves_in_blocks(monkeypatch):
+    import numpy as np
+
+    from platvib.analysis import frf as frf_module
+    from platvib.analysis.linear import linearize
+    from platvib.errors import ArgumentError
+    from platvib.model.spec import load_model
+
+    spec = load_model("paper")
+    lin = linearize(spec, spec.configuration())
+    with pytest.raises(ArgumentError, match="finite"):
+        frf_module.frf(lin, ["ee_z"], [float("nan")])
+    freq = np.linspace(1.0, 100.0, 37)
+    whole = frf_module.frf(lin, ["ee_z", "z_s"], freq).response
+    monkeypatch.setattr(frf_module, "SOLVE_BLOCK_BYTES", 1)  # one frequency a block
+    blocks = frf_module.frf(lin, ["ee_z", "z_s"], freq).response
+    np.testing.assert_allclose(blocks, whole, rtol=1e-13, atol=0)
+    # closed form at one frequency: (K - w^2 M + j w C) x = b
+    w = 2 * np.pi * freq[5]
+    rhs = lin.b_k - w**2 * lin.b_m + 1j * w * lin.b_c
+    x = np.linalg.solve(lin.K - w**2 * lin.M + 1j * w * lin.C, rhs)
+    np.testing.assert_allclose(frf_module.response_matrix(lin, [w])[:, 0], x, rtol=1e-12)

@@ -23,6 +23,7 @@ from platvib.model.spec import ModelSpec
 __all__ = [
     "DEFAULT_CHUNK",
     "KINDS",
+    "MAX_CHUNK",
     "MAX_POINTS",
     "Axis",
     "SweepPlan",
@@ -35,6 +36,11 @@ __all__ = [
 MAX_POINTS = 10**9
 #: Configurations per chunk (one Parquet part) by default.
 DEFAULT_CHUNK = 20_000
+#: Memory a configuration takes while its part is computed (measured with the default
+#: fields: 1.9 kB) [bytes], and the largest part: a part is held in memory whole, the sweep
+#: is streamed part by part to disk (so MAX_POINTS bounds time and disk, not memory).
+CHUNK_ROW_BYTES = 2000
+MAX_CHUNK = 500_000
 KINDS = ("grid", "random", "sobol")
 
 
@@ -373,4 +379,11 @@ def _chunk_size(total: int, kind: str, force: bool, chunk_size: int | None) -> i
     chunk = DEFAULT_CHUNK if chunk_size is None else int(chunk_size)
     if chunk < 1:
         raise ArgumentError(f"needs a positive integer, got {chunk_size!r}", field="--chunk")
+    if chunk > MAX_CHUNK:
+        raise ArgumentError(
+            f"{chunk} configurations in one part exceed {MAX_CHUNK:.0e} (a configuration "
+            f"takes about {CHUNK_ROW_BYTES} bytes while its part is computed: "
+            f"{MAX_CHUNK * CHUNK_ROW_BYTES / 1e9:.1g} GB at the cap, more with mode shapes)",
+            field="--chunk",
+        )
     return chunk

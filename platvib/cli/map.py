@@ -32,13 +32,31 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+#: Largest sweep a map reads [rows]: its x, y, value and row-number columns (8 bytes each)
+#: and the pivot's copies take about MAP_ROW_BYTES a row (an estimate: 1 GB at the cap).
+MAX_MAP_ROWS = 10_000_000
+MAP_ROW_BYTES = 100
+
+
 def run(args) -> int:
     from platvib.apps.sweep import read_manifest, read_sweep
     from platvib.plot.maps import grid_table, heatmap
 
     manifest = read_manifest(args.dir)
     _check_axes(manifest, args)
-    table = read_sweep(args.dir)
+    points = manifest.get("points", 0)
+    if points > MAX_MAP_ROWS:
+        from platvib.errors import ArgumentError
+
+        raise ArgumentError(
+            f"a map of {points:.3g} configurations would hold about "
+            f"{points * MAP_ROW_BYTES / 1e9:.2g} GB (the cap is {MAX_MAP_ROWS:.0e} rows, "
+            f"{MAX_MAP_ROWS * MAP_ROW_BYTES / 1e9:.1g} GB): read the sweep in pieces with "
+            "platvib.apps.sweep.read_sweep(dir, columns)",
+            field="DIR",
+        )
+    # only the three columns the map shows (and the row number): not every field of the sweep
+    table = read_sweep(args.dir, columns=list(dict.fromkeys([args.x, args.y, args.value])))
     units = manifest.get("joint_units", {})
     grid = grid_table(table, args.x, args.y, args.value, agg=args.agg)
     title = (
