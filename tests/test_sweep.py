@@ -825,3 +825,34 @@ def test_a_manifest_field_of_the_wrong_type_is_one_line_for_map_and_resume(
         assert main(cmd) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and MANIFEST in err and key in err, err
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="process groups and SIGINT")
+def test_ctrl_c_on_workers_is_one_line_without_worker_tracebacks(tmp_path):
+    """The terminal sends Ctrl-C to every process of the group: each idle worker printed a
+    traceback (``call_queue.get``) above the one-line message."""
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    for attempt in range(3):
+        out = tmp_path / f"s{attempt}"
+        argv = [sys.executable, "-m", "platvib", "sweep", "paper", "--grid", GRID]
+        argv += ["--chunk", "1", "--workers", "2", "--out", str(out)]
+        proc = subprocess.Popen(
+            argv,
+            stderr=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            text=True,
+            start_new_session=True,
+            env=env,
+        )
+        while not (out / MANIFEST).exists() and proc.poll() is None:
+            time.sleep(0.01)
+        time.sleep(0.05 * attempt)  # workers starting, idle, or busy
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        if proc.returncode == 0:
+            continue  # finished before the signal
+        assert proc.returncode == 130, err
+        assert "Traceback" not in err and err.count("\n") == 1, err

@@ -363,7 +363,12 @@ def _run_locked(plan, out_path, t0, resume, workers, client, progress, max_chunk
 
 
 def _close_inherited(fd: int | None) -> None:
-    """In a forked worker: drop the copy of the lock's descriptor (the parent holds the lock)."""
+    """In a worker: Ctrl-C is the parent's to handle (the terminal sends it to every process
+    of the group: each worker printed its own traceback above the one-line message); in a
+    forked worker, drop the copy of the lock's descriptor (the parent holds the lock)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if fd is not None:
         try:
             os.close(fd)
@@ -395,13 +400,28 @@ def _run_local(plan, out, todo, workers, record, lock_fd=None) -> None:
             running.add(pool.submit(run_chunk, plan, out, i))
             if len(running) >= 2 * workers:
                 break
-        while running:
-            finished, running = wait(running, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                record(*fut.result())
-                nxt = next(pending, None)
-                if nxt is not None:
-                    running.add(pool.submit(run_chunk, plan, out, nxt))
+        try:
+            while running:
+                finished, running = wait(running, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    record(*fut.result())
+                    nxt = next(pending, None)
+                    if nxt is not None:
+                        running.add(pool.submit(run_chunk, plan, out, nxt))
+        except KeyboardInterrupt:  # stop now: a worker's half-written temporary is removed
+            _stop_workers(pool)  # by the next run (--resume); finished parts are kept
+            raise
+
+
+def _stop_workers(pool) -> None:
+    """End a process pool's workers at once (they ignore SIGINT) and drop queued chunks."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=5)
 
 
 def _not_shared(out: Path) -> DataError:
