@@ -369,6 +369,8 @@ def _close_inherited(fd: int | None) -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):  # blocked by the parent while it started us
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     if fd is not None:
         try:
             os.close(fd)
@@ -378,6 +380,7 @@ def _close_inherited(fd: int | None) -> None:
 
 def _run_local(plan, out, todo, workers, record, lock_fd=None) -> None:
     import multiprocessing
+    import signal
     import threading
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
@@ -396,11 +399,20 @@ def _run_local(plan, out, todo, workers, record, lock_fd=None) -> None:
         initargs=(lock_fd if forked else None,),
     ) as pool:
         running = set()
-        for i in pending:
-            running.add(pool.submit(run_chunk, plan, out, i))
-            if len(running) >= 2 * workers:
-                break
+        # the first submissions start the workers: SIGINT blocked meanwhile, so that a
+        # worker is born deaf to Ctrl-C (a signal in its bootstrap printed a traceback);
+        # one that came meanwhile is delivered to this process once unblocked
+        mask = hasattr(signal, "pthread_sigmask")
         try:
+            old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if mask else None
+            try:
+                for i in pending:
+                    running.add(pool.submit(run_chunk, plan, out, i))
+                    if len(running) >= 2 * workers:
+                        break
+            finally:
+                if mask:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
             while running:
                 finished, running = wait(running, return_when=FIRST_COMPLETED)
                 for fut in finished:
