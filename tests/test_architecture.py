@@ -2,7 +2,8 @@
 
 Layers, lowest first (a module may import its own layer and those below, never above):
 
-    base      platvib/errors.py, platvib/constants.py, platvib/csvread.py, platvib/__init__.py
+    base      platvib/errors.py, platvib/constants.py, platvib/csvread.py, platvib/fileio.py,
+              platvib/textsafe.py, platvib/__init__.py
     model     platvib/model/
     analysis  platvib/analysis/
     apps      platvib/apps/, the topic front doors platvib/control.py, estimation.py,
@@ -35,6 +36,8 @@ _TOP = {
     "errors": "base",
     "constants": "base",
     "csvread": "base",
+    "fileio": "base",
+    "textsafe": "base",
     "__init__": "base",
     "control": "apps",
     "estimation": "apps",

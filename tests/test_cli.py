@@ -195,3 +195,100 @@ def test_modes_plot_and_gif(capsys, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and gif.read_bytes()[:6] == b"GIF89a"
     status, _, err = run_cli(capsys, "modes", "--gif", str(gif), "--mode", "99")
     assert status == 2 and "--mode" in err
+
+
+def test_every_value_flag_given_as_double_dash_is_one_line_exit_2(capsys):
+    """``FLAG=--`` (argparse drops the "--") handed the flag an empty list: TypeError."""
+    import argparse
+
+    from platvib.cli.main import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    tried = 0
+    for name, command in sub.choices.items():
+        for action in command._actions:
+            if not action.option_strings or action.nargs not in (None, "?"):
+                continue
+            if isinstance(action, (argparse._StoreTrueAction, argparse._HelpAction)):
+                continue
+            flag = action.option_strings[-1]
+            with pytest.raises(SystemExit) as exc:
+                main([name, f"{flag}=--"])
+            err = capsys.readouterr().err
+            assert exc.value.code == 2 and err.count("\n") == 1, (name, flag, err)
+            assert "expected a value" in err, (name, flag, err)
+            tried += 1
+    assert tried > 50
+
+
+def _paper_edited(tmp_path, old: str, new: str):
+    from platvib.model.spec import resolve_model_path
+
+    text = resolve_model_path("paper").read_text()
+    assert old in text
+    path = tmp_path / "edited.toml"
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field"),
+    [
+        ("a = -0.425\n", "a = -425\n", "links[1].a"),
+        ("d = 0.08916\n", "d = 89.16\n", "links[0].d"),
+    ],
+)
+def test_lengths_in_mm_are_said_to_be_mm_not_unstable(tmp_path, capsys, old, new, field):
+    path = _paper_edited(tmp_path, old, new)
+    status, _, err = run_cli(capsys, "modes", str(path))
+    assert status == 2 and err.count("\n") == 1, err
+    assert field in err and "lengths in mm?" in err and "unstable" not in err, err
+
+
+def test_a_sag_limit_in_mm_is_asked_about(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["isolate", "--max-sag", "20"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "a sag limit of 20 m?" in err and err.count("\n") == 1, err
+
+
+def test_an_implausibly_small_mass_is_refused_not_answered_with_nan(tmp_path, capsys):
+    path = _paper_edited(tmp_path, "mass = 3.7\n", "mass = 1e-165\n")
+    status, out, err = run_cli(capsys, "modes", "--json", str(path))
+    assert status == 2 and out == "" and "mass" in err and "1e-165" in err, err
+
+
+def test_frf_points_cap_is_stated_in_memory_terms(capsys):
+    status, out, err = run_cli(capsys, "frf", "--points", "2000000")
+    assert status == 2 and err.count("\n") == 1 and "--points" in err and "GB" in err, err
+
+
+def test_sweep_chunk_cap_is_stated_in_memory_terms(tmp_path, capsys):
+    argv = ["sweep", "paper", "--grid", "theta2=-1:1:3", "--chunk", "1000000"]
+    status, _, err = run_cli(capsys, *argv, "--out", str(tmp_path / "s"))
+    assert status == 2 and err.count("\n") == 1 and "--chunk" in err and "GB" in err, err
+
+
+def test_frf_refuses_a_nan_frequency_and_solves_in_blocks(monkeypatch):
+    import numpy as np
+
+    from platvib.analysis import frf as frf_module
+    from platvib.analysis.linear import linearize
+    from platvib.errors import ArgumentError
+    from platvib.model.spec import load_model
+
+    spec = load_model("paper")
+    lin = linearize(spec, spec.configuration())
+    with pytest.raises(ArgumentError, match="finite"):
+        frf_module.frf(lin, ["ee_z"], [float("nan")])
+    freq = np.linspace(1.0, 100.0, 37)
+    whole = frf_module.frf(lin, ["ee_z", "z_s"], freq).response
+    monkeypatch.setattr(frf_module, "SOLVE_BLOCK_BYTES", 1)  # one frequency a block
+    blocks = frf_module.frf(lin, ["ee_z", "z_s"], freq).response
+    np.testing.assert_allclose(blocks, whole, rtol=1e-13, atol=0)
+    # closed form at one frequency: (K - w^2 M + j w C) x = b
+    w = 2 * np.pi * freq[5]
+    rhs = lin.b_k - w**2 * lin.b_m + 1j * w * lin.b_c
+    x = np.linalg.solve(lin.K - w**2 * lin.M + 1j * w * lin.C, rhs)
+    np.testing.assert_allclose(frf_module.response_matrix(lin, [w])[:, 0], x, rtol=1e-12)

@@ -13,7 +13,6 @@ import hashlib
 import json
 import os
 import sys
-import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -80,12 +79,10 @@ def write_part(table, out: str, index: int, identity: str | None = None) -> int:
     }
     table = table.replace_schema_metadata({PART_META: json.dumps(meta, sort_keys=True)})
     final = Path(out) / part_name(index)
-    tmp = Path(out) / f".{part_name(index)}.{os.getpid()}.{time.monotonic_ns()}.tmp"
-    with open(tmp, "wb") as fh:  # on disk before the rename: no truncated part after a crash
+    from platvib.fileio import atomic_write
+
+    with atomic_write(final, "wb", field="--out") as fh:  # synced, then renamed: never cut
         pq.write_table(table, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, final)
     _fsync_dir(Path(out))
     return table.num_rows
 
@@ -123,11 +120,70 @@ def read_manifest(out: str | os.PathLike) -> dict:
         doc = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise DataError(f"unreadable manifest: {exc}", file=str(path)) from None
-    if doc.get("format") != FORMAT:
-        raise DataError(
-            f"not a platvib sweep manifest (format {doc.get('format')!r})", file=str(path)
-        )
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        what = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise DataError(f"not a platvib sweep manifest (format {what!r})", file=str(path))
+    _check_manifest_types(doc, path)
     return doc
+
+
+#: The manifest's fields and the JSON types they must have (checked when it is read: a
+#: hand-edited field of the wrong type is refused by name, never an AttributeError later).
+_MANIFEST_TYPES: dict[str, tuple[type, ...]] = {
+    "format_version": (int,),
+    "platvib_version": (str,),
+    "model": (str,),
+    "model_argument": (str,),
+    "model_source": (str, type(None)),
+    "model_sha256": (str,),
+    "arguments": (dict,),
+    "columns": (list,),
+    "joint_units": (dict,),
+    "points": (int,),
+    "chunk_size": (int,),
+    "n_chunks": (int,),
+    "complete": (bool,),
+    "chunks": (list,),
+}
+_JSON_NAMES = {
+    int: "an integer",
+    str: "a string",
+    dict: "an object",
+    list: "a list",
+    bool: "true or false",
+    type(None): "null",
+}
+
+
+def _check_manifest_types(doc: dict, path: Path) -> None:
+    """Refuse a manifest whose fields have the wrong JSON types (the message names the field)."""
+
+    def bad(field: str, want: str) -> DataError:
+        return DataError(f"unreadable manifest: must be {want}", file=str(path), field=field)
+
+    for key in ("arguments", "points", "chunk_size", "n_chunks"):
+        if key not in doc:
+            raise bad(key, f"present ({_JSON_NAMES[_MANIFEST_TYPES[key][0]]})")
+    for key, types in _MANIFEST_TYPES.items():
+        if key not in doc:
+            continue
+        value = doc[key]
+        ok = isinstance(value, types) and not (bool not in types and isinstance(value, bool))
+        if not ok:
+            raise bad(key, " or ".join(_JSON_NAMES[t] for t in types))
+    if doc["points"] < 0 or doc["n_chunks"] < 0 or doc["chunk_size"] < 1:
+        raise bad("chunk_size" if doc["chunk_size"] < 1 else "points", "a positive integer")
+    if not all(isinstance(c, str) for c in doc.get("columns", [])):
+        raise bad("columns", "a list of strings")
+    units = doc.get("joint_units", {})
+    if not all(isinstance(k, str) and v in ("rad", "m") for k, v in units.items()):
+        raise bad("joint_units", 'an object of "rad" or "m"')
+    for i, chunk in enumerate(doc.get("chunks", [])):
+        if not isinstance(chunk, dict) or not all(
+            isinstance(chunk.get(k), int) and not isinstance(chunk.get(k), bool)
+            for k in ("index", "start", "rows")
+        ):
+            raise bad(f"chunks[{i}]", "an object of integers index, start, rows")
 
 
 def _part_files(out: str | os.PathLike) -> dict[int, Path]:
@@ -317,9 +373,10 @@ def _manifest(plan: SweepPlan, done: Iterable[int], complete: bool) -> dict:
 
 
 def _write_manifest(out: Path, doc: dict) -> None:
-    tmp = out / f".{MANIFEST}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(doc, indent=1))
-    os.replace(tmp, out / MANIFEST)
+    from platvib.fileio import atomic_write
+
+    with atomic_write(out / MANIFEST, "w", field="--out") as fh:
+        fh.write(json.dumps(doc, indent=1))
 
 
 def _prepare_dir(plan: SweepPlan, out: Path, resume: bool, quiet: bool = False) -> set[int]:
@@ -390,20 +447,35 @@ def _prepare_dir(plan: SweepPlan, out: Path, resume: bool, quiet: bool = False) 
 class _lock_dir:
     """Hold an exclusive lock on ``DIR/.lock`` (``flock``; the kernel drops it if we die).
 
-    A second run in the same directory is refused. The lock file is removed on release.
+    A second run in the same directory is refused. The lock file is removed on release only
+    if this run created it: a ``.lock`` that was there before (the user's own file, or one a
+    killed run left) is locked and left as it was.
     """
 
     def __init__(self, out: Path):
         self.out = out
         self.path = out / LOCK
         self.fd = None
+        self.created = False
+
+    def _open(self) -> tuple[int, bool]:
+        try:
+            return os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644), True
+        except FileExistsError:
+            pass
+        try:
+            return os.open(self.path, os.O_RDONLY), False
+        except FileNotFoundError:  # removed between the two opens: try again
+            return -1, False
 
     def __enter__(self):
         import fcntl
 
         self.out.mkdir(parents=True, exist_ok=True)
         while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd, created = self._open()
+            if fd < 0:
+                continue
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -416,13 +488,14 @@ class _lock_dir:
             except FileNotFoundError:
                 same = False
             if same:
-                self.fd = fd
+                self.fd, self.created = fd, created
                 return self
             os.close(fd)
 
     def __exit__(self, *exc) -> None:
         try:
-            self.path.unlink(missing_ok=True)
+            if self.created:
+                self.path.unlink(missing_ok=True)
         finally:
             os.close(self.fd)  # releases the lock
             self.fd = None
