@@ -27,8 +27,10 @@ def register(sub) -> None:
         "--input",
         default=None,
         metavar="NAME",
-        help="ground input: in-phase (all wheels, default), wheel:N (wheel N alone, 1-based), "
-        "or travelling (each wheel sees the profile after its wheelbase delay; needs --speed)",
+        help="ground input: in-phase or floor (all wheels, default), wheel:N (wheel N alone, "
+        "1-based), or travelling (each wheel sees the profile after its wheelbase delay; needs "
+        "--speed); or the platform's own acceleration ax, ay, yaw (outputs relative to the "
+        "platform, per m/s^2 or rad/s^2)",
     )
     p.add_argument(
         "--speed",
@@ -74,7 +76,11 @@ def run(args) -> int:
     rms = _rms(args, lin, which) if args.iso_class else None
     if which == "travelling" and args.track_coherence not in (None, 1.0):
         return _run_power(args, lin, freq, rms)
-    if which == "in-phase":
+    if which in ("ax", "ay", "yaw"):  # the platform's planar acceleration
+        from platvib.analysis.platform_input import frf_platform
+
+        resp = frf_platform(lin, args.output, freq, which)
+    elif which == "in-phase":
         resp = frf(lin, args.output, freq)
     else:
         from platvib.analysis.frf import frf_input
@@ -122,7 +128,9 @@ def _input_choice(args) -> str:
     """The ground input the flags ask for: in-phase, wheel:N or travelling."""
     from platvib.errors import ArgumentError
 
-    which = args.input
+    which = "in-phase" if args.input == "floor" else args.input
+    if which in ("ax", "ay", "yaw") and (args.speed is not None or args.iso_class):
+        raise ArgumentError(f"--input {which} takes no --speed or --iso-class", field="--input")
     if which is None:
         which = "travelling" if args.speed is not None else "in-phase"
     if which != "travelling" and args.speed is not None and not args.iso_class:
