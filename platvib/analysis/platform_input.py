@@ -52,7 +52,10 @@ _ALIASES = {"x": "ax", "y": "ay", "alpha_z": "yaw", "ax": "ax", "ay": "ay", "yaw
 
 
 def axis_index(axis: str) -> int:
-    """Column of an axis (``ax``/``x``, ``ay``/``y``, ``yaw``/``alpha_z``) in ``B``.
+    """Column of an axis in ``B``.
+
+    Args:
+        axis: ``ax``/``x``, ``ay``/``y`` or ``yaw``/``alpha_z``.
 
     Raises:
         OutputError: an unknown axis.
@@ -66,7 +69,11 @@ def axis_index(axis: str) -> int:
 
 
 def input_units(axis: str) -> str:
-    """Units of the input acceleration of an axis (``m/s^2`` or ``rad/s^2``)."""
+    """Units of the input acceleration of an axis (``m/s^2`` or ``rad/s^2``).
+
+    Args:
+        axis: An axis name (see :func:`axis_index`).
+    """
     return "rad/s^2" if AXES[axis_index(axis)] == "yaw" else "m/s^2"
 
 
@@ -110,6 +117,10 @@ def tool_rows(lin: LinearModel, names: Sequence[str]) -> np.ndarray:
 
     A free DOF is itself; a prescribed DOF does not move (0); ``ee_x/y/z`` is the tool's
     deviation ``J_tool q_f``, ground axes at rest (the platform's axes).
+
+    Args:
+        lin: The linear model.
+        names: Output names.
 
     Raises:
         OutputError: an unknown output name.

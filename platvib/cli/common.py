@@ -58,6 +58,13 @@ def add_model_args(parser: argparse.ArgumentParser, *, model: bool = True) -> No
         action="store_true",
         help="drop the gravity stiffness (the seed paper's model)",
     )
+    parser.add_argument(
+        "--payload",
+        type=float,
+        metavar="KG",
+        help="payload mass at the tool [kg], replacing the file's [payload] mass (its CoM and "
+        "inertia scaled along), else a point mass at the tool point",
+    )
     add_json_arg(parser)
 
 
@@ -153,6 +160,14 @@ def load(args: argparse.Namespace):
     if q is not None and getattr(args, "config", None):
         raise ConfigurationError("give --config or --q, not both", field="--q")
     q_arm = spec.configuration(getattr(args, "config", None), q)
+    if getattr(args, "payload", None) is not None:
+        from platvib.model.payload import point_payload
+
+        if not (math.isfinite(args.payload) and args.payload >= 0):
+            raise ArgumentError(
+                f"must be a mass >= 0 [kg], got {args.payload:g}", field="--payload"
+            )
+        spec = spec.with_payload(point_payload(args.payload, spec.payload))
     if getattr(args, "rigid", False):
         spec = spec.rigid()
     if getattr(args, "no_gravity", False):

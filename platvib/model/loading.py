@@ -57,6 +57,7 @@ _TOP_KEYS = (
     "links",
     "configurations",
     "arm",
+    "payload",
 )
 _PLATFORM_KEYS = ("mass", "inertia", "height", "mount", "motion", "wheels", "size")
 _WHEEL_KEYS = ("xyz",)
@@ -189,7 +190,7 @@ def parse_model(
         n_joints = len(links) if arm is None else len(arm.joints)
         for cname in ctab:
             configurations[cname] = chk.vector(ctab, cname, "configurations", (n_joints,))
-    return _build(
+    spec = _build(
         chk,
         "",
         ModelSpec,
@@ -203,6 +204,11 @@ def parse_model(
         source=source,
         arm=arm,
     )
+    if "payload" in data:  # merged into the last link (platvib.model.payload)
+        from platvib.model.payload import read_payload
+
+        spec = spec.with_payload(read_payload(chk, data["payload"]))
+    return spec
 
 
 def _read_platform(chk: Checker, raw: Any) -> Platform:

@@ -36,6 +36,9 @@ class ModelSpec:
         source: File the spec was read from, for error messages.
         arm: A URDF arm (:class:`platvib.model.arm.UrdfArm`, from an ``[arm]`` table) instead of
             D-H ``links`` (then empty), or None.
+        payload: The payload merged into the last link (:meth:`with_payload`), or None.
+        payload_carrier: The carrying link (D-H ``Link`` or URDF tip link) as it was before the
+            payload was merged (None without a payload).
     """
 
     name: str
@@ -47,6 +50,8 @@ class ModelSpec:
     configurations: Mapping[str, tuple[float, ...]] = field(default_factory=dict, hash=False)
     source: str | None = field(default=None, compare=False)
     arm: Any = None
+    payload: Any = None
+    payload_carrier: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         _validate_obj(self, "model")
@@ -114,6 +119,21 @@ class ModelSpec:
     def without_gravity(self) -> ModelSpec:
         """This model with gravity 0 (the seed paper's model)."""
         return dataclasses.replace(self, gravity=0.0)
+
+    def with_payload(self, payload: Any) -> ModelSpec:
+        """This model carrying ``payload`` at the tool instead of its own (if any).
+
+        The payload (:class:`platvib.model.payload.Payload`: mass, CoM and inertia in the tool
+        frame) is merged into the inertia of the last link (parallel axes), so every analysis
+        sees it; a payload given before is replaced, not added to.
+
+        Args:
+            payload: The payload, or None for the unloaded arm.
+        """
+        from platvib.model.payload import merge, unmerge
+
+        base = unmerge(self) if self.payload is not None else self
+        return base if payload is None else merge(base, payload)
 
     def with_isolator(self, **changes: Any) -> ModelSpec:
         """This model with isolator fields replaced (e.g. ``stiffness=...``)."""
