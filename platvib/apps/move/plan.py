@@ -1,0 +1,334 @@
+"""A platform move at one pose: the tool's residual vibration, shaped and unshaped.
+
+:func:`plan_move` takes a linear model, the driven axis and the move (limits, or a given
+acceleration profile), designs the input shaper on the modes that reach the tool under this
+move, and reports the shaped move's residual (the peak deviation of the tool from its rest
+position, relative to the platform, after the profile ends), its settle time, and the same
+for the unshaped move and for a jerk-limited move (ruckig) of the same duration.
+
+Which modes are shaped: the modes' shares of the unshaped move's residual at the tool
+(the norm over ``ee_x/y/z`` of each mode's free-decay coefficient); the weakest are left
+out while together they carry at most 1 % of the sum. ``auto`` tries every designer and
+keeps the shortest shaper whose residual stays under the limit (the larger of the
+tolerance and 5 % of the unshaped residual) with every natural frequency scaled by each of
+``1 - R ... 1 + R`` (nine factors, the damping ratios kept), the unshaped residual taken on
+the same scaled model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from platvib.analysis.linear import LinearModel
+from platvib.analysis.platform_input import axis_index, platform_input_matrix
+from platvib.apps.move.profiles import Profile, rest_to_rest, shaped
+from platvib.apps.move.response import ModalSystem, modal_system
+from platvib.apps.move.shapers import DESIGNERS, Mode, Shaper, design
+from platvib.errors import ArgumentError
+
+__all__ = ["MoveResult", "plan_move", "robust_ratios", "shaped_modes"]
+
+#: Residual limit relative to the unshaped move's.
+RATIO_LIMIT = 0.05
+
+#: Shapers ``auto`` chooses from.
+AUTO_CANDIDATES = ("zv", "zvd", "ei", "ei2", "opt")
+
+
+@dataclass(frozen=True)
+class MoveResult:
+    """A move and what the tool does after it.
+
+    Attributes:
+        axis: ``ax``, ``ay`` or ``yaw``.
+        profile: The commanded (shaped) acceleration.
+        unshaped: The move without shaping.
+        shaper: The shaper (None for ``none``).
+        modes: The modes the shaper was designed on.
+        residual: Peak |deviation| of ee_x, ee_y, ee_z after the profile ends [m].
+        settle_time_s: Time after the profile's end until the tool stays within the
+            tolerance (norm of the deviation) [s].
+        unshaped_residual: As ``residual`` for the unshaped move [m].
+        unshaped_settle_time_s: As ``settle_time_s`` for the unshaped move [s].
+        robustness: ``{"factors": [...], "ratios": [...]}``: shaped / unshaped residual with
+            every natural frequency scaled.
+        tolerance: Settle tolerance [m].
+        jerk_limited: The ruckig jerk-limited move of the same duration (dict), or None.
+        warnings: What the user must know.
+        system: The modal system (for time histories).
+    """
+
+    axis: str
+    profile: Profile
+    unshaped: Profile
+    shaper: Shaper | None
+    modes: tuple[Mode, ...]
+    residual: np.ndarray
+    settle_time_s: float
+    unshaped_residual: np.ndarray
+    unshaped_settle_time_s: float
+    robustness: dict
+    tolerance: float
+    jerk_limited: dict | None
+    warnings: list[str] = field(default_factory=list)
+    system: ModalSystem | None = field(default=None, repr=False)
+
+    @property
+    def move_time_s(self) -> float:
+        """Duration of the commanded profile [s]."""
+        return self.profile.duration
+
+    def summary(self) -> dict:
+        """The JSON keys of ``platvib move`` (binding: keys may be added, never renamed)."""
+        from platvib.apps.move.profiles import sampled
+
+        fine = sampled(self.profile, 1e-3)
+        shaper = self.shaper
+        return {
+            "axis": self.axis,
+            "profile": {
+                "time_s": fine.time_s.tolist(),
+                "acceleration_m_s2": fine.acceleration.tolist(),
+            },
+            "move_time_s": self.move_time_s,
+            "unshaped_move_time_s": self.unshaped.duration,
+            "residual": _xyz(self.residual),
+            "settle_time_s": self.settle_time_s,
+            "tolerance_m": self.tolerance,
+            "unshaped": {
+                "residual": _xyz(self.unshaped_residual),
+                "settle_time_s": self.unshaped_settle_time_s,
+            },
+            "residual_ratio": _ratio(self.residual, self.unshaped_residual),
+            "shaper": {
+                "name": shaper.name if shaper else "none",
+                "times_s": shaper.times_s.tolist() if shaper else [0.0],
+                "amplitudes": shaper.amplitudes.tolist() if shaper else [1.0],
+                "modes_hz": [m.frequency_hz for m in self.modes] if shaper else [],
+                "damping_ratios": [m.zeta for m in self.modes] if shaper else [],
+                "weights": [m.weight for m in self.modes] if shaper else [],
+            },
+            "robustness": self.robustness,
+            "jerk_limited": self.jerk_limited,
+            "warnings": list(self.warnings),
+        }
+
+
+def _xyz(v: np.ndarray) -> dict:
+    return {"ee_x_m": float(v[0]), "ee_y_m": float(v[1]), "ee_z_m": float(v[2])}
+
+
+def _ratio(shaped_r: np.ndarray, unshaped_r: np.ndarray) -> float | None:
+    top = float(np.max(unshaped_r))
+    return float(np.max(shaped_r)) / top if top > 0 else None
+
+
+def system_for(lin: LinearModel, axis: str) -> ModalSystem:
+    """The modal system of the tool's deviation under a platform axis acceleration.
+
+    Args:
+        lin: The linear model.
+        axis: ``x``/``ax``, ``y``/``ay`` or ``yaw``.
+    """
+    b = platform_input_matrix(lin)[:, axis_index(axis)]
+    return modal_system(lin.M, lin.C, lin.K, b, lin.tool_jacobian)
+
+
+def shaped_modes(system: ModalSystem, unshaped: Profile, share: float = 0.01) -> list[Mode]:
+    """The oscillating modes that carry the unshaped move's residual at the tool.
+
+    Args:
+        system: The modal system.
+        unshaped: The unshaped profile.
+        share: The weakest modes are left out while together they carry at most this share.
+
+    Returns:
+        Modes ascending in frequency, ``weight`` relative to the strongest.
+    """
+    lam = system.eigenvalues
+    coeff = system.G * system.end_state(unshaped)[None, :]
+    strength = np.sqrt(np.sum(np.abs(coeff) ** 2, axis=0))
+    up = np.nonzero(lam.imag > 1e-9 * np.abs(lam))[0]  # one of each conjugate pair
+    if up.size == 0:
+        return []
+    w = strength[up]
+    order = np.argsort(w)
+    dropped = np.cumsum(w[order]) <= share * w.sum()
+    keep = np.sort(up[order[~dropped]])
+    top = float(strength[keep].max())
+    modes = [
+        Mode(
+            frequency_hz=float(abs(lam[j]) / (2 * math.pi)),
+            zeta=float(-lam[j].real / abs(lam[j])),
+            weight=float(strength[j] / top),
+        )
+        for j in keep
+    ]
+    return sorted(modes, key=lambda m: m.frequency_hz)
+
+
+def _peak(system: ModalSystem, profile: Profile, refine: bool) -> np.ndarray:
+    return system.decay(profile).peaks(refine=refine)
+
+
+def robust_ratios(
+    system: ModalSystem, unshaped: Profile, shaper: Shaper | None, factors: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Shaped and unshaped residual (max over ee_x/y/z) with every frequency scaled.
+
+    Args:
+        system: The modal system.
+        unshaped: The unshaped profile.
+        shaper: The shaper, or None.
+        factors: Frequency scale factors.
+
+    Returns:
+        ``(shaped, unshaped)`` residuals per factor [m] (sampled peaks: within 0.5 %).
+    """
+    prof = unshaped if shaper is None else shaped(unshaped, shaper.times_s, shaper.amplitudes)
+    out_s, out_u = [], []
+    for s in factors:
+        scaled = system.scaled(float(s))
+        out_s.append(float(np.max(_peak(scaled, prof, False))))
+        out_u.append(float(np.max(_peak(scaled, unshaped, False))))
+    return np.array(out_s), np.array(out_u)
+
+
+def _passes(shaped_r: np.ndarray, unshaped_r: np.ndarray, tolerance: float) -> bool:
+    return bool(np.all(shaped_r <= np.maximum(RATIO_LIMIT * unshaped_r, tolerance)))
+
+
+def plan_move(
+    lin: LinearModel,
+    axis: str = "x",
+    *,
+    distance: float | None = None,
+    vmax: float | None = None,
+    amax: float | None = None,
+    jerk: float | None = None,
+    profile: Profile | None = None,
+    shaper: str = "auto",
+    robustness: float = 0.2,
+    tolerance: float = 1e-4,
+    compare_jerk_limited: bool = True,
+) -> MoveResult:
+    """Plan a rest-to-rest platform move at the pose of ``lin`` and predict the residual.
+
+    Args:
+        lin: The linear model at the pose.
+        axis: ``x``, ``y`` or ``yaw``.
+        distance: Distance [m or rad] (with vmax, amax; or give ``profile``).
+        vmax: Speed limit [m/s].
+        amax: Acceleration limit [m/s^2].
+        jerk: Jerk limit [m/s^3], or None.
+        profile: A given acceleration profile instead of the limits.
+        shaper: ``none``, a designer name (:data:`~platvib.apps.move.shapers.DESIGNERS`) or
+            ``auto``.
+        robustness: Relative frequency error R the shaper must tolerate.
+        tolerance: Settle tolerance and residual the tool may keep [m].
+        compare_jerk_limited: Also give the ruckig jerk-limited move of the same duration.
+
+    Raises:
+        ArgumentError: bad limits, unknown shaper, robustness outside [0, 0.9).
+    """
+    if shaper not in ("none", "auto", *DESIGNERS):
+        valid = ", ".join(("none", "auto", *DESIGNERS))
+        raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="--shaper")
+    if not (math.isfinite(robustness) and 0 <= robustness < 0.9):
+        raise ArgumentError(f"must be in [0, 0.9), got {robustness:g}", field="--robustness")
+    if not (math.isfinite(tolerance) and tolerance > 0):
+        raise ArgumentError(f"must be positive [m], got {tolerance:g}", field="--tolerance")
+    unshaped = profile if profile is not None else rest_to_rest(distance, vmax, amax, jerk)
+    system = system_for(lin, axis)
+    modes = shaped_modes(system, unshaped)
+    factors = np.linspace(1 - robustness, 1 + robustness, 9)
+    warnings: list[str] = []
+    chosen, ratios = _choose(system, unshaped, modes, shaper, robustness, tolerance, factors)
+    if shaper == "auto" and chosen is not None and not ratios["meets"]:
+        warnings.append(
+            f"no shaper keeps the residual under {RATIO_LIMIT:.0%} of the unshaped move (or the "
+            f"tolerance) with every frequency off by +-{robustness:.0%}: the best, "
+            f"{chosen.name}, reaches {max(ratios['ratios']):.1%}"
+        )
+    prof = unshaped if chosen is None else shaped(unshaped, chosen.times_s, chosen.amplitudes)
+    decay, decay_u = system.decay(prof), system.decay(unshaped)
+    jerk_limited = None
+    if compare_jerk_limited and profile is None:
+        jerk_limited = _jerk_limited(system, distance, vmax, amax, prof.duration, tolerance)
+        if jerk_limited is None:
+            warnings.append(
+                "ruckig is not installed: no jerk-limited comparison (pip install ruckig)"
+            )
+    return MoveResult(
+        axis=axis,
+        profile=prof,
+        unshaped=unshaped,
+        shaper=chosen,
+        modes=tuple(modes) if chosen is not None else (),
+        residual=decay.peaks(),
+        settle_time_s=decay.settle_time(tolerance),
+        unshaped_residual=decay_u.peaks(),
+        unshaped_settle_time_s=decay_u.settle_time(tolerance),
+        robustness=ratios,
+        tolerance=tolerance,
+        jerk_limited=jerk_limited,
+        warnings=warnings,
+        system=system,
+    )
+
+
+def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
+    """The shaper asked for (or auto's choice) and its robustness figures."""
+
+    def figures(candidate):
+        s_r, u_r = robust_ratios(system, unshaped, candidate, factors)
+        return {
+            "factors": factors.tolist(),
+            "ratios": (s_r / np.where(u_r > 0, u_r, np.inf)).tolist(),
+            "shaped_m": s_r.tolist(),
+            "unshaped_m": u_r.tolist(),
+            "meets": _passes(s_r, u_r, tolerance),
+        }
+
+    if shaper == "none" or not modes:
+        return None, figures(None)
+    if shaper != "auto":
+        chosen = design(shaper, modes, robustness=robustness)
+        return chosen, figures(chosen)
+    base = figures(None)
+    if base["meets"]:  # the unshaped move already settles within the tolerance
+        return None, base
+    designs = sorted(
+        (design(name, modes, robustness=robustness) for name in AUTO_CANDIDATES),
+        key=lambda s: s.duration,
+    )
+    best = None
+    for candidate in designs:
+        fig = figures(candidate)
+        if fig["meets"]:
+            return candidate, fig
+        if best is None or max(fig["ratios"]) < max(best[1]["ratios"]):
+            best = (candidate, fig)
+    return best
+
+
+def _jerk_limited(system, distance, vmax, amax, duration, tolerance) -> dict | None:
+    """The ruckig move within vmax/amax whose jerk makes it last ``duration``: its residual."""
+    try:
+        from platvib.apps.move.jerk import ruckig_profile
+    except ImportError:  # pragma: no cover - ruckig missing
+        return None
+    found = ruckig_profile(distance, vmax, amax, duration)
+    if found is None:
+        return None
+    prof, jerk = found
+    decay = system.decay(prof)
+    return {
+        "jerk_m_s3": jerk,
+        "move_time_s": prof.duration,
+        "residual": _xyz(decay.peaks()),
+        "settle_time_s": decay.settle_time(tolerance),
+    }

@@ -1,0 +1,292 @@
+"""The tool's deviation under a platform acceleration profile, exactly.
+
+``M q'' + C q' + K q = -b u(t)`` with ``u`` piecewise linear (:class:`Profile`) is solved in
+the eigenbasis of the first-order matrix: each mode ``z' = lambda z + beta u`` is integrated
+in closed form over every segment (the exact discretisation with a first-order hold, the
+same numbers as the matrix exponential ``expm([[A, B, 0], [0, 0, 1], [0, 0, 0]] h)`` without
+computing one per step length). After the profile ends the motion is a free decay
+``y(tau) = Re sum_j c_j exp(lambda_j tau)``, whose true peak and settle time are found on
+the exact function: sampled finer than the fastest period, bounded beyond the sampled span by
+the envelope ``sum_j |c_j| exp(Re lambda_j tau)``, refined between samples.
+
+Frequency scaling: every natural frequency times ``s`` at the same damping ratios
+(``K -> s^2 K``, ``C -> s C``) is the same eigenbasis with ``lambda -> s lambda`` and
+``beta -> beta / s`` (:meth:`ModalSystem.scaled`), so robustness checks cost no new
+eigen-decomposition.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from platvib.apps.move.profiles import Profile
+from platvib.errors import IllConditionedError
+
+__all__ = ["ModalSystem", "Decay", "modal_system"]
+
+
+@dataclass(frozen=True)
+class ModalSystem:
+    """A linear system in its eigenbasis: ``z' = lambda z + beta u``, ``y = Re(G z)``.
+
+    Attributes:
+        eigenvalues: First-order eigenvalues ``lambda`` (2n) [1/s].
+        beta: Modal input per unit acceleration (2n).
+        G: Output rows in the eigenbasis (p x 2n): ``y = Re(G z)``.
+    """
+
+    eigenvalues: np.ndarray
+    beta: np.ndarray
+    G: np.ndarray
+
+    def scaled(self, factor: float) -> ModalSystem:
+        """Every natural frequency times ``factor`` at the same damping ratios.
+
+        Args:
+            factor: Frequency scale, positive.
+        """
+        return replace(self, eigenvalues=self.eigenvalues * factor, beta=self.beta / factor)
+
+    def end_state(self, profile: Profile) -> np.ndarray:
+        """Modal state when the profile ends (from rest at 0).
+
+        Args:
+            profile: The acceleration profile.
+        """
+        t, u = profile.time_s, profile.acceleration
+        h = np.diff(t)
+        keep = h > 0
+        h, u0, u1, t1 = h[keep], u[:-1][keep], u[1:][keep], t[1:][keep]
+        lam = self.eigenvalues[:, None]
+        x = lam * h[None, :]
+        p1, p2 = _phi(x)
+        drive = h * (u0 * p1 + (u1 - u0) * p2)  # integral over the segment, per mode
+        decay = np.exp(lam * (profile.duration - t1)[None, :])
+        return self.beta * np.sum(decay * drive, axis=1)
+
+    def history(self, profile: Profile, times_s: np.ndarray) -> np.ndarray:
+        """Outputs at ``times_s`` (ascending, from 0; after the profile's end: free decay).
+
+        Args:
+            profile: The acceleration profile.
+            times_s: Output times [s], ascending.
+
+        Returns:
+            ``(p, len(times_s))``.
+        """
+        times_s = np.asarray(times_s, dtype=float)
+        knots = np.union1d(profile.time_s, times_s[times_s <= profile.duration])
+        lam = self.eigenvalues
+        h = np.diff(knots)
+        p1, p2 = _phi(lam[:, None] * h[None, :])
+        step = np.exp(lam[:, None] * h[None, :])
+        # a step of acceleration inside knots is two breakpoints at one time: use the
+        # profile's own segments for the forcing (right value at a segment start)
+        u0 = _right_values(profile, knots[:-1])
+        u1 = _left_values(profile, knots[1:])
+        drive = self.beta[:, None] * h * (u0 * p1 + (u1 - u0) * p2)
+        z = np.zeros((lam.size, knots.size), dtype=complex)
+        for k in range(h.size):
+            z[:, k + 1] = step[:, k] * z[:, k] + drive[:, k]
+        out = np.empty((self.G.shape[0], times_s.size))
+        inside = times_s <= profile.duration
+        idx = np.searchsorted(knots, times_s[inside])
+        out[:, inside] = (self.G @ z[:, idx]).real
+        tau = times_s[~inside] - profile.duration
+        if tau.size:
+            ze = z[:, -1][:, None] * np.exp(lam[:, None] * tau[None, :])
+            out[:, ~inside] = (self.G @ ze).real
+        return out
+
+    def decay(self, profile: Profile) -> Decay:
+        """The free decay after the profile ends.
+
+        Args:
+            profile: The acceleration profile.
+        """
+        return Decay(self.eigenvalues, self.G * self.end_state(profile)[None, :])
+
+
+def _phi(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(e^x - 1)/x`` and ``(e^x - 1 - x)/x^2``, by series near 0."""
+    small = np.abs(x) < 1e-3
+    xs = np.where(small, 1.0, x)
+    e = np.exp(xs)
+    p1 = np.where(small, 1 + x / 2 + x * x / 6 + x**3 / 24, (e - 1) / xs)
+    p2 = np.where(small, 0.5 + x / 6 + x * x / 24 + x**3 / 120, (e - 1 - xs) / (xs * xs))
+    return p1, p2
+
+
+def _right_values(profile: Profile, x: np.ndarray) -> np.ndarray:
+    from platvib.apps.move.profiles import _limit
+
+    return _limit(profile.time_s, profile.acceleration, x, "right")
+
+
+def _left_values(profile: Profile, x: np.ndarray) -> np.ndarray:
+    from platvib.apps.move.profiles import _limit
+
+    return _limit(profile.time_s, profile.acceleration, x, "left")
+
+
+@dataclass(frozen=True)
+class Decay:
+    """A free decay ``y_r(tau) = Re sum_j c_rj exp(lambda_j tau)``, tau >= 0.
+
+    Attributes:
+        eigenvalues: ``lambda_j`` [1/s].
+        coefficients: ``c`` (p x 2n).
+    """
+
+    eigenvalues: np.ndarray
+    coefficients: np.ndarray
+
+    def at(self, tau: np.ndarray) -> np.ndarray:
+        """Outputs at ``tau`` (p x len(tau)).
+
+        Args:
+            tau: Times after the decay starts [s].
+        """
+        tau = np.asarray(tau, dtype=float)
+        return (self.coefficients @ np.exp(self.eigenvalues[:, None] * tau[None, :])).real
+
+    def envelope(self, tau: np.ndarray) -> np.ndarray:
+        """Upper bound of |y_r| at and after ``tau`` (p x len(tau)).
+
+        Args:
+            tau: Times after the decay starts [s].
+        """
+        tau = np.asarray(tau, dtype=float)
+        return np.abs(self.coefficients) @ np.exp(self.eigenvalues.real[:, None] * tau[None, :])
+
+    def _step(self) -> float:
+        """Sampling step: 1/32 of the fastest oscillation or decay time among the modes that
+        carry 0.1 % or more of the largest coefficient (a mode below it changes no peak by
+        more than that, however it is sampled) [s]."""
+        weight = np.abs(self.coefficients).max(axis=0)
+        if not weight.size or weight.max() == 0:
+            return 1.0
+        fastest = float(np.max(np.abs(self.eigenvalues[weight >= 1e-3 * weight.max()])))
+        return 2 * math.pi / fastest / 32
+
+    def _horizon(self, level: np.ndarray) -> float:
+        """A time after which every output's envelope is under ``level`` (per output) [s]."""
+        taus = self._step() * 1.25 ** np.arange(120)
+        below = np.all(self.envelope(taus) <= np.asarray(level)[:, None], axis=0)
+        return float(taus[np.argmax(below)]) if below.any() else float(taus[-1])
+
+    def peaks(self, refine: bool = True) -> np.ndarray:
+        """The peak |y_r| over tau >= 0 of every output (p).
+
+        Args:
+            refine: Refine each sampled maximum on the exact function (else the largest
+                sample of a grid of 32 per fastest period: at most 0.5 % low).
+        """
+        dt = self._step()
+        best = np.abs(self.at([0.0])[:, 0])
+        span = 0.0
+        where = np.zeros(best.size)
+        while True:
+            horizon = self._horizon(best)
+            if horizon <= span:
+                break
+            grid = np.arange(span, horizon + dt, dt)
+            y = np.abs(self.at(grid))
+            k = np.argmax(y, axis=1)
+            top = y[np.arange(best.size), k]
+            better = top > best
+            best = np.where(better, top, best)
+            where = np.where(better, grid[k], where)
+            span = float(grid[-1])
+        if refine:
+            best = np.maximum(best, self._refine(where, dt))
+        return best
+
+    def _refine(self, tau: np.ndarray, dt: float) -> np.ndarray:
+        """Local maxima of |y_r| near ``tau[r]`` (golden section on the exact function, all
+        outputs at once)."""
+        rows = np.arange(tau.size)
+        g = (math.sqrt(5) - 1) / 2
+        lo, hi = np.maximum(tau - dt, 0.0), tau + dt
+
+        def f(s: np.ndarray) -> np.ndarray:
+            return np.abs(
+                (self.coefficients * np.exp(self.eigenvalues[None, :] * s[:, None])).sum(1).real
+            )
+
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        fa, fb = f(a), f(b)
+        for _ in range(30):  # bracket 2 dt * 0.618^30 = 1e-6 dt: the peak to 1e-12
+            left = fa > fb
+            hi = np.where(left, b, hi)
+            lo = np.where(left, lo, a)
+            a_new = np.where(left, hi - g * (hi - lo), b)
+            b_new = np.where(left, a, lo + g * (hi - lo))
+            fa_new = np.where(left, f(a_new), fb)
+            fb_new = np.where(left, fa, f(b_new))
+            a, b, fa, fb = a_new, b_new, fa_new, fb_new
+        del rows
+        return np.maximum(fa, fb)
+
+    def settle_time(self, tolerance: float) -> float:
+        """The time after which the norm of the outputs stays within ``tolerance`` [s].
+
+        Args:
+            tolerance: Bound on the norm of the outputs [m].
+        """
+        level = np.full(
+            self.coefficients.shape[0], tolerance / math.sqrt(self.coefficients.shape[0])
+        )
+        horizon = self._horizon(level)  # beyond it the norm is under the tolerance
+        dt = self._step()
+        grid = np.arange(0.0, horizon + dt, dt)
+        norm = np.sqrt(np.sum(self.at(grid) ** 2, axis=0))
+        over = np.nonzero(norm > tolerance)[0]
+        if over.size == 0:
+            return 0.0
+        lo, hi = grid[over[-1]], grid[over[-1]] + dt
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            if math.sqrt(float(np.sum(self.at([mid]) ** 2))) > tolerance:
+                lo = mid
+            else:
+                hi = mid
+        return hi
+
+
+def modal_system(
+    M: np.ndarray, C: np.ndarray, K: np.ndarray, b: np.ndarray, E: np.ndarray
+) -> ModalSystem:
+    """The eigenbasis of ``M q'' + C q' + K q = -b u``, outputs ``y = E q``.
+
+    Args:
+        M: Mass matrix (n x n).
+        C: Damping matrix.
+        K: Stiffness matrix.
+        b: Input vector (n): the load is ``-b u``.
+        E: Output rows (p x n).
+
+    Raises:
+        IllConditionedError: a (nearly) defective first-order matrix, whose eigenbasis
+            would not give the response to the accuracy promised.
+    """
+    n = M.shape[0]
+    minv = np.linalg.inv(M)
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, n:] = np.eye(n)
+    a[n:, :n] = -minv @ K
+    a[n:, n:] = -minv @ C
+    bvec = np.concatenate([np.zeros(n), -minv @ b])
+    lam, vec = np.linalg.eig(a)
+    cond = np.linalg.cond(vec)
+    if not math.isfinite(cond) or cond > 1e8:
+        raise IllConditionedError(
+            f"the modes are nearly defective (eigenvector condition {cond:.3g}): the modal "
+            "time response would not be accurate"
+        )
+    beta = np.linalg.solve(vec, bvec.astype(complex))
+    g = np.concatenate([E, np.zeros_like(E)], axis=1) @ vec
+    return ModalSystem(eigenvalues=lam, beta=beta, G=g)

@@ -1,0 +1,307 @@
+"""Input shapers designed on the modes at the pose: ZV, ZVD, EI, two-hump EI, optimised.
+
+A shaper is a train of impulses ``sum_i A_i delta(t - t_i)`` (``A_i >= 0``, ``sum A_i = 1``:
+the shaped move keeps its distance, its rest-to-rest ends and its limits). Its residual
+vibration on a mode ``(omega, zeta)``, relative to one impulse, is
+
+    ``V = exp(-zeta omega t_N) |sum_i A_i exp(zeta omega t_i) exp(i omega_d t_i)|``.
+
+ZV, ZVD, EI (``V <= 5 %`` at the design frequency's two humps) and two-hump EI are the
+classical closed forms (Singer and Seering 1990; Singhose et al. 1994, 1997) for one mode;
+several modes take the convolution of one shaper per mode. The optimised shaper (``opt``)
+is a linear programme over impulse amplitudes on a fixed time grid (``scipy.optimize.
+linprog``) that bounds the residual of every mode that reaches the tool over its band
+``omega (1 +- R)``, each mode's bound scaled by how much it reaches the tool; the shortest
+grid that meets the bound is kept.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["DESIGNERS", "Mode", "Shaper", "design", "residual_vibration"]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """A mode to shape.
+
+    Attributes:
+        frequency_hz: Undamped natural frequency [Hz].
+        zeta: Damping ratio (below 1).
+        weight: How much it reaches the tool, relative to the mode that reaches it most (0-1].
+    """
+
+    frequency_hz: float
+    zeta: float
+    weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class Shaper:
+    """Impulses at times ``times_s`` with ``amplitudes`` (summing to 1).
+
+    Attributes:
+        name: The designer's name.
+        times_s: Impulse times from 0 [s].
+        amplitudes: Impulse amplitudes.
+        modes_hz: The natural frequencies it was designed on [Hz].
+    """
+
+    name: str
+    times_s: np.ndarray
+    amplitudes: np.ndarray
+    modes_hz: tuple[float, ...]
+
+    @property
+    def duration(self) -> float:
+        """Time of the last impulse: what the shaper adds to the move [s]."""
+        return float(self.times_s[-1])
+
+    def convolve(self, other: Shaper) -> Shaper:
+        """The shaper of both in series (impulses at every sum of times, amplitudes multiplied).
+
+        Args:
+            other: Another shaper.
+        """
+        t = (self.times_s[:, None] + other.times_s[None, :]).ravel()
+        a = (self.amplitudes[:, None] * other.amplitudes[None, :]).ravel()
+        return _merged(self.name, t, a, self.modes_hz + other.modes_hz)
+
+    def residual(self, omega: np.ndarray, zeta: np.ndarray | float) -> np.ndarray:
+        """Residual vibration ratio on modes ``(omega, zeta)`` (see the module docstring).
+
+        Args:
+            omega: Natural angular frequencies [rad/s].
+            zeta: Damping ratios.
+        """
+        return residual_vibration(self.times_s, self.amplitudes, omega, zeta)
+
+
+def _merged(name: str, t: np.ndarray, a: np.ndarray, modes: tuple[float, ...]) -> Shaper:
+    """Impulses at equal times (to 1e-12 s) summed, zero ones dropped, in time order."""
+    order = np.argsort(t, kind="stable")
+    t, a = t[order], a[order]
+    keep_t, keep_a = [t[0]], [a[0]]
+    for ti, ai in zip(t[1:], a[1:]):
+        if ti - keep_t[-1] <= 1e-12:
+            keep_a[-1] += ai
+        else:
+            keep_t.append(ti)
+            keep_a.append(ai)
+    t, a = np.array(keep_t) - keep_t[0], np.array(keep_a)
+    nz = a > 1e-12
+    t, a = t[nz], a[nz]
+    return Shaper(name=name, times_s=t - t[0], amplitudes=a / a.sum(), modes_hz=modes)
+
+
+def residual_vibration(times_s: np.ndarray, amplitudes: np.ndarray, omega, zeta) -> np.ndarray:
+    """``V(omega, zeta)`` of an impulse train (1 for a single impulse).
+
+    Args:
+        times_s: Impulse times [s].
+        amplitudes: Impulse amplitudes.
+        omega: Natural angular frequencies [rad/s] (any shape).
+        zeta: Damping ratios (broadcast with omega).
+    """
+    omega = np.asarray(omega, dtype=float)
+    zeta = np.broadcast_to(np.asarray(zeta, dtype=float), omega.shape)
+    wd = omega * np.sqrt(np.clip(1 - zeta * zeta, 0.0, None))
+    t = np.asarray(times_s)
+    decay = np.exp(-(zeta * omega)[..., None] * (t[-1] - t))
+    phase = np.exp(1j * wd[..., None] * t)
+    return np.abs(np.sum(np.asarray(amplitudes) * decay * phase, axis=-1))
+
+
+def _k(zeta: float) -> float:
+    return math.exp(-zeta * math.pi / math.sqrt(1 - zeta * zeta))
+
+
+def _half_period(mode: Mode) -> float:
+    return 0.5 / (mode.frequency_hz * math.sqrt(1 - mode.zeta**2))
+
+
+def zv(mode: Mode, **_) -> Shaper:
+    """Zero vibration: two impulses half a damped period apart."""
+    k = _k(mode.zeta)
+    return Shaper(
+        "zv", np.array([0.0, _half_period(mode)]), np.array([1, k]) / (1 + k), (mode.frequency_hz,)
+    )
+
+
+def zvd(mode: Mode, **_) -> Shaper:
+    """Zero vibration and derivative: three impulses over one damped period."""
+    k = _k(mode.zeta)
+    h = _half_period(mode)
+    amps = np.array([1, 2 * k, k * k]) / (1 + k) ** 2
+    return Shaper("zvd", np.array([0.0, h, 2 * h]), amps, (mode.frequency_hz,))
+
+
+def ei(mode: Mode, vtol: float = 0.05, **_) -> Shaper:
+    """Extra insensitive (``V <= vtol`` at the design frequency, zero at two nearby ones),
+    with the damped corrections of Singhose et al. (1997)."""
+    z, v = mode.zeta, vtol
+    a1 = (
+        0.24968
+        + 0.24961 * v
+        + 0.80008 * z
+        + 1.23328 * v * z
+        + 0.49599 * z * z
+        + 3.17316 * v * z * z
+    )
+    a3 = (
+        0.25149
+        + 0.21474 * v
+        - 0.83249 * z
+        + 1.41498 * v * z
+        + 0.85181 * z * z
+        - 4.90094 * v * z * z
+    )
+    t2 = 0.49990 + 0.46159 * v * z + 4.26169 * v * z * z + 1.75601 * v * z**3 + 8.57843 * v * v * z
+    t2 += -108.644 * v * v * z * z + 336.989 * v * v * z**3
+    period = 1 / mode.frequency_hz
+    times = np.array([0.0, t2 * period, period])
+    return Shaper("ei", times, np.array([a1, 1 - a1 - a3, a3]), (mode.frequency_hz,))
+
+
+def ei2(mode: Mode, vtol: float = 0.05, **_) -> Shaper:
+    """Two-hump extra insensitive: four impulses over 1.5 damped periods (undamped closed
+    form, damping through the ``K`` factor of the damped ZV family)."""
+    x = (vtol * vtol * (math.sqrt(1 - vtol * vtol) + 1)) ** (1 / 3)
+    a1 = (3 * x * x + 2 * x + 3 * vtol * vtol) / (16 * x)
+    k = _k(mode.zeta)
+    amps = np.array([a1, (0.5 - a1) * k, (0.5 - a1) * k * k, a1 * k**3])
+    h = _half_period(mode)
+    return Shaper("ei2", h * np.arange(4.0), amps / amps.sum(), (mode.frequency_hz,))
+
+
+def _per_mode(single: Callable[..., Shaper]) -> Callable[..., Shaper]:
+    """A multi-mode designer: the convolution of ``single`` on each mode."""
+
+    def designer(modes: Sequence[Mode], **kw) -> Shaper:
+        out = None
+        for mode in modes:
+            s = single(mode, **kw)
+            out = s if out is None else out.convolve(s)
+        return Shaper(
+            single.__name__, out.times_s, out.amplitudes, tuple(m.frequency_hz for m in modes)
+        )
+
+    designer.__name__ = single.__name__
+    designer.__doc__ = single.__doc__
+    return designer
+
+
+def optimised(
+    modes: Sequence[Mode],
+    *,
+    robustness: float = 0.2,
+    vtol: float = 0.05,
+    points: int = 9,
+    directions: int = 8,
+    **_,
+) -> Shaper:
+    """The shortest impulse train on a fixed grid whose weighted residual stays under
+    ``vtol`` over every mode's band ``omega (1 +- robustness)``.
+
+    Each mode ``j`` gets a bound ``eps_j`` on its residual over the whole band (so the
+    modes may be off independently); the programme minimises ``sum_j weight_j eps_j``,
+    the tool's residual relative to the strongest mode's unshaped one, and the shortest
+    grid whose minimum is under ``0.8 vtol`` is kept (|V| bounded through ``directions``
+    projections: a polygon inside the circle).
+
+    Args:
+        modes: The modes to shape.
+        robustness: Relative frequency band R.
+        vtol: Bound on the weighted residual.
+        points: Frequencies per mode over its band.
+        directions: Projections bounding the complex sum.
+    """
+    from scipy.optimize import linprog
+
+    f_hi = max(m.frequency_hz for m in modes) * (1 + robustness)
+    f_lo = min(m.frequency_hz for m in modes) * (1 - robustness)
+    dt = 1 / (f_hi * 12)
+    theta = 2 * np.pi * np.arange(directions) / directions
+    target = 0.8 * vtol * math.cos(math.pi / directions)
+    n_modes = len(modes)
+    weights = np.array([m.weight for m in modes])
+
+    def solve(n: int) -> tuple[float, np.ndarray]:
+        a_ub = _lp_rows(modes, dt * np.arange(n + 1), robustness, points, theta)
+        rows = a_ub.shape[0]
+        a_eq = np.concatenate([np.ones(n + 1), np.zeros(n_modes)])[None, :]
+        res = linprog(
+            np.concatenate([np.zeros(n + 1), weights]),
+            A_ub=a_ub,
+            b_ub=np.zeros(rows),
+            A_eq=a_eq,
+            b_eq=[1.0],
+            bounds=(0, None),
+            method="highs",
+        )
+        if res.status != 0:
+            raise RuntimeError(f"internal: linprog failed ({res.message})")
+        return float(res.fun), res.x[: n + 1]
+
+    lo = max(int(0.5 / f_lo / dt) - 1, 1)  # under half the longest period: no robust shaper
+    hi = lo
+    while solve(hi)[0] > target:
+        lo, hi = hi, hi * 2
+        if hi * dt > 20 / f_lo:
+            raise RuntimeError("internal: no optimised shaper within 20 periods")
+    while hi - lo > 1:  # the shortest grid that meets the target
+        mid = (lo + hi) // 2
+        if solve(mid)[0] > target:
+            lo = mid
+        else:
+            hi = mid
+    amps = solve(hi)[1]
+    return _merged("opt", dt * np.arange(hi + 1), amps, tuple(m.frequency_hz for m in modes))
+
+
+def _lp_rows(
+    modes: Sequence[Mode], t: np.ndarray, robustness: float, points: int, theta: np.ndarray
+) -> np.ndarray:
+    """``A_ub`` over ``(amplitudes, eps_1..eps_J)``: projection of each mode's residual on
+    each direction, at each frequency of its band, minus that mode's bound."""
+    blocks = []
+    for m in modes:
+        omega = 2 * math.pi * m.frequency_hz * np.linspace(1 - robustness, 1 + robustness, points)
+        wd = omega * math.sqrt(1 - m.zeta**2)
+        decay = np.exp(-(m.zeta * omega)[:, None] * (t[-1] - t)[None, :])
+        phase = wd[:, None] * t[None, :]
+        blocks.append(np.vstack([decay * np.cos(phase - th) for th in theta]))
+    rows = sum(b.shape[0] for b in blocks)
+    a_ub = np.zeros((rows, t.size + len(modes)))
+    r0 = 0
+    for j, b in enumerate(blocks):
+        a_ub[r0 : r0 + b.shape[0], : t.size] = b
+        a_ub[r0 : r0 + b.shape[0], t.size + j] = -1.0
+        r0 += b.shape[0]
+    return a_ub
+
+
+#: Designers by name: ``designer(modes, robustness=..., vtol=...) -> Shaper``.
+DESIGNERS: dict[str, Callable[..., Shaper]] = {
+    "zv": _per_mode(zv),
+    "zvd": _per_mode(zvd),
+    "ei": _per_mode(ei),
+    "ei2": _per_mode(ei2),
+    "opt": optimised,
+}
+
+
+def design(name: str, modes: Sequence[Mode], **options) -> Shaper:
+    """A shaper by designer name (:data:`DESIGNERS`) on ``modes``.
+
+    Args:
+        name: ``zv``, ``zvd``, ``ei``, ``ei2`` or ``opt``.
+        modes: The modes to shape (at least one).
+        options: ``robustness``, ``vtol``.
+    """
+    return DESIGNERS[name](list(modes), **options)
