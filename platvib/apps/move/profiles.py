@@ -203,8 +203,9 @@ def sampled(profile: Profile, max_step_s: float = 1e-3) -> Profile:
         h = t[k + 1] - t[k]
         n = max(int(math.ceil(h / max_step_s - 1e-9)), 1) if h > 0 else 1
         frac = np.arange(1, n + 1) / n
-        out_t.append(t[k] + frac * h)
-        out_a.append(a[k] + frac * (a[k + 1] - a[k]))
+        inner = t[k] + frac[:-1] * h
+        out_t.append(np.append(inner[inner < t[k + 1]], t[k + 1]))  # never past the next
+        out_a.append(np.append(a[k] + frac[:-1][inner < t[k + 1]] * (a[k + 1] - a[k]), a[k + 1]))
     return Profile(time_s=np.concatenate(out_t), acceleration=np.concatenate(out_a))
 
 

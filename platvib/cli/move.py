@@ -1,0 +1,294 @@
+"""``platvib move``: drive the platform rest to rest; the tool's residual vibration, shaped.
+
+The platform moves along one axis (surge x, sway y or yaw) from rest to rest within
+``--vmax`` and ``--amax`` (and ``--jerk``), or along a given acceleration profile
+(``--profile CSV``). The input shaper is designed on the modes at the pose that reach the
+tool; the residual is the peak deviation of the tool from its rest position relative to the
+platform after the commanded profile ends, and the settle time the time after that until the
+tool stays within ``--tolerance``.
+"""
+
+from __future__ import annotations
+
+from platvib.cli.common import (
+    add_html_arg,
+    add_model_args,
+    check_linear,
+    emit_json,
+    info,
+    load,
+    warn,
+)
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "move",
+        help="a platform move: the tool's residual vibration, input shaping",
+        description=__doc__,
+    )
+    add_model_args(p)
+    p.add_argument("--axis", default="x", choices=("x", "y", "yaw"), help="driven axis (default x)")
+    p.add_argument("--distance", type=float, help="distance [m, or rad for yaw]")
+    p.add_argument("--vmax", type=float, help="speed limit [m/s or rad/s]")
+    p.add_argument("--amax", type=float, help="acceleration limit [m/s^2 or rad/s^2]")
+    p.add_argument("--jerk", type=float, help="jerk limit [m/s^3] (default: steps of acceleration)")
+    p.add_argument(
+        "--profile",
+        metavar="CSV",
+        help="drive this acceleration profile instead (columns time_s, acceleration_m_s2; "
+        "rest to rest, samples at most 10 ms apart)",
+    )
+    p.add_argument(
+        "--shaper",
+        default="auto",
+        choices=("none", "zv", "zvd", "ei", "ei2", "opt", "auto"),
+        help="input shaper (default auto: the shortest that meets --robustness)",
+    )
+    p.add_argument(
+        "--robustness",
+        type=float,
+        default=0.2,
+        help="relative error of every natural frequency the shaper must tolerate (default 0.2)",
+    )
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        default=1e-4,
+        help="settle tolerance and residual the tool may keep [m] (default 1e-4)",
+    )
+    p.add_argument(
+        "--samples", type=int, help="also plan the move at N random poses: the table and the worst"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of --samples (default 0)")
+    p.add_argument("--simulate", action="store_true", help="check in the nonlinear simulator")
+    p.add_argument("--move-to", metavar="CONFIG", help="the arm moves to CONFIG during the drive")
+    p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="time histories, shaped and unshaped")
+    add_html_arg(p)
+    p.set_defaults(func=run)
+
+
+def _check(args) -> None:
+    from platvib.errors import ArgumentError
+
+    if args.simulate or args.move_to:
+        flag = "--simulate" if args.simulate else "--move-to"
+        raise ArgumentError(
+            "the nonlinear check and the moving arm are not available in this version: the "
+            "answer is the linear model's at the pose",
+            field=flag,
+        )
+    if args.profile is None:
+        for flag in ("distance", "vmax", "amax"):
+            if getattr(args, flag) is None:
+                raise ArgumentError(
+                    f"--{flag} is required (or give --profile CSV)", field=f"--{flag}"
+                )
+    elif any(getattr(args, f) is not None for f in ("distance", "jerk")):
+        raise ArgumentError("give --profile or --distance/--jerk, not both", field="--profile")
+    if args.samples is not None and args.samples < 1:
+        raise ArgumentError(f"must be at least 1, got {args.samples}", field="--samples")
+
+
+def run(args) -> int:
+    from platvib.analysis.linear import linearize
+    from platvib.apps.move import plan_move
+    from platvib.apps.move.profiles import from_csv
+
+    _check(args)
+    spec, q = load(args)
+    profile = from_csv(args.profile) if args.profile else None
+    if (
+        profile is not None
+        and args.vmax is not None
+        and profile.peak_velocity() > args.vmax * (1 + 1e-9)
+    ):
+        warn(
+            args,
+            f"the profile's peak speed {profile.peak_velocity():.4g} exceeds --vmax {args.vmax:g}",
+        )
+    lin = linearize(spec, q)
+    check_linear(args, lin)
+    options = dict(
+        distance=args.distance,
+        vmax=args.vmax,
+        amax=args.amax,
+        jerk=args.jerk,
+        profile=profile,
+        shaper=args.shaper,
+        robustness=args.robustness,
+        tolerance=args.tolerance,
+    )
+    result = plan_move(lin, args.axis, **options)
+    for line in result.warnings:
+        warn(args, line)
+    doc = dict(model=spec.name, variant=lin.variant, q=dict(lin.q), **result.summary())
+    if args.samples:
+        doc["samples"] = _samples(args, spec, options)
+    if args.plot or args.html:
+        histories = _histories(result)
+    if args.plot:
+        from platvib.plot.move import move_history
+
+        move_history(
+            histories,
+            path=args.plot,
+            title=f"{spec.name}: {args.axis} move, the tool relative to the platform",
+            tolerance_m=args.tolerance,
+        )
+        info(args, f"wrote {args.plot}")
+    if args.html:
+        from platvib.cli.common import write_html
+
+        figure = _plotly(histories)
+        short = {k: v for k, v in doc.items() if k != "profile"}
+        write_html(args, "simple_report", "platform move", short, figures=[figure], model=spec, q=q)
+    if args.json:
+        emit_json(doc)
+    else:
+        _print(doc, result)
+    return 0
+
+
+def _histories(result) -> dict:
+    """``label -> (t, acceleration, deviation, move_time)`` of the shaped and unshaped moves."""
+    import numpy as np
+
+    out = {}
+    horizon = max(
+        result.profile.duration + result.settle_time_s,
+        result.unshaped.duration + result.unshaped_settle_time_s,
+    )
+    horizon += 0.3 * result.profile.duration
+    t = np.arange(0.0, horizon, 1e-3)
+    for label, prof in (
+        (f"shaped ({result.shaper.name})" if result.shaper else "commanded", result.profile),
+        ("unshaped", result.unshaped),
+    ):
+        if label == "unshaped" and result.shaper is None:
+            continue
+        out[label] = (t, prof.at(t), result.system.history(prof, t), prof.duration)
+    return out
+
+
+def _plotly(histories: dict):
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(rows=4, cols=1, shared_xaxes=True, vertical_spacing=0.04)
+    for i, (label, (t, acc, dev, _)) in enumerate(histories.items()):
+        color = f"hsl({(i * 140) % 360}, 60%, 40%)"
+        fig.add_trace(
+            go.Scatter(x=t, y=acc, name=f"{label}: acceleration", line=dict(color=color)), 1, 1
+        )
+        for k, name in enumerate(("ee_x", "ee_y", "ee_z")):
+            fig.add_trace(
+                go.Scatter(
+                    x=t, y=dev[k] * 1e3, name=f"{label}: {name} [mm]", line=dict(color=color)
+                ),
+                k + 2,
+                1,
+            )
+    fig.update_xaxes(title_text="time [s]", row=4, col=1)
+    fig.update_layout(height=800, title="platform acceleration [m/s^2] and tool deviation [mm]")
+    return fig
+
+
+def _samples(args, spec, options) -> dict:
+    """The move at ``--samples`` random poses (joint ranges, seeded): table and worst."""
+    import numpy as np
+
+    from platvib.analysis.linear import linearize
+    from platvib.apps.move import plan_move
+
+    rng = np.random.default_rng(args.seed)
+    lo = np.array([spec.joint_range(n)[0] for n in spec.joint_names])
+    hi = np.array([spec.joint_range(n)[1] for n in spec.joint_names])
+    rows = []
+    for _ in range(args.samples):
+        q = rng.uniform(lo, hi)
+        lin = linearize(spec, q)
+        r = plan_move(lin, args.axis, **options, compare_jerk_limited=False)
+        rows.append(
+            {
+                "q": q.tolist(),
+                "shaper": r.shaper.name if r.shaper else "none",
+                "move_time_s": r.move_time_s,
+                "residual_m": float(np.max(r.residual)),
+                "unshaped_residual_m": float(np.max(r.unshaped_residual)),
+                "residual_ratio": r.summary()["residual_ratio"],
+                "robust_worst_ratio": max(r.robustness["ratios"]),
+                "meets": r.robustness["meets"],
+                "settle_time_s": r.settle_time_s,
+            }
+        )
+    worst = max(range(len(rows)), key=lambda i: rows[i]["residual_m"])
+    return {"seed": args.seed, "table": rows, "worst": worst}
+
+
+def _print(doc: dict, result) -> None:
+    mm = 1e3
+    print(f"model {doc['model']} ({doc['variant']}), axis {doc['axis']}")
+    if result.modes:
+        shaped = ", ".join(
+            f"{m.frequency_hz:.3f} Hz (zeta {m.zeta:.3f}, weight {m.weight:.2f})"
+            for m in result.modes
+        )
+        print(f"modes shaped: {shaped}")
+    sh = doc["shaper"]
+    if result.shaper is not None:
+        print(
+            f"shaper {sh['name']}: {len(sh['times_s'])} impulses "
+            f"over {result.shaper.duration:.4f} s"
+        )
+    else:
+        print("shaper: none")
+    added = doc["move_time_s"] - doc["unshaped_move_time_s"]
+    line = (
+        f"move time {doc['move_time_s']:.4f} s "
+        f"(unshaped {doc['unshaped_move_time_s']:.4f} s, +{added:.4f} s"
+    )
+    if result.modes:
+        low = min(m.frequency_hz for m in result.modes)
+        line += f" = {added * low:.2f} periods of {low:.3f} Hz"
+    print(line + ")")
+    r, u = doc["residual"], doc["unshaped"]["residual"]
+    print(
+        "residual ee_x/y/z [mm]: "
+        + " / ".join(f"{r[k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
+        + "   unshaped: "
+        + " / ".join(f"{u[k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
+    )
+    if doc["residual_ratio"] is not None:
+        print(f"residual ratio {doc['residual_ratio']:.2%}")
+    rob = doc["robustness"]
+    print(
+        f"every frequency x {rob['factors'][0]:.2f}..{rob['factors'][-1]:.2f}: worst ratio "
+        f"{max(rob['ratios']):.2%} ({'meets' if rob['meets'] else 'misses'} the limit)"
+    )
+    tol = doc["tolerance_m"] * mm
+    print(
+        f"settle to {tol:g} mm: {doc['settle_time_s']:.4f} s after the move "
+        f"(unshaped {doc['unshaped']['settle_time_s']:.4f} s)"
+    )
+    jl = doc.get("jerk_limited")
+    if jl:
+        res = " / ".join(f"{jl['residual'][k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
+        print(
+            f"jerk-limited (ruckig, jerk {jl['jerk_m_s3']:.4g}) "
+            f"in the same {jl['move_time_s']:.4f} s: "
+            f"residual [mm] {res}, settles in {jl['settle_time_s']:.4f} s"
+        )
+    if "samples" in doc:
+        s = doc["samples"]
+        print(
+            f"{'pose':>4} {'shaper':>6} {'T [s]':>8} {'res [mm]':>10} "
+            f"{'unsh [mm]':>10} {'robust':>8}"
+        )
+        for i, row in enumerate(s["table"]):
+            print(
+                f"{i:4d} {row['shaper']:>6} {row['move_time_s']:8.4f} "
+                f"{row['residual_m'] * mm:10.4g} "
+                f"{row['unshaped_residual_m'] * mm:10.4g} {row['robust_worst_ratio']:8.2%}"
+            )
+        print(f"worst: pose {s['worst']}")

@@ -1,0 +1,155 @@
+"""``platvib move``: the binding JSON keys, the profile's promises, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from platvib.cli.main import main
+
+
+def _run(capsys, *argv):
+    status = main(list(argv))
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def doc():
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["move", "--distance", "0.8", "--vmax", "0.6", "--amax", "1.8", "--json"]) == 0
+    return json.loads(buf.getvalue())
+
+
+def test_binding_keys(doc):
+    for key in ("profile", "move_time_s", "residual", "settle_time_s", "shaper", "warnings"):
+        assert key in doc
+    assert set(doc["profile"]) >= {"time_s", "acceleration_m_s2"}
+    assert set(doc["residual"]) == {"ee_x_m", "ee_y_m", "ee_z_m"}
+    assert set(doc["shaper"]) >= {"times_s", "amplitudes", "modes_hz"}
+    assert sum(doc["shaper"]["amplitudes"]) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_profile_is_rest_to_rest_within_the_limits(doc):
+    t = np.array(doc["profile"]["time_s"])
+    a = np.array(doc["profile"]["acceleration_m_s2"])
+    assert np.max(np.diff(t)) <= 1e-3 + 1e-12 and np.all(np.diff(t) >= 0)
+    assert t[-1] == pytest.approx(doc["move_time_s"], abs=1e-12)
+    # integrate the piecewise-linear samples exactly (trapezoid for v, Simpson-exact for x)
+    h = np.diff(t)
+    v = np.concatenate([[0.0], np.cumsum(h * (a[1:] + a[:-1]) / 2)])
+    x = np.concatenate([[0.0], np.cumsum(v[:-1] * h + h * h * (2 * a[:-1] + a[1:]) / 6)])
+    assert x[-1] == pytest.approx(0.8, abs=1e-9)
+    assert abs(v[-1]) < 1e-9 and a[0] == 0 and a[-1] == 0
+    assert np.max(np.abs(a)) <= 1.8 * (1 + 1e-12)
+    assert np.max(np.abs(v)) <= 0.6 * (1 + 1e-9)
+
+
+def test_residual_against_solve_ivp_of_the_json_profile(doc):
+    """The JSON's residual from the JSON's own profile, integrated by solve_ivp."""
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.platform_input import platform_input_matrix
+    from platvib.model.spec import load_model
+
+    lin = linearize(load_model("paper"))
+    b = platform_input_matrix(lin)[:, 0]
+    t = np.array(doc["profile"]["time_s"])
+    a = np.array(doc["profile"]["acceleration_m_s2"])
+    n = lin.n
+    minv = np.linalg.inv(lin.M)
+
+    def rhs(time, x):
+        u = np.interp(time, t, a) if time <= t[-1] else 0.0
+        return np.concatenate([x[n:], minv @ (-lin.C @ x[n:] - lin.K @ x[:n] - b * u)])
+
+    sol = solve_ivp(
+        rhs, (0, t[-1]), np.zeros(2 * n), method="DOP853", rtol=1e-10, atol=1e-14, max_step=5e-4
+    )
+    tail = solve_ivp(
+        rhs,
+        (t[-1], t[-1] + 2.0),
+        sol.y[:, -1],
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-14,
+        dense_output=True,
+    )
+    tau = np.linspace(t[-1], t[-1] + 2.0, 200001)
+    ref = np.max(np.abs(lin.tool_jacobian @ tail.sol(tau)[:n]), axis=1)
+    got = np.array([doc["residual"][k] for k in ("ee_x_m", "ee_y_m", "ee_z_m")])
+    unshaped = max(doc["unshaped"]["residual"].values())
+    # solve_ivp's own error on the shaped record (max_step 0.5 ms, rtol 1e-10) is far under
+    # 1e-4 of the unshaped residual
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-4 * unshaped)
+
+
+def test_acceptance_figures_in_the_json(doc):
+    rob = doc["robustness"]
+    assert rob["factors"][0] == pytest.approx(0.8) and rob["factors"][-1] == pytest.approx(1.2)
+    assert rob["meets"]
+    added = doc["move_time_s"] - doc["unshaped_move_time_s"]
+    assert added <= 1.5 / min(doc["shaper"]["modes_hz"])
+
+
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["--distance", "0", "--vmax", "1", "--amax", "1"], "--distance"),
+        (["--distance", "1", "--vmax", "0", "--amax", "1"], "--vmax"),
+        (["--distance", "1", "--vmax", "1", "--amax=-2"], "--amax"),
+        (["--distance", "1", "--vmax", "1", "--amax", "1", "--payload=-3"], "--payload"),
+        (["--distance", "1", "--amax", "1"], "--vmax"),
+    ],
+)
+def test_bad_input_one_line_exit_2(capsys, argv, field):
+    status, out, err = _run(capsys, "move", *argv)
+    assert status == 2 and out == "" and err.count("\n") == 1 and field in err
+
+
+def test_bad_csv_profiles(capsys, tmp_path):
+    path = tmp_path / "p.csv"
+    t = np.arange(0, 1.0001, 0.001)
+    path.write_text(
+        "time_s,acceleration_m_s2\n" + "\n".join(f"{x:.4f},{np.sin(np.pi * x):.12f}" for x in t)
+    )
+    status, _, err = _run(capsys, "move", "--profile", str(path))
+    assert status == 2 and "does not end at rest" in err and err.count("\n") == 1
+    path.write_text("time_s,acceleration_m_s2\n0,0\n0.2,1\n0.4,0\n0.6,-1\n0.8,0\n")
+    status, _, err = _run(capsys, "move", "--profile", str(path))
+    assert status == 2 and "gap" in err and err.count("\n") == 1
+    t = np.arange(0, 2.0001, 0.001)
+    path.write_text(
+        "time_s,acceleration_m_s2\n" + "\n".join(f"{x:.4f},{np.sin(np.pi * x):.12f}" for x in t)
+    )
+    status, out, err = _run(capsys, "move", "--profile", str(path), "--json", "--shaper", "none")
+    assert status == 0
+    assert json.loads(out)["move_time_s"] == pytest.approx(2.0)
+
+
+def test_samples_table_and_plot(capsys, tmp_path):
+    png = tmp_path / "m.png"
+    status, out, _ = _run(
+        capsys,
+        "move",
+        "--distance",
+        "0.5",
+        "--vmax",
+        "0.5",
+        "--amax",
+        "1",
+        "--samples",
+        "2",
+        "--shaper",
+        "zvd",
+        "--plot",
+        str(png),
+    )
+    assert status == 0 and png.stat().st_size > 0
+    assert "worst: pose" in out
