@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 from platvib.analysis.linear import linearize
 from platvib.analysis.modes import modes
 from platvib.analysis.platform_input import platform_input_matrix
-from platvib.apps.move.plan import plan_move, system_for
+from platvib.apps.move.plan import plan_move, shaped_modes, system_for
 from platvib.apps.move.profiles import Profile, from_csv, rest_to_rest, sampled, shaped
 from platvib.apps.move.shapers import DESIGNERS, Mode, design
 from platvib.errors import ArgumentError
@@ -245,3 +245,15 @@ def test_bad_moves_are_refused(tmp_path):
     )
     prof = from_csv(str(path))
     assert prof.duration == pytest.approx(2.0)
+
+
+def test_shaped_decay_without_the_profile_is_the_profiles():
+    """Linearity and time invariance: the residual of a shaped move from the unshaped one's
+    end state times the shaper's factor equals the shaped profile's own (internal check)."""
+    lin = linearize(load_model("paper"))
+    system = system_for(lin, "x")
+    base = rest_to_rest(0.6, 0.7, 1.5, 20.0)
+    s = design("ei", shaped_modes(system, base))
+    direct = system.decay(shaped(base, s.times_s, s.amplitudes)).peaks()
+    fast = system.shaped_decay(system.end_state(base), s.times_s, s.amplitudes).peaks()
+    np.testing.assert_allclose(fast, direct, rtol=1e-9)

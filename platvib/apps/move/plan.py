@@ -25,7 +25,7 @@ import numpy as np
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.platform_input import axis_index, platform_input_matrix
 from platvib.apps.move.profiles import Profile, rest_to_rest, shaped
-from platvib.apps.move.response import ModalSystem, modal_system
+from platvib.apps.move.response import Decay, ModalSystem, modal_system
 from platvib.apps.move.shapers import DESIGNERS, Mode, Shaper, design
 from platvib.errors import ArgumentError
 
@@ -170,10 +170,6 @@ def shaped_modes(system: ModalSystem, unshaped: Profile, share: float = 0.01) ->
     return sorted(modes, key=lambda m: m.frequency_hz)
 
 
-def _peak(system: ModalSystem, profile: Profile, refine: bool) -> np.ndarray:
-    return system.decay(profile).peaks(refine=refine)
-
-
 def robust_ratios(
     system: ModalSystem, unshaped: Profile, shaper: Shaper | None, factors: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -188,12 +184,18 @@ def robust_ratios(
     Returns:
         ``(shaped, unshaped)`` residuals per factor [m] (sampled peaks: within 0.5 %).
     """
-    prof = unshaped if shaper is None else shaped(unshaped, shaper.times_s, shaper.amplitudes)
     out_s, out_u = [], []
     for s in factors:
         scaled = system.scaled(float(s))
-        out_s.append(float(np.max(_peak(scaled, prof, False))))
-        out_u.append(float(np.max(_peak(scaled, unshaped, False))))
+        end = scaled.end_state(unshaped)
+        u_r = Decay(scaled.eigenvalues, scaled.G * end[None, :]).peaks(refine=False)
+        s_r = (
+            u_r
+            if shaper is None
+            else scaled.shaped_decay(end, shaper.times_s, shaper.amplitudes).peaks(refine=False)
+        )
+        out_s.append(float(np.max(s_r)))
+        out_u.append(float(np.max(u_r)))
     return np.array(out_s), np.array(out_u)
 
 

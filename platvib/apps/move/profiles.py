@@ -165,13 +165,19 @@ def shaped(profile: Profile, times_s: Sequence[float], amplitudes: Sequence[floa
         times_s: Impulse times [s], from 0.
         amplitudes: Impulse amplitudes (summing to 1 keeps the distance).
     """
-    knots = np.unique(np.concatenate([profile.time_s + ti for ti in times_s]))
-    acc = np.zeros(knots.size)
-    left = np.zeros(knots.size)  # the limit from the left, for steps
-    for ti, ai in zip(times_s, amplitudes):
-        tt = profile.time_s + ti
-        acc += ai * _limit(tt, profile.acceleration, knots, "right")
-        left += ai * _limit(tt, profile.acceleration, knots, "left")
+    times_s = np.asarray(times_s, dtype=float)
+    amplitudes = np.asarray(amplitudes, dtype=float)
+    knots = np.unique((profile.time_s[None, :] + times_s[:, None]).ravel())
+    shifted = (knots[None, :] - times_s[:, None]).ravel()  # copy i at knot x: base at x - t_i
+    t, a = profile.time_s, profile.acceleration
+    # x - t_i may miss a breakpoint t_j of the copy by rounding: snap it (a step must be
+    # seen on the side it is on)
+    near = np.clip(np.searchsorted(t, shifted), 1, t.size - 1)
+    for cand in (near - 1, near):
+        close = np.abs(shifted - t[cand]) <= 1e-12 * max(1.0, float(t[-1] + times_s[-1]))
+        shifted[close] = t[cand[close]]
+    acc = amplitudes @ _limit(t, a, shifted, "right").reshape(times_s.size, knots.size)
+    left = amplitudes @ _limit(t, a, shifted, "left").reshape(times_s.size, knots.size)
     steps = np.nonzero(np.abs(left - acc) > 1e-12 * max(1.0, float(np.max(np.abs(acc)))))[0]
     t = np.insert(knots, steps, knots[steps])
     a = np.insert(acc, steps, left[steps])

@@ -101,6 +101,22 @@ class ModalSystem:
             out[:, ~inside] = (self.G @ ze).real
         return out
 
+    def shaped_decay(self, end_state: np.ndarray, times_s, amplitudes) -> Decay:
+        """The free decay after a shaped profile, from the unshaped one's end state.
+
+        The shaped input is ``sum_i A_i u(t - t_i)``; at its end ``t_N`` later each mode's
+        state is the unshaped one times ``sum_i A_i exp(lambda (t_N - t_i))`` (linearity and
+        time invariance: no profile is built).
+
+        Args:
+            end_state: :meth:`end_state` of the unshaped profile.
+            times_s: Impulse times [s].
+            amplitudes: Impulse amplitudes.
+        """
+        t = np.asarray(times_s, dtype=float)
+        factor = np.exp(self.eigenvalues[:, None] * (t[-1] - t)[None, :]) @ np.asarray(amplitudes)
+        return Decay(self.eigenvalues, self.G * (end_state * factor)[None, :])
+
     def decay(self, profile: Profile) -> Decay:
         """The free decay after the profile ends.
 
@@ -206,30 +222,28 @@ class Decay:
         return best
 
     def _refine(self, tau: np.ndarray, dt: float) -> np.ndarray:
-        """Local maxima of |y_r| near ``tau[r]`` (golden section on the exact function, all
-        outputs at once)."""
-        rows = np.arange(tau.size)
-        g = (math.sqrt(5) - 1) / 2
-        lo, hi = np.maximum(tau - dt, 0.0), tau + dt
-
-        def f(s: np.ndarray) -> np.ndarray:
-            return np.abs(
-                (self.coefficients * np.exp(self.eigenvalues[None, :] * s[:, None])).sum(1).real
+        """Local maxima of |y_r| near ``tau[r]``: the exact function on 33 points over
+        ``tau +- dt``, three times narrowed to the best one's neighbours (a bracket of
+        ``2 dt / 16^4``: the peak to about 1e-11)."""
+        offsets = np.linspace(-1.0, 1.0, 33)
+        rows = np.arange(tau.size)[:, None]
+        half = dt
+        centre = tau.copy()
+        best = np.zeros(tau.size)
+        for _ in range(4):
+            s = np.maximum(centre[:, None] + half * offsets[None, :], 0.0)  # p x 65
+            y = np.abs(
+                np.einsum(
+                    "rj,rjk->rk",
+                    self.coefficients,
+                    np.exp(self.eigenvalues[None, :, None] * s[:, None, :]),
+                ).real
             )
-
-        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-        fa, fb = f(a), f(b)
-        for _ in range(30):  # bracket 2 dt * 0.618^30 = 1e-6 dt: the peak to 1e-12
-            left = fa > fb
-            hi = np.where(left, b, hi)
-            lo = np.where(left, lo, a)
-            a_new = np.where(left, hi - g * (hi - lo), b)
-            b_new = np.where(left, a, lo + g * (hi - lo))
-            fa_new = np.where(left, f(a_new), fb)
-            fb_new = np.where(left, fa, f(b_new))
-            a, b, fa, fb = a_new, b_new, fa_new, fb_new
-        del rows
-        return np.maximum(fa, fb)
+            k = np.argmax(y, axis=1)
+            best = np.maximum(best, y[rows[:, 0], k])
+            centre = s[rows[:, 0], k]
+            half = half / 16
+        return best
 
     def settle_time(self, tolerance: float) -> float:
         """The time after which the norm of the outputs stays within ``tolerance`` [s].
