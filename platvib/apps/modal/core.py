@@ -1,0 +1,273 @@
+"""Modal parameters of measured records: the methods, their registry and the common result.
+
+``METHODS`` maps a method name to its function ``f(inputs, outputs, fs, band_hz, **options)
+-> ModalResult`` (``inputs`` is None for output-only methods); :func:`analyse` picks
+``plscf`` when there are inputs and ``ssi-cov`` when there are none (``auto``).
+
+Each method fits every model order of a stabilisation diagram, clusters the stable poles
+into modes (:mod:`platvib.apps.modal.stabilise`) and estimates each mode as the median,
+over the highest ``n_top`` orders, of the pole nearest the cluster. The uncertainty is a
+delete-one-group jackknife of that same estimate: the data are cut into ``n_groups``
+contiguous groups (of Welch windows for pLSCF, of time blocks for SSI-cov), the estimate is
+repeated with each group left out, and ``var = (G - 1) / G sum (theta_g - mean)^2``. A mode
+the jackknife loses in a group gets the spread of its whole cluster instead (wider), and a
+warning.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+from platvib.apps.modal import frf as frf_mod
+from platvib.apps.modal.lsfd import lsfd, normalise_shape, residue_shape, synthesise
+from platvib.apps.modal.plscf import frf_weights, normal_blocks, plscf_order
+from platvib.apps.modal.ssi import block_covariances, choose_lags, decimate, ssi_cov_orders
+from platvib.apps.modal.stabilise import Diagram, cluster_modes, mac, mpc, stabilisation
+from platvib.errors import ArgumentError, DataError
+
+__all__ = ["METHODS", "ModalMode", "ModalResult", "analyse"]
+
+
+@dataclass(frozen=True)
+class ModalMode:
+    """One identified mode.
+
+    Attributes:
+        frequency_hz: Undamped natural frequency ``|lambda| / 2 pi`` [Hz].
+        damped_frequency_hz: ``Im lambda / 2 pi`` [Hz].
+        damping_ratio: ``-Re lambda / |lambda|`` [-].
+        frequency_std_hz: Standard deviation of ``frequency_hz`` [Hz].
+        damping_ratio_std: Standard deviation of ``damping_ratio`` [-].
+        shape: Complex shape at the output channels, largest entry 1 (n_out,).
+        mpc: Modal phase collinearity of the shape [-].
+    """
+
+    frequency_hz: float
+    damped_frequency_hz: float
+    damping_ratio: float
+    frequency_std_hz: float
+    damping_ratio_std: float
+    shape: np.ndarray
+    mpc: float
+
+
+@dataclass(frozen=True, eq=False)
+class ModalResult:
+    """What a method found (``frf``/``synthesised`` only for input-output methods)."""
+
+    method: str
+    band_hz: tuple[float, float]
+    modes: list[ModalMode]
+    diagram: Diagram
+    warnings: list[str] = field(default_factory=list)
+    frf: frf_mod.FRF | None = None
+    synthesised: np.ndarray | None = None  # (n_f, n_out, n_in) on frf.frequency_hz
+
+
+def _nearest(per_order, lam0: complex, shape0: np.ndarray, tol: float = 0.01):
+    """Median (f, zeta) over orders of the pole nearest ``lam0`` (within ``tol``, MAC > 0.8)."""
+    f0 = abs(lam0) / (2 * np.pi)
+    fs, zs = [], []
+    for _, lam, sh in per_order:
+        if lam.size == 0:
+            continue
+        f = np.abs(lam) / (2 * np.pi)
+        cand = np.flatnonzero((np.abs(f - f0) < tol * f0) & (lam.imag > 0) & (lam.real < 0))
+        if cand.size == 0:
+            continue
+        j = cand[np.argmin(np.abs(lam[cand] - lam0))]
+        if mac(sh[j], shape0) > 0.8:
+            fs.append(f[j])
+            zs.append(-lam[j].real / abs(lam[j]))
+    if len(fs) < 2:
+        return None
+    return float(np.median(fs)), float(np.median(zs))
+
+
+def _spread(per_order, lam0: complex, shape0: np.ndarray, tol: float = 0.01) -> np.ndarray:
+    """Standard deviation over orders of the pole nearest ``lam0`` (frequency, damping)."""
+    f0 = abs(lam0) / (2 * np.pi)
+    vals = []
+    for _, lam, sh in per_order:
+        f = np.abs(lam) / (2 * np.pi)
+        cand = np.flatnonzero((np.abs(f - f0) < tol * f0) & (lam.imag > 0) & (lam.real < 0))
+        if cand.size:
+            j = cand[np.argmin(np.abs(lam[cand] - lam0))]
+            if mac(sh[j], shape0) > 0.8:
+                vals.append((f[j], -lam[j].real / abs(lam[j])))
+    return np.std(np.array(vals), axis=0) if len(vals) > 1 else np.zeros(2)
+
+
+def _finalise(method, band, diagram, modes, top_full, jack, shapes, warnings, **extra):
+    """Estimates and jackknife standard deviations of the clustered modes."""
+    out = []
+    for k, mode in enumerate(modes):
+        est = _nearest(top_full, mode.pole, mode.shape)
+        members = mode.members
+        fm, zm = diagram.frequency_hz[members], diagram.damping_ratio[members]
+        f, z = est if est else (float(np.median(fm)), float(np.median(zm)))
+        vals = [_nearest(g, mode.pole, mode.shape) for g in jack]
+        if est is not None and all(v is not None for v in vals) and len(vals) >= 3:
+            v = np.array(vals)
+            G = len(vals)
+            jk = np.sqrt((G - 1) / G * np.sum((v - v.mean(0)) ** 2, axis=0))
+            # the spread over orders (the model's own part), then a t-factor so that 3 sigma
+            # covers 99.7 % although the jackknife has only G - 1 degrees of freedom
+            spread = _spread(top_full, mode.pole, mode.shape)
+            sf, sz = (np.hypot(jk, spread) * stats.t.ppf(0.99865, G - 1) / 3).tolist()
+        else:
+            sf, sz = float(np.std(fm)) or 0.01 * f, float(np.std(zm)) or 0.3 * z
+            warnings.append(
+                f"mode at {f:.4g} Hz is not found in every data group: its std is the "
+                "spread of its stabilisation cluster (wider)"
+            )
+        shape = normalise_shape(shapes[k])
+        out.append(ModalMode(f, f * np.sqrt(1 - z**2), z, sf, sz, shape, mpc(shape)))
+    return ModalResult(method, band, out, diagram, warnings, **extra)
+
+
+def _plscf(
+    inputs,
+    outputs,
+    fs,
+    band,
+    *,
+    nperseg=None,
+    max_poles=80,
+    n_top=10,
+    n_groups=8,
+    window="hann",
+    overlap=0.5,
+    estimator="H1",
+):
+    """pLSCF on the H1 FRFs (Welch) + clustering + LSFD shapes + jackknife over windows."""
+    x = np.atleast_2d(inputs)
+    y = np.atleast_2d(outputs)
+    ni = x.shape[0]
+    n = x.shape[1]
+    nperseg = int(nperseg or min(n // 6, max(512, int(round(30 * fs)))))
+    frf = frf_mod.estimate_frf(
+        x, y, fs, nperseg=nperseg, window=window, overlap=overlap, estimator=estimator
+    )
+    sel = (frf.frequency_hz >= band[0]) & (frf.frequency_hz <= band[1])
+    w = 2 * np.pi * frf.frequency_hz[sel]
+    dt = 1.0 / (2 * band[1])
+    orders = list(range(max(2, 4 // ni), max(4, max_poles // ni) + 1))
+    weight = frf_weights(frf.H[sel], frf.coherence[sel], frf.n_averages)
+    blocks = normal_blocks(w, frf.H[sel], weight, dt, orders[-1])
+    per = [(p, *plscf_order(blocks, p, ni, dt)) for p in orders]
+    diagram, modes = cluster_modes(stabilisation(per, band))
+    top = per[-n_top:]
+    # jackknife: leave out contiguous groups of Welch windows
+    _, X = frf_mod.window_spectra(x, fs, nperseg, window, overlap)
+    _, Y = frf_mod.window_spectra(y, fs, nperseg, window, overlap)
+    G = min(n_groups, X.shape[0])
+    edges = np.linspace(0, X.shape[0], G + 1).astype(int)
+    jack = []
+    for g in range(G):
+        keep = np.r_[0 : edges[g], edges[g + 1] : X.shape[0]]
+        Gxx, Gyx, Gyy = frf_mod._spectra_from_windows(X[keep][..., sel], Y[keep][..., sel])
+        Hg, cg = frf_mod.frf_from_spectra(Gxx, Gyx, Gyy, estimator)
+        bg = normal_blocks(w, Hg, frf_weights(Hg, cg, keep.size), dt, orders[-1])
+        jack.append([(p, *plscf_order(bg, p, ni, dt)) for p, _, _ in top])
+    warnings = _coherence_warnings(frf, sel)
+    poles = np.array([m.pole for m in modes])
+    synth = None
+    shapes = [m.shape for m in modes]
+    if poles.size:
+        est = [_nearest(top, m.pole, m.shape) for m in modes]
+        poles = np.array(
+            [
+                m.pole if e is None else 2 * np.pi * e[0] * (-e[1] + 1j * np.sqrt(1 - e[1] ** 2))
+                for m, e in zip(modes, est)
+            ]
+        )
+        res, resid = lsfd(w, frf.H[sel], weight, poles)
+        shapes = [residue_shape(r) for r in res]
+        wall = 2 * np.pi * np.maximum(frf.frequency_hz, 1e-6)
+        synth = synthesise(wall, poles, res, resid)
+    return _finalise(
+        "plscf", band, diagram, modes, top, jack, shapes, warnings, frf=frf, synthesised=synth
+    )
+
+
+def _coherence_warnings(frf, sel) -> list[str]:
+    out = []
+    coh = np.median(frf.coherence[sel], axis=0)
+    for o, c in enumerate(coh):
+        if c < 0.6:
+            out.append(
+                f"output {o + 1}: median coherence {c:.2f} in the band (poor: noise, "
+                "nonlinearity or unmeasured inputs); the modes from it are less certain"
+            )
+    return out
+
+
+def _ssi_cov(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8):
+    """SSI-cov over orders + clustering + jackknife over time blocks (output only)."""
+    y = np.atleast_2d(np.asarray(outputs, float))
+    y = y - y.mean(axis=1, keepdims=True)
+    y, fsd = decimate(y, fs, band[1])
+    no = y.shape[0]
+    s = choose_lags(no, max_order, fsd, band[0])
+    if y.shape[1] < 20 * s * n_groups:
+        raise DataError(
+            f"record too short for output-only analysis ({y.shape[1]} samples "
+            f"after decimation, {20 * s * n_groups} needed)"
+        )
+    S, cnt = block_covariances(y, 2 * s, n_groups)
+    R = S.sum(0) / cnt.sum(0)[:, None, None]
+    orders = list(range(2, max_order + 1, 2))
+    per = ssi_cov_orders(R, fsd, orders, s)
+    diagram, modes = cluster_modes(stabilisation(per, band))
+    top = per[-n_top:]
+    top_orders = [p for p, _, _ in top]
+    jack = []
+    for g in range(n_groups):
+        Rg = (S.sum(0) - S[g]) / (cnt.sum(0) - cnt[g])[:, None, None]
+        jack.append(ssi_cov_orders(Rg, fsd, top_orders, s))
+    shapes = [m.shape for m in modes]
+    return _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [])
+
+
+#: The modal-analysis methods by name (one registry; ``auto`` is resolved by :func:`analyse`).
+METHODS: dict[str, Callable[..., ModalResult]] = {"plscf": _plscf, "ssi-cov": _ssi_cov}
+#: Methods that need measured inputs.
+INPUT_OUTPUT = frozenset({"plscf"})
+
+
+def analyse(inputs, outputs, fs: float, band_hz, method: str = "auto", **options) -> ModalResult:
+    """Modal parameters of records by a registered method.
+
+    Args:
+        inputs: Forces (n_in, n) [N], or None (output only).
+        outputs: Responses (n_out, n).
+        fs: Sample rate [Hz].
+        band_hz: ``(lo, hi)`` [Hz]: only modes in it are reported.
+        method: A key of :data:`METHODS` or ``auto`` (``plscf`` with inputs, else ``ssi-cov``).
+        **options: Passed to the method.
+    """
+    if method == "auto":
+        method = "plscf" if inputs is not None else "ssi-cov"
+    if method not in METHODS:
+        raise ArgumentError(f"unknown method {method!r} (one of auto, {', '.join(METHODS)})")
+    if method in INPUT_OUTPUT and inputs is None:
+        raise ArgumentError(f"method {method} needs measured inputs (--inputs)")
+    lo, hi = float(band_hz[0]), float(band_hz[1])
+    if not 0 <= lo < hi <= fs / 2:
+        raise ArgumentError(f"band {lo:g}-{hi:g} Hz is not inside 0-{fs / 2:g} Hz (Nyquist)")
+    result = METHODS[method](inputs, outputs, fs, (lo, hi), **options)
+    modes = [m for m in result.modes if lo <= m.frequency_hz <= hi]
+    return ModalResult(
+        result.method,
+        (lo, hi),
+        modes,
+        result.diagram,
+        result.warnings,
+        result.frf,
+        result.synthesised,
+    )

@@ -1,0 +1,97 @@
+"""Covariance-driven stochastic subspace identification (SSI-cov), output only.
+
+After Peeters and De Roeck, "Reference-based stochastic subspace identification for
+output-only modal analysis" (MSSP 13, 1999) and Van Overschee and De Moor, "Subspace
+identification for linear systems" (1996). The outputs' covariances ``R_i = E[y_(k+i)
+y_k^T]`` (i = 1 .. 2s - 1) fill the block Toeplitz matrix ``T = O C_ref`` (block (a, b) is
+``R_(s + a - b)``), whose SVD gives the observability matrix ``O = U_n S_n^(1/2)`` of every
+order n at once; ``A = O_up^+ O_down`` (shift invariance), ``C`` is the first block row;
+the poles are ``lambda = fs ln(eig A)`` and the shapes ``C psi``. The covariances are
+accumulated per time block, so that a jackknife over the blocks gives the uncertainty.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import signal
+
+__all__ = ["block_covariances", "decimate", "ssi_cov_orders"]
+
+
+def decimate(y: np.ndarray, fs: float, f_hi: float) -> tuple[np.ndarray, float]:
+    """Low-pass and down-sample (zero phase) so that the band's top is at most 0.4 fs.
+
+    Args:
+        y: Channels (n_ch, n).
+        fs: Sample rate [Hz].
+        f_hi: Top of the band [Hz].
+    """
+    q = int(fs // (2.5 * f_hi))
+    while q > 1:
+        step = min(q, 8)
+        y = signal.decimate(y, step, ftype="fir", axis=-1, zero_phase=True)
+        fs /= step
+        q = int(fs // (2.5 * f_hi))
+    return y, fs
+
+
+def block_covariances(y: np.ndarray, n_lags: int, n_blocks: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sums of lagged products per time block and the counts.
+
+    Args:
+        y: Channels (n_out, n), zero mean.
+        n_lags: Lags 0 .. n_lags - 1.
+        n_blocks: Contiguous time blocks.
+
+    Returns:
+        ``S`` (n_blocks, n_lags, n_out, n_out) with ``S[b, i] = sum_k y_(k+i) y_k^T`` over
+        block b, and the number of products per block and lag (n_blocks, n_lags).
+    """
+    no, n = y.shape
+    edges = np.linspace(0, n, n_blocks + 1).astype(int)
+    S = np.zeros((n_blocks, n_lags, no, no))
+    cnt = np.zeros((n_blocks, n_lags))
+    for b in range(n_blocks):
+        seg = y[:, edges[b] : edges[b + 1]]
+        m = seg.shape[1]
+        for i in range(n_lags):
+            S[b, i] = seg[:, i:] @ seg[:, : m - i].T
+            cnt[b, i] = m - i
+    return S, cnt
+
+
+def _toeplitz(R: np.ndarray, s: int) -> np.ndarray:
+    no = R.shape[1]
+    T = np.empty((s * no, s * no))
+    for a in range(s):
+        for b in range(s):
+            T[a * no : (a + 1) * no, b * no : (b + 1) * no] = R[s + a - b]
+    return T
+
+
+def ssi_cov_orders(R: np.ndarray, fs: float, orders, s: int):
+    """``(order, poles [rad/s], shapes)`` for every order from the covariances ``R``.
+
+    Args:
+        R: Covariances (2 s, n_out, n_out), lag 0 .. 2s - 1.
+        fs: Sample rate of the data [Hz].
+        orders: Model orders (even, at most ``s * n_out``).
+        s: Block rows.
+    """
+    no = R.shape[1]
+    U, sv, _ = np.linalg.svd(_toeplitz(R, s))
+    out = []
+    for n in orders:
+        O = U[:, :n] * np.sqrt(sv[:n])
+        A = np.linalg.lstsq(O[:-no], O[no:], rcond=None)[0]
+        mu, psi = np.linalg.eig(A)
+        lam = np.log(mu.astype(complex)) * fs
+        out.append((n, lam, (O[:no] @ psi).T))
+    return out
+
+
+def choose_lags(n_out: int, max_order: int, fs: float, f_lo: float) -> int:
+    """Block rows: enough for the highest order and for two periods of the lowest mode."""
+    return max(math.ceil(max_order / n_out) + 2, math.ceil(1.0 * fs / max(f_lo, 1e-9)), 8)

@@ -1,0 +1,107 @@
+"""Modal analysis of records made from continuous-time truth (tests/modal_truth.py)."""
+
+from __future__ import annotations
+
+import modal_truth as mt
+import numpy as np
+import pytest
+from scipy import signal
+
+from platvib.apps.modal import analyse, estimate_frf
+from platvib.apps.modal.stabilise import mac, mpc
+from platvib.errors import ArgumentError, DataError
+
+TRUTH = mt.make_truth()
+FS = 200.0
+BAND = (5.0, 70.0)
+
+
+def test_truth_simulation_is_exact_against_lsim():
+    rng = np.random.default_rng(1)
+    h = 1 / 3200
+    u = mt._force(3000, 1, 1 / h, 85, rng)
+    a = mt.respond(TRUTH, u, h, (3,))
+    A = mt._state_matrix(TRUTH.M, TRUTH.C, TRUTH.K)
+    B = np.zeros((10, 1))
+    B[5:, 0] = np.linalg.inv(TRUTH.M)[:, 3]
+    _, y, _ = signal.lsim((A, B, A[5:], B[5:]), u[0], np.arange(3000) * h)
+    assert np.abs(y.T - a).max() < 1e-9 * np.abs(a).max()
+
+
+def test_h1_h2_hv_against_the_exact_frf():
+    _, f, y = mt.simulate(TRUTH, duration=200, seed=5, snr_db=40)
+    frf = estimate_frf(f, y, FS, nperseg=4000)
+    w = 2 * np.pi * frf.frequency_hz
+    Mi = np.linalg.inv(TRUTH.M)
+    sel = (frf.frequency_hz > 5) & (frf.frequency_hz < 70)
+    for k in np.flatnonzero(sel)[::50]:
+        Z = -(w[k] ** 2) * TRUTH.M + 1j * w[k] * TRUTH.C + TRUTH.K
+        exact = -(w[k] ** 2) * np.linalg.solve(Z, np.eye(5)[:, 3])
+        # H1's random error: var(H) = (1 - g2) / (2 n g2) |H|^2 (Bendat & Piersol); 4 sigma
+        g2 = frf.coherence[k]
+        sigma = np.sqrt((1 - g2) / (2 * frf.n_averages * g2)) * np.abs(exact)
+        assert np.all(np.abs(frf.H[k, :, 0] - exact) < 4 * sigma + 1e-3 * np.abs(exact))
+    for est in ("H2", "Hv"):
+        other = estimate_frf(f, y, FS, nperseg=4000, estimator=est)
+        peak = np.argmax(np.abs(frf.H[sel, 0, 0]))
+        assert abs(other.H[sel][peak, 0, 0] / frf.H[sel][peak, 0, 0] - 1) < 0.05
+    assert Mi.shape == (5, 5)
+
+
+def _check(result, tol_f, tol_z, mac_min):
+    assert len(result.modes) == TRUTH.frequency_hz.size, [m.frequency_hz for m in result.modes]
+    out = []
+    for m, f0, z0, phi in zip(
+        result.modes, TRUTH.frequency_hz, TRUTH.damping_ratio, TRUTH.shapes.T
+    ):
+        assert abs(m.frequency_hz / f0 - 1) < tol_f
+        assert abs(m.damping_ratio / z0 - 1) < tol_z
+        assert mac(m.shape, phi) >= mac_min
+        assert m.frequency_std_hz < 0.005 * m.frequency_hz
+        assert m.damping_ratio_std < 0.3 * m.damping_ratio
+        out.append(
+            (
+                abs(m.frequency_hz - f0) / m.frequency_std_hz,
+                abs(m.damping_ratio - z0) / m.damping_ratio_std,
+            )
+        )
+    return np.array(out)
+
+
+def test_plscf_finds_every_mode_with_the_close_pair():
+    _, f, y = mt.simulate(TRUTH, duration=300, seed=0)
+    r = analyse(f, y, FS, BAND)
+    assert r.method == "plscf"
+    z = _check(r, 1e-3, 0.05, 0.99)
+    assert np.all(z[:, 0] < 3)
+    assert all(m.mpc > 0.95 for m in r.modes)
+
+
+def test_plscf_two_references():
+    _, f, y = mt.simulate(TRUTH, duration=300, seed=2, inputs=(3, 0))
+    r = analyse(f, y, FS, BAND, "plscf")
+    _check(r, 1e-3, 0.05, 0.99)
+
+
+def test_ssi_cov_output_only():
+    _, _, y = mt.simulate(TRUTH, duration=600, seed=0, inputs=(0, 1, 2, 3, 4))
+    r = analyse(None, y, FS, BAND)
+    assert r.method == "ssi-cov"
+    z = _check(r, 2e-3, 0.10, 0.98)
+    assert np.all(z < 3)
+
+
+def test_mpc_and_mac_closed_form():
+    assert mpc(np.array([1, -2, 0.5])) == pytest.approx(1.0)
+    assert mpc(np.array([1, 1j])) == pytest.approx(0.0)
+    assert mac(np.array([1, 2]), np.array([2j, 4j])) == pytest.approx(1.0)
+
+
+def test_bad_arguments():
+    y = np.random.default_rng(0).standard_normal((2, 1000))
+    with pytest.raises(ArgumentError):
+        analyse(None, y, FS, (5, 150))
+    with pytest.raises(ArgumentError):
+        analyse(None, y, FS, BAND, "plscf")
+    with pytest.raises(DataError):
+        analyse(None, y, FS, BAND)
