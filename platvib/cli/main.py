@@ -36,6 +36,7 @@ COMMANDS = (
     "identify",
     "control",
     "statespace",
+    "modal",
 )
 
 

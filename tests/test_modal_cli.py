@@ -1,0 +1,106 @@
+"""``platvib modal``: JSON keys, bad input (one line, exit 2), into the model."""
+
+from __future__ import annotations
+
+import json
+
+import modal_truth as mt
+import numpy as np
+import pytest
+
+from platvib.cli.main import main
+
+TRUTH = mt.make_truth()
+
+
+def _write(path, t, cols: dict) -> str:
+    names = ["t", *cols]
+    data = np.column_stack([t, *cols.values()])
+    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def record(tmp_path_factory):
+    t, f, y = mt.simulate(TRUTH, duration=200, seed=4)
+    cols = {"f1": f[0], **{f"a{i + 1}": y[i] for i in range(5)}}
+    return _write(tmp_path_factory.mktemp("rec") / "rec.csv", t, cols), t, cols
+
+
+def test_json_keys_and_modes(record, capsys):
+    path, _, _ = record
+    argv = ["modal", path, "--inputs", "f1", "--outputs", "a1,a2,a3,a4,a5", "--band", "5,70"]
+    assert main([*argv, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["method"] == "plscf" and doc["band_hz"] == [5.0, 70.0]
+    assert isinstance(doc["warnings"], list)
+    f = [m["frequency_hz"] for m in doc["modes"]]
+    assert f == sorted(f) and len(f) == 5
+    np.testing.assert_allclose(f, TRUTH.frequency_hz, rtol=1e-3)
+    m = doc["modes"][0]
+    assert set(m) == {
+        "frequency_hz",
+        "damped_frequency_hz",
+        "damping_ratio",
+        "frequency_std_hz",
+        "damping_ratio_std",
+        "shape",
+        "mpc",
+    }
+    assert set(m["shape"]) == {"a1", "a2", "a3", "a4", "a5"}
+    assert m["damped_frequency_hz"] == pytest.approx(
+        m["frequency_hz"] * np.sqrt(1 - m["damping_ratio"] ** 2)
+    )
+
+
+def _bad(tmp_path, capsys, t, cols, argv_extra=(), outputs="a1,a2"):
+    path = _write(tmp_path / "bad.csv", t, cols)
+    code = main(["modal", path, "--outputs", outputs, "--band", "5,40", *argv_extra])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    return err
+
+
+def _noise(n=20000, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.arange(n) / 200.0, rng.standard_normal((3, n))
+
+
+def test_bad_records(tmp_path, capsys):
+    t, x = _noise()
+    err = _bad(tmp_path, capsys, t[:500], {"a1": x[0, :500], "a2": x[1, :500]})
+    assert "too short" in err
+    err = _bad(tmp_path, capsys, t, {"a1": x[0], "a2": np.ones_like(t)})
+    assert "constant" in err and "a2" in err
+    clip = np.clip(x[0], -1.5, 1.5)
+    err = _bad(tmp_path, capsys, t, {"a1": clip, "a2": x[1]})
+    assert "clipped" in err and "a1" in err
+    t2 = t.copy()
+    t2[100] = t2[99]
+    err = _bad(tmp_path, capsys, t2, {"a1": x[0], "a2": x[1]})
+    assert "time does not increase" in err
+    err = _bad(tmp_path, capsys, t, {"a1": x[0], "a2": x[1]}, outputs="a1,a1")
+    assert "named twice" in err
+    from scipy import signal
+
+    slow = signal.sosfilt(signal.butter(8, 1.0, fs=200, output="sos"), x[2])
+    err = _bad(tmp_path, capsys, t, {"f": slow, "a1": x[0], "a2": x[1]}, ("--inputs", "f"))
+    assert "does not excite" in err
+    path = tmp_path / "nan.csv"
+    path.write_text("t,a1,a2\n0,1,2\n0.005,nan,1\n")
+    assert main(["modal", str(path), "--outputs", "a1,a2"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_poor_coherence_warns(tmp_path, capsys):
+    t, f, y = mt.simulate(TRUTH, duration=120, seed=6)
+    rng = np.random.default_rng(0)
+    cols = {"f1": f[0], "a1": y[0] + 3 * y[0].std() * rng.standard_normal(t.size), "a2": y[1]}
+    path = _write(tmp_path / "coh.csv", t, cols)
+    assert (
+        main(["modal", path, "--inputs", "f1", "--outputs", "a1,a2", "--band", "5,70", "--json"])
+        == 0
+    )
+    doc = json.loads(capsys.readouterr().out)
+    assert any("coherence" in w for w in doc["warnings"])
