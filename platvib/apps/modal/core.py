@@ -156,7 +156,8 @@ def _plscf(
     sel = (frf.frequency_hz >= band[0]) & (frf.frequency_hz <= band[1])
     w = 2 * np.pi * frf.frequency_hz[sel]
     dt = 1.0 / (2 * band[1])
-    orders = list(range(max(2, 4 // ni), max(4, max_poles // ni) + 1))
+    # every other order for one reference (a pair of poles per order step of two)
+    orders = list(range(max(2, 4 // ni), max(4, max_poles // ni) + 1, 2 if ni == 1 else 1))
     weight = frf_weights(frf.H[sel], frf.coherence[sel], frf.n_averages)
     blocks = normal_blocks(w, frf.H[sel], weight, dt, orders[-1])
     per = [(p, *plscf_order(blocks, p, ni, dt)) for p in orders]

@@ -53,15 +53,27 @@ def normal_blocks(w_rad: np.ndarray, H: np.ndarray, weight: np.ndarray, dt: floa
         p: The highest model order.
     """
     nf, no, ni = H.shape
-    z = np.exp(1j * np.outer(w_rad * dt, np.arange(p + 1)))  # (nf, p+1)
-    R, S, T = [], [], []
+    # every block is Toeplitz in the orders: entry (r, s) is sum_f g(f) z_f^(s - r), so only
+    # the 2p + 1 lags are summed over the frequencies (not (p + 1)^2 products)
+    lags = np.arange(-p, p + 1)
+    Zd = np.exp(1j * np.outer(w_rad * dt, lags))  # (nf, 2p+1)
+    r_idx = np.arange(p + 1)
+    lag_index = (r_idx[None, :] - r_idx[:, None]) + p  # s - r, shifted
+    R = np.empty((no, p + 1, p + 1))
+    S = np.empty((no, p + 1, (p + 1) * ni))
+    T = np.empty((no, (p + 1) * ni, (p + 1) * ni))
     for o in range(no):
-        X = weight[:, o, None] * z
-        Y = -(X[:, :, None] * H[:, o, None, :]).reshape(nf, (p + 1) * ni)
-        R.append((X.conj().T @ X).real)
-        S.append((X.conj().T @ Y).real)
-        T.append((Y.conj().T @ Y).real)
-    return np.array(R), np.array(S), np.array(T)
+        q = weight[:, o] ** 2
+        h = H[:, o, :]  # (nf, ni)
+        c = (q @ Zd).real  # (2p+1,)
+        sc = -((q[:, None] * h).T @ Zd).real  # (ni, 2p+1)
+        tc = (
+            (q[:, None, None] * h.conj()[:, :, None] * h[:, None, :]).reshape(nf, ni * ni).T @ Zd
+        ).real.reshape(ni, ni, 2 * p + 1)
+        R[o] = c[lag_index]
+        S[o] = sc[:, lag_index].transpose(1, 2, 0).reshape(p + 1, (p + 1) * ni)
+        T[o] = tc[:, :, lag_index].transpose(2, 0, 3, 1).reshape((p + 1) * ni, (p + 1) * ni)
+    return R, S, T
 
 
 def plscf_order(blocks, p: int, ni: int, dt: float):

@@ -1,0 +1,207 @@
+"""Benchmark of ``platvib modal``: accuracy (Monte Carlo), uncertainty coverage, speed, peers.
+
+Records come from tests/modal_truth.py (a 5-DOF M, C, K chain with modes at 9, 22, 22.44
+(2 % apart), 37 and 55 Hz, damping 1-3 %, simulated exactly at 16x the sampling rate,
+26 dB measurement noise). For each seed: pLSCF (input-output, one force) and SSI-cov
+(output only, forces at every DOF, unmeasured). The peers, when installed (the ``bench``
+extra): sdypy-EMA (LSCF on the same H1 FRFs, poles picked by ``select_closest_poles`` at the
+TRUE frequencies: more help than platvib gets) and pyOMA-2 (SSI-cov, ``mpe`` at the true
+frequencies). Speed: 120 s of 6 channels at 1 kHz through each method.
+
+Usage: ``python scripts/bench_modal.py [--runs N]`` (default 10).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+import modal_truth as mt  # noqa: E402
+
+from platvib.apps.modal import analyse, estimate_frf  # noqa: E402
+from platvib.apps.modal.stabilise import mac  # noqa: E402
+
+TRUTH = mt.make_truth()
+FS = 200.0
+BAND = (5.0, 70.0)
+
+
+def score(f, z, shapes, fstd=None, zstd=None):
+    """Errors against the truth: per true mode the nearest estimate (nan if none)."""
+    f = np.asarray(f, float)
+    out = []
+    for k, (f0, z0) in enumerate(zip(TRUTH.frequency_hz, TRUTH.damping_ratio)):
+        if f.size == 0:
+            out.append([np.nan] * 5)
+            continue
+        j = int(np.argmin(np.abs(f - f0)))
+        if abs(f[j] / f0 - 1) > 0.01:
+            out.append([np.nan] * 5)
+            continue
+        ef = abs(f[j] / f0 - 1)
+        ez = abs(z[j] / z0 - 1)
+        m = mac(shapes[j], TRUTH.shapes[:, k]) if shapes is not None else np.nan
+        cf = abs(f[j] - f0) / fstd[j] if fstd is not None else np.nan
+        cz = abs(z[j] - z0) / zstd[j] if zstd is not None else np.nan
+        out.append([ef, ez, m, cf, cz])
+    spurious = max(0, f.size - sum(1 for r in out if np.isfinite(r[0])))
+    return np.array(out), spurious
+
+
+def run_platvib(x, y, method):
+    r = analyse(x, y, FS, BAND, method)
+    m = r.modes
+    return score(
+        [q.frequency_hz for q in m],
+        [q.damping_ratio for q in m],
+        [q.shape for q in m],
+        [q.frequency_std_hz for q in m],
+        [q.damping_ratio_std for q in m],
+    )
+
+
+def run_sdypy(x, y):
+    import sdypy.EMA as ema
+
+    frf = estimate_frf(x, y, FS, nperseg=int(30 * FS))
+    sel = (frf.frequency_hz >= BAND[0]) & (frf.frequency_hz <= BAND[1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mod = ema.Model(
+            frf=frf.H[sel, :, 0].T,
+            freq=frf.frequency_hz[sel],
+            lower=BAND[0],
+            upper=BAND[1],
+            pol_order_high=60,
+            frf_type="accelerance",
+        )
+        mod.get_poles(show_progress=False)
+        mod.select_closest_poles(list(TRUTH.frequency_hz), f_window=2)
+        _, A = mod.get_constants(whose_poles="own", FRF_ind="all")
+    return score(mod.nat_freq, mod.nat_xi, [A[:, k] for k in range(A.shape[1])])
+
+
+def run_pyoma(y):
+    from pyoma2.algorithms import SSI
+    from pyoma2.setup import SingleSetup
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ss = SingleSetup(y.T.copy(), fs=FS)
+        alg = SSI(name="SSIcov", method="cov", br=40, ordmax=60)
+        ss.add_algorithms(alg)
+        ss.run_by_name("SSIcov")
+        ss.mpe("SSIcov", sel_freq=list(TRUTH.frequency_hz), order_in="find_min")
+        res = alg.result
+    return score(res.Fn, res.Xi, [res.Phi[:, k] for k in range(res.Phi.shape[1])])
+
+
+@np.errstate(all="ignore")
+def summary(name, rows, spurious, io):
+    warnings.simplefilter("ignore", RuntimeWarning)  # all-nan columns of a peer
+    s = np.array(rows)  # (runs, modes, 5)
+    found = np.isfinite(s[..., 0])
+    tf, tz, tm = (0.001, 0.05, 0.99) if io else (0.002, 0.10, 0.98)
+    print(
+        f"{name:<22} found {found.mean() * 100:5.1f} %  spurious {sum(spurious):3d}  "
+        f"max f err {np.nanmax(s[..., 0]) * 100:6.3f} % (<{tf * 100:g})  "
+        f"max zeta err {np.nanmax(s[..., 1]) * 100:6.2f} % (<{tz * 100:g})  "
+        f"min MAC {np.nanmin(s[..., 2]):.4f} (>={tm})"
+    )
+    if np.isfinite(s[..., 3]).any():
+        print(
+            f"{'':<22} truth within 3 sigma: frequency {np.nanmean(s[..., 3] < 3) * 100:5.1f} %,"
+            f" damping {np.nanmean(s[..., 4] < 3) * 100:5.1f} %"
+        )
+    for k, f0 in enumerate(TRUTH.frequency_hz):
+        mf, xf = np.nanmean(s[:, k, 0]) * 100, np.nanmax(s[:, k, 0]) * 100
+        mz, xz = np.nanmean(s[:, k, 1]) * 100, np.nanmax(s[:, k, 1]) * 100
+        print(
+            f"{'':<24}{f0:6.2f} Hz: f err {mf:6.3f} % mean {xf:6.3f} % max, zeta err {mz:5.2f}"
+            f" % mean {xz:5.2f} % max, found {found[:, k].mean() * 100:.0f} %"
+        )
+
+
+def speed():
+    t, f, y = mt.simulate(
+        TRUTH,
+        fs=1000.0,
+        duration=120,
+        seed=99,
+        outputs=(0, 1, 2, 3, 4, 1),
+        oversample=8,
+        f_hi=300,
+    )
+    for method, x in (("plscf", f), ("ssi-cov", None)):
+        t0 = time.perf_counter()
+        analyse(x, y, 1000.0, BAND, method)
+        print(
+            f"speed: 120 s x 6 channels at 1 kHz, platvib {method}: "
+            f"{time.perf_counter() - t0:.2f} s (target < 3 s)"
+        )
+    try:
+        from pyoma2.algorithms import SSI
+        from pyoma2.setup import SingleSetup
+
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ss = SingleSetup(y.T.copy(), fs=1000.0)
+            ss.decimate_data(q=5)
+            alg = SSI(name="SSIcov", method="cov", br=40, ordmax=60)
+            ss.add_algorithms(alg)
+            ss.run_by_name("SSIcov")
+        print(
+            f"speed: pyOMA-2 SSI-cov on the same (decimated 5x): {time.perf_counter() - t0:.2f} s"
+        )
+    except ImportError:
+        print("speed: pyOMA-2 not installed")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--no-peers", action="store_true")
+    args = ap.parse_args()
+    speed()
+    res: dict[str, tuple[list, list]] = {}
+
+    def add(name, out):
+        rows, sp = res.setdefault(name, ([], []))
+        rows.append(out[0])
+        sp.append(out[1])
+
+    peers = not args.no_peers
+    for seed in range(args.runs):
+        _, f, y = mt.simulate(TRUTH, duration=300, seed=1000 + seed)
+        add("platvib plscf", run_platvib(f, y, "plscf"))
+        if peers:
+            try:
+                add("sdypy-EMA (given f)", run_sdypy(f, y))
+            except ImportError:
+                peers = False
+                print("sdypy-EMA not installed")
+        _, _, y = mt.simulate(TRUTH, duration=600, seed=2000 + seed, inputs=(0, 1, 2, 3, 4))
+        add("platvib ssi-cov", run_platvib(None, y, "ssi-cov"))
+        if peers:
+            try:
+                add("pyOMA-2 SSIcov (given f)", run_pyoma(y))
+            except ImportError:
+                print("pyOMA-2 not installed")
+    print(
+        f"accuracy over {args.runs} records each (input-output 300 s, output-only 600 s, 200 Hz):"
+    )
+    for name, (rows, sp) in res.items():
+        summary(name, rows, sp, io=("plscf" in name or "sdypy" in name))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
