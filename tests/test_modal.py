@@ -105,3 +105,21 @@ def test_bad_arguments():
         analyse(None, y, FS, BAND, "plscf")
     with pytest.raises(DataError):
         analyse(None, y, FS, BAND)
+
+
+def test_normal_blocks_equal_the_direct_products():
+    from platvib.apps.modal.plscf import normal_blocks
+
+    rng = np.random.default_rng(0)
+    nf, no, ni, p = 40, 2, 2, 5
+    w = np.linspace(1, 10, nf)
+    H = rng.standard_normal((nf, no, ni)) + 1j * rng.standard_normal((nf, no, ni))
+    W = rng.uniform(1, 2, (nf, no))
+    R, S, T = normal_blocks(w, H, W, 0.2, p)
+    z = np.exp(1j * np.outer(w * 0.2, np.arange(p + 1)))
+    for o in range(no):
+        X = W[:, o, None] * z
+        Y = -(X[:, :, None] * H[:, o, None, :]).reshape(nf, (p + 1) * ni)
+        np.testing.assert_allclose(R[o], (X.conj().T @ X).real, atol=1e-12)
+        np.testing.assert_allclose(S[o], (X.conj().T @ Y).real, atol=1e-12)
+        np.testing.assert_allclose(T[o], (Y.conj().T @ Y).real, atol=1e-11)

@@ -104,3 +104,52 @@ def test_poor_coherence_warns(tmp_path, capsys):
     )
     doc = json.loads(capsys.readouterr().out)
     assert any("coherence" in w for w in doc["warnings"])
+
+
+def test_into_the_model_and_identify_rows(tmp_path, capsys):
+    from platvib.analysis.linear import linearize
+    from platvib.apps.identify.data import read_modal_csv
+    from platvib.model.spec import load_model
+
+    spec = load_model("paper")
+    q = spec.configuration(None, None)
+    lin = linearize(spec, q)
+    truth = mt.Truth(lin.M, lin.C, lin.K, None, None, None)  # the model's own M, C, K
+    t, f, y = mt.simulate(truth, duration=200, inputs=(2,), outputs=(0, 1, 2, 3, 4), seed=3)
+    cols = {"tau": f[0], **{f"a{i + 1}": y[i] for i in range(5)}}
+    path = _write(tmp_path / "paper.csv", t, cols)
+    ident = tmp_path / "ident.csv"
+    argv = [
+        "modal",
+        path,
+        "--inputs",
+        "tau",
+        "--outputs",
+        "a1,a2,a3,a4,a5",
+        "--band",
+        "2,60",
+        "--model",
+        "paper",
+        "--sensors",
+        "a1=z_s,a2=theta1,a3=theta2,a4=theta3,a5=theta4",
+        "--to-identify",
+        str(ident),
+        "--json",
+    ]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    # the 9.4, 11.5 and 28.7 Hz modes of the model (the 3.8 Hz one, 20 % damped, is not reported)
+    assert [m["model_mode"] for m in doc["modes"]] == [2, 3, 4]
+    assert all(m["mac"] > 0.9 for m in doc["modes"])
+    before = ident.read_text()
+    assert main(argv) == 2  # the same modes at the same pose again: refused, file kept
+    assert "already holds mode 2" in capsys.readouterr().err
+    assert ident.read_text() == before
+    data = read_modal_csv(ident, spec.joint_names, lin.free_names)
+    assert data.n == 3
+    np.testing.assert_array_equal(data.mode, [2, 3, 4])
+    from platvib.analysis.modes import modes
+
+    f_model = modes(lin).omega / (2 * np.pi)
+    # |lambda| of the non-proportionally damped model is near its undamped frequency
+    np.testing.assert_allclose(data.frequency_hz[:3], f_model[1:4], rtol=0.02)

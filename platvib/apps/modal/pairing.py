@@ -122,6 +122,20 @@ def append_identify_rows(path, joint_names, q, modes, pairing: Pairing) -> int:
                     file=str(path),
                 )
             old = rows[1:]
+    n_q = len(joint_names)
+    for row in old:
+        try:
+            same = np.allclose(
+                [float(v) for v in row[:n_q]], np.asarray(q, float), rtol=0, atol=1e-12
+            )
+        except ValueError:
+            continue
+        if same and int(float(row[n_q])) in pairing.model_mode:
+            raise DataError(
+                f"already holds mode {int(float(row[n_q]))} at this pose: identify takes one "
+                "row per mode and pose (write another file, or remove those rows)",
+                file=str(path),
+            )
     new = [
         [
             *(repr(float(v)) for v in q),
