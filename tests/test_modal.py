@@ -91,6 +91,14 @@ def test_ssi_cov_output_only():
     assert np.all(z < 3)
 
 
+def test_ssi_data_output_only():
+    _, _, y = mt.simulate(TRUTH, duration=600, seed=1, inputs=(0, 1, 2, 3, 4))
+    r = analyse(None, y, FS, BAND, "ssi-data")
+    assert r.method == "ssi-data"
+    z = _check(r, 2e-3, 0.10, 0.98)
+    assert np.all(z < 3)
+
+
 def test_mpc_and_mac_closed_form():
     assert mpc(np.array([1, -2, 0.5])) == pytest.approx(1.0)
     assert mpc(np.array([1, 1j])) == pytest.approx(0.0)

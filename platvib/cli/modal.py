@@ -34,9 +34,9 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--method",
-        choices=("auto", "plscf", "ssi-cov"),
+        choices=("auto", "plscf", "ssi-cov", "ssi-data"),
         default="auto",
-        help="auto (default): plscf with --inputs, ssi-cov without",
+        help="auto (default): plscf with --inputs, ssi-cov without; ssi-data: data-driven SSI",
     )
     p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="stabilisation diagram and FRFs")
     m = p.add_argument_group("into the model")

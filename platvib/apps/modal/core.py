@@ -25,7 +25,14 @@ from scipy import stats
 from platvib.apps.modal import frf as frf_mod
 from platvib.apps.modal.lsfd import lsfd, normalise_shape, residue_shape, synthesise
 from platvib.apps.modal.plscf import frf_weights, normal_blocks, plscf_order
-from platvib.apps.modal.ssi import block_covariances, choose_lags, decimate, ssi_cov_orders
+from platvib.apps.modal.ssi import (
+    block_covariances,
+    choose_lags,
+    decimate,
+    hankel_grams,
+    ssi_cov_orders,
+    ssi_data_orders,
+)
 from platvib.apps.modal.stabilise import Diagram, cluster_modes, mac, mpc, stabilisation
 from platvib.errors import ArgumentError, DataError
 
@@ -235,8 +242,38 @@ def _ssi_cov(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8):
     return _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [])
 
 
+def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8):
+    """SSI-data (UPC) over orders + clustering + jackknife over time blocks (output only)."""
+    y = np.atleast_2d(np.asarray(outputs, float))
+    y = y - y.mean(axis=1, keepdims=True)
+    y, fsd = decimate(y, fs, band[1])
+    no = y.shape[0]
+    s = choose_lags(no, max_order, fsd, band[0])
+    if y.shape[1] < 20 * s * n_groups:
+        raise DataError(
+            f"record too short for output-only analysis ({y.shape[1]} samples "
+            f"after decimation, {20 * s * n_groups} needed)"
+        )
+    G, cols = hankel_grams(y, s, n_groups)
+    orders = list(range(2, max_order + 1, 2))
+    per = ssi_data_orders(G.sum(0) / cols.sum(), fsd, orders, s, no)
+    diagram, modes = cluster_modes(stabilisation(per, band))
+    top = per[-n_top:]
+    top_orders = [p for p, _, _ in top]
+    jack = [
+        ssi_data_orders((G.sum(0) - G[g]) / (cols.sum() - cols[g]), fsd, top_orders, s, no)
+        for g in range(n_groups)
+    ]
+    shapes = [m.shape for m in modes]
+    return _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [])
+
+
 #: The modal-analysis methods by name (one registry; ``auto`` is resolved by :func:`analyse`).
-METHODS: dict[str, Callable[..., ModalResult]] = {"plscf": _plscf, "ssi-cov": _ssi_cov}
+METHODS: dict[str, Callable[..., ModalResult]] = {
+    "plscf": _plscf,
+    "ssi-cov": _ssi_cov,
+    "ssi-data": _ssi_data,
+}
 #: Methods that need measured inputs.
 INPUT_OUTPUT = frozenset({"plscf"})
 

@@ -8,6 +8,13 @@ y_k^T]`` (i = 1 .. 2s - 1) fill the block Toeplitz matrix ``T = O C_ref`` (block
 order n at once; ``A = O_up^+ O_down`` (shift invariance), ``C`` is the first block row;
 the poles are ``lambda = fs ln(eig A)`` and the shapes ``C psi``. The covariances are
 accumulated per time block, so that a jackknife over the blocks gives the uncertainty.
+
+SSI-data (the data-driven variant, same references): the block Hankel matrix of the
+outputs ``H = [Y_past; Y_future]`` (2s block rows) is reduced by its LQ factorisation
+``H = L Q^T``; the projection of the future on the past is ``L21 Q1^T``, so the SVD of
+``L21`` gives the observability matrix. ``L`` is the Cholesky factor of ``H H^T`` (the
+same triangle as the LQ's), which is accumulated per time block for the jackknife without
+forming ``Q``.
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ import math
 import numpy as np
 from scipy import signal
 
-__all__ = ["block_covariances", "decimate", "ssi_cov_orders"]
+__all__ = ["block_covariances", "decimate", "hankel_grams", "ssi_cov_orders", "ssi_data_orders"]
 
 
 def decimate(y: np.ndarray, fs: float, f_hi: float) -> tuple[np.ndarray, float]:
@@ -95,3 +102,48 @@ def ssi_cov_orders(R: np.ndarray, fs: float, orders, s: int):
 def choose_lags(n_out: int, max_order: int, fs: float, f_lo: float) -> int:
     """Block rows: enough for the highest order and for two periods of the lowest mode."""
     return max(math.ceil(max_order / n_out) + 2, math.ceil(1.0 * fs / max(f_lo, 1e-9)), 8)
+
+
+def hankel_grams(y: np.ndarray, s: int, n_blocks: int) -> tuple[np.ndarray, np.ndarray]:
+    """``H_b H_b^T`` of the block Hankel matrix (2 s block rows) per time block, and columns.
+
+    Args:
+        y: Channels (n_out, n), zero mean.
+        s: Block rows of the past (and of the future).
+        n_blocks: Contiguous time blocks (columns of H).
+    """
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    no, n = y.shape
+    j = n - 2 * s + 1
+    win = sliding_window_view(y, 2 * s, axis=1)  # (no, j, 2s)
+    edges = np.linspace(0, j, n_blocks + 1).astype(int)
+    G = np.zeros((n_blocks, 2 * s * no, 2 * s * no))
+    cols = np.diff(edges).astype(float)
+    for b in range(n_blocks):
+        Hb = win[:, edges[b] : edges[b + 1], :].transpose(2, 0, 1).reshape(2 * s * no, -1)
+        G[b] = Hb @ Hb.T
+    return G, cols
+
+
+def ssi_data_orders(gram: np.ndarray, fs: float, orders, s: int, no: int):
+    """``(order, poles [rad/s], shapes)`` per order from ``H H^T / j`` (SSI-data, UPC).
+
+    Args:
+        gram: ``H H^T / j`` (2 s no, 2 s no).
+        fs: Sample rate [Hz].
+        orders: Model orders.
+        s: Block rows of the past.
+        no: Outputs.
+    """
+    m = s * no
+    jitter = 1e-12 * np.trace(gram) / gram.shape[0]
+    L = np.linalg.cholesky(gram + jitter * np.eye(gram.shape[0]))
+    U, sv, _ = np.linalg.svd(L[m:, :m])
+    out = []
+    for n in orders:
+        O = U[:, :n] * np.sqrt(sv[:n])
+        A = np.linalg.lstsq(O[:-no], O[no:], rcond=None)[0]
+        mu, psi = np.linalg.eig(A)
+        out.append((n, np.log(mu.astype(complex)) * fs, (O[:no] @ psi).T))
+    return out
