@@ -37,6 +37,7 @@ COMMANDS = (
     "control",
     "statespace",
     "move",
+    "modal",
 )
 
 
