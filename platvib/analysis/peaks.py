@@ -30,6 +30,7 @@ and :meth:`Peak.describe` writes "rising at 100 Hz" instead of "peak".
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
