@@ -277,3 +277,31 @@ def test_with_joint_stiffness_is_the_new_model_linearised():
     assert spec.joints[1].damping_ratio is not None and new.C[2, 2] != lin.C[2, 2]  # the rule
     with pytest.raises(Exception, match="unknown joints"):
         lin.with_joint_stiffness({"no_such_joint": 1.0})
+
+
+@pytest.mark.parametrize("variant", ["rigid", "isolated", "tyre"])
+def test_springs_and_dampers_are_the_files(variant):
+    """The diagonal of K_spring and C, written out from the file (independent of
+    model/damping.py's spring_table, which both linearisation paths use)."""
+    rng = np.random.default_rng(23_23 + len(variant))
+    spec = random_chain(
+        rng, 4, isolator=variant != "rigid", tyre=variant == "tyre", zeta=(0.05, 0.4)
+    )
+    lin = linearize(spec, random_poses(rng, spec, 1)[0])
+    k_diag, c_diag = np.diag(lin.K_spring), np.diag(lin.C)
+    m_all = lin.M_full
+    expect = {}
+    for joint in spec.joints:
+        expect[joint.name] = (joint.stiffness, joint.damping, joint.damping_ratio)
+    if spec.isolator is not None:
+        iso = spec.isolator
+        expect["z_s"] = (iso.stiffness, iso.damping, iso.damping_ratio)
+        if iso.has_tyre:
+            expect["z_u"] = (iso.tyre_stiffness, iso.tyre_damping, None)
+    assert set(expect) == set(lin.free_names)
+    for name, (k, c, zeta) in expect.items():
+        j, i = lin.free_names.index(name), lin.dof_names.index(name)
+        assert k_diag[j] == k
+        want = c if c is not None else 2.0 * zeta * (k * m_all[i, i]) ** 0.5
+        assert c_diag[j] == pytest.approx(want, rel=1e-14), name
+    assert np.count_nonzero(lin.C - np.diag(c_diag)) == 0

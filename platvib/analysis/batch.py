@@ -62,7 +62,7 @@ from platvib.analysis.conditioning import wide_rows
 from platvib.analysis.modes import damped_modes, select_rows
 from platvib.analysis.statespace import first_order
 from platvib.errors import ArgumentError
-from platvib.model.damping import joint_damping
+from platvib.model.damping import spring_table
 from platvib.model.names import sweep_columns
 from platvib.model.spec import ModelSpec
 
@@ -210,6 +210,7 @@ class BatchEngine:
         self.input_name = spec.input_dof()
         self.n_plat = len(self.dof_names) - len(self.joint_names)
         self.free_idx = np.array([self.dof_names.index(n) for n in self.free_names], dtype=int)
+        self._springs_table = spring_table(spec, self.dof_names)  # the damping rule's inputs
         if self.vectorised:
             # the input is the first chain DOF (or none, under a tyre): the free DOFs are a slice
             self._free_slice = slice(int(self.free_idx[0]), None)
@@ -346,26 +347,8 @@ class BatchEngine:
         Args:
             diag: Diagonals of the mass matrices, ``(N, n_all)``.
         """
-        n_cfg, n_all = diag.shape
-        k_spring = np.zeros((n_cfg, n_all))
-        c_diag = np.zeros((n_cfg, n_all))
-        for i, joint in enumerate(self.spec.joints):
-            j = self.n_plat + i
-            k_spring[:, j] = joint.stiffness
-            c_diag[:, j] = joint_damping(
-                joint.stiffness, joint.damping, joint.damping_ratio, diag[:, j]
-            )
-        iso = self.spec.isolator
-        if iso is not None:
-            i_s = self.dof_names.index("z_s")
-            k_spring[:, i_s] = iso.stiffness
-            c_diag[:, i_s] = joint_damping(
-                iso.stiffness, iso.damping, iso.damping_ratio, diag[:, i_s]
-            )
-            if iso.has_tyre:
-                k_spring[:, 0] = iso.tyre_stiffness
-                c_diag[:, 0] = iso.tyre_damping
-        return k_spring, c_diag
+        table = self._springs_table
+        return np.broadcast_to(table.stiffness, diag.shape).copy(), table.damping_diagonal(diag)
 
     # ------------------------------------------------------------------ results
     def columns(self, fields: Sequence[str] = FIELDS) -> list[str]:

@@ -23,7 +23,7 @@ from platvib.analysis.conditioning import undamped_eigen
 from platvib.analysis.statespace import first_order
 from platvib.errors import ConfigurationError, IllConditionedError, OutputError, UnstableError
 from platvib.model import damping as _damping
-from platvib.model.damping import joint_damping
+from platvib.model.damping import joint_damping, spring_table
 from platvib.model.names import TOOL_OUTPUTS
 from platvib.model.spec import ModelSpec
 
@@ -461,29 +461,11 @@ class _Plan:
         n_all = len(names)
         n_plat = n_all - len(spec.joints)
         # c = damping, or the damping rule on M_ii(q) for the DOFs in `rated`
-        k = np.zeros(n_all)
-        c_abs = np.zeros(n_all)
-        zeta = np.zeros(n_all)
-        rated = np.zeros(n_all, dtype=bool)
-
-        def rule(j: int, stiffness: float, damping: float | None, ratio: float | None) -> None:
-            k[j] = stiffness
-            if damping is not None:
-                c_abs[j] = float(damping)
-            else:
-                zeta[j] = float(ratio)
-                rated[j] = True
-
-        for i, link in enumerate(spec.joints):
-            rule(n_plat + i, link.stiffness, link.damping, link.damping_ratio)
-        iso = spec.isolator
-        if iso is not None:
-            rule(names.index("z_s"), iso.stiffness, iso.damping, iso.damping_ratio)
-            if iso.has_tyre:
-                k[0] = iso.tyre_stiffness
-                c_abs[0] = iso.tyre_damping
+        table = spring_table(spec, names)
+        k, c_abs, zeta = table.stiffness, table.damping, table.ratio
         self.k, self.c_abs, self.zeta = k, c_abs, zeta
-        self.rated = np.flatnonzero(rated)
+        self.rated = table.rated
+        iso = spec.isolator
         self.input_name = spec.input_dof()
         if self.input_name in names:
             b = names.index(self.input_name)
@@ -663,13 +645,10 @@ def _assemble(spec: ModelSpec, q_arm: tuple[float, ...]) -> _Assembly:
     m_full = rb.mass_matrix(qv)
     names = rb.dof_names
     n_all = len(names)
-    k_full = np.zeros((n_all, n_all))
-    c_full = np.zeros((n_all, n_all))
-    n_plat = n_all - len(spec.joints)
-    for i, link in enumerate(spec.joints):
-        j = n_plat + i
-        k_full[j, j] = link.stiffness
-        c_full[j, j] = joint_damping(link.stiffness, link.damping, link.damping_ratio, m_full[j, j])
+    # the diagonal springs and dampers (joints; a heave platform's isolator and tyre)
+    table = spring_table(spec, names)
+    k_full = np.diag(table.stiffness)
+    c_full = np.diag(table.damping_diagonal(np.diag(m_full)))
     iso = spec.isolator
     tyre_inputs = None
     if iso is not None and spec.platform.rocking:
@@ -683,15 +662,6 @@ def _assemble(spec: ModelSpec, q_arm: tuple[float, ...]) -> _Assembly:
             k_full[np.ix_(unsprung, unsprung)] += kt
             c_full[np.ix_(unsprung, unsprung)] += ct
             tyre_inputs = (g_k, g_c)
-    elif iso is not None:
-        i_s = names.index("z_s")
-        k_full[i_s, i_s] = iso.stiffness
-        c_full[i_s, i_s] = joint_damping(
-            iso.stiffness, iso.damping, iso.damping_ratio, m_full[i_s, i_s]
-        )
-        if iso.has_tyre:
-            k_full[0, 0] = iso.tyre_stiffness
-            c_full[0, 0] = iso.tyre_damping
     k_spring = k_full.copy()
     if spec.gravity > 0:
         g_full = rb.gravity(qv)

@@ -10,13 +10,17 @@ differentiate through it). This module is the rule's only home: every analysis c
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 __all__ = [
+    "SpringTable",
     "damping_coefficient",
     "damping_ratio",
     "damping_stiffness_derivative",
     "joint_damping",
+    "spring_table",
 ]
 
 
@@ -90,3 +94,72 @@ def damping_stiffness_derivative(stiffness, damping: float | None, ratio: float 
     if damping is not None:
         return 0.0 if np.ndim(mass) == 0 else np.zeros(np.shape(mass))
     return damping_coefficient(ratio, stiffness, mass) / (2.0 * np.asarray(stiffness, dtype=float))
+
+
+@dataclass(frozen=True, eq=False)
+class SpringTable:
+    """The diagonal springs and dampers of a model over a list of DOFs (see :func:`spring_table`).
+
+    Attributes:
+        stiffness: Spring stiffness per DOF [N/m or N m/rad] (0: none).
+        damping: Absolute damping per DOF [N s/m or N m s/rad] (0 where a ratio is given).
+        ratio: Damping ratio per DOF where the file gives one (0 elsewhere).
+        rated: Indices of the DOFs whose damping follows the rule (a ratio is given).
+    """
+
+    stiffness: np.ndarray
+    damping: np.ndarray
+    ratio: np.ndarray
+    rated: np.ndarray
+
+    def damping_diagonal(self, mass_diagonal: np.ndarray) -> np.ndarray:
+        """The damping per DOF for mass diagonals ``M_ii(q)`` of one or N configurations.
+
+        Args:
+            mass_diagonal: ``M_ii`` per DOF, ``(n,)`` or ``(N, n)`` [kg or kg m^2].
+
+        Returns:
+            The damping, the shape of ``mass_diagonal`` [N s/m or N m s/rad].
+        """
+        m = np.asarray(mass_diagonal, dtype=float)
+        c = np.broadcast_to(self.damping, m.shape).copy()
+        r = self.rated
+        c[..., r] = damping_coefficient(self.ratio[r], self.stiffness[r], m[..., r])
+        return c
+
+
+def spring_table(spec, names) -> SpringTable:
+    """The joints' springs and dampers, and on a heave platform the isolator's (on ``z_s``)
+    and the tyre's (on ``z_u``), over the DOFs ``names`` (any list; others are left out).
+
+    On a rocking platform the isolator is a block of mounts (:mod:`platvib.model.platform`),
+    not a diagonal spring: only the joints are in the table.
+
+    Args:
+        spec: The model (:class:`platvib.model.spec.ModelSpec`).
+        names: DOF names, the order of the table.
+    """
+    names = list(names)
+    n = len(names)
+    k, c, zeta = np.zeros(n), np.zeros(n), np.zeros(n)
+    rated = np.zeros(n, dtype=bool)
+
+    def put(name: str, stiffness: float, damping: float | None, ratio: float | None) -> None:
+        if name not in names:
+            return
+        j = names.index(name)
+        k[j] = stiffness
+        if damping is not None:
+            c[j] = float(damping)
+        elif ratio is not None:
+            zeta[j] = float(ratio)
+            rated[j] = True
+
+    for joint in spec.joints:
+        put(joint.name, joint.stiffness, joint.damping, joint.damping_ratio)
+    iso = spec.isolator
+    if iso is not None and not spec.platform.rocking:
+        put("z_s", iso.stiffness, iso.damping, iso.damping_ratio)
+        if iso.has_tyre:
+            put("z_u", iso.tyre_stiffness, iso.tyre_damping, None)
+    return SpringTable(stiffness=k, damping=c, ratio=zeta, rated=np.flatnonzero(rated))
