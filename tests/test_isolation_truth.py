@@ -207,8 +207,8 @@ def test_damping_bound_is_said(paper):
         paper, ["default"], objective="rms", bounds=SearchBounds(zeta_max=0.3), tradeoff_points=0
     )
     assert "damping_ratio_max" in d.active_constraints
-    assert any("--zeta-max 0.3" in w for w in d.warnings)
-    assert "upper bound --zeta-max 0.3" in format_table(d)
+    assert any("zeta_max 0.3" in w for w in d.warnings)
+    assert "upper bound zeta_max 0.3" in format_table(d)
 
 
 def test_progress_lines_after_two_seconds():
