@@ -215,6 +215,7 @@ def _legend_toggle(driver, div_id: str) -> tuple:
 # --------------------------------------------------------------------------- tests
 
 
+@pytest.mark.slow
 def test_analyze_report(browser, reports, tmp_path):
     pages, d = reports
     figures = check_page(browser, pages["analyze"], tmp_path / "analyze.png")
@@ -264,6 +265,7 @@ def test_analyze_report(browser, reports, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["modes", "frf", "isolate", "verify", "map"])
+@pytest.mark.slow
 def test_command_reports(browser, reports, tmp_path, name):
     pages, _ = reports
     figures = check_page(browser, pages[name], tmp_path / f"{name}.png")
@@ -284,6 +286,7 @@ def test_command_reports(browser, reports, tmp_path, name):
         assert [float(r[1]) for r in rows] == pytest.approx(doc["magnitude"], rel=1e-7)
 
 
+@pytest.mark.slow
 def test_broken_figure_fails_the_checks(browser, reports, tmp_path):
     """A figure whose script fails: the checks must see it (console error, no plot)."""
     pages, _ = reports
@@ -316,6 +319,7 @@ def _nan_to_none(obj):
     return obj
 
 
+@pytest.mark.slow
 def test_control_report(browser, tmp_path):
     """``control --html`` (the simple page: its JSON document as a table, embedded)."""
     page = tmp_path / "control.html"

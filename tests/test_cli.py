@@ -58,6 +58,7 @@ def test_modes_flags(capsys):
     assert status == 0 and "mode" in out and "static tool sag" in out
 
 
+@pytest.mark.slow
 def test_frf_json_csv_and_plot(capsys, tmp_path):
     csv = tmp_path / "h.csv"
     png = tmp_path / "h.png"
@@ -96,6 +97,7 @@ def test_frf_json_csv_and_plot(capsys, tmp_path):
     assert "wrote" in err  # human text goes to stderr under --json
 
 
+@pytest.mark.slow
 def test_analyze_writes_the_main_job(capsys, tmp_path):
     out_dir = tmp_path / "out"
     status, out, _ = run_cli(capsys, "analyze", "--out", str(out_dir))
@@ -186,6 +188,7 @@ def test_statically_unstable_configuration_has_no_frequency_response(capsys, tmp
     assert status == 0 and json.loads(out)["output"] == "ee_z"
 
 
+@pytest.mark.slow
 def test_modes_plot_and_gif(capsys, tmp_path):
     png, gif = tmp_path / "m.png", tmp_path / "m.gif"
     status, out, err = run_cli(

@@ -123,6 +123,7 @@ def _frequency_integral(loop, name, velocity_psd, f_lo=1e-9, f_hi=1e6, points=30
 
 
 @pytest.mark.parametrize("kind", ["passive", "skyhook", "lqr"])
+@pytest.mark.slow
 def test_lyapunov_rms_equals_the_frequency_domain_integral(kind):
     lin = linearize(load_model("paper"))
     plant = ActivePlant.from_linear(lin)
@@ -141,6 +142,7 @@ def test_lyapunov_rms_equals_the_frequency_domain_integral(kind):
         assert abs(rms**2 - integral) / integral < 1e-6, name
 
 
+@pytest.mark.slow
 def test_passive_h2_rms_matches_the_frf_of_the_analysis_layer_on_the_iso_floor():
     """The plant's passive tool RMS against ``analysis.frf`` x band filter x ISO 8608 PSD."""
     lin = linearize(load_model("paper"))
@@ -209,6 +211,7 @@ def paper_workspace():
 
 
 @pytest.mark.parametrize("kind", ["lqr", "skyhook"])
+@pytest.mark.slow
 def test_built_in_model_stable_everywhere_and_quieter_than_the_best_passive(paper_workspace, kind):
     res = paper_workspace[kind]
     assert len(res.names) == 100
@@ -245,6 +248,7 @@ def design_point():
     return plant, shaped, lqg(shaped, Weights(force=1.0))
 
 
+@pytest.mark.slow
 def test_nonlinear_closed_loop_matches_the_linear_one_at_small_amplitude(design_point):
     from platvib.apps.control.timedomain import simulate_closed_loop
 
@@ -257,6 +261,7 @@ def test_nonlinear_closed_loop_matches_the_linear_one_at_small_amplitude(design_
     assert nonlinear.saturated_fraction == 0 and not nonlinear.warnings
 
 
+@pytest.mark.slow
 def test_time_domain_rms_matches_the_sampled_loop_prediction_within_5_percent(design_point):
     """150 s of the closed loop on the floor: the RMS estimate's spread is ~3 % (measured
     over 8 seeds of 40 s: 5.5 %), the issue's limit 5 %."""
@@ -340,6 +345,7 @@ def test_wheel_hop_invariant_point_holds_for_the_semi_active_damper(tyre_plant):
     assert np.abs(sim.force_n).max() > 1.0
 
 
+@pytest.mark.slow
 def test_moving_arm_at_a_fixed_reference_is_the_fixed_pose_nonlinear_record(design_point):
     from platvib.apps.control.motion import simulate_moving_arm
     from platvib.apps.control.timedomain import simulate_closed_loop
@@ -365,6 +371,7 @@ def moving_path(design_point):
     return spec, q0, q1
 
 
+@pytest.mark.slow
 def test_moving_arm_nonlinear_record_matches_the_frozen_time_linear_one(moving_path):
     """Slow motion, small floor: the vibration of the nonlinear moving arm (the run minus
     the same run on a still floor) is the frozen-time linear record's on the same floor."""
@@ -384,6 +391,7 @@ def test_moving_arm_nonlinear_record_matches_the_frozen_time_linear_one(moving_p
     assert len(set(np.round(nonlinear.predicted_tool_rms_m, 12))) == 8  # a plant per knot
 
 
+@pytest.mark.slow
 def test_moving_arm_rms_matches_the_linear_prediction_along_the_path(moving_path):
     """240 s of the frozen-time loop along the path against the time average of the
     frozen-pose sampled-loop RMS^2: the RMS estimate's spread is ~2 % (measured over six
@@ -396,6 +404,7 @@ def test_moving_arm_rms_matches_the_linear_prediction_along_the_path(moving_path
     assert abs(rec.simulation.figures.force_rms_n / rec.predicted.force_rms_n - 1) < 0.05
 
 
+@pytest.mark.slow
 def test_moving_arm_follows_the_grid_schedule(moving_path):
     from platvib.apps.control.motion import simulate_moving_arm
 
@@ -408,6 +417,7 @@ def test_moving_arm_follows_the_grid_schedule(moving_path):
     assert moving.predicted is not None
 
 
+@pytest.mark.slow
 def test_observer_schedule_runs_the_stiffness_observer_in_the_loop(moving_path):
     """The EKF of apps.estimation on the probe torque and the noisy encoder, while the floor
     shakes the arm: it follows the frequency it converges to (its noise-free 1-DOF fit at
@@ -430,6 +440,7 @@ def test_observer_schedule_runs_the_stiffness_observer_in_the_loop(moving_path):
     assert truth[-1] / truth[2] > 1.4 and est[-1] / est[2] > 1.3  # it follows the change
 
 
+@pytest.mark.slow
 def test_control_cli_simulates_the_moving_arm(capsys):
     import json
 
@@ -457,6 +468,7 @@ def test_semi_active_linearisation_of_a_fixed_damper_is_that_damper(design_point
     assert g2 == pytest.approx(c * c * cov[1, 1], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_semi_active_linearisation_matches_the_time_domain(design_point):
     """The statistically linearised clipped skyhook against a 120 s record of the clipped law:
     within three standard errors of the record's mean square (batch means over 10 windows)."""

@@ -154,6 +154,7 @@ def test_warmup_fits_are_exact_without_noise():
 
 
 @pytest.mark.parametrize("k_over_m", [10.0, 1e2, 1e3, 1e4, 1e5, 1e6])
+@pytest.mark.slow
 def test_chirp_accuracy_over_k_over_m(k_over_m):
     """Chirp, 1 kHz, 10 s, noise 1e-3 of RMS: k, m within 1 %, b within 10 %, 3 sigma covers."""
     mass = 2.5
@@ -173,6 +174,7 @@ def test_chirp_accuracy_over_k_over_m(k_over_m):
 
 
 @pytest.mark.parametrize("k_over_m", [1e2, 1e5])
+@pytest.mark.slow
 def test_force_noise_untold(k_over_m):
     """Noise 1e-3 of RMS on the force as well (the filter is not told): still within 1 %."""
     d = simulate(k_over_m, 1.0, duration=10.0, noise=1e-3, force_noise=1e-3, seed=12)
@@ -195,6 +197,7 @@ def test_streaming_without_excitation_stays_in_warm_up():
         obs.estimate()
 
 
+@pytest.mark.slow
 def test_nees_over_100_monte_carlo_runs():
     """Mean NEES of the parameter states within the 95 % chi-square bounds.
 
@@ -213,6 +216,7 @@ def test_nees_over_100_monte_carlo_runs():
     assert lo < np.mean(nees) < hi
 
 
+@pytest.mark.slow
 def test_nees_with_the_default_settings_on_truth_records():
     """The issue's consistency figure with the *default* settings (band-limited hold, no
     drift, the change detector on, position noise found from the data), on records from
@@ -234,6 +238,7 @@ def test_nees_with_the_default_settings_on_truth_records():
 @pytest.mark.parametrize(
     "k_over_m,excitation", [(1e2, "random"), (1e4, "random"), (1e6, "random"), (1e4, "chirp")]
 )
+@pytest.mark.slow
 def test_step_in_stiffness_is_tracked(k_over_m, excitation):
     """k + 20 % half-way: within 2 % of the new value from 2 s after the step on."""
     d = simulate(k_over_m, 1.0, duration=10.0, excitation=excitation, stiffness_step=0.2, seed=3)
@@ -244,6 +249,7 @@ def test_step_in_stiffness_is_tracked(k_over_m, excitation):
     assert r.final.ok
 
 
+@pytest.mark.slow
 def test_non_uniform_time_steps():
     rng = np.random.default_rng(4)
     t = np.cumsum(np.r_[0.0, 1e-3 * (0.6 + 0.8 * rng.random(5999))])
@@ -258,6 +264,7 @@ def test_non_uniform_time_steps():
 
 
 @pytest.mark.parametrize("hold", ["foh", "zoh", "band-limited"])
+@pytest.mark.slow
 def test_streaming_equals_batch(hold):
     d = simulate(3e3, 0.5, duration=2.0, seed=9)
     obs = StiffnessObserver(hold=hold)
@@ -314,6 +321,7 @@ def test_weak_excitation_is_reported_from_the_covariance():
         estimate(t, f, y)
 
 
+@pytest.mark.slow
 def test_divergence_is_reported_from_the_nis():
     d = simulate(1e4, 1.0, duration=3.0, noise=1e-2, seed=5)
     with pytest.raises(EstimationError, match="divergence: mean NIS"):  # no change detector
@@ -404,6 +412,7 @@ def test_one_dof_fit_recovers_a_one_dof_system():
     assert (fit["stiffness"], fit["damping"], fit["mass"]) == pytest.approx((k, b, m), rel=1e-6)
 
 
+@pytest.mark.slow
 def test_joint_estimate_from_measurements_equals_the_simulated_path():
     from platvib.analysis.linear import linearize
     from platvib.model.spec import load_model
@@ -425,6 +434,7 @@ def test_joint_estimate_from_measurements_equals_the_simulated_path():
 
 
 @pytest.mark.parametrize("joint", ["theta2", "theta3"])
+@pytest.mark.slow
 def test_joint_estimate_matches_the_coupled_models_best_one_dof_fit(joint):
     """A chirp over the dominant mode's band at a joint of the coupled paper model.
 
@@ -488,6 +498,7 @@ def test_cli_estimate_file_json(tmp_path, capsys):
     np.testing.assert_array_equal(y, d.position)
 
 
+@pytest.mark.slow
 def test_cli_demo_writes_plot(tmp_path, capsys):
     png = tmp_path / "conv.png"
     code = main(["estimate", "--demo", "--duration", "2", "--plot", str(png)])
@@ -531,6 +542,7 @@ def test_cli_failures_exit_2_with_one_line(tmp_path, capsys, case):
     assert len(lines) == 1 and text in lines[0] and path in lines[0]
 
 
+@pytest.mark.slow
 def test_cli_joint(capsys):
     code = main(["estimate", "--joint", "theta3", "--json"])
     doc = json.loads(capsys.readouterr().out)

@@ -80,6 +80,7 @@ def _record(case, duration=6.0):
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.slow
 def test_cli_estimate_json_on_continuous_truth(tmp_path, capsys, case):
     """``platvib estimate DATA.csv --json`` as a new user runs it: k, m 1 %, b 10 %, 3 sigma."""
     (m, b, k), _, _ = CASES[case]
@@ -93,6 +94,7 @@ def test_cli_estimate_json_on_continuous_truth(tmp_path, capsys, case):
     _check(ekf, k, b, m)
 
 
+@pytest.mark.slow
 def test_dac_held_force_zoh_and_auto(tmp_path, capsys):
     m, b, k = 12.0, 60.0, 1200.0
     t, f, y = rk4_record(k, b, m, dac_force(1.2, 3, 6.0), held=True)
@@ -109,6 +111,7 @@ def test_dac_held_force_zoh_and_auto(tmp_path, capsys):
     )
 
 
+@pytest.mark.slow
 def test_a_late_gap_gives_the_same_answer(tmp_path):
     """k 800, m 2, b 4, 10 s; 28 rows missing at t = 8.94 s."""
     m, b, k = 2.0, 4.0, 800.0
@@ -127,6 +130,7 @@ def test_a_late_gap_gives_the_same_answer(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_ekf_widened_to_the_frequency_fit_when_its_hold_does_not_fit():
     """``--method ekf`` with the wrong intersample model (``foh`` on records excited to
     0.4 f_s): it refuses (its NIS check) or says so and widens its std to cover the
@@ -152,6 +156,7 @@ def test_ekf_widened_to_the_frequency_fit_when_its_hold_does_not_fit():
         ("chirp f_n 160 Hz", ["--method", "ekf", "--hold", "foh"]),  # was -74 % +- 74 %
     ],
 )
+@pytest.mark.slow
 def test_a_forced_hold_the_record_rejects_is_refused_not_reported(tmp_path, capsys, case, extra):
     """The frequency fit refuses the user's hold on a record it fits with its own: the EKF
     under that hold is not reported alone instead (it was, tight and wrong), and an EKF
@@ -238,6 +243,7 @@ def test_band_limited_reconstruction_moments():
             assert abs(m0 - e0) < tol and abs(m1 - e1) < tol, (fr, abs(m0 - e0), abs(m1 - e1))
 
 
+@pytest.mark.slow
 def test_streaming_ekf_on_the_issue_chirp():
     """The streaming observer alone (no whole record to check against): chirp to 0.25 f_s
     at f_n = 0.032 f_s (it was -1.1 % at -5 sigma with a one-step quadratic force)."""
@@ -256,6 +262,7 @@ def test_streaming_ekf_on_the_issue_chirp():
     )
 
 
+@pytest.mark.slow
 def test_frequency_fit_band_test_and_uncertainty_at_their_nominal_rates():
     """On exactly modelled records (whole periods of a multisine on the DFT bins: no
     transient), the half-band test is chi-square with 3 dof and the sandwich does not widen

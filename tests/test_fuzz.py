@@ -444,6 +444,7 @@ def _cases_from_env() -> int:
     return int(os.environ.get("PLATVIB_FUZZ_CASES", SUITE_CASES))
 
 
+@pytest.mark.slow
 def test_fuzzed_inputs_exit_0_or_one_line(tmp_path):
     n = _cases_from_env()
     seed = int(os.environ.get("PLATVIB_FUZZ_SEED", SEED))

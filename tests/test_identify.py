@@ -187,6 +187,7 @@ def test_mac_pairs_swapped_modes_and_warns(paper):
     assert np.abs(err[ok]).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_design_beats_random_sets_and_predicts_the_monte_carlo_std(paper):
     spec = paper.rigid()
     # theta6 is left out: the four lowest modes do not see it, and a fit that pins it at a
@@ -320,6 +321,7 @@ def test_design_from_the_command_line_and_a_sweep(tmp_path, capsys):
     assert "--design" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_figures_are_written(paper, tmp_path):
     from platvib.plot.identify import plot_design, plot_fit
 

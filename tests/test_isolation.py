@@ -82,6 +82,7 @@ def rocking_paper():
     return parse_model(doc, source="rocking.toml")
 
 
+@pytest.mark.slow
 def test_fast_responses_of_a_rocking_platform():
     """With pitch and roll the mounts act on (z_s, pitch_s, roll_s): a rank-3 (Woodbury)
     update, still equal to linearising the model with the scaled mounts."""
@@ -167,6 +168,7 @@ def feasible_grid(spec, bounds, nk, nc):
     return ks, cs
 
 
+@pytest.mark.slow
 def test_peak_optimum_within_one_percent_of_brute_force(paper):
     bounds = SearchBounds(k_min=1e4, k_max=2e6, max_sag=0.02)
     design = design_isolator(paper, CONFIGS, frequency_hz=FREQ, bounds=bounds, tradeoff_points=0)
@@ -188,6 +190,7 @@ def test_peak_optimum_within_one_percent_of_brute_force(paper):
     assert design.after.peak_transmissibility == pytest.approx(design.value, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_rms_optimum_within_one_percent_of_brute_force(paper):
     psd = iso8608("C", 1.0)
     bounds = SearchBounds(k_min=1e4, k_max=2e6, max_sag=0.02)
@@ -202,6 +205,7 @@ def test_rms_optimum_within_one_percent_of_brute_force(paper):
     assert design.static_sag_m <= bounds.max_sag * (1 + 1e-12)
 
 
+@pytest.mark.slow
 def test_tightening_the_sag_limit_never_lowers_the_objective(paper):
     values = []
     for sag in (0.05, 0.03, 0.02, 0.012, 0.008, 0.005):
@@ -212,6 +216,7 @@ def test_tightening_the_sag_limit_never_lowers_the_objective(paper):
     assert all(b >= a for a, b in zip(values, values[1:])), values
 
 
+@pytest.mark.slow
 def test_active_constraints_and_tradeoff(paper):
     bounds = SearchBounds(k_min=1e4, k_max=2e6, max_sag=0.02)
     d = design_isolator(paper, ["default"], frequency_hz=FREQ, bounds=bounds, tradeoff_points=9)
@@ -271,6 +276,7 @@ def test_samples_are_seeded(paper):
 # --------------------------------------------------------------------------- CLI
 
 
+@pytest.mark.slow
 def test_cli_json_and_plots(capsys, tmp_path):
     status, out, err = run_cli(
         capsys, "isolate", "--configs", "default,folded", "--out", str(tmp_path), "--json"
@@ -352,6 +358,7 @@ def test_cli_bad_input_exits_2_with_one_line(capsys, argv, needle):
     assert len(err.strip().splitlines()) == 1 and needle in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_cli_adds_an_isolator_to_rigid_wheels(capsys):
     status, out, err = run_cli(
         capsys, "isolate", "--rigid", "--isolator-mass", "30", "--no-plots", "--json"

@@ -123,6 +123,7 @@ def _with(lin, **changes):
 # --------------------------------------------------------------------------- the search
 
 
+@pytest.mark.slow
 def test_symmetric_rms3d_within_one_percent_of_brute_force(spec):
     bounds = SearchBounds(k_min=1e4, k_max=2e6, max_sag=0.05)
     d = design_isolator(
@@ -280,6 +281,7 @@ def run_cli(capsys, *argv):
     return status, out, err
 
 
+@pytest.mark.slow
 def test_cli_rms3d_symmetric(capsys, tmp_path):
     path = write_model(tmp_path)
     common = ["isolate", str(path), "--configs", "default,folded", "--objective", "rms3d"]

@@ -187,6 +187,7 @@ def test_worsened_metric_warning_fires_on_the_rms_example(capsys):
         assert label in out
 
 
+@pytest.mark.slow
 def test_no_warning_when_nothing_worsens_by_20_percent(capsys):
     """The default peak design: no metric 20 % worse than the current isolator."""
     status, out, err = run_cli(capsys, "isolate", "--no-plots", "--json")

@@ -142,6 +142,7 @@ def test_heave_models_draw_boxes_and_the_arm():
     assert [b.name for b in scene(rigid.linear).boxes] == ["platform"]
 
 
+@pytest.mark.slow
 def test_figure_any_modes_legend_and_formats(tmp_path, capsys):
     from platvib.plot import mode_shapes
 
@@ -188,6 +189,7 @@ def _pixels(path) -> np.ndarray:
         return np.asarray(im.convert("RGB"))
 
 
+@pytest.mark.slow
 def test_figures_drawn_again_equal_fresh_ones(tmp_path):
     """mode_shape_files / bode_files reuse one figure: each file equals a fresh figure's,
     pixel for pixel (nothing of the previous drawing stays: the isolated model's mounts and
@@ -213,6 +215,7 @@ def test_figures_drawn_again_equal_fresh_ones(tmp_path):
         )
 
 
+@pytest.mark.slow
 def test_gif_frames_follow_the_period(tmp_path):
     """The blitted frames show the mode at s cos(2 pi k / n): frame k equals frame n - k
     (the same displacement), frame 0 differs from frame n/2 (opposite displacements)."""

@@ -838,6 +838,7 @@ def _fast_equals_slow(spec, with_symmetric_mounts):
 # --------------------------------------------------------------------------- command line
 
 
+@pytest.mark.slow
 def test_cli_frf_inputs(tmp_path):
     path = tmp_path / "rock.toml"
     lines = (

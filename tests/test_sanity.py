@@ -109,6 +109,7 @@ def test_negative_q_hint(capsys):
     assert info.value.code == 2 and "write --q=-0.1" in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_estimate_joint_takes_the_model_positionally(capsys, tmp_path):
     """``platvib estimate MODEL --joint J`` works as every other command's MODEL does."""
     status, out, err = _run(capsys, ["estimate", "paper", "--joint", "theta2", "--json"])

@@ -259,6 +259,7 @@ def _check(lin, outputs, freq, **kw):
 
 
 @pytest.mark.parametrize("variant", ["rigid", "isolated"])
+@pytest.mark.slow
 def test_small_amplitude_sinestream_matches_analytic_paper(paper, variant):
     spec = paper.rigid() if variant == "rigid" else paper
     freq = np.linspace(1.0, 100.0, 12)
@@ -273,6 +274,7 @@ def test_small_amplitude_sinestream_matches_analytic_without_gravity(paper):
 
 
 @pytest.mark.parametrize("case", ["tyre", "rocking", "rocking-tyre"])
+@pytest.mark.slow
 def test_small_amplitude_sinestream_matches_analytic_tyre_and_rocking(paper, case):
     """Under a tyre nothing is prescribed (the ground acts through the tyre spring and
     damper); on a rocking platform the body's heave/pitch/roll follow the wheels (or, on
@@ -290,6 +292,7 @@ def test_small_amplitude_sinestream_matches_analytic_tyre_and_rocking(paper, cas
 
 
 @pytest.mark.parametrize("seed,isolated", [(7, False), (11, True)])
+@pytest.mark.slow
 def test_small_amplitude_sinestream_matches_analytic_random_chain(seed, isolated):
     rng = np.random.default_rng(seed)
     spec = random_chain(rng, 4, isolated=isolated)
@@ -302,6 +305,7 @@ def test_small_amplitude_sinestream_matches_analytic_random_chain(seed, isolated
 # --------------------------------------------------------------------------- cross-library
 
 
+@pytest.mark.slow
 def test_linear_sinestream_agrees_with_solve_ivp(paper):
     lin = linearize(paper)
     freq = np.array([4.0, 25.0])
@@ -338,6 +342,7 @@ def test_chain_points_follow_the_tool_jacobian(paper):
 # --------------------------------------------------------------------------- CLI, plots
 
 
+@pytest.mark.slow
 def test_verify_cli_json(capsys, tmp_path):
     plot = tmp_path / "verify.png"
     status = main(
@@ -359,6 +364,7 @@ def test_verify_cli_rejects_bad_amplitude(capsys):
     assert "--amplitude" in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_mode_shape_figures(paper, tmp_path):
     from platvib.analysis.modes import modes
     from platvib.plot import animate_mode, mode_shapes

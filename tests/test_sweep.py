@@ -208,6 +208,7 @@ def _killable_child(plan, out):  # runs in a forked process
     run_sweep(plan, out, resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume_equals_uninterrupted(paper, tmp_path):
     plan = make_plan(paper, grid="theta2=-3:3:40,theta3=-2:2:25", chunk_size=5)  # 200 parts
     reference = in_memory(plan)
@@ -256,6 +257,7 @@ def test_local_workers_write_the_same_table(paper, tmp_path):
     pd.testing.assert_frame_equal(read_sweep(tmp_path / "w2"), in_memory(plan))
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_writes_the_same_table(paper, tmp_path):
     from distributed import LocalCluster
 
@@ -578,6 +580,7 @@ def _redirect_parts(elsewhere):  # runs on the Dask worker: write parts into ano
         sw.run_chunk = lambda plan, out, i: real(plan, elsewhere, i)
 
 
+@pytest.mark.slow
 def test_dask_worker_in_another_directory_with_relative_out(
     paper, tmp_path, monkeypatch, process_cluster
 ):
@@ -593,6 +596,7 @@ def test_dask_worker_in_another_directory_with_relative_out(
     assert os.listdir(other) == []
 
 
+@pytest.mark.slow
 def test_dask_workers_that_do_not_see_the_directory(paper, tmp_path, process_cluster):
     client = process_cluster
     elsewhere = tmp_path / "elsewhere"  # what a worker on another host would write into

@@ -16,6 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 URDF_DIR = ROOT / "models" / "urdf"
 
 
+@pytest.mark.slow
 def test_committed_urdfs_are_up_to_date():
     proc = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / "generate_urdf.py"), "--check"],
