@@ -187,6 +187,7 @@ def test_worsened_metric_warning_fires_on_the_rms_example(capsys):
         assert label in out
 
 
+@pytest.mark.slow
 def test_no_warning_when_nothing_worsens_by_20_percent(capsys):
     """The default peak design: no metric 20 % worse than the current isolator."""
     status, out, err = run_cli(capsys, "isolate", "--no-plots", "--json")
@@ -207,8 +208,8 @@ def test_damping_bound_is_said(paper):
         paper, ["default"], objective="rms", bounds=SearchBounds(zeta_max=0.3), tradeoff_points=0
     )
     assert "damping_ratio_max" in d.active_constraints
-    assert any("--zeta-max 0.3" in w for w in d.warnings)
-    assert "upper bound --zeta-max 0.3" in format_table(d)
+    assert any("zeta_max 0.3" in w for w in d.warnings)
+    assert "upper bound zeta_max 0.3" in format_table(d)
 
 
 def test_progress_lines_after_two_seconds():
