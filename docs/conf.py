@@ -12,15 +12,19 @@ import shutil
 import sys
 from pathlib import Path
 
-# The notebooks' kernels inherit this process's environment: with MPLBACKEND=Agg (as CI and
-# the tests set it) a figure is drawn but never shown, and the pages would have no plots.
-# Unset, the kernel uses its inline backend, and this process (headless) matplotlib's Agg.
-os.environ.pop("MPLBACKEND", None)
-
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(DOCS / "_ext"))
+
+# The notebooks' kernels inherit this process's environment: with MPLBACKEND=Agg (as CI and
+# the tests set it) a figure is drawn but never shown, and the pages would have no plots.
+# Unset, the kernel uses its inline backend, and this process (headless) matplotlib's Agg.
+os.environ.pop("MPLBACKEND", None)
+# ... and import platvib from the tree being documented, installed or not
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]
+)
 
 import platvib  # noqa: E402
 
