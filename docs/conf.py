@@ -37,7 +37,6 @@ extensions = [
     "myst_nb",  # Markdown pages (MyST) and the notebooks, executed at build time
     "sphinx.ext.autodoc",
     "sphinx.ext.napoleon",  # Google-style docstrings
-    "sphinx.ext.viewcode",
     "apiref",  # docs/_ext/apiref.py: one API page per public module, found by walking the package
     "cliref",  # docs/_ext/cliref.py: the command-line reference from the argparse parsers
     "docstrings",  # docs/_ext/docstrings.py: the house style of docstrings (bars, constants)
