@@ -1,4 +1,5 @@
-"""The manual's command-line reference (docs/_ext/cliref.py) covers the parser it is made from."""
+"""The manual's generators (docs/_ext/): the command-line reference covers the parser it is made
+from, the API reference every public module, and docstring bars stay text."""
 
 from __future__ import annotations
 
@@ -10,15 +11,19 @@ import pytest
 
 from platvib.cli.main import build_parser
 
-CLIREF = Path(__file__).resolve().parent.parent / "docs" / "_ext" / "cliref.py"
+EXT = Path(__file__).resolve().parent.parent / "docs" / "_ext"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(f"_docs_{name}", EXT / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture(scope="module")
 def cliref():
-    spec = importlib.util.spec_from_file_location("cliref", CLIREF)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _load("cliref")
 
 
 def _subcommands(parser):
@@ -74,3 +79,25 @@ def test_the_reference_follows_the_parser_not_a_list(cliref):
     assert "default one" in text  # %(default)s expanded as --help does
     # and the check itself fails on a reference that lacks the new command
     assert "newcmd" in _missing(cliref.render(build_parser()), parser)
+
+
+def test_the_api_reference_has_every_public_module_and_no_private_one(tmp_path):
+    apiref = _load("apiref")
+    names = apiref.write_pages(tmp_path)
+    assert names[0] == "platvib"
+    # a module shadowed in its package by a function of the same name is still a module page
+    assert {"platvib.apps.identify.fit", "platvib.cli.main", "platvib.analysis.frf"} <= set(names)
+    assert not [n for n in names if any(part.startswith("_") for part in n.split("."))]
+    assert sorted(p.stem for p in tmp_path.glob("*.rst")) == names
+    page = (tmp_path / "platvib.apps.identify.rst").read_text()
+    assert ".. automodule:: platvib.apps.identify\n" in page
+    assert "   platvib.apps.identify.fit\n" in page  # listed under its package
+
+
+def test_docstring_bars_are_escaped_outside_code():
+    escape = _load("docstrings").escape_bars
+    assert escape("the true peak of |H| over the band") == r"the true peak of \|H\| over the band"
+    assert escape("``|x|`` and :math:`|y|` stay") == "``|x|`` and :math:`|y|` stay"
+    assert escape("+---+---+") == "+---+---+"
+    assert escape("| a | b |") == "| a | b |"  # a table row
+    assert escape(r"already \| escaped") == r"already \| escaped"
