@@ -153,3 +153,19 @@ def test_samples_table_and_plot(capsys, tmp_path):
     )
     assert status == 0 and png.stat().st_size > 0
     assert "worst: pose" in out
+
+
+def test_bump_command(capsys):
+    status, out, _ = _run(capsys, "move", "--bump", "0.01,0.1", "--speed", "1", "--json")
+    assert status == 0
+    doc = json.loads(out)
+    for key in ("peak", "rms", "residual", "settle_time_s", "time_s", "values", "input_end_s"):
+        assert key in doc
+    assert doc["peak"]["ee_z"] >= max(abs(v) for v in doc["values"]["ee_z"])
+    for argv, field in (
+        (["--bump", "0.01,0.1"], "--speed"),
+        (["--bump", "0.01,0", "--speed", "1"], "--bump"),
+        (["--bump", "0.01,0.1", "--speed", "0"], "--speed"),
+    ):
+        status, out, err = _run(capsys, "move", *argv)
+        assert status == 2 and out == "" and err.count("\n") == 1 and field in err

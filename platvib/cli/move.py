@@ -10,6 +10,8 @@ tool stays within ``--tolerance``.
 
 from __future__ import annotations
 
+import numpy as np
+
 from platvib.cli.common import (
     add_html_arg,
     add_model_args,
@@ -58,6 +60,16 @@ def register(sub) -> None:
         help="settle tolerance and residual the tool may keep [m] (default 1e-4)",
     )
     p.add_argument(
+        "--bump",
+        metavar="H,L",
+        help="instead of a drive: a half-sine bump of height H and length L [m] under every "
+        "wheel in turn at --speed (the wheelbase delay on a rocking platform)",
+    )
+    p.add_argument(
+        "--road", metavar="CSV", help="instead of a drive: a road profile (distance_m, height_m)"
+    )
+    p.add_argument("--speed", type=float, help="travel speed over --bump or --road [m/s]")
+    p.add_argument(
         "--samples", type=int, help="also plan the move at N random poses: the table and the worst"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of --samples (default 0)")
@@ -78,6 +90,18 @@ def _check(args) -> None:
             "answer is the linear model's at the pose",
             field=flag,
         )
+    if args.bump or args.road:
+        if args.bump and args.road:
+            raise ArgumentError("give --bump or --road, not both", field="--bump")
+        if args.speed is None:
+            raise ArgumentError("--bump and --road need --speed V [m/s]", field="--speed")
+        if any(getattr(args, f) is not None for f in ("distance", "vmax", "amax", "profile")):
+            raise ArgumentError(
+                "--bump/--road take no drive (--distance, --profile)", field="--bump"
+            )
+        return
+    if args.speed is not None:
+        raise ArgumentError("--speed applies to --bump or --road", field="--speed")
     if args.profile is None:
         for flag in ("distance", "vmax", "amax"):
             if getattr(args, flag) is None:
@@ -96,6 +120,8 @@ def run(args) -> int:
     from platvib.apps.move.profiles import from_csv
 
     _check(args)
+    if args.bump or args.road:
+        return _run_ground(args)
     spec, q = load(args)
     profile = from_csv(args.profile) if args.profile else None
     if (
@@ -292,3 +318,60 @@ def _print(doc: dict, result) -> None:
                 f"{row['unshaped_residual_m'] * mm:10.4g} {row['robust_worst_ratio']:8.2%}"
             )
         print(f"worst: pose {s['worst']}")
+
+
+def _run_ground(args) -> int:
+    """``--bump`` or ``--road``: the tool (absolute, ground frame) while driving over it."""
+    from platvib.analysis.linear import linearize
+    from platvib.apps.move.ground import bump_profile, ground_response, road_from_csv
+    from platvib.cli.common import parse_floats
+    from platvib.errors import ArgumentError
+
+    spec, q = load(args)
+    if args.bump:
+        values = parse_floats(args.bump, "--bump")
+        if len(values) != 2:
+            raise ArgumentError("give --bump HEIGHT,LENGTH [m]", field="--bump")
+        dist, height = bump_profile(*values)
+    else:
+        dist, height = road_from_csv(args.road)
+    lin = linearize(spec, q)
+    check_linear(args, lin)
+    res = ground_response(lin, dist, height, args.speed, tolerance=args.tolerance)
+    doc = dict(
+        model=spec.name,
+        variant=lin.variant,
+        q=dict(lin.q),
+        input="bump" if args.bump else "road",
+        speed_m_s=args.speed,
+        tolerance_m=args.tolerance,
+        **res.summary(),
+    )
+    if args.plot:
+        from platvib.plot.move import move_history
+
+        t = res.time_s
+        wheel = np.interp(t * args.speed, dist, height, left=0.0, right=0.0)
+        move_history(
+            {"ground": (t, wheel, res.values, res.input_end_s)},
+            path=args.plot,
+            title=f"{spec.name}: {doc['input']} at {args.speed:g} m/s (front wheel's height)",
+            tolerance_m=args.tolerance,
+            input_label="front wheel [m]",
+        )
+        info(args, f"wrote {args.plot}")
+    if args.json:
+        emit_json(doc)
+        return 0
+    mm = 1e3
+    print(f"model {spec.name} ({lin.variant}), {doc['input']} at {args.speed:g} m/s")
+    for i, name in enumerate(res.outputs):
+        print(
+            f"{name}: peak {res.peak[i] * mm:.4g} mm, RMS {res.rms[i] * mm:.4g} mm, residual after "
+            f"the last wheel {res.residual[i] * mm:.4g} mm"
+        )
+    print(
+        f"the last wheel leaves the profile at {res.input_end_s:.4f} s; settles to "
+        f"{args.tolerance * mm:g} mm {res.settle_time_s:.4f} s later"
+    )
+    return 0

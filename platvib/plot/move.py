@@ -9,7 +9,14 @@ from platvib.plot._base import figure, save
 __all__ = ["move_history"]
 
 
-def move_history(histories: dict, *, path=None, title: str | None = None, tolerance_m=None):
+def move_history(
+    histories: dict,
+    *,
+    path=None,
+    title: str | None = None,
+    tolerance_m=None,
+    input_label: str = "platform acc. [m/s^2]",
+):
     """The platform acceleration and the tool's deviation of one or more moves.
 
     Args:
@@ -18,6 +25,7 @@ def move_history(histories: dict, *, path=None, title: str | None = None, tolera
         path: Figure file to write, or None to return the figure open.
         title: Figure title.
         tolerance_m: Settle tolerance drawn as a band [m], or None.
+        input_label: Label of the input's axis.
     """
     fig, axes = figure(4, 1, size=(8.0, 8.5), sharex=True)
     names = ("ee_x", "ee_y", "ee_z")
@@ -28,7 +36,7 @@ def move_history(histories: dict, *, path=None, title: str | None = None, tolera
             axes[k + 1, 0].plot(t, np.asarray(dev[k]) * 1e3, color=color, lw=0.8, label=label)
         for ax in axes[:, 0]:
             ax.axvline(t_end, color=color, lw=0.6, ls=":")
-    axes[0, 0].set_ylabel("platform acc. [m/s^2]")
+    axes[0, 0].set_ylabel(input_label)
     for k, name in enumerate(names):
         ax = axes[k + 1, 0]
         ax.set_ylabel(f"{name} deviation [mm]")
