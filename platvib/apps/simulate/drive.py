@@ -1,0 +1,172 @@
+"""The nonlinear dynamics of the robot while the platform drives (prescribed planar motion).
+
+The chain is mounted on a virtual planar joint (x, y, yaw: the same Pinocchio model as
+:mod:`platvib.analysis.platform_input`) whose motion is prescribed by the drive profile;
+the prescribed chain DOFs follow the level ground (a heave platform). The free DOFs obey
+the full rigid-body equations (CRBA and the nonlinear effects by RNEA, gravity, Coriolis
+and the centrifugal load of a yaw rate included)::
+
+    M_ff q_f'' = g0_f - K_s (q_f - q0_f) - C q_f' - (h(q, v) + M_fb a_b)_f
+
+with the servo and isolator preload ``g0 = g(q0)`` holding the analysed pose at rest, the
+spring and damping matrices of the linear model, and ``a_b`` the planar joint's acceleration
+(its velocity is in the platform's own axes: ``v = R^T v_world``, ``v' = R^T a_world - w J v``).
+Integrated by ``scipy.integrate.solve_ivp`` (BDF, the linear model's first-order matrix as
+Jacobian: the stiff wrist mode sets no step limit). Output: the tool's deviation from its
+rest position in the platform's frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from platvib.analysis.linear import LinearModel
+from platvib.analysis.platform_input import axis_index
+from platvib.errors import ArgumentError
+
+__all__ = ["DriveSimulation", "simulate_drive"]
+
+
+@dataclass(frozen=True)
+class DriveSimulation:
+    """A nonlinear drive simulation.
+
+    Attributes:
+        time_s: Sample times [s].
+        tool_deviation: Tool deviation in the platform frame (3 x len(time_s)) [m].
+        free_deviation: Free-DOF deviations from the pose (n x len(time_s)) [m or rad].
+    """
+
+    time_s: np.ndarray
+    tool_deviation: np.ndarray
+    free_deviation: np.ndarray
+
+
+def _kinematics(profile, t: float, v: np.ndarray, x: np.ndarray) -> tuple[float, float, float]:
+    """Position, velocity and acceleration of a piecewise-linear acceleration profile at t
+    (``v``, ``x``: :meth:`Profile.integrals`)."""
+    times, acc = profile.time_s, profile.acceleration
+    if t >= times[-1]:
+        return float(x[-1] + v[-1] * (t - times[-1])), float(v[-1]), 0.0
+    k = max(int(np.searchsorted(times, t, side="right")) - 1, 0)
+    h = times[k + 1] - times[k]
+    slope = (acc[k + 1] - acc[k]) / h if h > 0 else 0.0
+    tau = t - times[k]
+    a = acc[k] + slope * tau
+    return (
+        float(x[k] + v[k] * tau + acc[k] * tau**2 / 2 + slope * tau**3 / 6),
+        float(v[k] + acc[k] * tau + slope * tau**2 / 2),
+        float(a),
+    )
+
+
+def simulate_drive(
+    lin: LinearModel,
+    axis: str,
+    profile,
+    times_s: np.ndarray,
+    *,
+    rtol: float = 1e-6,
+    atol: float = 1e-10,
+) -> DriveSimulation:
+    """Simulate the nonlinear dynamics while the platform follows ``profile`` along ``axis``.
+
+    Args:
+        lin: The linear model at the pose (its springs, damping and pose).
+        axis: ``x``, ``y`` or ``yaw``.
+        profile: The platform's acceleration (:class:`~platvib.apps.move.profiles.Profile`).
+        times_s: Output times [s], ascending from 0.
+        rtol: Relative tolerance of the integrator.
+        atol: Absolute tolerance [m, rad; m/s, rad/s] (the deviations are small: 1e-10 keeps
+            them to about 1e-6 relative without resolving the stiff wrist mode's ringing).
+
+    Raises:
+        ArgumentError: a rocking platform (its mounts' geometry is not modelled here).
+    """
+    import pinocchio as pin
+    from scipy.integrate import solve_ivp
+
+    from platvib.analysis.platform_input import _planar
+    from platvib.analysis.statespace import first_order
+
+    if lin.spec.platform.rocking:
+        raise ArgumentError(
+            "the nonlinear drive simulation covers heave platforms only", field="--simulate"
+        )
+    col = axis_index(axis)
+    rb, model, data = _planar(lin.spec)
+    model = model.copy()
+    model.gravity.linear = np.array([0.0, 0.0, -lin.spec.gravity])
+    data = model.createData()
+    q_arm = [lin.q[n] for n in lin.spec.joint_names]
+    q0 = np.concatenate([[0.0, 0.0, 1.0, 0.0], rb.q_full(q_arm)])
+    free = np.array([3 + lin.dof_names.index(n) for n in lin.free_names])
+    base = np.arange(3)
+    n = free.size
+    g0 = pin.computeGeneralizedGravity(model, data, q0)[free].copy()
+    k_s, c_f = lin.K_spring, lin.C
+    tool = model.getFrameId("tool")
+    pin.framesForwardKinematics(model, data, q0)
+    tool_rest = data.oMf[tool].translation.copy()
+
+    v_knots, x_knots = profile.integrals()
+    ff = np.ix_(free, free)
+
+    def state(t: float, z: np.ndarray):
+        pos, vel, acc = _kinematics(profile, t, v_knots, x_knots)
+        xw = np.zeros(3)  # x, y, yaw in the world
+        vw = np.zeros(3)
+        aw = np.zeros(3)
+        xw[col], vw[col], aw[col] = pos, vel, acc
+        c, s = np.cos(xw[2]), np.sin(xw[2])
+        rt = np.array([[c, s], [-s, c]])  # R^T
+        v_loc = np.concatenate([rt @ vw[:2], [vw[2]]])
+        jv = np.array([-v_loc[1], v_loc[0]])
+        a_loc = np.concatenate([rt @ aw[:2] - vw[2] * jv, [aw[2]]])
+        q = q0.copy()
+        q[:4] = [xw[0], xw[1], c, s]
+        q[free + 1] += z[:n]  # configuration: 4 planar entries, velocity: 3
+        v = np.zeros(model.nv)
+        v[base] = v_loc
+        v[free] = z[n:]
+        a_known = np.zeros(model.nv)
+        a_known[base] = a_loc
+        return q, v, a_known, xw, rt
+
+    def rhs(t: float, z: np.ndarray) -> np.ndarray:
+        q, v, a_known, _, _ = state(t, z)
+        m = pin.crba(model, data, q)[ff]  # upper triangle filled: mirror it
+        m = np.triu(m) + np.triu(m, 1).T
+        # RNEA with the free accelerations 0: h + M a_known over every DOF
+        bias = pin.rnea(model, data, q, v, a_known)[free]
+        force = g0 - k_s @ z[:n] - c_f @ z[n:] - bias
+        return np.concatenate([z[n:], np.linalg.solve(m, force)])
+
+    jac = first_order(lin.M, lin.C, lin.K)
+    knots = np.unique(np.concatenate([profile.time_s, [times_s[-1]]]))
+    knots = knots[knots <= times_s[-1]]
+    z = np.zeros(2 * n)
+    out_z = np.zeros((2 * n, times_s.size))
+    for t0, t1 in zip(knots[:-1], knots[1:]):  # segment by segment: the input is smooth in each
+        if t1 <= t0:
+            continue
+        sel = (times_s >= t0) & (times_s < t1)
+        t_eval = np.append(times_s[sel], t1)
+        sol = solve_ivp(
+            rhs, (t0, t1), z, method="BDF", jac=jac, rtol=rtol, atol=atol, t_eval=t_eval
+        )
+        if not sol.success:
+            raise RuntimeError(f"internal: the drive simulation failed ({sol.message})")
+        out_z[:, sel] = sol.y[:, :-1]
+        z = sol.y[:, -1]
+        out_z[:, times_s == t1] = z[:, None]
+    tool_dev = np.zeros((3, times_s.size))
+    for k, t in enumerate(times_s):
+        q, _, _, xw, rt = state(float(t), out_z[:, k])
+        pin.framesForwardKinematics(model, data, q)
+        p = data.oMf[tool].translation
+        rel = np.concatenate([rt @ (p[:2] - xw[:2]), [p[2]]])
+        tool_dev[:, k] = rel - tool_rest
+    return DriveSimulation(time_s=times_s, tool_deviation=tool_dev, free_deviation=out_z[:n])
