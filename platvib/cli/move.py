@@ -83,13 +83,14 @@ def register(sub) -> None:
 def _check(args) -> None:
     from platvib.errors import ArgumentError
 
-    if args.simulate or args.move_to:
-        flag = "--simulate" if args.simulate else "--move-to"
+    if args.move_to:
         raise ArgumentError(
-            "the nonlinear check and the moving arm are not available in this version: the "
-            "answer is the linear model's at the pose",
-            field=flag,
+            "the arm moving during the drive (scheduled shaping) is not available in this "
+            "version: the answer is the linear model's at the pose",
+            field="--move-to",
         )
+    if args.simulate and (args.bump or args.road):
+        raise ArgumentError("--simulate checks a drive, not --bump/--road", field="--simulate")
     if args.bump or args.road:
         if args.bump and args.road:
             raise ArgumentError("give --bump or --road, not both", field="--bump")
@@ -149,6 +150,8 @@ def run(args) -> int:
     for line in result.warnings:
         warn(args, line)
     doc = dict(model=spec.name, variant=lin.variant, q=dict(lin.q), **result.summary())
+    if args.simulate:
+        doc["nonlinear"] = _simulate(lin, args.axis, result)
     if args.samples:
         doc["samples"] = _samples(args, spec, options)
     if args.plot or args.html:
@@ -174,6 +177,28 @@ def run(args) -> int:
     else:
         _print(doc, result)
     return 0
+
+
+def _simulate(lin, axis: str, result) -> dict:
+    """The commanded move in the nonlinear simulator: its residual (sampled every 1 ms over
+    the settle time and 0.5 s more) and its largest difference from the linear response."""
+    import numpy as np
+
+    from platvib.apps.simulate.drive import simulate_drive
+
+    end = result.profile.duration
+    t = np.arange(0.0, end + result.settle_time_s + 0.5, 1e-3)
+    sim = simulate_drive(lin, axis, result.profile, t)
+    linear = result.system.history(result.profile, t)
+    after = t > end
+    peak = np.abs(sim.tool_deviation[:, after]).max(axis=1)
+    diff = np.abs(sim.tool_deviation - linear).max(axis=1)
+    return {
+        "residual": {k: float(v) for k, v in zip(("ee_x_m", "ee_y_m", "ee_z_m"), peak)},
+        "max_difference_from_linear_m": float(diff.max()),
+        "relative_difference": float(diff.max() / max(np.abs(linear).max(), 1e-300)),
+        "sample_step_s": 1e-3,
+    }
 
 
 def _histories(result) -> dict:
@@ -297,6 +322,13 @@ def _print(doc: dict, result) -> None:
         f"settle to {tol:g} mm: {doc['settle_time_s']:.4f} s after the move "
         f"(unshaped {doc['unshaped']['settle_time_s']:.4f} s)"
     )
+    nl = doc.get("nonlinear")
+    if nl:
+        res = " / ".join(f"{nl['residual'][k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
+        print(
+            f"nonlinear simulator: residual [mm] {res}; largest difference from the linear "
+            f"response {nl['relative_difference']:.2%} of its peak"
+        )
     jl = doc.get("jerk_limited")
     if jl:
         res = " / ".join(f"{jl['residual'][k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
