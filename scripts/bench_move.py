@@ -38,12 +38,34 @@ def _poses(spec, n, seed=1):
     return [rng.uniform(lo, hi) for _ in range(n)]
 
 
+def independent_worst(r, draws: int = 20, seed: int = 3) -> float:
+    """Worst shaped/unshaped residual with each mode's frequency off by its own factor in
+    [0.8, 1.2] (modal coordinates: lambda_j -> s_j lambda_j, beta_j -> beta_j / s_j)."""
+    from platvib.apps.move.response import Decay, ModalSystem
+
+    rng = np.random.default_rng(seed)
+    lam = r.system.eigenvalues
+    pair = np.round(np.abs(lam), 6)  # conjugates share a factor
+    keys = np.unique(pair)
+    worst = 0.0
+    for _ in range(draws):
+        factor = dict(zip(keys, rng.uniform(0.8, 1.2, keys.size)))
+        s = np.array([factor[p] for p in pair])
+        sys_s = ModalSystem(lam * s, r.system.beta / s, r.system.G)
+        end = sys_s.end_state(r.unshaped)
+        u = Decay(sys_s.eigenvalues, sys_s.G * end[None, :]).peaks(refine=False).max()
+        sh = sys_s.shaped_decay(end, r.shaper.times_s, r.shaper.amplitudes)
+        worst = max(worst, float(sh.peaks(refine=False).max() / u))
+    return worst
+
+
 def acceptance(spec, poses) -> None:
-    ratios, added, names, jerk_ratio = [], [], [], []
+    ratios, added, names, jerk_ratio, indep = [], [], [], [], []
     fails = 0
     for q in poses:
         lin = linearize(spec, q)
         r = plan_move(lin, "x", **MOVE, shaper="auto", tolerance=1e-12)
+        indep.append(independent_worst(r))
         worst = max(r.robustness["ratios"])
         low = min(m.frequency_hz for m in r.modes)
         ratios.append(worst)
@@ -65,6 +87,10 @@ def acceptance(spec, poses) -> None:
         f"median {np.median(added):.3f}"
     )
     print(f"  poses failing either limit: {fails} of {len(poses)}")
+    print(
+        "  each mode off by its own factor in 0.8..1.2 (20 draws per pose): worst ratio "
+        f"max {max(indep):.2%}, median {np.median(indep):.2%}"
+    )
     print(f"  shapers chosen: { {n: names.count(n) for n in sorted(set(names))} }")
     if jerk_ratio:
         jr = np.array(jerk_ratio)

@@ -9,7 +9,8 @@ for the unshaped move and for a jerk-limited move (ruckig) of the same duration.
 Which modes are shaped: the modes' shares of the unshaped move's residual at the tool
 (the norm over ``ee_x/y/z`` of each mode's free-decay coefficient); the weakest are left
 out while together they carry at most 1 % of the sum. ``auto`` tries every designer and
-keeps the shortest shaper whose residual stays under the limit (the larger of the
+keeps the shortest shaper (the optimised one at two bounds) whose residual stays under the
+limit (the larger of the
 tolerance and 5 % of the unshaped residual) with every natural frequency scaled by each of
 ``1 - R ... 1 + R`` (nine factors, the damping ratios kept), the unshaped residual taken on
 the same scaled model.
@@ -34,8 +35,17 @@ __all__ = ["MoveResult", "plan_move", "robust_ratios", "shaped_modes"]
 #: Residual limit relative to the unshaped move's.
 RATIO_LIMIT = 0.05
 
-#: Shapers ``auto`` chooses from.
-AUTO_CANDIDATES = ("zv", "zvd", "ei", "ei2", "opt")
+#: Shapers ``auto`` chooses from: designer and options. The optimised shaper's bound on the
+#: weighted residual sum is conservative (the modes' peaks rarely add up), so looser bounds
+#: are tried too: each candidate is kept only if the simulated residual meets the limit.
+AUTO_CANDIDATES = (
+    ("zv", {}),
+    ("zvd", {}),
+    ("ei", {}),
+    ("ei2", {}),
+    ("opt", {"vtol": 0.05}),
+    ("opt", {"vtol": 0.065}),
+)
 
 
 @dataclass(frozen=True)
@@ -199,6 +209,55 @@ def robust_ratios(
     return np.array(out_s), np.array(out_u)
 
 
+def independent_ratios(
+    system: ModalSystem,
+    unshaped: Profile,
+    shaper: Shaper | None,
+    robustness: float,
+    draws: int = 32,
+    seed: int = 2026,
+) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`robust_ratios` with each mode off by its own factor (modal coordinates:
+    ``lambda_j -> s_j lambda_j``, ``beta_j -> beta_j / s_j``, conjugates alike): every mode
+    low, every mode high, alternating, then seeded draws from ``{1 - R, 1 + R}`` and the band.
+
+    Args:
+        system: The modal system.
+        unshaped: The unshaped profile.
+        shaper: The shaper, or None.
+        robustness: R.
+        draws: Number of factor sets.
+        seed: Seed of the draws.
+    """
+    lam = system.eigenvalues
+    keys, index = np.unique(np.abs(lam).round(9), return_inverse=True)  # conjugates: one key
+    rng = np.random.default_rng(seed)
+    lo, hi = 1 - robustness, 1 + robustness
+    sets = [
+        np.full(keys.size, lo),
+        np.full(keys.size, hi),
+        np.where(np.arange(keys.size) % 2, lo, hi),
+    ]
+    while len(sets) < draws:
+        corner = rng.integers(0, 2, keys.size) if len(sets) % 2 else None
+        sets.append(
+            np.where(corner, hi, lo) if corner is not None else rng.uniform(lo, hi, keys.size)
+        )
+    out_s, out_u = [], []
+    for factor in sets:
+        s = factor[index]
+        scaled = ModalSystem(lam * s, system.beta / s, system.G)
+        end = scaled.end_state(unshaped)
+        u_r = Decay(scaled.eigenvalues, scaled.G * end[None, :]).peaks(refine=False)
+        if shaper is None:
+            s_r = u_r
+        else:
+            s_r = scaled.shaped_decay(end, shaper.times_s, shaper.amplitudes).peaks(refine=False)
+        out_s.append(float(np.max(s_r)))
+        out_u.append(float(np.max(u_r)))
+    return np.array(out_s), np.array(out_u)
+
+
 def _passes(shaped_r: np.ndarray, unshaped_r: np.ndarray, tolerance: float) -> bool:
     return bool(np.all(shaped_r <= np.maximum(RATIO_LIMIT * unshaped_r, tolerance)))
 
@@ -287,12 +346,14 @@ def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
 
     def figures(candidate):
         s_r, u_r = robust_ratios(system, unshaped, candidate, factors)
+        s_i, u_i = independent_ratios(system, unshaped, candidate, robustness)
         return {
             "factors": factors.tolist(),
             "ratios": (s_r / np.where(u_r > 0, u_r, np.inf)).tolist(),
             "shaped_m": s_r.tolist(),
             "unshaped_m": u_r.tolist(),
-            "meets": _passes(s_r, u_r, tolerance),
+            "independent_worst_ratio": float(np.max(s_i / np.where(u_i > 0, u_i, np.inf))),
+            "meets": _passes(s_r, u_r, tolerance) and _passes(s_i, u_i, tolerance),
         }
 
     if shaper == "none" or not modes:
@@ -304,7 +365,7 @@ def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
     if base["meets"]:  # the unshaped move already settles within the tolerance
         return None, base
     designs = sorted(
-        (design(name, modes, robustness=robustness) for name in AUTO_CANDIDATES),
+        (design(name, modes, robustness=robustness, **kw) for name, kw in AUTO_CANDIDATES),
         key=lambda s: s.duration,
     )
     best = None
