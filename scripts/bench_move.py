@@ -29,6 +29,7 @@ from platvib.apps.move.shapers import design
 from platvib.model.spec import load_model
 
 MOVE = dict(distance=1.0, vmax=0.8, amax=2.0)
+AXIS = ["x"]
 
 
 def _poses(spec, n, seed=1):
@@ -64,7 +65,7 @@ def acceptance(spec, poses) -> None:
     fails = 0
     for q in poses:
         lin = linearize(spec, q)
-        r = plan_move(lin, "x", **MOVE, shaper="auto", tolerance=1e-12)
+        r = plan_move(lin, AXIS[0], **MOVE, shaper="auto", tolerance=1e-12)
         indep.append(independent_worst(r))
         worst = max(r.robustness["ratios"])
         low = min(m.frequency_hz for m in r.modes)
@@ -76,7 +77,7 @@ def acceptance(spec, poses) -> None:
             jerk_ratio.append(jl / float(np.max(r.unshaped_residual)))
         fails += (worst > 0.05) or (added[-1] > 1.5)
     ratios, added = np.array(ratios), np.array(added)
-    print(f"acceptance over {len(poses)} poses of {spec.name} (x move {MOVE}):")
+    print(f"acceptance over {len(poses)} poses of {spec.name} ({AXIS[0]} move {MOVE}):")
     print(
         "  worst shaped/unshaped residual over 0.8..1.2 x every frequency: "
         f"max {ratios.max():.2%}, "
@@ -183,7 +184,9 @@ def main() -> None:
     parser.add_argument("--poses", type=int, default=30)
     parser.add_argument("--model", default="paper")
     parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--axis", default="x", choices=("x", "y", "yaw"))
     args = parser.parse_args()
+    AXIS[0] = args.axis
     spec = load_model(args.model)
     poses = _poses(spec, args.poses)
     acceptance(spec, poses)
