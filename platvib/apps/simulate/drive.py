@@ -62,6 +62,74 @@ def _kinematics(profile, t: float, v: np.ndarray, x: np.ndarray) -> tuple[float,
     )
 
 
+class _Drive:
+    """The planar-base model of a linear model's spec, its pose, preload and springs, and the
+    free DOFs' equations of motion under a prescribed drive."""
+
+    def __init__(self, lin: LinearModel, axis: str, profile) -> None:
+        import pinocchio as pin
+
+        from platvib.analysis.platform_input import _planar
+
+        self.pin = pin
+        self.col = axis_index(axis)
+        self.profile = profile
+        rb, model, _ = _planar(lin.spec)
+        self.model = model = model.copy()
+        model.gravity.linear = np.array([0.0, 0.0, -lin.spec.gravity])
+        self.data = data = model.createData()
+        q_arm = [lin.q[n] for n in lin.spec.joint_names]
+        self.q0 = np.concatenate([[0.0, 0.0, 1.0, 0.0], rb.q_full(q_arm)])
+        self.free = np.array([3 + lin.dof_names.index(n) for n in lin.free_names])
+        self.n = self.free.size
+        self.g0 = pin.computeGeneralizedGravity(model, data, self.q0)[self.free].copy()
+        self.k_s, self.c_f = lin.K_spring, lin.C
+        self.tool = model.getFrameId("tool")
+        pin.framesForwardKinematics(model, data, self.q0)
+        self.tool_rest = data.oMf[self.tool].translation.copy()
+        self.v_knots, self.x_knots = profile.integrals()
+        self.ff = np.ix_(self.free, self.free)
+
+    def state(self, t: float, z: np.ndarray):
+        """Configuration, velocity, known (base) acceleration, world pose, ``R^T`` at t."""
+        pos, vel, acc = _kinematics(self.profile, t, self.v_knots, self.x_knots)
+        xw, vw, aw = np.zeros(3), np.zeros(3), np.zeros(3)  # x, y, yaw in the world
+        xw[self.col], vw[self.col], aw[self.col] = pos, vel, acc
+        c, s = np.cos(xw[2]), np.sin(xw[2])
+        rt = np.array([[c, s], [-s, c]])  # R^T
+        v_loc = np.concatenate([rt @ vw[:2], [vw[2]]])
+        jv = np.array([-v_loc[1], v_loc[0]])
+        a_loc = np.concatenate([rt @ aw[:2] - vw[2] * jv, [aw[2]]])
+        n, free = self.n, self.free
+        q = self.q0.copy()
+        q[:4] = [xw[0], xw[1], c, s]
+        q[free + 1] += z[:n]  # configuration: 4 planar entries, velocity: 3
+        v = np.zeros(self.model.nv)
+        v[:3] = v_loc
+        v[free] = z[n:]
+        a_known = np.zeros(self.model.nv)
+        a_known[:3] = a_loc
+        return q, v, a_known, xw, rt
+
+    def rhs(self, t: float, z: np.ndarray) -> np.ndarray:
+        """``z'`` of the free DOFs' deviations and velocities."""
+        pin, n = self.pin, self.n
+        q, v, a_known, _, _ = self.state(t, z)
+        m = pin.crba(self.model, self.data, q)[self.ff]  # upper triangle filled: mirror it
+        m = np.triu(m) + np.triu(m, 1).T
+        # RNEA with the free accelerations 0: h + M a_known over every DOF
+        bias = pin.rnea(self.model, self.data, q, v, a_known)[self.free]
+        force = self.g0 - self.k_s @ z[:n] - self.c_f @ z[n:] - bias
+        return np.concatenate([z[n:], np.linalg.solve(m, force)])
+
+    def tool_deviation(self, t: float, z: np.ndarray) -> np.ndarray:
+        """The tool's deviation from its rest position, platform frame [m]."""
+        q, _, _, xw, rt = self.state(t, z)
+        self.pin.framesForwardKinematics(self.model, self.data, q)
+        p = self.data.oMf[self.tool].translation
+        return np.concatenate([rt @ (p[:2] - xw[:2]), [p[2]]]) - self.tool_rest
+
+
 def simulate_drive(
     lin: LinearModel,
     axis: str,
@@ -85,65 +153,16 @@ def simulate_drive(
     Raises:
         ArgumentError: a rocking platform (its mounts' geometry is not modelled here).
     """
-    import pinocchio as pin
     from scipy.integrate import solve_ivp
 
-    from platvib.analysis.platform_input import _planar
     from platvib.analysis.statespace import first_order
 
     if lin.spec.platform.rocking:
         raise ArgumentError(
             "the nonlinear drive simulation covers heave platforms only", field="--simulate"
         )
-    col = axis_index(axis)
-    rb, model, data = _planar(lin.spec)
-    model = model.copy()
-    model.gravity.linear = np.array([0.0, 0.0, -lin.spec.gravity])
-    data = model.createData()
-    q_arm = [lin.q[n] for n in lin.spec.joint_names]
-    q0 = np.concatenate([[0.0, 0.0, 1.0, 0.0], rb.q_full(q_arm)])
-    free = np.array([3 + lin.dof_names.index(n) for n in lin.free_names])
-    base = np.arange(3)
-    n = free.size
-    g0 = pin.computeGeneralizedGravity(model, data, q0)[free].copy()
-    k_s, c_f = lin.K_spring, lin.C
-    tool = model.getFrameId("tool")
-    pin.framesForwardKinematics(model, data, q0)
-    tool_rest = data.oMf[tool].translation.copy()
-
-    v_knots, x_knots = profile.integrals()
-    ff = np.ix_(free, free)
-
-    def state(t: float, z: np.ndarray):
-        pos, vel, acc = _kinematics(profile, t, v_knots, x_knots)
-        xw = np.zeros(3)  # x, y, yaw in the world
-        vw = np.zeros(3)
-        aw = np.zeros(3)
-        xw[col], vw[col], aw[col] = pos, vel, acc
-        c, s = np.cos(xw[2]), np.sin(xw[2])
-        rt = np.array([[c, s], [-s, c]])  # R^T
-        v_loc = np.concatenate([rt @ vw[:2], [vw[2]]])
-        jv = np.array([-v_loc[1], v_loc[0]])
-        a_loc = np.concatenate([rt @ aw[:2] - vw[2] * jv, [aw[2]]])
-        q = q0.copy()
-        q[:4] = [xw[0], xw[1], c, s]
-        q[free + 1] += z[:n]  # configuration: 4 planar entries, velocity: 3
-        v = np.zeros(model.nv)
-        v[base] = v_loc
-        v[free] = z[n:]
-        a_known = np.zeros(model.nv)
-        a_known[base] = a_loc
-        return q, v, a_known, xw, rt
-
-    def rhs(t: float, z: np.ndarray) -> np.ndarray:
-        q, v, a_known, _, _ = state(t, z)
-        m = pin.crba(model, data, q)[ff]  # upper triangle filled: mirror it
-        m = np.triu(m) + np.triu(m, 1).T
-        # RNEA with the free accelerations 0: h + M a_known over every DOF
-        bias = pin.rnea(model, data, q, v, a_known)[free]
-        force = g0 - k_s @ z[:n] - c_f @ z[n:] - bias
-        return np.concatenate([z[n:], np.linalg.solve(m, force)])
-
+    drive = _Drive(lin, axis, profile)
+    n = drive.n
     jac = first_order(lin.M, lin.C, lin.K)
     knots = np.unique(np.concatenate([profile.time_s, [times_s[-1]]]))
     knots = knots[knots <= times_s[-1]]
@@ -155,18 +174,14 @@ def simulate_drive(
         sel = (times_s >= t0) & (times_s < t1)
         t_eval = np.append(times_s[sel], t1)
         sol = solve_ivp(
-            rhs, (t0, t1), z, method="BDF", jac=jac, rtol=rtol, atol=atol, t_eval=t_eval
+            drive.rhs, (t0, t1), z, method="BDF", jac=jac, rtol=rtol, atol=atol, t_eval=t_eval
         )
         if not sol.success:
             raise RuntimeError(f"internal: the drive simulation failed ({sol.message})")
         out_z[:, sel] = sol.y[:, :-1]
         z = sol.y[:, -1]
         out_z[:, times_s == t1] = z[:, None]
-    tool_dev = np.zeros((3, times_s.size))
-    for k, t in enumerate(times_s):
-        q, _, _, xw, rt = state(float(t), out_z[:, k])
-        pin.framesForwardKinematics(model, data, q)
-        p = data.oMf[tool].translation
-        rel = np.concatenate([rt @ (p[:2] - xw[:2]), [p[2]]])
-        tool_dev[:, k] = rel - tool_rest
+    tool_dev = np.column_stack(
+        [drive.tool_deviation(float(t), out_z[:, k]) for k, t in enumerate(times_s)]
+    )
     return DriveSimulation(time_s=times_s, tool_deviation=tool_dev, free_deviation=out_z[:n])
