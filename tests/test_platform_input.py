@@ -180,3 +180,18 @@ def test_frf_of_a_single_joint_is_the_oscillator():
     assert np.all(resp.response[2] == 0)  # a prescribed DOF follows the level ground
     assert resp.units[0] == "rad/(m/s^2)"
     assert tool_rows(lin, ["ee_x"]).shape == (1, 1)
+
+
+def test_frf_command_takes_the_platform_inputs(capsys):
+    import json
+
+    from platvib.cli.main import main
+
+    assert main(["frf", "--input", "ax", "--output", "ee_x", "--points", "3", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["input"] == "ax" and doc["units"] == "m/(m/s^2)"
+    lin = linearize(load_model("paper"))
+    ref = frf_platform(lin, "ee_x", np.array(doc["frequency_hz"]), "ax").response[0]
+    np.testing.assert_allclose(doc["real"], ref.real, rtol=1e-12, atol=0)
+    assert main(["frf", "--input", "yaw", "--speed", "1"]) == 2
+    assert "--input yaw takes no --speed" in capsys.readouterr().err
