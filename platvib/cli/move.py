@@ -10,6 +10,8 @@ tool stays within ``--tolerance``.
 
 from __future__ import annotations
 
+import numpy as np
+
 from platvib.cli.common import (
     add_html_arg,
     add_model_args,
@@ -58,6 +60,16 @@ def register(sub) -> None:
         help="settle tolerance and residual the tool may keep [m] (default 1e-4)",
     )
     p.add_argument(
+        "--bump",
+        metavar="H,L",
+        help="instead of a drive: a half-sine bump of height H and length L [m] under every "
+        "wheel in turn at --speed (the wheelbase delay on a rocking platform)",
+    )
+    p.add_argument(
+        "--road", metavar="CSV", help="instead of a drive: a road profile (distance_m, height_m)"
+    )
+    p.add_argument("--speed", type=float, help="travel speed over --bump or --road [m/s]")
+    p.add_argument(
         "--samples", type=int, help="also plan the move at N random poses: the table and the worst"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of --samples (default 0)")
@@ -71,13 +83,26 @@ def register(sub) -> None:
 def _check(args) -> None:
     from platvib.errors import ArgumentError
 
-    if args.simulate or args.move_to:
-        flag = "--simulate" if args.simulate else "--move-to"
+    if args.move_to:
         raise ArgumentError(
-            "the nonlinear check and the moving arm are not available in this version: the "
-            "answer is the linear model's at the pose",
-            field=flag,
+            "the arm moving during the drive (scheduled shaping) is not available in this "
+            "version: the answer is the linear model's at the pose",
+            field="--move-to",
         )
+    if args.simulate and (args.bump or args.road):
+        raise ArgumentError("--simulate checks a drive, not --bump/--road", field="--simulate")
+    if args.bump or args.road:
+        if args.bump and args.road:
+            raise ArgumentError("give --bump or --road, not both", field="--bump")
+        if args.speed is None:
+            raise ArgumentError("--bump and --road need --speed V [m/s]", field="--speed")
+        if any(getattr(args, f) is not None for f in ("distance", "vmax", "amax", "profile")):
+            raise ArgumentError(
+                "--bump/--road take no drive (--distance, --profile)", field="--bump"
+            )
+        return
+    if args.speed is not None:
+        raise ArgumentError("--speed applies to --bump or --road", field="--speed")
     if args.profile is None:
         for flag in ("distance", "vmax", "amax"):
             if getattr(args, flag) is None:
@@ -96,6 +121,8 @@ def run(args) -> int:
     from platvib.apps.move.profiles import from_csv
 
     _check(args)
+    if args.bump or args.road:
+        return _run_ground(args)
     spec, q = load(args)
     profile = from_csv(args.profile) if args.profile else None
     if (
@@ -123,6 +150,8 @@ def run(args) -> int:
     for line in result.warnings:
         warn(args, line)
     doc = dict(model=spec.name, variant=lin.variant, q=dict(lin.q), **result.summary())
+    if args.simulate:
+        doc["nonlinear"] = _simulate(lin, args.axis, result)
     if args.samples:
         doc["samples"] = _samples(args, spec, options)
     if args.plot or args.html:
@@ -148,6 +177,28 @@ def run(args) -> int:
     else:
         _print(doc, result)
     return 0
+
+
+def _simulate(lin, axis: str, result) -> dict:
+    """The commanded move in the nonlinear simulator: its residual (sampled every 1 ms over
+    the settle time and 0.5 s more) and its largest difference from the linear response."""
+    import numpy as np
+
+    from platvib.apps.simulate.drive import simulate_drive
+
+    end = result.profile.duration
+    t = np.arange(0.0, end + result.settle_time_s + 0.5, 1e-3)
+    sim = simulate_drive(lin, axis, result.profile, t)
+    linear = result.system.history(result.profile, t)
+    after = t > end
+    peak = np.abs(sim.tool_deviation[:, after]).max(axis=1)
+    diff = np.abs(sim.tool_deviation - linear).max(axis=1)
+    return {
+        "residual": {k: float(v) for k, v in zip(("ee_x_m", "ee_y_m", "ee_z_m"), peak)},
+        "max_difference_from_linear_m": float(diff.max()),
+        "relative_difference": float(diff.max() / max(np.abs(linear).max(), 1e-300)),
+        "sample_step_s": 1e-3,
+    }
 
 
 def _histories(result) -> dict:
@@ -271,6 +322,13 @@ def _print(doc: dict, result) -> None:
         f"settle to {tol:g} mm: {doc['settle_time_s']:.4f} s after the move "
         f"(unshaped {doc['unshaped']['settle_time_s']:.4f} s)"
     )
+    nl = doc.get("nonlinear")
+    if nl:
+        res = " / ".join(f"{nl['residual'][k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
+        print(
+            f"nonlinear simulator: residual [mm] {res}; largest difference from the linear "
+            f"response {nl['relative_difference']:.2%} of its peak"
+        )
     jl = doc.get("jerk_limited")
     if jl:
         res = " / ".join(f"{jl['residual'][k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
@@ -292,3 +350,60 @@ def _print(doc: dict, result) -> None:
                 f"{row['unshaped_residual_m'] * mm:10.4g} {row['robust_worst_ratio']:8.2%}"
             )
         print(f"worst: pose {s['worst']}")
+
+
+def _run_ground(args) -> int:
+    """``--bump`` or ``--road``: the tool (absolute, ground frame) while driving over it."""
+    from platvib.analysis.linear import linearize
+    from platvib.apps.move.ground import bump_profile, ground_response, road_from_csv
+    from platvib.cli.common import parse_floats
+    from platvib.errors import ArgumentError
+
+    spec, q = load(args)
+    if args.bump:
+        values = parse_floats(args.bump, "--bump")
+        if len(values) != 2:
+            raise ArgumentError("give --bump HEIGHT,LENGTH [m]", field="--bump")
+        dist, height = bump_profile(*values)
+    else:
+        dist, height = road_from_csv(args.road)
+    lin = linearize(spec, q)
+    check_linear(args, lin)
+    res = ground_response(lin, dist, height, args.speed, tolerance=args.tolerance)
+    doc = dict(
+        model=spec.name,
+        variant=lin.variant,
+        q=dict(lin.q),
+        input="bump" if args.bump else "road",
+        speed_m_s=args.speed,
+        tolerance_m=args.tolerance,
+        **res.summary(),
+    )
+    if args.plot:
+        from platvib.plot.move import move_history
+
+        t = res.time_s
+        wheel = np.interp(t * args.speed, dist, height, left=0.0, right=0.0)
+        move_history(
+            {"ground": (t, wheel, res.values, res.input_end_s)},
+            path=args.plot,
+            title=f"{spec.name}: {doc['input']} at {args.speed:g} m/s (front wheel's height)",
+            tolerance_m=args.tolerance,
+            input_label="front wheel [m]",
+        )
+        info(args, f"wrote {args.plot}")
+    if args.json:
+        emit_json(doc)
+        return 0
+    mm = 1e3
+    print(f"model {spec.name} ({lin.variant}), {doc['input']} at {args.speed:g} m/s")
+    for i, name in enumerate(res.outputs):
+        print(
+            f"{name}: peak {res.peak[i] * mm:.4g} mm, RMS {res.rms[i] * mm:.4g} mm, residual after "
+            f"the last wheel {res.residual[i] * mm:.4g} mm"
+        )
+    print(
+        f"the last wheel leaves the profile at {res.input_end_s:.4f} s; settles to "
+        f"{args.tolerance * mm:g} mm {res.settle_time_s:.4f} s later"
+    )
+    return 0
