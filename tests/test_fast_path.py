@@ -141,7 +141,7 @@ def test_paper_model_matches_the_reference(variant):
     assert_same_modes(modes(lin), lin)
     # repeated calls give fresh, equal results (the workspace is reused, the results not)
     again = modes(lin)
-    for name in ("omega", "shapes", "eigenvalues", "damped_hz", "zeta"):
+    for name in ("omega", "shapes", "eigenvalues", "damped_frequencies_hz", "damping_ratios"):
         a, b = getattr(modes(lin), name), getattr(again, name)
         np.testing.assert_array_equal(a, b)
         assert not np.shares_memory(a, b)

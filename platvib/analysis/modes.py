@@ -18,7 +18,8 @@ import numpy as np
 from platvib.analysis import conditioning as cond
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.statespace import NEAR_REAL_RTOL, first_order, near_real, static_instability
-from platvib.errors import UnstableError
+from platvib.constants import TWO_PI
+from platvib.errors import UnstableError, deprecated_alias
 
 __all__ = [
     "damped_eigen",
@@ -34,8 +35,6 @@ __all__ = [
     "undamped",
 ]
 
-TWO_PI = 2.0 * math.pi
-
 
 @dataclass(frozen=True, eq=False)
 class Modes:
@@ -49,8 +48,12 @@ class Modes:
             ``Im`` (an overdamped mode gives two real ones) [1/s].
         participation: Participation factors ``phi_r^T M r`` for rigid vertical motion r [kg^0.5].
         total_mass: Mass that moves with rigid vertical motion ``r^T M r`` [kg].
-        damped_hz: One damped frequency per mode [Hz] (0 for an overdamped mode).
-        zeta: One damping ratio per mode (above 1 for an overdamped mode).
+        damped_frequencies_hz: Damped natural frequencies ``Im(lambda)/2 pi`` [Hz], one per
+            mode, ascending; an overdamped mode (two real roots) has 0 and comes first.
+        damping_ratios: Damping ratios ``-Re(lambda)/|lambda|``, one per mode, in the order
+            of ``damped_frequencies_hz``. An overdamped mode with real roots ``l1, l2`` has
+            ``zeta = -(l1 + l2) / (2 sqrt(l1 l2))`` (> 1), the ratio of the equivalent
+            ``s^2 + 2 zeta omega_n s + omega_n^2``.
     """
 
     linear: LinearModel
@@ -59,8 +62,8 @@ class Modes:
     eigenvalues: np.ndarray
     participation: np.ndarray
     total_mass: float
-    damped_hz: np.ndarray
-    zeta: np.ndarray
+    damped_frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
 
     def __getattr__(self, name: str):
         """``participation`` and ``total_mass`` when :func:`modes` left them to first access
@@ -79,21 +82,9 @@ class Modes:
         """Undamped natural frequencies [Hz]."""
         return self.omega / TWO_PI
 
-    @property
-    def damped_frequencies_hz(self) -> np.ndarray:
-        """Damped natural frequencies ``Im(lambda)/2 pi`` [Hz], one per mode, ascending.
-
-        An overdamped mode (two real roots) has damped frequency 0 and comes first.
-        """
-        return self.damped_hz
-
-    @property
-    def damping_ratios(self) -> np.ndarray:
-        """Damping ratios ``-Re(lambda)/|lambda|``, one per mode, in the order of
-        :attr:`damped_frequencies_hz`. An overdamped mode with real roots ``l1, l2`` has
-        ``zeta = -(l1 + l2) / (2 sqrt(l1 l2))`` (> 1), the ratio of the equivalent
-        ``s^2 + 2 zeta omega_n s + omega_n^2``."""
-        return self.zeta
+    #: Deprecated names (one name per quantity): warn, then answer.
+    damped_hz = deprecated_alias("damped_hz", "damped_frequencies_hz")
+    zeta = deprecated_alias("zeta", "damping_ratios")
 
     @property
     def effective_mass(self) -> np.ndarray:
@@ -334,7 +325,12 @@ def modes(lin: LinearModel) -> Modes:
         damped_hz, zeta = lam.imag / TWO_PI, -lam.real / np.abs(lam)
     result = object.__new__(Modes)  # no __init__: see _trusted in analysis/linear.py
     result.__dict__.update(
-        linear=lin, omega=omega, shapes=phi, eigenvalues=lam, damped_hz=damped_hz, zeta=zeta
+        linear=lin,
+        omega=omega,
+        shapes=phi,
+        eigenvalues=lam,
+        damped_frequencies_hz=damped_hz,
+        damping_ratios=zeta,
     )  # participation and total_mass on first access (Modes.__getattr__)
     return result
 
