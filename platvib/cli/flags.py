@@ -79,6 +79,18 @@ PARAMETER_FLAGS: dict[str, str] = {
     "weights.stroke": "--stroke-weight",
     "weights.objective": "--objective",
     "duration_s": "--simulate",
+    # platform moves (platvib move)
+    "distance": "--distance",
+    "vmax": "--vmax",
+    "amax": "--amax",
+    "jerk": "--jerk",
+    "profile": "--profile",
+    "bump": "--bump",
+    "road": "--road",
+    "shaper": "--shaper",
+    "robustness": "--robustness",
+    "tolerance": "--tolerance",
+    "simulate": "--simulate",
     # estimation
     "method": "--method",
     "hold": "--hold",

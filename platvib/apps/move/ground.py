@@ -35,9 +35,9 @@ def bump_profile(height: float, length: float, points: int = 400) -> tuple[np.nd
             ``H (pi / points)^2 / 8``).
     """
     if not (math.isfinite(height) and height != 0):
-        raise ArgumentError(f"the bump height must be non-zero, got {height:g}", field="--bump")
+        raise ArgumentError(f"the bump height must be non-zero, got {height:g}", field="bump")
     if not (math.isfinite(length) and length > 0):
-        raise ArgumentError(f"the bump length must be positive, got {length:g}", field="--bump")
+        raise ArgumentError(f"the bump length must be positive, got {length:g}", field="bump")
     s = np.linspace(0.0, length, points + 1)
     return s, height * np.sin(np.pi * s / length)
 
@@ -51,22 +51,20 @@ def road_from_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
     try:
         data = np.genfromtxt(path, delimiter=",", comments="#")
     except (OSError, ValueError) as exc:
-        raise ArgumentError(f"{path}: cannot read the road ({exc})", field="--road") from None
+        raise ArgumentError(f"{path}: cannot read the road ({exc})", field="road") from None
     if data.ndim == 2 and np.all(np.isnan(data[0])):
         data = data[1:]
     if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] < 2 or np.isnan(data).any():
-        raise ArgumentError(
-            f"{path}: needs two numeric columns distance_m, height_m", field="--road"
-        )
+        raise ArgumentError(f"{path}: needs two numeric columns distance_m, height_m", field="road")
     s, h = data[:, 0], data[:, 1]
     if np.any(np.diff(s) <= 0):
-        raise ArgumentError(f"{path}: distances must increase", field="--road")
+        raise ArgumentError(f"{path}: distances must increase", field="road")
     peak = max(float(np.max(np.abs(h))), 1e-300)
     if abs(h[0]) > 1e-9 * peak or abs(h[-1]) > 1e-9 * peak:
         raise ArgumentError(
             f"{path}: the road must start and end at height 0 (level ground), got "
             f"{h[0]:g} and {h[-1]:g} m",
-            field="--road",
+            field="road",
         )
     return s - s[0], h
 
@@ -156,10 +154,10 @@ def ground_response(
     from platvib.model.platform import wheel_delays
 
     if not (math.isfinite(speed) and speed > 0):
-        raise ArgumentError(f"must be positive [m/s], got {speed:g}", field="--speed")
+        raise ArgumentError(f"must be positive [m/s], got {speed:g}", field="speed")
     peak_h = max(float(np.max(np.abs(height_m))), 1e-300)
     if abs(height_m[0]) > 1e-9 * peak_h or abs(height_m[-1]) > 1e-9 * peak_h:
-        raise ArgumentError("the ground profile must start and end at height 0", field="--road")
+        raise ArgumentError("the ground profile must start and end at height 0", field="road")
     delays = wheel_delays(lin.spec, speed)
     systems, d = _wheel_systems(lin, tuple(outputs))
     t_in = np.asarray(distance_m, dtype=float) / speed

@@ -298,11 +298,11 @@ def plan_move(
     """
     if shaper not in ("none", "auto", *DESIGNERS):
         valid = ", ".join(("none", "auto", *DESIGNERS))
-        raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="--shaper")
+        raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="shaper")
     if not (math.isfinite(robustness) and 0 <= robustness < 0.9):
-        raise ArgumentError(f"must be in [0, 0.9), got {robustness:g}", field="--robustness")
+        raise ArgumentError(f"must be in [0, 0.9), got {robustness:g}", field="robustness")
     if not (math.isfinite(tolerance) and tolerance > 0):
-        raise ArgumentError(f"must be positive [m], got {tolerance:g}", field="--tolerance")
+        raise ArgumentError(f"must be positive [m], got {tolerance:g}", field="tolerance")
     unshaped = profile if profile is not None else rest_to_rest(distance, vmax, amax, jerk)
     system = system_for(lin, axis)
     modes = shaped_modes(system, unshaped)

@@ -83,15 +83,15 @@ class Profile:
 
 
 def _check_limits(distance: float, vmax: float, amax: float, jerk: float | None) -> None:
-    for name, value in (("--vmax", vmax), ("--amax", amax)):
+    for name, value in (("vmax", vmax), ("amax", amax)):
         if not (math.isfinite(value) and value > 0):
             raise ArgumentError(f"must be positive, got {value:g}", field=name)
     if not (math.isfinite(distance) and distance != 0):
         raise ArgumentError(
-            f"must be a finite non-zero distance, got {distance:g}", field="--distance"
+            f"must be a finite non-zero distance, got {distance:g}", field="distance"
         )
     if jerk is not None and not (math.isfinite(jerk) and jerk > 0):
-        raise ArgumentError(f"must be positive, got {jerk:g}", field="--jerk")
+        raise ArgumentError(f"must be positive, got {jerk:g}", field="jerk")
 
 
 def _accel_phase(v: float, amax: float, jerk: float | None) -> tuple[float, float, float]:
@@ -233,21 +233,21 @@ def from_csv(path: str, *, rest_tol: float = 1e-6, max_gap_s: float = 0.01) -> P
     try:
         data = np.genfromtxt(path, delimiter=",", names=None, comments="#", invalid_raise=True)
     except (OSError, ValueError) as exc:
-        raise ArgumentError(f"{path}: cannot read the profile ({exc})", field="--profile") from None
+        raise ArgumentError(f"{path}: cannot read the profile ({exc})", field="profile") from None
     if data.ndim == 2 and np.all(np.isnan(data[0])):
         data = data[1:]
     if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] < 2 or np.isnan(data).any():
         raise ArgumentError(
-            f"{path}: needs two numeric columns time_s, acceleration_m_s2", field="--profile"
+            f"{path}: needs two numeric columns time_s, acceleration_m_s2", field="profile"
         )
     t, a = data[:, 0], data[:, 1]
     if np.any(np.diff(t) <= 0):
-        raise ArgumentError(f"{path}: times must increase", field="--profile")
+        raise ArgumentError(f"{path}: times must increase", field="profile")
     gap = float(np.max(np.diff(t)))
     if gap > max_gap_s:
         raise ArgumentError(
             f"{path}: a gap of {gap:g} s between samples (at most {max_gap_s:g} s)",
-            field="--profile",
+            field="profile",
         )
     profile = Profile(time_s=t - t[0], acceleration=a)
     v, _ = profile.integrals()
@@ -256,11 +256,11 @@ def from_csv(path: str, *, rest_tol: float = 1e-6, max_gap_s: float = 0.01) -> P
     if abs(a[0]) > rest_tol * peak_a or abs(a[-1]) > rest_tol * peak_a:
         raise ArgumentError(
             f"{path}: the acceleration must be 0 at both ends (got {a[0]:g}, {a[-1]:g})",
-            field="--profile",
+            field="profile",
         )
     if abs(v[-1]) > rest_tol * scale:
         raise ArgumentError(
             f"{path}: the profile does not end at rest (final velocity {v[-1]:g} m/s)",
-            field="--profile",
+            field="profile",
         )
     return profile

@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from platvib.analysis.statespace import first_order
 from platvib.apps.move.profiles import Profile
 from platvib.errors import IllConditionedError
 
@@ -289,10 +290,7 @@ def modal_system(
     """
     n = M.shape[0]
     minv = np.linalg.inv(M)
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, n:] = np.eye(n)
-    a[n:, :n] = -minv @ K
-    a[n:, n:] = -minv @ C
+    a = first_order(M, C, K)
     bvec = np.concatenate([np.zeros(n), -minv @ b])
     lam, vec = np.linalg.eig(a)
     cond = np.linalg.cond(vec)

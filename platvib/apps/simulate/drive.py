@@ -159,7 +159,7 @@ def simulate_drive(
 
     if lin.spec.platform.rocking:
         raise ArgumentError(
-            "the nonlinear drive simulation covers heave platforms only", field="--simulate"
+            "the nonlinear drive simulation covers heave platforms only", field="simulate"
         )
     drive = _Drive(lin, axis, profile)
     n = drive.n
