@@ -856,3 +856,19 @@ def test_ctrl_c_on_workers_is_one_line_without_worker_tracebacks(tmp_path):
             continue  # finished before the signal
         assert proc.returncode == 130, err
         assert "Traceback" not in err and err.count("\n") == 1, err
+
+
+def test_modes_that_cannot_be_computed_are_one_line_not_linalgerror(
+    paper, tmp_path, capsys, monkeypatch
+):
+    """A sweep over coaxial massless links raised numpy's LinAlgError ("Eigenvalues did not
+    converge") out of the batch engine: a PlatvibError naming the configurations now."""
+    from platvib.errors import IllConditionedError
+
+    def fails(*a, **k):
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
+
+    engine = BatchEngine(paper)
+    monkeypatch.setattr(np.linalg, "eigvalsh", fails)
+    with pytest.raises(IllConditionedError, match="did not converge"):
+        engine.evaluate(np.zeros((3, len(paper.joints))), ("f",))

@@ -388,6 +388,19 @@ class BatchEngine:
                 f"got {q.shape[1]}",
                 field="q",
             )
+        try:
+            return self._evaluate_blocks(q, fields)
+        except np.linalg.LinAlgError as exc:  # e.g. coaxial near-massless links: no answer
+            from platvib.errors import IllConditionedError
+
+            raise IllConditionedError(
+                f"the modes cannot be computed ({exc}) for configurations near "
+                f"{', '.join(f'{v:.4g}' for v in q[0])}: is the arm degenerate (near-massless "
+                "links on one axis, or masses and inertias in other units)?",
+                file=self.spec.source,
+            ) from None
+
+    def _evaluate_blocks(self, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
         if not self.vectorised:
             return fallback_evaluate(self, q, fields)
         if q.shape[0] <= BLOCK:
