@@ -292,3 +292,44 @@ def test_frf_refuses_a_nan_frequency_and_solves_in_blocks(monkeypatch):
     rhs = lin.b_k - w**2 * lin.b_m + 1j * w * lin.b_c
     x = np.linalg.solve(lin.K - w**2 * lin.M + 1j * w * lin.C, rhs)
     np.testing.assert_allclose(frf_module.response_matrix(lin, [w])[:, 0], x, rtol=1e-12)
+
+
+def test_verify_reports_the_true_analytic_peak_not_a_grid_sample():
+    """verify's "peak [Hz] an/sim" was the grid's largest sample (11.24 Hz for a 10.056 Hz
+    resonance): the analytic side is now the true maximum, against a dense scan."""
+    import numpy as np
+
+    from platvib.analysis.frf import frf, response_matrix
+    from platvib.analysis.linear import linearize
+    from platvib.apps.simulate.sinestream import SinestreamResult
+    from platvib.model.spec import load_model
+
+    spec = load_model("paper")
+    lin = linearize(spec, spec.configuration())
+    grid = np.linspace(1.0, 100.0, 12)  # 9 Hz apart: far coarser than the resonance
+    analytic = frf(lin, ["ee_z"], grid)
+    n = grid.size
+    sim = SinestreamResult(
+        frequency_hz=grid, response=analytic.response.copy(), harmonics=np.zeros((1, n, 1)),
+        outputs=("ee_z",), input_name=lin.input_name, units=analytic.units, amplitude_m=1e-3,
+        settling_periods=np.ones(n), step_s=np.ones(n), linear=True, seconds=0.0,
+    )  # fmt: skip
+    per = sim.compare(analytic)["per_output"]["ee_z"]
+    dense = np.linspace(1.0, 100.0, 400_001)  # 0.25 mHz apart
+    rows, direct = lin.output_map(["ee_z"])
+    mag = np.abs(rows @ response_matrix(lin, 2 * np.pi * dense) + direct[:, None])[0]
+    true_hz = dense[np.argmax(mag)]
+    assert abs(per["peak_hz_analytic"] - true_hz) < 5e-4
+    assert min(abs(per["peak_hz_analytic"] - grid)) > 0.1  # not a grid point
+    assert per["peak_hz_simulated_grid"] in grid
+
+
+def test_a_decoupled_output_is_said_zero_not_rising(capsys):
+    """The model file says theta6 is decoupled from vertical motion at wrist_turned: |H| of
+    3.7e-20 was "rising at 100 Hz"."""
+    status, out, _ = run_cli(capsys, "frf", "--config", "wrist_turned", "--output", "theta6")
+    assert status == 0
+    head = out.splitlines()[0]
+    assert "zero to round-off" in head and "rising" not in head, head
+    status, out, _ = run_cli(capsys, "frf", "--output", "theta6")  # coupled: still rising
+    assert "rising at 100 Hz" in out.splitlines()[0]

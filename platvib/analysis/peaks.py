@@ -46,6 +46,9 @@ TWO_PI = 2.0 * math.pi
 
 #: Relative distance from a band edge under which a maximum counts as "at the edge".
 EDGE_RTOL = 1e-9
+#: A response at most this fraction of the largest DOF motion times its output row's size
+#: (at the modes and the band's edges) is zero to round-off: a decoupled output.
+ZERO_RTOL = 1e-12
 
 Evaluator = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -61,6 +64,9 @@ class Peak:
             there: not a resonance).
         band_hz: The band searched ``(fmin, fmax)`` [Hz].
         refined: False when no model was available and the value is a grid sample.
+        zero: True when |H| is zero to round-off over the band (at most :data:`ZERO_RTOL` of
+            what the output's DOFs move): the output is decoupled from the input, and the
+            "maximum" is noise, neither a resonance nor a rising response.
     """
 
     magnitude: float
@@ -68,6 +74,7 @@ class Peak:
     at_band_edge: bool
     band_hz: tuple[float, float]
     refined: bool = True
+    zero: bool = False
 
     def describe(self, unit: str = "") -> str:
         """``"peak 3.336 at 4.207 Hz"``, or ``"rising at 100 Hz (...)"`` at a band edge.
@@ -76,6 +83,11 @@ class Peak:
             unit: Unit appended to the magnitude (e.g. ``"m/m"``).
         """
         u = f" {unit}" if unit else ""
+        if self.zero:
+            return (
+                f"zero to round-off (|H| at most {self.magnitude:.2g}{u}): decoupled from the "
+                "input here, no peak"
+            )
         if self.at_band_edge:
             side = "rising" if self.frequency_hz >= self.band_hz[1] * (1 - 1e-9) else "falling"
             return (
@@ -91,6 +103,7 @@ class Peak:
             "frequency_hz": float(self.frequency_hz),
             "at_band_edge": bool(self.at_band_edge),
             "band_hz": [float(self.band_hz[0]), float(self.band_hz[1])],
+            "zero": bool(self.zero),
         }
 
 
@@ -406,4 +419,23 @@ def true_peak(
     f2, w, edge = band_maxima(
         evaluate, poles, TWO_PI * fmin_hz, TWO_PI * fmax_hz, iterations=16, keep=99
     )
-    return Peak(float(np.sqrt(f2[0])), float(w[0] / TWO_PI), bool(edge[0]), (fmin_hz, fmax_hz))
+    magnitude = float(np.sqrt(f2[0]))
+    zero = magnitude <= ZERO_RTOL * _term_scale(lin, rows[0], direct[0], fmin_hz, fmax_hz)
+    return Peak(magnitude, float(w[0] / TWO_PI), bool(edge[0]), (fmin_hz, fmax_hz), zero=bool(zero))
+
+
+def _term_scale(lin: LinearModel, row, direct, fmin_hz: float, fmax_hz: float) -> float:
+    """The largest ``sum_j |row_j| max_j |x_j| + |direct|`` at the band's edges and its modes:
+    the size round-off in the output is relative to (the solve's error is ~1e-16 of the
+    largest DOF's motion, so a decoupled output comes out at that size, not at zero)."""
+    modes_hz = np.abs(np.atleast_1d(mode_frequencies(lin))) / TWO_PI
+    freqs = [fmin_hz, fmax_hz] + [float(f) for f in modes_hz if fmin_hz < f < fmax_hz]
+    scale = 0.0
+    for f in freqs:
+        w = TWO_PI * float(f)
+        dyn = lin.K - w * w * lin.M + 1j * w * lin.C
+        rhs = lin.b_k - w * w * lin.b_m + 1j * w * lin.b_c
+        x = np.linalg.solve(dyn, rhs)
+        term = float(np.sum(np.abs(row))) * float(np.max(np.abs(x), initial=0.0))
+        scale = max(scale, term + abs(complex(direct)))
+    return scale

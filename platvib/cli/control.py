@@ -245,9 +245,11 @@ def _print_text(doc: dict) -> None:
     if sim:
         print(f"closed-loop {sim['simulation']} simulation over {sim['duration_s']:g} s:")
         print(_row("  time domain", sim["figures"]))
-        if sim.get("moving_arm"):
+        if sim.get("moving_arm") and sim["rigid_tool_travel_m"] > 0:
             print(f"  the arm moves (tool travel {1e3 * sim['rigid_tool_travel_m']:.4g} mm); "
                   f"vibration = {sim['vibration']}")  # fmt: skip
+        elif sim.get("moving_arm"):
+            print(f"  the arm holds its pose (no --move-to); vibration = {sim['vibration']}")
         if sim["predicted"]:
             label = (
                 "  linear along the path" if sim.get("moving_arm") else "  linear (sampled loop)"
@@ -257,6 +259,12 @@ def _print_text(doc: dict) -> None:
         if obs:
             print(
                 f"  observer on {obs['joint']} (probe {obs['probe_torque_rms_n_m']:.3g} N m RMS): "
-                f"final estimate {obs['final_estimate_hz']} Hz, worst tracking error "
-                f"{obs['worst_relative_error']}"
+                f"final estimate {_num(obs['final_estimate_hz'], '.4g', ' Hz')}, worst "
+                f"tracking error {_num(obs['worst_relative_error'], '.3g', ' %', 100)} of the "
+                "converged frequency"
             )
+
+
+def _num(value, spec: str, unit: str, scale: float = 1.0) -> str:
+    """A number rounded, with its unit; "none" for a missing one."""
+    return "none" if value is None else f"{scale * value:{spec}}{unit}"

@@ -268,15 +268,19 @@ def _print_text(args, doc: dict, cmp: dict, freq, sim, est) -> None:
     )
     print(
         f"{'output':>8} {'|dH|/|H|':>10} {'phase [deg]':>12} {'points':>7} "
-        f"{'peak [Hz] an/sim':>17} {'max harm.':>10}"
+        f"{'peak [Hz] true/grid':>19} {'max harm.':>10}"
     )
     for name, p in cmp["per_output"].items():
         print(
             f"{name:>8} {p['max_rel_error']:10.3g} {p['max_phase_error_deg']:12.3g} "
-            f"{p['compared']:7d} {p['peak_hz_analytic']:8.4g}/{p['peak_hz_simulated']:<8.4g} "
+            f"{p['compared']:7d} {p['peak_hz_analytic']:9.5g}/{p['peak_hz_simulated_grid']:<9.4g} "
             f"{p['max_harmonic_ratio']:10.3g}"
         )
     print(
         f"largest deviation where |H| > {args.threshold:g} of its peak: "
         f"{cmp['max_rel_error']:.3g} in magnitude, {cmp['max_phase_error_deg']:.3g} deg in phase"
+    )
+    print(
+        "(peak: the analytic response's true maximum / the grid frequency where the simulated "
+        "|H| is largest: the simulation is known only on the grid)"
     )

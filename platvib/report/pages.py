@@ -362,7 +362,7 @@ def verify_report(spec, q, doc: dict, analytic, est, *, argv=None) -> Report:
             p["max_phase_error_deg"],
             p["compared"],
             p["peak_hz_analytic"],
-            p["peak_hz_simulated"],
+            p["peak_hz_simulated_grid"],
             p["max_harmonic_ratio"],
         ]
         for name, p in doc["outputs"].items()
@@ -373,8 +373,8 @@ def verify_report(spec, q, doc: dict, analytic, est, *, argv=None) -> Report:
             "|dH|/|H| [-]",
             "phase error [deg]",
             "points",
-            "peak analytic [Hz]",
-            "peak simulated [Hz]",
+            "true peak, analytic [Hz]",
+            "largest simulated grid point [Hz]",
             "max harmonic ratio [-]",
         ],
         rows,

@@ -76,7 +76,9 @@ class SinestreamResult:
 
         Returns:
             ``{"max_rel_error", "max_phase_error_deg", "per_output": {name: {...}}}`` with the
-            magnitude error ``||H_s| - |H_a|| / |H_a|`` and phase error ``|arg(H_s / H_a)|``.
+            magnitude error ``||H_s| - |H_a|| / |H_a|`` and phase error ``|arg(H_s / H_a)|``;
+            ``peak_hz_analytic`` is the analytic response's true peak (between grid points),
+            ``peak_hz_simulated_grid`` the grid frequency where the simulated |H| is largest.
         """
         if not np.allclose(analytic.frequency_hz, self.frequency_hz):
             raise ArgumentError("the analytic response is on another grid", field="analytic")
@@ -88,14 +90,16 @@ class SinestreamResult:
             mask = mag > threshold * mag.max()
             rel = np.abs(np.abs(hs) - mag)[mask] / mag[mask]
             ph = np.degrees(np.abs(np.angle(hs[mask] / ha[mask])))
-            pk_a = float(self.frequency_hz[np.argmax(mag)])
+            # the analytic side's true maximum (from the model, not the grid's largest
+            # sample); the simulation is known only at the grid: its peak is a grid sample
+            pk_a = float(analytic.peak_info(name).frequency_hz)
             pk_s = float(self.frequency_hz[np.argmax(np.abs(hs))])
             per[name] = {
                 "max_rel_error": float(rel.max()) if rel.size else 0.0,
                 "max_phase_error_deg": float(ph.max()) if ph.size else 0.0,
                 "compared": int(mask.sum()),
                 "peak_hz_analytic": pk_a,
-                "peak_hz_simulated": pk_s,
+                "peak_hz_simulated_grid": pk_s,
                 "max_harmonic_ratio": float(self.harmonics[i].max(initial=0.0)),
             }
         return {
