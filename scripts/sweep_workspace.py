@@ -3,7 +3,7 @@
 An example of driving the sweep API from a batch script (the same engine as
 ``platvib sweep`` and ``platvib map``). It writes
 
-- ``OUT/sweep/``: the Parquet parts and manifest (``pandas.read_parquet`` reads them);
+- ``OUT/sweep/``: the Parquet parts and manifest (``platvib.apps.sweep.read_sweep`` reads them);
 - ``OUT/map_f1_hz.png``, ``OUT/map_peak_ee_z.png``, ``OUT/map_sag_m.png``: heat maps;
 
 and prints the poses with the lowest first natural frequency and the largest tool response.

@@ -333,3 +333,75 @@ def test_a_decoupled_output_is_said_zero_not_rising(capsys):
     assert "zero to round-off" in head and "rising" not in head, head
     status, out, _ = run_cli(capsys, "frf", "--output", "theta6")  # coupled: still rising
     assert "rising at 100 Hz" in out.splitlines()[0]
+
+
+def _subparsers():
+    import argparse
+
+    from platvib.cli.main import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices
+
+
+def test_one_vocabulary_every_command_takes_json_and_out_is_the_file_or_directory():
+    for name, command in _subparsers().items():
+        flags = command._option_string_actions
+        assert "--json" in flags, name
+        shown = {s for a in command._actions if a.help != "==SUPPRESS==" for s in a.option_strings}
+        # what the command writes is -o/--out (a file) or --out (a directory) everywhere
+        for old in ("--output-file", "--force"):
+            if old in flags and name != "estimate":  # estimate's --force is its force column
+                assert old not in shown, (name, old)
+        if "-o" in flags:
+            assert flags["-o"] is flags["--out"], name
+
+
+@pytest.mark.parametrize(
+    ("argv", "old", "new"),
+    [
+        (["urdf", "--output", "{tmp}/a.urdf"], "--output", "--out"),
+        (["statespace", "--output-file", "{tmp}/a.json"], "--output-file", "--out"),
+    ],
+)
+def test_old_spellings_still_work_and_name_the_new_one(tmp_path, capsys, argv, old, new):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    status, _, err = run_cli(capsys, *argv)
+    assert status == 0, err
+    assert f"{old} is deprecated: use {new}" in err and err.count("deprecated") == 1, err
+    assert len(list(tmp_path.iterdir())) == 1
+    status, _, err = run_cli(capsys, *[new if a == old else a for a in argv])
+    assert status == 0 and "deprecated" not in err, err
+
+
+def test_deprecated_sweep_force_and_estimate_model_say_the_new_spelling(tmp_path, capsys):
+    argv = ["sweep", "paper", "--grid", "theta2=-1:1:3", "--fields", "f", "--quiet"]
+    status, _, err = run_cli(capsys, *argv, "--force", "--out", str(tmp_path / "s"))
+    assert status == 0 and "--force is deprecated: use --allow-large" in err, err
+    text = _subparsers()["sweep"].format_help()
+    assert "read_parquet(DIR)" not in text and "read_sweep" in text
+    with pytest.raises(SystemExit):
+        main(["estimate", "--model", "paper", "--help"])
+    assert "--model is deprecated: use MODEL" in capsys.readouterr().err
+
+
+def test_urdf_takes_json(tmp_path, capsys):
+    status, out, _ = run_cli(capsys, "urdf", "--json")
+    doc = json.loads(out)
+    assert status == 0 and doc["urdf"].startswith("<?xml") and doc["model"] == "paper"
+    status, out, _ = run_cli(capsys, "urdf", "--json", "-o", str(tmp_path / "m.urdf"))
+    assert json.loads(out)["file"] == str(tmp_path / "m.urdf")
+    assert (tmp_path / "m.urdf").read_text() == doc["urdf"]
+
+
+def test_analyze_arms_writes_into_out(tmp_path, capsys):
+    import csv
+
+    out = tmp_path / "arms"
+    status, _, err = run_cli(capsys, "analyze", "--arm", "ur5", "--out", str(out))
+    assert status == 0, err
+    rows = list(csv.DictReader((out / "arms.csv").open()))
+    doc = json.loads((out / "arms.json").read_text())
+    assert [r["arm"] for r in rows] == [a["arm"] for a in doc["arms"]] == ["ur5"]
+    assert float(rows[0]["isolated_f1_hz"]) == pytest.approx(doc["arms"][0]["isolated"]["f1_hz"])

@@ -101,7 +101,7 @@ def test_sobol_chunks_continue_one_sequence(paper):
         ({"grid": "theta2=1:0:3"}, "empty range"),
         ({"grid": "theta2=0:1:0"}, "at least 1 point"),
         ({"grid": "theta2=0:1"}, "not JOINT=LOW:HIGH:COUNT"),
-        ({"grid": "theta2=-1:1:1000000,theta3=-1:1:1000000"}, "--force"),
+        ({"grid": "theta2=-1:1:1000000,theta3=-1:1:1000000"}, "--allow-large"),
         ({"samples": 0}, "positive integer"),
         ({"samples": 10, "joints": "theta1,nope"}, "no joint 'nope'"),
         ({"grid": GRID, "fields": "f,frequency"}, "unknown field"),
@@ -332,7 +332,7 @@ def test_cli_sweep_and_map(tmp_path, capsys):
     [
         (["--grid", "theta7=0:1:3"], "no joint 'theta7'"),
         (["--grid", "theta2=2:2:4"], "empty range"),
-        (["--grid", "theta2=-1:1:1000000,theta3=-1:1:1000000"], "--force"),
+        (["--grid", "theta2=-1:1:1000000,theta3=-1:1:1000000"], "--allow-large"),
         (["--samples", "10", "--fields", "f,bogus"], "unknown field"),
         (["--samples", "10", "--workers", "0"], "--workers"),
     ],

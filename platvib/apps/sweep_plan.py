@@ -32,7 +32,7 @@ __all__ = [
     "parse_grid",
 ]
 
-#: Largest number of configurations a sweep runs without ``force=True`` (``--force``).
+#: Largest number of configurations a sweep runs without ``force=True`` (``--allow-large``).
 MAX_POINTS = 10**9
 #: Configurations per chunk (one Parquet part) by default.
 DEFAULT_CHUNK = 20_000
@@ -372,8 +372,8 @@ def _chunk_size(total: int, kind: str, force: bool, chunk_size: int | None) -> i
     """The chunk size, after the cap on the number of configurations."""
     if total > MAX_POINTS and not force:
         raise ArgumentError(
-            f"{total:.3g} configurations exceed {MAX_POINTS:.0e}: pass --force (force=True) "
-            "if you mean it",
+            f"{total:.3g} configurations exceed {MAX_POINTS:.0e}: pass --allow-large "
+            "(force=True) if you mean it",
             field="--grid" if kind == "grid" else "--samples",
         )
     chunk = DEFAULT_CHUNK if chunk_size is None else int(chunk_size)

@@ -18,6 +18,7 @@ from platvib.cli.common import (
     info,
     load,
 )
+from platvib.textsafe import terminal
 
 
 def register(sub) -> None:
@@ -258,16 +259,45 @@ def _run_arms(args) -> int:
     )
     for r in rows:
         for text in r["warnings"]:
-            sys.stderr.write(f"warning: {r['arm']}: {text}\n")
+            sys.stderr.write(terminal(f"warning: {r['arm']}: {text}") + "\n")
+    doc = {"model": spec.name, "gravity": spec.gravity > 0, "arms": rows, "files": []}
+    if args.out:
+        doc["files"] = _write_arm_files(Path(args.out), doc)
     if args.json:
-        emit_json({"model": spec.name, "gravity": spec.gravity > 0, "arms": rows})
+        emit_json(doc)
     else:
         print(
             f"arms on the platform of model {spec.name!r} "
             f"(peak |ee_z|: the true maximum over {args.fmin:g}-{args.fmax:g} Hz)"
         )
         print(format_arm_table(rows))
+        for f in doc["files"]:
+            info(args, f"wrote {f}")
     return 0
+
+
+def _write_arm_files(out: Path, doc: dict) -> list[str]:
+    """The comparison of ``analyze --arm`` in ``out``: ``arms.json`` (the JSON document) and
+    ``arms.csv`` (one row per arm); returns the files written."""
+    import csv
+    import json
+
+    from platvib.fileio import atomic_write
+
+    columns = ["arm", "dof", "arm_mass_kg"]
+    keys = ("f1_hz", "peak_ee_z", "peak_ee_z_hz", "peak_ee_z_at_band_edge")
+    columns += [f"{v}_{k}" for v in ("rigid", "isolated") for k in keys]
+    with atomic_write(out / "arms.csv", "w", newline="", field="--out") as fh:
+        w = csv.writer(fh)
+        w.writerow(columns)
+        for r in doc["arms"]:
+            cells = [r["arm"], r["dof"], r["arm_mass_kg"]]
+            cells += [r.get(v, {}).get(k, "") for v in ("rigid", "isolated") for k in keys]
+            w.writerow(cells)
+    files = [str(out / "arms.json"), str(out / "arms.csv")]
+    with atomic_write(out / "arms.json", "w", field="--out") as fh:
+        fh.write(json.dumps({**doc, "files": files}, indent=1, allow_nan=True) + "\n")
+    return files
 
 
 def _html(args, spec, q, summary, results, responses) -> None:

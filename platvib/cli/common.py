@@ -17,6 +17,8 @@ from platvib.errors import ArgumentError, ConfigurationError
 from platvib.textsafe import terminal
 
 __all__ = [
+    "add_alias",
+    "add_deprecated",
     "MAX_SAG_LIMIT_M",
     "add_frequency_args",
     "add_json_arg",
@@ -53,6 +55,62 @@ def metres_at_most(maximum: float, what: str):
         return x
 
     return parse
+
+
+def add_alias(parser, old: str, new: str) -> None:
+    """Keep an old spelling of a flag working: ``old`` is ``new`` (the same action: same
+    destination, value and required-ness), hidden from ``--help``, and says in one line that
+    ``new`` is the spelling now.
+
+    Args:
+        parser: The parser (or argument group) that holds ``new``.
+        old: The old spelling (e.g. ``"--output"``).
+        new: The new one (e.g. ``"--out"``), already added.
+    """
+    target = parser._option_string_actions[new]
+    if not hasattr(target, "deprecated_spellings"):
+        base = type(target)
+
+        class _Aliased(base):  # type: ignore[misc, valid-type]
+            def __call__(self, p, namespace, values, option_string=None):
+                if option_string in self.deprecated_spellings:
+                    _say_deprecated(p, option_string, self.deprecated_spellings[option_string])
+                super().__call__(p, namespace, values, option_string)
+
+        target.__class__ = _Aliased
+        target.deprecated_spellings = {}
+    target.deprecated_spellings[old] = new
+    parser._option_string_actions[old] = target  # parsed as the new one; not in the help
+
+
+def _say_deprecated(parser, old: str, new: str) -> None:
+    # a subcommand parses into a namespace of its own: its name is in its prog
+    warn(argparse.Namespace(command=parser.prog.split()[-1]), f"{old} is deprecated: use {new}")
+
+
+def add_deprecated(
+    parser, old: str, new: str, *, dest: str, default: Any = argparse.SUPPRESS, **kw
+) -> None:
+    """A hidden flag ``old`` with no new flag of its own (e.g. ``--model`` for the MODEL
+    argument): says "``old`` is deprecated: use ``new``" and stores its value in ``dest``.
+
+    Args:
+        parser: The parser or argument group.
+        old: The old flag.
+        new: What to write instead (a flag, or words such as ``"MODEL (the first argument)"``).
+        dest: The destination of the value.
+        default: The default of ``dest`` (default: left to the new flag).
+        kw: ``type`` and ``metavar`` of the value.
+    """
+
+    class _Deprecated(argparse.Action):
+        def __call__(self, p, namespace, values, option_string=None):
+            _say_deprecated(p, option_string or old, new)
+            setattr(namespace, self.dest, values)
+
+    parser.add_argument(
+        old, dest=dest, action=_Deprecated, default=default, help=argparse.SUPPRESS, **kw
+    )
 
 
 #: Warnings said by this process's command, in order (each printed once on stderr).

@@ -17,7 +17,7 @@ coupled mode), beside the dominant mode and the locked-joint values.
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_deprecated, add_model_args, emit_json, info, load
 
 _ROWS = (
     ("stiffness", "stiffness k [N/m]"),
@@ -91,8 +91,9 @@ def register(sub) -> None:
     d.add_argument("--step", type=float, metavar="FRACTION", help="change k by this half-way")
     d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     j = p.add_argument_group("arm joint")
-    j.add_argument("--joint", metavar="NAME", help="estimate at this joint (free DOF) of --model")
-    j.add_argument("--model", default="paper", help="model name or file (default paper)")
+    j.add_argument("--joint", metavar="NAME", help="estimate at this joint (free DOF) of MODEL")
+    add_deprecated(j, "--model", "MODEL (the first argument, as in every command)", dest="model",
+                   default="paper", metavar="MODEL")  # fmt: skip
     add_model_args(j, model=False)
     p.set_defaults(func=run)
 

@@ -4,7 +4,7 @@ measure (``--design N``: D-optimal design)."""
 
 from __future__ import annotations
 
-from platvib.cli.common import add_json_arg, emit_json, info, warn
+from platvib.cli.common import add_alias, add_json_arg, emit_json, info, warn
 from platvib.errors import ArgumentError
 
 
@@ -40,7 +40,10 @@ def register(sub) -> None:
         metavar="REL",
         help="identifiable when the relative std is at most this (default 0.01 = 1 %%)",
     )
-    p.add_argument("-o", "--output", metavar="UPDATED.toml", help="write the updated model file")
+    p.add_argument(
+        "-o", "--out", dest="output", metavar="UPDATED.toml", help="write the updated model file"
+    )
+    add_alias(p, "--output", "--out")
     p.add_argument("--plot", metavar="FILE.png", help="draw the fit (or the design)")
     p.add_argument("--design", type=int, metavar="N", help="choose N poses to measure instead")
     p.add_argument(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from platvib.cli.common import add_html_arg, add_json_arg, emit_json, info, write_html
+from platvib.cli.common import add_alias, add_html_arg, add_json_arg, emit_json, info, write_html
 
 
 def register(sub) -> None:
@@ -22,11 +22,13 @@ def register(sub) -> None:
     )
     p.add_argument(
         "-o",
-        "--output",
+        "--out",
+        dest="output",
         required=True,
         metavar="FILE.png|svg|pdf",
         help="figure to write (.png, .svg or .pdf)",
     )
+    add_alias(p, "--output", "--out")
     add_json_arg(p)
     add_html_arg(p)
     p.set_defaults(func=run)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platvib.cli.common import add_model_args, emit_json, info, load
+from platvib.cli.common import add_alias, add_model_args, emit_json, info, load
 
 __all__ = ["FORMATS", "register", "run", "state_space_document", "write_state_space"]
 
@@ -36,11 +36,13 @@ def register(sub) -> None:
     add_model_args(p)
     p.add_argument(
         "-o",
-        "--output-file",
+        "--out",
+        dest="output_file",
         required=True,
         metavar="FILE.json|npz|mat",
         help="file to write; the suffix chooses the format",
     )
+    add_alias(p, "--output-file", "--out")
     p.add_argument(
         "--outputs",
         metavar="NAMES",

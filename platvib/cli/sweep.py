@@ -1,15 +1,17 @@
 """``platvib sweep``: natural frequencies, damping, peak tool response over many configurations.
 
-Writes a directory of Parquet part files (``pandas.read_parquet(DIR)`` reads them as one
-table) and ``_manifest.json``. ``--resume`` continues a killed sweep; ``--workers N`` runs
-local processes, ``--scheduler ADDRESS`` a Dask distributed cluster.
+Writes a directory of Parquet part files and ``_manifest.json``;
+``platvib.apps.sweep.read_sweep(DIR)`` reads them as one table, each part verified (not
+``pandas.read_parquet``, which would also read a damaged, stray or foreign part).
+``--resume`` continues a killed sweep; ``--workers N`` runs local processes,
+``--scheduler ADDRESS`` a Dask distributed cluster.
 """
 
 from __future__ import annotations
 
 import os
 
-from platvib.cli.common import add_frequency_args, add_model_args, emit_json, info, load
+from platvib.cli.common import add_alias, add_frequency_args, add_model_args, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -49,7 +51,13 @@ def register(sub) -> None:
     p.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on a Dask distributed scheduler (tcp://...)"
     )
-    p.add_argument("--force", action="store_true", help="allow more than 10^9 configurations")
+    p.add_argument(
+        "--allow-large",
+        dest="force",
+        action="store_true",
+        help="allow more than 10^9 configurations",
+    )
+    add_alias(p, "--force", "--allow-large")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
     p.set_defaults(func=run)
 

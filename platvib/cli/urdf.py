@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from platvib.cli.common import info, load
+from platvib.cli.common import add_alias, add_json_arg, emit_json, info, load
 
 
 def register(sub) -> None:
@@ -17,8 +17,12 @@ def register(sub) -> None:
         help="built-in model name or path to a model file (default: paper)",
     )
     p.add_argument("--rigid", action="store_true", help="the rigid-wheel variant (no isolator)")
-    p.add_argument("-o", "--output", metavar="FILE", help="output file (default: stdout)")
-    p.set_defaults(func=run, config=None, q=None, no_gravity=False, json=False)
+    p.add_argument(
+        "-o", "--out", dest="output", metavar="FILE", help="output file (default: stdout)"
+    )
+    add_alias(p, "--output", "--out")
+    add_json_arg(p)
+    p.set_defaults(func=run, config=None, q=None, no_gravity=False)
 
 
 def run(args) -> int:
@@ -32,6 +36,10 @@ def run(args) -> int:
         with atomic_write(args.output, "w", encoding="utf-8", field="-o") as fh:
             fh.write(text)
         info(args, f"wrote {args.output}")
-    else:
+    if args.json:  # the URDF inside the document when no file was asked for
+        doc = {"model": spec.name, "variant": spec.variant}
+        doc.update({"file": args.output} if args.output else {"urdf": text})
+        emit_json(doc)
+    elif not args.output:
         sys.stdout.write(text)
     return 0
