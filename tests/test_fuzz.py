@@ -3,8 +3,11 @@
 Every input gives exit 0 with a plausible answer, or exit 2 with one line on stderr; never a
 traceback, never a warning printed before the error line. A seeded mutator (no hypothesis:
 the cases must be the same on every run) derives hostile files from the built-in models, from a
-small URDF arm and a real one (so101), and from a CSV record; each case runs ``platvib modes``
-(some ``platvib sweep``, some ``platvib estimate``) in-process.
+small URDF arm and a real one (so101), from a CSV record and from modal data; each case runs
+``platvib modes`` (some ``sweep``, ``frf``, ``urdf``, ``statespace``, ``control``) or, on the
+records, ``estimate`` (every method and hold) and ``identify``, in-process; a fifth of them
+also write ``--html`` (its embedded JSON must parse). Names with markup and terminal escapes
+are among the mutations: nothing may reach the terminal as a raw control character.
 
 The suite runs :data:`SUITE_CASES` cases (about 20 s here). A larger campaign:
 ``PLATVIB_FUZZ_CASES=1500 python -m pytest -q tests/test_fuzz.py`` (all findings are listed at
@@ -82,6 +85,16 @@ HOSTILE_NAMES = (
     "n" * 300,
     "\\u0001",
     "\\u202e",
+    # markup and terminal escapes: a name is text wherever it is shown (HTML, JSON in HTML,
+    # XML, the terminal)
+    "<!--<script>",
+    "</script><b>",
+    "x]]>&amp;",
+    "\\u001b]0;retitled\\u0007",
+    "\\u001b[2J\\u001b[H",
+    "a\\rb",
+    "\\u2028",
+    "\\u009b31m",
 )
 HOSTILE_LINES = (
     "x = 1",
@@ -277,6 +290,22 @@ def _csv_record() -> bytes:
     return ("\n".join(rows) + "\n").encode()
 
 
+def _modal_record() -> bytes:
+    """Modal data of the paper's model at four poses (platvib.apps.identify.simulate_modes)."""
+    import tempfile
+
+    from platvib.apps.identify import simulate_modes, write_modal_csv
+    from platvib.model.spec import load_model
+
+    spec = load_model("paper")
+    poses = np.random.default_rng(3).uniform(-2.0, 2.0, size=(4, len(spec.joints)))
+    data = simulate_modes(spec, poses, 3, shape_dofs=("z_s",), seed=1)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "modes.csv"
+        write_modal_csv(data, path)
+        return path.read_bytes()
+
+
 def _seeds() -> list[tuple[str, dict[str, bytes], str, list[str]]]:
     """(label, files, the file to mutate, command) of every seed input."""
     modes = ["modes", "{dir}/m.toml", "--json"]
@@ -298,6 +327,10 @@ def _seeds() -> list[tuple[str, dict[str, bytes], str, list[str]]]:
         pass
     csv = ["estimate", "{dir}/r.csv", "--json"]
     seeds.append(("csv", {"r.csv": _csv_record()}, "r.csv", csv))
+    ident = ["identify", "{dir}/m.toml", "{dir}/modes.csv", "--json"]
+    files = {"m.toml": paper, "modes.csv": _modal_record()}
+    seeds.append(("identify", files, "modes.csv", ident))
+    seeds.append(("identify-model", files, "m.toml", ident))
     psd = "frequency_hz,psd\n" + "".join(
         f"{f:.3f},{1e-6 / (1 + f * f):.6e}\n" for f in np.linspace(0.5, 100.0, 60)
     )
@@ -329,22 +362,42 @@ def _psd_main(argv: list[str]) -> int:
     return 0
 
 
+#: The estimators and intersample models ``estimate`` is fuzzed with.
+ESTIMATE_METHODS = ("auto", "ekf", "frequency")
+ESTIMATE_HOLDS = ("auto", "band-limited", "zoh", "foh")
+
+
 def _command(argv: list[str], rng: random.Random) -> list[str]:
-    """The command of a model case: mostly ``modes``, sometimes another (and options)."""
-    if argv[0] != "modes":
-        return argv
-    model = argv[1]
-    u = rng.random()
-    if u < 0.12:
-        argv = ["sweep", model, "--samples", "6", "--fields", "f,sag", "--quiet"]
-        argv += ["--out", "{dir}/sweep"]
-    elif u < 0.2:
-        argv = ["frf", model, "--points", "40", "--json"]
-    elif u < 0.26:
-        argv = ["urdf", model, "-o", "{dir}/out.urdf"]
-    if argv[0] != "urdf" and rng.random() < 0.2:
-        argv.append(rng.choice(("--no-gravity", "--rigid")))
+    """The command of a case: mostly the seed's, sometimes another (and options); a fifth
+    of the cases also write an HTML report (``--html``), whose JSON must parse."""
+    if argv[0] == "estimate":
+        argv += ["--method", rng.choice(ESTIMATE_METHODS), "--hold", rng.choice(ESTIMATE_HOLDS)]
+    elif argv[0] == "modes":
+        model = argv[1]
+        u = rng.random()
+        if u < 0.1:
+            argv = ["sweep", model, "--samples", "6", "--fields", "f,sag", "--quiet"]
+            argv += ["--out", "{dir}/sweep"]
+        elif u < 0.17:
+            argv = ["frf", model, "--points", "40", "--json"]
+        elif u < 0.22:
+            argv = ["urdf", model, "-o", "{dir}/out.urdf"]
+        elif u < 0.25:
+            argv = ["urdf", model, "--json"]
+        elif u < 0.31:
+            suffix = rng.choice((".json", ".npz", ".mat", ".MAT", ".NPZ"))
+            argv = ["statespace", model, "-o", "{dir}/ss" + suffix, "--json"]
+        elif u < 0.33:
+            argv = ["control", model, "--samples", "2", "--json"]
+        if argv[0] not in ("urdf",) and rng.random() < 0.2:
+            argv.append(rng.choice(("--no-gravity", "--rigid")))
+    if argv[0] in HTML_COMMANDS and rng.random() < 0.2:
+        argv += ["--html", "{dir}/report.html"]
     return argv
+
+
+#: Commands that take ``--html``.
+HTML_COMMANDS = ("modes", "frf", "estimate", "identify", "control", "analyze", "verify", "map")
 
 
 def make_cases(n: int, seed: int = SEED) -> list[Case]:
@@ -400,12 +453,22 @@ def run_case(case: Case, tmp: Path) -> tuple[int | str, str, str]:
     return status, out.getvalue(), err.getvalue()
 
 
+#: Control characters a terminal acts on (escape sequences, bell, carriage return, C1).
+_RAW_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
 def violation(case: Case, status, stdout: str, stderr: str) -> str | None:
     """What breaks the contract in a case's outcome, or None."""
     if isinstance(status, str):
         return f"traceback: {status}"
     if "Traceback" in stderr:
         return "traceback on stderr"
+    raw = _RAW_CONTROL.search(stdout + stderr)
+    if raw:
+        return f"a raw control character {raw.group()!r} on the terminal"
+    problem = _html_problem(case) if status == 0 else None
+    if problem:
+        return problem
     if status == 2:
         lines = stderr.splitlines()
         if len(lines) != 1:
@@ -418,8 +481,12 @@ def violation(case: Case, status, stdout: str, stderr: str) -> str | None:
     if case.argv[0] == "urdf":
         import pinocchio as pin
 
+        ran = case.ran or case.argv
         try:
-            pin.buildModelFromUrdf((case.ran or case.argv)[-1])
+            if "-o" in ran:
+                pin.buildModelFromUrdf(ran[ran.index("-o") + 1])
+            else:
+                pin.buildModelFromXML(json.loads(stdout)["urdf"])
         except Exception as exc:
             return f"exit 0 with a URDF Pinocchio refuses: {str(exc)[:200]}"
     if case.argv[0] == "frf":
@@ -437,6 +504,26 @@ def violation(case: Case, status, stdout: str, stderr: str) -> str | None:
             return f"exit 0 with frequencies {f[:5]}"
         if f.size != len(doc.get("dof_names", [])):
             return "exit 0 with a mode count that is not the DOF count"
+    return None
+
+
+def _html_problem(case: Case) -> str | None:
+    """A written HTML report whose embedded JSON does not parse (a name broke it)."""
+    ran = case.ran or case.argv
+    if "--html" not in ran:
+        return None
+    path = Path(ran[ran.index("--html") + 1])
+    if not path.exists():
+        return "exit 0 without the HTML report"
+    text = path.read_text(encoding="utf-8")
+    blocks = re.findall(r'<script type="application/json" id="[^"]*">(.*?)</script>', text, re.S)
+    if not blocks:
+        return "an HTML report without its JSON"
+    for body in blocks:
+        try:
+            json.loads(body)
+        except ValueError as exc:
+            return f"an HTML report whose JSON does not parse: {exc}"
     return None
 
 
