@@ -331,3 +331,27 @@ def test_control_report(browser, tmp_path):
     assert embedded == _nan_to_none(json.loads(out.getvalue()))
     assert len(_table(browser, "summary")) > 5
     browser.save_screenshot(str(tmp_path / "control.png"))
+
+
+def test_a_model_named_like_markup_is_text_on_the_page(browser, tmp_path):
+    """A model named ``<!--<script>`` (the name check accepts it) broke the page's embedded
+    JSON: the summary no longer parsed. The browser must show the name as text and parse
+    the summary."""
+    from platvib.model.spec import resolve_model_path
+
+    name = "<!--<script>"
+    text = resolve_model_path("paper").read_text()
+    head, tail = text.split('name = "paper"', 1)
+    model = tmp_path / "hostile.toml"
+    model.write_text(f"{head}name = {json.dumps(name)}{tail}")
+    page = tmp_path / "modes.html"
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        assert main(["modes", str(model), "--json", "--html", str(page)]) == 0
+    check_page(browser, page, tmp_path / "modes.png")
+    doc = browser.execute_script(
+        "return JSON.parse(document.getElementById('summary').textContent)"
+    )
+    assert doc["model"] == name
+    assert name in browser.execute_script("return document.querySelector('h1').textContent")
+    provenance = _table(browser, "provenance")
+    assert ["model", name] in [row[:2] for row in provenance]
