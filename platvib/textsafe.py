@@ -19,7 +19,7 @@ import json
 import re
 from typing import Any
 
-__all__ = ["html_text", "script_json", "terminal", "xml_attr"]
+__all__ = ["html_text", "script_json", "terminal", "xml_attr", "xml_quoted"]
 
 #: C0 and C1 controls, DEL, and the Unicode bidirectional and line/paragraph separators.
 _CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
@@ -46,7 +46,11 @@ def terminal(text: Any, *, lines: bool = True) -> str:
 
 def html_text(text: Any) -> str:
     """Text (or an attribute value) in an HTML page, control characters made visible (line
-    ends kept: a page shows a carriage return as a line end, a terminal would overwrite)."""
+    ends kept: a page shows a carriage return as a line end, a terminal would overwrite).
+
+    Args:
+        text: The text (anything: ``str()`` of it).
+    """
     return html.escape(_CONTROL_HTML.sub(_escape, str(text)), quote=True)
 
 
@@ -65,5 +69,18 @@ def script_json(doc: Any, **dumps: Any) -> str:
 
 
 def xml_attr(text: Any) -> str:
-    """An XML attribute value: ``&``, ``<``, ``>`` and quotes escaped, controls made visible."""
+    """An XML attribute value: ``&``, ``<``, ``>`` and quotes escaped, controls made visible.
+
+    Args:
+        text: The value (anything: ``str()`` of it).
+    """
     return html.escape(terminal(text, lines=False), quote=True)
+
+
+def xml_quoted(text: Any) -> str:
+    """An XML attribute value with its double quotes: ``name=`` + this (the URDF writer).
+
+    Args:
+        text: The value (anything: ``str()`` of it).
+    """
+    return f'"{xml_attr(text)}"'

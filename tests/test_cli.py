@@ -405,3 +405,14 @@ def test_analyze_arms_writes_into_out(tmp_path, capsys):
     doc = json.loads((out / "arms.json").read_text())
     assert [r["arm"] for r in rows] == [a["arm"] for a in doc["arms"]] == ["ur5"]
     assert float(rows[0]["isolated_f1_hz"]) == pytest.approx(doc["arms"][0]["isolated"]["f1_hz"])
+
+
+def test_control_simulate_without_move_to_does_not_say_the_arm_moves(capsys):
+    import re
+
+    argv = ["control", "--samples", "1", "--simulate", "0.3", "--schedule", "observer"]
+    status, out, err = run_cli(capsys, *argv)
+    assert status == 0, err
+    assert "the arm moves" not in out and "holds its pose (no --move-to)" in out, out
+    line = next(ln for ln in out.splitlines() if "observer on" in ln)
+    assert not re.search(r"\d\.\d{6,}", line) and "Hz" in line, line

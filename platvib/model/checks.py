@@ -140,7 +140,13 @@ class Checker:
         return x
 
     def mass(self, tbl: Mapping[str, Any], key: str, prefix: str) -> float:
-        """A body's mass [kg]: required, finite, from :data:`MIN_MASS_KG` to 1e6 kg."""
+        """A body's mass [kg]: required, finite, from :data:`MIN_MASS_KG` to 1e6 kg.
+
+        Args:
+            tbl: The table.
+            key: The key.
+            prefix: The table's path (empty at top level).
+        """
         m = self.number(tbl, key, prefix, positive=True)
         if m < MIN_MASS_KG:
             fieldname = f"{prefix}.{key}" if prefix else key
@@ -152,13 +158,25 @@ class Checker:
     def length(
         self, tbl: Mapping[str, Any], key: str, prefix: str, *, default: Any = dataclasses.MISSING
     ) -> float:
-        """A length or offset [m] of a mobile manipulator: at most :data:`MAX_LENGTH_M`."""
+        """A length or offset [m] of a mobile manipulator: at most :data:`MAX_LENGTH_M`.
+
+        Args:
+            tbl: The table.
+            key: The key.
+            prefix: The table's path (empty at top level).
+            default: Returned when the key is absent (default: the key is required).
+        """
         x = self.number(tbl, key, prefix, default=default)
         self.lengths((x,), f"{prefix}.{key}" if prefix else key)
         return x
 
     def lengths(self, values: Sequence[float] | None, fieldname: str) -> None:
-        """Refuse a length over :data:`MAX_LENGTH_M` (a file in millimetres, most likely)."""
+        """Refuse a length over :data:`MAX_LENGTH_M` (a file in millimetres, most likely).
+
+        Args:
+            values: The lengths [m] (None: nothing to check).
+            fieldname: The field's path, for the error.
+        """
         for i, x in enumerate(values or ()):
             if abs(x) > MAX_LENGTH_M:
                 where = fieldname if len(values) == 1 else f"{fieldname}[{i}]"
