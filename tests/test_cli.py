@@ -415,4 +415,4 @@ def test_control_simulate_without_move_to_does_not_say_the_arm_moves(capsys):
     assert status == 0, err
     assert "the arm moves" not in out and "holds its pose (no --move-to)" in out, out
     line = next(ln for ln in out.splitlines() if "observer on" in ln)
-    assert not re.search(r"\d\.\d{6,}", line) and "Hz" in line, line
+    assert not re.search(r"\d\.\d{6,}", line) and "final estimate" in line, line

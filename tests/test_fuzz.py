@@ -396,8 +396,8 @@ def _command(argv: list[str], rng: random.Random) -> list[str]:
     return argv
 
 
-#: Commands that take ``--html``.
-HTML_COMMANDS = ("modes", "frf", "estimate", "identify", "control", "analyze", "verify", "map")
+#: Commands that take ``--html`` (estimate, identify, statespace, sweep and urdf do not yet).
+HTML_COMMANDS = ("modes", "frf", "control", "analyze", "verify", "map", "isolate")
 
 
 def make_cases(n: int, seed: int = SEED) -> list[Case]:

@@ -872,3 +872,17 @@ def test_modes_that_cannot_be_computed_are_one_line_not_linalgerror(
     monkeypatch.setattr(np.linalg, "eigvalsh", fails)
     with pytest.raises(IllConditionedError, match="did not converge"):
         engine.evaluate(np.zeros((3, len(paper.joints))), ("f",))
+
+
+def test_map_refuses_a_table_past_its_memory_cap(paper, tmp_path, capsys, monkeypatch):
+    import platvib.cli.map as map_cli
+
+    plan = make_plan(paper, grid=GRID, chunk_size=6, fields="f")
+    out = tmp_path / "s"
+    run_sweep(plan, out)
+    monkeypatch.setattr(map_cli, "MAX_MAP_BYTES", 1e3)  # 35 rows of ~10 columns: past 1 kB
+    argv = ["map", str(out), "--x", "theta2", "--y", "theta3", "-o", str(tmp_path / "m.png")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GB" in err and "read_sweep" in err, err
+    assert not (tmp_path / "m.png").exists()

@@ -34,10 +34,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-#: Largest sweep a map reads [rows]: its x, y, value and row-number columns (8 bytes each)
-#: and the pivot's copies take about MAP_ROW_BYTES a row (an estimate: 1 GB at the cap).
-MAX_MAP_ROWS = 10_000_000
-MAP_ROW_BYTES = 100
+#: Largest table a map reads [bytes]: every column of the sweep (8 bytes a value, to verify
+#: each part whole) and about MAP_ROW_OVERHEAD_BYTES a row of index and pivot copies.
+MAX_MAP_BYTES = 2e9
+MAP_ROW_OVERHEAD_BYTES = 100
 
 
 def run(args) -> int:
@@ -47,18 +47,17 @@ def run(args) -> int:
     manifest = read_manifest(args.dir)
     _check_axes(manifest, args)
     points = manifest.get("points", 0)
-    if points > MAX_MAP_ROWS:
+    need = points * (8 * max(len(manifest.get("columns", [])), 1) + MAP_ROW_OVERHEAD_BYTES)
+    if need > MAX_MAP_BYTES:
         from platvib.errors import ArgumentError
 
         raise ArgumentError(
-            f"a map of {points:.3g} configurations would hold about "
-            f"{points * MAP_ROW_BYTES / 1e9:.2g} GB (the cap is {MAX_MAP_ROWS:.0e} rows, "
-            f"{MAX_MAP_ROWS * MAP_ROW_BYTES / 1e9:.1g} GB): read the sweep in pieces with "
-            "platvib.apps.sweep.read_sweep(dir, columns)",
+            f"a map of {points:.3g} configurations would hold about {need / 1e9:.2g} GB (every "
+            f"column is read to verify each part; the cap is {MAX_MAP_BYTES / 1e9:g} GB): read "
+            "the sweep in pieces with platvib.apps.sweep.read_sweep(dir, columns)",
             field="DIR",
         )
-    # only the three columns the map shows (and the row number): not every field of the sweep
-    table = read_sweep(args.dir, columns=list(dict.fromkeys([args.x, args.y, args.value])))
+    table = read_sweep(args.dir)  # every column: a damaged part is refused, whichever column
     units = manifest.get("joint_units", {})
     grid = grid_table(table, args.x, args.y, args.value, agg=args.agg)
     title = (
