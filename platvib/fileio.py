@@ -68,7 +68,12 @@ def atomic_write(
         if path.is_dir():
             raise IsADirectoryError(21, "is a directory", str(path))
         fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-        os.fchmod(fd, _umask_mode())  # mkstemp makes 0600: the file a plain open() would make
+        # mkstemp makes 0600: keep the old file's permissions, else what open() would give
+        try:
+            perms = os.stat(path).st_mode & 0o7777
+        except FileNotFoundError:
+            perms = _umask_mode()
+        os.fchmod(fd, perms)
         kwargs = {} if "b" in mode else {"encoding": encoding, "newline": newline}
         with os.fdopen(fd, mode, **kwargs) as fh:
             fh.path = Path(tmp)

@@ -236,3 +236,12 @@ def test_csv_headers_and_configuration_names_are_never_echoed_raw(tmp_path, caps
     assert main(["modes", str(model), "--config", "w\x1b[2J\r"]) == 0
     out, err = capsys.readouterr()
     assert "\x1b" not in out + err and "\r" not in out + err
+
+
+def test_a_rewritten_file_keeps_its_permissions(tmp_path):
+    target = tmp_path / "private.csv"
+    target.write_text("old")
+    os.chmod(target, 0o600)
+    with atomic_write(target) as fh:
+        fh.write("new")
+    assert target.read_text() == "new" and os.stat(target).st_mode & 0o777 == 0o600
