@@ -851,7 +851,12 @@ def test_ctrl_c_on_workers_is_one_line_without_worker_tracebacks(tmp_path):
         time.sleep(0.05 * attempt)  # workers starting, idle, or busy
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        try:
+            _, err = proc.communicate(timeout=120)
+        except subprocess.TimeoutExpired:  # a hang: leave no process behind, then fail
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            pytest.fail("the interrupted sweep did not exit within 120 s")
         if proc.returncode == 0:
             continue  # finished before the signal
         assert proc.returncode == 130, err
