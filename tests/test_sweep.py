@@ -334,7 +334,7 @@ def test_cli_sweep_and_map(tmp_path, capsys):
     [
         (["--grid", "theta7=0:1:3"], "no joint 'theta7'"),
         (["--grid", "theta2=2:2:4"], "empty range"),
-        (["--grid", "theta2=-1:1:1000000,theta3=-1:1:1000000"], "--force"),
+        (["--grid", "theta2=-1:1:1000000,theta3=-1:1:1000000"], "--allow-large"),
         (["--samples", "10", "--fields", "f,bogus"], "unknown field"),
         (["--samples", "10", "--workers", "0"], "--workers"),
     ],
@@ -855,8 +855,43 @@ def test_ctrl_c_on_workers_is_one_line_without_worker_tracebacks(tmp_path):
         time.sleep(0.05 * attempt)  # workers starting, idle, or busy
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        try:
+            _, err = proc.communicate(timeout=120)
+        except subprocess.TimeoutExpired:  # a hang: leave no process behind, then fail
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            pytest.fail("the interrupted sweep did not exit within 120 s")
         if proc.returncode == 0:
             continue  # finished before the signal
         assert proc.returncode == 130, err
         assert "Traceback" not in err and err.count("\n") == 1, err
+
+
+def test_modes_that_cannot_be_computed_are_one_line_not_linalgerror(
+    paper, tmp_path, capsys, monkeypatch
+):
+    """A sweep over coaxial massless links raised numpy's LinAlgError ("Eigenvalues did not
+    converge") out of the batch engine: a PlatvibError naming the configurations now."""
+    from platvib.errors import IllConditionedError
+
+    def fails(*a, **k):
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
+
+    engine = BatchEngine(paper)
+    monkeypatch.setattr(np.linalg, "eigvalsh", fails)
+    with pytest.raises(IllConditionedError, match="did not converge"):
+        engine.evaluate(np.zeros((3, len(paper.joints))), ("f",))
+
+
+def test_map_refuses_a_table_past_its_memory_cap(paper, tmp_path, capsys, monkeypatch):
+    import platvib.cli.map as map_cli
+
+    plan = make_plan(paper, grid=GRID, chunk_size=6, fields="f")
+    out = tmp_path / "s"
+    run_sweep(plan, out)
+    monkeypatch.setattr(map_cli, "MAX_MAP_BYTES", 1e3)  # 35 rows of ~10 columns: past 1 kB
+    argv = ["map", str(out), "--x", "theta2", "--y", "theta3", "-o", str(tmp_path / "m.png")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GB" in err and "read_sweep" in err, err
+    assert not (tmp_path / "m.png").exists()

@@ -32,7 +32,7 @@ __all__ = [
     "parse_grid",
 ]
 
-#: Largest number of configurations a sweep runs without ``force=True`` (``--force``).
+#: Largest number of configurations a sweep runs without ``force=True`` (``--allow-large``).
 MAX_POINTS = 10**9
 #: Configurations per chunk (one Parquet part) by default.
 DEFAULT_CHUNK = 20_000

@@ -44,7 +44,7 @@ PARAMETER_FLAGS: dict[str, str] = {
     "seed": "--seed",
     "sobol": "--sobol",
     "joints": "--joints",
-    "force": "--force",
+    "force": "--allow-large",
     "chunk_size": "--chunk",
     "workers": "--workers",
     "scheduler": "--scheduler",

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from platvib.cli.common import add_json_arg, emit_json, info, warn
+from platvib.cli.common import add_alias, add_json_arg, emit_json, info, warn
 from platvib.errors import ArgumentError
 
 
@@ -51,7 +51,10 @@ def register(sub) -> None:
         help="a damping ratio is identifiable when its std is at most this absolute value or "
         "10 %% of the ratio (default 0.005)",
     )
-    p.add_argument("-o", "--output", metavar="UPDATED.toml", help="write the updated model file")
+    p.add_argument(
+        "-o", "--out", dest="output", metavar="UPDATED.toml", help="write the updated model file"
+    )
+    add_alias(p, "--output", "--out")
     p.add_argument("--plot", metavar="FILE.png", help="draw the fit (or the design)")
     p.add_argument("--design", type=int, metavar="N", help="choose N poses to measure instead")
     p.add_argument(
