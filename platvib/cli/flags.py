@@ -20,6 +20,7 @@ from __future__ import annotations
 import re
 
 from platvib.errors import PlatvibError
+from platvib.textsafe import terminal
 
 __all__ = ["PARAMETER_FLAGS", "error_line", "field_flags", "to_flags"]
 
@@ -146,6 +147,10 @@ def error_line(exc: PlatvibError) -> str:
     Args:
         exc: The error.
     """
-    parts = [p for p in (exc.file, field_flags(exc.field)) if p]
+    # a field of a file the error names (a manifest's ``chunk_size``, a model's ``links[0].a``)
+    # is that file's word, not a parameter; a writer's error (an OSError) names its flag
+    field = exc.field if exc.file and not isinstance(exc, OSError) else field_flags(exc.field)
+    parts = [p for p in (exc.file, field) if p]
     parts.append(to_flags(exc.message))
-    return ": ".join(parts)
+    # a name from the user's files (a CSV header, a configuration) is shown, never run
+    return terminal(": ".join(parts))

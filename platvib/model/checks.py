@@ -32,7 +32,7 @@ JOINT_TYPES = ("revolute", "prismatic")
 _MAX_ABS = 1e6  # geometric values beyond this many metres or kilograms are absurd
 #: A body lighter than this [kg] is a typo or a unit slip (a mass of 1e-165 kg underflows
 #: the modes' checks to NaN); a massless frame is not a body: leave it out.
-MIN_MASS_KG = 1e-6
+MIN_MASS_KG = 1e-12
 #: A link length, offset or platform dimension over this [m] is a unit slip (mm for m): the
 #: arm is then "statically unstable" under its own weight, an answer that hides the cause.
 MAX_LENGTH_M = 10.0
@@ -151,7 +151,7 @@ class Checker:
         if m < MIN_MASS_KG:
             fieldname = f"{prefix}.{key}" if prefix else key
             raise self.fail(
-                fieldname, f"must be at least {MIN_MASS_KG:g} kg (a milligram), got {m:g}"
+                fieldname, f"must be at least {MIN_MASS_KG:g} kg (a nanogram), got {m:g}"
             )
         return m
 
