@@ -134,7 +134,13 @@ def run(args) -> int:
     configs = _configurations(args, spec, q0)
     result = evaluate_workspace(spec, settings, configs)
     doc = result.to_dict()
-    sim = _simulate(args, spec, q0, settings) if args.simulate else None
+    sim_spec = spec
+    if args.controller == "passive":  # the best passive isolator, as evaluated
+        pd = doc["passive_design"]
+        sim_spec = spec.with_isolator(
+            stiffness=pd["stiffness"], damping=pd["damping"], damping_ratio=None
+        )
+    sim = _simulate(args, sim_spec, q0, settings) if args.simulate else None
     if sim is not None:
         doc["simulation"] = sim.to_dict()
         doc["warnings"] += list(getattr(sim, "simulation", sim).warnings)
@@ -187,7 +193,7 @@ def _simulate_fixed(args, spec, q0, settings):
     import dataclasses
 
     from platvib.analysis.linear import linearize
-    from platvib.apps.control import ActivePlant, ClippedSkyhook, design_controller, figures
+    from platvib.apps.control import ActivePlant, ClippedSkyhook, design_controller
     from platvib.apps.control.timedomain import sampled_figures, simulate_closed_loop
 
     core = ActivePlant.from_linear(linearize(spec, q0), settings.actuator)
@@ -204,9 +210,7 @@ def _simulate_fixed(args, spec, q0, settings):
 
         weights = dataclasses.replace(settings.weights, force=ctrl.info["weight"])
         ctrl = dlqg(shaped, weights, ctrl.info["references"])
-    predicted = sampled_figures(shaped, ctrl) or (
-        None if settings.discrete else figures(shaped, ctrl)[1]
-    )
+    predicted = sampled_figures(shaped, ctrl)  # None: the sampled loop is unstable
     return simulate_closed_loop(shaped, ctrl, args.simulate, seed=args.seed, predicted=predicted)
 
 
@@ -219,11 +223,62 @@ def _row(label: str, fig: dict | None) -> str:
     )
 
 
+def _stability(doc: dict) -> str:
+    """The headline's stability: the sampled loop's (the one the controller runs) if any."""
+    sampled = doc.get("sampled_loop_stable")
+    if sampled is None:
+        return "stable everywhere" if doc["closed_loop_stable"] else "UNSTABLE"
+    rate = f"the {doc['sample_rate_hz']:g} Hz sample rate"
+    if sampled:
+        return f"stable everywhere at {rate}"
+    if doc["closed_loop_stable"]:
+        return f"UNSTABLE at {rate} (only the continuous-time design is stable)"
+    return "UNSTABLE"
+
+
+def ratio_words(passive: float, value: float) -> str:
+    """``N x lower than`` / ``N x higher than`` / ``equal to``, true both ways.
+
+    Args:
+        passive: The reference figure.
+        value: The figure compared with it.
+    """
+    ratio = passive / value
+    if ratio >= 1.005:
+        return f"{ratio:.3g} x lower than"
+    if ratio <= 1 / 1.005:
+        return f"{1 / ratio:.3g} x higher than"
+    return "equal (within 0.5 %) to"
+
+
+def _gain_line(doc: dict) -> str:
+    head = doc.get("headline", doc["worst"])
+    where = " (run at the sample rate)" if doc.get("headline_loop") == "sampled" else ""
+    if not head:
+        return f"no worst-case tool RMS{where}: the loop is unstable"
+    words = ratio_words(doc["passive_worst"]["tool_rms_m"], head["tool_rms_m"])
+    line = f"worst-case tool RMS{where} {words} the best passive isolator's"
+    lim = doc.get("actuator_limits")
+    if lim and not (lim["force_ok"] and lim["stroke_ok"]):
+        broken = []
+        if not lim["force_ok"]:
+            broken.append(
+                f"3 x RMS force {lim['force_3sigma_n']:.4g} N > {lim['force_limit_n']:g} N"
+            )
+        if not lim["stroke_ok"]:
+            broken.append(
+                f"3 x RMS stroke {1e3 * lim['stroke_3sigma_m']:.4g} mm > "
+                f"{1e3 * lim['stroke_limit_m']:.4g} mm"
+            )
+        line += "; NOT FEASIBLE with this actuator (" + "; ".join(broken) + ")"
+    return line
+
+
 def _print_text(doc: dict) -> None:
     print(
         f"{doc['controller']} (schedule {doc['schedule']}) on {doc['floor']}, "
         f"{doc['band_hz'][0]:g}-{doc['band_hz'][1]:g} Hz, over {doc['configurations']} "
-        f"configurations: {'stable everywhere' if doc['closed_loop_stable'] else 'UNSTABLE'}"
+        f"configurations: {_stability(doc)}"
     )
     print(
         f"{'worst case':<24} {'tool [mm]':>12} {'acc [m/s2]':>12} {'force [N]':>12} "
@@ -238,9 +293,7 @@ def _print_text(doc: dict) -> None:
     )
     if doc["info"].get("ideal_skyhook_worst"):
         print(_row("  ideal velocity signal", doc["info"]["ideal_skyhook_worst"]))
-    if doc["worst"]:
-        gain = doc["passive_worst"]["tool_rms_m"] / doc["worst"]["tool_rms_m"]
-        print(f"worst-case tool RMS {gain:.3g} x lower than the best passive isolator's")
+    print(_gain_line(doc))
     sim = doc.get("simulation")
     if sim:
         print(f"closed-loop {sim['simulation']} simulation over {sim['duration_s']:g} s:")

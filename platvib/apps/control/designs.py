@@ -245,9 +245,14 @@ def lqg(shaped: ShapedPlant, weights: Weights = Weights(), references: dict | No
     noise = core.sensor_noise()
     cy, dy = shaped.signals(sensors)
     qn = np.array([[shaped.velocity_psd / 2.0]])
-    rn = np.diag(noise**2 / 2.0)
-    l_kf, _, _ = control.lqe(shaped.A, shaped.B_w, cy, qn, rn)
-    k_lqr, l_kf = np.asarray(k_lqr), np.asarray(l_kf)
+    # the filter on the whitened sensors (each row over its noise density): the same gain,
+    # but densities far apart (1e6 and 1e-15 both pass the model check) leave no
+    # numerically singular noise covariance
+    scale = np.where(noise > 0, noise, 1.0)
+    l_kf, _, _ = control.lqe(
+        shaped.A, shaped.B_w, cy / scale[:, None], qn, np.diag(np.where(noise > 0, 0.5, 0.0))
+    )
+    k_lqr, l_kf = np.asarray(k_lqr), np.asarray(l_kf) / scale[None, :]
     a_c = shaped.A - shaped.B_u @ k_lqr - l_kf @ cy + l_kf @ dy @ k_lqr
     return Controller(
         "lqr",

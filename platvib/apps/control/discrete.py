@@ -23,13 +23,15 @@ them, so its sampled cost cannot be lower (a test holds it). Only for actuators 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from platvib.apps.control.designs import Weights, cost_rows, passive_references
 from platvib.apps.control.loop import Controller, DiscreteController
 from platvib.apps.control.plant import ShapedPlant
 from platvib.apps.control.runner import van_loan
-from platvib.errors import ArgumentError
+from platvib.errors import ArgumentError, IllConditionedError
 
 __all__ = ["dlqg", "sampled_cost"]
 
@@ -78,10 +80,22 @@ def dlqg(
     cy, dy = shaped.signals(sensors)
     if np.any(dy):
         raise ArgumentError("a sensor reads the command directly", field="sensors")
-    v = np.diag(noise**2 / (2.0 * h))
-    control.dlqe(phi, np.eye(phi.shape[0]), cy, qd, v)  # raises if no stabilising filter
-    p = solve_discrete_are(phi.T, cy.T, qd, v)  # the prior covariance of that filter
-    gain = p @ cy.T @ np.linalg.inv(cy @ p @ cy.T + v)
+    # on the whitened sensors (each row over its noise): the same filter, and no numerically
+    # singular noise covariance when the densities are far apart
+    scale = noise / math.sqrt(2.0 * h)
+    cw = cy / scale[:, None]
+    v = np.eye(len(noise))
+    try:
+        control.dlqe(phi, np.eye(phi.shape[0]), cw, qd, v)  # raises if no stabilising filter
+        p = solve_discrete_are(phi.T, cw.T, qd, v)  # the prior covariance of that filter
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise IllConditionedError(
+            f"no discrete Kalman filter for these sensors at {1 / h:g} Hz ({exc}): the noise "
+            f"densities {', '.join(f'{x:.3g}' for x in sorted(set(noise)))} are too far apart "
+            "for the Riccati equation",
+            field="[isolator.actuator]",
+        ) from None
+    gain = p @ cw.T @ np.linalg.solve(cw @ p @ cw.T + v, np.eye(len(noise))) / scale[None, :]
     closed = phi - gam @ k_lqr
     if not np.all(np.abs(np.linalg.eigvals(closed)) < 1.0):
         raise ArgumentError("the discrete LQR does not stabilise the plant", field="--weight")

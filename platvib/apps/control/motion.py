@@ -35,17 +35,23 @@ import numpy as np
 from platvib.apps.control.adaptive import ProbeSettings
 from platvib.apps.control.evaluate import Figures
 from platvib.apps.control.plant import ActivePlant
-from platvib.apps.control.runner import Loop, Segment, run_segments
+from platvib.apps.control.runner import Loop, Segment, check_sample_rate, run_segments
 from platvib.apps.control.timedomain import (
     ClosedLoopSimulation,
     _result,
+    check_duration,
     floor_profile,
     sampled_figures,
 )
 from platvib.apps.control.workspace import ControlSettings, _controllers
 from platvib.errors import ArgumentError
 
-__all__ = ["MovingArmSimulation", "simulate_moving_arm"]
+__all__ = ["MAX_MOVING_SAMPLES", "MovingArmSimulation", "simulate_moving_arm"]
+
+#: Most samples of a moving-arm simulation (or one with the observer schedule), for its
+#: memory and time: about 1.6 kB a sample (measured, observer schedule, paper model: 0.5 GB
+#: at the cap) and a few ms a sample with the observer (minutes at the cap).
+MAX_MOVING_SAMPLES = 300_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,6 +242,8 @@ class _Run:
         self.core0 = ActivePlant.from_linear(self.lin0, settings.actuator)
         self.shaped0 = self.core0.shaped(settings.psd, settings.band_hz)
         fs = self.core0.actuator.sample_rate
+        check_duration(duration_s, fs, MAX_MOVING_SAMPLES)
+        check_sample_rate(fs, settings.band_hz)
         self.h = 1.0 / fs
         self.steps = int(round(duration_s * fs))
         self.bounds = np.linspace(0, self.steps, knots + 1).round().astype(int)

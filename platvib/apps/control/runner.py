@@ -24,14 +24,59 @@ from platvib.apps.control.plant import ShapedPlant
 from platvib.errors import ArgumentError, UnstableError
 
 __all__ = [
+    "MIN_RATE_PER_BAND_TOP",
     "Loop",
     "Segment",
+    "check_sample_rate",
     "discrete_matrices",
+    "psd_factor",
     "run_segments",
     "sensor_maps",
     "tustin",
     "van_loan",
 ]
+
+
+#: The simulated loop integrates the plant over a sample with the ground cubic in time: it
+#: follows the floor only when the sample rate is at least this many times the band's top.
+MIN_RATE_PER_BAND_TOP = 4.0
+
+
+def check_sample_rate(sample_rate: float, band_hz) -> None:
+    """Refuse a time-domain simulation whose sample rate cannot follow the floor's band.
+
+    Args:
+        sample_rate: The controller's sample rate [Hz].
+        band_hz: The floor's band ``(low, high)`` [Hz].
+
+    Raises:
+        ArgumentError: the rate is below ``MIN_RATE_PER_BAND_TOP`` times the band's top.
+    """
+    need = MIN_RATE_PER_BAND_TOP * float(band_hz[1])
+    if not sample_rate >= need:
+        raise ArgumentError(
+            f"the {sample_rate:g} Hz sample rate cannot follow the floor's band to "
+            f"{band_hz[1]:g} Hz in a simulation (the ground is integrated as a cubic over a "
+            f"sample): it needs at least {need:g} Hz; the sampled loop's linear figures "
+            "(without --simulate) hold at any rate",
+            field="--simulate",
+        )
+
+
+def psd_factor(cov: np.ndarray) -> np.ndarray:
+    """A factor ``L`` with ``L L' = cov`` of a positive semi-definite covariance: Cholesky's
+    (lower triangular) when it exists, else (a tiny or rank-deficient one) by its
+    eigenvalues, negative rounding clipped to 0.
+
+    Args:
+        cov: Symmetric positive semi-definite matrix.
+    """
+    sym = 0.5 * (cov + cov.T)
+    try:
+        return np.linalg.cholesky(sym + 1e-300 * np.eye(len(sym)))
+    except np.linalg.LinAlgError:
+        w, v = np.linalg.eigh(sym)
+        return v * np.sqrt(np.clip(w, 0.0, None))
 
 
 def tustin(ctrl, h: float) -> tuple[np.ndarray, ...]:
@@ -78,6 +123,12 @@ def discrete_matrices(ctrl, h: float) -> tuple[np.ndarray, ...]:
 def van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """``(e^{Ah}, int_0^h e^{As} BQB' e^{A's} ds)``: exact discretisation of white noise.
 
+    Van Loan's block exponential over a sub-interval ``h / 2^s`` short enough that
+    ``||A|| h / 2^s <= 1`` (the block holds ``e^{-A h}``, which overflows or cancels when
+    a fast mode is sampled slowly), then doubled ``s`` times:
+    ``Phi(2t) = Phi(t)^2``, ``Q(2t) = Phi(t) Q(t) Phi(t)' + Q(t)`` (sums of positive
+    terms, no cancellation).
+
     Args:
         a: State matrix.
         bqb: Input noise intensity ``B Q B'``.
@@ -86,13 +137,20 @@ def van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.n
     from scipy.linalg import expm
 
     k = a.shape[0]
+    norm = float(np.abs(a).sum(axis=1).max()) if k else 0.0
+    steps = max(0, math.ceil(math.log2(norm * h))) if norm * h > 1.0 else 0
+    t = h / 2.0**steps
     van = np.zeros((2 * k, 2 * k))
     van[:k, :k] = -a
     van[:k, k:] = bqb
     van[k:, k:] = a.T
-    ex = expm(van * h)
+    ex = expm(van * t)
     phi = ex[k:, k:].T
-    return phi, phi @ ex[:k, k:]
+    q = phi @ ex[:k, k:]
+    for _ in range(steps):
+        q = phi @ q @ phi.T + q
+        phi = phi @ phi
+    return phi, 0.5 * (q + q.T)
 
 
 class Loop:

@@ -27,7 +27,14 @@ from platvib.apps.control.designs import ClippedSkyhook
 from platvib.apps.control.evaluate import Figures
 from platvib.apps.control.loop import Controller
 from platvib.apps.control.plant import ShapedPlant, floor_filter
-from platvib.apps.control.runner import Loop, Segment, discrete_matrices, run_segments, van_loan
+from platvib.apps.control.runner import (
+    Loop,
+    Segment,
+    check_sample_rate,
+    discrete_matrices,
+    run_segments,
+    van_loan,
+)
 from platvib.errors import ArgumentError
 
 __all__ = [
@@ -41,8 +48,33 @@ __all__ = [
     "tool_history",
 ]
 
-#: Most samples of one closed-loop simulation (10 min at 1 kHz).
+#: Most samples of one closed-loop simulation at a fixed pose (10 min at 1 kHz): the record
+#: keeps about 0.4 kB a sample (states, forces, strokes, the tool; 2 actuator states, 8
+#: DOFs), some 0.25 GB at the cap.
 MAX_SAMPLES = 600_000
+
+
+def check_duration(duration_s, sample_rate: float, max_samples: int = MAX_SAMPLES) -> None:
+    """Refuse a simulated duration that is not a finite positive number of samples within
+    ``max_samples``.
+
+    Args:
+        duration_s: Simulated time [s].
+        sample_rate: Sample rate [Hz].
+        max_samples: The cap (memory, see :data:`MAX_SAMPLES`).
+
+    Raises:
+        ArgumentError: NaN, inf, non-positive or too long.
+    """
+    if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s)):
+        raise ArgumentError(f"needs a finite duration [s], got {duration_s!r}", field="--simulate")
+    steps = duration_s * sample_rate
+    if not 1 <= round(steps) <= max_samples:
+        raise ArgumentError(
+            f"need 1 to {max_samples} samples at {sample_rate:g} Hz (at most "
+            f"{max_samples / sample_rate:.4g} s), got {duration_s:g} s",
+            field="--simulate",
+        )
 
 
 def floor_profile(shaped: ShapedPlant, duration_s: float, rate_hz: float, seed: int = 0):
@@ -54,8 +86,9 @@ def floor_profile(shaped: ShapedPlant, duration_s: float, rate_hz: float, seed: 
         rate_hz: Sample rate of the path [Hz] (interpolated by a C2 spline between).
         seed: Seed of the white noise.
     """
-    from scipy.linalg import expm
+    from scipy.linalg import solve_continuous_lyapunov
 
+    from platvib.apps.control.runner import psd_factor, van_loan
     from platvib.apps.simulate import Profile
 
     ag, bg, eg = floor_filter(shaped.band_hz)
@@ -63,20 +96,12 @@ def floor_profile(shaped: ShapedPlant, duration_s: float, rate_hz: float, seed: 
     steps = int(math.ceil(duration_s * rate_hz)) + 4
     k = ag.shape[0]
     q = shaped.velocity_psd / 2.0  # two-sided intensity of the ground velocity
-    van = np.zeros((2 * k, 2 * k))  # Van Loan: [[-A, B q B'], [0, A']] h
-    van[:k, :k] = -ag
-    van[:k, k:] = q * bg @ bg.T
-    van[k:, k:] = ag.T
-    ex = expm(van * h)
-    phi = ex[k:, k:].T
-    qd = phi @ ex[:k, k:]
-    chol = np.linalg.cholesky(0.5 * (qd + qd.T) + 1e-300 * np.eye(k))
+    phi, qd = van_loan(ag, q * bg @ bg.T, h)
+    chol = psd_factor(qd)
     rng = np.random.default_rng(seed)
     # start from the stationary distribution: no transient of the floor itself
-    from scipy.linalg import solve_continuous_lyapunov
-
     p_stat = solve_continuous_lyapunov(ag, -q * bg @ bg.T)
-    g = np.linalg.cholesky(0.5 * (p_stat + p_stat.T)) @ rng.standard_normal(k)
+    g = psd_factor(p_stat) @ rng.standard_normal(k)
     x = np.empty(steps)
     noise = rng.standard_normal((steps, k)) @ chol.T
     for i in range(steps):
@@ -176,11 +201,10 @@ def simulate_closed_loop(
     act = core.actuator
     fs = act.sample_rate
     h = 1.0 / fs
+    check_duration(duration_s, fs)
     steps = int(round(duration_s * fs))
-    if not 1 <= steps <= MAX_SAMPLES:
-        raise ArgumentError(
-            f"need 1 to {MAX_SAMPLES} samples at {fs:g} Hz, got {steps}", field="--simulate"
-        )
+    if ground is None:
+        check_sample_rate(fs, shaped.band_hz)
     settle = min(2.0, 0.2 * duration_s) if settle_s is None else float(settle_s)
     loop = Loop(shaped, h, linear)
     profile = (

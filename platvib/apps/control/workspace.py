@@ -261,6 +261,38 @@ class WorkspaceResult:
     info: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     sampled: tuple = ()
+    actuator: Actuator | None = None
+
+    @property
+    def sampled_stable(self) -> bool | None:
+        """The loop run at the sample rate is stable at every configuration (None: no
+        sampled figures, e.g. the semi-active law)."""
+        if not self.sampled:
+            return None
+        return self.closed_loop_stable and all(f is not None for f in self.sampled)
+
+    def headline(self) -> Figures | None:
+        """The figures a user reads first: the sampled loop's where it exists (the loop the
+        controller runs), else the continuous design's; None where either is unstable."""
+        if self.sampled:
+            return self.sampled_worst() if self.closed_loop_stable else None
+        return self.worst()
+
+    def limit_checks(self) -> dict | None:
+        """3 x the headline RMS force and stroke against the actuator's limits (None: the
+        passive baseline, which uses no actuator, or an unstable loop)."""
+        fig = self.headline()
+        act = self.actuator
+        if fig is None or act is None or self.settings.controller == "passive":
+            return None
+        return {
+            "force_limit_n": act.force_limit,
+            "stroke_limit_m": act.stroke_limit,
+            "force_3sigma_n": 3.0 * fig.force_rms_n,
+            "stroke_3sigma_m": 3.0 * fig.stroke_rms_m,
+            "force_ok": bool(3.0 * fig.force_rms_n <= act.force_limit),
+            "stroke_ok": bool(3.0 * fig.stroke_rms_m <= act.stroke_limit),
+        }
 
     def sampled_worst(self) -> Figures | None:
         """Worst figures of the sampled-data loops the controller runs at its sample rate
@@ -307,6 +339,11 @@ class WorkspaceResult:
             "worst": worst.to_dict() if worst else None,
             "passive_worst": self.passive_worst().to_dict(),
             "worst_sampled": self.sampled_worst().to_dict() if self.sampled_worst() else None,
+            "sampled_loop_stable": self.sampled_stable,
+            "sample_rate_hz": self.actuator.sample_rate if self.actuator else None,
+            "headline": self.headline().to_dict() if self.headline() else None,
+            "headline_loop": "sampled" if self.sampled else "continuous",
+            "actuator_limits": self.limit_checks(),
             "unstable_configurations": self.unstable(),
             "worse_than_passive": self.worse_than_passive(),
             "passive_design": self.passive_design,
@@ -394,6 +431,8 @@ def evaluate_workspace(
         )
     freq = np.geomspace(0.5, 100.0, 200) if frequency_hz is None else np.asarray(frequency_hz)
     spec_p, design = passive if passive is not None else best_passive(spec, configs, settings)
+    if settings.controller == "passive":  # the baseline itself, not the model's isolator
+        spec = spec_p
     core0, shaped0 = _plant(spec, configs[0][1], settings)
     controller_at, info = _controllers(spec, configs, settings, core0, shaped0)
     stable, figs, sampled, eq_first = _evaluate_configs(
@@ -430,6 +469,7 @@ def evaluate_workspace(
         transmissibility=transmissibility(core0, ctrl0, freq),
         transmissibility_passive=transmissibility(pcore0, passive_controller(pcore0.m), freq),
         info=_jsonable(info),
+        actuator=core0.actuator,
     )
     return dataclasses.replace(result, warnings=tuple(_warnings(result)))
 
@@ -502,10 +542,12 @@ def _some(names: list[str], count: int = 5) -> str:
 def _warnings(res: WorkspaceResult) -> list[str]:
     out = []
     if res.sampled and res.closed_loop_stable and res.sampled_worst() is None:
+        rate = f"its {res.actuator.sample_rate:g} Hz" if res.actuator else "its"
+        bad = [n for n, f in zip(res.names, res.sampled) if f is None]
         out.append(
-            f"the controller is stable in continuous time but unstable at some configurations "
-            f"when run at {res.settings.actuator.sample_rate if res.settings.actuator else 'its'}"
-            " sample rate"
+            f"the controller is stable in continuous time but UNSTABLE at {len(bad)} of "
+            f"{len(res.names)} configurations ({_some(bad)}) when run at {rate} sample rate: "
+            "the continuous figures do not hold"
         )
     bad = res.unstable()
     if bad:
@@ -526,19 +568,19 @@ def _warnings(res: WorkspaceResult) -> list[str]:
             "isolator follows it: 1): below the band the actuator strokes against the floor's "
             "slow undulation, which the band-limited RMS figures do not count"
         )
-    worst = res.worst()
-    act = res.settings.actuator
-    if worst is not None and act is not None:
-        if 3.0 * worst.force_rms_n > act.force_limit:
+    checks = res.limit_checks()
+    if checks is not None:
+        if not checks["force_ok"]:
             out.append(
-                f"3 x the RMS force ({3 * worst.force_rms_n:.4g} N) exceeds the force limit "
-                f"{act.force_limit:g} N: the actuator will saturate (the linear figures are "
-                "optimistic)"
+                f"3 x the RMS force ({checks['force_3sigma_n']:.4g} N) exceeds the actuator's "
+                f"force limit {checks['force_limit_n']:g} N: it will saturate and the linear "
+                "figures are optimistic (tune to it with --force-limit)"
             )
-        if 3.0 * worst.stroke_rms_m > act.stroke_limit:
+        if not checks["stroke_ok"]:
             out.append(
-                f"3 x the RMS stroke ({3 * worst.stroke_rms_m:.4g} m) exceeds the stroke limit "
-                f"{act.stroke_limit:g} m"
+                f"3 x the RMS stroke ({1e3 * checks['stroke_3sigma_m']:.4g} mm) exceeds the "
+                f"actuator's stroke limit {1e3 * checks['stroke_limit_m']:.4g} mm: the design "
+                "is not feasible with this actuator"
             )
     return out
 
