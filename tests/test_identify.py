@@ -398,3 +398,53 @@ def test_a_damping_ratio_known_to_a_thousandth_is_kept_and_one_model_is_reported
     assert main(args) == 0
     text = capsys.readouterr().out
     assert f"chi2 = {doc['updated_chi2']:.4g}" in text, text
+
+
+Q_INF = ["1e999", -1.0, 1.2, -0.6, 1.1, 0.4]
+
+
+@pytest.mark.parametrize(
+    ("header", "rows", "needle"),
+    [
+        (HEADER, [[*Q_INF, m, 5.0 * m] for m in range(1, 8)], "not a finite number"),
+        (
+            HEADER + ["shape_theta2"],
+            [[*Q, m, 5.0 * m, "1e999"] for m in range(1, 8)],
+            "not a finite number",
+        ),
+        (
+            HEADER + ["std_hz"],
+            [[*Q, m, 5.0 * m, "1e-300"] for m in range(1, 8)],
+            "not a measurement's standard deviation",
+        ),
+    ],
+    ids=["inf-pose", "inf-shape", "tiny-std"],
+)
+def test_non_finite_cells_and_a_vanishing_std_are_one_line(tmp_path, capsys, header, rows, needle):
+    """Issue 24.14: 1e999 reads as inf; std_hz = 1e-300 overflowed the chi-square."""
+    path = _write(tmp_path / "bad.csv", header, rows)
+    assert main(["identify", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err and "bad.csv" in err, err
+
+
+@pytest.mark.parametrize("joint", ["pose", "shape_z_s", "mode"])
+def test_a_joint_named_like_a_csv_column_is_refused(tmp_path, capsys, joint):
+    """A joint called ``pose`` was a KeyError, ``shape_z_s`` was read as a mode shape."""
+    from platvib.model.spec import resolve_model_path
+
+    text = resolve_model_path("paper").read_text().replace('"theta2"', f'"{joint}"')
+    assert f'"{joint}"' in text
+    model = tmp_path / "named.toml"
+    model.write_text(text)
+    header = ["theta1", joint, *HEADER[2:]]
+    path = _write(tmp_path / "m.csv", header, [[*Q, m, 5.0 * m] for m in range(1, 8)])
+    assert main(["identify", str(model), str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "named like a column" in err, err
+
+
+def test_the_candidate_count_is_capped_in_memory_terms(capsys):
+    assert main(["identify", "--design", "5", "--candidates", "1e6"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GB" in err and "--candidates" in err, err

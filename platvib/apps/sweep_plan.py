@@ -352,11 +352,6 @@ def make_plan(
         axes = _sampled_axes(spec, joints)
         kind = "sobol" if sobol else "random"
         total = samples
-    if feasible and kind != "random":
-        raise ArgumentError(
-            "--feasible draws random samples by rejection: not with --grid or --sobol",
-            field="--feasible",
-        )
     chunk = _chunk_size(total, kind, force, chunk_size)
     frequency_grid(fmin_hz, fmax_hz, points)  # validates the bounds
     return SweepPlan(
@@ -372,8 +367,17 @@ def make_plan(
         fmax_hz=float(fmax_hz),
         points=int(points),
         chunk_size=chunk,
-        feasible=bool(feasible),
+        feasible=_check_feasible(feasible, kind),
     )
+
+
+def _check_feasible(feasible: bool, kind: str) -> bool:
+    if feasible and kind != "random":
+        raise ArgumentError(
+            "--feasible draws random samples by rejection: not with --grid or --sobol",
+            field="--feasible",
+        )
+    return bool(feasible)
 
 
 def _sampled_axes(spec: ModelSpec, joints: str | Sequence[str] | None) -> tuple[Axis, ...]:

@@ -187,6 +187,17 @@ def _candidates(text: str, spec):
         return int(text)
     except ValueError:
         pass
+    try:  # a count written as a float (1e6, 2000.0)
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is not None:
+        if not (math.isfinite(value) and value == int(value) and value >= 1):
+            raise ArgumentError(
+                f"a positive whole number of candidates or a sweep directory, got {text!r}",
+                field="--candidates",
+            )
+        return int(value)
     from platvib.apps.sweep import read_sweep
 
     table = read_sweep(text, columns=list(spec.joint_names))

@@ -186,7 +186,21 @@ def read_modal_csv(
     )
 
 
+#: Column names with a meaning of their own: no joint may take one (or the ``shape_`` prefix).
+RESERVED = ("mode", "frequency_hz", "std_hz", "pose", "damping_ratio", "damping_ratio_std")
+#: Smallest standard deviation taken as a measurement, relative to the value it is of.
+MIN_REL_STD = 1e-12
+
+
 def _check_header(header, joint_names, free_names, src) -> None:
+    clash = [j for j in joint_names if j in RESERVED or j.startswith("shape_")]
+    if clash:
+        raise DataError(
+            f"the model's joint {clash[0]!r} is named like a column of the measured-modes CSV "
+            f"({', '.join(RESERVED)}, shape_<dof>): rename the joint in the model",
+            file=src,
+            field=clash[0],
+        )
     if len(set(header)) != len(header):
         dup = next(h for h in header if header.count(h) > 1)
         raise DataError(f"column {dup!r} appears twice", file=src, field=dup)
@@ -217,6 +231,9 @@ def _check_rows(out: dict, lines: np.ndarray, n_free: int, src: str) -> None:
         i = int(np.argmax(mask))
         raise DataError(f"line {lines[i]}: {text(out[col][i])}", file=src, field=col)
 
+    for col, values in out.items():
+        if not np.all(np.isfinite(values)):
+            fail(~np.isfinite(values), lambda v: f"{v} is not a finite number", col)
     mode = out["mode"]
     bad = ~((mode == np.round(mode)) & (mode >= 1) & (mode <= n_free))
     if bad.any():
@@ -224,6 +241,18 @@ def _check_rows(out: dict, lines: np.ndarray, n_free: int, src: str) -> None:
     for col in ("frequency_hz", "std_hz", "damping_ratio_std"):
         if col in out and (out[col] <= 0).any():
             fail(out[col] <= 0, lambda v: f"{v:g} must be positive", col)
+    for col, of in (("std_hz", "frequency_hz"), ("damping_ratio_std", "damping_ratio")):
+        if col in out and of in out:
+            tiny = out[col] < MIN_REL_STD * out[of]
+            if tiny.any():
+                fail(
+                    tiny,
+                    lambda v, of=of: (
+                        f"{v:g} is below {MIN_REL_STD:g} of its {of}: not a "
+                        "measurement's standard deviation"
+                    ),
+                    col,
+                )
     if "damping_ratio" in out:
         z = out["damping_ratio"]
         if ((z <= 0) | (z >= 1)).any():

@@ -98,6 +98,21 @@ def candidate_poses(spec: ModelSpec, n: int, seed: int = 0) -> np.ndarray:
 
 #: Draws per wanted candidate before giving up on a model whose poses are almost all infeasible.
 MAX_DRAWS_PER_CANDIDATE = 50
+#: Most candidate poses of a design: each holds its model (M, K, factors) and its Fisher
+#: block, about 7.4 kB measured on the paper model (6 joints, isolator, the feasibility draws
+#: included: 7.4 GB at 1e6), 0.37 GB at the cap.
+MAX_CANDIDATES = 50_000
+#: Peak memory per candidate [bytes] (measured, as above).
+BYTES_PER_CANDIDATE = 7.4e3
+
+
+def _check_count(n: int) -> None:
+    if n > MAX_CANDIDATES:
+        raise ArgumentError(
+            f"{n} candidates would need about {BYTES_PER_CANDIDATE * n / 1e9:.2g} GB; at most "
+            f"{MAX_CANDIDATES} (about {BYTES_PER_CANDIDATE * MAX_CANDIDATES / 1e9:.2g} GB)",
+            field="--candidates",
+        )
 
 
 def feasible_candidates(spec: ModelSpec, n: int, seed: int = 0) -> tuple[np.ndarray, dict]:
@@ -220,6 +235,7 @@ def _candidate_array(spec: ModelSpec, candidates, seed: int, feasible: bool):
     from platvib.analysis.feasibility import check_poses
 
     if isinstance(candidates, (int, np.integer)):
+        _check_count(int(candidates))
         if not feasible:
             return candidate_poses(spec, int(candidates), seed), {}, []
         cand, info = feasible_candidates(spec, int(candidates), seed)
@@ -236,6 +252,7 @@ def _candidate_array(spec: ModelSpec, candidates, seed: int, feasible: bool):
             f"candidate poses must be finite, {len(spec.joint_names)} joint values each",
             field="--candidates",
         )
+    _check_count(len(cand))
     if not feasible:
         return cand, {}, []
     res = check_poses(spec, cand)
