@@ -408,3 +408,9 @@ def test_cli_says_when_the_current_isolator_breaks_the_sag_limit(paper, capsys):
     )
     doc = json.loads(out)
     assert not [w for w in doc["warnings"] if "breaks the constraints" in w], doc["warnings"]
+
+
+def test_the_peak_grid_is_capped_in_memory_terms(capsys):
+    """Issue 24.15: --points 1e6 took 2.6 GB and 85 s; now one line naming the cap."""
+    status, out, err = run_cli(capsys, "isolate", "--points", "1000000", "--no-plots")
+    assert status == 2 and err.count("\n") == 1 and "GB" in err and "--points" in err, err

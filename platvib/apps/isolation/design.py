@@ -284,6 +284,22 @@ def _warnings(problem, objective, before, after, active, bounds) -> tuple[str, .
     return tuple(out)
 
 
+#: Most points of the peak-search grid: the search keeps the responses of every point, about
+#: 1.2 kB a point (measured, paper model: 1.2 GB at 1e6 points, 85 s), 0.12 GB at the cap.
+MAX_GRID_POINTS = 100_000
+
+
+def _check_points(frequency_hz) -> None:
+    n = 0 if frequency_hz is None else int(np.size(frequency_hz))
+    if n > MAX_GRID_POINTS:
+        raise ArgumentError(
+            f"{n} frequencies would need about {1.2e3 * n / 1e9:.2g} GB; at most "
+            f"{MAX_GRID_POINTS} (about {1.2e3 * MAX_GRID_POINTS / 1e9:.2g} GB): the true peak "
+            "is refined from the grid, so a few hundred points suffice",
+            field="--points",
+        )
+
+
 def _current_outside(objective, before, after, bounds) -> list[str]:
     """Warnings when the current isolator breaks the constraints (and so may beat the design).
 
@@ -406,6 +422,7 @@ def design_isolator(
         ArgumentError: no isolator and no ``isolator_mass``, infeasible bounds, bad values.
     """
     tell = progress or (lambda stage, done, total: None)
+    _check_points(frequency_hz)
     had_isolator = spec.isolator is not None
     if not isinstance(bounds, SearchBounds):
         raise ArgumentError("bounds must be a SearchBounds", field="bounds")
