@@ -167,9 +167,9 @@ def cluster_modes(
     cond = d[np.triu_indices(n, 1)]
     labels = hierarchy.fcluster(hierarchy.linkage(cond, "average"), distance, "distance")
     n_orders = np.unique(diagram.orders).size
+    groups = _merge_split([idx[labels == lab] for lab in np.unique(labels)], diagram, distance)
     modes = []
-    for lab in np.unique(labels):
-        members = idx[labels == lab]
+    for members in groups:
         if np.unique(diagram.orders[members]).size < max(3, min_fraction * n_orders):
             continue
         fm = np.median(diagram.frequency_hz[members])
@@ -181,3 +181,28 @@ def cluster_modes(
     for k, m in enumerate(modes):
         chosen[m.members] = k
     return Diagram(diagram.orders, diagram.poles, diagram.shapes, diagram.stable, chosen), modes
+
+
+def _merge_split(groups: list[np.ndarray], diagram: Diagram, distance: float) -> list:
+    """Join clusters that are one mode cut in two: medians within ``distance`` in frequency,
+    shapes alike (MAC > 0.9) and hardly an order in common (a mode has one pole per order)."""
+    f = diagram.frequency_hz
+    groups = sorted(groups, key=lambda g: np.median(f[g]))
+    merged = True
+    while merged:
+        merged = False
+        for a in range(len(groups) - 1):
+            ga, gb = groups[a], groups[a + 1]
+            fa, fb = np.median(f[ga]), np.median(f[gb])
+            if abs(fa - fb) > distance * 0.5 * (fa + fb):
+                continue
+            common = np.intersect1d(diagram.orders[ga], diagram.orders[gb]).size
+            if common > 0.2 * min(ga.size, gb.size):
+                continue
+            sa = diagram.shapes[ga[np.argmin(np.abs(f[ga] - fa))]]
+            sb = diagram.shapes[gb[np.argmin(np.abs(f[gb] - fb))]]
+            if mac(sa, sb) > 0.9:
+                groups[a : a + 2] = [np.concatenate([ga, gb])]
+                merged = True
+                break
+    return groups
