@@ -130,3 +130,51 @@ def respond(truth: Truth, u: np.ndarray, h: float, inputs, keep: int = 1) -> np.
         xm[i] = xi[::keep]
     x = (V @ xm).real
     return (A @ x)[n_dof:] + B[n_dof:] @ u[:, ::keep]
+
+
+def simulate_hammer(
+    truth: Truth,
+    *,
+    fs: float = 500.0,
+    n_hits: int = 12,
+    spacing_s: float = 6.0,
+    width_s: float = 0.015,
+    input_dof: int = 3,
+    outputs=(0, 1, 2, 3, 4),
+    oversample: int = 16,
+    snr_db: float = 26.0,
+    double_hit: int | None = None,
+    overload: int | None = None,
+    seed: int = 0,
+):
+    """Exact accelerations under hammer hits (Hann pulses of ``width_s``, random heights).
+
+    Hit ``double_hit`` bounces (a second, smaller pulse 40 ms later); hit ``overload`` is
+    clipped by the force channel (its top half cut off in the record, not in the physics).
+    """
+    rng = np.random.default_rng(seed)
+    h = 1.0 / (fs * oversample)
+    n = int(round(n_hits * spacing_s * fs))
+    n_fine = (n - 1) * oversample + 1
+    u = np.zeros((1, n_fine))
+    m = int(round(width_s / h))
+    pulse = 0.5 * (1 - np.cos(2 * np.pi * np.arange(m + 1) / m))
+    starts = []
+    for k in range(n_hits):
+        s = int(round((0.5 + k * spacing_s + rng.uniform(0, 0.3)) / h))
+        amp = rng.uniform(80, 120)
+        u[0, s : s + m + 1] += amp * pulse
+        if k == double_hit:
+            s2 = s + int(round(0.04 / h))
+            u[0, s2 : s2 + m + 1] += 0.5 * amp * pulse
+        starts.append(s)
+    acc = respond(truth, u, h, (input_dof,), keep=oversample)[list(outputs)]
+    f = u[:, ::oversample].copy()
+    for arr in (f, acc):
+        rms = np.sqrt(np.mean(arr**2, axis=1, keepdims=True))
+        arr += rms * 10 ** (-snr_db / 20) * rng.standard_normal(arr.shape)
+    if overload is not None:  # the ADC clips the noisy force at its range
+        s = starts[overload] // oversample
+        seg = slice(s, s + m // oversample + 2)
+        f[0, seg] = np.minimum(f[0, seg], 0.5 * f[0, seg].max())
+    return np.arange(n) / fs, f, acc

@@ -99,6 +99,16 @@ def test_ssi_data_output_only():
     assert np.all(z < 3)
 
 
+def test_hammer_hits_double_hit_and_overload_rejected():
+    _, f, y = mt.simulate_hammer(TRUTH, double_hit=3, overload=7, seed=0)
+    r = analyse(f, y, 500.0, BAND, "hammer")
+    assert r.method == "hammer"
+    said = " ".join(r.warnings)
+    assert "double hit" in said and "overload" in said
+    z = _check(r, 1e-3, 0.05, 0.99)
+    assert np.all(z < 3)
+
+
 def test_mpc_and_mac_closed_form():
     assert mpc(np.array([1, -2, 0.5])) == pytest.approx(1.0)
     assert mpc(np.array([1, 1j])) == pytest.approx(0.0)

@@ -153,3 +153,17 @@ def test_into_the_model_and_identify_rows(tmp_path, capsys):
     f_model = modes(lin).omega / (2 * np.pi)
     # |lambda| of the non-proportionally damped model is near its undamped frequency
     np.testing.assert_allclose(data.frequency_hz[:3], f_model[1:4], rtol=0.02)
+
+
+def test_hammer_record_is_recognised(tmp_path, capsys):
+    t, f, y = mt.simulate_hammer(TRUTH, double_hit=2, overload=5, seed=1, n_hits=10)
+    path = _write(tmp_path / "ham.csv", t, {"F": f[0], **{f"a{i + 1}": y[i] for i in range(5)}})
+    argv = ["modal", path, "--inputs", "F", "--outputs", "a1,a2,a3,a4,a5", "--band", "5,70"]
+    assert main([*argv, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["method"] == "hammer"
+    assert any("double hit" in w for w in doc["warnings"])
+    assert any("overload" in w for w in doc["warnings"])
+    np.testing.assert_allclose(
+        [m["frequency_hz"] for m in doc["modes"]], TRUTH.frequency_hz, rtol=1e-3
+    )

@@ -34,9 +34,10 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--method",
-        choices=("auto", "plscf", "ssi-cov", "ssi-data"),
+        choices=("auto", "plscf", "hammer", "ssi-cov", "ssi-data"),
         default="auto",
-        help="auto (default): plscf with --inputs, ssi-cov without; ssi-data: data-driven SSI",
+        help="auto (default): plscf with --inputs, ssi-cov without; hammer: impact hits "
+        "(per-hit averaging, double hits and overloads rejected); ssi-data: data-driven SSI",
     )
     p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="stabilisation diagram and FRFs")
     m = p.add_argument_group("into the model")
@@ -72,7 +73,9 @@ def run(args) -> int:
         raise ArgumentError("--sensors and --to-identify need --model", field="--model")
     if args.model and not args.sensors:
         raise ArgumentError("--model needs --sensors CHANNEL=OUTPUT,...", field="--sensors")
-    rec = read_record(args.record, outputs, inputs, args.time, band_hz=band)
+    rec = read_record(
+        args.record, outputs, inputs, args.time, band_hz=band, per_hit=args.method == "hammer"
+    )
     if band is None:
         duration = rec.outputs.shape[1] / rec.fs
         band = (100.0 / duration, 0.4 * rec.fs)

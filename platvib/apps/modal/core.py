@@ -144,49 +144,84 @@ def _plscf(
     band,
     *,
     nperseg=None,
+    window="hann",
+    overlap=0.5,
+    **options,
+):
+    """pLSCF on the H1 FRFs of Welch windows (see :func:`plscf_spectra`)."""
+    x = np.atleast_2d(inputs)
+    y = np.atleast_2d(outputs)
+    nperseg = int(nperseg or min(x.shape[1] // 6, max(512, int(round(30 * fs)))))
+    if x.shape[1] < 2 * nperseg:
+        raise DataError(f"record of {x.shape[1]} samples is shorter than two windows")
+    f, X = frf_mod.window_spectra(x, fs, nperseg, window, overlap)
+    _, Y = frf_mod.window_spectra(y, fs, nperseg, window, overlap)
+    return plscf_spectra(f, X, Y, band, **options)
+
+
+def plscf_spectra(
+    f,
+    X,
+    Y,
+    band,
+    *,
     max_poles=80,
     n_top=10,
     n_groups=8,
-    window="hann",
-    overlap=0.5,
     estimator="H1",
+    pole_shift=0.0,
+    method="plscf",
 ):
-    """pLSCF on the H1 FRFs (Welch) + clustering + LSFD shapes + jackknife over windows."""
-    x = np.atleast_2d(inputs)
-    y = np.atleast_2d(outputs)
-    ni = x.shape[0]
-    n = x.shape[1]
-    nperseg = int(nperseg or min(n // 6, max(512, int(round(30 * fs)))))
-    frf = frf_mod.estimate_frf(
-        x, y, fs, nperseg=nperseg, window=window, overlap=overlap, estimator=estimator
-    )
-    sel = (frf.frequency_hz >= band[0]) & (frf.frequency_hz <= band[1])
-    w = 2 * np.pi * frf.frequency_hz[sel]
+    """pLSCF from per-window (or per-hit) spectra: FRFs, diagram, clusters, LSFD, jackknife.
+
+    Args:
+        f: Frequencies [Hz] (n_f,).
+        X: Input spectra (n_win, n_in, n_f).
+        Y: Output spectra (n_win, n_out, n_f).
+        band: ``(lo, hi)`` [Hz].
+        max_poles: Poles of the highest order (divided among the inputs).
+        n_top: Highest orders the estimate is the median over.
+        n_groups: Jackknife groups of windows.
+        estimator: ``H1``, ``H2`` or ``Hv`` (one input).
+        pole_shift: Added to the real part of every fitted pole [1/s] (an exponential
+            window's ``1 / tau``).
+        method: The name reported.
+    """
+    ni = X.shape[1]
+    Gxx, Gyx, Gyy = frf_mod._spectra_from_windows(X, Y)
+    if ni > 1 and np.median(np.linalg.cond(Gxx[1:])) > 1e8:
+        raise DataError("the inputs are linearly dependent (one force drives them all)")
+    H, coh = frf_mod.frf_from_spectra(Gxx, Gyx, Gyy, estimator)
+    frf = frf_mod.FRF(f, H, coh, estimator, X.shape[0], Gxx, Gyx, Gyy)
+    sel = (f >= band[0]) & (f <= band[1])
+    w = 2 * np.pi * f[sel]
     dt = 1.0 / (2 * band[1])
     # every other order for one reference (a pair of poles per order step of two)
     orders = list(range(max(2, 4 // ni), max(4, max_poles // ni) + 1, 2 if ni == 1 else 1))
-    weight = frf_weights(frf.H[sel], frf.coherence[sel], frf.n_averages)
-    blocks = normal_blocks(w, frf.H[sel], weight, dt, orders[-1])
-    per = [(p, *plscf_order(blocks, p, ni, dt)) for p in orders]
+
+    def fit(Hs, cs, n_avg, which):
+        blocks = normal_blocks(w, Hs, frf_weights(Hs, cs, n_avg), dt, orders[-1])
+        out = []
+        for p in which:
+            lam, sh = plscf_order(blocks, p, ni, dt)
+            out.append((p, lam + pole_shift, sh))
+        return out
+
+    per = fit(H[sel], coh[sel], X.shape[0], orders)
     diagram, modes = cluster_modes(stabilisation(per, band))
     top = per[-n_top:]
-    # jackknife: leave out contiguous groups of Welch windows
-    _, X = frf_mod.window_spectra(x, fs, nperseg, window, overlap)
-    _, Y = frf_mod.window_spectra(y, fs, nperseg, window, overlap)
     G = min(n_groups, X.shape[0])
     edges = np.linspace(0, X.shape[0], G + 1).astype(int)
     jack = []
     for g in range(G):
         keep = np.r_[0 : edges[g], edges[g + 1] : X.shape[0]]
-        Gxx, Gyx, Gyy = frf_mod._spectra_from_windows(X[keep][..., sel], Y[keep][..., sel])
-        Hg, cg = frf_mod.frf_from_spectra(Gxx, Gyx, Gyy, estimator)
-        bg = normal_blocks(w, Hg, frf_weights(Hg, cg, keep.size), dt, orders[-1])
-        jack.append([(p, *plscf_order(bg, p, ni, dt)) for p, _, _ in top])
+        Gg = frf_mod._spectra_from_windows(X[keep][..., sel], Y[keep][..., sel])
+        Hg, cg = frf_mod.frf_from_spectra(*Gg, estimator)
+        jack.append(fit(Hg, cg, keep.size, [p for p, _, _ in top]))
     warnings = _coherence_warnings(frf, sel)
-    poles = np.array([m.pole for m in modes])
     synth = None
     shapes = [m.shape for m in modes]
-    if poles.size:
+    if modes:
         est = [_nearest(top, m.pole, m.shape) for m in modes]
         poles = np.array(
             [
@@ -194,12 +229,35 @@ def _plscf(
                 for m, e in zip(modes, est)
             ]
         )
-        res, resid = lsfd(w, frf.H[sel], weight, poles)
+        measured = poles - pole_shift  # the poles of the (windowed) FRFs themselves
+        weight = frf_weights(H[sel], coh[sel], X.shape[0])
+        res, resid = lsfd(w, H[sel], weight, measured)
         shapes = [residue_shape(r) for r in res]
-        wall = 2 * np.pi * np.maximum(frf.frequency_hz, 1e-6)
-        synth = synthesise(wall, poles, res, resid)
+        synth = synthesise(2 * np.pi * np.maximum(f, 1e-6), measured, res, resid)
     return _finalise(
-        "plscf", band, diagram, modes, top, jack, shapes, warnings, frf=frf, synthesised=synth
+        method, band, diagram, modes, top, jack, shapes, warnings, frf=frf, synthesised=synth
+    )
+
+
+def _hammer(inputs, outputs, fs, band, *, full_scale=None, exponential=None, **options):
+    """pLSCF on hammer hits (one force): per-hit H1, force/exponential windows."""
+    from platvib.apps.modal.hammer import hammer_spectra
+
+    x = np.atleast_2d(inputs)
+    if x.shape[0] != 1:
+        raise ArgumentError(f"a hammer record has one force, given {x.shape[0]}")
+    hs = hammer_spectra(x[0], outputs, fs, full_scale=full_scale, exponential=exponential)
+    r = plscf_spectra(
+        hs.frequency_hz, hs.X, hs.Y, band, pole_shift=hs.pole_shift, method="hammer", **options
+    )
+    notes = [f"hit at {t:.3g} s rejected: {why}" for t, why in hs.rejected]
+    if np.isfinite(hs.tau_s):
+        notes.append(
+            f"exponential window tau {hs.tau_s:.3g} s applied (the response had not decayed); "
+            "its damping 1/tau is removed from the poles"
+        )
+    return ModalResult(
+        r.method, r.band_hz, r.modes, r.diagram, notes + r.warnings, r.frf, r.synthesised
     )
 
 
@@ -271,11 +329,12 @@ def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8):
 #: The modal-analysis methods by name (one registry; ``auto`` is resolved by :func:`analyse`).
 METHODS: dict[str, Callable[..., ModalResult]] = {
     "plscf": _plscf,
+    "hammer": _hammer,
     "ssi-cov": _ssi_cov,
     "ssi-data": _ssi_data,
 }
 #: Methods that need measured inputs.
-INPUT_OUTPUT = frozenset({"plscf"})
+INPUT_OUTPUT = frozenset({"plscf", "hammer"})
 
 
 def analyse(inputs, outputs, fs: float, band_hz, method: str = "auto", **options) -> ModalResult:
@@ -286,11 +345,17 @@ def analyse(inputs, outputs, fs: float, band_hz, method: str = "auto", **options
         outputs: Responses (n_out, n).
         fs: Sample rate [Hz].
         band_hz: ``(lo, hi)`` [Hz]: only modes in it are reported.
-        method: A key of :data:`METHODS` or ``auto`` (``plscf`` with inputs, else ``ssi-cov``).
+        method: A key of :data:`METHODS` or ``auto`` (``plscf`` with inputs, ``hammer`` when
+            the one force is a train of impacts (crest factor over 12), else ``ssi-cov``).
         **options: Passed to the method.
     """
     if method == "auto":
         method = "plscf" if inputs is not None else "ssi-cov"
+        if inputs is not None and np.atleast_2d(inputs).shape[0] == 1:
+            x = np.ravel(inputs) - np.median(inputs)
+            # impacts: a few pulses far above the rest (random forces have a crest near 4)
+            if np.max(np.abs(x)) > 12 * np.sqrt(np.mean(x**2)):
+                method = "hammer"
     if method not in METHODS:
         raise ArgumentError(f"unknown method {method!r} (one of auto, {', '.join(METHODS)})")
     if method in INPUT_OUTPUT and inputs is None:

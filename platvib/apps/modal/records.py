@@ -42,7 +42,9 @@ class Record:
     source: str = ""
 
 
-def read_record(path: str | Path, outputs, inputs=(), time: str = "t", band_hz=None) -> Record:
+def read_record(
+    path: str | Path, outputs, inputs=(), time: str = "t", band_hz=None, per_hit: bool = False
+) -> Record:
     """Read and check a record CSV.
 
     Args:
@@ -51,6 +53,7 @@ def read_record(path: str | Path, outputs, inputs=(), time: str = "t", band_hz=N
         inputs: Force column names (empty: output only).
         time: The time column [s].
         band_hz: The analysis band ``(lo, hi)`` [Hz] for the checks (None: 0 to 0.4 fs).
+        per_hit: A hammer record: clipping is judged per hit (the hit is rejected), not here.
 
     Raises:
         DataError: see the module docstring.
@@ -87,6 +90,7 @@ def read_record(path: str | Path, outputs, inputs=(), time: str = "t", band_hz=N
         tuple(outputs),
         band_hz=band_hz,
         source=shown,
+        per_hit=per_hit,
     )
 
 
@@ -102,7 +106,15 @@ def _clipped(x: np.ndarray) -> bool:
 
 
 def check_record(
-    t, inputs, outputs, input_names, output_names, *, band_hz=None, source: str = ""
+    t,
+    inputs,
+    outputs,
+    input_names,
+    output_names,
+    *,
+    band_hz=None,
+    source: str = "",
+    per_hit: bool = False,
 ) -> Record:
     """Check arrays as a record (see the module docstring).
 
@@ -114,6 +126,7 @@ def check_record(
         output_names: Names of the outputs.
         band_hz: The analysis band [Hz] (None: 0 to 0.4 fs).
         source: The file, for messages.
+        per_hit: A hammer record: clipping is left to the per-hit check.
     """
     t = np.asarray(t, float)
     y = np.atleast_2d(np.asarray(outputs, float))
@@ -149,7 +162,7 @@ def check_record(
     for name, c in zip(names, chans):
         if np.ptp(c) <= 1e-12 * max(1.0, float(np.max(np.abs(c)))):
             raise DataError("channel is constant: nothing was measured", file=source, field=name)
-        if _clipped(c):
+        if not per_hit and _clipped(c):
             raise DataError(
                 "channel is clipped (samples stuck at its extreme): the sensor or its "
                 "amplifier saturated",
