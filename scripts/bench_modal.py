@@ -3,7 +3,8 @@
 Records come from tests/modal_truth.py (a 5-DOF M, C, K chain with modes at 9, 22, 22.44
 (2 % apart), 37 and 55 Hz, damping 1-3 %, simulated exactly at 16x the sampling rate,
 26 dB measurement noise). For each seed: pLSCF (input-output, one force) and SSI-cov
-(output only, forces at every DOF, unmeasured). The peers, when installed (the ``bench``
+(output only, forces at every DOF, unmeasured), SSI-data on the same, and the hammer
+(12 impacts 6 s apart at 500 Hz). The peers, when installed (the ``bench``
 extra): sdypy-EMA (LSCF on the same H1 FRFs, poles picked by ``select_closest_poles`` at the
 TRUE frequencies: more help than platvib gets) and pyOMA-2 (SSI-cov, ``mpe`` at the true
 frequencies). Speed: 120 s of 6 channels at 1 kHz through each method.
@@ -55,8 +56,8 @@ def score(f, z, shapes, fstd=None, zstd=None):
     return np.array(out), spurious
 
 
-def run_platvib(x, y, method):
-    r = analyse(x, y, FS, BAND, method)
+def run_platvib(x, y, method, fs=FS):
+    r = analyse(x, y, fs, BAND, method)
     m = r.modes
     return score(
         [q.frequency_hz for q in m],
@@ -188,8 +189,11 @@ def main() -> int:
             except ImportError:
                 peers = False
                 print("sdypy-EMA not installed")
+        _, fh, yh = mt.simulate_hammer(TRUTH, seed=3000 + seed)
+        add("platvib hammer", run_platvib(fh, yh, "hammer", fs=500.0))
         _, _, y = mt.simulate(TRUTH, duration=600, seed=2000 + seed, inputs=(0, 1, 2, 3, 4))
         add("platvib ssi-cov", run_platvib(None, y, "ssi-cov"))
+        add("platvib ssi-data", run_platvib(None, y, "ssi-data"))
         if peers:
             try:
                 add("pyOMA-2 SSIcov (given f)", run_pyoma(y))
@@ -199,7 +203,7 @@ def main() -> int:
         f"accuracy over {args.runs} records each (input-output 300 s, output-only 600 s, 200 Hz):"
     )
     for name, (rows, sp) in res.items():
-        summary(name, rows, sp, io=("plscf" in name or "sdypy" in name))
+        summary(name, rows, sp, io=("plscf" in name or "sdypy" in name or "hammer" in name))
     return 0
 
 

@@ -141,3 +141,16 @@ def test_normal_blocks_equal_the_direct_products():
         np.testing.assert_allclose(R[o], (X.conj().T @ X).real, atol=1e-12)
         np.testing.assert_allclose(S[o], (X.conj().T @ Y).real, atol=1e-12)
         np.testing.assert_allclose(T[o], (Y.conj().T @ Y).real, atol=1e-11)
+
+
+def test_small_monte_carlo_sigma_covers_the_truth():
+    """Three records, 15 estimates each of frequency and damping: a 3-sigma interval holds
+    the truth 99.7 % of the time, so at most one miss in 15 is allowed (P(>1) < 1e-3); the
+    larger Monte Carlo is scripts/bench_modal.py."""
+    miss_f = miss_z = 0
+    for seed in range(10, 13):
+        _, f, y = mt.simulate(TRUTH, duration=300, seed=seed)
+        z = _check(analyse(f, y, FS, BAND), 1e-3, 0.05, 0.99)
+        miss_f += int(np.sum(z[:, 0] >= 3))
+        miss_z += int(np.sum(z[:, 1] >= 3))
+    assert miss_f <= 1 and miss_z <= 1
