@@ -53,6 +53,18 @@ def test_json_keys_and_modes(record, capsys):
     )
 
 
+def test_plot_and_html(record, tmp_path, capsys):
+    path, _, _ = record
+    png, html = tmp_path / "stab.png", tmp_path / "modal.html"
+    argv = ["modal", path, "--inputs", "f1", "--outputs", "a1,a2,a3,a4,a5", "--band", "5,70"]
+    assert main([*argv, "--plot", str(png), "--html", str(html)]) == 0
+    out = capsys.readouterr().out
+    assert png.stat().st_size > 10_000
+    text = html.read_text()
+    assert "stabilisation diagram" in text and "modes.5.frequency_hz" in text
+    assert "no physical mode" not in out
+
+
 def _bad(tmp_path, capsys, t, cols, argv_extra=(), outputs="a1,a2"):
     path = _write(tmp_path / "bad.csv", t, cols)
     code = main(["modal", path, "--outputs", outputs, "--band", "5,40", *argv_extra])

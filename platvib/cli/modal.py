@@ -14,7 +14,15 @@ measured against the synthesised FRFs for input-output).
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, parse_floats, warn
+from platvib.cli.common import (
+    add_html_arg,
+    add_model_args,
+    emit_json,
+    info,
+    parse_floats,
+    warn,
+    write_html,
+)
 
 
 def register(sub) -> None:
@@ -40,6 +48,7 @@ def register(sub) -> None:
         "(per-hit averaging, double hits and overloads rejected); ssi-data: data-driven SSI",
     )
     p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="stabilisation diagram and FRFs")
+    add_html_arg(p)
     m = p.add_argument_group("into the model")
     m.add_argument("--model", help="model name or file to pair the modes with")
     m.add_argument("--sensors", metavar="A1=OUT,...", help="channel = model output (ee_z, theta3)")
@@ -94,6 +103,13 @@ def run(args) -> int:
         "modes": [_mode_doc(m, outputs, pairing, k) for k, m in enumerate(result.modes)],
         "warnings": list(result.warnings),
     }
+    if args.html:
+        from platvib.plot.modal import html_figures
+
+        table = {**doc, "modes": {str(k + 1): m for k, m in enumerate(doc["modes"])}}
+        write_html(
+            args, "simple_report", "Modal analysis", table, figures=html_figures(result, outputs)
+        )
     if args.json:
         emit_json(doc)
     else:

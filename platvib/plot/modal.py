@@ -77,3 +77,52 @@ def plot_modal(result, path, channels=None) -> Path:
     axes[-1][0].set_xlabel("frequency [Hz]")
     axes[0][0].set_xlim(lo, hi)
     return write_figure(fig, path)
+
+
+def html_figures(result, channels) -> list:
+    """Plotly figures for the HTML report: the stabilisation diagram and the mode shapes.
+
+    Args:
+        result: A :class:`platvib.apps.modal.core.ModalResult`.
+        channels: Output names, in the order of the shapes.
+
+    Returns:
+        ``plotly.graph_objects.Figure`` objects.
+    """
+    import plotly.graph_objects as go
+
+    d = result.diagram
+    f = d.frequency_hz
+    stab = go.Figure()
+    for mask, name, style in (
+        (~d.stable, "unstable", {"color": "#bbbbbb", "size": 3}),
+        (d.stable & (d.chosen < 0), "stable, not a mode", {"color": "#555555", "size": 4}),
+        (d.chosen >= 0, "chosen", {"color": d.chosen[d.chosen >= 0], "size": 6}),
+    ):
+        stab.add_trace(
+            go.Scatter(x=f[mask], y=d.orders[mask], mode="markers", name=name, marker=style)
+        )
+    for m in result.modes:
+        stab.add_vline(x=m.frequency_hz, line_width=1, line_color="red", opacity=0.5)
+    stab.update_layout(
+        title=f"stabilisation diagram ({result.method})",
+        xaxis_title="frequency [Hz]",
+        yaxis_title="model order",
+    )
+    shapes = go.Figure()
+    for k, m in enumerate(result.modes):
+        # a real-valued picture: magnitude signed by the phase's half plane
+        sign = np.where(np.cos(np.angle(m.shape)) >= 0, 1.0, -1.0)
+        shapes.add_trace(
+            go.Bar(
+                x=list(channels),
+                y=sign * np.abs(m.shape),
+                name=f"mode {k + 1}: {m.frequency_hz:.4g} Hz, MPC {m.mpc:.2f}",
+            )
+        )
+    shapes.update_layout(
+        title="mode shapes at the outputs (largest entry 1)",
+        barmode="group",
+        yaxis_title="shape [-]",
+    )
+    return [stab, shapes]
