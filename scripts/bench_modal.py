@@ -15,6 +15,7 @@ Usage: ``python scripts/bench_modal.py [--runs N]`` (default 10).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 import warnings
@@ -140,18 +141,19 @@ def speed():
         oversample=8,
         f_hi=300,
     )
-    for method, x in (("plscf", f), ("ssi-cov", None)):
-        t0 = time.perf_counter()
+    for method, x in (("plscf", f), ("ssi-cov", None), ("ssi-data", None)):
+        t0, c0 = time.perf_counter(), time.process_time()
         analyse(x, y, 1000.0, BAND, method)
         print(
             f"speed: 120 s x 6 channels at 1 kHz, platvib {method}: "
-            f"{time.perf_counter() - t0:.2f} s (target < 3 s)"
+            f"{time.perf_counter() - t0:.2f} s wall, {time.process_time() - c0:.2f} s CPU "
+            f"(target < 3 s; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)"
         )
     try:
         from pyoma2.algorithms import SSI
         from pyoma2.setup import SingleSetup
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             ss = SingleSetup(y.T.copy(), fs=1000.0)
@@ -161,6 +163,7 @@ def speed():
             ss.run_by_name("SSIcov")
         print(
             f"speed: pyOMA-2 SSI-cov on the same (decimated 5x): {time.perf_counter() - t0:.2f} s"
+            f" wall, {time.process_time() - c0:.2f} s CPU"
         )
     except ImportError:
         print("speed: pyOMA-2 not installed")

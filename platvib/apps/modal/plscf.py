@@ -101,9 +101,13 @@ def plscf_order(blocks, p: int, ni: int, dt: float):
     if p > 1:
         comp[: n - ni, ni:] = np.eye(n - ni)
     comp[n - ni :, :] = -np.hstack(list(a_low.reshape(p, ni, ni)))
-    mu, V = np.linalg.eig(comp)
+    if ni == 1:  # the companion's eigenvector is [1, z, z^2, ...]: no vectors needed
+        mu = np.linalg.eigvals(comp).astype(complex)
+        v = np.ones((1, n), complex)
+    else:
+        mu, V = np.linalg.eig(comp)
+        v = V[:ni]  # participation vectors (ni, n)
     lam = np.log(mu.astype(complex)) / dt
-    v = V[:ni]  # participation vectors (ni, n)
     beta = -(RiS @ alpha)  # (no, k, ni)
     zp = mu[None, :] ** np.arange(k)[:, None]  # (k, n)
     shapes = np.einsum("rn,ori,in->no", zp, beta, v)
