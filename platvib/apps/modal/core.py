@@ -193,7 +193,7 @@ def plscf_spectra(
         raise DataError("the inputs are linearly dependent (one force drives them all)")
     H, coh = frf_mod.frf_from_spectra(Gxx, Gyx, Gyy, estimator)
     frf = frf_mod.FRF(f, H, coh, estimator, X.shape[0], Gxx, Gyx, Gyy)
-    sel = (f >= band[0]) & (f <= band[1])
+    sel = (f >= band[0]) & (f <= band[1]) & (f > 0)  # no DC line (the 1/w^2 residual)
     w = 2 * np.pi * f[sel]
     dt = 1.0 / (2 * band[1])
     # every other order for one reference (a pair of poles per order step of two)

@@ -100,8 +100,11 @@ def ssi_cov_orders(R: np.ndarray, fs: float, orders, s: int):
 
 
 def choose_lags(n_out: int, max_order: int, fs: float, f_lo: float) -> int:
-    """Block rows: enough for the highest order and for two periods of the lowest mode."""
-    return max(math.ceil(max_order / n_out) + 2, math.ceil(1.0 * fs / max(f_lo, 1e-9)), 8)
+    """Block rows: enough for the highest order and for a period of the lowest mode, capped
+    at 600 rows of the Toeplitz matrix (a band reaching near 0 Hz would ask for thousands)."""
+    least = math.ceil(max_order / n_out) + 2
+    period = min(math.ceil(1.0 * fs / max(f_lo, 1e-9)), max(600 // n_out, least))
+    return max(least, period, 8)
 
 
 def hankel_grams(y: np.ndarray, s: int, n_blocks: int) -> tuple[np.ndarray, np.ndarray]:
