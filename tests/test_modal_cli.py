@@ -162,6 +162,12 @@ def test_into_the_model_and_identify_rows(tmp_path, capsys):
     np.testing.assert_array_equal(data.mode, [2, 3, 4])
     from platvib.analysis.modes import modes
 
+    # the loop closes: identify, given these rows, recovers the stiffness the record was made
+    # with (the model file's own, 1e4 N m/rad) within 3 sigma
+    assert main(["identify", "paper", str(ident), "--joints", "theta2", "--json"]) == 0
+    fitted = json.loads(capsys.readouterr().out)
+    k, sk = fitted["parameters"]["theta2.stiffness"], fitted["std"]["theta2.stiffness"]
+    assert abs(k - 1e4) < 3 * sk and sk < 0.02 * k
     f_model = modes(lin).omega / (2 * np.pi)
     # |lambda| of the non-proportionally damped model is near its undamped frequency
     np.testing.assert_allclose(data.frequency_hz[:3], f_model[1:4], rtol=0.02)
