@@ -109,6 +109,16 @@ def test_hammer_hits_double_hit_and_overload_rejected():
     assert np.all(z < 3)
 
 
+def test_pure_noise_gives_no_mode_and_says_so():
+    rng = np.random.default_rng(0)
+    y = rng.standard_normal((4, 60000))
+    for x in (None, rng.standard_normal((1, 60000))):
+        r = analyse(x, y, FS, BAND)
+        assert r.modes == []
+        assert any("no mode is stable" in w for w in r.warnings)
+    assert any("coherence" in w for w in r.warnings)
+
+
 def test_mpc_and_mac_closed_form():
     assert mpc(np.array([1, -2, 0.5])) == pytest.approx(1.0)
     assert mpc(np.array([1, 1j])) == pytest.approx(0.0)

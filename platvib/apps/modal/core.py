@@ -365,6 +365,11 @@ def analyse(inputs, outputs, fs: float, band_hz, method: str = "auto", **options
         raise ArgumentError(f"band {lo:g}-{hi:g} Hz is not inside 0-{fs / 2:g} Hz (Nyquist)")
     result = METHODS[method](inputs, outputs, fs, (lo, hi), **options)
     modes = [m for m in result.modes if lo <= m.frequency_hz <= hi]
+    if not modes:
+        result.warnings.append(
+            "no mode is stable over enough model orders in the band: the record is too noisy or "
+            "too short, or its modes too damped (over about 10 %) or too close for this method"
+        )
     return ModalResult(
         result.method,
         (lo, hi),
