@@ -99,6 +99,26 @@ def test_ssi_data_output_only():
     assert np.all(z < 3)
 
 
+def test_hammer_hits_double_hit_and_overload_rejected():
+    _, f, y = mt.simulate_hammer(TRUTH, double_hit=3, overload=7, seed=0)
+    r = analyse(f, y, 500.0, BAND, "hammer")
+    assert r.method == "hammer"
+    said = " ".join(r.warnings)
+    assert "double hit" in said and "overload" in said
+    z = _check(r, 1e-3, 0.05, 0.99)
+    assert np.all(z < 3)
+
+
+def test_pure_noise_gives_no_mode_and_says_so():
+    rng = np.random.default_rng(0)
+    y = rng.standard_normal((4, 60000))
+    for x in (None, rng.standard_normal((1, 60000))):
+        r = analyse(x, y, FS, BAND)
+        assert r.modes == []
+        assert any("no mode is stable" in w for w in r.warnings)
+    assert any("coherence" in w for w in r.warnings)
+
+
 def test_mpc_and_mac_closed_form():
     assert mpc(np.array([1, -2, 0.5])) == pytest.approx(1.0)
     assert mpc(np.array([1, 1j])) == pytest.approx(0.0)
@@ -131,3 +151,16 @@ def test_normal_blocks_equal_the_direct_products():
         np.testing.assert_allclose(R[o], (X.conj().T @ X).real, atol=1e-12)
         np.testing.assert_allclose(S[o], (X.conj().T @ Y).real, atol=1e-12)
         np.testing.assert_allclose(T[o], (Y.conj().T @ Y).real, atol=1e-11)
+
+
+def test_small_monte_carlo_sigma_covers_the_truth():
+    """Three records, 15 estimates each of frequency and damping: a 3-sigma interval holds
+    the truth 99.7 % of the time, so at most one miss in 15 is allowed (P(>1) < 1e-3); the
+    larger Monte Carlo is scripts/bench_modal.py."""
+    miss_f = miss_z = 0
+    for seed in range(10, 13):
+        _, f, y = mt.simulate(TRUTH, duration=300, seed=seed)
+        z = _check(analyse(f, y, FS, BAND), 1e-3, 0.05, 0.99)
+        miss_f += int(np.sum(z[:, 0] >= 3))
+        miss_z += int(np.sum(z[:, 1] >= 3))
+    assert miss_f <= 1 and miss_z <= 1

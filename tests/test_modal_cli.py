@@ -53,6 +53,18 @@ def test_json_keys_and_modes(record, capsys):
     )
 
 
+def test_plot_and_html(record, tmp_path, capsys):
+    path, _, _ = record
+    png, html = tmp_path / "stab.png", tmp_path / "modal.html"
+    argv = ["modal", path, "--inputs", "f1", "--outputs", "a1,a2,a3,a4,a5", "--band", "5,70"]
+    assert main([*argv, "--plot", str(png), "--html", str(html)]) == 0
+    out = capsys.readouterr().out
+    assert png.stat().st_size > 10_000
+    text = html.read_text()
+    assert "stabilisation diagram" in text and "modes.5.frequency_hz" in text
+    assert "no physical mode" not in out
+
+
 def _bad(tmp_path, capsys, t, cols, argv_extra=(), outputs="a1,a2"):
     path = _write(tmp_path / "bad.csv", t, cols)
     code = main(["modal", path, "--outputs", outputs, "--band", "5,40", *argv_extra])
@@ -150,6 +162,26 @@ def test_into_the_model_and_identify_rows(tmp_path, capsys):
     np.testing.assert_array_equal(data.mode, [2, 3, 4])
     from platvib.analysis.modes import modes
 
+    # the loop closes: identify, given these rows, recovers the stiffness the record was made
+    # with (the model file's own, 1e4 N m/rad) within 3 sigma
+    assert main(["identify", "paper", str(ident), "--joints", "theta2", "--json"]) == 0
+    fitted = json.loads(capsys.readouterr().out)
+    k, sk = fitted["parameters"]["theta2.stiffness"], fitted["std"]["theta2.stiffness"]
+    assert abs(k - 1e4) < 3 * sk and sk < 0.02 * k
     f_model = modes(lin).omega / (2 * np.pi)
     # |lambda| of the non-proportionally damped model is near its undamped frequency
     np.testing.assert_allclose(data.frequency_hz[:3], f_model[1:4], rtol=0.02)
+
+
+def test_hammer_record_is_recognised(tmp_path, capsys):
+    t, f, y = mt.simulate_hammer(TRUTH, double_hit=2, overload=5, seed=1, n_hits=10)
+    path = _write(tmp_path / "ham.csv", t, {"F": f[0], **{f"a{i + 1}": y[i] for i in range(5)}})
+    argv = ["modal", path, "--inputs", "F", "--outputs", "a1,a2,a3,a4,a5", "--band", "5,70"]
+    assert main([*argv, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["method"] == "hammer"
+    assert any("double hit" in w for w in doc["warnings"])
+    assert any("overload" in w for w in doc["warnings"])
+    np.testing.assert_allclose(
+        [m["frequency_hz"] for m in doc["modes"]], TRUTH.frequency_hz, rtol=1e-3
+    )

@@ -14,7 +14,15 @@ measured against the synthesised FRFs for input-output).
 
 from __future__ import annotations
 
-from platvib.cli.common import add_model_args, emit_json, info, parse_floats, warn
+from platvib.cli.common import (
+    add_html_arg,
+    add_model_args,
+    emit_json,
+    info,
+    parse_floats,
+    warn,
+    write_html,
+)
 
 
 def register(sub) -> None:
@@ -34,11 +42,13 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--method",
-        choices=("auto", "plscf", "ssi-cov", "ssi-data"),
+        choices=("auto", "plscf", "hammer", "ssi-cov", "ssi-data"),
         default="auto",
-        help="auto (default): plscf with --inputs, ssi-cov without; ssi-data: data-driven SSI",
+        help="auto (default): plscf with --inputs, ssi-cov without; hammer: impact hits "
+        "(per-hit averaging, double hits and overloads rejected); ssi-data: data-driven SSI",
     )
     p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="stabilisation diagram and FRFs")
+    add_html_arg(p)
     m = p.add_argument_group("into the model")
     m.add_argument("--model", help="model name or file to pair the modes with")
     m.add_argument("--sensors", metavar="A1=OUT,...", help="channel = model output (ee_z, theta3)")
@@ -72,7 +82,9 @@ def run(args) -> int:
         raise ArgumentError("--sensors and --to-identify need --model", field="--model")
     if args.model and not args.sensors:
         raise ArgumentError("--model needs --sensors CHANNEL=OUTPUT,...", field="--sensors")
-    rec = read_record(args.record, outputs, inputs, args.time, band_hz=band)
+    rec = read_record(
+        args.record, outputs, inputs, args.time, band_hz=band, per_hit=args.method == "hammer"
+    )
     if band is None:
         duration = rec.outputs.shape[1] / rec.fs
         band = (100.0 / duration, 0.4 * rec.fs)
@@ -91,6 +103,13 @@ def run(args) -> int:
         "modes": [_mode_doc(m, outputs, pairing, k) for k, m in enumerate(result.modes)],
         "warnings": list(result.warnings),
     }
+    if args.html:
+        from platvib.plot.modal import html_figures
+
+        table = {**doc, "modes": {str(k + 1): m for k, m in enumerate(doc["modes"])}}
+        write_html(
+            args, "simple_report", "Modal analysis", table, figures=html_figures(result, outputs)
+        )
     if args.json:
         emit_json(doc)
     else:
