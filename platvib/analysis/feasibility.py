@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.peaks import golden_minimum
 from platvib.errors import ArgumentError, DataError
 
 __all__ = ["LINK_RADIUS", "Feasibility", "arm_points", "check_poses"]
@@ -40,7 +41,6 @@ __all__ = ["LINK_RADIUS", "Feasibility", "arm_points", "check_poses"]
 LINK_RADIUS = 0.03
 #: Poses per chunk of the vectorised distance work (bounds the temporary memory).
 _CHUNK = 20000
-_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,22 +188,7 @@ def _segment_box_distance(p, q, centre, rotation, lo, hi, iterations: int = 60) 
     def dist(t):
         return _box_distance(p + t[..., None] * (q - p), centre, rotation, lo, hi)
 
-    a = np.zeros(p.shape[:-1])
-    b = np.ones(p.shape[:-1])
-    x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
-    f1, f2 = dist(x1), dist(x2)
-    for _ in range(iterations):
-        left = f1 <= f2  # the minimum is in [a, x2]
-        a, b = np.where(left, a, x1), np.where(left, x2, b)
-        new = np.where(left, b - _GOLDEN * (b - a), a + _GOLDEN * (b - a))
-        fn = dist(new)
-        x1, x2, f1, f2 = (
-            np.where(left, new, x2),
-            np.where(left, x1, new),
-            np.where(left, fn, f2),
-            np.where(left, f1, fn),
-        )
-    return np.minimum.reduce([f1, f2, dist(np.zeros_like(a)), dist(np.ones_like(a))])
+    return golden_minimum(dist, p.shape[:-1], iterations)
 
 
 def check_poses(

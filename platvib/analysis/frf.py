@@ -273,7 +273,7 @@ class FrequencyResponse:
         header = f"frequency_hz,magnitude_{u},magnitude_db,phase_deg,real_{u},imag_{u}"
         from platvib.fileio import atomic_write
 
-        with atomic_write(path, "w", newline="", field="--csv") as fh:  # never a cut file
+        with atomic_write(path, "w", newline="", field="csv") as fh:  # never a cut file
             np.savetxt(fh, table, delimiter=",", header=header, comments="", fmt="%.12g")
 
 

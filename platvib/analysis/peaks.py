@@ -601,3 +601,37 @@ def refine_peaks(
     at = best_x[j]
     edge = ((at == x[0]) | (at == x[-1])) & (value > 0)
     return PeakSet(value=value, frequency_hz=peak_f, at_band_edge=edge)
+
+
+def golden_minimum(
+    fun: Callable[[np.ndarray], np.ndarray], shape: tuple[int, ...], iterations: int = 60
+):
+    """The smallest value of many convex functions of ``t`` in ``[0, 1]`` at once, by golden
+    section (60 steps shrink each interval by 3e-13), the ends included.
+
+    ``scipy.optimize.minimize_scalar`` solves one function per call; this steps every element
+    of ``shape`` together (the feasibility check's segment-box distances: thousands per pose).
+
+    Args:
+        fun: Maps ``t`` of ``shape`` to the values of ``shape``.
+        shape: The shape of the batch.
+        iterations: Golden-section steps.
+
+    Returns:
+        The smallest value found per element.
+    """
+    a, b = np.zeros(shape), np.ones(shape)
+    x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+    f1, f2 = fun(x1), fun(x2)
+    for _ in range(iterations):
+        left = f1 <= f2  # the minimum is in [a, x2]
+        a, b = np.where(left, a, x1), np.where(left, x2, b)
+        new = np.where(left, b - _GOLDEN * (b - a), a + _GOLDEN * (b - a))
+        fn = fun(new)
+        x1, x2, f1, f2 = (
+            np.where(left, new, x2),
+            np.where(left, x1, new),
+            np.where(left, fn, f2),
+            np.where(left, f1, fn),
+        )
+    return np.minimum.reduce([f1, f2, fun(np.zeros(shape)), fun(np.ones(shape))])

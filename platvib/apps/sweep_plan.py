@@ -195,8 +195,8 @@ class SweepPlan:
             if drawn > 50 * n:
                 raise ArgumentError(
                     f"fewer than 1 in 50 sampled poses is feasible ({sum(map(len, rows))} of "
-                    f"{drawn}): --feasible cannot fill the sweep",
-                    field="--feasible",
+                    f"{drawn}): feasible=True cannot fill the sweep",
+                    field="feasible",
                 )
             batch = np.tile(q[:1], (max(n, 16), 1))
             batch[:, cols] = low + rng.random((len(batch), len(cols))) * (high - low)
@@ -380,8 +380,8 @@ def make_plan(
 def _check_feasible(feasible: bool, kind: str) -> bool:
     if feasible and kind != "random":
         raise ArgumentError(
-            "--feasible draws random samples by rejection: not with --grid or --sobol",
-            field="--feasible",
+            "feasible=True draws random samples by rejection: not with grid= or sobol=True",
+            field="feasible",
         )
     return bool(feasible)
 

@@ -81,7 +81,7 @@ def write_part(table, out: str, index: int, identity: str | None = None) -> int:
     final = Path(out) / part_name(index)
     from platvib.fileio import atomic_write
 
-    with atomic_write(final, "wb", field="--out") as fh:  # synced, then renamed: never cut
+    with atomic_write(final, "wb", field="out") as fh:  # synced, then renamed: never cut
         pq.write_table(table, fh)
     _fsync_dir(Path(out))
     return table.num_rows
@@ -375,7 +375,7 @@ def _manifest(plan: SweepPlan, done: Iterable[int], complete: bool) -> dict:
 def _write_manifest(out: Path, doc: dict) -> None:
     from platvib.fileio import atomic_write
 
-    with atomic_write(out / MANIFEST, "w", field="--out") as fh:
+    with atomic_write(out / MANIFEST, "w", field="out") as fh:
         fh.write(json.dumps(doc, indent=1))
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import re
 
-from platvib.errors import PlatvibError
+from platvib.errors import DataError, PlatvibError
 from platvib.textsafe import terminal
 
 __all__ = ["PARAMETER_FLAGS", "error_line", "field_flags", "to_flags"]
@@ -92,6 +92,11 @@ PARAMETER_FLAGS: dict[str, str] = {
     "robustness": "--robustness",
     "tolerance": "--tolerance",
     "simulate": "--simulate",
+    # file outputs, feasibility, modal analysis
+    "csv": "--csv",
+    "feasible": "--feasible",
+    "inputs": "--inputs",
+    "sensors": "--sensors",
     # estimation
     "method": "--method",
     "hold": "--hold",
@@ -147,9 +152,9 @@ def error_line(exc: PlatvibError) -> str:
     Args:
         exc: The error.
     """
-    # a field of a file the error names (a manifest's ``chunk_size``, a model's ``links[0].a``)
-    # is that file's word, not a parameter; a writer's error (an OSError) names its flag
-    field = exc.field if exc.file and not isinstance(exc, OSError) else field_flags(exc.field)
+    # a field of a data file the error names (a sweep manifest's ``chunk_size``, a CSV's
+    # column) is that file's word, not a parameter
+    field = exc.field if exc.file and isinstance(exc, DataError) else field_flags(exc.field)
     parts = [p for p in (exc.file, field) if p]
     parts.append(to_flags(exc.message))
     # a name from the user's files (a CSV header, a configuration) is shown, never run

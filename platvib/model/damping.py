@@ -20,6 +20,7 @@ __all__ = [
     "damping_ratio",
     "damping_stiffness_derivative",
     "joint_damping",
+    "pole",
     "spring_table",
 ]
 
@@ -163,3 +164,19 @@ def spring_table(spec, names) -> SpringTable:
         if iso.has_tyre:
             put("z_u", iso.tyre_stiffness, iso.tyre_damping, None)
     return SpringTable(stiffness=k, damping=c, ratio=zeta, rated=np.flatnonzero(rated))
+
+
+def pole(omega, zeta):
+    """The pole ``-zeta omega + j omega sqrt(1 - zeta^2)`` of a mode of natural frequency
+    ``omega`` and damping ratio ``zeta < 1`` (the upper one of the conjugate pair).
+
+    Args:
+        omega: Natural frequency [rad/s] (scalar or array).
+        zeta: Damping ratio (scalar or array), below 1.
+
+    Returns:
+        The complex pole(s) [1/s].
+    """
+    omega = np.asarray(omega, dtype=float)
+    zeta = np.asarray(zeta, dtype=float)
+    return omega * (-zeta + 1j * np.sqrt(1.0 - zeta * zeta))

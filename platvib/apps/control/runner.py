@@ -58,8 +58,8 @@ def check_sample_rate(sample_rate: float, band_hz) -> None:
             f"the {sample_rate:g} Hz sample rate cannot follow the floor's band to "
             f"{band_hz[1]:g} Hz in a simulation (the ground is integrated as a cubic over a "
             f"sample): it needs at least {need:g} Hz; the sampled loop's linear figures "
-            "(without --simulate) hold at any rate",
-            field="--simulate",
+            "(without simulate=) hold at any rate",
+            field="duration_s",
         )
 
 

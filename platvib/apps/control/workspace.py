@@ -599,7 +599,7 @@ def _warnings(res: WorkspaceResult) -> list[str]:
             out.append(
                 f"3 x the RMS force ({checks['force_3sigma_n']:.4g} N) exceeds the actuator's "
                 f"force limit {checks['force_limit_n']:g} N: it will saturate and the linear "
-                "figures are optimistic (tune to it with --force-limit)"
+                "figures are optimistic (tune to it with force_rms=)"
             )
         if not checks["stroke_ok"]:
             out.append(

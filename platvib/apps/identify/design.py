@@ -111,7 +111,7 @@ def _check_count(n: int) -> None:
         raise ArgumentError(
             f"{n} candidates would need about {BYTES_PER_CANDIDATE * n / 1e9:.2g} GB; at most "
             f"{MAX_CANDIDATES} (about {BYTES_PER_CANDIDATE * MAX_CANDIDATES / 1e9:.2g} GB)",
-            field="--candidates",
+            field="candidates",
         )
 
 
@@ -132,7 +132,7 @@ def feasible_candidates(spec: ModelSpec, n: int, seed: int = 0) -> tuple[np.ndar
     from platvib.analysis.feasibility import check_poses
 
     if n < 1:
-        raise ArgumentError(f"needs at least 1 candidate, got {n}", field="--candidates")
+        raise ArgumentError(f"needs at least 1 candidate, got {n}", field="candidates")
     rng = np.random.default_rng(seed)
     lo, hi = np.array([spec.joint_range(j) for j in spec.joint_names]).T
     kept, drawn, notes = [], 0, ()
@@ -143,7 +143,7 @@ def feasible_candidates(spec: ModelSpec, n: int, seed: int = 0) -> tuple[np.ndar
             raise ArgumentError(
                 f"only {got} of {drawn} drawn poses are feasible (links above the floor, out "
                 f"of the platform and of each other), fewer than the {n} candidates asked",
-                field="--candidates",
+                field="candidates",
             )
         q = rng.uniform(lo, hi, size=(batch, len(lo)))
         res = check_poses(spec, q)

@@ -296,7 +296,7 @@ def _check_points(frequency_hz) -> None:
             f"{n} frequencies would need about {1.2e3 * n / 1e9:.2g} GB; at most "
             f"{MAX_GRID_POINTS} (about {1.2e3 * MAX_GRID_POINTS / 1e9:.2g} GB): the true peak "
             "is refined from the grid, so a few hundred points suffice",
-            field="--points",
+            field="points",
         )
 
 
@@ -311,18 +311,18 @@ def _current_outside(objective, before, after, bounds) -> list[str]:
     broken = []
     if before.static_sag_m > bounds.max_sag * (1 + 1e-9):
         broken.append(
-            f"its static sag {1e3 * before.static_sag_m:.4g} mm exceeds --max-sag "
+            f"its static sag {1e3 * before.static_sag_m:.4g} mm exceeds max_sag "
             f"{1e3 * bounds.max_sag:.4g} mm"
         )
     if not bounds.k_min * (1 - 1e-9) <= before.stiffness <= bounds.k_max * (1 + 1e-9):
         broken.append(
-            f"its stiffness {before.stiffness:.4g} N/m is outside [--k-min, --k-max] = "
+            f"its stiffness {before.stiffness:.4g} N/m is outside [k_min, k_max] = "
             f"[{bounds.k_min:g}, {bounds.k_max:g}] N/m"
         )
     z = before.damping_ratio
     if z is not None and not bounds.zeta_min * (1 - 1e-9) <= z <= bounds.zeta_max * (1 + 1e-9):
         broken.append(
-            f"its damping ratio {z:.4g} is outside [--zeta-min, --zeta-max] = "
+            f"its damping ratio {z:.4g} is outside [zeta_min, zeta_max] = "
             f"[{bounds.zeta_min:g}, {bounds.zeta_max:g}]"
         )
     if not broken:

@@ -35,6 +35,7 @@ from platvib.apps.modal.ssi import (
 )
 from platvib.apps.modal.stabilise import Diagram, cluster_modes, mac, mpc, stabilisation
 from platvib.errors import ArgumentError, DataError
+from platvib.model.damping import pole
 
 __all__ = ["METHODS", "ModalMode", "ModalResult", "analyse"]
 
@@ -225,7 +226,7 @@ def plscf_spectra(
         est = [_nearest(top, m.pole, m.shape) for m in modes]
         poles = np.array(
             [
-                m.pole if e is None else 2 * np.pi * e[0] * (-e[1] + 1j * np.sqrt(1 - e[1] ** 2))
+                m.pole if e is None else complex(pole(2 * np.pi * e[0], e[1]))
                 for m, e in zip(modes, est)
             ]
         )
@@ -359,7 +360,7 @@ def analyse(inputs, outputs, fs: float, band_hz, method: str = "auto", **options
     if method not in METHODS:
         raise ArgumentError(f"unknown method {method!r} (one of auto, {', '.join(METHODS)})")
     if method in INPUT_OUTPUT and inputs is None:
-        raise ArgumentError(f"method {method} needs measured inputs (--inputs)")
+        raise ArgumentError(f"method {method} needs measured inputs (inputs=)")
     lo, hi = float(band_hz[0]), float(band_hz[1])
     if not 0 <= lo < hi <= fs / 2:
         raise ArgumentError(f"band {lo:g}-{hi:g} Hz is not inside 0-{fs / 2:g} Hz (Nyquist)")

@@ -36,18 +36,18 @@ def parse_sensor_map(text: str, channels) -> dict[str, str]:
     out: dict[str, str] = {}
     for item in [p.strip() for p in text.split(",") if p.strip()]:
         if "=" not in item:
-            raise ArgumentError(f"expected CHANNEL=OUTPUT, got {item!r}", field="--sensors")
+            raise ArgumentError(f"expected CHANNEL=OUTPUT, got {item!r}", field="sensors")
         ch, name = (s.strip() for s in item.split("=", 1))
         if ch not in channels:
             raise ArgumentError(
                 f"{ch!r} is not a measured output (outputs: {', '.join(channels)})",
-                field="--sensors",
+                field="sensors",
             )
         if ch in out:
-            raise ArgumentError(f"channel {ch!r} is mapped twice", field="--sensors")
+            raise ArgumentError(f"channel {ch!r} is mapped twice", field="sensors")
         out[ch] = name
     if len(out) < 2:
-        raise ArgumentError("map at least two channels to pair shapes by MAC", field="--sensors")
+        raise ArgumentError("map at least two channels to pair shapes by MAC", field="sensors")
     return out
 
 

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.cluster import hierarchy
 
+from platvib.model.damping import pole
+
 __all__ = ["Diagram", "Mode", "cluster_modes", "mac", "mpc", "stabilisation"]
 
 
@@ -174,7 +176,7 @@ def cluster_modes(
             continue
         fm = np.median(diagram.frequency_hz[members])
         zm = np.median(diagram.damping_ratio[members])
-        lam = 2 * np.pi * fm * (-zm + 1j * np.sqrt(1 - zm**2))
+        lam = complex(pole(2 * np.pi * fm, zm))
         near = members[np.argmin(np.abs(diagram.poles[members] - lam))]
         modes.append(Mode(complex(lam), diagram.shapes[near], members))
     modes.sort(key=lambda m: abs(m.pole))
