@@ -305,3 +305,45 @@ def test_springs_and_dampers_are_the_files(variant):
         want = c if c is not None else 2.0 * zeta * (k * m_all[i, i]) ** 0.5
         assert c_diag[j] == pytest.approx(want, rel=1e-14), name
     assert np.count_nonzero(lin.C - np.diag(c_diag)) == 0
+
+
+# ------------------------------------------------------------------ the straight line of modes
+
+
+def assert_straight_is_solve(lin: LinearModel) -> bool:
+    """``_straight`` answers exactly where ``_solve`` takes its common case (every upper root
+    complex, a narrow spectrum: ``mag`` not None), with the same bits; elsewhere it declines.
+    Returns whether it answered."""
+    m, k, c = lin.M, lin.K, lin.C
+    fast = modes_module._straight(m, k, c)
+    w2, phi, lam, mag, wide = modes_module._solve(m, k, c, lin.free_names, None, lin.gravity)
+    assert (fast is None) == (mag is None)
+    if fast is None:
+        return False
+    expected = (np.sqrt(w2), phi, lam, lam.imag / modes_module.TWO_PI, -lam.real / mag)
+    for got, want in zip(fast, expected):
+        np.testing.assert_array_equal(got, want)
+    return True
+
+
+def test_the_straight_line_is_the_common_case_of_solve():
+    """Random chains (light to heavy damping, overdamped modes among them), the paper model,
+    an overdamped joint and wide spectra (a soft joint, a light link): the straight line of
+    ``modes`` answers bit for bit as ``_solve`` where it answers, and declines exactly where
+    ``_solve`` leaves its common case."""
+    rng = np.random.default_rng(2323)
+    answered = declined = 0
+    variants = ("rigid", "isolated", "tyre")
+    for zeta in (None, (0.5, 3.0)):  # light and heavy, then often overdamped
+        for _, _, lin, _ in chain_cases(rng, 9, variants, zeta=zeta):
+            ok = assert_straight_is_solve(lin)
+            answered, declined = answered + ok, declined + (not ok)
+    spec = load_model("paper")
+    links = list(spec.links)
+    over = dataclasses.replace(links[5], damping_ratio=4.0)
+    soft = dataclasses.replace(links[0], stiffness=links[0].stiffness * 1e-8)
+    for case in (spec, dataclasses.replace(spec, links=tuple(links[:5] + [over]))):
+        answered += assert_straight_is_solve(linearize(case))
+    lin = linearize(dataclasses.replace(spec, links=(soft, *links[1:])), gravity=False)
+    assert not assert_straight_is_solve(lin)  # a wide spectrum: conditioning's path
+    assert answered >= 10 and declined >= 3, (answered, declined)

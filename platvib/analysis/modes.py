@@ -316,6 +316,14 @@ def modes(lin: LinearModel) -> Modes:
     Raises:
         UnstableError: K is not positive definite on the free DOFs.
     """
+    fast = _straight(lin.M, lin.K, lin.C)
+    if fast is not None:  # the common case (see _straight): the same numbers as _solve's
+        result = object.__new__(Modes)  # no __init__: see _trusted in analysis/linear.py
+        state = result.__dict__
+        state["linear"] = lin
+        state["omega"], state["shapes"], state["eigenvalues"], state["damped_hz"] = fast[:4]
+        state["zeta"] = fast[4]
+        return result
     w2, phi, lam, mag, wide = _solve(
         lin.M, lin.K, lin.C, lin.free_names, lin.spec.source, lin.gravity
     )
@@ -514,6 +522,52 @@ def _solve(
     return w2, phi, _select_fast(lam), None, False
 
 
+def _straight(m: np.ndarray, k: np.ndarray, c: np.ndarray) -> tuple | None:
+    """The common case of :func:`modes` in as few array operations as it takes, or None
+    where it does not hold (then :func:`_solve` runs from the start and decides).
+
+    The same arithmetic as :func:`_solve`'s straight line, operation for operation (so the
+    same bits): ``dsygvd``, the narrow-spectrum test and the sign rule of :func:`_natural`,
+    ``Phi^T C Phi``, the Schur solve of this thread's :class:`_Workspace`, every upper root
+    complex and none near-real, a narrow damped spectrum. What differs is the bookkeeping:
+    the order and the tests on the n upper roots run on Python floats (numpy's reductions
+    and ``lexsort`` cost more than the comparisons on a few numbers), the workspace is
+    found by the thread's id, and ``omega`` is the square root the workspace already took.
+
+    Returns:
+        ``(omega, phi, lam, damped_hz, zeta)`` as :class:`Modes` holds them, or None.
+    """
+    n = m.shape[0]
+    table = _WORK if _get_ident() == _MAIN_ID else _LOCAL.__dict__.get("work", {})
+    work = table.get(n)
+    if work is None:
+        if n == 0:
+            return None
+        work = _workspace(n)
+    w2, phi, info = (_SYGVD[0] if _SYGVD else _sygvd())(k, m)
+    if info != 0 or not w2[0] > 0 or w2[-1] > cond.FAST_SPREAD * w2[0]:
+        return None
+    phi *= np.copysign(1.0, phi[np.abs(phi).argmax(0), work.cols])
+    lam = work.eigenvalues(w2, phi.T @ c @ phi)
+    if lam is None:
+        return None
+    up = lam[::2]  # Eigen, as LAPACK, lists the upper member of a complex pair first
+    mag = np.abs(up)
+    order = np.lexsort((mag, up.imag))  # ascending Im, then |lambda| (as _select_fast)
+    up, mag = up[order], mag[order]
+    im = up.imag
+    ratio, size = (im / mag).tolist(), mag.tolist()
+    if not (
+        math.isfinite(sum(ratio) + sum(size))
+        and min(ratio) > NEAR_REAL_RTOL
+        and min(size) * cond.FAST_SPREAD >= max(size)
+    ):
+        return None
+    zeta = up.real / mag
+    np.negative(zeta, out=zeta)
+    return work.upper.copy(), phi, up, im / TWO_PI, zeta
+
+
 def _natural(
     m: np.ndarray, k: np.ndarray, names: tuple[str, ...], source: str | None, gravity: bool
 ) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -551,6 +605,7 @@ class _Workspace:
         self.lower = flat[n * size : n * size + n * step : step]  # of block (1, 0)
         self.corner = self.matrix[n:, n:]
         self.solver = eigenpy.EigenSolver(size)
+        self.cols = np.arange(n)
         self.success = eigenpy.ComputationInfo.Success
 
     def eigenvalues(self, w2: np.ndarray, ct: np.ndarray) -> np.ndarray | None:
@@ -571,6 +626,8 @@ class _Workspace:
 
 _LOCAL = threading.local()
 _WORK: dict[int, _Workspace] = {}
+_MAIN_ID = threading.main_thread().ident
+_get_ident = threading.get_ident
 
 
 def _workspace(n: int) -> _Workspace:
