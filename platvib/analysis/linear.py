@@ -376,7 +376,11 @@ class LinearModel:
 def _q_arm(
     spec: ModelSpec, q: Sequence[float] | dict | None, config: str | None
 ) -> tuple[float, ...]:
-    if isinstance(q, dict):
+    if q is None:  # a named configuration (validated when the spec was built): a lookup
+        values = spec.configurations.get("default" if config is None else config)
+        if values is not None:
+            return values
+    elif isinstance(q, dict):
         unknown = set(q) - set(spec.joint_names)
         if unknown:
             raise ConfigurationError(
