@@ -347,3 +347,28 @@ def test_the_straight_line_is_the_common_case_of_solve():
     lin = linearize(dataclasses.replace(spec, links=(soft, *links[1:])), gravity=False)
     assert not assert_straight_is_solve(lin)  # a wide spectrum: conditioning's path
     assert answered >= 10 and declined >= 3, (answered, declined)
+
+
+def test_joint_values_are_checked_as_the_spec_checks_them():
+    """linearize's own check of explicit joint values and its lookup of named ones give what
+    ``spec.configuration`` gives, values and errors alike (a sum of finite values that
+    overflows is still finite values)."""
+    from platvib.analysis.linear import _q_arm
+
+    spec = load_model("paper")
+    big = (1e308,) * 6
+    cases = [
+        (None, None), (None, "folded"), (None, "nope"), ((0.1,) * 6, None), ([1, 2, 3, 4, 5, 6],
+        None), (np.arange(6.0), None), ((1.0, 2.0), None), ((0.0,) * 5 + (np.nan,), None),
+        ((0.0,) * 5 + (np.inf,), None), (big, None), ("abcdef", None),
+    ]  # fmt: skip
+    for q, config in cases:
+        try:
+            want = spec.configuration(config, q)
+        except Exception as exc:  # the same error, same message
+            with pytest.raises(type(exc)) as got:
+                _q_arm(spec, q, config)
+            assert str(got.value) == str(exc)
+        else:
+            assert _q_arm(spec, q, config) == want
+    assert _q_arm(spec, (x for x in big), None) == big  # an iterator is read once

@@ -380,7 +380,12 @@ def _q_arm(
         values = spec.configurations.get("default" if config is None else config)
         if values is not None:
             return values
-    elif isinstance(q, dict):
+    elif not isinstance(q, dict):  # explicit values: the common case checked here, the
+        values = tuple(map(float, q))  # rest (and every message) left to configuration()
+        if len(values) == len(spec.joints) and math.isfinite(sum(values)):
+            return values
+        return spec.configuration(config, values)
+    else:
         unknown = set(q) - set(spec.joint_names)
         if unknown:
             raise ConfigurationError(
