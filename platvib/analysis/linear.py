@@ -376,7 +376,16 @@ class LinearModel:
 def _q_arm(
     spec: ModelSpec, q: Sequence[float] | dict | None, config: str | None
 ) -> tuple[float, ...]:
-    if isinstance(q, dict):
+    if q is None:  # a named configuration (validated when the spec was built): a lookup
+        values = spec.configurations.get("default" if config is None else config)
+        if values is not None:
+            return values
+    elif not isinstance(q, dict):  # explicit values: the common case checked here, the
+        values = tuple(map(float, q))  # rest (and every message) left to configuration()
+        if len(values) == len(spec.joints) and math.isfinite(sum(values)):
+            return values
+        return spec.configuration(config, values)
+    else:
         unknown = set(q) - set(spec.joint_names)
         if unknown:
             raise ConfigurationError(
