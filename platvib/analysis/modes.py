@@ -312,8 +312,8 @@ def modes(lin: LinearModel) -> Modes:
         result = object.__new__(Modes)  # no __init__: see _trusted in analysis/linear.py
         state = result.__dict__
         state["linear"] = lin
-        state["omega"], state["shapes"], state["eigenvalues"], state["damped_hz"] = fast[:4]
-        state["zeta"] = fast[4]
+        state["omega"], state["shapes"], state["eigenvalues"] = fast[:3]
+        state["damped_frequencies_hz"], state["damping_ratios"] = fast[3:]
         return result
     w2, phi, lam, mag, wide = _solve(
         lin.M, lin.K, lin.C, lin.free_names, lin.spec.source, lin.gravity
