@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.geometry import platform_half
 from platvib.analysis.peaks import golden_minimum
 from platvib.errors import ArgumentError, DataError
 
@@ -131,20 +132,6 @@ def _platform_frame(spec) -> tuple[np.ndarray, np.ndarray]:
     pin.framesForwardKinematics(rb.model, data, rb.q_full(np.zeros(len(spec.joint_names))))
     m = data.oMi[rb.dof_names.index(name) + 1]
     return np.array(m.rotation), np.array(m.translation)
-
-
-def _platform_half(spec, reach: float) -> tuple[np.ndarray, bool]:
-    """Half sizes of the platform box [m] and whether they are schematic (as drawn)."""
-    if spec.platform.size is not None:
-        return 0.5 * np.asarray(spec.platform.size, dtype=float), False
-    pts = [w.xyz for w in spec.platform.wheels]
-    if spec.isolator is not None:
-        pts += [m.xyz for m in spec.isolator.mounts]
-    if pts:
-        xy = np.abs(np.asarray(pts, dtype=float)[:, :2]).max(axis=0)
-        hx, hy = max(xy[0], 0.1 * reach), max(xy[1], 0.1 * reach)
-        return np.array([hx, hy, 0.25 * min(hx, hy)]), True
-    return np.array([0.35, 0.25, 0.06]) * reach, True
 
 
 def _segment_distance(p1, q1, p2, q2) -> np.ndarray:
@@ -264,7 +251,7 @@ def _geometry(spec, lo, hi, link_radius):
     rot, centre = _platform_frame(spec)
     rest = arm_points(spec, np.zeros((1, n_j)))[0]
     reach = max(float(np.ptp(rest, axis=0).max()), 0.3)
-    half, schematic = _platform_half(spec, reach)
+    half, schematic = platform_half(spec, reach)
     box_lo, box_hi = -half, half.copy()
     notes = []
     mount_z = float(((rest[0] - centre) @ rot)[2])

@@ -113,9 +113,15 @@ def _body_joint(lin: LinearModel, suffix: str) -> str | None:
     return name if name in lin.dof_names else None
 
 
-def _platform_half(lin: LinearModel, reach: float) -> tuple[np.ndarray, bool]:
-    """Half sizes of the platform box [m] and whether they are schematic."""
-    spec = lin.spec
+def platform_half(spec, reach: float) -> tuple[np.ndarray, bool]:
+    """Half sizes of the platform box [m] and whether they are schematic: the model's
+    ``size``, else a box around its wheels and mounts, else one scaled to the arm's reach (as
+    the figures draw it and the feasibility check uses it).
+
+    Args:
+        spec: The model.
+        reach: The arm's reach [m] (scales a schematic box).
+    """
     if spec.platform.size is not None:
         return 0.5 * np.asarray(spec.platform.size, dtype=float), False
     pts = [w.xyz for w in spec.platform.wheels]
@@ -170,7 +176,7 @@ def scene(lin: LinearModel, dq: np.ndarray | None = None) -> Scene:
     arm = np.array([poses[plat][1]] + [poses[n][1] for n in lin.spec.joint_names] + [tool])
     rest_arm = np.array([rest[plat][1]] + [rest[n][1] for n in lin.spec.joint_names])
     reach = max(float(np.ptp(rest_arm, axis=0).max()), 0.3)
-    half, schematic = _platform_half(lin, reach)
+    half, schematic = platform_half(lin.spec, reach)
     boxes = [Box("platform", poses[plat][1], poses[plat][0], half, schematic)]
     uns = _body_joint(lin, "u")
     half_u = half * np.array([1.0, 1.0, 1.0 / 3.0])
