@@ -15,6 +15,14 @@ Measured in the same run, on the same 10 s chirp record at 1 kHz (k/m = 1e4 s^-2
   default of ``platvib estimate`` (the fit, the EKF beside it, compared), as samples per
   second of record.
 
+- ``--campaign RUNS``: issue 24 item 1. RUNS seeds of the issue's record (m 2, b 12, k 8000,
+  1 kHz, 20 s, noise 1e-3 of RMS) for each of a white and a band-limited force (to 3 f_n),
+  DAC-held (scipy's exact zero-order hold) and continuous (the analytic response to a
+  multisine), made by tests/estimation_records.py (scipy alone); the frequency fit with the
+  hold the record chooses (what the default reports whenever it answers): acceptance rate,
+  the hold chosen, and the coverage of the truth within 3 sigma (per parameter; nominal
+  99.73 %).
+
 Usage: ``python scripts/bench_estimation.py [--repeat 3] [--samples 10001]``.
 Prints best-of-``repeat`` rates by wall clock and by process CPU time (the latter is what
 one filter costs on a core of its own, when other jobs share the machine) and the ratios
@@ -148,6 +156,45 @@ def step() -> None:
         )
 
 
+def campaign(runs: int, duration: float) -> None:
+    """Acceptance and coverage on records made by scipy alone (module docstring)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from estimation_records import record
+
+    from platvib.errors import EstimationError
+
+    truth = {"stiffness": 8000.0, "damping": 12.0, "mass": 2.0}
+    print(f"item 1 campaign: {runs} seeds per case, {duration:g} s records, 3-sigma coverage")
+    print(f"{'case':24} {'accepted':>9} {'hold':>22} {'k':>7} {'b':>7} {'m':>7} {'all':>7}")
+    for force in ("white", "band"):
+        for hold in ("dac", "continuous"):
+            ok, holds, inside, joint, refused = 0, {}, dict.fromkeys(truth, 0), 0, []
+            for seed in range(runs):
+                t, f, y = record(force=force, hold=hold, seed=seed, duration=duration)
+                try:
+                    ff = frequency_fit(t, f, y)
+                except EstimationError as exc:
+                    refused.append((seed, exc.message[:100]))
+                    continue
+                ok += 1
+                holds[ff.hold] = holds.get(ff.hold, 0) + 1
+                z = {n: abs(ff.values[n] - v) / ff.std[n] for n, v in truth.items()}
+                for n in truth:
+                    inside[n] += z[n] < 3.0
+                joint += max(z.values()) < 3.0
+            hs = ",".join(f"{h} {c}" for h, c in sorted(holds.items()))
+            cov = " ".join(f"{100 * inside[n] / max(ok, 1):6.1f}%" for n in truth)
+            print(
+                f"{force + ' ' + hold:24} {ok:4d}/{runs:<4d} {hs:>22} {cov} "
+                f"{100 * joint / max(ok, 1):6.1f}%"
+            )
+            for seed, why in refused:
+                print(f"    seed {seed} refused: {why}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -155,7 +202,13 @@ def main(argv=None) -> int:
     parser.add_argument("--nees", type=int, default=0, metavar="RUNS", help="NEES runs (0: no)")
     parser.add_argument("--step", action="store_true", help="measure the step tracking")
     parser.add_argument("--no-speed", action="store_true", help="skip the speed benchmark")
+    parser.add_argument(
+        "--campaign", type=int, default=0, metavar="RUNS", help="item 1 campaign (0: no)"
+    )
+    parser.add_argument("--duration", type=float, default=20.0, help="campaign record [s]")
     args = parser.parse_args(argv)
+    if args.campaign:
+        campaign(args.campaign, args.duration)
     if args.nees:
         nees(args.nees)
     if args.step:

@@ -162,20 +162,22 @@ def test_a_forced_hold_the_record_rejects_is_refused_not_reported(tmp_path, caps
     assert len(err.splitlines()) == 1 and "hold" in err, err
 
 
-def test_frequency_fit_with_a_forced_hold_the_record_rejects_covers_the_difference():
+def test_frequency_fit_with_a_forced_hold_the_record_rejects_is_refused():
     """``--hold zoh`` on a band-limited chirp to 0.4 f_s (k 800, m 2, b 4): the zoh fit
-    alone put the truth 3.8 sigma out; the record fits the band-limited model better, so
-    the std is widened to cover the difference, with a warning naming both holds."""
+    alone put the truth 3.8 sigma out (once widened to cover the band-limited fit's
+    difference). Its residual follows the response (the structure test, issue 24 item 4),
+    so the forced hold is refused, naming the hold the record fits; that hold answers."""
+    from platvib.errors import HoldRejectedError
+
     k, b, m = 800.0, 4.0, 2.0
     t, f, y = rk4_record(k, b, m, linear_chirp(1.0, 400.0, 10.0, 0.8), duration=10.0, seed=1)
-    fit = frequency_fit(t, f, y, hold="zoh")
-    assert fit.hold == "zoh"
-    assert any(
-        "fits the band-limited hold better than the requested zoh" in w for w in fit.warnings
-    )
+    with pytest.raises(HoldRejectedError, match="follows the response") as info:
+        frequency_fit(t, f, y, hold="zoh")
+    assert info.value.fits == "band-limited"
+    fit = frequency_fit(t, f, y)
+    assert fit.hold == "band-limited"
     for name, truth in (("stiffness", k), ("mass", m), ("damping", b)):
         assert abs(fit.values[name] - truth) < 3 * fit.std[name], name
-    assert fit.residuals["band-limited"] < fit.residuals["zoh"]
 
 
 def test_frequency_fit_refuses_without_a_uniform_run():
@@ -270,8 +272,7 @@ def test_frequency_fit_band_test_and_uncertainty_at_their_nominal_rates():
     for seed in range(12):
         t, f, y = periodic_record(k, b, m, band=(0.637, 400.0), seed=seed)
         bins = fr._bins(t, f, y, fr.uniform_segments(t), 1.0 / RATE)
-        kbm, cov, s2, _ = fr._fit(bins, "band-limited")
-        chi2s.append(fr._band_split(bins, "band-limited", kbm, cov, s2)[0])
+        chi2s.append(fr._band_split(bins, fr._fit(bins, "band-limited"))[0])
         ff = frequency_fit(t, f, y, hold="band-limited")
         assert not ff.warnings and max(ff.inflation) < 1.5, (seed, ff.inflation)
         z.append((ff.values["stiffness"] - k) / ff.std["stiffness"])
@@ -280,7 +281,9 @@ def test_frequency_fit_band_test_and_uncertainty_at_their_nominal_rates():
     t, f, y = _record("chirp 0.16 fs to 0.4 fs")
     try:
         ff = frequency_fit(t, f, y, hold="foh")
-    except EstimationError as exc:
-        assert "does not follow the model with the foh hold" in str(exc)
+    except EstimationError as exc:  # the band test, or the residual's structure
+        assert "does not follow the model with the foh hold" in str(exc) or (
+            "fit (foh hold) follows the response" in str(exc)
+        )
     else:
         assert any("halves of the excited band disagree" in w for w in ff.warnings)

@@ -202,10 +202,18 @@ def _print(rec, source: str, truth) -> None:
         if other is not None:
             row += f" {getattr(other.final, name):13.6g} {rec.agreement[name]:+7.2f}"
         if truth is not None:
-            row += f" {tv[name]:13.6g} {100 * (v / tv[name] - 1):+8.3f}%"
+            row += f" {tv[name]:13.6g} {_error(v, tv[name])}"
         print(row)
     for w in rec.warnings:
         print(f"warning: {w}")
+
+
+def _error(value: float, truth: float) -> str:
+    """The error column: relative, or the difference where the truth is zero (an
+    undamped demo's damping)."""
+    if truth == 0:
+        return f"{value - truth:+9.3g}"
+    return f"{100 * (value / truth - 1):+8.3f}%"
 
 
 def _joint(args, settings) -> int:

@@ -50,6 +50,8 @@ def convergence(
         v = np.asarray(result.values[name])
         s = np.asarray(result.std[name])
         ref = _reference(truth, name, t.size)
+        if ref is not None and not np.all(ref != 0):  # a zero truth (an undamped demo)
+            ref = None  # has no relative error: the estimate itself is drawn
         if ref is None:  # the estimate itself with its band
             ax.fill_between(
                 t,

@@ -182,3 +182,46 @@ def excitation_problem(t, f, y) -> str | None:
 
 
 __all__ = ["MAX_ROWS", "MIN_SAMPLES", "check_data", "excitation_problem", "load_csv"]
+
+
+def _rail(a: np.ndarray) -> tuple[int, float, str] | None:
+    """The samples piled at one extreme of a channel (a saturated sensor), or None.
+
+    A clipped channel holds many samples at exactly its largest (or smallest) value and
+    few just inside it; a quantised one holds about as many at its extreme code as at the
+    next ones, and a binary or few-level force (a PRBS) has no values in between at all.
+    """
+    levels = np.unique(a)
+    if levels.size < 50:
+        return None  # a few-level signal (PRBS, coarse steps): no rail to tell
+    span = float(levels[-1] - levels[0])
+    q = float(np.min(np.diff(levels)))
+    tol = 1e-9 * span
+    width = max(0.02 * span, 3.0 * q)
+    for end, word in ((levels[-1], "largest"), (levels[0], "smallest")):
+        at = int(np.count_nonzero(np.abs(a - end) <= tol))
+        inside = int(np.count_nonzero((np.abs(a - end) > tol) & (np.abs(a - end) <= width)))
+        if at >= 10 and at >= 1e-3 * a.size and at > 2 * inside:
+            return at, float(end), word
+    return None
+
+
+def clipping_problem(f, y, names=("t", "f", "y")) -> str | None:
+    """Why the record's force or position looks saturated (clipped), or None.
+
+    Args:
+        f: Force [N].
+        y: Position [m].
+        names: Column names, for messages.
+    """
+    for name, a in ((names[2], y), (names[1], f)):
+        a = np.asarray(a, dtype=float)
+        rail = _rail(a)
+        if rail is not None:
+            at, end, word = rail
+            return (
+                f"column {name!r} is clipped: {at} samples ({100 * at / a.size:.2g} %) sit at "
+                f"its {word} value {end:.6g} with few just inside it (a saturated sensor or "
+                "amplifier); a fit of the clipped record would be wrong"
+            )
+    return None

@@ -26,13 +26,16 @@ Uncertainty: the output-error least-squares covariance (its Jacobian holds the m
 response, not the noisy measured ``Y``), and the heteroscedasticity-consistent (HC2)
 sandwich of the same fit for a noise that is not the same at every frequency; the larger of
 the two. A model error that depends on frequency (the wrong intersample model, a non-1-DOF
-system, aliasing) is tested by fitting the lower and the upper half of the excited bins
-apart (:func:`_band_split`, chi-square with 3 dof at 99.9 %): where they disagree the
+system, aliasing) is tested by comparing the lower and the upper half of the excited bins
+with the whole fit (:func:`_band_split`: linearised at the whole fit, each bin weighed by
+its own noise variance; chi-square with 3 dof at 99.9 %): where they disagree the
 standard deviations are widened to cover the difference, with a warning, so a wrong model
 widens the band (or is refused) instead of giving a tight one around a wrong value. A hold
 the user forces is fitted beside the others: where the record fits another clearly better
 and the two estimates differ by more than 3 sigma, the std is widened to cover the
-difference, with a warning (:func:`_other_hold`).
+difference, with a warning (:func:`_other_hold`). A residual that still follows the
+model's response (:mod:`platvib.apps.estimation.modelcheck`: a second mass, a nonlinear
+spring) widens the std past its 99.9 % point and is refused past twice its dof.
 
 Gaps and non-uniform steps: the record is cut into uniformly sampled segments (a step more
 than ``1e-4`` relative from the median starts a new one); each segment has its own transform
@@ -47,6 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from platvib.apps.estimation.modelcheck import chi2_quantile, structure_test
 from platvib.apps.estimation.results import QUANTITIES, derived
 from platvib.apps.estimation.synthetic import _discrete
 from platvib.errors import ArgumentError, EstimationError, HoldRejectedError
@@ -60,7 +64,10 @@ MIN_SEGMENT = 256
 _MIN_BINS = 32  # fewest excited bins the fit uses
 _EXCITED = 1e-3  # a bin is excited when |F_k|^2 exceeds this fraction of the segment's peak
 _NYQUIST_USE = 0.49  # highest bin used, as a fraction of the sample rate
-_T_DEGREE = 3  # degree of the transient polynomial
+_T_DEGREE = 3  # degree of the transient polynomial in z^-1 (held and ramped forces)
+# degree of the band-limited transient in s: the ends' jumps alias as cot(w h / 2), whose
+# odd series a degree 3 truncates too early for a force that reaches 0.45 f_s
+_T_DEGREE_BL = 7
 _PREFER_DEFAULT = 0.95  # another hold wins only with a residual variance below this ratio
 
 
@@ -131,9 +138,9 @@ def _bins(t, f, y, segments: list[slice], h: float) -> _Bins:
     )
 
 
-def _transient_columns(bins: _Bins, x: np.ndarray) -> np.ndarray:
-    """Columns of a real polynomial in ``x`` (per bin), one set per segment."""
-    deg = _T_DEGREE
+def _transient_columns(bins: _Bins, x: np.ndarray, deg: int = _T_DEGREE) -> np.ndarray:
+    """Columns of a real polynomial of degree ``deg`` in ``x`` (per bin), one set per
+    segment."""
     cols = np.zeros((bins.omega.size, bins.segments * (deg + 1)), dtype=complex)
     for j in range(deg + 1):
         cols[np.arange(bins.omega.size), bins.segment * (deg + 1) + j] = x**j
@@ -183,7 +190,7 @@ def _fit_band_limited(bins: _Bins, iterations: int = 6, refine: int = 4):
     """
     s = 1j * bins.omega
     wref = math.pi / bins.h
-    C = _transient_columns(bins, s / wref)
+    C = _transient_columns(bins, s / wref, _T_DEGREE_BL)
     A = np.column_stack([bins.Y, s * bins.Y, s * s * bins.Y, C])
     wgt = bins.weight.astype(complex)
     for _ in range(iterations):
@@ -212,7 +219,7 @@ def _fit_band_limited(bins: _Bins, iterations: int = 6, refine: int = 4):
     Js = J / scale
     cov = np.linalg.pinv(Js.T @ Js)[:3, :3] / np.outer(scale[:3], scale[:3])
     hc = _sandwich(Js, r)[:3, :3] / np.outer(scale[:3], scale[:3])
-    return p[:3], cov * s2, s2, hc
+    return p[:3], cov * s2, s2, hc, (Js, r)
 
 
 def _discrete_poly(k: float, b: float, m: float, h: float, hold: str):
@@ -236,16 +243,18 @@ def _fit_discrete(bins: _Bins, hold: str, start):
     zi = np.exp(-1j * bins.omega * bins.h)
     T = _transient_columns(bins, zi)
 
-    def residual(q):
+    def parts(q):  # unprojected output error and the transient's weighted columns
         k, b, m = np.exp(q)
         a, bn = _discrete_poly(k, b, m, bins.h, hold)
         Az = a[0] + a[1] * zi + a[2] * zi * zi
         Bz = bn[0] + bn[1] * zi + bn[2] * zi * zi
         wgt = bins.weight / Az  # (A Y - B F - T)/A: an output error [m]
-        e = _real((Az * bins.Y - Bz * bins.F) * wgt)
-        if not np.all(np.isfinite(e)):
+        return _real((Az * bins.Y - Bz * bins.F) * wgt), _real(T * wgt[:, None])
+
+    def residual(q):
+        e, Tw = parts(q)
+        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(Tw))):
             return np.full(e.size, 1e300)
-        Tw = _real(T * wgt[:, None])
         return e - Tw @ _lstsq(Tw, e)
 
     q0 = np.log(np.maximum(np.asarray(start, dtype=float), 1e-300))
@@ -259,7 +268,25 @@ def _fit_discrete(bins: _Bins, hold: str, start):
     s2 = float(r @ r) / max(r.size - n_par, 1)
     J = sol.jac  # d r / d(log k, log b, log m): well scaled, unlike d r / d(k, b, m)
     cov = np.linalg.pinv(J.T @ J) * s2 * np.outer(kbm, kbm)
-    return kbm, cov, s2, _sandwich(J, r) * np.outer(kbm, kbm)
+    return kbm, cov, s2, _sandwich(J, r) * np.outer(kbm, kbm), _full_jacobian(parts, sol.x)
+
+
+def _full_jacobian(parts, q):
+    """Jacobian of the residual in all the unknowns (``log k, log b, log m`` and the
+    transient, which variable projection eliminated), column-scaled, and the residual."""
+    e, Tw = parts(q)
+    c = _lstsq(Tw, e)
+    cols = []
+    for i in range(q.size):
+        dq = np.zeros(q.size)
+        dq[i] = 1e-6
+        ep, Tp = parts(q + dq)
+        em, Tm = parts(q - dq)
+        cols.append(((ep - Tp @ c) - (em - Tm @ c)) / 2e-6)
+    J = np.column_stack([*cols, -Tw])
+    scale = np.linalg.norm(J, axis=0)
+    scale[scale == 0] = 1.0
+    return J / scale, e - Tw @ c
 
 
 def _fit(bins: _Bins, hold: str, start=None):
@@ -275,40 +302,88 @@ def _fit(bins: _Bins, hold: str, start=None):
 _CHI2_3_999 = 16.27  # 99.9 % point of chi-square with 3 degrees of freedom
 
 
-def _band_split(bins: _Bins, hold: str, kbm, cov, s2: float) -> tuple[float, np.ndarray]:
+def _noise_variance(bins: _Bins, kbm, r: np.ndarray) -> np.ndarray:
+    """Each bin's own noise variance in the output-error metric (real and imaginary rows).
+
+    Sensor noise on the position is white (the same variance at every bin); noise on the
+    force reaches the output error through the response, ``|H|^2`` times its own. The
+    squared residuals are fitted (non-negative least squares) by ``a + c |H(w)|^2``: a
+    smooth, two-parameter variance that a localised model error does not pass for noise.
+    """
+    from scipy.optimize import nnls
+
+    n = r.size // 2
+    k, b, m = kbm
+    H2 = 1.0 / np.abs(k - m * bins.omega**2 + 1j * b * bins.omega) ** 2
+    wgt2 = bins.weight**2
+    u = (r[:n] ** 2 + r[n:] ** 2) / 2.0 / wgt2  # per real row, without the segment weight
+    A = np.column_stack([np.ones(n), H2 / H2.max()])
+    coef, _ = nnls(A, u)
+    var = (A @ coef) * wgt2
+    if not np.any(var > 0):
+        var = np.full(n, max(float(np.mean(u * wgt2)), 1e-300))
+    var = np.maximum(var, 1e-12 * var.max())
+    return np.concatenate([var, var])
+
+
+def _band_split(bins: _Bins, fit) -> tuple[float, np.ndarray]:
     """Agreement of the lower and the upper half of the band with the whole fit.
 
-    For nested least squares with one noise variance ``s2`` the difference ``d`` of a
-    half-band fit from the whole fit has covariance ``C_half - C_whole`` (both scaled by the
-    whole fit's ``s2``); ``chi2 = d^T (C_half - C_whole)^-1 d`` is chi-square with 3 dof
-    when the record follows the model across its band (measured on exactly modelled records:
-    median 2.4, none of 12 above 5.4; the 99.9 % point is 16.3). A half that alone does not
-    determine ``k`` and ``m`` to 10 % is not tested. Returns the larger chi-square and the
-    larger ``|d|`` per parameter.
+    Linearised at the whole fit (``J``: the Jacobian of the residual ``r`` in every unknown,
+    the transient's included), a half ``H`` moves the estimate by ``d = G_H J_H^T r_H``
+    (``G_H = (J_H^T J_H)^-1``); ``d = A e`` with ``A = G_H J_H^T S_H - G J^T`` for the noise
+    ``e``, so its covariance is ``A diag(v) A^T`` with ``v`` each bin's own noise variance
+    (:func:`_noise_variance`). ``chi2 = d^T Cov(d)^-1 d`` over ``(k, b, m)`` is chi-square
+    with 3 dof when the record follows the model across its band. A half that alone does
+    not determine a parameter adds no weight to it (its ``d`` has a large variance), and no
+    refit is needed: a noise-dominated half (far above the resonance, where the position is
+    mostly sensor noise) is judged by the noise it holds, not refused because its own fit
+    wanders off. Returns the larger chi-square and the larger ``|d|`` per parameter (in
+    ``k, b, m``).
     """
+    kbm = np.asarray(fit[0], dtype=float)
+    J, r = fit[4]
+    n = bins.omega.size
+    v = _noise_variance(bins, kbm, r)
+    G = np.linalg.pinv(J.T @ J)
+    # the discrete fits' Jacobian is in log k, log b, log m; the band-limited one in k, b, m
+    # scaled: both map to k, b, m by their first three columns' own scale
     order = np.argsort(bins.omega, kind="stable")
     half = order.size // 2
     worst, spread = 0.0, np.zeros(3)
+    to_kbm = _to_kbm(bins, fit)
     for idx in (order[:half], order[half:]):
-        keep = np.zeros(bins.omega.size, dtype=bool)
-        keep[idx] = True
-        try:
-            sub, cov_sub, s2_sub, _ = _fit(bins.take(keep), hold, kbm)
-        except (EstimationError, np.linalg.LinAlgError, ValueError):
-            continue
-        d = sub - kbm
-        rel = np.sqrt(np.maximum(np.diag(cov_sub), 0.0)) / np.abs(sub)
-        if not (np.all(np.isfinite(d)) and sub[0] > 0 and sub[2] > 0 and max(rel[0], rel[2]) < 0.1):
-            continue  # this half alone does not determine k and m: nothing to test
-        C = (cov_sub / s2_sub - cov / s2) * s2  # one noise variance for both fits
+        rows = np.concatenate([idx, idx + n])
+        JH = J[rows]
+        GH = np.linalg.pinv(JH.T @ JH)
+        A = -(G @ J.T)
+        A[:, rows] += GH @ JH.T
+        d = (A @ r)[:3]
+        C = ((A * v) @ A.T)[:3, :3]
         w, V = np.linalg.eigh(0.5 * (C + C.T))
-        ok = w > 1e-12 * max(w.max(), 1e-300)
+        ok = w > 1e-10 * max(w.max(), 1e-300)
         proj = V[:, ok].T @ d
         chi2 = float(np.sum(proj**2 / w[ok]))
-        if chi2 > worst:
+        if np.isfinite(chi2) and chi2 > worst:
             worst = chi2
-        spread = np.maximum(spread, np.abs(d))
+        # a half's move counts towards the widening only in the parameters it determines
+        # alone (to 10 %): elsewhere its move is its noise, not a model error
+        s2 = float(r @ r) / max(r.size - J.shape[1], 1)
+        sd_half = to_kbm * np.sqrt(np.maximum(np.diag(GH)[:3] * s2, 0.0))
+        told = sd_half < 0.1 * np.abs(kbm)
+        spread = np.maximum(spread, np.where(told, np.abs(to_kbm * d), 0.0))
     return worst, spread
+
+
+def _to_kbm(bins: _Bins, fit) -> np.ndarray:
+    """Factor from the first three columns of the fit's scaled Jacobian to ``k, b, m``."""
+    kbm, cov = np.asarray(fit[0], dtype=float), fit[1]
+    J, r = fit[4]
+    s2 = float(r @ r) / max(r.size - J.shape[1], 1)
+    cov_J = np.linalg.pinv(J.T @ J)[:3, :3] * s2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.sqrt(np.diag(cov) / np.diag(cov_J))
+    return np.where(np.isfinite(f), f, 0.0) if kbm.size else f
 
 
 @dataclass(frozen=True, eq=False)
@@ -459,6 +534,18 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
             )
         chosen, fit, residuals, other, failed = _choose(bins, hold)
     try:
+        return _checked(
+            bins, h, chosen, fit, residuals, other, failed, used, warnings, max_relative_std
+        )
+    except EstimationError as exc:
+        # the hold the record's residuals prefer, for an estimator that takes over
+        exc.record_hold = min(residuals, key=residuals.get) if other is None else other[0]
+        raise
+
+
+def _checked(bins, h, chosen, fit, residuals, other, failed, used, warnings, max_relative_std):
+    """:func:`_finish`, or the refusal of a forced hold the record rejects."""
+    try:
         if failed is not None:
             raise failed
         return _finish(bins, h, chosen, fit, residuals, other, used, warnings, max_relative_std)
@@ -478,21 +565,51 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
 def _finish(bins, h, chosen, fit, residuals, other, used, warnings, max_relative_std):
     """The checks, the band test and the uncertainty of one hold's fit (``other``: the
     hold the record prefers, see :func:`_other_hold`) -> :class:`FrequencyFit`."""
-    kbm, cov, s2, cov_hc = fit
+    kbm, cov, s2, cov_hc, _ = fit
     with np.errstate(all="ignore"):
         _check_physical(kbm, h)
-        split = _band_split(bins, chosen, kbm, cov, s2)
+        split = _band_split(bins, fit)
         cover, said = _other_hold(kbm, cov, residuals, chosen, other)
+        widen, told = _structure(bins, fit, chosen)
     return _result(
         kbm,
-        (cov, cov_hc, split, cover),
+        (cov, cov_hc, split, cover, widen),
         chosen,
         residuals,
         bins,
         used,
-        warnings + said,
+        warnings + said + told,
         max_relative_std,
     )
+
+
+_STRUCTURE_REFUSE = 2.0  # chi-square per dof of the structure test beyond which we refuse
+
+
+def _structure(bins: _Bins, fit, hold: str) -> tuple[float, list[str]]:
+    """The residual's regression on the response (:mod:`.modelcheck`): 1 and no warning
+    when it is noise; a widening ``sqrt(chi2 / dof)`` with a warning when it fails at
+    99.9 %; refused (``EstimationError`` with ``model_error``) past :data:`_STRUCTURE_REFUSE`
+    per dof: a model too small for the record is not made right by a wider bar."""
+    J, r = fit[4]
+    v = _noise_variance(bins, fit[0], r)
+    chi2, dof, hz = structure_test(bins.omega, bins.Y, bins.weight, r, v)
+    q = chi2_quantile(dof, 3.09)
+    if not chi2 > q:
+        return 1.0, []
+    what = (
+        f"the residual of the fit ({hold} hold) follows the response (strongest near "
+        f"{hz:.3g} Hz; chi-square {chi2:.3g} for {dof} dof, 99.9 % point {q:.3g})"
+    )
+    if chi2 > _STRUCTURE_REFUSE * dof:
+        exc = EstimationError(
+            f"{what}: the record is not that of a linear 1-DOF system (a second mass or mode, "
+            "a nonlinear spring, a saturated sensor) or not with this hold; no 1-DOF estimate"
+        )
+        exc.model_error = True
+        raise exc
+    widen = math.sqrt(chi2 / dof)
+    return widen, [f"{what}: std widened {widen:.3g}x (a model error the 1-DOF fit leaves)"]
 
 
 def _check_physical(kbm, h: float) -> None:
@@ -513,9 +630,9 @@ def _check_physical(kbm, h: float) -> None:
 def _result(kbm, covs, hold, residuals, bins, used, warnings, max_relative_std):
     """Combine the least-squares, sandwich and band-split uncertainties (the largest of
     each, per parameter) into a :class:`FrequencyFit`."""
-    cov, cov_hc, (chi2, spread), cover = covs
+    cov, cov_hc, (chi2, spread), cover, widen = covs
     sd_ls = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    sd = np.maximum(sd_ls, np.sqrt(np.maximum(np.diag(cov_hc), 0.0)))
+    sd = np.maximum(sd_ls, np.sqrt(np.maximum(np.diag(cov_hc), 0.0))) * widen
     sd = np.maximum(sd, cover)  # a forced hold the record rejects (see _other_hold)
     if chi2 > _CHI2_3_999:  # a correctly modelled record passes 999 times in 1000
         wide = np.maximum(sd * math.sqrt(chi2 / 3.0), spread)

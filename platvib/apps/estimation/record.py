@@ -25,7 +25,8 @@ import math
 from dataclasses import dataclass, field, replace
 
 from platvib.apps.estimation.batch import estimate
-from platvib.apps.estimation.data import check_data, excitation_problem
+from platvib.apps.estimation.changes import ChangePoint, find_change
+from platvib.apps.estimation.data import check_data, clipping_problem, excitation_problem
 from platvib.apps.estimation.frequency import FrequencyFit, frequency_fit
 from platvib.apps.estimation.observer import ObserverSettings
 from platvib.apps.estimation.results import QUANTITIES, EstimationResult
@@ -39,6 +40,7 @@ METHODS = ("auto", "ekf", "frequency")
 AUTO_EKF_MAX = 200_000
 _AGREE = 3.0  # sigma
 _CHECKED = ("stiffness", "damping", "mass")
+_SHORT = {"stiffness": "k", "damping": "b", "mass": "m"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,6 +58,8 @@ class RecordEstimate:
         agreement: ``(ekf - frequency) / sqrt(std_ekf^2 + std_frequency^2)`` by name, when
             both ran.
         warnings: What a user must know.
+        change_points: Steps of the parameters found in the record (the values reported
+            are those after the last).
     """
 
     method: str
@@ -67,6 +71,7 @@ class RecordEstimate:
     ekf: EstimationResult | None = None
     agreement: dict | None = None
     warnings: tuple[str, ...] = field(default=())
+    change_points: tuple[ChangePoint, ...] = field(default=())
 
     def to_dict(self) -> dict:
         """The JSON document of ``platvib estimate --json`` (the design's keys first)."""
@@ -91,6 +96,7 @@ class RecordEstimate:
         doc["methods"] = methods
         doc["agreement"] = self.agreement
         doc["warnings"] = list(self.warnings)
+        doc["change_points"] = [c.to_dict() for c in self.change_points]
         return doc
 
 
@@ -143,12 +149,44 @@ def estimate_record(
             f"unknown method {method!r} (choose {', '.join(METHODS)})", field="--method"
         )
     t, f, y = check_data(t, f, y, file=file, names=names)
-    problem = excitation_problem(t, f, y)
+    problem = excitation_problem(t, f, y) or clipping_problem(f, y, names)
     if problem:
         raise EstimationError(problem, file=file)
     settings = settings or ObserverSettings()
     warnings: list[str] = []
-    ff, why = None, None
+    ff, why, ekf_default, change = _fit_record(t, f, y, method, hold, settings, warnings, file)
+    changes = () if change is None else (change,)
+    if method == "frequency":
+        return RecordEstimate(
+            "frequency",
+            ff.values,
+            ff.std,
+            t.size,
+            ff.hold,
+            ff,
+            None,
+            None,
+            tuple(warnings),
+            changes,
+        )
+    ekf_hold = hold
+    if hold == "auto":
+        ekf_hold = ff.hold if ff is not None else (ekf_default or "auto")
+    if ekf_hold == "auto":
+        ekf_hold = "band-limited"
+    settings = replace(settings, hold=ekf_hold)
+    if method == "ekf":
+        rec = _ekf_method(t, f, y, settings, ff, why, warnings, file, names)
+    else:
+        rec = _auto_method(t, f, y, settings, ff, why, warnings, file, names)
+    return replace(rec, change_points=changes)
+
+
+def _fit_record(t, f, y, method, hold, settings, warnings, file):
+    """The frequency fit of the record and the change test: ``(ff, why, ekf_default,
+    change)`` (``ff`` None with ``why`` where the fit cannot run; ``ekf_default`` the hold
+    the record's residuals show). Refuses what no estimator can answer."""
+    ff, why, refused, ekf_default = None, None, None, None
     # the EKF's cross-check and its intersample model; for --method ekf the fit finds its
     # own hold in the data, so a hold the user chose is checked, not assumed twice
     ff_hold = "auto" if method == "ekf" else hold
@@ -157,21 +195,47 @@ def estimate_record(
         warnings.extend(ff.warnings)
     except EstimationError as exc:
         # a forced hold the record rejects, in favour of another: the EKF under that hold
-        # is not to be trusted either (it would be reported alone, with nothing to check it)
-        if method == "frequency" or isinstance(exc, HoldRejectedError):
-            raise EstimationError(exc.message, file=file) from None
+        # is not to be trusted either (it would be reported alone, with nothing to check it);
+        # a record the 1-DOF model does not fit: the EKF's model is the same one. Unless
+        # the misfit is a change of the parameters (tested next), that is a refusal.
+        model_error = getattr(exc, "model_error", False)
+        if method == "frequency" or model_error or isinstance(exc, HoldRejectedError):
+            refused = exc
         why = exc.message
-    if method == "frequency":
-        return RecordEstimate(
-            "frequency", ff.values, ff.std, t.size, ff.hold, ff, None, None, tuple(warnings)
-        )
-    ekf_hold = ff.hold if (hold == "auto" and ff is not None) else hold
-    if ekf_hold == "auto":
-        ekf_hold = "band-limited"
-    settings = replace(settings, hold=ekf_hold)
-    if method == "ekf":
-        return _ekf_method(t, f, y, settings, ff, why, warnings, file, names)
-    return _auto_method(t, f, y, settings, ff, why, warnings, file, names)
+        # the EKF takes over with the hold the record shows (its residuals), not a default
+        ekf_default = getattr(exc, "record_hold", None)
+    change = _change(t, f, y, hold, settings, warnings)
+    if change is not None:  # the values after the change are the record's answer
+        ff, why = change.after, None
+        warnings.extend(ff.warnings)
+    elif refused is not None:
+        raise EstimationError(refused.message, file=file) from None
+    return ff, why, ekf_default, change
+
+
+def _value(fit, name: str) -> str:
+    return "?" if fit is None else f"{fit.values[name]:.5g}"
+
+
+def _change(t, f, y, hold, settings, warnings):
+    """A step of the parameters in the record (:mod:`.changes`), said in ``warnings``; each
+    piece fitted with the hold it shows unless the user forced one."""
+    try:
+        cp = find_change(t, f, y, hold=hold, max_relative_std=settings.max_relative_std)
+    except EstimationError as exc:
+        warnings.append(f"a change of the parameters was found but not fitted: {exc.message}")
+        return None
+    if cp is None:
+        return None
+    said = ", ".join(
+        f"{_SHORT[n]} {_value(cp.before, n)} -> {_value(cp.after, n)}" for n in cp.parameters
+    )
+    warnings.append(
+        f"the parameters change at about t = {cp.time_s:.4g} s (between {cp.window_s[0]:.4g} "
+        f"and {cp.window_s[1]:.4g} s): {said}; the values after the change are reported "
+        "(before and after in change_points)"
+    )
+    return cp
 
 
 def _ekf_method(t, f, y, settings, ff, why, warnings, file, names) -> RecordEstimate:

@@ -1,0 +1,158 @@
+"""Issue 24, items 1-4: the whole-record estimator on records made by scipy alone.
+
+The records come from tests/estimation_records.py (scipy's exact zero-order hold, the
+analytic response to a multisine, RK4 and solve_ivp): nothing is shared with the
+estimator's discretisation. A few seeds each; the 100-seed campaigns are in
+scripts/bench_estimation.py (``--campaign``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from estimation_records import record  # noqa: E402
+
+from platvib.apps.estimation import estimate_record, frequency_fit  # noqa: E402
+from platvib.cli import main  # noqa: E402
+
+K, B, M = 8000.0, 12.0, 2.0
+
+
+def _z(values, std, k=K, b=B, m=M):
+    return {n: (values[n] - v) / std[n] for n, v in (("stiffness", k), ("damping", b), ("mass", m))}
+
+
+@pytest.mark.parametrize(
+    "force,hold,seed",
+    [("white", "dac", 2), ("white", "dac", 3), ("white", "continuous", 0), ("band", "dac", 3)],
+)
+def test_ordinary_records_fitted_with_their_hold_and_the_truth_inside_3_sigma(force, hold, seed):
+    """Item 1: the issue's record (m 2, b 12, k 8000, 1 kHz, 20 s, noise 1e-3 of RMS). The
+    upper half of a white force's band is sensor noise (f_n is 10 Hz); the old band test
+    refitted that half alone, found k anywhere and refused the record (seeds 2 and 3 of
+    the DAC-held white force: chi-square 1.3e4, 23)."""
+    t, f, y = record(force=force, hold=hold, seed=seed)
+    ff = frequency_fit(t, f, y)
+    assert ff.hold == ("zoh" if hold == "dac" else "band-limited")
+    assert not ff.warnings, ff.warnings
+    z = _z(ff.values, ff.std)
+    assert max(abs(v) for v in z.values()) < 3.0, z
+    assert ff.std["stiffness"] / K < 1e-4  # answered, not widened away
+
+
+def test_default_answers_the_dac_held_record_by_the_frequency_fit():
+    """Item 1: the default reported the EKF under the band-limited hold (5.4 sigma off in
+    f_n) on a DAC-held record the frequency fit refused."""
+    t, f, y = record(seed=3, duration=10.0)
+    rec = estimate_record(t, f, y)
+    assert rec.method == "frequency" and rec.hold == "zoh"
+    assert rec.ekf is not None and rec.ekf.hold == "zoh"
+    z = _z(rec.values, rec.std)
+    assert max(abs(v) for v in z.values()) < 3.0, z
+
+
+def test_demo_random_seed_1_inside_3_sigma(capsys, tmp_path):
+    """Item 1: ``estimate --demo --excitation random --seed 1`` was 43 sigma off in k."""
+    import json
+
+    assert (
+        main(
+            [
+                "estimate",
+                "--demo",
+                "--excitation",
+                "random",
+                "--seed",
+                "1",
+                "--json",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    doc = json.loads(capsys.readouterr().out)
+    for name in ("stiffness", "damping", "mass"):
+        assert abs(doc[name] - doc["truth"][name]) < 3 * doc["std"][name], name
+
+
+def test_demo_undamped_prints_the_table(capsys, tmp_path):
+    """Item 14: ``estimate --demo --damping-ratio 0`` raised ZeroDivisionError printing the
+    relative error of a zero truth; it prints the difference instead."""
+    assert main(["estimate", "--demo", "--damping-ratio", "0", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if line.startswith("damping ratio"))
+    assert "%" not in row and math.isfinite(float(row.split()[-1]))
+
+
+def test_a_step_in_k_is_found_and_the_final_values_reported():
+    """Item 3: k steps +20 % half way (8000 -> 9600, a DAC-held white force). The whole-record
+    fit answered a blend (8418) with no word of a change."""
+    t, f, y = record(seed=1, duration=10.0, step=(5.0, 9600.0))
+    rec = estimate_record(t, f, y, method="frequency")
+    assert len(rec.change_points) == 1
+    cp = rec.change_points[0]
+    assert cp.window_s[0] - 1e-3 <= 5.0 <= cp.window_s[1] + 1e-3
+    assert abs(cp.time_s - 5.0) < 0.7
+    z = _z(rec.values, rec.std, k=9600.0)
+    assert max(abs(v) for v in z.values()) < 3.0, z
+    assert abs(cp.before.values["stiffness"] - K) < 3 * cp.before.std["stiffness"]
+    assert any("change at about" in w for w in rec.warnings)
+    doc = rec.to_dict()
+    assert doc["change_points"][0]["after"]["stiffness"] == rec.values["stiffness"]
+    assert set(doc["change_points"][0]) >= {"time_s", "before", "after"}
+
+
+def test_a_constant_record_has_no_change_point():
+    t, f, y = record(seed=4, duration=10.0, force="band")
+    rec = estimate_record(t, f, y, method="frequency")
+    assert rec.change_points == () and rec.to_dict()["change_points"] == []
+
+
+@pytest.mark.parametrize("channel", ["position", "force"])
+def test_a_clipped_sensor_is_refused(channel):
+    """Item 4: a sensor saturated at half the peak was answered with no warning."""
+    from platvib.errors import EstimationError
+
+    t, f, y = record(seed=0, duration=4.0)
+    if channel == "position":
+        y = np.clip(y, -0.5 * np.abs(y).max(), 0.5 * np.abs(y).max())
+    else:
+        f = np.clip(f, -0.5 * np.abs(f).max(), 0.5 * np.abs(f).max())
+    with pytest.raises(EstimationError, match="is clipped"):
+        estimate_record(t, f, y)
+
+
+def test_a_quantised_or_binary_channel_is_not_called_clipped():
+    from platvib.apps.estimation.data import clipping_problem
+
+    t, f, y = record(seed=0, duration=4.0)
+    assert clipping_problem(f, y) is None
+    assert clipping_problem(np.sign(f), np.round(y / np.abs(y).max() * 60)) is None
+
+
+def test_a_second_mass_is_refused():
+    """Item 4: a 0.4 kg mass on a 3000 N/m spring hanging on the measured 2 kg one: the
+    1-DOF fit answered k 9274 +- 70 with no warning."""
+    from platvib.errors import EstimationError
+
+    t, f, y = record(seed=0, duration=8.0, extra=(0.4, 3000.0, 2.0))
+    with pytest.raises(EstimationError, match="not that of a linear 1-DOF system"):
+        estimate_record(t, f, y)
+
+
+def test_a_stiffening_spring_is_refused():
+    """Item 4: 30 % cubic stiffening at the RMS deflection (RK4 at 8x the sample rate)."""
+    from estimation_records import cubic_record
+
+    from platvib.errors import EstimationError
+
+    t, f, y = cubic_record(seed=0, duration=4.0)
+    with pytest.raises(EstimationError, match="not that of a linear 1-DOF system"):
+        estimate_record(t, f, y)
