@@ -21,7 +21,9 @@ Measured in the same run, on the same 10 s chirp record at 1 kHz (k/m = 1e4 s^-2
   multisine), made by tests/estimation_records.py (scipy alone); the frequency fit with the
   hold the record chooses (what the default reports whenever it answers): acceptance rate,
   the hold chosen, and the coverage of the truth within 3 sigma (per parameter; nominal
-  99.73 %).
+  99.73 %). With ``--changes`` the records go through ``estimate_record(method="frequency")``
+  (the default's answer without the EKF beside it), which also counts the change points
+  found on these constant records (false alarms).
 
 Usage: ``python scripts/bench_estimation.py [--repeat 3] [--samples 10001]``.
 Prints best-of-``repeat`` rates by wall clock and by process CPU time (the latter is what
@@ -156,7 +158,7 @@ def step() -> None:
         )
 
 
-def campaign(runs: int, duration: float) -> None:
+def campaign(runs: int, duration: float, changes: bool = False) -> None:
     """Acceptance and coverage on records made by scipy alone (module docstring)."""
     import sys
     from pathlib import Path
@@ -172,10 +174,15 @@ def campaign(runs: int, duration: float) -> None:
     for force in ("white", "band"):
         for hold in ("dac", "continuous"):
             ok, holds, inside, joint, refused = 0, {}, dict.fromkeys(truth, 0), 0, []
+            false_changes = 0
             for seed in range(runs):
                 t, f, y = record(force=force, hold=hold, seed=seed, duration=duration)
                 try:
-                    ff = frequency_fit(t, f, y)
+                    if changes:  # the default's path without the EKF: with the change test
+                        ff = estimate_record(t, f, y, method="frequency")
+                        false_changes += bool(ff.change_points)
+                    else:
+                        ff = frequency_fit(t, f, y)
                 except EstimationError as exc:
                     refused.append((seed, exc.message[:100]))
                     continue
@@ -191,6 +198,8 @@ def campaign(runs: int, duration: float) -> None:
                 f"{force + ' ' + hold:24} {ok:4d}/{runs:<4d} {hs:>22} {cov} "
                 f"{100 * joint / max(ok, 1):6.1f}%"
             )
+            if changes:
+                print(f"    change points found on these constant records: {false_changes}")
             for seed, why in refused:
                 print(f"    seed {seed} refused: {why}")
 
@@ -206,9 +215,12 @@ def main(argv=None) -> int:
         "--campaign", type=int, default=0, metavar="RUNS", help="item 1 campaign (0: no)"
     )
     parser.add_argument("--duration", type=float, default=20.0, help="campaign record [s]")
+    parser.add_argument(
+        "--changes", action="store_true", help="campaign through estimate_record (change test)"
+    )
     args = parser.parse_args(argv)
     if args.campaign:
-        campaign(args.campaign, args.duration)
+        campaign(args.campaign, args.duration, args.changes)
     if args.nees:
         nees(args.nees)
     if args.step:

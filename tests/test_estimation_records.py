@@ -156,3 +156,13 @@ def test_a_stiffening_spring_is_refused():
     t, f, y = cubic_record(seed=0, duration=4.0)
     with pytest.raises(EstimationError, match="not that of a linear 1-DOF system"):
         estimate_record(t, f, y)
+
+
+def test_ekf_method_on_a_step_record_is_checked_against_the_values_after_it():
+    """Item 3: ``--method ekf`` on a step record exited with "its intersample model does not
+    fit the record" (its final value was compared with the whole record's blend)."""
+    t, f, y = record(seed=1, duration=10.0, step=(5.0, 9600.0))
+    rec = estimate_record(t, f, y, method="ekf")
+    assert rec.method == "ekf" and len(rec.change_points) == 1
+    assert abs(rec.values["stiffness"] / 9600.0 - 1) < 0.01
+    assert abs(rec.values["stiffness"] - 9600.0) < 3 * rec.std["stiffness"]
