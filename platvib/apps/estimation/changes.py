@@ -122,8 +122,8 @@ def _windows(t, f, y, edges, hold, limit):
         for w, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
             try:
                 ff = frequency_fit(t[a:b], f[a:b], y[a:b], hold=hold, max_relative_std=math.inf)
-            except EstimationError:
-                continue
+            except (EstimationError, np.linalg.LinAlgError, ValueError):
+                continue  # this window alone cannot be fitted: left out
             vals[w] = [ff.values[n] for n in _TESTED]
             stds[w] = [ff.std[n] for n in _TESTED]
     bad = ~(np.isfinite(stds) & (stds > 0) & np.isfinite(vals))
@@ -173,7 +173,7 @@ def find_change(t, f, y, *, hold: str, max_relative_std: float) -> ChangePoint |
     if a >= MIN_SEGMENT:
         try:
             before = frequency_fit(t[:a], f[:a], y[:a], hold=hold, max_relative_std=math.inf)
-        except EstimationError:
+        except (EstimationError, np.linalg.LinAlgError, ValueError):
             before = None
     after = frequency_fit(t[b:], f[b:], y[b:], hold=hold, max_relative_std=max_relative_std)
     name = max(found, key=found.get)
