@@ -166,3 +166,14 @@ def test_ekf_method_on_a_step_record_is_checked_against_the_values_after_it():
     assert rec.method == "ekf" and len(rec.change_points) == 1
     assert abs(rec.values["stiffness"] / 9600.0 - 1) < 0.01
     assert abs(rec.values["stiffness"] - 9600.0) < 3 * rec.std["stiffness"]
+
+
+@pytest.mark.parametrize("hold", ["dac", "continuous"])
+def test_noise_free_records_are_answered(hold):
+    """Round-off (and the transient's truncation) of a noise-free record is no model error:
+    the structure and band tests weigh bins with a floor relative to the response."""
+    t, f, y = record(seed=2, duration=10.0, noise=0.0, hold=hold)
+    ff = frequency_fit(t, f, y)
+    assert not ff.warnings, ff.warnings
+    assert abs(ff.values["stiffness"] / K - 1) < 1e-6
+    assert abs(ff.values["stiffness"] - K) < 3 * ff.std["stiffness"]

@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from platvib.apps.estimation.modelcheck import chi2_quantile, structure_test
+from platvib.apps.estimation.modelcheck import RELATIVE_FLOOR, chi2_quantile, structure_test
 from platvib.apps.estimation.results import QUANTITIES, derived
 from platvib.apps.estimation.synthetic import _discrete
 from platvib.errors import ArgumentError, EstimationError, HoldRejectedError
@@ -323,6 +323,10 @@ def _noise_variance(bins: _Bins, kbm, r: np.ndarray) -> np.ndarray:
     if not np.any(var > 0):
         var = np.full(n, max(float(np.mean(u * wgt2)), 1e-300))
     var = np.maximum(var, 1e-12 * var.max())
+    # no less than the structure test's floor relative to the response (round-off and the
+    # transient's truncation on a noise-free record are no noise to weigh bins by)
+    model = np.abs(bins.Y - (r[:n] + 1j * r[n:]) / bins.weight)
+    var = np.maximum(var, 0.5 * (RELATIVE_FLOOR * model * bins.weight) ** 2)
     return np.concatenate([var, var])
 
 

@@ -16,10 +16,13 @@ import math
 
 import numpy as np
 
-__all__ = ["BAND_BINS", "structure_test"]
+__all__ = ["BAND_BINS", "RELATIVE_FLOOR", "chi2_quantile", "structure_test"]
 
 #: Excited bins per band of the test.
 BAND_BINS = 64
+#: Smallest noise the test assumes, relative to the response at each bin: a model error
+#: below it changes no estimate (a noise-free record would otherwise fail on round-off).
+RELATIVE_FLOOR = 1e-3
 
 
 def chi2_quantile(dof: float, z: float) -> float:
@@ -42,7 +45,9 @@ def structure_test(omega, Y, weight, r, v) -> tuple[float, int, float]:
     n = omega.size
     res = (r[:n] + 1j * r[n:]) / weight
     model = Y - res
-    var = v[:n] / weight**2  # of each real component
+    # of each real component; at least RELATIVE_FLOOR of the response (a noise-free record's
+    # residual is round-off and truncation, correlated with the response but of no weight)
+    var = np.maximum(v[:n] / weight**2, 0.5 * (RELATIVE_FLOOR * np.abs(model)) ** 2)
     order = np.argsort(omega, kind="stable")
     bands = max(order.size // BAND_BINS, 1)
     total, worst, worst_hz = 0.0, -1.0, float("nan")
