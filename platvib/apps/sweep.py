@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from platvib.apps.sweep_move import parse_move
 from platvib.apps.sweep_plan import (
     DEFAULT_CHUNK,
     KINDS,
@@ -102,18 +103,48 @@ CONNECT_TIMEOUT_S = 5
 # --------------------------------------------------------------------------- chunks
 
 _ENGINES: dict = {}
+#: Engines kept per process (one per payload mass of a payload axis).
+_ENGINE_CACHE = 64
 
 
-def _engine(plan: SweepPlan):
-    """The batch engine of a plan, built once per process."""
+def _engine(plan: SweepPlan, spec: ModelSpec | None = None):
+    """The batch engine of a plan (or of ``spec``, the plan's model with a payload), built
+    once per process."""
     from platvib.analysis.batch import BatchEngine
 
-    key = (plan.spec, plan.fmin_hz, plan.fmax_hz, plan.points)
+    spec = plan.spec if spec is None else spec
+    key = (spec, plan.fmin_hz, plan.fmax_hz, plan.points)
     engine = _ENGINES.get(key)
     if engine is None:
-        _ENGINES.clear()
-        engine = _ENGINES[key] = BatchEngine(plan.spec, plan.frequency_hz())
+        if len(_ENGINES) >= _ENGINE_CACHE:
+            _ENGINES.clear()
+        engine = _ENGINES[key] = BatchEngine(spec, plan.frequency_hz())
     return engine
+
+
+def _chunk_columns(plan: SweepPlan, q, loads) -> dict:
+    """The computed columns of a chunk's rows: one engine per payload mass (the rows of a
+    payload axis share a few masses), the move's columns row by row."""
+    import numpy as np
+
+    from platvib.apps.sweep_move import move_values, payload_spec
+
+    if loads is None:
+        groups = [(plan.spec, np.arange(len(q)))]
+    else:
+        groups = [
+            (payload_spec(plan.spec, m), np.flatnonzero(loads == m)) for m in np.unique(loads)
+        ]
+    cols: dict = {}
+    for spec, rows in groups:
+        part = _engine(plan, spec).evaluate(q[rows], plan.fields)
+        if plan.move is not None:
+            part.update(move_values(spec, q[rows], plan.move))
+        for name, values in part.items():
+            if name not in cols:
+                cols[name] = np.empty(len(q), dtype=np.asarray(values).dtype)
+            cols[name][rows] = values
+    return cols
 
 
 def compute_chunk(plan: SweepPlan, index: int):
@@ -126,8 +157,12 @@ def compute_chunk(plan: SweepPlan, index: int):
     import pyarrow as pa
 
     points, q = plan.configurations(index)
-    cols = _engine(plan).evaluate(q, plan.fields)
+    loads = plan.payloads(index)
+    cols = _chunk_columns(plan, q, loads)
     data = {"point": points}
+    data.update({n: cols.pop(n) for n in plan.spec.joint_names})
+    if loads is not None:
+        data["payload"] = loads
     data.update(cols)
     return pa.table(data)
 
@@ -489,6 +524,8 @@ def sweep(
     force: bool = False,
     progress: bool = False,
     load: bool = True,
+    move: str | None = None,
+    move_shaper: str = "zvd",
 ):
     """Sweep a model over configurations; the Python face of ``platvib sweep``.
 
@@ -517,6 +554,9 @@ def sweep(
         force: Allow more than :data:`MAX_POINTS` configurations.
         progress: Draw a progress bar on stderr.
         load: Return the table (False: return the :class:`SweepResult`, for huge sweeps).
+        move: Standard move ``AXIS:DISTANCE:VMAX:AMAX`` whose residual columns to add
+            (:mod:`platvib.apps.sweep_move`).
+        move_shaper: Shaper of ``move_residual_shaped_m``.
 
     Returns:
         The table as a pandas DataFrame (one row per configuration, ordered by ``point``).
@@ -547,6 +587,7 @@ def sweep(
         points=points,
         chunk_size=chunk_size,
         force=force,
+        move=None if move is None else parse_move(move, move_shaper),
     )
     if out is None:
         import pandas as pd

@@ -17,7 +17,9 @@ from typing import Any
 import numpy as np
 
 from platvib.analysis.batch import FIELDS, column_names, parse_fields
+from platvib.apps.sweep_move import MoveColumns
 from platvib.errors import ArgumentError
+from platvib.model.names import MOVE_COLUMNS, PAYLOAD_COLUMN
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -102,6 +104,7 @@ class SweepPlan:
         chunk_size: Configurations per chunk (one Parquet part).
         feasible: A random sweep draws only poses the robot can take
             (:func:`platvib.analysis.feasibility.check_poses`), by rejection per chunk.
+        move: The standard move of the move columns (``sweep --move``), or None.
     """
 
     spec: ModelSpec
@@ -117,6 +120,7 @@ class SweepPlan:
     points: int = 100
     chunk_size: int = DEFAULT_CHUNK
     feasible: bool = False
+    move: MoveColumns | None = None
 
     @property
     def total(self) -> int:
@@ -146,8 +150,30 @@ class SweepPlan:
         return frequency_grid(self.fmin_hz, self.fmax_hz, self.points)
 
     def columns(self) -> list[str]:
-        """Columns of the table: ``point``, joint values, the fields."""
-        return ["point"] + column_names(self.spec, self.fields)
+        """Columns of the table: ``point``, joint values, ``payload``, the fields, the move's."""
+        cols = column_names(self.spec, self.fields)
+        if self.payload_axis is not None:
+            cols.insert(len(self.spec.joint_names), PAYLOAD_COLUMN)
+        return ["point"] + cols + (list(MOVE_COLUMNS) if self.move is not None else [])
+
+    @property
+    def payload_axis(self) -> Axis | None:
+        """The ``payload`` grid axis [kg], or None."""
+        return next((a for a in self.axes if a.name == PAYLOAD_COLUMN), None)
+
+    def payloads(self, index: int) -> np.ndarray | None:
+        """The payload mass of each row of a chunk [kg], or None without a payload axis.
+
+        Args:
+            index: The chunk's index (0-based).
+        """
+        if self.payload_axis is None:
+            return None
+        start, stop = self.chunk_bounds(index)
+        points = np.arange(start, stop, dtype=np.int64)
+        sub = np.unravel_index(points, tuple(a.count for a in self.axes))
+        k = [a.name for a in self.axes].index(PAYLOAD_COLUMN)
+        return self.axes[k].values_at(sub[k])
 
     def configurations(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         """Point indices and joint values ``(rows, n_joints)`` of a chunk (deterministic).
@@ -158,11 +184,15 @@ class SweepPlan:
         start, stop = self.chunk_bounds(index)
         points = np.arange(start, stop, dtype=np.int64)
         q = np.tile(np.asarray(self.base_q, dtype=float), (points.size, 1))
-        cols = [self.spec.joint_names.index(a.name) for a in self.axes]
+        cols = [
+            None if a.name == PAYLOAD_COLUMN else self.spec.joint_names.index(a.name)
+            for a in self.axes
+        ]
         if self.kind == "grid":
             sub = np.unravel_index(points, tuple(a.count for a in self.axes))
             for col, axis, ix in zip(cols, self.axes, sub):
-                q[:, col] = axis.values_at(ix)
+                if col is not None:  # the payload axis is no joint
+                    q[:, col] = axis.values_at(ix)
             return points, q
         low = np.array([a.low for a in self.axes])
         high = np.array([a.high for a in self.axes])
@@ -207,6 +237,8 @@ class SweepPlan:
     def arguments(self) -> dict[str, Any]:
         """The arguments that define the table (compared on resume), JSON-ready."""
         extra = {"feasible": True} if self.feasible else {}
+        if self.move is not None:  # only when given: manifests of older sweeps still match
+            extra["move"] = self.move.arguments()
         return extra | {
             "kind": self.kind,
             "axes": [[a.name, a.low, a.high, a.count] for a in self.axes],
@@ -240,6 +272,8 @@ def parse_grid(text: str, spec: ModelSpec) -> tuple[Axis, ...]:
 
     Each item is ``JOINT=LOW:HIGH:COUNT`` (``COUNT`` values from LOW to HIGH, both included),
     or ``JOINT=COUNT`` for the joint's whole range (the model's ``range``, default [-pi, pi]).
+    ``payload=LOW:HIGH:COUNT`` sweeps the payload mass [kg] (see
+    :mod:`platvib.apps.sweep_move`).
 
     Args:
         text: The ``--grid`` text.
@@ -259,7 +293,12 @@ def parse_grid(text: str, spec: ModelSpec) -> tuple[Axis, ...]:
             raise ArgumentError(
                 f"{item!r} is not JOINT=LOW:HIGH:COUNT (e.g. theta2=-3.14:3.14:64)", field="grid"
             )
-        _check_joint(spec, name, "grid")
+        if name != PAYLOAD_COLUMN:
+            _check_joint(spec, name, "grid")
+        elif len(rest.split(":")) != 3:
+            raise ArgumentError(
+                f"{item!r} is not payload=LOW:HIGH:COUNT [kg] (e.g. payload=0:5:6)", field="grid"
+            )
         if any(a.name == name for a in axes):
             raise ArgumentError(f"joint {name!r} is given twice", field="grid")
         parts = rest.split(":")
@@ -279,6 +318,8 @@ def parse_grid(text: str, spec: ModelSpec) -> tuple[Axis, ...]:
             raise ArgumentError(f"{item!r}: bounds must be finite", field="grid")
         if count < 1:
             raise ArgumentError(f"{item!r}: needs at least 1 point, got {count}", field="grid")
+        if name == PAYLOAD_COLUMN and not low >= 0:
+            raise ArgumentError(f"{item!r}: a payload mass must be >= 0 [kg]", field="grid")
         if count > 1 and not low < high:
             raise ArgumentError(
                 f"{item!r}: empty range (need LOW < HIGH, got {low:g} >= {high:g})", field="grid"
@@ -312,6 +353,7 @@ def make_plan(
     chunk_size: int | None = None,
     force: bool = False,
     feasible: bool = False,
+    move: MoveColumns | None = None,
 ) -> SweepPlan:
     """Validate sweep arguments into a plan.
 
@@ -331,6 +373,7 @@ def make_plan(
         chunk_size: Configurations per chunk (default :data:`DEFAULT_CHUNK`).
         force: Allow more than :data:`MAX_POINTS` configurations.
         feasible: Draw only poses the robot can take (random sampling only).
+        move: Add the columns of this standard move (see :mod:`platvib.apps.sweep_move`).
 
     Raises:
         ArgumentError: a bad argument (unknown joint, empty range, too many points, ...).
@@ -347,7 +390,8 @@ def make_plan(
             raise ArgumentError("sobol=True samples; it does not apply to a grid", field="sobol")
         axes = parse_grid(grid, spec) if isinstance(grid, str) else tuple(grid)
         for a in axes:
-            _check_joint(spec, a.name, "grid")
+            if a.name != PAYLOAD_COLUMN:
+                _check_joint(spec, a.name, "grid")
         kind = "grid"
         total = math.prod(a.count for a in axes)
         samples = 0
@@ -374,6 +418,7 @@ def make_plan(
         points=int(points),
         chunk_size=chunk,
         feasible=_check_feasible(feasible, kind),
+        move=move,
     )
 
 

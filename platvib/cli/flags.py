@@ -52,6 +52,7 @@ PARAMETER_FLAGS: dict[str, str] = {
     "out": "--out",
     "resume": "--resume",
     "configurations": "--configs",
+    "move": "--move",
     # isolator design
     "k_min": "--k-min",
     "k_max": "--k-max",

@@ -42,6 +42,7 @@ MAP_ROW_OVERHEAD_BYTES = 100
 
 def run(args) -> int:
     from platvib.apps.sweep import read_manifest, read_sweep
+    from platvib.model.names import PAYLOAD_COLUMN
     from platvib.plot.maps import grid_table, heatmap
 
     manifest = read_manifest(args.dir)
@@ -58,7 +59,8 @@ def run(args) -> int:
             field="DIR",
         )
     table = read_sweep(args.dir)  # every column: a damaged part is refused, whichever column
-    units = manifest.get("joint_units", {})
+    units = dict(manifest.get("joint_units", {}))
+    units.setdefault(PAYLOAD_COLUMN, "kg")  # the payload axis of a grid sweep
     grid = grid_table(table, args.x, args.y, args.value, agg=args.agg)
     title = (
         f"{args.value} of model {manifest.get('model')} ({manifest['arguments'].get('variant')})"

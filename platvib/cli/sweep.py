@@ -26,7 +26,9 @@ def register(sub) -> None:
         "--grid",
         metavar="SPEC",
         help="grid axes JOINT=LOW:HIGH:COUNT,... (e.g. theta2=-3.14:3.14:64,theta3=-2:2:64) "
-        "or JOINT=COUNT for the joint's range; other joints stay at --config/--q",
+        "or JOINT=COUNT for the joint's range; other joints stay at --config/--q; "
+        "payload=LOW:HIGH:COUNT sweeps the payload mass [kg] (at the model's payload CoM, "
+        "else a point mass at the tool)",
     )
     what.add_argument(
         "--samples", type=int, metavar="N", help="N configurations sampled within joint ranges"
@@ -49,6 +51,20 @@ def register(sub) -> None:
         metavar="F,..",
         help="columns to compute among f,zeta,mass,peak,sag (default all)",
     )
+    p.add_argument(
+        "--move",
+        metavar="AXIS:D:VMAX:AMAX",
+        help="add the residual of a standard rest-to-rest platform move (e.g. x:1:0.5:1: axis "
+        "x|y|yaw, distance [m or rad], vmax, amax): columns move_residual_m (unshaped), "
+        "move_residual_shaped_m [m] and move_time_s (about 0.2 s a configuration)",
+    )
+    p.add_argument(
+        "--move-shaper",
+        default="zvd",
+        metavar="NAME",
+        help="shaper of move_residual_shaped_m: none, zv, zvd, ei, ei2, opt or auto "
+        "(default zvd; auto is about 8x slower)",
+    )
     add_frequency_args(p, log=None, what="peak search: frequencies")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--chunk", type=int, metavar="N", help="configurations per part file")
@@ -70,8 +86,10 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from platvib.apps.sweep import make_plan, run_sweep
+    from platvib.apps.sweep_move import parse_move
 
     spec, q = load(args)
+    move = None if args.move is None else parse_move(args.move, args.move_shaper)
     plan = make_plan(
         spec,
         model=args.model,
@@ -88,6 +106,7 @@ def run(args) -> int:
         chunk_size=args.chunk,
         force=args.force,
         feasible=args.feasible,
+        move=move,
     )
     try:
         result = run_sweep(

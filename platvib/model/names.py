@@ -13,6 +13,8 @@ import re
 __all__ = [
     "GROUND_DOF",
     "MODE_COLUMNS",
+    "MOVE_COLUMNS",
+    "PAYLOAD_COLUMN",
     "PLATFORM_DOFS",
     "POINT_COLUMN",
     "RESERVED_NAMES",
@@ -77,10 +79,17 @@ SCALAR_COLUMNS = {
     "peak": ("peak_ee_z", "peak_ee_z_hz", "peak_ee_z_at_edge"),
     "sag": ("sag_m",),
 }
+#: The payload mass of a sweep with a ``payload`` grid axis [kg]: a column beside the joints.
+PAYLOAD_COLUMN = "payload"
+#: Columns of ``sweep --move``: the peak |tool deviation| after the unshaped and the shaped
+#: standard move [m], and the shaped move's duration [s].
+MOVE_COLUMNS = ("move_residual_m", "move_residual_shaped_m", "move_time_s")
 _MODE_COLUMN = re.compile(
     "|".join(re.escape(t).replace(r"\{\}", "[0-9]+") for t in MODE_COLUMNS.values()) + r"\Z"
 )
-_SCALAR_COLUMNS = frozenset(c for cols in SCALAR_COLUMNS.values() for c in cols)
+_SCALAR_COLUMNS = frozenset(
+    [c for cols in SCALAR_COLUMNS.values() for c in cols] + [PAYLOAD_COLUMN, *MOVE_COLUMNS]
+)
 
 
 def sweep_columns(fields, n_modes: int) -> list[str]:

@@ -19,6 +19,9 @@ _UNITS = (
     ("peak_ee_z_hz", "Hz"),
     ("peak_ee_z", "m/m"),
     ("sag_m", "m"),
+    ("move_residual", "m"),
+    ("move_time_s", "s"),
+    ("payload", "kg"),
     ("mass_frac", "fraction of the moving mass"),
     ("zeta", "-"),
 )
