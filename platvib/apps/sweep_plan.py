@@ -357,6 +357,8 @@ def make_plan(
 ) -> SweepPlan:
     """Validate sweep arguments into a plan.
 
+    Long because of its argument list and their documentation: the body is short.
+
     Args:
         spec: The model (already rigid / gravity-free as wanted).
         model: Its name as given by the user (default: the spec's name).
