@@ -92,24 +92,26 @@ def _trapezoid(t):
 
 
 def _residual_ivp(lin, t_after=1.0):
-    """Peak |J q| over ee_x/y/z after the trapezoid ends: solve_ivp segment by segment."""
+    """Peak |J q| over ee_x/y/z after the trapezoid ends: solve_ivp (DOP853) segment by
+    segment, sampled every 0.1 ms."""
     m, c, k = lin.M, lin.C, lin.K
     b = platform_input_matrix(lin)[:, 0]
     n = m.shape[0]
     minv = np.linalg.inv(m)
+    a_mat = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ k, -minv @ c]])
+    load = np.concatenate([np.zeros(n), -minv @ b])
 
-    def rhs(t, x, a):
-        return np.concatenate([x[n:], -minv @ (c @ x[n:] + k @ x[:n] + b * a)])
+    def solve(x, t0, t1, a, t_eval=None):
+        return solve_ivp(
+            lambda t, x: a_mat @ x + load * a, (t0, t1), x, method="DOP853",
+            rtol=1e-7, atol=1e-12, t_eval=t_eval,
+        )  # fmt: skip
 
     x = np.zeros(2 * n)
     for t0, t1, a in ((0, 0.5, 1.0), (0.5, 2.0, 0.0), (2.0, 2.5, -1.0)):
-        sol = solve_ivp(rhs, (t0, t1), x, args=(a,), method="DOP853", rtol=1e-9, atol=1e-13)
-        x = sol.y[:, -1]
+        x = solve(x, t0, t1, a).y[:, -1]
     ts = np.arange(0, t_after, 1e-4)  # sampled peak: within (2 pi f1 dt)^2 / 8 = 5e-6
-    sol = solve_ivp(
-        rhs, (0, t_after), x, args=(0.0,), method="DOP853", rtol=1e-9, atol=1e-13, t_eval=ts
-    )
-    y = lin.tool_jacobian @ sol.y[:n]
+    y = lin.tool_jacobian @ solve(x, 0, t_after, 0.0, ts).y[:n]
     return float(np.max(np.abs(y)))
 
 
