@@ -26,9 +26,15 @@ RELATIVE_FLOOR = 1e-3
 
 
 def chi2_quantile(dof: float, z: float) -> float:
-    """The chi-square quantile at the normal quantile ``z`` (Wilson-Hilferty)."""
-    a = 2.0 / (9.0 * dof)
-    return dof * (1.0 - a + z * math.sqrt(a)) ** 3
+    """The chi-square quantile at the probability of the normal quantile ``z`` (scipy's).
+
+    Args:
+        dof: Degrees of freedom.
+        z: Normal quantile of the probability (3.09: 99.9 %).
+    """
+    from scipy import stats
+
+    return float(stats.chi2.ppf(stats.norm.cdf(z), dof))
 
 
 def structure_test(omega, Y, weight, r, v) -> tuple[float, int, float]:
