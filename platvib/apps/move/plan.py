@@ -27,7 +27,7 @@ from platvib.analysis.linear import LinearModel
 from platvib.analysis.platform_input import axis_index, platform_input_matrix
 from platvib.apps.move.profiles import Profile, rest_to_rest, shaped
 from platvib.apps.move.response import Decay, ModalSystem, modal_system
-from platvib.apps.move.shapers import DESIGNERS, Mode, Shaper, design
+from platvib.apps.move.shapers import DESIGNERS, Mode, Shaper, design, optimised_family
 from platvib.errors import ArgumentError
 
 __all__ = ["MoveResult", "plan_move", "robust_ratios", "shaped_modes"]
@@ -365,12 +365,22 @@ def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
     base = figures(None)
     if base["meets"]:  # the unshaped move already settles within the tolerance
         return None, base
-    designs = sorted(
-        (design(name, modes, robustness=robustness, **kw) for name, kw in AUTO_CANDIDATES),
-        key=lambda s: s.duration,
-    )
+    return _auto(modes, robustness, figures)
+
+
+def _auto(modes, robustness, figures):
+    """The shortest candidate of :data:`AUTO_CANDIDATES` that meets the limits, else the
+    one with the lowest worst ratio; the optimised designs share their linear programmes
+    across the bounds (:func:`~platvib.apps.move.shapers.optimised_family`)."""
+    designs = [
+        design(name, modes, robustness=robustness, **kw)
+        for name, kw in AUTO_CANDIDATES
+        if name != "opt"
+    ]
+    vtols = [kw["vtol"] for name, kw in AUTO_CANDIDATES if name == "opt"]
+    designs += optimised_family(modes, vtols, robustness=robustness)
     best = None
-    for candidate in designs:
+    for candidate in sorted(designs, key=lambda s: s.duration):
         fig = figures(candidate)
         if fig["meets"]:
             return candidate, fig

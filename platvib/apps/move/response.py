@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -168,7 +169,30 @@ class Decay:
             tau: Times after the decay starts [s].
         """
         tau = np.asarray(tau, dtype=float)
-        return (self.coefficients @ np.exp(self.eigenvalues[:, None] * tau[None, :])).real
+        lam, coeff = self._merged
+        return (coeff @ np.exp(lam[:, None] * tau[None, :])).real
+
+    @cached_property
+    def _merged(self) -> tuple[np.ndarray, np.ndarray]:
+        """Eigenvalues and coefficients with each conjugate pair as one term:
+        ``Re(c e^(lambda tau)) + Re(c' e^(conj(lambda) tau)) = Re((c + conj(c')) e^(lambda
+        tau))`` exactly, so :meth:`at` takes half the exponentials. Unpaired eigenvalues
+        (real ones, or a pair not conjugate to 1e-12) are kept as they are."""
+        lam, coeff = self.eigenvalues, self.coefficients
+        pos = np.nonzero(lam.imag > 0)[0]
+        neg = np.nonzero(lam.imag < 0)[0]
+        if pos.size != neg.size or pos.size == 0:
+            return lam, coeff
+        pos = pos[np.lexsort((lam[pos].imag, lam[pos].real))]
+        neg = neg[np.lexsort((-lam[neg].imag, lam[neg].real))]
+        if not np.allclose(lam[neg], np.conj(lam[pos]), rtol=1e-12, atol=0.0):
+            return lam, coeff
+        rest = np.setdiff1d(np.arange(lam.size), np.concatenate([pos, neg]))
+        merged = coeff[:, pos] + np.conj(coeff[:, neg])
+        return (
+            np.concatenate([lam[pos], lam[rest]]),
+            np.concatenate([merged, coeff[:, rest]], axis=1),
+        )
 
     def envelope(self, tau: np.ndarray) -> np.ndarray:
         """Upper bound of |y_r| at and after ``tau`` (p x len(tau)).
@@ -231,13 +255,14 @@ class Decay:
         half = dt
         centre = tau.copy()
         best = np.zeros(tau.size)
+        lam, coeff = self._merged
         for _ in range(4):
             s = np.maximum(centre[:, None] + half * offsets[None, :], 0.0)  # p x 65
             y = np.abs(
                 np.einsum(
                     "rj,rjk->rk",
-                    self.coefficients,
-                    np.exp(self.eigenvalues[None, :, None] * s[:, None, :]),
+                    coeff,
+                    np.exp(lam[None, :, None] * s[:, None, :]),
                 ).real
             )
             k = np.argmax(y, axis=1)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["DESIGNERS", "Mode", "Shaper", "design", "residual_vibration"]
+__all__ = ["DESIGNERS", "Mode", "Shaper", "design", "optimised_family", "residual_vibration"]
 
 
 @dataclass(frozen=True)
@@ -221,17 +221,50 @@ def optimised(
         points: Frequencies per mode over its band.
         directions: Projections bounding the complex sum.
     """
+    (found,) = optimised_family(
+        modes, (vtol,), robustness=robustness, points=points, directions=directions
+    )
+    return found
+
+
+def optimised_family(
+    modes: Sequence[Mode],
+    vtols: Sequence[float],
+    *,
+    robustness: float = 0.2,
+    points: int = 9,
+    directions: int = 8,
+    shorter_than: float | None = None,
+) -> list[Shaper | None]:
+    """:func:`optimised` at several bounds ``vtols``, sharing the linear programmes.
+
+    The programme on a grid of ``n`` steps does not depend on the bound (only the target
+    its minimum is compared with does), so each grid length is solved once for all bounds:
+    every bound's search (the same doubling and bisection as :func:`optimised`) reads the
+    shared solutions. With ``shorter_than`` the search stops at the grid of that duration
+    (a caller that already holds a shaper of that length needs none longer): a bound whose
+    target that grid does not meet gives None.
+
+    Args:
+        modes: The modes to shape.
+        vtols: Bounds on the weighted residual.
+        robustness: Relative frequency band R.
+        points: Frequencies per mode over its band.
+        directions: Projections bounding the complex sum.
+        shorter_than: Longest grid duration searched [s], or None (up to 20 periods).
+    """
     from scipy.optimize import linprog
 
-    f_hi = max(m.frequency_hz for m in modes) * (1 + robustness)
     f_lo = min(m.frequency_hz for m in modes) * (1 - robustness)
-    dt = 1 / (f_hi * 12)
+    dt = _grid_step(modes, robustness)
     theta = 2 * np.pi * np.arange(directions) / directions
-    target = 0.8 * vtol * math.cos(math.pi / directions)
     n_modes = len(modes)
     weights = np.array([m.weight for m in modes])
+    cache: dict[int, tuple[float, np.ndarray]] = {}
 
     def solve(n: int) -> tuple[float, np.ndarray]:
+        if n in cache:
+            return cache[n]
         a_ub = _lp_rows(modes, dt * np.arange(n + 1), robustness, points, theta)
         rows = a_ub.shape[0]
         a_eq = np.concatenate([np.ones(n + 1), np.zeros(n_modes)])[None, :]
@@ -246,13 +279,52 @@ def optimised(
         )
         if res.status != 0:
             raise RuntimeError(f"internal: linprog failed ({res.message})")
-        return float(res.fun), res.x[: n + 1]
+        cache[n] = (float(res.fun), res.x[: n + 1])
+        return cache[n]
 
-    lo = max(int(0.5 / f_lo / dt) - 1, 1)  # under half the longest period: no robust shaper
-    hi = lo
+    start = max(int(0.5 / f_lo / dt) - 1, 1)  # under half the longest period: no robust shaper
+    cap = None if shorter_than is None else int(math.floor(shorter_than / dt))
+    out: list[Shaper | None] = []
+    for vtol in vtols:
+        target = 0.8 * vtol * math.cos(math.pi / directions)
+        n = _shortest_grid(solve, target, start, cap, 20 / f_lo / dt)
+        if n is None:
+            out.append(None)
+            continue
+        out.append(
+            _merged("opt", dt * np.arange(n + 1), solve(n)[1], tuple(m.frequency_hz for m in modes))
+        )
+    return out
+
+
+#: Modes weaker than this (relative to the strongest) do not set the impulse grid's step.
+GRID_WEIGHT = 0.05
+
+
+def _grid_step(modes: Sequence[Mode], robustness: float) -> float:
+    """The impulse grid's step: 1/12 of the shortest period in the band of the modes that
+    carry at least :data:`GRID_WEIGHT` of the strongest one's residual [s].
+
+    A weak fast mode (a stiff joint that barely reaches the tool) would otherwise set a grid
+    many times finer, and the programme's size and time with it; its residual is still
+    bounded at every frequency of its band, on the coarser grid.
+    """
+    strong = [m.frequency_hz for m in modes if m.weight >= GRID_WEIGHT]
+    f_hi = max(strong or [m.frequency_hz for m in modes]) * (1 + robustness)
+    return 1 / (f_hi * 12)
+
+
+def _shortest_grid(solve, target: float, start: int, cap: int | None, limit: float) -> int | None:
+    """Doubling from ``start``, then bisection: the shortest grid whose minimum is under
+    ``target`` (None if the ``cap`` grid does not meet it)."""
+    if cap is not None and cap < start:
+        return None
+    lo = hi = start
     while solve(hi)[0] > target:
-        lo, hi = hi, hi * 2
-        if hi * dt > 20 / f_lo:
+        if cap is not None and hi >= cap:
+            return None
+        lo, hi = hi, hi * 2 if cap is None else min(hi * 2, cap)
+        if hi > limit:
             raise RuntimeError("internal: no optimised shaper within 20 periods")
     while hi - lo > 1:  # the shortest grid that meets the target
         mid = (lo + hi) // 2
@@ -260,8 +332,7 @@ def optimised(
             lo = mid
         else:
             hi = mid
-    amps = solve(hi)[1]
-    return _merged("opt", dt * np.arange(hi + 1), amps, tuple(m.frequency_hz for m in modes))
+    return hi
 
 
 def _lp_rows(
