@@ -141,6 +141,17 @@ def speed(spec, poses) -> None:
             system.shaped_decay(end, s.times_s, s.amplitudes).peaks()
         per = (time.perf_counter() - t0) / reps
         print(f"speed: {name} design + exact residual at one pose: {per * 1e3:.2f} ms")
+    times = []
+    for q in poses[:5]:
+        lin_q = linearize(spec, q)
+        t0 = time.perf_counter()
+        plan_move(lin_q, "x", **MOVE, shaper="auto", tolerance=1e-12, compare_jerk_limited=False)
+        times.append(time.perf_counter() - t0)
+    print(
+        f"speed: auto (design every candidate, check in order of duration, exact residual and "
+        f"settle time) at one pose: median {np.median(times) * 1e3:.0f} ms, "
+        f"max {np.max(times) * 1e3:.0f} ms over {len(times)} poses"
+    )
     # the obvious alternative: solve_ivp of the shaped move and a 2 s tail
     system = system_for(lin, "x")
     s = design("ei", shaped_modes(system, base))

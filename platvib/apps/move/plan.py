@@ -9,8 +9,8 @@ for the unshaped move and for a jerk-limited move (ruckig) of the same duration.
 Which modes are shaped: the modes' shares of the unshaped move's residual at the tool
 (the norm over ``ee_x/y/z`` of each mode's free-decay coefficient); the weakest are left
 out while together they carry at most 1 % of the sum. ``auto`` tries every designer and
-keeps the shortest shaper (the optimised one at three bounds) whose residual stays under the
-limit (the larger of the
+keeps the shortest shaper (the optimised one at three bounds, sharing one linear programme
+per grid length) whose residual stays under the limit (the larger of the
 tolerance and 5 % of the unshaped residual) with every natural frequency scaled by each of
 ``1 - R ... 1 + R`` (nine factors, the damping ratios kept), the unshaped residual taken on
 the same scaled model.

@@ -179,15 +179,16 @@ class Decay:
         tau))`` exactly, so :meth:`at` takes half the exponentials. Unpaired eigenvalues
         (real ones, or a pair not conjugate to 1e-12) are kept as they are."""
         lam, coeff = self.eigenvalues, self.coefficients
-        pos = np.nonzero(lam.imag > 0)[0]
-        neg = np.nonzero(lam.imag < 0)[0]
+        up = lam.imag > 0
+        down = lam.imag < 0
+        pos, neg = np.nonzero(up)[0], np.nonzero(down)[0]
         if pos.size != neg.size or pos.size == 0:
             return lam, coeff
         pos = pos[np.lexsort((lam[pos].imag, lam[pos].real))]
         neg = neg[np.lexsort((-lam[neg].imag, lam[neg].real))]
-        if not np.allclose(lam[neg], np.conj(lam[pos]), rtol=1e-12, atol=0.0):
+        if np.max(np.abs(lam[neg] - np.conj(lam[pos]))) > 1e-12 * np.max(np.abs(lam)):
             return lam, coeff
-        rest = np.setdiff1d(np.arange(lam.size), np.concatenate([pos, neg]))
+        rest = np.nonzero(~(up | down))[0]
         merged = coeff[:, pos] + np.conj(coeff[:, neg])
         return (
             np.concatenate([lam[pos], lam[rest]]),

@@ -83,17 +83,12 @@ class Shaper:
 
 
 def _merged(name: str, t: np.ndarray, a: np.ndarray, modes: tuple[float, ...]) -> Shaper:
-    """Impulses at equal times (to 1e-12 s) summed, zero ones dropped, in time order."""
+    """Impulses at equal times (consecutive ones within 1e-12 s) summed, zero ones dropped, in
+    time order."""
     order = np.argsort(t, kind="stable")
     t, a = t[order], a[order]
-    keep_t, keep_a = [t[0]], [a[0]]
-    for ti, ai in zip(t[1:], a[1:]):
-        if ti - keep_t[-1] <= 1e-12:
-            keep_a[-1] += ai
-        else:
-            keep_t.append(ti)
-            keep_a.append(ai)
-    t, a = np.array(keep_t) - keep_t[0], np.array(keep_a)
+    start = np.concatenate([[0], np.nonzero(np.diff(t) > 1e-12)[0] + 1])
+    t, a = t[start] - t[0], np.add.reduceat(a, start)
     nz = a > 1e-12
     t, a = t[nz], a[nz]
     return Shaper(name=name, times_s=t - t[0], amplitudes=a / a.sum(), modes_hz=modes)
