@@ -37,15 +37,15 @@ __all__ = ["dlqg", "sampled_cost"]
 
 
 def _sampled_plant(shaped: ShapedPlant, h: float):
-    """``(Phi, Gamma, Q_d)``: the shaped plant with a zero-order hold, white ground by Van Loan."""
-    from scipy.linalg import expm
+    """``(Phi, Gamma, Q_d)``: the shaped plant with a zero-order hold (scipy's
+    ``cont2discrete(..., method="zoh")`` gives ``Gamma``), white ground by Van Loan
+    (:func:`~platvib.apps.control.runner.van_loan`: scipy has no noise discretisation)."""
+    from scipy.signal import cont2discrete
 
     nz, m = shaped.A.shape[0], shaped.core.m
     phi, qd = van_loan(shaped.A, 0.5 * shaped.velocity_psd * shaped.B_w @ shaped.B_w.T, h)
-    aug = np.zeros((nz + m, nz + m))
-    aug[:nz, :nz] = shaped.A
-    aug[:nz, nz:] = shaped.B_u
-    gam = expm(aug * h)[:nz, nz:]
+    no_out = (np.zeros((0, nz)), np.zeros((0, m)))
+    gam = cont2discrete((shaped.A, shaped.B_u, *no_out), h, method="zoh")[1]
     return phi, gam, 0.5 * (qd + qd.T)
 
 
