@@ -78,6 +78,13 @@ def floor_filter(band_hz=DEFAULT_BAND_HZ) -> tuple[np.ndarray, np.ndarray, np.nd
     ``r'' + sqrt2 w1 r' + w1^2 r = p``, ``x = r'``. Relative degree 3: x, x', x'' have no
     direct term in w.
 
+    The transfer is scipy's ``butter(2, ..., analog=True)`` low-pass times its high-pass over
+    ``s`` (to 1e-12: ``tests/test_control_discretisation.py``). The realisation is written
+    out rather than taken from ``butter(..., output="ss")`` (its states scaled by ``w^2``):
+    these states are the ground's own (``p`` a velocity [m/s]), and the seeded floor records
+    of the simulations are drawn on them, so another realisation would change every seeded
+    ground record.
+
     Args:
         band_hz: ``(f_lo, f_hi)`` [Hz].
 

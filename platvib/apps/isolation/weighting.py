@@ -14,6 +14,9 @@ The weighting is the product of four analogue filters of ISO 2631-1:1997, Annex 
 
 ``|W_k| = |H_h H_l H_t H_s|`` reproduces the standard's tabulated factors (0.482 at 1 Hz,
 1.054 at 6.3 Hz, 0.0887 at 100 Hz, ...) to the three digits they are given with.
+The band limiting is scipy's ``butter(2, ..., analog=True)`` pair (to 1e-12:
+``tests/test_control_discretisation.py``); it is written out with the other factors because
+the standard defines W_k by these formulas and its parameter table.
 
 Example:
     >>> round(float(wk_magnitude(6.3)), 3)
