@@ -6,7 +6,6 @@ import os
 from pathlib import Path
 
 import matplotlib
-import numpy as np
 
 if not os.environ.get("MPLBACKEND"):
     matplotlib.use("Agg")
@@ -141,36 +140,13 @@ def write_figure(fig, path: str | os.PathLike, *, tight: bool = True) -> Path:
     suffix = path.suffix.lower()
     # through a temporary renamed once complete: a full disk or Ctrl-C leaves the old file
     with atomic_write(path, "wb") as fh:
-        if tight or suffix != ".png":
-            fig.savefig(fh, format=suffix[1:], dpi=120, bbox_inches="tight" if tight else None)
-        else:
-            _write_png(fig, fh)
+        # zlib level 3 (matplotlib's default is 6): the same pixels in half the encoding
+        # time, 7 % larger; a hand-written RGB writer (alpha dropped) saved another 12 % of
+        # the encoding but under 2 % of a figure's whole write (the drawing is the rest)
+        # (the fixed-layout figures, written many at a time; a cropped one keeps level 6)
+        png = {"pil_kwargs": {"compress_level": 3}} if suffix == ".png" and not tight else {}
+        fig.savefig(fh, format=suffix[1:], dpi=120, bbox_inches="tight" if tight else None, **png)
     return path
-
-
-def _write_png(fig, path, dpi: int = 120) -> None:
-    """The figure as an RGB PNG at zlib level 3: what ``savefig`` writes (an opaque figure's
-    RGBA at level 6), the same size on disk, in 60 % of the encoding time."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from PIL import Image, PngImagePlugin
-
-    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
-    old = fig.dpi
-    fig.dpi = dpi
-    try:
-        canvas.draw()
-        rgba = np.asarray(canvas.buffer_rgba())
-    finally:
-        fig.dpi = old
-    if (rgba[..., 3] != 255).any():  # a see-through figure keeps its alpha
-        image = Image.fromarray(rgba.copy(), "RGBA")
-    else:
-        image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]), "RGB")
-    info = PngImagePlugin.PngInfo()
-    info.add_text(
-        "Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
-    )
-    image.save(path, format="png", compress_level=3, dpi=(dpi, dpi), pnginfo=info)
 
 
 def save(fig, path: str | os.PathLike | None, *, tight: bool = True) -> None:
