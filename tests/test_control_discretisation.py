@@ -7,6 +7,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from platvib.apps.control.runner import tustin
 
@@ -83,18 +84,25 @@ def test_zero_order_hold_of_an_undamped_oscillator_is_the_closed_form():
     np.testing.assert_allclose(qd, [[q11, q12], [q12, q22]], rtol=1e-10)
 
 
-def test_close_loop_is_python_controls_positive_feedback_on_the_built_in_model():
+@pytest.fixture(scope="module")
+def paper_shaped():
+    from platvib.analysis.excitation import iso8608
+    from platvib.analysis.linear import linearize
+    from platvib.apps.control import ActivePlant
+    from platvib.model.spec import load_model
+
+    return ActivePlant.from_linear(linearize(load_model("paper"))).shaped(iso8608("C", 1.0))
+
+
+def test_close_loop_is_python_controls_positive_feedback_on_the_built_in_model(paper_shaped):
     """The loop of the LQG on the paper model: A and B as ``control.feedback(P, K, +1)``
     with the plant's inputs ``(u, w, sensor noise)`` and outputs the controller's."""
     import control
 
-    from platvib.analysis.excitation import iso8608
-    from platvib.analysis.linear import linearize
-    from platvib.apps.control import ActivePlant, Weights, lqg
+    from platvib.apps.control import Weights, lqg
     from platvib.apps.control.evaluate import _signal_rows, shaped_loop
-    from platvib.model.spec import load_model
 
-    shaped = ActivePlant.from_linear(linearize(load_model("paper"))).shaped(iso8608("C", 1.0))
+    shaped = paper_shaped
     ctrl = lqg(shaped, Weights(force=1.0))
     loop = shaped_loop(shaped, ctrl)
     cy, dy, ey = _signal_rows(shaped)(list(ctrl.inputs))
@@ -149,3 +157,18 @@ def test_wk_band_limiting_is_scipys_butterworth():
     rest = (1 + s / w3) / (1 + s / (P["q4"] * w4) + (s / w4) ** 2)
     rest *= (s * s + w5 * s / P["q5"] + w5**2) / (s * s + w6 * s / P["q6"] + w6**2)
     np.testing.assert_allclose(wk_response(f), low * high * rest, rtol=1e-12)
+
+
+def test_simulated_loops_command_hold_is_scipys_zero_order_hold(paper_shaped):
+    """The sampled simulation's plant step (the simulator's phi functions) holds the command
+    as scipy's ``cont2discrete(..., "zoh")`` does: ``Phi`` and ``Gamma`` of the core plant."""
+    from scipy.signal import cont2discrete
+
+    from platvib.apps.control.runner import Loop
+
+    core, h = paper_shaped.core, 1e-3
+    loop = Loop(paper_shaped, h, linear=True)
+    no_out = (np.zeros((0, core.states)), np.zeros((0, core.m)))
+    phi, gam = cont2discrete((core.A, core.B_u, *no_out), h, method="zoh")[:2]
+    assert np.abs(loop.phi0 - phi).max() <= 1e-12 * np.abs(phi).max()
+    assert np.abs(loop.gamma - gam).max() <= 1e-12 * np.abs(gam).max()

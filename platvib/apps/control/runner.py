@@ -124,6 +124,9 @@ def discrete_matrices(ctrl, h: float) -> tuple[np.ndarray, ...]:
 def van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """``(e^{Ah}, int_0^h e^{As} BQB' e^{A's} ds)``: exact discretisation of white noise.
 
+    Kept by hand: neither scipy's ``cont2discrete`` nor python-control's ``sample_system``
+    discretises a noise intensity.
+
     Van Loan's block exponential over a sub-interval ``h / 2^s`` short enough that
     ``||A|| h / 2^s <= 1`` (the block holds ``e^{-A h}``, which overflows or cancels when
     a fast mode is sampled slowly), then doubled ``s`` times:
@@ -156,6 +159,11 @@ def van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.n
 
 class Loop:
     """The discretised plant + actuator at one configuration.
+
+    The step uses the simulator's phi functions (:mod:`platvib.apps.simulate.integrator`):
+    the held command's ``h phi_1 B_u`` is scipy's ``cont2discrete(..., "zoh")`` input matrix
+    (to 1e-12, tested), computed with them; the cubic ground and the remainder's history
+    need ``phi_2 .. phi_4``, which scipy does not provide.
 
     Args:
         shaped: The plant on the floor (its core plant is discretised).
