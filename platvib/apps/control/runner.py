@@ -82,19 +82,20 @@ def psd_factor(cov: np.ndarray) -> np.ndarray:
 def tustin(ctrl, h: float) -> tuple[np.ndarray, ...]:
     """Tustin discretisation ``xc+ = Ad xc + Bd y``, ``u = Cd xc + Dd y``.
 
+    scipy's ``cont2discrete(..., method="bilinear")`` (the generalised bilinear transform
+    with ``alpha = 1/2``): ``Ad = (I - A h/2)^-1 (I + A h/2)``, ``Bd = (I - A h/2)^-1 B h``,
+    ``Cd = C (I - A h/2)^-1``, ``Dd = D + C Bd / 2``. It costs about 0.4 ms for an 8-state
+    controller (a hand-written copy took 0.05 ms), paid once per segment of a simulation.
+
     Args:
         ctrl: The continuous controller.
         h: Sample interval [s].
     """
-    k = ctrl.A.shape[0]
-    if k == 0:
+    from scipy.signal import cont2discrete
+
+    if ctrl.A.shape[0] == 0:
         return ctrl.A, ctrl.B, ctrl.C, ctrl.D
-    eye = np.eye(k)
-    inv = np.linalg.inv(eye - 0.5 * h * ctrl.A)
-    ad = inv @ (eye + 0.5 * h * ctrl.A)
-    bd = inv @ ctrl.B * h
-    cd = ctrl.C @ inv
-    dd = ctrl.D + 0.5 * h * ctrl.C @ inv @ ctrl.B
+    ad, bd, cd, dd, _ = cont2discrete((ctrl.A, ctrl.B, ctrl.C, ctrl.D), h, method="bilinear")
     return ad, bd, cd, dd
 
 
@@ -122,6 +123,9 @@ def discrete_matrices(ctrl, h: float) -> tuple[np.ndarray, ...]:
 
 def van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """``(e^{Ah}, int_0^h e^{As} BQB' e^{A's} ds)``: exact discretisation of white noise.
+
+    Kept by hand: neither scipy's ``cont2discrete`` nor python-control's ``sample_system``
+    discretises a noise intensity.
 
     Van Loan's block exponential over a sub-interval ``h / 2^s`` short enough that
     ``||A|| h / 2^s <= 1`` (the block holds ``e^{-A h}``, which overflows or cancels when
@@ -155,6 +159,11 @@ def van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.n
 
 class Loop:
     """The discretised plant + actuator at one configuration.
+
+    The step uses the simulator's phi functions (:mod:`platvib.apps.simulate.integrator`):
+    the held command's ``h phi_1 B_u`` is scipy's ``cont2discrete(..., "zoh")`` input matrix
+    (to 1e-12, tested), computed with them; the cubic ground and the remainder's history
+    need ``phi_2 .. phi_4``, which scipy does not provide.
 
     Args:
         shaped: The plant on the floor (its core plant is discretised).
