@@ -13,6 +13,7 @@ import math
 import sys
 from typing import Any
 
+from platvib.cli.flags import to_flags
 from platvib.errors import ArgumentError, ConfigurationError
 from platvib.textsafe import terminal
 
@@ -284,7 +285,8 @@ def warn(args: argparse.Namespace, text: str) -> None:
         args: The command's arguments (for the command name).
         text: The warning, one line: what is odd and the likely cause.
     """
-    text = terminal(text)  # names in it are shown, never run as escape sequences
+    # in the command line's words (flags), names shown, never run as escape sequences
+    text = terminal(to_flags(text))
     if text in _WARNINGS:
         return
     _WARNINGS.append(text)
@@ -322,8 +324,9 @@ def emit_json(doc: Any) -> None:
     A dict gets the ``warnings`` list: its own entries, then every line :func:`warn` said.
     """
     if isinstance(doc, dict):
-        said = [w for w in _WARNINGS if w not in doc.get("warnings", [])]
-        doc = {**doc, "warnings": [*doc.get("warnings", []), *said]}
+        own = [to_flags(str(w)) for w in doc.get("warnings", [])]  # the flags, as on stderr
+        said = [w for w in _WARNINGS if w not in own and terminal(w) not in map(terminal, own)]
+        doc = {**doc, "warnings": [*own, *said]}
     sys.stdout.write(json.dumps(_clean(doc), indent=None, allow_nan=False))
     sys.stdout.write("\n")
 
