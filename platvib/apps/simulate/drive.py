@@ -11,6 +11,16 @@ and the centrifugal load of a yaw rate included)::
 with the servo and isolator preload ``g0 = g(q0)`` holding the analysed pose at rest, the
 spring and damping matrices of the linear model, and ``a_b`` the planar joint's acceleration
 (its velocity is in the platform's own axes: ``v = R^T v_world``, ``v' = R^T a_world - w J v``).
+With a joint trajectory (``trajectory``: :class:`~platvib.apps.simulate.moving.
+JointTrajectory`, the arm moving during the drive) the joint servos follow the C2 reference
+``q_r(t)`` as in :class:`~platvib.apps.simulate.moving.MovingArm`: the arm joints' preload is
+the inverse-dynamics feedforward ``RNEA(q_r, q_r', q_r'')`` of the reference with the platform
+at rest, the springs and dampers act on ``q - q_r``, and the state is the deviation from the
+reference; the tool's deviation is then measured from its rest path, the tool of the
+reference configuration (the joints exactly on ``q_r(t)``, the platform DOFs at the pose) in
+the platform's frame. Once the drive and the arm's motion end that path is the final pose's
+rest position (the feedforward is then that pose's gravity), so the residual after the move
+is the tool's deviation from where it will come to rest.
 Integrated by ``scipy.integrate.solve_ivp`` (BDF, the linear model's first-order matrix as
 Jacobian: the stiff wrist mode sets no step limit). Output: the tool's deviation from its
 rest position in the platform's frame.
@@ -66,7 +76,7 @@ class _Drive:
     """The planar-base model of a linear model's spec, its pose, preload and springs, and the
     free DOFs' equations of motion under a prescribed drive."""
 
-    def __init__(self, lin: LinearModel, axis: str, profile) -> None:
+    def __init__(self, lin: LinearModel, axis: str, profile, trajectory=None) -> None:
         import pinocchio as pin
 
         from platvib.analysis.platform_input import _planar
@@ -89,6 +99,32 @@ class _Drive:
         self.tool_rest = data.oMf[self.tool].translation.copy()
         self.v_knots, self.x_knots = profile.integrals()
         self.ff = np.ix_(self.free, self.free)
+        self.trajectory = trajectory
+        if trajectory is not None:
+            joints = lin.spec.joint_names
+            if len(trajectory.q_start) != len(joints):
+                raise ArgumentError(
+                    f"the trajectory has {len(trajectory.q_start)} joints, the model {len(joints)}",
+                    field="move_to",
+                )
+            if not set(joints) <= set(lin.free_names):
+                raise ArgumentError("every arm joint must be free to move", field="move_to")
+            if not np.allclose(trajectory.q_start, q_arm, rtol=0.0, atol=1e-12):
+                raise ArgumentError("the trajectory must start at the analysed pose", "move_to")
+            self.arm_v = np.array([3 + lin.dof_names.index(j) for j in joints])
+            self.arm_z = np.array([lin.free_names.index(j) for j in joints])
+
+    def reference(self, t: float):
+        """The reference configuration, velocity and acceleration (planar base at rest at
+        the origin) and the servo preload on the free DOFs at t."""
+        q, v, a = self.q0.copy(), np.zeros(self.model.nv), np.zeros(self.model.nv)
+        if self.trajectory is None:
+            return q, v, a, self.g0
+        q_r, v_r, a_r = (x[0] for x in self.trajectory(t))
+        q[self.arm_v + 1], v[self.arm_v], a[self.arm_v] = q_r, v_r, a_r
+        tau = self.g0.copy()
+        tau[self.arm_z] = self.pin.rnea(self.model, self.data, q, v, a)[self.arm_v]
+        return q, v, a, tau
 
     def state(self, t: float, z: np.ndarray):
         """Configuration, velocity, known (base) acceleration, world pose, ``R^T`` at t."""
@@ -101,33 +137,36 @@ class _Drive:
         jv = np.array([-v_loc[1], v_loc[0]])
         a_loc = np.concatenate([rt @ aw[:2] - vw[2] * jv, [aw[2]]])
         n, free = self.n, self.free
-        q = self.q0.copy()
+        q, v, a_known, tau = self.reference(t)
         q[:4] = [xw[0], xw[1], c, s]
         q[free + 1] += z[:n]  # configuration: 4 planar entries, velocity: 3
-        v = np.zeros(self.model.nv)
         v[:3] = v_loc
-        v[free] = z[n:]
-        a_known = np.zeros(self.model.nv)
+        v[free] += z[n:]
         a_known[:3] = a_loc
-        return q, v, a_known, xw, rt
+        return q, v, a_known, xw, rt, tau
 
     def rhs(self, t: float, z: np.ndarray) -> np.ndarray:
         """``z'`` of the free DOFs' deviations and velocities."""
         pin, n = self.pin, self.n
-        q, v, a_known, _, _ = self.state(t, z)
+        q, v, a_known, _, _, tau = self.state(t, z)
         m = pin.crba(self.model, self.data, q)[self.ff]  # upper triangle filled: mirror it
         m = np.triu(m) + np.triu(m, 1).T
-        # RNEA with the free accelerations 0: h + M a_known over every DOF
+        # RNEA with the free deviation accelerations 0 (the reference's in a_known):
+        # h + M a_known over every DOF
         bias = pin.rnea(self.model, self.data, q, v, a_known)[self.free]
-        force = self.g0 - self.k_s @ z[:n] - self.c_f @ z[n:] - bias
+        force = tau - self.k_s @ z[:n] - self.c_f @ z[n:] - bias
         return np.concatenate([z[n:], np.linalg.solve(m, force)])
 
     def tool_deviation(self, t: float, z: np.ndarray) -> np.ndarray:
-        """The tool's deviation from its rest position, platform frame [m]."""
-        q, _, _, xw, rt = self.state(t, z)
+        """The tool's deviation from its rest path (the reference's tool), platform frame [m]."""
+        q, _, _, xw, rt, _ = self.state(t, z)
         self.pin.framesForwardKinematics(self.model, self.data, q)
         p = self.data.oMf[self.tool].translation
-        return np.concatenate([rt @ (p[:2] - xw[:2]), [p[2]]]) - self.tool_rest
+        dev = np.concatenate([rt @ (p[:2] - xw[:2]), [p[2]]])
+        if self.trajectory is None:
+            return dev - self.tool_rest
+        self.pin.framesForwardKinematics(self.model, self.data, self.reference(t)[0])
+        return dev - self.data.oMf[self.tool].translation
 
 
 def simulate_drive(
@@ -138,6 +177,7 @@ def simulate_drive(
     *,
     rtol: float = 1e-6,
     atol: float = 1e-10,
+    trajectory=None,
 ) -> DriveSimulation:
     """Simulate the nonlinear dynamics while the platform follows ``profile`` along ``axis``.
 
@@ -149,9 +189,14 @@ def simulate_drive(
         rtol: Relative tolerance of the integrator.
         atol: Absolute tolerance [m, rad; m/s, rad/s] (the deviations are small: 1e-10 keeps
             them to about 1e-6 relative without resolving the stiff wrist mode's ringing).
+        trajectory: The arm's joint reference during the drive
+            (:class:`~platvib.apps.simulate.moving.JointTrajectory`, starting at the pose of
+            ``lin``), or None (the arm holds the pose). ``free_deviation`` is then the
+            deviation from the reference, ``tool_deviation`` from the rest path.
 
     Raises:
-        ArgumentError: a rocking platform (its mounts' geometry is not modelled here).
+        ArgumentError: a rocking platform (its mounts' geometry is not modelled here); a
+            trajectory that does not fit the model or does not start at the pose.
     """
     from scipy.integrate import solve_ivp
 
@@ -161,10 +206,16 @@ def simulate_drive(
         raise ArgumentError(
             "the nonlinear drive simulation covers heave platforms only", field="simulate"
         )
-    drive = _Drive(lin, axis, profile)
+    drive = _Drive(lin, axis, profile, trajectory)
     n = drive.n
     jac = first_order(lin.M, lin.C, lin.K)
-    knots = np.unique(np.concatenate([profile.time_s, [times_s[-1]]]))
+    arm = (
+        []
+        if trajectory is None
+        else [trajectory.start_s, trajectory.start_s + trajectory.duration_s]
+    )
+    knots = np.unique(np.concatenate([profile.time_s, arm, [times_s[-1]]]))
+    knots = knots[knots >= 0.0]
     knots = knots[knots <= times_s[-1]]
     z = np.zeros(2 * n)
     out_z = np.zeros((2 * n, times_s.size))
