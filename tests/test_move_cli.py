@@ -106,7 +106,7 @@ def test_acceptance_figures_in_the_json(doc):
         (["--distance", "1", "--vmax", "1", "--amax=-2"], "--amax"),
         (["--distance", "1", "--vmax", "1", "--amax", "1", "--payload=-3"], "--payload"),
         (["--distance", "1", "--amax", "1"], "--vmax"),
-        (["--distance", "1", "--vmax", "1", "--amax", "1", "--move-to", "default"], "--move-to"),
+        (["--distance", "1", "--vmax", "1", "--amax", "1", "--move-to", "nonsense"], "--move-to"),
         (["--bump", "0.01,0.1", "--speed", "1", "--simulate"], "--simulate"),
     ],
 )

@@ -94,3 +94,19 @@ def test_scheduled_shaper_residual_is_under_5_percent_of_the_unshaped_arm_stretc
     top = out["unshaped"]["residual"].max()
     assert out["scheduled"]["residual"].max() <= 0.05 * top
     assert out["fixed"]["residual"].max() > 0.05 * top
+
+
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["--move-to", "default", "--shaper", "none"], "--shaper"),
+        (["--move-to", "1,2"], "--move-to"),
+        (["--move-to", "default", "--samples", "3"], "--move-to"),
+    ],
+)
+def test_move_to_bad_input_one_line_exit_2(capsys, argv, field):
+    from platvib.cli.main import main
+
+    status = main(["move", "--distance", "0.5", "--vmax", "0.5", "--amax", "1", *argv])
+    out, err = capsys.readouterr()
+    assert status == 2 and out == "" and err.count("\n") == 1 and field in err

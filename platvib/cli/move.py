@@ -84,11 +84,14 @@ def _check(args) -> None:
     from platvib.errors import ArgumentError
 
     if args.move_to:
-        raise ArgumentError(
-            "the arm moving during the drive (scheduled shaping) is not available in this "
-            "version: the answer is the linear model's at the pose",
-            field="--move-to",
-        )
+        if args.bump or args.road or args.profile or args.samples:
+            raise ArgumentError(
+                "--move-to takes a drive (--distance, --vmax, --amax), not --bump, --road, "
+                "--profile or --samples",
+                field="--move-to",
+            )
+        if args.shaper == "none":
+            raise ArgumentError("--move-to schedules a shaper: give one", field="--shaper")
     if args.simulate and (args.bump or args.road):
         raise ArgumentError("--simulate checks a drive, not --bump/--road", field="--simulate")
     if args.bump or args.road:
@@ -150,8 +153,10 @@ def run(args) -> int:
     for line in result.warnings:
         warn(args, line)
     doc = dict(model=spec.name, variant=lin.variant, q=dict(lin.q), **result.summary())
-    if args.simulate:
+    if args.simulate and not args.move_to:
         doc["nonlinear"] = _simulate(lin, args.axis, result)
+    if args.move_to:
+        _move_to(args, spec, lin, result, doc)
     if args.samples:
         doc["samples"] = _samples(args, spec, options)
     if args.plot or args.html:
@@ -199,6 +204,86 @@ def _simulate(lin, axis: str, result) -> dict:
         "relative_difference": float(diff.max() / max(np.abs(linear).max(), 1e-300)),
         "sample_step_s": 1e-3,
     }
+
+
+def _target(args, spec) -> tuple[float, ...]:
+    """``--move-to``: a configuration name or comma-separated joint values."""
+    from platvib.errors import ArgumentError, PlatvibError
+
+    text = args.move_to.strip()
+    try:
+        if text in spec.configurations:
+            return spec.configuration(text)
+        try:
+            values = [float(v) for v in text.split(",")]
+        except ValueError:
+            names = ", ".join(spec.configurations) or "none"
+            raise ArgumentError(
+                f"{text!r} is neither a configuration (the model has: {names}) nor joint values",
+                field="--move-to",
+            ) from None
+        return spec.configuration(q=values)
+    except ArgumentError:
+        raise
+    except PlatvibError as exc:
+        raise ArgumentError(str(exc), field="--move-to") from None
+
+
+def _move_to(args, spec, lin, result, doc: dict) -> None:
+    """The arm moving to ``--move-to`` during the drive: the scheduled shaper, the fixed one
+    (tuned at the start pose) and the unshaped move in the nonlinear simulator. The binding
+    keys then describe the commanded (scheduled) move as simulated; ``shaper`` stays the
+    start pose's design (the scheduled shapers are under ``scheduled``)."""
+    from platvib.apps.move.profiles import sampled
+    from platvib.apps.move.schedule import compare_drives
+
+    name = result.shaper.name if result.shaper is not None else args.shaper
+    if name == "auto":  # auto found nothing to shape
+        name = "zvd"
+    q_start = [lin.q[j] for j in spec.joint_names]
+    out = compare_drives(
+        spec, q_start, _target(args, spec), args.axis, result.unshaped, name,
+        tail_s=max(1.0, 0.5 * result.unshaped.duration), tolerance=args.tolerance,
+    )  # fmt: skip
+    keys = ("ee_x_m", "ee_y_m", "ee_z_m")
+
+    def xyz(v):
+        return {k: float(x) for k, x in zip(keys, v)}
+
+    top = float(out["unshaped"]["residual"].max())
+    sched = out["scheduled"]
+    fine = sampled(sched["profile"], 1e-3)
+    doc["profile"] = {
+        "time_s": fine.time_s.tolist(),
+        "acceleration_m_s2": fine.acceleration.tolist(),
+    }
+    doc["move_time_s"] = sched["move_time_s"]
+    doc["residual"] = xyz(sched["residual"])
+    doc["settle_time_s"] = sched["settle_time_s"]
+    doc["scheduled"] = {
+        "shaper": name,
+        "residual": xyz(sched["residual"]),
+        "residual_ratio": float(sched["residual"].max()) / top if top > 0 else None,
+        "settle_time_s": sched["settle_time_s"],
+        "move_time_s": sched["move_time_s"],
+        "q_end": list(_target(args, spec)),
+        "edges": [
+            {"design_time_s": t, "times_s": s.times_s.tolist(),
+             "amplitudes": s.amplitudes.tolist(), "modes_hz": list(s.modes_hz)}
+            for t, s in zip(sched["edge_times_s"], sched["shapers"])
+        ],
+        "residual_definition": "peak |tool - tool of the reference path| in the platform "
+        "frame after the drive and the arm's motion end (nonlinear simulator)",
+    }  # fmt: skip
+    fixed = out["fixed"]
+    doc["fixed_shaper_residual"] = xyz(fixed["residual"])
+    doc["fixed_shaper_residual_ratio"] = float(fixed["residual"].max()) / top if top else None
+    doc["fixed_shaper_move_time_s"] = fixed["move_time_s"]
+    doc["unshaped_nonlinear_residual"] = xyz(out["unshaped"]["residual"])
+    doc["arm_only_residual"] = xyz(out["arm_only"]["residual"])
+    doc["warnings"] = list(doc.get("warnings", [])) + out["warnings"]
+    if sched["settle_time_s"] is None:
+        doc["warnings"].append("the scheduled move has not settled at the end of the simulation")
 
 
 def _histories(result) -> dict:
@@ -294,6 +379,9 @@ def _print(doc: dict, result) -> None:
         )
     else:
         print("shaper: none")
+    if "scheduled" in doc:
+        _print_scheduled(doc)
+        return
     added = doc["move_time_s"] - doc["unshaped_move_time_s"]
     line = (
         f"move time {doc['move_time_s']:.4f} s "
@@ -350,6 +438,37 @@ def _print(doc: dict, result) -> None:
                 f"{row['unshaped_residual_m'] * mm:10.4g} {row['robust_worst_ratio']:8.2%}"
             )
         print(f"worst: pose {s['worst']}")
+
+
+def _print_scheduled(doc: dict) -> None:
+    """The arm moving during the drive: the three drives in the nonlinear simulator."""
+    mm, keys = 1e3, ("ee_x_m", "ee_y_m", "ee_z_m")
+    sc = doc["scheduled"]
+    print(
+        f"arm moving to {', '.join(f'{v:.4g}' for v in sc['q_end'])} during the drive "
+        "(nonlinear simulator; residual: the tool's deviation from its rest path after the "
+        "move, ee_x/y/z [mm])"
+    )
+    rows = (
+        (f"scheduled {sc['shaper']}", sc["residual"], sc["move_time_s"], sc["residual_ratio"]),
+        ("fixed (start pose)", doc["fixed_shaper_residual"], doc["fixed_shaper_move_time_s"],
+         doc["fixed_shaper_residual_ratio"]),
+        ("unshaped", doc["unshaped_nonlinear_residual"], doc["unshaped_move_time_s"], 1.0),
+        ("arm alone", doc["arm_only_residual"], None, None),
+    )  # fmt: skip
+    for label, res, move_t, ratio in rows:
+        line = f"  {label:>20}: " + " / ".join(f"{res[k] * mm:.4g}" for k in keys)
+        if move_t is not None:
+            line += f"   move {move_t:.4f} s"
+        if ratio is not None:
+            line += f"   {ratio:.2%} of unshaped"
+        print(line)
+    st = sc["settle_time_s"]
+    tol = doc["tolerance_m"] * mm
+    print(
+        f"settle to {tol:g} mm: "
+        + (f"{st:.4f} s after the move" if st is not None else "not within the simulation")
+    )
 
 
 def _run_ground(args) -> int:

@@ -232,6 +232,19 @@ def _residual(sim, end: float) -> np.ndarray:
     return np.abs(sim.tool_deviation[:, after]).max(axis=1)
 
 
+def _settle(sim, end: float, tolerance: float) -> float | None:
+    """Time after ``end`` until the deviation's norm stays within ``tolerance`` [s] (None if
+    it is still outside at the last sample)."""
+    after = sim.time_s > end
+    t, norm = sim.time_s[after], np.linalg.norm(sim.tool_deviation[:, after], axis=0)
+    out = np.nonzero(norm > tolerance)[0]
+    if out.size == 0:
+        return 0.0
+    if out[-1] == t.size - 1:
+        return None
+    return float(t[out[-1] + 1] - end)
+
+
 def compare_drives(
     spec,
     q_start,
@@ -243,6 +256,7 @@ def compare_drives(
     arm_duration_s: float | None = None,
     tail_s: float = 1.0,
     step_s: float = 1e-3,
+    tolerance: float = 1e-4,
 ) -> dict:
     """The scheduled, fixed (tuned at the start pose) and unshaped drives with the arm moving
     from ``q_start`` to ``q_end``, in the nonlinear simulator, and the arm moving alone.
@@ -262,6 +276,13 @@ def compare_drives(
             unshaped move's duration).
         tail_s: Time simulated after the last move ends [s].
         step_s: Output sample step [s].
+        tolerance: Settle tolerance of the deviation's norm [m].
+
+    Returns:
+        ``{"scheduled", "fixed", "unshaped"}``: each ``{"residual", "settle_time_s",
+        "move_time_s", "profile"}``; ``"arm_only"`` (the platform still): ``{"residual"}``;
+        the scheduled shapers and their design times, the fixed shaper, ``end_s`` (when both
+        motions have ended) and warnings.
     """
     from platvib.analysis.linear import linearize
     from platvib.apps.move.plan import shaped_modes, system_for
@@ -298,7 +319,12 @@ def compare_drives(
     out = {}
     for label, prof in profiles.items():
         sim = simulate_drive(lin0, axis, prof, t, trajectory=traj)
-        out[label] = {"residual": _residual(sim, end), "move_time_s": prof.duration}
+        out[label] = {
+            "residual": _residual(sim, end),
+            "settle_time_s": _settle(sim, end, tolerance),
+            "move_time_s": prof.duration,
+            "profile": prof,
+        }
     still = Profile(np.array([0.0, end]), np.zeros(2))
     out["arm_only"] = {
         "residual": _residual(simulate_drive(lin0, axis, still, t, trajectory=traj), end)
