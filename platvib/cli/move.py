@@ -232,8 +232,10 @@ def _target(args, spec) -> tuple[float, ...]:
 def _move_to(args, spec, lin, result, doc: dict) -> None:
     """The arm moving to ``--move-to`` during the drive: the scheduled shaper, the fixed one
     (tuned at the start pose) and the unshaped move in the nonlinear simulator. The binding
-    keys then describe the commanded (scheduled) move as simulated; ``shaper`` stays the
-    start pose's design (the scheduled shapers are under ``scheduled``)."""
+    keys then describe the commanded (scheduled) move as simulated, ``unshaped`` and
+    ``residual_ratio`` the nonlinear unshaped move; ``shaper``, ``robustness`` and
+    ``jerk_limited`` stay the start pose's linear design (the scheduled shapers are under
+    ``scheduled``)."""
     from platvib.apps.move.profiles import sampled
     from platvib.apps.move.schedule import compare_drives
 
@@ -260,6 +262,11 @@ def _move_to(args, spec, lin, result, doc: dict) -> None:
     doc["move_time_s"] = sched["move_time_s"]
     doc["residual"] = xyz(sched["residual"])
     doc["settle_time_s"] = sched["settle_time_s"]
+    doc["residual_ratio"] = float(sched["residual"].max()) / top if top > 0 else None
+    doc["unshaped"] = {
+        "residual": xyz(out["unshaped"]["residual"]),
+        "settle_time_s": out["unshaped"]["settle_time_s"],
+    }
     doc["scheduled"] = {
         "shaper": name,
         "residual": xyz(sched["residual"]),
