@@ -313,18 +313,21 @@ def test_plausible_links_give_no_warning_and_far_com_does():
     assert len(found) == 1 and "link 'bob': inertia implausible" in found[0]
 
 
-def test_cli_prints_warnings_on_stderr(capsys):
-    assert cli.main(["analyze", "--arm", "ur5,so101"]) == 0
+def test_cli_prints_warnings_on_stderr(capsys, tmp_path):
+    assert cli.main(["analyze", "--arm", "ur5,so101", "--out", str(tmp_path)]) == 0
     out, err = capsys.readouterr()
     lines = out.strip().splitlines()
-    assert len(lines) == 5 and lines[3].startswith("ur5 ") and lines[4].startswith("so101 ")
+    # the table (title, header, rule, one row per arm), then the files it wrote
+    assert len(lines) == 7 and lines[3].startswith("ur5 ") and lines[4].startswith("so101 ")
+    assert lines[5:] == [f"wrote {tmp_path / 'arms.json'}", f"wrote {tmp_path / 'arms.csv'}"]
+    assert (tmp_path / "arms.json").is_file() and (tmp_path / "arms.csv").is_file()
     assert err.count("warning: ur5: link 'wrist_") == 3
 
 
-def test_cli_compares_all_shipped_arms(capsys):
+def test_cli_compares_all_shipped_arms(capsys, tmp_path):
     import json
 
-    assert cli.main(["analyze", "--arm", "all", "--json"]) == 0
+    assert cli.main(["analyze", "--arm", "all", "--json", "--out", str(tmp_path)]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert [r["arm"] for r in doc["arms"]] == ARMS
     for r in doc["arms"]:
