@@ -185,3 +185,16 @@ def test_hammer_record_is_recognised(tmp_path, capsys):
     np.testing.assert_allclose(
         [m["frequency_hz"] for m in doc["modes"]], TRUTH.frequency_hz, rtol=1e-3
     )
+
+
+@pytest.mark.parametrize("estimator", ["h2", "hv"])
+def test_estimator_choice(record, capsys, estimator):
+    path, _, _ = record
+    argv = ["modal", path, "--inputs", "f1", "--outputs", "a1,a2,a3,a4,a5", "--band", "5,70"]
+    assert main([*argv, "--estimator", estimator, "--json"]) == 0
+    f = [m["frequency_hz"] for m in json.loads(capsys.readouterr().out)["modes"]]
+    np.testing.assert_allclose(f, TRUTH.frequency_hz, rtol=1e-3)
+    argv = ["modal", path, "--outputs", "a1,a2", "--band", "5,70", "--estimator", estimator]
+    assert main(argv) == 2  # no inputs: no FRF to choose
+    err = capsys.readouterr().err
+    assert "--estimator" in err and err.count("\n") == 1

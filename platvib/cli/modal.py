@@ -47,6 +47,12 @@ def register(sub) -> None:
         help="auto (default): plscf with --inputs, ssi-cov without; hammer: impact hits "
         "(per-hit averaging, double hits and overloads rejected); ssi-data: data-driven SSI",
     )
+    p.add_argument(
+        "--estimator",
+        choices=("h1", "h2", "hv"),
+        help="FRF estimator with --inputs (default h1: noise on the outputs; h2: noise on the "
+        "force; hv: on both; h2 and hv need one input)",
+    )
     p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="stabilisation diagram and FRFs")
     add_html_arg(p)
     m = p.add_argument_group("into the model")
@@ -82,13 +88,27 @@ def run(args) -> int:
         raise ArgumentError("--sensors and --to-identify need --model", field="--model")
     if args.model and not args.sensors:
         raise ArgumentError("--model needs --sensors CHANNEL=OUTPUT,...", field="--sensors")
+    if args.estimator and not inputs:
+        raise ArgumentError("--estimator needs --inputs (it chooses the FRF)", field="--estimator")
+    if args.estimator and args.method in ("ssi-cov", "ssi-data"):
+        raise ArgumentError(
+            f"--estimator does not apply to the output-only method {args.method}",
+            field="--estimator",
+        )
+    if args.estimator and len(inputs) > 1 and args.estimator != "h1":
+        raise ArgumentError(
+            f"the {args.estimator} estimator needs one input (given {len(inputs)}); use h1",
+            field="--estimator",
+        )
     rec = read_record(
         args.record, outputs, inputs, args.time, band_hz=band, per_hit=args.method == "hammer"
     )
     if band is None:
         duration = rec.outputs.shape[1] / rec.fs
         band = (100.0 / duration, 0.4 * rec.fs)
-    result = analyse(rec.inputs, rec.outputs, rec.fs, band, args.method)
+    names = {"h1": "H1", "h2": "H2", "hv": "Hv"}
+    options = {"estimator": names[args.estimator]} if args.estimator else {}
+    result = analyse(rec.inputs, rec.outputs, rec.fs, band, args.method, **options)
     for line in result.warnings:
         warn(args, line)
     pairing = _into_model(args, result, outputs) if args.model else None
