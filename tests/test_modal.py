@@ -164,3 +164,30 @@ def test_small_monte_carlo_sigma_covers_the_truth():
         miss_f += int(np.sum(z[:, 0] >= 3))
         miss_z += int(np.sum(z[:, 1] >= 3))
     assert miss_f <= 1 and miss_z <= 1
+
+
+@pytest.mark.parametrize("weighting", ["upc", "cva"])
+def test_ssi_cov_exact_covariances_give_the_exact_poles(weighting):
+    """Closed form: the covariances of a known stochastic state space (R_0 from its Lyapunov
+    equation plus white sensor noise, R_i = C A^(i-1) G) -> its poles, either weighting."""
+    from scipy import linalg
+
+    from platvib.apps.modal.ssi import ssi_cov_orders
+
+    fs, s = 100.0, 12
+    lam = np.array([-0.3 + 2j * np.pi * 7, -0.5 + 2j * np.pi * 19])
+    lam = np.r_[lam, lam.conj()]
+    rng = np.random.default_rng(3)
+    V = rng.standard_normal((4, 4)) + 1j * rng.standard_normal((4, 4))
+    V = np.hstack([V[:, :2], V[:, :2].conj()])
+    A = (V @ np.diag(np.exp(lam / fs)) @ np.linalg.inv(V)).real
+    C = rng.standard_normal((3, 4))
+    Sigma = linalg.solve_discrete_lyapunov(A, np.eye(4))
+    G = A @ Sigma @ C.T
+    R = np.empty((2 * s, 3, 3))
+    R[0] = C @ Sigma @ C.T + 0.1 * np.eye(3)
+    for i in range(1, 2 * s):
+        R[i] = C @ np.linalg.matrix_power(A, i - 1) @ G
+    ((_, got, _),) = ssi_cov_orders(R, fs, [4], s, weighting)
+    got = np.sort_complex(got[got.imag > 0])
+    np.testing.assert_allclose(got, np.sort_complex(lam[lam.imag > 0]), rtol=1e-8)

@@ -110,8 +110,15 @@ def _spread(per_order, lam0: complex, shape0: np.ndarray, tol: float = 0.01) -> 
     return np.std(np.array(vals), axis=0) if len(vals) > 1 else np.zeros(2)
 
 
-def _finalise(method, band, diagram, modes, top_full, jack, shapes, warnings, **extra):
-    """Estimates and jackknife standard deviations of the clustered modes."""
+def _finalise(
+    method, band, diagram, modes, top_full, jack, shapes, warnings, *, bias=False, **extra
+):
+    """Estimates and jackknife standard deviations of the clustered modes.
+
+    With ``bias`` (the output-only methods) the jackknife's bias estimate
+    ``(G - 1)(mean_g - full)`` is added in quadrature: on 12 records SSI-cov (CVA) put one
+    37 Hz frequency 3.7 sigma off without it, 1.1 sigma with it.
+    """
     out = []
     for k, mode in enumerate(modes):
         est = _nearest(top_full, mode.pole, mode.shape)
@@ -126,7 +133,12 @@ def _finalise(method, band, diagram, modes, top_full, jack, shapes, warnings, **
             # the spread over orders (the model's own part), then a t-factor so that 3 sigma
             # covers 99.7 % although the jackknife has only G - 1 degrees of freedom
             spread = _spread(top_full, mode.pole, mode.shape)
-            sf, sz = (np.hypot(jk, spread) * stats.t.ppf(0.99865, G - 1) / 3).tolist()
+            # the jackknife's own bias estimate (G - 1)(mean - full): a mode the groups pull
+            # one way is less certain than their scatter says
+            b = (G - 1) * (v.mean(0) - np.array([f, z])) if bias else 0.0
+            # (the t-factor widens the scatter's part only: the bias is a point estimate)
+            t = stats.t.ppf(0.99865, G - 1) / 3
+            sf, sz = np.sqrt((jk**2 + spread**2) * t**2 + b**2).tolist()
         else:
             sf, sz = float(np.std(fm)) or 0.01 * f, float(np.std(zm)) or 0.3 * z
             warnings.append(
@@ -274,13 +286,34 @@ def _coherence_warnings(frf, sel) -> list[str]:
     return out
 
 
-def _ssi_cov(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8):
-    """SSI-cov over orders + clustering + jackknife over time blocks (output only)."""
+def _ssi_cov(
+    inputs,
+    outputs,
+    fs,
+    band,
+    *,
+    max_order=60,
+    n_top=10,
+    n_groups=8,
+    block_rows=None,
+    weighting="upc",
+):
+    """SSI-cov over orders + clustering + jackknife over time blocks (output only).
+
+    ``weighting``: ``upc`` (default, the plain Toeplitz) or ``cva``. Measured on 24 records
+    of the bench's truth (600 s): CVA's least MAC is 0.996 against UPC's 0.989, but its
+    worst damping error 11.6 % against 10.5 % and the frequencies the same, so UPC stays
+    the default. ``block_rows`` overrides :func:`choose_lags` (80 rows instead of 40 did
+    not help the 9 Hz mode: its worst record, 0.37 %, is that record's own scatter, as
+    far off through SSI-data and pyOMA-2).
+    """
+    if weighting not in ("upc", "cva"):
+        raise ArgumentError(f"unknown SSI weighting {weighting!r} (upc or cva)")
     y = np.atleast_2d(np.asarray(outputs, float))
     y = y - y.mean(axis=1, keepdims=True)
     y, fsd = decimate(y, fs, band[1])
     no = y.shape[0]
-    s = choose_lags(no, max_order, fsd, band[0])
+    s = int(block_rows) if block_rows else choose_lags(no, max_order, fsd, band[0])
     if y.shape[1] < 20 * s * n_groups:
         raise DataError(
             f"record too short for output-only analysis ({y.shape[1]} samples "
@@ -289,25 +322,25 @@ def _ssi_cov(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8):
     S, cnt = block_covariances(y, 2 * s, n_groups)
     R = S.sum(0) / cnt.sum(0)[:, None, None]
     orders = list(range(2, max_order + 1, 2))
-    per = ssi_cov_orders(R, fsd, orders, s)
+    per = ssi_cov_orders(R, fsd, orders, s, weighting)
     diagram, modes = cluster_modes(stabilisation(per, band))
     top = per[-n_top:]
     top_orders = [p for p, _, _ in top]
     jack = []
     for g in range(n_groups):
         Rg = (S.sum(0) - S[g]) / (cnt.sum(0) - cnt[g])[:, None, None]
-        jack.append(ssi_cov_orders(Rg, fsd, top_orders, s))
+        jack.append(ssi_cov_orders(Rg, fsd, top_orders, s, weighting))
     shapes = [m.shape for m in modes]
-    return _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [])
+    return _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [], bias=True)
 
 
-def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8):
+def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8, block_rows=None):
     """SSI-data (UPC) over orders + clustering + jackknife over time blocks (output only)."""
     y = np.atleast_2d(np.asarray(outputs, float))
     y = y - y.mean(axis=1, keepdims=True)
     y, fsd = decimate(y, fs, band[1])
     no = y.shape[0]
-    s = choose_lags(no, max_order, fsd, band[0])
+    s = int(block_rows) if block_rows else choose_lags(no, max_order, fsd, band[0])
     if y.shape[1] < 20 * s * n_groups:
         raise DataError(
             f"record too short for output-only analysis ({y.shape[1]} samples "
@@ -324,7 +357,7 @@ def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8):
         for g in range(n_groups)
     ]
     shapes = [m.shape for m in modes]
-    return _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [])
+    return _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [], bias=True)
 
 
 #: The modal-analysis methods by name (one registry; ``auto`` is resolved by :func:`analyse`).

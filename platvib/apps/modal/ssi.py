@@ -78,7 +78,17 @@ def _toeplitz(R: np.ndarray, s: int) -> np.ndarray:
     return T
 
 
-def ssi_cov_orders(R: np.ndarray, fs: float, orders, s: int):
+def _lag0_toeplitz(R: np.ndarray, s: int) -> np.ndarray:
+    """``E[Y Y^T]`` of ``s`` stacked outputs: block (a, b) is ``R_(a - b)`` (``R_-m = R_m^T``)."""
+    no = R.shape[1]
+    T = np.empty((s * no, s * no))
+    for a in range(s):
+        for b in range(s):
+            T[a * no : (a + 1) * no, b * no : (b + 1) * no] = R[a - b] if a >= b else R[b - a].T
+    return T
+
+
+def ssi_cov_orders(R: np.ndarray, fs: float, orders, s: int, weighting: str = "upc"):
     """``(order, poles [rad/s], shapes)`` for every order from the covariances ``R``.
 
     Args:
@@ -86,9 +96,23 @@ def ssi_cov_orders(R: np.ndarray, fs: float, orders, s: int):
         fs: Sample rate of the data [Hz].
         orders: Model orders (even, at most ``s * n_out``).
         s: Block rows.
+        weighting: ``upc`` (the Toeplitz matrix as it is) or ``cva`` (canonical variate
+            analysis: whitened by the past's and the future's own covariance ``W`` (the same
+            matrix for both), ``W^-1/2 T W^-1/2``, then ``O = W^1/2 U_n S_n^(1/2)``).
     """
     no = R.shape[1]
-    U, sv, _ = np.linalg.svd(_toeplitz(R, s))
+    T = _toeplitz(R, s)
+    if weighting == "cva":
+        # W^(-1/2) by eigenvalues, those under 1e-10 of the largest dropped (a channel
+        # recorded twice makes W singular)
+        ev, V = np.linalg.eigh(_lag0_toeplitz(R, s))
+        keep = ev > 1e-10 * ev[-1]
+        root = V[:, keep] * np.sqrt(ev[keep])
+        inv_root = V[:, keep] / np.sqrt(ev[keep])
+        U, sv, _ = np.linalg.svd(inv_root.T @ T @ inv_root)
+        U = root @ U
+    else:
+        U, sv, _ = np.linalg.svd(T)
     out = []
     for n in orders:
         O = U[:, :n] * np.sqrt(sv[:n])
