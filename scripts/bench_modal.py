@@ -3,8 +3,8 @@
 Records come from tests/modal_truth.py (a 5-DOF M, C, K chain with modes at 9, 22, 22.44
 (2 % apart), 37 and 55 Hz, damping 1-3 %, simulated exactly at 16x the sampling rate,
 26 dB measurement noise). For each seed: pLSCF (input-output, one force) and SSI-cov
-(output only, forces at every DOF, unmeasured), SSI-data on the same, and the hammer
-(12 impacts 6 s apart at 500 Hz). The peers, when installed (the ``bench``
+(output only, forces at every DOF, unmeasured; UPC and CVA weighting), SSI-data on the
+same, and the hammer (12 impacts 6 s apart at 500 Hz). The peers, when installed (the ``bench``
 extra): sdypy-EMA (LSCF on the same H1 FRFs, poles picked by ``select_closest_poles`` at the
 TRUE frequencies: more help than platvib gets) and pyOMA-2 (SSI-cov, ``mpe`` at the true
 frequencies). Speed: 120 s of 6 channels at 1 kHz through each method.
@@ -57,8 +57,8 @@ def score(f, z, shapes, fstd=None, zstd=None):
     return np.array(out), spurious
 
 
-def run_platvib(x, y, method, fs=FS):
-    r = analyse(x, y, fs, BAND, method)
+def run_platvib(x, y, method, fs=FS, **options):
+    r = analyse(x, y, fs, BAND, method, **options)
     m = r.modes
     return score(
         [q.frequency_hz for q in m],
@@ -196,6 +196,7 @@ def main() -> int:
         add("platvib hammer", run_platvib(fh, yh, "hammer", fs=500.0))
         _, _, y = mt.simulate(TRUTH, duration=600, seed=2000 + seed, inputs=(0, 1, 2, 3, 4))
         add("platvib ssi-cov", run_platvib(None, y, "ssi-cov"))
+        add("platvib ssi-cov CVA", run_platvib(None, y, "ssi-cov", weighting="cva"))
         add("platvib ssi-data", run_platvib(None, y, "ssi-data"))
         if peers:
             try:
