@@ -115,9 +115,12 @@ def _finalise(
 ):
     """Estimates and jackknife standard deviations of the clustered modes.
 
-    With ``bias`` (the output-only methods) the jackknife's bias estimate
-    ``(G - 1)(mean_g - full)`` is added in quadrature: on 12 records SSI-cov (CVA) put one
-    37 Hz frequency 3.7 sigma off without it, 1.1 sigma with it.
+    With ``bias`` (SSI-cov) the jackknife's bias estimate ``(G - 1)(mean_g - full)`` is
+    added in quadrature. Measured on the bench's 12 records: SSI-cov (UPC) covered 59 of 60
+    damping ratios within 3 sigma without it, 60 with it (CVA: a 37 Hz frequency 3.7 sigma
+    off without it, 1.1 with it); the price is a wider worst sigma (frequency 0.63 -> 1.0 %,
+    damping 33 -> 43 %). SSI-data covered all 60 without it, and it would double its worst
+    damping sigma (35 -> 85 %), so SSI-data does not add it.
     """
     out = []
     for k, mode in enumerate(modes):
@@ -357,7 +360,7 @@ def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8, 
         for g in range(n_groups)
     ]
     shapes = [m.shape for m in modes]
-    return _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [], bias=True)
+    return _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [])
 
 
 #: The modal-analysis methods by name (one registry; ``auto`` is resolved by :func:`analyse`).
