@@ -166,10 +166,11 @@ def test_small_monte_carlo_sigma_covers_the_truth():
     assert miss_f <= 1 and miss_z <= 1
 
 
-@pytest.mark.parametrize("weighting", ["upc", "cva"])
-def test_ssi_cov_exact_covariances_give_the_exact_poles(weighting):
+@pytest.mark.parametrize("weighting,twice", [("upc", False), ("cva", False), ("cva", True)])
+def test_ssi_cov_exact_covariances_give_the_exact_poles(weighting, twice):
     """Closed form: the covariances of a known stochastic state space (R_0 from its Lyapunov
-    equation plus white sensor noise, R_i = C A^(i-1) G) -> its poles, either weighting."""
+    equation plus white sensor noise, R_i = C A^(i-1) G) -> its poles, either weighting;
+    ``twice``: a channel recorded twice without its own noise (CVA's weight is singular)."""
     from scipy import linalg
 
     from platvib.apps.modal.ssi import ssi_cov_orders
@@ -188,6 +189,8 @@ def test_ssi_cov_exact_covariances_give_the_exact_poles(weighting):
     R[0] = C @ Sigma @ C.T + 0.1 * np.eye(3)
     for i in range(1, 2 * s):
         R[i] = C @ np.linalg.matrix_power(A, i - 1) @ G
+    if twice:
+        R = R[:, [0, 1, 2, 0]][:, :, [0, 1, 2, 0]]
     ((_, got, _),) = ssi_cov_orders(R, fs, [4], s, weighting)
     got = np.sort_complex(got[got.imag > 0])
     np.testing.assert_allclose(got, np.sort_complex(lam[lam.imag > 0]), rtol=1e-8)
