@@ -2,10 +2,11 @@
 
 ``platvib modal RECORD.csv --outputs a1,a2,a3 [--inputs f1] [--band 5,70]`` reads a CSV
 with a header (a time column, the forces, the responses), checks it, and finds the modes
-in the band automatically: with ``--inputs``, pLSCF (PolyMAX) on the H1 FRFs with LSFD
-shapes; without, SSI-cov on the outputs (operational modal analysis). Each mode has its
-natural frequency ``|lambda| / 2 pi``, damped frequency, damping ratio, their standard
-deviations (jackknife over the data), the complex shape at the outputs and its MPC.
+in the band automatically: with ``--inputs``, pLSCF (PolyMAX) on the H1 FRFs (or
+``--estimator h2|hv``) with LSFD shapes; without, SSI-cov on the outputs (operational
+modal analysis). Each mode has its natural frequency ``|lambda| / 2 pi``, damped
+frequency, damping ratio, their standard deviations (jackknife over the data), the complex
+shape at the outputs and its MPC.
 ``--model MODEL --config NAME|--q ... --sensors a1=ee_z,a2=theta3`` pairs the measured modes
 with the model's by MAC; ``--to-identify FILE.csv`` then appends the rows ``platvib
 identify`` reads. ``--plot`` draws the stabilisation diagram above the FRF sum (and the
