@@ -25,7 +25,7 @@ import numpy as np
 
 from platvib.apps.control.loop import Controller, close_loop, h2_rms, passive_controller
 from platvib.apps.control.plant import ActivePlant, ShapedPlant
-from platvib.errors import ArgumentError
+from platvib.errors import ArgumentError, IllConditionedError
 
 __all__ = [
     "DEFAULT_LEAK_HZ",
@@ -195,7 +195,14 @@ def lqr_gain(a, b, q, r, n=None) -> np.ndarray:
     import control
 
     n = np.zeros((a.shape[0], b.shape[1])) if n is None else n
-    k, _, _ = control.lqr(a, b, q, r, n)
+    try:
+        k, _, _ = control.lqr(a, b, q, r, n)
+    except (np.linalg.LinAlgError, ValueError) as exc:  # a mode far softer than the rest
+        raise IllConditionedError(
+            f"no LQR solution for this plant ({exc}): its stiffnesses are too far apart for"
+            " the Riccati equation (a joint or isolator far softer than the rest?)",
+            field="stiffness",
+        ) from None
     k = np.asarray(k)
     if not np.all(np.linalg.eigvals(a - b @ k).real < 0):
         raise ArgumentError("the LQR solution does not stabilise the plant", field="weights")
@@ -249,9 +256,14 @@ def lqg(shaped: ShapedPlant, weights: Weights = Weights(), references: dict | No
     # but densities far apart (1e6 and 1e-15 both pass the model check) leave no
     # numerically singular noise covariance
     scale = np.where(noise > 0, noise, 1.0)
-    l_kf, _, _ = control.lqe(
-        shaped.A, shaped.B_w, cy / scale[:, None], qn, np.diag(np.where(noise > 0, 0.5, 0.0))
-    )
+    try:
+        l_kf, _, _ = control.lqe(
+            shaped.A, shaped.B_w, cy / scale[:, None], qn, np.diag(np.where(noise > 0, 0.5, 0.0))
+        )
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise IllConditionedError(
+            f"no Kalman filter for this plant and these sensors ({exc})", field="sensors"
+        ) from None
     k_lqr, l_kf = np.asarray(k_lqr), np.asarray(l_kf) / scale[None, :]
     a_c = shaped.A - shaped.B_u @ k_lqr - l_kf @ cy + l_kf @ dy @ k_lqr
     return Controller(

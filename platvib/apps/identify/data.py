@@ -85,8 +85,19 @@ class ModalData:
                 file=self.source,
                 field="frequency_hz",
             )
-        if self.std_hz is not None and not np.all(np.asarray(self.std_hz) > 0):
-            raise DataError("every std_hz must be positive", file=self.source, field="std_hz")
+        if np.any(f > MAX_FREQUENCY_HZ):  # its residual's square would overflow the fit
+            bad = int(np.argmax(f > MAX_FREQUENCY_HZ))
+            raise DataError(
+                f"measurement {bad + 1}: frequency {f[bad]:.6g} Hz is above"
+                f" {MAX_FREQUENCY_HZ:.0e} Hz: not a structural mode",
+                file=self.source,
+                field="frequency_hz",
+            )
+        s = None if self.std_hz is None else np.asarray(self.std_hz, dtype=float)
+        if s is not None and not np.all(np.isfinite(s) & (s > 0)):
+            raise DataError(
+                "every std_hz must be positive and finite", file=self.source, field="std_hz"
+            )
         keys = list(zip(np.asarray(self.pose).tolist(), np.asarray(self.mode).tolist()))
         if len(set(keys)) != len(keys):
             dup = next(k for k in keys if keys.count(k) > 1)
@@ -190,6 +201,9 @@ def read_modal_csv(
 RESERVED = ("mode", "frequency_hz", "std_hz", "pose", "damping_ratio", "damping_ratio_std")
 #: Smallest standard deviation taken as a measurement, relative to the value it is of.
 MIN_REL_STD = 1e-12
+#: The highest measured frequency taken [Hz] (a GHz is no mode of a machine; past it the
+#: fit's squared residuals would overflow).
+MAX_FREQUENCY_HZ = 1e9
 
 
 def _check_header(header, joint_names, free_names, src) -> None:
