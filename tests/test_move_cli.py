@@ -171,3 +171,16 @@ def test_bump_command(capsys):
     ):
         status, out, err = _run(capsys, "move", *argv)
         assert status == 2 and out == "" and err.count("\n") == 1 and field in err
+
+
+@pytest.mark.parametrize("flag, head", [("--profile", "time_s,acceleration_m_s2"), ("--road", "")])
+def test_a_ragged_csv_is_one_line(capsys, tmp_path, flag, head):
+    """Found by the fuzzer: a row with one cell made numpy's reader say so on two lines."""
+    rows = [head] if head else []
+    rows += ["0,0", "0.005,1", "0.01", "0.015,0"]
+    path = tmp_path / "x.csv"
+    path.write_text("\n".join(rows) + "\n")
+    argv = ["move", "paper", flag, str(path)] + (["--speed", "1"] if flag == "--road" else [])
+    status, _, err = _run(capsys, *argv)
+    assert status == 2
+    assert err.count("\n") == 1 and "x.csv" in err and "columns" in err

@@ -51,7 +51,8 @@ def road_from_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
     try:
         data = np.genfromtxt(path, delimiter=",", comments="#")
     except (OSError, ValueError) as exc:
-        raise ArgumentError(f"{path}: cannot read the road ({exc})", field="road") from None
+        detail = " ".join(str(exc).split())  # numpy's message spans lines
+        raise ArgumentError(f"{path}: cannot read the road ({detail})", field="road") from None
     if data.ndim == 2 and np.all(np.isnan(data[0])):
         data = data[1:]
     if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] < 2 or np.isnan(data).any():

@@ -233,7 +233,10 @@ def from_csv(path: str, *, rest_tol: float = 1e-6, max_gap_s: float = 0.01) -> P
     try:
         data = np.genfromtxt(path, delimiter=",", names=None, comments="#", invalid_raise=True)
     except (OSError, ValueError) as exc:
-        raise ArgumentError(f"{path}: cannot read the profile ({exc})", field="profile") from None
+        detail = " ".join(str(exc).split())  # numpy's message spans lines
+        raise ArgumentError(
+            f"{path}: cannot read the profile ({detail})", field="profile"
+        ) from None
     if data.ndim == 2 and np.all(np.isnan(data[0])):
         data = data[1:]
     if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] < 2 or np.isnan(data).any():
