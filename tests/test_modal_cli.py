@@ -185,3 +185,11 @@ def test_hammer_record_is_recognised(tmp_path, capsys):
     np.testing.assert_allclose(
         [m["frequency_hz"] for m in doc["modes"]], TRUTH.frequency_hz, rtol=1e-3
     )
+
+
+def test_a_channel_past_1e100_is_refused(tmp_path, capsys):
+    """Found by the fuzzer: a response scaled by 1e300 (finite) made numpy's SVD fail to
+    converge in SSI-cov (its correlations overflow): one line naming the channel."""
+    t, x = _noise()
+    err = _bad(tmp_path, capsys, t, {"a1": x[0], "a2": 1e300 * x[1]})
+    assert "a2" in err and "1e+100" in err

@@ -184,3 +184,15 @@ def test_a_ragged_csv_is_one_line(capsys, tmp_path, flag, head):
     status, _, err = _run(capsys, *argv)
     assert status == 2
     assert err.count("\n") == 1 and "x.csv" in err and "columns" in err
+
+
+def test_a_road_of_astronomical_length_is_refused(capsys, tmp_path):
+    """Found by the fuzzer: distances scaled by 1e300 reached numpy's empty-array ValueError."""
+    path = tmp_path / "r.csv"
+    rows = ["distance_m,height_m", "0,0", "2e297,0.01", "4e297,0"]
+    path.write_text("\n".join(rows) + "\n")
+    status, _, err = _run(capsys, "move", "paper", "--road", str(path), "--speed", "1")
+    assert status == 2 and err.count("\n") == 1 and "r.csv" in err and "long" in err
+    path.write_text("distance_m,height_m\n0,0\n0.5,inf\n1,0\n")
+    status, _, err = _run(capsys, "move", "paper", "--road", str(path), "--speed", "1")
+    assert status == 2 and "not finite" in err

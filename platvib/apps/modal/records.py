@@ -94,6 +94,10 @@ def read_record(
     )
 
 
+#: The largest magnitude a channel may hold (products of two over 1e8 samples stay finite).
+MAX_ABS_VALUE = 1e100
+
+
 def _clipped(x: np.ndarray) -> bool:
     """Samples stuck at the channel's maximum or minimum: a run of 3, or 0.1 % of all."""
     for v in (x.max(), x.min()):
@@ -139,6 +143,13 @@ def check_record(
     for name, c in zip(["time", *names], [t, *chans]):
         if not np.all(np.isfinite(c)):
             raise DataError("a value is not finite (NaN or inf)", file=source, field=name)
+        if name != "time" and c.size and np.max(np.abs(c)) > MAX_ABS_VALUE:
+            raise DataError(
+                f"a value of {np.max(np.abs(c)):.3g} is beyond {MAX_ABS_VALUE:.0e}: no "
+                "measurement (its correlations would overflow)",
+                file=source,
+                field=name,
+            )
     if t.size < 16:
         raise DataError(f"record too short: {t.size} samples", file=source)
     dt = np.diff(t)

@@ -42,6 +42,11 @@ def bump_profile(height: float, length: float, points: int = 400) -> tuple[np.nd
     return s, height * np.sin(np.pi * s / length)
 
 
+#: The longest road [m] and the highest point of one [m] :func:`road_from_csv` takes.
+MAX_ROAD_M = 1e5
+MAX_ROAD_HEIGHT_M = 100.0
+
+
 def road_from_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
     """A road profile: CSV of ``distance_m, height_m`` (header optional), distance rising.
 
@@ -58,6 +63,14 @@ def road_from_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
     if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] < 2 or np.isnan(data).any():
         raise ArgumentError(f"{path}: needs two numeric columns distance_m, height_m", field="road")
     s, h = data[:, 0], data[:, 1]
+    if not np.all(np.isfinite(data[:, :2])):
+        raise ArgumentError(f"{path}: a distance or height is not finite", field="road")
+    if s[-1] - s[0] > MAX_ROAD_M or np.max(np.abs(h)) > MAX_ROAD_HEIGHT_M:
+        raise ArgumentError(
+            f"{path}: a road {s[-1] - s[0]:.3g} m long with heights to {np.max(np.abs(h)):.3g} m"
+            f" (at most {MAX_ROAD_M:.0e} m and {MAX_ROAD_HEIGHT_M:g} m: lengths in mm?)",
+            field="road",
+        )
     if np.any(np.diff(s) <= 0):
         raise ArgumentError(f"{path}: distances must increase", field="road")
     peak = max(float(np.max(np.abs(h))), 1e-300)
