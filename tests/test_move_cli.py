@@ -196,3 +196,17 @@ def test_a_road_of_astronomical_length_is_refused(capsys, tmp_path):
     path.write_text("distance_m,height_m\n0,0\n0.5,inf\n1,0\n")
     status, _, err = _run(capsys, "move", "paper", "--road", str(path), "--speed", "1")
     assert status == 2 and "not finite" in err
+
+
+def test_html_over_a_bump(capsys, tmp_path):
+    """Found by the fuzzer: --html with --bump/--road exited 0 and wrote nothing."""
+    import re
+
+    html = tmp_path / "b.html"
+    status, _, _ = _run(
+        capsys, "move", "paper", "--bump", "0.01,0.1", "--speed", "1", "--html", str(html)
+    )
+    assert status == 0
+    text = html.read_text(encoding="utf-8")
+    body = re.search(r'<script type="application/json" id="[^"]*">(.*?)</script>', text, re.S)
+    assert json.loads(body.group(1))["input"] == "bump"

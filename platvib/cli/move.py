@@ -392,6 +392,12 @@ def _run_ground(args) -> int:
             input_label="front wheel [m]",
         )
         info(args, f"wrote {args.plot}")
+    if args.html:  # the summary (its time histories are in --json)
+        from platvib.cli.common import write_html
+
+        short = {k: v for k, v in doc.items() if not isinstance(v, list) or len(v) < 50}
+        title = f"ground input ({doc['input']})"
+        write_html(args, "simple_report", title, short, model=spec, q=q)
     if args.json:
         emit_json(doc)
         return 0
