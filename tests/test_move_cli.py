@@ -210,3 +210,23 @@ def test_html_over_a_bump(capsys, tmp_path):
     text = html.read_text(encoding="utf-8")
     body = re.search(r'<script type="application/json" id="[^"]*">(.*?)</script>', text, re.S)
     assert json.loads(body.group(1))["input"] == "bump"
+
+
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        # a 2e6 s move: its 1 ms profile alone would be 2e9 samples (15 GB seen)
+        (["--distance", "1e6", "--vmax", "0.5", "--amax", "1"], "--distance"),
+        # a settle tolerance of 1e-300 m: a settle grid without end (1.3 GB on a soft mount)
+        (
+            ["--distance", "0.5", "--vmax", "0.5", "--amax", "1", "--tolerance", "1e-300"],
+            "--tolerance",
+        ),
+        (["--bump", "0.01,0.1", "--speed", "1e-9"], "--speed"),
+        (["--bump", "0.01,0.1", "--speed", "1", "--tolerance", "1e-300"], "--tolerance"),
+    ],
+)
+def test_unbounded_cost_is_refused(capsys, argv, field):
+    """Found by the fuzzer: accepted values whose work had no bound in time or memory."""
+    status, _, err = _run(capsys, "move", "paper", *argv, "--shaper", "zv")
+    assert status == 2 and err.count("\n") == 1 and field in err

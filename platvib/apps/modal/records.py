@@ -109,6 +109,20 @@ def _clipped(x: np.ndarray) -> bool:
     return False
 
 
+def _check_values(t, chans, names, source: str) -> None:
+    """Every value finite, and no channel past :data:`MAX_ABS_VALUE`."""
+    for name, c in zip(["time", *names], [t, *chans]):
+        if not np.all(np.isfinite(c)):
+            raise DataError("a value is not finite (NaN or inf)", file=source, field=name)
+        if name != "time" and c.size and np.max(np.abs(c)) > MAX_ABS_VALUE:
+            raise DataError(
+                f"a value of {np.max(np.abs(c)):.3g} is beyond {MAX_ABS_VALUE:.0e}: no "
+                "measurement (its correlations would overflow)",
+                file=source,
+                field=name,
+            )
+
+
 def check_record(
     t,
     inputs,
@@ -140,16 +154,7 @@ def check_record(
         dup = next(n for n in names if names.count(n) > 1)
         raise DataError(f"channel {dup!r} is named twice", file=source)
     chans = ([] if x is None else list(x)) + list(y)
-    for name, c in zip(["time", *names], [t, *chans]):
-        if not np.all(np.isfinite(c)):
-            raise DataError("a value is not finite (NaN or inf)", file=source, field=name)
-        if name != "time" and c.size and np.max(np.abs(c)) > MAX_ABS_VALUE:
-            raise DataError(
-                f"a value of {np.max(np.abs(c)):.3g} is beyond {MAX_ABS_VALUE:.0e}: no "
-                "measurement (its correlations would overflow)",
-                file=source,
-                field=name,
-            )
+    _check_values(t, chans, names, source)
     if t.size < 16:
         raise DataError(f"record too short: {t.size} samples", file=source)
     dt = np.diff(t)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
-from platvib.apps.move.profiles import Profile
+from platvib.apps.move.profiles import MAX_DURATION_S, MIN_TOLERANCE_M, Profile
 from platvib.apps.move.response import Decay, ModalSystem
 from platvib.errors import ArgumentError
 
@@ -172,11 +172,20 @@ def ground_response(
     peak_h = max(float(np.max(np.abs(height_m))), 1e-300)
     if abs(height_m[0]) > 1e-9 * peak_h or abs(height_m[-1]) > 1e-9 * peak_h:
         raise ArgumentError("the ground profile must start and end at height 0", field="road")
+    if not (math.isfinite(tolerance) and tolerance >= MIN_TOLERANCE_M):
+        raise ArgumentError(
+            f"must be at least {MIN_TOLERANCE_M:g} [m], got {tolerance:g}", field="tolerance"
+        )
     delays = wheel_delays(lin.spec, speed)
     systems, d = _wheel_systems(lin, tuple(outputs))
     t_in = np.asarray(distance_m, dtype=float) / speed
     h = np.asarray(height_m, dtype=float)
     end = float(t_in[-1] + np.max(delays))
+    if end > MAX_DURATION_S:
+        raise ArgumentError(
+            f"the ground input takes {end:.3g} s at {speed:g} m/s (at most {MAX_DURATION_S:g} s)",
+            field="speed",
+        )
     decay_coeff = 0
     profiles = []
     for k, sys_k in enumerate(systems):

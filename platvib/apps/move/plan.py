@@ -25,7 +25,7 @@ import numpy as np
 
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.platform_input import axis_index, platform_input_matrix
-from platvib.apps.move.profiles import Profile, rest_to_rest, shaped
+from platvib.apps.move.profiles import MIN_TOLERANCE_M, Profile, rest_to_rest, shaped
 from platvib.apps.move.response import Decay, ModalSystem, modal_system
 from platvib.apps.move.shapers import DESIGNERS, Mode, Shaper, design
 from platvib.errors import ArgumentError
@@ -301,8 +301,10 @@ def plan_move(
         raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="shaper")
     if not (math.isfinite(robustness) and 0 <= robustness < 0.9):
         raise ArgumentError(f"must be in [0, 0.9), got {robustness:g}", field="robustness")
-    if not (math.isfinite(tolerance) and tolerance > 0):
-        raise ArgumentError(f"must be positive [m], got {tolerance:g}", field="tolerance")
+    if not (math.isfinite(tolerance) and tolerance >= MIN_TOLERANCE_M):
+        raise ArgumentError(
+            f"must be at least {MIN_TOLERANCE_M:g} [m], got {tolerance:g}", field="tolerance"
+        )
     unshaped = profile if profile is not None else rest_to_rest(distance, vmax, amax, jerk)
     system = system_for(lin, axis)
     modes = shaped_modes(system, unshaped)

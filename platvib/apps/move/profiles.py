@@ -42,6 +42,11 @@ class Profile:
             raise ArgumentError("a profile's samples must be finite")
         if np.any(np.diff(t) < 0):
             raise ArgumentError("a profile's times must not decrease")
+        if t[-1] - t[0] > 2 * MAX_DURATION_S:  # a move's shaped copy may add a little
+            raise ArgumentError(
+                f"a profile of {t[-1] - t[0]:.3g} s (at most {2 * MAX_DURATION_S:g} s)",
+                field="profile",
+            )
         object.__setattr__(self, "time_s", t)
         object.__setattr__(self, "acceleration", a)
 
@@ -104,6 +109,13 @@ def _accel_phase(v: float, amax: float, jerk: float | None) -> tuple[float, floa
     return ramp, 0.0, jerk * ramp
 
 
+#: The longest move or ground input taken [s] (its sampled profile and settle grids stay
+#: within tens of MB), and the smallest settle tolerance [m] (a picometre: below it the
+#: settle horizon grows without a measurable meaning).
+MAX_DURATION_S = 600.0
+MIN_TOLERANCE_M = 1e-12
+
+
 def rest_to_rest(distance: float, vmax: float, amax: float, jerk: float | None = None) -> Profile:
     """The time-optimal rest-to-rest move within the limits (trapezoid or jerk-limited).
 
@@ -140,6 +152,12 @@ def rest_to_rest(distance: float, vmax: float, amax: float, jerk: float | None =
     sign = math.copysign(1.0, distance)
     half = [(0.0, 0.0), (ramp, peak), (ramp + hold, peak), (t_acc, 0.0)]
     points = half + [(t_acc + cruise + t, -a) for t, a in half]
+    if 2 * t_acc + cruise > MAX_DURATION_S:
+        raise ArgumentError(
+            f"a move of {2 * t_acc + cruise:.3g} s (at most {MAX_DURATION_S:g} s): distance"
+            f" {distance:g} at vmax {vmax:g}, amax {amax:g}",
+            field="distance",
+        )
     t = np.array([p[0] for p in points])
     a = sign * np.array([p[1] for p in points])
     return _compact(t, a)

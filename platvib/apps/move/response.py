@@ -26,6 +26,11 @@ from platvib.analysis.statespace import first_order
 from platvib.apps.move.profiles import Profile
 from platvib.errors import IllConditionedError
 
+#: Settle-time grid: evaluated in chunks of SETTLE_CHUNK samples, at most MAX_SETTLE_SAMPLES
+#: in all (a minute of a tool at 100 kHz sampling; time and memory bounded).
+SETTLE_CHUNK = 100_000
+MAX_SETTLE_SAMPLES = 20_000_000
+
 __all__ = ["ModalSystem", "Decay", "modal_system"]
 
 
@@ -257,12 +262,22 @@ class Decay:
         )
         horizon = self._horizon(level)  # beyond it the norm is under the tolerance
         dt = self._step()
-        grid = np.arange(0.0, horizon + dt, dt)
-        norm = np.sqrt(np.sum(self.at(grid) ** 2, axis=0))
-        over = np.nonzero(norm > tolerance)[0]
-        if over.size == 0:
+        n = int(horizon / dt) + 2
+        if n > MAX_SETTLE_SAMPLES:
+            raise IllConditionedError(
+                f"the settle time to {tolerance:g} m needs {n:.3g} samples (at most "
+                f"{MAX_SETTLE_SAMPLES:.0e}): a mode decays over {horizon:.3g} s",
+                field="tolerance",
+            )
+        last = None
+        for start in range(0, n, SETTLE_CHUNK):  # in chunks: memory bounded on long tails
+            grid = dt * np.arange(start, min(start + SETTLE_CHUNK, n))
+            over = np.nonzero(np.sqrt(np.sum(self.at(grid) ** 2, axis=0)) > tolerance)[0]
+            if over.size:
+                last = grid[over[-1]]
+        if last is None:
             return 0.0
-        lo, hi = grid[over[-1]], grid[over[-1]] + dt
+        lo, hi = last, last + dt
         for _ in range(50):
             mid = 0.5 * (lo + hi)
             if math.sqrt(float(np.sum(self.at([mid]) ** 2))) > tolerance:
