@@ -230,3 +230,14 @@ def test_unbounded_cost_is_refused(capsys, argv, field):
     """Found by the fuzzer: accepted values whose work had no bound in time or memory."""
     status, _, err = _run(capsys, "move", "paper", *argv, "--shaper", "zv")
     assert status == 2 and err.count("\n") == 1 and field in err
+
+
+@pytest.mark.parametrize("value", ["1e300", "inf", "1e-300"])
+def test_a_profile_of_astronomical_acceleration_is_refused(capsys, tmp_path, value):
+    """Found by the fuzzer: accelerations scaled by 1e300 or 1e-300 reached numpy's
+    empty-array error."""
+    path = tmp_path / "p.csv"
+    rows = ["time_s,acceleration_m_s2", "0,0", f"0.005,{value}", "0.01,0"]
+    path.write_text("\n".join(rows) + "\n")
+    status, _, err = _run(capsys, "move", "paper", "--profile", str(path), "--shaper", "zv")
+    assert status == 2 and err.count("\n") == 1 and "p.csv" in err and "--profile" in err

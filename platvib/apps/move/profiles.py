@@ -114,6 +114,9 @@ def _accel_phase(v: float, amax: float, jerk: float | None) -> tuple[float, floa
 #: settle horizon grows without a measurable meaning).
 MAX_DURATION_S = 600.0
 MIN_TOLERANCE_M = 1e-12
+#: The largest acceleration a profile file may hold [m/s^2] (1e5 g; past it the modal
+#: weights of the response overflow).
+MAX_ACCELERATION = 1e6
 
 
 def rest_to_rest(distance: float, vmax: float, amax: float, jerk: float | None = None) -> Profile:
@@ -262,6 +265,20 @@ def from_csv(path: str, *, rest_tol: float = 1e-6, max_gap_s: float = 0.01) -> P
             f"{path}: needs two numeric columns time_s, acceleration_m_s2", field="profile"
         )
     t, a = data[:, 0], data[:, 1]
+    if not np.all(np.isfinite(data[:, :2])):
+        raise ArgumentError(f"{path}: a time or acceleration is not finite", field="profile")
+    if np.max(np.abs(a)) < 1e-9:
+        raise ArgumentError(
+            f"{path}: the profile does not move the platform (peak acceleration"
+            f" {np.max(np.abs(a)):.3g} m/s^2)",
+            field="profile",
+        )
+    if np.max(np.abs(a)) > MAX_ACCELERATION:
+        raise ArgumentError(
+            f"{path}: an acceleration of {np.max(np.abs(a)):.3g} m/s^2 (at most"
+            f" {MAX_ACCELERATION:.0e}: no platform's)",
+            field="profile",
+        )
     if np.any(np.diff(t) <= 0):
         raise ArgumentError(f"{path}: times must increase", field="profile")
     gap = float(np.max(np.diff(t)))
