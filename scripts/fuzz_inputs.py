@@ -43,13 +43,20 @@ def main() -> int:
     parser.add_argument("--cases", type=int, default=1500)
     parser.add_argument("--seed", type=int, default=14)
     parser.add_argument("--timeout", type=float, default=30.0, help="per case [s]")
+    parser.add_argument(
+        "--command", action="append", help="only the seeds of this command (move, modal, ...)"
+    )
+    parser.add_argument("--progress", action="store_true", help="print findings as found")
     args = parser.parse_args()
     fuzz = _fuzz_module()
     signal.signal(signal.SIGALRM, _alarm)
     findings, times, outcomes = [], [], Counter()
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        for i, case in enumerate(fuzz.make_cases(args.cases, args.seed)):
+        cases = fuzz.make_cases(args.cases, args.seed, full=True)
+        if args.command:
+            cases = [c for c in cases if c.argv[0] in args.command]
+        for i, case in enumerate(cases):
             start = time.perf_counter()
             signal.setitimer(signal.ITIMER_REAL, args.timeout)
             try:
@@ -63,8 +70,10 @@ def main() -> int:
             problem = fuzz.violation(case, status, out, err)
             if problem:
                 findings.append(f"{case.label}: {problem}")
+                if args.progress:
+                    print("finding:", findings[-1][:400], flush=True)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"{args.cases} cases in {time.perf_counter() - t0:.1f} s, peak RSS {peak_mb:.0f} MB")
+    print(f"{len(times)} cases in {time.perf_counter() - t0:.1f} s, peak RSS {peak_mb:.0f} MB")
     print("outcomes (seed, exit):", dict(sorted(outcomes.items(), key=str)))
     print("slowest:")
     for dt, label in sorted(times, reverse=True)[:5]:

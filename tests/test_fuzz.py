@@ -185,6 +185,80 @@ def _mutate_text(data: bytes, rng: random.Random, extra_lines=HOSTILE_LINES) -> 
     return "bom", b"\xef\xbb\xbf" + data
 
 
+#: Header names for the CSV records: markup, terminal escapes, another column's name.
+CSV_NAMES = (
+    "<!--<script>",
+    "</script><b>",
+    "\x1b]0;retitled\x07",
+    "\x1b[2J\x1b[H",
+    "a\rb",
+    "\u202e",
+    "\u009b31m",
+    "\u2028",
+    "",
+    " ",
+    '"q"',
+    "a1",
+    "f1",
+    "t",
+    "time_s",
+)
+
+
+def _mutate_csv(data: bytes, rng: random.Random) -> tuple[str, bytes]:
+    """One mutation of a numeric CSV with a header: names, channels and rows a user's logger
+    or a hostile file could hold (constant, clipped, out of order, gaps, many columns)."""
+    lines = data.decode("utf-8", "replace").rstrip("\n").split("\n")
+    head, rows = lines[0].split(","), [r.split(",") for r in lines[1:]]
+    if not rows or any(len(r) != len(head) for r in rows):
+        return _mutate_text(data, rng)
+    j = rng.randrange(len(head))
+    op = rng.choice(
+        ("name", "name", "dupname", "const", "clip", "tile", "reverse", "gap", "cols", "colscale")
+        + ("sine", "last", "short", "cell")
+    )
+    if op == "name":
+        head[j] = rng.choice(CSV_NAMES)
+    elif op == "dupname":
+        head[j] = head[rng.randrange(len(head))]
+    elif op == "const":
+        for r in rows:
+            r[j] = "1.0" if rng.random() < 0.5 else "0"
+    elif op == "clip":
+        v = np.array([float(r[j]) for r in rows])
+        lim = 0.5 * np.max(np.abs(v))
+        for r, x in zip(rows, np.clip(v, -lim, lim)):
+            r[j] = repr(float(x))
+    elif op == "tile":
+        rows = rows * 3
+    elif op == "reverse":
+        rows = rows[::-1]
+    elif op == "gap":
+        i = rng.randrange(len(rows))
+        rows = rows[:i] + rows[i + max(1, len(rows) // 10) :]
+    elif op == "cols":
+        k = rng.choice((2, 50, 300))
+        head += [f"c{i}" for i in range(k)]
+        for r in rows:
+            r += [r[j]] * k
+    elif op == "colscale":
+        f = rng.choice((1e300, 1e-300, -1.0, 1e12))
+        for r in rows:
+            r[j] = repr(float(r[j]) * f)
+    elif op == "sine":  # a force (or a channel) far outside the band: 90 Hz at 200 Hz
+        with np.errstate(invalid="ignore"):  # a time of inf from an earlier mutation
+            for r in rows:
+                r[j] = repr(float(np.sin(2 * np.pi * 90.0 * float(r[0]))))
+    elif op == "last":  # not ending at rest
+        rows[-1][j] = rng.choice(("5", "-1e3", "nan"))
+    elif op == "short":
+        rows = rows[: rng.choice((0, 1, 2, 5, 40))]
+    else:
+        rows[rng.randrange(len(rows))][j] = rng.choice(HOSTILE_NUMBERS + ("", "x", "1e999"))
+    text = "\n".join([",".join(head)] + [",".join(r) for r in rows]) + "\n"
+    return f"csv {op} col {j}", text.encode("utf-8", "surrogatepass")
+
+
 def _urdf_lines() -> tuple[str, ...]:
     box = '<visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual>'
     return (
@@ -306,6 +380,43 @@ def _modal_record() -> bytes:
         return path.read_bytes()
 
 
+def _modal_csv() -> bytes:
+    """A 2-DOF chain (7.1 and 14.2 Hz) under a band-limited force on mass 2, by lsim (60 s at
+    200 Hz, damping about 2 %): columns t, f1, a1, a2 (displacements)."""
+    from scipy import signal
+
+    m, k = np.diag([1.0, 0.5]), np.array([[6e3, -2e3], [-2e3, 2e3]])
+    c = 4e-4 * k + 0.8 * m
+    a = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.linalg.solve(m, k), -np.linalg.solve(m, c)]])
+    b = np.vstack([np.zeros((2, 1)), np.linalg.solve(m, [[0.0], [1.0]])])
+    t = np.arange(12000) / 200.0
+    force = signal.lfilter(*signal.butter(4, 0.6), np.random.default_rng(1).standard_normal(12000))
+    _, y, _ = signal.lsim(
+        (a, b, np.hstack([np.eye(2), np.zeros((2, 2))]), np.zeros((2, 1))), force, t
+    )
+    rows = ["t,f1,a1,a2"] + [
+        f"{u:.6f},{v:.9g},{w:.9g},{x:.9g}" for u, v, w, x in zip(t, force, *y.T)
+    ]
+    return ("\n".join(rows) + "\n").encode()
+
+
+def _profile_csv() -> bytes:
+    """A rest-to-rest acceleration profile: +1 m/s^2 for 0.5 s, coast, -1 m/s^2 (5 ms steps)."""
+    t = np.arange(0, 1.505, 0.005)
+    acc = np.where(t < 0.5, 1.0, np.where(t > 1.0, -1.0, 0.0))
+    acc[0] = acc[-1] = 0.0
+    rows = ["time_s,acceleration_m_s2"] + [f"{u:.4f},{v:g}" for u, v in zip(t, acc)]
+    return ("\n".join(rows) + "\n").encode()
+
+
+def _road_csv() -> bytes:
+    """A road: flat, a 1 cm plateau 20 cm long with 5 cm ramps, flat (2 mm steps along 1 m)."""
+    x = np.arange(0, 1.0, 0.002)
+    h = 0.01 * np.clip(np.minimum((x - 0.3) / 0.05, (0.6 - x) / 0.05), 0.0, 1.0)
+    rows = ["distance_m,height_m"] + [f"{u:.4f},{v:.6g}" for u, v in zip(x, h)]
+    return ("\n".join(rows) + "\n").encode()
+
+
 def _seeds() -> list[tuple[str, dict[str, bytes], str, list[str]]]:
     """(label, files, the file to mutate, command) of every seed input."""
     modes = ["modes", "{dir}/m.toml", "--json"]
@@ -335,6 +446,16 @@ def _seeds() -> list[tuple[str, dict[str, bytes], str, list[str]]]:
         f"{f:.3f},{1e-6 / (1 + f * f):.6e}\n" for f in np.linspace(0.5, 100.0, 60)
     )
     seeds.append(("psd", {"p.csv": psd.encode()}, "p.csv", [PSD_COMMAND, "{dir}/p.csv"]))
+    drive = ["move", "{dir}/m.toml", "--distance", "0.5", "--vmax", "0.5", "--amax", "1", "--json"]
+    seeds.append(("move", {"m.toml": paper}, "m.toml", drive))
+    profile = ["move", "paper", "--profile", "{dir}/p.csv", "--json"]
+    seeds.append(("move-profile", {"p.csv": _profile_csv()}, "p.csv", profile))
+    road = ["move", "paper", "--road", "{dir}/r.csv", "--speed", "1", "--json"]
+    seeds.append(("move-road", {"r.csv": _road_csv()}, "r.csv", road))
+    modal = ["modal", "{dir}/rec.csv", "--outputs", "a1,a2", "--band", "6,40", "--json"]
+    rec = {"rec.csv": _modal_csv()}
+    seeds.append(("modal", rec, "rec.csv", modal[:4] + ["--inputs", "f1"] + modal[4:]))
+    seeds.append(("modal-oma", rec, "rec.csv", modal))
     return seeds
 
 
@@ -367,10 +488,77 @@ ESTIMATE_METHODS = ("auto", "ekf", "frequency")
 ESTIMATE_HOLDS = ("auto", "band-limited", "zoh", "foh")
 
 
-def _command(argv: list[str], rng: random.Random) -> list[str]:
+#: Values of ``platvib move``'s flags (a case sets one or two of them).
+MOVE_FLAGS = {
+    "--axis": ("x", "y", "yaw"),
+    "--distance": ("0", "-0.5", "1e-12", "1e6", "nan", "inf", "3.14"),
+    "--vmax": ("0", "-1", "1e-9", "1e9", "nan", "inf"),
+    "--amax": ("0", "-1", "1e-9", "1e9", "nan", "inf"),
+    "--jerk": ("0", "-1", "1e-6", "1e9", "nan", "inf", "10"),
+    "--shaper": ("none", "zv", "zvd", "ei", "ei2", "opt", "auto"),
+    "--robustness": ("0", "-0.1", "0.99", "1", "5", "nan", "1e-9"),
+    "--tolerance": ("0", "-1", "1e-300", "1e9", "nan", "inf"),
+    "--samples": ("0", "-1", "1", "3"),
+    "--payload": ("0", "-1", "1e-300", "1e6", "nan", "inf", "2"),
+    "--seed": ("-1", "99999999999999999999"),
+    "--q": ("=1,2,3", "=nan,0,0,0,0,0", "=1e308,0,0,0,0,0"),
+    "--config": ("home", "nope", "\x1b[2J"),
+    "--plot": ("{dir}/h.png", "{dir}/h.svg", "{dir}/h.txt"),
+    "--speed": ("0", "-1", "1e-9", "1e9", "nan", "1"),
+    "--bump": ("0.01,0.1", "0,0.1", "0.01,0", "-1,1", "nan,1", "1e308,1e-308", "1"),
+}
+#: Values of ``platvib modal``'s flags.
+MODAL_FLAGS = {
+    "--inputs": ("f1", "a1", "nope", "f1,f1", "t", "f1,a1", "<!--<script>", "\x1b]0;x\x07"),
+    "--outputs": ("a1", "a1,a1", "f1,a1", "t", "nope", "a2", ",", "\x1b[2J"),
+    "--band": ("0,40", "40,6", "6,6", "6,1e9", "nan,40", "-5,40", "6", "6,40,50", "1e-300,40"),
+    "--method": ("auto", "plscf", "hammer", "ssi-cov", "ssi-data"),
+    "--time": ("a1", "nope", "f1"),
+    "--sensors": ("a1=z_s,a2=theta1", "a1=nope", "a1=ee_z,a1=ee_z", "zz=ee_z", "a1=", "x"),
+    "--model": ("paper", "nope", "ur5"),
+    "--to-identify": ("{dir}/id.csv", "{dir}", "{dir}/no/such/id.csv"),
+    "--config": ("home", "nope"),
+    "--q": ("=1,2,3", "=nan,0,0,0,0,0"),
+    "--plot": ("{dir}/s.png", "{dir}/s.svg"),
+}
+#: Shapers fast enough for the suite (the campaign, ``full``, takes every one).
+SUITE_SHAPERS = ("none", "zv")
+
+
+def _flags(argv: list[str], table: dict, rng: random.Random, full: bool) -> list[str]:
+    """Set one or two of a command's flags to a hostile value (replacing the seed's)."""
+    for flag in rng.sample(sorted(table), rng.choice((1, 1, 2))):
+        value = rng.choice(table[flag])
+        if flag in argv:
+            i = argv.index(flag)
+            del argv[i : i + 2]
+        if value.startswith("="):
+            argv.append(flag + value)
+        else:
+            argv += [flag, value]
+    if argv[0] == "move" and not full:
+        if "--shaper" in argv:
+            i = argv.index("--shaper")
+            del argv[i : i + 2]
+        argv += ["--shaper", rng.choice(SUITE_SHAPERS)]
+        for slow in ("--samples",):
+            if slow in argv:
+                i = argv.index(slow)
+                del argv[i : i + 2]
+    return argv
+
+
+def _command(argv: list[str], rng: random.Random, full: bool = False) -> list[str]:
     """The command of a case: mostly the seed's, sometimes another (and options); a fifth
-    of the cases also write an HTML report (``--html``), whose JSON must parse."""
-    if argv[0] == "estimate":
+    of the cases also write an HTML report (``--html``), whose JSON must parse. ``full``
+    (the campaign) lets ``move`` take its slow shapers and ``--samples``."""
+    if argv[0] == "move":
+        argv = _flags(argv, MOVE_FLAGS, rng, full) if rng.random() < 0.6 else argv
+        if not full and "--shaper" not in argv:
+            argv += ["--shaper", rng.choice(SUITE_SHAPERS)]
+    elif argv[0] == "modal" and rng.random() < 0.6:
+        argv = _flags(argv, MODAL_FLAGS, rng, full)
+    elif argv[0] == "estimate":
         argv += ["--method", rng.choice(ESTIMATE_METHODS), "--hold", rng.choice(ESTIMATE_HOLDS)]
     elif argv[0] == "modes":
         model = argv[1]
@@ -397,25 +585,35 @@ def _command(argv: list[str], rng: random.Random) -> list[str]:
 
 
 #: Commands that take ``--html`` (estimate, identify, statespace, sweep and urdf do not yet).
-HTML_COMMANDS = ("modes", "frf", "control", "analyze", "verify", "map", "isolate")
+HTML_COMMANDS = ("modes", "frf", "control", "analyze", "verify", "map", "isolate", "move", "modal")
 
 
-def make_cases(n: int, seed: int = SEED) -> list[Case]:
-    """``n`` mutated cases, the same for the same seed."""
+#: The share of its turns a slow seed keeps in the suite (a modal fit takes seconds); the
+#: campaign (``full``) keeps every turn.
+SUITE_SHARE = {"move": 0.5, "move-profile": 0.5, "modal": 0.3, "modal-oma": 0.5}
+
+
+def make_cases(n: int, seed: int = SEED, full: bool = False) -> list[Case]:
+    """``n`` mutated cases, the same for the same seed (``full``: see :func:`_command`)."""
     rng = random.Random(seed)
     seeds = _seeds()
     cases = []
     for k in range(n):
         label, files, target, argv = seeds[k % len(seeds)]
+        if not full and rng.random() > SUITE_SHARE.get(label, 1.0):  # a cheaper seed instead
+            label, files, target, argv = seeds[k % 9]
         files = dict(files)
         data = files[target]
         done = []
         extra = _urdf_lines() if target.endswith(".urdf") else HOSTILE_LINES
         for _ in range(rng.choice((1, 1, 1, 2, 3))):
-            what, data = _mutate_text(data, rng, extra)
+            if target.endswith(".csv") and argv[0] in ("move", "modal") and rng.random() < 0.6:
+                what, data = _mutate_csv(data, rng)
+            else:
+                what, data = _mutate_text(data, rng, extra)
             done.append(what)
         files[target] = data
-        command = _command(list(argv), rng)
+        command = _command(list(argv), rng, full)
         cases.append(Case(f"{k}:{label}:{'; '.join(done)}", files, command))
     return cases
 
@@ -583,3 +781,39 @@ def test_warnings_before_an_error_are_held_and_shown_on_success(tmp_path, capsys
     assert main(["modes", str(tmp_path / "soft.toml"), "--no-gravity"]) == 0
     err = capsys.readouterr().err
     assert "platvib modes: warning:" in err and "error" not in err
+
+
+# --------------------------------------------------------------------------- findings kept
+
+
+def test_control_with_a_wrist_joint_1e12_softer_is_one_line(tmp_path, capsys):
+    """ur5 with one wrist stiffness scaled by 1e-12: the Riccati equation has no finite
+    solution (numpy's LinAlgError escaped): one line, exit 2, naming the stiffness."""
+    text = (BUILTIN_DIR / "ur5.toml").read_text()
+    soft = text.replace("wrist_2_joint = 2800.0", "wrist_2_joint = 2.8e-9")
+    assert soft != text
+    (tmp_path / "m.toml").write_text(soft)
+    assert main(["control", str(tmp_path / "m.toml"), "--samples", "2", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "error" in err and "stiffness" in err
+
+
+def test_identify_with_a_frequency_of_the_largest_double_is_one_line(tmp_path, capsys):
+    """A frequency_hz cell of 1.7976931348623157e308: its squared residual overflows the fit
+    (scipy's "Residuals are not finite", or an answer with null residuals): refused."""
+    lines = _modal_record().decode().splitlines()
+    col = lines[0].split(",").index("frequency_hz")
+    row = lines[2].split(",")
+    row[col] = "1.7976931348623157e308"
+    lines[2] = ",".join(row)
+    (tmp_path / "modes.csv").write_text("\n".join(lines) + "\n")
+    assert main(["identify", "paper", str(tmp_path / "modes.csv"), "--json"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "frequency_hz" in err and "modes.csv" in err
+    row[col] = "2.5"  # an ordinary value there: answered
+    std = lines[0].split(",").index("std_hz")
+    row[std] = "1e999"  # read as inf: not a standard deviation
+    lines[2] = ",".join(row)
+    (tmp_path / "modes.csv").write_text("\n".join(lines) + "\n")
+    assert main(["identify", "paper", str(tmp_path / "modes.csv"), "--json"]) == 2
+    assert "std_hz" in capsys.readouterr().err
