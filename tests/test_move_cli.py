@@ -241,3 +241,29 @@ def test_a_profile_of_astronomical_acceleration_is_refused(capsys, tmp_path, val
     path.write_text("\n".join(rows) + "\n")
     status, _, err = _run(capsys, "move", "paper", "--profile", str(path), "--shaper", "zv")
     assert status == 2 and err.count("\n") == 1 and "p.csv" in err and "--profile" in err
+
+
+def test_shaping_a_dense_profile_has_bounded_memory():
+    """Found by the fuzzer: a 300-sample --profile under a 256-impulse shaper took 1.6 GB
+    (every copy at every knot at once). The shaped profile is still the sum of the shifted
+    copies (checked by np.interp at random times, off the breakpoints)."""
+    import tracemalloc
+
+    from platvib.apps.move.profiles import Profile, shaped
+
+    t = np.arange(301) * 0.005
+    a = np.sin(np.pi * t / 1.5) * np.cos(7 * t)
+    a[0] = a[-1] = 0.0
+    rng = np.random.default_rng(0)
+    times = np.sort(rng.uniform(0, 0.4, 256))
+    times[0] = 0.0
+    amps = rng.uniform(0, 1, 256)
+    amps /= amps.sum()
+    tracemalloc.start()
+    out = shaped(Profile(time_s=t, acceleration=a), times, amps)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 100e6, peak  # all copies at once: 256 x 77k knots x 8 B x several arrays
+    x = rng.uniform(0, t[-1] + times[-1], 200)
+    want = sum(w * np.interp(x - s, t, a, left=0.0, right=0.0) for s, w in zip(times, amps))
+    np.testing.assert_allclose(np.interp(x, out.time_s, out.acceleration), want, atol=1e-12)

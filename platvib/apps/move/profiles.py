@@ -189,16 +189,19 @@ def shaped(profile: Profile, times_s: Sequence[float], amplitudes: Sequence[floa
     times_s = np.asarray(times_s, dtype=float)
     amplitudes = np.asarray(amplitudes, dtype=float)
     knots = np.unique((profile.time_s[None, :] + times_s[:, None]).ravel())
-    shifted = (knots[None, :] - times_s[:, None]).ravel()  # copy i at knot x: base at x - t_i
     t, a = profile.time_s, profile.acceleration
-    # x - t_i may miss a breakpoint t_j of the copy by rounding: snap it (a step must be
-    # seen on the side it is on)
-    near = np.clip(np.searchsorted(t, shifted), 1, t.size - 1)
-    for cand in (near - 1, near):
-        close = np.abs(shifted - t[cand]) <= 1e-12 * max(1.0, float(t[-1] + times_s[-1]))
-        shifted[close] = t[cand[close]]
-    acc = amplitudes @ _limit(t, a, shifted, "right").reshape(times_s.size, knots.size)
-    left = amplitudes @ _limit(t, a, shifted, "left").reshape(times_s.size, knots.size)
+    snap = 1e-12 * max(1.0, float(t[-1] + times_s[-1]))
+    acc, left = np.zeros(knots.size), np.zeros(knots.size)
+    for t_i, a_i in zip(times_s, amplitudes):  # one copy at a time: memory O(knots), not
+        shifted = knots - t_i  # O(impulses x knots) (a 256-impulse shaper took 1.6 GB)
+        # x - t_i may miss a breakpoint t_j of the copy by rounding: snap it (a step must be
+        # seen on the side it is on)
+        near = np.clip(np.searchsorted(t, shifted), 1, t.size - 1)
+        for cand in (near - 1, near):
+            close = np.abs(shifted - t[cand]) <= snap
+            shifted[close] = t[cand[close]]
+        acc += a_i * _limit(t, a, shifted, "right")
+        left += a_i * _limit(t, a, shifted, "left")
     steps = np.nonzero(np.abs(left - acc) > 1e-12 * max(1.0, float(np.max(np.abs(acc)))))[0]
     t = np.insert(knots, steps, knots[steps])
     a = np.insert(acc, steps, left[steps])
