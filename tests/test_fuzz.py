@@ -212,6 +212,14 @@ def _mutate_csv(data: bytes, rng: random.Random) -> tuple[str, bytes]:
     head, rows = lines[0].split(","), [r.split(",") for r in lines[1:]]
     if not rows or any(len(r) != len(head) for r in rows):
         return _mutate_text(data, rng)
+    try:
+        return _mutate_rows(head, rows, rng)
+    except ValueError:  # a cell an earlier mutation made text: mutate the bytes instead
+        return _mutate_text(data, rng)
+
+
+def _mutate_rows(head: list[str], rows: list[list[str]], rng: random.Random):
+    """:func:`_mutate_csv` on the parsed cells (ValueError: a cell is not a number)."""
     j = rng.randrange(len(head))
     op = rng.choice(
         ("name", "name", "dupname", "const", "clip", "tile", "reverse", "gap", "cols", "colscale")
