@@ -193,3 +193,11 @@ def test_a_channel_past_1e100_is_refused(tmp_path, capsys):
     t, x = _noise()
     err = _bad(tmp_path, capsys, t, {"a1": x[0], "a2": 1e300 * x[1]})
     assert "a2" in err and "1e+100" in err
+
+
+def test_a_band_past_the_records_nyquist_is_one_line(tmp_path, capsys):
+    """Found by the fuzzer: time scaled by 1e12 (a sample rate of 2e-10 Hz) made scipy's
+    Welch raise "nperseg=0" before the band was checked against the record."""
+    t, x = _noise()
+    err = _bad(tmp_path, capsys, t * 1e12, {"f": x[2], "a1": x[0], "a2": x[1]}, ("--inputs", "f"))
+    assert "Nyquist" in err and "bad.csv" in err

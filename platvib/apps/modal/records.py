@@ -123,6 +123,25 @@ def _check_values(t, chans, names, source: str) -> None:
             )
 
 
+def _check_band(band_hz, fs: float, duration: float, source: str) -> tuple[float, float]:
+    """The band (default 0 to 0.4 fs), inside Nyquist, and a record long enough for it."""
+    lo, hi = band_hz if band_hz is not None else (0.0, 0.4 * fs)
+    if not 0 <= lo < hi <= fs / 2:  # before the force's spectrum is taken on it
+        raise DataError(
+            f"band {lo:g}-{hi:g} Hz is not inside 0-{fs / 2:.4g} Hz (Nyquist) of the record",
+            file=source,
+        )
+    need = max(100.0 / max(lo, 1e-9) if lo > 0 else 0.0, 4096 / fs)
+    need = min(need, 2000.0)
+    if duration < need:
+        raise DataError(
+            f"record too short: {duration:.3g} s; the band from {lo:g} Hz needs at least "
+            f"{need:.3g} s (100 periods of its lowest frequency)",
+            file=source,
+        )
+    return lo, hi
+
+
 def check_record(
     t,
     inputs,
@@ -165,16 +184,7 @@ def check_record(
     if np.max(np.abs(dt - step)) > 0.01 * step:
         raise DataError("time is not evenly sampled (jitter over 1 %)", file=source, field="time")
     fs = 1.0 / step
-    lo, hi = band_hz if band_hz is not None else (0.0, 0.4 * fs)
-    duration = t[-1] - t[0]
-    need = max(100.0 / max(lo, 1e-9) if lo > 0 else 0.0, 4096 / fs)
-    need = min(need, 2000.0)
-    if duration < need:
-        raise DataError(
-            f"record too short: {duration:.3g} s; the band from {lo:g} Hz needs at least "
-            f"{need:.3g} s (100 periods of its lowest frequency)",
-            file=source,
-        )
+    lo, hi = _check_band(band_hz, fs, t[-1] - t[0], source)
     for name, c in zip(names, chans):
         if np.ptp(c) <= 1e-12 * max(1.0, float(np.max(np.abs(c)))):
             raise DataError("channel is constant: nothing was measured", file=source, field=name)
