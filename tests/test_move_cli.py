@@ -171,3 +171,99 @@ def test_bump_command(capsys):
     ):
         status, out, err = _run(capsys, "move", *argv)
         assert status == 2 and out == "" and err.count("\n") == 1 and field in err
+
+
+@pytest.mark.parametrize("flag, head", [("--profile", "time_s,acceleration_m_s2"), ("--road", "")])
+def test_a_ragged_csv_is_one_line(capsys, tmp_path, flag, head):
+    """Found by the fuzzer: a row with one cell made numpy's reader say so on two lines."""
+    rows = [head] if head else []
+    rows += ["0,0", "0.005,1", "0.01", "0.015,0"]
+    path = tmp_path / "x.csv"
+    path.write_text("\n".join(rows) + "\n")
+    argv = ["move", "paper", flag, str(path)] + (["--speed", "1"] if flag == "--road" else [])
+    status, _, err = _run(capsys, *argv)
+    assert status == 2
+    assert err.count("\n") == 1 and "x.csv" in err and "columns" in err
+
+
+def test_a_road_of_astronomical_length_is_refused(capsys, tmp_path):
+    """Found by the fuzzer: distances scaled by 1e300 reached numpy's empty-array ValueError."""
+    path = tmp_path / "r.csv"
+    rows = ["distance_m,height_m", "0,0", "2e297,0.01", "4e297,0"]
+    path.write_text("\n".join(rows) + "\n")
+    status, _, err = _run(capsys, "move", "paper", "--road", str(path), "--speed", "1")
+    assert status == 2 and err.count("\n") == 1 and "r.csv" in err and "long" in err
+    path.write_text("distance_m,height_m\n0,0\n0.5,inf\n1,0\n")
+    status, _, err = _run(capsys, "move", "paper", "--road", str(path), "--speed", "1")
+    assert status == 2 and "not finite" in err
+
+
+def test_html_over_a_bump(capsys, tmp_path):
+    """Found by the fuzzer: --html with --bump/--road exited 0 and wrote nothing."""
+    import re
+
+    html = tmp_path / "b.html"
+    status, _, _ = _run(
+        capsys, "move", "paper", "--bump", "0.01,0.1", "--speed", "1", "--html", str(html)
+    )
+    assert status == 0
+    text = html.read_text(encoding="utf-8")
+    body = re.search(r'<script type="application/json" id="[^"]*">(.*?)</script>', text, re.S)
+    assert json.loads(body.group(1))["input"] == "bump"
+
+
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        # a 2e6 s move: its 1 ms profile alone would be 2e9 samples (15 GB seen)
+        (["--distance", "1e6", "--vmax", "0.5", "--amax", "1"], "--distance"),
+        # a settle tolerance of 1e-300 m: a settle grid without end (1.3 GB on a soft mount)
+        (
+            ["--distance", "0.5", "--vmax", "0.5", "--amax", "1", "--tolerance", "1e-300"],
+            "--tolerance",
+        ),
+        (["--bump", "0.01,0.1", "--speed", "1e-9"], "--speed"),
+        (["--bump", "0.01,0.1", "--speed", "1", "--tolerance", "1e-300"], "--tolerance"),
+    ],
+)
+def test_unbounded_cost_is_refused(capsys, argv, field):
+    """Found by the fuzzer: accepted values whose work had no bound in time or memory."""
+    status, _, err = _run(capsys, "move", "paper", *argv, "--shaper", "zv")
+    assert status == 2 and err.count("\n") == 1 and field in err
+
+
+@pytest.mark.parametrize("value", ["1e300", "inf", "1e-300"])
+def test_a_profile_of_astronomical_acceleration_is_refused(capsys, tmp_path, value):
+    """Found by the fuzzer: accelerations scaled by 1e300 or 1e-300 reached numpy's
+    empty-array error."""
+    path = tmp_path / "p.csv"
+    rows = ["time_s,acceleration_m_s2", "0,0", f"0.005,{value}", "0.01,0"]
+    path.write_text("\n".join(rows) + "\n")
+    status, _, err = _run(capsys, "move", "paper", "--profile", str(path), "--shaper", "zv")
+    assert status == 2 and err.count("\n") == 1 and "p.csv" in err and "--profile" in err
+
+
+def test_shaping_a_dense_profile_has_bounded_memory():
+    """Found by the fuzzer: a 300-sample --profile under a 256-impulse shaper took 1.6 GB
+    (every copy at every knot at once). The shaped profile is still the sum of the shifted
+    copies (checked by np.interp at random times, off the breakpoints)."""
+    import tracemalloc
+
+    from platvib.apps.move.profiles import Profile, shaped
+
+    t = np.arange(301) * 0.005
+    a = np.sin(np.pi * t / 1.5) * np.cos(7 * t)
+    a[0] = a[-1] = 0.0
+    rng = np.random.default_rng(0)
+    times = np.sort(rng.uniform(0, 0.4, 256))
+    times[0] = 0.0
+    amps = rng.uniform(0, 1, 256)
+    amps /= amps.sum()
+    tracemalloc.start()
+    out = shaped(Profile(time_s=t, acceleration=a), times, amps)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 100e6, peak  # all copies at once: 256 x 77k knots x 8 B x several arrays
+    x = rng.uniform(0, t[-1] + times[-1], 200)
+    want = sum(w * np.interp(x - s, t, a, left=0.0, right=0.0) for s, w in zip(times, amps))
+    np.testing.assert_allclose(np.interp(x, out.time_s, out.acceleration), want, atol=1e-12)

@@ -94,6 +94,10 @@ def read_record(
     )
 
 
+#: The largest magnitude a channel may hold (products of two over 1e8 samples stay finite).
+MAX_ABS_VALUE = 1e100
+
+
 def _clipped(x: np.ndarray) -> bool:
     """Samples stuck at the channel's maximum or minimum: a run of 3, or 0.1 % of all."""
     for v in (x.max(), x.min()):
@@ -103,6 +107,39 @@ def _clipped(x: np.ndarray) -> bool:
         if longest >= 3 or at.sum() >= max(5, 1e-3 * x.size):
             return True
     return False
+
+
+def _check_values(t, chans, names, source: str) -> None:
+    """Every value finite, and no channel past :data:`MAX_ABS_VALUE`."""
+    for name, c in zip(["time", *names], [t, *chans]):
+        if not np.all(np.isfinite(c)):
+            raise DataError("a value is not finite (NaN or inf)", file=source, field=name)
+        if name != "time" and c.size and np.max(np.abs(c)) > MAX_ABS_VALUE:
+            raise DataError(
+                f"a value of {np.max(np.abs(c)):.3g} is beyond {MAX_ABS_VALUE:.0e}: no "
+                "measurement (its correlations would overflow)",
+                file=source,
+                field=name,
+            )
+
+
+def _check_band(band_hz, fs: float, duration: float, source: str) -> tuple[float, float]:
+    """The band (default 0 to 0.4 fs), inside Nyquist, and a record long enough for it."""
+    lo, hi = band_hz if band_hz is not None else (0.0, 0.4 * fs)
+    if not 0 <= lo < hi <= fs / 2:  # before the force's spectrum is taken on it
+        raise DataError(
+            f"band {lo:g}-{hi:g} Hz is not inside 0-{fs / 2:.4g} Hz (Nyquist) of the record",
+            file=source,
+        )
+    need = max(100.0 / max(lo, 1e-9) if lo > 0 else 0.0, 4096 / fs)
+    need = min(need, 2000.0)
+    if duration < need:
+        raise DataError(
+            f"record too short: {duration:.3g} s; the band from {lo:g} Hz needs at least "
+            f"{need:.3g} s (100 periods of its lowest frequency)",
+            file=source,
+        )
+    return lo, hi
 
 
 def check_record(
@@ -136,9 +173,7 @@ def check_record(
         dup = next(n for n in names if names.count(n) > 1)
         raise DataError(f"channel {dup!r} is named twice", file=source)
     chans = ([] if x is None else list(x)) + list(y)
-    for name, c in zip(["time", *names], [t, *chans]):
-        if not np.all(np.isfinite(c)):
-            raise DataError("a value is not finite (NaN or inf)", file=source, field=name)
+    _check_values(t, chans, names, source)
     if t.size < 16:
         raise DataError(f"record too short: {t.size} samples", file=source)
     dt = np.diff(t)
@@ -149,16 +184,7 @@ def check_record(
     if np.max(np.abs(dt - step)) > 0.01 * step:
         raise DataError("time is not evenly sampled (jitter over 1 %)", file=source, field="time")
     fs = 1.0 / step
-    lo, hi = band_hz if band_hz is not None else (0.0, 0.4 * fs)
-    duration = t[-1] - t[0]
-    need = max(100.0 / max(lo, 1e-9) if lo > 0 else 0.0, 4096 / fs)
-    need = min(need, 2000.0)
-    if duration < need:
-        raise DataError(
-            f"record too short: {duration:.3g} s; the band from {lo:g} Hz needs at least "
-            f"{need:.3g} s (100 periods of its lowest frequency)",
-            file=source,
-        )
+    lo, hi = _check_band(band_hz, fs, t[-1] - t[0], source)
     for name, c in zip(names, chans):
         if np.ptp(c) <= 1e-12 * max(1.0, float(np.max(np.abs(c)))):
             raise DataError("channel is constant: nothing was measured", file=source, field=name)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
-from platvib.apps.move.profiles import Profile
+from platvib.apps.move.profiles import MAX_DURATION_S, MIN_TOLERANCE_M, Profile
 from platvib.apps.move.response import Decay, ModalSystem
 from platvib.errors import ArgumentError
 
@@ -42,6 +42,11 @@ def bump_profile(height: float, length: float, points: int = 400) -> tuple[np.nd
     return s, height * np.sin(np.pi * s / length)
 
 
+#: The longest road [m] and the highest point of one [m] :func:`road_from_csv` takes.
+MAX_ROAD_M = 1e5
+MAX_ROAD_HEIGHT_M = 100.0
+
+
 def road_from_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
     """A road profile: CSV of ``distance_m, height_m`` (header optional), distance rising.
 
@@ -51,12 +56,21 @@ def road_from_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
     try:
         data = np.genfromtxt(path, delimiter=",", comments="#")
     except (OSError, ValueError) as exc:
-        raise ArgumentError(f"{path}: cannot read the road ({exc})", field="road") from None
+        detail = " ".join(str(exc).split())  # numpy's message spans lines
+        raise ArgumentError(f"{path}: cannot read the road ({detail})", field="road") from None
     if data.ndim == 2 and np.all(np.isnan(data[0])):
         data = data[1:]
     if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] < 2 or np.isnan(data).any():
         raise ArgumentError(f"{path}: needs two numeric columns distance_m, height_m", field="road")
     s, h = data[:, 0], data[:, 1]
+    if not np.all(np.isfinite(data[:, :2])):
+        raise ArgumentError(f"{path}: a distance or height is not finite", field="road")
+    if s[-1] - s[0] > MAX_ROAD_M or np.max(np.abs(h)) > MAX_ROAD_HEIGHT_M:
+        raise ArgumentError(
+            f"{path}: a road {s[-1] - s[0]:.3g} m long with heights to {np.max(np.abs(h)):.3g} m"
+            f" (at most {MAX_ROAD_M:.0e} m and {MAX_ROAD_HEIGHT_M:g} m: lengths in mm?)",
+            field="road",
+        )
     if np.any(np.diff(s) <= 0):
         raise ArgumentError(f"{path}: distances must increase", field="road")
     peak = max(float(np.max(np.abs(h))), 1e-300)
@@ -158,11 +172,20 @@ def ground_response(
     peak_h = max(float(np.max(np.abs(height_m))), 1e-300)
     if abs(height_m[0]) > 1e-9 * peak_h or abs(height_m[-1]) > 1e-9 * peak_h:
         raise ArgumentError("the ground profile must start and end at height 0", field="road")
+    if not (math.isfinite(tolerance) and tolerance >= MIN_TOLERANCE_M):
+        raise ArgumentError(
+            f"must be at least {MIN_TOLERANCE_M:g} [m], got {tolerance:g}", field="tolerance"
+        )
     delays = wheel_delays(lin.spec, speed)
     systems, d = _wheel_systems(lin, tuple(outputs))
     t_in = np.asarray(distance_m, dtype=float) / speed
     h = np.asarray(height_m, dtype=float)
     end = float(t_in[-1] + np.max(delays))
+    if end > MAX_DURATION_S:
+        raise ArgumentError(
+            f"the ground input takes {end:.3g} s at {speed:g} m/s (at most {MAX_DURATION_S:g} s)",
+            field="speed",
+        )
     decay_coeff = 0
     profiles = []
     for k, sys_k in enumerate(systems):

@@ -42,6 +42,11 @@ class Profile:
             raise ArgumentError("a profile's samples must be finite")
         if np.any(np.diff(t) < 0):
             raise ArgumentError("a profile's times must not decrease")
+        if t[-1] - t[0] > 2 * MAX_DURATION_S:  # a move's shaped copy may add a little
+            raise ArgumentError(
+                f"a profile of {t[-1] - t[0]:.3g} s (at most {2 * MAX_DURATION_S:g} s)",
+                field="profile",
+            )
         object.__setattr__(self, "time_s", t)
         object.__setattr__(self, "acceleration", a)
 
@@ -104,6 +109,16 @@ def _accel_phase(v: float, amax: float, jerk: float | None) -> tuple[float, floa
     return ramp, 0.0, jerk * ramp
 
 
+#: The longest move or ground input taken [s] (its sampled profile and settle grids stay
+#: within tens of MB), and the smallest settle tolerance [m] (a picometre: below it the
+#: settle horizon grows without a measurable meaning).
+MAX_DURATION_S = 600.0
+MIN_TOLERANCE_M = 1e-12
+#: The largest acceleration a profile file may hold [m/s^2] (1e5 g; past it the modal
+#: weights of the response overflow).
+MAX_ACCELERATION = 1e6
+
+
 def rest_to_rest(distance: float, vmax: float, amax: float, jerk: float | None = None) -> Profile:
     """The time-optimal rest-to-rest move within the limits (trapezoid or jerk-limited).
 
@@ -140,6 +155,12 @@ def rest_to_rest(distance: float, vmax: float, amax: float, jerk: float | None =
     sign = math.copysign(1.0, distance)
     half = [(0.0, 0.0), (ramp, peak), (ramp + hold, peak), (t_acc, 0.0)]
     points = half + [(t_acc + cruise + t, -a) for t, a in half]
+    if 2 * t_acc + cruise > MAX_DURATION_S:
+        raise ArgumentError(
+            f"a move of {2 * t_acc + cruise:.3g} s (at most {MAX_DURATION_S:g} s): distance"
+            f" {distance:g} at vmax {vmax:g}, amax {amax:g}",
+            field="distance",
+        )
     t = np.array([p[0] for p in points])
     a = sign * np.array([p[1] for p in points])
     return _compact(t, a)
@@ -168,16 +189,19 @@ def shaped(profile: Profile, times_s: Sequence[float], amplitudes: Sequence[floa
     times_s = np.asarray(times_s, dtype=float)
     amplitudes = np.asarray(amplitudes, dtype=float)
     knots = np.unique((profile.time_s[None, :] + times_s[:, None]).ravel())
-    shifted = (knots[None, :] - times_s[:, None]).ravel()  # copy i at knot x: base at x - t_i
     t, a = profile.time_s, profile.acceleration
-    # x - t_i may miss a breakpoint t_j of the copy by rounding: snap it (a step must be
-    # seen on the side it is on)
-    near = np.clip(np.searchsorted(t, shifted), 1, t.size - 1)
-    for cand in (near - 1, near):
-        close = np.abs(shifted - t[cand]) <= 1e-12 * max(1.0, float(t[-1] + times_s[-1]))
-        shifted[close] = t[cand[close]]
-    acc = amplitudes @ _limit(t, a, shifted, "right").reshape(times_s.size, knots.size)
-    left = amplitudes @ _limit(t, a, shifted, "left").reshape(times_s.size, knots.size)
+    snap = 1e-12 * max(1.0, float(t[-1] + times_s[-1]))
+    acc, left = np.zeros(knots.size), np.zeros(knots.size)
+    for t_i, a_i in zip(times_s, amplitudes):  # one copy at a time: memory O(knots), not
+        shifted = knots - t_i  # O(impulses x knots) (a 256-impulse shaper took 1.6 GB)
+        # x - t_i may miss a breakpoint t_j of the copy by rounding: snap it (a step must be
+        # seen on the side it is on)
+        near = np.clip(np.searchsorted(t, shifted), 1, t.size - 1)
+        for cand in (near - 1, near):
+            close = np.abs(shifted - t[cand]) <= snap
+            shifted[close] = t[cand[close]]
+        acc += a_i * _limit(t, a, shifted, "right")
+        left += a_i * _limit(t, a, shifted, "left")
     steps = np.nonzero(np.abs(left - acc) > 1e-12 * max(1.0, float(np.max(np.abs(acc)))))[0]
     t = np.insert(knots, steps, knots[steps])
     a = np.insert(acc, steps, left[steps])
@@ -233,7 +257,10 @@ def from_csv(path: str, *, rest_tol: float = 1e-6, max_gap_s: float = 0.01) -> P
     try:
         data = np.genfromtxt(path, delimiter=",", names=None, comments="#", invalid_raise=True)
     except (OSError, ValueError) as exc:
-        raise ArgumentError(f"{path}: cannot read the profile ({exc})", field="profile") from None
+        detail = " ".join(str(exc).split())  # numpy's message spans lines
+        raise ArgumentError(
+            f"{path}: cannot read the profile ({detail})", field="profile"
+        ) from None
     if data.ndim == 2 and np.all(np.isnan(data[0])):
         data = data[1:]
     if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] < 2 or np.isnan(data).any():
@@ -241,6 +268,20 @@ def from_csv(path: str, *, rest_tol: float = 1e-6, max_gap_s: float = 0.01) -> P
             f"{path}: needs two numeric columns time_s, acceleration_m_s2", field="profile"
         )
     t, a = data[:, 0], data[:, 1]
+    if not np.all(np.isfinite(data[:, :2])):
+        raise ArgumentError(f"{path}: a time or acceleration is not finite", field="profile")
+    if np.max(np.abs(a)) < 1e-9:
+        raise ArgumentError(
+            f"{path}: the profile does not move the platform (peak acceleration"
+            f" {np.max(np.abs(a)):.3g} m/s^2)",
+            field="profile",
+        )
+    if np.max(np.abs(a)) > MAX_ACCELERATION:
+        raise ArgumentError(
+            f"{path}: an acceleration of {np.max(np.abs(a)):.3g} m/s^2 (at most"
+            f" {MAX_ACCELERATION:.0e}: no platform's)",
+            field="profile",
+        )
     if np.any(np.diff(t) <= 0):
         raise ArgumentError(f"{path}: times must increase", field="profile")
     gap = float(np.max(np.diff(t)))
