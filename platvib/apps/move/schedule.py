@@ -283,6 +283,9 @@ def compare_drives(
         "move_time_s", "profile"}``; ``"arm_only"`` (the platform still): ``{"residual"}``;
         the scheduled shapers and their design times, the fixed shaper, ``end_s`` (when both
         motions have ended) and warnings.
+
+    Long because of its documented arguments and result and the three drives it runs side
+    by side (each two lines); the work is in the simulator and the shapers.
     """
     from platvib.analysis.linear import linearize
     from platvib.apps.move.plan import shaped_modes, system_for
