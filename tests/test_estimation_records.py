@@ -177,3 +177,38 @@ def test_noise_free_records_are_answered(hold):
     assert not ff.warnings, ff.warnings
     assert abs(ff.values["stiffness"] / K - 1) < 1e-6
     assert abs(ff.values["stiffness"] - K) < 3 * ff.std["stiffness"]
+
+
+def _undamped_chirp(method: str, seed: int):
+    """``m y'' + k y = f`` (k 1e4, m 1, b = 0) under a log chirp f_n/5 -> 4 f_n, 1 kHz,
+    10 s, discretised by scipy (``cont2discrete``: ``foh`` is a force linear between its
+    samples, ``zoh`` a DAC), sensor noise 1e-3 of the RMS."""
+    import scipy.signal
+    from estimation_records import state_space
+
+    k, m, rate, n = 1.0e4, 1.0, 1000.0, 10001
+    t = np.arange(n) / rate
+    fn = math.sqrt(k / m) / (2 * math.pi)
+    lo, hi, span = fn / 5, 4 * fn, t[-1]
+    f = 10.0 * np.sin(2 * math.pi * lo * span / math.log(hi / lo) * ((hi / lo) ** (t / span) - 1))
+    A, Bm, C = state_space(k, 0.0, m)
+    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, Bm, C, np.zeros((1, 1))), 1 / rate, method)
+    _, y, _ = scipy.signal.dlsim((Ad, Bd, Cd, Dd, 1 / rate), f)
+    y = y[:, 0]
+    y = y + 1e-3 * np.sqrt(np.mean(y**2)) * np.random.default_rng(seed).standard_normal(n)
+    return t, f, y, k, m
+
+
+@pytest.mark.parametrize("method,seed", [("foh", 0), ("foh", 1), ("zoh", 0), ("zoh", 1)])
+def test_undamped_record_truth_inside_3_sigma(method, seed):
+    """``estimate --demo --damping-ratio 0`` reported k 10008.4 +- 0.225 (37 sigma): an
+    undamped record's information is all at its resonance, where the holds differ only
+    by a gain (``sinc^2(w h / 2)``, 0.084 % at 16 Hz and 1 kHz) that k and m absorb
+    together, so the residuals could not tell the ramped force from a smooth one and the
+    band-limited fit's tight bar ignored the choice; and under a DAC the fit in log b
+    could not reach b = 0 (std 0, or 7e10 sigma)."""
+    t, f, y, k, m = _undamped_chirp(method, seed)
+    ff = frequency_fit(t, f, y)
+    z = _z(ff.values, ff.std, k=k, b=0.0, m=m)
+    assert max(abs(v) for v in z.values()) < 3.0, (ff.hold, z, ff.warnings)
+    assert ff.std["stiffness"] / k < 1e-3  # widened to the holds' difference, not away

@@ -243,8 +243,16 @@ def _fit_discrete(bins: _Bins, hold: str, start):
     zi = np.exp(-1j * bins.omega * bins.h)
     T = _transient_columns(bins, zi)
 
+    # log k, b / b_ref, log m: damping is linear (b = 0, an undamped system, and a slightly
+    # negative fit stay reachable; in log b the fit stuck at its floor with a zero std)
+    start = np.asarray(start, dtype=float)
+    b_ref = math.sqrt(max(start[0], 1e-300) * max(start[2], 1e-300))
+
+    def kbm_of(q):
+        return np.array([math.exp(q[0]), b_ref * q[1], math.exp(q[2])])
+
     def parts(q):  # unprojected output error and the transient's weighted columns
-        k, b, m = np.exp(q)
+        k, b, m = kbm_of(q)
         a, bn = _discrete_poly(k, b, m, bins.h, hold)
         Az = a[0] + a[1] * zi + a[2] * zi * zi
         Bz = bn[0] + bn[1] * zi + bn[2] * zi * zi
@@ -257,18 +265,21 @@ def _fit_discrete(bins: _Bins, hold: str, start):
             return np.full(e.size, 1e300)
         return e - Tw @ _lstsq(Tw, e)
 
-    q0 = np.log(np.maximum(np.asarray(start, dtype=float), 1e-300))
+    q0 = np.array(
+        [math.log(max(start[0], 1e-300)), start[1] / b_ref, math.log(max(start[2], 1e-300))]
+    )
     with np.errstate(all="ignore"):
         sol = least_squares(residual, q0, method="lm", xtol=1e-13, ftol=1e-13, gtol=1e-13)
-    kbm = np.exp(sol.x)
+    kbm = kbm_of(sol.x)
     if not np.all(np.isfinite(kbm)):
         raise EstimationError(f"frequency fit ({hold}) did not converge")
     r = sol.fun
     n_par = 3 + T.shape[1]
     s2 = float(r @ r) / max(r.size - n_par, 1)
-    J = sol.jac  # d r / d(log k, log b, log m): well scaled, unlike d r / d(k, b, m)
-    cov = np.linalg.pinv(J.T @ J) * s2 * np.outer(kbm, kbm)
-    return kbm, cov, s2, _sandwich(J, r) * np.outer(kbm, kbm), _full_jacobian(parts, sol.x)
+    J = sol.jac  # d r / d(log k, b / b_ref, log m): well scaled, unlike d r / d(k, b, m)
+    g = np.array([kbm[0], b_ref, kbm[2]])  # d(k, b, m) / dq
+    cov = np.linalg.pinv(J.T @ J) * s2 * np.outer(g, g)
+    return kbm, cov, s2, _sandwich(J, r) * np.outer(g, g), _full_jacobian(parts, sol.x)
 
 
 def _full_jacobian(parts, q):
@@ -463,7 +474,45 @@ def _choose(bins: _Bins, hold: str):
         best = "band-limited"
     chosen = best if hold == "auto" else hold
     other = None if best == chosen else (best, fits[best])
-    return chosen, fits.get(chosen), residuals, other, failed
+    if chosen in residuals:  # holds the residuals cannot tell from the chosen one
+        rivals = tuple(
+            (name, fit[0])
+            for name, fit in fits.items()
+            if name != chosen
+            and (other is None or name != other[0])
+            and fit[2] < residuals[chosen] / _PREFER_DEFAULT
+        )
+    else:
+        rivals = ()
+    return chosen, fits.get(chosen), residuals, other, failed, rivals
+
+
+def _rival_holds(kbm, cov, rivals, chosen: str) -> tuple[np.ndarray, list[str]]:
+    """Where another hold fits the record as well as the chosen one (residual variance
+    within :data:`_PREFER_DEFAULT`) and its estimate differs by more than 3 sigma, the
+    std that covers the difference and the warning saying so. The holds differ mainly in
+    the gain near the resonance (``sinc^2(w h / 2)`` between a held, a ramped and a smooth
+    force); a lightly damped or undamped record, whose information is all at its
+    resonance, absorbs that gain into ``k`` and ``m`` together and cannot show it in its
+    residual: the choice is then a model uncertainty, not a measured fact."""
+    cover, said = np.zeros(3), []
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    for name, kbm_other in rivals:
+        d = np.abs(np.asarray(kbm_other, dtype=float) - kbm)
+        if not np.all(np.isfinite(d)):
+            continue
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sigmas = float(np.max(np.where(sd > 0, d / sd, np.where(d > 0, np.inf, 0.0))))
+        if sigmas <= 3.0:
+            continue
+        cover = np.maximum(cover, d)
+        said.append(
+            f"the record fits the {name} hold as well as the {chosen} hold (their residuals "
+            f"cannot tell them apart) and their estimates differ by up to {sigmas:.3g} sigma: "
+            f"std widened to cover the difference (if the force's intersample behaviour is "
+            f"known, say it with hold=)"
+        )
+    return cover, said
 
 
 def _other_hold(kbm, cov, residuals, chosen: str, other) -> tuple[np.ndarray, list[str]]:
@@ -536,10 +585,20 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
                 f"insufficient excitation: {bins.omega.size} excited frequency bins (need "
                 f"{_MIN_BINS}); excite with a chirp or a random force"
             )
-        chosen, fit, residuals, other, failed = _choose(bins, hold)
+        chosen, fit, residuals, other, failed, rivals = _choose(bins, hold)
     try:
         return _checked(
-            bins, h, chosen, fit, residuals, other, failed, used, warnings, max_relative_std
+            bins,
+            h,
+            chosen,
+            fit,
+            residuals,
+            other,
+            failed,
+            used,
+            warnings,
+            max_relative_std,
+            rivals,
         )
     except EstimationError as exc:
         # the hold the record's residuals prefer, for an estimator that takes over
@@ -547,12 +606,16 @@ def frequency_fit(t, f, y, *, hold: str = "auto", max_relative_std: float = 0.05
         raise
 
 
-def _checked(bins, h, chosen, fit, residuals, other, failed, used, warnings, max_relative_std):
+def _checked(
+    bins, h, chosen, fit, residuals, other, failed, used, warnings, max_relative_std, rivals=()
+):
     """:func:`_finish`, or the refusal of a forced hold the record rejects."""
     try:
         if failed is not None:
             raise failed
-        return _finish(bins, h, chosen, fit, residuals, other, used, warnings, max_relative_std)
+        return _finish(
+            bins, h, chosen, fit, residuals, other, used, warnings, max_relative_std, rivals
+        )
     except EstimationError as exc:
         if other is None:
             raise
@@ -566,14 +629,18 @@ def _checked(bins, h, chosen, fit, residuals, other, failed, used, warnings, max
         ) from None
 
 
-def _finish(bins, h, chosen, fit, residuals, other, used, warnings, max_relative_std):
+def _finish(bins, h, chosen, fit, residuals, other, used, warnings, max_relative_std, rivals=()):
     """The checks, the band test and the uncertainty of one hold's fit (``other``: the
-    hold the record prefers, see :func:`_other_hold`) -> :class:`FrequencyFit`."""
+    hold the record prefers, see :func:`_other_hold`; ``rivals``: holds that fit as well,
+    see :func:`_rival_holds`) -> :class:`FrequencyFit`."""
     kbm, cov, s2, cov_hc, _ = fit
     with np.errstate(all="ignore"):
         _check_physical(kbm, h)
         split = _band_split(bins, fit)
         cover, said = _other_hold(kbm, cov, residuals, chosen, other)
+        sd_now = np.maximum(cov, cov_hc) if rivals else cov
+        cover_r, said_r = _rival_holds(kbm, np.diag(np.diag(sd_now)), rivals, chosen)
+        cover, said = np.maximum(cover, cover_r), said + said_r
         widen, told = _structure(bins, fit, chosen)
     return _result(
         kbm,
