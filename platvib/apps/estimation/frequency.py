@@ -474,7 +474,9 @@ def _choose(bins: _Bins, hold: str):
         best = "band-limited"
     chosen = best if hold == "auto" else hold
     other = None if best == chosen else (best, fits[best])
-    if chosen in residuals:  # holds the residuals cannot tell from the chosen one
+    # holds the residuals cannot tell from the one they chose (a hold the user gives is
+    # taken as known: only a clearly better one is held against it, by _other_hold)
+    if hold == "auto" and chosen in residuals:
         rivals = tuple(
             (name, fit[0])
             for name, fit in fits.items()
