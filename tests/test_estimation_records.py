@@ -8,6 +8,7 @@ scripts/bench_estimation.py (``--campaign``).
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -212,3 +213,16 @@ def test_undamped_record_truth_inside_3_sigma(method, seed):
     z = _z(ff.values, ff.std, k=k, b=0.0, m=m)
     assert max(abs(v) for v in z.values()) < 3.0, (ff.hold, z, ff.warnings)
     assert ff.std["stiffness"] / k < 1e-3  # widened to the holds' difference, not away
+
+
+def test_a_biased_window_on_a_constant_stiff_record_is_not_a_change(tmp_path, capsys):
+    """The stiff demo (k 1e6, m 1, f_n 0.16 f_s, a chirp) holds k constant, but one narrow
+    window of its chirp sat 19 sigma off: the detector reported 'k 9.9993e5 -> 9.9998e5' and
+    answered the after-change segment. A change must be confirmed by the fits of the two
+    sides (a step over 0.5 % and 5 of their std): none here, the whole record answers."""
+    argv = ["estimate", "--demo", "--stiffness", "1e6", "--mass", "1", "--damping-ratio", "0.01"]
+    argv += ["--excitation", "chirp", "--seed", "0", "--json", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["change_points"] == [], doc["warnings"]
+    assert abs(doc["stiffness"] - 1e6) < 3 * doc["std"]["stiffness"]

@@ -28,7 +28,14 @@ import numpy as np
 from platvib.apps.estimation.frequency import MIN_SEGMENT, FrequencyFit, frequency_fit
 from platvib.errors import EstimationError
 
-__all__ = ["THRESHOLD", "WINDOWS", "WINDOW_MIN", "ChangePoint", "find_change"]
+__all__ = [
+    "MIN_RELATIVE_STEP",
+    "THRESHOLD",
+    "WINDOWS",
+    "WINDOW_MIN",
+    "ChangePoint",
+    "find_change",
+]
 
 #: Windows the record is cut into for the test (fewer when the record is short).
 WINDOWS = 16
@@ -40,6 +47,11 @@ WINDOW_MIN = 2 * MIN_SEGMENT
 #: a 20 % step in k is a drop of 1e4 and more.
 THRESHOLD = 100.0
 _TESTED = ("stiffness", "damping", "mass")
+#: Smallest step reported, relative to the parameter: narrow windows of a constant record
+#: disagree beyond their std by their band's model error (measured: 5e-5 of k on the stiff
+#: demo chirp, 1.1e-3 on a DAC-held chirp from 0 to 0.4 f_s, each a 10-sigma "change"), so a
+#: step must also be larger than this to be a change (a 20 % step is 40 times larger).
+MIN_RELATIVE_STEP = {"stiffness": 0.005, "damping": 0.05, "mass": 0.005}
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,6 +146,33 @@ def _windows(t, f, y, edges, hold, limit):
     return vals, stds
 
 
+def _step(v: np.ndarray, s: np.ndarray, at: tuple[int, int]) -> float:
+    """The relative size of the step between the windows before ``at[0]`` and from
+    ``at[1]`` on (their std-weighted means), 0 when a side has no estimate."""
+    ok = np.isfinite(v) & np.isfinite(s) & (s > 0)
+    sides = []
+    for idx in (np.arange(at[0]), np.arange(at[1], v.size)):
+        idx = idx[ok[idx]]
+        if idx.size == 0:
+            return 0.0
+        w = 1.0 / s[idx] ** 2
+        sides.append(float(np.sum(w * v[idx]) / np.sum(w)))
+    scale = max(abs(sides[0]), abs(sides[1]))
+    return abs(sides[1] - sides[0]) / scale if scale > 0 else 0.0
+
+
+def _confirmed(before, after, name: str) -> bool:
+    """Whether the fits before and after the step differ in ``name`` by more than
+    :data:`MIN_RELATIVE_STEP` and by more than 5 of their combined std: one narrow window
+    biased beyond its own std (a piece of a chirp's band, 19 sigma on the stiff demo) can make
+    the windows' step look real when the two sides' fits agree."""
+    a, b = after.values[name], before.values[name]
+    sa, sb = after.std[name], before.std[name]
+    step = abs(a - b)
+    scale = max(abs(a), abs(b))
+    return step > MIN_RELATIVE_STEP[name] * scale and step > 5.0 * math.hypot(sa, sb)
+
+
 def find_change(t, f, y, *, hold: str, max_relative_std: float) -> ChangePoint | None:
     """One change of ``k, b`` or ``m`` in the record, or None (module docstring).
 
@@ -160,7 +199,7 @@ def find_change(t, f, y, *, hold: str, max_relative_std: float) -> ChangePoint |
         found, at = {}, []
         for i, name in enumerate(_TESTED):
             drop, j = _best_split(vals[:, i], stds[:, i], 1 if n_win == 2 else 2)
-            if drop > THRESHOLD:
+            if drop > THRESHOLD and _step(vals[:, i], stds[:, i], j) > MIN_RELATIVE_STEP[name]:
                 found[name] = drop
                 at.append((drop, j))
         if found:
@@ -176,6 +215,10 @@ def find_change(t, f, y, *, hold: str, max_relative_std: float) -> ChangePoint |
         except (EstimationError, np.linalg.LinAlgError, ValueError):
             before = None
     after = frequency_fit(t[b:], f[b:], y[b:], hold=hold, max_relative_std=max_relative_std)
+    if before is not None:  # confirmed by the fits of the two sides, or no change
+        found = {n: d for n, d in found.items() if _confirmed(before, after, n)}
+        if not found:
+            return None
     name = max(found, key=found.get)
     i = _TESTED.index(name)
     kb = before.values[name] if before is not None else np.nan
