@@ -226,3 +226,19 @@ def test_a_biased_window_on_a_constant_stiff_record_is_not_a_change(tmp_path, ca
     doc = json.loads(capsys.readouterr().out)
     assert doc["change_points"] == [], doc["warnings"]
     assert abs(doc["stiffness"] - 1e6) < 3 * doc["std"]["stiffness"]
+
+
+@pytest.mark.parametrize("column", [1, 2])
+def test_a_spike_is_named_not_read_as_clipping(tmp_path, capsys, column):
+    """Found by the fuzzer: one force or position sample scaled by 1e12 raised numpy's
+    LinAlgError in the band test, or was called a clipped channel (every other sample 'at
+    its smallest value'). It is a spike: one line naming the column and the sample."""
+    t, f, y = record(seed=3, duration=5.0)
+    data = np.c_[t, f, y]
+    data[2500, column] *= 1e12
+    path = tmp_path / "spike.csv"
+    np.savetxt(path, data, delimiter=",", header="t,f,y", comments="", fmt="%.17g")
+    assert main(["estimate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "spike" in err and "sample 2500" in err
+    assert ("'f'" if column == 1 else "'y'") in err

@@ -206,6 +206,21 @@ def _rail(a: np.ndarray) -> tuple[int, float, str] | None:
     return None
 
 
+#: A sample this many times the channel's median absolute deviation is a spike, not data.
+SPIKE_RATIO = 1e6
+
+
+def _spike(a: np.ndarray) -> tuple[int, float] | None:
+    """The sample farthest from the channel's median, when it is :data:`SPIKE_RATIO` times
+    the median absolute deviation or more (and that ratio), else None."""
+    dev = np.abs(a - np.median(a))
+    mad = float(np.median(dev))
+    i = int(np.argmax(dev))
+    if mad > 0 and dev[i] >= SPIKE_RATIO * mad:
+        return i, float(dev[i] / mad)
+    return None
+
+
 def clipping_problem(f, y, names=("t", "f", "y")) -> str | None:
     """Why the record's force or position looks saturated (clipped), or None.
 
@@ -216,6 +231,13 @@ def clipping_problem(f, y, names=("t", "f", "y")) -> str | None:
     """
     for name, a in ((names[2], y), (names[1], f)):
         a = np.asarray(a, dtype=float)
+        spike = _spike(a)
+        if spike is not None:  # before the rail test: a spike makes the rest look railed
+            i, ratio = spike
+            return (
+                f"column {name!r}: sample {i} holds {a[i]:.6g}, {ratio:.2g} times the channel's "
+                "typical deviation from its median (a spike or a unit error); remove it"
+            )
         rail = _rail(a)
         if rail is not None:
             at, end, word = rail
