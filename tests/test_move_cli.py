@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+import platvib
 from platvib.cli.main import main
 
 
@@ -267,3 +269,19 @@ def test_shaping_a_dense_profile_has_bounded_memory():
     x = rng.uniform(0, t[-1] + times[-1], 200)
     want = sum(w * np.interp(x - s, t, a, left=0.0, right=0.0) for s, w in zip(times, amps))
     np.testing.assert_allclose(np.interp(x, out.time_s, out.acceleration), want, atol=1e-12)
+
+
+def test_a_joint_far_softer_than_the_rest_is_one_line_not_terabytes(tmp_path, capsys):
+    """Found by the fuzzer: a joint stiffness of 1e-5 N m/rad (a mode decaying over 1e10 s
+    beside kHz ones) made the residual's peak search allocate 2.5 TiB (the process was killed
+    at 23 GB). The search's grid is bounded and said so, in one line."""
+    text = (Path(platvib.__file__).parent / "model" / "builtin" / "paper.toml").read_text()
+    assert "stiffness = 10000.0" in text
+    path = tmp_path / "soft.toml"
+    head, *rest = text.split("stiffness = 10000.0")  # theta1 ... theta5: the fuzzer's theta5
+    assert len(rest) == 5
+    path.write_text("stiffness = 10000.0".join([head, *rest[:4]]) + "stiffness = 1e-05" + rest[4])
+    status, _, err = _run(
+        capsys, "move", str(path), "--distance", "0.5", "--vmax", "0.5", "--amax", "1", "--json"
+    )
+    assert status == 2 and err.count("\n") == 1 and "samples" in err, err

@@ -25,12 +25,16 @@ import numpy as np
 
 from platvib.analysis.statespace import first_order
 from platvib.apps.move.profiles import Profile
-from platvib.errors import IllConditionedError
+from platvib.errors import ArgumentError, IllConditionedError
 
 #: Settle-time grid: evaluated in chunks of SETTLE_CHUNK samples, at most MAX_SETTLE_SAMPLES
 #: in all (a minute of a tool at 100 kHz sampling; time and memory bounded).
 SETTLE_CHUNK = 100_000
 MAX_SETTLE_SAMPLES = 20_000_000
+#: Most samples of the grid the residual's peak is searched on (a chunk of PEAK_CHUNK at a time):
+#: a mode decaying over hours beside a kHz one would need terabytes.
+MAX_PEAK_SAMPLES = 20_000_000
+PEAK_CHUNK = 100_000
 
 __all__ = ["ModalSystem", "Decay", "modal_system"]
 
@@ -240,13 +244,23 @@ class Decay:
             horizon = self._horizon(best)
             if horizon <= span:
                 break
-            grid = np.arange(span, horizon + dt, dt)
-            y = np.abs(self.at(grid))
-            k = np.argmax(y, axis=1)
-            top = y[np.arange(best.size), k]
-            better = top > best
-            best = np.where(better, top, best)
-            where = np.where(better, grid[k], where)
+            n = int(math.ceil((horizon - span) / dt)) + 1
+            if n > MAX_PEAK_SAMPLES:
+                raise ArgumentError(
+                    f"the slowest mode decays over {horizon:.3g} s while the fastest needs "
+                    f"steps of {dt:.3g} s: {n:.3g} samples to find the residual's peak (at most "
+                    f"{MAX_PEAK_SAMPLES:.0e}); is a joint or the isolator far softer than the "
+                    "rest (stiffness in other units)?",
+                    field="stiffness",
+                )
+            for lo in range(0, n, PEAK_CHUNK):  # bounded memory: a chunk of samples at a time
+                grid = span + dt * np.arange(lo, min(lo + PEAK_CHUNK, n))
+                y = np.abs(self.at(grid))
+                k = np.argmax(y, axis=1)
+                top = y[np.arange(best.size), k]
+                better = top > best
+                best = np.where(better, top, best)
+                where = np.where(better, grid[k], where)
             span = float(grid[-1])
         if refine:
             best = np.maximum(best, self._refine(where, dt))
