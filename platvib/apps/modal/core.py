@@ -289,6 +289,26 @@ def _coherence_warnings(frf, sel) -> list[str]:
     return out
 
 
+def _output_only_record(outputs, fs, band, max_order, n_groups, block_rows):
+    """The outputs of an output-only analysis, centred and decimated to the band, their
+    sample rate, channel count and block rows (SSI-cov and SSI-data alike).
+
+    Raises:
+        DataError: the record is too short for ``n_groups`` jackknife blocks of those rows.
+    """
+    y = np.atleast_2d(np.asarray(outputs, float))
+    y = y - y.mean(axis=1, keepdims=True)
+    y, fsd = decimate(y, fs, band[1])
+    no = y.shape[0]
+    s = int(block_rows) if block_rows else choose_lags(no, max_order, fsd, band[0])
+    if y.shape[1] < 20 * s * n_groups:
+        raise DataError(
+            f"record too short for output-only analysis ({y.shape[1]} samples "
+            f"after decimation, {20 * s * n_groups} needed)"
+        )
+    return y, fsd, no, s
+
+
 def _ssi_cov(
     inputs,
     outputs,
@@ -312,16 +332,7 @@ def _ssi_cov(
     """
     if weighting not in ("upc", "cva"):
         raise ArgumentError(f"unknown SSI weighting {weighting!r} (upc or cva)")
-    y = np.atleast_2d(np.asarray(outputs, float))
-    y = y - y.mean(axis=1, keepdims=True)
-    y, fsd = decimate(y, fs, band[1])
-    no = y.shape[0]
-    s = int(block_rows) if block_rows else choose_lags(no, max_order, fsd, band[0])
-    if y.shape[1] < 20 * s * n_groups:
-        raise DataError(
-            f"record too short for output-only analysis ({y.shape[1]} samples "
-            f"after decimation, {20 * s * n_groups} needed)"
-        )
+    y, fsd, no, s = _output_only_record(outputs, fs, band, max_order, n_groups, block_rows)
     S, cnt = block_covariances(y, 2 * s, n_groups)
     R = S.sum(0) / cnt.sum(0)[:, None, None]
     orders = list(range(2, max_order + 1, 2))
@@ -339,16 +350,7 @@ def _ssi_cov(
 
 def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8, block_rows=None):
     """SSI-data (UPC) over orders + clustering + jackknife over time blocks (output only)."""
-    y = np.atleast_2d(np.asarray(outputs, float))
-    y = y - y.mean(axis=1, keepdims=True)
-    y, fsd = decimate(y, fs, band[1])
-    no = y.shape[0]
-    s = int(block_rows) if block_rows else choose_lags(no, max_order, fsd, band[0])
-    if y.shape[1] < 20 * s * n_groups:
-        raise DataError(
-            f"record too short for output-only analysis ({y.shape[1]} samples "
-            f"after decimation, {20 * s * n_groups} needed)"
-        )
+    y, fsd, no, s = _output_only_record(outputs, fs, band, max_order, n_groups, block_rows)
     G, cols = hankel_grams(y, s, n_groups)
     orders = list(range(2, max_order + 1, 2))
     per = ssi_data_orders(G.sum(0) / cols.sum(), fsd, orders, s, no)
