@@ -369,6 +369,11 @@ def _samples(args, spec, options) -> dict:
     return {"seed": args.seed, "table": rows, "worst": worst}
 
 
+def _mm(residual: dict) -> str:
+    """A residual's ``ee_x/y/z`` [m] as ``x / y / z`` in mm, as the tables print it."""
+    return " / ".join(f"{residual[k] * 1e3:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
+
+
 def _print(doc: dict, result) -> None:
     mm = 1e3
     print(f"model {doc['model']} ({doc['variant']}), axis {doc['axis']}")
@@ -399,12 +404,7 @@ def _print(doc: dict, result) -> None:
         line += f" = {added * low:.2f} periods of {low:.3f} Hz"
     print(line + ")")
     r, u = doc["residual"], doc["unshaped"]["residual"]
-    print(
-        "residual ee_x/y/z [mm]: "
-        + " / ".join(f"{r[k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
-        + "   unshaped: "
-        + " / ".join(f"{u[k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
-    )
+    print("residual ee_x/y/z [mm]: " + _mm(r) + "   unshaped: " + _mm(u))
     if doc["residual_ratio"] is not None:
         print(f"residual ratio {doc['residual_ratio']:.2%}")
     rob = doc["robustness"]
@@ -419,14 +419,14 @@ def _print(doc: dict, result) -> None:
     )
     nl = doc.get("nonlinear")
     if nl:
-        res = " / ".join(f"{nl['residual'][k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
+        res = _mm(nl["residual"])
         print(
             f"nonlinear simulator: residual [mm] {res}; largest difference from the linear "
             f"response {nl['relative_difference']:.2%} of its peak"
         )
     jl = doc.get("jerk_limited")
     if jl:
-        res = " / ".join(f"{jl['residual'][k] * mm:.4g}" for k in ("ee_x_m", "ee_y_m", "ee_z_m"))
+        res = _mm(jl["residual"])
         print(
             f"jerk-limited (ruckig, jerk {jl['jerk_m_s3']:.4g}) "
             f"in the same {jl['move_time_s']:.4f} s: "
