@@ -7,8 +7,8 @@ are executed during the build (myst-nb) and a notebook that raises fails it.
 
 from __future__ import annotations
 
+import hashlib
 import os
-import shutil
 import sys
 from pathlib import Path
 
@@ -48,13 +48,32 @@ source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-n
 # --- the notebooks: notebooks/*.ipynb are copied beside the pages and executed ------------
 # They are stored without outputs (tests/test_notebooks.py); every build executes each one
 # afresh, in a scratch directory (whatever it writes stays out of the checkout), and a cell
-# that raises, or one that runs past the timeout, fails the build.
+# that raises, or one that runs past the timeout, fails the build. The one exception: with
+# PLATVIB_EXECUTED_NOTEBOOKS set (CI), a copy the test suite executed from the same notebook
+# (same hash, no error) is rendered as it is, so CI runs each notebook once, not twice.
 nb_execution_mode = "force"
 nb_execution_timeout = 600
 nb_execution_raise_on_error = True
 nb_execution_in_temp = True
 nb_execution_show_tb = True
 nb_merge_streams = True
+
+
+def _executed_copy(source: Path) -> bytes | None:
+    """The test suite's executed copy of ``source`` (``PLATVIB_EXECUTED_NOTEBOOKS``), if it
+    was made from this very notebook, marked so that myst-nb renders it without executing."""
+    folder = os.environ.get("PLATVIB_EXECUTED_NOTEBOOKS")
+    if not folder or not (Path(folder) / source.name).is_file():
+        return None
+    import nbformat
+
+    nb = nbformat.read(Path(folder) / source.name, as_version=4)
+    if nb.metadata.get("platvib_source_sha256") != hashlib.sha256(source.read_bytes()).hexdigest():
+        return None
+    if any(o.output_type == "error" for c in nb.cells if c.cell_type == "code" for o in c.outputs):
+        return None
+    nb.metadata["mystnb"] = {"execution_mode": "off"}
+    return nbformat.writes(nb).encode()
 
 
 def _copy_notebooks(app) -> None:
@@ -67,8 +86,9 @@ def _copy_notebooks(app) -> None:
             stale.unlink()
     for source in sources:
         copy = target / source.name
-        if not copy.exists() or copy.read_bytes() != source.read_bytes():
-            shutil.copyfile(source, copy)
+        content = _executed_copy(source) or source.read_bytes()
+        if not copy.exists() or copy.read_bytes() != content:
+            copy.write_bytes(content)
 
 
 # flags are written --name: no "smart" en dashes (or curly quotes) in the help text and pages

@@ -1,7 +1,15 @@
-"""Every notebook in notebooks/ executes (nbclient, kernel python3) and is stored output-free."""
+"""Every notebook in notebooks/ executes (nbclient, kernel python3) and is stored output-free.
+
+With ``PLATVIB_EXECUTED_NOTEBOOKS=DIR`` set (``.ci/run`` sets it), a notebook that executes
+without an error is also written to DIR with its outputs, and the manual's build
+(docs/conf.py) renders that copy instead of executing the same notebook a second time; the
+copy carries a hash of the notebook's code so that a stale one is never used.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import os
 from pathlib import Path
 
 import nbformat
@@ -28,8 +36,14 @@ def test_notebook_is_stored_without_outputs(path):
 def test_notebook_executes(path, tmp_path, monkeypatch):
     from nbclient import NotebookClient
 
-    monkeypatch.setenv("MPLBACKEND", "Agg")
+    executed = os.environ.get("PLATVIB_EXECUTED_NOTEBOOKS")
+    if executed:
+        # the inline backend, as the manual's build runs them: the copy has its figures
+        monkeypatch.delenv("MPLBACKEND", raising=False)
+    else:
+        monkeypatch.setenv("MPLBACKEND", "Agg")
     nb = nbformat.read(path, as_version=4)
+    source_hash = hashlib.sha256(path.read_bytes()).hexdigest()
     # run in a scratch directory: whatever a notebook writes stays out of the checkout
     client = NotebookClient(
         nb, kernel_name="python3", timeout=600, resources={"metadata": {"path": str(tmp_path)}}
@@ -43,3 +57,8 @@ def test_notebook_executes(path, tmp_path, monkeypatch):
         if out.output_type == "error"
     ]
     assert not errors
+    if executed:
+        nb.metadata["platvib_source_sha256"] = source_hash
+        target = Path(executed)
+        target.mkdir(parents=True, exist_ok=True)
+        nbformat.write(nb, target / path.name)
