@@ -62,7 +62,7 @@ def test_tustin_of_a_static_gain_is_the_gain():
 def test_zero_order_hold_of_an_undamped_oscillator_is_the_closed_form():
     """``x'' = -w^2 x + u`` held over ``h``: ``Gamma = ((1 - cos wh)/w^2, sin(wh)/w)``,
     ``Phi`` the rotation; the ground noise covariance by Van Loan beside it."""
-    from platvib.apps.control.discrete import _sampled_plant
+    from platvib.apps.control.runner import sampled_plant
 
     w, h = 2.0 * math.pi * 40.0, 1e-3
     a = np.array([[0.0, 1.0], [-(w**2), 0.0]])
@@ -73,7 +73,7 @@ def test_zero_order_hold_of_an_undamped_oscillator_is_the_closed_form():
         velocity_psd=2.0,
         core=SimpleNamespace(m=1),
     )
-    phi, gam, qd = _sampled_plant(shaped, h)
+    phi, gam, qd = sampled_plant(shaped, h)
     c, s = math.cos(w * h), math.sin(w * h)
     np.testing.assert_allclose(phi, [[c, s / w], [-w * s, c]], rtol=0, atol=1e-13 * w)
     np.testing.assert_allclose(gam[:, 0], [(1.0 - c) / w**2, s / w], rtol=1e-12)

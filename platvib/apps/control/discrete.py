@@ -30,23 +30,10 @@ import numpy as np
 from platvib.apps.control.designs import Weights, cost_rows, passive_references
 from platvib.apps.control.loop import Controller, DiscreteController
 from platvib.apps.control.plant import ShapedPlant
-from platvib.apps.control.runner import van_loan
+from platvib.apps.control.runner import sampled_plant
 from platvib.errors import ArgumentError, IllConditionedError
 
 __all__ = ["dlqg", "sampled_cost"]
-
-
-def _sampled_plant(shaped: ShapedPlant, h: float):
-    """``(Phi, Gamma, Q_d)``: the shaped plant with a zero-order hold (scipy's
-    ``cont2discrete(..., method="zoh")`` gives ``Gamma``), white ground by Van Loan
-    (:func:`~platvib.apps.control.runner.van_loan`: scipy has no noise discretisation)."""
-    from scipy.signal import cont2discrete
-
-    nz, m = shaped.A.shape[0], shaped.core.m
-    phi, qd = van_loan(shaped.A, 0.5 * shaped.velocity_psd * shaped.B_w @ shaped.B_w.T, h)
-    no_out = (np.zeros((0, nz)), np.zeros((0, m)))
-    gam = cont2discrete((shaped.A, shaped.B_u, *no_out), h, method="zoh")[1]
-    return phi, gam, 0.5 * (qd + qd.T)
 
 
 def dlqg(
@@ -72,7 +59,7 @@ def dlqg(
     h = 1.0 / core.actuator.sample_rate
     ref = references or passive_references(shaped)
     cz, dz, r_u = cost_rows(shaped, weights, ref)
-    phi, gam, qd = _sampled_plant(shaped, h)
+    phi, gam, qd = sampled_plant(shaped, h)
     k_lqr, _, _ = control.dlqr(phi, gam, cz.T @ cz * h, r_u * h, cz.T @ dz * h)
     k_lqr = np.asarray(k_lqr)
     sensors = core.sensor_names()

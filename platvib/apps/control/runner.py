@@ -31,6 +31,7 @@ __all__ = [
     "discrete_matrices",
     "psd_factor",
     "run_segments",
+    "sampled_plant",
     "sensor_maps",
     "tustin",
     "van_loan",
@@ -155,6 +156,26 @@ def van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.n
         q = phi @ q @ phi.T + q
         phi = phi @ phi
     return phi, 0.5 * (q + q.T)
+
+
+def sampled_plant(shaped, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Phi, Gamma, Q_d)``: the shaped plant sampled at ``h``, ``Z+ = Phi Z + Gamma u + w``.
+
+    The command held over the sample (zero-order hold): ``Gamma`` is scipy's
+    ``cont2discrete(..., method="zoh")``; the white ground velocity by Van Loan
+    (:func:`van_loan`: scipy has no noise discretisation), ``w`` of covariance ``Q_d``.
+
+    Args:
+        shaped: The plant on the floor (``A``, ``B_u``, ``B_w``, ``velocity_psd``).
+        h: Sample interval [s].
+    """
+    from scipy.signal import cont2discrete
+
+    nz, m = shaped.A.shape[0], shaped.B_u.shape[1]
+    phi, qd = van_loan(shaped.A, 0.5 * shaped.velocity_psd * shaped.B_w @ shaped.B_w.T, h)
+    no_out = (np.zeros((0, nz)), np.zeros((0, m)))
+    gam = cont2discrete((shaped.A, shaped.B_u, *no_out), h, method="zoh")[1]
+    return phi, gam, 0.5 * (qd + qd.T)
 
 
 class Loop:

@@ -33,7 +33,7 @@ from platvib.apps.control.runner import (
     check_sample_rate,
     discrete_matrices,
     run_segments,
-    van_loan,
+    sampled_plant,
 )
 from platvib.errors import ArgumentError
 
@@ -361,18 +361,13 @@ def sampled_loop(shaped: ShapedPlant, ctrl) -> SampledLoop | None:
     Returns:
         The loop's moments, or None when it is unstable.
     """
-    from scipy.linalg import expm, solve_discrete_lyapunov
+    from scipy.linalg import solve_discrete_lyapunov
 
     core = shaped.core
     fs = core.actuator.sample_rate
     h = 1.0 / fs
     nz, m = shaped.A.shape[0], core.m
-    qw = shaped.velocity_psd / 2.0
-    phi, qd = van_loan(shaped.A, qw * shaped.B_w @ shaped.B_w.T, h)
-    aug = np.zeros((nz + m, nz + m))  # ZOH of the command: [[A, B_u], [0, 0]]
-    aug[:nz, :nz] = shaped.A
-    aug[:nz, nz:] = shaped.B_u
-    gam = expm(aug * h)[:nz, nz:]
+    phi, gam, qd = sampled_plant(shaped, h)
     ad, bd, cd, dd = discrete_matrices(ctrl, h)
     k = ad.shape[0]
     p = len(ctrl.inputs)
