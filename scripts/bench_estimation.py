@@ -108,8 +108,8 @@ def nees(runs: int) -> None:
     for top in (100.0, 400.0):
         values = []
         for seed in range(runs):
-            t, f, y = multisine_record(k, b, m, duration=1.5, band=(2.0, top), seed=seed)
-            values.append(estimate(t, f, y).nees(k, b, m))
+            t, f, y = multisine_record(m, b, k, duration=1.5, band=(2.0, top), seed=seed)
+            values.append(estimate(t, f, y).nees(m, b, k))
         mean = float(np.mean(values))
         inside = "inside" if lo < mean < hi else "OUTSIDE"
         print(
@@ -145,7 +145,7 @@ def step() -> None:
             force = _multisine_force(k, (max(fn / 5, 0.2), 400.0), 3)
         else:
             force = linear_chirp(fn / 5, min(4 * fn, 250.0), 10.0, k * 1e-3)
-        t, f, y = rk4_record(k, b, m, force, duration=10.0, k_step=(5.0, 1.2), seed=3)
+        t, f, y = rk4_record(m, b, k, force, duration=10.0, k_step=(5.0, 1.2), seed=3)
         r = estimate(t, f, y, check=False)
         true = np.where(t >= 5.0, 1.2 * k, k)
         err = np.abs(r.values["stiffness"] / true - 1)
@@ -228,7 +228,7 @@ def main(argv=None) -> int:
     if args.no_speed:
         return 0
     n = args.samples
-    data = simulate(1e4, 1.0, duration=(n - 1) / 1000.0, rate_hz=1000.0, seed=0)
+    data = simulate(mass=1.0, stiffness=1e4, duration=(n - 1) / 1000.0, rate_hz=1000.0, seed=0)
     cases = {
         "filterpy loop (baseline)": lambda: _loop(ImpedanceEKF, data, n),
         "lean loop": lambda: _loop(LeanEKF, data, n),

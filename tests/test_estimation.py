@@ -126,7 +126,7 @@ def test_lean_filter_equals_filterpy_filter():
 
 
 def test_batch_backends_agree():
-    d = simulate(1e4, 1.0, duration=1.0, seed=2)
+    d = simulate(mass=1.0, stiffness=1e4, duration=1.0, seed=2)
     a = estimate(d.time, d.force, d.position, backend="lean", hold="foh")
     b = estimate(d.time, d.force, d.position, backend="filterpy", hold="foh")
     np.testing.assert_allclose(a.parameters, b.parameters, rtol=1e-9)
@@ -141,11 +141,11 @@ def test_batch_backends_agree():
 def test_warmup_fits_are_exact_without_noise():
     # fine sampling: the integral form; coarse sampling: the exact discrete model
     k, b, m = 400.0, 2.0, 4.0  # f_n 1.6 Hz at 1 kHz
-    d = simulate(k, m, b, duration=3.0, noise=0.0)
+    d = simulate(mass=m, damping=b, stiffness=k, duration=3.0, noise=0.0)
     w = _integral_fit(d.time, d.force, d.position)
     assert (w.stiffness, w.damping, w.mass) == pytest.approx((k, b, m), rel=2e-3)
     k, b, m = 4.0e6, 200.0, 4.0  # f_n 160 Hz at 1 kHz
-    d = simulate(k, m, b, duration=0.5, noise=0.0)
+    d = simulate(mass=m, damping=b, stiffness=k, duration=0.5, noise=0.0)
     w = _arx_fit(d.time, d.force, d.position)
     assert (w.stiffness, w.damping, w.mass) == pytest.approx((k, b, m), rel=1e-6)
 
@@ -158,7 +158,9 @@ def test_warmup_fits_are_exact_without_noise():
 def test_chirp_accuracy_over_k_over_m(k_over_m):
     """Chirp, 1 kHz, 10 s, noise 1e-3 of RMS: k, m within 1 %, b within 10 %, 3 sigma covers."""
     mass = 2.5
-    d = simulate(k_over_m * mass, mass, duration=10.0, rate_hz=1000.0, noise=1e-3, seed=11)
+    d = simulate(
+        mass=mass, stiffness=k_over_m * mass, duration=10.0, rate_hz=1000.0, noise=1e-3, seed=11
+    )
     result = estimate(d.time, d.force, d.position, hold="foh")
     est = result.final
     truth = d.truth()
@@ -177,7 +179,7 @@ def test_chirp_accuracy_over_k_over_m(k_over_m):
 @pytest.mark.slow
 def test_force_noise_untold(k_over_m):
     """Noise 1e-3 of RMS on the force as well (the filter is not told): still within 1 %."""
-    d = simulate(k_over_m, 1.0, duration=10.0, noise=1e-3, force_noise=1e-3, seed=12)
+    d = simulate(mass=1.0, stiffness=k_over_m, duration=10.0, noise=1e-3, force_noise=1e-3, seed=12)
     est = estimate(d.time, d.force, d.position, hold="foh").final
     truth = d.truth()
     for name, tol in (("stiffness", 0.01), ("mass", 0.01), ("damping", 0.1)):
@@ -207,11 +209,11 @@ def test_nees_over_100_monte_carlo_runs():
     runs = 100
     nees = []
     for seed in range(runs):
-        d = simulate(1e4, 1.0, duration=1.5, excitation="random", seed=1000 + seed)
+        d = simulate(mass=1.0, stiffness=1e4, duration=1.5, excitation="random", seed=1000 + seed)
         r = estimate(
             d.time, d.force, d.position, drift=0.0, hold="foh"
         )  # constant truth: matched model
-        nees.append(r.nees(d.stiffness[-1], d.damping, d.mass))
+        nees.append(r.nees(d.mass, d.damping, d.stiffness[-1]))
     lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
     assert lo < np.mean(nees) < hi
 
@@ -229,8 +231,8 @@ def test_nees_with_the_default_settings_on_truth_records():
     k, b, m = 1e4, 10.0, 1.0
     nees = []
     for seed in range(runs):
-        t, f, y = multisine_record(k, b, m, duration=1.5, band=(2.0, 400.0), seed=seed)
-        nees.append(estimate(t, f, y).nees(k, b, m))
+        t, f, y = multisine_record(m, b, k, duration=1.5, band=(2.0, 400.0), seed=seed)
+        nees.append(estimate(t, f, y).nees(m, b, k))
     lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
     assert lo < np.mean(nees) < hi, (np.mean(nees), lo, hi)
 
@@ -241,7 +243,14 @@ def test_nees_with_the_default_settings_on_truth_records():
 @pytest.mark.slow
 def test_step_in_stiffness_is_tracked(k_over_m, excitation):
     """k + 20 % half-way: within 2 % of the new value from 2 s after the step on."""
-    d = simulate(k_over_m, 1.0, duration=10.0, excitation=excitation, stiffness_step=0.2, seed=3)
+    d = simulate(
+        mass=1.0,
+        stiffness=k_over_m,
+        duration=10.0,
+        excitation=excitation,
+        stiffness_step=0.2,
+        seed=3,
+    )
     r = estimate(d.time, d.force, d.position, hold="foh")
     after = d.time >= 5.0 + 2.0
     err = np.abs(r.values["stiffness"][after] / d.stiffness[after] - 1)
@@ -255,7 +264,7 @@ def test_non_uniform_time_steps():
     t = np.cumsum(np.r_[0.0, 1e-3 * (0.6 + 0.8 * rng.random(5999))])
     f = 10.0 * rng.standard_normal(t.size)
     k, b, m = 5e3, 4.0, 0.8
-    y = simulate_response(t, f, k, b, m)
+    y = simulate_response(t, f, m, b, k)
     y = y + 1e-3 * np.sqrt(np.mean(y**2)) * rng.standard_normal(t.size)
     est = estimate(t, f, y, hold="foh").final
     assert est.stiffness == pytest.approx(k, rel=0.01)
@@ -266,7 +275,7 @@ def test_non_uniform_time_steps():
 @pytest.mark.parametrize("hold", ["foh", "zoh", "band-limited"])
 @pytest.mark.slow
 def test_streaming_equals_batch(hold):
-    d = simulate(3e3, 0.5, duration=2.0, seed=9)
+    d = simulate(mass=0.5, stiffness=3e3, duration=2.0, seed=9)
     obs = StiffnessObserver(hold=hold)
     out = [obs.step(d.force[0], d.position[0])]
     for i in range(1, d.time.size):
@@ -294,7 +303,7 @@ def _sine_record(n=4000, with_noise=True):
     rng = np.random.default_rng(1)
     t = np.arange(n) / 1000.0
     f = 10.0 * np.sin(2 * np.pi * 12.0 * t)
-    y = simulate_response(t, f, 1e4, 6.0, 1.0)
+    y = simulate_response(t, f, 1.0, 6.0, 1e4)
     if with_noise:
         y = y + 1e-3 * np.std(y) * rng.standard_normal(n)
     return t, f, y
@@ -315,7 +324,7 @@ def test_weak_excitation_is_reported_from_the_covariance():
     rng = np.random.default_rng(2)
     t = np.arange(3000) / 1000.0
     f = 10.0 * (np.sin(2 * np.pi * 0.3 * t) + np.sin(2 * np.pi * 0.7 * t))
-    y = simulate_response(t, f, 1e4, 6.0, 1.0)
+    y = simulate_response(t, f, 1.0, 6.0, 1e4)
     y = y + 1e-2 * np.std(y) * rng.standard_normal(t.size)
     with pytest.raises(EstimationError, match="insufficient excitation"):
         estimate(t, f, y)
@@ -323,7 +332,7 @@ def test_weak_excitation_is_reported_from_the_covariance():
 
 @pytest.mark.slow
 def test_divergence_is_reported_from_the_nis():
-    d = simulate(1e4, 1.0, duration=3.0, noise=1e-2, seed=5)
+    d = simulate(mass=1.0, stiffness=1e4, duration=3.0, noise=1e-2, seed=5)
     with pytest.raises(EstimationError, match="divergence: mean NIS"):  # no change detector
         estimate(
             d.time,
@@ -349,7 +358,9 @@ def test_divergence_is_reported_from_the_nis():
 
 
 def test_aliased_natural_frequency_is_reported():
-    d = simulate(7500.0, 1.32e-4, 0.2, duration=3.0)  # f_n 1.2 kHz sampled at 1 kHz
+    d = simulate(
+        mass=1.32e-4, damping=0.2, stiffness=7500.0, duration=3.0
+    )  # f_n 1.2 kHz sampled at 1 kHz
     with pytest.raises(EstimationError):
         estimate(d.time, d.force, d.position, hold="foh")
 
@@ -399,7 +410,7 @@ def test_one_dof_fit_recovers_a_one_dof_system():
     k, b, m = 5e3, 3.0, 0.7
     t = np.arange(4001) / 1000.0
     f = np.random.default_rng(8).standard_normal(t.size)
-    y = simulate_response(t, f, k, b, m)
+    y = simulate_response(t, f, m, b, k)
     fit = one_dof_fit(t, f, y, (2 * k, 0.5 * b, 1.5 * m))
     assert (fit["stiffness"], fit["damping"], fit["mass"]) == pytest.approx((k, b, m), rel=1e-6)
     assert fit["relative_residual"] < 1e-8
@@ -407,7 +418,7 @@ def test_one_dof_fit_recovers_a_one_dof_system():
     rng = np.random.default_rng(9)
     tn = np.cumsum(np.r_[0.0, 1e-3 * (0.6 + 0.8 * rng.random(249))])
     fn = rng.standard_normal(tn.size)
-    yn = simulate_response(tn, fn, k, b, m)
+    yn = simulate_response(tn, fn, m, b, k)
     fit = one_dof_fit(tn, fn, yn, (2 * k, 0.5 * b, 1.5 * m))
     assert (fit["stiffness"], fit["damping"], fit["mass"]) == pytest.approx((k, b, m), rel=1e-6)
 
@@ -472,7 +483,7 @@ def _write(path, t, f, y, header="t,f,y"):
 
 
 def test_cli_estimate_file_json(tmp_path, capsys):
-    d = simulate(1e4, 1.0, duration=3.0, seed=6)
+    d = simulate(mass=1.0, stiffness=1e4, duration=3.0, seed=6)
     path = _write(tmp_path / "d.csv", d.time, d.force, d.position, header="time,F,pos")
     code = main(
         [
@@ -510,7 +521,7 @@ def test_cli_demo_writes_plot(tmp_path, capsys):
 def _csv_cases(tmp_path):
     t, f, y = _sine_record(1000)
     rng = np.random.default_rng(0)
-    rec = simulate(1e4, 1.0, duration=1.0)
+    rec = simulate(mass=1.0, stiffness=1e4, duration=1.0)
     ct, cf, cy = rec.time, rec.force, rec.position
     nan_y = cy.copy()
     nan_y[7] = np.nan

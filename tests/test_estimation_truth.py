@@ -32,13 +32,13 @@ from platvib.errors import EstimationError
 def test_the_two_generators_agree():
     """RK4 at 20x and the analytic response to the same multisine: 1e-7 of the RMS."""
     k, b, m = 4e4, 8.0, 1.0
-    t, f, y = multisine_record(k, b, m, duration=1.0, lines=20, noise=0.0, seed=4)
+    t, f, y = multisine_record(m, b, k, duration=1.0, lines=20, noise=0.0, seed=4)
     w, c = multisine_lines(np.random.default_rng(4), (1.0, 400.0), 20)
 
     def force(tt):
         return k * 1e-3 * (np.exp(1j * np.outer(tt, w)) @ c).real
 
-    t2, f2, y2 = rk4_record(k, b, m, force, duration=1.0, noise=0.0)
+    t2, f2, y2 = rk4_record(m, b, k, force, duration=1.0, noise=0.0)
     np.testing.assert_allclose(f2, f, rtol=0, atol=1e-9 * np.abs(f).max())
     assert np.max(np.abs(y2 - y)) < 1e-7 * np.sqrt(np.mean(y**2))
 
@@ -75,8 +75,8 @@ def _record(case, duration=6.0):
     fn = math.sqrt(k / m) / (2 * math.pi)
     lo = max(fn / 5, 0.1)
     if kind == "chirp":
-        return rk4_record(k, b, m, linear_chirp(lo, top, duration, k * 1e-3), duration=duration)
-    return multisine_record(k, b, m, band=(lo, top), duration=duration)
+        return rk4_record(m, b, k, linear_chirp(lo, top, duration, k * 1e-3), duration=duration)
+    return multisine_record(m, b, k, band=(lo, top), duration=duration)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -97,7 +97,7 @@ def test_cli_estimate_json_on_continuous_truth(tmp_path, capsys, case):
 @pytest.mark.slow
 def test_dac_held_force_zoh_and_auto(tmp_path, capsys):
     m, b, k = 12.0, 60.0, 1200.0
-    t, f, y = rk4_record(k, b, m, dac_force(1.2, 3, 6.0), held=True)
+    t, f, y = rk4_record(m, b, k, dac_force(1.2, 3, 6.0), held=True)
     path = _write(tmp_path, t, f, y)
     for extra in (["--hold", "zoh"], []):
         assert main(["estimate", path, "--json", *extra]) == 0
@@ -115,7 +115,7 @@ def test_dac_held_force_zoh_and_auto(tmp_path, capsys):
 def test_a_late_gap_gives_the_same_answer(tmp_path):
     """k 800, m 2, b 4, 10 s; 28 rows missing at t = 8.94 s."""
     m, b, k = 2.0, 4.0, 800.0
-    t, f, y = multisine_record(k, b, m, duration=10.0, band=(0.2, 400.0), seed=5)
+    t, f, y = multisine_record(m, b, k, duration=10.0, band=(0.2, 400.0), seed=5)
     keep = np.ones(t.size, dtype=bool)
     keep[8940 : 8940 + 28] = False
     full = estimate_record(t, f, y)
@@ -175,7 +175,7 @@ def test_frequency_fit_with_a_forced_hold_the_record_rejects_is_refused():
     from platvib.errors import HoldRejectedError
 
     k, b, m = 800.0, 4.0, 2.0
-    t, f, y = rk4_record(k, b, m, linear_chirp(1.0, 400.0, 10.0, 0.8), duration=10.0, seed=1)
+    t, f, y = rk4_record(m, b, k, linear_chirp(1.0, 400.0, 10.0, 0.8), duration=10.0, seed=1)
     with pytest.raises(HoldRejectedError, match="follows the response") as info:
         frequency_fit(t, f, y, hold="zoh")
     assert info.value.fits == "band-limited"
@@ -187,7 +187,7 @@ def test_frequency_fit_with_a_forced_hold_the_record_rejects_is_refused():
 
 def test_frequency_fit_refuses_without_a_uniform_run():
     m, b, k = 1.0, 6.0, 1e4
-    t, f, y = multisine_record(k, b, m, duration=2.0, band=(2.0, 200.0))
+    t, f, y = multisine_record(m, b, k, duration=2.0, band=(2.0, 200.0))
     rng = np.random.default_rng(1)
     tj = t + 2e-4 * rng.uniform(-1, 1, t.size) / RATE  # 0.02 % jitter of the time stamps
     with pytest.raises(Exception, match="uniformly sampled"):
@@ -277,7 +277,7 @@ def test_frequency_fit_band_test_and_uncertainty_at_their_nominal_rates():
     m, b, k = 2.0, 4.0, 800.0
     chi2s, z = [], []
     for seed in range(12):
-        t, f, y = periodic_record(k, b, m, band=(0.637, 400.0), seed=seed)
+        t, f, y = periodic_record(m, b, k, band=(0.637, 400.0), seed=seed)
         bins = fr._bins(t, f, y, fr.uniform_segments(t), 1.0 / RATE)
         chi2s.append(fr._band_split(bins, fr._fit(bins, "band-limited"))[0])
         ff = frequency_fit(t, f, y, hold="band-limited")

@@ -127,8 +127,8 @@ def run(args) -> int:
 
         _check_samples(args.duration, args.rate, names=("--duration", "--rate"))
         data = simulate(
-            args.stiffness,
-            args.mass,
+            mass=args.mass,
+            stiffness=args.stiffness,
             damping_ratio=args.damping_ratio,
             duration=args.duration,
             rate_hz=args.rate,

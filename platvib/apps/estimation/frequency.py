@@ -222,9 +222,9 @@ def _fit_band_limited(bins: _Bins, iterations: int = 6, refine: int = 4):
     return p[:3], cov * s2, s2, hc, (Js, r)
 
 
-def _discrete_poly(k: float, b: float, m: float, h: float, hold: str):
+def _discrete_poly(m: float, b: float, k: float, h: float, hold: str):
     """``A(z^-1) = 1 + a1 z^-1 + a2 z^-2`` and ``B(z^-1)`` of the exact discretisation."""
-    phi, g0, g1 = _discrete(k, b, m, h)  # x+ = phi x + g0 f_n + g1 f_n+1 (force linear)
+    phi, g0, g1 = _discrete(m, b, k, h)  # x+ = phi x + g0 f_n + g1 f_n+1 (force linear)
     if hold == "zoh":  # held: the whole input on f_n
         g0, g1 = g0 + g1, np.zeros(2)
     a = np.array([1.0, -np.trace(phi), np.linalg.det(phi)])
@@ -253,7 +253,7 @@ def _fit_discrete(bins: _Bins, hold: str, start):
 
     def parts(q):  # unprojected output error and the transient's weighted columns
         k, b, m = kbm_of(q)
-        a, bn = _discrete_poly(k, b, m, bins.h, hold)
+        a, bn = _discrete_poly(m, b, k, bins.h, hold)
         Az = a[0] + a[1] * zi + a[2] * zi * zi
         Bz = bn[0] + bn[1] * zi + bn[2] * zi * zi
         wgt = bins.weight / Az  # (A Y - B F - T)/A: an output error [m]

@@ -77,16 +77,16 @@ def joint_response(lin, joint: str, t, torque) -> np.ndarray:
     return y
 
 
-def _one_dof_response(t, f, k: float, b: float, m: float) -> np.ndarray:
+def _one_dof_response(t, f, m: float, b: float, k: float) -> np.ndarray:
     """:func:`simulate_response` from rest, by a recursive filter when sampling is uniform."""
     dt = np.diff(t)
     h = float(np.mean(dt))
     if np.ptp(dt) > 1e-9 * h:
-        return simulate_response(t, f, k, b, m)
+        return simulate_response(t, f, m, b, k)
     from scipy.signal import lfilter, lfiltic, ss2tf
 
     f = np.asarray(f, dtype=float)
-    phi, g0, g1 = _discrete(k, b, m, h)
+    phi, g0, g1 = _discrete(m, b, k, h)
     # x_n = phi x_n-1 + g0 f_n-1 + g1 f_n; with s_n = x_n - g1 f_n a standard state space
     # (s_n+1 = phi s_n + (phi g1 + g0) f_n, y_n = s_n[0] + g1[0] f_n), from s_0 = -g1 f_0
     num, den = ss2tf(phi, (phi @ g1 + g0)[:, None], np.array([[1.0, 0.0]]), [[g1[0]]])
@@ -129,7 +129,7 @@ def one_dof_fit(t, f, y, start: tuple[float, float, float]) -> dict:
 
     def residual(p):
         k, b, m = np.exp(p)
-        return (_one_dof_response(t, f, k, b, m) - y) / rms
+        return (_one_dof_response(t, f, m, b, k) - y) / rms
 
     start = np.log(np.maximum(np.asarray(start, dtype=float), 1e-300))
     sol = least_squares(residual, start, xtol=1e-12, ftol=1e-12, gtol=1e-12)

@@ -172,13 +172,13 @@ class EstimationResult:
         """The final estimate as the design's JSON document."""
         return self.final.to_dict()
 
-    def nees(self, stiffness: float, damping: float, mass: float, index: int = -1) -> float:
+    def nees(self, mass: float, damping: float, stiffness: float, index: int = -1) -> float:
         """NEES of the parameter states against the truth (chi-square with 3 dof if consistent).
 
         Args:
-            stiffness: True k [N/m].
-            damping: True b [N s/m].
             mass: True m [kg].
+            damping: True b [N s/m].
+            stiffness: True k [N/m].
             index: The sample.
         """
         truth = np.array([-stiffness / mass, -damping / mass, 1.0 / mass])

@@ -62,7 +62,7 @@ class SyntheticData:
         }
 
 
-def _discrete(k: float, b: float, m: float, dt: float):
+def _discrete(m: float, b: float, k: float, dt: float):
     from scipy.linalg import expm
 
     A = np.zeros((4, 4))
@@ -114,15 +114,15 @@ def chirp(t, f_start_hz: float, f_end_hz: float, amplitude: float = 1.0) -> np.n
     return amplitude * np.sin(phase)
 
 
-def simulate_response(t, force, stiffness, damping: float, mass: float, y0=0.0, v0=0.0):
+def simulate_response(t, force, mass: float, damping: float, stiffness, y0=0.0, v0=0.0):
     """Exact response of ``m y'' + b y' + k y = f`` to a linearly interpolated force.
 
     Args:
         t: Sample times [s] (need not be uniform).
         force: Force samples [N].
-        stiffness: k [N/m], a number or one value per sample (held over each interval).
-        damping: b [N s/m].
         mass: m [kg].
+        damping: b [N s/m].
+        stiffness: k [N/m], a number or one value per sample (held over each interval).
         y0: Initial position [m].
         v0: Initial velocity [m/s].
 
@@ -141,7 +141,7 @@ def simulate_response(t, force, stiffness, damping: float, mass: float, y0=0.0, 
         key = (float(k_arr[i - 1]), round(dt, 15))
         mats = cache.get(key)
         if mats is None:
-            mats = cache[key] = _discrete(key[0], damping, mass, dt)
+            mats = cache[key] = _discrete(mass, damping, key[0], dt)
         phi, g0, g1 = mats
         x = phi @ x + g0 * force[i - 1] + g1 * force[i]
         y[i] = x[0]
@@ -149,9 +149,9 @@ def simulate_response(t, force, stiffness, damping: float, mass: float, y0=0.0, 
 
 
 def simulate(
-    stiffness: float = 1.0e4,
     mass: float = 1.0,
     damping: float | None = None,
+    stiffness: float = 1.0e4,
     *,
     damping_ratio: float = 0.05,
     duration: float = 10.0,
@@ -167,9 +167,9 @@ def simulate(
     """Simulate a 1-DOF system under a chirp or random force with sensor noise.
 
     Args:
-        stiffness: k [N/m].
         mass: m [kg].
         damping: b [N s/m]; None: from ``damping_ratio``.
+        stiffness: k [N/m].
         damping_ratio: zeta, used when ``damping`` is None.
         duration: [s].
         rate_hz: Sample rate [Hz].
@@ -205,7 +205,7 @@ def simulate(
     k = np.full(n, float(stiffness))
     if stiffness_step is not None:
         k[n // 2 :] *= 1.0 + stiffness_step
-    y_true = simulate_response(t, force, k, b, mass)
+    y_true = simulate_response(t, force, mass, b, k)
     sy = noise * float(np.sqrt(np.mean(y_true**2)))
     sf = force_noise * float(np.sqrt(np.mean(force**2)))
     y = y_true + sy * rng.standard_normal(n)

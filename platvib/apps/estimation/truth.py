@@ -43,13 +43,13 @@ def multisine_lines(rng, band, lines):
     return w, c * np.exp(1j * rng.uniform(0, 2 * np.pi, lines))
 
 
-def multisine_record(k, b, m, *, duration=6.0, band=(1.0, 400.0), lines=200, seed=0, noise=1e-3):
+def multisine_record(m, b, k, *, duration=6.0, band=(1.0, 400.0), lines=200, seed=0, noise=1e-3):
     """Analytic response from rest to ``sum A_j cos(w_j t + phi_j)``, sampled at :data:`RATE`.
 
     Args:
-        k: Stiffness [N/m].
-        b: Damping [N s/m].
         m: Mass [kg].
+        b: Damping [N s/m].
+        k: Stiffness [N/m].
         duration: [s].
         band: Band of the sines [Hz].
         lines: Number of sines.
@@ -80,14 +80,14 @@ def multisine_record(k, b, m, *, duration=6.0, band=(1.0, 400.0), lines=200, see
 
 
 def rk4_record(
-    k, b, m, force, *, duration=6.0, held=False, sub=20, seed=0, noise=1e-3, k_step=None
+    m, b, k, force, *, duration=6.0, held=False, sub=20, seed=0, noise=1e-3, k_step=None
 ):
     """Classical RK4 at ``1 / (sub RATE)`` from rest, sampled at :data:`RATE`.
 
     Args:
-        k: Stiffness [N/m].
-        b: Damping [N s/m].
         m: Mass [kg].
+        b: Damping [N s/m].
+        k: Stiffness [N/m].
         force: ``force(t)`` [N], evaluated at every RK stage time (an analytic force), or,
             with ``held``, once per sample period and held (a DAC).
         duration: [s].
@@ -164,7 +164,7 @@ def dac_force(amplitude, seed, duration):
     return force
 
 
-def periodic_record(k, b, m, *, samples=10000, band=(1.0, 400.0), lines=200, seed=0, noise=1e-3):
+def periodic_record(m, b, k, *, samples=10000, band=(1.0, 400.0), lines=200, seed=0, noise=1e-3):
     """The analytic steady state under a multisine whose lines fall on the record's DFT bins
     (a record of whole periods: no transient, no leakage), sampled at :data:`RATE`.
 
@@ -172,9 +172,9 @@ def periodic_record(k, b, m, *, samples=10000, band=(1.0, 400.0), lines=200, see
     its uncertainty and its band test can be checked at their nominal rates.
 
     Args:
-        k: Stiffness [N/m].
-        b: Damping [N s/m].
         m: Mass [kg].
+        b: Damping [N s/m].
+        k: Stiffness [N/m].
         samples: Record length [samples].
         band: Band of the lines [Hz].
         lines: Number of lines.
