@@ -117,3 +117,140 @@ def test_isolate_reads_the_floor_table(capsys):
         + ", ".join(spectra.spectrum_names())
         + ")\n"
     )
+
+
+# ------------------------------------------------------------------ sweep columns
+
+
+@pytest.fixture
+def a_new_column():
+    """A sweep column registered by a test alone: the tool's height, from the engine's
+    matrices (checked against one linearisation per configuration, another code path)."""
+    from platvib.apps import sweep_columns
+
+    @sweep_columns.register_column("test_tool_z_m", unit="m", help="a test's tool height [m]")
+    def tool_z(engine, q):
+        return engine.matrices(q).tool_position[:, 2]
+
+    yield "test_tool_z_m"
+    del sweep_columns._COLUMNS["test_tool_z_m"]
+
+
+def test_a_registered_sweep_column_is_in_the_table_the_plan_the_cli_and_the_map(
+    a_new_column, tmp_path, capsys
+):
+    from platvib.apps.sweep import sweep
+    from platvib.apps.sweep_plan import make_plan
+    from platvib.plot.maps import column_unit
+
+    name = a_new_column
+    spec = load_model("paper").rigid()
+    table = sweep(spec, grid="theta2=-1:1:3,theta3=0:1:2", fields=f"f,{name}")
+    assert list(table.columns)[-1] == name and "f1_hz" in table.columns
+    for _, row in table.iterrows():
+        q = [row[j] for j in spec.joint_names]
+        assert row[name] == pytest.approx(linearize(spec, q).tool_position[2], abs=1e-12)
+    # the plan lists it, a table of it alone has it, the default fields leave it out
+    plan = make_plan(spec, grid="theta2=-1:1:3", fields=name)
+    assert plan.columns() == ["point", *spec.joint_names, name]
+    assert name not in make_plan(spec, grid="theta2=-1:1:3").columns()
+    assert name in sweep(spec, grid="theta2=-1:1:3", fields=name).columns
+    # the map prints its unit; the command line offers and computes it
+    assert column_unit(name) == "m"
+    assert name in build_parser()._subparsers._group_actions[0].choices["sweep"].format_help()
+    out = tmp_path / "s"
+    assert main(
+        [
+            "sweep",
+            "paper",
+            "--rigid",
+            "--grid",
+            "theta2=-1:1:3",
+            "--fields",
+            name,
+            "--out",
+            str(out),
+        ]
+    ) in (0, None)
+    from platvib.apps.sweep_store import read_sweep
+
+    assert name in read_sweep(out).columns
+
+
+def test_sweep_columns_refuse_taken_names_and_list_the_registered_ones(a_new_column):
+    from platvib.apps import sweep_columns
+
+    for taken in ("f", "sag_m", "ee_z", a_new_column):
+        with pytest.raises(ArgumentError, match="is taken"):
+            sweep_columns.register_column(taken, unit="-", help="")(lambda engine, q: q[:, 0])
+    with pytest.raises(ArgumentError, match=f"unknown field 'nope' .*sag, {a_new_column}"):
+        sweep_columns.parse_sweep_fields("f,nope")
+    assert sweep_columns.parse_sweep_fields(f"{a_new_column},sag,f") == ("f", "sag", a_new_column)
+
+
+# ------------------------------------------------------------------ the damping rule's mass
+
+#: The rule's functions whose argument is the mass a damping ratio refers to.
+_RULE_CALLS = {
+    "damping_coefficient",
+    "damping_ratio",
+    "joint_damping",
+    "damping_stiffness_derivative",
+    "mount_matrices",
+}
+#: Files of another work item that still index ``M[i, i]`` for the rule themselves (to be
+#: routed through ``reference_mass`` there; an entry here is a known, listed exception).
+_PENDING = {"analysis/linear.py"}
+
+
+def _diagonal_pick(node) -> bool:
+    """``X[i, i]`` or ``X[..., i, i]``: the caller choosing a mass matrix's diagonal entry."""
+    import ast
+
+    if not isinstance(node, ast.Subscript) or not isinstance(node.slice, ast.Tuple):
+        return False
+    idx = node.slice.elts
+    return len(idx) >= 2 and ast.dump(idx[-1]) == ast.dump(idx[-2])
+
+
+def test_callers_of_the_damping_rule_leave_the_choice_of_mass_to_it():
+    """Changing which mass a ratio refers to touches ``model/damping.py`` only
+    (``reference_mass``): no caller of the rule picks ``M[i, i]`` itself."""
+    import ast
+    from pathlib import Path
+
+    import platvib
+
+    root = Path(platvib.__file__).parent
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        rel = str(path.relative_to(root))
+        if rel in _PENDING or rel == "model/damping.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.Call):
+                continue
+            name = getattr(node.func, "id", getattr(node.func, "attr", None))
+            if name in _RULE_CALLS and any(
+                _diagonal_pick(sub) for arg in node.args for sub in ast.walk(arg)
+            ):
+                found.append(f"{rel}:{node.lineno} {name}")
+    assert not found, "callers picking the rule's mass themselves:\n" + "\n".join(found)
+
+
+def test_the_planted_mass_pick_is_found():
+    import ast
+
+    call = ast.parse("damping_coefficient(1.0, k, lin.M_full[i_s, i_s])").body[0].value
+    assert any(_diagonal_pick(sub) for sub in ast.walk(call.args[2]))
+    ok = ast.parse("damping_coefficient(1.0, k, reference_mass(lin.M_full, i_s))").body[0].value
+    assert not any(_diagonal_pick(sub) for sub in ast.walk(ok.args[2]))
+
+
+def test_the_rule_chooses_the_diagonal_and_the_mounts_share():
+    from platvib.model.damping import mount_reference_mass, reference_mass
+
+    m = np.array([[2.0, 0.3], [0.3, 5.0]])
+    assert reference_mass(m, 1) == 5.0
+    np.testing.assert_array_equal(reference_mass(np.stack([m, 2 * m]), 0), [2.0, 4.0])
+    assert mount_reference_mass(80.0, 1e4, 4e4) == pytest.approx(20.0)

@@ -124,9 +124,11 @@ def _engine(plan: SweepPlan, spec: ModelSpec | None = None):
 
 def _chunk_columns(plan: SweepPlan, q, loads) -> dict:
     """The computed columns of a chunk's rows: one engine per payload mass (the rows of a
-    payload axis share a few masses), the move's columns row by row."""
+    payload axis share a few masses), the registered columns
+    (:mod:`platvib.apps.sweep_columns`), the move's columns row by row."""
     import numpy as np
 
+    from platvib.apps.sweep_columns import compute_columns, engine_fields
     from platvib.apps.sweep_move import move_values, payload_spec
 
     if loads is None:
@@ -136,8 +138,14 @@ def _chunk_columns(plan: SweepPlan, q, loads) -> dict:
             (payload_spec(plan.spec, m), np.flatnonzero(loads == m)) for m in np.unique(loads)
         ]
     cols: dict = {}
+    fields = engine_fields(plan.fields)
     for spec, rows in groups:
-        part = _engine(plan, spec).evaluate(q[rows], plan.fields)
+        engine = _engine(plan, spec)
+        if fields:
+            part = engine.evaluate(q[rows], fields)
+        else:  # registered columns only
+            part = {name: q[rows, i] for i, name in enumerate(spec.joint_names)}
+        part.update(compute_columns(engine, q[rows], plan.fields))
         if plan.move is not None:
             part.update(move_values(spec, q[rows], plan.move))
         for name, values in part.items():

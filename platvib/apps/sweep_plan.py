@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from platvib.analysis.batch import FIELDS, column_names, parse_fields
+from platvib.analysis.batch import FIELDS, column_names
 from platvib.apps.sweep_move import MoveColumns
 from platvib.errors import ArgumentError
 from platvib.model.names import MOVE_COLUMNS, PAYLOAD_COLUMN
@@ -97,7 +97,8 @@ class SweepPlan:
         base_q: Values of every joint; the unswept joints stay here [rad or m].
         samples: Number of configurations of a random or Sobol sweep (0 for a grid).
         seed: Seed of the sampling.
-        fields: Field groups (see :data:`platvib.analysis.batch.FIELDS`).
+        fields: Field groups (see :data:`platvib.analysis.batch.FIELDS`), then registered
+            columns (:mod:`platvib.apps.sweep_columns`).
         fmin_hz: Lowest frequency of the peak search [Hz].
         fmax_hz: Highest frequency of the peak search [Hz].
         points: Frequencies of the (linear) peak-search grid.
@@ -151,7 +152,10 @@ class SweepPlan:
 
     def columns(self) -> list[str]:
         """Columns of the table: ``point``, joint values, ``payload``, the fields, the move's."""
-        cols = column_names(self.spec, self.fields)
+        from platvib.apps.sweep_columns import engine_fields
+
+        groups = engine_fields(self.fields)
+        cols = column_names(self.spec, groups) + [f for f in self.fields if f not in groups]
         if self.payload_axis is not None:
             cols.insert(len(self.spec.joint_names), PAYLOAD_COLUMN)
         return ["point"] + cols + (list(MOVE_COLUMNS) if self.move is not None else [])
@@ -414,7 +418,7 @@ def make_plan(
         base_q=base,
         samples=samples,
         seed=int(seed),
-        fields=parse_fields(fields),
+        fields=_fields(spec, fields),
         fmin_hz=float(fmin_hz),
         fmax_hz=float(fmax_hz),
         points=int(points),
@@ -422,6 +426,22 @@ def make_plan(
         feasible=_check_feasible(feasible, kind),
         move=move,
     )
+
+
+def _fields(spec: ModelSpec, fields) -> tuple[str, ...]:
+    """The plan's fields (:func:`platvib.apps.sweep_columns.parse_sweep_fields`); a registered
+    column may not share a joint's name (the table holds both)."""
+    from platvib.apps.sweep_columns import engine_fields, parse_sweep_fields
+
+    out = parse_sweep_fields(fields)
+    groups = engine_fields(out)
+    for name in out:
+        if name not in groups and name in spec.joint_names:
+            raise ArgumentError(
+                f"sweep column {name!r} is also a joint of the model: rename the joint",
+                field="fields",
+            )
+    return out
 
 
 def _check_feasible(feasible: bool, kind: str) -> bool:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 
+from platvib.apps.sweep_columns import registered_columns
 from platvib.cli.common import add_alias, add_frequency_args, add_model_args, emit_json, info, load
 
 
@@ -49,7 +50,9 @@ def register(sub) -> None:
     p.add_argument(
         "--fields",
         metavar="F,..",
-        help="columns to compute among f,zeta,mass,peak,sag (default all)",
+        help="columns to compute among "
+        + ",".join(["f", "zeta", "mass", "peak", "sag", *(c.name for c in registered_columns())])
+        + " (default f,zeta,mass,peak,sag)",
     )
     p.add_argument(
         "--move",

@@ -20,9 +20,40 @@ __all__ = [
     "damping_ratio",
     "damping_stiffness_derivative",
     "joint_damping",
+    "mount_reference_mass",
     "pole",
+    "reference_mass",
     "spring_table",
 ]
+
+
+def reference_mass(mass_matrix, index: int):
+    """The mass a damping ratio on DOF ``index`` refers to: ``M_ii(q)``, the diagonal of the
+    mass matrix at the analysed configuration (for the isolator on ``z_s``, the sprung mass).
+
+    The rule's choice of mass lives here: callers pass the mass matrix they have.
+
+    Args:
+        mass_matrix: ``M``, ``(n, n)``, or ``(N, n, n)`` for N configurations [kg, kg m^2].
+        index: The DOF the spring acts on.
+
+    Returns:
+        A float for one configuration, else an ``(N,)`` array [kg or kg m^2].
+    """
+    m = np.asarray(mass_matrix, dtype=float)[..., index, index]
+    return float(m) if m.ndim == 0 else m
+
+
+def mount_reference_mass(sprung_mass: float, stiffness: float, total_stiffness: float) -> float:
+    """The mass a mount's damping ratio refers to: its share ``m k_i / sum k`` of the sprung
+    mass (:func:`reference_mass` of ``z_s``), so that mounts of one ratio damp the heave at it.
+
+    Args:
+        sprung_mass: The isolator's reference mass [kg].
+        stiffness: The mount's stiffness [N/m].
+        total_stiffness: The mounts' total stiffness [N/m], > 0.
+    """
+    return sprung_mass * stiffness / total_stiffness
 
 
 def damping_coefficient(ratio, stiffness, mass):

@@ -124,12 +124,13 @@ def mount_matrices(iso: Isolator, sprung_mass: float) -> tuple[np.ndarray, np.nd
 
     Args:
         iso: The isolator with its mounts (none: one mount at the CoM, the shorthand).
-        sprung_mass: ``M[z_s, z_s]`` at the configuration [kg] (damping-ratio rule).
+        sprung_mass: The isolator's reference mass
+            (:func:`platvib.model.damping.reference_mass` of ``z_s``) [kg].
 
     Returns:
         ``(K, C)``, 3x3 each [N/m, N/rad, N m/rad; N s/m ...].
     """
-    from platvib.model.damping import joint_damping
+    from platvib.model.damping import joint_damping, mount_reference_mass
 
     if iso.mounts:
         mounts = [(m.xyz, m.stiffness, m.damping, m.damping_ratio) for m in iso.mounts]
@@ -140,7 +141,7 @@ def mount_matrices(iso: Isolator, sprung_mass: float) -> tuple[np.ndarray, np.nd
     c = np.zeros((3, 3))
     for xyz, k_i, c_i, zeta_i in mounts:
         t = plane_rows([xyz])[0]
-        share = sprung_mass * k_i / k_total
+        share = mount_reference_mass(sprung_mass, k_i, k_total)
         k += k_i * np.outer(t, t)
         c += joint_damping(k_i, c_i, zeta_i, share) * np.outer(t, t)
     return k, c

@@ -33,6 +33,11 @@ def column_unit(name: str) -> str:
     Args:
         name: A sweep column name.
     """
+    from platvib.apps.sweep_columns import column_unit as registered_unit
+
+    unit = registered_unit(name)
+    if unit is not None:
+        return unit
     if name.endswith("_hz"):
         return "Hz"
     for prefix, unit in _UNITS:

@@ -25,7 +25,7 @@ from platvib.apps.control.registry import controller_kind, controller_names, reg
 from platvib.apps.control.schedule import FrequencySchedule, GridSchedule, joints_that_matter
 from platvib.errors import ArgumentError
 from platvib.model.actuator import Actuator
-from platvib.model.damping import damping_coefficient
+from platvib.model.damping import damping_coefficient, reference_mass
 
 __all__ = [
     "CONTROLLERS",
@@ -126,7 +126,7 @@ def _plant(spec, q, settings: ControlSettings):
 def _default_skyhook(core: ActivePlant) -> float:
     lin = core.lin
     i_s = lin.dof_names.index("z_s")
-    return damping_coefficient(1.0, lin.spec.isolator.stiffness, lin.M_full[i_s, i_s])
+    return damping_coefficient(1.0, lin.spec.isolator.stiffness, reference_mass(lin.M_full, i_s))
 
 
 def _tune(make, target: float, lo: float, hi: float, shaped, decreasing: bool):

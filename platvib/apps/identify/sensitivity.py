@@ -32,7 +32,7 @@ import numpy as np
 from platvib.analysis.statespace import first_order, near_real
 from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError, UnstableError
-from platvib.model.damping import damping_stiffness_derivative, joint_damping
+from platvib.model.damping import damping_stiffness_derivative, joint_damping, reference_mass
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -188,14 +188,13 @@ class PoseModels:
         self._dof = np.array([self.free_names.index(p.dof) for p in self.params], dtype=int)
         self._is_k = np.array([p.kind == "stiffness" for p in self.params])
         # the damping of the file at every pose, (N, n, n), as the linear model has it
-        diag_m = np.einsum("nii->ni", m)
         self._c_file = c
         stiff = [(i, p) for i, p in enumerate(self.params) if p.kind == "stiffness"]
         self.K_fixed = k.copy()
         for _, p in stiff:
             j = self.free_names.index(p.dof)
             self.K_fixed[:, j, j] -= p.value
-        self._diag_m = diag_m
+        self._diag_m = np.stack([reference_mass(m, j) for j in range(self.n)], axis=1)
         self.linv = np.linalg.inv(np.linalg.cholesky(m))  # M = L L^T; Kt = L^-1 K L^-T
 
     def subset(self, keep: np.ndarray) -> PoseModels:

@@ -35,7 +35,6 @@ from platvib.apps.isolation.report import (
 )
 from platvib.apps.isolation.search import active_constraints, search, tradeoff
 from platvib.errors import ArgumentError
-from platvib.model.damping import joint_damping
 from platvib.model.spec import ModelSpec
 
 __all__ = ["IsolatorDesign", "design_isolator"]
@@ -255,16 +254,12 @@ def _reports(problem, work, had_isolator, best_k, best_c):
     rigid = build_report(problem, "rigid wheels", None, None, direct_figures(problem, work.rigid()))
     current = work.isolator
     if had_isolator and problem.mount_mode == "symmetric":  # its mounts need not be symmetric
-        c_now = joint_damping(
-            current.stiffness, current.damping, current.damping_ratio, problem.sprung_mass
-        )
+        c_now = problem.isolator_damping(current)
         before = build_report(
             problem, "current", current.stiffness, c_now, direct_figures(problem, work)
         )
     elif had_isolator:
-        c_now = joint_damping(
-            current.stiffness, current.damping, current.damping_ratio, problem.sprung_mass
-        )
+        c_now = problem.isolator_damping(current)
         figs = fast_figures(problem, current.stiffness, c_now)
         before = build_report(problem, "current", current.stiffness, c_now, figs)
     else:

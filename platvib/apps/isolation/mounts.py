@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 
 from platvib.errors import ArgumentError
+from platvib.model.damping import reference_mass
 from platvib.model.platform import mount_matrices, plane_rows, preload_stiffness
 
 __all__ = ["mount_update", "with_symmetric_mounts"]
@@ -59,7 +60,7 @@ def with_symmetric_mounts(lin, stiffness: float, damping: float):
     idx, g = mount_update(lin)
     iso = lin.spec.isolator
     i_s = lin.dof_names.index("z_s")
-    k_old, c_old = mount_matrices(iso, lin.M_full[i_s, i_s])
+    k_old, c_old = mount_matrices(iso, reference_mass(lin.M_full, i_s))
     block = np.ix_(idx, idx)
     k, ks, c = lin.K.copy(), lin.K_spring.copy(), lin.C.copy()
     k[block] += float(stiffness) * g - k_old

@@ -23,7 +23,12 @@ from platvib.apps.isolation.truepeak import PeakSet
 from platvib.apps.isolation.weighting import wk_magnitude
 from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError, UnstableError
-from platvib.model.damping import damping_coefficient
+from platvib.model.damping import (
+    damping_coefficient,
+    damping_ratio,
+    joint_damping,
+    reference_mass,
+)
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -237,8 +242,10 @@ class IsolatorProblem:
         self._i_s = probe.dof_names.index("z_s")
         self.sprung_mass = float(probe.M_full[self._i_s, self._i_s])
         self.weight = self.sprung_mass * self.gravity
+        # the mass a damping ratio of the isolator refers to: the rule's choice
+        self._damping_mass = reference_mass(probe.M_full, self._i_s)
         k0 = float(reference_stiffness or spec.isolator.stiffness)
-        c0 = damping_coefficient(_REFERENCE_ZETA, k0, self.sprung_mass)
+        c0 = damping_coefficient(_REFERENCE_ZETA, k0, self._damping_mass)
         self.k_ref, self.c_ref = k0, c0
         if self.mount_mode == "symmetric":
             n_m = self.mount_count
@@ -306,13 +313,32 @@ class IsolatorProblem:
         self.tracks.modal = value
 
     def damping(self, stiffness: float, zeta: float) -> float:
-        """Damping ``c = 2 zeta sqrt(k M[z_s, z_s])`` [N s/m].
+        """Damping ``c = 2 zeta sqrt(k m)`` [N s/m], ``m`` the rule's mass of ``z_s``
+        (:func:`platvib.model.damping.reference_mass`: ``M[z_s, z_s]``).
 
         Args:
             stiffness: Isolator stiffness [N/m].
             zeta: Damping ratio.
         """
-        return damping_coefficient(zeta, stiffness, self.sprung_mass)
+        return damping_coefficient(zeta, stiffness, self._damping_mass)
+
+    def damping_ratio(self, stiffness: float, damping: float) -> float:
+        """The damping ratio of an isolator of this stiffness and damping (inverse of
+        :meth:`damping`).
+
+        Args:
+            stiffness: Isolator stiffness [N/m].
+            damping: Isolator damping [N s/m].
+        """
+        return damping_ratio(damping, stiffness, self._damping_mass)
+
+    def isolator_damping(self, iso) -> float:
+        """The damping of an isolator as its file gives it (``damping`` or a ratio) [N s/m].
+
+        Args:
+            iso: The isolator (:class:`platvib.model.bodies.Isolator`).
+        """
+        return joint_damping(iso.stiffness, iso.damping, iso.damping_ratio, self._damping_mass)
 
     def static_sag(self, stiffness: float) -> float:
         """Static isolator deflection under the sprung weight ``m g / k`` [m].

@@ -18,7 +18,6 @@ import numpy as np
 
 from platvib.apps.isolation.problem import METRICS, IsolatorProblem, mean_squares
 from platvib.apps.isolation.truepeak import PeakSet
-from platvib.model.damping import damping_ratio
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -288,7 +287,7 @@ def build_report(
         label=label,
         stiffness=None if rigid else float(stiffness),
         damping=None if rigid else float(damping),
-        damping_ratio=None if rigid else damping_ratio(damping, stiffness, problem.sprung_mass),
+        damping_ratio=None if rigid else problem.damping_ratio(stiffness, damping),
         static_sag_m=0.0 if rigid else problem.static_sag(stiffness),
         isolator_frequency_hz=None if rigid else _min_or_none(f.iso_f),
         first_arm_frequency_hz=_min_or_none(f.arm_f),
