@@ -7,7 +7,8 @@ them; ``tests/test_house_rules.py`` checks it).
 - :func:`load_model` (a built-in name or a TOML path) -> :class:`ModelSpec`
 - :func:`linearize` -> :class:`LinearModel` at one configuration
 - :func:`modes` -> :class:`Modes`; :func:`frf`, :func:`frf_input` (and
-  :func:`frequency_grid`) -> :class:`FrequencyResponse`
+  :func:`frequency_grid`) -> :class:`FrequencyResponse`; :func:`frf_platform` (per unit
+  platform acceleration) and :func:`platform_input_matrix`
 - ground spectra: :func:`iso8608`, :func:`white`, :func:`psd_from_csv`, and
   :func:`response_statistics` / :func:`rms_response` under them
 - :func:`sweep`, :func:`make_plan` / :func:`run_sweep` / :func:`read_sweep`: batches over
@@ -48,6 +49,8 @@ _ENTRY_POINTS = {
     "frf_input": "platvib.analysis.frf",
     "frf_wheels": "platvib.analysis.frf",
     "frequency_grid": "platvib.analysis.frf",
+    "frf_platform": "platvib.analysis.platform_input",
+    "platform_input_matrix": "platvib.analysis.platform_input",
     "FrequencyResponse": "platvib.analysis.frf",
     "iso8608": "platvib.analysis.excitation",
     "white": "platvib.analysis.excitation",

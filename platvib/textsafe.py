@@ -8,8 +8,8 @@ anything. Every place platvib shows one escapes it for that target here, in one 
 - :func:`html_text`: text in an HTML page (``<``, ``>``, ``&``, quotes);
 - :func:`script_json`: JSON embedded in an HTML ``<script>`` element (``<``, ``>``, ``&``
   and U+2028/U+2029 as ``\\uXXXX``, so that no ``</script>`` or ``<!--`` ends or changes it);
-- :func:`xml_attr`: an XML attribute value (URDF), control characters refused by XML dropped
-  to visible escapes.
+- :func:`xml_quoted`: an XML attribute value with its quotes (URDF), control characters
+  refused by XML dropped to visible escapes.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import json
 import re
 from typing import Any
 
-__all__ = ["html_text", "script_json", "terminal", "xml_attr", "xml_quoted"]
+__all__ = ["html_text", "script_json", "terminal", "xml_quoted"]
 
 #: C0 and C1 controls, DEL, and the Unicode bidirectional and line/paragraph separators.
 _CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
@@ -68,7 +68,7 @@ def script_json(doc: Any, **dumps: Any) -> str:
     return re.sub("[<>&\u2028\u2029]", lambda m: _SCRIPT[m.group()], text)
 
 
-def xml_attr(text: Any) -> str:
+def _xml_attr(text: Any) -> str:
     """An XML attribute value: ``&``, ``<``, ``>`` and quotes escaped, controls made visible.
 
     Args:
@@ -83,4 +83,4 @@ def xml_quoted(text: Any) -> str:
     Args:
         text: The value (anything: ``str()`` of it).
     """
-    return f'"{xml_attr(text)}"'
+    return f'"{_xml_attr(text)}"'

@@ -336,8 +336,8 @@ def test_public_modules_declare_all() -> None:
     missing, done = [], []
     for module, path in MODULES.items():
         parts = module.split(".")
-        if any(p.startswith("_") for p in parts[1:]) or parts[1:2] == ["cli"] and len(parts) > 2:
-            continue  # private modules, and the command modules (their API is register())
+        if any(p.startswith("_") for p in parts[1:]):
+            continue  # private modules
         has = _declares_all(path)
         if not has and module not in PENDING_ALL:
             missing.append(module)

@@ -59,7 +59,6 @@ __all__ = [
     "response_statistics",
     "ResponseStatistics",
     "TabulatedPSD",
-    "TWO_PI",
     "white",
     "WhitePSD",
 ]

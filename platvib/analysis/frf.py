@@ -23,11 +23,9 @@ __all__ = [
     "check_stable",
     "frequency_grid",
     "FrequencyResponse",
-    "Peak",
     "frf",
     "frf_input",
     "frf_wheels",
-    "input_response_matrix",
     "MAX_FREQUENCY_HZ",
     "refine_peak",
     "response_matrix",
@@ -377,7 +375,7 @@ def refine_peak(
 # --------------------------------------------------------------------------- inputs per wheel
 
 
-def input_response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:
+def _input_response_matrix(lin: LinearModel, omega: np.ndarray) -> np.ndarray:
     """Free-DOF displacement per unit height of each wheel, shape ``(n, N, len(omega))``.
 
     Args:
@@ -408,7 +406,7 @@ def frf_wheels(
     names = (outputs,) if isinstance(outputs, str) else tuple(outputs)
     freq = np.asarray(frequency_hz, dtype=float)
     rows, direct = lin.output_map_inputs(names)
-    x = input_response_matrix(lin, TWO_PI * freq)
+    x = _input_response_matrix(lin, TWO_PI * freq)
     return np.einsum("pn,nkf->pkf", rows, x) + direct[:, :, None]
 
 

@@ -24,7 +24,6 @@ __all__ = [
     "floor_psd",
     "parse_floor",
     "register_spectrum",
-    "spectrum_kind",
     "spectrum_names",
 ]
 
@@ -88,7 +87,7 @@ def spectrum_names() -> tuple[str, ...]:
     return tuple(_table())
 
 
-def spectrum_kind(name: str) -> SpectrumKind:
+def _spectrum_kind(name: str) -> SpectrumKind:
     """The registered floor spectrum ``name``.
 
     Args:
@@ -117,7 +116,7 @@ def floor_psd(kind: str, value, speed: float | None = None):
     Raises:
         ArgumentError: an unknown spectrum, or a bad value (the builder's own errors).
     """
-    return spectrum_kind(kind).build(value, speed)
+    return _spectrum_kind(kind).build(value, speed)
 
 
 def parse_floor(text: str, speed: float | None = None):

@@ -41,18 +41,12 @@ from typing import Any
 
 from platvib.apps.sweep_move import parse_move
 from platvib.apps.sweep_plan import (
-    DEFAULT_CHUNK,
-    KINDS,
-    MAX_POINTS,
     Axis,
     SweepPlan,
     make_plan,
-    model_hash,
     parse_grid,
 )
 from platvib.apps.sweep_store import (
-    FORMAT,
-    FORMAT_VERSION,
     LOCK,
     MANIFEST,
     _lock_dir,
@@ -71,29 +65,20 @@ from platvib.model.spec import ModelSpec
 
 __all__ = [
     "CONNECT_TIMEOUT_S",
-    "DEFAULT_CHUNK",
-    "FORMAT",
-    "FORMAT_VERSION",
-    "KINDS",
     "LOCK",
     "MANIFEST",
-    "MAX_POINTS",
     "Axis",
     "Progress",
-    "SweepPlan",
     "SweepResult",
     "compute_chunk",
     "done_chunks",
     "make_plan",
-    "model_hash",
     "parse_grid",
-    "part_name",
     "read_manifest",
     "read_sweep",
     "run_chunk",
     "run_sweep",
     "sweep",
-    "write_part",
 ]
 
 #: Time to wait for a Dask scheduler to answer [s].

@@ -24,13 +24,11 @@ __all__ = [
     "FORMAT_VERSION",
     "LOCK",
     "MANIFEST",
-    "check_part",
     "done_chunks",
     "part_name",
     "plan_identity",
     "read_manifest",
     "read_sweep",
-    "sweep_identity",
     "write_part",
 ]
 
@@ -57,8 +55,8 @@ def write_part(table, out: str, index: int, identity: str | None = None) -> int:
     """Write a chunk's table as its part file atomically (temporary name, then rename).
 
     The part's Parquet metadata (key ``platvib.part``) records its chunk index, its rows,
-    the identity of its sweep (:func:`sweep_identity`) and a SHA-256 of every column's
-    values: :func:`check_part` verifies them on resume and on read.
+    the identity of its sweep (:func:`_sweep_identity`) and a SHA-256 of every column's
+    values: :func:`_check_part` verifies them on resume and on read.
 
     Args:
         table: The chunk's ``pyarrow.Table``.
@@ -207,7 +205,7 @@ def _part_rows(path: Path) -> int | None:
         return None
 
 
-def sweep_identity(arguments: dict, model_sha256: str | None) -> str:
+def _sweep_identity(arguments: dict, model_sha256: str | None) -> str:
     """SHA-256 of what defines a sweep's table: its arguments and its model's contents.
 
     Computed alike from a plan (:func:`plan_identity`) and from a manifest, so that a part
@@ -225,7 +223,7 @@ _IDENTITY: dict[int, tuple[SweepPlan, str]] = {}
 
 
 def plan_identity(plan: SweepPlan) -> str:
-    """:func:`sweep_identity` of a plan (computed once per plan and process).
+    """:func:`_sweep_identity` of a plan (computed once per plan and process).
 
     Args:
         plan: The sweep plan.
@@ -233,7 +231,7 @@ def plan_identity(plan: SweepPlan) -> str:
     hit = _IDENTITY.get(id(plan))
     if hit is None or hit[0] is not plan:
         _IDENTITY.clear()
-        hit = _IDENTITY[id(plan)] = (plan, sweep_identity(plan.arguments(), model_hash(plan.spec)))
+        hit = _IDENTITY[id(plan)] = (plan, _sweep_identity(plan.arguments(), model_hash(plan.spec)))
     return hit[1]
 
 
@@ -250,7 +248,7 @@ def _column_digest(column) -> str:
     return digest.hexdigest()
 
 
-def check_part(
+def _check_part(
     path: Path, index: int, rows: int, identity: str, columns: Sequence[str] | None = None
 ):
     """Read a part file and verify it: its chunk, its sweep, its rows, its column checksums.
@@ -259,7 +257,7 @@ def check_part(
         path: The part file.
         index: The chunk it must hold.
         rows: The rows that chunk has.
-        identity: The directory's sweep (:func:`sweep_identity`).
+        identity: The directory's sweep (:func:`_sweep_identity`).
         columns: Read and verify only these columns (default all).
 
     Returns:
@@ -314,7 +312,7 @@ def done_chunks(
 
     Args:
         out: The sweep directory.
-        plan: With a plan, a part counts only if it verifies (:func:`check_part`: it reads,
+        plan: With a plan, a part counts only if it verifies (:func:`_check_part`: it reads,
             holds its chunk of this sweep with the chunk's rows, and every column matches
             the checksum written with it). Part files beyond the plan's chunks are strays.
         remove_bad: Delete the parts that do not count and the stray parts, so that they are
@@ -331,7 +329,7 @@ def done_chunks(
             reason = f"a stray part: this sweep has chunks 0 to {plan.n_chunks - 1}"
         else:
             start, stop = plan.chunk_bounds(i)
-            reason = check_part(path, i, stop - start, identity)[1]
+            reason = _check_part(path, i, stop - start, identity)[1]
         if reason is None:
             done.add(i)
         elif remove_bad:
@@ -507,7 +505,7 @@ class _lock_dir:
 def read_sweep(out: str | os.PathLike, columns: Sequence[str] | None = None):
     """The table of a sweep directory as a pandas DataFrame, ordered by ``point``.
 
-    Every part is verified as it is read (:func:`check_part`): a damaged, foreign or stray
+    Every part is verified as it is read (:func:`_check_part`): a damaged, foreign or stray
     part is refused, never read into the table.
 
     Args:
@@ -543,11 +541,11 @@ def read_sweep(out: str | os.PathLike, columns: Sequence[str] | None = None):
     parts = _part_files(out)
     if not parts:
         raise DataError("the sweep has no part file yet", file=str(out))
-    identity = sweep_identity(doc.get("arguments", {}), doc.get("model_sha256"))
+    identity = _sweep_identity(doc.get("arguments", {}), doc.get("model_sha256"))
     cols = None if columns is None else list(dict.fromkeys(["point", *columns]))
     tables = []
     for i, path in sorted(parts.items()):
-        table, reason = check_part(path, i, min(size, total - i * size), identity, cols)
+        table, reason = _check_part(path, i, min(size, total - i * size), identity, cols)
         if reason is not None:
             raise DataError(
                 f"damaged part file ({reason}): run the sweep again with resume=True to compute "

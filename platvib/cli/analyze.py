@@ -20,6 +20,8 @@ from platvib.cli.common import (
 )
 from platvib.textsafe import terminal
 
+__all__ = ["analyze", "register", "run"]
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -130,7 +132,7 @@ def _write_files(out: Path, name: str, outputs, results, responses, summary: dic
     summary["files"].append(str(out / "summary.json"))
 
 
-def compare_arms(
+def _compare_arms(
     spec,
     arms,
     *,
@@ -203,7 +205,7 @@ def compare_arms(
     return rows
 
 
-def format_arm_table(rows: list[dict]) -> str:
+def _format_arm_table(rows: list[dict]) -> str:
     """The comparison as a text table, one line per arm."""
     head = (
         f"{'arm':<10} {'dof':>3} {'mass [kg]':>9} {'f1 rigid [Hz]':>13} {'f1 isol. [Hz]':>13} "
@@ -254,7 +256,7 @@ def _run_arms(args) -> int:
         spec = spec.rigid()
     if args.no_gravity:
         spec = spec.without_gravity()
-    rows = compare_arms(
+    rows = _compare_arms(
         spec, names, config=args.config, fmin_hz=args.fmin, fmax_hz=args.fmax, points=args.points
     )
     for r in rows:
@@ -270,7 +272,7 @@ def _run_arms(args) -> int:
             f"arms on the platform of model {spec.name!r} "
             f"(peak |ee_z|: the true maximum over {args.fmin:g}-{args.fmax:g} Hz)"
         )
-        print(format_arm_table(rows))
+        print(_format_arm_table(rows))
         for f in doc["files"]:
             info(args, f"wrote {f}")
     return 0

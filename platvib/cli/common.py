@@ -31,7 +31,6 @@ __all__ = [
     "metres_at_most",
     "parse_floats",
     "warn",
-    "warnings_said",
 ]
 
 #: Largest --max-sag an isolator of a mobile platform can mean [m]; more is a unit slip.
@@ -311,11 +310,6 @@ def held_warnings():
         yield held
     finally:
         _HELD = None
-
-
-def warnings_said() -> list[str]:
-    """The warnings said so far by this process (see :func:`warn`)."""
-    return list(_WARNINGS)
 
 
 def emit_json(doc: Any) -> None:

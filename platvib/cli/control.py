@@ -33,6 +33,8 @@ from __future__ import annotations
 
 from platvib.cli.common import add_html_arg, add_model_args, emit_json, info, load, warn, write_html
 
+__all__ = ["ratio_words", "register", "run"]
+
 
 class _RegisteredControllers:
     """``--controller``'s choices: the controller table, read when argparse first asks (it

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from platvib.cli.common import add_deprecated, add_model_args, emit_json, info, load
 
+__all__ = ["register", "run"]
+
 _ROWS = (
     ("stiffness", "stiffness k [N/m]"),
     ("damping", "damping b [N s/m]"),

@@ -9,6 +9,8 @@ import math
 from platvib.cli.common import add_alias, add_json_arg, emit_json, info, warn
 from platvib.errors import ArgumentError
 
+__all__ = ["register", "run"]
+
 
 def register(sub) -> None:
     p = sub.add_parser(

@@ -16,6 +16,8 @@ import warnings
 
 from platvib.errors import PlatvibError
 
+__all__ = ["build_parser", "main"]
+
 # platvib's matrices are small (tens of DOFs): a BLAS thread pool only costs time, many times
 # over on a shared machine (a 10 s record's frequency fit went from 1 s to 20 s with
 # OpenBLAS's default pool). Set before numpy is imported; the user's own setting wins.
@@ -23,7 +25,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 #: Command modules, in the order ``platvib --help`` lists them.
-COMMANDS = (
+_COMMANDS = (
     "analyze",
     "modes",
     "frf",
@@ -70,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"platvib {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMANDS:
+    for name in _COMMANDS:
         try:
             module = importlib.import_module(f"platvib.cli.{name}")
         except ModuleNotFoundError as exc:  # a command not built yet

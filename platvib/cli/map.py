@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from platvib.cli.common import add_alias, add_html_arg, add_json_arg, emit_json, info, write_html
 
+__all__ = ["MAX_MAP_BYTES", "register", "run"]
+
 
 def register(sub) -> None:
     p = sub.add_parser(

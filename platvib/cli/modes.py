@@ -14,6 +14,8 @@ from platvib.cli.common import (
     write_html,
 )
 
+__all__ = ["format_modes", "register", "run"]
+
 
 def register(sub) -> None:
     p = sub.add_parser(

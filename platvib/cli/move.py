@@ -22,6 +22,8 @@ from platvib.cli.common import (
     warn,
 )
 
+__all__ = ["register", "run"]
+
 
 def register(sub) -> None:
     p = sub.add_parser(

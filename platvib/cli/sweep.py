@@ -14,6 +14,8 @@ import os
 from platvib.apps.sweep_columns import registered_columns
 from platvib.cli.common import add_alias, add_frequency_args, add_model_args, emit_json, info, load
 
+__all__ = ["register", "run"]
+
 
 def register(sub) -> None:
     p = sub.add_parser(

@@ -6,6 +6,8 @@ import sys
 
 from platvib.cli.common import add_alias, add_json_arg, emit_json, info, load
 
+__all__ = ["register", "run"]
+
 
 def register(sub) -> None:
     p = sub.add_parser("urdf", help="write the generated URDF", description=__doc__)

@@ -25,6 +25,8 @@ from platvib.cli.common import (
     write_html,
 )
 
+__all__ = ["register", "run"]
+
 
 def register(sub) -> None:
     p = sub.add_parser(

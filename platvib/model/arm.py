@@ -45,13 +45,8 @@ from typing import Any
 from platvib.errors import PlatvibWarning, SpecError
 from platvib.model.checks import JOINT_TYPES, MAX_LINKS
 from platvib.model.names import reserved_reason
-from platvib.model.plausibility import COM_FACTOR, GYRATION_FACTOR, suspicious_data
+from platvib.model.plausibility import suspicious_data
 from platvib.model.urdfread import (
-    MAX_ATTRIBUTE,
-    MAX_DEPTH,
-    MAX_ELEMENTS,
-    MAX_FILE_BYTES,
-    MAX_URDF_LINKS,
     UrdfJoint,
     UrdfLink,
     UrdfTree,
@@ -61,28 +56,15 @@ from platvib.model.urdfread import (
 
 __all__ = [
     "ARM_KEYS",
-    "COM_FACTOR",
-    "GYRATION_FACTOR",
-    "MAX_ATTRIBUTE",
-    "MAX_DEPTH",
-    "MAX_ELEMENTS",
-    "MAX_FILE_BYTES",
-    "MAX_URDF_LINKS",
     "SHIPPED_ARMS",
     "ArmDataWarning",
     "ArmJoint",
     "UrdfArm",
-    "UrdfJoint",
-    "UrdfLink",
-    "UrdfTree",
     "build_arm",
-    "default_tip",
-    "issue_warnings",
     "load_arm",
     "mount",
     "parse_arm_table",
     "parse_urdf",
-    "read_urdf",
     "robot_urdf_path",
     "shipped_arms",
     "suspicious_data",
@@ -229,7 +211,7 @@ def _subtree(tree: UrdfTree, base: str) -> tuple[list[str], list[UrdfJoint]]:
     return links, joints
 
 
-def default_tip(tree: UrdfTree, base: str) -> str:
+def _default_tip(tree: UrdfTree, base: str) -> str:
     """The chain's tool frame: follow the branch with the moving joints down from ``base``.
 
     At a branching, the branch whose subtree holds the most moving joints is taken; a tie
@@ -309,7 +291,7 @@ def build_arm(
     Args:
         tree: The validated URDF.
         base_link: Link fixed to the platform (default: the root).
-        tip_link: Link of the tool point (default: :func:`default_tip`).
+        tip_link: Link of the tool point (default: :func:`_default_tip`).
         joint_data: Per joint name: ``stiffness``, ``damping`` / ``damping_ratio``
             (default: stiffness 1e4 and damping ratio 0.1, placeholders for tests).
         robot: The example-robot-data name, if any.
@@ -323,7 +305,7 @@ def build_arm(
     base = base_link if base_link is not None else tree.root
     if base not in names:
         raise SpecError(f"no link {base!r} in the URDF", file=file, field="arm.base_link")
-    tip = tip_link if tip_link is not None else default_tip(tree, base)
+    tip = tip_link if tip_link is not None else _default_tip(tree, base)
     if tip not in names:
         raise SpecError(f"no link {tip!r} in the URDF", file=file, field="arm.tip_link")
     moving = [j for j in _chain(tree, base, tip) if j.type != "fixed"]
@@ -512,7 +494,7 @@ def _rigid_mass(tree: UrdfTree, link: str, moving: set[str], link_by) -> float:
 # --------------------------------------------------------------------------- robots
 
 
-def issue_warnings(arm: UrdfArm) -> None:
+def _issue_warnings(arm: UrdfArm) -> None:
     """Issue an arm's suspicious-data findings as :class:`ArmDataWarning` (one line each).
 
     The warning's location is the URDF file itself (so Python prints one line,
@@ -589,7 +571,7 @@ def load_arm(
         robot: Or the robot's example-robot-data name (``"ur5"``); gives the default links.
         base_link: Link fixed to the platform (default: the root).
         tip_link: Link of the tool point (default: the robot's tool frame, or
-            :func:`default_tip`).
+            :func:`_default_tip`).
         joint_data: Per joint: ``stiffness``, ``damping`` / ``damping_ratio``.
         warn: Issue the arm's suspicious-data findings as :class:`ArmDataWarning`.
 
@@ -613,7 +595,7 @@ def load_arm(
     )
     arm = dataclasses.replace(arm, source=str(path) if robot is None else shown)
     if warn:
-        issue_warnings(arm)
+        _issue_warnings(arm)
     return arm
 
 
@@ -681,7 +663,7 @@ def parse_arm_table(
     except SpecError as exc:
         raise chk.fail(f"arm.{exc.field}", exc.message) from None
     arm = geometry.with_joint_data(joints)
-    issue_warnings(arm)
+    _issue_warnings(arm)
     return arm
 
 

@@ -13,31 +13,9 @@ __all__ = [
     "dh_transform",
     "matrix_rpy",
     "pose_matrix",
-    "rot_x",
-    "rot_z",
     "rpy_matrix",
     "trans",
 ]
-
-
-def rot_z(angle: float) -> np.ndarray:
-    """4x4 homogeneous rotation about z [rad].
-
-    Args:
-        angle: Rotation angle [rad].
-    """
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-
-
-def rot_x(angle: float) -> np.ndarray:
-    """4x4 homogeneous rotation about x [rad].
-
-    Args:
-        angle: Rotation angle [rad].
-    """
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
 
 
 def trans(x: float, y: float, z: float) -> np.ndarray:

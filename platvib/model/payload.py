@@ -10,7 +10,6 @@ Pinocchio model, the batch engine, the damping rule) sees the loaded arm.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,7 +21,6 @@ from platvib.model.dh import rpy_matrix
 __all__ = [
     "PAYLOAD_KEYS",
     "Payload",
-    "as_mapping",
     "describe",
     "merge",
     "point_payload",
@@ -210,18 +208,3 @@ def describe(payload: Payload | None) -> str:
         return "none"
     com = ", ".join(f"{v:g}" for v in payload.com)
     return f"{payload.mass:g} kg at ({com}) m in the tool frame"
-
-
-def as_mapping(payload: Payload | None) -> Mapping[str, Any] | None:
-    """JSON-ready dict of a payload, or None.
-
-    Args:
-        payload: The payload, or None.
-    """
-    if payload is None:
-        return None
-    return {
-        "mass_kg": payload.mass,
-        "com_m": list(payload.com),
-        "inertia_kg_m2": list(payload.inertia),
-    }

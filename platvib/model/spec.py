@@ -18,7 +18,6 @@ Example:
 from __future__ import annotations
 
 from platvib.model.bodies import (
-    MOTIONS,
     Isolator,
     Link,
     Mount,
@@ -39,7 +38,6 @@ from platvib.model.modelspec import ModelSpec
 __all__ = [
     "BUILTIN_DIR",
     "MAX_LINKS",
-    "MOTIONS",
     "Isolator",
     "Link",
     "ModelSpec",

@@ -24,6 +24,14 @@ _EXPORTS = {
     "mode_shape_files": "platvib.plot.modeshapes",
     "heatmap": "platvib.plot.maps",
     "sweep_map": "platvib.plot.maps",
+    "closed_loop_history": "platvib.plot.timeseries",
+    "moving_arm_history": "platvib.plot.timeseries",
+    "control_transmissibility": "platvib.plot.control",
+    "pareto_front": "platvib.plot.control",
+    "plot_design": "platvib.plot.identify",
+    "plot_fit": "platvib.plot.identify",
+    "move_history": "platvib.plot.move",
+    "plot_modal": "platvib.plot.modal",
 }
 
 

@@ -7,7 +7,7 @@ import numpy as np
 from platvib.apps.isolation import METRICS
 from platvib.plot._base import figure, save
 
-__all__ = ["isolation_bode", "isolation_tradeoff", "mark_peak"]
+__all__ = ["isolation_bode", "isolation_tradeoff"]
 
 
 def isolation_bode(design, *, path=None, title: str | None = None):
@@ -48,7 +48,7 @@ def isolation_bode(design, *, path=None, title: str | None = None):
     for resp, label, color, style in curves:
         ax_mag.semilogx(resp.frequency_hz, resp.magnitude_db(0), style, color=color, label=label)
         ax_ph.semilogx(resp.frequency_hz, resp.phase_deg(0), style, color=color, label=label)
-        mark_peak(ax_mag, resp, color)
+        _mark_peak(ax_mag, resp, color)
     ax_mag.axhline(0.0, color="k", lw=0.6, alpha=0.5)
     ax_mag.set_ylabel(f"|{p.output} / ground| [dB re 1 m/m]")
     ax_ph.set_ylabel("phase [deg]")
@@ -64,7 +64,7 @@ def isolation_bode(design, *, path=None, title: str | None = None):
     return fig
 
 
-def mark_peak(ax, resp, color) -> None:
+def _mark_peak(ax, resp, color) -> None:
     """Mark the maximum of a drawn curve: its true peak (the curve's grid holds the peak
     frequency), or the band edge it rises to ("rising at 100 Hz").
 

@@ -30,10 +30,8 @@ from platvib.plot._base import (
 __all__ = [
     "VIEWS",
     "animate_mode",
-    "draw_scene",
     "mode_shape_files",
     "mode_shapes",
-    "scene_lines",
     "stderr_progress",
 ]
 
@@ -60,7 +58,7 @@ def _joined(parts, h: int, v: int) -> tuple[np.ndarray, np.ndarray]:
     return pts[:, h], pts[:, v]
 
 
-def scene_lines(sc, h: int, v: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
+def _scene_lines(sc, h: int, v: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """The drawn lines of one view of a scene: ``(part, x, y)`` each, in drawing order.
 
     One line per box, one for all the mounts, one for all the wheels, the arm and the tool:
@@ -99,7 +97,7 @@ def _part_style(part: str, sc, labels: bool) -> dict:
     return dict(lw={"platform": 1.2, "unsprung": 0.9}.get(part, 0.8), label=label)
 
 
-def draw_scene(ax, sc, h: int, v: int, *, style: str, color, labels: bool, alpha=1.0) -> list:
+def _draw_scene(ax, sc, h: int, v: int, *, style: str, color, labels: bool, alpha=1.0) -> list:
     """One view of a :class:`~platvib.analysis.geometry.Scene` (axes ``h`` and ``v``).
 
     Args:
@@ -113,10 +111,10 @@ def draw_scene(ax, sc, h: int, v: int, *, style: str, color, labels: bool, alpha
         alpha: Opacity.
 
     Returns:
-        The lines drawn, in the order of :func:`scene_lines`.
+        The lines drawn, in the order of :func:`_scene_lines`.
     """
     lines = []
-    for part, x, y in scene_lines(sc, h, v):
+    for part, x, y in _scene_lines(sc, h, v):
         kw = dict(color=color, ls=style, alpha=alpha) | _part_style(part, sc, labels)
         lines += ax.plot(x, y, **kw)
     return lines
@@ -191,8 +189,8 @@ def _draw_modes(fig, axes, modes, indices: list[int], scale, title: str | None) 
         head = f"mode {idx + 1}: {freq[idx]:.2f} Hz ({lin.free_names[dom[idx]]})"
         for row, (view, h, v, xlabel, ylabel) in enumerate(VIEWS):
             ax = axes[nv * (k // cols) + row, k % cols]
-            draw_scene(ax, rest, h, v, style="--", color="0.6", labels=False)
-            draw_scene(ax, moved, h, v, style="-", color="C3", labels=row == 0)
+            _draw_scene(ax, rest, h, v, style="--", color="0.6", labels=False)
+            _draw_scene(ax, moved, h, v, style="-", color="C3", labels=row == 0)
             ax.set_aspect("equal", adjustable="datalim")
             _view_axes(ax, view, h, v, xlabel, ylabel, head)
             if row == 0:  # the scale of this mode, explained
@@ -341,9 +339,9 @@ def animate_mode(
     )
     moving = []  # per view, the moved drawing's lines: a frame replaces their data
     for ax, (view, h, v, xlabel, ylabel) in zip(axes[0], VIEWS):
-        draw_scene(ax, rest, h, v, style="--", color="0.6", labels=False)
+        _draw_scene(ax, rest, h, v, style="--", color="0.6", labels=False)
         side = h == 0 and v == 2  # the parts' legend comes from the side view
-        moving.append(draw_scene(ax, shapes[0], h, v, style="-", color="C3", labels=side))
+        moving.append(_draw_scene(ax, shapes[0], h, v, style="-", color="C3", labels=side))
         ax.set_xlim(lo[h] - pad, hi[h] + pad)
         ax.set_ylim(min(lo[v], 0.0) - pad, hi[v] + pad)
         ax.set_aspect("equal", adjustable="box")
@@ -356,7 +354,7 @@ def animate_mode(
 
     def draw(k: int) -> list:
         for (_, h, v, _, _), lines in zip(VIEWS, moving):
-            for line, (_, x, y) in zip(lines, scene_lines(shapes[k], h, v)):
+            for line, (_, x, y) in zip(lines, _scene_lines(shapes[k], h, v)):
                 line.set_data(x, y)
         return [line for lines in moving for line in lines] + [scale_legend]
 

@@ -25,7 +25,6 @@ __all__ = [
     "isolate_report",
     "map_report",
     "modes_report",
-    "modes_section",
     "simple_report",
     "verify_report",
 ]
@@ -42,7 +41,7 @@ def _command(argv: Sequence[str] | None) -> str | None:
     return "platvib " + " ".join(shlex.quote(a) for a in argv) if argv else None
 
 
-def modes_section(rep: Report, summary: dict, result, *, indices=None, label: str = "") -> None:
+def _modes_section(rep: Report, summary: dict, result, *, indices=None, label: str = "") -> None:
     """Modes table (from the ``modes --json`` document) and the 3-D animation of the shapes.
 
     Args:
@@ -179,7 +178,7 @@ def analyze_report(
     for res in results:
         v = res.linear.variant
         rep.heading(f"Modes: {_variant_label(res.linear)}")
-        modes_section(rep, summary["variants"][v], res, label=f"{v}: ")
+        _modes_section(rep, summary["variants"][v], res, label=f"{v}: ")
     rep.data("summary", summary, show=True)
     return rep
 
@@ -207,7 +206,7 @@ def modes_report(spec, q, summary: dict, result, *, indices=None, argv=None) -> 
         command=_command(argv),
     )
     rep.heading(f"Modes: {_variant_label(result.linear)}")
-    modes_section(rep, summary, result, indices=indices)
+    _modes_section(rep, summary, result, indices=indices)
     rep.data("summary", summary, show=True)
     return rep
 

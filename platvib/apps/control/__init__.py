@@ -20,13 +20,11 @@ Example:
 """
 
 from platvib.apps.control.designs import ClippedSkyhook, Weights, lqg, lqr_gain, skyhook
-from platvib.apps.control.evaluate import Figures, figures, transmissibility
-from platvib.apps.control.loop import Controller, close_loop, h2_rms, passive_controller
-from platvib.apps.control.plant import ActivePlant, ShapedPlant
-from platvib.apps.control.schedule import FrequencySchedule, GridSchedule
+from platvib.apps.control.evaluate import figures, transmissibility
+from platvib.apps.control.loop import h2_rms, passive_controller
+from platvib.apps.control.plant import ActivePlant
 from platvib.apps.control.workspace import (
     CONTROLLERS,
-    SCHEDULES,
     ControlSettings,
     ParetoFront,
     WorkspaceResult,
@@ -38,20 +36,13 @@ from platvib.apps.control.workspace import (
 
 __all__ = [
     "CONTROLLERS",
-    "SCHEDULES",
     "ActivePlant",
     "ClippedSkyhook",
     "ControlSettings",
-    "Controller",
-    "Figures",
-    "FrequencySchedule",
-    "GridSchedule",
     "ParetoFront",
-    "ShapedPlant",
     "Weights",
     "WorkspaceResult",
     "best_passive",
-    "close_loop",
     "design_controller",
     "evaluate_workspace",
     "figures",

@@ -32,7 +32,6 @@ __all__ = [
     "psd_factor",
     "run_segments",
     "sampled_plant",
-    "sensor_maps",
     "tustin",
     "van_loan",
 ]
@@ -233,7 +232,7 @@ class Loop:
         return out + self.minv_e @ p if p.size else out
 
 
-def sensor_maps(core, ctrl):
+def _sensor_maps(core, ctrl):
     """Rows of the controller's inputs on ``(z, f)``, on the command, on the ground, on the
     accelerations (for the nonlinear remainder) and their noise densities.
 
@@ -292,7 +291,7 @@ class Segment:
             ctrl: The controller.
         """
         self.ctrl = ctrl
-        self.c_y, self.d_y, self.e_y, self.acc_y, self.noise = sensor_maps(self.loop.core, ctrl)
+        self.c_y, self.d_y, self.e_y, self.acc_y, self.noise = _sensor_maps(self.loop.core, ctrl)
         self.semi = isinstance(ctrl, ClippedSkyhook)
         self.tustin = None if self.semi else discrete_matrices(ctrl, self.loop.h)
         self.applied = None  # the applied command into the controller state (anti-windup)

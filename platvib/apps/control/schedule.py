@@ -28,7 +28,6 @@ from platvib.errors import ArgumentError
 __all__ = [
     "FrequencySchedule",
     "GridSchedule",
-    "dominant_frequency",
     "joints_that_matter",
     "mix",
 ]
@@ -48,7 +47,7 @@ def mix(controllers: Sequence[Controller], weights: Sequence[float]) -> Controll
     return Controller(first.name, first.inputs, first.noise, info=dict(first.info), **mats)
 
 
-def dominant_frequency(lin: LinearModel) -> float:
+def _dominant_frequency(lin: LinearModel) -> float:
     """The first arm mode [Hz]: the lowest natural frequency dominated by an arm joint.
 
     Args:
@@ -68,7 +67,7 @@ def joints_that_matter(spec, q0: Sequence[float], count: int = 2, points: int = 
     """The joints whose motion over their range moves the first arm mode the most.
 
     Each joint is swept over ``points`` values of its range, the others at ``q0``; the
-    joints are ranked by the spread of ``ln f`` of :func:`dominant_frequency`.
+    joints are ranked by the spread of ``ln f`` of :func:`_dominant_frequency`.
 
     Args:
         spec: The model (with an isolator).
@@ -83,7 +82,7 @@ def joints_that_matter(spec, q0: Sequence[float], count: int = 2, points: int = 
         for v in np.linspace(lo, hi, points):
             q = list(q0)
             q[i] = float(v)
-            freqs.append(dominant_frequency(linearize(spec, q)))
+            freqs.append(_dominant_frequency(linearize(spec, q)))
         spread.append(float(np.ptp(np.log(freqs))))
     order = np.argsort(spread)[::-1]
     return [spec.joint_names[i] for i in order[:count]]
@@ -182,7 +181,7 @@ class FrequencySchedule:
         for v in np.linspace(*spec.joint_range(joint), points):
             q = list(q0)
             q[i] = float(v)
-            f_hz = round(dominant_frequency(linearize(spec, q)), 9)
+            f_hz = round(_dominant_frequency(linearize(spec, q)), 9)
             designs.setdefault(f_hz, make(q))
         freqs = np.array(sorted(designs))
         if freqs.size < 2:
@@ -198,7 +197,7 @@ class FrequencySchedule:
         Args:
             lin: The linear model at the configuration.
         """
-        return dominant_frequency(lin) * (1.0 + self.observer_error)
+        return _dominant_frequency(lin) * (1.0 + self.observer_error)
 
     def controller_at(self, frequency_hz: float) -> Controller:
         """The controller interpolated at an (estimated) dominant frequency [Hz].

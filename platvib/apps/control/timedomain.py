@@ -43,9 +43,7 @@ __all__ = [
     "floor_profile",
     "sampled_figures",
     "sampled_loop",
-    "semi_active_figures",
     "simulate_closed_loop",
-    "tool_history",
 ]
 
 #: Most samples of one closed-loop simulation at a fixed pose (10 min at 1 kHz): the record
@@ -213,7 +211,7 @@ def simulate_closed_loop(
     accel, tool = _fixed_pose(loop, linear)
     segment = Segment(loop, ctrl, 0, steps, profile)
     hist = run_segments([segment], profile, steps, accel, np.random.default_rng(seed + 1))
-    hist["tool"] = tool_history(loop, hist["states"], hist["ground_all"], tool)
+    hist["tool"] = _tool_history(loop, hist["states"], hist["ground_all"], tool)
     return _result(loop, hist, settle, predicted)
 
 
@@ -235,7 +233,7 @@ def _fixed_pose(loop: Loop, linear: bool):
     return accel, tool
 
 
-def tool_history(loop: Loop, states: np.ndarray, ug: np.ndarray, tool=None, first: int = 0):
+def _tool_history(loop: Loop, states: np.ndarray, ug: np.ndarray, tool=None, first: int = 0):
     """Tool ee_z displacement along a record: ``tool(k, y, ground)`` (forward kinematics of
     the nonlinear model) or, when None, the linear output map.
 
@@ -405,18 +403,3 @@ def sampled_figures(shaped: ShapedPlant, ctrl) -> Figures | None:
     """
     loop = sampled_loop(shaped, ctrl)
     return None if loop is None else loop.figures()
-
-
-def semi_active_figures(shaped: ShapedPlant, law: ClippedSkyhook, duration_s: float = 30.0):
-    """RMS figures of the clipped skyhook, by a linear simulation on the floor (seeded).
-
-    The law is not linear: no Lyapunov figure exists. The relative statistical error of
-    an RMS over ``T`` seconds is about ``1 / sqrt(2 B T)`` (B the response's bandwidth).
-
-    Args:
-        shaped: The plant on the floor (:meth:`ActivePlant.shaped`).
-        law: The clipped skyhook law.
-        duration_s: Length of the simulated record [s].
-    """
-    sim = simulate_closed_loop(shaped, law, duration_s, linear=True, settle_s=1.0)
-    return sim.figures

@@ -79,52 +79,30 @@ filterpy's ``ExtendedKalmanFilter`` and a lean one (:class:`LeanEKF`, the defaul
 """
 
 from platvib.apps.estimation.batch import estimate
-from platvib.apps.estimation.data import MIN_SAMPLES, check_data, excitation_problem, load_csv
-from platvib.apps.estimation.filter import EKF_HOLDS, ImpedanceEKF, LeanEKF
-from platvib.apps.estimation.frequency import HOLDS, FrequencyFit, frequency_fit
-from platvib.apps.estimation.joints import (
-    JointEstimate,
-    joint_estimate,
-    joint_response,
-    one_dof_fit,
-)
+from platvib.apps.estimation.data import check_data, load_csv
+from platvib.apps.estimation.filter import ImpedanceEKF, LeanEKF
+from platvib.apps.estimation.frequency import frequency_fit
+from platvib.apps.estimation.joints import joint_estimate, joint_response, one_dof_fit
 from platvib.apps.estimation.observer import ObserverSettings, StiffnessObserver
-from platvib.apps.estimation.record import METHODS, RecordEstimate, estimate_record
-from platvib.apps.estimation.results import QUANTITIES, Estimate, EstimationResult, derived
-from platvib.apps.estimation.synthetic import (
-    MAX_SIMULATED_SAMPLES,
-    SyntheticData,
-    chirp,
-    simulate,
-    simulate_response,
-)
-from platvib.apps.estimation.warmup import WarmupFit, warmup_fit
+from platvib.apps.estimation.record import METHODS, estimate_record
+from platvib.apps.estimation.results import EstimationResult, derived
+from platvib.apps.estimation.synthetic import SyntheticData, chirp, simulate, simulate_response
+from platvib.apps.estimation.warmup import warmup_fit
 
 __all__ = [
-    "EKF_HOLDS",
-    "HOLDS",
     "METHODS",
-    "FrequencyFit",
-    "RecordEstimate",
     "estimate_record",
     "frequency_fit",
-    "MAX_SIMULATED_SAMPLES",
-    "MIN_SAMPLES",
-    "QUANTITIES",
-    "Estimate",
     "EstimationResult",
     "ImpedanceEKF",
-    "JointEstimate",
     "LeanEKF",
     "ObserverSettings",
     "StiffnessObserver",
     "SyntheticData",
-    "WarmupFit",
     "check_data",
     "chirp",
     "derived",
     "estimate",
-    "excitation_problem",
     "joint_estimate",
     "joint_response",
     "load_csv",

@@ -244,7 +244,6 @@ __all__ = [
     "HALF_WIDTH",
     "cubic_terms",
     "force_pieces",
-    "pieces_from_cubic",
     "reconstruction_weights",
     "reopen_parameters",
     "reset_motion",
@@ -293,7 +292,7 @@ def reconstruction_weights() -> np.ndarray:
     return np.linalg.solve(hilbert, sol.T)
 
 
-def pieces_from_cubic(c):
+def _pieces_from_cubic(c):
     """``(fa, fb, e2, e3)`` of the cubic ``c0 + c1 u + c2 u^2 + c3 u^3`` (last axis of ``c``).
 
     Args:
@@ -354,7 +353,7 @@ def force_pieces(t, f, hold: str):
         win_dt = np.lib.stride_tricks.sliding_window_view(dt, L - 1)
         uniform = np.ptp(win_dt, axis=1) <= _UNIFORM * win_dt[:, 0]
         c = np.lib.stride_tricks.sliding_window_view(f, L) @ reconstruction_weights().T
-        a, b, q2, q3 = pieces_from_cubic(c)
+        a, b, q2, q3 = _pieces_from_cubic(c)
         sl = slice(HALF_WIDTH, n - HALF_WIDTH + 1)
         fa[sl] = np.where(uniform, a, fa[sl])
         fb[sl] = np.where(uniform, b, fb[sl])

@@ -23,7 +23,7 @@ class WarmupFit:
         velocity0: Velocity at the first sample [m/s].
         relative_se: Relative standard errors of (k, m) from the fit.
         samples: Samples used.
-        robust_se: The same, widened by :func:`residual_correlation` of the fit's residuals
+        robust_se: The same, widened by :func:`_residual_correlation` of the fit's residuals
             (which are far from white: integrated noise, or a model error), for comparing
             the fit with the filter.
     """
@@ -72,7 +72,7 @@ def warmup_fit(t, f, y) -> WarmupFit:
     return min(fits, key=lambda w: max(w.relative_se))
 
 
-def residual_correlation(resid) -> float:
+def _residual_correlation(resid) -> float:
     """Variance ratio by batch means of least-squares residuals: ``L var(block means) /
     var`` for blocks of 8, 32 and 128 samples (at least 10 blocks), the largest, at least 1.
     A least-squares covariance built on white residuals is too small by about this factor.
@@ -153,7 +153,7 @@ def _arx_fit(t, f, y) -> WarmupFit:
             J[:, j] = np.inf
     var = np.einsum("ij,jk,ik->i", J, cov, J)
     se = np.sqrt(np.maximum(var, 0.0))
-    widen = math.sqrt(residual_correlation(resid))
+    widen = math.sqrt(_residual_correlation(resid))
     return WarmupFit(
         stiffness=float(k),
         damping=float(b),
@@ -191,7 +191,7 @@ def _integral_fit(t, f, y) -> WarmupFit:
         )
     y0 = float(y[0])
     v0 = -(coef[4] + b * y0) / m
-    widen = math.sqrt(residual_correlation(resid))
+    widen = math.sqrt(_residual_correlation(resid))
     quad = _quadrature_error(t, f, y, np.array([k, m]))
     rk = math.hypot(widen * se[2] / k, quad[0] / k)
     rm = math.hypot(widen * se[0] / m, quad[1] / m)
@@ -245,4 +245,4 @@ def _try_window(t, f, y) -> tuple[WarmupFit | None, str]:
     return fit, "ok"
 
 
-__all__ = ["WarmupFit", "residual_correlation", "warmup_fit"]
+__all__ = ["WarmupFit", "warmup_fit"]

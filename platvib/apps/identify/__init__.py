@@ -12,18 +12,14 @@ Example:
 """
 
 from platvib.apps.identify.data import ModalData, read_modal_csv, write_modal_csv
-from platvib.apps.identify.design import DesignResult, candidate_poses, design
-from platvib.apps.identify.fit import FitResult, fit, updated_spec
-from platvib.apps.identify.sensitivity import Parameter, PoseModels, select_parameters
+from platvib.apps.identify.design import design
+from platvib.apps.identify.fit import fit, updated_spec
+from platvib.apps.identify.sensitivity import PoseModels, select_parameters
 from platvib.apps.identify.simulate import simulate_modes
 
 __all__ = [
-    "DesignResult",
-    "FitResult",
     "ModalData",
-    "Parameter",
     "PoseModels",
-    "candidate_poses",
     "design",
     "fit",
     "read_modal_csv",

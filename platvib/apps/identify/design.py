@@ -31,8 +31,6 @@ __all__ = [
     "candidate_poses",
     "d_criterion",
     "design",
-    "feasible_candidates",
-    "fisher_blocks",
 ]
 
 
@@ -115,7 +113,7 @@ def _check_count(n: int) -> None:
         )
 
 
-def feasible_candidates(spec: ModelSpec, n: int, seed: int = 0) -> tuple[np.ndarray, dict]:
+def _feasible_candidates(spec: ModelSpec, n: int, seed: int = 0) -> tuple[np.ndarray, dict]:
     """``n`` feasible poses drawn uniformly inside the joint ranges (rejection sampling).
 
     Args:
@@ -157,7 +155,7 @@ def feasible_candidates(spec: ModelSpec, n: int, seed: int = 0) -> tuple[np.ndar
     return cand, {"drawn": drawn, "feasible": n, "notes": list(notes)}
 
 
-def fisher_blocks(
+def _fisher_blocks(
     spec: ModelSpec,
     params: Sequence[Parameter],
     poses: np.ndarray,
@@ -238,7 +236,7 @@ def _candidate_array(spec: ModelSpec, candidates, seed: int, feasible: bool):
         _check_count(int(candidates))
         if not feasible:
             return candidate_poses(spec, int(candidates), seed), {}, []
-        cand, info = feasible_candidates(spec, int(candidates), seed)
+        cand, info = _feasible_candidates(spec, int(candidates), seed)
         warn = []
         if info["drawn"] > info["feasible"]:
             warn.append(
@@ -302,7 +300,7 @@ def design(
     cand, screened, warnings = _candidate_array(spec, candidates, seed, feasible)
     if len(cand) == 0:
         raise ArgumentError("no candidate pose is feasible", field="candidates")
-    s_w, stable = fisher_blocks(spec, params, cand, n_modes, rel_noise)
+    s_w, stable = _fisher_blocks(spec, params, cand, n_modes, rel_noise)
     if not np.all(stable):
         warnings.append(f"{int((~stable).sum())} statically unstable candidates dropped")
     cand, s_w = cand[stable], s_w[stable]

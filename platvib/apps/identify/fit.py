@@ -38,7 +38,7 @@ from platvib.apps.identify.sensitivity import Parameter, PoseModels, select_para
 from platvib.errors import ArgumentError, DataError
 from platvib.model.spec import ModelSpec
 
-__all__ = ["FitResult", "Limits", "fit", "match_modes", "updated_spec"]
+__all__ = ["FitResult", "Limits", "fit", "updated_spec"]
 
 #: Singular values below this fraction of the largest carry no information.
 RCOND = 1e-9
@@ -224,7 +224,7 @@ def updated_spec(
     return dataclasses.replace(spec, links=tuple(joints))
 
 
-def match_modes(data: ModalData, pm: PoseModels, phi: np.ndarray) -> np.ndarray:
+def _match_modes(data: ModalData, pm: PoseModels, phi: np.ndarray) -> np.ndarray:
     """The model mode (0-based) of each measurement: by order, or by MAC with shapes.
 
     With ``shape_<dof>`` columns the measured modes of a pose are assigned one-to-one to the
@@ -373,7 +373,7 @@ def fit(
             file=data.source,
         )
     _, _, f0, phi0, zeta0 = prob.evaluate(x0)
-    prob.index = match_modes(data, pm, phi0)
+    prob.index = _match_modes(data, pm, phi0)
     before = f0[data.pose, prob.index]
     damp_before = _damping_per_row(data, prob.index, zeta0)
     # parameters the data do not see at all (a null direction) are not moved
@@ -411,7 +411,7 @@ def _solve(prob: _Problem, x0, free, lo, hi) -> tuple[np.ndarray, int]:
                 max_nfev=200,
             )
             x, nfev = _embed(x0, free, sol.x), nfev + sol.nfev
-        new = match_modes(prob.data, prob.pm, prob.evaluate(x)[3])
+        new = _match_modes(prob.data, prob.pm, prob.evaluate(x)[3])
         if np.array_equal(new, prob.index):
             break
         prob.index = new

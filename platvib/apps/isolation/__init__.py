@@ -75,66 +75,25 @@ from platvib.apps.isolation.inputs import (
     resolve_configurations,
     sample_configurations,
 )
-from platvib.apps.isolation.lowrank import LowRankEvaluator, TrackEvaluator
-from platvib.apps.isolation.mounts import mount_update, with_symmetric_mounts
-from platvib.apps.isolation.problem import (
-    MAX_CONFIGURATIONS,
-    METRICS,
-    MOUNT_MODES,
-    OBJECTIVES,
-    RMS_POINTS,
-    STANDARD_GRAVITY,
-    TOOL_AXES,
-    IsolatorProblem,
-)
-from platvib.apps.isolation.report import (
-    WORSE_RATIO,
-    DesignReport,
-    Tradeoff,
-    format_table,
-    worsened,
-)
-from platvib.apps.isolation.search import (
-    CONSTRAINTS,
-    SearchPoint,
-    active_constraints,
-    search,
-    tradeoff,
-)
-from platvib.apps.isolation.truepeak import PeakSet, refine_peaks
-from platvib.apps.isolation.weighting import wk_magnitude, wk_response
+from platvib.apps.isolation.mounts import with_symmetric_mounts
+from platvib.apps.isolation.problem import METRICS, OBJECTIVES, TOOL_AXES, IsolatorProblem
+from platvib.apps.isolation.report import format_table
+from platvib.apps.isolation.search import search
+from platvib.apps.isolation.weighting import wk_magnitude
 
 __all__ = [
-    "CONSTRAINTS",
-    "MAX_CONFIGURATIONS",
     "METRICS",
-    "MOUNT_MODES",
     "OBJECTIVES",
-    "RMS_POINTS",
-    "STANDARD_GRAVITY",
     "TOOL_AXES",
-    "WORSE_RATIO",
-    "DesignReport",
     "IsolatorDesign",
     "IsolatorProblem",
-    "LowRankEvaluator",
-    "PeakSet",
     "SearchBounds",
-    "SearchPoint",
-    "TrackEvaluator",
-    "Tradeoff",
-    "active_constraints",
     "design_isolator",
     "format_table",
-    "mount_update",
     "prepare_spec",
-    "refine_peaks",
     "resolve_configurations",
     "sample_configurations",
     "search",
-    "tradeoff",
     "wk_magnitude",
-    "wk_response",
     "with_symmetric_mounts",
-    "worsened",
 ]

@@ -28,12 +28,10 @@ __all__ = [
     "ModalResponses",
     "TrackEvaluator",
     "isolator_directions",
-    "small_solve",
-    "solve_reference",
 ]
 
 
-def solve_reference(lin, omega: np.ndarray, index: list[int], row: np.ndarray, direct: float):
+def _solve_reference(lin, omega: np.ndarray, index: list[int], row: np.ndarray, direct: float):
     """Reference solves of one configuration on a grid.
 
     At each omega: the output ``y0 = E x0 + e``, ``G = E D0^-1 U``, ``A = U^T x0`` and
@@ -65,7 +63,7 @@ def solve_reference(lin, omega: np.ndarray, index: list[int], row: np.ndarray, d
     return y0, g, x0[:, index], u[:, index, :]
 
 
-def small_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _small_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve stacks of small systems ``a x = b`` stored component-first.
 
     ``a`` is ``(r, r, ...)``, ``b`` is ``(r, ...)``. 1x1 to 3x3 by Cramer's rule in
@@ -253,7 +251,7 @@ class LowRankEvaluator:
         self._y0, self._g, self._a, self._b, self._wood = {}, {}, {}, {}, {}
         for g, omega in self.omega.items():
             parts = [
-                solve_reference(lin, omega, self.index, rows[0], direct[0])
+                _solve_reference(lin, omega, self.index, rows[0], direct[0])
                 for lin, (rows, direct) in zip(self.linear, maps)
             ]
             self._y0[g], self._g[g], self._a[g], self._b[g] = (
@@ -296,7 +294,7 @@ class LowRankEvaluator:
         lhs = dk * kb_b + jwc * cb_b
         for i in range(self.rank):
             lhs[i, i] += 1.0
-        z = small_solve(lhs, dk * kb_a + jwc * cb_a)
+        z = _small_solve(lhs, dk * kb_a + jwc * cb_a)
         return self._y0[grid] - np.sum(g * z, axis=0)
 
     def at_rows(self, rows: np.ndarray, stiffness: float, damping: float):
@@ -477,7 +475,7 @@ class TrackEvaluator:
             rhs = dk * self._kb_a + jwc * self._cb_a
         for i in range(self.rank):
             lhs[i, i] += 1.0
-        z = small_solve(lhs, rhs)  # (r, J, cfg, F)
+        z = _small_solve(lhs, rhs)  # (r, J, cfg, F)
         y = self._y0.copy()
         for i in range(self.rank):
             y -= self._g[:, i][:, None] * z[i][None]

@@ -7,6 +7,6 @@ imported from here.
 
 from __future__ import annotations
 
-from platvib.analysis.peaks import CANDIDATE_RATIO, PeakSet, refine_peaks
+from platvib.analysis.peaks import PeakSet, refine_peaks
 
-__all__ = ["CANDIDATE_RATIO", "PeakSet", "refine_peaks"]
+__all__ = ["PeakSet", "refine_peaks"]
