@@ -20,6 +20,7 @@ __all__ = [
     "EstimationError",
     "HoldRejectedError",
     "IllConditionedError",
+    "MissingExtraError",
     "ModelNotFoundError",
     "OutputError",
     "PlatvibDeprecationWarning",
@@ -88,6 +89,36 @@ class ArgumentError(PlatvibError, ValueError):
 
 class DataError(PlatvibError, ValueError):
     """A data file (CSV of measurements, PSD, ...) is unusable."""
+
+
+class MissingExtraError(PlatvibError, ImportError):
+    """An optional dependency is not installed; the message names the extra that brings it
+    (``pip install 'platvib[sweep]'``). Also an ``ImportError``."""
+
+
+def import_extra(module: str, extra: str, purpose: str):
+    """Import an optional dependency, or say which extra of platvib installs it.
+
+    Args:
+        module: The module to import (``"pyarrow.parquet"``).
+        extra: The extra of ``pyproject.toml`` that brings it (``"sweep"``).
+        purpose: What needs it, for the message (``"a sweep's Parquet table"``).
+
+    Returns:
+        The module.
+
+    Raises:
+        MissingExtraError: the module is not installed.
+    """
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        top = module.split(".")[0]
+        raise MissingExtraError(
+            f"{purpose} needs {top}, which is not installed: pip install 'platvib[{extra}]'"
+        ) from None
 
 
 class EstimationError(PlatvibError, RuntimeError):

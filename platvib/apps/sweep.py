@@ -60,7 +60,7 @@ from platvib.apps.sweep_store import (
     read_sweep,
     write_part,
 )
-from platvib.errors import ArgumentError, DataError
+from platvib.errors import ArgumentError, DataError, import_extra
 from platvib.model.spec import ModelSpec
 
 __all__ = [
@@ -147,7 +147,7 @@ def compute_chunk(plan: SweepPlan, index: int):
         plan: The sweep plan.
         index: The chunk's index (0-based).
     """
-    import pyarrow as pa
+    pa = import_extra("pyarrow", "sweep", "a sweep table (Parquet)")
 
     points, q = plan.configurations(index)
     loads = plan.payloads(index)
@@ -329,7 +329,7 @@ def _connect(scheduler) -> tuple[Any, bool]:
     """A Dask client for ``scheduler`` (an address or a client) and whether we made it."""
     if hasattr(scheduler, "submit"):
         return scheduler, False
-    from distributed import Client
+    Client = import_extra("distributed", "dask", "a sweep on a Dask scheduler").Client
 
     try:
         return Client(scheduler, timeout=CONNECT_TIMEOUT_S), True
@@ -472,7 +472,7 @@ def _not_shared(out: Path) -> DataError:
 
 
 def _run_dask(plan, out, todo, client, record) -> None:
-    from distributed import as_completed
+    as_completed = import_extra("distributed", "dask", "a sweep on a Dask scheduler").as_completed
 
     n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
     window = 4 * n_workers
