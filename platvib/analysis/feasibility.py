@@ -36,7 +36,7 @@ from platvib.analysis.geometry import platform_half
 from platvib.analysis.peaks import golden_minimum
 from platvib.errors import ArgumentError, DataError
 
-__all__ = ["LINK_RADIUS", "Feasibility", "arm_points", "check_poses"]
+__all__ = ["LINK_RADIUS", "Feasibility", "arm_points", "check_poses", "draw_feasible"]
 
 #: Default capsule radius of a link [m] (no link geometry in a model file).
 LINK_RADIUS = 0.03
@@ -176,6 +176,39 @@ def _segment_box_distance(p, q, centre, rotation, lo, hi, iterations: int = 60) 
         return _box_distance(p + t[..., None] * (q - p), centre, rotation, lo, hi)
 
     return golden_minimum(dist, p.shape[:-1], iterations)
+
+
+def draw_feasible(spec, n: int, draw, batch, max_draws: int):
+    """Rejection sampling: batches of ``draw(k)`` poses until ``n`` of them are feasible.
+
+    The one loop of every feasible draw (the random sweep's ``feasible=True``, the
+    identification design's candidates); the callers give the distribution, the batch sizes
+    and the budget, and word the refusal.
+
+    Args:
+        spec: The model.
+        n: Feasible poses wanted.
+        draw: ``draw(k) -> (k, n_joints)`` poses [rad or m].
+        batch: ``batch(need, rate, drawn) -> k``, the next batch's size: ``need`` feasible
+            poses still wanted, ``rate`` the last batch's feasible fraction (None before the
+            first), ``drawn`` the poses drawn so far.
+        max_draws: No batch starts once this many poses are drawn.
+
+    Returns:
+        ``(poses, drawn, notes)``: the first ``n`` feasible poses (fewer when the budget ran
+        out), the poses drawn and :attr:`Feasibility.notes` of the last batch.
+    """
+    kept, drawn, notes, rate = [], 0, (), None
+    got = 0
+    while got < n and drawn < max_draws:
+        q = np.asarray(draw(batch(n - got, rate, drawn)), dtype=float)
+        res = check_poses(spec, q)
+        kept.append(q[res.feasible])
+        drawn += len(q)
+        got += int(res.feasible.sum())
+        notes, rate = res.notes, float(res.feasible.mean())
+    poses = np.vstack(kept)[:n] if kept else np.zeros((0, len(spec.joint_names)))
+    return poses, drawn, notes
 
 
 def check_poses(

@@ -221,22 +221,24 @@ class SweepPlan:
 
     def _feasible_draw(self, index, q, cols, low, high) -> np.ndarray:
         """The chunk's rows drawn uniformly among feasible poses (deterministic per chunk)."""
-        from platvib.analysis.feasibility import check_poses
+        from platvib.analysis.feasibility import draw_feasible
 
         rng = np.random.default_rng([self.seed, index, 1])
-        n, rows, drawn = len(q), [], 0
-        while sum(len(r) for r in rows) < n:
-            if drawn > 50 * n:
-                raise ArgumentError(
-                    f"fewer than 1 in 50 sampled poses is feasible ({sum(map(len, rows))} of "
-                    f"{drawn}): feasible=True cannot fill the sweep",
-                    field="feasible",
-                )
-            batch = np.tile(q[:1], (max(n, 16), 1))
-            batch[:, cols] = low + rng.random((len(batch), len(cols))) * (high - low)
-            rows.append(batch[check_poses(self.spec, batch).feasible])
-            drawn += len(batch)
-        return np.vstack(rows)[:n]
+        n = len(q)
+
+        def draw(k):  # the unswept joints stay at the plan's values
+            batch = np.tile(q[:1], (k, 1))
+            batch[:, cols] = low + rng.random((k, len(cols))) * (high - low)
+            return batch
+
+        rows, drawn, _ = draw_feasible(self.spec, n, draw, lambda *_: max(n, 16), 50 * n + 1)
+        if len(rows) < n:
+            raise ArgumentError(
+                f"fewer than 1 in 50 sampled poses is feasible ({len(rows)} of "
+                f"{drawn}): feasible=True cannot fill the sweep",
+                field="feasible",
+            )
+        return rows
 
     def arguments(self) -> dict[str, Any]:
         """The arguments that define the table (compared on resume), JSON-ready."""

@@ -127,31 +127,28 @@ def _feasible_candidates(spec: ModelSpec, n: int, seed: int = 0) -> tuple[np.nda
     Raises:
         ArgumentError: fewer than ``n`` feasible poses in ``MAX_DRAWS_PER_CANDIDATE * n`` draws.
     """
-    from platvib.analysis.feasibility import check_poses
+    from platvib.analysis.feasibility import draw_feasible
 
     if n < 1:
         raise ArgumentError(f"needs at least 1 candidate, got {n}", field="candidates")
     rng = np.random.default_rng(seed)
     lo, hi = np.array([spec.joint_range(j) for j in spec.joint_names]).T
-    kept, drawn, notes = [], 0, ()
-    batch = n
-    while sum(len(k) for k in kept) < n:
-        if drawn >= MAX_DRAWS_PER_CANDIDATE * n:
-            got = sum(len(k) for k in kept)
-            raise ArgumentError(
-                f"only {got} of {drawn} drawn poses are feasible (links above the floor, out "
-                f"of the platform and of each other), fewer than the {n} candidates asked",
-                field="candidates",
-            )
-        q = rng.uniform(lo, hi, size=(batch, len(lo)))
-        res = check_poses(spec, q)
-        drawn += batch
-        notes = res.notes
-        kept.append(q[res.feasible])
-        rate = max(res.feasible.mean(), 0.02)
-        need = n - sum(len(k) for k in kept)
-        batch = int(min(max(need / rate * 1.2, 16), MAX_DRAWS_PER_CANDIDATE * n - drawn + 1))
-    cand = np.vstack(kept)[:n]
+    budget = MAX_DRAWS_PER_CANDIDATE * n
+
+    def batch(need, rate, drawn):  # enough for what is missing at the last batch's rate
+        if rate is None:
+            return n
+        return int(min(max(need / max(rate, 0.02) * 1.2, 16), budget - drawn + 1))
+
+    cand, drawn, notes = draw_feasible(
+        spec, n, lambda k: rng.uniform(lo, hi, size=(k, len(lo))), batch, budget
+    )
+    if len(cand) < n:
+        raise ArgumentError(
+            f"only {len(cand)} of {drawn} drawn poses are feasible (links above the floor, out "
+            f"of the platform and of each other), fewer than the {n} candidates asked",
+            field="candidates",
+        )
     return cand, {"drawn": drawn, "feasible": n, "notes": list(notes)}
 
 
