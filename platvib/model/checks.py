@@ -38,6 +38,11 @@ MIN_MASS_KG = 1e-12
 MAX_LENGTH_M = 10.0
 
 
+def _path(prefix: str, key: str) -> str:
+    """The field path of ``key`` in the table at ``prefix`` (empty at top level)."""
+    return f"{prefix}.{key}" if prefix else key
+
+
 class Checker:
     """Reads values out of a parsed TOML table, raising SpecError with the field path."""
 
@@ -74,7 +79,7 @@ class Checker:
         """
         for key in tbl:
             if key not in allowed:
-                where = f"{prefix}.{key}" if prefix else key
+                where = _path(prefix, key)
                 raise self.fail(where, f"unknown key (valid keys: {', '.join(sorted(allowed))})")
 
     def number(
@@ -99,7 +104,7 @@ class Checker:
             nonnegative: Require >= 0.
             maximum: Largest magnitude accepted.
         """
-        fieldname = f"{prefix}.{key}" if prefix else key
+        fieldname = _path(prefix, key)
         if key not in tbl:
             if default is dataclasses.MISSING:
                 raise self.fail(fieldname, "missing (required)")
@@ -149,7 +154,7 @@ class Checker:
         """
         m = self.number(tbl, key, prefix, positive=True)
         if m < MIN_MASS_KG:
-            fieldname = f"{prefix}.{key}" if prefix else key
+            fieldname = _path(prefix, key)
             raise self.fail(
                 fieldname, f"must be at least {MIN_MASS_KG:g} kg (a nanogram), got {m:g}"
             )
@@ -167,7 +172,7 @@ class Checker:
             default: Returned when the key is absent (default: the key is required).
         """
         x = self.number(tbl, key, prefix, default=default)
-        self.lengths((x,), f"{prefix}.{key}" if prefix else key)
+        self.lengths((x,), _path(prefix, key))
         return x
 
     def lengths(self, values: Sequence[float] | None, fieldname: str) -> None:
@@ -204,7 +209,7 @@ class Checker:
             lengths: The allowed lengths.
             default: Returned when the key is absent (default: the key is required).
         """
-        fieldname = f"{prefix}.{key}" if prefix else key
+        fieldname = _path(prefix, key)
         if key not in tbl:
             if default is dataclasses.MISSING:
                 raise self.fail(fieldname, "missing (required)")
@@ -235,7 +240,7 @@ class Checker:
             default: Returned when the key is absent (default: the key is required).
             choices: The valid values, or None for any string.
         """
-        fieldname = f"{prefix}.{key}" if prefix else key
+        fieldname = _path(prefix, key)
         if key not in tbl:
             if default is dataclasses.MISSING:
                 raise self.fail(fieldname, "missing (required)")
