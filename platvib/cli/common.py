@@ -24,6 +24,7 @@ __all__ = [
     "add_frequency_args",
     "add_json_arg",
     "add_model_args",
+    "add_model_name",
     "check_linear",
     "emit_json",
     "info",
@@ -117,16 +118,21 @@ def add_deprecated(
 _WARNINGS: list[str] = []
 
 
+def add_model_name(parser: argparse.ArgumentParser) -> None:
+    """The MODEL positional: a built-in name or a path, default ``paper``."""
+    parser.add_argument(
+        "model",
+        nargs="?",
+        default="paper",
+        metavar="MODEL",
+        help="built-in model name or path to a model file (default: paper)",
+    )
+
+
 def add_model_args(parser: argparse.ArgumentParser, *, model: bool = True) -> None:
     """The flags every model command takes: MODEL, --config/--q, --rigid, --no-gravity, --json."""
     if model:
-        parser.add_argument(
-            "model",
-            nargs="?",
-            default="paper",
-            metavar="MODEL",
-            help="built-in model name or path to a model file (default: paper)",
-        )
+        add_model_name(parser)
     parser.add_argument(
         "--config", metavar="NAME", help="named arm configuration of the model (default: 'default')"
     )

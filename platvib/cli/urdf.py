@@ -4,20 +4,14 @@ from __future__ import annotations
 
 import sys
 
-from platvib.cli.common import add_alias, add_json_arg, emit_json, info, load
+from platvib.cli.common import add_alias, add_json_arg, add_model_name, emit_json, info, load
 
 __all__ = ["register", "run"]
 
 
 def register(sub) -> None:
     p = sub.add_parser("urdf", help="write the generated URDF", description=__doc__)
-    p.add_argument(
-        "model",
-        nargs="?",
-        default="paper",
-        metavar="MODEL",
-        help="built-in model name or path to a model file (default: paper)",
-    )
+    add_model_name(p)
     p.add_argument("--rigid", action="store_true", help="the rigid-wheel variant (no isolator)")
     p.add_argument(
         "-o", "--out", dest="output", metavar="FILE", help="output file (default: stdout)"
