@@ -41,18 +41,12 @@ from typing import Any
 
 from platvib.apps.sweep_move import parse_move
 from platvib.apps.sweep_plan import (
-    DEFAULT_CHUNK,
-    KINDS,
-    MAX_POINTS,
     Axis,
     SweepPlan,
     make_plan,
-    model_hash,
     parse_grid,
 )
 from platvib.apps.sweep_store import (
-    FORMAT,
-    FORMAT_VERSION,
     LOCK,
     MANIFEST,
     _lock_dir,
@@ -66,34 +60,25 @@ from platvib.apps.sweep_store import (
     read_sweep,
     write_part,
 )
-from platvib.errors import ArgumentError, DataError
+from platvib.errors import ArgumentError, DataError, import_extra
 from platvib.model.spec import ModelSpec
 
 __all__ = [
     "CONNECT_TIMEOUT_S",
-    "DEFAULT_CHUNK",
-    "FORMAT",
-    "FORMAT_VERSION",
-    "KINDS",
     "LOCK",
     "MANIFEST",
-    "MAX_POINTS",
     "Axis",
     "Progress",
-    "SweepPlan",
     "SweepResult",
     "compute_chunk",
     "done_chunks",
     "make_plan",
-    "model_hash",
     "parse_grid",
-    "part_name",
     "read_manifest",
     "read_sweep",
     "run_chunk",
     "run_sweep",
     "sweep",
-    "write_part",
 ]
 
 #: Time to wait for a Dask scheduler to answer [s].
@@ -124,9 +109,11 @@ def _engine(plan: SweepPlan, spec: ModelSpec | None = None):
 
 def _chunk_columns(plan: SweepPlan, q, loads) -> dict:
     """The computed columns of a chunk's rows: one engine per payload mass (the rows of a
-    payload axis share a few masses), the move's columns row by row."""
+    payload axis share a few masses), the registered columns
+    (:mod:`platvib.apps.sweep_columns`), the move's columns row by row."""
     import numpy as np
 
+    from platvib.apps.sweep_columns import compute_columns, engine_fields
     from platvib.apps.sweep_move import move_values, payload_spec
 
     if loads is None:
@@ -136,8 +123,14 @@ def _chunk_columns(plan: SweepPlan, q, loads) -> dict:
             (payload_spec(plan.spec, m), np.flatnonzero(loads == m)) for m in np.unique(loads)
         ]
     cols: dict = {}
+    fields = engine_fields(plan.fields)
     for spec, rows in groups:
-        part = _engine(plan, spec).evaluate(q[rows], plan.fields)
+        engine = _engine(plan, spec)
+        if fields:
+            part = engine.evaluate(q[rows], fields)
+        else:  # registered columns only
+            part = {name: q[rows, i] for i, name in enumerate(spec.joint_names)}
+        part.update(compute_columns(engine, q[rows], plan.fields))
         if plan.move is not None:
             part.update(move_values(spec, q[rows], plan.move))
         for name, values in part.items():
@@ -154,7 +147,7 @@ def compute_chunk(plan: SweepPlan, index: int):
         plan: The sweep plan.
         index: The chunk's index (0-based).
     """
-    import pyarrow as pa
+    pa = import_extra("pyarrow", "sweep", "a sweep table (Parquet)")
 
     points, q = plan.configurations(index)
     loads = plan.payloads(index)
@@ -336,7 +329,7 @@ def _connect(scheduler) -> tuple[Any, bool]:
     """A Dask client for ``scheduler`` (an address or a client) and whether we made it."""
     if hasattr(scheduler, "submit"):
         return scheduler, False
-    from distributed import Client
+    Client = import_extra("distributed", "dask", "a sweep on a Dask scheduler").Client
 
     try:
         return Client(scheduler, timeout=CONNECT_TIMEOUT_S), True
@@ -479,7 +472,7 @@ def _not_shared(out: Path) -> DataError:
 
 
 def _run_dask(plan, out, todo, client, record) -> None:
-    from distributed import as_completed
+    as_completed = import_extra("distributed", "dask", "a sweep on a Dask scheduler").as_completed
 
     n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
     window = 4 * n_workers

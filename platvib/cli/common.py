@@ -24,6 +24,7 @@ __all__ = [
     "add_frequency_args",
     "add_json_arg",
     "add_model_args",
+    "add_model_name",
     "check_linear",
     "emit_json",
     "info",
@@ -31,7 +32,6 @@ __all__ = [
     "metres_at_most",
     "parse_floats",
     "warn",
-    "warnings_said",
 ]
 
 #: Largest --max-sag an isolator of a mobile platform can mean [m]; more is a unit slip.
@@ -118,16 +118,21 @@ def add_deprecated(
 _WARNINGS: list[str] = []
 
 
+def add_model_name(parser: argparse.ArgumentParser) -> None:
+    """The MODEL positional: a built-in name or a path, default ``paper``."""
+    parser.add_argument(
+        "model",
+        nargs="?",
+        default="paper",
+        metavar="MODEL",
+        help="built-in model name or path to a model file (default: paper)",
+    )
+
+
 def add_model_args(parser: argparse.ArgumentParser, *, model: bool = True) -> None:
     """The flags every model command takes: MODEL, --config/--q, --rigid, --no-gravity, --json."""
     if model:
-        parser.add_argument(
-            "model",
-            nargs="?",
-            default="paper",
-            metavar="MODEL",
-            help="built-in model name or path to a model file (default: paper)",
-        )
+        add_model_name(parser)
     parser.add_argument(
         "--config", metavar="NAME", help="named arm configuration of the model (default: 'default')"
     )
@@ -311,11 +316,6 @@ def held_warnings():
         yield held
     finally:
         _HELD = None
-
-
-def warnings_said() -> list[str]:
-    """The warnings said so far by this process (see :func:`warn`)."""
-    return list(_WARNINGS)
 
 
 def emit_json(doc: Any) -> None:

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from platvib.cli.common import add_deprecated, add_model_args, emit_json, info, load
 
+__all__ = ["register", "run"]
+
 _ROWS = (
     ("stiffness", "stiffness k [N/m]"),
     ("damping", "damping b [N s/m]"),
@@ -127,8 +129,8 @@ def run(args) -> int:
 
         _check_samples(args.duration, args.rate, names=("--duration", "--rate"))
         data = simulate(
-            args.stiffness,
-            args.mass,
+            mass=args.mass,
+            stiffness=args.stiffness,
             damping_ratio=args.damping_ratio,
             duration=args.duration,
             rate_hz=args.rate,

@@ -31,7 +31,7 @@ __all__ = [
     "discrete_matrices",
     "psd_factor",
     "run_segments",
-    "sensor_maps",
+    "sampled_plant",
     "tustin",
     "van_loan",
 ]
@@ -157,6 +157,26 @@ def van_loan(a: np.ndarray, bqb: np.ndarray, h: float) -> tuple[np.ndarray, np.n
     return phi, 0.5 * (q + q.T)
 
 
+def sampled_plant(shaped, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Phi, Gamma, Q_d)``: the shaped plant sampled at ``h``, ``Z+ = Phi Z + Gamma u + w``.
+
+    The command held over the sample (zero-order hold): ``Gamma`` is scipy's
+    ``cont2discrete(..., method="zoh")``; the white ground velocity by Van Loan
+    (:func:`van_loan`: scipy has no noise discretisation), ``w`` of covariance ``Q_d``.
+
+    Args:
+        shaped: The plant on the floor (``A``, ``B_u``, ``B_w``, ``velocity_psd``).
+        h: Sample interval [s].
+    """
+    from scipy.signal import cont2discrete
+
+    nz, m = shaped.A.shape[0], shaped.B_u.shape[1]
+    phi, qd = van_loan(shaped.A, 0.5 * shaped.velocity_psd * shaped.B_w @ shaped.B_w.T, h)
+    no_out = (np.zeros((0, nz)), np.zeros((0, m)))
+    gam = cont2discrete((shaped.A, shaped.B_u, *no_out), h, method="zoh")[1]
+    return phi, gam, 0.5 * (qd + qd.T)
+
+
 class Loop:
     """The discretised plant + actuator at one configuration.
 
@@ -212,7 +232,7 @@ class Loop:
         return out + self.minv_e @ p if p.size else out
 
 
-def sensor_maps(core, ctrl):
+def _sensor_maps(core, ctrl):
     """Rows of the controller's inputs on ``(z, f)``, on the command, on the ground, on the
     accelerations (for the nonlinear remainder) and their noise densities.
 
@@ -271,7 +291,7 @@ class Segment:
             ctrl: The controller.
         """
         self.ctrl = ctrl
-        self.c_y, self.d_y, self.e_y, self.acc_y, self.noise = sensor_maps(self.loop.core, ctrl)
+        self.c_y, self.d_y, self.e_y, self.acc_y, self.noise = _sensor_maps(self.loop.core, ctrl)
         self.semi = isinstance(ctrl, ClippedSkyhook)
         self.tustin = None if self.semi else discrete_matrices(ctrl, self.loop.h)
         self.applied = None  # the applied command into the controller state (anti-windup)
