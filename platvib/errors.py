@@ -93,16 +93,16 @@ class DataError(PlatvibError, ValueError):
 
 class MissingExtraError(PlatvibError, ImportError):
     """An optional dependency is not installed; the message names the extra that brings it
-    (``pip install 'platvib[sweep]'``). Also an ``ImportError``."""
+    (``pip install 'platvib[dask]'``). Also an ``ImportError``."""
 
 
 def import_extra(module: str, extra: str, purpose: str):
     """Import an optional dependency, or say which extra of platvib installs it.
 
     Args:
-        module: The module to import (``"pyarrow.parquet"``).
-        extra: The extra of ``pyproject.toml`` that brings it (``"sweep"``).
-        purpose: What needs it, for the message (``"a sweep's Parquet table"``).
+        module: The module to import (``"distributed"``).
+        extra: The extra of ``pyproject.toml`` that brings it (``"dask"``).
+        purpose: What needs it, for the message (``"a sweep on a Dask scheduler"``).
 
     Returns:
         The module.

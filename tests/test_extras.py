@@ -20,7 +20,7 @@ except ModuleNotFoundError:  # Python 3.10
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = Path(platvib.__file__).parent
 #: The distribution that provides each optional top-level module.
-DISTRIBUTIONS = {"pyarrow": "pyarrow", "distributed": "dask", "filterpy": "filterpy"}
+DISTRIBUTIONS = {"distributed": "dask"}
 
 
 def _project() -> dict:
@@ -89,39 +89,40 @@ def test_no_optional_library_is_imported_at_module_level():
 
 
 @pytest.fixture
-def no_pyarrow(monkeypatch):
-    """pyarrow made unimportable (``sys.modules[name] = None`` raises ImportError)."""
-    for name in [m for m in sys.modules if m == "pyarrow" or m.startswith("pyarrow.")]:
+def no_distributed(monkeypatch):
+    """dask.distributed made unimportable (``sys.modules[name] = None`` raises ImportError)."""
+    for name in [m for m in sys.modules if m == "distributed" or m.startswith("distributed.")]:
         monkeypatch.delitem(sys.modules, name)
-    monkeypatch.setitem(sys.modules, "pyarrow", None)
-    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    monkeypatch.setitem(sys.modules, "distributed", None)
 
 
-def test_a_missing_extra_is_a_platvib_error_and_an_import_error(no_pyarrow):
+def test_a_missing_extra_is_a_platvib_error_and_an_import_error(no_distributed):
     with pytest.raises(MissingExtraError) as info:
-        import_extra("pyarrow.parquet", "sweep", "a sweep table (Parquet)")
+        import_extra("distributed", "dask", "a sweep on a Dask scheduler")
     assert isinstance(info.value, ImportError) and isinstance(info.value, PlatvibError)
     assert str(info.value) == (
-        "a sweep table (Parquet) needs pyarrow, which is not installed: "
-        "pip install 'platvib[sweep]'"
+        "a sweep on a Dask scheduler needs distributed, which is not installed: "
+        "pip install 'platvib[dask]'"
     )
 
 
-def test_the_sweep_without_pyarrow_says_which_extra_in_one_line(no_pyarrow, tmp_path, capsys):
+def test_a_scheduler_sweep_without_dask_says_which_extra_in_one_line(
+    no_distributed, tmp_path, capsys
+):
     from platvib.cli.main import main
 
-    status = main(["sweep", "--rigid", "--grid", "theta2=-1:1:2", "--out", str(tmp_path / "s")])
+    status = main(
+        [
+            "sweep",
+            "--rigid",
+            "--grid",
+            "theta2=-1:1:2",
+            "--scheduler",
+            "tcp://127.0.0.1:1",
+            "--out",
+            str(tmp_path / "s"),
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2
-    assert len(err) == 1 and "pip install 'platvib[sweep]'" in err[0], err
-
-
-def test_the_filterpy_backend_without_filterpy_says_which_extra(monkeypatch):
-    from platvib.apps.estimation.filter import ImpedanceEKF
-
-    for name in [m for m in sys.modules if m == "filterpy" or m.startswith("filterpy.")]:
-        monkeypatch.delitem(sys.modules, name)
-    monkeypatch.setitem(sys.modules, "filterpy", None)
-    monkeypatch.setitem(sys.modules, "filterpy.kalman", None)
-    with pytest.raises(MissingExtraError, match=r"platvib\[filterpy\]"):
-        ImpedanceEKF([0.0] * 5, [[1.0] * 5] * 5, 1.0)
+    assert len(err) == 1 and "pip install 'platvib[dask]'" in err[0], err

@@ -147,7 +147,7 @@ def compute_chunk(plan: SweepPlan, index: int):
         plan: The sweep plan.
         index: The chunk's index (0-based).
     """
-    pa = import_extra("pyarrow", "sweep", "a sweep table (Parquet)")
+    import pyarrow as pa
 
     points, q = plan.configurations(index)
     loads = plan.payloads(index)

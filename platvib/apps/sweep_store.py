@@ -17,7 +17,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from platvib.apps.sweep_plan import SweepPlan, model_hash
-from platvib.errors import ArgumentError, DataError, import_extra
+from platvib.errors import ArgumentError, DataError
 
 __all__ = [
     "FORMAT",
@@ -67,7 +67,7 @@ def write_part(table, out: str, index: int, identity: str | None = None) -> int:
     Returns:
         The rows written.
     """
-    pq = import_extra("pyarrow.parquet", "sweep", "a sweep table (Parquet)")
+    import pyarrow.parquet as pq
 
     meta = {
         "index": int(index),
@@ -196,8 +196,8 @@ def _part_files(out: str | os.PathLike) -> dict[int, Path]:
 
 def _part_rows(path: Path) -> int | None:
     """Rows of a part file by its Parquet footer (None: unreadable, e.g. truncated)."""
-    pa = import_extra("pyarrow", "sweep", "a sweep table (Parquet)")
-    pq = import_extra("pyarrow.parquet", "sweep", "a sweep table (Parquet)")
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
     try:
         return pq.read_metadata(path).num_rows
@@ -264,8 +264,8 @@ def _check_part(
         ``(table, None)`` for a good part (a ``pyarrow.Table``, metadata dropped), else
         ``(None, reason)``.
     """
-    pa = import_extra("pyarrow", "sweep", "a sweep table (Parquet)")
-    pq = import_extra("pyarrow.parquet", "sweep", "a sweep table (Parquet)")
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
     try:
         table = pq.read_table(path, columns=None if columns is None else list(columns))
@@ -516,7 +516,7 @@ def read_sweep(out: str | os.PathLike, columns: Sequence[str] | None = None):
         DataError: not a sweep directory, no part written yet, a damaged, foreign or stray
             part, an unknown column.
     """
-    pa = import_extra("pyarrow", "sweep", "a sweep table (Parquet)")
+    import pyarrow as pa
 
     doc = read_manifest(out)
     out = Path(out)

@@ -7,8 +7,6 @@ import math
 
 import numpy as np
 
-from platvib.errors import import_extra
-
 # ---------------------------------------------------------------------------- discretisation
 # Augmented state w = (y, v, dy/da, dv/da, dy/dc, dv/dc, dy/dg, dv/dg, f and its first three
 # time derivatives) with (a, c, g) = (-k/m, -b/m, 1/m) held over the step and f a cubic in time.
@@ -194,8 +192,7 @@ class LeanEKF:
 
 
 def _filterpy_class():
-    kalman = import_extra("filterpy.kalman", "filterpy", "the filterpy EKF backend")
-    ExtendedKalmanFilter = kalman.ExtendedKalmanFilter
+    from filterpy.kalman import ExtendedKalmanFilter
 
     class _ImpedanceEKF(ExtendedKalmanFilter):
         """filterpy's EKF with the impedance model: ``predict_x`` overridden, F set per step."""

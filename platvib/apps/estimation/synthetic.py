@@ -149,10 +149,10 @@ def simulate_response(t, force, mass: float, damping: float, stiffness, y0=0.0, 
 
 
 def simulate(
+    *,
     mass: float = 1.0,
     damping: float | None = None,
     stiffness: float = 1.0e4,
-    *,
     damping_ratio: float = 0.05,
     duration: float = 10.0,
     rate_hz: float = 1000.0,
@@ -165,6 +165,9 @@ def simulate(
     seed: int = 0,
 ) -> SyntheticData:
     """Simulate a 1-DOF system under a chirp or random force with sensor noise.
+
+    Every argument is keyword-only: the order of mass, damping and stiffness changed once
+    (it was stiffness, mass, damping), and a positional call must not silently swap them.
 
     Args:
         mass: m [kg].
