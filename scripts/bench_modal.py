@@ -9,7 +9,11 @@ extra): sdypy-EMA (LSCF on the same H1 FRFs, poles picked by ``select_closest_po
 TRUE frequencies: more help than platvib gets) and pyOMA-2 (SSI-cov, ``mpe`` at the true
 frequencies). Speed: 120 s of 6 channels at 1 kHz through each method.
 
-Usage: ``python scripts/bench_modal.py [--runs N]`` (default 10).
+``--floor`` adds the Cramer-Rao bound of the output-only records (:func:`whittle_floor`)
+and each estimator's scatter over the records as a multiple of it.
+
+Usage: ``python scripts/bench_modal.py [--runs N] [--seed0 K] [--floor]`` (default 10
+records from seed 0).
 """
 
 from __future__ import annotations
@@ -41,20 +45,85 @@ def score(f, z, shapes, fstd=None, zstd=None):
     out = []
     for k, (f0, z0) in enumerate(zip(TRUTH.frequency_hz, TRUTH.damping_ratio)):
         if f.size == 0:
-            out.append([np.nan] * 5)
+            out.append([np.nan] * 9)
             continue
         j = int(np.argmin(np.abs(f - f0)))
         if abs(f[j] / f0 - 1) > 0.01:
-            out.append([np.nan] * 5)
+            out.append([np.nan] * 9)
             continue
         ef = abs(f[j] / f0 - 1)
         ez = abs(z[j] / z0 - 1)
         m = mac(shapes[j], TRUTH.shapes[:, k]) if shapes is not None else np.nan
         cf = abs(f[j] - f0) / fstd[j] if fstd is not None else np.nan
         cz = abs(z[j] - z0) / zstd[j] if zstd is not None else np.nan
-        out.append([ef, ez, m, cf, cz])
+        sf = fstd[j] / f[j] if fstd is not None else np.nan
+        sz = zstd[j] / z[j] if zstd is not None else np.nan
+        out.append([ef, ez, m, cf, cz, sf, sz, f[j] / f0 - 1, z[j] / z0 - 1])
     spurious = max(0, f.size - sum(1 for r in out if np.isfinite(r[0])))
     return np.array(out), spurious
+
+
+def whittle_floor(duration=600.0, fs=FS, snr_db=26.0, df=0.02):
+    """Cramer-Rao bound of the output-only records' frequencies and damping ratios.
+
+    The Whittle (asymptotic Gaussian) Fisher information of the sampled output spectrum
+    ``S(nu) = sum_m fs P((nu + m) fs)`` (aliases m = -2..2) with ``P = Psi D Q D^H Psi^T F
+    + diag(noise)``: the truth's modes in ``D`` (acceleration over force), the force's
+    Butterworth in ``F``, ``I_ij = N int_0^1/2 tr(S^-1 dS_i S^-1 dS_j) dnu``. The nuisance
+    parameters (the real shapes ``Psi``, the modal force covariance ``Q``, the noise levels)
+    are estimated too (Schur complement): no estimator that knows less can do better on
+    average, so this is the truth's own statistical floor at this record length.
+
+    Returns:
+        Relative standard deviations of the natural frequencies and damping ratios (n_modes,).
+    """
+    from scipy import signal
+
+    fs_fine = fs * 16
+    sos = signal.butter(8, 85.0, fs=fs_fine, output="sos")
+    nu = np.arange(df, fs / 2, df) / fs
+    phi = TRUTH.shapes
+    nm = no = phi.shape[1]
+    folds = []
+    for m in range(-2, 3):
+        f = (nu + m) * fs
+        _, h = signal.sosfreqz(sos, worN=np.abs(f), fs=fs_fine)
+        folds.append((2 * np.pi * f, fs * np.abs(h) ** 2 / fs_fine))
+    iu = np.triu_indices(nm)
+
+    def spectrum(th):
+        w, z = np.exp(th[:nm]), np.exp(th[nm : 2 * nm])
+        psi = th[2 * nm : 2 * nm + no * nm].reshape(no, nm)
+        Q = np.zeros((nm, nm))
+        Q[iu] = th[2 * nm + no * nm : -no]
+        Q = Q + np.triu(Q, 1).T
+        S = np.zeros((nu.size, no, no), complex)
+        for W, pf in folds:
+            D = -(W[:, None] ** 2) / (w**2 - W[:, None] ** 2 + 2j * z * w * W[:, None])
+            Hm = psi[None] * D[:, None, :]
+            S += pf[:, None, None] * np.einsum("fom,mn,fpn->fop", Hm, Q, Hm.conj())
+        return S + np.eye(no) * np.exp(th[-no:])[:, None]
+
+    w0 = 2 * np.pi * TRUTH.frequency_hz
+    th = np.r_[np.log(w0), np.log(TRUTH.damping_ratio), phi.ravel(), (phi.T @ phi)[iu]]
+    th = np.r_[th, np.full(no, -np.inf)]
+    signal_var = 2 * np.einsum("fii->i", spectrum(th)).real * df / fs
+    th[-no:] = np.log(signal_var * 10 ** (-snr_db / 10))
+    Si = np.linalg.inv(spectrum(th))
+    W = []
+    for i in range(th.size):
+        h = 1e-6 * max(1.0, abs(th[i]))
+        tp, tm = th.copy(), th.copy()
+        tp[i] += h
+        tm[i] -= h
+        W.append(Si @ (spectrum(tp) - spectrum(tm)) / (2 * h))
+    W = np.array(W)
+    info = np.einsum("ifab,jfba->ij", W, W).real * round(duration * fs) * df / fs
+    a = slice(0, 2 * nm)
+    Iab = info[a, 2 * nm :]
+    J = info[a, a] - Iab @ np.linalg.pinv(info[2 * nm :, 2 * nm :], rcond=1e-12) @ Iab.T
+    sd = np.sqrt(np.diag(np.linalg.inv(J)))
+    return sd[:nm], sd[nm:]
 
 
 def run_platvib(x, y, method, fs=FS, **options):
@@ -106,7 +175,7 @@ def run_pyoma(y):
 
 
 @np.errstate(all="ignore")
-def summary(name, rows, spurious, io):
+def summary(name, rows, spurious, io, floor=None):
     warnings.simplefilter("ignore", RuntimeWarning)  # all-nan columns of a peer
     s = np.array(rows)  # (runs, modes, 5)
     found = np.isfinite(s[..., 0])
@@ -120,7 +189,9 @@ def summary(name, rows, spurious, io):
     if np.isfinite(s[..., 3]).any():
         print(
             f"{'':<22} truth within 3 sigma: frequency {np.nanmean(s[..., 3] < 3) * 100:5.1f} %,"
-            f" damping {np.nanmean(s[..., 4] < 3) * 100:5.1f} %"
+            f" damping {np.nanmean(s[..., 4] < 3) * 100:5.1f} %; largest sigma "
+            f"{np.nanmax(s[..., 5]) * 100:.3f} % of f (<0.5), {np.nanmax(s[..., 6]) * 100:.1f} %"
+            " of zeta (<30)"
         )
     for k, f0 in enumerate(TRUTH.frequency_hz):
         mf, xf = np.nanmean(s[:, k, 0]) * 100, np.nanmax(s[:, k, 0]) * 100
@@ -128,6 +199,12 @@ def summary(name, rows, spurious, io):
         print(
             f"{'':<24}{f0:6.2f} Hz: f err {mf:6.3f} % mean {xf:6.3f} % max, zeta err {mz:5.2f}"
             f" % mean {xz:5.2f} % max, found {found[:, k].mean() * 100:.0f} %"
+            + (
+                f"; scatter/CRB f {np.nanstd(s[:, k, 7]) / floor[0][k]:.2f},"
+                f" zeta {np.nanstd(s[:, k, 8]) / floor[1][k]:.2f}"
+                if floor is not None
+                else ""
+            )
         )
 
 
@@ -173,6 +250,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("--seed0", type=int, default=0, help="offset of the records' seeds")
+    ap.add_argument("--floor", action="store_true", help="Cramer-Rao bound, output only")
     args = ap.parse_args()
     speed()
     res: dict[str, tuple[list, list]] = {}
@@ -183,7 +262,7 @@ def main() -> int:
         sp.append(out[1])
 
     peers = not args.no_peers
-    for seed in range(args.runs):
+    for seed in range(args.seed0, args.seed0 + args.runs):
         _, f, y = mt.simulate(TRUTH, duration=300, seed=1000 + seed)
         add("platvib plscf", run_platvib(f, y, "plscf"))
         if peers:
@@ -206,8 +285,23 @@ def main() -> int:
     print(
         f"accuracy over {args.runs} records each (input-output 300 s, output-only 600 s, 200 Hz):"
     )
+    floor = None
+    if args.floor:
+        floor = whittle_floor(600.0)
+        need = 600.0 * (3 * floor[0] / 0.002) ** 2
+        print(
+            "Cramer-Rao bound (Whittle) of the 600 s output-only records: frequency sd "
+            + ", ".join(
+                f"{f0:g} Hz {sd * 100:.3f} %" for f0, sd in zip(TRUTH.frequency_hz, floor[0])
+            )
+            + "; damping sd "
+            + ", ".join(f"{sd * 100:.2f} %" for sd in floor[1])
+            + f"; 0.2 % at 3 bound-sigma needs {need.max():.0f} s"
+            + f" (the {TRUTH.frequency_hz[need.argmax()]:g} Hz mode)"
+        )
     for name, (rows, sp) in res.items():
-        summary(name, rows, sp, io=("plscf" in name or "sdypy" in name or "hammer" in name))
+        io = "plscf" in name or "sdypy" in name or "hammer" in name
+        summary(name, rows, sp, io=io, floor=None if io else floor)
     return 0
 
 

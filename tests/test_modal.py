@@ -194,3 +194,16 @@ def test_ssi_cov_exact_covariances_give_the_exact_poles(weighting, twice):
     ((_, got, _),) = ssi_cov_orders(R, fs, [4], s, weighting)
     got = np.sort_complex(got[got.imag > 0])
     np.testing.assert_allclose(got, np.sort_complex(lam[lam.imag > 0]), rtol=1e-8)
+
+
+@pytest.mark.slow
+def test_ssi_cov_small_monte_carlo_sigma_covers_the_truth():
+    """Output only, three more records: every mode found, the sigmas small enough to use
+    (0.5 % of f, 30 % of zeta) and at most one miss of 3 sigma in 15 (P(>1) < 1e-3)."""
+    miss_f = miss_z = 0
+    for seed in range(10, 13):
+        _, _, y = mt.simulate(TRUTH, duration=600, seed=seed, inputs=(0, 1, 2, 3, 4))
+        z = _check(analyse(None, y, FS, BAND), 1e-2, 0.5, 0.98)
+        miss_f += int(np.sum(z[:, 0] >= 3))
+        miss_z += int(np.sum(z[:, 1] >= 3))
+    assert miss_f <= 1 and miss_z <= 1

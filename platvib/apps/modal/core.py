@@ -110,17 +110,16 @@ def _spread(per_order, lam0: complex, shape0: np.ndarray, tol: float = 0.01) -> 
     return np.std(np.array(vals), axis=0) if len(vals) > 1 else np.zeros(2)
 
 
-def _finalise(
-    method, band, diagram, modes, top_full, jack, shapes, warnings, *, bias=False, **extra
-):
+def _finalise(method, band, diagram, modes, top_full, jack, shapes, warnings, **extra):
     """Estimates and jackknife standard deviations of the clustered modes.
 
-    With ``bias`` (SSI-cov) the jackknife's bias estimate ``(G - 1)(mean_g - full)`` is
-    added in quadrature. Measured on the bench's 12 records: SSI-cov (UPC) covered 59 of 60
-    damping ratios within 3 sigma without it, 60 with it (CVA: a 37 Hz frequency 3.7 sigma
-    off without it, 1.1 with it); the price is a wider worst sigma (frequency 0.63 -> 1.0 %,
-    damping 33 -> 43 %). SSI-data covered all 60 without it, and it would double its worst
-    damping sigma (35 -> 85 %), so SSI-data does not add it.
+    No jackknife bias term ``(G - 1)(mean_g - full)``: with 40 SSI block rows it was needed
+    (a 37 Hz frequency 3.7 sigma off under CVA), but at the half-period rows of
+    :func:`~platvib.apps.modal.ssi.choose_lags` it is noise that only widens the sigmas.
+    Measured on 30 records of the bench's truth (150 estimates each): SSI-cov UPC without
+    it misses 3 sigma on 0 frequencies and 0 damping ratios, largest sigma 0.39 % of the
+    frequency and 24 % of the damping ratio; with it also 0 and 0, but 0.47 % and 44 %
+    (CVA: 0/0 misses, 0.46 % / 19 % without, 0.63 % / 62 % with).
     """
     out = []
     for k, mode in enumerate(modes):
@@ -136,12 +135,8 @@ def _finalise(
             # the spread over orders (the model's own part), then a t-factor so that 3 sigma
             # covers 99.7 % although the jackknife has only G - 1 degrees of freedom
             spread = _spread(top_full, mode.pole, mode.shape)
-            # the jackknife's own bias estimate (G - 1)(mean - full): a mode the groups pull
-            # one way is less certain than their scatter says
-            b = (G - 1) * (v.mean(0) - np.array([f, z])) if bias else 0.0
-            # (the t-factor widens the scatter's part only: the bias is a point estimate)
             t = stats.t.ppf(0.99865, G - 1) / 3
-            sf, sz = np.sqrt((jk**2 + spread**2) * t**2 + b**2).tolist()
+            sf, sz = (np.sqrt(jk**2 + spread**2) * t).tolist()
         else:
             sf, sz = float(np.std(fm)) or 0.01 * f, float(np.std(zm)) or 0.3 * z
             warnings.append(
@@ -323,12 +318,12 @@ def _ssi_cov(
 ):
     """SSI-cov over orders + clustering + jackknife over time blocks (output only).
 
-    ``weighting``: ``upc`` (default, the plain Toeplitz) or ``cva``. Measured on 24 records
-    of the bench's truth (600 s): CVA's least MAC is 0.996 against UPC's 0.989, but its
-    worst damping error 11.6 % against 10.5 % and the frequencies the same, so UPC stays
-    the default. ``block_rows`` overrides :func:`choose_lags` (80 rows instead of 40 did
-    not help the 9 Hz mode: its worst record, 0.37 %, is that record's own scatter, as
-    far off through SSI-data and pyOMA-2).
+    ``weighting``: ``upc`` (default, the plain Toeplitz) or ``cva``. Measured on 30 records
+    of the bench's truth (600 s, 20 block rows): CVA's worst damping error 13.2 % against
+    UPC's 11.5 %, the least MAC 0.996 both, so UPC stays the default. ``block_rows``
+    overrides :func:`choose_lags` (14 to 80 rows all leave the 9 Hz mode near 1.4 times its
+    Cramer-Rao bound; its worst record, seed 2003, is +0.37 to +0.45 % off at every row
+    count, through SSI-data and pyOMA-2 too).
     """
     if weighting not in ("upc", "cva"):
         raise ArgumentError(f"unknown SSI weighting {weighting!r} (upc or cva)")
@@ -345,7 +340,7 @@ def _ssi_cov(
         Rg = (S.sum(0) - S[g]) / (cnt.sum(0) - cnt[g])[:, None, None]
         jack.append(ssi_cov_orders(Rg, fsd, top_orders, s, weighting))
     shapes = [m.shape for m in modes]
-    return _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [], bias=True)
+    return _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [])
 
 
 def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8, block_rows=None):

@@ -124,10 +124,18 @@ def ssi_cov_orders(R: np.ndarray, fs: float, orders, s: int, weighting: str = "u
 
 
 def choose_lags(n_out: int, max_order: int, fs: float, f_lo: float) -> int:
-    """Block rows: enough for the highest order and for a period of the lowest mode, capped
-    at 600 rows of the Toeplitz matrix (a band reaching near 0 Hz would ask for thousands)."""
+    """Block rows: enough for the highest order and for half a period of the band's low
+    edge, capped at 600 rows of the Toeplitz matrix (a band reaching near 0 Hz would ask for
+    thousands).
+
+    Half a period, not a whole one: the covariances at long lags are the noisiest, and on
+    30 records of the tests' truth (600 s, 200 Hz, band from 5 Hz) 20 rows instead of 40
+    cut the frequency scatter of the 22-55 Hz modes from 1.6-2.9 to 1.0-2.1 times the
+    Cramer-Rao bound and raised the least MAC from 0.989 to 0.996; the 9 Hz mode stays
+    near 1.4 times the bound from 14 to 80 rows (scripts/bench_modal.py).
+    """
     least = math.ceil(max_order / n_out) + 2
-    period = min(math.ceil(1.0 * fs / max(f_lo, 1e-9)), max(600 // n_out, least))
+    period = min(math.ceil(0.5 * fs / max(f_lo, 1e-9)), max(600 // n_out, least))
     return max(least, period, 8)
 
 
