@@ -7,7 +7,12 @@ same robustness: added move time and worst ratio; ruckig's jerk-limited move of 
 move's duration: its residual. Speed: a shaper design plus its residual at one pose, and
 1,000 poses, against the obvious alternative (solve_ivp of the same move) in the same run.
 
-Run: ``python scripts/bench_move.py [--poses N] [--model paper]``.
+Speed is CPU time (the machine is shared), printed against the issue's targets (5 ms, 2 s)
+and, with ``--baseline DIR`` (a checkout of the code before, e.g. ``git archive``), as
+ratios to the same figures measured on it in the same run.
+
+Run: ``python scripts/bench_move.py [--poses N] [--model paper] [--speed-only]
+[--baseline DIR]``.
 """
 
 from __future__ import annotations
@@ -125,34 +130,108 @@ def compare(spec, poses) -> None:
         )
 
 
-def speed(spec, poses) -> None:
+#: The issue's speed targets [s]: a shaper design plus its residual at one pose; 1,000 poses.
+ONE_POSE_TARGET_S = 5e-3
+POSES_TARGET_S = 2.0
+
+
+def _cpu(fn, reps: int) -> float:
+    """Median CPU time of ``fn()`` over ``reps`` runs [s] (CPU time: the machine is shared)."""
+    out = []
+    for _ in range(reps):
+        t0 = time.process_time()
+        fn()
+        out.append(time.process_time() - t0)
+    return float(np.median(out))
+
+
+def speed_figures(spec, poses, n_poses: int = 1000, auto_sample: int = 20) -> dict:
+    """CPU times [s] of the speed figures, through the API that the code before this
+    benchmark's speed-up also has (so ``--baseline`` runs the same function on it)."""
+    base = rest_to_rest(**MOVE)
+    lins = [linearize(spec, q) for q in poses[:5]]
+
+    def one(lin, name):
+        system = system_for(lin, "x")
+        end = system.end_state(base)
+        s = design(name, shaped_modes(system, base))
+        system.shaped_decay(end, s.times_s, s.amplitudes).peaks()
+
+    def auto(lin):
+        plan_move(lin, "x", **MOVE, shaper="auto", tolerance=1e-12, compare_jerk_limited=False)
+
+    out = {}
+    for name in ("zvd", "ei", "opt"):
+        one(lins[0], name)  # warm (imports)
+        out[f"one pose: {name} design + its residual"] = float(
+            np.median([_cpu(lambda lin=lin, name=name: one(lin, name), 3) for lin in lins])
+        )
+    auto(lins[0])
+    out["one pose: auto (every check, residual, settle times)"] = float(
+        np.median([_cpu(lambda lin=lin: auto(lin), 3) for lin in lins])
+    )
+    qs = _poses(spec, n_poses, seed=7)
+
+    def many_ei():
+        for q in qs:
+            one(linearize(spec, q), "ei")
+
+    loop_key = f"{n_poses} poses: linearise, B, EI design, its residual, pose by pose"
+    out[loop_key] = _cpu(many_ei, 1)
+    try:
+        from platvib.apps.move.plan import residuals_at_poses
+    except ImportError:  # the code before: no stacked path
+        residuals_at_poses = None
+    if residuals_at_poses is not None:
+
+        def stacked():
+            lins_q = [linearize(spec, q) for q in qs]
+            residuals_at_poses(lins_q, "x", **MOVE, shaper="ei")
+
+        out[f"{n_poses} poses: the same stacked (residuals_at_poses)"] = _cpu(stacked, 1)
+    sample = qs[:auto_sample]
+
+    def many_auto():
+        for q in sample:
+            auto(linearize(spec, q))
+
+    out[f"{n_poses} poses: auto (from {auto_sample}, scaled)"] = (
+        _cpu(many_auto, 1) * n_poses / auto_sample
+    )
+    return out
+
+
+def speed(spec, poses, baseline: str | None = None) -> None:
+    """Print the speed figures against the targets, and against ``baseline`` (a checkout of
+    the code before, run in a subprocess on the same poses) as ratios."""
+    import json
+    import os
+    import subprocess
+    import sys
+
     from scipy.integrate import solve_ivp
 
+    mine = speed_figures(spec, poses)
+    theirs = None
+    if baseline:
+        env = dict(os.environ, PYTHONPATH=baseline)
+        argv = [sys.executable, __file__, "--speed-json", "--model", spec.name]
+        done = subprocess.run(argv, env=env, capture_output=True, text=True, check=True)
+        theirs = json.loads(done.stdout.strip().splitlines()[-1])
+    print("speed (CPU time, median; targets of issue 21):")
+    for key, value in mine.items():
+        target = POSES_TARGET_S if key.startswith("1000") else ONE_POSE_TARGET_S
+        verdict = "meets" if value <= target else "misses"
+        line = f"  {key}: {value * 1e3:.1f} ms ({verdict} {target * 1e3:g} ms)"
+        before = theirs.get(key) if theirs else None
+        if theirs and "stacked" in key:  # the code before had only the pose-by-pose loop
+            before = next((v for k, v in theirs.items() if k.endswith("pose by pose")), None)
+        if before is not None:
+            line += f"; before {before * 1e3:.1f} ms: {before / value:.1f}x faster"
+        print(line)
+    # the obvious alternative: solve_ivp of the shaped move and a 2 s tail
     lin = linearize(spec, poses[0])
     base = rest_to_rest(**MOVE)
-    for name in ("zvd", "ei", "opt"):
-        design(name, shaped_modes(system_for(lin, "x"), base))  # warm (imports)
-        reps = 20 if name != "opt" else 3
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            system = system_for(lin, "x")
-            end = system.end_state(base)
-            s = design(name, shaped_modes(system, base))
-            system.shaped_decay(end, s.times_s, s.amplitudes).peaks()
-        per = (time.perf_counter() - t0) / reps
-        print(f"speed: {name} design + exact residual at one pose: {per * 1e3:.2f} ms")
-    times = []
-    for q in poses[:5]:
-        lin_q = linearize(spec, q)
-        t0 = time.perf_counter()
-        plan_move(lin_q, "x", **MOVE, shaper="auto", tolerance=1e-12, compare_jerk_limited=False)
-        times.append(time.perf_counter() - t0)
-    print(
-        f"speed: auto (design every candidate, check in order of duration, exact residual and "
-        f"settle time) at one pose: median {np.median(times) * 1e3:.0f} ms, "
-        f"max {np.max(times) * 1e3:.0f} ms over {len(times)} poses"
-    )
-    # the obvious alternative: solve_ivp of the shaped move and a 2 s tail
     system = system_for(lin, "x")
     s = design("ei", shaped_modes(system, base))
     prof = shaped(base, s.times_s, s.amplitudes)
@@ -166,27 +245,16 @@ def speed(spec, poses) -> None:
         u = np.interp(t, prof.time_s, prof.acceleration)
         return np.concatenate([x[n:], minv @ (-lin.C @ x[n:] - lin.K @ x[:n] - b * u)])
 
-    t0 = time.perf_counter()
-    solve_ivp(rhs, (0, prof.duration + 2.0), np.zeros(2 * n), rtol=1e-8, atol=1e-12, max_step=1e-3)
-    ivp = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    system.decay(prof).peaks()
-    mine = time.perf_counter() - t0
-    print(
-        f"speed: residual of one move: exact modal {mine * 1e3:.2f} ms, solve_ivp (rtol 1e-8) "
-        f"{ivp * 1e3:.1f} ms: {ivp / mine:.0f}x"
+    ivp = _cpu(
+        lambda: solve_ivp(
+            rhs, (0, prof.duration + 2.0), np.zeros(2 * n), rtol=1e-8, atol=1e-12, max_step=1e-3
+        ),
+        1,
     )
-    qs = _poses(spec, 1000, seed=7)
-    t0 = time.perf_counter()
-    for q in qs:
-        lin = linearize(spec, q)
-        system = system_for(lin, "x")
-        end = system.end_state(base)
-        s = design("ei", shaped_modes(system, base))
-        system.shaped_decay(end, s.times_s, s.amplitudes).peaks(refine=False)
+    modal = _cpu(lambda: system.decay(prof).peaks(), 5)
     print(
-        f"speed: 1000 poses (linearise, B, EI design, sampled residual): "
-        f"{time.perf_counter() - t0:.2f} s"
+        f"  residual of one move: exact modal {modal * 1e3:.2f} ms, solve_ivp (rtol 1e-8) "
+        f"{ivp * 1e3:.1f} ms: {ivp / modal:.0f}x"
     )
 
 
@@ -196,14 +264,29 @@ def main() -> None:
     parser.add_argument("--model", default="paper")
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--axis", default="x", choices=("x", "y", "yaw"))
+    parser.add_argument(
+        "--baseline",
+        help="a checkout of platvib before the speed-up (its parent directory of platvib/): "
+        "its speed figures on the same poses, and the ratios",
+    )
+    parser.add_argument("--speed-only", action="store_true")
+    parser.add_argument("--speed-json", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     AXIS[0] = args.axis
     spec = load_model(args.model)
     poses = _poses(spec, args.poses)
+    if args.speed_json:  # the baseline's figures, for --baseline
+        import json
+
+        print(json.dumps(speed_figures(spec, poses)))
+        return
+    if args.speed_only:
+        speed(spec, poses, args.baseline)
+        return
     acceptance(spec, poses)
     compare(spec, poses[: min(10, len(poses))])
     if not args.skip_speed:
-        speed(spec, poses)
+        speed(spec, poses, args.baseline)
 
 
 if __name__ == "__main__":

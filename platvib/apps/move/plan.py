@@ -26,11 +26,19 @@ import numpy as np
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.platform_input import axis_index, platform_input_matrix
 from platvib.apps.move.profiles import MIN_TOLERANCE_M, Profile, rest_to_rest, shaped
-from platvib.apps.move.response import Decay, ModalSystem, modal_system
-from platvib.apps.move.shapers import DESIGNERS, Mode, Shaper, design, optimised_family
+from platvib.apps.move.response import (
+    ModalSystem,
+    decay_peaks,
+    end_states,
+    merge_pairs,
+    modal_system,
+    modal_systems,
+    pair_index,
+)
+from platvib.apps.move.shapers import DESIGNERS, Mode, OptimisedSearch, Shaper, design
 from platvib.errors import ArgumentError
 
-__all__ = ["MoveResult", "plan_move", "robust_ratios", "shaped_modes"]
+__all__ = ["MoveResult", "plan_move", "residuals_at_poses", "robust_ratios", "shaped_modes"]
 
 #: Residual limit relative to the unshaped move's.
 RATIO_LIMIT = 0.05
@@ -148,19 +156,26 @@ def system_for(lin: LinearModel, axis: str) -> ModalSystem:
     return modal_system(lin.M, lin.C, lin.K, b, lin.tool_jacobian)
 
 
-def shaped_modes(system: ModalSystem, unshaped: Profile, share: float = 0.01) -> list[Mode]:
+def shaped_modes(
+    system: ModalSystem,
+    unshaped: Profile,
+    share: float = 0.01,
+    end_state: np.ndarray | None = None,
+) -> list[Mode]:
     """The oscillating modes that carry the unshaped move's residual at the tool.
 
     Args:
         system: The modal system.
         unshaped: The unshaped profile.
         share: The weakest modes are left out while together they carry at most this share.
+        end_state: ``system.end_state(unshaped)`` if the caller holds it.
 
     Returns:
         Modes ascending in frequency, ``weight`` relative to the strongest.
     """
     lam = system.eigenvalues
-    coeff = system.G * system.end_state(unshaped)[None, :]
+    end = system.end_state(unshaped) if end_state is None else end_state
+    coeff = system.G * end[None, :]
     strength = np.sqrt(np.sum(np.abs(coeff) ** 2, axis=0))
     up = np.nonzero(lam.imag > 1e-9 * np.abs(lam))[0]  # one of each conjugate pair
     if up.size == 0:
@@ -181,6 +196,73 @@ def shaped_modes(system: ModalSystem, unshaped: Profile, share: float = 0.01) ->
     return sorted(modes, key=lambda m: m.frequency_hz)
 
 
+def _uniform_sets(system: ModalSystem, factors: np.ndarray) -> np.ndarray:
+    """Every frequency scaled by each factor: ``(len(factors), 2n)`` scales."""
+    return np.repeat(np.asarray(factors, dtype=float)[:, None], system.eigenvalues.size, axis=1)
+
+
+def _independent_sets(
+    system: ModalSystem, robustness: float, draws: int = 32, seed: int = 2026
+) -> np.ndarray:
+    """Each mode off by its own factor (conjugates alike): every mode low, every mode high,
+    alternating, then seeded draws from ``{1 - R, 1 + R}`` and the band: ``(draws, 2n)``."""
+    lam = system.eigenvalues
+    keys, index = np.unique(np.abs(lam).round(9), return_inverse=True)  # conjugates: one key
+    rng = np.random.default_rng(seed)
+    lo, hi = 1 - robustness, 1 + robustness
+    sets = [
+        np.full(keys.size, lo),
+        np.full(keys.size, hi),
+        np.where(np.arange(keys.size) % 2, lo, hi),
+    ]
+    while len(sets) < draws:
+        corner = rng.integers(0, 2, keys.size) if len(sets) % 2 else None
+        sets.append(
+            np.where(corner, hi, lo) if corner is not None else rng.uniform(lo, hi, keys.size)
+        )
+    return np.stack([f[index] for f in sets])
+
+
+class _Variants:
+    """The move on the model with its frequencies scaled (rows of ``scales``: ``lambda_j ->
+    s_j lambda_j``, ``beta_j -> beta_j / s_j``): the unshaped residuals once, a shaper's
+    residuals on the same variants at once (max over ee_x/y/z, certified peaks)."""
+
+    def __init__(self, system: ModalSystem, unshaped: Profile, scales: np.ndarray):
+        self.lam = system.eigenvalues[None, :] * scales
+        end = end_states(self.lam, system.beta[None, :] / scales, unshaped)
+        self.coeff = system.G[None, :, :] * end[:, None, :]  # V x p x 2n
+        self.pairs = pair_index(system.eigenvalues)
+        self.unshaped = self._peaks(self.coeff)
+
+    def _merged(self, coeff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.pairs is None:
+            return self.lam, coeff
+        return merge_pairs(self.lam, coeff, self.pairs)
+
+    def _peaks(self, coeff: np.ndarray) -> np.ndarray:
+        return decay_peaks(*self._merged(coeff), per_output=False)
+
+    def shaped_coefficients(self, shaper: Shaper) -> np.ndarray:
+        """The decay after the shaped move from the unshaped one's end state (as
+        :meth:`ModalSystem.shaped_decay`), every variant."""
+        t = shaper.times_s
+        factor = np.exp(self.lam[:, :, None] * (t[-1] - t)) @ shaper.amplitudes
+        return self.coeff * factor[:, None, :]
+
+    def shaped(self, shaper: Shaper | None, limit: np.ndarray | None = None) -> np.ndarray | None:
+        """Shaped residual per variant [m]; with ``limit``, None as soon as one variant is
+        surely over it (its value at tau = 0 already is)."""
+        if shaper is None:
+            return self.unshaped
+        coeff = self.shaped_coefficients(shaper)
+        if limit is not None:
+            at0 = np.abs(coeff.sum(axis=2).real).max(axis=1)
+            if np.any(at0 > limit):
+                return None
+        return self._peaks(coeff)
+
+
 def robust_ratios(
     system: ModalSystem, unshaped: Profile, shaper: Shaper | None, factors: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -193,21 +275,10 @@ def robust_ratios(
         factors: Frequency scale factors.
 
     Returns:
-        ``(shaped, unshaped)`` residuals per factor [m] (sampled peaks: within 0.5 %).
+        ``(shaped, unshaped)`` residuals per factor [m] (certified peaks, 1e-10).
     """
-    out_s, out_u = [], []
-    for s in factors:
-        scaled = system.scaled(float(s))
-        end = scaled.end_state(unshaped)
-        u_r = Decay(scaled.eigenvalues, scaled.G * end[None, :]).peaks(refine=False)
-        s_r = (
-            u_r
-            if shaper is None
-            else scaled.shaped_decay(end, shaper.times_s, shaper.amplitudes).peaks(refine=False)
-        )
-        out_s.append(float(np.max(s_r)))
-        out_u.append(float(np.max(u_r)))
-    return np.array(out_s), np.array(out_u)
+    var = _Variants(system, unshaped, _uniform_sets(system, factors))
+    return var.shaped(shaper), var.unshaped
 
 
 def independent_ratios(
@@ -230,33 +301,8 @@ def independent_ratios(
         draws: Number of factor sets.
         seed: Seed of the draws.
     """
-    lam = system.eigenvalues
-    keys, index = np.unique(np.abs(lam).round(9), return_inverse=True)  # conjugates: one key
-    rng = np.random.default_rng(seed)
-    lo, hi = 1 - robustness, 1 + robustness
-    sets = [
-        np.full(keys.size, lo),
-        np.full(keys.size, hi),
-        np.where(np.arange(keys.size) % 2, lo, hi),
-    ]
-    while len(sets) < draws:
-        corner = rng.integers(0, 2, keys.size) if len(sets) % 2 else None
-        sets.append(
-            np.where(corner, hi, lo) if corner is not None else rng.uniform(lo, hi, keys.size)
-        )
-    out_s, out_u = [], []
-    for factor in sets:
-        s = factor[index]
-        scaled = ModalSystem(lam * s, system.beta / s, system.G)
-        end = scaled.end_state(unshaped)
-        u_r = Decay(scaled.eigenvalues, scaled.G * end[None, :]).peaks(refine=False)
-        if shaper is None:
-            s_r = u_r
-        else:
-            s_r = scaled.shaped_decay(end, shaper.times_s, shaper.amplitudes).peaks(refine=False)
-        out_s.append(float(np.max(s_r)))
-        out_u.append(float(np.max(u_r)))
-    return np.array(out_s), np.array(out_u)
+    var = _Variants(system, unshaped, _independent_sets(system, robustness, draws, seed))
+    return var.shaped(shaper), var.unshaped
 
 
 def _passes(shaped_r: np.ndarray, unshaped_r: np.ndarray, tolerance: float) -> bool:
@@ -319,6 +365,7 @@ def plan_move(
         )
     prof = unshaped if chosen is None else shaped(unshaped, chosen.times_s, chosen.amplitudes)
     decay, decay_u = system.decay(prof), system.decay(unshaped)
+    residual, unshaped_residual = _final_peaks(decay, decay_u)
     jerk_limited = None
     if compare_jerk_limited and profile is None:
         jerk_limited = _jerk_limited(system, distance, vmax, amax, prof.duration, tolerance)
@@ -332,9 +379,9 @@ def plan_move(
         unshaped=unshaped,
         shaper=chosen,
         modes=tuple(modes) if chosen is not None else (),
-        residual=decay.peaks(),
+        residual=residual,
         settle_time_s=decay.settle_time(tolerance),
-        unshaped_residual=decay_u.peaks(),
+        unshaped_residual=unshaped_residual,
         unshaped_settle_time_s=decay_u.settle_time(tolerance),
         robustness=ratios,
         tolerance=tolerance,
@@ -344,12 +391,121 @@ def plan_move(
     )
 
 
-def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
-    """The shaper asked for (or auto's choice) and its robustness figures."""
+def residuals_at_poses(
+    lins,
+    axis: str = "x",
+    *,
+    distance: float,
+    vmax: float,
+    amax: float,
+    jerk: float | None = None,
+    shaper: str = "ei",
+    robustness: float = 0.2,
+) -> dict:
+    """The unshaped and the shaped move's residual at many poses at once.
 
-    def figures(candidate):
-        s_r, u_r = robust_ratios(system, unshaped, candidate, factors)
-        s_i, u_i = independent_ratios(system, unshaped, candidate, robustness)
+    What :func:`plan_move` reports as ``unshaped_residual``, ``residual`` and the move time
+    for a named shaper (not ``auto``: its choice needs each pose's robustness checks), with
+    one stacked eigen-decomposition, the end states of every pose at once and one certified
+    peak search over all the decays (:func:`~platvib.apps.move.response.decay_peaks`); the
+    shapers are designed per pose (closed forms).
+
+    Args:
+        lins: Linear models, one per pose.
+        axis: ``x``, ``y`` or ``yaw``.
+        distance: Distance [m or rad].
+        vmax: Speed limit [m/s].
+        amax: Acceleration limit [m/s^2].
+        jerk: Jerk limit [m/s^3], or None.
+        shaper: ``none`` or a designer name.
+        robustness: Relative frequency error R the shaper must tolerate.
+
+    Returns:
+        ``{"unshaped_residual": (N, 3), "residual": (N, 3), "move_time_s": (N,),
+        "shapers": [Shaper | None, ...]}`` [m, s].
+    """
+    if shaper not in ("none", *DESIGNERS):
+        valid = ", ".join(("none", *DESIGNERS))
+        raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="shaper")
+    unshaped = rest_to_rest(distance, vmax, amax, jerk)
+    col = axis_index(axis)
+    lam, beta, g = modal_systems(
+        np.stack([lin.M for lin in lins]),
+        np.stack([lin.C for lin in lins]),
+        np.stack([lin.K for lin in lins]),
+        np.stack([platform_input_matrix(lin)[:, col] for lin in lins]),
+        np.stack([lin.tool_jacobian for lin in lins]),
+    )
+    end = end_states(lam, beta, unshaped)
+    factor = np.ones_like(end)
+    shapers: list[Shaper | None] = []
+    for i in range(len(lins)):
+        chosen = None
+        if shaper != "none":
+            modes = shaped_modes(ModalSystem(lam[i], beta[i], g[i]), unshaped, end_state=end[i])
+            if modes:
+                chosen = design(shaper, modes, robustness=robustness)
+                t = chosen.times_s
+                factor[i] = np.exp(lam[i][:, None] * (t[-1] - t)) @ chosen.amplitudes
+        shapers.append(chosen)
+    coeff = g * end[:, None, :]
+    lam_m, unshaped_c = _merged_stack(lam, coeff)
+    _, shaped_c = _merged_stack(lam, coeff * factor[:, None, :])
+    peaks = decay_peaks(np.concatenate([lam_m, lam_m]), np.concatenate([unshaped_c, shaped_c]))
+    n = len(lins)
+    return {
+        "unshaped_residual": peaks[:n],
+        "residual": peaks[n:],
+        "move_time_s": np.array(
+            [unshaped.duration + (s.duration if s else 0.0) for s in shapers], dtype=float
+        ),
+        "shapers": shapers,
+    }
+
+
+def _merged_stack(lam: np.ndarray, coeff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Conjugate pairs merged row by row (:func:`merge_pairs`) when every row pairs fully
+    (no real eigenvalue), else the decays as they are."""
+    pos, neg = [], []
+    for row in lam:
+        pairs = pair_index(row)
+        if pairs is None or pairs[2].size:
+            return lam, coeff
+        pos.append(pairs[0])
+        neg.append(pairs[1])
+    pos, neg = np.stack(pos), np.stack(neg)
+    merged = np.take_along_axis(coeff, pos[:, None, :], axis=2) + np.conj(
+        np.take_along_axis(coeff, neg[:, None, :], axis=2)
+    )
+    return np.take_along_axis(lam, pos, axis=1), merged
+
+
+def _final_peaks(*decays):
+    """The certified peaks of decays on one set of eigenvalues, in one search."""
+    lam, first = decays[0]._merged
+    if all(d.eigenvalues is decays[0].eigenvalues for d in decays[1:]):
+        coeff = np.stack([first] + [d._merged[1] for d in decays[1:]])
+        if all(d._merged[0] is lam or np.array_equal(d._merged[0], lam) for d in decays[1:]):
+            return tuple(decay_peaks(np.broadcast_to(lam, (len(decays), lam.size)), coeff))
+    return tuple(d.peaks() for d in decays)
+
+
+def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
+    """The shaper asked for (or auto's choice) and its robustness figures.
+
+    The unshaped move's residual on every variant (the nine scaled models and the
+    independent draws) is found once; a candidate's residuals on all of them in one search,
+    skipped when a variant's residual at the profile's end already breaks the limit.
+    """
+    scales = np.concatenate([_uniform_sets(system, factors), _independent_sets(system, robustness)])
+    var = _Variants(system, unshaped, scales)
+    n_u = len(factors)
+    limit = np.maximum(RATIO_LIMIT * var.unshaped, tolerance)
+
+    def figures(candidate, s=None):
+        s = var.shaped(candidate) if s is None else s
+        u = var.unshaped
+        s_r, u_r, s_i, u_i = s[:n_u], u[:n_u], s[n_u:], u[n_u:]
         return {
             "factors": factors.tolist(),
             "ratios": (s_r / np.where(u_r > 0, u_r, np.inf)).tolist(),
@@ -359,6 +515,10 @@ def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
             "meets": _passes(s_r, u_r, tolerance) and _passes(s_i, u_i, tolerance),
         }
 
+    def check(candidate):  # None: surely fails (a variant over the limit at tau = 0)
+        s = var.shaped(candidate, limit)
+        return None if s is None else figures(candidate, s)
+
     if shaper == "none" or not modes:
         return None, figures(None)
     if shaper != "auto":
@@ -367,25 +527,56 @@ def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
     base = figures(None)
     if base["meets"]:  # the unshaped move already settles within the tolerance
         return None, base
-    return _auto(modes, robustness, figures)
+    return _auto(modes, robustness, check, figures)
 
 
-def _auto(modes, robustness, figures):
+def _auto(modes, robustness, check, figures):
     """The shortest candidate of :data:`AUTO_CANDIDATES` that meets the limits, else the
-    one with the lowest worst ratio; the optimised designs share their linear programmes
-    across the bounds (:func:`~platvib.apps.move.shapers.optimised_family`)."""
-    designs = [
-        design(name, modes, robustness=robustness, **kw)
-        for name, kw in AUTO_CANDIDATES
-        if name != "opt"
-    ]
-    vtols = [kw["vtol"] for name, kw in AUTO_CANDIDATES if name == "opt"]
-    designs += optimised_family(modes, vtols, robustness=robustness)
-    best = None
-    for candidate in sorted(designs, key=lambda s: s.duration):
-        fig = figures(candidate)
-        if fig["meets"]:
+    one with the lowest worst ratio.
+
+    In order of duration, without designing what cannot be chosen: the closed forms first
+    (they cost nothing); an optimised shaper at the loosest bound (the shortest of them) is
+    searched only up to the shortest closed form not yet checked, the next bound only if it
+    fails; the optimised designs share their linear programmes
+    (:class:`~platvib.apps.move.shapers.OptimisedSearch`).
+    """
+    closed = sorted(
+        (
+            design(name, modes, robustness=robustness, **kw)
+            for name, kw in AUTO_CANDIDATES
+            if name != "opt"
+        ),
+        key=lambda s: s.duration,
+    )
+    vtols = sorted({kw["vtol"] for name, kw in AUTO_CANDIDATES if name == "opt"}, reverse=True)
+    search = OptimisedSearch(modes, robustness=robustness)
+    tried: list[Shaper] = []
+    pending, i = None, 0
+    while True:
+        bound = closed[0].duration if closed else None
+        if pending is None and i < len(vtols):
+            pending = search.shortest(vtols[i], shorter_than=bound)
+            if pending is not None:
+                i += 1
+        if pending is not None and (bound is None or pending.duration < bound):
+            candidate, pending = pending, None
+        elif closed:
+            candidate = closed.pop(0)
+        else:
+            break
+        if any(candidate is t for t in tried):  # two bounds on one grid: the same shaper
+            continue
+        tried.append(candidate)
+        fig = check(candidate)
+        if fig is not None and fig["meets"]:
             return candidate, fig
+    # none meets the limits: every candidate's figures, the lowest worst ratio kept
+    everything = list(tried) + [search.shortest(v) for v in vtols[i:]]
+    if pending is not None:
+        everything.append(pending)
+    best = None
+    for candidate in sorted(everything, key=lambda s: s.duration):
+        fig = figures(candidate)
         if best is None or max(fig["ratios"]) < max(best[1]["ratios"]):
             best = (candidate, fig)
     return best

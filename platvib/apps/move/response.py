@@ -31,12 +31,20 @@ from platvib.errors import ArgumentError, IllConditionedError
 #: in all (a minute of a tool at 100 kHz sampling; time and memory bounded).
 SETTLE_CHUNK = 100_000
 MAX_SETTLE_SAMPLES = 20_000_000
-#: Most samples of the grid the residual's peak is searched on (a chunk of PEAK_CHUNK at a time):
-#: a mode decaying over hours beside a kHz one would need terabytes.
+#: Most samples of the grids a residual's peak is searched on (all the decays searched at
+#: once together): a mode decaying over hours beside a kHz one would need terabytes.
 MAX_PEAK_SAMPLES = 20_000_000
-PEAK_CHUNK = 100_000
 
-__all__ = ["ModalSystem", "Decay", "modal_system"]
+__all__ = [
+    "Decay",
+    "ModalSystem",
+    "decay_peaks",
+    "end_states",
+    "merge_pairs",
+    "modal_system",
+    "modal_systems",
+    "pair_index",
+]
 
 
 @dataclass(frozen=True)
@@ -67,16 +75,7 @@ class ModalSystem:
         Args:
             profile: The acceleration profile.
         """
-        t, u = profile.time_s, profile.acceleration
-        h = np.diff(t)
-        keep = h > 0
-        h, u0, u1, t1 = h[keep], u[:-1][keep], u[1:][keep], t[1:][keep]
-        lam = self.eigenvalues[:, None]
-        x = lam * h[None, :]
-        p1, p2 = _phi(x)
-        drive = h * (u0 * p1 + (u1 - u0) * p2)  # integral over the segment, per mode
-        decay = np.exp(lam * (profile.duration - t1)[None, :])
-        return self.beta * np.sum(decay * drive, axis=1)
+        return end_states(self.eigenvalues[None, :], self.beta[None, :], profile)[0]
 
     def history(self, profile: Profile, times_s: np.ndarray) -> np.ndarray:
         """Outputs at ``times_s`` (ascending, from 0; after the profile's end: free decay).
@@ -137,6 +136,65 @@ class ModalSystem:
         return Decay(self.eigenvalues, self.G * self.end_state(profile)[None, :])
 
 
+def end_states(eigenvalues: np.ndarray, beta: np.ndarray, profile: Profile) -> np.ndarray:
+    """Modal states when the profile ends (from rest at 0) of many systems at once.
+
+    Args:
+        eigenvalues: ``lambda`` (V x m) [1/s].
+        beta: Modal inputs (V x m).
+        profile: The acceleration profile.
+
+    Returns:
+        ``(V, m)``.
+    """
+    t, u = profile.time_s, profile.acceleration
+    h = np.diff(t)
+    keep = h > 0
+    h, u0, u1, t1 = h[keep], u[:-1][keep], u[1:][keep], t[1:][keep]
+    lam = np.asarray(eigenvalues)[:, :, None]
+    p1, p2 = _phi(lam * h)
+    drive = h * (u0 * p1 + (u1 - u0) * p2)  # integral over each segment, per mode
+    decay = np.exp(lam * (profile.duration - t1))
+    return np.asarray(beta) * np.einsum("vmk,vmk->vm", decay, drive)
+
+
+def pair_index(eigenvalues: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Indices ``(pos, neg, rest)`` pairing each eigenvalue of positive imaginary part with
+    its conjugate (to 1e-12), the real ones in ``rest``; None if they do not pair.
+
+    Args:
+        eigenvalues: ``lambda`` (m) [1/s].
+    """
+    lam = np.asarray(eigenvalues)
+    up, down = lam.imag > 0, lam.imag < 0
+    pos, neg = np.nonzero(up)[0], np.nonzero(down)[0]
+    if pos.size != neg.size or pos.size == 0:
+        return None
+    pos = pos[np.lexsort((lam[pos].imag, lam[pos].real))]
+    neg = neg[np.lexsort((-lam[neg].imag, lam[neg].real))]
+    if np.max(np.abs(lam[neg] - np.conj(lam[pos]))) > 1e-12 * np.max(np.abs(lam)):
+        return None
+    return pos, neg, np.nonzero(~(up | down))[0]
+
+
+def merge_pairs(eigenvalues: np.ndarray, coefficients: np.ndarray, pairs) -> tuple:
+    """Each conjugate pair as one term: ``Re(c e^(lambda tau)) + Re(c' e^(conj(lambda) tau))
+    = Re((c + conj(c')) e^(lambda tau))`` exactly (last axes: modes).
+
+    Args:
+        eigenvalues: ``lambda`` (..., m).
+        coefficients: ``c`` (..., p, m).
+        pairs: :func:`pair_index` of the eigenvalues.
+    """
+    pos, neg, rest = pairs
+    lam, coeff = np.asarray(eigenvalues), np.asarray(coefficients)
+    merged = coeff[..., pos] + np.conj(coeff[..., neg])
+    return (
+        np.concatenate([lam[..., pos], lam[..., rest]], axis=-1),
+        np.concatenate([merged, coeff[..., rest]], axis=-1),
+    )
+
+
 def _phi(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(e^x - 1)/x`` and ``(e^x - 1 - x)/x^2``, by series near 0."""
     small = np.abs(x) < 1e-3
@@ -188,21 +246,10 @@ class Decay:
         tau))`` exactly, so :meth:`at` takes half the exponentials. Unpaired eigenvalues
         (real ones, or a pair not conjugate to 1e-12) are kept as they are."""
         lam, coeff = self.eigenvalues, self.coefficients
-        up = lam.imag > 0
-        down = lam.imag < 0
-        pos, neg = np.nonzero(up)[0], np.nonzero(down)[0]
-        if pos.size != neg.size or pos.size == 0:
+        pairs = pair_index(lam)
+        if pairs is None:
             return lam, coeff
-        pos = pos[np.lexsort((lam[pos].imag, lam[pos].real))]
-        neg = neg[np.lexsort((-lam[neg].imag, lam[neg].real))]
-        if np.max(np.abs(lam[neg] - np.conj(lam[pos]))) > 1e-12 * np.max(np.abs(lam)):
-            return lam, coeff
-        rest = np.nonzero(~(up | down))[0]
-        merged = coeff[:, pos] + np.conj(coeff[:, neg])
-        return (
-            np.concatenate([lam[pos], lam[rest]]),
-            np.concatenate([merged, coeff[:, rest]], axis=1),
-        )
+        return merge_pairs(lam, coeff, pairs)
 
     def envelope(self, tau: np.ndarray) -> np.ndarray:
         """Upper bound of |y_r| at and after ``tau`` (p x len(tau)).
@@ -230,66 +277,15 @@ class Decay:
         return float(taus[np.argmax(below)]) if below.any() else float(taus[-1])
 
     def peaks(self, refine: bool = True) -> np.ndarray:
-        """The peak |y_r| over tau >= 0 of every output (p).
+        """The peak |y_r| over tau >= 0 of every output (p), certified to 1e-10 of
+        ``sum_j |c_rj|`` (:func:`decay_peaks`).
 
         Args:
-            refine: Refine each sampled maximum on the exact function (else the largest
-                sample of a grid of 32 per fastest period: at most 0.5 % low).
+            refine: Kept for callers; the peak is always the certified one (no coarser
+                sampled value is cheaper).
         """
-        dt = self._step()
-        best = np.abs(self.at([0.0])[:, 0])
-        span = 0.0
-        where = np.zeros(best.size)
-        while True:
-            horizon = self._horizon(best)
-            if horizon <= span:
-                break
-            n = int(math.ceil((horizon - span) / dt)) + 1
-            if n > MAX_PEAK_SAMPLES:
-                raise ArgumentError(
-                    f"the slowest mode decays over {horizon:.3g} s while the fastest needs "
-                    f"steps of {dt:.3g} s: {n:.3g} samples to find the residual's peak (at most "
-                    f"{MAX_PEAK_SAMPLES:.0e}); is a joint or the isolator far softer than the "
-                    "rest (stiffness in other units)?",
-                    field="stiffness",
-                )
-            for lo in range(0, n, PEAK_CHUNK):  # bounded memory: a chunk of samples at a time
-                grid = span + dt * np.arange(lo, min(lo + PEAK_CHUNK, n))
-                y = np.abs(self.at(grid))
-                k = np.argmax(y, axis=1)
-                top = y[np.arange(best.size), k]
-                better = top > best
-                best = np.where(better, top, best)
-                where = np.where(better, grid[k], where)
-            span = float(grid[-1])
-        if refine:
-            best = np.maximum(best, self._refine(where, dt))
-        return best
-
-    def _refine(self, tau: np.ndarray, dt: float) -> np.ndarray:
-        """Local maxima of |y_r| near ``tau[r]``: the exact function on 33 points over
-        ``tau +- dt``, three times narrowed to the best one's neighbours (a bracket of
-        ``2 dt / 16^4``: the peak to about 1e-11)."""
-        offsets = np.linspace(-1.0, 1.0, 33)
-        rows = np.arange(tau.size)[:, None]
-        half = dt
-        centre = tau.copy()
-        best = np.zeros(tau.size)
         lam, coeff = self._merged
-        for _ in range(4):
-            s = np.maximum(centre[:, None] + half * offsets[None, :], 0.0)  # p x 65
-            y = np.abs(
-                np.einsum(
-                    "rj,rjk->rk",
-                    coeff,
-                    np.exp(lam[None, :, None] * s[:, None, :]),
-                ).real
-            )
-            k = np.argmax(y, axis=1)
-            best = np.maximum(best, y[rows[:, 0], k])
-            centre = s[rows[:, 0], k]
-            half = half / 16
-        return best
+        return decay_peaks(lam[None, :], coeff[None, :, :])[0]
 
     def settle_time(self, tolerance: float) -> float:
         """The time after which the norm of the outputs stays within ``tolerance`` [s].
@@ -343,17 +339,202 @@ def modal_system(
         IllConditionedError: a (nearly) defective first-order matrix, whose eigenbasis
             would not give the response to the accuracy promised.
     """
-    n = M.shape[0]
-    minv = np.linalg.inv(M)
+    lam, beta, g = modal_systems(M[None], C[None], K[None], b[None], E[None])
+    return ModalSystem(eigenvalues=lam[0], beta=beta[0], G=g[0])
+
+
+def modal_systems(
+    M: np.ndarray, C: np.ndarray, K: np.ndarray, b: np.ndarray, E: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`modal_system` of N systems at once (one stacked eigen-decomposition).
+
+    Args:
+        M: Mass matrices (N x n x n).
+        C: Damping matrices.
+        K: Stiffness matrices.
+        b: Input vectors (N x n).
+        E: Output rows (N x p x n).
+
+    Returns:
+        Eigenvalues (N x 2n), modal inputs (N x 2n), output rows in the eigenbasis (N x p x 2n).
+
+    Raises:
+        IllConditionedError: a (nearly) defective first-order matrix.
+    """
+    n = M.shape[-1]
     a = first_order(M, C, K)
-    bvec = np.concatenate([np.zeros(n), -minv @ b])
+    bvec = np.concatenate([np.zeros(b.shape), -np.linalg.solve(M, b[..., None])[..., 0]], axis=-1)
     lam, vec = np.linalg.eig(a)
     cond = np.linalg.cond(vec)
-    if not math.isfinite(cond) or cond > 1e8:
+    bad = ~np.isfinite(cond) | (cond > 1e8)
+    if bad.any():
+        worst = float(cond[bad][0])
         raise IllConditionedError(
-            f"the modes are nearly defective (eigenvector condition {cond:.3g}): the modal "
+            f"the modes are nearly defective (eigenvector condition {worst:.3g}): the modal "
             "time response would not be accurate"
         )
-    beta = np.linalg.solve(vec, bvec.astype(complex))
-    g = np.concatenate([E, np.zeros_like(E)], axis=1) @ vec
-    return ModalSystem(eigenvalues=lam, beta=beta, G=g)
+    beta = np.linalg.solve(vec, bvec.astype(complex)[..., None])[..., 0]
+    g = np.concatenate([E, np.zeros(E.shape[:-1] + (n,))], axis=-1) @ vec
+    return lam, beta, g
+
+
+#: The peak search's coarse grid: a step ``h`` with ``h^2/8 sum_j |c_j| |lambda_j|^2`` (how far
+#: the decay can rise above the chord between two samples) at most PEAK_CURVATURE of
+#: ``sum_j |c_j|``: about 10 samples per period of the modes that carry the decay.
+PEAK_CURVATURE = 0.05
+#: Samples per block of the coarse grid (first block; later blocks up to PEAK_BLOCK_MAX), the
+#: split of an interval still in doubt, and the certified accuracy (of ``sum_j |c_j|``).
+PEAK_BLOCK = 64
+PEAK_BLOCK_MAX = 4096
+PEAK_SPLIT = 8
+PEAK_RTOL = 1e-10
+
+
+def decay_peaks(
+    eigenvalues: np.ndarray, coefficients: np.ndarray, *, per_output: bool = True
+) -> np.ndarray:
+    """The true peaks over ``tau >= 0`` of many free decays at once, certified.
+
+    Decay ``v``, output ``r``: ``y_vr(tau) = Re sum_j c_vrj exp(lambda_vj tau)`` (every
+    ``Re lambda < 0``). A branch and bound on the exact function: samples at a step set by
+    the decay's own curvature bound ``|y''(tau)| <= sum_j |c_j| |lambda_j|^2 exp(Re lambda_j
+    tau)`` (so on an interval of length ``h``, ``|y|`` exceeds its larger end by at most
+    ``h^2/8`` times that bound), a block at a time until the envelope ``sum_j |c_j|
+    exp(Re lambda_j tau)`` is under the largest sample; every interval whose bound could
+    still exceed the largest sample is split in PEAK_SPLIT and bounded again, until none can
+    by more than PEAK_RTOL of ``sum_j |c_j|``. The result is a value of the function (never
+    above the true peak) and at most that far under it.
+
+    Args:
+        eigenvalues: ``lambda`` (V x m) [1/s].
+        coefficients: ``c`` (V x p x m).
+        per_output: Each output's peak (V x p); else only the largest over the outputs (V),
+            which lets the search drop an output whose bound is under another's sample.
+
+    Raises:
+        ArgumentError: a decay would need more than MAX_PEAK_SAMPLES samples.
+    """
+    lam = np.asarray(eigenvalues, dtype=complex)
+    coeff = np.asarray(coefficients, dtype=complex)
+    n_v = coeff.shape[0]
+    absc = np.abs(coeff)
+    mag2 = np.abs(lam) ** 2
+    sig = lam.real
+    total = absc.sum(axis=2)  # the envelope at 0: bounds |y| everywhere (V x p)
+    growing = (sig >= 0) & (absc.max(axis=1) > 0)
+    if growing.any():
+        raise ArgumentError(
+            f"a mode does not decay (eigenvalue real part {float(sig[growing].max()):+.3g} "
+            "1/s): no number of samples finds the residual's peak; is a joint or the isolator "
+            "far softer than the rest (stiffness in other units)?",
+            field="stiffness",
+        )
+    curv = np.einsum("vpm,vm->vp", absc, mag2)
+    ok = (total > 0) & (curv > 0)
+    h_row = np.sqrt(8 * PEAK_CURVATURE * np.where(ok, total, 1.0) / np.where(ok, curv, 1.0))
+    step = np.where(ok, h_row, np.inf).min(axis=1)  # one step per decay, for all its outputs
+    step = np.where(np.isfinite(step), step, 1.0)
+    scale = total if per_output else np.broadcast_to(total.max(axis=1, keepdims=True), total.shape)
+    tol = PEAK_RTOL * scale
+    best = np.abs(coeff.sum(axis=2).real)  # tau = 0
+
+    def level(b: np.ndarray) -> np.ndarray:
+        return b if per_output else np.broadcast_to(b.max(axis=1, keepdims=True), b.shape)
+
+    def block_base(size: int) -> np.ndarray:  # exp(lambda h k), k < size: powers of one step
+        w = np.broadcast_to(np.exp(lam * step[:, None])[:, :, None], lam.shape + (size,)).copy()
+        w[:, :, 0] = 1.0
+        return np.multiply.accumulate(w, axis=2)
+
+    size = PEAK_BLOCK
+    base = block_base(size)
+    active = np.nonzero(total.max(axis=1) > 0)[0]
+    start = np.zeros(n_v)  # time of each decay's next block [s]
+    found = []  # intervals in doubt: decay, output, left end, |y| at both ends, bound
+    first = True
+    while active.size:
+        t0 = start[active]
+        grid = base[active] * np.exp(lam[active] * t0[:, None])[:, :, None]
+        y = np.abs(np.matmul(coeff[active], grid).real)  # V' x p x K
+        b = np.maximum(best[active], y.max(axis=2))
+        best[active] = b
+        ref = level(b)
+        rise = (step[active, None] ** 2 / 8) * np.einsum(
+            "vpm,vm->vp", absc[active], mag2[active] * np.exp(sig[active] * t0[:, None])
+        )
+        ends = np.maximum(y[:, :, :-1], y[:, :, 1:])
+        vi, ri, ki = np.nonzero(ends + rise[:, :, None] > (ref + tol[active])[:, :, None])
+        if vi.size:
+            found.append(
+                (
+                    active[vi],
+                    ri,
+                    t0[vi] + step[active[vi]] * ki,
+                    np.stack([y[vi, ri, ki], y[vi, ri, ki + 1]], axis=1),
+                    rise[vi, ri],
+                )
+            )
+        t_end = t0 + step[active] * (size - 1)
+        env = np.einsum("vpm,vm->vp", absc[active], np.exp(sig[active] * t_end[:, None]))
+        done = np.all(env <= ref, axis=1)
+        start[active] = t_end
+        if first:  # the grid this search needs, bounded before it runs; larger blocks after
+            first = False
+            need = _samples_needed(lam[active], absc[active], ref, step[active])
+            want = int(min(max(need.max() / 4, PEAK_BLOCK), PEAK_BLOCK_MAX))
+            want = max(min(want, 2_000_000 // max(lam.size, 1)), PEAK_BLOCK)
+            if want > size:
+                size = want
+                base = block_base(size)
+        active = active[~done]
+    if found:
+        _split_doubtful(lam, coeff, best, level, tol, step, found)
+    return best if per_output else best.max(axis=1)
+
+
+def _split_doubtful(lam, coeff, best, level, tol, step, found) -> None:
+    """Split the intervals in doubt until none can exceed ``best`` by more than ``tol``
+    (``best`` updated in place)."""
+    v, r, left, ends, rise = (np.concatenate([f[i] for f in found]) for i in range(5))
+    length = step[v]
+    frac = np.arange(1, PEAK_SPLIT) / PEAK_SPLIT
+    while True:
+        keep = ends.max(axis=1) + rise > level(best)[v, r] + tol[v, r]
+        if not keep.any():
+            return
+        v, r, left, ends, rise, length = (x[keep] for x in (v, r, left, ends, rise, length))
+        tau = left[:, None] + length[:, None] * frac[None, :]
+        inner = np.abs(
+            np.einsum("nm,nmk->nk", coeff[v, r], np.exp(lam[v][:, :, None] * tau[:, None, :])).real
+        )
+        np.maximum.at(best, (v, r), inner.max(axis=1))
+        pts = np.concatenate([ends[:, :1], inner, ends[:, 1:]], axis=1)
+        length = length / PEAK_SPLIT
+        left = (left[:, None] + length[:, None] * np.arange(PEAK_SPLIT)).ravel()
+        v, r = np.repeat(v, PEAK_SPLIT), np.repeat(r, PEAK_SPLIT)
+        length = np.repeat(length, PEAK_SPLIT)
+        ends = np.stack([pts[:, :-1].ravel(), pts[:, 1:].ravel()], axis=1)
+        rise = np.repeat(rise / PEAK_SPLIT**2, PEAK_SPLIT)
+
+
+def _samples_needed(lam, absc, level, step) -> np.ndarray:
+    """Samples of each decay until its envelope is under ``level``; raises when all the
+    decays together need more than MAX_PEAK_SAMPLES (a mode decaying over hours beside a kHz
+    one would need terabytes)."""
+    taus = step[:, None] * 1.25 ** np.arange(80)  # V x T: past MAX_PEAK_SAMPLES steps
+    env = np.matmul(absc, np.exp(lam.real[:, :, None] * taus[:, None, :]))
+    below = np.all(env <= level[:, :, None], axis=1)
+    horizon = np.where(
+        below.any(axis=1), taus[np.arange(taus.shape[0]), np.argmax(below, axis=1)], taus[:, -1]
+    )
+    n = horizon / step
+    worst = int(np.argmax(n))
+    if n.sum() > MAX_PEAK_SAMPLES:  # over all the decays searched at once
+        raise ArgumentError(
+            f"the slowest mode decays over {horizon[worst]:.3g} s while the fastest needs "
+            f"steps of {step[worst]:.3g} s: {n[worst]:.3g} samples to find the residual's peak "
+            f"(at most {MAX_PEAK_SAMPLES:.0e}); is a joint or the isolator far softer than the "
+            "rest (stiffness in other units)?",
+            field="stiffness",
+        )
+    return n

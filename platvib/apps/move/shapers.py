@@ -23,7 +23,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["DESIGNERS", "Mode", "Shaper", "design", "optimised_family", "residual_vibration"]
+__all__ = [
+    "DESIGNERS",
+    "Mode",
+    "OptimisedSearch",
+    "Shaper",
+    "design",
+    "optimised_family",
+    "residual_vibration",
+]
 
 
 @dataclass(frozen=True)
@@ -234,11 +242,10 @@ def optimised_family(
     """:func:`optimised` at several bounds ``vtols``, sharing the linear programmes.
 
     The programme on a grid of ``n`` steps does not depend on the bound (only the target
-    its minimum is compared with does), so each grid length is solved once for all bounds:
-    every bound's search (the same doubling and bisection as :func:`optimised`) reads the
-    shared solutions. With ``shorter_than`` the search stops at the grid of that duration
-    (a caller that already holds a shaper of that length needs none longer): a bound whose
-    target that grid does not meet gives None.
+    its minimum is compared with does), so each grid length is solved once for all bounds
+    (:class:`OptimisedSearch`). With ``shorter_than`` the search stops at the grid of that
+    duration (a caller that already holds a shaper of that length needs none longer): a
+    bound whose target that grid does not meet gives None.
 
     Args:
         modes: The modes to shape.
@@ -248,48 +255,152 @@ def optimised_family(
         directions: Projections bounding the complex sum.
         shorter_than: Longest grid duration searched [s], or None (up to 20 periods).
     """
-    from scipy.optimize import linprog
+    search = OptimisedSearch(modes, robustness=robustness, points=points, directions=directions)
+    return [search.shortest(vtol, shorter_than=shorter_than) for vtol in vtols]
 
-    f_lo = min(m.frequency_hz for m in modes) * (1 - robustness)
-    dt = _grid_step(modes, robustness)
-    theta = 2 * np.pi * np.arange(directions) / directions
-    n_modes = len(modes)
-    weights = np.array([m.weight for m in modes])
-    cache: dict[int, tuple[float, np.ndarray]] = {}
 
-    def solve(n: int) -> tuple[float, np.ndarray]:
-        if n in cache:
-            return cache[n]
-        a_ub = _lp_rows(modes, dt * np.arange(n + 1), robustness, points, theta)
-        rows = a_ub.shape[0]
+class OptimisedSearch:
+    """The optimised shaper's linear programmes on one set of modes, each grid length solved
+    once (the programme on ``n`` steps does not depend on the bound), and the search for the
+    shortest grid that meets a bound.
+
+    The programme's minimum does not rise with ``n`` (the grid of ``n`` steps is that of
+    ``n + 1`` with its last impulse 0, and the residual only decays after it), so the
+    shortest grid under a target is where that non-increasing sequence crosses it: found by
+    interpolating its logarithm between the grids solved so far (the minimum falls about
+    geometrically with ``n``), bisection when that does not close in, doubling from half the
+    longest period until one grid meets it.
+
+    Args:
+        modes: The modes to shape.
+        robustness: Relative frequency band R.
+        points: Frequencies per mode over its band.
+        directions: Projections bounding the complex sum.
+    """
+
+    def __init__(
+        self,
+        modes: Sequence[Mode],
+        *,
+        robustness: float = 0.2,
+        points: int = 9,
+        directions: int = 8,
+    ):
+        self.modes = list(modes)
+        self.robustness = robustness
+        self.points = points
+        self.directions = directions
+        self.f_lo = min(m.frequency_hz for m in self.modes) * (1 - robustness)
+        self.dt = _grid_step(self.modes, robustness)
+        self.theta = 2 * np.pi * np.arange(directions) / directions
+        self.weights = np.array([m.weight for m in self.modes])
+        # under half the longest period no shaper is robust
+        self.start = max(int(0.5 / self.f_lo / self.dt) - 1, 1)
+        self.limit = 20 / self.f_lo / self.dt
+        self.cache: dict[int, tuple[float, np.ndarray]] = {}
+        self._shapers: dict[int, Shaper] = {}
+
+    def solve(self, n: int) -> tuple[float, np.ndarray]:
+        """The programme on ``n`` steps: its minimum and the amplitudes."""
+        from scipy.optimize import linprog
+
+        if n in self.cache:
+            return self.cache[n]
+        n_modes = len(self.modes)
+        a_ub = _lp_rows(
+            self.modes, self.dt * np.arange(n + 1), self.robustness, self.points, self.theta
+        )
         a_eq = np.concatenate([np.ones(n + 1), np.zeros(n_modes)])[None, :]
         res = linprog(
-            np.concatenate([np.zeros(n + 1), weights]),
+            np.concatenate([np.zeros(n + 1), self.weights]),
             A_ub=a_ub,
-            b_ub=np.zeros(rows),
+            b_ub=np.zeros(a_ub.shape[0]),
             A_eq=a_eq,
             b_eq=[1.0],
             bounds=(0, None),
             method="highs",
+            # a dense programme of a few hundred rows: HiGHS's presolve finds nothing to
+            # remove and costs a quarter of the solve (same minimum and amplitudes, to 2e-12)
+            options={"presolve": False},
         )
         if res.status != 0:
             raise RuntimeError(f"internal: linprog failed ({res.message})")
-        cache[n] = (float(res.fun), res.x[: n + 1])
-        return cache[n]
+        self.cache[n] = (float(res.fun), res.x[: n + 1])
+        return self.cache[n]
 
-    start = max(int(0.5 / f_lo / dt) - 1, 1)  # under half the longest period: no robust shaper
-    cap = None if shorter_than is None else int(math.floor(shorter_than / dt))
-    out: list[Shaper | None] = []
-    for vtol in vtols:
-        target = 0.8 * vtol * math.cos(math.pi / directions)
-        n = _shortest_grid(solve, target, start, cap, 20 / f_lo / dt)
-        if n is None:
-            out.append(None)
-            continue
-        out.append(
-            _merged("opt", dt * np.arange(n + 1), solve(n)[1], tuple(m.frequency_hz for m in modes))
-        )
-    return out
+    def shaper(self, n: int) -> Shaper:
+        """The shaper of the programme on ``n`` steps (one object per ``n``)."""
+        if n not in self._shapers:
+            self._shapers[n] = _merged(
+                "opt",
+                self.dt * np.arange(n + 1),
+                self.solve(n)[1],
+                tuple(m.frequency_hz for m in self.modes),
+            )
+        return self._shapers[n]
+
+    def shortest(self, vtol: float, shorter_than: float | None = None) -> Shaper | None:
+        """The shortest grid's shaper whose weighted residual bound is under ``vtol`` (its
+        programme's minimum under ``0.8 vtol cos(pi / directions)``: |V| is bounded through
+        a polygon inside the circle), or None if the grid of ``shorter_than`` [s] does not
+        meet it.
+
+        Raises:
+            RuntimeError: no grid within 20 periods of the lowest frequency meets it.
+        """
+        target = 0.8 * vtol * math.cos(math.pi / self.directions)
+        cap = None if shorter_than is None else int(math.floor(shorter_than / self.dt))
+        n = self._crossing(target, cap)
+        return None if n is None else self.shaper(n)
+
+    def _crossing(self, target: float, cap: int | None) -> int | None:
+        """The smallest grid from ``start`` (at most ``cap``) whose minimum is under target."""
+        start = self.start
+        if cap is not None and cap < start:
+            return None
+        bisect = False
+        while True:
+            lo, hi, over = self._bracket(target)
+            if cap is not None and lo >= cap:
+                return None
+            if hi is not None and hi == lo + 1:
+                return hi
+            if hi is None:
+                if lo < start:
+                    guess = start
+                elif len(over) >= 2:  # extrapolate the geometric fall, at most doubling
+                    guess = min(self._towards(over[-2], lo, target) + 1, 2 * lo)
+                else:
+                    guess = 2 * lo
+                guess = max(guess, lo + 1)
+                if guess > self.limit:
+                    raise RuntimeError("internal: no optimised shaper within 20 periods")
+            else:
+                guess = (lo + hi) // 2 if bisect else self._towards(lo, hi, target)
+                guess = min(max(guess, lo + 1), hi - 1)
+            if cap is not None:
+                guess = min(guess, cap)
+            self.solve(guess)
+            if hi is not None:  # an interpolation that did not halve the bracket: bisect next
+                lo2, hi2, _ = self._bracket(target)
+                bisect = not bisect and (hi2 - lo2) > (hi - lo) / 2
+
+    def _bracket(self, target: float) -> tuple[int, int | None, list[int]]:
+        """The longest solved grid over the target (``start - 1`` if none), the shortest
+        solved one past it under the target (None if none), the solved grids over it."""
+        over = sorted(n for n, (v, _) in self.cache.items() if v > target)
+        lo = over[-1] if over else self.start - 1
+        under = [n for n, (v, _) in self.cache.items() if v <= target and n > lo]
+        return lo, (min(under) if under else None), over
+
+    def _towards(self, n1: int, n2: int, target: float) -> int:
+        """Where the line through ``(n, log minimum)`` of grids n1, n2 reaches the target."""
+        v1 = math.log(max(self.cache[n1][0], 1e-300))
+        v2 = math.log(max(self.cache[n2][0], 1e-300))
+        if v2 >= v1:
+            return 2 * n2
+        x = n1 + (math.log(max(target, 1e-300)) - v1) * (n2 - n1) / (v2 - v1)
+        return int(math.ceil(x))
 
 
 #: Modes weaker than this (relative to the strongest) do not set the impulse grid's step.
@@ -307,27 +418,6 @@ def _grid_step(modes: Sequence[Mode], robustness: float) -> float:
     strong = [m.frequency_hz for m in modes if m.weight >= GRID_WEIGHT]
     f_hi = max(strong or [m.frequency_hz for m in modes]) * (1 + robustness)
     return 1 / (f_hi * 12)
-
-
-def _shortest_grid(solve, target: float, start: int, cap: int | None, limit: float) -> int | None:
-    """Doubling from ``start``, then bisection: the shortest grid whose minimum is under
-    ``target`` (None if the ``cap`` grid does not meet it)."""
-    if cap is not None and cap < start:
-        return None
-    lo = hi = start
-    while solve(hi)[0] > target:
-        if cap is not None and hi >= cap:
-            return None
-        lo, hi = hi, hi * 2 if cap is None else min(hi * 2, cap)
-        if hi > limit:
-            raise RuntimeError("internal: no optimised shaper within 20 periods")
-    while hi - lo > 1:  # the shortest grid that meets the target
-        mid = (lo + hi) // 2
-        if solve(mid)[0] > target:
-            lo = mid
-        else:
-            hi = mid
-    return hi
 
 
 def _lp_rows(
