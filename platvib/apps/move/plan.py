@@ -8,12 +8,15 @@ for the unshaped move and for a jerk-limited move (ruckig) of the same duration.
 
 Which modes are shaped: the modes' shares of the unshaped move's residual at the tool
 (the norm over ``ee_x/y/z`` of each mode's free-decay coefficient); the weakest are left
-out while together they carry at most 1 % of the sum. ``auto`` tries every designer and
-keeps the shortest shaper (the optimised one at three bounds, sharing one linear programme
-per grid length) whose residual stays under the limit (the larger of the
-tolerance and 5 % of the unshaped residual) with every natural frequency scaled by each of
-``1 - R ... 1 + R`` (nine factors, the damping ratios kept), the unshaped residual taken on
-the same scaled model.
+out while together they carry at most 1 % of the sum. ``auto`` keeps the shortest shaper of
+:data:`AUTO_CANDIDATES` (the optimised one at three bounds, sharing one linear programme per
+grid length) whose residual stays under the limit (the larger of the tolerance and 5 % of
+the unshaped residual) with every natural frequency scaled by each of ``1 - R ... 1 + R``
+(nine factors, the damping ratios kept) and with each mode off by its own factor (32
+draws), the unshaped residual taken on the same scaled model. It checks the candidates in
+order of duration and designs an optimised one only when it could be the shortest left (the
+closed forms cost nothing; a linear programme a few ms); the residuals of all 41 variants are
+one certified peak search (:func:`~platvib.apps.move.response.decay_peaks`).
 """
 
 from __future__ import annotations

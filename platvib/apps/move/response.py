@@ -6,8 +6,10 @@ in closed form over every segment (the exact discretisation with a first-order h
 same numbers as the matrix exponential ``expm([[A, B, 0], [0, 0, 1], [0, 0, 0]] h)`` without
 computing one per step length). After the profile ends the motion is a free decay
 ``y(tau) = Re sum_j c_j exp(lambda_j tau)``, whose true peak and settle time are found on
-the exact function: sampled finer than the fastest period, bounded beyond the sampled span by
-the envelope ``sum_j |c_j| exp(Re lambda_j tau)``, refined between samples.
+the exact function. The peak (:func:`decay_peaks`, many decays at once) by branch and bound:
+samples at a step set by the decay's curvature bound, beyond the sampled span the envelope
+``sum_j |c_j| exp(Re lambda_j tau)``, intervals in doubt split until the peak is certified to
+1e-10 of ``sum_j |c_j|``; the settle time sampled finer than the fastest period.
 
 Frequency scaling: every natural frequency times ``s`` at the same damping ratios
 (``K -> s^2 K``, ``C -> s C``) is the same eigenbasis with ``lambda -> s lambda`` and
@@ -383,7 +385,8 @@ def modal_systems(
 #: ``sum_j |c_j|``: about 10 samples per period of the modes that carry the decay.
 PEAK_CURVATURE = 0.05
 #: Samples per block of the coarse grid (first block; later blocks up to PEAK_BLOCK_MAX), the
-#: split of an interval still in doubt, and the certified accuracy (of ``sum_j |c_j|``).
+#: least split of an interval still in doubt (up to 64 when few are), and the certified
+#: accuracy (of ``sum_j |c_j|``).
 PEAK_BLOCK = 64
 PEAK_BLOCK_MAX = 4096
 PEAK_SPLIT = 8
@@ -480,7 +483,9 @@ def decay_peaks(
         start[active] = t_end
         if first:  # the grid this search needs, bounded before it runs; larger blocks after
             first = False
-            need = _samples_needed(lam[active], absc[active], ref, step[active])
+            need = _samples_bound(sig[active], absc[active], total[active], ref, step[active])
+            if need.sum() > MAX_PEAK_SAMPLES or need.max() > PEAK_BLOCK:  # the exact count
+                need = _samples_needed(lam[active], absc[active], ref, step[active])
             want = int(min(max(need.max() / 4, PEAK_BLOCK), PEAK_BLOCK_MAX))
             want = max(min(want, 2_000_000 // max(lam.size, 1)), PEAK_BLOCK)
             if want > size:
@@ -497,24 +502,39 @@ def _split_doubtful(lam, coeff, best, level, tol, step, found) -> None:
     (``best`` updated in place)."""
     v, r, left, ends, rise = (np.concatenate([f[i] for f in found]) for i in range(5))
     length = step[v]
-    frac = np.arange(1, PEAK_SPLIT) / PEAK_SPLIT
     while True:
         keep = ends.max(axis=1) + rise > level(best)[v, r] + tol[v, r]
         if not keep.any():
             return
         v, r, left, ends, rise, length = (x[keep] for x in (v, r, left, ends, rise, length))
-        tau = left[:, None] + length[:, None] * frac[None, :]
-        inner = np.abs(
-            np.einsum("nm,nmk->nk", coeff[v, r], np.exp(lam[v][:, :, None] * tau[:, None, :])).real
-        )
+        # few intervals: split finer (fewer rounds of small numpy calls), many: PEAK_SPLIT
+        split = int(min(max(PEAK_SPLIT, 2048 // v.size), 64))
+        # exp(lambda (left + k delta)) = exp(lambda left) exp(lambda delta k): delta is one
+        # decay's step over the splits so far, the same for all its intervals
+        decays, first, inv = np.unique(v, return_index=True, return_inverse=True)
+        delta = length[first] / split
+        powers = np.exp(lam[decays][:, :, None] * (delta[:, None, None] * np.arange(1, split)))
+        at_left = coeff[v, r] * np.exp(lam[v] * left[:, None])
+        inner = np.abs(np.einsum("nm,nmk->nk", at_left, powers[inv]).real)
         np.maximum.at(best, (v, r), inner.max(axis=1))
         pts = np.concatenate([ends[:, :1], inner, ends[:, 1:]], axis=1)
-        length = length / PEAK_SPLIT
-        left = (left[:, None] + length[:, None] * np.arange(PEAK_SPLIT)).ravel()
-        v, r = np.repeat(v, PEAK_SPLIT), np.repeat(r, PEAK_SPLIT)
-        length = np.repeat(length, PEAK_SPLIT)
+        length = length / split
+        left = (left[:, None] + length[:, None] * np.arange(split)).ravel()
+        v, r = np.repeat(v, split), np.repeat(r, split)
+        length = np.repeat(length, split)
         ends = np.stack([pts[:, :-1].ravel(), pts[:, 1:].ravel()], axis=1)
-        rise = np.repeat(rise / PEAK_SPLIT**2, PEAK_SPLIT)
+        rise = np.repeat(rise / split**2, split)
+
+
+def _samples_bound(sig, absc, total, level, step) -> np.ndarray:
+    """An upper bound of :func:`_samples_needed` (the envelope under ``sum_j |c_j|`` times
+    the slowest decay among the modes present) without evaluating it."""
+    present = absc.max(axis=1) > 0
+    slowest = np.where(present, sig, -np.inf).max(axis=1)  # closest to 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(total > 0, total / np.maximum(level, 1e-300), 1.0)
+        horizon = np.log(np.maximum(ratio, 1.0)).max(axis=1) / -slowest
+    return np.where(np.isfinite(horizon), horizon, np.inf) / step + 1
 
 
 def _samples_needed(lam, absc, level, step) -> np.ndarray:
