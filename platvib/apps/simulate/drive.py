@@ -21,20 +21,34 @@ reference configuration (the joints exactly on ``q_r(t)``, the platform DOFs at 
 the platform's frame. Once the drive and the arm's motion end that path is the final pose's
 rest position (the feedforward is then that pose's gravity), so the residual after the move
 is the tool's deviation from where it will come to rest.
-Integrated by ``scipy.integrate.solve_ivp`` (BDF, the linear model's first-order matrix as
-Jacobian: the stiff wrist mode sets no step limit). Output: the tool's deviation from its
-rest position in the platform's frame.
+
+Integrator (``method="etd"``, the default): the state is split as ``z' = L z + [0; N(t, z)]``
+with ``L`` the first-order matrix of ``M_ff(q_r)``, ``C`` and ``K_s + dg/dq(q_r)`` at the
+reference (re-linearised when ``M_ff`` along the reference has drifted by
+:data:`MASS_DRIFT`: only while the arm moves) and ``N`` everything else, evaluated exactly
+(one RNEA, one CRBA and one Cholesky solve per evaluation). The linear part, every mode up to
+the ~1.2 kHz wrist included, is integrated exactly by the exponential Runge-Kutta scheme of
+:class:`~platvib.apps.simulate.integrator.ExponentialRK4` (its phi functions from one
+eigen-decomposition of ``L``), so no mode limits the step: steps of at most ``max_step_s``
+(2 ms) land on every knot of the profile and of the arm's motion, each checked by the
+embedded third-order estimate (halved where it exceeds the tolerance), and the outputs
+between them come from the scheme's dense output. The same physics by
+``scipy.integrate.solve_ivp`` (``method="BDF"``, ``"Radau"``, ``"DOP853"`` ...: the previous
+path, kept as the reference and the benchmark's baseline) takes ~10 kHz steps and two orders
+of magnitude longer. Output: the tool's deviation from its rest position in the platform's
+frame.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.platform_input import axis_index
-from platvib.errors import ArgumentError
+from platvib.errors import ArgumentError, UnstableError
 
 __all__ = ["DriveSimulation", "simulate_drive"]
 
@@ -47,29 +61,32 @@ class DriveSimulation:
         time_s: Sample times [s].
         tool_deviation: Tool deviation in the platform frame (3 x len(time_s)) [m].
         free_deviation: Free-DOF deviations from the pose (n x len(time_s)) [m or rad].
+        stats: The integrator's work: ``steps``, ``halvings`` and ``linearisations``
+            (``etd``), or ``evaluations`` of the right-hand side (``solve_ivp``).
     """
 
     time_s: np.ndarray
     tool_deviation: np.ndarray
     free_deviation: np.ndarray
+    stats: dict = field(default_factory=dict)
 
 
-def _kinematics(profile, t: float, v: np.ndarray, x: np.ndarray) -> tuple[float, float, float]:
-    """Position, velocity and acceleration of a piecewise-linear acceleration profile at t
-    (``v``, ``x``: :meth:`Profile.integrals`)."""
+def _kinematics_at(profile, v: np.ndarray, x: np.ndarray, t: np.ndarray, side: str):
+    """Position, velocity and acceleration of a piecewise-linear acceleration profile at the
+    times ``t`` (``v``, ``x``: :meth:`Profile.integrals`); at a step of the acceleration its
+    value after the step (``side="right"``) or before it (``"left"``: the end of an
+    integration step that lands on it)."""
     times, acc = profile.time_s, profile.acceleration
-    if t >= times[-1]:
-        return float(x[-1] + v[-1] * (t - times[-1])), float(v[-1]), 0.0
-    k = max(int(np.searchsorted(times, t, side="right")) - 1, 0)
+    k = np.clip(np.searchsorted(times, t, side=side) - 1, 0, times.size - 2)
     h = times[k + 1] - times[k]
-    slope = (acc[k + 1] - acc[k]) / h if h > 0 else 0.0
+    slope = np.where(h > 0, (acc[k + 1] - acc[k]) / np.where(h > 0, h, 1.0), 0.0)
     tau = t - times[k]
+    pos = x[k] + v[k] * tau + acc[k] * tau**2 / 2 + slope * tau**3 / 6
+    vel = v[k] + acc[k] * tau + slope * tau**2 / 2
     a = acc[k] + slope * tau
-    return (
-        float(x[k] + v[k] * tau + acc[k] * tau**2 / 2 + slope * tau**3 / 6),
-        float(v[k] + acc[k] * tau + slope * tau**2 / 2),
-        float(a),
-    )
+    after = t >= times[-1] if side == "right" else t > times[-1]
+    pos = np.where(after, x[-1] + v[-1] * (t - times[-1]), pos)
+    return pos, np.where(after, v[-1], vel), np.where(after, 0.0, a)
 
 
 class _Drive:
@@ -82,6 +99,7 @@ class _Drive:
         from platvib.analysis.platform_input import _planar
 
         self.pin = pin
+        self.lin = lin
         self.col = axis_index(axis)
         self.profile = profile
         rb, model, _ = _planar(lin.spec)
@@ -128,7 +146,12 @@ class _Drive:
 
     def state(self, t: float, z: np.ndarray):
         """Configuration, velocity, known (base) acceleration, world pose, ``R^T`` at t."""
-        pos, vel, acc = _kinematics(self.profile, t, self.v_knots, self.x_knots)
+        pos, vel, acc = (
+            float(x[0])
+            for x in _kinematics_at(
+                self.profile, self.v_knots, self.x_knots, np.array([t]), "right"
+            )
+        )
         xw, vw, aw = np.zeros(3), np.zeros(3), np.zeros(3)  # x, y, yaw in the world
         xw[self.col], vw[self.col], aw[self.col] = pos, vel, acc
         c, s = np.cos(xw[2]), np.sin(xw[2])
@@ -157,16 +180,250 @@ class _Drive:
         force = tau - self.k_s @ z[:n] - self.c_f @ z[n:] - bias
         return np.concatenate([z[n:], np.linalg.solve(m, force)])
 
-    def tool_deviation(self, t: float, z: np.ndarray) -> np.ndarray:
-        """The tool's deviation from its rest path (the reference's tool), platform frame [m]."""
-        q, _, _, xw, rt, _ = self.state(t, z)
-        self.pin.framesForwardKinematics(self.model, self.data, q)
-        p = self.data.oMf[self.tool].translation
-        dev = np.concatenate([rt @ (p[:2] - xw[:2]), [p[2]]])
-        if self.trajectory is None:
-            return dev - self.tool_rest
-        self.pin.framesForwardKinematics(self.model, self.data, self.reference(t)[0])
-        return dev - self.data.oMf[self.tool].translation
+
+class _Rows:
+    """The known part of the configuration at a set of times, one row each: the planar base
+    at its world pose, the joints on the reference, velocities (base in its own axes),
+    the known accelerations (base and reference), the preload, the platform's pose."""
+
+    def __init__(self, drive: _Drive, t: np.ndarray, side: str) -> None:
+        pin, model, data = drive.pin, drive.model, drive.data
+        count = t.size
+        pos, vel, acc = _kinematics_at(drive.profile, drive.v_knots, drive.x_knots, t, side)
+        xw, vw, aw = (np.zeros((count, 3)) for _ in range(3))
+        xw[:, drive.col], vw[:, drive.col], aw[:, drive.col] = pos, vel, acc
+        c, s = np.cos(xw[:, 2]), np.sin(xw[:, 2])
+        rt = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], 1)  # R^T per row
+        v_loc = np.einsum("kij,kj->ki", rt, vw[:, :2])
+        jv = np.stack([-v_loc[:, 1], v_loc[:, 0]], -1)
+        a_loc = np.einsum("kij,kj->ki", rt, aw[:, :2]) - vw[:, 2:3] * jv
+        self.q = np.tile(drive.q0, (count, 1))
+        self.v = np.zeros((count, model.nv))
+        self.a = np.zeros((count, model.nv))
+        self.tau = np.tile(drive.g0, (count, 1))
+        if drive.trajectory is not None:
+            q_r, v_r, a_r = drive.trajectory(t)
+            self.q[:, drive.arm_v + 1], self.v[:, drive.arm_v], self.a[:, drive.arm_v] = (
+                q_r,
+                v_r,
+                a_r,
+            )
+            for i in range(count):  # the feedforward, base at rest
+                tau = pin.rnea(model, data, self.q[i], self.v[i], self.a[i])
+                self.tau[i, drive.arm_z] = tau[drive.arm_v]
+        self.q_ref = self.q.copy()  # the reference: base at the origin
+        self.q[:, 0], self.q[:, 1], self.q[:, 2], self.q[:, 3] = xw[:, 0], xw[:, 1], c, s
+        self.v[:, :2], self.v[:, 2] = v_loc, vw[:, 2]
+        self.a[:, :2], self.a[:, 2] = a_loc, aw[:, 2]
+        self.xw, self.rt = xw, rt
+
+
+class _Fast:
+    """The free DOFs' deviation acceleration of :meth:`_Drive.rhs` evaluated with few
+    allocations (one RNEA, one CRBA, one Cholesky solve), and the linear part: the
+    first-order matrix of ``M(q_r)``, ``C`` and ``K_s + dg/dq(q_r)`` at the reference."""
+
+    def __init__(self, drive: _Drive) -> None:
+        from scipy.linalg.lapack import dposv
+
+        self.d = drive
+        self.posv = dposv
+        n = drive.n
+        f0 = int(drive.free[0])
+        contiguous = np.array_equal(drive.free, np.arange(f0, f0 + n))
+        self.vf = slice(f0, f0 + n) if contiguous else drive.free
+        self.qf = slice(f0 + 1, f0 + 1 + n) if contiguous else drive.free + 1
+        self.ff = (self.vf, self.vf) if contiguous else drive.ff
+        self.kc = np.hstack([drive.k_s, drive.c_f])
+        self.n, self.model, self.data = n, drive.model, drive.data
+        self.rnea, self.crba = drive.pin.rnea, drive.pin.crba
+        self._qz = np.zeros(n)
+        self._q = np.zeros(drive.model.nq)
+        self._v = np.zeros(drive.model.nv)
+        self.jv = np.zeros((n, 2 * n))  # velocity rows of the linear part
+        self.m_lin = None
+        self.updates = 0
+
+    def acceleration(self, q_t, v_t, a_t, tau_t, z: np.ndarray) -> np.ndarray:
+        """Deviation acceleration at the known row ``(q_t, v_t, a_t, tau_t)`` and state z."""
+        q, v, n = self._q, self._v, self.n
+        np.add(q_t[self.qf], z[:n], out=self._qz)
+        q[:] = q_t
+        q[self.qf] = self._qz
+        v[:] = v_t
+        v[self.vf] += z[n:]
+        bias = self.rnea(self.model, self.data, q, v, a_t)
+        m = self.crba(self.model, self.data, q)[self.ff]
+        _, acc, info = self.posv(m, tau_t - self.kc @ z - bias[self.vf], lower=0)
+        if info != 0:
+            raise UnstableError(
+                f"mass matrix not positive definite (LAPACK info {info})", field="model"
+            )
+        return acc
+
+    def linear_part(self, q_ref: np.ndarray) -> np.ndarray:
+        """The first-order matrix at the reference configuration ``q_ref`` (base at rest)."""
+        from platvib.analysis.statespace import first_order
+
+        d = self.d
+        m = np.array(d.pin.crba(d.model, d.data, q_ref)[self.ff])
+        m = np.triu(m) + np.triu(m, 1).T
+        dg = d.pin.computeGeneralizedGravityDerivatives(d.model, d.data, q_ref)[self.ff]
+        self.m_lin = m
+        self.updates += 1
+        a = first_order(m, d.c_f, d.k_s + dg)
+        self.jv[:] = a[d.n :]
+        return a
+
+    def mass_drift(self, q_ref: np.ndarray) -> float:
+        """Largest change of ``M_ff`` from the linear part's, relative to its largest entry."""
+        d = self.d
+        m = d.pin.crba(d.model, d.data, q_ref)[self.ff]
+        up = np.triu(m - self.m_lin)
+        return float(np.abs(up).max() / np.abs(self.m_lin).max())
+
+
+#: Relative drift of the mass matrix along the reference after which the exact linear part
+#: is re-linearised (the drift enters the remainder, integrated explicitly).
+MASS_DRIFT = 2e-3
+
+#: Halvings of a step the error estimate may ask before the run is refused.
+MAX_HALVINGS = 10
+
+
+def _plan(knots: np.ndarray, max_step_s: float) -> np.ndarray:
+    """Step boundaries: every knot, each interval between them cut into equal steps of at
+    most ``max_step_s``."""
+    gaps = np.diff(knots)
+    parts = np.maximum(1, np.ceil(gaps / max_step_s - 1e-9)).astype(int)
+    pieces = [knots[:1]]
+    for t0, gap, m in zip(knots[:-1], gaps, parts):
+        pieces.append(t0 + gap * np.arange(1, m + 1) / m)
+    out = np.concatenate(pieces)
+    out[np.cumsum(np.concatenate([[0], parts]))] = knots  # the knots exactly
+    return out
+
+
+#: Simulated time between two checks of the mass matrix's drift along the reference [s].
+DRIFT_CHECK_S = 5e-3
+
+
+def _integrate_etd(drive: _Drive, times_s, knots, max_step_s, rtol, atol):
+    """The state at ``times_s`` by :class:`~platvib.apps.simulate.integrator.ExponentialRK4`
+    on the linearisation along the reference (re-linearised when the mass matrix has drifted
+    by :data:`MASS_DRIFT`), each step's error estimate held to the tolerance of
+    :class:`_Check` by halving the step; the outputs between steps by the scheme's dense
+    output. Returns the states and the work done."""
+    from platvib.apps.simulate.integrator import ExponentialRK4
+
+    n = drive.n
+    fast = _Fast(drive)
+    rk = ExponentialRK4(n)
+    bounds = _plan(knots, max_step_s)
+    mids = 0.5 * (bounds[:-1] + bounds[1:])
+    start = _Rows(drive, bounds[:-1], "right")
+    middle = _Rows(drive, mids, "right")
+    end = _Rows(drive, bounds[1:], "left")
+    arm = drive.trajectory
+    window = (-1.0, -2.0) if arm is None else (arm.start_s, arm.start_s + arm.duration_s)
+    rk.set_linear(fast.linear_part(middle.q_ref[0]))
+    acc, jv = fast.acceleration, fast.jv
+
+    def rows_at(t: np.ndarray):
+        r = _Rows(drive, t, "right")
+        return [(r.q[i], r.v[i], r.a[i], r.tau[i]) for i in range(t.size)]
+
+    def remainder(row):
+        return lambda _t, z: acc(*row, z) - jv @ z
+
+    def row(rows: _Rows, k: int):
+        return rows.q[k], rows.v[k], rows.a[k], rows.tau[k]
+
+    z = np.zeros(2 * n)
+    # the error's norm: energy-like weights (sqrt of the stiffness and mass diagonals)
+    weight = np.concatenate(
+        [np.sqrt(np.abs(np.diag(drive.lin.K))), np.sqrt(np.abs(np.diag(drive.lin.M)))]
+    )
+    check = _Check(np.maximum(weight, 1e-12 * weight.max()), rtol, atol)
+    out = np.zeros((2 * n, times_s.size))
+    first = np.searchsorted(times_s, bounds, side="left")  # outputs from bounds[k] on
+    n0 = acc(*row(start, 0), z) - jv @ z
+    checked = -np.inf
+    for k in range(bounds.size - 1):
+        t0, h = bounds[k], bounds[k + 1] - bounds[k]
+        if window[0] - h <= mids[k] <= window[1] + h and t0 - checked >= DRIFT_CHECK_S:
+            checked = t0
+            if fast.mass_drift(middle.q_ref[k]) > MASS_DRIFT:
+                rk.set_linear(fast.linear_part(middle.q_ref[k]))
+                n0 = acc(*row(start, k), z) - jv @ z
+        check.accepted.clear()
+        z0 = z
+        z, n1 = _step(rk, z, t0, h, n0, row(middle, k), row(end, k), remainder, rows_at, check)
+        for i in range(first[k], first[k + 1]):  # outputs in [t0, t0 + h)
+            out[:, i] = z0 if times_s[i] == t0 else _dense(rk, check.accepted, times_s[i])
+        n0 = n1
+        if k + 1 < bounds.size - 1 and not np.array_equal(end.a[k], start.a[k + 1]):
+            n0 = acc(*row(start, k + 1), z) - jv @ z  # a step of the acceleration: right limit
+    out[:, first[-1] :] = z[:, None]  # the last bound (the last output time)
+    stats = {"steps": bounds.size - 1, "halvings": check.halvings,
+             "linearisations": fast.updates}  # fmt: skip
+    return out, stats
+
+
+def _dense(rk, accepted, t: float) -> np.ndarray:
+    """The dense output at ``t`` from the accepted (sub)step that holds it."""
+    for t0, h, last in accepted:
+        if t < t0 + h:
+            rk.last = last
+            return rk.dense((t - t0) / h)
+    raise RuntimeError(f"internal: no step holds the output time {t}")
+
+
+class _Check:
+    """The step's error test: ``|W err| <= atol |W| + rtol max_t |W z(t)|`` (2-norms, ``W`` the
+    weights), the peak running over the accepted steps."""
+
+    def __init__(self, weight: np.ndarray, rtol: float, atol: float) -> None:
+        self.w, self.rtol = weight, rtol
+        self.floor = atol * float(np.linalg.norm(weight))
+        self.peak = 0.0
+        self.halvings = 0
+        self.accepted: list = []  # (t0, h, the scheme's last step) of this step's parts
+
+    def accept(self, z1: np.ndarray, err: np.ndarray) -> bool:
+        size = float(np.linalg.norm(self.w * z1))
+        ok = float(np.linalg.norm(self.w * err)) <= self.floor + self.rtol * max(self.peak, size)
+        if ok:
+            self.peak = max(self.peak, size)
+        return ok
+
+
+def _step(rk, z, t0, h, n0, mid, fin, remainder, rows_at, check: _Check, depth: int = 0):
+    """One checked step: accepted if its error estimate is within the tolerance, else two
+    half steps (recursively)."""
+    rem_mid, rem_end = remainder(mid), remainder(fin)
+
+    def piecewise(t, x):
+        return rem_mid(t, x) if t < t0 + 0.75 * h else rem_end(t, x)
+
+    z1, n1, err = rk.step(t0, z, h, n0, piecewise)
+    if not np.isfinite(z1).all():
+        raise UnstableError("the drive simulation diverged", field="profile")
+    if check.accept(z1, err):
+        check.accepted.append((t0, h, rk.last))
+        return z1, n1
+    if depth >= MAX_HALVINGS:
+        raise UnstableError(
+            f"the drive simulation's error estimate is not met after {depth} halvings of "
+            f"the step at t = {t0:.6g} s",
+            field="rtol",
+        )
+    check.halvings += 1
+    half = 0.5 * h
+    quarter, middle, three = rows_at(np.array([t0 + 0.25 * h, t0 + half, t0 + 0.75 * h]))
+    z, n0 = _step(rk, z, t0, half, n0, quarter, middle, remainder, rows_at, check, depth + 1)
+    # the second half starts from the first's end (no knot inside a step: continuous there)
+    return _step(rk, z, t0 + half, half, n0, three, fin, remainder, rows_at, check, depth + 1)
 
 
 def simulate_drive(
@@ -176,8 +433,10 @@ def simulate_drive(
     times_s: np.ndarray,
     *,
     rtol: float = 1e-6,
-    atol: float = 1e-10,
+    atol: float = 1e-12,
     trajectory=None,
+    method: str = "etd",
+    max_step_s: float = 2e-3,
 ) -> DriveSimulation:
     """Simulate the nonlinear dynamics while the platform follows ``profile`` along ``axis``.
 
@@ -186,53 +445,96 @@ def simulate_drive(
         axis: ``x``, ``y`` or ``yaw``.
         profile: The platform's acceleration (:class:`~platvib.apps.move.profiles.Profile`).
         times_s: Output times [s], ascending from 0.
-        rtol: Relative tolerance of the integrator.
-        atol: Absolute tolerance [m, rad; m/s, rad/s] (the deviations are small: 1e-10 keeps
-            them to about 1e-6 relative without resolving the stiff wrist mode's ringing).
+        rtol: Relative tolerance: of each step's error estimate against the running peak of
+            each state entry (``etd``), or of ``solve_ivp``.
+        atol: Absolute tolerance [m, rad; m/s, rad/s].
         trajectory: The arm's joint reference during the drive
             (:class:`~platvib.apps.simulate.moving.JointTrajectory`, starting at the pose of
             ``lin``), or None (the arm holds the pose). ``free_deviation`` is then the
             deviation from the reference, ``tool_deviation`` from the rest path.
+        method: ``etd``: the exponential Runge-Kutta scheme on the linearisation along the
+            reference (module :mod:`platvib.apps.simulate.integrator`; steps of at most
+            ``max_step_s``, landing on every output time and knot); or a ``solve_ivp``
+            method (``BDF``, ``Radau``, ``DOP853`` ...: the plain alternative, the linear
+            model's first-order matrix as the implicit methods' Jacobian).
+        max_step_s: Largest step of ``etd`` [s]: every mode is in the exact linear part, so
+            the step follows the remainder and the input, not the stiffest mode.
 
     Raises:
         ArgumentError: a rocking platform (its mounts' geometry is not modelled here); a
             trajectory that does not fit the model or does not start at the pose.
+        UnstableError: the integration diverged or its error estimate was not met.
     """
-    from scipy.integrate import solve_ivp
-
-    from platvib.analysis.statespace import first_order
-
     if lin.spec.platform.rocking:
         raise ArgumentError(
             "the nonlinear drive simulation covers heave platforms only", field="simulate"
         )
+    times_s = np.asarray(times_s, dtype=float)
+    if not (math.isfinite(max_step_s) and max_step_s > 0):
+        raise ArgumentError(f"must be > 0 [s], got {max_step_s!r}", field="max_step_s")
     drive = _Drive(lin, axis, profile, trajectory)
     n = drive.n
-    jac = first_order(lin.M, lin.C, lin.K)
     arm = (
         []
         if trajectory is None
         else [trajectory.start_s, trajectory.start_s + trajectory.duration_s]
     )
     knots = np.unique(np.concatenate([profile.time_s, arm, [times_s[-1]]]))
-    knots = knots[knots >= 0.0]
-    knots = knots[knots <= times_s[-1]]
+    knots = knots[(knots >= 0.0) & (knots <= times_s[-1])]
+    if method == "etd":
+        out_z, stats = _integrate_etd(drive, times_s, knots, max_step_s, rtol, atol)
+    else:
+        out_z, stats = _integrate_ivp(drive, lin, times_s, knots, method, rtol, atol)
+    tool_dev = _tool_deviation(drive, times_s, out_z)
+    return DriveSimulation(
+        time_s=times_s, tool_deviation=tool_dev, free_deviation=out_z[:n], stats=stats
+    )
+
+
+def _tool_deviation(drive: _Drive, times_s: np.ndarray, out_z: np.ndarray) -> np.ndarray:
+    """The tool's deviation from its rest path at the output times (platform frame) [m]."""
+    pin, model, data, n = drive.pin, drive.model, drive.data, drive.n
+    rows = _Rows(drive, times_s, "right")
+    qf = drive.free + 1
+    out = np.zeros((3, times_s.size))
+    q = np.zeros(model.nq)
+    for k in range(times_s.size):
+        q[:] = rows.q[k]
+        q[qf] += out_z[:n, k]
+        pin.framesForwardKinematics(model, data, q)
+        p = data.oMf[drive.tool].translation
+        out[:2, k] = rows.rt[k] @ (p[:2] - rows.xw[k, :2])
+        out[2, k] = p[2]
+        pin.framesForwardKinematics(model, data, rows.q_ref[k])
+        out[:, k] -= data.oMf[drive.tool].translation
+    return out
+
+
+def _integrate_ivp(drive: _Drive, lin, times_s, knots, method, rtol, atol) -> np.ndarray:
+    """The state at ``times_s`` by ``scipy.integrate.solve_ivp`` of :meth:`_Drive.rhs`,
+    knot to knot (the input is smooth in each segment)."""
+    from scipy.integrate import solve_ivp
+
+    from platvib.analysis.statespace import first_order
+
+    n = drive.n
+    options = {"jac": first_order(lin.M, lin.C, lin.K)} if method in ("BDF", "Radau") else {}
     z = np.zeros(2 * n)
     out_z = np.zeros((2 * n, times_s.size))
-    for t0, t1 in zip(knots[:-1], knots[1:]):  # segment by segment: the input is smooth in each
+    evaluations = 0
+    for t0, t1 in zip(knots[:-1], knots[1:]):
         if t1 <= t0:
             continue
         sel = (times_s >= t0) & (times_s < t1)
         t_eval = np.append(times_s[sel], t1)
         sol = solve_ivp(
-            drive.rhs, (t0, t1), z, method="BDF", jac=jac, rtol=rtol, atol=atol, t_eval=t_eval
-        )
+            drive.rhs, (t0, t1), z, method=method, rtol=rtol, atol=atol, t_eval=t_eval,
+            **options,
+        )  # fmt: skip
         if not sol.success:
             raise RuntimeError(f"internal: the drive simulation failed ({sol.message})")
+        evaluations += sol.nfev
         out_z[:, sel] = sol.y[:, :-1]
         z = sol.y[:, -1]
         out_z[:, times_s == t1] = z[:, None]
-    tool_dev = np.column_stack(
-        [drive.tool_deviation(float(t), out_z[:, k]) for k, t in enumerate(times_s)]
-    )
-    return DriveSimulation(time_s=times_s, tool_deviation=tool_dev, free_deviation=out_z[:n])
+    return out_z, {"evaluations": evaluations}
