@@ -96,6 +96,26 @@ def test_scheduled_shaper_residual_is_under_5_percent_of_the_unshaped_arm_stretc
     assert out["fixed"]["residual"].max() > 0.05 * top
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("start, end", [("folded", "default"), ("home", "folded")])
+def test_scheduled_shaper_drive_residual_is_under_5_percent_of_the_unshaped(start, end):
+    """The drive residual (the deviation minus the arm moving alone's, the vibration the
+    platform's motion causes): the scheduled ZVD under 5 % of the unshaped one's, the fixed
+    one (start pose) above it, on both paths (measured: folded -> default 0.03 % and 16.5 %,
+    home -> folded 1.3 % and 598 %: there the total residual is the arm's own, 2.2 um of the
+    scheduled 2.2 um); and the arm-alone run is the part subtracted: the total residual of the
+    scheduled drive is within the sum of the two."""
+    spec = load_model("paper")
+    prof = rest_to_rest(0.5, 0.5, 1.0)
+    q0, q1 = spec.configurations[start], spec.configurations[end]
+    out = compare_drives(spec, q0, q1, "x", prof, "zvd", tail_s=1.0)
+    top = out["unshaped"]["drive_residual"].max()
+    assert out["scheduled"]["drive_residual"].max() <= 0.05 * top
+    assert out["fixed"]["drive_residual"].max() > 0.05 * top
+    total = out["scheduled"]["residual"]
+    assert np.all(total <= out["scheduled"]["drive_residual"] + out["arm_only"]["residual"])
+
+
 @pytest.mark.parametrize(
     "argv, field",
     [

@@ -31,8 +31,10 @@ shift is 0: the scheduled profile is the fixed shaper's convolution exactly.
 What is left: each edge's window is shaped on one pose (its middle), so the drift of the
 modes across one window is not followed (its error is second order in the drift for a
 linear drift); and the arm's own motion excites the structure (the joint servos' reaction on
-the platform), which no platform shaper can cancel: :func:`platvib.cli.move` reports it as
-the arm-only residual beside the drives.
+the platform), which no platform shaper can cancel: :func:`compare_drives` runs the arm
+moving alone (the platform still) in the same simulator and gives, beside each drive's total
+residual, its drive residual, the deviation minus the arm-alone run's: the vibration the
+platform's motion causes, by which the shapers are compared.
 """
 
 from __future__ import annotations
@@ -226,10 +228,12 @@ def scheduled_profile(
     return ScheduledMove(prof, tuple(shapers), tuple(float(t) for t in design_t), tuple(warnings))
 
 
-def _residual(sim, end: float) -> np.ndarray:
-    """Peak |tool deviation from its rest path| after ``end`` (ee_x, ee_y, ee_z) [m]."""
+def _residual(sim, end: float, minus=None) -> np.ndarray:
+    """Peak |tool deviation from its rest path| after ``end`` (ee_x, ee_y, ee_z) [m]; with
+    ``minus`` (a simulation on the same times) the peak of the difference of the two."""
     after = sim.time_s > end
-    return np.abs(sim.tool_deviation[:, after]).max(axis=1)
+    dev = sim.tool_deviation if minus is None else sim.tool_deviation - minus.tool_deviation
+    return np.abs(dev[:, after]).max(axis=1)
 
 
 def _settle(sim, end: float, tolerance: float) -> float | None:
@@ -263,7 +267,10 @@ def compare_drives(
 
     The residual of each is the peak |deviation of the tool from its rest path| (the tool of
     the reference configuration, joints exactly on the path, in the platform's frame) after
-    both the profile and the arm's motion end, sampled every ``step_s`` over ``tail_s``.
+    both the profile and the arm's motion end, sampled every ``step_s`` over ``tail_s``; its
+    drive residual the same peak of the deviation minus the arm-alone run's (the vibration
+    the platform's motion causes, which is what a platform shaper acts on: see
+    docs/conventions.md, "Platform motion").
 
     Args:
         spec: The model.
@@ -279,9 +286,9 @@ def compare_drives(
         tolerance: Settle tolerance of the deviation's norm [m].
 
     Returns:
-        ``{"scheduled", "fixed", "unshaped"}``: each ``{"residual", "settle_time_s",
-        "move_time_s", "profile"}``; ``"arm_only"`` (the platform still): ``{"residual"}``;
-        the scheduled shapers and their design times, the fixed shaper, ``end_s`` (when both
+        ``{"scheduled", "fixed", "unshaped"}``: each ``{"residual", "drive_residual",
+        "settle_time_s", "move_time_s", "profile"}``; ``"arm_only"`` (the platform still):
+        ``{"residual"}``; the scheduled shapers and their design times, the fixed shaper, ``end_s`` (when both
         motions have ended) and warnings.
 
     Long because of its documented arguments and result and the three drives it runs side
@@ -319,19 +326,19 @@ def compare_drives(
     }
     end = max(max(p.duration for p in profiles.values()), dur)
     t = np.arange(0.0, end + tail_s, step_s)
+    still = Profile(np.array([0.0, end]), np.zeros(2))
+    arm_only = simulate_drive(lin0, axis, still, t, trajectory=traj)
     out = {}
     for label, prof in profiles.items():
         sim = simulate_drive(lin0, axis, prof, t, trajectory=traj)
         out[label] = {
             "residual": _residual(sim, end),
+            "drive_residual": _residual(sim, end, minus=arm_only),
             "settle_time_s": _settle(sim, end, tolerance),
             "move_time_s": prof.duration,
             "profile": prof,
         }
-    still = Profile(np.array([0.0, end]), np.zeros(2))
-    out["arm_only"] = {
-        "residual": _residual(simulate_drive(lin0, axis, still, t, trajectory=traj), end)
-    }
+    out["arm_only"] = {"residual": _residual(arm_only, end)}
     out["scheduled"]["shapers"] = sched.shapers
     out["scheduled"]["edge_times_s"] = sched.edge_times_s
     out["fixed"]["shaper"] = fixed

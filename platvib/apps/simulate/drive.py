@@ -186,7 +186,7 @@ class _Rows:
     at its world pose, the joints on the reference, velocities (base in its own axes),
     the known accelerations (base and reference), the preload, the platform's pose."""
 
-    def __init__(self, drive: _Drive, t: np.ndarray, side: str) -> None:
+    def __init__(self, drive: _Drive, t: np.ndarray, side: str, preload: bool = True) -> None:
         pin, model, data = drive.pin, drive.model, drive.data
         count = t.size
         pos, vel, acc = _kinematics_at(drive.profile, drive.v_knots, drive.x_knots, t, side)
@@ -208,7 +208,7 @@ class _Rows:
                 v_r,
                 a_r,
             )
-            for i in range(count):  # the feedforward, base at rest
+            for i in range(count if preload else 0):  # the feedforward, base at rest
                 tau = pin.rnea(model, data, self.q[i], self.v[i], self.a[i])
                 self.tau[i, drive.arm_z] = tau[drive.arm_v]
         self.q_ref = self.q.copy()  # the reference: base at the origin
@@ -270,22 +270,26 @@ class _Fast:
         m = np.triu(m) + np.triu(m, 1).T
         dg = d.pin.computeGeneralizedGravityDerivatives(d.model, d.data, q_ref)[self.ff]
         self.m_lin = m
+        diag = np.sqrt(np.diag(m))
+        self.m_scale = 1.0 / np.outer(diag, diag)
         self.updates += 1
         a = first_order(m, d.c_f, d.k_s + dg)
         self.jv[:] = a[d.n :]
         return a
 
     def mass_drift(self, q_ref: np.ndarray) -> float:
-        """Largest change of ``M_ff`` from the linear part's, relative to its largest entry."""
+        """Largest change of ``M_ff`` at ``q_ref`` from the linear part's, each entry relative
+        to ``sqrt(M_ii M_jj)`` (the scale of its DOFs' inertias)."""
         d = self.d
         m = d.pin.crba(d.model, d.data, q_ref)[self.ff]
-        up = np.triu(m - self.m_lin)
-        return float(np.abs(up).max() / np.abs(self.m_lin).max())
+        return float(np.abs(np.triu(m - self.m_lin) * self.m_scale).max())
 
 
-#: Relative drift of the mass matrix along the reference after which the exact linear part
-#: is re-linearised (the drift enters the remainder, integrated explicitly).
-MASS_DRIFT = 2e-3
+#: Drift of the mass matrix along the reference (:meth:`_Fast.mass_drift`) after which the
+#: exact linear part is re-linearised (the drift enters the remainder, integrated explicitly;
+#: 2e-2 kept the tool deviation within 1e-6 of its peak of DOP853 at rtol 1e-9 on the
+#: ``paper`` model's paths, 5e-3 the same at twice the linearisations).
+MASS_DRIFT = 2e-2
 
 #: Halvings of a step the error estimate may ask before the run is refused.
 MAX_HALVINGS = 10
@@ -373,9 +377,9 @@ def _integrate_etd(drive: _Drive, times_s, knots, max_step_s, rtol, atol):
 def _dense(rk, accepted, t: float) -> np.ndarray:
     """The dense output at ``t`` from the accepted (sub)step that holds it."""
     for t0, h, last in accepted:
-        if t < t0 + h:
+        if t < t0 + h or last is accepted[-1][2]:  # the last part: its end may round below t
             rk.last = last
-            return rk.dense((t - t0) / h)
+            return rk.dense(min((t - t0) / h, 1.0))
     raise RuntimeError(f"internal: no step holds the output time {t}")
 
 
@@ -391,8 +395,10 @@ class _Check:
         self.accepted: list = []  # (t0, h, the scheme's last step) of this step's parts
 
     def accept(self, z1: np.ndarray, err: np.ndarray) -> bool:
-        size = float(np.linalg.norm(self.w * z1))
-        ok = float(np.linalg.norm(self.w * err)) <= self.floor + self.rtol * max(self.peak, size)
+        """Whether a step to ``z1`` with the error estimate ``err`` is within tolerance."""
+        wz, we = self.w * z1, self.w * err
+        size = math.sqrt(wz @ wz)
+        ok = math.sqrt(we @ we) <= self.floor + self.rtol * max(self.peak, size)
         if ok:
             self.peak = max(self.peak, size)
         return ok
@@ -492,22 +498,21 @@ def simulate_drive(
 
 
 def _tool_deviation(drive: _Drive, times_s: np.ndarray, out_z: np.ndarray) -> np.ndarray:
-    """The tool's deviation from its rest path at the output times (platform frame) [m]."""
-    pin, model, data, n = drive.pin, drive.model, drive.data, drive.n
-    rows = _Rows(drive, times_s, "right")
-    qf = drive.free + 1
-    out = np.zeros((3, times_s.size))
-    q = np.zeros(model.nq)
+    """The tool's deviation from its rest path at the output times (platform frame) [m]: the
+    tool of the deflected configuration minus the reference's, both with the planar base at
+    the origin (the base's rigid motion carries both alike, so their difference in the
+    platform's axes is the same)."""
+    pin, model, data, n, tool = drive.pin, drive.model, drive.data, drive.n, drive.tool
+    ref = _Rows(drive, times_s, "right", preload=False).q_ref
+    bent = ref.copy()
+    bent[:, drive.free + 1] += out_z[:n].T
+    out = np.zeros((times_s.size, 3))
     for k in range(times_s.size):
-        q[:] = rows.q[k]
-        q[qf] += out_z[:n, k]
-        pin.framesForwardKinematics(model, data, q)
-        p = data.oMf[drive.tool].translation
-        out[:2, k] = rows.rt[k] @ (p[:2] - rows.xw[k, :2])
-        out[2, k] = p[2]
-        pin.framesForwardKinematics(model, data, rows.q_ref[k])
-        out[:, k] -= data.oMf[drive.tool].translation
-    return out
+        pin.forwardKinematics(model, data, bent[k])
+        out[k] = pin.updateFramePlacement(model, data, tool).translation
+        pin.forwardKinematics(model, data, ref[k])
+        out[k] -= pin.updateFramePlacement(model, data, tool).translation
+    return out.T
 
 
 def _integrate_ivp(drive: _Drive, lin, times_s, knots, method, rtol, atol) -> np.ndarray:
