@@ -288,8 +288,8 @@ def compare_drives(
     Returns:
         ``{"scheduled", "fixed", "unshaped"}``: each ``{"residual", "drive_residual",
         "settle_time_s", "move_time_s", "profile"}``; ``"arm_only"`` (the platform still):
-        ``{"residual"}``; the scheduled shapers and their design times, the fixed shaper, ``end_s`` (when both
-        motions have ended) and warnings.
+        ``{"residual"}``; the scheduled shapers and their design times, the fixed shaper,
+        ``end_s`` (when both motions have ended) and warnings.
 
     Long because of its documented arguments and result and the three drives it runs side
     by side (each two lines); the work is in the simulator and the shapers.
