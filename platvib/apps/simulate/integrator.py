@@ -173,8 +173,12 @@ class ExponentialRK4:
         self._eig = (lam, vec, inv) if cond <= self.MAX_CONDITION else None
 
     def coefficients(self, h: float) -> tuple:
-        """``(E, E2, Q, F1, F2, F3)`` of a step ``h`` [s] (``Q`` and ``F*`` their velocity
-        columns, ``F1 = h f1``, ``F2 = 2 h f2``, ``F3 = h f3``); cached per step length."""
+        """``(E, E2, Q, F1, F2, F3)`` of a step (``Q`` and ``F*`` their velocity columns,
+        ``F1 = h f1``, ``F2 = 2 h f2``, ``F3 = h f3``); cached per step length.
+
+        Args:
+            h: Step [s].
+        """
         key = float(h)
         hit = self._cache.get(key)
         if hit is not None:
