@@ -296,8 +296,13 @@ MAX_HALVINGS = 10
 
 
 def _plan(knots: np.ndarray, max_step_s: float) -> np.ndarray:
-    """Step boundaries: every knot, each interval between them cut into equal steps of at
-    most ``max_step_s``."""
+    """Step boundaries: every knot (those within 1e-9 s of the previous merged into it), each
+    interval between them cut into equal steps of at most ``max_step_s``."""
+    keep = np.concatenate([[True], np.diff(knots) > 1e-9])
+    keep[-1] = True
+    knots = np.concatenate([knots[:-1][keep[:-1]], knots[-1:]])
+    if knots.size > 1 and knots[-1] - knots[-2] <= 1e-9:
+        knots = np.delete(knots, -2)
     gaps = np.diff(knots)
     parts = np.maximum(1, np.ceil(gaps / max_step_s - 1e-9)).astype(int)
     pieces = [knots[:1]]

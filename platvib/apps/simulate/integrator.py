@@ -179,7 +179,8 @@ class ExponentialRK4:
         Args:
             h: Step [s].
         """
-        key = float(h)
+        # to 1e-15 s: the steps of a uniform grid, equal but for their last bits, share them
+        h = key = round(float(h), 15)
         hit = self._cache.get(key)
         if hit is not None:
             return hit
@@ -255,7 +256,8 @@ class ExponentialRK4:
         return e @ z + b1 @ n0 + b2 @ nab + b4 @ nc
 
     def _dense_coefficients(self, h: float, theta: float) -> tuple:
-        key = (float(h), theta)
+        h = round(float(h), 15)
+        key = (h, theta)
         hit = self._cache.get(key)
         if hit is not None:
             return hit
