@@ -80,7 +80,7 @@ def test_drive_with_the_arm_moving_and_the_platform_still_matches_the_moving_arm
     scale = np.abs(sol.y[:n]).max(axis=1)
     assert scale.max() > 1e-6  # the arm's motion does deflect the structure
     err = np.abs(drive.free_deviation - sol.y[:n]).max(axis=1)
-    assert np.all(err <= 1e-6 * scale.max()), err / scale.max()  # measured 1.4e-9
+    assert np.all(err <= 1e-6 * scale.max()), err / scale.max()  # measured 3.3e-8 (2 ms steps)
 
 
 @pytest.mark.slow

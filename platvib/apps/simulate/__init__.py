@@ -33,8 +33,11 @@ ramp over ``ramp_periods``, settling periods from the decay of the slowest mode
 ``estimation_periods`` whole periods over which the first harmonic (and the higher
 ones) of input and outputs are taken by a DFT.
 
-Modules: :mod:`.inputs` (sines, chirps, profiles), :mod:`.integrator` (phi functions),
-:mod:`.dynamics` (the equations of motion, :class:`Simulator`), :mod:`.sinestream`.
+Modules: :mod:`.inputs` (sines, chirps, profiles), :mod:`.integrator` (phi functions, the
+exponential Runge-Kutta scheme), :mod:`.dynamics` (the equations of motion,
+:class:`Simulator`), :mod:`.sinestream`, :mod:`.moving` (the arm along a joint trajectory),
+:mod:`.drive` (the platform driving, the arm moving or not: the exponential Runge-Kutta
+scheme on the linearisation along the reference).
 """
 
 from platvib.apps.simulate.dynamics import Simulation, Simulator

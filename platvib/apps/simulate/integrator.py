@@ -3,6 +3,8 @@
 The linear part ``z' = A z + B u`` is integrated exactly by the matrix exponential; the
 input, interpolated by a polynomial over each step, and the nonlinear remainder (an
 exponential Adams-Bashforth history) enter through the weights of :func:`weights`.
+:class:`ExponentialRK4` is the one-step alternative (any step length, an error estimate and
+dense output) for a linear part that changes along the run: the drive simulator's.
 """
 
 from __future__ import annotations
