@@ -330,12 +330,12 @@ def _integrate_etd(drive: _Drive, times_s, knots, max_step_s, rtol, atol):
     rk = ExponentialRK4(n)
     bounds = _plan(knots, max_step_s)
     mids = 0.5 * (bounds[:-1] + bounds[1:])
-    start = _Rows(drive, bounds[:-1], "right")
-    middle = _Rows(drive, mids, "right")
-    end = _Rows(drive, bounds[1:], "left")
+    start = _Blocks(drive, bounds[:-1], "right")
+    middle = _Blocks(drive, mids, "right")
+    end = _Blocks(drive, bounds[1:], "left")
     arm = drive.trajectory
     window = (-1.0, -2.0) if arm is None else (arm.start_s, arm.start_s + arm.duration_s)
-    rk.set_linear(fast.linear_part(middle.q_ref[0]))
+    rk.set_linear(fast.linear_part(middle.q_ref(0)))
     acc, jv = fast.acceleration, fast.jv
 
     def rows_at(t: np.ndarray):
@@ -345,8 +345,8 @@ def _integrate_etd(drive: _Drive, times_s, knots, max_step_s, rtol, atol):
     def remainder(row):
         return lambda _t, z: acc(*row, z) - jv @ z
 
-    def row(rows: _Rows, k: int):
-        return rows.q[k], rows.v[k], rows.a[k], rows.tau[k]
+    def row(rows: _Blocks, k: int):
+        return rows.row(k)
 
     z = np.zeros(2 * n)
     # the error's norm: energy-like weights (sqrt of the stiffness and mass diagonals)
@@ -362,8 +362,8 @@ def _integrate_etd(drive: _Drive, times_s, knots, max_step_s, rtol, atol):
         t0, h = bounds[k], bounds[k + 1] - bounds[k]
         if window[0] - h <= mids[k] <= window[1] + h and t0 - checked >= DRIFT_CHECK_S:
             checked = t0
-            if fast.mass_drift(middle.q_ref[k]) > MASS_DRIFT:
-                rk.set_linear(fast.linear_part(middle.q_ref[k]))
+            if fast.mass_drift(middle.q_ref(k)) > MASS_DRIFT:
+                rk.set_linear(fast.linear_part(middle.q_ref(k)))
                 n0 = acc(*row(start, k), z) - jv @ z
         check.accepted.clear()
         z0 = z
@@ -371,12 +371,42 @@ def _integrate_etd(drive: _Drive, times_s, knots, max_step_s, rtol, atol):
         for i in range(first[k], first[k + 1]):  # outputs in [t0, t0 + h)
             out[:, i] = z0 if times_s[i] == t0 else _dense(rk, check.accepted, times_s[i])
         n0 = n1
-        if k + 1 < bounds.size - 1 and not np.array_equal(end.a[k], start.a[k + 1]):
+        if k + 1 < bounds.size - 1 and not np.array_equal(end.row(k)[2], start.row(k + 1)[2]):
             n0 = acc(*row(start, k + 1), z) - jv @ z  # a step of the acceleration: right limit
     out[:, first[-1] :] = z[:, None]  # the last bound (the last output time)
     stats = {"steps": bounds.size - 1, "halvings": check.halvings,
              "linearisations": fast.updates}  # fmt: skip
     return out, stats
+
+
+class _Blocks:
+    """:class:`_Rows` of many times built a block at a time (memory bounded on long runs),
+    read in ascending order."""
+
+    SIZE = 4096
+
+    def __init__(self, drive: _Drive, t: np.ndarray, side: str) -> None:
+        self.drive, self.t, self.side = drive, t, side
+        self._blocks: dict[int, _Rows] = {}
+
+    def _block(self, k: int) -> tuple[_Rows, int]:
+        b, i = divmod(k, self.SIZE)
+        rows = self._blocks.get(b)
+        if rows is None:
+            self._blocks = {key: v for key, v in self._blocks.items() if key == b - 1}
+            rows = _Rows(self.drive, self.t[b * self.SIZE : (b + 1) * self.SIZE], self.side)
+            self._blocks[b] = rows
+        return rows, i
+
+    def row(self, k: int) -> tuple:
+        """``(q, v, a, tau)`` of time ``k``."""
+        rows, i = self._block(k)
+        return rows.q[i], rows.v[i], rows.a[i], rows.tau[i]
+
+    def q_ref(self, k: int) -> np.ndarray:
+        """The reference configuration (base at the origin) of time ``k``."""
+        rows, i = self._block(k)
+        return rows.q_ref[i]
 
 
 def _dense(rk, accepted, t: float) -> np.ndarray:
@@ -508,15 +538,17 @@ def _tool_deviation(drive: _Drive, times_s: np.ndarray, out_z: np.ndarray) -> np
     the origin (the base's rigid motion carries both alike, so their difference in the
     platform's axes is the same)."""
     pin, model, data, n, tool = drive.pin, drive.model, drive.data, drive.n, drive.tool
-    ref = _Rows(drive, times_s, "right", preload=False).q_ref
-    bent = ref.copy()
-    bent[:, drive.free + 1] += out_z[:n].T
     out = np.zeros((times_s.size, 3))
-    for k in range(times_s.size):
-        pin.forwardKinematics(model, data, bent[k])
-        out[k] = pin.updateFramePlacement(model, data, tool).translation
-        pin.forwardKinematics(model, data, ref[k])
-        out[k] -= pin.updateFramePlacement(model, data, tool).translation
+    for lo in range(0, times_s.size, _Blocks.SIZE):  # a block at a time: memory bounded
+        hi = min(lo + _Blocks.SIZE, times_s.size)
+        ref = _Rows(drive, times_s[lo:hi], "right", preload=False).q_ref
+        bent = ref.copy()
+        bent[:, drive.free + 1] += out_z[:n, lo:hi].T
+        for k in range(hi - lo):
+            pin.forwardKinematics(model, data, bent[k])
+            out[lo + k] = pin.updateFramePlacement(model, data, tool).translation
+            pin.forwardKinematics(model, data, ref[k])
+            out[lo + k] -= pin.updateFramePlacement(model, data, tool).translation
     return out.T
 
 
