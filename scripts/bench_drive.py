@@ -12,10 +12,12 @@ default), against the plain alternative, ``solve_ivp`` BDF with the linear model
 against the 5 s target, and the largest difference of the tool deviation between the two
 relative to its peak.
 
-    python scripts/bench_drive.py [--seconds 10] [--old-seconds S] [--repeat 3]
+    python scripts/bench_drive.py [--seconds 10] [--old-seconds S] [--repeat 3] [--reference]
 
 ``--old-seconds S`` times the old path on the first S seconds only and scales its time to
 the full drive (linear in the simulated time; printed as an extrapolation), for a quick run.
+``--reference`` adds the accuracy check against ``solve_ivp`` DOP853 at rtol 1e-9, atol
+1e-15 over the whole drive (about 1.5 min CPU).
 """
 
 from __future__ import annotations
@@ -58,6 +60,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--old-seconds", type=float, default=None)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--reference", action="store_true")
     args = parser.parse_args()
     lin, prof, traj, t = _setup(args.seconds)
     simulate_drive(lin, "x", prof, t[:20], trajectory=traj)  # imports, first calls
@@ -77,9 +80,18 @@ def main() -> None:
     note = "" if scale == 1 else f" (measured {old_s:.2f} s over {t_old[-1]:.2f} s, scaled)"
     print(f"solve_ivp: {old_s * scale:8.3f} s CPU  BDF{note}  {old.stats}")
     print(f"ratio solve_ivp / etd: {old_s * scale / new_s:.1f}")
-    verdict = "met" if new_s < 5.0 else "NOT met"
-    print(f"target: 10 s drive under 5 s: etd {new_s:.2f} s ({verdict})")
+    if abs(t[-1] - 10.0) < 1e-9:
+        verdict = "met" if new_s < 5.0 else "NOT met"
+        print(f"target: 10 s drive under 5 s: etd {new_s:.2f} s ({verdict})")
+    else:
+        print("target (10 s drive under 5 s): run with --seconds 10")
     print(f"max |tool deviation difference| / peak (over {t_old[-1]:.2f} s): {diff:.2e}")
+    if args.reference:
+        ref = simulate_drive(
+            lin, "x", prof, t, trajectory=traj, method="DOP853", rtol=1e-9, atol=1e-15
+        ).tool_deviation
+        err = np.abs(new.tool_deviation - ref).max() / np.abs(ref).max()
+        print(f"etd against DOP853 rtol 1e-9: max |difference| / peak {err:.2e}")
 
 
 if __name__ == "__main__":
