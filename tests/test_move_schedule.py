@@ -130,3 +130,27 @@ def test_move_to_bad_input_one_line_exit_2(capsys, argv, field):
     status = main(["move", "--distance", "0.5", "--vmax", "0.5", "--amax", "1", *argv])
     out, err = capsys.readouterr()
     assert status == 2 and out == "" and err.count("\n") == 1 and field in err
+
+
+@pytest.mark.slow
+def test_move_to_json_reports_the_drive_residual_beside_the_total(capsys):
+    """``platvib move --move-to --json``: the drive's part of each residual (the arm moving
+    alone subtracted) under ``scheduled`` and ``fixed_shaper_*``, its ratio the scheduled
+    drive residual over the unshaped one's, and the scheduled ZVD under 5 % of it."""
+    import json
+
+    from platvib.cli.main import main
+
+    argv = ["move", "paper", "--config", "folded", "--distance", "0.5", "--vmax", "0.5"]
+    argv += ["--amax", "1", "--shaper", "zvd", "--move-to", "default", "--json"]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    sc = doc["scheduled"]
+    unshaped = max(doc["unshaped_drive_residual"].values())
+    assert sc["drive_residual_ratio"] == pytest.approx(
+        max(sc["drive_residual"].values()) / unshaped
+    )
+    assert sc["drive_residual_ratio"] <= 0.05
+    fixed = max(doc["fixed_shaper_drive_residual"].values()) / unshaped
+    assert doc["fixed_shaper_drive_residual_ratio"] == pytest.approx(fixed)
+    assert fixed > 0.05

@@ -255,6 +255,13 @@ def _move_to(args, spec, lin, result, doc: dict) -> None:
         return {k: float(x) for k, x in zip(keys, v)}
 
     top = float(out["unshaped"]["residual"].max())
+    # the vibration the platform's motion causes (the arm moving alone subtracted), the part
+    # a platform shaper acts on: docs/conventions.md, "Platform motion"
+    drive_top = float(out["unshaped"]["drive_residual"].max())
+
+    def drive_ratio(r):
+        return float(r["drive_residual"].max()) / drive_top if drive_top > 0 else None
+
     sched = out["scheduled"]
     fine = sampled(sched["profile"], 1e-3)
     doc["profile"] = {
@@ -283,11 +290,18 @@ def _move_to(args, spec, lin, result, doc: dict) -> None:
         ],
         "residual_definition": "peak |tool - tool of the reference path| in the platform "
         "frame after the drive and the arm's motion end (nonlinear simulator)",
+        "drive_residual": xyz(sched["drive_residual"]),
+        "drive_residual_ratio": drive_ratio(sched),
+        "drive_residual_definition": "the same peak of the deviation minus the deviation of "
+        "the arm moving alone on a platform at rest (the vibration the drive causes)",
     }  # fmt: skip
     fixed = out["fixed"]
     doc["fixed_shaper_residual"] = xyz(fixed["residual"])
     doc["fixed_shaper_residual_ratio"] = float(fixed["residual"].max()) / top if top else None
     doc["fixed_shaper_move_time_s"] = fixed["move_time_s"]
+    doc["fixed_shaper_drive_residual"] = xyz(fixed["drive_residual"])
+    doc["fixed_shaper_drive_residual_ratio"] = drive_ratio(fixed)
+    doc["unshaped_drive_residual"] = xyz(out["unshaped"]["drive_residual"])
     doc["unshaped_nonlinear_residual"] = xyz(out["unshaped"]["residual"])
     doc["arm_only_residual"] = xyz(out["arm_only"]["residual"])
     doc["warnings"] = list(doc.get("warnings", [])) + out["warnings"]
@@ -459,19 +473,30 @@ def _print_scheduled(doc: dict) -> None:
         "move, ee_x/y/z [mm])"
     )
     rows = (
-        (f"scheduled {sc['shaper']}", sc["residual"], sc["move_time_s"], sc["residual_ratio"]),
+        (f"scheduled {sc['shaper']}", sc["residual"], sc["move_time_s"], sc["residual_ratio"],
+         sc["drive_residual"], sc["drive_residual_ratio"]),
         ("fixed (start pose)", doc["fixed_shaper_residual"], doc["fixed_shaper_move_time_s"],
-         doc["fixed_shaper_residual_ratio"]),
-        ("unshaped", doc["unshaped_nonlinear_residual"], doc["unshaped_move_time_s"], 1.0),
-        ("arm alone", doc["arm_only_residual"], None, None),
+         doc["fixed_shaper_residual_ratio"], doc["fixed_shaper_drive_residual"],
+         doc["fixed_shaper_drive_residual_ratio"]),
+        ("unshaped", doc["unshaped_nonlinear_residual"], doc["unshaped_move_time_s"], 1.0,
+         doc["unshaped_drive_residual"], 1.0),
+        ("arm alone", doc["arm_only_residual"], None, None, None, None),
     )  # fmt: skip
-    for label, res, move_t, ratio in rows:
+    for label, res, move_t, ratio, drive, drive_r in rows:
         line = f"  {label:>20}: " + " / ".join(f"{res[k] * mm:.4g}" for k in keys)
         if move_t is not None:
             line += f"   move {move_t:.4f} s"
         if ratio is not None:
             line += f"   {ratio:.2%} of unshaped"
+        if drive is not None:
+            line += "; drive's part " + " / ".join(f"{drive[k] * mm:.4g}" for k in keys)
+            if drive_r is not None:
+                line += f" ({drive_r:.2%})"
         print(line)
+    print(
+        "  (drive's part: the deviation minus the arm moving alone's, the vibration the "
+        "platform's motion causes, the part a platform shaper acts on)"
+    )
     st = sc["settle_time_s"]
     tol = doc["tolerance_m"] * mm
     print(
