@@ -316,11 +316,11 @@ def assert_straight_is_solve(lin: LinearModel) -> bool:
     Returns whether it answered."""
     m, k, c = lin.M, lin.K, lin.C
     fast = modes_module._straight(m, k, c)
-    w2, phi, lam, mag, wide = modes_module._solve(m, k, c, lin.free_names, None, lin.gravity)
-    assert (fast is None) == (mag is None)
+    w2, phi, lam, zeta, wide = modes_module._solve(m, k, c, lin.free_names, None, lin.gravity)
+    assert (fast is None) == (zeta is None)
     if fast is None:
         return False
-    expected = (np.sqrt(w2), phi, lam, lam.imag / modes_module.TWO_PI, -lam.real / mag)
+    expected = (np.sqrt(w2), phi, lam, lam.imag / modes_module.TWO_PI, zeta)
     for got, want in zip(fast, expected):
         np.testing.assert_array_equal(got, want)
     return True

@@ -500,15 +500,32 @@ class _Plan:
         self.c_free = np.diag(c_abs[free])
         position = {j: i for i, j in enumerate(free)}
         rated_free = [j for j in self.rated if j in position]
-        self.zeta_rated, self.k_rated = zeta[rated_free], k[rated_free]
-        self.diag_rated = np.array(rated_free, dtype=np.intp) * (n_all + 1)  # M_ii in M_full
-        self.free_rated = np.array([position[j] for j in rated_free], dtype=np.intp) * (
-            self.n_free + 1
-        )  # C_ii in C
+        self.rule = _damping.RatedDampers(zeta[rated_free], k[rated_free])
+        # where the rule reads M_ii (the diagonal of M_full) and writes C_ii (the flat C):
+        # slices when the rated DOFs are consecutive (the common case), else index arrays
+        at = [position[j] for j in rated_free]
+        step = self.n_free + 1
+        self.m_rated = _run(rated_free) or np.array(rated_free, dtype=np.intp)
+        run = _run(at)
+        self.c_run = run is not None
+        self.c_rated = (
+            slice(run.start * step, (run.stop - 1) * step + 1, step)
+            if run
+            else np.array(at, dtype=np.intp) * step
+        )
         self.joint_names = spec.joint_names
         self.n_plat = n_plat
-        self.q0 = np.zeros(rb.model.nq)
+        self.q_platform = (0.0,) * n_plat  # the platform DOFs of the configuration vector
         self.gravity = spec.gravity > 0
+        self.ff = (self.f, self.f) if isinstance(self.f, slice) else self.ix
+        # the fields of every model of this plan, and the defaults (see _trusted)
+        self.constant = {
+            **_DEFAULTS,
+            "spec": spec,
+            "dof_names": names,
+            "free_names": self.free_names,
+            "input_name": self.input_name,
+        }
 
     def linearize(self, q_arm: tuple[float, ...]) -> LinearModel:
         """The linear model at arm values ``q_arm`` (validated by the caller).
@@ -517,38 +534,38 @@ class _Plan:
         of the time here: hence the precomputed indices, the direct construction, and the
         fields a modal analysis does not read (:data:`_DEFERRED`) left to
         :meth:`deferred`, on first access."""
-        qv = self.q0.copy()
-        qv[self.n_plat :] = q_arm
+        qv = np.array((*self.q_platform, *q_arm), dtype=float)
         m_full, dg = self.rb.stiffness_terms(qv, self.gravity)
         c_free = self.c_free.copy()
-        c_free.flat[self.free_rated] = _damping.damping_coefficient(
-            self.zeta_rated, self.k_rated, m_full.flat[self.diag_rated]
-        )
-        if dg is not None:
-            k_full = dg
-            k_full += self.k_diag
+        c_flat = c_free.reshape(-1)  # a view: C is fresh and contiguous
+        mass = m_full.diagonal()[self.m_rated]  # M_ii(q) of the rated DOFs
+        if self.c_run:  # the rule writes C_ii in place
+            self.rule(mass, out=c_flat[self.c_rated])
         else:
-            k_full = self.k_diag.copy()
-        f = self.f  # the free DOFs: a slice (all but DOF 0) or an index array
-        ff = (f, f) if isinstance(f, slice) else self.ix
-        return _trusted(
-            {
-                "spec": self.spec,
-                "q": dict(zip(self.joint_names, q_arm)),
-                "dof_names": self.names,
-                "free_names": self.free_names,
-                "input_name": self.input_name,
-                "M": m_full[ff].copy(),
-                "C": c_free,
-                "K": k_full[ff].copy(),
-                "M_full": m_full,
-                "_lazy": (self, (qv, m_full, k_full)),
-            }
-        )
+            c_flat[self.c_rated] = self.rule(mass)
+        ff = self.ff
+        if dg is not None:  # K = 0.5 (dg + dg^T) + springs on the free block, as _assemble's
+            block = dg[ff]
+            k_free = np.add(block, block.T)
+            k_free *= 0.5
+            k_free += self.k_spring_free
+        else:
+            k_free = self.k_spring_free.copy()
+        obj = object.__new__(LinearModel)  # no __init__: see _trusted
+        state = obj.__dict__
+        state.update(self.constant)
+        state["M"] = m_full[ff].copy()
+        state["C"] = c_free
+        state["K"] = k_free
+        state["M_full"] = m_full
+        state["_lazy"] = (self, (qv, m_full, dg))
+        state["_cache"] = {}
+        return obj
 
-    def deferred(self, qv: np.ndarray, m_full: np.ndarray, k_full: np.ndarray) -> dict:
+    def deferred(self, qv: np.ndarray, m_full: np.ndarray, dg: np.ndarray | None) -> dict:
         """The :data:`_DEFERRED` fields of the model at ``qv`` (full configuration) with
-        mass and stiffness ``m_full``, ``k_full`` over all DOFs."""
+        mass ``m_full`` and gravity derivative ``dg`` (Pinocchio's, None without gravity)
+        over all DOFs."""
         g_full, jac, tool_pos = self.rb.load_terms(qv, self.gravity)
         if g_full is None:
             g_full = np.zeros(len(self.names))
@@ -556,11 +573,18 @@ class _Plan:
         if b is not None:
             b_m = -m_full[f, b]
             b_c = np.zeros(self.n_free)  # C is diagonal: no damper couples b to the free DOFs
-            b_k = -k_full[f, b]
+            if dg is not None:  # -K[f, b] with K = 0.5 (dg + dg^T) + springs, as _assemble's
+                col = dg[f, b] + dg[b, f]
+                col *= 0.5
+                col += self.k_diag[f, b]
+                b_k = -col
+            else:
+                b_k = -self.k_diag[f, b]
             tool_input = jac[:, b].copy()
         else:
             b_m, b_c, b_k, tool_input = (x.copy() for x in self.tyre_input)
         return {
+            "q": dict(zip(self.joint_names, qv[self.n_plat :].tolist())),
             "K_spring": self.k_spring_free.copy(),
             "b_m": b_m,
             "b_c": b_c,
@@ -572,9 +596,16 @@ class _Plan:
         }
 
 
+def _run(indices: list[int]) -> slice | None:
+    """``indices`` as a slice when they are consecutive and ascending (else None)."""
+    if indices and indices == list(range(indices[0], indices[-1] + 1)):
+        return slice(indices[0], indices[-1] + 1)
+    return None
+
+
 #: Fields a per-spec plan computes on first access (see :meth:`LinearModel.__getattr__`).
 _DEFERRED = frozenset(
-    "K_spring b_m b_c b_k gravity_load tool_jacobian tool_input tool_position".split()
+    "q K_spring b_m b_c b_k gravity_load tool_jacobian tool_input tool_position".split()
 )
 #: The defaults of :class:`LinearModel`'s optional fields (see :func:`_trusted`).
 _DEFAULTS = {f.name: f.default for f in fields(LinearModel) if f.default is not MISSING}

@@ -315,14 +315,12 @@ def modes(lin: LinearModel) -> Modes:
         state["omega"], state["shapes"], state["eigenvalues"] = fast[:3]
         state["damped_frequencies_hz"], state["damping_ratios"] = fast[3:]
         return result
-    w2, phi, lam, mag, wide = _solve(
+    w2, phi, lam, zeta, wide = _solve(
         lin.M, lin.K, lin.C, lin.free_names, lin.spec.source, lin.gravity
     )
     omega = np.sqrt(w2)
-    if mag is not None:  # every root complex (the common case): one mode per upper root
+    if zeta is not None:  # every root complex (the common case): one mode per upper root
         damped_hz = lam.imag / TWO_PI
-        zeta = lam.real / mag
-        np.negative(zeta, out=zeta)
     elif lam.size and np.any(lam.imag == 0):  # an overdamped mode: pair its two real roots
         damped_hz, zeta = (
             _pair_in_turn(lam)
@@ -482,7 +480,7 @@ def _solve(
     gravity: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, bool]:
     """:func:`solve_matrices` with ``w2`` for ``omega`` and, when every first-order root is
-    complex (one upper root per mode), their magnitudes ``|lam|`` (else None).
+    complex (one upper root per mode), their damping ratios ``-Re/|lam|`` (else None).
 
     One configuration is a few microseconds of arithmetic and many small array operations,
     whose fixed cost dominates: hence the per-size workspace and the straight line of the
@@ -499,19 +497,9 @@ def _solve(
     if lam is None:  # no convergence: LAPACK on the unscaled modal matrix
         lam = np.linalg.eigvals(first_order(None, ct, np.diag(w2)))
     else:
-        up = lam[::2]  # Eigen, as LAPACK, lists the upper member of a complex pair first
-        mag = np.abs(up)
-        order = np.lexsort((mag, up.imag))  # ascending Im, then |lambda| (as _select_fast)
-        up, mag = up[order], mag[order]
-        # every root finite, complex and none near-real, a narrow spectrum (tested on lists:
-        # numpy's reductions cost more than the comparisons on a few numbers)
-        ratio, size = (up.imag / mag).tolist(), mag.tolist()
-        if (
-            math.isfinite(sum(ratio) + sum(size))
-            and min(ratio) > NEAR_REAL_RTOL
-            and min(size) * cond.FAST_SPREAD >= max(size)
-        ):
-            return w2, phi, up, mag, False
+        roots = _upper_roots(lam)
+        if roots is not None:  # the common case
+            return w2, phi, roots[0], roots[1], False
     mag = np.abs(lam)
     if not mag.min() * cond.FAST_SPREAD >= mag.max():
         return w2, phi, _select_fast(cond.damped_eigenvalues(w2, ct, source)), None, True
@@ -545,23 +533,36 @@ def _straight(m: np.ndarray, k: np.ndarray, c: np.ndarray) -> tuple | None:
         return None
     phi *= np.copysign(1.0, phi[np.abs(phi).argmax(0), work.cols])
     lam = work.eigenvalues(w2, phi.T @ c @ phi)
-    if lam is None:
+    roots = None if lam is None else _upper_roots(lam)
+    if roots is None:
         return None
+    up, zeta = roots
+    return work.upper.copy(), phi, up, up.imag / TWO_PI, zeta
+
+
+def _upper_roots(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The common case of the Schur solve's ``2n`` eigenvalues (every root finite, complex
+    and none near-real, a narrow spectrum): the upper root of each pair by ascending ``Im``,
+    then ``|lambda|`` (as :func:`_select_fast`), and the damping ratios ``-Re / |lambda|``;
+    else None.
+
+    ``lambda / |lambda| = -zeta + i Im/|lambda|`` gives the ratios and the test of the
+    distance from the real axis in one operation; the tests run on lists (numpy's reductions
+    cost more than the comparisons on a few numbers)."""
     up = lam[::2]  # Eigen, as LAPACK, lists the upper member of a complex pair first
     mag = np.abs(up)
-    order = np.lexsort((mag, up.imag))  # ascending Im, then |lambda| (as _select_fast)
-    up, mag = up[order], mag[order]
-    im = up.imag
-    ratio, size = (im / mag).tolist(), mag.tolist()
+    unit = up / mag
+    ratio, size = unit.imag.tolist(), mag.tolist()
     if not (
         math.isfinite(sum(ratio) + sum(size))
         and min(ratio) > NEAR_REAL_RTOL
         and min(size) * cond.FAST_SPREAD >= max(size)
     ):
         return None
-    zeta = up.real / mag
+    order = np.lexsort((mag, up.imag))
+    zeta = unit.real[order]
     np.negative(zeta, out=zeta)
-    return work.upper.copy(), phi, up, im / TWO_PI, zeta
+    return up[order], zeta
 
 
 def _natural(

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "RatedDampers",
     "SpringTable",
     "damping_coefficient",
     "damping_ratio",
@@ -38,6 +39,28 @@ def damping_coefficient(ratio, stiffness, mass):
     """
     c = 2.0 * np.asarray(ratio, dtype=float) * np.sqrt(np.multiply(stiffness, mass, dtype=float))
     return float(c) if c.ndim == 0 else c
+
+
+class RatedDampers:
+    """The damping rule of fixed ratios and stiffnesses, applied to new masses again and again
+    (one configuration after another): :func:`damping_coefficient`'s numbers, bit for bit
+    (``2 zeta`` is exact), in three array operations and into ``out`` if given.
+
+    Args:
+        ratio: Damping ratios zeta [-], one per damper.
+        stiffness: Their stiffnesses k [N/m or N m/rad].
+    """
+
+    __slots__ = ("stiffness", "two_zeta")
+
+    def __init__(self, ratio, stiffness) -> None:
+        self.two_zeta = 2.0 * np.asarray(ratio, dtype=float)
+        self.stiffness = np.asarray(stiffness, dtype=float)
+
+    def __call__(self, mass: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``2 zeta sqrt(k m)`` for masses ``m`` (one per damper) [N s/m or N m s/rad]."""
+        km = self.stiffness * mass
+        return np.multiply(self.two_zeta, np.sqrt(km, out=km), out=out)
 
 
 def damping_ratio(damping, stiffness, mass):

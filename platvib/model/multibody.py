@@ -60,10 +60,11 @@ class RigidBodyModel:
         return q
 
     def stiffness_terms(self, q: np.ndarray, gravity: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        """``M(q)`` and the symmetrised ``dg/dq`` at one configuration, in one pass.
+        """``M(q)`` and ``dg/dq`` as Pinocchio gives it, at one configuration, in one pass.
 
-        The same numbers as :meth:`mass_matrix` and :meth:`gravity_derivative` (bit for bit:
-        the same Pinocchio calls), without their per-call imports and index building.
+        ``M`` is :meth:`mass_matrix`'s, bit for bit, without its per-call import and index
+        building; ``dg/dq`` is not symmetrised: :meth:`gravity_derivative` is
+        ``0.5 * (dg + dg.T)`` of it, which the caller forms on the block it reads.
 
         Args:
             q: Full configuration vector.
@@ -75,15 +76,10 @@ class RigidBodyModel:
         pin = _PIN[0] if _PIN else _pin()
         model, data = self.model, self.data
         m = pin.crba(model, data, q)  # a fresh C-ordered array, upper triangle filled
-        flat = m.reshape(-1)
-        lower, upper = self._triangles
-        flat[lower] = flat[upper]
+        np.copyto(m, m.T, where=self._strict_lower)  # the upper triangle mirrored, in one call
         if not gravity:
             return m, None
-        dg = pin.computeGeneralizedGravityDerivatives(model, data, q)
-        dg = dg + dg.T
-        dg *= 0.5  # the symmetric part, as 0.5 * (dg + dg.T) bit for bit
-        return m, dg
+        return m, pin.computeGeneralizedGravityDerivatives(model, data, q)
 
     def load_terms(
         self, q: np.ndarray, gravity: bool
@@ -107,11 +103,9 @@ class RigidBodyModel:
         return g, jac, data.oMf[self.tool_frame].translation.copy()
 
     @functools.cached_property
-    def _triangles(self) -> tuple[np.ndarray, np.ndarray]:
-        """Flat indices of the strict lower triangle and of its mirror image in the upper."""
-        nv = self.nv
-        rows, cols = np.triu_indices(nv, 1)
-        return cols * nv + rows, rows * nv + cols
+    def _strict_lower(self) -> np.ndarray:
+        """``nv x nv`` mask of the strict lower triangle."""
+        return np.tri(self.nv, k=-1, dtype=bool)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) by CRBA, symmetric [kg, kg m, kg m^2].
