@@ -6,7 +6,10 @@
    of the same module (Cholesky + inverse + eigh + eigvals: what modes() did before) and
    against the obvious scipy calls (``scipy.linalg.eigh(K, M)`` + ``scipy.linalg.eigvals``
    of the first-order matrix); and the time of :func:`platvib.analysis.linear.linearize`.
-   Target: under 100 us for the 7-DOF (rigid) model.
+   Target: under 100 us for the 7-DOF (rigid) model. Then the single-configuration figure
+   of issue 23, ``linearize(spec, q)`` + ``modes(lin)`` at changing poses, in us, against
+   the obvious alternative on the same linear models: ``scipy.linalg.eigh(K, M)`` +
+   ``scipy.linalg.eig`` of the full first-order form (``statespace.first_order``).
 2. A 1000-point frequency response: :func:`platvib.analysis.frf.frf` against python-control's
    ``frequency_response`` of ``LinearModel.to_control()`` on the same system.
    Target: at least 10x faster.
@@ -41,12 +44,15 @@ from pathlib import Path
 import numpy as np
 
 
-def best_of(funcs: dict, number: int, rounds: int) -> dict[str, tuple[float, float]]:
-    """(best, median) seconds per call of each function, measured interleaved."""
+def best_of(
+    funcs: dict, number: int, rounds: int, timer=time.perf_counter
+) -> dict[str, tuple[float, float]]:
+    """(best, median) seconds per call of each function, measured interleaved (wall clock,
+    or ``timer=time.process_time`` for CPU time)."""
     samples: dict[str, list[float]] = {name: [] for name in funcs}
     for _ in range(rounds):
         for name, func in funcs.items():
-            samples[name].append(timeit.timeit(func, number=number) / number)
+            samples[name].append(timeit.timeit(func, number=number, timer=timer) / number)
     return {name: (min(s), statistics.median(s)) for name, s in samples.items()}
 
 
@@ -109,6 +115,50 @@ def bench_modes(rounds: int) -> None:
             print(f"    {name:22s} best {_us(best)}  median {_us(median)}{ratio}")
         verdict = "MET" if ours < 100e-6 else "NOT MET"
         print(f"    target modes() < 100 us: {verdict} ({ours * 1e6:.1f} us)")
+    bench_single(spec, rounds)
+
+
+def bench_single(spec, rounds: int) -> None:
+    """``linearize`` + ``modes`` at changing poses (a new configuration per call, as a
+    sweep or an interactive session asks) against ``linearize`` + the obvious scipy calls."""
+    import scipy.linalg
+
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.modes import modes
+    from platvib.analysis.statespace import first_order
+
+    rng = np.random.default_rng(23)
+    poses = [tuple(p) for p in rng.uniform(-1.0, 1.0, (20, len(spec.joint_names)))]
+
+    def obvious(lin):
+        w2, phi = scipy.linalg.eigh(lin.K, lin.M)
+        lam, vec = scipy.linalg.eig(first_order(lin.M, lin.C, lin.K))
+        return np.sqrt(w2), phi, lam, vec
+
+    print("  linearize + modes at one configuration (20 poses per round, CPU time)")
+    for label, kwargs in [("7-DOF rigid", {"rigid": True}), ("8-DOF isolated", {})]:
+        for q in poses[:3]:
+            modes(linearize(spec, q, **kwargs))
+        times = best_of(
+            {
+                "linearize + modes": lambda kw=kwargs: [
+                    modes(linearize(spec, q, **kw)) for q in poses
+                ],
+                "linearize + scipy eigh + eig": lambda kw=kwargs: [
+                    obvious(linearize(spec, q, **kw)) for q in poses
+                ],
+            },
+            number=1,
+            rounds=5 * rounds,
+            timer=time.process_time,  # CPU time: the machine may be shared
+        )
+        ours, theirs = times["linearize + modes"], times["linearize + scipy eigh + eig"]
+        n = len(poses)
+        print(
+            f"  {label}: linearize + modes best {_us(ours[0] / n)}  median {_us(ours[1] / n)}"
+            f";  + scipy eigh + eig best {_us(theirs[0] / n)}"
+            f"  ({theirs[0] / ours[0]:4.2f}x best, {theirs[1] / ours[1]:4.2f}x median)"
+        )
 
 
 def bench_frf(rounds: int) -> None:
@@ -247,9 +297,17 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rounds", type=int, default=15, help="interleaved rounds per figure")
     parser.add_argument("--cli-repeats", type=int, default=7, help="runs of the command line")
+    parser.add_argument(
+        "--single", action="store_true", help="only section 1's linearize + modes figure"
+    )
     args = parser.parse_args()
     load = os.getloadavg()
     print(f"platvib core benchmark: {os.cpu_count()} CPUs, load average {load[0]:.2f} at start")
+    if args.single:
+        from platvib.model.spec import load_model
+
+        bench_single(load_model("paper"), args.rounds)
+        return 0
     bench_modes(args.rounds)
     bench_frf(args.rounds)
     bench_peak_search(args.rounds)

@@ -99,8 +99,12 @@ class LinearModel:
     def __getattr__(self, name: str):
         """A field the per-spec plan of :func:`linearize` deferred (the input vectors, the
         gravity load, the tool's Jacobian and position: what a modal analysis does not read),
-        computed with the others on first access. Called only when ``name`` is not set."""
+        computed with the others on first access; ``q`` (the joint values by name) on its
+        own. Called only when ``name`` is not set."""
         state = self.__dict__
+        if name == "q" and "_q_arm" in state:  # the joint values by name, on their own
+            q = state["q"] = dict(zip(state["spec"].joint_names, state.pop("_q_arm")))
+            return q
         lazy = state.get("_lazy")
         if lazy is not None:
             plan, args = lazy
@@ -113,6 +117,8 @@ class LinearModel:
     def __getstate__(self) -> dict:
         """The instance dict for pickling and copying, deferred fields computed (a copy
         does not carry the plan and its Pinocchio model along)."""
+        if "_q_arm" in self.__dict__:
+            self.__getattr__("q")
         if "_lazy" in self.__dict__:
             self.__getattr__("K_spring")
         return self.__dict__
@@ -559,6 +565,7 @@ class _Plan:
         state["K"] = k_free
         state["M_full"] = m_full
         state["_lazy"] = (self, (qv, m_full, dg))
+        state["_q_arm"] = q_arm  # q on first access (LinearModel.__getattr__)
         state["_cache"] = {}
         return obj
 
@@ -584,7 +591,6 @@ class _Plan:
         else:
             b_m, b_c, b_k, tool_input = (x.copy() for x in self.tyre_input)
         return {
-            "q": dict(zip(self.joint_names, qv[self.n_plat :].tolist())),
             "K_spring": self.k_spring_free.copy(),
             "b_m": b_m,
             "b_c": b_c,
@@ -605,7 +611,7 @@ def _run(indices: list[int]) -> slice | None:
 
 #: Fields a per-spec plan computes on first access (see :meth:`LinearModel.__getattr__`).
 _DEFERRED = frozenset(
-    "q K_spring b_m b_c b_k gravity_load tool_jacobian tool_input tool_position".split()
+    "K_spring b_m b_c b_k gravity_load tool_jacobian tool_input tool_position".split()
 )
 #: The defaults of :class:`LinearModel`'s optional fields (see :func:`_trusted`).
 _DEFAULTS = {f.name: f.default for f in fields(LinearModel) if f.default is not MISSING}
