@@ -22,7 +22,6 @@ import numpy as np
 from platvib.analysis.conditioning import undamped_eigen
 from platvib.analysis.statespace import first_order
 from platvib.errors import ConfigurationError, IllConditionedError, OutputError, UnstableError
-from platvib.model import damping as _damping
 from platvib.model.damping import joint_damping, spring_table
 from platvib.model.names import TOOL_OUTPUTS
 from platvib.model.spec import ModelSpec
@@ -506,7 +505,7 @@ class _Plan:
         self.c_free = np.diag(c_abs[free])
         position = {j: i for i, j in enumerate(free)}
         rated_free = [j for j in self.rated if j in position]
-        self.rule = _damping.RatedDampers(zeta[rated_free], k[rated_free])
+        self.rule = table.dampers(rated_free)  # the rule of spring_table's, as _assemble's
         # where the rule reads M_ii (the diagonal of M_full) and writes C_ii (the flat C):
         # slices when the rated DOFs are consecutive (the common case), else index arrays
         at = [position[j] for j in rated_free]

@@ -148,8 +148,19 @@ class SpringTable:
         m = np.asarray(mass_diagonal, dtype=float)
         c = np.broadcast_to(self.damping, m.shape).copy()
         r = self.rated
-        c[..., r] = damping_coefficient(self.ratio[r], self.stiffness[r], m[..., r])
+        c[..., r] = self.dampers(r)(m[..., r])
         return c
+
+    def dampers(self, rows: np.ndarray | list[int]) -> RatedDampers:
+        """The rule of the rated DOFs ``rows`` (a subset of :attr:`rated`), to apply to
+        their ``M_ii(q)`` one configuration or N at a time (the per-spec plan of
+        ``linearize`` keeps it: the same function as :meth:`damping_diagonal`'s).
+
+        Args:
+            rows: Indices of rated DOFs in the table.
+        """
+        rows = np.asarray(rows, dtype=np.intp)
+        return RatedDampers(self.ratio[rows], self.stiffness[rows])
 
 
 def spring_table(spec, names) -> SpringTable:
