@@ -159,28 +159,39 @@ def test_an_overdamped_mode_takes_the_general_path():
     assert_same_modes(res, lin)
 
 
-def test_threads_get_their_own_workspace(monkeypatch):
-    """Each thread fills its own first-order matrix: a worker thread never writes into the
-    main thread's (which ``modes`` of the same size filled first), and answers as it does."""
+def test_threads_get_their_own_workspace():
+    """Each thread fills its own first-order matrix: a worker thread never uses the main
+    thread's workspace (which ``modes`` of the same size filled first), and answers as it
+    does."""
     import threading
     from concurrent.futures import ThreadPoolExecutor
 
     lin = linearize(load_model("paper"))
     expected = modes(lin).eigenvalues
     main_work = modes_module._WORK.get(lin.M.shape[0])
-    shared = []
-    fill = modes_module._Workspace.eigenvalues
+    assert main_work is not None
+    users = []
 
-    def spy(self, w2, ct):
-        if threading.current_thread() is not threading.main_thread():
-            shared.append(self is main_work)
-        return fill(self, w2, ct)
+    class Spy:  # the main workspace's solver, noting which thread computes with it
+        def __init__(self, solver):
+            self.solver = solver
 
-    monkeypatch.setattr(modes_module._Workspace, "eigenvalues", spy)
-    with ThreadPoolExecutor(2) as pool:
-        for lam in pool.map(lambda _: modes(lin).eigenvalues, range(8)):
-            np.testing.assert_array_equal(lam, expected)
-    assert main_work is not None and shared and not any(shared)
+        def compute(self, *args):
+            users.append(threading.current_thread() is threading.main_thread())
+            return self.solver.compute(*args)
+
+        def __getattr__(self, name):
+            return getattr(self.solver, name)
+
+    solver, main_work.solver = main_work.solver, Spy(main_work.solver)
+    try:
+        with ThreadPoolExecutor(2) as pool:
+            for lam in pool.map(lambda _: modes(lin).eigenvalues, range(8)):
+                np.testing.assert_array_equal(lam, expected)
+        np.testing.assert_array_equal(modes(lin).eigenvalues, expected)  # the main thread's
+    finally:
+        main_work.solver = solver
+    assert users == [True]  # the main thread's one call only
 
 
 def test_deferred_fields_are_computed_for_their_own_configuration():

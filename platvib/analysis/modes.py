@@ -532,12 +532,18 @@ def _straight(m: np.ndarray, k: np.ndarray, c: np.ndarray) -> tuple | None:
     if info != 0 or not w2[0] > 0 or w2[-1] > cond.FAST_SPREAD * w2[0]:
         return None
     phi *= np.copysign(1.0, phi[np.abs(phi).argmax(0), work.cols])
-    lam = work.eigenvalues(w2, phi.T @ c @ phi)
-    roots = None if lam is None else _upper_roots(lam)
+    ct = phi.T @ c @ phi
+    # work.eigenvalues(w2, ct), its operations written out (one call less)
+    omega = np.sqrt(w2, out=work.upper)
+    np.negative(omega, out=work.lower)
+    np.negative(ct, out=work.corner)
+    solver = work.solver
+    solver.compute(work.matrix, False)
+    roots = _upper_roots(solver.eigenvalues()) if solver.info() == work.success else None
     if roots is None:
         return None
     up, zeta = roots
-    return work.upper.copy(), phi, up, up.imag / TWO_PI, zeta
+    return omega.copy(), phi, up, up.imag / TWO_PI, zeta
 
 
 def _upper_roots(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -548,8 +554,10 @@ def _upper_roots(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
 
     ``lambda / |lambda| = -zeta + i Im/|lambda|`` gives the ratios and the test of the
     distance from the real axis in one operation; the tests run on lists (numpy's reductions
-    cost more than the comparisons on a few numbers)."""
+    cost more than the comparisons on a few numbers), and the order is one stable sort by
+    ``Im`` (``lexsort`` by ``(Im, |lambda|)`` only when two ``Im`` are equal)."""
     up = lam[::2]  # Eigen, as LAPACK, lists the upper member of a complex pair first
+    up = up[up.imag.argsort(kind="stable")]
     mag = np.abs(up)
     unit = up / mag
     ratio, size = unit.imag.tolist(), mag.tolist()
@@ -559,10 +567,11 @@ def _upper_roots(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         and min(size) * cond.FAST_SPREAD >= max(size)
     ):
         return None
-    order = np.lexsort((mag, up.imag))
-    zeta = unit.real[order]
-    np.negative(zeta, out=zeta)
-    return up[order], zeta
+    im = up.imag.tolist()
+    if len(set(im)) < len(im):  # equal Im: by |lambda| then (lexsort is stable, as argsort)
+        order = np.lexsort((mag, up.imag))
+        up, unit = up[order], unit[order]
+    return up, np.negative(unit.real)
 
 
 def _natural(
