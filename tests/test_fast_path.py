@@ -206,9 +206,6 @@ def test_deferred_fields_are_computed_for_their_own_configuration():
     modes(linearize(spec, q2))  # another pose through the same Pinocchio data
     assert_same_linear(first, _partition_heave(_assemble(spec, q1)))
     assert "_lazy" not in vars(first)
-    # the joint values by name come on their own (no Pinocchio call for the other fields)
-    fresh = linearize(spec, q1)
-    assert fresh.q == dict(zip(spec.joint_names, q1)) and "_lazy" in vars(fresh)
     # replace() and copies see every field; unknown attributes stay unknown
     fresh = linearize(spec, q1)
     other = dataclasses.replace(fresh, K=2 * fresh.K)

@@ -98,12 +98,8 @@ class LinearModel:
     def __getattr__(self, name: str):
         """A field the per-spec plan of :func:`linearize` deferred (the input vectors, the
         gravity load, the tool's Jacobian and position: what a modal analysis does not read),
-        computed with the others on first access; ``q`` (the joint values by name) on its
-        own. Called only when ``name`` is not set."""
+        computed with the others on first access. Called only when ``name`` is not set."""
         state = self.__dict__
-        if name == "q" and "_q_arm" in state:  # the joint values by name, on their own
-            q = state["q"] = dict(zip(state["spec"].joint_names, state.pop("_q_arm")))
-            return q
         lazy = state.get("_lazy")
         if lazy is not None:
             plan, args = lazy
@@ -116,8 +112,6 @@ class LinearModel:
     def __getstate__(self) -> dict:
         """The instance dict for pickling and copying, deferred fields computed (a copy
         does not carry the plan and its Pinocchio model along)."""
-        if "_q_arm" in self.__dict__:
-            self.__getattr__("q")
         if "_lazy" in self.__dict__:
             self.__getattr__("K_spring")
         return self.__dict__
@@ -559,12 +553,12 @@ class _Plan:
         obj = object.__new__(LinearModel)  # no __init__: see _trusted
         state = obj.__dict__
         state.update(self.constant)
+        state["q"] = dict(zip(self.joint_names, q_arm))
         state["M"] = m_full[ff].copy()
         state["C"] = c_free
         state["K"] = k_free
         state["M_full"] = m_full
         state["_lazy"] = (self, (qv, m_full, dg))
-        state["_q_arm"] = q_arm  # q on first access (LinearModel.__getattr__)
         state["_cache"] = {}
         return obj
 
