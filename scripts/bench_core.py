@@ -139,15 +139,17 @@ def bench_single(spec, rounds: int) -> None:
     for label, kwargs in [("7-DOF rigid", {"rigid": True}), ("8-DOF isolated", {})]:
         for q in poses[:3]:
             modes(linearize(spec, q, **kwargs))
+
+        def run_ours(kw=kwargs):
+            for q in poses:  # each result dropped, as a loop over poses does
+                modes(linearize(spec, q, **kw))
+
+        def run_alternative(kw=kwargs):
+            for q in poses:
+                obvious(linearize(spec, q, **kw))
+
         times = best_of(
-            {
-                "linearize + modes": lambda kw=kwargs: [
-                    modes(linearize(spec, q, **kw)) for q in poses
-                ],
-                "linearize + scipy eigh + eig": lambda kw=kwargs: [
-                    obvious(linearize(spec, q, **kw)) for q in poses
-                ],
-            },
+            {"linearize + modes": run_ours, "linearize + scipy eigh + eig": run_alternative},
             number=1,
             rounds=5 * rounds,
             timer=time.process_time,  # CPU time: the machine may be shared
