@@ -131,11 +131,11 @@ def test_singular_mass_matrix_is_refused():
     m[2, 2] = 0.0
     k = np.diag([1.0, 2.0, 3.0])
     with pytest.raises(IllConditionedError, match="mass matrix is singular"):
-        solve_matrices(m, k, np.zeros((3, 3)), ("a", "b", "c"))
+        solve_matrices(m, c=np.zeros((3, 3)), k=k, names=("a", "b", "c"))
     # two DOFs that move the same inertia: singular, not by its diagonal
     m = np.array([[1.0, 1.0], [1.0, 1.0]])
     with pytest.raises(IllConditionedError, match="ratio"):
-        solve_matrices(m, np.eye(2), np.zeros((2, 2)), ("a", "b"))
+        solve_matrices(m, c=np.zeros((2, 2)), k=np.eye(2), names=("a", "b"))
 
 
 def test_resolved_negative_stiffness_is_unstable():
@@ -143,14 +143,14 @@ def test_resolved_negative_stiffness_is_unstable():
     m = np.eye(3)
     k = np.diag([-1.0, 1e9, 2e9])
     with pytest.raises(UnstableError, match="statically unstable"):
-        solve_matrices(m, k, np.zeros((3, 3)))
+        solve_matrices(m, c=np.zeros((3, 3)), k=k)
 
 
 def test_well_conditioned_models_are_untouched(paper):
     """The built-in model takes the direct path and keeps its residual at machine precision."""
     lin = linearize(paper)
     result = modes(lin)
-    assert not solve_matrices(lin.M, lin.K, lin.C)[3]
+    assert not solve_matrices(lin.M, c=lin.C, k=lin.K)[3]
     assert result.residual() < 1e-12
     assert _check(lin, rtol=1e-12) < 1e-12
 

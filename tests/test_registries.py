@@ -200,7 +200,7 @@ _RULE_CALLS = {
 }
 #: Files of another work item that still index ``M[i, i]`` for the rule themselves (to be
 #: routed through ``reference_mass`` there; an entry here is a known, listed exception).
-_PENDING = {"analysis/linear.py"}
+_PENDING: set[str] = set()
 
 
 def _diagonal_pick(node) -> bool:

@@ -22,7 +22,7 @@ import numpy as np
 from platvib.analysis.conditioning import undamped_eigen
 from platvib.analysis.statespace import first_order
 from platvib.errors import ConfigurationError, IllConditionedError, OutputError, UnstableError
-from platvib.model.damping import joint_damping, spring_table
+from platvib.model.damping import joint_damping, reference_mass, spring_table
 from platvib.model.names import TOOL_OUTPUTS
 from platvib.model.spec import ModelSpec
 
@@ -312,7 +312,8 @@ class LinearModel:
             return self._linearized_again(spec)
         iso = spec.isolator
         i_s = self.dof_names.index("z_s")
-        c = joint_damping(iso.stiffness, iso.damping, iso.damping_ratio, self.M_full[i_s, i_s])
+        m_s = reference_mass(self.M_full, i_s)
+        c = joint_damping(iso.stiffness, iso.damping, iso.damping_ratio, m_s)
         return self._with_springs(spec, {"z_s": (iso.stiffness - self.spec.isolator.stiffness, c)})
 
     def with_joint_stiffness(self, stiffness: dict[str, float]) -> LinearModel:
@@ -350,7 +351,7 @@ class LinearModel:
         springs = {}
         for name, k in stiffness.items():
             old, i = joints[name], self.dof_names.index(name)
-            c = joint_damping(k, old.damping, old.damping_ratio, self.M_full[i, i])
+            c = joint_damping(k, old.damping, old.damping_ratio, reference_mass(self.M_full, i))
             springs[name] = (float(k) - old.stiffness, c)
         return self._with_springs(spec, springs)
 
@@ -476,8 +477,7 @@ class _Plan:
         iso = spec.isolator
         self.input_name = spec.input_dof()
         if self.input_name in names:
-            b = names.index(self.input_name)
-            self.b = b
+            b = self.b = names.index(self.input_name)
             free = [i for i in range(n_all) if i != b]
         else:  # tyre: the input is the ground under the tyre spring of z_u
             self.b = None
@@ -487,10 +487,8 @@ class _Plan:
         self.ix = np.ix_(free, free)
         self.f = slice(1, None) if free == list(range(1, n_all)) else np.array(free, dtype=np.intp)
         if self.b is None:
-            b_k = np.zeros(n_all)
-            b_c = np.zeros(n_all)
-            b_k[0] = iso.tyre_stiffness
-            b_c[0] = iso.tyre_damping
+            b_k, b_c = np.zeros(n_all), np.zeros(n_all)
+            b_k[0], b_c[0] = iso.tyre_stiffness, iso.tyre_damping
             self.tyre_input = (np.zeros(n_all), b_c, b_k, np.zeros(3))
         self.k_diag = np.diag(k)
         self.k_spring_free = np.diag(k[free])
@@ -567,8 +565,7 @@ class _Plan:
         mass ``m_full`` and gravity derivative ``dg`` (Pinocchio's, None without gravity)
         over all DOFs."""
         g_full, jac, tool_pos = self.rb.load_terms(qv, self.gravity)
-        if g_full is None:
-            g_full = np.zeros(len(self.names))
+        g_full = np.zeros(len(self.names)) if g_full is None else g_full
         f, b = self.f, self.b
         if b is not None:
             b_m = -m_full[f, b]
@@ -692,7 +689,7 @@ def _assemble(spec: ModelSpec, q_arm: tuple[float, ...]) -> _Assembly:
     tyre_inputs = None
     if iso is not None and spec.platform.rocking:
         sprung = [names.index(n) for n in ("z_s", "pitch_s", "roll_s")]
-        k3, c3 = plat.mount_matrices(iso, m_full[sprung[0], sprung[0]])
+        k3, c3 = plat.mount_matrices(iso, reference_mass(m_full, sprung[0]))
         k_full[np.ix_(sprung, sprung)] += k3
         c_full[np.ix_(sprung, sprung)] += c3
         if iso.has_tyre:

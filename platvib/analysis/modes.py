@@ -434,8 +434,9 @@ def _sygvd():
 
 def solve_matrices(
     m: np.ndarray,
-    k: np.ndarray,
+    *,
     c: np.ndarray,
+    k: np.ndarray,
     names: tuple[str, ...] = (),
     source: str | None = None,
     gravity: bool = True,
@@ -451,10 +452,13 @@ def solve_matrices(
     goes to :mod:`platvib.analysis.conditioning`, which solves each end where it is
     accurate, or refuses.
 
+    The library's order of the matrices is that of ``M q'' + C q' + K q``; ``c`` and ``k``
+    are keyword-only (they were once positional as ``k, c``: a swap must not pass silently).
+
     Args:
         m: Free-DOF mass matrix [kg, kg m^2].
-        k: Free-DOF stiffness matrix [N/m, N m/rad].
         c: Free-DOF damping matrix [N s/m, N m s/rad].
+        k: Free-DOF stiffness matrix [N/m, N m/rad].
         names: Free DOF names, for messages.
         source: Model file, for messages.
         gravity: Whether K holds a gravity stiffness (names the cause of an instability).

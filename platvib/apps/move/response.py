@@ -408,6 +408,10 @@ def decay_peaks(
     by more than PEAK_RTOL of ``sum_j |c_j|``. The result is a value of the function (never
     above the true peak) and at most that far under it.
 
+    Long because the sampling phase is one vectorised loop over every decay still in doubt,
+    whose state (steps, block bases, the best sample, the intervals in doubt) is shared by its
+    stages; the splitting phase is its own function (:func:`_split_doubtful`).
+
     Args:
         eigenvalues: ``lambda`` (V x m) [1/s].
         coefficients: ``c`` (V x p x m).

@@ -301,7 +301,11 @@ class OptimisedSearch:
         self._shapers: dict[int, Shaper] = {}
 
     def solve(self, n: int) -> tuple[float, np.ndarray]:
-        """The programme on ``n`` steps: its minimum and the amplitudes."""
+        """The programme on ``n`` steps: its minimum and the amplitudes.
+
+        Args:
+            n: The number of grid steps (the shaper's length over the grid step).
+        """
         from scipy.optimize import linprog
 
         if n in self.cache:
@@ -329,7 +333,11 @@ class OptimisedSearch:
         return self.cache[n]
 
     def shaper(self, n: int) -> Shaper:
-        """The shaper of the programme on ``n`` steps (one object per ``n``)."""
+        """The shaper of the programme on ``n`` steps (one object per ``n``).
+
+        Args:
+            n: The number of grid steps.
+        """
         if n not in self._shapers:
             self._shapers[n] = _merged(
                 "opt",
@@ -344,6 +352,10 @@ class OptimisedSearch:
         programme's minimum under ``0.8 vtol cos(pi / directions)``: |V| is bounded through
         a polygon inside the circle), or None if the grid of ``shorter_than`` [s] does not
         meet it.
+
+        Args:
+            vtol: The residual limit [-] (a fraction of the unshaped residual).
+            shorter_than: Only grids shorter than this duration [s]; None: no cap.
 
         Raises:
             RuntimeError: no grid within 20 periods of the lowest frequency meets it.
