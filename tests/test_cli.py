@@ -200,6 +200,7 @@ def test_modes_plot_and_gif(capsys, tmp_path):
     assert status == 2 and "--mode" in err
 
 
+@pytest.mark.slow
 def test_every_value_flag_given_as_double_dash_is_one_line_exit_2(capsys):
     """``FLAG=--`` (argparse drops the "--") handed the flag an empty list: TypeError."""
     import argparse
@@ -297,6 +298,7 @@ def test_frf_refuses_a_nan_frequency_and_solves_in_blocks(monkeypatch):
     np.testing.assert_allclose(frf_module.response_matrix(lin, [w])[:, 0], x, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_verify_reports_the_true_analytic_peak_not_a_grid_sample():
     """verify's "peak [Hz] an/sim" was the grid's largest sample (11.24 Hz for a 10.056 Hz
     resonance): the analytic side is now the true maximum, against a dense scan."""
@@ -410,6 +412,7 @@ def test_analyze_arms_writes_into_out(tmp_path, capsys):
     assert float(rows[0]["isolated_f1_hz"]) == pytest.approx(doc["arms"][0]["isolated"]["f1_hz"])
 
 
+@pytest.mark.slow
 def test_control_simulate_without_move_to_does_not_say_the_arm_moves(capsys):
     import re
 

@@ -161,6 +161,7 @@ def test_simulation_lengths_are_bounded_on_every_path(capsys, argv, needle):
     assert err.count("\n") == 1 and needle in err, err
 
 
+@pytest.mark.slow
 def test_a_simulation_below_the_floor_band_is_refused_and_a_fast_one_runs(tmp_path, capsys):
     slow = _model(tmp_path, "slow", "sample_rate = 20.0\nbandwidth = 5.0\n")
     status, out, err = _run(capsys, "control", slow, "--simulate", "5")

@@ -101,6 +101,7 @@ def _arm_drive(axis: str):
 
 
 @pytest.mark.parametrize("axis", ["x", "yaw"])
+@pytest.mark.slow
 def test_drive_with_the_arm_moving_matches_solve_ivp_of_the_other_implementation(axis):
     """Home to folded (up to 2.4 rad) during a short drive, through the profile's end: the
     tool deviation within 1e-4 of its peak of DOP853 at rtol 1e-9 integrating

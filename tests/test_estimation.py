@@ -406,6 +406,7 @@ def test_joint_response_is_the_coupled_driving_point_response():
     assert abs(h_locked / H - 1) > 0.3
 
 
+@pytest.mark.slow
 def test_one_dof_fit_recovers_a_one_dof_system():
     k, b, m = 5e3, 3.0, 0.7
     t = np.arange(4001) / 1000.0
@@ -482,6 +483,7 @@ def _write(path, t, f, y, header="t,f,y"):
     return str(path)
 
 
+@pytest.mark.slow
 def test_cli_estimate_file_json(tmp_path, capsys):
     d = simulate(mass=1.0, stiffness=1e4, duration=3.0, seed=6)
     path = _write(tmp_path / "d.csv", d.time, d.force, d.position, header="time,F,pos")

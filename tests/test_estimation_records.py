@@ -47,6 +47,7 @@ def test_ordinary_records_fitted_with_their_hold_and_the_truth_inside_3_sigma(fo
     assert ff.std["stiffness"] / K < 1e-4  # answered, not widened away
 
 
+@pytest.mark.slow
 def test_default_answers_the_dac_held_record_by_the_frequency_fit():
     """Item 1: the default reported the EKF under the band-limited hold (5.4 sigma off in
     f_n) on a DAC-held record the frequency fit refused."""
@@ -58,6 +59,7 @@ def test_default_answers_the_dac_held_record_by_the_frequency_fit():
     assert max(abs(v) for v in z.values()) < 3.0, z
 
 
+@pytest.mark.slow
 def test_demo_random_seed_1_inside_3_sigma(capsys, tmp_path):
     """Item 1: ``estimate --demo --excitation random --seed 1`` was 43 sigma off in k."""
     import json
@@ -83,6 +85,7 @@ def test_demo_random_seed_1_inside_3_sigma(capsys, tmp_path):
         assert abs(doc[name] - doc["truth"][name]) < 3 * doc["std"][name], name
 
 
+@pytest.mark.slow
 def test_demo_undamped_prints_the_table(capsys, tmp_path):
     """Item 14: ``estimate --demo --damping-ratio 0`` raised ZeroDivisionError printing the
     relative error of a zero truth; it prints the difference instead."""
@@ -92,6 +95,7 @@ def test_demo_undamped_prints_the_table(capsys, tmp_path):
     assert "%" not in row and math.isfinite(float(row.split()[-1]))
 
 
+@pytest.mark.slow
 def test_a_step_in_k_is_found_and_the_final_values_reported():
     """Item 3: k steps +20 % half way (8000 -> 9600, a DAC-held white force). The whole-record
     fit answered a blend (8418) with no word of a change."""
@@ -110,6 +114,7 @@ def test_a_step_in_k_is_found_and_the_final_values_reported():
     assert set(doc["change_points"][0]) >= {"time_s", "before", "after"}
 
 
+@pytest.mark.slow
 def test_a_constant_record_has_no_change_point():
     t, f, y = record(seed=4, duration=10.0, force="band")
     rec = estimate_record(t, f, y, method="frequency")
@@ -138,6 +143,7 @@ def test_a_quantised_or_binary_channel_is_not_called_clipped():
     assert clipping_problem(np.sign(f), np.round(y / np.abs(y).max() * 60)) is None
 
 
+@pytest.mark.slow
 def test_a_second_mass_is_refused():
     """Item 4: a 0.4 kg mass on a 3000 N/m spring hanging on the measured 2 kg one: the
     1-DOF fit answered k 9274 +- 70 with no warning."""
@@ -148,6 +154,7 @@ def test_a_second_mass_is_refused():
         estimate_record(t, f, y)
 
 
+@pytest.mark.slow
 def test_a_stiffening_spring_is_refused():
     """Item 4: 30 % cubic stiffening at the RMS deflection (RK4 at 8x the sample rate)."""
     from estimation_records import cubic_record
@@ -159,6 +166,7 @@ def test_a_stiffening_spring_is_refused():
         estimate_record(t, f, y)
 
 
+@pytest.mark.slow
 def test_ekf_method_on_a_step_record_is_checked_against_the_values_after_it():
     """Item 3: ``--method ekf`` on a step record exited with "its intersample model does not
     fit the record" (its final value was compared with the whole record's blend)."""
@@ -215,6 +223,7 @@ def test_undamped_record_truth_inside_3_sigma(method, seed):
     assert ff.std["stiffness"] / k < 1e-3  # widened to the holds' difference, not away
 
 
+@pytest.mark.slow
 def test_a_biased_window_on_a_constant_stiff_record_is_not_a_change(tmp_path, capsys):
     """The stiff demo (k 1e6, m 1, f_n 0.16 f_s, a chirp) holds k constant, but one narrow
     window of its chirp sat 19 sigma off: the detector reported 'k 9.9993e5 -> 9.9998e5' and

@@ -167,6 +167,7 @@ def test_a_forced_hold_the_record_rejects_is_refused_not_reported(tmp_path, caps
     assert len(err.splitlines()) == 1 and "hold" in err, err
 
 
+@pytest.mark.slow
 def test_frequency_fit_with_a_forced_hold_the_record_rejects_is_refused():
     """``--hold zoh`` on a band-limited chirp to 0.4 f_s (k 800, m 2, b 4): the zoh fit
     alone put the truth 3.8 sigma out (once widened to cover the band-limited fit's
@@ -185,6 +186,7 @@ def test_frequency_fit_with_a_forced_hold_the_record_rejects_is_refused():
         assert abs(fit.values[name] - truth) < 3 * fit.std[name], name
 
 
+@pytest.mark.slow
 def test_frequency_fit_refuses_without_a_uniform_run():
     m, b, k = 1.0, 6.0, 1e4
     t, f, y = multisine_record(m, b, k, duration=2.0, band=(2.0, 200.0))

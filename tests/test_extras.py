@@ -53,6 +53,7 @@ def _extra_calls() -> list[tuple[str, str, str]]:
     return calls
 
 
+@pytest.mark.slow
 def test_every_extra_the_code_names_exists_and_brings_its_module():
     extras = _project()["optional-dependencies"]
     calls = _extra_calls()
@@ -76,6 +77,7 @@ def test_the_optional_libraries_are_not_dependencies_and_the_tests_install_them(
     assert everything <= test
 
 
+@pytest.mark.slow
 def test_no_optional_library_is_imported_at_module_level():
     """A module-level import would make ``import platvib.<module>`` need the extra."""
     for path in sorted(PACKAGE.rglob("*.py")):

@@ -107,6 +107,7 @@ def _brute(spec, q, r):
     return floor, box - r, self_c
 
 
+@pytest.mark.slow
 def test_random_poses_agree_with_a_brute_force(paper):
     rng = np.random.default_rng(3)
     q = rng.uniform(-PI, PI, size=(60, 6))
@@ -130,6 +131,7 @@ def test_design_proposes_only_poses_the_robot_can_take(paper, capsys):
         assert min(floor, box, self_c) > 0, (q, floor, box, self_c)
 
 
+@pytest.mark.slow
 def test_sweep_samples_feasible_keeps_only_free_poses(paper, tmp_path, capsys):
     """``sweep --samples N --feasible``: every row is free by the brute force; without the flag
     the same draw holds poses through the floor (the premise); a grid is refused."""

@@ -113,6 +113,7 @@ def test_frf_csv_on_a_full_disk_keeps_the_old_csv_and_names_it(tmp_path, monkeyp
     assert _only(tmp_path) == ["resp.csv"]
 
 
+@pytest.mark.slow
 def test_html_report_on_a_full_disk_leaves_no_cut_report(tmp_path, monkeypatch, capsys):
     target = tmp_path / "r.html"
     _full_disk_after(monkeypatch, 5000)
@@ -204,6 +205,7 @@ def _hostile_model(tmp_path, name: str):
     return path
 
 
+@pytest.mark.slow
 def test_a_model_named_like_markup_keeps_the_reports_summary_parseable(tmp_path, capsys):
     import re
 

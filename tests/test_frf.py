@@ -295,6 +295,7 @@ def test_drawn_bode_maximum_is_the_true_peak(paper, rigid):
     plt.close(fig)
 
 
+@pytest.mark.slow
 def test_frf_power_transmissibility_plot_is_written(tmp_path, capsys):
     from platvib.cli.main import main
 

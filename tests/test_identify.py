@@ -260,6 +260,7 @@ def test_updated_model_file_is_written_and_reads_back(paper, tmp_path, capsys):
     assert "# The seed paper's mobile manipulator" in out.read_text()  # comments kept
 
 
+@pytest.mark.slow
 def test_damping_ratios_are_fitted_with_the_stiffness(paper):
     """--params stiffness,damping: joint damping ratios from measured modal damping."""
     from identify_truth import truth_damping_ratios
@@ -345,6 +346,7 @@ def test_undecodable_csv_is_one_line(tmp_path, capsys):
     assert err.count("\n") == 1 and "not a UTF-8" in err
 
 
+@pytest.mark.slow
 def test_a_damping_ratio_known_to_a_thousandth_is_kept_and_one_model_is_reported(
     paper, tmp_path, capsys
 ):

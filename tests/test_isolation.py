@@ -252,6 +252,7 @@ def test_infeasible_bounds():
         SearchBounds(max_sag=-0.01)
 
 
+@pytest.mark.slow
 def test_model_without_isolator(paper):
     rigid = paper.rigid()
     with pytest.raises(ArgumentError, match="isolator_mass"):

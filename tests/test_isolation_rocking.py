@@ -154,6 +154,7 @@ def test_symmetric_rms3d_within_one_percent_of_brute_force(spec):
     assert d.problem.tool3d_convergence(d.stiffness, d.damping) < 1e-4
 
 
+@pytest.mark.slow
 def test_sag_limit_and_tightening_never_lowers_the_objective(spec):
     values = []
     for sag in (0.05, 0.02, 0.01, 0.005):

@@ -68,6 +68,7 @@ def _check(result, tol_f, tol_z, mac_min):
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_plscf_finds_every_mode_with_the_close_pair():
     _, f, y = mt.simulate(TRUTH, duration=300, seed=0)
     r = analyse(f, y, FS, BAND)
@@ -77,12 +78,14 @@ def test_plscf_finds_every_mode_with_the_close_pair():
     assert all(m.mpc > 0.95 for m in r.modes)
 
 
+@pytest.mark.slow
 def test_plscf_two_references():
     _, f, y = mt.simulate(TRUTH, duration=300, seed=2, inputs=(3, 0))
     r = analyse(f, y, FS, BAND, "plscf")
     _check(r, 1e-3, 0.05, 0.99)
 
 
+@pytest.mark.slow
 def test_ssi_cov_output_only():
     _, _, y = mt.simulate(TRUTH, duration=600, seed=0, inputs=(0, 1, 2, 3, 4))
     r = analyse(None, y, FS, BAND)
@@ -91,6 +94,7 @@ def test_ssi_cov_output_only():
     assert np.all(z < 3)
 
 
+@pytest.mark.slow
 def test_ssi_data_output_only():
     _, _, y = mt.simulate(TRUTH, duration=600, seed=1, inputs=(0, 1, 2, 3, 4))
     r = analyse(None, y, FS, BAND, "ssi-data")
@@ -153,6 +157,7 @@ def test_normal_blocks_equal_the_direct_products():
         np.testing.assert_allclose(T[o], (Y.conj().T @ Y).real, atol=1e-11)
 
 
+@pytest.mark.slow
 def test_small_monte_carlo_sigma_covers_the_truth():
     """Three records, 15 estimates each of frequency and damping: a 3-sigma interval holds
     the truth 99.7 % of the time, so at most one miss in 15 is allowed (P(>1) < 1e-3); the

@@ -27,6 +27,7 @@ def record(tmp_path_factory):
     return _write(tmp_path_factory.mktemp("rec") / "rec.csv", t, cols), t, cols
 
 
+@pytest.mark.slow
 def test_json_keys_and_modes(record, capsys):
     path, _, _ = record
     argv = ["modal", path, "--inputs", "f1", "--outputs", "a1,a2,a3,a4,a5", "--band", "5,70"]
@@ -53,6 +54,7 @@ def test_json_keys_and_modes(record, capsys):
     )
 
 
+@pytest.mark.slow
 def test_plot_and_html(record, tmp_path, capsys):
     path, _, _ = record
     png, html = tmp_path / "stab.png", tmp_path / "modal.html"
@@ -79,6 +81,7 @@ def _noise(n=20000, seed=0):
     return np.arange(n) / 200.0, rng.standard_normal((3, n))
 
 
+@pytest.mark.slow
 def test_bad_records(tmp_path, capsys):
     t, x = _noise()
     err = _bad(tmp_path, capsys, t[:500], {"a1": x[0, :500], "a2": x[1, :500]})
@@ -105,6 +108,7 @@ def test_bad_records(tmp_path, capsys):
     assert capsys.readouterr().err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_poor_coherence_warns(tmp_path, capsys):
     t, f, y = mt.simulate(TRUTH, duration=120, seed=6)
     rng = np.random.default_rng(0)
@@ -118,6 +122,7 @@ def test_poor_coherence_warns(tmp_path, capsys):
     assert any("coherence" in w for w in doc["warnings"])
 
 
+@pytest.mark.slow
 def test_into_the_model_and_identify_rows(tmp_path, capsys):
     from platvib.analysis.linear import linearize
     from platvib.apps.identify.data import read_modal_csv
@@ -173,6 +178,7 @@ def test_into_the_model_and_identify_rows(tmp_path, capsys):
     np.testing.assert_allclose(data.frequency_hz[:3], f_model[1:4], rtol=0.02)
 
 
+@pytest.mark.slow
 def test_hammer_record_is_recognised(tmp_path, capsys):
     t, f, y = mt.simulate_hammer(TRUTH, double_hit=2, overload=5, seed=1, n_hits=10)
     path = _write(tmp_path / "ham.csv", t, {"F": f[0], **{f"a{i + 1}": y[i] for i in range(5)}})
@@ -188,6 +194,7 @@ def test_hammer_record_is_recognised(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("estimator", ["h2", "hv"])
+@pytest.mark.slow
 def test_estimator_choice(record, capsys, estimator):
     path, _, _ = record
     argv = ["modal", path, "--inputs", "f1", "--outputs", "a1,a2,a3,a4,a5", "--band", "5,70"]

@@ -142,6 +142,7 @@ def _ivp_response(lin, b, profile, tail_s, n_out=200001):
 
 
 @pytest.mark.parametrize("which", ["paper", "random", "ur5"])
+@pytest.mark.slow
 def test_multi_dof_response_against_solve_ivp(which, rng):
     if which == "paper":
         lin = linearize(load_model("paper"))

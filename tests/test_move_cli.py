@@ -54,6 +54,7 @@ def test_profile_is_rest_to_rest_within_the_limits(doc):
     assert np.max(np.abs(v)) <= 0.6 * (1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_residual_against_solve_ivp_of_the_json_profile(doc):
     """The JSON's residual from the JSON's own profile, integrated by solve_ivp."""
     from platvib.analysis.linear import linearize
@@ -137,6 +138,7 @@ def test_bad_csv_profiles(capsys, tmp_path):
     assert json.loads(out)["move_time_s"] == pytest.approx(2.0)
 
 
+@pytest.mark.slow
 def test_samples_table_and_plot(capsys, tmp_path):
     png = tmp_path / "m.png"
     status, out, _ = _run(
@@ -245,6 +247,7 @@ def test_a_profile_of_astronomical_acceleration_is_refused(capsys, tmp_path, val
     assert status == 2 and err.count("\n") == 1 and "p.csv" in err and "--profile" in err
 
 
+@pytest.mark.slow
 def test_shaping_a_dense_profile_has_bounded_memory():
     """Found by the fuzzer: a 300-sample --profile under a 256-impulse shaper took 1.6 GB
     (every copy at every knot at once). The shaped profile is still the sum of the shifted

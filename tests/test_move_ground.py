@@ -60,6 +60,7 @@ def _reference(lin, s, h, speed, times, outputs):
 
 
 @pytest.mark.parametrize("variant", ["rocking-isolated", "heave-rigid"])
+@pytest.mark.slow
 def test_bump_against_solve_ivp(variant):
     spec = load_model("paper")
     if variant.startswith("rocking"):

@@ -51,6 +51,7 @@ def _mode(f):
     return Mode(frequency_hz=f, zeta=0.02)
 
 
+@pytest.mark.slow
 def test_drive_with_the_arm_moving_and_the_platform_still_matches_the_moving_arm_simulator():
     """The drive simulator (planar-base model, its own feedforward) against MovingArm (the
     Simulator's model) integrated here: the deviations from the reference agree."""

@@ -103,6 +103,7 @@ def test_the_shortest_grid_search_is_the_first_grid_that_meets_the_target():
         assert search.shortest(vtol, shorter_than=(n - 1) * search.dt) is None
 
 
+@pytest.mark.slow
 def test_auto_chooses_what_checking_every_candidate_in_order_chooses():
     """auto designs lazily (closed forms first, the optimised ones only up to them); the
     choice is the exhaustive one: every candidate designed, sorted by duration, the first

@@ -105,6 +105,7 @@ def test_cli_negative_payload_is_one_line_exit_2(tmp_path):
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and "--payload" in out.stderr
 
 
+@pytest.mark.slow
 def test_cli_payload_lowers_the_modes():
     import json
 

@@ -213,6 +213,7 @@ def _diagonal_pick(node) -> bool:
     return len(idx) >= 2 and ast.dump(idx[-1]) == ast.dump(idx[-2])
 
 
+@pytest.mark.slow
 def test_callers_of_the_damping_rule_leave_the_choice_of_mass_to_it():
     """Changing which mass a ratio refers to touches ``model/damping.py`` only
     (``reference_mass``): no caller of the rule picks ``M[i, i]`` itself."""

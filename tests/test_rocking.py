@@ -674,6 +674,7 @@ def _hessian(fun, q0, h):
 
 
 @pytest.mark.parametrize("tyre", [None, 6e5])
+@pytest.mark.slow
 def test_preload_stiffness_against_numerical_hessian(tyre):
     """K (springs + gravity stiffness + preload) is the Hessian of the total potential.
 

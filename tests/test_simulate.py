@@ -222,6 +222,7 @@ def test_energy_is_conserved_without_damping_and_input(paper):
     assert drift[0] > drift[1] > drift[2]  # and it converges with the step
 
 
+@pytest.mark.slow
 def test_halving_the_step_changes_the_estimate_less_than_its_tolerance(paper):
     lin = linearize(paper.rigid())
     freq = np.array([2.0, 9.0, 30.0, 95.0])

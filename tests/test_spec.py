@@ -168,6 +168,7 @@ def test_bad_model_files_name_file_and_field(
     assert str(file) in text and field in text and "\n" not in text
 
 
+@pytest.mark.slow
 def test_chain_length_is_capped_before_pinocchio(paper_doc, tmp_path):
     link = paper_doc["links"][1]
     for n in (MAX_LINKS + 1, 5000):

@@ -832,6 +832,7 @@ def test_a_manifest_field_of_the_wrong_type_is_one_line_for_map_and_resume(
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="process groups and SIGINT")
+@pytest.mark.slow
 def test_ctrl_c_on_workers_is_one_line_without_worker_tracebacks(tmp_path):
     """The terminal sends Ctrl-C to every process of the group: each idle worker printed a
     traceback (``call_queue.get``) above the one-line message."""

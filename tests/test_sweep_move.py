@@ -115,6 +115,7 @@ def _residual_ivp(lin, t_after=1.0):
     return float(np.max(np.abs(y)))
 
 
+@pytest.mark.slow
 def test_move_columns_against_plan_move_and_solve_ivp(rigid):
     q0 = [0.3, -1.0, 1.2, -0.6, 1.1, 0.4]
     table = sweep(rigid, grid="payload=0:2:2,theta2=-1:1:2", fields="f", q=q0, move=MOVE)
