@@ -18,8 +18,8 @@ them; ``tests/test_house_rules.py`` checks it).
 - :func:`estimate`, :func:`estimate_record`: the stiffness observer on a record
 - the errors and warnings of :mod:`platvib.errors` (``platvib.PlatvibError``, ...)
 - topic front doors: :mod:`platvib.control`, :mod:`platvib.estimation`,
-  :mod:`platvib.identify`, :mod:`platvib.plot` (``platvib.control.lqg``, or
-  ``from platvib.control import lqg``)
+  :mod:`platvib.identify`, :mod:`platvib.modal`, :mod:`platvib.move`, :mod:`platvib.plot`
+  (``platvib.control.lqg``, or ``from platvib.control import lqg``)
 
 The layers, lowest first: :mod:`platvib.model` (the description), :mod:`platvib.analysis`
 (the linear analysis), :mod:`platvib.apps` (sweeps, isolation, simulation, estimation),
@@ -70,7 +70,7 @@ _ENTRY_POINTS = {
     "sinestream": "platvib.apps.simulate",
 }
 #: Topic front doors, imported on first access (``platvib.control``).
-_FRONT_DOORS = ("control", "estimation", "identify", "plot")
+_FRONT_DOORS = ("control", "estimation", "identify", "modal", "move", "plot")
 
 __all__ = [*_ERRORS, "__version__", *_ENTRY_POINTS, *_FRONT_DOORS]
 

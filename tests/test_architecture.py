@@ -7,7 +7,7 @@ Layers, lowest first (a module may import its own layer and those below, never a
     model     platvib/model/
     analysis  platvib/analysis/
     apps      platvib/apps/, the topic front doors platvib/control.py, estimation.py,
-              identify.py (thin re-exports of platvib/apps/)
+              identify.py, modal.py, move.py (thin re-exports of platvib/apps/)
     present   platvib/plot/, platvib/report/
     cli       platvib/cli/, platvib/__main__.py
 
@@ -42,6 +42,8 @@ _TOP = {
     "control": "apps",
     "estimation": "apps",
     "identify": "apps",
+    "modal": "apps",
+    "move": "apps",
     "__main__": "cli",
 }
 _PACKAGES = {

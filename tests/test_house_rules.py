@@ -319,7 +319,15 @@ def test_import_platvib_stays_cheap():
 
 
 @pytest.mark.parametrize(
-    "door", ["platvib", "platvib.control", "platvib.estimation", "platvib.identify"]
+    "door",
+    [
+        "platvib",
+        "platvib.control",
+        "platvib.estimation",
+        "platvib.identify",
+        "platvib.modal",
+        "platvib.move",
+    ],
 )
 def test_every_front_door_name_resolves(door):
     module = importlib.import_module(door)

@@ -1,0 +1,48 @@
+"""Modal analysis of measured records, the front door: ``from platvib.modal import analyse``.
+
+The names a user calls, re-exported from :mod:`platvib.apps.modal` (where they live, with the
+rest of the machinery):
+
+- a record: :func:`read_record` (a CSV, checked) -> :class:`Record`; :func:`check_record`
+  for arrays already in memory
+- the analysis: :func:`analyse` runs a method of :data:`METHODS` (``plscf`` and ``hammer``
+  input-output, ``ssi-cov`` and ``ssi-data`` output only) -> :class:`ModalResult` (its
+  :class:`ModalMode` list with standard deviations, the stabilisation :class:`Diagram`, the
+  FRFs)
+- the FRF estimators: :func:`estimate_frf` (H1/H2/Hv from continuous records) -> :class:`FRF`,
+  :func:`hammer_spectra` (hit by hit) -> :class:`HammerSpectra`
+- into the model: :func:`parse_sensor_map`, :func:`pair_modes` (by :func:`mac`) ->
+  :class:`Pairing`, and :func:`append_identify_rows` (the rows ``platvib identify`` and
+  :func:`platvib.identify.read_modal_csv` read)
+
+Importing this module loads numpy and scipy.
+"""
+
+from __future__ import annotations
+
+from platvib.apps.modal.core import METHODS, ModalMode, ModalResult, analyse
+from platvib.apps.modal.frf import FRF, estimate_frf
+from platvib.apps.modal.hammer import HammerSpectra, hammer_spectra
+from platvib.apps.modal.pairing import Pairing, append_identify_rows, pair_modes, parse_sensor_map
+from platvib.apps.modal.records import Record, check_record, read_record
+from platvib.apps.modal.stabilise import Diagram, mac
+
+__all__ = [
+    "FRF",
+    "METHODS",
+    "Diagram",
+    "HammerSpectra",
+    "ModalMode",
+    "ModalResult",
+    "Pairing",
+    "Record",
+    "analyse",
+    "append_identify_rows",
+    "check_record",
+    "estimate_frf",
+    "hammer_spectra",
+    "mac",
+    "pair_modes",
+    "parse_sensor_map",
+    "read_record",
+]
