@@ -1,23 +1,40 @@
 """Platform moves and their residual vibration, the front door: ``from platvib.move import ...``.
 
 The names a user calls, re-exported from :mod:`platvib.apps.move` and
-:mod:`platvib.apps.simulate.drive` (where they live, with the rest of the machinery):
+:mod:`platvib.apps.simulate.drive` (where they live, with the rest of the machinery).
 
-- a move: :func:`rest_to_rest`, :func:`from_csv`, :func:`shaped`, :func:`sampled` (each a
-  :class:`Profile`); jerk-limited moves :func:`ruckig_move`, :func:`ruckig_profile` (ruckig
-  is imported by them: ``pip install ruckig``)
-- input shapers: :data:`DESIGNERS` (name -> designer), :func:`design`, :class:`Mode`,
-  :class:`Shaper`, :func:`residual_vibration`
-- the shaped move at one pose: :func:`plan_move` -> :class:`MoveResult`;
-  :func:`residuals_at_poses`, and under it :func:`system_for` (the modal system along an
-  axis, a :class:`ModalSystem`), :func:`shaped_modes`, :func:`robust_ratios`
-- ground input: :func:`bump_profile`, :func:`road_from_csv`, :func:`ground_response` ->
-  :class:`GroundResponse`
-- the nonlinear drive: :func:`simulate_drive` -> :class:`DriveSimulation`;
-  :func:`scheduled_profile` (shapers scheduled along the arm's path, a
-  :class:`ScheduledMove`) and :func:`compare_drives`
+A move (each a :class:`~platvib.apps.move.profiles.Profile`):
 
-Importing this module loads numpy and the move layer (not Pinocchio, not ruckig).
+- :func:`~platvib.apps.move.profiles.rest_to_rest`, :func:`~platvib.apps.move.profiles.from_csv`,
+  :func:`~platvib.apps.move.profiles.shaped`, :func:`~platvib.apps.move.profiles.sampled`
+- jerk-limited: :func:`~platvib.apps.move.jerk.ruckig_move`,
+  :func:`~platvib.apps.move.jerk.ruckig_profile` (they import ruckig: ``pip install ruckig``)
+
+Input shapers: :data:`~platvib.apps.move.shapers.DESIGNERS` (name -> designer),
+:func:`~platvib.apps.move.shapers.design`, :class:`~platvib.apps.move.shapers.Mode`,
+:class:`~platvib.apps.move.shapers.Shaper`, :func:`~platvib.apps.move.shapers.residual_vibration`.
+
+The shaped move at one pose:
+
+- :func:`~platvib.apps.move.plan.plan_move` -> :class:`~platvib.apps.move.plan.MoveResult`
+- :func:`~platvib.apps.move.plan.residuals_at_poses` (the residual over many poses)
+- under them: :func:`~platvib.apps.move.plan.system_for` (the modal system along an axis, a
+  :class:`~platvib.apps.move.response.ModalSystem`), :func:`~platvib.apps.move.plan.shaped_modes`,
+  :func:`~platvib.apps.move.plan.robust_ratios`
+
+Ground input: :func:`~platvib.apps.move.ground.bump_profile`,
+:func:`~platvib.apps.move.ground.road_from_csv`, :func:`~platvib.apps.move.ground.ground_response`
+-> :class:`~platvib.apps.move.ground.GroundResponse`.
+
+The nonlinear drive:
+
+- :func:`~platvib.apps.simulate.drive.simulate_drive` ->
+  :class:`~platvib.apps.simulate.drive.DriveSimulation`
+- :func:`~platvib.apps.move.schedule.scheduled_profile` (shapers scheduled on the modes along
+  the arm's path, a :class:`~platvib.apps.move.schedule.ScheduledMove`) and
+  :func:`~platvib.apps.move.schedule.compare_drives`
+
+Importing this module loads numpy and the move layer (not scipy, Pinocchio or ruckig).
 """
 
 from __future__ import annotations
