@@ -337,6 +337,32 @@ def test_every_front_door_name_resolves(door):
     assert platvib.control is importlib.import_module("platvib.control")
 
 
+def user_facing_imports(repo: Path) -> list[str]:
+    """``FILE: import`` of every ``platvib.X`` import in the notebooks, the README and the
+    manual whose ``X`` is not a front door."""
+    doors = {f"platvib.{d}" for d in platvib._FRONT_DOORS}
+    files = [repo / "README.md", *sorted((repo / "notebooks").glob("*.ipynb"))]
+    files += sorted(p for p in (repo / "docs").rglob("*.md") if "_build" not in p.parts)
+    pattern = re.compile(r"(?:from|import)\s+(platvib\.[\w.]+)")
+    return [
+        f"{f.relative_to(repo)}: {m}"
+        for f in files
+        for m in pattern.findall(f.read_text())
+        if m not in doors
+    ]
+
+
+def test_users_import_from_the_front_doors(tmp_path):
+    """Notebooks, README and guides import ``platvib`` and its topic doors, no deeper."""
+    repo = Path(platvib.__file__).resolve().parents[1]
+    assert user_facing_imports(repo) == []
+    (tmp_path / "notebooks").mkdir()
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "README.md").write_text("from platvib.move import plan_move\n")
+    (tmp_path / "docs" / "x.md").write_text("from platvib.apps.move.plan import system_for\n")
+    assert user_facing_imports(tmp_path) == ["docs/x.md: platvib.apps.move.plan"]
+
+
 def test_two_pi_has_one_definition():
     root = Path(platvib.__file__).parent
     found = [
