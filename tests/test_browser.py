@@ -151,14 +151,19 @@ def check_page(driver, path: Path, shot: Path) -> list[dict]:
     driver.get(path.resolve().as_uri())
     blocks = driver.execute_script("return document.querySelectorAll('.platvib-figure').length")
     assert blocks > 0, f"{path.name}: no figure on the page"
-    # a figure is drawn once Plotly has laid it out (2-D: SVG paths; 3-D: a canvas)
-    _wait(
-        driver,
+    # a figure is drawn once Plotly has laid it out (2-D: SVG paths; 3-D: a canvas); a
+    # console error ends the wait at once (a failed script never draws its figure)
+    drawn = (
         "return Array.from(document.querySelectorAll('.platvib-figure')).every(b => {"
-        " const g = b.querySelector('.js-plotly-plot'); return g && g._fullLayout; })",
+        " const g = b.querySelector('.js-plotly-plot'); return g && g._fullLayout; })"
     )
+    errors: list[str] = []
+    end = time.monotonic() + 60.0
+    while time.monotonic() < end and not errors and not driver.execute_script(drawn):
+        time.sleep(0.25)
+        errors += _severe(driver)
     figures = driver.execute_script(_FIGURES_JS)
-    errors = _severe(driver)
+    errors += _severe(driver)
     assert not errors, f"{path.name}: console errors: {errors}"
     assert len(figures) == blocks
     for fig in figures:

@@ -422,3 +422,16 @@ def test_control_simulate_without_move_to_does_not_say_the_arm_moves(capsys):
     assert "the arm moves" not in out and "holds its pose (no --move-to)" in out, out
     line = next(ln for ln in out.splitlines() if "observer on" in ln)
     assert not re.search(r"\d\.\d{6,}", line) and "final estimate" in line, line
+
+
+def test_a_report_made_by_main_called_from_python_shows_that_command(tmp_path):
+    """The provenance of ``main([...])``'s report is the command it ran, not the calling
+    interpreter's argv (a notebook, a test runner, a worker process)."""
+    from platvib.cli.main import main
+    from platvib.report.command import COMMAND_ARGV
+
+    page = tmp_path / "modes.html"
+    assert main(["modes", "--modes", "1", "--html", str(page)]) == 0
+    html = page.read_text(encoding="utf-8")
+    assert "platvib modes --modes 1 --html" in html
+    assert COMMAND_ARGV.get() is None  # reset after the command

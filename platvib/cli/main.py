@@ -99,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     caught: list[warnings.WarningMessage] = []
     held: list[str] = []
+    from platvib.report.command import COMMAND_ARGV
+
+    token = COMMAND_ARGV.set(list(sys.argv[1:] if argv is None else argv))
     try:
         # warnings wait for the outcome: an error is one line, not numpy's RuntimeWarnings, a
         # URDF's data warnings or sanity warnings first; a command that succeeds shows them
@@ -119,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"platvib {args.command}: interrupted\n")
         return 130
+    finally:
+        COMMAND_ARGV.reset(token)
     if not status:
         sys.stderr.write(to_flags("".join(held)))
         for w in caught:

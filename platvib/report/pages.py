@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from platvib.report.command import COMMAND_ARGV
 from platvib.report.figures import Curve, bode_figure, heatmap_figure, mode_animation
 from platvib.report.page import Report
 
@@ -37,6 +38,8 @@ def _command(argv: Sequence[str] | None) -> str | None:
     import shlex
     import sys
 
+    if argv is None:
+        argv = COMMAND_ARGV.get()
     argv = sys.argv[1:] if argv is None else argv
     return "platvib " + " ".join(shlex.quote(a) for a in argv) if argv else None
 
