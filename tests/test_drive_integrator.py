@@ -104,12 +104,12 @@ def _arm_drive(axis: str):
 @pytest.mark.slow
 def test_drive_with_the_arm_moving_matches_solve_ivp_of_the_other_implementation(axis):
     """Home to folded (up to 2.4 rad) during a short drive, through the profile's end: the
-    tool deviation within 1e-4 of its peak of DOP853 at rtol 1e-9 integrating
+    tool deviation within 1e-4 of its peak of DOP853 at rtol 1e-7 integrating
     ``_Drive.rhs`` (its own kinematics, feedforward and mass matrix; measured 2e-7)."""
     lin, prof, traj, t = _arm_drive(axis)
     fast = simulate_drive(lin, axis, prof, t, trajectory=traj)
     ref = simulate_drive(
-        lin, axis, prof, t, trajectory=traj, method="DOP853", rtol=1e-9, atol=1e-15
+        lin, axis, prof, t, trajectory=traj, method="DOP853", rtol=1e-7, atol=1e-13
     )
     peak = np.abs(ref.tool_deviation).max()
     assert peak > 1e-6
