@@ -342,6 +342,7 @@ def test_control_report(browser, tmp_path):
     browser.save_screenshot(str(tmp_path / "control.png"))
 
 
+@pytest.mark.slow
 def test_a_model_named_like_markup_is_text_on_the_page(browser, tmp_path):
     """A model named ``<!--<script>`` (the name check accepts it) broke the page's embedded
     JSON: the summary no longer parsed. The browser must show the name as text and parse

@@ -145,6 +145,7 @@ BAD_ARGS = [
 
 
 @pytest.mark.parametrize("argv,words", BAD_ARGS, ids=[" ".join(a) for a, _ in BAD_ARGS])
+@pytest.mark.slow
 def test_user_errors_are_one_line_and_exit_2(capsys, argv, words):
     try:
         status = main(argv)

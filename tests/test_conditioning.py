@@ -90,6 +90,7 @@ def _check(lin, rtol: float = 1e-6) -> float:
     [{"gravity": False}, {}, {"rigid": True}],
     ids=["isolated-no-gravity", "isolated-gravity", "rigid-gravity"],
 )
+@pytest.mark.slow
 def test_soft_joint_stiffness_ratio(paper, ratio, variant):
     """theta1's stiffness 1e4/ratio against 1e4 N m/rad elsewhere (the issue's 1e-12 at 1e16)."""
     lin = linearize(_soft(paper, ratio), **variant)

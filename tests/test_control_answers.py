@@ -155,6 +155,7 @@ def test_sensor_noise_densities_far_apart_are_designed_or_refused_in_one_line(tm
         (["--simulate", "1000", "--move-to", "0.3,-1,0.2,-0.6,1.1,0.4"], "samples"),
     ],
 )
+@pytest.mark.slow
 def test_simulation_lengths_are_bounded_on_every_path(capsys, argv, needle):
     status, out, err = _run(capsys, "control", *argv)
     assert status == 2

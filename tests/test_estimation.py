@@ -125,6 +125,7 @@ def test_lean_filter_equals_filterpy_filter():
     np.testing.assert_allclose(lean.P, ref.P, rtol=1e-9, atol=1e-12 * np.abs(ref.P).max())
 
 
+@pytest.mark.slow
 def test_batch_backends_agree():
     d = simulate(mass=1.0, stiffness=1e4, duration=1.0, seed=2)
     a = estimate(d.time, d.force, d.position, backend="lean", hold="foh")
@@ -357,6 +358,7 @@ def test_divergence_is_reported_from_the_nis():
         estimate(d.time, d.force, d.position, position_noise=d.noise / 100, hold="foh")
 
 
+@pytest.mark.slow
 def test_aliased_natural_frequency_is_reported():
     d = simulate(
         mass=1.32e-4, damping=0.2, stiffness=7500.0, duration=3.0

@@ -63,6 +63,7 @@ def dense_peak(lin, output: str, fmin: float, fmax: float) -> tuple[float, float
 
 
 @pytest.mark.parametrize("rocking", [False, True])
+@pytest.mark.slow
 def test_true_peak_matches_a_dense_independent_search(paper, rocking):
     """On a coarse grid (the paper's 1 Hz steps) the fast path's refined peak equals a dense
     brute-force search of a fresh linearisation to 0.1 %, where the grid reads low."""
@@ -99,6 +100,7 @@ def test_band_edge_maximum_is_flagged(paper):
     assert d.before.peak_at_band_edge and "band edge 3 Hz" in format_table(d)
 
 
+@pytest.mark.slow
 def test_report_peaks_are_true_peaks(paper):
     """Rigid, current and recommended peaks of the report (fast and direct paths) equal the
     dense search, and the drawn curves of the Bode figure reach them."""

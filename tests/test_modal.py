@@ -113,6 +113,7 @@ def test_hammer_hits_double_hit_and_overload_rejected():
     assert np.all(z < 3)
 
 
+@pytest.mark.slow
 def test_pure_noise_gives_no_mode_and_says_so():
     rng = np.random.default_rng(0)
     y = rng.standard_normal((4, 60000))

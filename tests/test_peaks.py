@@ -93,6 +93,7 @@ def compare_with_reference(spec: ModelSpec, q: np.ndarray) -> tuple[np.ndarray, 
     [(1, False, True, False), (2, True, True, False), (3, False, False, False),
      (4, True, False, False), (5, True, True, True)],
 )  # fmt: skip
+@pytest.mark.slow
 def test_sweep_peak_is_the_true_maximum_on_random_chains(seed, isolated, gravity, tyre):
     rng = np.random.default_rng(seed)
     spec = random_dh_model(rng, isolated=isolated, gravity=gravity, tyre=tyre)
@@ -102,6 +103,7 @@ def test_sweep_peak_is_the_true_maximum_on_random_chains(seed, isolated, gravity
 
 
 @pytest.mark.parametrize("rigid", [True, False])
+@pytest.mark.slow
 def test_sweep_peak_is_the_true_maximum_on_the_builtin_model(rigid):
     spec = load_model("paper")
     spec = spec.rigid() if rigid else spec

@@ -535,6 +535,7 @@ def reference_mass_matrix(doc: dict, q: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("isolated", [True, False])
+@pytest.mark.slow
 def test_mass_matrix_against_numpy(isolated):
     doc = paper_doc(
         motion="heave-pitch-roll",

@@ -103,6 +103,7 @@ def _oscillator(mass=2.0, stiffness=8.0e3, damping=12.0):
     return make_spec([link], configurations={"default": [0.0]})
 
 
+@pytest.mark.slow
 def test_sinestream_of_base_excited_oscillator_matches_closed_form():
     m, k, c = 2.0, 8.0e3, 12.0
     lin = linearize(_oscillator(m, k, c))
@@ -269,6 +270,7 @@ def test_small_amplitude_sinestream_matches_analytic_paper(paper, variant):
     assert cmp["max_rel_error"] < 1e-3
 
 
+@pytest.mark.slow
 def test_small_amplitude_sinestream_matches_analytic_without_gravity(paper):
     freq = np.linspace(2.0, 80.0, 6)
     _check(linearize(paper.without_gravity()), ("theta6", "ee_z"), freq)
@@ -503,6 +505,7 @@ def test_mode_shapes_draw_a_top_view(paper):
         plt.close(fig)
 
 
+@pytest.mark.slow
 def test_verify_progress_lines_follow_the_work_and_stay_off_json(capsys):
     """Issue 12: verify reports progress on stderr in text mode, never with --json."""
     import io

@@ -520,6 +520,7 @@ def _slow_resume(plan, out, started):  # runs in a forked process
     run_sweep(plan, out, resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_concurrent_resumes_one_refused_other_completes(paper, tmp_path):
     plan = make_plan(paper, grid="theta2=-1:1:20", chunk_size=5, fields="f")
     out = tmp_path / "race"
@@ -541,6 +542,7 @@ def test_concurrent_resumes_one_refused_other_completes(paper, tmp_path):
     ("extra", "match"),
     [(["--seed", "-1"], "--seed"), (["--scheduler", "nonsense"], "--scheduler")],
 )
+@pytest.mark.slow
 def test_cli_bad_seed_or_scheduler_leave_dir_usable(tmp_path, capsys, extra, match):
     out = tmp_path / "d"
     argv = ["sweep", "paper", "--samples", "12", "--fields", "f", "--out", str(out)]

@@ -58,6 +58,7 @@ def dh(theta, d, a, alpha):
 
 
 @pytest.mark.parametrize("rigid", [True, False])
+@pytest.mark.slow
 def test_pinocchio_and_yourdfpy_load_the_files(rigid):
     import pinocchio as pin
     import yourdfpy
