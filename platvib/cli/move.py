@@ -254,13 +254,12 @@ def _move_to(args, spec, lin, result, doc: dict) -> None:
     def xyz(v):
         return {k: float(x) for k, x in zip(keys, v)}
 
-    top = float(out["unshaped"]["residual"].max())
-    # the vibration the platform's motion causes (the arm moving alone subtracted), the part
-    # a platform shaper acts on: docs/conventions.md, "Platform motion"
-    drive_top = float(out["unshaped"]["drive_residual"].max())
-
-    def drive_ratio(r):
-        return float(r["drive_residual"].max()) / drive_top if drive_top > 0 else None
+    def ratio(drive: dict, key: str = "residual") -> float | None:
+        """``drive``'s peak over the unshaped drive's; key ``drive_residual``: the vibration
+        the platform's motion causes (the arm moving alone subtracted), the part a platform
+        shaper acts on (docs/conventions.md, "Platform motion")."""
+        top = float(out["unshaped"][key].max())
+        return float(drive[key].max()) / top if top > 0 else None
 
     sched = out["scheduled"]
     fine = sampled(sched["profile"], 1e-3)
@@ -271,7 +270,7 @@ def _move_to(args, spec, lin, result, doc: dict) -> None:
     doc["move_time_s"] = sched["move_time_s"]
     doc["residual"] = xyz(sched["residual"])
     doc["settle_time_s"] = sched["settle_time_s"]
-    doc["residual_ratio"] = float(sched["residual"].max()) / top if top > 0 else None
+    doc["residual_ratio"] = ratio(sched)
     doc["unshaped"] = {
         "residual": xyz(out["unshaped"]["residual"]),
         "settle_time_s": out["unshaped"]["settle_time_s"],
@@ -279,7 +278,7 @@ def _move_to(args, spec, lin, result, doc: dict) -> None:
     doc["scheduled"] = {
         "shaper": name,
         "residual": xyz(sched["residual"]),
-        "residual_ratio": float(sched["residual"].max()) / top if top > 0 else None,
+        "residual_ratio": ratio(sched),
         "settle_time_s": sched["settle_time_s"],
         "move_time_s": sched["move_time_s"],
         "q_end": list(_target(args, spec)),
@@ -291,16 +290,16 @@ def _move_to(args, spec, lin, result, doc: dict) -> None:
         "residual_definition": "peak |tool - tool of the reference path| in the platform "
         "frame after the drive and the arm's motion end (nonlinear simulator)",
         "drive_residual": xyz(sched["drive_residual"]),
-        "drive_residual_ratio": drive_ratio(sched),
+        "drive_residual_ratio": ratio(sched, "drive_residual"),
         "drive_residual_definition": "the same peak of the deviation minus the deviation of "
         "the arm moving alone on a platform at rest (the vibration the drive causes)",
     }  # fmt: skip
     fixed = out["fixed"]
     doc["fixed_shaper_residual"] = xyz(fixed["residual"])
-    doc["fixed_shaper_residual_ratio"] = float(fixed["residual"].max()) / top if top else None
+    doc["fixed_shaper_residual_ratio"] = ratio(fixed)
     doc["fixed_shaper_move_time_s"] = fixed["move_time_s"]
     doc["fixed_shaper_drive_residual"] = xyz(fixed["drive_residual"])
-    doc["fixed_shaper_drive_residual_ratio"] = drive_ratio(fixed)
+    doc["fixed_shaper_drive_residual_ratio"] = ratio(fixed, "drive_residual")
     doc["unshaped_drive_residual"] = xyz(out["unshaped"]["drive_residual"])
     doc["unshaped_nonlinear_residual"] = xyz(out["unshaped"]["residual"])
     doc["arm_only_residual"] = xyz(out["arm_only"]["residual"])
@@ -465,7 +464,7 @@ def _print(doc: dict, result) -> None:
 
 def _print_scheduled(doc: dict) -> None:
     """The arm moving during the drive: the three drives in the nonlinear simulator."""
-    mm, keys = 1e3, ("ee_x_m", "ee_y_m", "ee_z_m")
+    mm = 1e3
     sc = doc["scheduled"]
     print(
         f"arm moving to {', '.join(f'{v:.4g}' for v in sc['q_end'])} during the drive "
@@ -483,13 +482,13 @@ def _print_scheduled(doc: dict) -> None:
         ("arm alone", doc["arm_only_residual"], None, None, None, None),
     )  # fmt: skip
     for label, res, move_t, ratio, drive, drive_r in rows:
-        line = f"  {label:>20}: " + " / ".join(f"{res[k] * mm:.4g}" for k in keys)
+        line = f"  {label:>20}: " + _mm(res)
         if move_t is not None:
             line += f"   move {move_t:.4f} s"
         if ratio is not None:
             line += f"   {ratio:.2%} of unshaped"
         if drive is not None:
-            line += "; drive's part " + " / ".join(f"{drive[k] * mm:.4g}" for k in keys)
+            line += "; drive's part " + _mm(drive)
             if drive_r is not None:
                 line += f" ({drive_r:.2%})"
         print(line)
