@@ -133,13 +133,14 @@ def _severe(driver) -> list[str]:
     return [e["message"] for e in driver.get_log("browser") if e["level"] == "SEVERE"]
 
 
-def _wait(driver, script: str, timeout: float = 60.0):
-    """Poll a JS expression until it is truthy; return its value (or the last one)."""
+def _wait(driver, script: str, timeout: float = 60.0, stop=None):
+    """Poll a JS expression until it is truthy, or ``stop()`` is; return its value (or the
+    last one)."""
     end = time.monotonic() + timeout
     value = None
     while time.monotonic() < end:
         value = driver.execute_script(script)
-        if value:
+        if value or (stop is not None and stop()):
             return value
         time.sleep(0.25)
     return value
@@ -153,15 +154,18 @@ def check_page(driver, path: Path, shot: Path) -> list[dict]:
     assert blocks > 0, f"{path.name}: no figure on the page"
     # a figure is drawn once Plotly has laid it out (2-D: SVG paths; 3-D: a canvas); a
     # console error ends the wait at once (a failed script never draws its figure)
-    drawn = (
-        "return Array.from(document.querySelectorAll('.platvib-figure')).every(b => {"
-        " const g = b.querySelector('.js-plotly-plot'); return g && g._fullLayout; })"
-    )
     errors: list[str] = []
-    end = time.monotonic() + 60.0
-    while time.monotonic() < end and not errors and not driver.execute_script(drawn):
-        time.sleep(0.25)
-        errors += _severe(driver)
+
+    def failed() -> bool:
+        errors.extend(_severe(driver))
+        return bool(errors)
+
+    _wait(
+        driver,
+        "return Array.from(document.querySelectorAll('.platvib-figure')).every(b => {"
+        " const g = b.querySelector('.js-plotly-plot'); return g && g._fullLayout; })",
+        stop=failed,
+    )
     figures = driver.execute_script(_FIGURES_JS)
     errors += _severe(driver)
     assert not errors, f"{path.name}: console errors: {errors}"
