@@ -8,7 +8,7 @@ A move (each a :class:`~platvib.apps.move.profiles.Profile`):
 - :func:`~platvib.apps.move.profiles.rest_to_rest`, :func:`~platvib.apps.move.profiles.from_csv`,
   :func:`~platvib.apps.move.profiles.shaped`, :func:`~platvib.apps.move.profiles.sampled`
 - jerk-limited: :func:`~platvib.apps.move.jerk.ruckig_move`,
-  :func:`~platvib.apps.move.jerk.ruckig_profile` (they import ruckig: ``pip install ruckig``)
+  :func:`~platvib.apps.move.jerk.ruckig_profile` (they need ruckig: ``pip install ".[move]"``)
 
 Input shapers: :data:`~platvib.apps.move.shapers.DESIGNERS` (name -> designer),
 :func:`~platvib.apps.move.shapers.design`, :class:`~platvib.apps.move.shapers.Mode`,

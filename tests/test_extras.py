@@ -20,7 +20,7 @@ except ModuleNotFoundError:  # Python 3.10
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = Path(platvib.__file__).parent
 #: The distribution that provides each optional top-level module.
-DISTRIBUTIONS = {"distributed": "dask"}
+DISTRIBUTIONS = {"distributed": "dask", "ruckig": "ruckig"}
 
 
 def _project() -> dict:
@@ -128,3 +128,19 @@ def test_a_scheduler_sweep_without_dask_says_which_extra_in_one_line(
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2
     assert len(err) == 1 and "pip install 'platvib[dask]'" in err[0], err
+
+
+def test_a_move_without_ruckig_warns_that_the_comparison_needs_the_extra(monkeypatch):
+    """The jerk-limited comparison is left out, with a warning naming the extra; the move
+    itself is planned."""
+    from platvib.analysis.linear import linearize
+    from platvib.apps.move.plan import plan_move
+    from platvib.model.spec import load_model
+
+    for name in [m for m in sys.modules if m == "ruckig" or m.startswith("ruckig.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "ruckig", None)
+    lin = linearize(load_model("paper"), None)
+    result = plan_move(lin, "x", distance=1.0, vmax=0.8, amax=2.0, shaper="zvd")
+    assert result.jerk_limited is None
+    assert any("platvib[move]" in w for w in result.warnings), result.warnings

@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from platvib.apps.move.profiles import Profile, _compact
+from platvib.errors import import_extra
 
 __all__ = ["ruckig_move", "ruckig_profile"]
 
@@ -25,7 +26,9 @@ def ruckig_move(distance: float, vmax: float, amax: float, jerk: float) -> Profi
         amax: Acceleration limit [m/s^2].
         jerk: Jerk limit [m/s^3].
     """
-    from ruckig import InputParameter, Result, Ruckig, Trajectory
+    ruckig = import_extra("ruckig", "move", "the jerk-limited comparison move")
+    InputParameter, Result = ruckig.InputParameter, ruckig.Result
+    Ruckig, Trajectory = ruckig.Ruckig, ruckig.Trajectory
 
     inp = InputParameter(1)
     inp.current_position = [0.0]

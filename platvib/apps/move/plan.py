@@ -39,7 +39,7 @@ from platvib.apps.move.response import (
     pair_index,
 )
 from platvib.apps.move.shapers import DESIGNERS, Mode, OptimisedSearch, Shaper, design
-from platvib.errors import ArgumentError
+from platvib.errors import ArgumentError, MissingExtraError
 
 __all__ = ["MoveResult", "plan_move", "residuals_at_poses", "robust_ratios", "shaped_modes"]
 
@@ -372,10 +372,9 @@ def plan_move(
     jerk_limited = None
     if compare_jerk_limited and profile is None:
         jerk_limited = _jerk_limited(system, distance, vmax, amax, prof.duration, tolerance)
-        if jerk_limited is None:
-            warnings.append(
-                "ruckig is not installed: no jerk-limited comparison (pip install ruckig)"
-            )
+        if isinstance(jerk_limited, str):
+            warnings.append(f"no jerk-limited comparison: {jerk_limited}")
+            jerk_limited = None
     return MoveResult(
         axis=axis,
         profile=prof,
@@ -585,15 +584,17 @@ def _auto(modes, robustness, check, figures):
     return best
 
 
-def _jerk_limited(system, distance, vmax, amax, duration, tolerance) -> dict | None:
-    """The ruckig move within vmax/amax whose jerk makes it last ``duration``: its residual."""
+def _jerk_limited(system, distance, vmax, amax, duration, tolerance) -> dict | str:
+    """The ruckig move within vmax/amax whose jerk makes it last ``duration``: its residual;
+    or, where there is none, why."""
+    from platvib.apps.move.jerk import ruckig_profile
+
     try:
-        from platvib.apps.move.jerk import ruckig_profile
-    except ImportError:  # pragma: no cover - ruckig missing
-        return None
-    found = ruckig_profile(distance, vmax, amax, duration)
+        found = ruckig_profile(distance, vmax, amax, duration)
+    except MissingExtraError as exc:
+        return str(exc)
     if found is None:
-        return None
+        return "no jerk limit gives the shaped move's duration within the limits"
     prof, jerk = found
     decay = system.decay(prof)
     return {
