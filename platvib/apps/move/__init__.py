@@ -4,7 +4,7 @@
 - :mod:`~platvib.apps.move.response`: the exact time response (modal, first-order hold).
 - :mod:`~platvib.apps.move.shapers`: ZV, ZVD, EI, two-hump EI and the optimised shaper.
 - :mod:`~platvib.apps.move.plan`: :func:`plan_move`, the shaped move at one pose.
-- :mod:`~platvib.apps.move.jerk`: ruckig's jerk-limited moves (optional: ``pip install ruckig``).
+- :mod:`~platvib.apps.move.jerk`: ruckig's jerk-limited moves (optional: ``pip install ".[move]"``).
 """
 
 from platvib.apps.move.plan import MoveResult, plan_move
