@@ -27,6 +27,7 @@ import pkgutil
 from pathlib import Path
 
 import pytest
+from _sources import parsed, source
 
 import platvib
 
@@ -97,30 +98,38 @@ def _resolve(module: str, node: ast.ImportFrom, modules: dict[str, Path]) -> str
     return ".".join(base + ([node.module] if node.module else []))
 
 
-def _exempt(module: str, stack: list[ast.AST]) -> bool:
-    """Lazy re-exports of the top-level package (inside its ``__getattr__``)."""
-    return module == "platvib" and any(
-        isinstance(s, ast.FunctionDef) and s.name == "__getattr__" for s in stack
-    )
+def _lazy(node: ast.AST) -> bool:
+    """A module's ``__getattr__``: the top-level package's lazy re-exports are exempt."""
+    return isinstance(node, ast.FunctionDef) and node.name == "__getattr__"
+
+
+#: imports_of's answers by (module, file, modification time): the graph checks share them.
+_IMPORTS: dict[tuple[str, str, int], list[tuple[str, int]]] = {}
 
 
 def imports_of(module: str, modules: dict[str, Path] = MODULES) -> list[tuple[str, int]]:
     """``(imported module, line)`` of every import in the module, nested ones included."""
-    tree = ast.parse(modules[module].read_text(), filename=str(modules[module]))
+    path = modules[module]
+    key = (module, str(path), path.stat().st_mtime_ns)
+    if modules is MODULES and key in _IMPORTS:
+        return list(_IMPORTS[key])
     found: list[tuple[str, int]] = []
-
-    def visit(node: ast.AST, stack: list[ast.AST]) -> None:
-        if isinstance(node, ast.Import) and not _exempt(module, stack):
+    exemptible = module == "platvib"
+    todo: list[tuple[ast.AST, bool]] = [(parsed(path), False)]  # (node, inside __getattr__)
+    while todo:
+        node, exempt = todo.pop()
+        if isinstance(node, ast.Import) and not exempt:
             found.extend((alias.name, node.lineno) for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and not _exempt(module, stack):
+        elif isinstance(node, ast.ImportFrom) and not exempt:
             target = _resolve(module, node, modules)
             for alias in node.names:
                 sub = f"{target}.{alias.name}"
                 found.append((sub if sub in modules else target, node.lineno))
-        for child in ast.iter_child_nodes(node):
-            visit(child, stack + [node])
-
-    visit(tree, [])
+        inner = exempt or (exemptible and _lazy(node))
+        todo.extend((child, inner) for child in ast.iter_child_nodes(node))
+    found.sort(key=lambda item: item[1])
+    if modules is MODULES:
+        _IMPORTS[key] = list(found)
     return found
 
 
@@ -325,10 +334,9 @@ PENDING_SIZE = {}
 
 
 def _declares_all(path: Path) -> bool:
-    tree = ast.parse(path.read_text())
     return any(
         isinstance(t, ast.Name) and t.id == "__all__"
-        for node in tree.body
+        for node in parsed(path).body
         if isinstance(node, (ast.Assign, ast.AnnAssign))
         for t in (node.targets if isinstance(node, ast.Assign) else [node.target])
     )
@@ -355,9 +363,8 @@ def _sizes() -> dict[str, int]:
     out = {}
     for path in sorted(ROOT.rglob("*.py")):
         rel = path.relative_to(ROOT.parent).as_posix()
-        src = path.read_text()
-        out[rel] = len(src.splitlines())
-        for node in ast.walk(ast.parse(src)):
+        out[rel] = len(source(path).splitlines())
+        for node in ast.walk(parsed(path)):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 doc = ast.get_docstring(node) or ""
                 if "Long because" not in doc:

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _sources import parsed, source
 
 import platvib
 from platvib import errors
@@ -176,7 +177,7 @@ _FLAG = re.compile(r"--[A-Za-z]")
 def _flag_literals(path) -> list[str]:
     """``LINE: text`` of each string literal (f-string parts included, docstrings not) of
     ``path`` that names a command-line flag."""
-    tree = ast.parse(path.read_text())
+    tree = parsed(path)
     docstrings = set()
     for node in ast.walk(tree):
         if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
@@ -272,8 +273,7 @@ def test_every_warning_platvib_issues_derives_from_platvib_warning():
     root = Path(platvib.__file__).parent
     bad = []
     for path in sorted(root.rglob("*.py")):
-        tree = ast.parse(path.read_text())
-        for node in ast.walk(tree):
+        for node in ast.walk(parsed(path)):
             if isinstance(node, ast.ClassDef) and node.name.endswith("Warning"):
                 module = importlib.import_module(
                     ".".join(path.relative_to(root.parent).with_suffix("").parts)
@@ -368,6 +368,6 @@ def test_two_pi_has_one_definition():
     found = [
         f"{p.relative_to(root)}"
         for p in sorted(root.rglob("*.py"))
-        if re.search(r"^TWO_PI\s*=", p.read_text(), re.M)
+        if re.search(r"^TWO_PI\s*=", source(p), re.M)
     ]
     assert found == ["constants.py"]

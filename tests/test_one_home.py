@@ -21,12 +21,12 @@ checker honest.
 
 from __future__ import annotations
 
-import io
+import bisect
 import re
-import tokenize
 from pathlib import Path
 
 import pytest
+from _sources import blanked, code_only
 
 PACKAGE = Path(__file__).resolve().parent.parent / "platvib"
 
@@ -58,49 +58,46 @@ RULES: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 
 
-def code_only(source: str) -> str:
-    """The source with comments and strings blanked (line numbers and columns kept)."""
-    lines = [list(line) for line in source.splitlines(keepends=True)]
-    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
-        if tok.type not in (tokenize.COMMENT, tokenize.STRING):
-            continue
-        (r0, c0), (r1, c1) = tok.start, tok.end
-        for r in range(r0, r1 + 1):
-            row = lines[r - 1]
-            lo = c0 if r == r0 else 0
-            hi = c1 if r == r1 else len(row)
-            for c in range(lo, hi):
-                if row[c] != "\n":
-                    row[c] = " "
-    return "".join("".join(row) for row in lines)
-
-
-def copies(sources: dict[str, str]) -> list[str]:
+def copies(sources: dict[str, str], *, pre_blanked: bool = False) -> list[str]:
     """Every copy of a rule outside its home, as ``"file:line: rule (home): code"``.
 
     Args:
         sources: Python source by path relative to the package (``"analysis/batch.py"``).
+        pre_blanked: The sources are :func:`code_only` already.
     """
     found = []
     for path, source in sorted(sources.items()):
-        code = code_only(source).splitlines()
-        for rule, (home, patterns) in RULES.items():
+        code = source if pre_blanked else code_only(source)
+        starts = [0] + [m.end() for m in re.finditer("\n", code)]
+        lines = code.split("\n")
+        for rule, (home, _) in RULES.items():
             if path == home:
                 continue
-            for number, line in enumerate(code, 1):
-                if any(re.search(p, line) for p in patterns):
-                    found.append(f"{path}:{number}: {rule} (home: {home}): {line.strip()}")
+            hits = {
+                bisect.bisect_right(starts, m.start())
+                for p in _COMPILED[rule]
+                for m in p.finditer(code)
+            }
+            for number in sorted(hits):
+                found.append(f"{path}:{number}: {rule} (home: {home}): {lines[number - 1].strip()}")
     return found
 
 
+#: The patterns compiled to match within one line of the whole text (``\s`` not across lines,
+#: as on one line at a time).
+_COMPILED = {
+    rule: [re.compile(p.replace(r"\s", r"[^\S\n]")) for p in patterns]
+    for rule, (_, patterns) in RULES.items()
+}
+
+
 def package_sources() -> dict[str, str]:
-    return {
-        str(p.relative_to(PACKAGE)): p.read_text(encoding="utf-8") for p in PACKAGE.rglob("*.py")
-    }
+    """The package's sources, comments and strings blanked, by path relative to it."""
+    return {str(p.relative_to(PACKAGE)): blanked(p) for p in PACKAGE.rglob("*.py")}
 
 
 def test_each_rule_lives_in_its_home_only():
-    found = copies(package_sources())
+    found = copies(package_sources(), pre_blanked=True)
     assert not found, "copies of a rule outside its home:\n" + "\n".join(found)
 
 
@@ -108,7 +105,7 @@ def test_every_home_holds_its_rule():
     """The homes are where the rules are (a moved rule must move its entry here too)."""
     sources = package_sources()
     for rule, (home, patterns) in RULES.items():
-        code = code_only(sources[home])
+        code = sources[home]
         assert any(re.search(p, code) for p in patterns), f"{rule} not found in {home}"
 
 
