@@ -103,6 +103,7 @@ def test_ssi_data_output_only():
     assert np.all(z < 3)
 
 
+@pytest.mark.slow
 def test_hammer_hits_double_hit_and_overload_rejected():
     _, f, y = mt.simulate_hammer(TRUTH, double_hit=3, overload=7, seed=0)
     r = analyse(f, y, 500.0, BAND, "hammer")

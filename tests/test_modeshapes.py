@@ -164,6 +164,7 @@ def test_figure_any_modes_legend_and_formats(tmp_path, capsys):
     assert "--modes" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_gif_reports_progress(tmp_path, capsys):
     """animate_mode calls progress once per frame; stderr_progress writes a line (after 0 s)."""
     from platvib.plot import animate_mode

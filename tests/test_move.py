@@ -87,6 +87,7 @@ def _pendulum(zeta_damping=3.0, theta=1.0):
     return linearize(spec, [theta])
 
 
+@pytest.mark.slow
 def test_single_dof_residual_against_the_closed_form_step_response():
     """x'' + 2 zeta w x' + w^2 x = f u(t), u a trapezoid: a sum of closed-form step responses."""
     lin = _pendulum()
@@ -177,6 +178,7 @@ def test_modal_frequencies_are_those_of_modes():
     np.testing.assert_allclose(np.sort(np.abs(lam)), np.sort(np.abs(ref)), rtol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["zv", "zvd", "ei", "ei2"])
 def test_classical_shapers_on_one_mode(name):
     """On the design mode ZV, ZVD, ei2 leave nothing (EI leaves vtol); the shaped 1-DOF
