@@ -126,8 +126,13 @@ def test_move_columns_against_plan_move_and_solve_ivp(rigid):
         lin = linearize(spec, [row[n] for n in rigid.joint_names])
         own = plan_move(lin, "x", distance=1, vmax=0.5, amax=1, shaper="zvd",
                         compare_jerk_limited=False)  # fmt: skip
-        assert row["move_residual_m"] == pytest.approx(np.max(own.unshaped_residual), rel=1e-12)
-        assert row["move_residual_shaped_m"] == pytest.approx(np.max(own.residual), rel=1e-12)
+        # the sweep's stacked path (residuals_at_poses) is plan_move's to about 1e-10; the
+        # shaped residual, a small remainder, to 1e-9 of the unshaped one
+        unshaped = np.max(own.unshaped_residual)
+        assert row["move_residual_m"] == pytest.approx(unshaped, rel=1e-9)
+        assert row["move_residual_shaped_m"] == pytest.approx(
+            np.max(own.residual), rel=1e-9, abs=1e-9 * unshaped
+        )
         assert row["move_time_s"] == pytest.approx(own.move_time_s, rel=1e-12)
         ref = _residual_ivp(lin)
         assert row["move_residual_m"] == pytest.approx(ref, rel=1e-4)
@@ -195,3 +200,35 @@ def test_bad_input_and_reserved_names(rigid, capsys):
     assert "--move" in err and len(err.strip().splitlines()) == 1
     for name in ("payload", "move_residual_m", "move_residual_shaped_m", "move_time_s"):
         assert reserved_reason(name) is not None
+
+
+def test_a_statically_unstable_pose_gets_nan_move_columns_and_the_others_their_own():
+    """A soft shoulder under gravity: the arm leaning one way is statically unstable (K not
+    positive definite), a mode that does not decay has no residual: NaN there (plan_move
+    itself refuses such a pose), and the stable rows keep plan_move's figures."""
+    import dataclasses
+
+    from platvib.apps.sweep_move import move_values
+
+    spec = load_model("paper").rigid()
+    links = list(spec.links)
+    soft = dataclasses.replace(links[1], stiffness=links[1].stiffness * 1e-4)
+    spec = dataclasses.replace(spec, links=(links[0], soft, *links[2:]))
+    q = np.array([[0.0, 1.2, 0.0, 0.0, 0.0, 0.0], [0.0, -1.2, 0.0, 0.0, 0.0, 0.0]])
+    k_min = [np.linalg.eigvalsh(linearize(spec, list(qi)).K)[0] for qi in q]
+    assert k_min[0] > 0 > k_min[1], k_min  # the premise: one stable pose, one not
+    with pytest.raises(ArgumentError, match="does not decay"):
+        plan_move(linearize(spec, list(q[1])), "x", distance=1, vmax=0.5, amax=1,
+                  shaper="zvd", compare_jerk_limited=False)  # fmt: skip
+    for shaper in ("zvd", "auto"):
+        move = MoveColumns("x", 1.0, 0.5, 1.0, shaper)
+        cols = move_values(spec, q, move)
+        assert all(np.isnan(cols[name][1]) for name in cols)
+        own = plan_move(linearize(spec, list(q[0])), "x", distance=1, vmax=0.5, amax=1,
+                        shaper=shaper, compare_jerk_limited=False)  # fmt: skip
+        unshaped = np.max(own.unshaped_residual)
+        assert cols["move_residual_m"][0] == pytest.approx(unshaped, rel=1e-9)
+        assert cols["move_residual_shaped_m"][0] == pytest.approx(
+            np.max(own.residual), rel=1e-9, abs=1e-9 * unshaped
+        )
+        assert cols["move_time_s"][0] == pytest.approx(own.move_time_s, rel=1e-12)

@@ -10,10 +10,11 @@ of :data:`platvib.model.names.MOVE_COLUMNS`:
   ``zvd``: ``auto`` tries seven designs with a robustness check each, about 8x slower) [m];
 - ``move_time_s``: the shaped move's duration [s].
 
-Each row is one :func:`platvib.analysis.linear.linearize` and one
-:func:`platvib.apps.move.plan_move` (no jerk-limited comparison): about 0.2 s a
-configuration with ZVD, so a move sweep is a map of hundreds to thousands of poses, not of
-millions. A statically unstable configuration gets NaN.
+Each row is one :func:`platvib.analysis.linear.linearize`; with a named shaper the rows of
+a chunk then go through one stacked residual computation
+(:func:`platvib.apps.move.plan.residuals_at_poses`, about 1-2 ms a configuration with ZVD),
+with ``auto`` through one :func:`platvib.apps.move.plan_move` each (no jerk-limited
+comparison; tens of ms a configuration). A statically unstable configuration gets NaN.
 
 A ``payload`` grid axis (``--grid payload=0:5:6,...``) gives each row a payload mass [kg]
 at the model's payload CoM with its inertia scaled to the mass
@@ -28,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from platvib.errors import ArgumentError, PlatvibError, UnstableError
+from platvib.errors import ArgumentError, PlatvibError
 from platvib.model.names import MOVE_COLUMNS
 
 __all__ = ["MOVE_SHAPER", "MoveColumns", "move_values", "parse_move", "payload_spec"]
@@ -134,35 +135,63 @@ def payload_spec(spec, mass: float):
 def move_values(spec, q: np.ndarray, move: MoveColumns) -> dict[str, np.ndarray]:
     """The move columns of N configurations of one model.
 
+    A named shaper (ZVD by default) or none: every stable pose at once through
+    :func:`platvib.apps.move.plan.residuals_at_poses` (one stacked eigen-decomposition and
+    peak search; the same figures as :func:`~platvib.apps.move.plan_move`'s to about 1e-10);
+    ``auto`` (its choice needs each pose's robustness checks): one ``plan_move`` per pose.
+
     Args:
         spec: The model (payload applied).
         q: Arm joint values ``(N, n_joints)`` [rad or m].
         move: The move.
 
     Returns:
-        The columns of :data:`MOVE_COLUMNS`, each ``(N,)`` (NaN where unstable).
+        The columns of :data:`MOVE_COLUMNS`, each ``(N,)`` (NaN where the pose is statically
+        unstable: a mode that does not decay has no residual).
     """
     from platvib.analysis.linear import linearize
-    from platvib.apps.move import plan_move
 
     out = {name: np.full(len(q), np.nan) for name in MOVE_COLUMNS}
-    for row, qi in enumerate(np.asarray(q, dtype=float)):
-        try:
-            lin = linearize(spec, list(qi))
-            r = plan_move(
-                lin,
-                move.axis,
-                distance=move.distance,
-                vmax=move.vmax,
-                amax=move.amax,
-                shaper=move.shaper,
-                robustness=move.robustness,
-                tolerance=move.tolerance,
-                compare_jerk_limited=False,
-            )
-        except UnstableError:
-            continue
-        out[MOVE_COLUMNS[0]][row] = float(np.max(r.unshaped_residual))
-        out[MOVE_COLUMNS[1]][row] = float(np.max(r.residual))
-        out[MOVE_COLUMNS[2]][row] = r.move_time_s
+    lins = [linearize(spec, list(qi)) for qi in np.asarray(q, dtype=float)]
+    if not lins:
+        return out
+    # K positive definite on the free DOFs (static stability; C is positive semi-definite)
+    stable = np.flatnonzero(np.linalg.eigvalsh(np.stack([lin.K for lin in lins]))[:, 0] > 0)
+    for start in range(0, stable.size, MOVE_BLOCK):
+        rows = stable[start : start + MOVE_BLOCK]
+        unshaped, shaped, duration = _move_rows([lins[i] for i in rows], move)
+        out[MOVE_COLUMNS[0]][rows] = unshaped
+        out[MOVE_COLUMNS[1]][rows] = shaped
+        out[MOVE_COLUMNS[2]][rows] = duration
     return out
+
+
+#: Poses per stacked call of :func:`move_values` (the working arrays stay small).
+MOVE_BLOCK = 256
+
+
+def _move_rows(lins: list, move: MoveColumns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The unshaped and shaped residual (largest over ee_x/y/z) [m] and move time [s] of
+    stable poses."""
+    from platvib.apps.move import plan_move
+    from platvib.apps.move.plan import residuals_at_poses
+
+    limits = dict(distance=move.distance, vmax=move.vmax, amax=move.amax)
+    if move.shaper != "auto":
+        r = residuals_at_poses(
+            lins, move.axis, **limits, shaper=move.shaper, robustness=move.robustness
+        )
+        return r["unshaped_residual"].max(axis=1), r["residual"].max(axis=1), r["move_time_s"]
+    rows = []
+    for lin in lins:
+        r = plan_move(
+            lin,
+            move.axis,
+            **limits,
+            shaper="auto",
+            robustness=move.robustness,
+            tolerance=move.tolerance,
+            compare_jerk_limited=False,
+        )
+        rows.append((float(np.max(r.unshaped_residual)), float(np.max(r.residual)), r.move_time_s))
+    return tuple(np.array(col, dtype=float) for col in zip(*rows))

@@ -61,14 +61,15 @@ def register(sub) -> None:
         metavar="AXIS:D:VMAX:AMAX",
         help="add the residual of a standard rest-to-rest platform move (e.g. x:1:0.5:1: axis "
         "x|y|yaw, distance [m or rad], vmax, amax): columns move_residual_m (unshaped), "
-        "move_residual_shaped_m [m] and move_time_s (about 0.2 s a configuration)",
+        "move_residual_shaped_m [m] and move_time_s (about 1-2 ms a configuration with a "
+        "named shaper)",
     )
     p.add_argument(
         "--move-shaper",
         default="zvd",
         metavar="NAME",
         help="shaper of move_residual_shaped_m: none, zv, zvd, ei, ei2, opt or auto "
-        "(default zvd; auto is about 8x slower)",
+        "(default zvd; auto plans each configuration on its own: about 30x slower)",
     )
     add_frequency_args(p, log=None, what="peak search: frequencies")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
