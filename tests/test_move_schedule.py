@@ -102,10 +102,10 @@ def test_scheduled_shaper_residual_is_under_5_percent_of_the_unshaped_arm_stretc
 def test_scheduled_shaper_drive_residual_is_under_5_percent_of_the_unshaped(start, end):
     """The drive residual (the deviation minus the arm moving alone's, the vibration the
     platform's motion causes): the scheduled ZVD under 5 % of the unshaped one's, the fixed
-    one (start pose) above it, on both paths (measured: folded -> default 0.03 % and 16.5 %,
-    home -> folded 1.3 % and 598 %: there the total residual is the arm's own, 2.2 um of the
-    scheduled 2.2 um); and the arm-alone run is the part subtracted: the total residual of the
-    scheduled drive is within the sum of the two."""
+    one (start pose) above it, on both paths, each drive measured from its own end
+    (measured: folded -> default 0.008 % and 9.3 %, home -> folded 0.08 % and 19 %); and the
+    arm-alone run is the part subtracted: the total residual of the scheduled drive is within
+    the sum of the two."""
     spec = load_model("paper")
     prof = rest_to_rest(0.5, 0.5, 1.0)
     q0, q1 = spec.configurations[start], spec.configurations[end]
@@ -155,3 +155,28 @@ def test_move_to_json_reports_the_drive_residual_beside_the_total(capsys):
     fixed = max(doc["fixed_shaper_drive_residual"].values()) / unshaped
     assert doc["fixed_shaper_drive_residual_ratio"] == pytest.approx(fixed)
     assert fixed > 0.05
+
+
+@pytest.mark.slow
+def test_with_the_arm_still_each_drive_residual_is_the_linear_moves_from_its_own_end():
+    """Start pose = end pose: each drive's residual is the move's residual of plan_move (the
+    exact peak of the linear response after that profile's own end, not the simulator) within
+    2 % of the unshaped one (the small-amplitude agreement of the nonlinear simulator), the
+    unshaped drive's to 2 % of itself: it ends first and is measured from its own end, not
+    the shaped drive's (0.5 s of decay later: measured so, it was 13x too small)."""
+    from platvib.apps.move import plan_move
+
+    spec = load_model("paper")
+    q = spec.configurations["default"]
+    prof = rest_to_rest(0.5, 0.5, 1.0)
+    out = compare_drives(spec, q, q, "x", prof, "zvd", tail_s=1.0)
+    lin = linearize(spec, q)
+    top = None
+    for label, shaper in (("unshaped", "none"), ("fixed", "zvd")):
+        own = plan_move(lin, "x", distance=0.5, vmax=0.5, amax=1.0, shaper=shaper,
+                        compare_jerk_limited=False)  # fmt: skip
+        assert out[label]["end_s"] == pytest.approx(own.move_time_s, abs=1e-12)
+        want = float(np.max(own.residual))
+        top = want if top is None else top  # the shaped one's remainder: 2 % of the unshaped
+        assert out[label]["residual"].max() == pytest.approx(want, rel=0.02, abs=0.02 * top)
+    assert out["unshaped"]["end_s"] < out["fixed"]["end_s"]

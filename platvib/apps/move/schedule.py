@@ -267,10 +267,13 @@ def compare_drives(
 
     The residual of each is the peak |deviation of the tool from its rest path| (the tool of
     the reference configuration, joints exactly on the path, in the platform's frame) after
-    both the profile and the arm's motion end, sampled every ``step_s`` over ``tail_s``; its
-    drive residual the same peak of the deviation minus the arm-alone run's (the vibration
-    the platform's motion causes, which is what a platform shaper acts on: see
-    docs/conventions.md, "Platform motion").
+    both its own profile and the arm's motion end (each drive from its own end, as
+    :func:`~platvib.apps.move.plan_move` measures a move: the unshaped drive is not measured
+    from a shaped one's later end), sampled every ``step_s`` until ``tail_s`` after the
+    last drive ends; its drive residual the same peak of the deviation minus the arm-alone
+    run's (the vibration the platform's motion causes, which is what a platform shaper acts
+    on: see docs/conventions.md, "Platform motion"). The arm-alone residual is after the
+    arm's motion ends.
 
     Args:
         spec: The model.
@@ -287,9 +290,9 @@ def compare_drives(
 
     Returns:
         ``{"scheduled", "fixed", "unshaped"}``: each ``{"residual", "drive_residual",
-        "settle_time_s", "move_time_s", "profile"}``; ``"arm_only"`` (the platform still):
+        "settle_time_s", "move_time_s", "end_s", "profile"}``; ``"arm_only"`` (the platform still):
         ``{"residual"}``; the scheduled shapers and their design times, the fixed shaper,
-        ``end_s`` (when both motions have ended) and warnings.
+        ``end_s`` (when the last drive and the arm's motion have ended) and warnings.
 
     Long because of its documented arguments and result and the three drives it runs side
     by side (each two lines); the work is in the simulator and the shapers.
@@ -331,14 +334,16 @@ def compare_drives(
     out = {}
     for label, prof in profiles.items():
         sim = simulate_drive(lin0, axis, prof, t, trajectory=traj)
+        own = max(prof.duration, dur)  # this drive's end: its residual is after it
         out[label] = {
-            "residual": _residual(sim, end),
-            "drive_residual": _residual(sim, end, minus=arm_only),
-            "settle_time_s": _settle(sim, end, tolerance),
+            "residual": _residual(sim, own),
+            "drive_residual": _residual(sim, own, minus=arm_only),
+            "settle_time_s": _settle(sim, own, tolerance),
             "move_time_s": prof.duration,
+            "end_s": own,
             "profile": prof,
         }
-    out["arm_only"] = {"residual": _residual(arm_only, end)}
+    out["arm_only"] = {"residual": _residual(arm_only, dur)}
     out["scheduled"]["shapers"] = sched.shapers
     out["scheduled"]["edge_times_s"] = sched.edge_times_s
     out["fixed"]["shaper"] = fixed
