@@ -180,3 +180,16 @@ def test_with_the_arm_still_each_drive_residual_is_the_linear_moves_from_its_own
         top = want if top is None else top  # the shaped one's remainder: 2 % of the unshaped
         assert out[label]["residual"].max() == pytest.approx(want, rel=0.02, abs=0.02 * top)
     assert out["unshaped"]["end_s"] < out["fixed"]["end_s"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("start, end", [("default", "home"), ("default", "folded")])
+def test_scheduled_drive_residual_under_5_percent_where_the_fixed_shaper_does_well_too(start, end):
+    """The other two paths of the guide's table (measured: scheduled 0.10 % and 0.08 %, the
+    fixed shaper 0.07 % and 0.47 %: there the modes the drive excites move little)."""
+    spec = load_model("paper")
+    prof = rest_to_rest(0.5, 0.5, 1.0)
+    q0, q1 = spec.configurations[start], spec.configurations[end]
+    out = compare_drives(spec, q0, q1, "x", prof, "zvd", tail_s=1.0)
+    top = out["unshaped"]["drive_residual"].max()
+    assert out["scheduled"]["drive_residual"].max() <= 0.05 * top
