@@ -34,9 +34,17 @@ modes with a repeated frequency are not unique (any basis of their common eigens
 set of mode shapes; only their sum is defined), and for nearly repeated ones they are
 ill-conditioned (the two paths differ by about 5e-18 / the relative frequency separation
 in the tests), so ``mass_frac`` of such modes matches :func:`platvib.analysis.modes.modes` only in
-sum (to 1e-9 individually from a separation of about 1e-8 up). A model
-whose arm is not a D-H table (``spec.links`` empty, joints from another description) falls
-back to a per-configuration Pinocchio loop with the same columns.
+sum (to 1e-9 individually from a separation of about 1e-8 up).
+
+A model whose arm is not a D-H table (``spec.links`` empty: a URDF arm) takes its matrices
+from Pinocchio instead, one set of Pinocchio calls per configuration into stacked arrays
+(:func:`platvib.analysis.linear.linearize_stack`, the kernel of ``linearize`` for N poses:
+each row's free block is ``linearize``'s ``M``, ``C``, ``K`` bit for bit), and goes through
+the same stacked modal pipeline from the Cholesky reduction on. Only a rocking
+(heave-pitch-roll) platform, whose mount and tyre springs are blocks and whose input is one
+column per wheel, is evaluated one configuration at a time
+(:func:`platvib.analysis.batch_fallback.fallback_evaluate`); so are, on any model, the few
+rows whose spectrum is too wide for one direct solve.
 
 Example:
     >>> import numpy as np
@@ -55,9 +63,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from platvib.analysis.batch_fallback import fallback_evaluate, fallback_matrices
+from platvib.analysis.batch_fallback import fallback_evaluate
 from platvib.analysis.batch_peaks import PeakInputs, peak_ee_z
 from platvib.analysis.conditioning import wide_rows
+from platvib.analysis.linear import linearize_stack
 from platvib.analysis.modes import damped_modes, select_rows
 from platvib.analysis.statespace import first_order
 from platvib.constants import TWO_PI
@@ -133,10 +142,12 @@ def column_names(spec: ModelSpec, fields: Sequence[str] = FIELDS) -> list[str]:
 
 
 def is_dh_arm(spec: ModelSpec) -> bool:
-    """True when the vectorised engine handles the model: a D-H arm on a heave-only platform.
+    """True when the vectorised D-H kinematics build the model's matrices: a D-H arm on a
+    heave-only platform.
 
-    Other models (a URDF arm, a rocking heave-pitch-roll platform) take the per-configuration
-    Pinocchio path.
+    A URDF arm on a heave platform takes its matrices from Pinocchio
+    (:func:`platvib.analysis.linear.linearize_stack`) into the same stacked modal pipeline;
+    a rocking heave-pitch-roll platform is evaluated one configuration at a time.
 
     Args:
         spec: The model.
@@ -180,8 +191,11 @@ class BatchEngine:
             ``spec.without_gravity()``).
         frequency_hz: Frequency grid of the peak tool response [Hz] (default: 1-100 Hz,
             100 points, as :func:`platvib.analysis.frf.frf`).
-        vectorised: Force the vectorised path (True) or the per-configuration Pinocchio
-            path (False); default: vectorised when the arm is a D-H table.
+        vectorised: Build the matrices by the vectorised D-H kinematics (True) or by
+            Pinocchio (False: :func:`platvib.analysis.linear.linearize_stack`, one set of
+            Pinocchio calls per configuration); default: vectorised when the arm is a D-H
+            table. Either way a heave platform's rows go through one stacked modal pipeline;
+            a rocking platform's one configuration at a time (``stacked`` is False).
     """
 
     def __init__(
@@ -201,6 +215,9 @@ class BatchEngine:
         if vectorised and not dh:
             raise ArgumentError("the vectorised engine needs a D-H arm", field="vectorised")
         self.vectorised = dh if vectorised is None else bool(vectorised)
+        #: One stacked modal pipeline over the rows (heave platforms), else one
+        #: configuration at a time (a rocking platform: block springs, wheel inputs).
+        self.stacked = not getattr(spec.platform, "rocking", False)
         self.joint_names = tuple(spec.joint_names)
         self.dof_names = tuple(spec.dof_names())
         self.free_names = tuple(spec.free_dof_names())
@@ -208,12 +225,13 @@ class BatchEngine:
         self.n_plat = len(self.dof_names) - len(self.joint_names)
         self.free_idx = np.array([self.dof_names.index(n) for n in self.free_names], dtype=int)
         self._springs_table = spring_table(spec, self.dof_names)  # the damping rule's inputs
-        if self.vectorised:
+        if self.stacked:
             # the input is the first chain DOF (or none, under a tyre): the free DOFs are a slice
             self._free_slice = slice(int(self.free_idx[0]), None)
             tail = np.arange(self.free_idx[0], len(self.dof_names))
             if not np.array_equal(self.free_idx, tail):
                 raise RuntimeError(f"internal: free DOFs {self.free_names} are not a chain tail")
+        if self.vectorised:
             self._prepare_dh()
 
     # ------------------------------------------------------------------ set-up
@@ -258,9 +276,33 @@ class BatchEngine:
         Args:
             q: Arm joint values, ``(N, n_joints)`` [rad or m].
         """
-        if not self.vectorised:
-            return BatchMatrices(*fallback_matrices(self, q))
-        return self._to_matrices(self._soa(np.asarray(q, dtype=float)))
+        q = np.asarray(q, dtype=float)
+        if self.vectorised:
+            return self._to_matrices(self._soa(q))
+        if not self.stacked:
+            raise ArgumentError(
+                "matrices() covers heave platforms; use platvib.analysis.linear.linearize",
+                field="q",
+            )
+        return BatchMatrices(**linearize_stack(self.spec, q))
+
+    def _stack(self, q: np.ndarray, full: bool) -> tuple:
+        """The free blocks of M and K in (row, column, N) layout, and with ``full`` every
+        :class:`BatchMatrices` field (else None): from the D-H kinematics or from Pinocchio.
+
+        Args:
+            q: Arm joint values, ``(N, n_joints)`` [rad or m].
+            full: Also the damping, gravity load and tool terms.
+        """
+        fi = self._free_slice
+        if self.vectorised:
+            parts = self._soa(q, full=full)
+            mats = self._to_matrices(parts) if full else None
+            return parts["m_t"][fi, fi], parts["k_t"][fi, fi], mats
+        stack = linearize_stack(self.spec, q, full)
+        m_t = np.ascontiguousarray(stack["M_full"][:, fi, fi].transpose(1, 2, 0))
+        k_t = np.ascontiguousarray(stack["K_full"][:, fi, fi].transpose(1, 2, 0))
+        return m_t, k_t, BatchMatrices(**stack) if full else None
 
     def _soa(self, q: np.ndarray, full: bool = True) -> dict:
         """The matrices in (row, column, N) layout (``m_t``, ``k_t``, ``jac_t``) and per row.
@@ -388,7 +430,7 @@ class BatchEngine:
             ) from None
 
     def _evaluate_blocks(self, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
-        if not self.vectorised:
+        if not self.stacked:
             return fallback_evaluate(self, q, fields)
         if q.shape[0] <= BLOCK:
             return self._evaluate_batch(q, fields)
@@ -409,8 +451,7 @@ class BatchEngine:
 
     def _evaluate_batch(self, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
         others = any(f in fields for f in ("zeta", "mass", "peak", "sag"))
-        parts = self._soa(q, full=others)
-        mats = self._to_matrices(parts) if others else None
+        m_ff, k_ff, mats = self._stack(q, full=others)
         fi = self._free_slice
         n = self.free_idx.size
         out: dict[str, np.ndarray] = {
@@ -418,7 +459,7 @@ class BatchEngine:
         }
         need_modes = any(f in fields for f in ("f", "zeta", "mass", "peak"))
         if need_modes:
-            chol_t, kt_t = _reduce_soa(parts["m_t"][fi, fi], parts["k_t"][fi, fi])
+            chol_t, kt_t = _reduce_soa(m_ff, k_ff)
             kt = np.ascontiguousarray(kt_t.transpose(2, 0, 1))
             # eigenvalues alone (eigvalsh) whatever the fields, so that f*_hz do not depend on them
             w2 = np.linalg.eigvalsh(kt)

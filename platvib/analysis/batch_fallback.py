@@ -1,11 +1,13 @@
-"""The batch engine's per-configuration path: models the vectorised engine does not cover.
+"""The batch engine's per-configuration path: rows the stacked modal pipeline does not cover.
 
-A URDF arm (``spec.arm``, no D-H table) or a rocking heave-pitch-roll platform goes through
-Pinocchio one configuration at a time (:func:`platvib.analysis.linear.linearize`), with the
-same columns as the vectorised path: :func:`platvib.analysis.modes.modes` for the modal
-columns, :func:`platvib.analysis.peaks.true_peak` for ``peak_ee_z`` and
+A rocking heave-pitch-roll platform (block springs of the mounts and tyres, an input per
+wheel), and on any model the rows whose spectrum is too wide for one direct solve
+(:func:`platvib.analysis.conditioning.wide_rows`), go one configuration at a time through
+:func:`platvib.analysis.linear.linearize`, with the same columns as the stacked path:
+:func:`platvib.analysis.modes.modes` for the modal columns,
+:func:`platvib.analysis.peaks.true_peak` for ``peak_ee_z`` and
 :func:`platvib.analysis.modes.static_sag` for ``sag_m``. The engine object passed in is a
-:class:`platvib.analysis.batch.BatchEngine` (its spec, names, band and damping rule).
+:class:`platvib.analysis.batch.BatchEngine` (its spec, names and band).
 """
 
 from __future__ import annotations
@@ -17,10 +19,9 @@ import numpy as np
 from platvib.analysis.linear import linearize
 from platvib.analysis.modes import modes, static_sag
 from platvib.analysis.peaks import true_peak
-from platvib.errors import ArgumentError, UnstableError
-from platvib.model.multibody import build
+from platvib.errors import UnstableError
 
-__all__ = ["fallback_evaluate", "fallback_matrices"]
+__all__ = ["fallback_evaluate"]
 
 
 def fallback_evaluate(engine, q: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
@@ -68,44 +69,3 @@ def _modal_row(out: dict, row: int, res, fields: Sequence[str]) -> None:
             out[f"zeta{r + 1}"][row] = res.damping_ratios[r]
         if "mass" in fields:
             out[f"mass_frac{r + 1}"][row] = res.effective_mass_fraction[r]
-
-
-def fallback_matrices(engine, q: np.ndarray):
-    """Full-DOF matrices of N configurations from Pinocchio, one at a time (heave platforms).
-
-    Args:
-        engine: The :class:`platvib.analysis.batch.BatchEngine`.
-        q: Arm joint values, ``(N, n_joints)`` [rad or m].
-
-    Returns:
-        The :class:`platvib.analysis.batch.BatchMatrices` fields as a tuple of stacked arrays
-        ``(M_full, K_full, C_full, K_spring, gravity_load, tool_jacobian, tool_position)``.
-
-    Raises:
-        ArgumentError: a rocking platform (use :func:`platvib.analysis.linear.linearize`).
-    """
-    if getattr(engine.spec.platform, "rocking", False):
-        raise ArgumentError(
-            "matrices() covers heave platforms; use platvib.analysis.linear.linearize",
-            field="q",
-        )
-    n_all = len(engine.dof_names)
-    out = {k: [] for k in ("M", "K", "C", "ks", "g", "J", "p")}
-    for qi in np.asarray(q, dtype=float):
-        lin = linearize(engine.spec, list(qi))
-        rb = build(lin.spec)
-        qv = rb.q_full([lin.q[n] for n in engine.joint_names])
-        k_spring, c_diag = engine._springs(np.diag(lin.M_full)[None])
-        kf = np.diag(k_spring[0])
-        g = np.zeros(n_all)
-        if engine.spec.gravity > 0:
-            kf = kf + rb.gravity_derivative(qv)
-            g = rb.gravity(qv)
-        out["M"].append(lin.M_full)
-        out["K"].append(kf)
-        out["C"].append(np.diag(c_diag[0]))
-        out["ks"].append(k_spring[0])
-        out["g"].append(g)
-        out["J"].append(rb.tool_jacobian(qv))
-        out["p"].append(lin.tool_position)
-    return tuple(np.array(out[k]) for k in ("M", "K", "C", "ks", "g", "J", "p"))

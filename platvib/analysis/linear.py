@@ -28,6 +28,7 @@ from platvib.model.spec import ModelSpec
 
 __all__ = [
     "linearize",
+    "linearize_stack",
     "LinearModel",
 ]
 
@@ -455,6 +456,44 @@ def linearize(
     return _partition_heave(full)
 
 
+def linearize_stack(spec: ModelSpec, q: np.ndarray, full: bool = True) -> dict[str, np.ndarray]:
+    """The full-DOF matrices of N configurations of a heave platform, stacked: the kernel of
+    :func:`linearize` for N poses (its per-spec plan, the damping rule applied once over the
+    stack), whose free blocks equal :func:`linearize`'s ``M``, ``C``, ``K`` row by row, bit
+    for bit.
+
+    Args:
+        spec: The model, as analysed (variant and gravity).
+        q: Arm joint values, ``(N, n_joints)`` [rad or m].
+        full: Also the gravity load and the tool's Jacobian and position.
+
+    Returns:
+        The fields of :class:`platvib.analysis.batch.BatchMatrices` by name (see
+        ``_Plan.stack``); without ``full`` only ``M_full``, ``K_full``, ``C_full`` and
+        ``K_spring``.
+
+    Raises:
+        ConfigurationError: a rocking platform (its springs are blocks, not diagonals: see
+            :func:`linearize`), or ``q`` without one column per joint.
+    """
+    plan = _plan(spec, False, True)
+    if plan is None:
+        raise ConfigurationError(
+            "the stacked linear model covers heave platforms; a rocking platform is "
+            "linearised one configuration at a time",
+            file=spec.source,
+            field="q",
+        )
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 2 or q.shape[1] != len(spec.joints):
+        raise ConfigurationError(
+            f"q needs shape (N, {len(spec.joints)}) ({', '.join(spec.joint_names)}), got {q.shape}",
+            file=spec.source,
+            field="q",
+        )
+    return plan.stack(q, full)
+
+
 class _Plan:
     """What :func:`linearize` needs of a (heave-only) spec that does not depend on ``q``:
     the analysed spec, its Pinocchio model, the spring and damping data and the index sets
@@ -474,6 +513,7 @@ class _Plan:
         k, c_abs, zeta = table.stiffness, table.damping, table.ratio
         self.k, self.c_abs, self.zeta = k, c_abs, zeta
         self.rated = table.rated
+        self.table = table
         iso = spec.isolator
         self.input_name = spec.input_dof()
         if self.input_name in names:
@@ -559,6 +599,51 @@ class _Plan:
         state["_lazy"] = (self, (qv, m_full, dg))
         state["_cache"] = {}
         return obj
+
+    def stack(self, q: np.ndarray, full: bool = True) -> dict[str, np.ndarray]:
+        """The full-DOF matrices of N arm configurations, stacked on the first axis: the
+        kernel of a sweep of a Pinocchio model (:class:`platvib.analysis.batch.BatchEngine`).
+
+        Per configuration only the Pinocchio calls of :meth:`linearize` (and with ``full``
+        of :meth:`deferred`) run, into preallocated arrays; the rest is one array operation
+        over the stack, the same arithmetic as theirs, so that the free block of row ``i``
+        is ``linearize``'s ``M``, ``C`` and ``K`` at ``q[i]`` bit for bit.
+
+        Args:
+            q: Arm joint values, ``(N, n_joints)`` [rad or m] (validated by the caller).
+            full: Also the gravity load and the tool's Jacobian and position.
+
+        Returns:
+            ``M_full``, ``K_full`` (springs + the symmetrised gravity derivative),
+            ``C_full`` (diagonal: the damping rule on ``M_ii(q)``), each ``(N, n_all,
+            n_all)``, and ``K_spring`` ``(N, n_all)`` (the spring diagonals); with ``full``
+            also ``gravity_load`` ``(N, n_all)``, ``tool_jacobian`` ``(N, 3, n_all)`` and
+            ``tool_position`` ``(N, 3)`` [m].
+        """
+        n_cfg, n_all = len(q), len(self.names)
+        qv = np.zeros((n_cfg, n_all))
+        qv[:, self.n_plat :] = q
+        m, dg, g, jac, pos = self.rb.stacked_terms(qv, self.gravity, full)
+        # K = 0.5 (dg + dg^T) + springs, as linearize's on the free block
+        if dg is not None:
+            k_full = np.add(dg, dg.transpose(0, 2, 1))
+            k_full *= 0.5
+            k_full += self.k_diag
+        else:
+            k_full = np.broadcast_to(self.k_diag, m.shape).copy()
+        idx = np.arange(n_all)
+        c_full = np.zeros(m.shape)
+        c_full[:, idx, idx] = self.table.damping_diagonal(m[:, idx, idx])  # the rule, once
+        out = {
+            "M_full": m,
+            "K_full": k_full,
+            "C_full": c_full,
+            "K_spring": np.broadcast_to(self.k, (n_cfg, n_all)).copy(),
+        }
+        if full:
+            g = np.zeros((n_cfg, n_all)) if g is None else g
+            out.update(gravity_load=g, tool_jacobian=jac, tool_position=pos)
+        return out
 
     def deferred(self, qv: np.ndarray, m_full: np.ndarray, dg: np.ndarray | None) -> dict:
         """The :data:`_DEFERRED` fields of the model at ``qv`` (full configuration) with

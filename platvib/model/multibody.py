@@ -102,6 +102,44 @@ class RigidBodyModel:
         jac = pin.computeFrameJacobian(model, data, q, self.tool_frame, _PIN[1])[:3]
         return g, jac, data.oMf[self.tool_frame].translation.copy()
 
+    def stacked_terms(self, q: np.ndarray, gravity: bool, full: bool) -> tuple:
+        """:meth:`stiffness_terms` and, with ``full``, :meth:`load_terms` of N configurations,
+        stacked on the first axis (the same Pinocchio calls, bit for bit, into preallocated
+        arrays: a sweep's cost per configuration).
+
+        Args:
+            q: Full configuration vectors, ``(N, nv)``, C-contiguous.
+            gravity: Also ``dg/dq`` and ``g(q)`` (else None).
+            full: Also ``g(q)``, the tool Jacobian and the tool position (else None).
+
+        Returns:
+            ``(M (N, nv, nv), dg_dq (N, nv, nv), g (N, nv), J_tool (N, 3, nv),
+            tool_position (N, 3))``, ``dg_dq`` not symmetrised (as :meth:`stiffness_terms`).
+        """
+        pin = _PIN[0] if _PIN else _pin()
+        model, data = self.model, self.data
+        n_cfg, nv = q.shape
+        m = np.empty((n_cfg, nv, nv))
+        dg = np.empty((n_cfg, nv, nv)) if gravity else None
+        g = np.empty((n_cfg, nv)) if gravity and full else None
+        jac = np.empty((n_cfg, 3, nv)) if full else None
+        pos = np.empty((n_cfg, 3)) if full else None
+        crba, derivative = pin.crba, pin.computeGeneralizedGravityDerivatives
+        load, jacobian = pin.computeGeneralizedGravity, pin.computeFrameJacobian
+        frame, world, placements = self.tool_frame, _PIN[1], data.oMf
+        for i in range(n_cfg):
+            qi = q[i]
+            m[i] = crba(model, data, qi)  # the upper triangle, mirrored below
+            if gravity:
+                dg[i] = derivative(model, data, qi)
+            if full:
+                if gravity:
+                    g[i] = load(model, data, qi)
+                jac[i] = jacobian(model, data, qi, frame, world)[:3]
+                pos[i] = placements[frame].translation
+        np.copyto(m, m.transpose(0, 2, 1), where=self._strict_lower)  # as stiffness_terms
+        return m, dg, g, jac, pos
+
     @functools.cached_property
     def _strict_lower(self) -> np.ndarray:
         """``nv x nv`` mask of the strict lower triangle."""
