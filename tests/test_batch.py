@@ -9,15 +9,17 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from platvib.analysis.batch import FIELDS, BatchEngine, column_names, is_dh_arm, parse_fields
+from platvib.analysis.batch_fallback import fallback_evaluate
 from platvib.analysis.frf import frf
-from platvib.analysis.linear import linearize
+from platvib.analysis.linear import linearize, linearize_stack
 from platvib.analysis.modes import modes, static_sag
-from platvib.errors import ArgumentError, UnstableError
+from platvib.errors import ArgumentError, ConfigurationError, UnstableError
 from platvib.model.spec import Isolator, Link, ModelSpec, Platform, load_model
 
 RTOL = 1e-9  # relative, on frequencies, peaks and sag
@@ -280,19 +282,126 @@ def test_random_chains_include_prismatic_rows():
 # --------------------------------------------------------------------------- fallback, errors
 
 
-def test_urdf_arm_falls_back_to_pinocchio_with_the_same_columns():
+def urdf_model(name: str, *, isolator: bool = True, gravity: bool = True) -> ModelSpec:
+    """A built-in URDF arm (its data warnings silenced), in the variant asked for."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        spec = load_model("ur3").rigid()
-        assert not is_dh_arm(spec)
-        engine = BatchEngine(spec)
-        assert not engine.vectorised
-        base = np.array(spec.configuration())
-        q = base + np.random.default_rng(2).uniform(-0.5, 0.5, (3, base.size))
-        got = engine.evaluate(q)
+        spec = load_model(name)
+    spec = spec if isolator else spec.rigid()
+    return spec if gravity else spec.without_gravity()
+
+
+def near_default(spec: ModelSpec, rows: int, seed: int, spread: float = 0.8) -> np.ndarray:
+    """Random configurations about the model's default one [rad or m]."""
+    base = np.array(spec.configuration())
+    return base + np.random.default_rng(seed).uniform(-spread, spread, (rows, base.size))
+
+
+@pytest.mark.parametrize("name", ["panda", "ur3", "kinova"])
+@pytest.mark.parametrize(("isolator", "gravity"), [(True, True), (False, True), (True, False)])
+def test_linearize_stack_rows_are_linearize_bit_for_bit(name, isolator, gravity):
+    """Each row of the plan's stack holds linearize's numbers at that configuration."""
+    spec = urdf_model(name, isolator=isolator, gravity=gravity)
+    q = near_default(spec, 4, seed=21)
+    stack = linearize_stack(spec, q)
+    names = spec.dof_names()
+    for i, qi in enumerate(q):
+        lin = linearize(spec, list(qi))
+        free = [names.index(n) for n in lin.free_names]
+        ff = np.ix_(free, free)
+        np.testing.assert_array_equal(stack["M_full"][i], lin.M_full)
+        np.testing.assert_array_equal(stack["M_full"][i][ff], lin.M)
+        np.testing.assert_array_equal(stack["K_full"][i][ff], lin.K)
+        np.testing.assert_array_equal(stack["C_full"][i][ff], lin.C)
+        np.testing.assert_array_equal(np.diag(stack["K_spring"][i][free]), lin.K_spring)
+        np.testing.assert_array_equal(stack["gravity_load"][i][free], lin.gravity_load)
+        np.testing.assert_array_equal(stack["tool_jacobian"][i][:, free], lin.tool_jacobian)
+        np.testing.assert_array_equal(stack["tool_position"][i], lin.tool_position)
+        b = names.index(lin.input_name)  # the input vectors from the full rows, as linearize's
+        np.testing.assert_array_equal(-stack["M_full"][i][free, b], lin.b_m)
+        np.testing.assert_array_equal(-stack["K_full"][i][free, b], lin.b_k)
+    fast = linearize_stack(spec, q, full=False)
+    assert set(fast) == {"M_full", "K_full", "C_full", "K_spring"}
+    for key, value in fast.items():
+        np.testing.assert_array_equal(value, stack[key])
+
+
+@pytest.mark.parametrize("name", ["panda", "ur3", "kinova"])
+@pytest.mark.parametrize(("isolator", "gravity"), [(True, True), (False, True), (True, False)])
+def test_urdf_arm_rows_equal_per_configuration(monkeypatch, name, isolator, gravity):
+    """A URDF arm goes through the stacked modal pipeline (no row one at a time here), and
+    every column of every row equals the per-configuration path's."""
+    from platvib.analysis import batch
+
+    spec = urdf_model(name, isolator=isolator, gravity=gravity)
+    assert not is_dh_arm(spec)
+    engine = BatchEngine(spec)
+    assert engine.stacked and not engine.vectorised
+    q = near_default(spec, 6, seed=2)
+    alone = []
+
+    def counted(engine, q, fields):
+        alone.append(len(q))
+        return fallback_evaluate(engine, q, fields)
+
+    monkeypatch.setattr(batch, "fallback_evaluate", counted)
+    got = engine.evaluate(q)
+    assert sum(alone) == 0  # every row by the stacked pipeline
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
         want = reference_rows(spec, q, engine.frequency_hz)
     assert list(got) == column_names(spec, FIELDS)
     assert_rows_equal(got, want)
+    for fields in (("f",), ("sag",), ("zeta", "peak")):  # subsets: the same numbers
+        for key, values in engine.evaluate(q, fields).items():
+            np.testing.assert_array_equal(values, got[key], err_msg=key)
+
+
+def test_urdf_arm_unstable_rows_are_nan():
+    """A soft shoulder: some rows statically unstable under gravity (NaN modal columns, a
+    finite sag), the others as the per-configuration path gives them."""
+    spec = urdf_model("panda")
+    soft = [replace(j, stiffness=30.0) if j.name == "panda_joint2" else j for j in spec.joints]
+    spec = replace(spec, arm=spec.arm.with_joint_data(soft))
+    q = near_default(spec, 12, seed=2, spread=1.0)
+    engine = BatchEngine(spec)
+    got = engine.evaluate(q)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        want = reference_rows(spec, q, engine.frequency_hz)
+    unstable = np.isnan(want["f1_hz"])
+    assert 0 < unstable.sum() < len(q)
+    assert np.all(np.isnan(got["peak_ee_z"][unstable]))
+    assert np.all(np.isfinite(got["sag_m"]))
+    assert_rows_equal(got, want)
+
+
+def test_urdf_arm_matrices_are_the_stack():
+    spec = urdf_model("ur3")
+    q = near_default(spec, 3, seed=5)
+    mats = BatchEngine(spec).matrices(q)
+    stack = linearize_stack(spec, q)
+    for key, value in stack.items():
+        np.testing.assert_array_equal(getattr(mats, key), value, err_msg=key)
+
+
+def test_rocking_platform_rows_one_at_a_time():
+    """A heave-pitch-roll platform (block springs, an input per wheel) keeps the
+    per-configuration path, with the same columns; its matrices are not stacked."""
+    from platvib.model.platform import rocking
+
+    spec = rocking(
+        load_model("paper"), [(sx * 0.4, sy * 0.3, -0.15) for sx in (1, -1) for sy in (1, -1)]
+    )
+    engine = BatchEngine(spec)
+    assert not engine.stacked and not engine.vectorised
+    q = near_default(spec, 3, seed=8)
+    want = reference_rows(spec, q, engine.frequency_hz)
+    assert_rows_equal(engine.evaluate(q), want)
+    with pytest.raises(ArgumentError):
+        engine.matrices(q)
+    with pytest.raises(ConfigurationError):
+        linearize_stack(spec, q)
 
 
 def test_forced_pinocchio_path_equals_vectorised():
