@@ -10,11 +10,19 @@ Model: the rigid paper model (z_s + 6 joints, 7 DOF; gravity on). Figures printe
    samples of the same modal sum, several per cent low), and with every field;
 3. whole sweeps (Parquet parts written) with 1 and 2 local worker processes -> the ratio;
 4. ``--memory``: 10 million configurations streamed through a sweep (fields f) with the peak
-   resident set size (long: about two minutes).
+   resident set size (long: about two minutes);
+5. a URDF arm (panda, isolated, gravity on; configurations drawn in the joint ranges): the
+   engine's stacked path (``linearize_stack``: Pinocchio per configuration into stacked
+   arrays, then the stacked modal pipeline) against the per-configuration loop it replaced
+   (``linearize`` + ``modes`` (+ ``true_peak``, ``static_sag``) per row, copied below as
+   :func:`loop_evaluate`), fields ``f`` and every field, CPU time and wall clock, interleaved
+   in one run; and against 5,471 configurations/s (fields f), the compiled kernel's figure
+   on this machine before it was removed (the loop then ran 3,920/s).
 
 Usage::
 
-    python scripts/bench_sweep.py            # 1-3
+    python scripts/bench_sweep.py            # 1-3 and 5
+    python scripts/bench_sweep.py --urdf     # 5 only
     python scripts/bench_sweep.py --memory   # 4 (add --memory-points N to change the size)
     python scripts/bench_sweep.py --quick    # smaller sizes, for a smoke test
 """
@@ -187,6 +195,103 @@ def rate_sweep(spec, samples: int, workers: int, fields: str, chunk: int) -> tup
     return samples / wall, wall
 
 
+def loop_evaluate(engine, q: np.ndarray, fields) -> dict:
+    """The per-configuration path a URDF arm's sweep took before the stacked one (the
+    engine's ``fallback_evaluate`` then), kept here as the baseline: one ``linearize`` and
+    ``modes`` per row, ``true_peak`` for the peak and ``static_sag`` for the sag."""
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.modes import modes, static_sag
+    from platvib.analysis.peaks import true_peak
+    from platvib.errors import UnstableError
+
+    out = {name: np.full(q.shape[0], np.nan) for name in engine.columns(fields)}
+    modal = any(f in fields for f in ("f", "zeta", "mass", "peak"))
+    band = (float(engine.frequency_hz[0]), float(engine.frequency_hz[-1]))
+    for row, qi in enumerate(q):
+        for i, name in enumerate(engine.joint_names):
+            out[name][row] = qi[i]
+        lin = linearize(engine.spec, list(qi))
+        if "sag" in fields:
+            out["sag_m"][row] = float(np.linalg.norm(static_sag(lin)))
+        if not modal:
+            continue
+        try:
+            res = modes(lin)
+        except UnstableError:
+            continue
+        for r in range(res.natural_frequencies_hz.size):
+            if "f" in fields:
+                out[f"f{r + 1}_hz"][row] = res.natural_frequencies_hz[r]
+            if "zeta" in fields:
+                out[f"zeta{r + 1}"][row] = res.damping_ratios[r]
+            if "mass" in fields:
+                out[f"mass_frac{r + 1}"][row] = res.effective_mass_fraction[r]
+        if "peak" in fields:
+            peak = true_peak(lin, "ee_z", *band)
+            out["peak_ee_z"][row] = peak.magnitude
+            out["peak_ee_z_hz"][row] = peak.frequency_hz
+            out["peak_ee_z_at_edge"][row] = float(peak.at_band_edge)
+    return out
+
+
+def urdf_figure(scale: float, rounds: int = 3) -> None:
+    """Figure 5: the stacked path of a URDF arm against the per-configuration loop."""
+    import warnings
+
+    from platvib.analysis.batch import FIELDS, BatchEngine
+    from platvib.model.spec import load_model
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the URDF's data warnings
+        spec = load_model("panda")
+    engine = BatchEngine(spec)
+    lo, hi = np.array([spec.joint_range(n) for n in spec.joint_names]).T
+    q = np.random.default_rng(6).uniform(lo, hi, (int(20_000 * scale), lo.size))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got = engine.evaluate(q[:200])
+        want = loop_evaluate(engine, q[:200], FIELDS)
+    worst = 0.0
+    for name, ref in want.items():
+        ok = ~np.isnan(ref)
+        assert np.array_equal(ok, ~np.isnan(got[name])), name
+        absolute = name.startswith(("zeta", "mass_frac", "peak_ee_z_at"))
+        scale_ref = 1.0 if absolute or name in spec.joint_names else np.abs(ref[ok])
+        if ok.any():
+            worst = max(worst, float(np.max(np.abs(got[name][ok] - ref[ok]) / scale_ref)))
+    print(
+        f"URDF arm panda (isolated, DOFs {len(spec.dof_names())}): stacked path vs the "
+        f"per-configuration loop on 200 configurations, every field: max difference {worst:.1e} "
+        "(relative; absolute on zeta, mass fractions and the edge flag)"
+    )
+    for fields, n_stack, n_loop in (
+        (("f",), int(20_000 * scale), int(2_000 * scale)),
+        (FIELDS, int(4_000 * scale), max(int(200 * scale), 20)),
+    ):
+        best = {"stack": (0.0, 0.0), "loop": (0.0, 0.0)}
+        for _ in range(rounds):  # interleaved, the best round of each
+            for key, run, n in (
+                ("stack", lambda n=n_stack, f=fields: engine.evaluate(q[:n], f), n_stack),
+                ("loop", lambda n=n_loop, f=fields: loop_evaluate(engine, q[:n], f), n_loop),
+            ):
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    wall, cpu = _best(run, n, 1)
+                best[key] = (max(best[key][0], wall), max(best[key][1], cpu))
+        (s_wall, s_cpu), (l_wall, l_cpu) = best["stack"], best["loop"]
+        target = (
+            f"; against the removed kernel's 5,471/s: {s_cpu / 5471:.1f}x per CPU-s "
+            f"({'PASS' if s_cpu >= 5471 else 'FAIL'})"
+            if fields == ("f",)
+            else ""
+        )
+        print(
+            f"  fields {','.join(fields)}: stacked {s_cpu:,.0f} cfg/CPU-s ({s_wall:,.0f} wall), "
+            f"per-configuration loop {l_cpu:,.0f} cfg/CPU-s ({l_wall:,.0f} wall); ratio "
+            f"{s_cpu / l_cpu:.1f}x per CPU-s ({s_wall / l_wall:.1f}x wall){target}"
+        )
+
+
 def memory_run(spec, points: int, chunk: int) -> None:
     from platvib.apps.sweep import make_plan, run_sweep
 
@@ -216,6 +321,7 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
     parser.add_argument("--memory", action="store_true", help="the 10-million streaming run only")
     parser.add_argument("--memory-points", type=int, default=10_000_000)
+    parser.add_argument("--urdf", action="store_true", help="the URDF arm's figure (5) only")
     args = parser.parse_args(argv)
 
     from platvib.analysis.batch import BatchEngine
@@ -226,6 +332,9 @@ def main(argv=None) -> int:
         memory_run(spec, args.memory_points, 50_000)
         return 0
     scale = 0.1 if args.quick else 1.0
+    if args.urdf:
+        urdf_figure(scale)
+        return 0
     engine = BatchEngine(spec)
     print(f"model paper (rigid, gravity {spec.gravity} m/s^2): DOFs {', '.join(spec.dof_names())}")
     print(
@@ -279,6 +388,7 @@ def main(argv=None) -> int:
         f"{two / one:.2f}x (target >= 1.7x: {'PASS' if two / one >= 1.7 else 'FAIL'}; "
         f"{os.cpu_count()} cores, shared)"
     )
+    urdf_figure(scale)
     return 0
 
 
