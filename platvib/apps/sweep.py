@@ -1,7 +1,9 @@
 """Configuration sweeps at scale: grids and samples, chunked Parquet output, resume, workers, Dask.
 
 A sweep is a :class:`SweepPlan` (model variant, configurations, fields, chunking) run chunk by
-chunk through the vectorised :class:`platvib.analysis.batch.BatchEngine`. Each chunk becomes one
+chunk through :class:`platvib.analysis.batch.BatchEngine` (one stacked modal pipeline per
+block of rows, the matrices from the D-H kinematics or, for a URDF arm, from Pinocchio pose
+by pose; a rocking platform row by row). Each chunk becomes one
 Parquet part file ``part-NNNNNN.parquet`` in the output directory, written under a temporary
 name (a dot file, ignored by readers) and renamed when complete, so that a killed sweep
 leaves only whole parts. ``_manifest.json`` holds the model, its content hash, the
