@@ -271,10 +271,14 @@ class BatchEngine:
 
     # ------------------------------------------------------------------ matrices
     def matrices(self, q: np.ndarray) -> BatchMatrices:
-        """Full-DOF mass, stiffness, damping, gravity and tool Jacobian of N configurations.
+        """Full-DOF mass, stiffness, damping, gravity and tool Jacobian of N configurations
+        (from the D-H kinematics, or from :func:`platvib.analysis.linear.linearize_stack`).
 
         Args:
             q: Arm joint values, ``(N, n_joints)`` [rad or m].
+
+        Raises:
+            ArgumentError: a rocking platform (its springs are blocks: see ``linearize``).
         """
         q = np.asarray(q, dtype=float)
         if self.vectorised:

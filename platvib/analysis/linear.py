@@ -470,8 +470,8 @@ def linearize_stack(spec: ModelSpec, q: np.ndarray, full: bool = True) -> dict[s
 
     Returns:
         The fields of :class:`platvib.analysis.batch.BatchMatrices` by name (see
-        ``_Plan.stack``); without ``full`` only ``M_full``, ``K_full``, ``C_full`` and
-        ``K_spring``.
+        :meth:`platvib.analysis.kernel.Plan.stack`); without ``full`` only ``M_full``,
+        ``K_full``, ``C_full`` and ``K_spring``.
 
     Raises:
         ConfigurationError: a rocking platform (its springs are blocks, not diagonals: see
