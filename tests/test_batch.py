@@ -282,13 +282,22 @@ def test_random_chains_include_prismatic_rows():
 # --------------------------------------------------------------------------- fallback, errors
 
 
-def urdf_model(name: str, *, isolator: bool = True, gravity: bool = True) -> ModelSpec:
-    """A built-in URDF arm (its data warnings silenced), in the variant asked for."""
+def urdf_model(name: str, variant: str = "isolated") -> ModelSpec:
+    """A built-in URDF arm (its data warnings silenced): ``isolated`` (as the file gives it),
+    ``rigid``, ``no gravity`` or ``tyre`` (the isolator on a tyre: the ground is the input)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         spec = load_model(name)
-    spec = spec if isolator else spec.rigid()
-    return spec if gravity else spec.without_gravity()
+    if variant == "rigid":
+        return spec.rigid()
+    if variant == "no gravity":
+        return spec.without_gravity()
+    if variant == "tyre":
+        return spec.with_isolator(tyre_stiffness=8e5, tyre_damping=300.0)
+    return spec
+
+
+VARIANTS = ["isolated", "rigid", "no gravity", "tyre"]
 
 
 def near_default(spec: ModelSpec, rows: int, seed: int, spread: float = 0.8) -> np.ndarray:
@@ -298,10 +307,10 @@ def near_default(spec: ModelSpec, rows: int, seed: int, spread: float = 0.8) -> 
 
 
 @pytest.mark.parametrize("name", ["panda", "ur3", "kinova"])
-@pytest.mark.parametrize(("isolator", "gravity"), [(True, True), (False, True), (True, False)])
-def test_linearize_stack_rows_are_linearize_bit_for_bit(name, isolator, gravity):
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_linearize_stack_rows_are_linearize_bit_for_bit(name, variant):
     """Each row of the plan's stack holds linearize's numbers at that configuration."""
-    spec = urdf_model(name, isolator=isolator, gravity=gravity)
+    spec = urdf_model(name, variant)
     q = near_default(spec, 4, seed=21)
     stack = linearize_stack(spec, q)
     names = spec.dof_names()
@@ -317,9 +326,10 @@ def test_linearize_stack_rows_are_linearize_bit_for_bit(name, isolator, gravity)
         np.testing.assert_array_equal(stack["gravity_load"][i][free], lin.gravity_load)
         np.testing.assert_array_equal(stack["tool_jacobian"][i][:, free], lin.tool_jacobian)
         np.testing.assert_array_equal(stack["tool_position"][i], lin.tool_position)
-        b = names.index(lin.input_name)  # the input vectors from the full rows, as linearize's
-        np.testing.assert_array_equal(-stack["M_full"][i][free, b], lin.b_m)
-        np.testing.assert_array_equal(-stack["K_full"][i][free, b], lin.b_k)
+        if lin.input_name in names:  # the input vectors from the full rows, as linearize's
+            b = names.index(lin.input_name)
+            np.testing.assert_array_equal(-stack["M_full"][i][free, b], lin.b_m)
+            np.testing.assert_array_equal(-stack["K_full"][i][free, b], lin.b_k)
     fast = linearize_stack(spec, q, full=False)
     assert set(fast) == {"M_full", "K_full", "C_full", "K_spring"}
     for key, value in fast.items():
@@ -327,13 +337,13 @@ def test_linearize_stack_rows_are_linearize_bit_for_bit(name, isolator, gravity)
 
 
 @pytest.mark.parametrize("name", ["panda", "ur3", "kinova"])
-@pytest.mark.parametrize(("isolator", "gravity"), [(True, True), (False, True), (True, False)])
-def test_urdf_arm_rows_equal_per_configuration(monkeypatch, name, isolator, gravity):
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_urdf_arm_rows_equal_per_configuration(monkeypatch, name, variant):
     """A URDF arm goes through the stacked modal pipeline (no row one at a time here), and
     every column of every row equals the per-configuration path's."""
     from platvib.analysis import batch
 
-    spec = urdf_model(name, isolator=isolator, gravity=gravity)
+    spec = urdf_model(name, variant)
     assert not is_dh_arm(spec)
     engine = BatchEngine(spec)
     assert engine.stacked and not engine.vectorised
