@@ -129,9 +129,15 @@ class Plan:
         return out
 
     def deferred(self, qv: np.ndarray, m_full: np.ndarray, dg: np.ndarray | None) -> dict:
-        """The :data:`_DEFERRED` fields of the model at ``qv`` (full configuration) with
-        mass ``m_full`` and gravity derivative ``dg`` (Pinocchio's, None without gravity)
-        over all DOFs."""
+        """The deferred fields of one configuration's linear model (those a modal analysis
+        does not read: :data:`platvib.analysis.linear._DEFERRED`), on first access.
+
+        Args:
+            qv: Full configuration vector (platform DOFs, then the arm's) [m, rad].
+            m_full: Mass matrix over all DOFs at ``qv``.
+            dg: Pinocchio's gravity derivative over all DOFs at ``qv`` (not symmetrised), or
+                None without gravity.
+        """
         g_full, jac, tool_pos = self.rb.load_terms(qv, self.gravity)
         g_full = np.zeros(len(self.names)) if g_full is None else g_full
         f, b = self.f, self.b
