@@ -29,10 +29,14 @@ from platvib.analysis.statespace import first_order
 from platvib.apps.move.profiles import Profile
 from platvib.errors import ArgumentError, IllConditionedError
 
-#: Settle-time grid: evaluated in chunks of SETTLE_CHUNK samples, at most MAX_SETTLE_SAMPLES
-#: in all (a minute of a tool at 100 kHz sampling; time and memory bounded).
+#: Settle-time grid: evaluated in chunks from its end (the first SETTLE_CHUNK_FIRST samples,
+#: doubling up to SETTLE_CHUNK), at most MAX_SETTLE_SAMPLES in all (a minute of a tool at
+#: 100 kHz sampling; time and memory bounded).
+SETTLE_CHUNK_FIRST = 2048
 SETTLE_CHUNK = 100_000
 MAX_SETTLE_SAMPLES = 20_000_000
+#: Subdivisions per refinement round of the settle time's last crossing.
+SETTLE_SPLIT = 320
 #: Most samples of the grids a residual's peak is searched on (all the decays searched at
 #: once together): a mode decaying over hours beside a kHz one would need terabytes.
 MAX_PEAK_SAMPLES = 20_000_000
@@ -308,21 +312,28 @@ class Decay:
                 field="tolerance",
             )
         last = None
-        for start in range(0, n, SETTLE_CHUNK):  # in chunks: memory bounded on long tails
-            grid = dt * np.arange(start, min(start + SETTLE_CHUNK, n))
+        # in chunks from the end (memory bounded on long tails): the last sample over the
+        # tolerance is in the first chunk that has one, most often the first or second (the
+        # horizon is where the envelope, a bound of the decay, passes the tolerance)
+        end, size = n, SETTLE_CHUNK_FIRST
+        while end > 0:
+            grid = dt * np.arange(max(end - size, 0), end)
             over = np.nonzero(np.sqrt(np.sum(self.at(grid) ** 2, axis=0)) > tolerance)[0]
             if over.size:
                 last = grid[over[-1]]
+                break
+            end, size = end - size, min(2 * size, SETTLE_CHUNK)
         if last is None:
             return 0.0
+        # the last crossing in [last, last + dt], to dt / SETTLE_SPLIT**3 (3e-8 of a step;
+        # 50 one-point bisection steps cost 50 evaluations of the decay, these three)
         lo, hi = last, last + dt
-        for _ in range(50):
-            mid = 0.5 * (lo + hi)
-            if math.sqrt(float(np.sum(self.at([mid]) ** 2))) > tolerance:
-                lo = mid
-            else:
-                hi = mid
-        return hi
+        for _ in range(3):
+            grid = np.linspace(lo, hi, SETTLE_SPLIT + 1)
+            over = np.nonzero(np.sqrt(np.sum(self.at(grid[1:-1]) ** 2, axis=0)) > tolerance)[0]
+            k = int(over[-1]) + 1 if over.size else 0
+            lo, hi = grid[k], grid[k + 1]
+        return float(hi)
 
 
 def modal_system(
