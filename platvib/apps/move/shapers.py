@@ -9,10 +9,12 @@ vibration on a mode ``(omega, zeta)``, relative to one impulse, is
 ZV, ZVD, EI (``V <= 5 %`` at the design frequency's two humps) and two-hump EI are the
 classical closed forms (Singer and Seering 1990; Singhose et al. 1994, 1997) for one mode;
 several modes take the convolution of one shaper per mode. The optimised shaper (``opt``)
-is a linear programme over impulse amplitudes on a fixed time grid (``scipy.optimize.
-linprog``) that bounds the residual of every mode that reaches the tool over its band
-``omega (1 +- R)``, each mode's bound scaled by how much it reaches the tool; the shortest
-grid that meets the bound is kept.
+is a linear programme over impulse amplitudes on a fixed time grid that bounds the residual
+of every mode that reaches the tool over its band ``omega (1 +- R)``, each mode's bound
+scaled by how much it reaches the tool; the shortest grid that meets the bound is kept. The
+programme is solved by a dense simplex on its dual (:class:`_DualSimplex`, certified by its
+two bounds; HiGHS through ``scipy.optimize.linprog`` if it cannot certify), which also
+decides most grids of the search against the bound before their optimum.
 """
 
 from __future__ import annotations
@@ -269,7 +271,9 @@ class OptimisedSearch:
     shortest grid under a target is where that non-increasing sequence crosses it: found by
     interpolating its logarithm between the grids solved so far (the minimum falls about
     geometrically with ``n``), bisection when that does not close in, doubling from half the
-    longest period until one grid meets it.
+    longest period until one grid meets it. A grid the search only compares with the target
+    is solved only until the simplex's bounds decide it (its lower bound over the target, or
+    its upper one under); the grid kept is solved to its optimum.
 
     Args:
         modes: The modes to shape.
@@ -298,7 +302,16 @@ class OptimisedSearch:
         self.start = max(int(0.5 / self.f_lo / self.dt) - 1, 1)
         self.limit = 20 / self.f_lo / self.dt
         self.cache: dict[int, tuple[float, np.ndarray]] = {}
+        self._open: dict[int, _DualSimplex] = {}
         self._shapers: dict[int, Shaper] = {}
+
+    def _programme(self, n: int) -> _DualSimplex:
+        if n not in self._open:
+            rows = _lp_rows(
+                self.modes, self.dt * np.arange(n + 1), self.robustness, self.points, self.theta
+            )
+            self._open[n] = _DualSimplex(rows, self.weights)
+        return self._open[n]
 
     def solve(self, n: int) -> tuple[float, np.ndarray]:
         """The programme on ``n`` steps: its minimum and the amplitudes.
@@ -306,31 +319,25 @@ class OptimisedSearch:
         Args:
             n: The number of grid steps (the shaper's length over the grid step).
         """
-        from scipy.optimize import linprog
-
         if n in self.cache:
             return self.cache[n]
-        n_modes = len(self.modes)
-        a_ub = _lp_rows(
-            self.modes, self.dt * np.arange(n + 1), self.robustness, self.points, self.theta
-        )
-        a_eq = np.concatenate([np.ones(n + 1), np.zeros(n_modes)])[None, :]
-        res = linprog(
-            np.concatenate([np.zeros(n + 1), self.weights]),
-            A_ub=a_ub,
-            b_ub=np.zeros(a_ub.shape[0]),
-            A_eq=a_eq,
-            b_eq=[1.0],
-            bounds=(0, None),
-            method="highs",
-            # a dense programme of a few hundred rows: HiGHS's presolve finds nothing to
-            # remove and costs a quarter of the solve (same minimum and amplitudes, to 2e-12)
-            options={"presolve": False},
-        )
-        if res.status != 0:
-            raise RuntimeError(f"internal: linprog failed ({res.message})")
-        self.cache[n] = (float(res.fun), res.x[: n + 1])
+        lp = self._programme(n)
+        if lp.run():
+            self.cache[n] = (lp.upper, lp.amplitudes)
+        else:  # the dense simplex gave up: HiGHS
+            self.cache[n] = _bound(lp.rows, lp.weights, _highs(lp.rows, lp.weights))
+        del self._open[n]
         return self.cache[n]
+
+    def _over(self, n: int, target: float) -> bool:
+        """Whether the minimum on ``n`` steps is over ``target``, solving only as far as
+        that is decided."""
+        if n not in self.cache:
+            lp = self._programme(n)
+            if lp.run(target) and not lp.optimal:
+                return lp.lower > target
+            self.solve(n)
+        return self.cache[n][0] > target
 
     def shaper(self, n: int) -> Shaper:
         """The shaper of the programme on ``n`` steps (one object per ``n``).
@@ -372,43 +379,57 @@ class OptimisedSearch:
             return None
         bisect = False
         while True:
-            lo, hi, over = self._bracket(target)
+            lo, hi, over, known = self._bracket(target)
             if cap is not None and lo >= cap:
                 return None
             if hi is not None and hi == lo + 1:
                 return hi
-            if hi is None:
-                if lo < start:
-                    guess = start
-                elif len(over) >= 2:  # extrapolate the geometric fall, at most doubling
-                    guess = min(self._towards(over[-2], lo, target) + 1, 2 * lo)
+            if lo < start:  # nothing decided over it yet: the shortest grid first
+                guess = start
+            elif hi is None:
+                if len(over) >= 2:  # extrapolate the geometric fall, at most doubling
+                    guess = min(self._towards(known, over[-2], lo, target) + 1, 2 * lo)
                 else:
                     guess = 2 * lo
                 guess = max(guess, lo + 1)
                 if guess > self.limit:
                     raise RuntimeError("internal: no optimised shaper within 20 periods")
             else:
-                guess = (lo + hi) // 2 if bisect else self._towards(lo, hi, target)
+                guess = (lo + hi) // 2 if bisect else self._towards(known, lo, hi, target)
                 guess = min(max(guess, lo + 1), hi - 1)
             if cap is not None:
                 guess = min(guess, cap)
-            self.solve(guess)
+            self._over(guess, target)
             if hi is not None:  # an interpolation that did not halve the bracket: bisect next
-                lo2, hi2, _ = self._bracket(target)
+                lo2, hi2, _, _ = self._bracket(target)
                 bisect = not bisect and (hi2 - lo2) > (hi - lo) / 2
 
-    def _bracket(self, target: float) -> tuple[int, int | None, list[int]]:
-        """The longest solved grid over the target (``start - 1`` if none), the shortest
-        solved one past it under the target (None if none), the solved grids over it."""
-        over = sorted(n for n, (v, _) in self.cache.items() if v > target)
-        lo = over[-1] if over else self.start - 1
-        under = [n for n, (v, _) in self.cache.items() if v <= target and n > lo]
-        return lo, (min(under) if under else None), over
+    def _known(self, target: float) -> dict[int, float]:
+        """The grids decided against ``target``: the minimum, or for a programme solved only
+        as far as that, the bound that decided it (over: the lower one; under: the upper)."""
+        known = {n: v for n, (v, _) in self.cache.items()}
+        for n, lp in self._open.items():
+            if lp.lower > target:
+                known[n] = lp.lower
+            elif lp.upper <= target:
+                known[n] = lp.upper
+        return known
 
-    def _towards(self, n1: int, n2: int, target: float) -> int:
+    def _bracket(self, target: float) -> tuple[int, int | None, list[int], dict[int, float]]:
+        """The longest decided grid over the target (``start - 1`` if none), the shortest
+        decided one past it under the target (None if none), the decided grids over it, and
+        the decided values (:meth:`_known`)."""
+        known = self._known(target)
+        over = sorted(n for n, v in known.items() if v > target)
+        lo = over[-1] if over else self.start - 1
+        under = [n for n, v in known.items() if v <= target and n > lo]
+        return lo, (min(under) if under else None), over, known
+
+    @staticmethod
+    def _towards(known: dict[int, float], n1: int, n2: int, target: float) -> int:
         """Where the line through ``(n, log minimum)`` of grids n1, n2 reaches the target."""
-        v1 = math.log(max(self.cache[n1][0], 1e-300))
-        v2 = math.log(max(self.cache[n2][0], 1e-300))
+        v1 = math.log(max(known[n1], 1e-300))
+        v2 = math.log(max(known[n2], 1e-300))
         if v2 >= v1:
             return 2 * n2
         x = n1 + (math.log(max(target, 1e-300)) - v1) * (n2 - n1) / (v2 - v1)
@@ -435,8 +456,9 @@ def _grid_step(modes: Sequence[Mode], robustness: float) -> float:
 def _lp_rows(
     modes: Sequence[Mode], t: np.ndarray, robustness: float, points: int, theta: np.ndarray
 ) -> np.ndarray:
-    """``A_ub`` over ``(amplitudes, eps_1..eps_J)``: projection of each mode's residual on
-    each direction, at each frequency of its band, minus that mode's bound."""
+    """The programme's rows: projection of each mode's residual on each direction, at each
+    frequency of its band (rows x impulses; each mode's ``points x len(theta)`` rows one
+    block, in mode order)."""
     blocks = []
     for m in modes:
         omega = 2 * math.pi * m.frequency_hz * np.linspace(1 - robustness, 1 + robustness, points)
@@ -444,14 +466,172 @@ def _lp_rows(
         decay = np.exp(-(m.zeta * omega)[:, None] * (t[-1] - t)[None, :])
         phase = wd[:, None] * t[None, :]
         blocks.append(np.vstack([decay * np.cos(phase - th) for th in theta]))
-    rows = sum(b.shape[0] for b in blocks)
-    a_ub = np.zeros((rows, t.size + len(modes)))
-    r0 = 0
-    for j, b in enumerate(blocks):
-        a_ub[r0 : r0 + b.shape[0], : t.size] = b
-        a_ub[r0 : r0 + b.shape[0], t.size + j] = -1.0
-        r0 += b.shape[0]
-    return a_ub
+    return np.vstack(blocks)
+
+
+def _highs(rows: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The programme's amplitudes by HiGHS (``scipy.optimize.linprog``)."""
+    from scipy.optimize import linprog
+
+    n_rows, n = rows.shape
+    owner = np.repeat(np.arange(weights.size), n_rows // weights.size)
+    a_ub = np.zeros((n_rows, n + weights.size))
+    a_ub[:, :n] = rows
+    a_ub[np.arange(n_rows), n + owner] = -1.0
+    res = linprog(
+        np.concatenate([np.zeros(n), weights]),
+        A_ub=a_ub,
+        b_ub=np.zeros(n_rows),
+        A_eq=np.concatenate([np.ones(n), np.zeros(weights.size)])[None, :],
+        b_eq=[1.0],
+        bounds=(0, None),
+        method="highs",
+        # a dense programme of a few hundred rows: HiGHS's presolve finds nothing to
+        # remove and costs a quarter of the solve (same minimum and amplitudes, to 2e-12)
+        options={"presolve": False},
+    )
+    if res.status != 0:
+        raise RuntimeError(f"internal: linprog failed ({res.message})")
+    return res.x[:n]
+
+
+def _bound(rows: np.ndarray, weights: np.ndarray, a: np.ndarray):
+    """The weighted residual bound ``sum_j w_j max(0, max_{r of j} rows_r a)`` of amplitudes
+    ``a`` (clipped at 0, normalised; the rows of each mode one block, in mode order): the
+    programme's value there, an upper bound of its minimum; and those amplitudes (None if all
+    are 0)."""
+    a = np.maximum(a, 0.0)
+    total = a.sum()
+    if not total > 0:
+        return math.inf, None
+    a = a / total
+    eps = (rows @ a).reshape(weights.size, -1).max(axis=1)
+    return float(weights @ np.maximum(eps, 0.0)), a
+
+
+#: Pivots after which the dense simplex gives the programme to HiGHS.
+_MAX_PIVOTS = 3000
+#: Relative gap between the bounds at which the dense simplex's answer is taken as optimal.
+_GAP = 1e-9
+
+
+class _DualSimplex:
+    """The programme ``min w.eps: rows a <= eps_owner, sum a = 1, a, eps >= 0`` (the rows of
+    each mode one block, in mode order) solved by the primal simplex on its dual (dense
+    tableau of ``impulses + modes`` rows, steepest-edge pricing, the dual's zero right-hand
+    side perturbed by 1e-9 against degenerate pivots), which can stop as soon as a target is
+    decided: the dual's value with the true right-hand side (the basic dual variables clipped
+    and scaled feasible) bounds the minimum from below, the amplitudes of the current prices
+    (clipped, normalised) from above.
+
+    A HiGHS solve of a few-hundred-row dense programme costs 5-20 ms, most of it the setup
+    and the call (a programme of its ten active rows alone still takes 2.8 ms); here a pivot
+    is one rank-1 update of a tableau of at most a few hundred columns.
+    """
+
+    def __init__(self, rows: np.ndarray, weights: np.ndarray):
+        from scipy.linalg.blas import dger
+
+        self._dger = dger
+        self.rows, self.weights = rows, weights
+        n_rows, n = rows.shape
+        m = n + weights.size
+        self.n, self.m, self.n_rows = n, m, n_rows
+        tab = np.zeros((m + 1, 1 + n_rows + m + 1), order="F")
+        tab[1 : n + 1, 0] = 1.0  # s - rows^T y + sigma = 0: s <= (rows^T y)_i
+        tab[1 : n + 1, 1 : 1 + n_rows] = -rows.T
+        owner = np.repeat(np.arange(weights.size), n_rows // weights.size)
+        tab[1 + n + owner, 1 + np.arange(n_rows)] = 1.0  # sum of a mode's y + tau = w
+        tab[1:, 1 + n_rows : 1 + n_rows + m] = np.eye(m)
+        self.delta = 1e-9 * (1.0 + np.arange(n) / n)
+        tab[1 : n + 1, -1] = self.delta
+        tab[1 + n :, -1] = weights
+        tab[0, 0] = -1.0  # maximise s
+        self.tab = tab
+        self.initial = tab[1:, :-1].copy()
+        self.basis = np.arange(1 + n_rows, 1 + n_rows + m)
+        self.pivots = 0
+        self.optimal = False
+        self.lower, self.upper, self.amplitudes = 0.0, math.inf, None
+
+    def _lower(self) -> float:
+        """The dual's value at the current basis with the true right-hand side."""
+        n, n_rows = self.n, self.n_rows
+        body = self.tab[1:]
+        x = body[:, -1] - body[:, 1 + n_rows : 1 + n_rows + n] @ self.delta
+        y = np.zeros(1 + n_rows + self.m)
+        y[self.basis] = x
+        return self._dual_value(y[1 : 1 + n_rows])
+
+    def _dual_value(self, y: np.ndarray) -> float:
+        """The dual's value at ``y`` clipped at 0 and scaled to its caps: a lower bound."""
+        y = np.maximum(y, 0.0)
+        over = float(np.max(y.reshape(self.weights.size, -1).sum(axis=1) / self.weights))
+        if not over > 0:  # y / over: feasible, one mode's cap reached
+            return 0.0
+        return max(float(np.min(self.rows.T @ y)) / over, 0.0)
+
+    def _final(self) -> None:
+        """Both bounds at the optimal basis from a fresh factorisation of it (the tableau's
+        prices carry the rounding of every pivot: 1e-11 after a few hundred)."""
+        from scipy.linalg import lu_factor, lu_solve
+
+        n, n_rows, m = self.n, self.n_rows, self.m
+        lu = lu_factor(self.initial[:, self.basis])
+        cost = np.where(self.basis == 0, -1.0, 0.0)
+        prices = -lu_solve(lu, cost, trans=1)
+        value, a = _bound(self.rows, self.weights, prices[:n])
+        if value < self.upper:
+            self.upper, self.amplitudes = value, a
+        y = np.zeros(1 + n_rows + m)
+        y[self.basis] = lu_solve(lu, np.concatenate([np.zeros(n), self.weights]))
+        self.lower = max(self.lower, self._dual_value(y[1 : 1 + n_rows]))
+
+    def _upper(self) -> None:
+        prices = self.tab[0, 1 + self.n_rows : 1 + self.n_rows + self.n]
+        value, a = _bound(self.rows, self.weights, prices)
+        if value < self.upper:
+            self.upper, self.amplitudes = value, a
+
+    def run(self, target: float | None = None) -> bool:
+        """Pivot to the optimum, or (with ``target``) until a bound decides it: True when
+        done, False when the simplex gave up (the caller solves it otherwise)."""
+        tab = self.tab
+        inf = np.inf
+        while not self.optimal:
+            if target is not None and (self.lower > target or self.upper <= target):
+                return True
+            if self.pivots >= _MAX_PIVOTS:
+                return False
+            body = tab[1:, :-1]
+            d = tab[0, :-1]
+            score = np.minimum(d, 0.0)
+            score *= score
+            score /= 1.0 + np.einsum("ij,ij->j", body, body)
+            q = int(score.argmax())
+            if d[q] >= -1e-12:
+                self._final()
+                if self.upper - self.lower > _GAP * max(self.upper, 1e-300):
+                    return False
+                self.optimal = True
+                break
+            col = tab[1:, q]
+            ratio = np.divide(tab[1:, -1], col, out=np.full(col.size, inf), where=col > 1e-12)
+            p = int(ratio.argmin())
+            if ratio[p] == inf:
+                return False
+            prow = tab[p + 1] / col[p]
+            tab = self._dger(-1.0, tab[:, q].copy(), prow, a=tab, overwrite_a=True)
+            tab[p + 1] = prow
+            self.tab = tab
+            self.basis[p] = q
+            self.pivots += 1
+            if target is not None:
+                if tab[0, -1] > target:  # the perturbed dual value: check the true one
+                    self.lower = max(self.lower, self._lower())
+                elif self.pivots % 4 == 0:
+                    self._upper()
+        return True
 
 
 #: Designers by name: ``designer(modes, robustness=..., vtol=...) -> Shaper``.
