@@ -270,10 +270,12 @@ class OptimisedSearch:
     ``n + 1`` with its last impulse 0, and the residual only decays after it), so the
     shortest grid under a target is where that non-increasing sequence crosses it: found by
     interpolating its logarithm between the grids solved so far (the minimum falls about
-    geometrically with ``n``), bisection when that does not close in, doubling from half the
-    longest period until one grid meets it. A grid the search only compares with the target
-    is solved only until the simplex's bounds decide it (its lower bound over the target, or
-    its upper one under); the grid kept is solved to its optimum.
+    geometrically with ``n``; at most to the middle of the bracket, as the programmes are
+    warmed from below and a short step is cheap), bisection when that does not close in,
+    growing by half from half the longest period until one grid meets it. A grid the search
+    only compares with the target is solved only until the simplex's bounds decide it (its
+    lower bound over the target, or its upper one under); the grid kept is solved to its
+    optimum.
 
     Args:
         modes: The modes to shape.
@@ -393,15 +395,21 @@ class OptimisedSearch:
             if lo < start:  # nothing decided over it yet: the shortest grid first
                 guess = start
             elif hi is None:
-                if len(over) >= 2:  # extrapolate the geometric fall, at most doubling
-                    guess = min(self._towards(known, over[-2], lo, target) + 1, 2 * lo)
+                if len(over) >= 2:  # extrapolate the geometric fall, at most by half
+                    guess = min(
+                        self._towards(known, over[-2], lo, target) + 1, lo + max(1, lo // 2)
+                    )
                 else:
-                    guess = 2 * lo
+                    guess = lo + max(1, lo // 2)
                 guess = max(guess, lo + 1)
                 if guess > self.limit:
                     raise RuntimeError("internal: no optimised shaper within 20 periods")
             else:
-                guess = (lo + hi) // 2 if bisect else self._towards(known, lo, hi, target)
+                guess = (
+                    (lo + hi) // 2
+                    if bisect
+                    else min(self._towards(known, lo, hi, target), (lo + hi + 1) // 2)
+                )
                 guess = min(max(guess, lo + 1), hi - 1)
             if cap is not None:
                 guess = min(guess, cap)
