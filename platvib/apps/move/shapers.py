@@ -473,14 +473,15 @@ def _lp_rows(
     """The programme's rows: projection of each mode's residual on each direction, at each
     frequency of its band (rows x impulses; each mode's ``points x len(theta)`` rows one
     block, in mode order)."""
-    blocks = []
-    for m in modes:
-        omega = 2 * math.pi * m.frequency_hz * np.linspace(1 - robustness, 1 + robustness, points)
-        wd = omega * math.sqrt(1 - m.zeta**2)
-        decay = np.exp(-(m.zeta * omega)[:, None] * (t[-1] - t)[None, :])
-        phase = wd[:, None] * t[None, :]
-        blocks.append(np.vstack([decay * np.cos(phase - th) for th in theta]))
-    return np.vstack(blocks)
+    band = np.linspace(1 - robustness, 1 + robustness, points)
+    omega = 2 * math.pi * np.array([m.frequency_hz for m in modes])[:, None] * band  # J x P
+    zeta = np.array([m.zeta for m in modes])[:, None]
+    decay = np.exp(-(zeta * omega)[:, :, None] * (t[-1] - t))  # J x P x N
+    phase = (omega * np.sqrt(1 - zeta**2))[:, :, None] * t
+    re, im = decay * np.cos(phase), decay * np.sin(phase)
+    # cos(phase - theta) = cos(phase) cos(theta) + sin(phase) sin(theta): J x D x P x N
+    rows = re[:, None] * np.cos(theta)[:, None, None] + im[:, None] * np.sin(theta)[:, None, None]
+    return rows.reshape(-1, t.size)
 
 
 def _highs(rows: np.ndarray, weights: np.ndarray) -> np.ndarray:
