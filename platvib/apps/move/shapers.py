@@ -308,11 +308,19 @@ class OptimisedSearch:
         self._bases: dict[int, _DualSimplex] = {}  # the programmes solved (to warm others)
         self._shapers: dict[int, Shaper] = {}
 
-    def _programme(self, n: int) -> _DualSimplex:
+    def _rows(self, n: int) -> np.ndarray:
+        return _lp_rows(
+            self.modes, self.dt * np.arange(n + 1), self.robustness, self.points, self.theta
+        )
+
+    def _programme(self, n: int) -> _DualSimplex | None:
+        """The dense simplex of the programme on ``n`` steps, or None if its tableau would
+        be over :data:`_DENSE_MAX` entries (HiGHS solves it then)."""
+        m = n + 1 + len(self.modes)
+        if (m + 1) * (m + 2 + self.points * self.directions * len(self.modes)) > _DENSE_MAX:
+            return None
         if n not in self._open:
-            rows = _lp_rows(
-                self.modes, self.dt * np.arange(n + 1), self.robustness, self.points, self.theta
-            )
+            rows = self._rows(n)
             lp = _DualSimplex(rows, self.weights)
             solved = {**self._bases, **self._open}
             below = [k for k in solved if k < n]
@@ -330,11 +338,15 @@ class OptimisedSearch:
         if n in self.cache:
             return self.cache[n]
         lp = self._programme(n)
-        if lp.run():
+        if lp is None:  # too large for the dense simplex
+            rows = self._rows(n)
+            self.cache[n] = _bound(rows, self.weights, _highs(rows, self.weights))
+        elif lp.run():
             self.cache[n] = (lp.upper, lp.amplitudes)
         else:  # the dense simplex gave up: HiGHS
             self.cache[n] = _bound(lp.rows, lp.weights, _highs(lp.rows, lp.weights))
-        self._bases[n] = self._open.pop(n)
+        if lp is not None:
+            self._bases[n] = self._open.pop(n)
         return self.cache[n]
 
     def _over(self, n: int, target: float) -> bool:
@@ -342,7 +354,7 @@ class OptimisedSearch:
         that is decided."""
         if n not in self.cache:
             lp = self._programme(n)
-            if lp.run(target) and not lp.optimal:
+            if lp is not None and lp.run(target) and not lp.optimal:
                 return lp.lower > target
             self.solve(n)
         return self.cache[n][0] > target
@@ -526,6 +538,10 @@ def _bound(rows: np.ndarray, weights: np.ndarray, a: np.ndarray):
 
 #: Pivots after which the dense simplex gives the programme to HiGHS.
 _MAX_PIVOTS = 3000
+#: Largest tableau (entries) the dense simplex takes: beyond about 3e5 (a grid of some 300
+#: steps) a pivot costs over 0.3 ms and HiGHS is the faster (2 modes, 700 steps: 227 ms
+#: against 89 ms; 4 modes, 700 steps: 2,800 pivots, 4.1 s against 0.4 s).
+_DENSE_MAX = 200_000
 #: Relative gap between the bounds at which the dense simplex's answer is taken as optimal.
 _GAP = 1e-9
 
