@@ -111,3 +111,17 @@ def test_a_search_decided_by_bounds_is_the_search_of_exact_minima():
             n += 1
         assert round(got.duration / fast.dt) == n
         np.testing.assert_allclose(got.amplitudes, exact.shaper(n).amplitudes, atol=1e-9)
+
+
+def test_a_programme_too_large_for_the_dense_simplex_is_the_highs_one():
+    """Modes far apart (2 and 100 Hz): a grid of 400 steps is over the dense simplex's size
+    and HiGHS solves it (the same minimum as HiGHS on those rows); one of 100 steps is not."""
+    modes = [Mode(2.0, 0.05, 1.0), Mode(100.0, 0.05, 0.5)]
+    search = OptimisedSearch(modes, robustness=0.2)
+    assert search._programme(400) is None
+    assert search._programme(100) is not None
+    for n in (100, 400):
+        value, a = search.solve(n)
+        rows = _lp_rows(modes, search.dt * np.arange(n + 1), 0.2, 9, search.theta)
+        assert value == pytest.approx(_highs_minimum(rows, search.weights)[0], rel=1e-7)
+        assert a.sum() == pytest.approx(1.0, rel=1e-12)
