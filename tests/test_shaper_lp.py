@@ -125,20 +125,3 @@ def test_a_programme_too_large_for_the_dense_simplex_is_the_highs_one():
         rows = _lp_rows(modes, search.dt * np.arange(n + 1), 0.2, 9, search.theta)
         assert value == pytest.approx(_highs_minimum(rows, search.weights)[0], rel=1e-7)
         assert a.sum() == pytest.approx(1.0, rel=1e-12)
-
-
-def test_floors_from_longer_grids_are_under_the_minimum():
-    """The lower bound a longer grid's optimal dual gives a shorter grid (the search's
-    certificate of 'over' without solving it) is under HiGHS's minimum there, and close to it
-    one step below."""
-    modes = MODE_SETS[2]
-    search = OptimisedSearch(modes, robustness=0.2)
-    k = 2 * search.start
-    search.solve(k)
-    for n in (k - 1, k - 3, search.start):
-        floor = search._floor(n)
-        rows = _lp_rows(modes, search.dt * np.arange(n + 1), 0.2, 9, search.theta)
-        exact = _highs_minimum(rows, search.weights)[0]
-        assert 0.0 < floor <= exact * (1 + 1e-9)
-        if n == k - 1:
-            assert floor >= 0.5 * exact

@@ -274,9 +274,8 @@ class OptimisedSearch:
     warmed from below and a short step is cheap), bisection when that does not close in,
     growing by half from half the longest period until one grid meets it. A grid the search
     only compares with the target is solved only until the simplex's bounds decide it (its
-    lower bound over the target, or its upper one under), and the few grids just under the
-    shortest one found under the target are first checked against the floor a longer grid's
-    optimal dual gives them (:meth:`_floor`); the grid kept is solved to its optimum.
+    lower bound over the target, or its upper one under); the grid kept is solved to its
+    optimum.
 
     Args:
         modes: The modes to shape.
@@ -307,13 +306,6 @@ class OptimisedSearch:
         self.cache: dict[int, tuple[float, np.ndarray]] = {}
         self._open: dict[int, _DualSimplex] = {}
         self._bases: dict[int, _DualSimplex] = {}  # the programmes solved (to warm others)
-        self._floors: dict[int, float] = {}  # lower bounds from longer grids' duals
-        # each row's decay rate zeta omega (rows: mode x direction x frequency)
-        band = np.linspace(1 - robustness, 1 + robustness, points)
-        rate = np.array([m.zeta * 2 * math.pi * m.frequency_hz for m in self.modes])[:, None] * band
-        self._rates = np.broadcast_to(
-            rate[:, None, :], (len(self.modes), directions, points)
-        ).ravel()
         self._shapers: dict[int, Shaper] = {}
 
     def _rows(self, n: int) -> np.ndarray:
@@ -434,37 +426,14 @@ class OptimisedSearch:
             if cap is not None:
                 guess = min(guess, cap)
             self._over(guess, target)
-            lo2, hi2, _, _ = self._bracket(target)
-            if hi2 is not None:  # the grids just under the shortest under: over by a floor?
-                for k in range(hi2 - 1, max(lo2, hi2 - 4), -1):
-                    if self._floor(k) > target:
-                        break
             if hi is not None:  # an interpolation that did not halve the bracket: bisect next
                 lo2, hi2, _, _ = self._bracket(target)
                 bisect = not bisect and (hi2 - lo2) > (hi - lo) / 2
 
-    def _floor(self, n: int) -> float:
-        """A lower bound of the minimum on ``n`` steps from the optimal duals of the longer
-        grids solved: the dual ``y`` of ``k > n`` steps, each row's entry times
-        ``exp(-zeta omega (t_k - t_n))``, is feasible on ``n`` steps with the same
-        ``rows^T y`` on its impulses (its rows are those of ``k`` steps times
-        ``exp(zeta omega (t_k - t_n))``), and scaled to its caps."""
-        best = self._floors.get(n, 0.0)
-        for k, lp in self._bases.items():
-            if k <= n or lp.dual is None:
-                continue
-            y = lp.dual * np.exp(-self._rates * (self.dt * (k - n)))
-            over = float(np.max(y.reshape(len(self.modes), -1).sum(axis=1) / self.weights))
-            if over > 0:
-                best = max(best, float(np.min(lp.rows[:, : n + 1].T @ lp.dual)) / over)
-        self._floors[n] = best
-        return best
-
     def _known(self, target: float) -> dict[int, float]:
         """The grids decided against ``target``: the minimum, or for a programme solved only
         as far as that, the bound that decided it (over: the lower one; under: the upper)."""
-        known = {n: v for n, v in self._floors.items() if v > target}
-        known.update({n: v for n, (v, _) in self.cache.items()})
+        known = {n: v for n, (v, _) in self.cache.items()}
         for n, lp in self._open.items():
             if lp.lower > target:
                 known[n] = lp.lower
@@ -616,7 +585,6 @@ class _DualSimplex:
         self.pivots = 0
         self.optimal = self.warmed = False
         self.lower, self.upper, self.amplitudes = 0.0, math.inf, None
-        self.dual = None
 
     def warm(self, other: _DualSimplex) -> bool:
         """Start from the basis of ``other``, the programme on a shorter grid (its variables
@@ -710,8 +678,7 @@ class _DualSimplex:
             self.upper, self.amplitudes = value, a
         y = np.zeros(1 + n_rows + m)
         y[basis] = lu_solve(lu, np.concatenate([np.zeros(n), self.weights]))
-        self.dual = np.maximum(y[1 : 1 + n_rows], 0.0)  # for bounds on shorter grids
-        self.lower = max(self.lower, self._dual_value(self.dual))
+        self.lower = max(self.lower, self._dual_value(y[1 : 1 + n_rows]))
 
     def _upper(self) -> None:
         prices = self.tab[0, 1 + self.n_rows : 1 + self.n_rows + self.n]
