@@ -585,6 +585,7 @@ class _DualSimplex:
         self.pivots = 0
         self.optimal = self.warmed = False
         self.lower, self.upper, self.amplitudes = 0.0, math.inf, None
+        self._wide = np.empty(0)  # the dual ratio test's buffer
 
     def warm(self, other: _DualSimplex) -> bool:
         """Start from the basis of ``other``, the programme on a shorter grid (its variables
@@ -632,7 +633,10 @@ class _DualSimplex:
                 return True
             row = tab[p + 1, :-1]
             d = np.maximum(tab[0, :-1], 0.0)
-            ratio = np.divide(d, -row, out=np.full(row.size, inf), where=row < -1e-9)
+            buf = self._wide if self._wide.size == row.size else np.empty(row.size)
+            buf.fill(inf)
+            self._wide = buf
+            ratio = np.divide(d, -row, out=buf, where=row < -1e-9)
             least = ratio.min()
             if least == inf:
                 return False
@@ -697,6 +701,7 @@ class _DualSimplex:
                 self.__init__(self.rows, self.weights)
         tab = self.tab
         inf = np.inf
+        tall = np.empty(self.m)  # the ratio test's buffer
         while not self.optimal:
             if target is not None and (self.lower > target or self.upper <= target):
                 return True
@@ -715,7 +720,8 @@ class _DualSimplex:
                 self.optimal = True
                 break
             col = tab[1:, q]
-            ratio = np.divide(tab[1:, -1], col, out=np.full(col.size, inf), where=col > 1e-12)
+            tall.fill(inf)
+            ratio = np.divide(tab[1:, -1], col, out=tall, where=col > 1e-12)
             p = int(ratio.argmin())
             if ratio[p] == inf:
                 return False
