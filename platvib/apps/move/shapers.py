@@ -15,6 +15,14 @@ scaled by how much it reaches the tool; the shortest grid that meets the bound i
 programme is solved by a dense simplex on its dual (:class:`_DualSimplex`, certified by its
 two bounds; HiGHS through ``scipy.optimize.linprog`` if it cannot certify), which also
 decides most grids of the search against the bound before their optimum.
+
+Why a simplex of our own beside scipy's (one home per algorithm, issue 23): one ``linprog``
+call costs about 2.7 ms before HiGHS starts, and a search solves 2-8 programmes of a few
+hundred rows, warm-started from the last; the dense simplex, warmed and stopped as soon as
+its bounds decide a grid, made the optimised design plus its residual 1.9x faster (22.4 ->
+11.5 ms at one paper pose, ``scripts/bench_move.py``) with the same shapers (amplitudes
+within 9e-8 of HiGHS's on 108 poses; ``tests/test_shaper_lp.py`` checks it against HiGHS).
+HiGHS keeps every programme it cannot certify and every one over :data:`_DENSE_MAX` entries.
 """
 
 from __future__ import annotations
