@@ -34,6 +34,7 @@ from platvib.apps.modal.ssi import (
     ssi_data_orders,
 )
 from platvib.apps.modal.stabilise import Diagram, cluster_modes, mac, mpc, stabilisation
+from platvib.apps.modal.whittle import refine_modes
 from platvib.errors import ArgumentError, DataError
 from platvib.model.damping import pole
 
@@ -315,8 +316,10 @@ def _ssi_cov(
     n_groups=8,
     block_rows=None,
     weighting="upc",
+    refine=False,
 ):
-    """SSI-cov over orders + clustering + jackknife over time blocks (output only).
+    """SSI-cov over orders + clustering + jackknife over time blocks (output only), then
+    (``refine``) the Whittle maximum-likelihood modes of :func:`_refined`.
 
     ``weighting``: ``upc`` (default, the plain Toeplitz) or ``cva``. Measured on 30 records
     of the bench's truth (600 s, 20 block rows): CVA's worst damping error 13.2 % against
@@ -340,11 +343,24 @@ def _ssi_cov(
         Rg = (S.sum(0) - S[g]) / (cnt.sum(0) - cnt[g])[:, None, None]
         jack.append(ssi_cov_orders(Rg, fsd, top_orders, s, weighting))
     shapes = [m.shape for m in modes]
-    return _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [])
+    result = _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [])
+    return _refined(result, y, fsd) if refine else result
 
 
-def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8, block_rows=None):
-    """SSI-data (UPC) over orders + clustering + jackknife over time blocks (output only)."""
+def _ssi_data(
+    inputs,
+    outputs,
+    fs,
+    band,
+    *,
+    max_order=60,
+    n_top=10,
+    n_groups=8,
+    block_rows=None,
+    refine=False,
+):
+    """SSI-data (UPC) over orders + clustering + jackknife over time blocks (output only),
+    then (``refine``) the Whittle maximum-likelihood modes of :func:`_refined`."""
     y, fsd, no, s = _output_only_record(outputs, fs, band, max_order, n_groups, block_rows)
     G, cols = hankel_grams(y, s, n_groups)
     orders = list(range(2, max_order + 1, 2))
@@ -357,7 +373,55 @@ def _ssi_data(inputs, outputs, fs, band, *, max_order=60, n_top=10, n_groups=8, 
         for g in range(n_groups)
     ]
     shapes = [m.shape for m in modes]
-    return _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [])
+    result = _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [])
+    return _refined(result, y, fsd) if refine else result
+
+
+def _refined(result: ModalResult, y: np.ndarray, fs: float) -> ModalResult:
+    """The output-only modes refined by Whittle maximum likelihood
+    (:func:`~platvib.apps.modal.whittle.refine_modes`, started from SSI's), their standard
+    deviations still the jackknife's (see the module docstring).
+
+    A mode whose fit does not converge, or lands more than 3 jackknife sigma from SSI's
+    estimate in frequency or damping, keeps SSI's estimate, with a warning.
+    """
+    if not result.modes:
+        return result
+    modes = result.modes
+    fits = refine_modes(
+        y,
+        fs,
+        result.band_hz,
+        [m.frequency_hz for m in modes],
+        [m.damping_ratio for m in modes],
+        [m.shape for m in modes],
+    )
+    out, notes = [], list(result.warnings)
+    for m, r in zip(modes, fits):
+        # a fit far outside the jackknife's 3 sigma is a failed one, not a better estimate
+        far = abs(r.frequency_hz - m.frequency_hz) > 3 * m.frequency_std_hz or (
+            abs(r.damping_ratio - m.damping_ratio) > 3 * m.damping_ratio_std
+        )
+        if not r.ok or far:
+            notes.append(
+                f"mode at {m.frequency_hz:.4g} Hz: the maximum-likelihood refinement did not "
+                "converge near the subspace estimate, which is kept"
+            )
+            out.append(m)
+            continue
+        f, z, shape = r.frequency_hz, r.damping_ratio, normalise_shape(r.shape)
+        out.append(
+            ModalMode(
+                f,
+                f * np.sqrt(1 - z**2),
+                z,
+                m.frequency_std_hz,
+                m.damping_ratio_std,
+                shape,
+                mpc(shape),
+            )
+        )
+    return ModalResult(result.method, result.band_hz, out, result.diagram, notes)
 
 
 #: The modal-analysis methods by name (one registry; ``auto`` is resolved by :func:`analyse`).

@@ -1,0 +1,90 @@
+"""Whittle maximum-likelihood refinement of output-only modes (platvib.apps.modal.whittle)."""
+
+from __future__ import annotations
+
+import modal_truth as mt
+import numpy as np
+import pytest
+
+from platvib.apps.modal import analyse
+from platvib.apps.modal.stabilise import mac
+from platvib.apps.modal.whittle import _ll, _Model, refine_modes
+
+TRUTH = mt.make_truth()
+FS = 200.0
+BAND = (5.0, 70.0)
+
+
+def test_rank_two_score_and_information_equal_the_dense_ones():
+    """The gradient and Fisher information built from the rank-2 forms of ``dS`` against
+    the same sums over ``dS`` taken by central differences of the spectrum."""
+    rng = np.random.default_rng(0)
+    w = 2 * np.pi * np.linspace(20, 24, 30)
+    fixed = rng.standard_normal((30, 4, 2)) + 1j * rng.standard_normal((30, 4, 2))
+    model = _Model(w, 4, 2, [0, 2], [2.0, 3.0], fixed)
+    th = rng.standard_normal(model.P) * 0.1
+    th[0], th[1] = np.log(2 * np.pi * 22), np.log(0.015)
+    k = 2 + 2 * 3
+    th[k], th[k + 1] = np.log(2 * np.pi * 22.4), np.log(0.012)
+    lnw, lnz, psi, Q = model.unpack(th)
+    th = model.pack(lnw, lnz, psi, Q + 3 * np.eye(model.n))
+    A = rng.standard_normal((30, 4, 6)) + 1j * rng.standard_normal((30, 4, 6))
+    S_hat = A @ A.conj().transpose(0, 2, 1) / 6
+    b = rng.uniform(1, 5, 30)
+    S = model.spectrum(th)
+    Si = np.linalg.inv(S)
+    dS = []
+    for p in range(model.P):
+        h = 1e-6
+        tp, tm = th.copy(), th.copy()
+        tp[p] += h
+        tm[p] -= h
+        dS.append((model.spectrum(tp) - model.spectrum(tm)) / (2 * h))
+    dS = np.array(dS)
+    G = (Si - Si @ S_hat @ Si) * b[:, None, None]
+    grad = -np.einsum("jab,pjba->p", G, dS).real
+    W = Si[None] @ dS
+    F = np.einsum("j,pjab,qjba->pq", b, W, W).real
+    ll, g, info = model.score_information(th, S_hat, b)
+    assert ll == pytest.approx(_ll(S, S_hat, b), rel=1e-12)
+    assert np.abs(g - grad).max() < 1e-7 * np.abs(grad).max()
+    assert np.abs(info - F).max() < 1e-7 * np.abs(F).max()
+
+
+@pytest.mark.slow
+def test_refined_modes_within_the_targets_and_the_fisher_sigma_covers():
+    """Two 600 s records (unmeasured forces at every DOF): the refined modes within the
+    output-only figures (0.2 %, 10 %, MAC 0.98), and the truth within 3 of the refinement's
+    own Fisher sigmas, at most one miss in the 20 (the Monte Carlo is
+    scripts/bench_modal.py)."""
+    misses = 0
+    for seed in (20, 21):
+        _, _, y = mt.simulate(TRUTH, duration=600, seed=seed, inputs=(0, 1, 2, 3, 4))
+        ssi = analyse(None, y, FS, BAND, "ssi-cov", refine=False)
+        modes = ssi.modes
+        assert len(modes) == TRUTH.frequency_hz.size
+        yc = y - y.mean(axis=1, keepdims=True)
+        fits = refine_modes(
+            yc,
+            FS,
+            BAND,
+            [m.frequency_hz for m in modes],
+            [m.damping_ratio for m in modes],
+            [m.shape for m in modes],
+        )
+        for r, f0, z0, phi in zip(fits, TRUTH.frequency_hz, TRUTH.damping_ratio, TRUTH.shapes.T):
+            assert r.ok
+            assert abs(r.frequency_hz / f0 - 1) < 2e-3
+            assert abs(r.damping_ratio / z0 - 1) < 0.10
+            assert mac(r.shape, phi) >= 0.98
+            assert r.frequency_std_hz < 0.005 * r.frequency_hz
+            assert r.damping_ratio_std < 0.3 * r.damping_ratio
+            misses += abs(r.frequency_hz - f0) >= 3 * r.frequency_std_hz
+            misses += abs(r.damping_ratio - z0) >= 3 * r.damping_ratio_std
+        refined = analyse(None, y, FS, BAND, "ssi-cov", refine=True)
+        for m, r in zip(refined.modes, fits):
+            assert m.frequency_hz == pytest.approx(r.frequency_hz, rel=1e-12)
+            assert m.damping_ratio == pytest.approx(r.damping_ratio, rel=1e-12)
+        # the reported sigmas stay the jackknife's
+        assert [m.frequency_std_hz for m in refined.modes] == [m.frequency_std_hz for m in modes]
+    assert misses <= 1
