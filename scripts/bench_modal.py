@@ -3,10 +3,11 @@
 Records come from tests/modal_truth.py (a 5-DOF M, C, K chain with modes at 9, 22, 22.44
 (2 % apart), 37 and 55 Hz, damping 1-3 %, simulated exactly at 16x the sampling rate,
 26 dB measurement noise). For each seed: pLSCF (input-output, one force) and SSI-cov
-(output only, forces at every DOF, unmeasured; UPC and CVA weighting), SSI-data on the
-same, and the hammer (12 impacts 6 s apart at 500 Hz). The peers, when installed (the ``bench``
-extra): sdypy-EMA (LSCF on the same H1 FRFs, poles picked by ``select_closest_poles`` at the
-TRUE frequencies: more help than platvib gets) and pyOMA-2 (SSI-cov, ``mpe`` at the true
+(output only, forces at every DOF, unmeasured; UPC and CVA weighting, and UPC refined by
+Whittle maximum likelihood, ``refine=True``), SSI-data on the same, and the hammer (12
+impacts 6 s apart at 500 Hz). The peers, when installed (the ``bench`` extra): sdypy-EMA
+(LSCF on the same H1 FRFs, poles picked by ``select_closest_poles`` at the TRUE
+frequencies: more help than platvib gets) and pyOMA-2 (SSI-cov, ``mpe`` at the true
 frequencies). Speed: 120 s of 6 channels at 1 kHz through each method.
 
 ``--floor`` adds the Cramer-Rao bound of the output-only records (:func:`whittle_floor`)
@@ -218,11 +219,16 @@ def speed():
         oversample=8,
         f_hi=300,
     )
-    for method, x in (("plscf", f), ("ssi-cov", None), ("ssi-data", None)):
+    for method, x, opt in (
+        ("plscf", f, {}),
+        ("ssi-cov", None, {}),
+        ("ssi-cov", None, {"refine": True}),
+        ("ssi-data", None, {}),
+    ):
         t0, c0 = time.perf_counter(), time.process_time()
-        analyse(x, y, 1000.0, BAND, method)
+        analyse(x, y, 1000.0, BAND, method, **opt)
         print(
-            f"speed: 120 s x 6 channels at 1 kHz, platvib {method}: "
+            f"speed: 120 s x 6 channels at 1 kHz, platvib {method}{' + ML' if opt else ''}: "
             f"{time.perf_counter() - t0:.2f} s wall, {time.process_time() - c0:.2f} s CPU "
             f"(target < 3 s; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)"
         )
@@ -275,6 +281,7 @@ def main() -> int:
         add("platvib hammer", run_platvib(fh, yh, "hammer", fs=500.0))
         _, _, y = mt.simulate(TRUTH, duration=600, seed=2000 + seed, inputs=(0, 1, 2, 3, 4))
         add("platvib ssi-cov", run_platvib(None, y, "ssi-cov"))
+        add("platvib ssi-cov + ML", run_platvib(None, y, "ssi-cov", refine=True))
         add("platvib ssi-cov CVA", run_platvib(None, y, "ssi-cov", weighting="cva"))
         add("platvib ssi-data", run_platvib(None, y, "ssi-data"))
         if peers:

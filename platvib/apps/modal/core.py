@@ -12,6 +12,18 @@ contiguous groups (of Welch windows for pLSCF, of time blocks for SSI-cov), the 
 repeated with each group left out, and ``var = (G - 1) / G sum (theta_g - mean)^2``. A mode
 the jackknife loses in a group gets the spread of its whole cluster instead (wider), and a
 warning.
+
+Output only, ``refine=True`` (off by default) then refines SSI's modes by Whittle maximum
+likelihood (:mod:`platvib.apps.modal.whittle`: one fit over the band of the output spectral
+matrix, modes, conjugate poles, a constant residual and a constant modal force covariance);
+the standard deviations stay the jackknife's of SSI, since the fit's own Fisher sigma was
+slightly too small (30 records of scripts/bench_modal.py: 2 of 150 frequencies and 2 of 150
+damping ratios outside 3 of them, while the jackknife's held all 300). On those records the
+refinement brought the rms frequency error of the 22-55 Hz modes from 1.04-2.06 to
+1.02-1.09 times the Cramer-Rao bound and the rms damping error of the five modes from
+0.97-1.76 to 1.01-1.38 times it; the 9 Hz frequency stays at 1.4 times (1.40 -> 1.45). It is off by default because on the speed
+record (120 s, 6 channels at 1 kHz, one force) it did not converge (SSI's modes were kept,
+with a warning) and added 1.2-2.3 s of CPU time to SSI-cov's 0.4-0.6 s.
 """
 
 from __future__ import annotations
@@ -319,7 +331,8 @@ def _ssi_cov(
     refine=False,
 ):
     """SSI-cov over orders + clustering + jackknife over time blocks (output only), then
-    (``refine``) the Whittle maximum-likelihood modes of :func:`_refined`.
+    (``refine``, off by default: see the module docstring) the Whittle maximum-likelihood
+    modes of :func:`_refined`.
 
     ``weighting``: ``upc`` (default, the plain Toeplitz) or ``cva``. Measured on 30 records
     of the bench's truth (600 s, 20 block rows): CVA's worst damping error 13.2 % against
@@ -360,7 +373,8 @@ def _ssi_data(
     refine=False,
 ):
     """SSI-data (UPC) over orders + clustering + jackknife over time blocks (output only),
-    then (``refine``) the Whittle maximum-likelihood modes of :func:`_refined`."""
+    then (``refine``, off by default) the Whittle maximum-likelihood modes of
+    :func:`_refined`."""
     y, fsd, no, s = _output_only_record(outputs, fs, band, max_order, n_groups, block_rows)
     G, cols = hankel_grams(y, s, n_groups)
     orders = list(range(2, max_order + 1, 2))

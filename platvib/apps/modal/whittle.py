@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.model.damping import pole
+
 __all__ = ["Refined", "refine_modes"]
 
 
@@ -106,15 +108,9 @@ def refine_modes(
     Y = np.fft.rfft(y, axis=1) / np.sqrt(n * fs)
     freq = np.arange(Y.shape[1]) * df
     half = np.maximum(z0 * f0, 2 * df)
-    order = np.argsort(f0)
     if 2 * f0.size + y.shape[0] > max_columns:
         join = min(join, 4.0)
-    groups: list[list[int]] = []
-    for m in order:
-        if groups and f0[m] - f0[groups[-1][-1]] < join * (half[m] + half[groups[-1][-1]]):
-            groups[-1].append(int(m))
-        else:
-            groups.append([int(m)])
+    groups = _groups(f0, half, join)
     out: list[Refined | None] = [None] * f0.size
     for k, g in enumerate(groups):
         first, last = g[0], g[-1]
@@ -126,30 +122,54 @@ def refine_modes(
             b = min(b, f0[last] + reach * (f0[groups[k + 1][0]] - f0[last]))
         a, b = max(a, band_hz[0], df), min(b, band_hz[1], fs / 2 - df)
         lines = np.flatnonzero((freq >= a) & (freq <= b))
-        fl = freq[lines]
-        dist = np.abs(fl[:, None] - f0[g][None, :])
-        near = np.argmin(dist, axis=1)
-        step = resolution * np.maximum(half[g][near], dist[np.arange(fl.size), near])
-        block = np.floor(np.cumsum(df / step)).astype(int)
-        block -= block[0]
-        nb = block[-1] + 1 if block.size else 0
-        if nb < 8 * len(g):
+        w, S_hat, cnt = _averaged(freq[lines], Y[:, lines], f0[g], half[g], resolution)
+        if w.size < 8 * len(g):
             for m in g:
                 out[m] = Refined(f0[m], z0[m], np.nan, np.nan, sh0[m], False)
             continue
-        cnt = np.bincount(block, minlength=nb).astype(float)
-        Yg = Y[:, lines]
-        I = np.einsum("aj,cj->jac", Yg, Yg.conj())
-        S_hat = np.zeros((nb,) + I.shape[1:], complex)
-        np.add.at(S_hat, block, I)
-        S_hat /= cnt[:, None, None]
-        w = 2 * np.pi * np.bincount(block, weights=fl, minlength=nb) / cnt
         rest = [m for m in range(f0.size) if m not in g]
         others = (f0[rest], z0[rest], sh0[rest])
         res = _fit_group(w, S_hat, cnt, f0[g], z0[g], sh0[g], max_iter, others)
         for i, m in enumerate(g):
             out[m] = res[i]
     return out  # type: ignore[return-value]
+
+
+def _groups(f0, half, join) -> list[list[int]]:
+    """Indices of the modes fitted together, ascending in frequency."""
+    groups: list[list[int]] = []
+    for m in np.argsort(f0):
+        if groups and f0[m] - f0[groups[-1][-1]] < join * (half[m] + half[groups[-1][-1]]):
+            groups[-1].append(int(m))
+        else:
+            groups.append([int(m)])
+    return groups
+
+
+def _averaged(fl, Yg, f0, half, resolution):
+    """Block means of the periodogram ``Y Y^H`` of the lines ``fl``: each block spans
+    ``resolution`` times the larger of the nearest mode's half-width and the distance to it.
+
+    Returns:
+        The blocks' mean angular frequencies [rad/s], their spectral matrices
+        (n_b, n_out, n_out) and their line counts (the Wishart degrees of freedom).
+    """
+    if fl.size < 2:
+        return np.zeros(0), np.zeros((0,) + Yg.shape[:1] * 2, complex), np.zeros(0)
+    df = fl[1] - fl[0]
+    dist = np.abs(fl[:, None] - f0[None, :])
+    near = np.argmin(dist, axis=1)
+    step = resolution * np.maximum(half[near], dist[np.arange(fl.size), near])
+    block = np.floor(np.cumsum(df / step)).astype(int)
+    block -= block[0]
+    nb = block[-1] + 1
+    cnt = np.bincount(block, minlength=nb).astype(float)
+    I = np.einsum("aj,cj->jac", Yg, Yg.conj())
+    S_hat = np.zeros((nb,) + I.shape[1:], complex)
+    np.add.at(S_hat, block, I)
+    S_hat /= cnt[:, None, None]
+    w = 2 * np.pi * np.bincount(block, weights=fl, minlength=nb) / cnt
+    return w, S_hat, cnt
 
 
 class _Model:
@@ -201,7 +221,7 @@ class _Model:
 
     def columns(self, lnw, lnz, psi):
         om, z = np.exp(lnw), np.exp(lnz)
-        lam = om * (-z + 1j * np.sqrt(1 - z**2))
+        lam = pole(om, z)
         jw = 1j * self.w[:, None]
         r = self.scale / (jw - lam[None, :])  # (nb, g)
         H = np.zeros((self.w.size, self.no, self.n), complex)
@@ -326,7 +346,7 @@ def _fit_group(w, S_hat, b, f0, z0, sh0, max_iter, others=None):
     fo, zo, so = np.r_[others[0], f0], np.r_[others[1], z0], np.vstack([others[2], sh0])
     conj = np.r_[np.zeros(len(others[0]), bool), np.ones(g, bool)]
     if len(fo):
-        lam = 2 * np.pi * fo * (-zo + 1j * np.sqrt(1 - zo**2))
+        lam = pole(2 * np.pi * fo, zo)
         lam = np.where(conj, lam.conj(), lam)
         so = np.where(conj[:, None], np.conj(so), so)
         r = (2 * np.pi * fo * zo) / (1j * w[:, None] - lam[None, :])
