@@ -160,6 +160,8 @@ def _averaged(fl, Yg, f0, half, resolution):
     dist = np.abs(fl[:, None] - f0[None, :])
     near = np.argmin(dist, axis=1)
     step = resolution * np.maximum(half[near], dist[np.arange(fl.size), near])
+    # at least two lines per channel: the likelihood of a rank-deficient block is unbounded
+    step = np.maximum(step, 2 * Yg.shape[0] * df)
     block = np.floor(np.cumsum(df / step)).astype(int)
     block -= block[0]
     nb = block[-1] + 1
