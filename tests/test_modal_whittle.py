@@ -88,3 +88,29 @@ def test_refined_modes_within_the_targets_and_the_fisher_sigma_covers():
         # the reported sigmas stay the jackknife's
         assert [m.frequency_std_hz for m in refined.modes] == [m.frequency_std_hz for m in modes]
     assert misses <= 1
+
+
+@pytest.mark.slow
+def test_a_refinement_that_does_not_converge_keeps_the_subspace_modes():
+    """120 s of 6 channels at 1 kHz, one force: each mode is either refined within 3
+    jackknife sigma of SSI's, or SSI's is kept and a warning says so."""
+    _, _, y = mt.simulate(
+        TRUTH,
+        fs=1000.0,
+        duration=120,
+        seed=99,
+        outputs=(0, 1, 2, 3, 4, 1),
+        oversample=8,
+        f_hi=300,
+    )
+    ssi = analyse(None, y, 1000.0, BAND, "ssi-cov")
+    refined = analyse(None, y, 1000.0, BAND, "ssi-cov", refine=True)
+    assert len(refined.modes) == len(ssi.modes)
+    for a, b in zip(ssi.modes, refined.modes):
+        kept = b.frequency_hz == a.frequency_hz and b.damping_ratio == a.damping_ratio
+        said = any(
+            f"{a.frequency_hz:.4g} Hz: the maximum-likelihood" in w for w in refined.warnings
+        )
+        assert kept == said
+        assert abs(b.frequency_hz - a.frequency_hz) <= 3 * a.frequency_std_hz
+        assert abs(b.damping_ratio - a.damping_ratio) <= 3 * a.damping_ratio_std
