@@ -407,6 +407,9 @@ def _scoring(model, th, S_hat, b, max_iter):
         d = np.maximum(np.diag(F), 1e-9 * np.diag(F).max())
         while True:
             step = np.linalg.solve(F + mu * np.diag(d), grad)
+            # the step's predicted gain: under 0.05, the optimum is within about a third of
+            # a standard deviation in the information's metric
+            small = grad @ step < 0.05
             # at most 0.5 in a log frequency or damping ratio or a shape's entry
             step *= min(1.0, 0.5 / max(np.abs(step[: model.n_mode]).max(), 1e-300))
             try:
@@ -422,7 +425,7 @@ def _scoring(model, th, S_hat, b, max_iter):
         mu = max(mu / 10, 1e-6)
         gain = ll_new - ll
         ll, grad, F = model.score_information(th, S_hat, b)
-        if gain < 1e-3:
+        if gain < 1e-3 or small:
             return th, F, True
     return th, F, False
 
