@@ -431,8 +431,10 @@ def _scoring(model, th, S_hat, b, max_iter):
 
 
 def _ll(S, S_hat, b):
-    sign, logdet = np.linalg.slogdet(S)
-    if np.any(sign.real <= 0):
-        raise np.linalg.LinAlgError("spectrum not positive definite")
-    Si = np.linalg.inv(S)
-    return float(-(b * (logdet + np.einsum("jab,jba->j", Si, S_hat).real)).sum())
+    """The log-likelihood; ``LinAlgError`` where ``S`` is not positive definite (a
+    determinant's sign would miss an even number of negative eigenvalues)."""
+    C = np.linalg.cholesky(S)
+    logdet = 2 * np.log(np.diagonal(C, axis1=1, axis2=2).real).sum(axis=1)
+    X = np.linalg.solve(C, S_hat)  # C^-1 S_hat; tr(S^-1 S_hat) = tr(C^-H C^-1 S_hat)
+    tr = np.einsum("jab,jba->j", np.linalg.inv(C).conj().transpose(0, 2, 1), X).real
+    return float(-(b * (logdet + tr)).sum())
