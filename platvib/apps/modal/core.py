@@ -21,7 +21,7 @@ slightly too small (30 records of scripts/bench_modal.py: 2 of 150 frequencies a
 damping ratios outside 3 of them, while the jackknife's held all 300). On those records the
 refinement brought the rms frequency error of the 22-55 Hz modes from 1.04-2.06 to
 1.02-1.09 times the Cramer-Rao bound and the rms damping error of the five modes from
-0.97-1.76 to 1.01-1.38 times it; the 9 Hz frequency stays at 1.4 times (1.40 -> 1.45). It
+0.97-1.76 to 1.02-1.37 times it; the 9 Hz frequency stays at 1.4 times (1.40 -> 1.45). It
 is off by default because on the speed record (120 s, 6 channels at 1 kHz, one force) it
 did not converge (SSI's modes were kept, with a warning) and added 1.3-2.3 s of CPU time to
 SSI-cov's 0.4-0.6 s.
