@@ -196,42 +196,13 @@ def rate_sweep(spec, samples: int, workers: int, fields: str, chunk: int) -> tup
 
 
 def loop_evaluate(engine, q: np.ndarray, fields) -> dict:
-    """The per-configuration path a URDF arm's sweep took before the stacked one (the
-    engine's ``fallback_evaluate`` then), kept here as the baseline: one ``linearize`` and
-    ``modes`` per row, ``true_peak`` for the peak and ``static_sag`` for the sag."""
-    from platvib.analysis.linear import linearize
-    from platvib.analysis.modes import modes, static_sag
-    from platvib.analysis.peaks import true_peak
-    from platvib.errors import UnstableError
+    """The per-configuration path a URDF arm's sweep took before the stacked one, as the
+    baseline: :func:`platvib.analysis.batch_fallback.fallback_evaluate` (one ``linearize``
+    and ``modes`` per row, ``true_peak`` for the peak and ``static_sag`` for the sag), which
+    rocking platforms still take."""
+    from platvib.analysis.batch_fallback import fallback_evaluate
 
-    out = {name: np.full(q.shape[0], np.nan) for name in engine.columns(fields)}
-    modal = any(f in fields for f in ("f", "zeta", "mass", "peak"))
-    band = (float(engine.frequency_hz[0]), float(engine.frequency_hz[-1]))
-    for row, qi in enumerate(q):
-        for i, name in enumerate(engine.joint_names):
-            out[name][row] = qi[i]
-        lin = linearize(engine.spec, list(qi))
-        if "sag" in fields:
-            out["sag_m"][row] = float(np.linalg.norm(static_sag(lin)))
-        if not modal:
-            continue
-        try:
-            res = modes(lin)
-        except UnstableError:
-            continue
-        for r in range(res.natural_frequencies_hz.size):
-            if "f" in fields:
-                out[f"f{r + 1}_hz"][row] = res.natural_frequencies_hz[r]
-            if "zeta" in fields:
-                out[f"zeta{r + 1}"][row] = res.damping_ratios[r]
-            if "mass" in fields:
-                out[f"mass_frac{r + 1}"][row] = res.effective_mass_fraction[r]
-        if "peak" in fields:
-            peak = true_peak(lin, "ee_z", *band)
-            out["peak_ee_z"][row] = peak.magnitude
-            out["peak_ee_z_hz"][row] = peak.frequency_hz
-            out["peak_ee_z_at_edge"][row] = float(peak.at_band_edge)
-    return out
+    return fallback_evaluate(engine, q, fields)
 
 
 def urdf_figure(scale: float, rounds: int = 3) -> None:

@@ -98,21 +98,31 @@ def test_scheduled_shaper_residual_is_under_5_percent_of_the_unshaped_arm_stretc
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("start, end", [("folded", "default"), ("home", "folded")])
-def test_scheduled_shaper_drive_residual_is_under_5_percent_of_the_unshaped(start, end):
+@pytest.mark.parametrize(
+    "start, end, fixed_fails",
+    [
+        ("folded", "default", True),
+        ("home", "folded", True),
+        ("default", "home", False),
+        ("default", "folded", False),
+    ],
+)
+def test_scheduled_shaper_drive_residual_is_under_5_percent_of_the_unshaped(
+    start, end, fixed_fails
+):
     """The drive residual (the deviation minus the arm moving alone's, the vibration the
-    platform's motion causes): the scheduled ZVD under 5 % of the unshaped one's, the fixed
-    one (start pose) above it, on both paths, each drive measured from its own end
-    (measured: folded -> default 0.008 % and 9.3 %, home -> folded 0.08 % and 19 %); and the
-    arm-alone run is the part subtracted: the total residual of the scheduled drive is within
-    the sum of the two."""
+    platform's motion causes): the scheduled ZVD under 5 % of the unshaped one's on the four
+    paths of the move guide's table, each drive measured from its own end; the fixed one
+    (start pose) above 5 % where the modes the drive excites move most (measured: scheduled
+    0.008, 0.08, 0.10, 0.08 %; fixed 9.3, 19, 0.07, 0.47 %); and the arm-alone run is the part
+    subtracted: the total residual of the scheduled drive is within the sum of the two."""
     spec = load_model("paper")
     prof = rest_to_rest(0.5, 0.5, 1.0)
     q0, q1 = spec.configurations[start], spec.configurations[end]
     out = compare_drives(spec, q0, q1, "x", prof, "zvd", tail_s=1.0)
     top = out["unshaped"]["drive_residual"].max()
     assert out["scheduled"]["drive_residual"].max() <= 0.05 * top
-    assert out["fixed"]["drive_residual"].max() > 0.05 * top
+    assert (out["fixed"]["drive_residual"].max() > 0.05 * top) == fixed_fails
     total = out["scheduled"]["residual"]
     assert np.all(total <= out["scheduled"]["drive_residual"] + out["arm_only"]["residual"])
 
@@ -180,16 +190,3 @@ def test_with_the_arm_still_each_drive_residual_is_the_linear_moves_from_its_own
         top = want if top is None else top  # the shaped one's remainder: 2 % of the unshaped
         assert out[label]["residual"].max() == pytest.approx(want, rel=0.02, abs=0.02 * top)
     assert out["unshaped"]["end_s"] < out["fixed"]["end_s"]
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("start, end", [("default", "home"), ("default", "folded")])
-def test_scheduled_drive_residual_under_5_percent_where_the_fixed_shaper_does_well_too(start, end):
-    """The other two paths of the guide's table (measured: scheduled 0.10 % and 0.08 %, the
-    fixed shaper 0.07 % and 0.47 %: there the modes the drive excites move little)."""
-    spec = load_model("paper")
-    prof = rest_to_rest(0.5, 0.5, 1.0)
-    q0, q1 = spec.configurations[start], spec.configurations[end]
-    out = compare_drives(spec, q0, q1, "x", prof, "zvd", tail_s=1.0)
-    top = out["unshaped"]["drive_residual"].max()
-    assert out["scheduled"]["drive_residual"].max() <= 0.05 * top

@@ -73,28 +73,8 @@ def test_optimised_is_as_short_as_a_highs_scan_and_meets_its_bound(k):
         n += 1
     steps = round(found.duration / search.dt)
     assert n - 1 <= steps <= n
-    dense = sum(
-        m.weight
-        * residual_vibration(
-            found.times_s,
-            found.amplitudes,
-            2 * math.pi * m.frequency_hz * np.linspace(0.8, 1.2, 801),
-            m.zeta,
-        ).max()
-        for m in modes
-    )
-    assert dense <= vtol
-    at_points = sum(
-        m.weight
-        * residual_vibration(
-            found.times_s,
-            found.amplitudes,
-            2 * math.pi * m.frequency_hz * np.linspace(0.8, 1.2, 9),
-            m.zeta,
-        ).max()
-        for m in modes
-    )
-    assert at_points <= 0.8 * vtol * (1 + 1e-9)
+    assert _band_residual(found, modes, 801) <= vtol
+    assert _band_residual(found, modes, 9) <= 0.8 * vtol * (1 + 1e-9)
 
 
 def test_a_search_decided_by_bounds_is_the_search_of_exact_minima():
@@ -125,3 +105,18 @@ def test_a_programme_too_large_for_the_dense_simplex_is_the_highs_one():
         rows = _lp_rows(modes, search.dt * np.arange(n + 1), 0.2, 9, search.theta)
         assert value == pytest.approx(_highs_minimum(rows, search.weights)[0], rel=1e-7)
         assert a.sum() == pytest.approx(1.0, rel=1e-12)
+
+
+def _band_residual(shaper, modes, points: int) -> float:
+    """The weighted sum over the modes of the largest residual vibration at ``points``
+    frequencies across each mode's band 0.8-1.2 (the programme's bound)."""
+    return sum(
+        m.weight
+        * residual_vibration(
+            shaper.times_s,
+            shaper.amplitudes,
+            2 * math.pi * m.frequency_hz * np.linspace(0.8, 1.2, points),
+            m.zeta,
+        ).max()
+        for m in modes
+    )
