@@ -210,15 +210,7 @@ def summary(name, rows, spurious, io, floor=None):
 
 
 def speed():
-    t, f, y = mt.simulate(
-        TRUTH,
-        fs=1000.0,
-        duration=120,
-        seed=99,
-        outputs=(0, 1, 2, 3, 4, 1),
-        oversample=8,
-        f_hi=300,
-    )
+    t, f, y = mt.speed_record(TRUTH)
     for method, x, opt in (
         ("plscf", f, {}),
         ("ssi-cov", None, {}),

@@ -108,6 +108,15 @@ def simulate(
     return t, f, y
 
 
+def speed_record(truth: Truth) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The issue's speed record: 120 s of 6 channels at 1 kHz (one channel twice over, as
+    a second sensor on DOF 1), one force, exactly simulated at 8x the sampling rate."""
+    return simulate(
+        truth, fs=1000.0, duration=120, seed=99, outputs=(0, 1, 2, 3, 4, 1), oversample=8,
+        f_hi=300,
+    )  # fmt: skip
+
+
 def respond(truth: Truth, u: np.ndarray, h: float, inputs, keep: int = 1) -> np.ndarray:
     """Exact accelerations of all DOFs for forces ``u`` (n_in, n_fine) linear between points
     ``h`` apart (first-order hold per complex mode), at every ``keep``-th point."""

@@ -94,15 +94,7 @@ def test_refined_modes_within_the_targets_and_the_fisher_sigma_covers():
 def test_a_refinement_that_does_not_converge_keeps_the_subspace_modes():
     """120 s of 6 channels at 1 kHz, one force: each mode is either refined within 3
     jackknife sigma of SSI's, or SSI's is kept and a warning says so."""
-    _, _, y = mt.simulate(
-        TRUTH,
-        fs=1000.0,
-        duration=120,
-        seed=99,
-        outputs=(0, 1, 2, 3, 4, 1),
-        oversample=8,
-        f_hi=300,
-    )
+    _, _, y = mt.speed_record(TRUTH)
     ssi = analyse(None, y, 1000.0, BAND, "ssi-cov")
     refined = analyse(None, y, 1000.0, BAND, "ssi-cov", refine=True)
     assert len(refined.modes) == len(ssi.modes)
