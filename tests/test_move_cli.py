@@ -288,3 +288,30 @@ def test_a_joint_far_softer_than_the_rest_is_one_line_not_terabytes(tmp_path, ca
         capsys, "move", str(path), "--distance", "0.5", "--vmax", "0.5", "--amax", "1", "--json"
     )
     assert status == 2 and err.count("\n") == 1 and "samples" in err, err
+
+
+def test_samples_on_a_soft_shoulder_report_the_unstable_poses(capsys, tmp_path):
+    """A shoulder 1e-4 as stiff (theta2 1 N m/rad) is statically unstable at about half of
+    its poses under gravity: those rows say so (no residual; plan_move refuses them: 'a mode
+    does not decay'), the worst is among the stable ones, a warning counts them."""
+    from platvib.model.spec import BUILTIN_DIR
+
+    text = (BUILTIN_DIR / "paper.toml").read_text()
+    head, tail = text.split('name = "theta2"', 1)
+    soft = head + 'name = "theta2"' + tail.replace("stiffness = 10000.0", "stiffness = 1.0", 1)
+    assert soft != text
+    model = tmp_path / "soft.toml"
+    model.write_text(soft)
+    argv = ["move", str(model), "--q=0,1.2,0,0,0,0", "--distance", "0.5", "--vmax", "0.5"]
+    argv += ["--amax", "1"]  # the move at a stable pose, then the samples
+    status, out, err = _run(capsys, *argv, "--samples", "8", "--shaper", "zvd", "--json")
+    assert status == 0, err
+    samples = json.loads(out)["samples"]
+    flags = [row["statically_unstable"] for row in samples["table"]]
+    assert any(flags) and not all(flags), flags
+    for row in samples["table"]:
+        assert (row["residual_m"] is None) == row["statically_unstable"]
+    assert not samples["table"][samples["worst"]]["statically_unstable"]
+    assert any("statically unstable" in w for w in json.loads(out)["warnings"])
+    status, out, _ = _run(capsys, *argv, "--samples", "8", "--shaper", "zvd")
+    assert status == 0 and "statically unstable (K not positive definite)" in out

@@ -161,6 +161,12 @@ def run(args) -> int:
         _move_to(args, spec, lin, result, doc)
     if args.samples:
         doc["samples"] = _samples(args, spec, options)
+        unstable = sum(row["statically_unstable"] for row in doc["samples"]["table"])
+        if unstable:
+            doc.setdefault("warnings", []).append(
+                f"{unstable} of {args.samples} sampled poses are statically unstable (K not "
+                "positive definite: a mode that does not decay has no residual)"
+            )
     if args.plot or args.html:
         histories = _histories(result)
     if args.plot:
@@ -366,10 +372,14 @@ def _samples(args, spec, options) -> dict:
     for _ in range(args.samples):
         q = rng.uniform(lo, hi)
         lin = linearize(spec, q)
+        if not np.linalg.eigvalsh(lin.K)[0] > 0:  # statically unstable: no mode decays
+            rows.append({"q": q.tolist(), "statically_unstable": True, **dict.fromkeys(_ROW)})
+            continue
         r = plan_move(lin, args.axis, **options, compare_jerk_limited=False)
         rows.append(
             {
                 "q": q.tolist(),
+                "statically_unstable": False,
                 "shaper": r.shaper.name if r.shaper else "none",
                 "move_time_s": r.move_time_s,
                 "residual_m": float(np.max(r.residual)),
@@ -380,8 +390,16 @@ def _samples(args, spec, options) -> dict:
                 "settle_time_s": r.settle_time_s,
             }
         )
-    worst = max(range(len(rows)), key=lambda i: rows[i]["residual_m"])
+    stable = [i for i, row in enumerate(rows) if row["residual_m"] is not None]
+    worst = max(stable, key=lambda i: rows[i]["residual_m"]) if stable else None
     return {"seed": args.seed, "table": rows, "worst": worst}
+
+
+#: The per-pose figures of ``--samples`` (None on a statically unstable pose).
+_ROW = (
+    "shaper", "move_time_s", "residual_m", "unshaped_residual_m", "residual_ratio",
+    "robust_worst_ratio", "meets", "settle_time_s",
+)  # fmt: skip
 
 
 def _mm(residual: dict) -> str:
@@ -454,12 +472,15 @@ def _print(doc: dict, result) -> None:
             f"{'unsh [mm]':>10} {'robust':>8}"
         )
         for i, row in enumerate(s["table"]):
+            if row["residual_m"] is None:
+                print(f"{i:4d} statically unstable (K not positive definite): no residual")
+                continue
             print(
                 f"{i:4d} {row['shaper']:>6} {row['move_time_s']:8.4f} "
                 f"{row['residual_m'] * mm:10.4g} "
                 f"{row['unshaped_residual_m'] * mm:10.4g} {row['robust_worst_ratio']:8.2%}"
             )
-        print(f"worst: pose {s['worst']}")
+        print(f"worst: pose {s['worst']}" if s["worst"] is not None else "worst: none stable")
 
 
 def _print_scheduled(doc: dict) -> None:
