@@ -275,25 +275,36 @@ def test_shaping_a_dense_profile_has_bounded_memory():
 
 
 def test_a_joint_far_softer_than_the_rest_is_one_line_not_terabytes(tmp_path, capsys):
-    """Found by the fuzzer: a joint stiffness of 1e-5 N m/rad (a mode decaying over 1e10 s
-    beside kHz ones) made the residual's peak search allocate 2.5 TiB (the process was killed
-    at 23 GB). The search's grid is bounded and said so, in one line."""
+    """Found by the fuzzer: a joint stiffness of 1e-5 N m/rad beside kHz modes made the
+    residual's peak search allocate 2.5 TiB (the process was killed at 23 GB). Under gravity
+    that pose is statically unstable, which is now said first, in one line. Without gravity
+    and with the joint's damping ratio 1e-6, the mode is stable and decays over 2e6 s: the
+    search's grid is bounded and said so, in one line (beside the unit warnings)."""
     text = (Path(platvib.__file__).parent / "model" / "builtin" / "paper.toml").read_text()
     assert "stiffness = 10000.0" in text
-    path = tmp_path / "soft.toml"
     head, *rest = text.split("stiffness = 10000.0")  # theta1 ... theta5: the fuzzer's theta5
     assert len(rest) == 5
-    path.write_text("stiffness = 10000.0".join([head, *rest[:4]]) + "stiffness = 1e-05" + rest[4])
-    status, _, err = _run(
-        capsys, "move", str(path), "--distance", "0.5", "--vmax", "0.5", "--amax", "1", "--json"
-    )
-    assert status == 2 and err.count("\n") == 1 and "samples" in err, err
+    soft = "stiffness = 10000.0".join([head, *rest[:4]]) + "stiffness = 1e-05" + rest[4]
+    path = tmp_path / "soft.toml"
+    path.write_text(soft)
+    argv = ["move", str(path), "--distance", "0.5", "--vmax", "0.5", "--amax", "1", "--json"]
+    status, _, err = _run(capsys, *argv)
+    assert status == 2 and err.count("\n") == 1 and "statically unstable" in err, err
+    slow = tmp_path / "slow.toml"
+    head5, tail5 = soft.rsplit("stiffness = 1e-05", 1)
+    slow.write_text(head5 + "stiffness = 1e-05" + tail5.replace("0.1", "1e-6", 1))
+    argv[1] = str(slow)
+    status, _, err = _run(capsys, *argv, "--no-gravity")
+    errors = [line for line in err.splitlines() if ": error: " in line]
+    assert status == 2 and len(errors) == 1 and "samples" in errors[0], err
+    assert "Traceback" not in err
 
 
 def test_samples_on_a_soft_shoulder_report_the_unstable_poses(capsys, tmp_path):
     """A shoulder 1e-4 as stiff (theta2 1 N m/rad) is statically unstable at about half of
-    its poses under gravity: those rows say so (no residual; plan_move refuses them: 'a mode
-    does not decay'), the worst is among the stable ones, a warning counts them."""
+    its poses under gravity: those rows say so (no residual), the worst is among the stable
+    ones, a warning counts them; the move at such a pose is one line naming the cause, exit 2
+    (it was 'a mode does not decay ... stiffness in other units?')."""
     from platvib.model.spec import BUILTIN_DIR
 
     text = (BUILTIN_DIR / "paper.toml").read_text()
@@ -315,3 +326,7 @@ def test_samples_on_a_soft_shoulder_report_the_unstable_poses(capsys, tmp_path):
     assert any("statically unstable" in w for w in json.loads(out)["warnings"])
     status, out, _ = _run(capsys, *argv, "--samples", "8", "--shaper", "zvd")
     assert status == 0 and "statically unstable (K not positive definite)" in out
+    argv[2] = "--q=0,-1.2,0,0,0,0"
+    status, out, err = _run(capsys, *argv)
+    assert status == 2 and out == "" and err.count("\n") == 1
+    assert "statically unstable" in err and "gravity stiffness exceeds the springs" in err

@@ -20,7 +20,7 @@ from platvib.apps.move import plan_move
 from platvib.apps.sweep import run_sweep, sweep
 from platvib.apps.sweep_move import MoveColumns, parse_move, payload_spec
 from platvib.apps.sweep_plan import make_plan
-from platvib.errors import ArgumentError
+from platvib.errors import ArgumentError, UnstableError
 from platvib.model.names import reserved_reason
 from platvib.model.payload import Payload, point_payload
 from platvib.model.spec import load_model
@@ -217,7 +217,7 @@ def test_a_statically_unstable_pose_gets_nan_move_columns_and_the_others_their_o
     q = np.array([[0.0, 1.2, 0.0, 0.0, 0.0, 0.0], [0.0, -1.2, 0.0, 0.0, 0.0, 0.0]])
     k_min = [np.linalg.eigvalsh(linearize(spec, list(qi)).K)[0] for qi in q]
     assert k_min[0] > 0 > k_min[1], k_min  # the premise: one stable pose, one not
-    with pytest.raises(ArgumentError, match="does not decay"):
+    with pytest.raises(UnstableError, match="statically unstable.*gravity stiffness"):
         plan_move(linearize(spec, list(q[1])), "x", distance=1, vmax=0.5, amax=1,
                   shaper="zvd", compare_jerk_limited=False)  # fmt: skip
     for shaper in ("zvd", "auto"):
