@@ -15,7 +15,7 @@ import numpy as np
 
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.peaks import Peak, drawing_grid, mode_frequencies, sampled_peak, true_peak
-from platvib.analysis.statespace import static_instability
+from platvib.analysis.statespace import check_stable
 from platvib.constants import TWO_PI
 from platvib.errors import ArgumentError
 
@@ -35,25 +35,6 @@ __all__ = [
 
 #: Highest frequency a grid may reach [Hz].
 MAX_FREQUENCY_HZ = 1.0e6
-
-
-def check_stable(lin: LinearModel) -> None:
-    """Refuse a statically unstable linear model: it has no steady-state response.
-
-    Args:
-        lin: The linear model.
-
-    Raises:
-        UnstableError: K is not positive definite on the free DOFs.
-    """
-    if lin._cache.get("stable"):
-        return
-    try:
-        np.linalg.cholesky(lin.K)
-    except np.linalg.LinAlgError:
-        lowest = float(np.linalg.eigvalsh(lin.K)[0])
-        raise static_instability(lowest, gravity=lin.gravity, file=lin.spec.source) from None
-    lin._cache["stable"] = True
 
 
 #: Largest frequency grid: a point takes about :data:`GRID_POINT_BYTES` in the response,

@@ -38,7 +38,7 @@ import numpy as np
 
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.modes import damped_eigenvalues
-from platvib.analysis.statespace import near_real, static_instability
+from platvib.analysis.statespace import check_stable, near_real
 from platvib.constants import TWO_PI
 
 __all__ = [
@@ -417,11 +417,7 @@ def true_peak(
     Raises:
         UnstableError: the configuration is statically unstable (no response exists).
     """
-    try:
-        np.linalg.cholesky(lin.K)
-    except np.linalg.LinAlgError:
-        lowest = float(np.linalg.eigvalsh(lin.K)[0])
-        raise static_instability(lowest, gravity=lin.gravity, file=lin.spec.source) from None
+    check_stable(lin)
     rows, direct = lin.output_map([output])
     evaluate = direct_evaluator(
         lin.M[None], lin.C[None], lin.K[None], lin.b_m[None], lin.b_c[None], lin.b_k[None],

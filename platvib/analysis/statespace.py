@@ -6,7 +6,8 @@ One home for three rules every analysis shares:
 - :data:`NEAR_REAL_RTOL` and :func:`near_real`: an eigenvalue whose imaginary part is within
   ``1e-9 |lambda|`` of zero is real (an overdamped root, not half of a complex pair);
 - :func:`static_instability`: the one message for a stiffness that is not positive definite
-  (no static equilibrium, no modes, no steady-state response).
+  (no static equilibrium, no modes, no steady-state response), and :func:`check_stable`, the
+  one test of a linear model that raises it.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from platvib.errors import UnstableError
 
 __all__ = [
     "NEAR_REAL_RTOL",
+    "check_stable",
     "first_order",
     "near_real",
     "static_instability",
@@ -95,3 +97,24 @@ def static_instability(
         file=file,
         field="q",
     )
+
+
+def check_stable(lin) -> None:
+    """Refuse a statically unstable linear model: it has no steady-state response, and no mode
+    of it decays.
+
+    Args:
+        lin: The linear model (:class:`~platvib.analysis.linear.LinearModel`); the answer is
+            kept in its cache.
+
+    Raises:
+        UnstableError: K is not positive definite on the free DOFs.
+    """
+    if lin._cache.get("stable"):
+        return
+    try:
+        np.linalg.cholesky(lin.K)
+    except np.linalg.LinAlgError:
+        lowest = float(np.linalg.eigvalsh(lin.K)[0])
+        raise static_instability(lowest, gravity=lin.gravity, file=lin.spec.source) from None
+    lin._cache["stable"] = True

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from platvib.errors import ArgumentError, PlatvibError
+from platvib.errors import ArgumentError, PlatvibError, UnstableError
 from platvib.model.names import MOVE_COLUMNS
 
 __all__ = ["MOVE_SHAPER", "MoveColumns", "move_values", "parse_move", "payload_spec"]
@@ -155,8 +155,7 @@ def move_values(spec, q: np.ndarray, move: MoveColumns) -> dict[str, np.ndarray]
     lins = [linearize(spec, list(qi)) for qi in np.asarray(q, dtype=float)]
     if not lins:
         return out
-    # K positive definite on the free DOFs (static stability; C is positive semi-definite)
-    stable = np.flatnonzero(np.linalg.eigvalsh(np.stack([lin.K for lin in lins]))[:, 0] > 0)
+    stable = np.flatnonzero([_stable(lin) for lin in lins])
     for start in range(0, stable.size, MOVE_BLOCK):
         rows = stable[start : start + MOVE_BLOCK]
         unshaped, shaped, duration = _move_rows([lins[i] for i in rows], move)
@@ -164,6 +163,17 @@ def move_values(spec, q: np.ndarray, move: MoveColumns) -> dict[str, np.ndarray]
         out[MOVE_COLUMNS[1]][rows] = shaped
         out[MOVE_COLUMNS[2]][rows] = duration
     return out
+
+
+def _stable(lin) -> bool:
+    """Whether the pose is statically stable (:func:`platvib.analysis.statespace.check_stable`)."""
+    from platvib.analysis.statespace import check_stable
+
+    try:
+        check_stable(lin)
+    except UnstableError:
+        return False
+    return True
 
 
 #: Poses per stacked call of :func:`move_values` (the working arrays stay small).

@@ -364,6 +364,7 @@ def _samples(args, spec, options) -> dict:
 
     from platvib.analysis.linear import linearize
     from platvib.apps.move import plan_move
+    from platvib.errors import UnstableError
 
     rng = np.random.default_rng(args.seed)
     lo = np.array([spec.joint_range(n)[0] for n in spec.joint_names])
@@ -372,10 +373,11 @@ def _samples(args, spec, options) -> dict:
     for _ in range(args.samples):
         q = rng.uniform(lo, hi)
         lin = linearize(spec, q)
-        if not np.linalg.eigvalsh(lin.K)[0] > 0:  # statically unstable: no mode decays
+        try:
+            r = plan_move(lin, args.axis, **options, compare_jerk_limited=False)
+        except UnstableError:  # statically unstable: no mode decays, no residual
             rows.append({"q": q.tolist(), "statically_unstable": True, **dict.fromkeys(_ROW)})
             continue
-        r = plan_move(lin, args.axis, **options, compare_jerk_limited=False)
         rows.append(
             {
                 "q": q.tolist(),

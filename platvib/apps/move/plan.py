@@ -28,7 +28,7 @@ import numpy as np
 
 from platvib.analysis.linear import LinearModel
 from platvib.analysis.platform_input import axis_index, platform_input_matrix
-from platvib.analysis.statespace import static_instability
+from platvib.analysis.statespace import check_stable
 from platvib.apps.move.profiles import MIN_TOLERANCE_M, Profile, rest_to_rest, shaped
 from platvib.apps.move.response import (
     ModalSystem,
@@ -160,9 +160,7 @@ def system_for(lin: LinearModel, axis: str) -> ModalSystem:
         UnstableError: the pose is statically unstable (K not positive definite: the message
             names the cause, as :func:`platvib.analysis.modes.modes`'s).
     """
-    lowest = float(np.linalg.eigvalsh(lin.K)[0]) if lin.n else 1.0
-    if not lowest > 0:  # no mode of a statically unstable pose decays: no residual exists
-        raise static_instability(lowest, gravity=lin.gravity, file=lin.spec.source)
+    check_stable(lin)  # no mode of a statically unstable pose decays: no residual exists
     b = platform_input_matrix(lin)[:, axis_index(axis)]
     return modal_system(lin.M, lin.C, lin.K, b, lin.tool_jacobian)
 
