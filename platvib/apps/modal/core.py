@@ -157,9 +157,15 @@ def _finalise(method, band, diagram, modes, top_full, jack, shapes, warnings, **
                 f"mode at {f:.4g} Hz is not found in every data group: its std is the "
                 "spread of its stabilisation cluster (wider)"
             )
-        shape = normalise_shape(shapes[k])
-        out.append(ModalMode(f, f * np.sqrt(1 - z**2), z, sf, sz, shape, mpc(shape)))
+        out.append(_mode(f, z, sf, sz, shapes[k]))
     return ModalResult(method, band, out, diagram, warnings, **extra)
+
+
+def _mode(f: float, z: float, sf: float, sz: float, shape: np.ndarray) -> ModalMode:
+    """A mode from its natural frequency [Hz], damping ratio, their standard deviations and
+    its shape (normalised here; the damped frequency and the MPC follow from them)."""
+    shape = normalise_shape(shape)
+    return ModalMode(f, f * np.sqrt(1 - z**2), z, sf, sz, shape, mpc(shape))
 
 
 def _plscf(
@@ -424,17 +430,8 @@ def _refined(result: ModalResult, y: np.ndarray, fs: float) -> ModalResult:
             )
             out.append(m)
             continue
-        f, z, shape = r.frequency_hz, r.damping_ratio, normalise_shape(r.shape)
         out.append(
-            ModalMode(
-                f,
-                f * np.sqrt(1 - z**2),
-                z,
-                m.frequency_std_hz,
-                m.damping_ratio_std,
-                shape,
-                mpc(shape),
-            )
+            _mode(r.frequency_hz, r.damping_ratio, m.frequency_std_hz, m.damping_ratio_std, r.shape)
         )
     return ModalResult(result.method, result.band_hz, out, result.diagram, notes)
 
