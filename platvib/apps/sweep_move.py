@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platvib.analysis.statespace import check_stable
 from platvib.errors import ArgumentError, PlatvibError, UnstableError
 from platvib.model.names import MOVE_COLUMNS
 
@@ -167,8 +168,6 @@ def move_values(spec, q: np.ndarray, move: MoveColumns) -> dict[str, np.ndarray]
 
 def _stable(lin) -> bool:
     """Whether the pose is statically stable (:func:`platvib.analysis.statespace.check_stable`)."""
-    from platvib.analysis.statespace import check_stable
-
     try:
         check_stable(lin)
     except UnstableError:
