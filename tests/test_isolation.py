@@ -252,6 +252,27 @@ def test_infeasible_bounds():
         SearchBounds(max_sag=-0.01)
 
 
+def test_a_statically_unstable_configuration_is_refused_by_name(paper):
+    """A soft shoulder under gravity leaning over: the design refuses that configuration by
+    its name, with the stiffness eigenvalue and the cause (the one message of
+    analysis.statespace), before any isolator is searched."""
+    import dataclasses
+
+    from platvib.errors import UnstableError
+
+    links = list(paper.links)
+    soft = dataclasses.replace(links[1], stiffness=links[1].stiffness * 1e-4)
+    spec = dataclasses.replace(paper, links=(links[0], soft, *links[2:]))
+    lean = (0.0, -1.2, 0.0, 0.0, 0.0, 0.0)
+    assert np.linalg.eigvalsh(linearize(spec, list(lean)).K)[0] < 0  # the premise
+    with pytest.raises(
+        UnstableError,
+        match=r"configuration 'lean' is statically unstable: the stiffness matrix has the "
+        r"eigenvalue -[0-9.e+-]+ \(the gravity stiffness exceeds the springs\)",
+    ):
+        design_isolator(spec, [("lean", lean)], frequency_hz=FREQ, tradeoff_points=0)
+
+
 @pytest.mark.slow
 def test_model_without_isolator(paper):
     rigid = paper.rigid()

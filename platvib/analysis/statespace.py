@@ -99,13 +99,14 @@ def static_instability(
     )
 
 
-def check_stable(lin) -> None:
+def check_stable(lin, where: str = "the configuration") -> None:
     """Refuse a statically unstable linear model: it has no steady-state response, and no mode
     of it decays.
 
     Args:
         lin: The linear model (:class:`~platvib.analysis.linear.LinearModel`); the answer is
             kept in its cache.
+        where: What is unstable, for the message (as :func:`static_instability`).
 
     Raises:
         UnstableError: K is not positive definite on the free DOFs.
@@ -116,5 +117,7 @@ def check_stable(lin) -> None:
         np.linalg.cholesky(lin.K)
     except np.linalg.LinAlgError:
         lowest = float(np.linalg.eigvalsh(lin.K)[0])
-        raise static_instability(lowest, gravity=lin.gravity, file=lin.spec.source) from None
+        raise static_instability(
+            lowest, gravity=lin.gravity, file=lin.spec.source, where=where
+        ) from None
     lin._cache["stable"] = True

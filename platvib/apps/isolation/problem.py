@@ -16,13 +16,14 @@ from collections.abc import Sequence
 import numpy as np
 
 from platvib.analysis.excitation import DEFAULT_BAND_HZ, GroundPSD, check_band, iso8608, quadrature
+from platvib.analysis.statespace import check_stable
 from platvib.apps.isolation.inputs import resolve_configurations
 from platvib.apps.isolation.lowrank import LowRankEvaluator, TrackEvaluator, isolator_directions
 from platvib.apps.isolation.mounts import mount_update
 from platvib.apps.isolation.truepeak import PeakSet
 from platvib.apps.isolation.weighting import wk_magnitude
 from platvib.constants import TWO_PI
-from platvib.errors import ArgumentError, UnstableError
+from platvib.errors import ArgumentError
 from platvib.model.damping import (
     damping_coefficient,
     damping_ratio,
@@ -124,18 +125,6 @@ def _check_speed(speed, psd, objective: str) -> float | None:
             "objective='rms3d' needs the travel speed of the profile", field="speed"
         )
     return speed
-
-
-def _check_stable(lin, name: str) -> None:
-    try:
-        np.linalg.cholesky(lin.K)
-    except np.linalg.LinAlgError:
-        raise UnstableError(
-            f"configuration {name!r} is statically unstable "
-            "(gravity stiffness exceeds the springs)",
-            file=lin.spec.source,
-            field="q",
-        ) from None
 
 
 def half_weights(frequency_hz: np.ndarray) -> np.ndarray:
@@ -265,7 +254,7 @@ class IsolatorProblem:
         self.linear = []
         for j, (name, q) in enumerate(zip(self.names, self.qs)):
             lin = linearize(self.spec, q)
-            _check_stable(lin, name)
+            check_stable(lin, where=f"configuration {name!r}")
             if abs(lin.M_full[self._i_s, self._i_s] - self.sprung_mass) > 1e-9 * self.sprung_mass:
                 raise RuntimeError("internal: M[z_s, z_s] differs between configurations")
             self.linear.append(lin)
