@@ -170,3 +170,53 @@ def test_residuals_at_poses_are_plan_moves():
                 many["unshaped_residual"][i], one.unshaped_residual, rtol=1e-9, atol=floor
             )
             assert many["move_time_s"][i] == pytest.approx(one.move_time_s, rel=1e-12)
+
+
+#: (robustness, tolerance, what plan_move's choices at the five poses cover: the premise)
+AUTO_CASES = {
+    "default": (0.2, 1e-4, lambda c: ("opt", True) in c and any(n != "opt" for n, _ in c)),
+    "no-floor": (0.2, 1e-12, lambda c: all(m for _, m in c)),
+    "none-meets": (0.6, 1e-12, lambda c: any(not m for _, m in c) and any(m for _, m in c)),
+    "unshaped-settles": (0.2, 1e-2, lambda c: c == {("none", True)}),
+}
+
+
+@pytest.mark.parametrize("case", list(AUTO_CASES))
+def test_auto_at_poses_is_plan_moves_choice(case):
+    """The stacked auto (its checks of many poses in one peak search) chooses at each pose
+    the shaper plan_move's auto chooses, with plan_move's residuals and move time: at the
+    issue's robustness (an optimised and a closed-form choice), without a residual floor,
+    where no candidate meets the limits at some poses (the lowest worst ratio) and where the
+    unshaped move already settles within the tolerance."""
+    from platvib.analysis.linear import linearize
+    from platvib.apps.move.plan import auto_at_poses, plan_move
+    from platvib.model.spec import load_model
+
+    robustness, tolerance, premise = AUTO_CASES[case]
+    spec = load_model("paper")
+    rng = np.random.default_rng(13)
+    lins = [linearize(spec, rng.uniform(-1.5, 1.5, 6)) for _ in range(5)]
+    move = dict(distance=1.0, vmax=0.8, amax=2.0)
+    many = auto_at_poses(lins, "x", **move, robustness=robustness, tolerance=tolerance)
+    chosen = set()
+    for i, lin in enumerate(lins):
+        one = plan_move(
+            lin, "x", **move, robustness=robustness, tolerance=tolerance,
+            compare_jerk_limited=False,
+        )  # fmt: skip
+        got = many["shapers"][i]
+        if one.shaper is None:
+            assert got is None
+        else:
+            assert got is not None and got.name == one.shaper.name
+            np.testing.assert_allclose(got.times_s, one.shaper.times_s, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(got.amplitudes, one.shaper.amplitudes, rtol=0, atol=1e-9)
+        assert bool(many["meets"][i]) == bool(one.robustness["meets"])
+        floor = 1e-9 * float(np.max(one.unshaped_residual))
+        np.testing.assert_allclose(many["residual"][i], one.residual, rtol=1e-9, atol=floor)
+        np.testing.assert_allclose(
+            many["unshaped_residual"][i], one.unshaped_residual, rtol=1e-9, atol=floor
+        )
+        assert many["move_time_s"][i] == pytest.approx(one.move_time_s, rel=1e-12)
+        chosen.add((one.shaper.name if one.shaper else "none", bool(one.robustness["meets"])))
+    assert premise(chosen), chosen

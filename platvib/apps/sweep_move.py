@@ -7,14 +7,17 @@ of :data:`platvib.model.names.MOVE_COLUMNS`:
   the platform| after the unshaped rest-to-rest move ends, the largest of ee_x, ee_y, ee_z
   [m] (``max(MoveResult.unshaped_residual)`` of :func:`platvib.apps.move.plan_move`);
 - ``move_residual_shaped_m``: the same after the move shaped with ``--move-shaper`` (default
-  ``zvd``: ``auto`` tries seven designs with a robustness check each, about 8x slower) [m];
+  ``zvd``: ``auto`` tries up to seven designs with a robustness check each, some 10x slower)
+  [m];
 - ``move_time_s``: the shaped move's duration [s].
 
 Each row is one :func:`platvib.analysis.linear.linearize`; with a named shaper the rows of
 a chunk then go through one stacked residual computation
 (:func:`platvib.apps.move.plan.residuals_at_poses`, about 1-2 ms a configuration with ZVD),
-with ``auto`` through one :func:`platvib.apps.move.plan_move` each (no jerk-limited
-comparison; tens of ms a configuration). A statically unstable configuration gets NaN.
+with ``auto`` through its stacked choice (:func:`platvib.apps.move.plan.auto_at_poses`:
+``plan_move``'s choice and figures, its checks of many poses in one peak search; 15-20 ms a
+configuration, most of it the optimised designs' linear programmes). A statically unstable
+configuration gets NaN.
 
 A ``payload`` grid axis (``--grid payload=0:5:6,...``) gives each row a payload mass [kg]
 at the model's payload CoM with its inertia scaled to the mass
@@ -139,7 +142,8 @@ def move_values(spec, q: np.ndarray, move: MoveColumns) -> dict[str, np.ndarray]
     A named shaper (ZVD by default) or none: every stable pose at once through
     :func:`platvib.apps.move.plan.residuals_at_poses` (one stacked eigen-decomposition and
     peak search; the same figures as :func:`~platvib.apps.move.plan_move`'s to about 1e-10);
-    ``auto`` (its choice needs each pose's robustness checks): one ``plan_move`` per pose.
+    ``auto``: through :func:`platvib.apps.move.plan.auto_at_poses` (``plan_move``'s choice,
+    the checks of many poses together).
 
     Args:
         spec: The model (payload applied).
@@ -182,25 +186,15 @@ MOVE_BLOCK = 256
 def _move_rows(lins: list, move: MoveColumns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The unshaped and shaped residual (largest over ee_x/y/z) [m] and move time [s] of
     stable poses."""
-    from platvib.apps.move import plan_move
-    from platvib.apps.move.plan import residuals_at_poses
+    from platvib.apps.move.plan import auto_at_poses, residuals_at_poses
 
     limits = dict(distance=move.distance, vmax=move.vmax, amax=move.amax)
-    if move.shaper != "auto":
+    if move.shaper == "auto":
+        r = auto_at_poses(
+            lins, move.axis, **limits, robustness=move.robustness, tolerance=move.tolerance
+        )
+    else:
         r = residuals_at_poses(
             lins, move.axis, **limits, shaper=move.shaper, robustness=move.robustness
         )
-        return r["unshaped_residual"].max(axis=1), r["residual"].max(axis=1), r["move_time_s"]
-    rows = []
-    for lin in lins:
-        r = plan_move(
-            lin,
-            move.axis,
-            **limits,
-            shaper="auto",
-            robustness=move.robustness,
-            tolerance=move.tolerance,
-            compare_jerk_limited=False,
-        )
-        rows.append((float(np.max(r.unshaped_residual)), float(np.max(r.residual)), r.move_time_s))
-    return tuple(np.array(col, dtype=float) for col in zip(*rows))
+    return r["unshaped_residual"].max(axis=1), r["residual"].max(axis=1), r["move_time_s"]

@@ -17,6 +17,8 @@ draws), the unshaped residual taken on the same scaled model. It checks the cand
 order of duration and designs an optimised one only when it could be the shortest left (the
 closed forms cost nothing; a linear programme a few ms); the residuals of all 41 variants are
 one certified peak search (:func:`~platvib.apps.move.response.decay_peaks`).
+:func:`auto_at_poses` makes the same choice at many poses together (``sweep --move`` with
+``auto``).
 """
 
 from __future__ import annotations
@@ -42,7 +44,14 @@ from platvib.apps.move.response import (
 from platvib.apps.move.shapers import DESIGNERS, Mode, OptimisedSearch, Shaper, design
 from platvib.errors import ArgumentError, MissingExtraError
 
-__all__ = ["MoveResult", "plan_move", "residuals_at_poses", "robust_ratios", "shaped_modes"]
+__all__ = [
+    "MoveResult",
+    "auto_at_poses",
+    "plan_move",
+    "residuals_at_poses",
+    "robust_ratios",
+    "shaped_modes",
+]
 
 #: Residual limit relative to the unshaped move's.
 RATIO_LIMIT = 0.05
@@ -237,12 +246,15 @@ class _Variants:
     s_j lambda_j``, ``beta_j -> beta_j / s_j``): the unshaped residuals once, a shaper's
     residuals on the same variants at once (max over ee_x/y/z, certified peaks)."""
 
-    def __init__(self, system: ModalSystem, unshaped: Profile, scales: np.ndarray):
+    def __init__(
+        self, system: ModalSystem, unshaped: Profile, scales: np.ndarray, defer: bool = False
+    ):
         self.lam = system.eigenvalues[None, :] * scales
         end = end_states(self.lam, system.beta[None, :] / scales, unshaped)
         self.coeff = system.G[None, :, :] * end[:, None, :]  # V x p x 2n
         self.pairs = pair_index(system.eigenvalues)
-        self.unshaped = self._peaks(self.coeff)
+        # with defer, the caller sets the unshaped peaks (of many poses in one search)
+        self.unshaped = None if defer else self._peaks(self.coeff)
 
     def _merged(self, coeff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self.pairs is None:
@@ -264,12 +276,18 @@ class _Variants:
         surely over it (its value at tau = 0 already is)."""
         if shaper is None:
             return self.unshaped
+        parts = self.shaped_parts(shaper, limit)
+        return None if parts is None else decay_peaks(*parts, per_output=False)
+
+    def shaped_parts(self, shaper: Shaper, limit: np.ndarray | None = None):
+        """The shaped decays' (eigenvalues, coefficients) for :func:`decay_peaks`, or None
+        as :meth:`shaped` (one search for many poses: :func:`_peaks_of_many`)."""
         coeff = self.shaped_coefficients(shaper)
         if limit is not None:
             at0 = np.abs(coeff.sum(axis=2).real).max(axis=1)
             if np.any(at0 > limit):
                 return None
-        return self._peaks(coeff)
+        return self._merged(coeff)
 
 
 def robust_ratios(
@@ -414,7 +432,7 @@ def residuals_at_poses(
     """The unshaped and the shaped move's residual at many poses at once.
 
     What :func:`plan_move` reports as ``unshaped_residual``, ``residual`` and the move time
-    for a named shaper (not ``auto``: its choice needs each pose's robustness checks), with
+    for a named shaper (``auto``: :func:`auto_at_poses`), with
     one stacked eigen-decomposition, the end states of every pose at once and one certified
     peak search over all the decays (:func:`~platvib.apps.move.response.decay_peaks`); the
     shapers are designed per pose (closed forms).
@@ -437,16 +455,8 @@ def residuals_at_poses(
         valid = ", ".join(("none", *DESIGNERS))
         raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="shaper")
     unshaped = rest_to_rest(distance, vmax, amax, jerk)
-    col = axis_index(axis)
-    lam, beta, g = modal_systems(
-        np.stack([lin.M for lin in lins]),
-        np.stack([lin.C for lin in lins]),
-        np.stack([lin.K for lin in lins]),
-        np.stack([platform_input_matrix(lin)[:, col] for lin in lins]),
-        np.stack([lin.tool_jacobian for lin in lins]),
-    )
+    lam, beta, g = _stacked_systems(lins, axis)
     end = end_states(lam, beta, unshaped)
-    factor = np.ones_like(end)
     shapers: list[Shaper | None] = []
     for i in range(len(lins)):
         chosen = None
@@ -454,14 +464,35 @@ def residuals_at_poses(
             modes = shaped_modes(ModalSystem(lam[i], beta[i], g[i]), unshaped, end_state=end[i])
             if modes:
                 chosen = design(shaper, modes, robustness=robustness)
-                t = chosen.times_s
-                factor[i] = np.exp(lam[i][:, None] * (t[-1] - t)) @ chosen.amplitudes
         shapers.append(chosen)
+    return _stacked_residuals(lam, g, end, unshaped, shapers)
+
+
+def _stacked_systems(lins, axis: str):
+    """The modal systems of many poses in one stacked decomposition: ``(lam, beta, G)``."""
+    col = axis_index(axis)
+    return modal_systems(
+        np.stack([lin.M for lin in lins]),
+        np.stack([lin.C for lin in lins]),
+        np.stack([lin.K for lin in lins]),
+        np.stack([platform_input_matrix(lin)[:, col] for lin in lins]),
+        np.stack([lin.tool_jacobian for lin in lins]),
+    )
+
+
+def _stacked_residuals(lam, g, end, unshaped: Profile, shapers: list) -> dict:
+    """The unshaped and shaped residuals of many poses in one certified peak search, and
+    the move times (the dict of :func:`residuals_at_poses`)."""
+    factor = np.ones_like(end)
+    for i, chosen in enumerate(shapers):
+        if chosen is not None:
+            t = chosen.times_s
+            factor[i] = np.exp(lam[i][:, None] * (t[-1] - t)) @ chosen.amplitudes
     coeff = g * end[:, None, :]
     lam_m, unshaped_c = _merged_stack(lam, coeff)
     _, shaped_c = _merged_stack(lam, coeff * factor[:, None, :])
     peaks = decay_peaks(np.concatenate([lam_m, lam_m]), np.concatenate([unshaped_c, shaped_c]))
-    n = len(lins)
+    n = len(shapers)
     return {
         "unshaped_residual": peaks[:n],
         "residual": peaks[n:],
@@ -506,23 +537,12 @@ def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
     independent draws) is found once; a candidate's residuals on all of them in one search,
     skipped when a variant's residual at the profile's end already breaks the limit.
     """
-    scales = np.concatenate([_uniform_sets(system, factors), _independent_sets(system, robustness)])
-    var = _Variants(system, unshaped, scales)
-    n_u = len(factors)
+    var = _variants(system, unshaped, robustness, factors)
     limit = np.maximum(RATIO_LIMIT * var.unshaped, tolerance)
 
     def figures(candidate, s=None):
         s = var.shaped(candidate) if s is None else s
-        u = var.unshaped
-        s_r, u_r, s_i, u_i = s[:n_u], u[:n_u], s[n_u:], u[n_u:]
-        return {
-            "factors": factors.tolist(),
-            "ratios": (s_r / np.where(u_r > 0, u_r, np.inf)).tolist(),
-            "shaped_m": s_r.tolist(),
-            "unshaped_m": u_r.tolist(),
-            "independent_worst_ratio": float(np.max(s_i / np.where(u_i > 0, u_i, np.inf))),
-            "meets": _passes(s_r, u_r, tolerance) and _passes(s_i, u_i, tolerance),
-        }
+        return _figures(var, factors, tolerance, s)
 
     def check(candidate):  # None: surely fails (a variant over the limit at tau = 0)
         s = var.shaped(candidate, limit)
@@ -539,15 +559,165 @@ def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
     return _auto(modes, robustness, check, figures)
 
 
-def _auto(modes, robustness, check, figures):
+def _variants(system, unshaped, robustness, factors, defer=False) -> _Variants:
+    """The variants auto checks: the nine scaled models, then the independent draws."""
+    scales = np.concatenate([_uniform_sets(system, factors), _independent_sets(system, robustness)])
+    return _Variants(system, unshaped, scales, defer=defer)
+
+
+def _figures(var: _Variants, factors: np.ndarray, tolerance: float, s: np.ndarray) -> dict:
+    """The robustness figures of shaped residuals ``s`` on the variants of ``var``."""
+    n_u = len(factors)
+    u = var.unshaped
+    s_r, u_r, s_i, u_i = s[:n_u], u[:n_u], s[n_u:], u[n_u:]
+    return {
+        "factors": factors.tolist(),
+        "ratios": (s_r / np.where(u_r > 0, u_r, np.inf)).tolist(),
+        "shaped_m": s_r.tolist(),
+        "unshaped_m": u_r.tolist(),
+        "independent_worst_ratio": float(np.max(s_i / np.where(u_i > 0, u_i, np.inf))),
+        "meets": _passes(s_r, u_r, tolerance) and _passes(s_i, u_i, tolerance),
+    }
+
+
+def _peaks_of_many(parts: list) -> list:
+    """:func:`decay_peaks` (largest over the outputs) of many ``(eigenvalues, coefficients)``
+    sets, one search per shape: each set's peaks (None stays None)."""
+    out: list = [None] * len(parts)
+    groups: dict = {}
+    for i, part in enumerate(parts):
+        if part is not None:
+            groups.setdefault((part[0].shape, part[1].shape), []).append(i)
+    for idx in groups.values():
+        peaks = decay_peaks(
+            np.concatenate([parts[i][0] for i in idx]),
+            np.concatenate([parts[i][1] for i in idx]),
+            per_output=False,
+        )
+        for i, chunk in zip(idx, np.split(peaks, np.cumsum([parts[i][0].shape[0] for i in idx]))):
+            out[i] = chunk
+    return out
+
+
+#: Poses whose auto choices :func:`auto_at_poses` makes together (their searches' linear
+#: programmes stay in memory until each pose is chosen: about 1 MB a pose).
+AUTO_BLOCK = 32
+
+
+def auto_at_poses(
+    lins,
+    axis: str = "x",
+    *,
+    distance: float,
+    vmax: float,
+    amax: float,
+    jerk: float | None = None,
+    robustness: float = 0.2,
+    tolerance: float = 1e-4,
+) -> dict:
+    """``auto``'s choice and its residuals at many poses at once: what :func:`plan_move`
+    with ``shaper="auto"`` chooses and reports as ``residual``, ``unshaped_residual`` and
+    the move time, pose by pose.
+
+    The same choice (:func:`_auto_steps`, the same candidates in the same order, the same
+    checks) with the work of many poses shared: one stacked eigen-decomposition; the
+    unshaped residuals of every pose's variants in one certified peak search; each round of
+    candidate checks (every pose's next candidate) in one; the final residuals as
+    :func:`residuals_at_poses`' (no settle times, no shaped profile). The optimised
+    designs stay one search per pose (:class:`~platvib.apps.move.shapers.OptimisedSearch`).
+
+    Args:
+        lins: Linear models, one per pose (statically stable).
+        axis: ``x``, ``y`` or ``yaw``.
+        distance: Distance [m or rad].
+        vmax: Speed limit [m/s].
+        amax: Acceleration limit [m/s^2].
+        jerk: Jerk limit [m/s^3], or None.
+        robustness: Relative frequency error R the shaper must tolerate.
+        tolerance: Settle tolerance and residual the tool may keep [m].
+
+    Returns:
+        ``{"unshaped_residual": (N, 3), "residual": (N, 3), "move_time_s": (N,),
+        "shapers": [Shaper | None, ...], "meets": (N,) bool}`` [m, s].
+    """
+    unshaped = rest_to_rest(distance, vmax, amax, jerk)
+    lam, beta, g = _stacked_systems(lins, axis)
+    end = end_states(lam, beta, unshaped)
+    factors = np.linspace(1 - robustness, 1 + robustness, 9)
+    n = len(lins)
+    shapers: list[Shaper | None] = [None] * n
+    meets = np.ones(n, dtype=bool)
+    for start in range(0, n, AUTO_BLOCK):
+        block = range(start, min(start + AUTO_BLOCK, n))
+        systems = {i: ModalSystem(lam[i], beta[i], g[i]) for i in block}
+        modes = {i: shaped_modes(systems[i], unshaped, end_state=end[i]) for i in block}
+        var = {i: _variants(systems[i], unshaped, robustness, factors, defer=True) for i in block}
+        for i, peaks in zip(block, _peaks_of_many([var[i]._merged(var[i].coeff) for i in block])):
+            var[i].unshaped = peaks
+        steps, pending = {}, {}
+        for i in block:
+            if not modes[i]:
+                continue
+            base = _figures(var[i], factors, tolerance, var[i].unshaped)
+            if base["meets"]:  # the unshaped move already settles within the tolerance
+                continue
+            steps[i] = _auto_steps(modes[i], robustness)
+            pending[i] = next(steps[i])
+        while pending:
+            order = list(pending)
+            limits = {i: np.maximum(RATIO_LIMIT * var[i].unshaped, tolerance) for i in order}
+            parts = [var[i].shaped_parts(pending[i], limits[i]) for i in order]
+            peaks = _peaks_of_many(parts)
+            for i, s in zip(order, peaks):
+                fig = None if s is None else _figures(var[i], factors, tolerance, s)
+                try:
+                    pending[i] = steps[i].send(fig)
+                except StopIteration as stop:
+                    del pending[i]
+                    chosen, rest = stop.value
+                    if chosen is None:  # none meets: the lowest worst ratio, as plan_move
+
+                        def figures(c, v=var[i]):
+                            return _figures(v, factors, tolerance, v.shaped(c))
+
+                        chosen, _ = _lowest_worst(rest, figures)
+                        meets[i] = False
+                    shapers[i] = chosen
+                    del steps[i]
+    out = _stacked_residuals(lam, g, end, unshaped, shapers)
+    out["meets"] = meets
+    return out
+
+
+def _auto(modes, robustness, check, figures, search=None):
     """The shortest candidate of :data:`AUTO_CANDIDATES` that meets the limits, else the
-    one with the lowest worst ratio.
+    one with the lowest worst ratio (:func:`_auto_steps` driven by ``check`` one candidate
+    at a time).
+
+    Args:
+        search: The optimised designs' search on ``modes`` (None: a new one).
+    """
+    steps = _auto_steps(modes, robustness, search)
+    try:
+        candidate = next(steps)
+        while True:
+            candidate = steps.send(check(candidate))
+    except StopIteration as stop:
+        chosen, rest = stop.value
+    return (chosen, rest) if chosen is not None else _lowest_worst(rest, figures)
+
+
+def _auto_steps(modes, robustness, search=None):
+    """The candidates ``auto`` checks, in order: a generator that yields each candidate and
+    is sent its check's figures (None: it surely fails); it returns ``(chosen, figures)``,
+    or ``(None, candidates)`` (every candidate, for :func:`_lowest_worst`) if none meets.
 
     In order of duration, without designing what cannot be chosen: the closed forms first
     (they cost nothing); an optimised shaper at the loosest bound (the shortest of them) is
     searched only up to the shortest closed form not yet checked, the next bound only if it
     fails; the optimised designs share their linear programmes
-    (:class:`~platvib.apps.move.shapers.OptimisedSearch`).
+    (:class:`~platvib.apps.move.shapers.OptimisedSearch`). As a generator, the checks of
+    many poses can be made together (:func:`auto_at_poses`).
     """
     closed = sorted(
         (
@@ -558,7 +728,8 @@ def _auto(modes, robustness, check, figures):
         key=lambda s: s.duration,
     )
     vtols = sorted({kw["vtol"] for name, kw in AUTO_CANDIDATES if name == "opt"}, reverse=True)
-    search = OptimisedSearch(modes, robustness=robustness)
+    if search is None:
+        search = OptimisedSearch(modes, robustness=robustness)
     tried: list[Shaper] = []
     pending, i = None, 0
     while True:
@@ -576,15 +747,21 @@ def _auto(modes, robustness, check, figures):
         if any(candidate is t for t in tried):  # two bounds on one grid: the same shaper
             continue
         tried.append(candidate)
-        fig = check(candidate)
+        fig = yield candidate
         if fig is not None and fig["meets"]:
             return candidate, fig
-    # none meets the limits: every candidate's figures, the lowest worst ratio kept
+    # none meets the limits: every candidate
     everything = list(tried) + [search.shortest(v) for v in vtols[i:]]
     if pending is not None:
         everything.append(pending)
+    return None, everything
+
+
+def _lowest_worst(candidates, figures):
+    """Of candidates none of which meets the limits, the one with the lowest worst ratio
+    (the shortest of equals) and its figures."""
     best = None
-    for candidate in sorted(everything, key=lambda s: s.duration):
+    for candidate in sorted(candidates, key=lambda s: s.duration):
         fig = figures(candidate)
         if best is None or max(fig["ratios"]) < max(best[1]["ratios"]):
             best = (candidate, fig)
