@@ -145,7 +145,9 @@ def _cpu(fn, reps: int) -> float:
     return float(np.median(out))
 
 
-def speed_figures(spec, poses, n_poses: int = 1000, auto_sample: int = 20) -> dict:
+def speed_figures(
+    spec, poses, n_poses: int = 1000, auto_sample: int = 20, stacked_sample: int = 64
+) -> dict:
     """CPU times [s] of the speed figures, through the API that the code before this
     benchmark's speed-up also has (so ``--baseline`` runs the same function on it)."""
     base = rest_to_rest(**MOVE)
@@ -198,6 +200,20 @@ def speed_figures(spec, poses, n_poses: int = 1000, auto_sample: int = 20) -> di
     out[f"{n_poses} poses: auto (from {auto_sample}, scaled)"] = (
         _cpu(many_auto, 1) * n_poses / auto_sample
     )
+    try:
+        from platvib.apps.move.plan import auto_at_poses
+    except ImportError:  # the code before: auto pose by pose only
+        auto_at_poses = None
+    if auto_at_poses is not None:
+        wide = qs[:stacked_sample]
+
+        def stacked_auto():
+            lins_q = [linearize(spec, q) for q in wide]
+            auto_at_poses(lins_q, "x", **MOVE, tolerance=1e-12)
+
+        out[f"{n_poses} poses: auto stacked (auto_at_poses, from {stacked_sample}, scaled)"] = (
+            _cpu(stacked_auto, 1) * n_poses / stacked_sample
+        )
     return out
 
 
@@ -224,10 +240,16 @@ def speed(spec, poses, baseline: str | None = None) -> None:
         verdict = "meets" if value <= target else "misses"
         line = f"  {key}: {value * 1e3:.1f} ms ({verdict} {target * 1e3:g} ms)"
         before = theirs.get(key) if theirs else None
-        if theirs and "stacked" in key:  # the code before had only the pose-by-pose loop
-            before = next((v for k, v in theirs.items() if k.endswith("pose by pose")), None)
+        if theirs and "stacked" in key and before is None:  # the code before: pose by pose
+            loop = "pose by pose" if "EI" in key or "residuals_at_poses" in key else "scaled)"
+            before = next(
+                (v for k, v in theirs.items() if k.endswith(loop) and "stacked" not in k), None
+            )
         if before is not None:
             line += f"; before {before * 1e3:.1f} ms: {before / value:.1f}x faster"
+        if "auto stacked" in key:  # against this code's own pose-by-pose auto, same run
+            loop = next(v for k, v in mine.items() if "auto (from" in k)
+            line += f"; {loop / value:.1f}x this run's auto pose by pose"
         print(line)
     # the obvious alternative: solve_ivp of the shaped move and a 2 s tail
     lin = linearize(spec, poses[0])

@@ -616,8 +616,8 @@ class _DualSimplex:
         tau = basis >= sig + other.n
         basis[tau] += n - other.n
         basis = np.concatenate([basis, sig + np.arange(other.n, n)])
-        try:
-            body = np.linalg.solve(self.initial[:, basis], self.tab[1:])
+        try:  # the inverse and one product: half the time of a solve with 300 right sides
+            body = np.linalg.inv(self.initial[:, basis]) @ self.tab[1:]
         except np.linalg.LinAlgError:
             return False
         if not np.all(np.isfinite(body)):
