@@ -9,7 +9,10 @@ move's duration: its residual. Speed: a shaper design plus its residual at one p
 
 Speed is CPU time (the machine is shared), printed against the issue's targets (5 ms, 2 s)
 and, with ``--baseline DIR`` (a checkout of the code before, e.g. ``git archive``), as
-ratios to the same figures measured on it in the same run.
+ratios to the same figures measured on it in the same run (each code in fresh processes,
+the two alternated twice, each figure the lesser of its two runs). ``auto`` over many poses
+is measured pose by pose (``plan_move``) and, where the code has it, stacked
+(``auto_at_poses``, the sweep's path).
 
 Run: ``python scripts/bench_move.py [--poses N] [--model paper] [--speed-only]
 [--baseline DIR]``.
@@ -146,7 +149,7 @@ def _cpu(fn, reps: int) -> float:
 
 
 def speed_figures(
-    spec, poses, n_poses: int = 1000, auto_sample: int = 20, stacked_sample: int = 64
+    spec, poses, n_poses: int = 1000, auto_sample: int = 64, stacked_sample: int = 64
 ) -> dict:
     """CPU times [s] of the speed figures, through the API that the code before this
     benchmark's speed-up also has (so ``--baseline`` runs the same function on it)."""
@@ -227,13 +230,24 @@ def speed(spec, poses, baseline: str | None = None) -> None:
 
     from scipy.integrate import solve_ivp
 
-    mine = speed_figures(spec, poses)
-    theirs = None
-    if baseline:
-        env = dict(os.environ, PYTHONPATH=baseline)
+    import platvib
+
+    def figures_of(path: str) -> dict:  # in a fresh process, the code at path
+        env = dict(os.environ, PYTHONPATH=path)
         argv = [sys.executable, __file__, "--speed-json", "--model", spec.name]
         done = subprocess.run(argv, env=env, capture_output=True, text=True, check=True)
-        theirs = json.loads(done.stdout.strip().splitlines()[-1])
+        return json.loads(done.stdout.strip().splitlines()[-1])
+
+    def least(a: dict, b: dict) -> dict:
+        return {k: min(v, b.get(k, v)) for k, v in a.items()}
+
+    theirs = None
+    if baseline:  # both in fresh processes, alternated, each figure the lesser of two runs
+        here = os.path.dirname(os.path.dirname(os.path.abspath(platvib.__file__)))
+        theirs, mine = figures_of(baseline), figures_of(here)
+        theirs, mine = least(theirs, figures_of(baseline)), least(mine, figures_of(here))
+    else:
+        mine = speed_figures(spec, poses)
     print("speed (CPU time, median; targets of issue 21):")
     for key, value in mine.items():
         target = POSES_TARGET_S if key.startswith("1000") else ONE_POSE_TARGET_S

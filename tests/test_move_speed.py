@@ -220,3 +220,28 @@ def test_auto_at_poses_is_plan_moves_choice(case):
         assert many["move_time_s"][i] == pytest.approx(one.move_time_s, rel=1e-12)
         chosen.add((one.shaper.name if one.shaper else "none", bool(one.robustness["meets"])))
     assert premise(chosen), chosen
+
+
+def test_auto_at_poses_refuses_what_plan_move_refuses():
+    """A robustness out of range, a tolerance under the floor and a statically unstable pose
+    (a soft shoulder under gravity) are refused as plan_move refuses them."""
+    import dataclasses
+
+    from platvib.analysis.linear import linearize
+    from platvib.apps.move.plan import auto_at_poses
+    from platvib.errors import ArgumentError, UnstableError
+    from platvib.model.spec import load_model
+
+    spec = load_model("paper").rigid()
+    move = dict(distance=1.0, vmax=0.5, amax=1.0)
+    lin = linearize(spec, [0.0, 1.2, 0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(ArgumentError, match=r"\[0, 0.9\)"):
+        auto_at_poses([lin], "x", **move, robustness=0.95)
+    with pytest.raises(ArgumentError, match="at least"):
+        auto_at_poses([lin], "x", **move, tolerance=0.0)
+    links = list(spec.links)
+    soft = dataclasses.replace(links[1], stiffness=links[1].stiffness * 1e-4)
+    spec = dataclasses.replace(spec, links=(links[0], soft, *links[2:]))
+    leaning = linearize(spec, [0.0, -1.2, 0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(UnstableError, match="statically unstable"):
+        auto_at_poses([lin, leaning], "x", **move)

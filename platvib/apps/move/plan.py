@@ -373,12 +373,7 @@ def plan_move(
     if shaper not in ("none", "auto", *DESIGNERS):
         valid = ", ".join(("none", "auto", *DESIGNERS))
         raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="shaper")
-    if not (math.isfinite(robustness) and 0 <= robustness < 0.9):
-        raise ArgumentError(f"must be in [0, 0.9), got {robustness:g}", field="robustness")
-    if not (math.isfinite(tolerance) and tolerance >= MIN_TOLERANCE_M):
-        raise ArgumentError(
-            f"must be at least {MIN_TOLERANCE_M:g} [m], got {tolerance:g}", field="tolerance"
-        )
+    _check_options(robustness, tolerance)
     unshaped = profile if profile is not None else rest_to_rest(distance, vmax, amax, jerk)
     system = system_for(lin, axis)
     modes = shaped_modes(system, unshaped)
@@ -416,6 +411,16 @@ def plan_move(
         warnings=warnings,
         system=system,
     )
+
+
+def _check_options(robustness: float, tolerance: float) -> None:
+    """The robustness and tolerance a move is planned with, or ArgumentError."""
+    if not (math.isfinite(robustness) and 0 <= robustness < 0.9):
+        raise ArgumentError(f"must be in [0, 0.9), got {robustness:g}", field="robustness")
+    if not (math.isfinite(tolerance) and tolerance >= MIN_TOLERANCE_M):
+        raise ArgumentError(
+            f"must be at least {MIN_TOLERANCE_M:g} [m], got {tolerance:g}", field="tolerance"
+        )
 
 
 def residuals_at_poses(
@@ -600,7 +605,7 @@ def _peaks_of_many(parts: list) -> list:
 
 
 #: Poses whose auto choices :func:`auto_at_poses` makes together (their searches' linear
-#: programmes stay in memory until each pose is chosen: about 1 MB a pose).
+#: programmes stay in memory until each pose is chosen: 1-3 MB a pose).
 AUTO_BLOCK = 32
 
 
@@ -627,7 +632,7 @@ def auto_at_poses(
     designs stay one search per pose (:class:`~platvib.apps.move.shapers.OptimisedSearch`).
 
     Args:
-        lins: Linear models, one per pose (statically stable).
+        lins: Linear models, one per pose.
         axis: ``x``, ``y`` or ``yaw``.
         distance: Distance [m or rad].
         vmax: Speed limit [m/s].
@@ -639,7 +644,14 @@ def auto_at_poses(
     Returns:
         ``{"unshaped_residual": (N, 3), "residual": (N, 3), "move_time_s": (N,),
         "shapers": [Shaper | None, ...], "meets": (N,) bool}`` [m, s].
+
+    Raises:
+        ArgumentError: bad limits, robustness outside [0, 0.9), tolerance too small.
+        UnstableError: a pose is statically unstable.
     """
+    _check_options(robustness, tolerance)
+    for lin in lins:
+        check_stable(lin)  # (cached on the model: a sweep has checked it already)
     unshaped = rest_to_rest(distance, vmax, amax, jerk)
     lam, beta, g = _stacked_systems(lins, axis)
     end = end_states(lam, beta, unshaped)
