@@ -17,7 +17,7 @@ Input shapers: :data:`~platvib.apps.move.shapers.DESIGNERS` (name -> designer),
 The shaped move at one pose:
 
 - :func:`~platvib.apps.move.plan.plan_move` -> :class:`~platvib.apps.move.plan.MoveResult`
-- :func:`~platvib.apps.move.plan.residuals_at_poses` (the residual over many poses)
+- :func:`~platvib.apps.move.stacked.residuals_at_poses` (the residual over many poses)
 - under them: :func:`~platvib.apps.move.plan.system_for` (the modal system along an axis, a
   :class:`~platvib.apps.move.response.ModalSystem`), :func:`~platvib.apps.move.plan.shaped_modes`,
   :func:`~platvib.apps.move.plan.robust_ratios`
@@ -44,7 +44,6 @@ from platvib.apps.move.jerk import ruckig_move, ruckig_profile
 from platvib.apps.move.plan import (
     MoveResult,
     plan_move,
-    residuals_at_poses,
     robust_ratios,
     shaped_modes,
     system_for,
@@ -53,6 +52,7 @@ from platvib.apps.move.profiles import Profile, from_csv, rest_to_rest, sampled,
 from platvib.apps.move.response import ModalSystem
 from platvib.apps.move.schedule import ScheduledMove, compare_drives, scheduled_profile
 from platvib.apps.move.shapers import DESIGNERS, Mode, Shaper, design, residual_vibration
+from platvib.apps.move.stacked import residuals_at_poses
 from platvib.apps.simulate.drive import DriveSimulation, simulate_drive
 
 __all__ = [

@@ -184,9 +184,12 @@ def speed_figures(
     loop_key = f"{n_poses} poses: linearise, B, EI design, its residual, pose by pose"
     out[loop_key] = _cpu(many_ei, 1)
     try:
-        from platvib.apps.move.plan import residuals_at_poses
-    except ImportError:  # the code before: no stacked path
-        residuals_at_poses = None
+        from platvib.apps.move.stacked import residuals_at_poses
+    except ImportError:  # the code before the split of plan.py
+        try:
+            from platvib.apps.move.plan import residuals_at_poses
+        except ImportError:
+            residuals_at_poses = None
     if residuals_at_poses is not None:
 
         def stacked():
@@ -204,9 +207,12 @@ def speed_figures(
         _cpu(many_auto, 1) * n_poses / auto_sample
     )
     try:
-        from platvib.apps.move.plan import auto_at_poses
-    except ImportError:  # the code before: auto pose by pose only
-        auto_at_poses = None
+        from platvib.apps.move.stacked import auto_at_poses
+    except ImportError:  # the code before the split of plan.py
+        try:
+            from platvib.apps.move.plan import auto_at_poses
+        except ImportError:
+            auto_at_poses = None
     if auto_at_poses is not None:
         wide = qs[:stacked_sample]
 

@@ -151,7 +151,8 @@ def test_auto_chooses_what_checking_every_candidate_in_order_chooses():
 def test_residuals_at_poses_are_plan_moves():
     """The stacked path over poses gives each pose's plan_move figures."""
     from platvib.analysis.linear import linearize
-    from platvib.apps.move.plan import plan_move, residuals_at_poses
+    from platvib.apps.move.plan import plan_move
+    from platvib.apps.move.stacked import residuals_at_poses
     from platvib.model.spec import load_model
 
     spec = load_model("paper")
@@ -189,7 +190,8 @@ def test_auto_at_poses_is_plan_moves_choice(case):
     where no candidate meets the limits at some poses (the lowest worst ratio) and where the
     unshaped move already settles within the tolerance."""
     from platvib.analysis.linear import linearize
-    from platvib.apps.move.plan import auto_at_poses, plan_move
+    from platvib.apps.move.plan import plan_move
+    from platvib.apps.move.stacked import auto_at_poses
     from platvib.model.spec import load_model
 
     robustness, tolerance, premise = AUTO_CASES[case]
@@ -228,7 +230,7 @@ def test_auto_at_poses_refuses_what_plan_move_refuses():
     import dataclasses
 
     from platvib.analysis.linear import linearize
-    from platvib.apps.move.plan import auto_at_poses
+    from platvib.apps.move.stacked import auto_at_poses
     from platvib.errors import ArgumentError, UnstableError
     from platvib.model.spec import load_model
 

@@ -13,8 +13,8 @@ of :data:`platvib.model.names.MOVE_COLUMNS`:
 
 Each row is one :func:`platvib.analysis.linear.linearize`; with a named shaper the rows of
 a chunk then go through one stacked residual computation
-(:func:`platvib.apps.move.plan.residuals_at_poses`, about 1-2 ms a configuration with ZVD),
-with ``auto`` through its stacked choice (:func:`platvib.apps.move.plan.auto_at_poses`:
+(:func:`platvib.apps.move.stacked.residuals_at_poses`, about 1-2 ms a configuration with ZVD),
+with ``auto`` through its stacked choice (:func:`platvib.apps.move.stacked.auto_at_poses`:
 ``plan_move``'s choice and figures, its checks of many poses in one peak search; 15-20 ms a
 configuration, most of it the optimised designs' linear programmes). A statically unstable
 configuration gets NaN.
@@ -140,9 +140,9 @@ def move_values(spec, q: np.ndarray, move: MoveColumns) -> dict[str, np.ndarray]
     """The move columns of N configurations of one model.
 
     A named shaper (ZVD by default) or none: every stable pose at once through
-    :func:`platvib.apps.move.plan.residuals_at_poses` (one stacked eigen-decomposition and
+    :func:`platvib.apps.move.stacked.residuals_at_poses` (one stacked eigen-decomposition and
     peak search; the same figures as :func:`~platvib.apps.move.plan_move`'s to about 1e-10);
-    ``auto``: through :func:`platvib.apps.move.plan.auto_at_poses` (``plan_move``'s choice,
+    ``auto``: through :func:`platvib.apps.move.stacked.auto_at_poses` (``plan_move``'s choice,
     the checks of many poses together).
 
     Args:
@@ -186,7 +186,7 @@ MOVE_BLOCK = 256
 def _move_rows(lins: list, move: MoveColumns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The unshaped and shaped residual (largest over ee_x/y/z) [m] and move time [s] of
     stable poses."""
-    from platvib.apps.move.plan import auto_at_poses, residuals_at_poses
+    from platvib.apps.move.stacked import auto_at_poses, residuals_at_poses
 
     limits = dict(distance=move.distance, vmax=move.vmax, amax=move.amax)
     if move.shaper == "auto":
