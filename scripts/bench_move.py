@@ -9,7 +9,10 @@ move's duration: its residual. Speed: a shaper design plus its residual at one p
 
 Speed is CPU time (the machine is shared), printed against the issue's targets (5 ms, 2 s)
 and, with ``--baseline DIR`` (a checkout of the code before, e.g. ``git archive``), as
-ratios to the same figures measured on it in the same run.
+ratios to the same figures measured on it in the same run (each code in fresh processes,
+the two alternated twice, each figure the lesser of its two runs). ``auto`` over many poses
+is measured pose by pose (``plan_move``) and, where the code has it, stacked
+(``auto_at_poses``, the sweep's path).
 
 Run: ``python scripts/bench_move.py [--poses N] [--model paper] [--speed-only]
 [--baseline DIR]``.
@@ -145,7 +148,9 @@ def _cpu(fn, reps: int) -> float:
     return float(np.median(out))
 
 
-def speed_figures(spec, poses, n_poses: int = 1000, auto_sample: int = 20) -> dict:
+def speed_figures(
+    spec, poses, n_poses: int = 1000, auto_sample: int = 64, stacked_sample: int = 64
+) -> dict:
     """CPU times [s] of the speed figures, through the API that the code before this
     benchmark's speed-up also has (so ``--baseline`` runs the same function on it)."""
     base = rest_to_rest(**MOVE)
@@ -179,9 +184,12 @@ def speed_figures(spec, poses, n_poses: int = 1000, auto_sample: int = 20) -> di
     loop_key = f"{n_poses} poses: linearise, B, EI design, its residual, pose by pose"
     out[loop_key] = _cpu(many_ei, 1)
     try:
-        from platvib.apps.move.plan import residuals_at_poses
-    except ImportError:  # the code before: no stacked path
-        residuals_at_poses = None
+        from platvib.apps.move.stacked import residuals_at_poses
+    except ImportError:  # the code before the split of plan.py
+        try:
+            from platvib.apps.move.plan import residuals_at_poses
+        except ImportError:
+            residuals_at_poses = None
     if residuals_at_poses is not None:
 
         def stacked():
@@ -198,6 +206,23 @@ def speed_figures(spec, poses, n_poses: int = 1000, auto_sample: int = 20) -> di
     out[f"{n_poses} poses: auto (from {auto_sample}, scaled)"] = (
         _cpu(many_auto, 1) * n_poses / auto_sample
     )
+    try:
+        from platvib.apps.move.stacked import auto_at_poses
+    except ImportError:  # the code before the split of plan.py
+        try:
+            from platvib.apps.move.plan import auto_at_poses
+        except ImportError:
+            auto_at_poses = None
+    if auto_at_poses is not None:
+        wide = qs[:stacked_sample]
+
+        def stacked_auto():
+            lins_q = [linearize(spec, q) for q in wide]
+            auto_at_poses(lins_q, "x", **MOVE, tolerance=1e-12)
+
+        out[f"{n_poses} poses: auto stacked (auto_at_poses, from {stacked_sample}, scaled)"] = (
+            _cpu(stacked_auto, 1) * n_poses / stacked_sample
+        )
     return out
 
 
@@ -211,23 +236,40 @@ def speed(spec, poses, baseline: str | None = None) -> None:
 
     from scipy.integrate import solve_ivp
 
-    mine = speed_figures(spec, poses)
-    theirs = None
-    if baseline:
-        env = dict(os.environ, PYTHONPATH=baseline)
+    import platvib
+
+    def figures_of(path: str) -> dict:  # in a fresh process, the code at path
+        env = dict(os.environ, PYTHONPATH=path)
         argv = [sys.executable, __file__, "--speed-json", "--model", spec.name]
         done = subprocess.run(argv, env=env, capture_output=True, text=True, check=True)
-        theirs = json.loads(done.stdout.strip().splitlines()[-1])
+        return json.loads(done.stdout.strip().splitlines()[-1])
+
+    def least(a: dict, b: dict) -> dict:
+        return {k: min(v, b.get(k, v)) for k, v in a.items()}
+
+    theirs = None
+    if baseline:  # both in fresh processes, alternated, each figure the lesser of two runs
+        here = os.path.dirname(os.path.dirname(os.path.abspath(platvib.__file__)))
+        theirs, mine = figures_of(baseline), figures_of(here)
+        theirs, mine = least(theirs, figures_of(baseline)), least(mine, figures_of(here))
+    else:
+        mine = speed_figures(spec, poses)
     print("speed (CPU time, median; targets of issue 21):")
     for key, value in mine.items():
         target = POSES_TARGET_S if key.startswith("1000") else ONE_POSE_TARGET_S
         verdict = "meets" if value <= target else "misses"
         line = f"  {key}: {value * 1e3:.1f} ms ({verdict} {target * 1e3:g} ms)"
         before = theirs.get(key) if theirs else None
-        if theirs and "stacked" in key:  # the code before had only the pose-by-pose loop
-            before = next((v for k, v in theirs.items() if k.endswith("pose by pose")), None)
+        if theirs and "stacked" in key and before is None:  # the code before: pose by pose
+            loop = "pose by pose" if "EI" in key or "residuals_at_poses" in key else "scaled)"
+            before = next(
+                (v for k, v in theirs.items() if k.endswith(loop) and "stacked" not in k), None
+            )
         if before is not None:
             line += f"; before {before * 1e3:.1f} ms: {before / value:.1f}x faster"
+        if "auto stacked" in key:  # against this code's own pose-by-pose auto, same run
+            loop = next(v for k, v in mine.items() if "auto (from" in k)
+            line += f"; {loop / value:.1f}x this run's auto pose by pose"
         print(line)
     # the obvious alternative: solve_ivp of the shaped move and a 2 s tail
     lin = linearize(spec, poses[0])

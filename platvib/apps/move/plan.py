@@ -17,6 +17,8 @@ draws), the unshaped residual taken on the same scaled model. It checks the cand
 order of duration and designs an optimised one only when it could be the shortest left (the
 closed forms cost nothing; a linear programme a few ms); the residuals of all 41 variants are
 one certified peak search (:func:`~platvib.apps.move.response.decay_peaks`).
+:func:`~platvib.apps.move.stacked.auto_at_poses` makes the same choice at many poses
+together (``sweep --move`` with ``auto``).
 """
 
 from __future__ import annotations
@@ -36,13 +38,17 @@ from platvib.apps.move.response import (
     end_states,
     merge_pairs,
     modal_system,
-    modal_systems,
     pair_index,
 )
 from platvib.apps.move.shapers import DESIGNERS, Mode, OptimisedSearch, Shaper, design
 from platvib.errors import ArgumentError, MissingExtraError
 
-__all__ = ["MoveResult", "plan_move", "residuals_at_poses", "robust_ratios", "shaped_modes"]
+__all__ = [
+    "MoveResult",
+    "plan_move",
+    "robust_ratios",
+    "shaped_modes",
+]
 
 #: Residual limit relative to the unshaped move's.
 RATIO_LIMIT = 0.05
@@ -237,12 +243,15 @@ class _Variants:
     s_j lambda_j``, ``beta_j -> beta_j / s_j``): the unshaped residuals once, a shaper's
     residuals on the same variants at once (max over ee_x/y/z, certified peaks)."""
 
-    def __init__(self, system: ModalSystem, unshaped: Profile, scales: np.ndarray):
+    def __init__(
+        self, system: ModalSystem, unshaped: Profile, scales: np.ndarray, defer: bool = False
+    ):
         self.lam = system.eigenvalues[None, :] * scales
         end = end_states(self.lam, system.beta[None, :] / scales, unshaped)
         self.coeff = system.G[None, :, :] * end[:, None, :]  # V x p x 2n
         self.pairs = pair_index(system.eigenvalues)
-        self.unshaped = self._peaks(self.coeff)
+        # with defer, the caller sets the unshaped peaks (of many poses in one search)
+        self.unshaped = None if defer else self._peaks(self.coeff)
 
     def _merged(self, coeff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self.pairs is None:
@@ -264,12 +273,18 @@ class _Variants:
         surely over it (its value at tau = 0 already is)."""
         if shaper is None:
             return self.unshaped
+        parts = self.shaped_parts(shaper, limit)
+        return None if parts is None else decay_peaks(*parts, per_output=False)
+
+    def shaped_parts(self, shaper: Shaper, limit: np.ndarray | None = None):
+        """The shaped decays' (eigenvalues, coefficients) for :func:`decay_peaks`, or None
+        as :meth:`shaped` (one search for many poses: ``stacked._peaks_of_many``)."""
         coeff = self.shaped_coefficients(shaper)
         if limit is not None:
             at0 = np.abs(coeff.sum(axis=2).real).max(axis=1)
             if np.any(at0 > limit):
                 return None
-        return self._peaks(coeff)
+        return self._merged(coeff)
 
 
 def robust_ratios(
@@ -355,12 +370,7 @@ def plan_move(
     if shaper not in ("none", "auto", *DESIGNERS):
         valid = ", ".join(("none", "auto", *DESIGNERS))
         raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="shaper")
-    if not (math.isfinite(robustness) and 0 <= robustness < 0.9):
-        raise ArgumentError(f"must be in [0, 0.9), got {robustness:g}", field="robustness")
-    if not (math.isfinite(tolerance) and tolerance >= MIN_TOLERANCE_M):
-        raise ArgumentError(
-            f"must be at least {MIN_TOLERANCE_M:g} [m], got {tolerance:g}", field="tolerance"
-        )
+    _check_options(robustness, tolerance)
     unshaped = profile if profile is not None else rest_to_rest(distance, vmax, amax, jerk)
     system = system_for(lin, axis)
     modes = shaped_modes(system, unshaped)
@@ -400,93 +410,14 @@ def plan_move(
     )
 
 
-def residuals_at_poses(
-    lins,
-    axis: str = "x",
-    *,
-    distance: float,
-    vmax: float,
-    amax: float,
-    jerk: float | None = None,
-    shaper: str = "ei",
-    robustness: float = 0.2,
-) -> dict:
-    """The unshaped and the shaped move's residual at many poses at once.
-
-    What :func:`plan_move` reports as ``unshaped_residual``, ``residual`` and the move time
-    for a named shaper (not ``auto``: its choice needs each pose's robustness checks), with
-    one stacked eigen-decomposition, the end states of every pose at once and one certified
-    peak search over all the decays (:func:`~platvib.apps.move.response.decay_peaks`); the
-    shapers are designed per pose (closed forms).
-
-    Args:
-        lins: Linear models, one per pose.
-        axis: ``x``, ``y`` or ``yaw``.
-        distance: Distance [m or rad].
-        vmax: Speed limit [m/s].
-        amax: Acceleration limit [m/s^2].
-        jerk: Jerk limit [m/s^3], or None.
-        shaper: ``none`` or a designer name.
-        robustness: Relative frequency error R the shaper must tolerate.
-
-    Returns:
-        ``{"unshaped_residual": (N, 3), "residual": (N, 3), "move_time_s": (N,),
-        "shapers": [Shaper | None, ...]}`` [m, s].
-    """
-    if shaper not in ("none", *DESIGNERS):
-        valid = ", ".join(("none", *DESIGNERS))
-        raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="shaper")
-    unshaped = rest_to_rest(distance, vmax, amax, jerk)
-    col = axis_index(axis)
-    lam, beta, g = modal_systems(
-        np.stack([lin.M for lin in lins]),
-        np.stack([lin.C for lin in lins]),
-        np.stack([lin.K for lin in lins]),
-        np.stack([platform_input_matrix(lin)[:, col] for lin in lins]),
-        np.stack([lin.tool_jacobian for lin in lins]),
-    )
-    end = end_states(lam, beta, unshaped)
-    factor = np.ones_like(end)
-    shapers: list[Shaper | None] = []
-    for i in range(len(lins)):
-        chosen = None
-        if shaper != "none":
-            modes = shaped_modes(ModalSystem(lam[i], beta[i], g[i]), unshaped, end_state=end[i])
-            if modes:
-                chosen = design(shaper, modes, robustness=robustness)
-                t = chosen.times_s
-                factor[i] = np.exp(lam[i][:, None] * (t[-1] - t)) @ chosen.amplitudes
-        shapers.append(chosen)
-    coeff = g * end[:, None, :]
-    lam_m, unshaped_c = _merged_stack(lam, coeff)
-    _, shaped_c = _merged_stack(lam, coeff * factor[:, None, :])
-    peaks = decay_peaks(np.concatenate([lam_m, lam_m]), np.concatenate([unshaped_c, shaped_c]))
-    n = len(lins)
-    return {
-        "unshaped_residual": peaks[:n],
-        "residual": peaks[n:],
-        "move_time_s": np.array(
-            [unshaped.duration + (s.duration if s else 0.0) for s in shapers], dtype=float
-        ),
-        "shapers": shapers,
-    }
-
-
-def _merged_stack(lam: np.ndarray, coeff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Conjugate pairs merged row by row (:func:`merge_pairs`) when every row pairs fully
-    (no real eigenvalue), else the decays as they are."""
-    pos, neg = [], []
-    for row in lam:
-        pairs = pair_index(row)
-        if pairs is None or pairs[2].size:
-            return lam, coeff
-        pos.append(pairs[0])
-        neg.append(pairs[1])
-    pos, neg = np.stack(pos), np.stack(neg)
-    merged = np.take_along_axis(coeff, pos[:, None, :], axis=2) + np.conj(
-        np.take_along_axis(coeff, neg[:, None, :], axis=2)
-    )
-    return np.take_along_axis(lam, pos, axis=1), merged
+def _check_options(robustness: float, tolerance: float) -> None:
+    """The robustness and tolerance a move is planned with, or ArgumentError."""
+    if not (math.isfinite(robustness) and 0 <= robustness < 0.9):
+        raise ArgumentError(f"must be in [0, 0.9), got {robustness:g}", field="robustness")
+    if not (math.isfinite(tolerance) and tolerance >= MIN_TOLERANCE_M):
+        raise ArgumentError(
+            f"must be at least {MIN_TOLERANCE_M:g} [m], got {tolerance:g}", field="tolerance"
+        )
 
 
 def _final_peaks(*decays):
@@ -506,23 +437,12 @@ def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
     independent draws) is found once; a candidate's residuals on all of them in one search,
     skipped when a variant's residual at the profile's end already breaks the limit.
     """
-    scales = np.concatenate([_uniform_sets(system, factors), _independent_sets(system, robustness)])
-    var = _Variants(system, unshaped, scales)
-    n_u = len(factors)
+    var = _variants(system, unshaped, robustness, factors)
     limit = np.maximum(RATIO_LIMIT * var.unshaped, tolerance)
 
     def figures(candidate, s=None):
         s = var.shaped(candidate) if s is None else s
-        u = var.unshaped
-        s_r, u_r, s_i, u_i = s[:n_u], u[:n_u], s[n_u:], u[n_u:]
-        return {
-            "factors": factors.tolist(),
-            "ratios": (s_r / np.where(u_r > 0, u_r, np.inf)).tolist(),
-            "shaped_m": s_r.tolist(),
-            "unshaped_m": u_r.tolist(),
-            "independent_worst_ratio": float(np.max(s_i / np.where(u_i > 0, u_i, np.inf))),
-            "meets": _passes(s_r, u_r, tolerance) and _passes(s_i, u_i, tolerance),
-        }
+        return _figures(var, factors, tolerance, s)
 
     def check(candidate):  # None: surely fails (a variant over the limit at tau = 0)
         s = var.shaped(candidate, limit)
@@ -539,15 +459,56 @@ def _choose(system, unshaped, modes, shaper, robustness, tolerance, factors):
     return _auto(modes, robustness, check, figures)
 
 
-def _auto(modes, robustness, check, figures):
+def _variants(system, unshaped, robustness, factors, defer=False) -> _Variants:
+    """The variants auto checks: the nine scaled models, then the independent draws."""
+    scales = np.concatenate([_uniform_sets(system, factors), _independent_sets(system, robustness)])
+    return _Variants(system, unshaped, scales, defer=defer)
+
+
+def _figures(var: _Variants, factors: np.ndarray, tolerance: float, s: np.ndarray) -> dict:
+    """The robustness figures of shaped residuals ``s`` on the variants of ``var``."""
+    n_u = len(factors)
+    u = var.unshaped
+    s_r, u_r, s_i, u_i = s[:n_u], u[:n_u], s[n_u:], u[n_u:]
+    return {
+        "factors": factors.tolist(),
+        "ratios": (s_r / np.where(u_r > 0, u_r, np.inf)).tolist(),
+        "shaped_m": s_r.tolist(),
+        "unshaped_m": u_r.tolist(),
+        "independent_worst_ratio": float(np.max(s_i / np.where(u_i > 0, u_i, np.inf))),
+        "meets": _passes(s_r, u_r, tolerance) and _passes(s_i, u_i, tolerance),
+    }
+
+
+def _auto(modes, robustness, check, figures, search=None):
     """The shortest candidate of :data:`AUTO_CANDIDATES` that meets the limits, else the
-    one with the lowest worst ratio.
+    one with the lowest worst ratio (:func:`_auto_steps` driven by ``check`` one candidate
+    at a time).
+
+    Args:
+        search: The optimised designs' search on ``modes`` (None: a new one).
+    """
+    steps = _auto_steps(modes, robustness, search)
+    try:
+        candidate = next(steps)
+        while True:
+            candidate = steps.send(check(candidate))
+    except StopIteration as stop:
+        chosen, rest = stop.value
+    return (chosen, rest) if chosen is not None else _lowest_worst(rest, figures)
+
+
+def _auto_steps(modes, robustness, search=None):
+    """The candidates ``auto`` checks, in order: a generator that yields each candidate and
+    is sent its check's figures (None: it surely fails); it returns ``(chosen, figures)``,
+    or ``(None, candidates)`` (every candidate, for :func:`_lowest_worst`) if none meets.
 
     In order of duration, without designing what cannot be chosen: the closed forms first
     (they cost nothing); an optimised shaper at the loosest bound (the shortest of them) is
     searched only up to the shortest closed form not yet checked, the next bound only if it
     fails; the optimised designs share their linear programmes
-    (:class:`~platvib.apps.move.shapers.OptimisedSearch`).
+    (:class:`~platvib.apps.move.shapers.OptimisedSearch`). As a generator, the checks of
+    many poses can be made together (:func:`~platvib.apps.move.stacked.auto_at_poses`).
     """
     closed = sorted(
         (
@@ -558,7 +519,8 @@ def _auto(modes, robustness, check, figures):
         key=lambda s: s.duration,
     )
     vtols = sorted({kw["vtol"] for name, kw in AUTO_CANDIDATES if name == "opt"}, reverse=True)
-    search = OptimisedSearch(modes, robustness=robustness)
+    if search is None:
+        search = OptimisedSearch(modes, robustness=robustness)
     tried: list[Shaper] = []
     pending, i = None, 0
     while True:
@@ -576,15 +538,21 @@ def _auto(modes, robustness, check, figures):
         if any(candidate is t for t in tried):  # two bounds on one grid: the same shaper
             continue
         tried.append(candidate)
-        fig = check(candidate)
+        fig = yield candidate
         if fig is not None and fig["meets"]:
             return candidate, fig
-    # none meets the limits: every candidate's figures, the lowest worst ratio kept
+    # none meets the limits: every candidate
     everything = list(tried) + [search.shortest(v) for v in vtols[i:]]
     if pending is not None:
         everything.append(pending)
+    return None, everything
+
+
+def _lowest_worst(candidates, figures):
+    """Of candidates none of which meets the limits, the one with the lowest worst ratio
+    (the shortest of equals) and its figures."""
     best = None
-    for candidate in sorted(everything, key=lambda s: s.duration):
+    for candidate in sorted(candidates, key=lambda s: s.duration):
         fig = figures(candidate)
         if best is None or max(fig["ratios"]) < max(best[1]["ratios"]):
             best = (candidate, fig)
