@@ -163,6 +163,108 @@ def bench_single(spec, rounds: int) -> None:
         )
 
 
+#: The figures of ``--single --baseline``: (key, label, variant keywords).
+_SINGLE_CASES = [
+    ("both", "linearize + modes", None),
+    ("linearize", "linearize", None),
+    ("modes", "modes", None),
+]
+
+
+def single_worker() -> int:
+    """One process's side of ``--single --baseline``: with ``platvib`` from its PYTHONPATH,
+    read a figure key and a variant per line of stdin, time one round of it (20 poses, CPU
+    time, each pose's call once) and print the seconds per call."""
+    from platvib.analysis.linear import linearize
+    from platvib.analysis.modes import modes
+    from platvib.model.spec import load_model
+
+    spec = load_model("paper")
+    rng = np.random.default_rng(23)
+    poses = [tuple(p) for p in rng.uniform(-1.0, 1.0, (20, len(spec.joint_names)))]
+    kwargs = {"rigid": {"rigid": True}, "isolated": {}}
+    lins = {v: [linearize(spec, q, **kw) for q in poses] for v, kw in kwargs.items()}
+
+    def both(kw):
+        for q in poses:
+            modes(linearize(spec, q, **kw))
+
+    def lin_only(kw):
+        for q in poses:
+            linearize(spec, q, **kw)
+
+    def modes_only(models):
+        for lin in models:
+            modes(lin)
+
+    funcs = {
+        (key, v): (lambda f=f, a=a: f(a))
+        for v in kwargs
+        for key, f, a in [
+            ("both", both, kwargs[v]),
+            ("linearize", lin_only, kwargs[v]),
+            ("modes", modes_only, lins[v]),
+        ]
+    }
+    for func in funcs.values():  # warm up: plans, workspaces, imports
+        func()
+    print("ready", flush=True)
+    for line in sys.stdin:
+        key, variant, number = line.split()
+        func = funcs[(key, variant)]
+        t = timeit.timeit(func, number=int(number), timer=time.process_time)
+        print(t / int(number) / len(poses), flush=True)
+    return 0
+
+
+def bench_single_baseline(baseline: str, rounds: int) -> None:
+    """``linearize`` + ``modes``, each alone too, of this checkout against the code in
+    ``baseline`` (a directory holding a ``platvib`` package, e.g. ``git archive REV``,
+    with any extension built in place): two worker processes, one per checkout, asked
+    round after round in turn (interleaved), CPU time per call, best and median of rounds."""
+    here = str(Path(__file__).resolve().parents[1])
+    procs = {}
+    for name, path in [("this", here), ("baseline", baseline)]:
+        env = dict(os.environ, PYTHONPATH=path)
+        procs[name] = subprocess.Popen(
+            [sys.executable, __file__, "--single-worker"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+    for proc in procs.values():
+        assert proc.stdout.readline().strip() == "ready"
+    samples = {
+        (name, key, v): []
+        for name in procs
+        for key, _, _ in _SINGLE_CASES
+        for v in ("rigid", "isolated")
+    }
+    for _ in range(rounds):
+        for key, _, _ in _SINGLE_CASES:
+            for v in ("rigid", "isolated"):
+                for name, proc in procs.items():
+                    proc.stdin.write(f"{key} {v} 5\n")
+                    proc.stdin.flush()
+                    samples[(name, key, v)].append(float(proc.stdout.readline()))
+    for proc in procs.values():
+        proc.stdin.close()
+        proc.wait()
+    print(
+        f"  this checkout against {baseline} (CPU time per call, best / median of {rounds} rounds)"
+    )
+    for key, label, _ in _SINGLE_CASES:
+        for v in ("rigid", "isolated"):
+            ours, theirs = samples[("this", key, v)], samples[("baseline", key, v)]
+            b_o, b_t = min(ours), min(theirs)
+            m_o, m_t = statistics.median(ours), statistics.median(theirs)
+            print(
+                f"    {label:18s} {v:8s} this {_us(b_o)} / {_us(m_o)}   baseline {_us(b_t)}"
+                f" / {_us(m_t)}   this/baseline {b_o / b_t:4.2f}x best, {m_o / m_t:4.2f}x median"
+            )
+
+
 def bench_frf(rounds: int) -> None:
     import control
 
@@ -302,13 +404,25 @@ def main() -> int:
     parser.add_argument(
         "--single", action="store_true", help="only section 1's linearize + modes figure"
     )
+    parser.add_argument(
+        "--baseline",
+        metavar="DIR",
+        help="with --single: against the platvib package in DIR (e.g. git archive REV), "
+        "interleaved in two processes",
+    )
+    parser.add_argument("--single-worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.single_worker:
+        return single_worker()
     load = os.getloadavg()
     print(f"platvib core benchmark: {os.cpu_count()} CPUs, load average {load[0]:.2f} at start")
     if args.single:
         from platvib.model.spec import load_model
 
-        bench_single(load_model("paper"), args.rounds)
+        if args.baseline:
+            bench_single_baseline(args.baseline, args.rounds)
+        else:
+            bench_single(load_model("paper"), args.rounds)
         return 0
     bench_modes(args.rounds)
     bench_frf(args.rounds)
