@@ -66,13 +66,18 @@ class Modes:
     damping_ratios: np.ndarray
 
     def __getattr__(self, name: str):
-        """``participation`` and ``total_mass`` when :func:`modes` left them to first access
-        (called only when ``name`` is not set)."""
+        """``shapes``, ``participation`` and ``total_mass`` when :func:`modes` left them to
+        first access (called only when ``name`` is not set): the shapes' sign rule (each
+        shape's largest component positive, :func:`_sign`) runs on the shapes :func:`modes`
+        kept as the solve gave them (``_unsigned``)."""
         state = self.__dict__
-        if name in ("participation", "total_mass") and "shapes" in state:
+        if name == "shapes" and "_unsigned" in state:
+            state["shapes"] = _sign(state.pop("_unsigned"))
+            return state["shapes"]
+        if name in ("participation", "total_mass") and "linear" in state:
             m_full = state["linear"].M_full
             # rigid vertical motion of the whole chain: the first chain DOF (z_u or z_s) by 1
-            state["participation"] = state["shapes"].T @ m_full[:, 0][_free_index(state["linear"])]
+            state["participation"] = self.shapes.T @ m_full[:, 0][_free_index(state["linear"])]
             state["total_mass"] = float(m_full[0, 0])
             return state[name]
         raise AttributeError(f"'Modes' object has no attribute {name!r}")
@@ -192,7 +197,7 @@ def undamped(
     """
     if reduced is None:
         w2, phi, _ = _natural(lin.M, lin.K, lin.free_names, lin.spec.source, lin.gravity)
-        return np.sqrt(w2), phi
+        return np.sqrt(w2), _sign(phi)
     linv, kt = reduced
     w2, y = np.linalg.eigh(kt)
     if w2.size and w2[0] <= 0:
@@ -312,9 +317,14 @@ def modes(lin: LinearModel) -> Modes:
         result = object.__new__(Modes)  # no __init__: see _trusted in analysis/linear.py
         state = result.__dict__
         state["linear"] = lin
-        state["omega"], state["shapes"], state["eigenvalues"] = fast[:3]
-        state["damped_frequencies_hz"], state["damping_ratios"] = fast[3:]
-        return result
+        (
+            state["omega"],
+            state["_unsigned"],
+            state["eigenvalues"],
+            state["damped_frequencies_hz"],
+            state["damping_ratios"],
+        ) = fast
+        return result  # shapes (their sign rule), participation on first access
     w2, phi, lam, zeta, wide = _solve(
         lin.M, lin.K, lin.C, lin.free_names, lin.spec.source, lin.gravity
     )
@@ -333,11 +343,11 @@ def modes(lin: LinearModel) -> Modes:
     result.__dict__.update(
         linear=lin,
         omega=omega,
-        shapes=phi,
+        _unsigned=phi,
         eigenvalues=lam,
         damped_frequencies_hz=damped_hz,
         damping_ratios=zeta,
-    )  # participation and total_mass on first access (Modes.__getattr__)
+    )  # shapes (their sign rule), participation, total_mass on first access (__getattr__)
     return result
 
 
@@ -472,7 +482,7 @@ def solve_matrices(
         IllConditionedError: beyond double precision (the message names the ratio).
     """
     w2, phi, lam, _, wide = _solve(m, k, c, names, source, gravity)
-    return np.sqrt(w2), phi, lam, wide
+    return np.sqrt(w2), _sign(phi), lam, wide
 
 
 def _solve(
@@ -484,7 +494,8 @@ def _solve(
     gravity: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, bool]:
     """:func:`solve_matrices` with ``w2`` for ``omega`` and, when every first-order root is
-    complex (one upper root per mode), their damping ratios ``-Re/|lam|`` (else None).
+    complex (one upper root per mode), their damping ratios ``-Re/|lam|`` (else None); the
+    shapes' signs as the solve gave them (:func:`_sign` is the caller's).
 
     One configuration is a few microseconds of arithmetic and many small array operations,
     whose fixed cost dominates: hence the per-size workspace and the straight line of the
@@ -493,19 +504,22 @@ def _solve(
     if n == 0:
         return np.zeros(0), np.zeros((0, 0)), np.zeros(0, complex), None, False
     w2, phi, wide = _natural(m, k, names, source, gravity)
-    ct = phi.T @ c @ phi
     if wide:
+        ct = phi.T @ c @ phi
         return w2, phi, _select_fast(cond.damped_eigenvalues(w2, ct, source)), None, True
     work = _workspace(n)  # this thread's: the matrix and solver are filled in place
-    lam = work.eigenvalues(w2, ct)
-    if lam is None:  # no convergence: LAPACK on the unscaled modal matrix
-        lam = np.linalg.eigvals(first_order(None, ct, np.diag(w2)))
+    work.fill(w2, phi, c)
+    mu = work.eigenvalues()
+    if mu is None:  # no convergence: LAPACK on the unscaled modal matrix
+        lam = np.linalg.eigvals(first_order(None, work.corner.copy(), np.diag(w2)))
     else:
-        roots = _upper_roots(lam)
+        roots = _upper_roots(mu)
         if roots is not None:  # the common case
-            return w2, phi, roots[0], roots[1], False
+            return w2, phi, roots[0], roots[2], False
+        lam = np.negative(mu)
     mag = np.abs(lam)
     if not mag.min() * cond.FAST_SPREAD >= mag.max():
+        ct = work.corner.copy()
         return w2, phi, _select_fast(cond.damped_eigenvalues(w2, ct, source)), None, True
     return w2, phi, _select_fast(lam), None, False
 
@@ -515,15 +529,14 @@ def _straight(m: np.ndarray, k: np.ndarray, c: np.ndarray) -> tuple | None:
     where it does not hold (then :func:`_solve` runs from the start and decides).
 
     The same arithmetic as :func:`_solve`'s straight line, operation for operation (so the
-    same bits): ``dsygvd``, the narrow-spectrum test and the sign rule of :func:`_natural`,
-    ``Phi^T C Phi``, the Schur solve of this thread's :class:`_Workspace`, every upper root
-    complex and none near-real, a narrow damped spectrum. What differs is the bookkeeping:
-    the order and the tests on the n upper roots run on Python floats (numpy's reductions
-    and ``lexsort`` cost more than the comparisons on a few numbers), the workspace is
-    found by the thread's id, and ``omega`` is the square root the workspace already took.
+    same bits): ``dsygvd`` and the narrow-spectrum test of :func:`_natural`, the Schur solve
+    of this thread's :class:`_Workspace`, :func:`_upper_roots`. What differs is the
+    bookkeeping: the workspace is found by the thread's id, its methods are written out,
+    and ``omega`` is the square root the workspace's fill takes.
 
     Returns:
-        ``(omega, phi, lam, damped_hz, zeta)`` as :class:`Modes` holds them, or None.
+        ``(omega, phi, lam, damped_hz, zeta)`` as :class:`Modes` holds them (``phi`` before
+        the sign rule), or None.
     """
     n = m.shape[0]
     table = _WORK if _get_ident() == _MAIN_ID else _LOCAL.__dict__.get("work", {})
@@ -533,49 +546,50 @@ def _straight(m: np.ndarray, k: np.ndarray, c: np.ndarray) -> tuple | None:
             return None
         work = _workspace(n)
     w2, phi, info = (_SYGVD[0] if _SYGVD else _sygvd())(k, m)
-    if info != 0 or not w2[0] > 0 or w2[-1] > cond.FAST_SPREAD * w2[0]:
+    low = w2[0]
+    if info != 0 or not low > 0 or w2[-1] > cond.FAST_SPREAD * low:
         return None
-    phi *= np.copysign(1.0, phi[np.abs(phi).argmax(0), work.cols])
-    ct = phi.T @ c @ phi
-    # work.eigenvalues(w2, ct), its operations written out (one call less)
-    omega = np.sqrt(w2, out=work.upper)
-    np.negative(omega, out=work.lower)
-    np.negative(ct, out=work.corner)
+    # work.fill(w2, phi, c) and work.eigenvalues(), written out (two calls less)
+    omega = np.sqrt(w2)
+    np.multiply(omega, work.signs, out=work.off)
+    work.corner[...] = phi.T.dot(c).dot(phi)
     solver = work.solver
     solver.compute(work.matrix, False)
-    roots = _upper_roots(solver.eigenvalues()) if solver.info() == work.success else None
+    if solver.info() != work.success:
+        return None
+    roots = _upper_roots(solver.eigenvalues())
     if roots is None:
         return None
-    up, zeta = roots
-    return omega.copy(), phi, up, up.imag / TWO_PI, zeta
+    return omega, phi, *roots
 
 
-def _upper_roots(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """The common case of the Schur solve's ``2n`` eigenvalues (every root finite, complex
-    and none near-real, a narrow spectrum): the upper root of each pair by ascending ``Im``,
-    then ``|lambda|`` (as :func:`_select_fast`), and the damping ratios ``-Re / |lambda|``;
-    else None.
+def _upper_roots(mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The common case of the Schur solve's ``2n`` eigenvalues ``mu = -lambda`` (see
+    :class:`_Workspace`; every root finite, complex and none near-real, a narrow spectrum):
+    the upper root ``lambda`` of each pair by ascending ``Im``, then ``|lambda|`` (as
+    :func:`_select_fast`), the damped frequencies ``Im / 2 pi`` [Hz] and the damping ratios
+    ``-Re / |lambda|``; else None.
 
-    ``lambda / |lambda| = -zeta + i Im/|lambda|`` gives the ratios and the test of the
-    distance from the real axis in one operation; the tests run on lists (numpy's reductions
-    cost more than the comparisons on a few numbers), and the order is one stable sort by
-    ``Im`` (``lexsort`` by ``(Im, |lambda|)`` only when two ``Im`` are equal)."""
-    up = lam[::2]  # Eigen, as LAPACK, lists the upper member of a complex pair first
-    up = up[up.imag.argsort(kind="stable")]
-    mag = np.abs(up)
-    unit = up / mag
-    ratio, size = unit.imag.tolist(), mag.tolist()
+    Eigen, as LAPACK, lists the upper member of a complex pair first, so the odd entries of
+    ``mu`` are the conjugates of ``-lambda``'s upper roots: ``x = i conj(-lambda) = Im +
+    i (-Re)`` holds each upper root as ``(Im, -Re)``, whose complex sort (real part, then
+    imaginary) is the order by ``Im``, then ``|lambda|`` (equal ``Im``, ``-Re >= 0``), and
+    ``lambda = i x``. A real root (an overdamped mode) or a lower member among them has
+    ``Im <= 0`` there (the last real root of ``2n`` sits at an odd place), and is refused
+    by the test of ``Im / |lambda|``; the tests run on lists (numpy's reductions cost more
+    than the comparisons on a few numbers)."""
+    x = mu[1::2] * 1j
+    x.sort()
+    mag = np.abs(x)
+    im = x.real
+    ratio, size = (im / mag).tolist(), mag.tolist()
     if not (
         math.isfinite(sum(ratio) + sum(size))
         and min(ratio) > NEAR_REAL_RTOL
         and min(size) * cond.FAST_SPREAD >= max(size)
     ):
         return None
-    im = up.imag.tolist()
-    if len(set(im)) < len(im):  # equal Im: by |lambda| then (lexsort is stable, as argsort)
-        order = np.lexsort((mag, up.imag))
-        up, unit = up[order], unit[order]
-    return up, np.negative(unit.real)
+    return x * 1j, im / TWO_PI, x.imag / mag
 
 
 def _natural(
@@ -583,18 +597,29 @@ def _natural(
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """``(w2, phi, wide)``: ``K phi = w2 M phi`` by ``dsygvd`` (``phi^T M phi = I``), or by
     :func:`~platvib.analysis.conditioning.undamped_eigen` when the spectrum is wide
-    (``wide`` True); each shape's largest component positive."""
+    (``wide`` True); the shapes' signs as the solve gave them (see :func:`_sign`)."""
     if m.shape[0] == 0:
         return np.zeros(0), np.zeros((0, 0)), False
     w2, phi, info = (_SYGVD[0] if _SYGVD else _sygvd())(k, m)
     wide = info != 0 or not w2[0] > 0 or w2[-1] > cond.FAST_SPREAD * w2[0]
     if wide:
         w2, phi = cond.undamped_eigen(m, k, names, source, gravity)
-    cols = _COLS.get(w2.size)
-    if cols is None:
-        cols = _COLS[w2.size] = np.arange(w2.size)
-    phi *= np.copysign(1.0, phi[np.abs(phi).argmax(0), cols])  # a deterministic sign
     return w2, phi, wide
+
+
+def _sign(phi: np.ndarray) -> np.ndarray:
+    """The deterministic sign of the shapes, in place: each column's largest component
+    positive (the first of equal ones). The damped eigenvalues do not depend on it (a sign
+    flip ``S`` of the shapes is the similarity ``diag(S, S)`` of the modal first-order
+    matrix), so they are computed from the shapes as the solve gave them and the rule runs
+    where the shapes are read (:class:`Modes`, :func:`undamped`, :func:`solve_matrices`)."""
+    if not phi.size:
+        return phi
+    cols = _COLS.get(phi.shape[1])
+    if cols is None:
+        cols = _COLS[phi.shape[1]] = np.arange(phi.shape[1])
+    phi *= np.copysign(1.0, phi[np.abs(phi).argmax(0), cols])
+    return phi
 
 
 _COLS: dict[int, np.ndarray] = {}
@@ -602,33 +627,46 @@ _COLS: dict[int, np.ndarray] = {}
 
 class _Workspace:
     """Per free-DOF count: the scaled first-order matrix with its Eigen solver, filled in
-    place (off-diagonal zeros stay zero). One per thread (see :func:`_workspace`)."""
+    place (off-diagonal zeros stay zero). One per thread (see :func:`_workspace`).
+
+    The matrix is ``-[[0, Omega], [-Omega, -Phi^T C Phi]] = [[0, -Omega], [Omega, Phi^T C
+    Phi]]``, the modal first-order matrix negated: its eigenvalues are ``mu = -lambda``
+    (:func:`_upper_roots` reads them so), and ``Phi^T C Phi`` is written in place as it is
+    computed, without a negation."""
 
     def __init__(self, n: int) -> None:
         import eigenpy  # Pinocchio's own bindings of Eigen (installed with it)
 
         size = 2 * n
         self.matrix = np.zeros((size, size))
-        flat = self.matrix.reshape(-1)
-        step = size + 1
-        self.upper = flat[n : n + n * step : step]  # the diagonal of block (0, 1)
-        self.lower = flat[n * size : n * size + n * step : step]  # of block (1, 0)
+        item = self.matrix.itemsize
+        # the diagonals of blocks (0, 1) and (1, 0), one row each of a (2, n) view
+        self.off = np.lib.stride_tricks.as_strided(
+            self.matrix.reshape(-1)[n:],
+            shape=(2, n),
+            strides=((n * size - n) * item, (size + 1) * item),
+        )
+        self.signs = np.array([[-1.0], [1.0]])  # -Omega above, Omega below
         self.corner = self.matrix[n:, n:]
         self.solver = eigenpy.EigenSolver(size)
-        self.cols = np.arange(n)
         self.success = eigenpy.ComputationInfo.Success
 
-    def eigenvalues(self, w2: np.ndarray, ct: np.ndarray) -> np.ndarray | None:
-        """The 2n eigenvalues of ``[[0, Omega], [-Omega, -ct]]``, or None without
-        convergence.
+    def fill(self, w2: np.ndarray, phi: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Fill the matrix for a model; returns ``omega``.
 
         Args:
             w2: Squared natural angular frequencies (the diagonal of ``Omega^2``) [1/s^2].
-            ct: Modal damping matrix ``Phi^T C Phi`` [1/s].
+            phi: Mass-normalised shapes.
+            c: Damping matrix [N s/m, N m s/rad] (``Phi^T C Phi`` the modal one [1/s]).
         """
-        omega = np.sqrt(w2, out=self.upper)
-        np.negative(omega, out=self.lower)
-        np.negative(ct, out=self.corner)
+        omega = np.sqrt(w2)
+        np.multiply(omega, self.signs, out=self.off)
+        self.corner[...] = phi.T.dot(c).dot(phi)  # ndarray.dot: less dispatch than matmul's
+        return omega
+
+    def eigenvalues(self) -> np.ndarray | None:
+        """The 2n eigenvalues ``mu = -lambda`` of the filled matrix, or None without
+        convergence."""
         solver = self.solver
         solver.compute(self.matrix, False)
         return solver.eigenvalues() if solver.info() == self.success else None
