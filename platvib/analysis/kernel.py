@@ -64,18 +64,10 @@ class Plan:
         position = {j: i for i, j in enumerate(free)}
         rated_free = [j for j in self.rated if j in position]
         self.rule = table.dampers(rated_free)  # the rule of spring_table's, as _assemble's
-        # where the rule reads M_ii (the diagonal of M_full) and writes C_ii (the flat C):
-        # slices when the rated DOFs are consecutive (the common case), else index arrays
-        at = [position[j] for j in rated_free]
-        step = self.n_free + 1
-        self.m_rated = _run(rated_free) or np.array(rated_free, dtype=np.intp)
-        run = _run(at)
-        self.c_run = run is not None
-        self.c_rated = (
-            slice(run.start * step, (run.stop - 1) * step + 1, step)
-            if run
-            else np.array(at, dtype=np.intp) * step
-        )
+        # where the rule reads M_ii (in the flat M_full) and writes C_ii (in the flat C): one
+        # take and one put per configuration
+        self.m_take = np.array(rated_free, dtype=np.intp) * (n_all + 1)
+        self.c_put = np.array([position[j] for j in rated_free], dtype=np.intp) * (self.n_free + 1)
         self.joint_names = spec.joint_names
         self.n_plat = n_plat
         self.q_platform = (0.0,) * n_plat  # the platform DOFs of the configuration vector
@@ -164,10 +156,3 @@ class Plan:
             "tool_input": tool_input,
             "tool_position": tool_pos,
         }
-
-
-def _run(indices: list[int]) -> slice | None:
-    """``indices`` as a slice when they are consecutive and ascending (else None)."""
-    if indices and indices == list(range(indices[0], indices[-1] + 1)):
-        return slice(indices[0], indices[-1] + 1)
-    return None

@@ -522,12 +522,7 @@ class _Plan(Plan):
         qv = np.array((*self.q_platform, *q_arm), dtype=float)
         m_full, dg = self.rb.stiffness_terms(qv, self.gravity)
         c_free = self.c_free.copy()
-        c_flat = c_free.reshape(-1)  # a view: C is fresh and contiguous
-        mass = m_full.diagonal()[self.m_rated]  # M_ii(q) of the rated DOFs
-        if self.c_run:  # the rule writes C_ii in place
-            self.rule(mass, out=c_flat[self.c_rated])
-        else:
-            c_flat[self.c_rated] = self.rule(mass)
+        c_free.put(self.c_put, self.rule(m_full.take(self.m_take)))  # C_ii from M_ii(q)
         ff = self.ff
         if dg is not None:  # K = 0.5 (dg + dg^T) + springs on the free block, as _assemble's
             block = dg[ff]

@@ -550,9 +550,10 @@ def _straight(m: np.ndarray, k: np.ndarray, c: np.ndarray) -> tuple | None:
     if info != 0 or not low > 0 or w2[-1] > cond.FAST_SPREAD * low:
         return None
     # work.fill(w2, phi, c) and work.eigenvalues(), written out (two calls less)
-    omega = np.sqrt(w2)
-    np.multiply(omega, work.signs, out=work.off)
+    omega = np.sqrt(w2, out=work.lower)
+    np.negative(omega, out=work.upper)
     work.corner[...] = phi.T.dot(c).dot(phi)
+    omega = omega.copy()
     solver = work.solver
     solver.compute(work.matrix, False)
     if solver.info() != work.success:
@@ -584,7 +585,7 @@ def _upper_roots(mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
     im = x.real
     ratio, size = (im / mag).tolist(), mag.tolist()
     if not (
-        math.isfinite(sum(ratio) + sum(size))
+        math.isfinite(sum(size))  # every |lambda| finite (and > 0, below): every ratio too
         and min(ratio) > NEAR_REAL_RTOL
         and min(size) * cond.FAST_SPREAD >= max(size)
     ):
@@ -639,14 +640,10 @@ class _Workspace:
 
         size = 2 * n
         self.matrix = np.zeros((size, size))
-        item = self.matrix.itemsize
-        # the diagonals of blocks (0, 1) and (1, 0), one row each of a (2, n) view
-        self.off = np.lib.stride_tricks.as_strided(
-            self.matrix.reshape(-1)[n:],
-            shape=(2, n),
-            strides=((n * size - n) * item, (size + 1) * item),
-        )
-        self.signs = np.array([[-1.0], [1.0]])  # -Omega above, Omega below
+        flat = self.matrix.reshape(-1)
+        step = size + 1
+        self.upper = flat[n : n + n * step : step]  # the diagonal of block (0, 1): -Omega
+        self.lower = flat[n * size : n * size + n * step : step]  # of block (1, 0): Omega
         self.corner = self.matrix[n:, n:]
         self.solver = eigenpy.EigenSolver(size)
         self.success = eigenpy.ComputationInfo.Success
@@ -659,10 +656,10 @@ class _Workspace:
             phi: Mass-normalised shapes.
             c: Damping matrix [N s/m, N m s/rad] (``Phi^T C Phi`` the modal one [1/s]).
         """
-        omega = np.sqrt(w2)
-        np.multiply(omega, self.signs, out=self.off)
+        omega = np.sqrt(w2, out=self.lower)
+        np.negative(omega, out=self.upper)
         self.corner[...] = phi.T.dot(c).dot(phi)  # ndarray.dot: less dispatch than matmul's
-        return omega
+        return omega.copy()
 
     def eigenvalues(self) -> np.ndarray | None:
         """The 2n eigenvalues ``mu = -lambda`` of the filled matrix, or None without
