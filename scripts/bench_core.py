@@ -166,6 +166,7 @@ def bench_single(spec, rounds: int) -> None:
 #: The figures of ``--single --baseline``: (key, label, variant keywords).
 _SINGLE_CASES = [
     ("both", "linearize + modes", None),
+    ("read", "+ read all fields", None),
     ("linearize", "linearize", None),
     ("modes", "modes", None),
 ]
@@ -189,6 +190,11 @@ def single_worker() -> int:
         for q in poses:
             modes(linearize(spec, q, **kw))
 
+    def read(kw):  # every field of the result read once (fields left to first access too)
+        for q in poses:
+            r = modes(linearize(spec, q, **kw))
+            _ = (r.omega, r.shapes, r.eigenvalues, r.damped_frequencies_hz, r.damping_ratios)
+
     def lin_only(kw):
         for q in poses:
             linearize(spec, q, **kw)
@@ -202,6 +208,7 @@ def single_worker() -> int:
         for v in kwargs
         for key, f, a in [
             ("both", both, kwargs[v]),
+            ("read", read, kwargs[v]),
             ("linearize", lin_only, kwargs[v]),
             ("modes", modes_only, lins[v]),
         ]

@@ -331,9 +331,10 @@ def assert_straight_is_solve(lin: LinearModel) -> bool:
     assert (fast is None) == (zeta is None)
     if fast is None:
         return False
+    got = (*fast[:2], *modes_module._damped_fields(*fast[2]))  # as Modes reads them
     expected = (np.sqrt(w2), phi, lam, lam.imag / modes_module.TWO_PI, zeta)
-    for got, want in zip(fast, expected):
-        np.testing.assert_array_equal(got, want)
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_array_equal(a, b)
     return True
 
 

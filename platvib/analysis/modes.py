@@ -54,6 +54,10 @@ class Modes:
             of ``damped_frequencies_hz``. An overdamped mode with real roots ``l1, l2`` has
             ``zeta = -(l1 + l2) / (2 sqrt(l1 l2))`` (> 1), the ratio of the equivalent
             ``s^2 + 2 zeta omega_n s + omega_n^2``.
+
+    :func:`modes` leaves ``shapes`` (their sign rule), the damped fields of its common case
+    and ``participation`` / ``total_mass`` to first read (:class:`_OnFirstRead`): the same
+    values, computed when asked for.
     """
 
     linear: LinearModel
@@ -64,23 +68,6 @@ class Modes:
     total_mass: float
     damped_frequencies_hz: np.ndarray
     damping_ratios: np.ndarray
-
-    def __getattr__(self, name: str):
-        """``shapes``, ``participation`` and ``total_mass`` when :func:`modes` left them to
-        first access (called only when ``name`` is not set): the shapes' sign rule (each
-        shape's largest component positive, :func:`_sign`) runs on the shapes :func:`modes`
-        kept as the solve gave them (``_unsigned``)."""
-        state = self.__dict__
-        if name == "shapes" and "_unsigned" in state:
-            state["shapes"] = _sign(state.pop("_unsigned"))
-            return state["shapes"]
-        if name in ("participation", "total_mass") and "linear" in state:
-            m_full = state["linear"].M_full
-            # rigid vertical motion of the whole chain: the first chain DOF (z_u or z_s) by 1
-            state["participation"] = self.shapes.T @ m_full[:, 0][_free_index(state["linear"])]
-            state["total_mass"] = float(m_full[0, 0])
-            return state[name]
-        raise AttributeError(f"'Modes' object has no attribute {name!r}")
 
     @property
     def natural_frequencies_hz(self) -> np.ndarray:
@@ -157,6 +144,63 @@ class Modes:
             "tool_position_m": lin.tool_position.tolist(),
             "residual": self.residual(),
         }
+
+
+class _OnFirstRead:
+    """A field of :class:`Modes` that :func:`modes` may leave to first read: a non-data
+    descriptor, so that a value in the instance (set by the constructor, by :func:`modes` or
+    by the first read) is read without it, and a missing one is filled by ``fill(state)``
+    (the instance dict) without the cost of a failed lookup and ``__getattr__``."""
+
+    def __init__(self, name: str, fill) -> None:
+        self.name, self.fill = name, fill
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        state = obj.__dict__
+        if self.fill(state):
+            return state[self.name]
+        raise AttributeError(f"'Modes' object has no attribute {self.name!r}")
+
+
+def _fill_shapes(state: dict) -> bool:
+    """``shapes`` by the sign rule (each shape's largest component positive, :func:`_sign`)
+    on the shapes as the solve gave them (``_unsigned``)."""
+    if "_unsigned" not in state:
+        return False
+    state["shapes"] = _sign(state.pop("_unsigned"))
+    return True
+
+
+def _fill_damped(state: dict) -> bool:
+    """The damped fields of the straight line from its sorted roots (``_roots``)."""
+    if "_roots" not in state:
+        return False
+    state.update(zip(_DAMPED, _damped_fields(*state.pop("_roots"))))
+    return True
+
+
+def _fill_participation(state: dict) -> bool:
+    """``participation`` and ``total_mass``: rigid vertical motion of the whole chain (the
+    first chain DOF, ``z_u`` or ``z_s``, by 1)."""
+    lin = state.get("linear")
+    if lin is None or ("shapes" not in state and not _fill_shapes(state)):
+        return False
+    m_full = lin.M_full
+    state["participation"] = state["shapes"].T @ m_full[:, 0][_free_index(lin)]
+    state["total_mass"] = float(m_full[0, 0])
+    return True
+
+
+for _name, _fill in [
+    ("shapes", _fill_shapes),
+    *((name, _fill_damped) for name in ("eigenvalues", "damped_frequencies_hz", "damping_ratios")),
+    ("participation", _fill_participation),
+    ("total_mass", _fill_participation),
+]:
+    setattr(Modes, _name, _OnFirstRead(_name, _fill))
+del _name, _fill
 
 
 def dominant_dofs(result: Modes) -> list[int]:
@@ -317,14 +361,8 @@ def modes(lin: LinearModel) -> Modes:
         result = object.__new__(Modes)  # no __init__: see _trusted in analysis/linear.py
         state = result.__dict__
         state["linear"] = lin
-        (
-            state["omega"],
-            state["_unsigned"],
-            state["eigenvalues"],
-            state["damped_frequencies_hz"],
-            state["damping_ratios"],
-        ) = fast
-        return result  # shapes (their sign rule), participation on first access
+        state["omega"], state["_unsigned"], state["_roots"] = fast
+        return result  # shapes, the damped fields, participation on first access
     w2, phi, lam, zeta, wide = _solve(
         lin.M, lin.K, lin.C, lin.free_names, lin.spec.source, lin.gravity
     )
@@ -515,7 +553,8 @@ def _solve(
     else:
         roots = _upper_roots(mu)
         if roots is not None:  # the common case
-            return w2, phi, roots[0], roots[2], False
+            lam, _, zeta = _damped_fields(*roots)
+            return w2, phi, lam, zeta, False
         lam = np.negative(mu)
     mag = np.abs(lam)
     if not mag.min() * cond.FAST_SPREAD >= mag.max():
@@ -535,8 +574,8 @@ def _straight(m: np.ndarray, k: np.ndarray, c: np.ndarray) -> tuple | None:
     and ``omega`` is the square root the workspace's fill takes.
 
     Returns:
-        ``(omega, phi, lam, damped_hz, zeta)`` as :class:`Modes` holds them (``phi`` before
-        the sign rule), or None.
+        ``(omega, phi, roots)``: ``phi`` before the sign rule, ``roots`` those of
+        :func:`_upper_roots` (:func:`_damped_fields` gives the damped fields), or None.
     """
     n = m.shape[0]
     table = _WORK if _get_ident() == _MAIN_ID else _LOCAL.__dict__.get("work", {})
@@ -561,15 +600,18 @@ def _straight(m: np.ndarray, k: np.ndarray, c: np.ndarray) -> tuple | None:
     roots = _upper_roots(solver.eigenvalues())
     if roots is None:
         return None
-    return omega, phi, *roots
+    return omega, phi, roots
 
 
-def _upper_roots(mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+#: The fields of :class:`Modes` that :func:`_damped_fields` gives, in its order.
+_DAMPED = ("eigenvalues", "damped_frequencies_hz", "damping_ratios")
+
+
+def _upper_roots(mu: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """The common case of the Schur solve's ``2n`` eigenvalues ``mu = -lambda`` (see
     :class:`_Workspace`; every root finite, complex and none near-real, a narrow spectrum):
-    the upper root ``lambda`` of each pair by ascending ``Im``, then ``|lambda|`` (as
-    :func:`_select_fast`), the damped frequencies ``Im / 2 pi`` [Hz] and the damping ratios
-    ``-Re / |lambda|``; else None.
+    ``(x, |x|)``, ``x`` the upper roots ``lambda`` of the pairs as ``Im + i (-Re)``, by
+    ascending ``Im``, then ``|lambda|`` (as :func:`_select_fast`); else None.
 
     Eigen, as LAPACK, lists the upper member of a complex pair first, so the odd entries of
     ``mu`` are the conjugates of ``-lambda``'s upper roots: ``x = i conj(-lambda) = Im +
@@ -590,7 +632,13 @@ def _upper_roots(mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
         and min(size) * cond.FAST_SPREAD >= max(size)
     ):
         return None
-    return x * 1j, im / TWO_PI, x.imag / mag
+    return x, mag
+
+
+def _damped_fields(x: np.ndarray, mag: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The upper roots ``lambda = i x`` [1/s], their damped frequencies ``Im / 2 pi`` [Hz]
+    and damping ratios ``-Re / |lambda|`` from :func:`_upper_roots`' ``(x, |x|)``."""
+    return x * 1j, x.real / TWO_PI, x.imag / mag
 
 
 def _natural(
