@@ -218,6 +218,39 @@ def test_deferred_fields_are_computed_for_their_own_configuration():
         res.no_such_field  # noqa: B018
 
 
+def test_fields_left_to_first_read_are_the_same_in_any_order_and_from_many_threads():
+    """modes() leaves the shapes' sign rule and the damped fields to first read: read in
+    any order, or by eight threads at once from the same fresh results, they are the
+    values the general path (solve_matrices and its sign rule) gives."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    spec = load_model("paper")
+    rng = np.random.default_rng(41)
+    lins = [linearize(spec, tuple(q)) for q in rng.uniform(-1.0, 1.0, (12, 6))]
+    want = []
+    for lin in lins:
+        omega, phi, lam, _ = modes_module.solve_matrices(lin.M, c=lin.C, k=lin.K)
+        want.append((phi, lam))
+    for order in (("shapes", "eigenvalues"), ("participation", "damping_ratios")):
+        for lin, (phi, lam) in zip(lins, want):
+            res = modes(lin)
+            for name in order:
+                getattr(res, name)
+            np.testing.assert_array_equal(res.shapes, phi)
+            np.testing.assert_array_equal(res.eigenvalues, lam)
+    fresh = [modes(lin) for lin in lins] * 4  # each result read by several threads
+
+    def read(res):
+        return res.shapes.copy(), res.eigenvalues.copy(), res.damping_ratios.copy()
+
+    with ThreadPoolExecutor(8) as pool:
+        got = list(pool.map(read, fresh))
+    for (phi, lam), (shapes, eig, zeta) in zip(want * 4, got):
+        np.testing.assert_array_equal(shapes, phi)
+        np.testing.assert_array_equal(eig, lam)
+        np.testing.assert_allclose(zeta, -lam.real / np.abs(lam), rtol=1e-15)
+
+
 def test_copies_and_pickles_carry_every_field():
     import copy
     import pickle

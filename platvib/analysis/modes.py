@@ -166,18 +166,27 @@ class _OnFirstRead:
 
 def _fill_shapes(state: dict) -> bool:
     """``shapes`` by the sign rule (each shape's largest component positive, :func:`_sign`)
-    on the shapes as the solve gave them (``_unsigned``)."""
-    if "_unsigned" not in state:
-        return False
-    state["shapes"] = _sign(state.pop("_unsigned"))
+    on the shapes as the solve gave them (``_unsigned``).
+
+    Safe when two threads read a fresh result at once: the shapes are signed into a new
+    array (never in place) and set before the unsigned ones are dropped, so a second reader
+    computes the same value or finds it set."""
+    raw = state.get("_unsigned")
+    if raw is None:
+        return "shapes" in state
+    state["shapes"] = _sign(raw, copy=True)
+    state.pop("_unsigned", None)
     return True
 
 
 def _fill_damped(state: dict) -> bool:
-    """The damped fields of the straight line from its sorted roots (``_roots``)."""
-    if "_roots" not in state:
-        return False
-    state.update(zip(_DAMPED, _damped_fields(*state.pop("_roots"))))
+    """The damped fields of the straight line from its sorted roots (``_roots``), set
+    before the roots are dropped (as :func:`_fill_shapes`, for two readers at once)."""
+    roots = state.get("_roots")
+    if roots is None:
+        return "damping_ratios" in state
+    state.update(zip(_DAMPED, _damped_fields(*roots)))
+    state.pop("_roots", None)
     return True
 
 
@@ -656,18 +665,22 @@ def _natural(
     return w2, phi, wide
 
 
-def _sign(phi: np.ndarray) -> np.ndarray:
-    """The deterministic sign of the shapes, in place: each column's largest component
-    positive (the first of equal ones). The damped eigenvalues do not depend on it (a sign
-    flip ``S`` of the shapes is the similarity ``diag(S, S)`` of the modal first-order
-    matrix), so they are computed from the shapes as the solve gave them and the rule runs
-    where the shapes are read (:class:`Modes`, :func:`undamped`, :func:`solve_matrices`)."""
+def _sign(phi: np.ndarray, copy: bool = False) -> np.ndarray:
+    """The deterministic sign of the shapes, in place (``copy``: into a new array): each
+    column's largest component positive (the first of equal ones). The damped eigenvalues
+    do not depend on it (a sign flip ``S`` of the shapes is the similarity ``diag(S, S)``
+    of the modal first-order matrix), so they are computed from the shapes as the solve
+    gave them and the rule runs where the shapes are read (:class:`Modes`,
+    :func:`undamped`, :func:`solve_matrices`)."""
     if not phi.size:
         return phi
     cols = _COLS.get(phi.shape[1])
     if cols is None:
         cols = _COLS[phi.shape[1]] = np.arange(phi.shape[1])
-    phi *= np.copysign(1.0, phi[np.abs(phi).argmax(0), cols])
+    sign = np.copysign(1.0, phi[np.abs(phi).argmax(0), cols])
+    if copy:
+        return phi * sign
+    phi *= sign
     return phi
 
 
