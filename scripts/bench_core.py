@@ -141,8 +141,9 @@ def bench_single(spec, rounds: int) -> None:
             modes(linearize(spec, q, **kwargs))
 
         def run_ours(kw=kwargs):
-            for q in poses:  # each result dropped, as a loop over poses does
-                modes(linearize(spec, q, **kw))
+            for q in poses:  # what the alternative computes read (modes leaves it to first read)
+                r = modes(linearize(spec, q, **kw))
+                _ = (r.omega, r.shapes, r.eigenvalues, r.damping_ratios)
 
         def run_alternative(kw=kwargs):
             for q in poses:
