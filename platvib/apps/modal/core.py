@@ -364,7 +364,7 @@ def _ssi_cov(
         jack.append(ssi_cov_orders(Rg, fsd, top_orders, s, weighting))
     shapes = [m.shape for m in modes]
     result = _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [])
-    return _refined(result, y, fsd) if refine else result
+    return _refined(result, y, fsd, _nuisance(per, band, fsd)) if refine else result
 
 
 def _ssi_data(
@@ -395,10 +395,31 @@ def _ssi_data(
     ]
     shapes = [m.shape for m in modes]
     result = _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [])
-    return _refined(result, y, fsd) if refine else result
+    return _refined(result, y, fsd, _nuisance(per, band, fsd)) if refine else result
 
 
-def _refined(result: ModalResult, y: np.ndarray, fs: float) -> ModalResult:
+#: The Whittle fit's lines start at this fraction of the band's low edge (its modes' tails
+#: below the band carry information: see :func:`_refined`).
+WINDOW_BELOW = 0.1
+#: Modes up to this factor above the band's top are in the Whittle model (not reported).
+NUISANCE_ABOVE = 1.2
+
+
+def _nuisance(per, band, fs):
+    """The stable modes of SSI's diagram in the Whittle fit's window but outside the band
+    (``(f [Hz], zeta, shapes)``): fitted with the band's modes, so that a mode below or
+    just above the band is not missing from the model of the lines around it."""
+    lo = WINDOW_BELOW * band[0]
+    hi = min(NUISANCE_ABOVE * band[1], 0.45 * fs)
+    _, modes = cluster_modes(stabilisation(per, (lo, hi)))
+    out = [m for m in modes if not band[0] <= abs(m.pole) / (2 * np.pi) <= band[1]]
+    f = np.array([abs(m.pole) / (2 * np.pi) for m in out])
+    z = np.array([-m.pole.real / abs(m.pole) for m in out])
+    no = per[0][2].shape[1]
+    return f, z, np.array([m.shape for m in out], complex).reshape(len(out), no)
+
+
+def _refined(result: ModalResult, y: np.ndarray, fs: float, nuisance=None) -> ModalResult:
     """The output-only modes refined by Whittle maximum likelihood
     (:func:`~platvib.apps.modal.whittle.refine_modes`, started from SSI's), their standard
     deviations still the jackknife's (see the module docstring).
@@ -416,6 +437,8 @@ def _refined(result: ModalResult, y: np.ndarray, fs: float) -> ModalResult:
         [m.frequency_hz for m in modes],
         [m.damping_ratio for m in modes],
         [m.shape for m in modes],
+        window_hz=(WINDOW_BELOW * result.band_hz[0], result.band_hz[1]),
+        nuisance=nuisance,
     )
     out, notes = [], list(result.warnings)
     for m, r in zip(modes, fits):

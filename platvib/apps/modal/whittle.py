@@ -77,6 +77,9 @@ def refine_modes(
     resolution: float = 0.2,
     max_columns: int = 24,
     max_iter: int = 30,
+    window_hz=None,
+    nuisance=None,
+    curvature: bool = True,
 ) -> list[Refined]:
     """Whittle ML estimates of the modes of the output-only record ``y``.
 
@@ -98,12 +101,26 @@ def refine_modes(
         max_columns: A fit of more columns (two per mode, plus the channels) falls back to
             groups of modes closer than 4 sums of half-widths.
         max_iter: Fisher-scoring iterations per group.
+        window_hz: ``(lo, hi)`` [Hz] of the lines fitted (default ``band_hz``): the first
+            group's fit starts at ``lo``, the last one's ends at ``hi``.
+        nuisance: ``(frequency_hz, damping_ratio, shapes)`` of modes in the window but
+            outside the band: fitted with the others (their columns, poles and shapes
+            free), not returned.
+        curvature: Remove from each block mean the part the spectrum's curvature across
+            the block's lines adds to it (``S'' var(w) / 2``, from the starting modes), so
+            that the block is compared with the spectrum at its mean frequency.
     """
     y = np.atleast_2d(np.asarray(y, float))
     n = y.shape[1]
     f0 = np.asarray(frequency_hz, float)
     z0 = np.asarray(damping_ratio, float)
     sh0 = np.atleast_2d(np.asarray(shapes, complex))
+    n_rep = f0.size
+    if nuisance is not None and len(nuisance[0]):
+        f0 = np.r_[f0, np.asarray(nuisance[0], float)]
+        z0 = np.r_[z0, np.asarray(nuisance[1], float)]
+        sh0 = np.vstack([sh0, np.atleast_2d(np.asarray(nuisance[2], complex))])
+    lo_w, hi_w = band_hz if window_hz is None else window_hz
     df = fs / n
     Y = np.fft.rfft(y, axis=1) / np.sqrt(n * fs)
     freq = np.arange(Y.shape[1]) * df
@@ -114,25 +131,29 @@ def refine_modes(
     out: list[Refined | None] = [None] * f0.size
     for k, g in enumerate(groups):
         first, last = g[0], g[-1]
-        a = f0[first] - width * half[first]
+        a = f0[first] - width * half[first] if window_hz is None or k > 0 else lo_w
         b = f0[last] + width * half[last]
+        if window_hz is not None and k == len(groups) - 1:
+            b = hi_w
         if k > 0:
             a = max(a, f0[first] - reach * (f0[first] - f0[groups[k - 1][-1]]))
         if k < len(groups) - 1:
             b = min(b, f0[last] + reach * (f0[groups[k + 1][0]] - f0[last]))
-        a, b = max(a, band_hz[0], df), min(b, band_hz[1], fs / 2 - df)
+        a, b = max(a, lo_w, df), min(b, hi_w, fs / 2 - df)
         lines = np.flatnonzero((freq >= a) & (freq <= b))
-        w, S_hat, cnt = _averaged(freq[lines], Y[:, lines], f0[g], half[g], resolution)
+        w, S_hat, cnt, var = _averaged(freq[lines], Y[:, lines], f0[g], half[g], resolution)
         if w.size < 8 * len(g):
             for m in g:
                 out[m] = Refined(f0[m], z0[m], np.nan, np.nan, sh0[m], False)
             continue
         rest = [m for m in range(f0.size) if m not in g]
         others = (f0[rest], z0[rest], sh0[rest])
-        res = _fit_group(w, S_hat, cnt, f0[g], z0[g], sh0[g], max_iter, others)
+        res = _fit_group(
+            w, S_hat, cnt, f0[g], z0[g], sh0[g], max_iter, others, var if curvature else None
+        )
         for i, m in enumerate(g):
             out[m] = res[i]
-    return out  # type: ignore[return-value]
+    return out[:n_rep]  # type: ignore[return-value]
 
 
 def _groups(f0, half, join) -> list[list[int]]:
@@ -152,10 +173,12 @@ def _averaged(fl, Yg, f0, half, resolution):
 
     Returns:
         The blocks' mean angular frequencies [rad/s], their spectral matrices
-        (n_b, n_out, n_out) and their line counts (the Wishart degrees of freedom).
+        (n_b, n_out, n_out), their line counts (the Wishart degrees of freedom) and the
+        variances of their lines' angular frequencies [rad^2/s^2].
     """
     if fl.size < 2:
-        return np.zeros(0), np.zeros((0,) + Yg.shape[:1] * 2, complex), np.zeros(0)
+        z = np.zeros(0)
+        return z, np.zeros((0,) + Yg.shape[:1] * 2, complex), z, z
     df = fl[1] - fl[0]
     dist = np.abs(fl[:, None] - f0[None, :])
     near = np.argmin(dist, axis=1)
@@ -171,7 +194,8 @@ def _averaged(fl, Yg, f0, half, resolution):
     np.add.at(S_hat, block, I)
     S_hat /= cnt[:, None, None]
     w = 2 * np.pi * np.bincount(block, weights=fl, minlength=nb) / cnt
-    return w, S_hat, cnt
+    w2 = (2 * np.pi) ** 2 * np.bincount(block, weights=fl**2, minlength=nb) / cnt
+    return w, S_hat, cnt, np.maximum(w2 - w**2, 0.0)
 
 
 class _Model:
@@ -314,7 +338,7 @@ class _Model:
         return ll, grad, F
 
 
-def _init_q(model, th_modes_only, S_hat):
+def _init_q(model, th_modes_only, S_hat, b, gls=10):
     """Least-squares ``Q`` for the starting modes (each line's equations scaled by its
     trace), made positive definite."""
     lnw, lnz, psi, _ = th_modes_only
@@ -337,31 +361,85 @@ def _init_q(model, th_modes_only, S_hat):
             break
         q = q + add
         add *= 2
+    return _gls_q(H, q, S_hat, b, gls)
+
+
+def _gls_q(H, q, S_hat, b, n_iter):
+    """``n_iter`` scoring steps of ``Q`` alone for the fixed columns ``H`` (the Wishart
+    likelihood of a covariance linear in ``Q``: each step is the generalised least squares
+    ``sum_j b_j P_j Q P_j = sum_j b_j H_j^H S_j^-1 S_hat_j S_j^-1 H_j``, ``P_j = H_j^H
+    S_j^-1 H_j``, ``S_j`` that of the previous ``Q``), each kept only if it raises the
+    likelihood. The trace-weighted start is far from the optimum where the spectrum spans
+    decades over the lines (a window reaching below the band): without these steps the full
+    scoring spent 25 of its iterations on ``Q``."""
+    nb, no, n = H.shape
+    Hh = H.conj().transpose(0, 2, 1)
+    S = H @ q @ Hh
+    try:
+        ll = _ll(S, S_hat, b)
+    except np.linalg.LinAlgError:
+        return q
+    for _ in range(n_iter):
+        Si = np.linalg.inv(S)
+        P = Hh @ Si @ H
+        Pf = P.reshape(nb, n * n)
+        A = ((Pf.T * b) @ Pf).reshape(n, n, n, n).transpose(0, 3, 1, 2).reshape(n * n, n * n)
+        rhs = ((Hh @ Si @ S_hat @ Si @ H) * b[:, None, None]).sum(axis=0).reshape(-1)
+        # the conjugate and the far modes' columns are smooth over the lines, nearly
+        # dependent with the residual's: a least-norm step, halved until S stays positive
+        # definite and the likelihood rises
+        dq = np.linalg.lstsq(A, rhs - A @ q.reshape(-1), rcond=1e-10)[0].reshape(n, n)
+        dq = (dq + dq.conj().T) / 2
+        for _ in range(6):
+            try:
+                ll_new = _ll(H @ (q + dq) @ Hh, S_hat, b)
+            except np.linalg.LinAlgError:
+                ll_new = -np.inf
+            if ll_new > ll:
+                break
+            dq /= 2
+        else:
+            break
+        gain, ll, q = ll_new - ll, ll_new, q + dq
+        S = H @ q @ Hh
+        if gain < 1e-3:
+            break
     return q
 
 
-def _fit_group(w, S_hat, b, f0, z0, sh0, max_iter, others=None):
+def _fit_group(w, S_hat, b, f0, z0, sh0, max_iter, others=None, var=None):
     no, g = S_hat.shape[1], len(f0)
     refs = [int(np.argmax(np.abs(s))) for s in sh0]
-    fixed = None
     # the other modes, and the group's own conjugate poles, at their starting values
     fo, zo, so = np.r_[others[0], f0], np.r_[others[1], z0], np.vstack([others[2], sh0])
     conj = np.r_[np.zeros(len(others[0]), bool), np.ones(g, bool)]
-    if len(fo):
-        lam = pole(2 * np.pi * fo, zo)
-        lam = np.where(conj, lam.conj(), lam)
-        so = np.where(conj[:, None], np.conj(so), so)
-        r = (2 * np.pi * fo * zo) / (1j * w[:, None] - lam[None, :])
-        # the constant part is the residual's already: the columns are centred (the same
-        # model, H times a constant invertible matrix) and scaled to unit rms
-        r = r - r.mean(axis=0)
-        r /= np.sqrt(np.mean(np.abs(r) ** 2, axis=0))
-        fixed = r[:, None, :] * np.asarray(so).T[None]
-    model = _Model(w, no, g, refs, 2 * np.pi * f0 * z0, fixed)
+    lam = pole(2 * np.pi * fo, zo)
+    lam = np.where(conj, lam.conj(), lam)
+    so = np.where(conj[:, None], np.conj(so), so)
+    scale = 2 * np.pi * fo * zo
+    r = scale / (1j * w[:, None] - lam[None, :])
+    # the constant part is the residual's already: the columns are centred (the same
+    # model, H times a constant invertible matrix) and scaled to unit rms
+    centre = r.mean(axis=0)
+    rms = np.sqrt(np.mean(np.abs(r - centre) ** 2, axis=0))
+
+    def model_at(wv):
+        rv = (scale / (1j * wv[:, None] - lam[None, :]) - centre) / rms
+        fixed = rv[:, None, :] * np.asarray(so).T[None] if len(fo) else None
+        return _Model(wv, no, g, refs, 2 * np.pi * f0 * z0, fixed)
+
+    model = model_at(w)
     psi = np.array([s / s[r] for s, r in zip(sh0, refs)])
     lnw, lnz = np.log(2 * np.pi * f0), np.log(z0)
-    L = _init_q(model, (lnw, lnz, psi, None), S_hat)
+    L = _init_q(model, (lnw, lnz, psi, None), S_hat, b, gls=0 if var is not None else 10)
     th = model.pack(lnw, lnz, psi, L)
+    if var is not None and np.any(var > 0):
+        # E[block mean] = S(w) + S''(w) var / 2 = (S(w + d) + S(w - d)) / 2, d^2 = var
+        d = np.sqrt(var)
+        bend = (model_at(w + d).spectrum(th) + model_at(w - d).spectrum(th)) / 2
+        S_hat = S_hat - (bend - model.spectrum(th))
+        L = _init_q(model, (lnw, lnz, psi, None), S_hat, b)
+        th = model.pack(lnw, lnz, psi, L)
     start = _Start(f0, z0, sh0)
     try:
         th, F, converged = _scoring(model, th, S_hat, b, max_iter)
