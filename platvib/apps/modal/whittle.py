@@ -478,13 +478,29 @@ class _Start:
 
 
 def _scoring(model, th, S_hat, b, max_iter):
-    """Fisher scoring with a Levenberg damping; the optimum and its information."""
+    """Fisher scoring with a Levenberg damping; the optimum and its information.
+
+    Converged: the predicted gain under 0.05, or the last gain under 1e-3, or the poles
+    settled. With one force (a rank-one modal force covariance) the scoring converges
+    linearly, the gains falling by a ratio ``rho`` of about 0.96 an iteration along
+    directions of ``Q`` alone (speed record: 45 iterations to a predicted gain of 0.05,
+    the 9 Hz frequency moving 1e-6 Hz an iteration); the poles are settled when their last
+    step, times ``rho / (1 - rho)`` (what is left of a geometric series), is under a tenth
+    of their standard deviations.
+    """
     mu = 1e-3
     ll, grad, F = model.score_information(th, S_hat, b)
+    per = 2 + 2 * (model.no - 1)
+    idx = np.ravel([[m * per, m * per + 1] for m in range(model.g)])
+    unit = np.zeros((model.P, idx.size))
+    unit[idx, np.arange(idx.size)] = 1.0
+    last = None
     for _ in range(max_iter):
         d = np.maximum(np.diag(F), 1e-9 * np.diag(F).max())
         while True:
-            step = np.linalg.solve(F + mu * np.diag(d), grad)
+            sol = np.linalg.solve(F + mu * np.diag(d), np.column_stack([grad, unit]))
+            step = sol[:, 0]
+            sd = np.sqrt(np.abs(np.diag(sol[idx, 1:])))
             # the step's predicted gain: under 0.05, the optimum is within about a third of
             # a standard deviation in the information's metric
             small = grad @ step < 0.05
@@ -502,8 +518,11 @@ def _scoring(model, th, S_hat, b, max_iter):
         th = th + step
         mu = max(mu / 10, 1e-6)
         gain = ll_new - ll
+        rho = min(max(gain / last, 0.0), 0.999) if last else 0.999
+        settled = np.max(np.abs(step[idx]) / sd) * rho / (1 - rho) < 0.1
+        last = gain
         ll, grad, F = model.score_information(th, S_hat, b)
-        if gain < 1e-3 or small:
+        if gain < 1e-3 or small or settled:
             return th, F, True
     return th, F, False
 
