@@ -485,8 +485,9 @@ def _scoring(model, th, S_hat, b, max_iter):
     linearly, the gains falling by a ratio ``rho`` of about 0.96 an iteration along
     directions of ``Q`` alone (speed record: 45 iterations to a predicted gain of 0.05,
     the 9 Hz frequency moving 1e-6 Hz an iteration); the poles are settled when their last
-    step, times ``rho / (1 - rho)`` (what is left of a geometric series), is under a tenth
-    of their standard deviations.
+    step over ``1 - rho`` (the step and what is left of a geometric series after it, ``rho``
+    the larger of the last two ratios of the gains) is under a tenth of their standard
+    deviations.
     """
     mu = 1e-3
     ll, grad, F = model.score_information(th, S_hat, b)
@@ -494,7 +495,7 @@ def _scoring(model, th, S_hat, b, max_iter):
     idx = np.ravel([[m * per, m * per + 1] for m in range(model.g)])
     unit = np.zeros((model.P, idx.size))
     unit[idx, np.arange(idx.size)] = 1.0
-    last = None
+    last: list[float] = []
     for _ in range(max_iter):
         d = np.maximum(np.diag(F), 1e-9 * np.diag(F).max())
         while True:
@@ -518,9 +519,11 @@ def _scoring(model, th, S_hat, b, max_iter):
         th = th + step
         mu = max(mu / 10, 1e-6)
         gain = ll_new - ll
-        rho = min(max(gain / last, 0.0), 0.999) if last else 0.999
-        settled = np.max(np.abs(step[idx]) / sd) * rho / (1 - rho) < 0.1
-        last = gain
+        ratios = np.divide([gain, last[0]], np.maximum(last, 1e-300)) if len(last) > 1 else [1.0]
+        rho = min(max(*ratios, 0.0), 0.999)
+        # the step itself and what is left after it, both at the slower of the last ratios
+        settled = np.max(np.abs(step[idx]) / sd) / (1 - rho) < 0.1
+        last = [gain] + last[:1]
         ll, grad, F = model.score_information(th, S_hat, b)
         if gain < 1e-3 or small or settled:
             return th, F, True
