@@ -14,17 +14,19 @@ the jackknife loses in a group gets the spread of its whole cluster instead (wid
 warning.
 
 Output only, ``refine=True`` (off by default) then refines SSI's modes by Whittle maximum
-likelihood (:mod:`platvib.apps.modal.whittle`: one fit over the band of the output spectral
-matrix, modes, conjugate poles, a constant residual and a constant modal force covariance);
-the standard deviations stay the jackknife's of SSI, since the fit's own Fisher sigma was
-slightly too small (30 records of scripts/bench_modal.py: 2 of 150 frequencies and 2 of 150
-damping ratios outside 3 of them, while the jackknife's held all 300). On those records the
-refinement brought the rms frequency error of the 22-55 Hz modes from 1.04-2.06 to
-1.02-1.09 times the Cramer-Rao bound and the rms damping error of the five modes from
-0.97-1.76 to 1.02-1.37 times it; the 9 Hz frequency stays at 1.4 times (1.40 -> 1.45). It
-is off by default because on the speed record (120 s, 6 channels at 1 kHz, one force) it
-did not converge (SSI's modes were kept, with a warning) and added 1.3-2.3 s of CPU time to
-SSI-cov's 0.4-0.6 s.
+likelihood (:mod:`platvib.apps.modal.whittle`: one fit of the output spectral matrix from a
+tenth of the band's low edge to its top, the band's modes, SSI's stable modes outside the
+band as fitted nuisance modes, conjugate poles, a constant residual and a constant modal
+force covariance); the standard deviations stay the jackknife's of SSI, since the fit's own
+Fisher sigma was too small (60 records of scripts/bench_modal.py, before the curvature
+correction: 2 of 300 frequencies and 3 of 300 damping ratios outside 3 of them). On those
+records (600 s, five forces) it brought the rms frequency error from 1.03-2.01 to 0.96-1.15
+times the Cramer-Rao bound (9 Hz: 1.24 -> 1.05) and the rms damping error from 1.27-2.11 to
+1.00-1.31 times it; the worst frequency error from 0.419 to 0.308 %, but not the worst
+damping error (11.7 -> 11.8 %), and from SSI-data's starts one of 300 refined frequencies
+falls outside 3 of SSI-data's jackknife sigmas: so it stays off by default
+(docs/guide/modal.md). The speed record (120 s, 6 channels at 1 kHz, one force) is refined
+in 1.5 s of CPU with SSI-cov.
 """
 
 from __future__ import annotations

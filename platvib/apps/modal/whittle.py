@@ -18,8 +18,11 @@ accelerations, the sensor noise, whatever else is constant). ``Q`` is a constant
 matrix: the joint covariance of the modal forces and the residual (``S`` must be positive
 definite at every line, ``Q`` itself need not be). With these columns and a white modal
 force this is the exact spectrum of displacements, velocities or accelerations of a linear
-system; no shape, force spectrum, noise level or output quantity is assumed. By default all
-the modes are fitted together over the band (one ``Q``, like the white input of SSI's
+system; no shape, force spectrum, noise level or output quantity is assumed. Each block
+mean is corrected for the spectrum's curvature across its lines (from the starting modes),
+which otherwise reads a peak's convex tails as a wider peak. By default all the modes are
+fitted together over the band (or the wider ``window_hz``, with ``nuisance`` modes outside
+the band fitted too) (one ``Q``, like the white input of SSI's
 stochastic state space); ``join`` fits groups of close modes in sub-bands instead (a
 force spectrum need then be flat only across each sub-band).
 
