@@ -79,7 +79,7 @@ def refine_modes(
     reach: float = 0.5,
     resolution: float = 0.2,
     max_columns: int = 24,
-    max_iter: int = 30,
+    max_iter: int = 50,
     window_hz=None,
     nuisance=None,
     curvature: bool = True,
@@ -103,7 +103,8 @@ def refine_modes(
             mode's half-width and the distance to it.
         max_columns: A fit of more columns (two per mode, plus the channels) falls back to
             groups of modes closer than 4 sums of half-widths.
-        max_iter: Fisher-scoring iterations per group.
+        max_iter: Fisher-scoring iterations per group (five forces: 5-15; one force, whose
+            scoring converges linearly: 8-15, one 600 s record at 1 kHz 49).
         window_hz: ``(lo, hi)`` [Hz] of the lines fitted (default ``band_hz``): the first
             group's fit starts at ``lo``, the last one's ends at ``hi``.
         nuisance: ``(frequency_hz, damping_ratio, shapes)`` of modes in the window but
