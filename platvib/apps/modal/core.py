@@ -18,15 +18,14 @@ likelihood (:mod:`platvib.apps.modal.whittle`: one fit of the output spectral ma
 tenth of the band's low edge to its top, the band's modes, SSI's stable modes outside the
 band as fitted nuisance modes, conjugate poles, a constant residual and a constant modal
 force covariance); the standard deviations stay the jackknife's of SSI, since the fit's own
-Fisher sigma was too small (60 records of scripts/bench_modal.py, before the curvature
-correction: 2 of 300 frequencies and 3 of 300 damping ratios outside 3 of them). On those
-records (600 s, five forces) it brought the rms frequency error from 1.03-2.01 to 0.96-1.15
-times the Cramer-Rao bound (9 Hz: 1.24 -> 1.05) and the rms damping error from 1.27-2.11 to
-1.00-1.31 times it; the worst frequency error from 0.419 to 0.308 %, but not the worst
-damping error (11.7 -> 11.8 %), and from SSI-data's starts one of 300 refined frequencies
-falls outside 3 of SSI-data's jackknife sigmas: so it stays off by default
-(docs/guide/modal.md). The speed record (120 s, 6 channels at 1 kHz, one force) is refined
-in 1.5 s of CPU with SSI-cov.
+Fisher sigma was too small (60 records of scripts/bench_modal.py: 1 of 300 frequencies and
+3 of 300 damping ratios outside 3 of them). On those records (600 s, five forces) it
+brought the rms frequency error from 1.03-2.01 to 0.96-1.15 times the Cramer-Rao bound (9
+Hz: 1.24 -> 1.05) and the rms damping error from 1.27-2.11 to 1.00-1.31 times it; the worst
+frequency error from 0.419 to 0.308 %, but not the worst damping error (11.7 -> 11.8 %),
+and from SSI-data's starts one of 300 refined frequencies falls outside 3 of SSI-data's
+jackknife sigmas: so it stays off by default (docs/guide/modal.md). The speed record (120
+s, 6 channels at 1 kHz, one force) is refined in 1.5 s of CPU with SSI-cov.
 """
 
 from __future__ import annotations
