@@ -21,10 +21,10 @@ force this is the exact spectrum of displacements, velocities or accelerations o
 system; no shape, force spectrum, noise level or output quantity is assumed. Each block
 mean is corrected for the spectrum's curvature across its lines (from the starting modes),
 which otherwise reads a peak's convex tails as a wider peak. By default all the modes are
-fitted together over the band (or the wider ``window_hz``, with ``nuisance`` modes outside
-the band fitted too) (one ``Q``, like the white input of SSI's
-stochastic state space); ``join`` fits groups of close modes in sub-bands instead (a
-force spectrum need then be flat only across each sub-band).
+fitted together over the band, or over the wider ``window_hz`` with the ``nuisance`` modes
+outside the band fitted too (one ``Q``, like the white input of SSI's stochastic state
+space); ``join`` fits groups of close modes in sub-bands instead (a force spectrum need then
+be flat only across each sub-band).
 
 The maximisation is Fisher scoring with a Levenberg damping, started from the SSI modes:
 every ``dS`` is a rank-2 form (``x y^H + y x^H``), so the gradient and the information
