@@ -14,17 +14,18 @@ the jackknife loses in a group gets the spread of its whole cluster instead (wid
 warning.
 
 Output only, ``refine=True`` (off by default) then refines SSI's modes by Whittle maximum
-likelihood (:mod:`platvib.apps.modal.whittle`: one fit over the band of the output spectral
-matrix, modes, conjugate poles, a constant residual and a constant modal force covariance);
-the standard deviations stay the jackknife's of SSI, since the fit's own Fisher sigma was
-slightly too small (30 records of scripts/bench_modal.py: 2 of 150 frequencies and 2 of 150
-damping ratios outside 3 of them, while the jackknife's held all 300). On those records the
-refinement brought the rms frequency error of the 22-55 Hz modes from 1.04-2.06 to
-1.02-1.09 times the Cramer-Rao bound and the rms damping error of the five modes from
-0.97-1.76 to 1.02-1.37 times it; the 9 Hz frequency stays at 1.4 times (1.40 -> 1.45). It
-is off by default because on the speed record (120 s, 6 channels at 1 kHz, one force) it
-did not converge (SSI's modes were kept, with a warning) and added 1.3-2.3 s of CPU time to
-SSI-cov's 0.4-0.6 s.
+likelihood (:mod:`platvib.apps.modal.whittle`: one fit of the output spectral matrix from a
+tenth of the band's low edge to its top, the band's modes, SSI's stable modes outside the
+band as fitted nuisance modes, conjugate poles, a constant residual and a constant modal
+force covariance); the standard deviations stay the jackknife's of SSI, since the fit's own
+Fisher sigma was too small (60 records of scripts/bench_modal.py: 1 of 300 frequencies and
+3 of 300 damping ratios outside 3 of them). On those records (600 s, five forces) it
+brought the rms frequency error from 1.03-2.01 to 0.96-1.15 times the Cramer-Rao bound (9
+Hz: 1.24 -> 1.05) and the rms damping error from 1.27-2.11 to 1.00-1.31 times it; the worst
+frequency error from 0.419 to 0.308 %, but not the worst damping error (11.7 -> 11.8 %),
+and from SSI-data's starts one of 300 refined frequencies falls outside 3 of SSI-data's
+jackknife sigmas: so it stays off by default (docs/guide/modal.md). The speed record (120
+s, 6 channels at 1 kHz, one force) is refined in 1.5 s of CPU with SSI-cov.
 """
 
 from __future__ import annotations
@@ -364,7 +365,7 @@ def _ssi_cov(
         jack.append(ssi_cov_orders(Rg, fsd, top_orders, s, weighting))
     shapes = [m.shape for m in modes]
     result = _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [])
-    return _refined(result, y, fsd) if refine else result
+    return _refined(result, y, fsd, _nuisance(per, band, fsd)) if refine else result
 
 
 def _ssi_data(
@@ -395,10 +396,31 @@ def _ssi_data(
     ]
     shapes = [m.shape for m in modes]
     result = _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [])
-    return _refined(result, y, fsd) if refine else result
+    return _refined(result, y, fsd, _nuisance(per, band, fsd)) if refine else result
 
 
-def _refined(result: ModalResult, y: np.ndarray, fs: float) -> ModalResult:
+#: The Whittle fit's lines start at this fraction of the band's low edge (its modes' tails
+#: below the band carry information: see :func:`_refined`).
+WINDOW_BELOW = 0.1
+#: Modes up to this factor above the band's top are in the Whittle model (not reported).
+NUISANCE_ABOVE = 1.2
+
+
+def _nuisance(per, band, fs):
+    """The stable modes of SSI's diagram in the Whittle fit's window but outside the band
+    (``(f [Hz], zeta, shapes)``): fitted with the band's modes, so that a mode below or
+    just above the band is not missing from the model of the lines around it."""
+    lo = WINDOW_BELOW * band[0]
+    hi = min(NUISANCE_ABOVE * band[1], 0.45 * fs)
+    _, modes = cluster_modes(stabilisation(per, (lo, hi)))
+    out = [m for m in modes if not band[0] <= abs(m.pole) / (2 * np.pi) <= band[1]]
+    f = np.array([abs(m.pole) / (2 * np.pi) for m in out])
+    z = np.array([-m.pole.real / abs(m.pole) for m in out])
+    no = per[0][2].shape[1]
+    return f, z, np.array([m.shape for m in out], complex).reshape(len(out), no)
+
+
+def _refined(result: ModalResult, y: np.ndarray, fs: float, nuisance=None) -> ModalResult:
     """The output-only modes refined by Whittle maximum likelihood
     (:func:`~platvib.apps.modal.whittle.refine_modes`, started from SSI's), their standard
     deviations still the jackknife's (see the module docstring).
@@ -416,6 +438,8 @@ def _refined(result: ModalResult, y: np.ndarray, fs: float) -> ModalResult:
         [m.frequency_hz for m in modes],
         [m.damping_ratio for m in modes],
         [m.shape for m in modes],
+        window_hz=(WINDOW_BELOW * result.band_hz[0], result.band_hz[1]),
+        nuisance=nuisance,
     )
     out, notes = [], list(result.warnings)
     for m, r in zip(modes, fits):

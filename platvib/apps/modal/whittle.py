@@ -18,10 +18,13 @@ accelerations, the sensor noise, whatever else is constant). ``Q`` is a constant
 matrix: the joint covariance of the modal forces and the residual (``S`` must be positive
 definite at every line, ``Q`` itself need not be). With these columns and a white modal
 force this is the exact spectrum of displacements, velocities or accelerations of a linear
-system; no shape, force spectrum, noise level or output quantity is assumed. By default all
-the modes are fitted together over the band (one ``Q``, like the white input of SSI's
-stochastic state space); ``join`` fits groups of close modes in sub-bands instead (a
-force spectrum need then be flat only across each sub-band).
+system; no shape, force spectrum, noise level or output quantity is assumed. Each block
+mean is corrected for the spectrum's curvature across its lines (from the starting modes),
+which otherwise reads a peak's convex tails as a wider peak. By default all the modes are
+fitted together over the band, or over the wider ``window_hz`` with the ``nuisance`` modes
+outside the band fitted too (one ``Q``, like the white input of SSI's stochastic state
+space); ``join`` fits groups of close modes in sub-bands instead (a force spectrum need then
+be flat only across each sub-band).
 
 The maximisation is Fisher scoring with a Levenberg damping, started from the SSI modes:
 every ``dS`` is a rank-2 form (``x y^H + y x^H``), so the gradient and the information
@@ -76,7 +79,10 @@ def refine_modes(
     reach: float = 0.5,
     resolution: float = 0.2,
     max_columns: int = 24,
-    max_iter: int = 30,
+    max_iter: int = 50,
+    window_hz=None,
+    nuisance=None,
+    curvature: bool = True,
 ) -> list[Refined]:
     """Whittle ML estimates of the modes of the output-only record ``y``.
 
@@ -97,13 +103,28 @@ def refine_modes(
             mode's half-width and the distance to it.
         max_columns: A fit of more columns (two per mode, plus the channels) falls back to
             groups of modes closer than 4 sums of half-widths.
-        max_iter: Fisher-scoring iterations per group.
+        max_iter: Fisher-scoring iterations per group (five forces: 5-15; one force, whose
+            scoring converges linearly: 8-15, one 600 s record at 1 kHz 49).
+        window_hz: ``(lo, hi)`` [Hz] of the lines fitted (default ``band_hz``): the first
+            group's fit starts at ``lo``, the last one's ends at ``hi``.
+        nuisance: ``(frequency_hz, damping_ratio, shapes)`` of modes in the window but
+            outside the band: fitted with the others (their columns, poles and shapes
+            free), not returned.
+        curvature: Remove from each block mean the part the spectrum's curvature across
+            the block's lines adds to it (``S'' var(w) / 2``, from the starting modes), so
+            that the block is compared with the spectrum at its mean frequency.
     """
     y = np.atleast_2d(np.asarray(y, float))
     n = y.shape[1]
     f0 = np.asarray(frequency_hz, float)
     z0 = np.asarray(damping_ratio, float)
     sh0 = np.atleast_2d(np.asarray(shapes, complex))
+    n_rep = f0.size
+    if nuisance is not None and len(nuisance[0]):
+        f0 = np.r_[f0, np.asarray(nuisance[0], float)]
+        z0 = np.r_[z0, np.asarray(nuisance[1], float)]
+        sh0 = np.vstack([sh0, np.atleast_2d(np.asarray(nuisance[2], complex))])
+    lo_w, hi_w = band_hz if window_hz is None else window_hz
     df = fs / n
     Y = np.fft.rfft(y, axis=1) / np.sqrt(n * fs)
     freq = np.arange(Y.shape[1]) * df
@@ -114,25 +135,29 @@ def refine_modes(
     out: list[Refined | None] = [None] * f0.size
     for k, g in enumerate(groups):
         first, last = g[0], g[-1]
-        a = f0[first] - width * half[first]
+        a = f0[first] - width * half[first] if window_hz is None or k > 0 else lo_w
         b = f0[last] + width * half[last]
+        if window_hz is not None and k == len(groups) - 1:
+            b = hi_w
         if k > 0:
             a = max(a, f0[first] - reach * (f0[first] - f0[groups[k - 1][-1]]))
         if k < len(groups) - 1:
             b = min(b, f0[last] + reach * (f0[groups[k + 1][0]] - f0[last]))
-        a, b = max(a, band_hz[0], df), min(b, band_hz[1], fs / 2 - df)
+        a, b = max(a, lo_w, df), min(b, hi_w, fs / 2 - df)
         lines = np.flatnonzero((freq >= a) & (freq <= b))
-        w, S_hat, cnt = _averaged(freq[lines], Y[:, lines], f0[g], half[g], resolution)
+        w, S_hat, cnt, var = _averaged(freq[lines], Y[:, lines], f0[g], half[g], resolution)
         if w.size < 8 * len(g):
             for m in g:
                 out[m] = Refined(f0[m], z0[m], np.nan, np.nan, sh0[m], False)
             continue
         rest = [m for m in range(f0.size) if m not in g]
         others = (f0[rest], z0[rest], sh0[rest])
-        res = _fit_group(w, S_hat, cnt, f0[g], z0[g], sh0[g], max_iter, others)
+        res = _fit_group(
+            w, S_hat, cnt, f0[g], z0[g], sh0[g], max_iter, others, var if curvature else None
+        )
         for i, m in enumerate(g):
             out[m] = res[i]
-    return out  # type: ignore[return-value]
+    return out[:n_rep]  # type: ignore[return-value]
 
 
 def _groups(f0, half, join) -> list[list[int]]:
@@ -152,10 +177,12 @@ def _averaged(fl, Yg, f0, half, resolution):
 
     Returns:
         The blocks' mean angular frequencies [rad/s], their spectral matrices
-        (n_b, n_out, n_out) and their line counts (the Wishart degrees of freedom).
+        (n_b, n_out, n_out), their line counts (the Wishart degrees of freedom) and the
+        variances of their lines' angular frequencies [rad^2/s^2].
     """
     if fl.size < 2:
-        return np.zeros(0), np.zeros((0,) + Yg.shape[:1] * 2, complex), np.zeros(0)
+        z = np.zeros(0)
+        return z, np.zeros((0,) + Yg.shape[:1] * 2, complex), z, z
     df = fl[1] - fl[0]
     dist = np.abs(fl[:, None] - f0[None, :])
     near = np.argmin(dist, axis=1)
@@ -171,7 +198,8 @@ def _averaged(fl, Yg, f0, half, resolution):
     np.add.at(S_hat, block, I)
     S_hat /= cnt[:, None, None]
     w = 2 * np.pi * np.bincount(block, weights=fl, minlength=nb) / cnt
-    return w, S_hat, cnt
+    w2 = (2 * np.pi) ** 2 * np.bincount(block, weights=fl**2, minlength=nb) / cnt
+    return w, S_hat, cnt, np.maximum(w2 - w**2, 0.0)
 
 
 class _Model:
@@ -314,7 +342,7 @@ class _Model:
         return ll, grad, F
 
 
-def _init_q(model, th_modes_only, S_hat):
+def _init_q(model, th_modes_only, S_hat, b, gls=10):
     """Least-squares ``Q`` for the starting modes (each line's equations scaled by its
     trace), made positive definite."""
     lnw, lnz, psi, _ = th_modes_only
@@ -337,31 +365,85 @@ def _init_q(model, th_modes_only, S_hat):
             break
         q = q + add
         add *= 2
+    return _gls_q(H, q, S_hat, b, gls)
+
+
+def _gls_q(H, q, S_hat, b, n_iter):
+    """``n_iter`` scoring steps of ``Q`` alone for the fixed columns ``H`` (the Wishart
+    likelihood of a covariance linear in ``Q``: each step is the generalised least squares
+    ``sum_j b_j P_j Q P_j = sum_j b_j H_j^H S_j^-1 S_hat_j S_j^-1 H_j``, ``P_j = H_j^H
+    S_j^-1 H_j``, ``S_j`` that of the previous ``Q``), each kept only if it raises the
+    likelihood. The trace-weighted start is far from the optimum where the spectrum spans
+    decades over the lines (a window reaching below the band): without these steps the full
+    scoring spent 25 of its iterations on ``Q``."""
+    nb, no, n = H.shape
+    Hh = H.conj().transpose(0, 2, 1)
+    S = H @ q @ Hh
+    try:
+        ll = _ll(S, S_hat, b)
+    except np.linalg.LinAlgError:
+        return q
+    for _ in range(n_iter):
+        Si = np.linalg.inv(S)
+        P = Hh @ Si @ H
+        Pf = P.reshape(nb, n * n)
+        A = ((Pf.T * b) @ Pf).reshape(n, n, n, n).transpose(0, 3, 1, 2).reshape(n * n, n * n)
+        rhs = ((Hh @ Si @ S_hat @ Si @ H) * b[:, None, None]).sum(axis=0).reshape(-1)
+        # the conjugate and the far modes' columns are smooth over the lines, nearly
+        # dependent with the residual's: a least-norm step, halved until S stays positive
+        # definite and the likelihood rises
+        dq = np.linalg.lstsq(A, rhs - A @ q.reshape(-1), rcond=1e-10)[0].reshape(n, n)
+        dq = (dq + dq.conj().T) / 2
+        for _ in range(6):
+            try:
+                ll_new = _ll(H @ (q + dq) @ Hh, S_hat, b)
+            except np.linalg.LinAlgError:
+                ll_new = -np.inf
+            if ll_new > ll:
+                break
+            dq /= 2
+        else:
+            break
+        gain, ll, q = ll_new - ll, ll_new, q + dq
+        S = H @ q @ Hh
+        if gain < 1e-3:
+            break
     return q
 
 
-def _fit_group(w, S_hat, b, f0, z0, sh0, max_iter, others=None):
+def _fit_group(w, S_hat, b, f0, z0, sh0, max_iter, others=None, var=None):
     no, g = S_hat.shape[1], len(f0)
     refs = [int(np.argmax(np.abs(s))) for s in sh0]
-    fixed = None
     # the other modes, and the group's own conjugate poles, at their starting values
     fo, zo, so = np.r_[others[0], f0], np.r_[others[1], z0], np.vstack([others[2], sh0])
     conj = np.r_[np.zeros(len(others[0]), bool), np.ones(g, bool)]
-    if len(fo):
-        lam = pole(2 * np.pi * fo, zo)
-        lam = np.where(conj, lam.conj(), lam)
-        so = np.where(conj[:, None], np.conj(so), so)
-        r = (2 * np.pi * fo * zo) / (1j * w[:, None] - lam[None, :])
-        # the constant part is the residual's already: the columns are centred (the same
-        # model, H times a constant invertible matrix) and scaled to unit rms
-        r = r - r.mean(axis=0)
-        r /= np.sqrt(np.mean(np.abs(r) ** 2, axis=0))
-        fixed = r[:, None, :] * np.asarray(so).T[None]
-    model = _Model(w, no, g, refs, 2 * np.pi * f0 * z0, fixed)
+    lam = pole(2 * np.pi * fo, zo)
+    lam = np.where(conj, lam.conj(), lam)
+    so = np.where(conj[:, None], np.conj(so), so)
+    scale = 2 * np.pi * fo * zo
+    r = scale / (1j * w[:, None] - lam[None, :])
+    # the constant part is the residual's already: the columns are centred (the same
+    # model, H times a constant invertible matrix) and scaled to unit rms
+    centre = r.mean(axis=0)
+    rms = np.sqrt(np.mean(np.abs(r - centre) ** 2, axis=0))
+
+    def model_at(wv):
+        rv = (scale / (1j * wv[:, None] - lam[None, :]) - centre) / rms
+        fixed = rv[:, None, :] * np.asarray(so).T[None] if len(fo) else None
+        return _Model(wv, no, g, refs, 2 * np.pi * f0 * z0, fixed)
+
+    model = model_at(w)
     psi = np.array([s / s[r] for s, r in zip(sh0, refs)])
     lnw, lnz = np.log(2 * np.pi * f0), np.log(z0)
-    L = _init_q(model, (lnw, lnz, psi, None), S_hat)
+    L = _init_q(model, (lnw, lnz, psi, None), S_hat, b, gls=0 if var is not None else 10)
     th = model.pack(lnw, lnz, psi, L)
+    if var is not None and np.any(var > 0):
+        # E[block mean] = S(w) + S''(w) var / 2 = (S(w + d) + S(w - d)) / 2, d^2 = var
+        d = np.sqrt(var)
+        bend = (model_at(w + d).spectrum(th) + model_at(w - d).spectrum(th)) / 2
+        S_hat = S_hat - (bend - model.spectrum(th))
+        L = _init_q(model, (lnw, lnz, psi, None), S_hat, b)
+        th = model.pack(lnw, lnz, psi, L)
     start = _Start(f0, z0, sh0)
     try:
         th, F, converged = _scoring(model, th, S_hat, b, max_iter)
@@ -400,13 +482,30 @@ class _Start:
 
 
 def _scoring(model, th, S_hat, b, max_iter):
-    """Fisher scoring with a Levenberg damping; the optimum and its information."""
+    """Fisher scoring with a Levenberg damping; the optimum and its information.
+
+    Converged: the predicted gain under 0.05, or the last gain under 1e-3, or the poles
+    settled. With one force (a rank-one modal force covariance) the scoring converges
+    linearly, the gains falling by a ratio ``rho`` of about 0.96 an iteration along
+    directions of ``Q`` alone (speed record: 45 iterations to a predicted gain of 0.05,
+    the 9 Hz frequency moving 1e-6 Hz an iteration); the poles are settled when their last
+    step over ``1 - rho`` (the step and what is left of a geometric series after it, ``rho``
+    the larger of the last two ratios of the gains) is under a tenth of their standard
+    deviations.
+    """
     mu = 1e-3
     ll, grad, F = model.score_information(th, S_hat, b)
+    per = 2 + 2 * (model.no - 1)
+    idx = np.ravel([[m * per, m * per + 1] for m in range(model.g)])
+    unit = np.zeros((model.P, idx.size))
+    unit[idx, np.arange(idx.size)] = 1.0
+    last: list[float] = []
     for _ in range(max_iter):
         d = np.maximum(np.diag(F), 1e-9 * np.diag(F).max())
         while True:
-            step = np.linalg.solve(F + mu * np.diag(d), grad)
+            sol = np.linalg.solve(F + mu * np.diag(d), np.column_stack([grad, unit]))
+            step = sol[:, 0]
+            sd = np.sqrt(np.abs(np.diag(sol[idx, 1:])))
             # the step's predicted gain: under 0.05, the optimum is within about a third of
             # a standard deviation in the information's metric
             small = grad @ step < 0.05
@@ -424,8 +523,13 @@ def _scoring(model, th, S_hat, b, max_iter):
         th = th + step
         mu = max(mu / 10, 1e-6)
         gain = ll_new - ll
+        ratios = np.divide([gain, last[0]], np.maximum(last, 1e-300)) if len(last) > 1 else [1.0]
+        rho = min(max(*ratios, 0.0), 0.999)
+        # the step itself and what is left after it, both at the slower of the last ratios
+        settled = np.max(np.abs(step[idx]) / sd) / (1 - rho) < 0.1
+        last = [gain] + last[:1]
         ll, grad, F = model.score_information(th, S_hat, b)
-        if gain < 1e-3 or small:
+        if gain < 1e-3 or small or settled:
             return th, F, True
     return th, F, False
 
