@@ -3,9 +3,9 @@
 Records come from tests/modal_truth.py (a 5-DOF M, C, K chain with modes at 9, 22, 22.44
 (2 % apart), 37 and 55 Hz, damping 1-3 %, simulated exactly at 16x the sampling rate,
 26 dB measurement noise). For each seed: pLSCF (input-output, one force) and SSI-cov
-(output only, forces at every DOF, unmeasured; UPC and CVA weighting, and UPC refined by
-Whittle maximum likelihood, ``refine=True``), SSI-data on the same, and the hammer (12
-impacts 6 s apart at 500 Hz). The peers, when installed (the ``bench`` extra): sdypy-EMA
+(output only, forces at every DOF, unmeasured; UPC refined by Whittle maximum likelihood,
+the default, and UPC and CVA without it, ``refine=False``), SSI-data on the same, and the
+hammer (12 impacts 6 s apart at 500 Hz). The peers, when installed (the ``bench`` extra): sdypy-EMA
 (LSCF on the same H1 FRFs, poles picked by ``select_closest_poles`` at the TRUE
 frequencies: more help than platvib gets) and pyOMA-2 (SSI-cov, ``mpe`` at the true
 frequencies). Speed: 120 s of 6 channels at 1 kHz through each method.
@@ -213,14 +213,14 @@ def speed():
     t, f, y = mt.speed_record(TRUTH)
     for method, x, opt in (
         ("plscf", f, {}),
+        ("ssi-cov", None, {"refine": False}),
         ("ssi-cov", None, {}),
-        ("ssi-cov", None, {"refine": True}),
         ("ssi-data", None, {}),
     ):
         t0, c0 = time.perf_counter(), time.process_time()
         analyse(x, y, 1000.0, BAND, method, **opt)
         print(
-            f"speed: 120 s x 6 channels at 1 kHz, platvib {method}{' + ML' if opt else ''}: "
+            f"speed: 120 s x 6 channels at 1 kHz, platvib {method}{' (no ML)' if opt else ''}: "
             f"{time.perf_counter() - t0:.2f} s wall, {time.process_time() - c0:.2f} s CPU "
             f"(target < 3 s; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)"
         )
@@ -272,9 +272,12 @@ def main() -> int:
         _, fh, yh = mt.simulate_hammer(TRUTH, seed=3000 + seed)
         add("platvib hammer", run_platvib(fh, yh, "hammer", fs=500.0))
         _, _, y = mt.simulate(TRUTH, duration=600, seed=2000 + seed, inputs=(0, 1, 2, 3, 4))
-        add("platvib ssi-cov", run_platvib(None, y, "ssi-cov"))
-        add("platvib ssi-cov + ML", run_platvib(None, y, "ssi-cov", refine=True))
-        add("platvib ssi-cov CVA", run_platvib(None, y, "ssi-cov", weighting="cva"))
+        add("platvib ssi-cov (+ ML, default)", run_platvib(None, y, "ssi-cov"))
+        add("platvib ssi-cov, no ML", run_platvib(None, y, "ssi-cov", refine=False))
+        add(
+            "platvib ssi-cov CVA, no ML",
+            run_platvib(None, y, "ssi-cov", weighting="cva", refine=False),
+        )
         add("platvib ssi-data", run_platvib(None, y, "ssi-data"))
         if peers:
             try:

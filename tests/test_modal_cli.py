@@ -221,3 +221,32 @@ def test_a_band_past_the_records_nyquist_is_one_line(tmp_path, capsys):
     t, x = _noise()
     err = _bad(tmp_path, capsys, t * 1e12, {"f": x[2], "a1": x[0], "a2": x[1]}, ("--inputs", "f"))
     assert "Nyquist" in err and "bad.csv" in err
+
+
+@pytest.mark.slow
+def test_output_only_is_refined_unless_asked_not_to(record, capsys):
+    """Output only, ``ssi-cov`` reports its Whittle-refined modes by default and SSI's own
+    with ``--no-refine`` (the library's ``refine`` flag, the same numbers); ``--no-refine``
+    with ``--inputs`` is one line, exit 2."""
+    from platvib.apps.modal import analyse
+    from platvib.apps.modal.records import read_record
+
+    path, _, _ = record
+    argv = ["modal", path, "--outputs", "a1,a2,a3,a4,a5", "--band", "5,70", "--json"]
+    rec = read_record(path, ["a1", "a2", "a3", "a4", "a5"], [], "t")  # as the command reads it
+    figures = {}
+    for extra, refine in (((), True), (("--no-refine",), False)):
+        assert main([*argv, *extra]) == 0
+        doc = json.loads(capsys.readouterr().out)
+        assert doc["method"] == "ssi-cov"
+        figures[refine] = [m["frequency_hz"] for m in doc["modes"]]
+        direct = analyse(None, rec.outputs, rec.fs, (5.0, 70.0), "ssi-cov", refine=refine)
+        np.testing.assert_allclose(
+            figures[refine], [m.frequency_hz for m in direct.modes], rtol=1e-9
+        )
+    assert len(figures[True]) == len(figures[False]) == 5
+    assert figures[True] != figures[False]  # the refinement moved the estimates
+    np.testing.assert_allclose(figures[True], TRUTH.frequency_hz, rtol=5e-3)
+    code = main(["modal", path, "--inputs", "f1", "--outputs", "a1,a2", "--no-refine"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--no-refine" in err, err

@@ -149,7 +149,7 @@ def test_the_one_force_speed_record_is_refined():
     converges for every mode (it did not before its covariance was started by generalised
     least squares), within 3 jackknife sigma of SSI's estimate."""
     _, _, y = mt.speed_record(TRUTH)
-    ssi = analyse(None, y, 1000.0, BAND, "ssi-cov")
+    ssi = analyse(None, y, 1000.0, BAND, "ssi-cov", refine=False)
     refined = analyse(None, y, 1000.0, BAND, "ssi-cov", refine=True)
     assert len(refined.modes) == len(ssi.modes) == 5
     assert not refined.warnings

@@ -56,6 +56,12 @@ def register(sub) -> None:
         help="FRF estimator with --inputs (default h1: noise on the outputs; h2: noise on the "
         "force; hv: on both; h2 and hv need one input)",
     )
+    p.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="output only: SSI-cov's modes as the subspace gives them, without their Whittle "
+        "maximum-likelihood refinement (on by default; about 0.5 s more a 600 s record)",
+    )
     p.add_argument("--plot", metavar="FILE.png|svg|pdf", help="stabilisation diagram and FRFs")
     add_html_arg(p)
     m = p.add_argument_group("into the model")
@@ -103,6 +109,10 @@ def run(args) -> int:
             f"the {args.estimator} estimator needs one input (given {len(inputs)}); use h1",
             field="--estimator",
         )
+    if args.no_refine and inputs:
+        raise ArgumentError(
+            "--no-refine applies to output-only analysis (without --inputs)", field="--no-refine"
+        )
     rec = read_record(
         args.record, outputs, inputs, args.time, band_hz=band, per_hit=args.method == "hammer"
     )
@@ -111,6 +121,8 @@ def run(args) -> int:
         band = (100.0 / duration, 0.4 * rec.fs)
     names = {"h1": "H1", "h2": "H2", "hv": "Hv"}
     options = {"estimator": names[args.estimator]} if args.estimator else {}
+    if args.no_refine:
+        options["refine"] = False
     result = analyse(rec.inputs, rec.outputs, rec.fs, band, args.method, **options)
     for line in result.warnings:
         warn(args, line)

@@ -13,7 +13,8 @@ repeated with each group left out, and ``var = (G - 1) / G sum (theta_g - mean)^
 the jackknife loses in a group gets the spread of its whole cluster instead (wider), and a
 warning.
 
-Output only, ``refine=True`` (off by default) then refines SSI's modes by Whittle maximum
+Output only, ``refine`` (on by default with SSI-cov, off with SSI-data) then refines SSI's
+modes by Whittle maximum
 likelihood (:mod:`platvib.apps.modal.whittle`: one fit of the output spectral matrix from a
 tenth of the band's low edge to its top, the band's modes, SSI's stable modes outside the
 band as fitted nuisance modes, conjugate poles, a constant residual and a constant modal
@@ -24,7 +25,10 @@ brought the rms frequency error from 1.03-2.01 to 0.96-1.15 times the Cramer-Rao
 Hz: 1.24 -> 1.05) and the rms damping error from 1.27-2.11 to 1.00-1.31 times it; the worst
 frequency error from 0.419 to 0.308 %, but not the worst damping error (11.7 -> 11.8 %),
 and from SSI-data's starts one of 300 refined frequencies falls outside 3 of SSI-data's
-jackknife sigmas: so it stays off by default (docs/guide/modal.md). The speed record (120
+jackknife sigmas: so it is on by default with SSI-cov (every rms figure, the worst frequency
+error and the records over either target improve, the coverage from SSI-cov's starts is
+kept; the worst damping error is the records' own) and off with SSI-data
+(docs/guide/modal.md). The speed record (120
 s, 6 channels at 1 kHz, one force) is refined in 1.5 s of CPU with SSI-cov.
 """
 
@@ -336,10 +340,10 @@ def _ssi_cov(
     n_groups=8,
     block_rows=None,
     weighting="upc",
-    refine=False,
+    refine=True,
 ):
     """SSI-cov over orders + clustering + jackknife over time blocks (output only), then
-    (``refine``, off by default: see the module docstring) the Whittle maximum-likelihood
+    (``refine``, on by default: see the module docstring) the Whittle maximum-likelihood
     modes of :func:`_refined`.
 
     ``weighting``: ``upc`` (default, the plain Toeplitz) or ``cva``. Measured on 30 records
