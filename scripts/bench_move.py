@@ -183,13 +183,7 @@ def speed_figures(
 
     loop_key = f"{n_poses} poses: linearise, B, EI design, its residual, pose by pose"
     out[loop_key] = _cpu(many_ei, 1)
-    try:
-        from platvib.apps.move.stacked import residuals_at_poses
-    except ImportError:  # the code before the split of plan.py
-        try:
-            from platvib.apps.move.plan import residuals_at_poses
-        except ImportError:
-            residuals_at_poses = None
+    residuals_at_poses = _many_pose_path("residuals_at_poses")
     if residuals_at_poses is not None:
 
         def stacked():
@@ -206,13 +200,7 @@ def speed_figures(
     out[f"{n_poses} poses: auto (from {auto_sample}, scaled)"] = (
         _cpu(many_auto, 1) * n_poses / auto_sample
     )
-    try:
-        from platvib.apps.move.stacked import auto_at_poses
-    except ImportError:  # the code before the split of plan.py
-        try:
-            from platvib.apps.move.plan import auto_at_poses
-        except ImportError:
-            auto_at_poses = None
+    auto_at_poses = _many_pose_path("auto_at_poses")
     if auto_at_poses is not None:
         wide = qs[:stacked_sample]
 
@@ -224,6 +212,19 @@ def speed_figures(
             _cpu(stacked_auto, 1) * n_poses / stacked_sample
         )
     return out
+
+
+def _many_pose_path(name: str):
+    """The many-pose function ``name`` of the code being measured: in apps/move/stacked.py,
+    in plan.py before its split, or None (the code before: pose by pose only)."""
+    import importlib
+
+    for module in ("platvib.apps.move.stacked", "platvib.apps.move.plan"):
+        try:
+            return getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError):
+            continue
+    return None
 
 
 def speed(spec, poses, baseline: str | None = None) -> None:

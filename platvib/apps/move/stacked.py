@@ -51,9 +51,9 @@ def residuals_at_poses(
 ) -> dict:
     """The unshaped and the shaped move's residual at many poses at once.
 
-    What :func:`plan_move` reports as ``unshaped_residual``, ``residual`` and the move time
-    for a named shaper (``auto``: :func:`auto_at_poses`), with
-    one stacked eigen-decomposition, the end states of every pose at once and one certified
+    What :func:`~platvib.apps.move.plan.plan_move` reports as ``unshaped_residual``,
+    ``residual`` and the move time for a named shaper (``auto``: :func:`auto_at_poses`),
+    with one stacked eigen-decomposition, the end states of every pose at once and one certified
     peak search over all the decays (:func:`~platvib.apps.move.response.decay_peaks`); the
     shapers are designed per pose (closed forms).
 
@@ -175,11 +175,11 @@ def auto_at_poses(
     robustness: float = 0.2,
     tolerance: float = 1e-4,
 ) -> dict:
-    """``auto``'s choice and its residuals at many poses at once: what :func:`plan_move`
-    with ``shaper="auto"`` chooses and reports as ``residual``, ``unshaped_residual`` and
-    the move time, pose by pose.
+    """``auto``'s choice and its residuals at many poses at once: what
+    :func:`~platvib.apps.move.plan.plan_move` with ``shaper="auto"`` chooses and reports as
+    ``residual``, ``unshaped_residual`` and the move time, pose by pose.
 
-    The same choice (:func:`_auto_steps`, the same candidates in the same order, the same
+    The same choice (``plan._auto_steps``, the same candidates in the same order, the same
     checks) with the work of many poses shared: one stacked eigen-decomposition; the
     unshaped residuals of every pose's variants in one certified peak search; each round of
     candidate checks (every pose's next candidate) in one; the final residuals as
