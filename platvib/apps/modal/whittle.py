@@ -116,34 +116,21 @@ def refine_modes(
     """
     y = np.atleast_2d(np.asarray(y, float))
     n = y.shape[1]
-    f0 = np.asarray(frequency_hz, float)
-    z0 = np.asarray(damping_ratio, float)
+    f0, z0 = np.asarray(frequency_hz, float), np.asarray(damping_ratio, float)
     sh0 = np.atleast_2d(np.asarray(shapes, complex))
     n_rep = f0.size
     if nuisance is not None and len(nuisance[0]):
-        f0 = np.r_[f0, np.asarray(nuisance[0], float)]
-        z0 = np.r_[z0, np.asarray(nuisance[1], float)]
-        sh0 = np.vstack([sh0, np.atleast_2d(np.asarray(nuisance[2], complex))])
+        f0, z0, sh0 = _with_nuisance(f0, z0, sh0, nuisance)
     lo_w, hi_w = band_hz if window_hz is None else window_hz
     df = fs / n
     Y = np.fft.rfft(y, axis=1) / np.sqrt(n * fs)
     freq = np.arange(Y.shape[1]) * df
     half = np.maximum(z0 * f0, 2 * df)
-    if 2 * f0.size + y.shape[0] > max_columns:
-        join = min(join, 4.0)
-    groups = _groups(f0, half, join)
+    groups = _groups(f0, half, min(join, 4.0) if 2 * f0.size + y.shape[0] > max_columns else join)
     out: list[Refined | None] = [None] * f0.size
     for k, g in enumerate(groups):
-        first, last = g[0], g[-1]
-        a = f0[first] - width * half[first] if window_hz is None or k > 0 else lo_w
-        b = f0[last] + width * half[last]
-        if window_hz is not None and k == len(groups) - 1:
-            b = hi_w
-        if k > 0:
-            a = max(a, f0[first] - reach * (f0[first] - f0[groups[k - 1][-1]]))
-        if k < len(groups) - 1:
-            b = min(b, f0[last] + reach * (f0[groups[k + 1][0]] - f0[last]))
-        a, b = max(a, lo_w, df), min(b, hi_w, fs / 2 - df)
+        clip = (max(lo_w, df), min(hi_w, fs / 2 - df))
+        a, b = _sub_band(k, groups, f0, half, width, reach, window_hz is not None, clip)
         lines = np.flatnonzero((freq >= a) & (freq <= b))
         w, S_hat, cnt, var = _averaged(freq[lines], Y[:, lines], f0[g], half[g], resolution)
         if w.size < 8 * len(g):
@@ -158,6 +145,33 @@ def refine_modes(
         for i, m in enumerate(g):
             out[m] = res[i]
     return out[:n_rep]  # type: ignore[return-value]
+
+
+def _with_nuisance(f0, z0, sh0, nuisance):
+    """The starting modes with the nuisance modes ``(frequency_hz, damping_ratio, shapes)``
+    after them."""
+    return (
+        np.r_[f0, np.asarray(nuisance[0], float)],
+        np.r_[z0, np.asarray(nuisance[1], float)],
+        np.vstack([sh0, np.atleast_2d(np.asarray(nuisance[2], complex))]),
+    )
+
+
+def _sub_band(k: int, groups, f0, half, width: float, reach: float, windowed: bool, clip):
+    """The lines ``(a, b)`` [Hz] group ``k`` is fitted over: ``width`` half-widths beyond its
+    outer modes, at most ``reach`` of the way to the next group, within ``clip`` (the window
+    and Nyquist); with a window (``windowed``) the first group starts at its low edge and
+    the last one ends at its top."""
+    first, last = groups[k][0], groups[k][-1]
+    a = f0[first] - width * half[first] if not windowed or k > 0 else -np.inf
+    b = f0[last] + width * half[last]
+    if windowed and k == len(groups) - 1:
+        b = np.inf
+    if k > 0:
+        a = max(a, f0[first] - reach * (f0[first] - f0[groups[k - 1][-1]]))
+    if k < len(groups) - 1:
+        b = min(b, f0[last] + reach * (f0[groups[k + 1][0]] - f0[last]))
+    return max(a, clip[0]), min(b, clip[1])
 
 
 def _groups(f0, half, join) -> list[list[int]]:
