@@ -239,6 +239,7 @@ def test_output_only_is_refined_unless_asked_not_to(record, capsys):
         assert main([*argv, *extra]) == 0
         doc = json.loads(capsys.readouterr().out)
         assert doc["method"] == "ssi-cov"
+        assert doc["refined_modes"] == (len(doc["modes"]) if refine else 0)
         figures[refine] = [m["frequency_hz"] for m in doc["modes"]]
         direct = analyse(None, rec.outputs, rec.fs, (5.0, 70.0), "ssi-cov", refine=refine)
         np.testing.assert_allclose(
@@ -246,6 +247,8 @@ def test_output_only_is_refined_unless_asked_not_to(record, capsys):
         )
     assert len(figures[True]) == len(figures[False]) == 5
     assert figures[True] != figures[False]  # the refinement moved the estimates
+    assert main(argv[:-1]) == 0  # the table says which estimates it prints
+    assert "(5 of 5 modes refined by maximum likelihood)" in capsys.readouterr().out
     np.testing.assert_allclose(figures[True], TRUTH.frequency_hz, rtol=5e-3)
     code = main(["modal", path, "--inputs", "f1", "--outputs", "a1,a2", "--no-refine"])
     err = capsys.readouterr().err

@@ -137,6 +137,7 @@ def run(args) -> int:
         "sample_rate_hz": rec.fs,
         "modes": [_mode_doc(m, outputs, pairing, k) for k, m in enumerate(result.modes)],
         "warnings": list(result.warnings),
+        "refined_modes": result.refined,
     }
     if args.html:
         from platvib.plot.modal import html_figures
@@ -192,7 +193,12 @@ def _into_model(args, result, outputs):
 
 
 def _print(args, doc) -> None:
-    info(args, f"method {doc['method']}, band {doc['band_hz'][0]:.4g}-{doc['band_hz'][1]:.4g} Hz")
+    refined, n = doc["refined_modes"], len(doc["modes"])
+    how = f" ({refined} of {n} modes refined by maximum likelihood)" if refined else ""
+    info(
+        args,
+        f"method {doc['method']}{how}, band {doc['band_hz'][0]:.4g}-{doc['band_hz'][1]:.4g} Hz",
+    )
     info(args, "mode  frequency [Hz]          damping ratio [-]        MPC")
     for k, m in enumerate(doc["modes"], 1):
         line = (

@@ -71,6 +71,8 @@ class ModalMode:
         damping_ratio_std: Standard deviation of ``damping_ratio`` [-].
         shape: Complex shape at the output channels, largest entry 1 (n_out,).
         mpc: Modal phase collinearity of the shape [-].
+        refined: Whether the estimate is the Whittle maximum-likelihood refinement of the
+            method's own (output only, ``refine``).
     """
 
     frequency_hz: float
@@ -80,6 +82,7 @@ class ModalMode:
     damping_ratio_std: float
     shape: np.ndarray
     mpc: float
+    refined: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +96,12 @@ class ModalResult:
     warnings: list[str] = field(default_factory=list)
     frf: frf_mod.FRF | None = None
     synthesised: np.ndarray | None = None  # (n_f, n_out, n_in) on frf.frequency_hz
+
+    @property
+    def refined(self) -> int:
+        """How many of the modes are Whittle maximum-likelihood estimates (the others the
+        method's own)."""
+        return sum(m.refined for m in self.modes)
 
 
 def _nearest(per_order, lam0: complex, shape0: np.ndarray, tol: float = 0.01):
@@ -166,11 +175,13 @@ def _finalise(method, band, diagram, modes, top_full, jack, shapes, warnings, **
     return ModalResult(method, band, out, diagram, warnings, **extra)
 
 
-def _mode(f: float, z: float, sf: float, sz: float, shape: np.ndarray) -> ModalMode:
+def _mode(
+    f: float, z: float, sf: float, sz: float, shape: np.ndarray, refined: bool = False
+) -> ModalMode:
     """A mode from its natural frequency [Hz], damping ratio, their standard deviations and
     its shape (normalised here; the damped frequency and the MPC follow from them)."""
     shape = normalise_shape(shape)
-    return ModalMode(f, f * np.sqrt(1 - z**2), z, sf, sz, shape, mpc(shape))
+    return ModalMode(f, f * np.sqrt(1 - z**2), z, sf, sz, shape, mpc(shape), refined)
 
 
 def _plscf(
@@ -459,7 +470,14 @@ def _refined(result: ModalResult, y: np.ndarray, fs: float, nuisance=None) -> Mo
             out.append(m)
             continue
         out.append(
-            _mode(r.frequency_hz, r.damping_ratio, m.frequency_std_hz, m.damping_ratio_std, r.shape)
+            _mode(
+                r.frequency_hz,
+                r.damping_ratio,
+                m.frequency_std_hz,
+                m.damping_ratio_std,
+                r.shape,
+                refined=True,
+            )
         )
     return ModalResult(result.method, result.band_hz, out, result.diagram, notes)
 
