@@ -371,16 +371,12 @@ def _ssi_cov(
     R = S.sum(0) / cnt.sum(0)[:, None, None]
     orders = list(range(2, max_order + 1, 2))
     per = ssi_cov_orders(R, fsd, orders, s, weighting)
-    diagram, modes = cluster_modes(stabilisation(per, band))
-    top = per[-n_top:]
-    top_orders = [p for p, _, _ in top]
-    jack = []
-    for g in range(n_groups):
+
+    def left_out(g, top_orders):  # the covariances without block g
         Rg = (S.sum(0) - S[g]) / (cnt.sum(0) - cnt[g])[:, None, None]
-        jack.append(ssi_cov_orders(Rg, fsd, top_orders, s, weighting))
-    shapes = [m.shape for m in modes]
-    result = _finalise("ssi-cov", band, diagram, modes, top, jack, shapes, [])
-    return _refined(result, y, fsd, _nuisance(per, band, fsd)) if refine else result
+        return ssi_cov_orders(Rg, fsd, top_orders, s, weighting)
+
+    return _subspace_result("ssi-cov", per, left_out, y, fsd, band, n_top, n_groups, refine)
 
 
 def _ssi_data(
@@ -402,15 +398,25 @@ def _ssi_data(
     G, cols = hankel_grams(y, s, n_groups)
     orders = list(range(2, max_order + 1, 2))
     per = ssi_data_orders(G.sum(0) / cols.sum(), fsd, orders, s, no)
+
+    def left_out(g, top_orders):  # the Gram matrices without block g
+        return ssi_data_orders((G.sum(0) - G[g]) / (cols.sum() - cols[g]), fsd, top_orders, s, no)
+
+    return _subspace_result("ssi-data", per, left_out, y, fsd, band, n_top, n_groups, refine)
+
+
+def _subspace_result(name, per, left_out, y, fsd, band, n_top, n_groups, refine):
+    """What both SSI methods do with their poles over the orders ``per``: the stabilisation
+    diagram and its clustered modes, each estimated over the highest ``n_top`` orders, the
+    jackknife over the ``n_groups`` time blocks (``left_out(g, orders)``: the poles at
+    ``orders`` without block ``g``), and (``refine``) the Whittle refinement of
+    :func:`_refined` on the decimated record ``y`` at ``fsd`` [Hz]."""
     diagram, modes = cluster_modes(stabilisation(per, band))
     top = per[-n_top:]
     top_orders = [p for p, _, _ in top]
-    jack = [
-        ssi_data_orders((G.sum(0) - G[g]) / (cols.sum() - cols[g]), fsd, top_orders, s, no)
-        for g in range(n_groups)
-    ]
+    jack = [left_out(g, top_orders) for g in range(n_groups)]
     shapes = [m.shape for m in modes]
-    result = _finalise("ssi-data", band, diagram, modes, top, jack, shapes, [])
+    result = _finalise(name, band, diagram, modes, top, jack, shapes, [])
     return _refined(result, y, fsd, _nuisance(per, band, fsd)) if refine else result
 
 
