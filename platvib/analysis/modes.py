@@ -394,7 +394,7 @@ def modes(lin: LinearModel) -> Modes:
         eigenvalues=lam,
         damped_frequencies_hz=damped_hz,
         damping_ratios=zeta,
-    )  # shapes (their sign rule), participation, total_mass on first access (__getattr__)
+    )  # shapes (their sign rule), participation, total_mass on first read (_OnFirstRead)
     return result
 
 

@@ -75,8 +75,7 @@ def residuals_at_poses(
         valid = ", ".join(("none", *DESIGNERS))
         raise ArgumentError(f"unknown shaper {shaper!r} (valid: {valid})", field="shaper")
     unshaped = rest_to_rest(distance, vmax, amax, jerk)
-    lam, beta, g = _stacked_systems(lins, axis)
-    end = end_states(lam, beta, unshaped)
+    lam, beta, g, end = _stacked_move(lins, axis, unshaped)
     shapers: list[Shaper | None] = []
     for i in range(len(lins)):
         chosen = None
@@ -88,16 +87,18 @@ def residuals_at_poses(
     return _stacked_residuals(lam, g, end, unshaped, shapers)
 
 
-def _stacked_systems(lins, axis: str):
-    """The modal systems of many poses in one stacked decomposition: ``(lam, beta, G)``."""
+def _stacked_move(lins, axis: str, unshaped: Profile):
+    """The modal systems of many poses in one stacked decomposition and their states at the
+    end of the unshaped move: ``(lam, beta, G, end)``."""
     col = axis_index(axis)
-    return modal_systems(
+    lam, beta, g = modal_systems(
         np.stack([lin.M for lin in lins]),
         np.stack([lin.C for lin in lins]),
         np.stack([lin.K for lin in lins]),
         np.stack([platform_input_matrix(lin)[:, col] for lin in lins]),
         np.stack([lin.tool_jacobian for lin in lins]),
     )
+    return lam, beta, g, end_states(lam, beta, unshaped)
 
 
 def _stacked_residuals(lam, g, end, unshaped: Profile, shapers: list) -> dict:
@@ -208,8 +209,7 @@ def auto_at_poses(
     for lin in lins:
         check_stable(lin)  # (cached on the model: a sweep has checked it already)
     unshaped = rest_to_rest(distance, vmax, amax, jerk)
-    lam, beta, g = _stacked_systems(lins, axis)
-    end = end_states(lam, beta, unshaped)
+    lam, beta, g, end = _stacked_move(lins, axis, unshaped)
     n = len(lins)
     shapers: list[Shaper | None] = [None] * n
     meets = np.ones(n, dtype=bool)
